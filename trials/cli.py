@@ -1,0 +1,66 @@
+"""The ``loomlab`` command line.
+
+Each subcommand lives in its own module, which provides ``register(parser)`` (adds the
+subcommand's arguments) and ``run(args) -> int``. Modules are imported only when their
+subcommand runs, so ``loomlab --help`` stays fast.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import logging
+import sys
+from collections.abc import Sequence
+
+# name -> (module, one-line help). Add a subcommand by adding a line here.
+SUBCOMMANDS: dict[str, tuple[str, str]] = {
+    "demo": ("trials.demo", "kinematic leader-follower demo with u_f (writes a Fig. 6-style PNG)"),
+    "world": ("worlds.cli", "list the bundled worlds or draw one as a top-down map"),
+}
+
+
+def build_parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParser]]:
+    """The top-level parser and the (still empty) parser of each subcommand."""
+    parser = argparse.ArgumentParser(
+        prog="loomlab",
+        description="Vision-in-the-loop steering testbed (Kong et al., paired bat flight).",
+    )
+    parser.add_argument("-v", "--verbose", action="count", default=0, help="more logging")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", title="commands")
+    commands = {
+        name: sub.add_parser(name, help=help_text, description=help_text)
+        for name, (_, help_text) in SUBCOMMANDS.items()
+    }
+    return parser, commands
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``loomlab`` console command."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser, commands = build_parser()
+    # The first token that is not an option names the subcommand; only its module is imported.
+    name = next((a for a in argv if not a.startswith("-")), None)
+    if name in commands:
+        module = importlib.import_module(SUBCOMMANDS[name][0])
+        module.register(commands[name])
+    else:
+        module = None
+    args = parser.parse_args(argv)
+    logging.basicConfig(
+        level=logging.WARNING - 10 * min(args.verbose, 2),
+        format="%(levelname)s %(name)s: %(message)s",
+    )
+    if module is None:
+        parser.print_help()
+        return 2
+    try:
+        return int(module.run(args) or 0)
+    except (ValueError, FileNotFoundError) as exc:
+        logging.getLogger("loomlab").debug("error", exc_info=True)
+        parser.exit(1, f"loomlab {name}: error: {exc}\n")
+    return 1
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

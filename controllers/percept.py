@@ -73,9 +73,12 @@ class LeaderPercept:
         r_x: leader position along ``x_f`` in m (``r · x_f``).
         r_y: leader position along ``y_f`` in m (``r · y_f``).
         virtual_loom: ``λ`` of eq. 4 in 1/s (see ``vision.geometry.virtual_loom``).
+        virtual_loom_valid: False when ``λ`` is unbounded or meaningless (leader not ahead,
+            ``r_x <= 0``); the other fields can still be valid.
         bearing: bearing of the leader in rad (``atan2(r_y, r_x)``).
         bearing_rate: time derivative of ``bearing`` in rad/s (body frame, not derotated).
-        valid: False when the estimate must not be used (see ``reason``).
+        valid: False when the leader was not measured (see ``reason``): then no field may be
+            used.
         reason: why the percept is invalid ("" when valid).
     """
 
@@ -85,6 +88,7 @@ class LeaderPercept:
     virtual_loom: float
     bearing: float
     bearing_rate: float = 0.0
+    virtual_loom_valid: bool = True
     valid: bool = True
     reason: str = ""
 

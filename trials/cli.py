@@ -15,9 +15,14 @@ from collections.abc import Sequence
 
 # name -> (module, one-line help). Add a subcommand by adding a line here.
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
-    "demo": ("trials.demo", "kinematic leader-follower demo with u_f (writes a Fig. 6-style PNG)"),
-    "world": ("worlds.cli", "list the bundled worlds or draw one as a top-down map"),
+    "demo": ("trials.demo", "kinematic leader-follower demo with u_f, Fig. 6-style PNG"),
+    "world": ("worlds.cli", "list the bundled worlds, or draw one as a top-down map"),
 }
+
+
+def _formatter(prog: str) -> argparse.HelpFormatter:
+    # Wide enough that every subcommand's help stays on one line in any terminal.
+    return argparse.HelpFormatter(prog, max_help_position=20, width=110)
 
 
 def build_parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParser]]:
@@ -25,11 +30,13 @@ def build_parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.Argument
     parser = argparse.ArgumentParser(
         prog="loomlab",
         description="Vision-in-the-loop steering testbed (Kong et al., paired bat flight).",
+        formatter_class=_formatter,
     )
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more logging")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", title="commands")
     commands = {
-        name: sub.add_parser(name, help=help_text, description=help_text)
+        name: sub.add_parser(name, help=help_text, description=help_text,
+                             formatter_class=_formatter)
         for name, (_, help_text) in SUBCOMMANDS.items()
     }
     return parser, commands

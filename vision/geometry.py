@@ -233,16 +233,18 @@ def truth_leader_percept(r_f: ArrayLike, x_f: ArrayLike, v_f: float, r_l: ArrayL
                          x_l: ArrayLike, v_l: float, yaw_rate_f: float = 0.0) -> LeaderPercept:
     """The exact percept of a leader: ``α``, ``r_x``, ``r_y``, virtual loom, bearing and its
     body-frame rate (the line-of-sight rate ``β'`` minus the follower's yaw rate ``yaw_rate_f``).
-    Invalid when the leader is not ahead (``r_x <= 0``) or the loom is unbounded."""
+    ``virtual_loom_valid`` is False when the leader is not ahead (``r_x <= 0``) or the loom is
+    unbounded; the percept is invalid only when the two vehicles coincide."""
     g = pair_geometry(r_f, x_f, r_l, x_l)
     lam = virtual_loom(g.r_x, g.alpha, v_f)
     rng2 = g.r_x * g.r_x + g.r_y * g.r_y
     rel_v = v_l * np.asarray(x_l, float) - v_f * np.asarray(x_f, float)
     r = np.asarray(r_l, float) - np.asarray(r_f, float)
-    los_rate = float((r[0] * rel_v[1] - r[1] * rel_v[0]) / rng2) if rng2 > 0 else 0.0
-    valid = bool(lam.valid)
+    valid = rng2 > 1e-18
+    los_rate = float((r[0] * rel_v[1] - r[1] * rel_v[0]) / rng2) if valid else 0.0
     return LeaderPercept(
         alpha=float(g.alpha), r_x=float(g.r_x), r_y=float(g.r_y), virtual_loom=float(lam.value),
-        bearing=bearing(g.r_x, g.r_y), bearing_rate=los_rate - yaw_rate_f, valid=valid,
-        reason="" if valid else "leader not ahead (r_x <= 0)",
+        bearing=bearing(g.r_x, g.r_y), bearing_rate=los_rate - yaw_rate_f,
+        virtual_loom_valid=bool(lam.valid), valid=valid,
+        reason="" if valid else "leader and follower coincide",
     )

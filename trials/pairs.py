@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 from controllers.laws import SteeringLaw
 from controllers.percept import Percept
 from robots.kinematics import heading_from_angle, step_arc
-from vision.geometry import truth_leader_percept
+from vision.geometry import truth_landmark_percept, truth_leader_percept
 
 
 @dataclass(frozen=True)
@@ -84,3 +84,43 @@ def simulate_pair(
         u_prev = u
     uf[n] = uf[n - 1] if n else 0.0
     return PairTrajectory(t, rl, xl, rf, xf, uf)
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """Sampled trajectory of one vehicle (``T`` samples, including the start)."""
+
+    t: NDArray[np.float64]
+    position: NDArray[np.float64]
+    heading: NDArray[np.float64]
+    curvature: NDArray[np.float64]
+
+
+def simulate_landmark_law(
+    law: SteeringLaw,
+    start: Pose2D,
+    landmarks: dict[str, tuple[float, float]],
+    *,
+    speed: float = 1.0,
+    duration: float = 30.0,
+    dt: float = 0.01,
+) -> Trajectory:
+    """One vehicle steering with ``law`` on exact percepts of static ``landmarks`` (id -> x, y):
+    bearing, time-to-transit, loom and lateral distance (``truth_landmark_percept``)."""
+    if not (dt > 0 and duration > 0 and speed > 0):
+        raise ValueError(f"dt, duration and speed must be > 0, got {dt!r}, {duration!r}, {speed!r}")
+    n = int(round(duration / dt))
+    t = np.arange(n + 1) * dt
+    r = np.empty((n + 1, 2))
+    x = np.empty((n + 1, 2))
+    u_out = np.zeros(n + 1)
+    r[0], x[0] = (start.x, start.y), heading_from_angle(start.theta)
+    u_prev = 0.0
+    for i in range(n):
+        lms = {k: truth_landmark_percept(k, r[i], x[i], speed, xy) for k, xy in landmarks.items()}
+        u = law(Percept(t=float(t[i]), speed=speed, yaw_rate=speed * u_prev, landmarks=lms))
+        u_out[i] = u
+        r[i + 1], x[i + 1] = step_arc(r[i], x[i], speed, u, dt)
+        u_prev = u
+    u_out[n] = u_out[n - 1] if n else 0.0
+    return Trajectory(t, r, x, u_out)

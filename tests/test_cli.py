@@ -1,0 +1,40 @@
+"""The `loomlab` console command."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+from trials.cli import SUBCOMMANDS
+
+LOOMLAB = Path(sys.executable).with_name("loomlab")
+
+
+def _run(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([str(LOOMLAB), *args], capture_output=True, text=True, timeout=120,
+                          env={"COLUMNS": "60", "PATH": "/usr/bin:/bin"})
+
+
+def test_help_lists_every_subcommand_on_one_line() -> None:
+    out = _run("--help")
+    assert out.returncode == 0, out.stderr
+    for name, (_, help_text) in SUBCOMMANDS.items():
+        assert re.search(rf"^\s+{name}\s+{re.escape(help_text)}$", out.stdout, re.M), out.stdout
+
+
+def test_demo_writes_png_and_prints_alpha_and_lambda(tmp_path: Path) -> None:
+    out = _run("demo", "--out", str(tmp_path))
+    assert out.returncode == 0, out.stderr
+    png = tmp_path / "following.png"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
+    alpha = float(re.search(r"final alpha\s+=\s+(\S+) deg", out.stdout).group(1))
+    lam = float(re.search(r"final lambda\s+=\s+(\S+) 1/s", out.stdout).group(1))
+    assert abs(alpha) < 0.1 and abs(lam) < 1e-3
+
+
+def test_bad_argument_gives_a_one_line_error(tmp_path: Path) -> None:
+    out = _run("demo", "--out", str(tmp_path), "--k", "-1")
+    assert out.returncode == 1
+    assert "k must be a finite number > 0" in out.stderr and "Traceback" not in out.stderr

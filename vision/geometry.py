@@ -248,3 +248,14 @@ def truth_leader_percept(r_f: ArrayLike, x_f: ArrayLike, v_f: float, r_l: ArrayL
         virtual_loom_valid=bool(lam.valid), valid=valid,
         reason="" if valid else "leader and follower coincide",
     )
+
+
+# --- addition for the vision estimator (vision/loom.py) -----------------------------------------
+
+def rotational_flow_forward_vertical(s: ArrayLike, q: ArrayLike, f: float,
+                                     yaw_rate: ArrayLike) -> FloatArray | float:
+    """Vertical image motion ``q̇`` (px/s) of a forward camera caused by the yaw rate ``ω``, for a
+    feature at horizontal offset ``s = f c / a`` and vertical offset ``q = f h / a`` (positive
+    up): ``ȧ = ω c`` gives ``q̇_rot = -(q s / f) ω``. Derotate with ``q̇ - q̇_rot``."""
+    out = -(np.asarray(q, float) * np.asarray(s, float) / f) * np.asarray(yaw_rate, float)
+    return float(out) if np.ndim(out) == 0 else out

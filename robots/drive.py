@@ -1,0 +1,188 @@
+"""Differential drive: unicycle commands ``(v, u)`` <-> wheel angular velocities, with limits.
+
+Pure numpy. With wheel radius ``r`` and track width ``b`` (distance between the wheels' contact
+points), a command of speed ``v`` (m/s) and curvature ``u`` (1/m, positive turns left) has turn
+rate ``ω = v u`` and wheel angular velocities (rad/s, positive rolls forward)
+
+    ω_left  = (v - ω b / 2) / r,     ω_right = (v + ω b / 2) / r,
+
+and back: ``v = r (ω_right + ω_left) / 2``, ``ω = r (ω_right - ω_left) / b``.
+
+Limits (:class:`DriveLimits`):
+- *wheel speed*: when a wheel would exceed ``max_wheel_speed_rad_s`` both wheel speeds are scaled
+  by the same factor, which keeps the commanded curvature ``u`` exactly and lowers the speed
+  (the path is kept, the pace is not). The :class:`SaturationReport` says so.
+- *wheel acceleration*: :class:`WheelRamp` moves the wheel targets toward the command by at most
+  ``max_wheel_accel_rad_s2 * dt`` per wheel per physics step (both wheels by the same fraction of
+  their remaining change, so a ramp from rest keeps the curvature too).
+- ``motor_torque_nm`` is the maximum torque of each wheel motor; the physics rover uses it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+FloatArray = NDArray[np.float64]
+
+
+class DriveError(ValueError):
+    """A drive parameter or command is invalid; the message names it and the reason."""
+
+
+def _check_positive(name: str, value: float) -> float:
+    try:
+        value = float(value)
+    except (TypeError, ValueError) as exc:
+        raise DriveError(f"{name} must be a number, got {value!r}") from exc
+    if not (math.isfinite(value) and value > 0.0):
+        raise DriveError(f"{name} must be finite and > 0, got {value!r}")
+    return value
+
+
+@dataclass(frozen=True)
+class DriveLimits:
+    """Wheel limits.
+
+    Attributes:
+        max_wheel_speed_rad_s: largest wheel angular speed magnitude (rad/s).
+        max_wheel_accel_rad_s2: largest change of wheel angular velocity per second (rad/s^2);
+            ``math.inf`` disables the ramp.
+        motor_torque_nm: maximum torque of each wheel motor (N m), used under physics.
+    """
+
+    max_wheel_speed_rad_s: float = 30.0
+    max_wheel_accel_rad_s2: float = 60.0
+    motor_torque_nm: float = 3.0
+
+    def __post_init__(self) -> None:
+        _check_positive("max_wheel_speed_rad_s", self.max_wheel_speed_rad_s)
+        if not (float(self.max_wheel_accel_rad_s2) > 0.0):
+            raise DriveError(
+                f"max_wheel_accel_rad_s2 must be > 0 (inf disables it), got "
+                f"{self.max_wheel_accel_rad_s2!r}"
+            )
+        _check_positive("motor_torque_nm", self.motor_torque_nm)
+
+
+@dataclass(frozen=True)
+class SaturationReport:
+    """What became of a ``(v, u)`` command.
+
+    Attributes:
+        v_requested, u_requested: the command as given.
+        v, u: what the wheels are set to achieve in steady state (``u == u_requested``; ``v`` is
+            lower when the speed limit bites).
+        wheel_requested: (left, right) wheel angular velocities the command asked for (rad/s).
+        wheel_target: (left, right) after the speed limit (rad/s).
+        speed_saturated: True when a wheel would have exceeded the speed limit.
+        scale: the factor applied to both wheels (1 when not saturated).
+    """
+
+    v_requested: float
+    u_requested: float
+    v: float
+    u: float
+    wheel_requested: tuple[float, float]
+    wheel_target: tuple[float, float]
+    speed_saturated: bool
+    scale: float
+
+    @property
+    def saturated(self) -> bool:
+        """Alias of ``speed_saturated``."""
+        return self.speed_saturated
+
+
+@dataclass(frozen=True)
+class DifferentialDrive:
+    """The ``(v, u)`` <-> wheel-speed mapping of one rover (``wheel_radius`` and ``track_width``
+    in m, usually taken from :class:`robots.urdf.RoverSpec`)."""
+
+    wheel_radius: float
+    track_width: float
+    limits: DriveLimits = DriveLimits()
+
+    def __post_init__(self) -> None:
+        _check_positive("wheel_radius", self.wheel_radius)
+        _check_positive("track_width", self.track_width)
+        if not isinstance(self.limits, DriveLimits):
+            raise DriveError(f"limits must be DriveLimits, got {self.limits!r}")
+
+    def wheel_speeds(self, v: ArrayLike, u: ArrayLike) -> tuple[FloatArray, FloatArray]:
+        """Unlimited (left, right) wheel angular velocities (rad/s) for speed ``v`` and curvature
+        ``u``; vectorised over arrays of equal shape."""
+        v = np.asarray(v, dtype=float)
+        omega = v * np.asarray(u, dtype=float)
+        half = 0.5 * self.track_width * omega
+        return (v - half) / self.wheel_radius, (v + half) / self.wheel_radius
+
+    def body_twist(self, left: ArrayLike, right: ArrayLike) -> tuple[FloatArray, FloatArray]:
+        """Speed ``v`` (m/s) and turn rate ``ω`` (rad/s) of wheel angular velocities (rad/s)."""
+        wl = np.asarray(left, dtype=float)
+        wr = np.asarray(right, dtype=float)
+        return (
+            0.5 * self.wheel_radius * (wr + wl),
+            self.wheel_radius * (wr - wl) / self.track_width,
+        )
+
+    def command(self, v: float, u: float) -> SaturationReport:
+        """Map one command to wheel targets under the speed limit (curvature kept)."""
+        try:
+            v, u = float(v), float(u)
+        except (TypeError, ValueError) as exc:
+            raise DriveError(f"command (v, u) must be numbers, got ({v!r}, {u!r})") from exc
+        if not (math.isfinite(v) and math.isfinite(u)):
+            raise DriveError(f"command (v, u) must be finite, got v={v!r}, u={u!r}")
+        wl, wr = (float(w) for w in self.wheel_speeds(v, u))
+        peak = max(abs(wl), abs(wr))
+        limit = self.limits.max_wheel_speed_rad_s
+        scale = 1.0 if peak <= limit else limit / peak
+        tl, tr = wl * scale, wr * scale
+        return SaturationReport(
+            v_requested=v,
+            u_requested=u,
+            v=v * scale,
+            u=u,
+            wheel_requested=(wl, wr),
+            wheel_target=(tl, tr),
+            speed_saturated=scale < 1.0,
+            scale=scale,
+        )
+
+
+class WheelRamp:
+    """Wheel-velocity setpoints that approach the target under the acceleration limit.
+
+    Each :meth:`advance` moves the (left, right) setpoint toward the target by at most
+    ``max_wheel_accel_rad_s2 * dt`` on the wheel with the larger remaining change; the other
+    wheel moves by the same fraction of its own remaining change.
+    """
+
+    def __init__(self, limits: DriveLimits, initial: tuple[float, float] = (0.0, 0.0)) -> None:
+        self.limits = limits
+        self.setpoint = np.array(initial, dtype=float)
+        self.target = self.setpoint.copy()
+        self.limited = False
+
+    def set_target(self, left: float, right: float) -> None:
+        """New (left, right) target in rad/s."""
+        self.target = np.array([left, right], dtype=float)
+
+    def advance(self, dt: float) -> tuple[float, float]:
+        """Setpoint after one step of ``dt`` s; sets :attr:`limited` when the ramp held it back."""
+        if not dt > 0.0:
+            raise DriveError(f"dt must be > 0, got {dt!r}")
+        delta = self.target - self.setpoint
+        peak = float(np.max(np.abs(delta)))
+        step = self.limits.max_wheel_accel_rad_s2 * dt
+        if peak <= step:
+            self.setpoint = self.target.copy()
+            self.limited = False
+        else:
+            self.setpoint = self.setpoint + delta * (step / peak)
+            self.limited = True
+        return float(self.setpoint[0]), float(self.setpoint[1])

@@ -1,0 +1,138 @@
+"""A rover without physics: the same command and odometry interface as :class:`robots.rover.Rover`.
+
+The wheels follow the same limits as under physics (:class:`robots.drive.DriveLimits`: the
+speed limit keeps the curvature, the acceleration ramp runs per step) and then roll without
+slip: the true pose moves along the exact arc of the achieved ``(v, u)``
+(:func:`robots.kinematics.step_arc`), and the odometry integrates the same wheel increments, so
+without odometry noise it matches the truth to rounding error. Fast (tens of microseconds per
+step), for tests and populations.
+
+Usage::
+
+    from robots.kinematic_rover import KinematicRover
+    from robots.odometry import Pose2D
+
+    rover = KinematicRover(Pose2D(0.0, 0.0, 0.0), dt=1 / 240)
+    rover.command(1.0, 0.5)
+    for _ in range(240):
+        rover.step()
+    rover.odometry, rover.true_pose()
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from robots.camera import Camera, Frame, RigidPose
+from robots.drive import DriveError, DriveLimits, SaturationReport, WheelRamp
+from robots.kinematics import angle_of, heading_from_angle, step_arc
+from robots.odometry import Odometry, OdometryNoise, Pose2D, WheelOdometry
+from robots.urdf import RoverSpec
+
+
+class KinematicRover:
+    """A kinematic differential-drive rover.
+
+    Args:
+        pose: start pose.
+        spec: wheel radius and track width come from here (default :class:`RoverSpec`).
+        limits: wheel limits (``motor_torque_nm`` is unused without physics).
+        odometry_noise: optional noise and bias on the odometry's ``v`` and ``ω``.
+        rng: generator for the odometry noise (default ``default_rng(odometry_noise.seed)``).
+        dt: step in s (default 1/240, the physics rover's default).
+    """
+
+    def __init__(
+        self,
+        pose: Pose2D | None = None,
+        spec: RoverSpec | None = None,
+        limits: DriveLimits | None = None,
+        odometry_noise: OdometryNoise | None = None,
+        rng: np.random.Generator | None = None,
+        dt: float = 1.0 / 240.0,
+    ) -> None:
+        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0.0):
+            raise DriveError(f"dt must be a finite number > 0, got {dt!r}")
+        self.dt = float(dt)
+        self.spec = spec if spec is not None else RoverSpec()
+        self.limits = limits if limits is not None else DriveLimits()
+        self.drive = self.spec.drive(self.limits)
+        start = pose if pose is not None else Pose2D(0.0, 0.0, 0.0)
+        self._position = start.position
+        self._heading = heading_from_angle(start.theta)
+        self._theta = start.theta
+        self._ramp = WheelRamp(self.limits)
+        self.odometry_integrator = WheelOdometry(
+            self.spec.wheel_radius, self.spec.track_width, pose=start, t=0.0,
+            noise=odometry_noise, rng=rng,
+        )
+        self.steps = 0
+        self._v = 0.0
+        self._omega = 0.0
+        self.last_report: SaturationReport = self.command(0.0, 0.0)
+
+    def command(self, v: float, u: float) -> SaturationReport:
+        """Set speed ``v`` (m/s) and curvature ``u`` (1/m); returns the saturation report."""
+        report = self.drive.command(v, u)
+        self._ramp.set_target(*report.wheel_target)
+        self.last_report = report
+        return report
+
+    @property
+    def accel_limited(self) -> bool:
+        """True when the last step's wheel setpoints were held back by the ramp."""
+        return self._ramp.limited
+
+    @property
+    def wheel_setpoints(self) -> tuple[float, float]:
+        """Current (left, right) wheel angular velocities in rad/s (the wheels follow exactly)."""
+        return float(self._ramp.setpoint[0]), float(self._ramp.setpoint[1])
+
+    def wheel_speeds(self) -> tuple[float, float]:
+        """(left, right) wheel angular velocities, rad/s (equal to the setpoints)."""
+        return self.wheel_setpoints
+
+    def step(self) -> Odometry:
+        """Advance by ``dt``: ramp the wheels, move along the arc, update the odometry."""
+        left, right = self._ramp.advance(self.dt)
+        v, omega = (float(x) for x in self.drive.body_twist(left, right))
+        if abs(v) > 1e-12:
+            self._position, self._heading = step_arc(
+                self._position, self._heading, v, omega / v, self.dt
+            )
+            self._theta = float(angle_of(self._heading))
+        else:  # turning on the spot (or standing): no arc to follow
+            self._theta = float(math.remainder(self._theta + omega * self.dt, 2.0 * math.pi))
+            self._heading = heading_from_angle(self._theta)
+        self._v, self._omega = v, omega
+        self.steps += 1
+        return self.odometry_integrator.update(left * self.dt, right * self.dt, self.dt)
+
+    @property
+    def time(self) -> float:
+        """Time since the start, s."""
+        return self.steps * self.dt
+
+    @property
+    def odometry(self) -> Odometry:
+        """The latest odometry reading."""
+        return self.odometry_integrator.reading
+
+    def true_pose(self) -> Pose2D:
+        """True planar pose."""
+        return Pose2D(float(self._position[0]), float(self._position[1]), self._theta)
+
+    def true_twist(self) -> tuple[float, float]:
+        """True speed (m/s) and turn rate (rad/s) over the last step."""
+        return self._v, self._omega
+
+    def body_pose(self, z: float = 0.0) -> RigidPose:
+        """Level 3-D pose of the body frame, at ground height ``z``."""
+        p = self.true_pose()
+        return RigidPose.from_planar(p.x, p.y, p.theta, z)
+
+    def render(self, camera: Camera, client_id: int, z: float = 0.0) -> Frame:
+        """Render ``camera`` as if mounted on this rover, in a PyBullet scene without its body."""
+        return camera.render(client_id, self.body_pose(z), self.time)

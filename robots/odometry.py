@@ -1,0 +1,194 @@
+"""Wheel odometry shared by the physics rover and the kinematic rover.
+
+An :class:`WheelOdometry` integrator takes the wheel angle increments of each physics step (the
+wheel encoders), turns them into the body speed ``v`` and turn rate ``ω``, optionally adds
+Gaussian noise and a bias to both (:class:`OdometryNoise`, seeded), and integrates the pose along
+the exact arc of MATH.md eqs. 1-2 (:func:`advance_pose`, which calls
+:func:`robots.kinematics.step_arc`). Poses are world-frame ``(x, y, θ)`` in m and rad, ``θ`` from
+world ``x`` counter-clockwise, wrapped to (-π, π].
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from robots.kinematics import heading_from_angle, step_arc
+
+
+class OdometryError(ValueError):
+    """An odometry parameter or input is invalid; the message names it and the reason."""
+
+
+def wrap_angle(theta: float) -> float:
+    """``theta`` wrapped to (-π, π]."""
+    out = math.remainder(float(theta), 2.0 * math.pi)
+    return math.pi if out == -math.pi else out
+
+
+@dataclass(frozen=True)
+class Pose2D:
+    """A planar pose: position ``(x, y)`` in m and heading ``theta`` in rad."""
+
+    x: float
+    y: float
+    theta: float
+
+    def __post_init__(self) -> None:
+        for name in ("x", "y", "theta"):
+            value = float(getattr(self, name))
+            if not math.isfinite(value):
+                raise OdometryError(f"pose {name} must be finite, got {value!r}")
+            object.__setattr__(self, name, value)
+
+    @property
+    def position(self) -> np.ndarray:
+        """``(x, y)`` as an array."""
+        return np.array([self.x, self.y])
+
+    @property
+    def heading(self) -> np.ndarray:
+        """Unit heading vector ``x_f``."""
+        return np.array([math.cos(self.theta), math.sin(self.theta)])
+
+
+@dataclass(frozen=True)
+class Odometry:
+    """One odometry reading.
+
+    Attributes:
+        t: time in s.
+        v: measured speed (m/s) over the last step.
+        omega: measured turn rate (rad/s) over the last step.
+        x, y, theta: integrated pose (m, m, rad).
+    """
+
+    t: float
+    v: float
+    omega: float
+    x: float
+    y: float
+    theta: float
+
+    @property
+    def pose(self) -> Pose2D:
+        """The integrated pose."""
+        return Pose2D(self.x, self.y, self.theta)
+
+
+@dataclass(frozen=True)
+class OdometryNoise:
+    """Gaussian noise and bias on the measured ``v`` and ``ω`` (off by default).
+
+    Each update draws fresh white noise: ``v_meas = v + v_bias + v_std N(0,1)`` and likewise for
+    ``ω``. The standard deviations are per update (per physics step for the physics rover).
+
+    Attributes:
+        v_std: m/s.  omega_std: rad/s.  v_bias: m/s.  omega_bias: rad/s.
+        seed: seed of the generator used when the caller passes none.
+    """
+
+    v_std: float = 0.0
+    omega_std: float = 0.0
+    v_bias: float = 0.0
+    omega_bias: float = 0.0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        for name in ("v_std", "omega_std", "v_bias", "omega_bias"):
+            value = float(getattr(self, name))
+            if not math.isfinite(value):
+                raise OdometryError(f"odometry noise {name} must be finite, got {value!r}")
+            if name.endswith("_std") and value < 0.0:
+                raise OdometryError(f"odometry noise {name} must be >= 0, got {value!r}")
+            object.__setattr__(self, name, value)
+        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)):
+            raise OdometryError(f"odometry noise seed must be an integer, got {self.seed!r}")
+
+    @property
+    def enabled(self) -> bool:
+        return any((self.v_std, self.omega_std, self.v_bias, self.omega_bias))
+
+
+def advance_pose(pose: Pose2D, ds: float, dtheta: float) -> Pose2D:
+    """Pose after travelling an arc of length ``ds`` (m) while turning by ``dtheta`` (rad).
+
+    The arc is :func:`robots.kinematics.step_arc` with ``v = ds``, ``u = dtheta / ds`` over one
+    unit of time; a turn on the spot (``|ds| < 1e-15`` m) only rotates the heading.
+    """
+    if abs(ds) < 1e-15:
+        return Pose2D(pose.x, pose.y, wrap_angle(pose.theta + dtheta))
+    position, heading = step_arc(
+        pose.position, heading_from_angle(pose.theta), ds, dtheta / ds, 1.0
+    )
+    # Heading from the accumulated angle (exact), position from the arc.
+    return Pose2D(float(position[0]), float(position[1]), wrap_angle(pose.theta + dtheta))
+
+
+class WheelOdometry:
+    """Dead reckoning from wheel encoders.
+
+    Args:
+        wheel_radius: m.  track_width: m (distance between the wheel contact points).
+        pose: initial pose (the odometry frame coincides with the world at start when this is the
+            true start pose).
+        t: initial time in s.
+        noise: optional :class:`OdometryNoise`.
+        rng: generator for the noise; by default ``default_rng(noise.seed)``.
+    """
+
+    def __init__(
+        self,
+        wheel_radius: float,
+        track_width: float,
+        pose: Pose2D | None = None,
+        t: float = 0.0,
+        noise: OdometryNoise | None = None,
+        rng: np.random.Generator | None = None,
+    ) -> None:
+        if not (wheel_radius > 0.0 and track_width > 0.0):
+            raise OdometryError(
+                f"wheel_radius and track_width must be > 0, got {wheel_radius!r}, {track_width!r}"
+            )
+        self.wheel_radius = float(wheel_radius)
+        self.track_width = float(track_width)
+        self.noise = noise if noise is not None else OdometryNoise()
+        self.rng = rng if rng is not None else np.random.default_rng(self.noise.seed)
+        self._pose = pose if pose is not None else Pose2D(0.0, 0.0, 0.0)
+        self._t = float(t)
+        self._v = 0.0
+        self._omega = 0.0
+
+    def reset(self, pose: Pose2D, t: float = 0.0) -> None:
+        """Restart integration at ``pose`` and time ``t``."""
+        self._pose, self._t, self._v, self._omega = pose, float(t), 0.0, 0.0
+
+    def update(self, d_left: float, d_right: float, dt: float) -> Odometry:
+        """Integrate one step: wheel angle increments (rad) over ``dt`` s."""
+        if not dt > 0.0:
+            raise OdometryError(f"odometry step dt must be > 0, got {dt!r}")
+        if not (math.isfinite(d_left) and math.isfinite(d_right)):
+            raise OdometryError(f"wheel increments must be finite, got {d_left!r}, {d_right!r}")
+        r, b = self.wheel_radius, self.track_width
+        v = 0.5 * r * (d_right + d_left) / dt
+        omega = r * (d_right - d_left) / (b * dt)
+        n = self.noise
+        if n.enabled:
+            if n.v_std > 0.0 or n.omega_std > 0.0:
+                e = self.rng.standard_normal(2)
+                v += n.v_std * float(e[0])
+                omega += n.omega_std * float(e[1])
+            v += n.v_bias
+            omega += n.omega_bias
+        self._pose = advance_pose(self._pose, v * dt, omega * dt)
+        self._t += dt
+        self._v, self._omega = v, omega
+        return self.reading
+
+    @property
+    def reading(self) -> Odometry:
+        """The current reading."""
+        p = self._pose
+        return Odometry(self._t, self._v, self._omega, p.x, p.y, p.theta)

@@ -125,3 +125,43 @@ class Percept:
         """The landmark's percept when present and valid, else ``None``."""
         lm = self.landmarks.get(landmark_id)
         return lm if lm is not None and lm.valid else None
+
+
+def percept_to_dict(percept: Percept) -> dict:
+    """A JSON-ready dict of ``percept`` (the inverse of :func:`percept_from_dict`)."""
+    return {
+        "t": percept.t,
+        "speed": percept.speed,
+        "yaw_rate": percept.yaw_rate,
+        "landmarks": [
+            {"id": lm.id, "bearing": lm.bearing, "time_to_transit": lm.time_to_transit,
+             "loom": lm.loom, "lateral": lm.lateral, "valid": lm.valid, "support": lm.support,
+             "reason": lm.reason}
+            for lm in percept.landmarks.values()
+        ],
+        "leader": None if percept.leader is None else {
+            "alpha": percept.leader.alpha, "r_x": percept.leader.r_x, "r_y": percept.leader.r_y,
+            "virtual_loom": percept.leader.virtual_loom, "bearing": percept.leader.bearing,
+            "bearing_rate": percept.leader.bearing_rate,
+            "virtual_loom_valid": percept.leader.virtual_loom_valid,
+            "valid": percept.leader.valid, "reason": percept.leader.reason,
+        },
+    }
+
+
+def percept_from_dict(data: Mapping) -> Percept:
+    """Rebuild a :class:`Percept` from :func:`percept_to_dict` output.
+
+    Raises:
+        ValueError: naming the missing or bad field.
+    """
+    try:
+        landmarks = {d["id"]: LandmarkPercept(**d) for d in data.get("landmarks", [])}
+        leader = data.get("leader")
+        return Percept(t=data["t"], speed=data["speed"], yaw_rate=data.get("yaw_rate", 0.0),
+                       landmarks=landmarks,
+                       leader=None if leader is None else LeaderPercept(**leader))
+    except KeyError as exc:
+        raise ValueError(f"percept record lacks field {exc.args[0]!r}") from None
+    except TypeError as exc:
+        raise ValueError(f"percept record has a bad field: {exc}") from None

@@ -1,0 +1,156 @@
+"""The trial stream: what a running trial tells its observers (sinks).
+
+A trial emits, in time order: one :class:`TrialMeta` at the start, a :class:`VehicleSample`
+per vehicle per control tick, a :class:`FrameSample` per camera frame, a
+:class:`SwitchEvent` per change of primitive, and one :class:`TrialSummary` at the end.
+Sinks (recorder, MeshCat viewer, metrics) implement :class:`TrialSink`; they only observe.
+
+:class:`GuardedSink` wraps a sink so that its failure never changes or stops a trial: the
+first exception is logged as one warning and the sink is switched off.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+from controllers.percept import Percept
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class CameraInfo:
+    """Pinhole intrinsics and mount of a vehicle's camera (for calibration records)."""
+
+    width: int
+    height: int
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    mount: str = "forward"  # forward | left | right
+    rate_hz: float = 30.0
+    #: camera pose in the vehicle body frame: (x ahead, y left, z up) in m, and yaw/pitch deg
+    offset_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    yaw_deg: float = 0.0
+    pitch_deg: float = 0.0
+
+
+@dataclass(frozen=True)
+class TrialMeta:
+    """Everything needed to reproduce a trial: world file text, seed, settings, versions."""
+
+    world_name: str
+    world_text: str
+    seed: int
+    perception: str  # "truth" | "vision" | "replay"
+    physics_hz: float
+    control_hz: float
+    vehicles: Sequence[str]
+    cameras: Mapping[str, CameraInfo]
+    versions: Mapping[str, str] = field(default_factory=dict)
+    settings: Mapping[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class VehicleSample:
+    """State of one vehicle at one control tick."""
+
+    t: float
+    vehicle: str
+    x: float
+    y: float
+    theta: float
+    v: float
+    omega: float
+    odom_x: float
+    odom_y: float
+    odom_theta: float
+    odom_v: float
+    odom_omega: float
+    cmd_v: float
+    cmd_u: float
+    wheel_left: float  # commanded wheel angular velocity, rad/s
+    wheel_right: float
+    saturated: bool
+    mode: str  # active primitive, e.g. "u_d[b,c]"
+
+
+@dataclass(frozen=True)
+class FrameSample:
+    """One camera frame, the percept computed from it, and an optional debug overlay."""
+
+    t: float
+    vehicle: str
+    rgb: np.ndarray  # (H, W, 3) uint8
+    percept: Percept
+    overlay: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class SwitchEvent:
+    """A change of the active primitive of one vehicle."""
+
+    t: float
+    vehicle: str
+    from_primitive: str
+    to_primitive: str
+    reason: str
+
+
+@dataclass(frozen=True)
+class TrialSummary:
+    """The end of a trial: why it ended and its metrics (JSON-ready values)."""
+
+    t: float
+    outcome: str  # "goal" | "collision" | "out_of_bounds" | "timeout"
+    metrics: Mapping[str, Any]
+
+
+class TrialSink(Protocol):
+    """An observer of the trial stream. Every method may be a no-op."""
+
+    def start(self, meta: TrialMeta) -> None: ...
+    def vehicle(self, sample: VehicleSample) -> None: ...
+    def frame(self, sample: FrameSample) -> None: ...
+    def switch(self, event: SwitchEvent) -> None: ...
+    def close(self, summary: TrialSummary | None) -> None: ...
+
+
+class GuardedSink:
+    """Forwards to ``sink`` until it raises once; then logs one warning and drops the rest."""
+
+    def __init__(self, sink: TrialSink, name: str | None = None) -> None:
+        self.sink = sink
+        self.name = name or type(sink).__name__
+        self.failed: BaseException | None = None
+
+    def _call(self, method: str, *args: Any) -> None:
+        if self.failed is not None:
+            return
+        try:
+            getattr(self.sink, method)(*args)
+        except Exception as exc:  # noqa: BLE001 - a sink must never stop a trial
+            self.failed = exc
+            log.warning("%s failed in %s (%s: %s); the trial goes on without it",
+                        self.name, method, type(exc).__name__, exc)
+
+    def start(self, meta: TrialMeta) -> None:
+        self._call("start", meta)
+
+    def vehicle(self, sample: VehicleSample) -> None:
+        self._call("vehicle", sample)
+
+    def frame(self, sample: FrameSample) -> None:
+        self._call("frame", sample)
+
+    def switch(self, event: SwitchEvent) -> None:
+        self._call("switch", event)
+
+    def close(self, summary: TrialSummary | None) -> None:
+        self._call("close", summary)

@@ -16,7 +16,8 @@ from pathlib import Path
 import numpy as np
 
 from controllers.laws import Following
-from trials.pairs import PairTrajectory, Pose2D, simulate_pair
+from robots.odometry import Pose2D
+from trials.pairs import PairTrajectory, simulate_pair
 from vision.geometry import pair_geometry, virtual_loom
 
 log = logging.getLogger(__name__)

@@ -17,16 +17,8 @@ from numpy.typing import NDArray
 from controllers.laws import SteeringLaw
 from controllers.percept import Percept
 from robots.kinematics import heading_from_angle, step_arc
+from robots.odometry import Pose2D
 from vision.geometry import truth_landmark_percept, truth_leader_percept
-
-
-@dataclass(frozen=True)
-class Pose2D:
-    """Planar pose: position in m, heading angle in rad."""
-
-    x: float
-    y: float
-    theta: float
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,324 @@
+"""Camera intrinsics, mounts, clock, rendering outputs, noise, determinism and EGL fallback."""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Iterator
+from pathlib import Path
+
+import imageio.v3 as iio
+import numpy as np
+import pybullet as pb
+import pytest
+
+import robots.camera as camera_mod
+from robots.camera import (
+    Camera,
+    CameraClock,
+    CameraConfig,
+    CameraConfigError,
+    CameraIntrinsics,
+    CameraMount,
+    RigidPose,
+)
+from robots.camera_noise import CameraNoise, CameraNoiseError, LatencyBuffer
+from robots.odometry import OdometryNoise, Pose2D
+from robots.rover import Rover, add_flat_ground
+
+WALL_X = 4.0  # the textured wall's front face, m ahead of the origin
+
+
+def _checker_wall(client: int, folder: Path) -> int:
+    """A 10 m wide textured wall facing -x with its front face at x = WALL_X."""
+    rng = np.random.default_rng(4)
+    tiles = rng.integers(40, 255, size=(128, 128, 3), dtype=np.uint8)
+    texture = np.kron(tiles, np.ones((2, 2, 1), dtype=np.uint8))
+    path = folder / "wall.png"
+    iio.imwrite(path, texture)
+    half = [0.1, 5.0, 2.0]
+    shape = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=half, physicsClientId=client)
+    vis = pb.createVisualShape(pb.GEOM_BOX, halfExtents=half, physicsClientId=client)
+    body = pb.createMultiBody(0.0, shape, vis, basePosition=[WALL_X + 0.1, 0.0, 2.0],
+                              physicsClientId=client)
+    tex = pb.loadTexture(str(path), physicsClientId=client)
+    pb.changeVisualShape(body, -1, textureUniqueId=tex, physicsClientId=client)
+    return body
+
+
+@pytest.fixture()
+def client(tmp_path: Path) -> Iterator[int]:
+    c = pb.connect(pb.DIRECT)
+    add_flat_ground(c)
+    _checker_wall(c, tmp_path)
+    yield c
+    pb.disconnect(physicsClientId=c)
+
+
+POSE = RigidPose.from_planar(0.0, 0.0, 0.0)
+
+
+# ------------------------------------------------------------------------- intrinsics
+
+
+def test_from_fov_roundtrip_and_matrix() -> None:
+    k = CameraIntrinsics.from_fov(320, 240, 60.0)
+    assert k.fx == k.fy == pytest.approx(160.0 / math.tan(math.radians(30.0)))
+    assert (k.cx, k.cy) == (159.5, 119.5)
+    assert k.hfov_deg == pytest.approx(60.0)
+    assert k.matrix[0, 2] == 159.5 and k.matrix[2, 2] == 1.0
+
+
+@pytest.mark.parametrize("renderer", ["tiny", "egl"])
+def test_projection_matrix_agrees_with_project(renderer: str) -> None:
+    """Clip-space -> window -> pixel (with the renderer's sampling) equals `project`."""
+    k = CameraIntrinsics(640, 480, fx=500.0, fy=520.0, cx=300.2, cy=250.7)
+    near, far = 0.05, 50.0
+    proj = k.projection_matrix(near, far, renderer)
+    rng = np.random.default_rng(0)
+    pts = np.c_[rng.uniform(-2, 2, 40), rng.uniform(-1.5, 1.5, 40), rng.uniform(1, 20, 40)]
+    eye = pts * [1.0, -1.0, -1.0]  # OpenCV camera -> OpenGL eye
+    clip = (proj @ np.c_[eye, np.ones(len(eye))].T).T
+    ndc = clip[:, :3] / clip[:, 3:4]
+    ax, ay = {"tiny": (0.0, 1.0), "egl": (0.5, 0.5)}[renderer]
+    u = (ndc[:, 0] + 1) * k.width / 2 - ax
+    v = k.height - (ndc[:, 1] + 1) * k.height / 2 - ay
+    np.testing.assert_allclose(np.c_[u, v], k.project(pts), atol=1e-9)
+    # depth: ndc z = -1 at near, +1 at far
+    z = (proj @ np.array([[0, 0, -near, 1], [0, 0, -far, 1]]).T).T
+    np.testing.assert_allclose(z[:, 2] / z[:, 3], [-1.0, 1.0], atol=1e-12)
+    assert len(k.gl_projection(near, far, renderer)) == 16
+
+
+def test_project_marks_points_behind() -> None:
+    k = CameraIntrinsics.from_fov()
+    out = k.project([[0.0, 0.0, 2.0], [0.0, 0.0, -1.0]])
+    assert out[0].tolist() == [k.cx, k.cy]
+    assert np.all(np.isnan(out[1]))
+    assert k.in_front([[0, 0, 2.0], [0, 0, -1.0]]).tolist() == [True, False]
+    assert k.in_image([[0, 0], [320, 10]]).tolist() == [True, False]
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "field"),
+    [
+        ({"width": 0}, "width"),
+        ({"height": 2.5}, "height"),
+        ({"fx": -1.0}, "fx"),
+        ({"cy": float("nan")}, "cy"),
+    ],
+)
+def test_bad_intrinsics_raise(kwargs: dict, field: str) -> None:
+    base = {"width": 320, "height": 240, "fx": 200.0, "fy": 200.0, "cx": 160.0, "cy": 120.0}
+    base.update(kwargs)
+    with pytest.raises(CameraConfigError, match=field):
+        CameraIntrinsics(**base)
+
+
+def test_bad_config_raises() -> None:
+    with pytest.raises(CameraConfigError, match="hfov_deg"):
+        CameraIntrinsics.from_fov(320, 240, 180.0)
+    with pytest.raises(CameraConfigError, match="far"):
+        CameraConfig(near=1.0, far=0.5)
+    with pytest.raises(CameraConfigError, match="renderer"):
+        CameraConfig(renderer="opengl")  # type: ignore[arg-type]
+    with pytest.raises(CameraConfigError, match="kind"):
+        CameraMount("up")  # type: ignore[arg-type]
+    with pytest.raises(CameraConfigError, match="pitch_deg"):
+        CameraMount("forward", pitch_deg=95.0)
+    with pytest.raises(CameraNoiseError, match="pixel_std"):
+        CameraNoise(pixel_std=-1.0)
+    with pytest.raises(CameraNoiseError, match="latency_frames"):
+        CameraNoise(latency_frames=1.5)  # type: ignore[arg-type]
+
+
+# ------------------------------------------------------------------------- mounts
+
+
+@pytest.mark.parametrize("mount", [CameraMount.forward(), CameraMount.left(),
+                                   CameraMount.right(10.0), CameraMount.forward(-5.0)])
+def test_mount_rotation_is_proper(mount: CameraMount) -> None:
+    r = mount.rotation
+    np.testing.assert_allclose(r.T @ r, np.eye(3), atol=1e-12)
+    assert np.linalg.det(r) == pytest.approx(1.0)
+    axis = r[:, 2]
+    expected = {"forward": 0.0, "left": 90.0, "right": -90.0}[mount.kind]
+    assert math.degrees(math.atan2(axis[1], axis[0])) == pytest.approx(expected)
+    assert math.degrees(-math.asin(axis[2])) == pytest.approx(mount.pitch_deg)  # down positive
+    assert r[2, 1] < 0  # image "down" points down in the world
+
+
+def test_urdf_camera_links_match_mounts() -> None:
+    c = pb.connect(pb.DIRECT)
+    try:
+        rover = Rover(c, Pose2D(0.5, 0.2, 0.7))
+        pose = rover.body_pose()
+        names = {pb.getJointInfo(rover.body, j, physicsClientId=c)[12].decode(): j
+                 for j in range(pb.getNumJoints(rover.body, physicsClientId=c))}
+        for mount in rover.spec.cameras:
+            state = pb.getLinkState(rover.body, names[f"camera_{mount.kind}"],
+                                    computeForwardKinematics=True, physicsClientId=c)
+            p_wc, r_wc = mount.camera_pose(pose)
+            np.testing.assert_allclose(state[4], p_wc, atol=1e-6)
+            link_x = camera_mod.quat_to_matrix(state[5])[:, 0]  # link x = optical axis
+            np.testing.assert_allclose(link_x, r_wc[:, 2], atol=1e-5)  # float32 inside
+    finally:
+        pb.disconnect(physicsClientId=c)
+
+
+# ------------------------------------------------------------------------- clock
+
+
+def test_camera_clock_default_rates() -> None:
+    clock = CameraClock(30.0, 240.0)
+    due = [n for n in range(241) if clock.due(n)]
+    assert due == list(range(0, 241, 8))
+
+
+def test_camera_clock_non_integer_ratio_does_not_drift() -> None:
+    clock = CameraClock(7.0, 240.0)
+    due = [n for n in range(240 * 10) if clock.due(n)]
+    assert len(due) == 70
+    assert due[:3] == [0, 35, 69]  # ceil(k * 240 / 7)
+    gaps = np.diff(due)
+    assert set(gaps.tolist()) <= {34, 35}
+    assert CameraClock(500.0, 240.0).due(5)  # faster than physics: every step
+
+
+# ------------------------------------------------------------------------- rendering
+
+
+def test_render_outputs_and_depth(client: int) -> None:
+    k = CameraIntrinsics.from_fov(160, 120, 60.0)
+    cam = Camera(CameraConfig(intrinsics=k, depth=True, segmentation=True))
+    frame = cam.render(client, POSE, t=1.25)
+    assert frame.rgb.shape == (120, 160, 3) and frame.rgb.dtype == np.uint8
+    assert frame.t == 1.25 and frame.index == 0
+    assert frame.depth is not None and frame.depth.dtype == np.float32
+    assert frame.seg is not None and frame.seg.shape == (120, 160)
+    # the wall's face is 4 m - 0.2 m (camera offset) ahead along the optical axis
+    centre = frame.depth[60, 80]
+    assert centre == pytest.approx(WALL_X - CameraMount.forward().offset_m[0], abs=0.02)
+    plain = Camera(CameraConfig(intrinsics=k)).render(client, POSE)
+    assert plain.depth is None and plain.seg is None
+    assert np.array_equal(plain.rgb, frame.rgb)
+
+
+def test_noise_off_by_default_is_repeatable(client: int) -> None:
+    cam = Camera(CameraConfig(intrinsics=CameraIntrinsics.from_fov(160, 120)))
+    assert not cam.config.noise.enabled
+    state = cam.rng.bit_generator.state
+    a, b = cam.render(client, POSE, 0.0), cam.render(client, POSE, 0.1)
+    assert np.array_equal(a.rgb, b.rgb)
+    assert cam.rng.bit_generator.state == state
+
+
+def test_pixel_noise_and_brightness_jitter(client: int) -> None:
+    k = CameraIntrinsics.from_fov(160, 120)
+    sharp = Camera(CameraConfig(intrinsics=k)).render(client, POSE).rgb.astype(float)
+    noisy = Camera(CameraConfig(intrinsics=k, noise=CameraNoise(pixel_std=6.0, seed=1)))
+    diff = noisy.render(client, POSE).rgb.astype(float) - sharp
+    mid = (sharp > 30) & (sharp < 225)  # away from clipping
+    assert np.std(diff[mid]) == pytest.approx(6.0, rel=0.1)
+    assert abs(np.mean(diff[mid])) < 0.3
+    jitter = Camera(CameraConfig(intrinsics=k, noise=CameraNoise(brightness_jitter=0.2, seed=2)))
+    gains = []
+    for _ in range(12):
+        img = jitter.render(client, POSE).rgb.astype(float)
+        gains.append(np.median(img[mid] / np.maximum(sharp[mid], 1)))
+    assert 0.05 < np.std(gains) < 0.4
+
+
+def test_latency_delays_by_n_frames(client: int) -> None:
+    cam = Camera(CameraConfig(intrinsics=CameraIntrinsics.from_fov(80, 60),
+                              noise=CameraNoise(latency_frames=2)))
+    frames = [cam.render(client, RigidPose.from_planar(0.0, 0.1 * i, 0.0), t=i / 30)
+              for i in range(5)]
+    assert [f.index for f in frames] == [0, 0, 0, 1, 2]
+    assert [f.t for f in frames] == [0.0, 0.0, 0.0, 1 / 30, 2 / 30]
+    buf: LatencyBuffer[int] = LatencyBuffer(0)
+    assert [buf.push(i) for i in range(3)] == [0, 1, 2]
+
+
+def test_motion_blur_smears_a_moving_view(client: int) -> None:
+    k = CameraIntrinsics.from_fov(160, 120, 60.0)
+    blur = Camera(CameraConfig(intrinsics=k, noise=CameraNoise(blur_exposure_s=0.03,
+                                                                blur_samples=6)))
+    sharp = Camera(CameraConfig(intrinsics=k))
+
+    def pose(t: float) -> RigidPose:
+        return RigidPose.from_planar(0.0, 0.0, 3.0 * t)  # turning at 3 rad/s: ~12 px of smear
+
+    first = blur.render(client, pose(0.0), 0.0)
+    assert np.array_equal(first.rgb, sharp.render(client, pose(0.0), 0.0).rgb)  # no history
+    b = blur.render(client, pose(1 / 30), 1 / 30).rgb.astype(float)
+    s = sharp.render(client, pose(1 / 30), 1 / 30).rgb.astype(float)
+    wall = slice(0, 60)  # rows that see the textured wall
+    assert b[wall].std() < 0.8 * s[wall].std()  # averaging over ~12 px of motion lowers contrast
+    assert abs(b[wall].mean() - s[wall].mean()) < 3.0  # but keeps the brightness
+    # standing still, the same exposure gives the sharp image
+    still = blur.render(client, pose(1 / 30), 2 / 30).rgb.astype(float)
+    assert np.abs(still - s).max() <= 1.0
+
+
+def test_same_seed_same_poses_and_images_in_fresh_clients(tmp_path: Path) -> None:
+    def run(seed: int) -> tuple[np.ndarray, list[bytes]]:
+        c = pb.connect(pb.DIRECT)
+        try:
+            pb.setGravity(0.0, 0.0, -9.81, physicsClientId=c)
+            add_flat_ground(c)
+            _checker_wall(c, tmp_path)
+            rover = Rover(c, Pose2D(0.0, 0.0, 0.0),
+                          odometry_noise=OdometryNoise(v_std=0.01, seed=seed))
+            noise = CameraNoise(pixel_std=4.0, brightness_jitter=0.1, blur_exposure_s=0.01,
+                                blur_samples=3, latency_frames=1, seed=seed)
+            cam = Camera(CameraConfig(intrinsics=CameraIntrinsics.from_fov(96, 72), noise=noise))
+            clock = cam.clock(1.0 / rover.dt)
+            poses, images = [], []
+            rover.command(0.6, 0.4)
+            for n in range(120):
+                if clock.due(n):
+                    images.append(rover.render(cam).rgb.tobytes())
+                rover.step()
+                t, o = rover.true_pose(), rover.odometry
+                poses.append((t.x, t.y, t.theta, o.x, o.y, o.theta))
+            return np.array(poses), images
+        finally:
+            pb.disconnect(physicsClientId=c)
+
+    poses_a, images_a = run(11)
+    poses_b, images_b = run(11)
+    poses_c, images_c = run(12)
+    assert len(images_a) == 15
+    assert np.array_equal(poses_a, poses_b)
+    assert images_a == images_b
+    assert images_a != images_c
+    assert not np.array_equal(poses_a[:, 3:], poses_c[:, 3:])  # odometry noise differs
+    assert np.array_equal(poses_a[:, :3], poses_c[:, :3])  # the truth does not
+
+
+def test_egl_fallback_warns_once(client: int, monkeypatch, caplog) -> None:
+    monkeypatch.setattr(camera_mod, "egl_plugin_path", lambda: None)
+    cam = Camera(CameraConfig(intrinsics=CameraIntrinsics.from_fov(64, 48), renderer="egl"))
+    with caplog.at_level(logging.WARNING, logger="robots.camera"):
+        frames = [cam.render(client, POSE) for _ in range(3)]
+        second = pb.connect(pb.DIRECT)
+        try:
+            cam.render(second, POSE)
+        finally:
+            pb.disconnect(physicsClientId=second)
+    warnings = [r for r in caplog.records if r.levelno == logging.WARNING]
+    assert len(warnings) == 1 and "not installed" in warnings[0].getMessage()
+    assert cam.backend(client) == "tiny"
+    tiny = Camera(CameraConfig(intrinsics=CameraIntrinsics.from_fov(64, 48)))
+    assert np.array_equal(frames[0].rgb, tiny.render(client, POSE).rgb)
+
+
+@pytest.mark.skipif(camera_mod.egl_plugin_path() is None, reason="eglRenderer not installed")
+def test_egl_requested_after_scene_built_falls_back(client: int, caplog) -> None:
+    cam = Camera(CameraConfig(intrinsics=CameraIntrinsics.from_fov(64, 48), renderer="egl"))
+    with caplog.at_level(logging.WARNING, logger="robots.camera"):
+        frame = cam.render(client, POSE)
+    assert cam.backend(client) == "tiny"
+    assert any("enable_egl" in r.getMessage() for r in caplog.records)
+    assert frame.rgb.std() > 5  # the scene is still visible (the plugin was not loaded late)

@@ -1,0 +1,128 @@
+"""``loomlab world``: list the bundled worlds, or show one (summary and top-down map).
+
+    loomlab world list
+    loomlab world show NAME [--out PNG] [--view PNG] [--scale S]
+
+``NAME`` is a bundled world name or the path of a world file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+
+from worlds.loader import DEFAULT_WORLD, list_worlds, load_world
+from worlds.schema import World
+
+
+def register(parser: argparse.ArgumentParser) -> None:
+    """Add the ``list`` and ``show`` subcommands to the ``world`` parser."""
+    sub = parser.add_subparsers(dest="world_command", metavar="ACTION", title="actions")
+    sub.required = True
+    sub.add_parser("list", help="list the bundled worlds", description="List the bundled worlds.")
+    show = sub.add_parser(
+        "show",
+        help="print a world's summary; with --out draw its top-down map",
+        description="Print a world's landmarks, plan and regions; --out also draws a map "
+        "like the paper's Fig. 1.",
+    )
+    show.add_argument("name", metavar="NAME", help="bundled world name or world-file path")
+    show.add_argument("--out", metavar="PNG", help="write the top-down map to this PNG file")
+    show.add_argument(
+        "--scale",
+        type=float,
+        default=None,
+        metavar="S",
+        help="build at this scale (default: the file's scale; 1 = bat scale)",
+    )
+    show.add_argument(
+        "--view",
+        metavar="PNG",
+        help="render the 320x240 view from the start pose (mean entry point and heading, "
+        "eye height) with PyBullet's TinyRenderer and write it to this PNG file",
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``loomlab world ACTION``; returns the exit status."""
+    if args.world_command == "list":
+        for name in list_worlds():
+            world = load_world(name)
+            mark = " (default)" if name == DEFAULT_WORLD else ""
+            sys.stdout.write(f"{name}{mark}\n    {world.description}\n")
+        return 0
+    if args.scale is not None and not (math.isfinite(args.scale) and args.scale > 0):
+        raise ValueError(f"--scale must be a positive number, got {args.scale}")
+    world = load_world(args.name, scale=args.scale)
+    sys.stdout.write(summary(world))
+    if args.out:
+        from worlds.mapplot import draw_map  # matplotlib only when drawing
+
+        path = draw_map(world, args.out)
+        sys.stdout.write(f"map written to {path}\n")
+    if args.view:
+        path = write_start_view(world, args.view)
+        sys.stdout.write(f"start view written to {path}\n")
+    return 0
+
+
+def write_start_view(world: World, out: str | Path, width: int = 320, height: int = 240) -> Path:
+    """Render ``world`` from its start pose in a fresh DIRECT client and write a PNG."""
+    import cv2
+    import pybullet as p
+
+    from worlds.scene import build_scene, render_view
+
+    client = p.connect(p.DIRECT)
+    try:
+        build_scene(world, client)
+        x, y, heading = world.start.pose()
+        rgb, _ = render_view(
+            client, (x, y, world.start.eye_height), heading, width=width, height=height
+        )
+    finally:
+        p.disconnect(physicsClientId=client)
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    if not cv2.imwrite(str(out), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)):
+        raise ValueError(f"could not write the view to {out}")
+    return out
+
+
+def summary(world: World) -> str:
+    """A plain-text summary of a world: regions, landmarks, plans."""
+    b, st = world.bounds, world.start
+    side = {1: "left", -1: "right", 0: "-"}
+    lines = [
+        f"{world.name} (scale {world.scale:g}): {world.description}",
+        f"  bounds x [{b.x_min:g}, {b.x_max:g}] m, y [{b.y_min:g}, {b.y_max:g}] m",
+        f"  start: entry {_seg(st.entry)}, mean ({st.mean[0]:g}, {st.mean[1]:g}) m, "
+        f"std {st.position_std:g} m, heading {math.degrees(st.heading):g} ± "
+        f"{math.degrees(st.heading_std):g} deg, eye height {st.eye_height:g} m",
+        f"  goal: {_seg(world.goal.line)}",
+        f"  vehicle speed {world.vehicle.speed:g} m/s, "
+        f"intersubjective distance {world.vehicle.intersubjective_distance:g} m",
+        f"  landmarks ({len(world.landmarks)}):",
+    ]
+    for lm in world.landmarks:
+        lines.append(
+            f"    {lm.id:<6} {lm.kind:<7} at ({lm.position[0]:g}, {lm.position[1]:g}) m, "
+            f"radius {lm.radius:g} m, height {lm.height:g} m, passed on the {side[lm.side]}"
+        )
+    if world.wood_edge is not None:
+        lines.append(
+            f"  wood edge: {len(world.wood_edge.points)} points; scenery: "
+            f"{sum(1 for s in world.scenery if s.kind == 'tree')} trees, "
+            f"{sum(1 for s in world.scenery if s.kind == 'bush')} bushes"
+        )
+    lines.append("  plan: " + " -> ".join(str(p) for p in world.plan))
+    if world.leader_plan:
+        lines.append("  leader plan: " + " -> ".join(str(p) for p in world.leader_plan))
+    return "\n".join(lines) + "\n"
+
+
+def _seg(seg: tuple[tuple[float, float], tuple[float, float]]) -> str:
+    (x0, y0), (x1, y1) = seg
+    return f"({x0:g}, {y0:g}) - ({x1:g}, {y1:g}) m"

@@ -1,0 +1,232 @@
+"""The 2-D geometry of a world: what ground truth and collision checks use. Plain numpy.
+
+:class:`WorldGeometry` holds, at the world's scale,
+- the obstacle *footprints*: one circle per landmark and per scenery item (the base circle of
+  the pole, vine strand, trunk or bush; limbs and foliage above the crown base are not in it);
+- the wood edge polyline and the *woods* polygon (the region ``y > edge(x)`` up to the top of
+  the bounds), an obstacle region of its own;
+- queries: signed clearance of points, nearest obstacle, segment-vs-obstacle checks and 2-D
+  ray casting.
+
+Distances are metres; clearance is positive outside every obstacle and negative inside.
+Importing this module does not import PyBullet.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from worlds.schema import Bounds, World
+
+#: The id reported for the wooded area in ray hits and nearest-obstacle queries.
+WOODS = "woods"
+
+
+@dataclass(frozen=True)
+class Footprint:
+    """The 2-D footprint of one obstacle: a circle."""
+
+    id: str
+    kind: str
+    centre: tuple[float, float]
+    radius: float
+    remembered: bool
+
+
+@dataclass(frozen=True)
+class RayHit:
+    """The first obstacle a 2-D ray meets.
+
+    Attributes:
+        distance: metres from the origin to the hit (``inf`` when nothing is hit).
+        id: the obstacle's id, :data:`WOODS` for the wood edge, ``None`` when nothing is hit.
+        point: ``(x, y)`` of the hit, ``None`` when nothing is hit.
+    """
+
+    distance: float
+    id: str | None
+    point: tuple[float, float] | None
+
+
+class WorldGeometry:
+    """Footprints, wood edge and queries of one :class:`~worlds.schema.World`.
+
+    Args:
+        world: the world (already at the wanted scale).
+        include_scenery: include the generated woods trees and bushes as obstacles.
+    """
+
+    def __init__(self, world: World, *, include_scenery: bool = True):
+        self.world = world
+        self.bounds: Bounds = world.bounds
+        items = list(world.landmarks) + (list(world.scenery) if include_scenery else [])
+        self.footprints: tuple[Footprint, ...] = tuple(
+            Footprint(lm.id, lm.kind, lm.position, lm.radius, lm.remembered) for lm in items
+        )
+        self.ids: tuple[str, ...] = tuple(f.id for f in self.footprints)
+        self._index = {i: k for k, i in enumerate(self.ids)}
+        self.centres = np.array([f.centre for f in self.footprints], float).reshape(-1, 2)
+        self.radii = np.array([f.radius for f in self.footprints], float)
+        if world.wood_edge is not None:
+            self.wood_edge: np.ndarray | None = np.asarray(world.wood_edge.points, float)
+            b = self.bounds
+            top = max(b.y_max, float(self.wood_edge[:, 1].max())) + 1.0
+            self.woods_polygon: np.ndarray | None = np.vstack(
+                [self.wood_edge, [self.wood_edge[-1, 0], top], [self.wood_edge[0, 0], top]]
+            )
+        else:
+            self.wood_edge = None
+            self.woods_polygon = None
+
+    # -- landmarks ------------------------------------------------------------------------
+
+    def position(self, obstacle_id: str) -> np.ndarray:
+        """``(x, y)`` of a landmark's (or scenery item's) axis."""
+        return self.centres[self._lookup(obstacle_id)].copy()
+
+    def radius(self, obstacle_id: str) -> float:
+        return float(self.radii[self._lookup(obstacle_id)])
+
+    def _lookup(self, obstacle_id: str) -> int:
+        try:
+            return self._index[obstacle_id]
+        except KeyError:
+            raise KeyError(f"no obstacle {obstacle_id!r} in world {self.world.name!r}") from None
+
+    @property
+    def landmark_ids(self) -> tuple[str, ...]:
+        """Ids of the remembered landmarks (the world file's), in file order."""
+        return tuple(f.id for f in self.footprints if f.remembered)
+
+    # -- woods ------------------------------------------------------------------------------
+
+    def in_woods(self, points: np.ndarray) -> np.ndarray:
+        """Boolean per point: inside the wooded area (``y`` above the edge, within its x range)."""
+        p = np.atleast_2d(np.asarray(points, float))
+        if self.wood_edge is None:
+            return np.zeros(len(p), bool)
+        e = self.wood_edge
+        inside_x = (p[:, 0] >= e[0, 0]) & (p[:, 0] <= e[-1, 0])
+        return inside_x & (p[:, 1] > np.interp(p[:, 0], e[:, 0], e[:, 1]))
+
+    def distance_to_wood_edge(self, points: np.ndarray) -> np.ndarray:
+        """Unsigned distance from each point to the wood-edge polyline (``inf`` without one)."""
+        p = np.atleast_2d(np.asarray(points, float))
+        if self.wood_edge is None:
+            return np.full(len(p), np.inf)
+        a, b = self.wood_edge[:-1], self.wood_edge[1:]
+        ab = b - a
+        t = np.einsum("nkd,kd->nk", p[:, None, :] - a[None], ab) / np.einsum("kd,kd->k", ab, ab)
+        t = np.clip(t, 0.0, 1.0)
+        nearest = a[None] + t[..., None] * ab[None]
+        return np.linalg.norm(p[:, None, :] - nearest, axis=2).min(axis=1)
+
+    # -- clearance --------------------------------------------------------------------------
+
+    def clearance(self, points: np.ndarray, *, include_woods: bool = True) -> np.ndarray:
+        """Signed distance from each point to the nearest obstacle surface (negative inside)."""
+        return self.nearest(points, include_woods=include_woods)[1]
+
+    def nearest(
+        self, points: np.ndarray, *, include_woods: bool = True
+    ) -> tuple[list[str | None], np.ndarray]:
+        """The nearest obstacle id (``WOODS`` for the woods) and signed clearance per point."""
+        p = np.atleast_2d(np.asarray(points, float))
+        n = len(p)
+        best = np.full(n, np.inf)
+        best_id: list[str | None] = [None] * n
+        if len(self.radii):
+            d = np.linalg.norm(p[:, None, :] - self.centres[None], axis=2) - self.radii[None]
+            k = np.argmin(d, axis=1)
+            best = d[np.arange(n), k]
+            best_id = [self.ids[i] for i in k]
+        if include_woods and self.wood_edge is not None:
+            dw = self.distance_to_wood_edge(p)
+            dw = np.where(self.in_woods(p), -dw, dw)
+            closer = dw < best
+            best = np.where(closer, dw, best)
+            best_id = [WOODS if c else i for c, i in zip(closer, best_id, strict=True)]
+        return best_id, best
+
+    # -- segments and rays ------------------------------------------------------------------
+
+    def segment_hit(
+        self, p0: np.ndarray, p1: np.ndarray, *, margin: float = 0.0, include_woods: bool = True
+    ) -> tuple[float, str] | None:
+        """The first obstacle the segment ``p0 -> p1`` touches, inflated by ``margin``.
+
+        Returns ``(fraction along the segment in [0, 1], id)`` or ``None`` when it is clear.
+        A segment starting inside an (inflated) obstacle hits it at fraction 0.
+        """
+        p0 = np.asarray(p0, float)
+        p1 = np.asarray(p1, float)
+        d = p1 - p0
+        length = float(np.hypot(*d))
+        if length == 0.0:
+            ids, c = self.nearest(p0[None], include_woods=include_woods)
+            return (0.0, ids[0]) if c[0] < margin and ids[0] is not None else None
+        hit = self.cast_ray(p0, d, max_range=length, margin=margin, include_woods=include_woods)
+        if hit.id is None:
+            return None
+        return hit.distance / length, hit.id
+
+    def segment_collides(self, p0: np.ndarray, p1: np.ndarray, *, margin: float = 0.0) -> bool:
+        """True when the segment touches any obstacle or the woods (inflated by ``margin``)."""
+        return self.segment_hit(p0, p1, margin=margin) is not None
+
+    def cast_ray(
+        self,
+        origin: np.ndarray,
+        direction: np.ndarray,
+        *,
+        max_range: float = np.inf,
+        margin: float = 0.0,
+        include_woods: bool = True,
+    ) -> RayHit:
+        """Cast a 2-D ray; the first footprint circle (radius + ``margin``) or wood edge it meets.
+
+        A ray starting inside a circle hits it at distance 0. The wood edge is hit where the ray
+        crosses the polyline (``margin`` is not applied to the edge).
+        """
+        o = np.asarray(origin, float)
+        u = np.asarray(direction, float)
+        norm = float(np.hypot(*u))
+        if norm == 0.0:
+            raise ValueError("cast_ray: direction must be non-zero")
+        u = u / norm
+        best, best_id = float(max_range), None
+        if len(self.radii):
+            rel = self.centres - o
+            proj = rel @ u
+            r = self.radii + margin
+            perp2 = np.einsum("kd,kd->k", rel, rel) - proj**2
+            disc = r**2 - perp2
+            ok = disc >= 0
+            sq = np.sqrt(np.where(ok, disc, 0.0))
+            t_in = proj - sq
+            t_out = proj + sq
+            t = np.where(t_in >= 0, t_in, np.where(t_out >= 0, 0.0, np.inf))
+            t = np.where(ok, t, np.inf)
+            k = int(np.argmin(t))
+            if t[k] <= best:
+                best, best_id = float(t[k]), self.ids[k]
+        if include_woods and self.wood_edge is not None:
+            a, b = self.wood_edge[:-1], self.wood_edge[1:]
+            e = b - a
+            denom = u[0] * e[:, 1] - u[1] * e[:, 0]
+            w = a - o
+            with np.errstate(divide="ignore", invalid="ignore"):
+                t = (w[:, 0] * e[:, 1] - w[:, 1] * e[:, 0]) / denom
+                s = (w[:, 0] * u[1] - w[:, 1] * u[0]) / denom
+            valid = (np.abs(denom) > 1e-12) & (t >= 0) & (s >= 0) & (s <= 1)
+            tw = float(np.min(t[valid])) if np.any(valid) else np.inf
+            if self.in_woods(o[None])[0]:
+                tw = 0.0  # starting inside the woods is a hit at once
+            if tw < best or (tw == 0.0 and best_id is None):
+                best, best_id = tw, WOODS
+        if best_id is None:
+            return RayHit(np.inf, None, None)
+        pt = o + best * u
+        return RayHit(best, best_id, (float(pt[0]), float(pt[1])))

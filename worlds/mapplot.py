@@ -1,0 +1,92 @@
+"""Top-down map of a world in the style of the paper's Fig. 1.
+
+Landmarks that are obstacles in the corridor (pole, vine) are drawn as circles, wood-edge
+features (trees, branches) as triangles, the wood edge as a dotted line with the wooded area
+shaded, scenery as small grey discs; the start region (entry line, mean and one-standard-
+deviation spread) and the goal line are marked, and the default plan is labelled in order
+(``1 u_c[pole]``, ``2 u_d[b,c]``, ...), each ``u_d`` with its chord.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.patches import Circle, Polygon  # noqa: E402
+
+from worlds.geometry import WorldGeometry  # noqa: E402
+from worlds.schema import World  # noqa: E402
+
+_CIRCLE_KINDS = ("pole", "vine")
+
+
+def draw_map(world: World, out: str | Path, *, dpi: int = 130) -> Path:
+    """Draw ``world`` top-down and write it as PNG to ``out`` (parent directories created)."""
+    geo = WorldGeometry(world)
+    b = world.bounds
+    s = world.scale
+    width_m, height_m = b.x_max - b.x_min, b.y_max - b.y_min
+    fig_w = 9.0
+    fig, ax = plt.subplots(figsize=(fig_w, max(3.0, fig_w * height_m / width_m * 0.95)))
+    ax.set_xlim(b.x_min, b.x_max)
+    ax.set_ylim(b.y_min, b.y_max)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m), direction of travel")
+    ax.set_ylabel("y (m), toward the woods")
+    ax.set_title(f"{world.name} (scale {world.scale:g})")
+
+    if geo.woods_polygon is not None and geo.wood_edge is not None:
+        ax.add_patch(Polygon(geo.woods_polygon, closed=True, color="#d8ead0", zorder=0))
+        ax.plot(*geo.wood_edge.T, ":", color="#2f6b2f", lw=2.0, label="wood edge", zorder=2)
+    for lm in world.scenery:
+        ax.add_patch(Circle(lm.position, lm.radius, color="#9a9a9a", alpha=0.6, lw=0, zorder=1))
+
+    for lm in world.landmarks:
+        x, y = lm.position
+        if lm.kind in _CIRCLE_KINDS:
+            ax.add_patch(Circle(lm.position, lm.radius, color="k", zorder=4))
+            ax.plot(x, y, "o", ms=11, mfc="none", mec="k", mew=1.5, zorder=4)
+        else:
+            ax.plot(x, y, "^", ms=10, color="#7a4a1a", zorder=4)
+        ax.annotate(lm.id, (x, y), xytext=(6, 6), textcoords="offset points", fontsize=10,
+                    fontweight="bold", zorder=5)  # fmt: skip
+
+    st = world.start
+    (ex0, ey0), (ex1, ey1) = st.entry
+    ax.plot([ex0, ex1], [ey0, ey1], "-", color="tab:blue", lw=3, alpha=0.7, label="entry line")
+    d = st.direction
+    lo = (st.mean[0] - st.position_std * d[0], st.mean[1] - st.position_std * d[1])
+    hi = (st.mean[0] + st.position_std * d[0], st.mean[1] + st.position_std * d[1])
+    ax.plot([lo[0], hi[0]], [lo[1], hi[1]], "-", color="tab:blue", lw=7, alpha=0.35,
+            label="entry mean ± 1 std")  # fmt: skip
+    ax.plot(*st.mean, "o", color="tab:blue", zorder=5)
+    ax.annotate("", xy=(st.mean[0] + 1.5 * s, st.mean[1]), xytext=st.mean,
+                arrowprops={"arrowstyle": "->", "color": "tab:blue", "lw": 1.5})  # fmt: skip
+    (gx0, gy0), (gx1, gy1) = world.goal.line
+    ax.plot([gx0, gx1], [gy0, gy1], "--", color="tab:red", lw=1.5, label="goal line")
+
+    for n, prim in enumerate(world.plan, 1):
+        pts = [world.landmark(i).position for i in prim.landmarks if i != "leader"]
+        if not pts:
+            continue
+        if len(pts) == 2:
+            ax.plot([pts[0][0], pts[1][0]], [pts[0][1], pts[1][1]], "-", color="tab:purple",
+                    lw=1.0, alpha=0.7, zorder=3)  # fmt: skip
+        cx = sum(p[0] for p in pts) / len(pts)
+        cy = sum(p[1] for p in pts) / len(pts)
+        offset = -0.9 * s if prim.side >= 0 else 0.9 * s  # on the travel side of the feature(s)
+        ax.text(cx, cy + offset, f"{n} {prim}", color="tab:purple", fontsize=8.5,
+                ha="center", va="center", zorder=6,
+                bbox={"boxstyle": "round,pad=0.2", "fc": "white", "ec": "tab:purple",
+                      "alpha": 0.85})  # fmt: skip
+    ax.legend(loc="lower right", fontsize=8, framealpha=0.9)
+    ax.grid(True, alpha=0.25)
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    fig.savefig(out, dpi=dpi)
+    plt.close(fig)
+    return out

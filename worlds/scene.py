@@ -1,0 +1,435 @@
+"""The PyBullet scene of a world: ground, landmarks and woods scenery as static bodies.
+
+:func:`build_scene` adds a :class:`~worlds.schema.World` to a connected PyBullet client (DIRECT
+mode; every call passes ``physicsClientId``) and returns a :class:`Scene` holding the body id
+of each landmark; :meth:`Scene.remove` takes them out again.
+
+Shapes:
+- *collision*: the ground is a plane at ``z = 0``; every pole, vine, trunk, branch and bush is a
+  vertical cylinder of the landmark's ``radius`` and ``height`` on its 2-D footprint, so ray casts
+  and contact agree with :mod:`worlds.geometry` exactly;
+- *visual*: procedural meshes (:mod:`worlds.meshes`) with seeded textures
+  (:mod:`worlds.textures`): a capped pole, a hanging, slightly curved vine strand on an
+  overhanging limb, tree trunks with limbs and a foliage crown (a separate link with its own
+  texture), bare branches, bushes, and a textured ground grid.
+
+Generated OBJ and PNG files are cached on disk by a hash of their parameters
+(:func:`default_cache_dir`), so only the first build of a world generates them.
+
+PyBullet cannot unload textures or visual shapes. A :class:`SceneAssets` remembers the ids it
+has created on one client and hands them out again, so rebuilding a world many times on one
+client (pass the same ``assets`` to every :func:`build_scene`) adds no memory after the first
+build. Without ``assets`` each build makes its own and its textures stay in the client until
+the client disconnects.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import math
+import os
+import tempfile
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import MappingProxyType, TracebackType
+
+import numpy as np
+import pybullet as p
+
+from worlds import meshes
+from worlds.schema import Landmark, World
+from worlds.textures import make_texture, write_png
+
+log = logging.getLogger(__name__)
+
+#: Bump when generated assets change, so stale cache files are not reused.
+ASSET_VERSION = 2
+#: Side in texels of generated textures.
+TEXTURE_SIZE = 256
+#: Scenery shares this many bark / foliage textures (fewer textures to load).
+SCENERY_TEXTURE_VARIANTS = 4
+
+
+def default_cache_dir() -> Path:
+    """Where generated meshes and textures are cached.
+
+    ``$LOOMLAB_CACHE_DIR`` if set, else ``$XDG_CACHE_HOME/loomlab/worlds`` (``~/.cache/...``),
+    else a per-user directory under the system temp dir when the home cache is not writable.
+    """
+    env = os.environ.get("LOOMLAB_CACHE_DIR")
+    candidates = [Path(env)] if env else []
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    candidates.append((Path(xdg) if xdg else Path.home() / ".cache") / "loomlab" / "worlds")
+    uid = os.getuid() if hasattr(os, "getuid") else 0
+    candidates.append(Path(tempfile.gettempdir()) / f"loomlab-worlds-{uid}")
+    for c in candidates:
+        try:
+            c.mkdir(parents=True, exist_ok=True)
+            if os.access(c, os.W_OK):
+                return c
+        except OSError:
+            continue
+    raise OSError(f"no writable cache directory among {[str(c) for c in candidates]}")
+
+
+def _key(params: Mapping[str, object]) -> str:
+    blob = json.dumps({"v": ASSET_VERSION, **params}, sort_keys=True, default=repr)
+    return hashlib.sha256(blob.encode()).hexdigest()[:24]
+
+
+class SceneAssets:
+    """Textures, visual shapes and collision shapes created on one PyBullet client, by key.
+
+    Reuse one instance for every build on the same client: PyBullet frees textures, visual and
+    collision shapes only when the client disconnects (or resets), so a new instance per build
+    adds their memory again (about 9 MB per build of the default world). Not thread-safe.
+    """
+
+    def __init__(self, client_id: int, cache_dir: str | Path | None = None):
+        if not p.isConnected(physicsClientId=client_id):
+            raise ValueError(f"PyBullet client {client_id} is not connected")
+        self.client_id = client_id
+        self.cache_dir = Path(cache_dir) if cache_dir is not None else default_cache_dir()
+        self.cache_dir.mkdir(parents=True, exist_ok=True)
+        self._textures: dict[str, int] = {}
+        self._visuals: dict[str, int] = {}
+        self._collisions: dict[str, int] = {}
+        self.generated_files = 0  # files written by this instance (cache misses)
+
+    def _file(self, key: str, suffix: str, write: Callable[[Path], object]) -> Path:
+        path = self.cache_dir / f"{key}{suffix}"
+        if not path.is_file():
+            tmp = path.with_name(f".{path.stem}.{os.getpid()}.{id(self)}.tmp{suffix}")
+            write(tmp)
+            tmp.replace(path)  # atomic: concurrent builders never see half a file
+            self.generated_files += 1
+        return path
+
+    def texture(
+        self, kind: str, seed: int, colour: tuple[float, float, float] | None = None
+    ) -> int:
+        """The texture id of a generated texture (loaded once per client)."""
+        params = {"tex": kind, "seed": seed, "size": TEXTURE_SIZE, "colour": colour}
+        key = _key(params)
+        if key not in self._textures:
+            path = self._file(
+                key,
+                ".png",
+                lambda f: write_png(make_texture(kind, seed, TEXTURE_SIZE, colour), f),
+            )
+            self._textures[key] = p.loadTexture(str(path), physicsClientId=self.client_id)
+        return self._textures[key]
+
+    def visual(self, params: Mapping[str, object], build: Callable[[], meshes.Mesh]) -> int:
+        """The visual shape id of a generated mesh, built by ``build`` on a cache miss."""
+        key = _key(params)
+        if key not in self._visuals:
+            path = self._file(key, ".obj", lambda f: build().write_obj(f))
+            vid = p.createVisualShape(
+                p.GEOM_MESH,
+                fileName=str(path),
+                rgbaColor=[1, 1, 1, 1],
+                physicsClientId=self.client_id,
+            )
+            if vid < 0:
+                raise RuntimeError(f"PyBullet could not load mesh {path}")
+            self._visuals[key] = vid
+        return self._visuals[key]
+
+    def cylinder(self, radius: float, height: float, bottom: float = 0.0) -> int:
+        """A collision cylinder standing on ``z = bottom`` (shared between bodies)."""
+        key = f"{radius:.6f}/{height:.6f}/{bottom:.6f}"
+        if key not in self._collisions:
+            self._collisions[key] = p.createCollisionShape(
+                p.GEOM_CYLINDER,
+                radius=radius,
+                height=height - bottom,
+                collisionFramePosition=[0, 0, bottom + (height - bottom) / 2],
+                physicsClientId=self.client_id,
+            )
+        return self._collisions[key]
+
+    def plane(self) -> int:
+        if "plane" not in self._collisions:
+            self._collisions["plane"] = p.createCollisionShape(
+                p.GEOM_PLANE, physicsClientId=self.client_id
+            )
+        return self._collisions["plane"]
+
+
+@dataclass
+class Scene:
+    """A world's bodies in one PyBullet client.
+
+    Attributes:
+        client_id: the PyBullet client.
+        world: the world it was built from.
+        ground_id: body id of the ground.
+        bodies: obstacle id (landmark or scenery) -> body id.
+    """
+
+    client_id: int
+    world: World
+    ground_id: int
+    bodies: Mapping[str, int]
+    assets: SceneAssets = field(repr=False)
+    removed: bool = False
+
+    @property
+    def landmark_bodies(self) -> Mapping[str, int]:
+        """Body id of each remembered landmark, by landmark id."""
+        return MappingProxyType({lm.id: self.bodies[lm.id] for lm in self.world.landmarks})
+
+    def body_ids(self) -> tuple[int, ...]:
+        """Every body this scene added (ground first)."""
+        return (self.ground_id, *self.bodies.values())
+
+    def obstacle_of_body(self, body_id: int) -> str | None:
+        """The obstacle id a body id belongs to (``None`` for the ground or foreign bodies)."""
+        for oid, bid in self.bodies.items():
+            if bid == body_id:
+                return oid
+        return None
+
+    def remove(self) -> None:
+        """Remove every body of the scene from the client (idempotent)."""
+        if self.removed:
+            return
+        if p.isConnected(physicsClientId=self.client_id):
+            for bid in self.body_ids():
+                p.removeBody(bid, physicsClientId=self.client_id)
+        self.removed = True
+
+    def __enter__(self) -> Scene:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.remove()
+
+
+def _mesh_params(lm: Landmark) -> dict[str, object]:
+    v = lm.visual
+    return {
+        "kind": lm.kind, "r": round(lm.radius, 6), "h": round(lm.height, 6), "seed": v.seed,
+        "tile": round(v.tile, 6), "branches": v.branches, "foliage": v.foliage,
+        "crown": v.crown_base, "twigs": v.twigs, "sway": round(v.sway, 6),
+        "limb": round(v.limb, 6), "remembered": lm.remembered,
+    }  # fmt: skip
+
+
+def _landmark_meshes(lm: Landmark) -> tuple[meshes.Mesh, meshes.Mesh | None]:
+    v = lm.visual
+    rng = np.random.default_rng(v.seed)
+    if lm.kind == "pole":
+        return meshes.pole_mesh(lm.radius, lm.height, tile_m=v.tile), None
+    if lm.kind == "vine":
+        return (
+            meshes.vine_mesh(
+                lm.radius, lm.height, rng, sway=v.sway, limb_length=v.limb, tile_m=v.tile
+            ),
+            None,
+        )
+    if lm.kind == "tree":
+        return meshes.tree_meshes(
+            lm.radius,
+            lm.height,
+            rng,
+            branches=v.branches,
+            foliage=v.foliage,
+            crown_base=v.crown_base,
+            tile_m=v.tile,
+            foliage_subdivisions=2 if lm.remembered else 1,  # scenery: fewer triangles
+        )
+    if lm.kind == "branch":
+        return meshes.branch_mesh(lm.radius, lm.height, rng, twigs=v.twigs, tile_m=v.tile), None
+    if lm.kind == "bush":
+        return meshes.bush_mesh(lm.radius, lm.height, rng, tile_m=v.tile), None
+    raise ValueError(f"landmark {lm.id!r}: no mesh for kind {lm.kind!r}")
+
+
+def _add_obstacle(lm: Landmark, assets: SceneAssets, world: World) -> int:
+    cid = assets.client_id
+    v = lm.visual
+    if lm.remembered:
+        bark_seed, foliage_seed = v.seed, v.seed + 1
+    else:  # scenery shares a few texture variants
+        base = (world.wood_edge.seed if world.wood_edge else 0) * 16
+        variant = v.seed % SCENERY_TEXTURE_VARIANTS
+        bark_seed, foliage_seed = base + variant, base + SCENERY_TEXTURE_VARIANTS + variant
+    generated: dict[str, meshes.Mesh | None] = {}
+
+    def part(name: str) -> Callable[[], meshes.Mesh]:
+        def build() -> meshes.Mesh:  # called only on a cache miss; generates both parts once
+            if not generated:
+                generated["solid"], generated["foliage"] = _landmark_meshes(lm)
+            mesh = generated[name]
+            if mesh is None:
+                raise ValueError(f"landmark {lm.id!r} ({lm.kind}) has no {name} mesh")
+            return mesh
+
+        return build
+
+    params = _mesh_params(lm)
+    solid_vis = assets.visual({**params, "part": "solid"}, part("solid"))
+    collision = assets.cylinder(lm.radius, lm.height)
+    has_foliage = lm.kind == "tree" and v.foliage > 0
+    kwargs: dict[str, object] = {}
+    if has_foliage:
+        foliage_vis = assets.visual({**params, "part": "foliage"}, part("foliage"))
+        kwargs = dict(
+            linkMasses=[0.0],
+            linkCollisionShapeIndices=[-1],
+            linkVisualShapeIndices=[foliage_vis],
+            linkPositions=[[0, 0, 0]],
+            linkOrientations=[[0, 0, 0, 1]],
+            linkInertialFramePositions=[[0, 0, 0]],
+            linkInertialFrameOrientations=[[0, 0, 0, 1]],
+            linkParentIndices=[0],
+            linkJointTypes=[p.JOINT_FIXED],
+            linkJointAxis=[[0, 0, 1]],
+        )
+    body = p.createMultiBody(
+        baseMass=0.0,
+        baseCollisionShapeIndex=collision,
+        baseVisualShapeIndex=solid_vis,
+        basePosition=[lm.position[0], lm.position[1], 0.0],
+        physicsClientId=cid,
+        **kwargs,
+    )
+    solid_kind = v.texture
+    p.changeVisualShape(
+        body, -1, textureUniqueId=assets.texture(solid_kind, bark_seed, v.colour),
+        physicsClientId=cid,
+    )  # fmt: skip
+    if has_foliage:
+        p.changeVisualShape(
+            body, 0, textureUniqueId=assets.texture("foliage", foliage_seed, v.foliage_colour),
+            physicsClientId=cid,
+        )  # fmt: skip
+    return body
+
+
+def _add_ground(world: World, assets: SceneAssets) -> int:
+    b, s = world.bounds, world.scale
+    margin = 30.0 * s
+    xr = (b.x_min - margin, b.x_max + margin)
+    yr = (b.y_min - margin, b.y_max + margin)
+    g = world.ground
+    vis = assets.visual(
+        {"ground": [round(x, 6) for x in (*xr, *yr)], "cell": 1.5 * s, "tile": g.tile},
+        lambda: meshes.ground_grid(xr, yr, cell_m=1.5 * s, tile_m=g.tile),
+    )
+    body = p.createMultiBody(
+        baseMass=0.0,
+        baseCollisionShapeIndex=assets.plane(),
+        baseVisualShapeIndex=vis,
+        physicsClientId=assets.client_id,
+    )
+    p.changeVisualShape(
+        body, -1, textureUniqueId=assets.texture(g.texture, g.seed, g.colour),
+        physicsClientId=assets.client_id,
+    )  # fmt: skip
+    return body
+
+
+def build_scene(
+    world: World,
+    client_id: int,
+    *,
+    assets: SceneAssets | None = None,
+    scenery: bool = True,
+) -> Scene:
+    """Add ``world`` to the PyBullet client ``client_id`` and return its :class:`Scene`.
+
+    Args:
+        world: the world, at the scale to build.
+        client_id: a connected PyBullet client (DIRECT mode is enough).
+        assets: shapes and textures to reuse (see :class:`SceneAssets`); ``None`` makes new ones
+            owned by the scene.
+        scenery: also add the generated woods trees and bushes.
+
+    Raises:
+        ValueError: the client is not connected, or ``assets`` belong to another client.
+    """
+    if not p.isConnected(physicsClientId=client_id):
+        raise ValueError(f"PyBullet client {client_id} is not connected")
+    if assets is None:
+        assets = SceneAssets(client_id)
+    elif assets.client_id != client_id:
+        raise ValueError(f"assets belong to PyBullet client {assets.client_id}, not {client_id}")
+    added: list[int] = []
+    try:
+        ground = _add_ground(world, assets)
+        added.append(ground)
+        bodies: dict[str, int] = {}
+        items = list(world.landmarks) + (list(world.scenery) if scenery else [])
+        for lm in items:
+            bodies[lm.id] = _add_obstacle(lm, assets, world)
+            added.append(bodies[lm.id])
+    except BaseException:
+        for bid in added:
+            p.removeBody(bid, physicsClientId=client_id)
+        raise
+    log.debug("built world %s: %d bodies on client %d", world.name, len(added), client_id)
+    return Scene(client_id, world, ground, MappingProxyType(bodies), assets)
+
+
+def camera_matrices(
+    eye: tuple[float, float, float],
+    heading: float,
+    *,
+    width: int = 320,
+    height: int = 240,
+    fov_deg: float = 45.0,
+    pitch: float = 0.0,
+    near: float = 0.05,
+    far: float = 100.0,
+) -> tuple[list[float], list[float]]:
+    """View and projection matrices of a pinhole camera at ``eye`` looking along ``heading``.
+
+    ``heading`` (rad) is measured from +x counter-clockwise, ``pitch`` (rad) up from level;
+    ``fov_deg`` is the vertical field of view (PyBullet's convention).
+    """
+    d = (math.cos(heading) * math.cos(pitch), math.sin(heading) * math.cos(pitch), math.sin(pitch))
+    target = [eye[0] + d[0], eye[1] + d[1], eye[2] + d[2]]
+    view = p.computeViewMatrix(list(eye), target, [0, 0, 1])
+    proj = p.computeProjectionMatrixFOV(fov_deg, width / height, near, far)
+    return view, proj
+
+
+def render_view(
+    client_id: int,
+    eye: tuple[float, float, float],
+    heading: float,
+    *,
+    width: int = 320,
+    height: int = 240,
+    fov_deg: float = 45.0,
+    pitch: float = 0.0,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Render with TinyRenderer: ``(rgb (H, W, 3) uint8, segmentation (H, W) int body ids)``.
+
+    A test and documentation helper (the rover's camera lives in ``robots``); near and far
+    planes are 0.05 m and 100 m.
+    """
+    view, proj = camera_matrices(
+        eye, heading, width=width, height=height, fov_deg=fov_deg, pitch=pitch
+    )
+    _, _, rgba, _, seg = p.getCameraImage(
+        width,
+        height,
+        view,
+        proj,
+        renderer=p.ER_TINY_RENDERER,
+        physicsClientId=client_id,
+    )
+    rgb = np.asarray(rgba, np.uint8).reshape(height, width, 4)[:, :, :3].copy()
+    return rgb, np.asarray(seg, np.int64).reshape(height, width)

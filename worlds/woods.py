@@ -1,0 +1,112 @@
+"""Scenery of the wooded area: trees and undergrowth placed along the wood edge from a seed.
+
+The world file gives only the edge polyline and densities; :func:`generate_scenery` turns them
+into concrete obstacles, deterministically from ``wood_edge.seed``, so the 2-D geometry and the
+PyBullet scene (which both read ``World.scenery``) always agree.
+
+Placement (all in world-file metres):
+- scenery trees: ``round(tree_density * edge length)`` of them, stratified along the edge's arc
+  length, each set back behind the edge (on +y) by a depth drawn uniformly in
+  ``[0.3, depth]`` m; trunk radius and height uniform in ``tree_radius`` and ``tree_height``;
+- bushes (undergrowth): ``round(foliage_density * edge length)``, at 0.2-1.2 m behind the
+  edge, radius 0.35-0.8 m, height 0.6-1.4 m.
+An item is redrawn (up to 20 times, then dropped) if its footprint would come within 0.3 m of
+another obstacle, within 1.5 m of a landmark (bushes: so they never hide a landmark's trunk),
+or leave the world's bounds.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from worlds.schema import Bounds, Landmark, Visual, WoodEdge
+
+_CLEARANCE_M = 0.3
+_LANDMARK_CLEARANCE_M = 1.5
+_TRIES = 20
+
+
+def _edge_frame(points: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Points on the polyline at arc lengths ``s`` and the unit normals toward the woods."""
+    seg = np.diff(points, axis=0)
+    seg_len = np.linalg.norm(seg, axis=1)
+    cum = np.concatenate([[0.0], np.cumsum(seg_len)])
+    idx = np.clip(np.searchsorted(cum, s, side="right") - 1, 0, len(seg) - 1)
+    t = (s - cum[idx]) / seg_len[idx]
+    pos = points[idx] + t[:, None] * seg[idx]
+    tangent = seg[idx] / seg_len[idx, None]
+    normal = np.stack([-tangent[:, 1], tangent[:, 0]], axis=1)  # left of +x travel: toward +y
+    return pos, normal
+
+
+def generate_scenery(
+    wood_edge: WoodEdge | None, landmarks: tuple[Landmark, ...], bounds: Bounds
+) -> tuple[Landmark, ...]:
+    """Scenery trees and bushes along ``wood_edge`` (empty for ``None``), seeded by its seed.
+
+    Returns landmarks with ``remembered=False``, ids ``woods-tree-NN`` and ``woods-bush-NN``.
+    """
+    if wood_edge is None:
+        return ()
+    rng = np.random.default_rng(wood_edge.seed)
+    pts = np.asarray(wood_edge.points, float)
+    length = float(np.sum(np.linalg.norm(np.diff(pts, axis=0), axis=1)))
+    placed: list[Landmark] = []
+    lm_centres = np.array([lm.position for lm in landmarks]).reshape(-1, 2)
+    lm_radii = np.array([lm.radius for lm in landmarks])
+
+    def free(centre: np.ndarray, radius: float) -> bool:
+        if not bounds.contains((float(centre[0]), float(centre[1])), margin=-radius):
+            return False
+        if len(lm_radii):
+            gap = np.linalg.norm(lm_centres - centre, axis=1) - lm_radii - radius
+            if np.any(gap < _LANDMARK_CLEARANCE_M):
+                return False
+        for other in placed:
+            if np.hypot(*(centre - other.position)) - other.radius - radius < _CLEARANCE_M:
+                return False
+        return True
+
+    def place(kind: str, count: int, depth_range: tuple[float, float], draw_size) -> None:
+        for k in range(count):
+            for _ in range(_TRIES):
+                s = (k + rng.random()) / count * length
+                pos, normal = _edge_frame(pts, np.array([s]))
+                depth = rng.uniform(*depth_range)
+                radius, height = draw_size()
+                centre = pos[0] + (depth + radius) * normal[0]
+                if free(centre, radius):
+                    n = sum(1 for p in placed if p.kind == kind)
+                    placed.append(
+                        Landmark(
+                            id=f"woods-{kind}-{n:02d}",
+                            kind=kind,
+                            position=(float(centre[0]), float(centre[1])),
+                            radius=float(radius),
+                            height=float(height),
+                            side=0,
+                            visual=Visual(
+                                seed=int(rng.integers(1 << 31)),
+                                texture="bark" if kind == "tree" else "foliage",
+                                tile=0.6,
+                                branches=int(rng.integers(4, 8)),
+                                foliage=int(rng.integers(6, 11)),
+                                crown_base=float(rng.uniform(0.35, 0.5)),
+                            ),
+                            remembered=False,
+                        )
+                    )
+                    break
+
+    n_trees = round(wood_edge.tree_density * length)
+    n_bushes = round(wood_edge.foliage_density * length)
+    r_lo, r_hi = wood_edge.tree_radius
+    h_lo, h_hi = wood_edge.tree_height
+    place(
+        "tree",
+        n_trees,
+        (0.3, max(wood_edge.depth, 0.31)),
+        lambda: (rng.uniform(r_lo, r_hi), rng.uniform(h_lo, h_hi)),
+    )
+    place("bush", n_bushes, (0.2, 1.2), lambda: (rng.uniform(0.35, 0.8), rng.uniform(0.6, 1.4)))
+    return tuple(placed)

@@ -22,7 +22,7 @@ Rules, checked in this order every tick:
    A circled feature stays abeam (``τ ≈ 0``), so that comparison would never end ``u_c``: the
    supervisor (an assumption of loomlab, not the paper's) leaves ``u_c[O]`` once ``O`` is
    abeam or behind (``|η_O| >= 90° - exit_angle_deg``) and the circle has turned the vehicle
-   onto the next primitive: the direction ``ψ`` of the next chord (``u_d``, both features
+   onto the next primitive: the direction ``ψ`` of the next chord (``u_d``, its second feature
    ahead) or the bearing of the next feature (``u_c``) is no more than ``exit_angle_deg``
    beyond the heading in the direction the circle still turns (``side·ψ <= exit_angle``), so
    circling on would only turn away from it.
@@ -266,8 +266,8 @@ class Supervisor:
         law = self._laws[plan][index]
         if isinstance(law, DistanceMaintenance):
             chord = law.chord(percept)
-            ahead = all((lm := percept.landmark(i)) is not None and lm.time_to_transit > 0
-                        for i in law.landmarks)
+            far_end = percept.landmark(law.landmarks[-1])
+            ahead = far_end is not None and far_end.time_to_transit > 0
             if chord is None or not ahead or current.side * chord[0] > limit:
                 return None
             return (f"{current.landmarks[0]} passed and chord {','.join(law.landmarks)} "

@@ -1,0 +1,482 @@
+"""The closed loop: world, rovers, cameras, perception, supervisor, wheels.
+
+A :class:`Trial` builds a world in its own PyBullet DIRECT client, spawns the rover (and, with
+``leader=True``, a marked leader rover ahead of it), and runs at fixed rates: physics at
+``physics_hz`` (240 Hz), camera, perception and control at ``camera_hz`` (30 Hz). Perception is
+``"truth"`` (exact percepts from the 2-D geometry) or ``"vision"`` (the follower's camera frames
+through :class:`vision.estimator.LoomEstimator`), behind the same
+:class:`~controllers.percept.Percept` interface; the supervisor never sees a pose.
+
+With vision, a remembered landmark that is outside the camera's field of view is predicted from
+its remembered position and the odometry pose (dead reckoning, ``support = 0``); one inside the
+field of view is measured from the images or reported invalid.
+
+A trial ends at the goal line, on a collision (a contact between a rover and any obstacle
+body), on leaving the bounds, or at the timeout. :meth:`Trial.run` returns a
+:class:`TrialResult` (trajectories, percepts, switches, metrics) and feeds every sink the
+trial stream of :mod:`trials.stream`.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field, replace
+from importlib import metadata
+from typing import Any
+
+import numpy as np
+import pybullet as pb
+
+from controllers.percept import LandmarkPercept, Percept
+from controllers.supervisor import Supervisor, SupervisorConfig
+from robots.camera import Camera, CameraConfig, CameraIntrinsics, CameraMount
+from robots.odometry import Odometry, Pose2D
+from robots.rover import Rover, step_rovers
+from robots.urdf import RoverSpec
+from trials.perception import TruthPerception, VehicleState
+from trials.stream import (
+    CameraInfo,
+    FrameSample,
+    GuardedSink,
+    SwitchEvent,
+    TrialMeta,
+    TrialSink,
+    TrialSummary,
+    VehicleSample,
+)
+from vision.geometry import truth_landmark_percept
+from worlds.geometry import WorldGeometry
+from worlds.loader import load_world
+from worlds.scene import build_scene
+from worlds.schema import World
+
+log = logging.getLogger(__name__)
+
+PERCEPTIONS = ("truth", "vision")
+FOLLOWER, LEADER = "follower", "leader"
+
+
+@dataclass(frozen=True)
+class TrialConfig:
+    """Settings of one trial (lengths in m at the world's ``scale``).
+
+    Attributes:
+        world: bundled world name or path of a world file.
+        scale: world scale (1 = the field's metres).
+        seed: one seed for everything random (entry pose, noise).
+        perception: ``"truth"`` or ``"vision"`` for the follower (a leader always uses truth).
+        leader: add a marked leader rover ahead of the follower.
+        timeout_s: simulated seconds before the trial ends as a timeout.
+        speed: forward speed of the rovers (m/s).
+        physics_hz, camera_hz: fixed rates; control runs at the camera rate.
+        width, height, hfov_deg: the forward camera.
+        entry_noise: draw the start pose from the world's Gaussian entry model (else its mean).
+        leader_ahead: start distance of the leader ahead of the follower (m).
+        render_frames: render camera frames in truth mode too (for video or recording sinks).
+        overlay: draw the vision debug overlay into each frame sample.
+        supervisor: strategy parameters (``None``: :func:`default_supervisor_config`).
+    """
+
+    world: str = "bamberger-corridor"
+    scale: float = 1.0
+    seed: int = 0
+    perception: str = "vision"
+    leader: bool = False
+    timeout_s: float = 40.0
+    speed: float = 1.0
+    physics_hz: float = 240.0
+    camera_hz: float = 30.0
+    width: int = 320
+    height: int = 240
+    hfov_deg: float = 90.0
+    entry_noise: bool = True
+    leader_ahead: float = 2.5
+    render_frames: bool = False
+    overlay: bool = False
+    supervisor: SupervisorConfig | None = None
+
+    def __post_init__(self) -> None:
+        if self.perception not in PERCEPTIONS:
+            raise ValueError(f"perception must be one of {PERCEPTIONS}, got {self.perception!r}")
+        for name in ("scale", "timeout_s", "speed", "physics_hz", "camera_hz", "hfov_deg",
+                     "leader_ahead"):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a number > 0, got {value!r}")
+        if self.camera_hz > self.physics_hz:
+            raise ValueError(f"camera_hz ({self.camera_hz}) must not exceed physics_hz "
+                             f"({self.physics_hz})")
+        for name in ("width", "height"):
+            value = getattr(self, name)
+            if not (isinstance(value, int) and 16 <= value <= 4096):
+                raise ValueError(f"{name} must be an integer in [16, 4096], got {value!r}")
+
+
+def default_supervisor_config(world: World) -> SupervisorConfig:
+    """Strategy parameters for a world: lengths scale with the world (values for scale 1)."""
+    s = world.scale
+    return SupervisorConfig(
+        following_gain=1.0 / s,
+        circling_radius=1.5 * s,
+        distance_offset=2.5 * s,
+        intersubjective_distance=world.vehicle.intersubjective_distance,
+        safety_radius=0.45 * s,
+        horizon_s=1.5,
+    )
+
+
+@dataclass
+class VehicleLog:
+    """Per-tick samples of one vehicle (arrays after :meth:`arrays`)."""
+
+    t: list[float] = field(default_factory=list)
+    pose: list[tuple[float, float, float]] = field(default_factory=list)
+    odom: list[tuple[float, float, float]] = field(default_factory=list)
+    command: list[tuple[float, float]] = field(default_factory=list)
+    mode: list[str] = field(default_factory=list)
+    clearance: list[float] = field(default_factory=list)
+
+
+@dataclass(frozen=True)
+class TrialResult:
+    """What a trial produced.
+
+    Attributes:
+        config: the settings.
+        outcome: ``"goal"``, ``"collision"``, ``"out_of_bounds"`` or ``"timeout"``.
+        t_end: simulated time at the end (s).
+        logs: per-vehicle logs (``"follower"``, ``"leader"``).
+        percepts: the follower's percepts, one per control tick.
+        truth_percepts: exact percepts at the same ticks (for error statistics).
+        switches: every switch of every vehicle.
+        metrics: JSON-ready numbers (see :func:`trial_metrics`).
+        collided_with: obstacle id of a collision, else ``None``.
+        wall_s: wall-clock seconds of the loop; ``timing``: seconds per stage.
+    """
+
+    config: TrialConfig
+    world: World
+    outcome: str
+    t_end: float
+    logs: dict[str, VehicleLog]
+    percepts: list[Percept]
+    truth_percepts: list[Percept]
+    switches: list[SwitchEvent]
+    metrics: dict[str, Any]
+    collided_with: str | None
+    wall_s: float
+    timing: dict[str, float]
+
+    def path(self, vehicle: str = FOLLOWER) -> np.ndarray:
+        """(T, 2) true positions of a vehicle."""
+        return np.asarray(self.logs[vehicle].pose, float)[:, :2]
+
+
+def _versions() -> dict[str, str]:
+    out = {}
+    for dist in ("loomlab", "pybullet", "numpy", "opencv-contrib-python-headless"):
+        try:
+            out[dist] = metadata.version(dist)
+        except metadata.PackageNotFoundError:
+            out[dist] = "unknown"
+    return out
+
+
+class _Vehicle:
+    """One rover with its supervisor and perception."""
+
+    def __init__(self, name: str, rover: Rover, supervisor: Supervisor,
+                 perceive: Callable[[float, Odometry, Any], Percept], camera: Camera | None):
+        self.name = name
+        self.rover = rover
+        self.supervisor = supervisor
+        self.perceive = perceive
+        self.camera = camera
+        self.log = VehicleLog()
+        self.n_switches = 0
+        self.u = 0.0
+
+
+class Trial:
+    """One closed-loop trial (see the module docstring).
+
+    Args:
+        config: settings.
+        sinks: observers of the trial stream (each wrapped in a :class:`GuardedSink`).
+        progress: called as ``progress(t, timeout_s)`` once per control tick.
+    """
+
+    def __init__(self, config: TrialConfig | None = None, sinks: Sequence[TrialSink] = (),
+                 progress: Callable[[float, float], None] | None = None) -> None:
+        self.config = config if config is not None else TrialConfig()
+        self.world = load_world(self.config.world, scale=self.config.scale)
+        self.geometry = WorldGeometry(self.world)
+        self.sinks = [s if isinstance(s, GuardedSink) else GuardedSink(s) for s in sinks]
+        self.progress = progress
+        self.supervisor_config = self.config.supervisor or default_supervisor_config(self.world)
+        self.remembered = {lm.id: lm.position for lm in self.world.landmarks}
+
+    # -- set-up -------------------------------------------------------------------------------
+
+    def _start_pose(self, rng: np.random.Generator) -> Pose2D:
+        start = self.world.start
+        if self.config.entry_noise:
+            pos, head = start.sample(rng, 1)
+            return Pose2D(float(pos[0, 0]), float(pos[0, 1]), float(head[0]))
+        x, y, th = start.pose
+        return Pose2D(x, y, th)
+
+    def _camera(self) -> Camera:
+        c = self.config
+        intr = CameraIntrinsics.from_fov(c.width, c.height, c.hfov_deg)
+        return Camera(CameraConfig(intrinsics=intr, mount=CameraMount.forward(),
+                                   rate_hz=c.camera_hz))
+
+    def _vision_perceiver(self, camera: Camera, leader_spec: RoverSpec | None
+                          ) -> tuple[Callable[[float, Odometry, Any], Percept], Any]:
+        from vision.estimator import LoomEstimator
+        from vision.leader import LeaderAppearance
+
+        appearance = LeaderAppearance.from_rover_spec(leader_spec) if leader_spec else None
+        landmarks = {lm.id: (lm.position[0], lm.position[1], lm.radius)
+                     for lm in self.world.landmarks}
+        est = LoomEstimator(camera.intrinsics, camera.mount, landmarks=landmarks,
+                            leader=appearance)
+        half_fov = math.radians(self.config.hfov_deg) / 2.0
+
+        def perceive(t: float, odo: Odometry, frame: Any) -> Percept:
+            measured = est.update(frame, odo)
+            # Landmarks outside the field of view: dead-reckoned from memory and odometry.
+            lms = dict(measured.landmarks)
+            for lid, xy in self.remembered.items():
+                predicted = truth_landmark_percept(lid, (odo.x, odo.y),
+                                                   (math.cos(odo.theta), math.sin(odo.theta)),
+                                                   odo.v, xy)
+                in_view = (predicted.time_to_transit > 0
+                           and abs(predicted.bearing) < half_fov - math.radians(3.0))
+                if not in_view:
+                    lms[lid] = replace(predicted, support=0, lateral=None)
+            return replace(measured, t=t, landmarks=lms)
+
+        return perceive, est
+
+    # -- the loop -----------------------------------------------------------------------------
+
+    def run(self) -> TrialResult:
+        """Run the trial to its end; the PyBullet client is always disconnected afterwards."""
+        client = pb.connect(pb.DIRECT)
+        try:
+            return self._run(client)
+        finally:
+            pb.disconnect(physicsClientId=client)
+
+    def _run(self, client: int) -> TrialResult:
+        c = self.config
+        rng = np.random.default_rng(c.seed)
+        pb.setTimeStep(1.0 / c.physics_hz, physicsClientId=client)
+        pb.setGravity(0, 0, -9.81, physicsClientId=client)
+        scene = build_scene(self.world, client)
+        obstacle_bodies = {bid: oid for oid, bid in scene.bodies.items()}
+        start = self._start_pose(rng)
+        camera = self._camera()
+        truth = TruthPerception(self.remembered)
+        vehicles: list[_Vehicle] = []
+        leader_spec = RoverSpec.leader() if c.leader else None
+        follower_rover = Rover(client, start)
+        if c.perception == "vision":
+            perceive, estimator = self._vision_perceiver(camera, leader_spec)
+        else:
+            perceive, estimator = None, None
+        plan, leader_plan = self.world.plan, self.world.leader_plan if c.leader else ()
+        follower = _Vehicle(FOLLOWER, follower_rover,
+                            Supervisor(plan, leader_plan, self.supervisor_config), perceive, camera)
+        vehicles.append(follower)
+        if c.leader:
+            lead_start = Pose2D(start.x + c.leader_ahead * math.cos(start.theta),
+                                start.y + c.leader_ahead * math.sin(start.theta), start.theta)
+            vehicles.append(_Vehicle(LEADER, Rover(client, lead_start, spec=leader_spec),
+                                     Supervisor(plan, (), self.supervisor_config), None, None))
+        rovers = [v.rover for v in vehicles]
+        intr = camera.intrinsics
+        meta = TrialMeta(
+            world_name=self.world.name,
+            world_text=self.world.source.read_text() if self.world.source else "",
+            seed=c.seed, perception=c.perception, physics_hz=c.physics_hz,
+            control_hz=c.camera_hz, vehicles=[v.name for v in vehicles],
+            cameras={FOLLOWER: CameraInfo(intr.width, intr.height, intr.fx, intr.fy, intr.cx,
+                                          intr.cy, "forward", c.camera_hz,
+                                          tuple(camera.mount.offset_m),
+                                          camera.mount.yaw_deg, camera.mount.pitch_deg)},
+            versions=_versions(),
+            settings={k: v for k, v in asdict(c).items() if k != "supervisor"}
+            | {"supervisor": asdict(self.supervisor_config)},
+        )
+        for s in self.sinks:
+            s.start(meta)
+
+        clock = camera.clock(c.physics_hz)
+        max_steps = int(round(c.timeout_s * c.physics_hz))
+        percepts: list[Percept] = []
+        truth_percepts: list[Percept] = []
+        switches: list[SwitchEvent] = []
+        timing = {"render": 0.0, "vision": 0.0, "control": 0.0, "physics": 0.0, "sinks": 0.0}
+        outcome, collided = "timeout", None
+        goal = self.world.goal
+        prev_xy: tuple[float, float] | None = None
+        wall0 = time.perf_counter()
+        t = 0.0
+        for step in range(max_steps + 1):
+            t = step / c.physics_hz
+            if clock.due(step):
+                states = {}
+                for v in vehicles:
+                    pose = v.rover.true_pose()
+                    speed, yaw = v.rover.true_twist()
+                    states[v.name] = VehicleState(pose.position, pose.heading, speed, yaw)
+                for v in vehicles:
+                    odo = v.rover.odometry
+                    me = states[v.name]
+                    lead = states.get(LEADER) if v.name == FOLLOWER else None
+                    exact = truth.percept(t, me, lead)
+                    frame = None
+                    if v.camera is not None and (v.perceive is not None or c.render_frames):
+                        tr = time.perf_counter()
+                        frame = v.rover.render(v.camera)
+                        timing["render"] += time.perf_counter() - tr
+                    if v.perceive is not None:
+                        tv = time.perf_counter()
+                        percept = v.perceive(t, odo, frame)
+                        timing["vision"] += time.perf_counter() - tv
+                    else:
+                        percept = exact
+                    tc = time.perf_counter()
+                    v.u = v.supervisor(percept)
+                    report = v.rover.command(c.speed, v.u)
+                    timing["control"] += time.perf_counter() - tc
+                    ts = time.perf_counter()
+                    for sw in v.supervisor.switches[v.n_switches:]:
+                        ev = SwitchEvent(sw.t, v.name, sw.from_primitive, sw.to_primitive,
+                                         sw.reason)
+                        switches.append(ev)
+                        for s in self.sinks:
+                            s.switch(ev)
+                    v.n_switches = len(v.supervisor.switches)
+                    pose = v.rover.true_pose()
+                    clear = float(self.geometry.clearance(pose.position[None])[0])
+                    v.log.t.append(t)
+                    v.log.pose.append((pose.x, pose.y, pose.theta))
+                    v.log.odom.append((odo.x, odo.y, odo.theta))
+                    v.log.command.append((c.speed, v.u))
+                    v.log.mode.append(v.supervisor.active)
+                    v.log.clearance.append(clear)
+                    if v.name == FOLLOWER:
+                        percepts.append(percept)
+                        truth_percepts.append(exact)
+                    sample = VehicleSample(
+                        t, v.name, pose.x, pose.y, pose.theta, me.speed, me.yaw_rate,
+                        odo.x, odo.y, odo.theta, odo.v, odo.omega, c.speed, v.u,
+                        report.wheel_target[0], report.wheel_target[1],
+                        bool(report.speed_saturated), v.supervisor.active)
+                    for s in self.sinks:
+                        s.vehicle(sample)
+                    if frame is not None:
+                        overlay = None
+                        if c.overlay and estimator is not None and v.name == FOLLOWER:
+                            overlay = _overlay(estimator, frame.rgb)
+                        fs = FrameSample(t, v.name, frame.rgb, percept, overlay)
+                        for s in self.sinks:
+                            s.frame(fs)
+                    timing["sinks"] += time.perf_counter() - ts
+                # ends
+                fpose = follower.rover.true_pose()
+                collided = self._collision(client, rovers, obstacle_bodies)
+                if collided is not None:
+                    outcome = "collision"
+                    break
+                if prev_xy is not None and goal.crossed(prev_xy, (fpose.x, fpose.y)):
+                    outcome = "goal"
+                    break
+                prev_xy = (fpose.x, fpose.y)
+                if not self.world.bounds.contains((fpose.x, fpose.y)):
+                    outcome = "out_of_bounds"
+                    break
+                if self.progress is not None:
+                    self.progress(t, c.timeout_s)
+            if step == max_steps:
+                break
+            tp = time.perf_counter()
+            step_rovers(rovers)
+            timing["physics"] += time.perf_counter() - tp
+        wall = time.perf_counter() - wall0
+        scene.remove()
+        logs = {v.name: v.log for v in vehicles}
+        metrics = trial_metrics(self, outcome, t, logs, percepts, truth_percepts, switches)
+        metrics["wall_s"] = wall
+        metrics["rtf"] = t / wall if wall > 0 else 0.0
+        summary = TrialSummary(t, outcome, metrics)
+        for s in self.sinks:
+            s.close(summary)
+        return TrialResult(c, self.world, outcome, t, logs, percepts, truth_percepts, switches,
+                           metrics, collided, wall, timing)
+
+    @staticmethod
+    def _collision(client: int, rovers: Sequence[Rover], obstacles: dict[int, str]
+                   ) -> str | None:
+        for r in rovers:
+            for cp in pb.getContactPoints(bodyA=r.body, physicsClientId=client):
+                hit = obstacles.get(cp[2])
+                if hit is not None:
+                    return hit
+        return None
+
+
+def _overlay(estimator: Any, rgb: np.ndarray) -> np.ndarray | None:
+    try:
+        from vision.overlay import draw_overlay
+    except ImportError:  # the overlay module is optional
+        return None
+    return draw_overlay(rgb, estimator.last)
+
+
+def _tau_errors(percepts: Sequence[Percept], truths: Sequence[Percept]) -> dict[str, Any]:
+    """Relative τ errors of measured (support > 0) landmark percepts against truth."""
+    errs: list[float] = []
+    for p, q in zip(percepts, truths, strict=True):
+        for lid, lm in p.landmarks.items():
+            if not lm.valid or lm.support <= 0:
+                continue
+            ref: LandmarkPercept | None = q.landmarks.get(lid)
+            if ref is None or not (0.3 < ref.time_to_transit < 5.0):
+                continue
+            errs.append(abs(lm.time_to_transit - ref.time_to_transit) / ref.time_to_transit)
+    if not errs:
+        return {"tau_measurements": 0}
+    a = np.asarray(errs)
+    return {"tau_measurements": int(a.size), "tau_median_rel_err": float(np.median(a)),
+            "tau_p90_rel_err": float(np.percentile(a, 90))}
+
+
+def trial_metrics(trial: Trial, outcome: str, t_end: float, logs: dict[str, VehicleLog],
+                  percepts: Sequence[Percept], truths: Sequence[Percept],
+                  switches: Sequence[SwitchEvent]) -> dict[str, Any]:
+    """Success, collisions, minimum clearance, path length, time and τ error statistics."""
+    log_f = logs[FOLLOWER]
+    path = np.asarray(log_f.pose, float)[:, :2]
+    length = float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1))) if len(path) > 1 else 0.0
+    robot_radius = 0.5 * math.hypot(*RoverSpec().chassis_size[:2])
+    clear = np.asarray(log_f.clearance, float) - robot_radius
+    out: dict[str, Any] = {
+        "success": outcome == "goal",
+        "outcome": outcome,
+        "collisions": int(outcome == "collision"),
+        "time_s": t_end,
+        "path_length_m": length,
+        "min_clearance_m": float(clear.min()) if clear.size else None,
+        "switches": [{"t": s.t, "vehicle": s.vehicle, "from": s.from_primitive,
+                      "to": s.to_primitive, "reason": s.reason} for s in switches],
+    }
+    out.update(_tau_errors(percepts, truths))
+    return out

@@ -13,7 +13,7 @@ import pytest
 
 from worlds.geometry import WorldGeometry
 from worlds.loader import load_world
-from worlds.scene import SceneAssets, build_scene, render_view
+from worlds.scene import SceneAssets, build_scene, landmark_meshes, render_view
 
 RAY_TOLERANCE_M = 0.01  # at scale 1
 MIN_KEYPOINTS = 30
@@ -173,3 +173,32 @@ def test_bad_clients_are_rejected(cache_dir):
     finally:
         p.disconnect(physicsClientId=a)
         p.disconnect(physicsClientId=b)
+
+
+def test_visual_meshes_stay_inside_the_footprint_at_flight_height():
+    """Below the crown base a tree is its trunk circle; vines stay within `sway` of the axis."""
+    world = load_world("bamberger-corridor")
+    checked = set()
+    for lm in world.obstacles():
+        solid, foliage = landmark_meshes(lm)
+        v = solid.vertices
+        r = np.hypot(v[:, 0], v[:, 1])
+        if lm.kind == "tree":
+            z_free = lm.visual.crown_base * lm.height
+            assert foliage is not None and foliage.vertices[:, 2].min() > z_free
+        elif lm.kind == "branch":
+            z_free = 0.5 * lm.height
+        elif lm.kind == "vine":
+            below = v[:, 2] < lm.height - 3 * lm.radius  # the limb it hangs from is at the top
+            assert r[below].max() <= lm.radius + lm.visual.sway + 1e-9
+            assert r[below].max() > lm.radius + 0.5 * lm.visual.sway  # it is curved
+            checked.add(lm.kind)
+            continue
+        else:
+            z_free = lm.height
+        low = v[:, 2] <= z_free
+        assert r[low].max() <= lm.radius + 1e-9, lm.id
+        if lm.kind in ("tree", "branch"):
+            assert z_free > world.start.eye_height  # limbs and foliage above flight height
+        checked.add(lm.kind)
+    assert checked == {"tree", "branch", "vine", "pole", "bush"}

@@ -350,7 +350,7 @@ def tree_meshes(
         anchor = tips[k % len(tips)]
         jitter = rng.normal(0.0, 0.06 * height, 3)
         centre = anchor + jitter
-        centre[2] = max(centre[2], zb + 0.12 * height)
+        centre[2] = max(centre[2], zb + 0.16 * height)  # lowest leaf above the crown base
         clusters.append(
             blob(
                 centre,
@@ -401,15 +401,15 @@ def branch_mesh(
 def bush_mesh(
     radius: float, height: float, rng: np.random.Generator, *, tile_m: float = 0.6
 ) -> Mesh:
-    """Undergrowth: a few foliage clusters filling a cylinder of ``radius`` up to ``height``."""
+    """Undergrowth: a few lumpy foliage clusters inside a cylinder of ``radius`` and ``height``."""
     n = 3 + int(rng.integers(0, 3))
+    jitter = 0.25
     parts = []
     for _ in range(n):
         ang = rng.uniform(0.0, 2.0 * np.pi)
-        rad = 0.35 * radius * rng.random()
-        size = radius * rng.uniform(0.5, 0.7)
-        centre = (rad * np.cos(ang), rad * np.sin(ang), rng.uniform(0.4, 0.7) * height)
-        parts.append(
-            blob(centre, size, rng, squash=0.9 * height / (2 * radius) + 0.3, tile_m=tile_m)
-        )
+        offset = 0.3 * radius * rng.random()
+        size = radius * rng.uniform(0.4, 0.55)  # offset + size * (1 + jitter) <= radius
+        centre = (offset * np.cos(ang), offset * np.sin(ang), 0.5 * height)
+        squash = 0.45 * height / (size * (1.0 + jitter))  # stays between 0.05 h and 0.95 h
+        parts.append(blob(centre, size, rng, jitter=jitter, squash=squash, tile_m=tile_m))
     return merge(parts)

@@ -46,7 +46,7 @@ from worlds.textures import make_texture, write_png
 log = logging.getLogger(__name__)
 
 #: Bump when generated assets change, so stale cache files are not reused.
-ASSET_VERSION = 2
+ASSET_VERSION = 4
 #: Side in texels of generated textures.
 TEXTURE_SIZE = 256
 #: Scenery shares this many bark / foliage textures (fewer textures to load).
@@ -225,7 +225,8 @@ def _mesh_params(lm: Landmark) -> dict[str, object]:
     }  # fmt: skip
 
 
-def _landmark_meshes(lm: Landmark) -> tuple[meshes.Mesh, meshes.Mesh | None]:
+def landmark_meshes(lm: Landmark) -> tuple[meshes.Mesh, meshes.Mesh | None]:
+    """The visual meshes ``(solid, foliage or None)`` of a landmark, in its base frame."""
     v = lm.visual
     rng = np.random.default_rng(v.seed)
     if lm.kind == "pole":
@@ -269,7 +270,7 @@ def _add_obstacle(lm: Landmark, assets: SceneAssets, world: World) -> int:
     def part(name: str) -> Callable[[], meshes.Mesh]:
         def build() -> meshes.Mesh:  # called only on a cache miss; generates both parts once
             if not generated:
-                generated["solid"], generated["foliage"] = _landmark_meshes(lm)
+                generated["solid"], generated["foliage"] = landmark_meshes(lm)
             mesh = generated[name]
             if mesh is None:
                 raise ValueError(f"landmark {lm.id!r} ({lm.kind}) has no {name} mesh")

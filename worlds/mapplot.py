@@ -23,14 +23,36 @@ from worlds.schema import World  # noqa: E402
 _CIRCLE_KINDS = ("pole", "vine")
 
 
+def map_figure(world: World, *, fig_w: float = 9.0) -> tuple[plt.Figure, plt.Axes]:
+    """A figure and axes sized to the world's bounds, with :func:`draw_world` already drawn."""
+    b = world.bounds
+    width_m, height_m = b.x_max - b.x_min, b.y_max - b.y_min
+    fig, ax = plt.subplots(figsize=(fig_w, max(3.0, fig_w * height_m / width_m * 0.95)))
+    draw_world(ax, world)
+    return fig, ax
+
+
 def draw_map(world: World, out: str | Path, *, dpi: int = 130) -> Path:
     """Draw ``world`` top-down and write it as PNG to ``out`` (parent directories created)."""
+    fig, ax = map_figure(world)
+    return save_figure(fig, out, dpi=dpi)
+
+
+def save_figure(fig: plt.Figure, out: str | Path, *, dpi: int = 130) -> Path:
+    """Write ``fig`` as PNG to ``out`` (parent directories created) and close it."""
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    fig.savefig(out, dpi=dpi)
+    plt.close(fig)
+    return out
+
+
+def draw_world(ax: plt.Axes, world: World) -> None:
+    """Draw ``world`` top-down into ``ax``: woods, scenery, landmarks, start, goal and plan."""
     geo = WorldGeometry(world)
     b = world.bounds
     s = world.scale
-    width_m, height_m = b.x_max - b.x_min, b.y_max - b.y_min
-    fig_w = 9.0
-    fig, ax = plt.subplots(figsize=(fig_w, max(3.0, fig_w * height_m / width_m * 0.95)))
     ax.set_xlim(b.x_min, b.x_max)
     ax.set_ylim(b.y_min, b.y_max)
     ax.set_aspect("equal")
@@ -84,9 +106,3 @@ def draw_map(world: World, out: str | Path, *, dpi: int = 130) -> Path:
                       "alpha": 0.85})  # fmt: skip
     ax.legend(loc="lower right", fontsize=8, framealpha=0.9)
     ax.grid(True, alpha=0.25)
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.tight_layout()
-    fig.savefig(out, dpi=dpi)
-    plt.close(fig)
-    return out

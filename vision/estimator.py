@@ -1,0 +1,275 @@
+"""The loom estimator: camera frames and odometry in, :class:`controllers.percept.Percept` out.
+
+    est = LoomEstimator(intrinsics, mount="forward", landmarks={"b": (4.0, 1.5, 0.12)})
+    percept = est.update(rgb, odometry)      # once per frame
+    est.last                                 # the frame's details (tracks, votes), for overlays
+
+Per frame: the leader is detected by colour (when a :class:`~vision.leader.LeaderAppearance` is
+given) and its pixels are kept out of feature detection; the tracker (:mod:`vision.tracks`)
+follows FAST/AGAST/ORB keypoints with Lucas-Kanade and re-associates them with FREAK;
+:mod:`vision.loom` turns each track into a derotated time-to-transit and loom;
+:mod:`vision.voting` votes them per vertical image strip; :mod:`vision.landmarks` associates them
+with the remembered landmarks by predicted bearing and votes per landmark; :mod:`vision.leader`
+estimates the leader's ``r_x``, ``α`` and virtual loom.
+
+Inputs (validated; a bad one raises :class:`~vision.errors.VisionInputError`):
+
+- ``frame``: an ``(height, width, 3)`` uint8 RGB array (or RGBA, or ``(height, width)`` gray),
+  or an object with an ``rgb`` attribute such as ``robots.camera.Frame``. Its size must match the
+  intrinsics.
+- ``odometry``: an object with ``t`` (s), ``v`` (m/s) and ``omega`` (rad/s; ``speed`` and
+  ``yaw_rate`` are accepted too), and for landmark association the integrated pose ``x``, ``y``
+  (m), ``theta`` (rad), e.g. ``robots.odometry.Odometry``. Without a pose the estimator
+  integrates one from ``v`` and ``omega`` along exact arcs, starting at ``(0, 0, 0)``. ``t``
+  must increase from frame to frame.
+
+Everything returned is finite: a feature-poor frame (blank wall, black image) gives invalid
+landmark percepts and no leader, never NaN and never an exception.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any, NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+from controllers.percept import LandmarkPercept, LeaderPercept, Percept
+from vision.errors import VisionInputError
+from vision.landmarks import (
+    LandmarkAssociator,
+    LandmarkConfig,
+    LandmarkVote,
+    RememberedLandmark,
+    parse_landmarks,
+)
+from vision.leader import LeaderAppearance, LeaderBlob, LeaderConfig, LeaderDetector, LeaderTracker
+from vision.loom import LoomConfig, TrackLoom, TrackStatus, empty_track_loom, track_loom
+from vision.tracks import Tracker, TrackerConfig
+from vision.view import CameraView
+from vision.voting import Vote, VotingConfig, vote_loom, vote_regions
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class EstimatorConfig:
+    """All settings of the estimator.
+
+    Attributes:
+        tracker, loom, voting, landmarks, leader: the stages' settings.
+        n_regions: vertical image strips voted separately (Fig. 12c).
+        leader_margin_px: margin around the leader's box kept free of features.
+    """
+
+    tracker: TrackerConfig = field(default_factory=TrackerConfig)
+    loom: LoomConfig = field(default_factory=LoomConfig)
+    voting: VotingConfig = field(default_factory=VotingConfig)
+    landmarks: LandmarkConfig = field(default_factory=LandmarkConfig)
+    leader: LeaderConfig = field(default_factory=LeaderConfig)
+    n_regions: int = 8
+    leader_margin_px: int = 4
+
+
+class OdometrySample(NamedTuple):
+    """The odometry fields the estimator uses (parsed from a duck-typed reading)."""
+
+    t: float
+    v: float
+    omega: float
+    x: float
+    y: float
+    theta: float
+
+
+class VisionFrame(NamedTuple):
+    """Everything the estimator computed for one frame (for overlays, logs and tests).
+
+    Attributes:
+        index: frame number since construction or :meth:`LoomEstimator.reset`.
+        odometry: the parsed odometry.
+        tracks: per-track results (:class:`vision.loom.TrackLoom`).
+        history: (N, H, 2) pixel history of the tracks.
+        overall: vote over every voting track.
+        regions: one vote per vertical strip.
+        landmarks: one :class:`vision.landmarks.LandmarkVote` per remembered landmark.
+        leader_blob: the leader detection, or None.
+        percept: the percept returned.
+    """
+
+    index: int
+    odometry: OdometrySample
+    tracks: TrackLoom
+    history: NDArray[np.float32]
+    overall: Vote
+    regions: list[Vote]
+    landmarks: list[LandmarkVote]
+    leader_blob: LeaderBlob | None
+    percept: Percept
+
+
+def _field(obj: Any, names: tuple[str, ...], what: str, required: bool = True) -> float | None:
+    for n in names:
+        if hasattr(obj, n):
+            value = getattr(obj, n)
+            try:
+                out = float(value)
+            except (TypeError, ValueError) as exc:
+                raise VisionInputError(f"odometry {n} must be a number, got {value!r}") from exc
+            if not math.isfinite(out):
+                raise VisionInputError(f"odometry {n} must be finite, got {value!r}")
+            return out
+    if required:
+        raise VisionInputError(f"odometry has no {what} (looked for {', '.join(names)})")
+    return None
+
+
+class LoomEstimator:
+    """Images in, percepts out (see the module docstring).
+
+    Args:
+        intrinsics: any object with ``fx, fy, cx, cy, width, height`` (px).
+        mount: ``"forward"``, ``"left"``, ``"right"`` or a mount object (``robots.camera.
+            CameraMount``), or a ready :class:`vision.view.CameraView` (then ``intrinsics`` may
+            be None).
+        landmarks: remembered landmarks, ``id -> (x, y)`` or ``(x, y, radius)`` in world m.
+        leader: the leader's appearance; None disables the leader percept.
+        config: settings.
+    """
+
+    def __init__(self, intrinsics: Any, mount: Any = "forward",
+                 landmarks: Mapping[str, Any] | None = None,
+                 leader: LeaderAppearance | None = None,
+                 config: EstimatorConfig | None = None) -> None:
+        import cv2
+
+        self._cv2 = cv2
+        self.view = mount if isinstance(mount, CameraView) else CameraView.from_camera(
+            intrinsics, mount)
+        self.config = config if config is not None else EstimatorConfig()
+        self.landmarks: tuple[RememberedLandmark, ...] = parse_landmarks(landmarks)
+        self.tracker = Tracker(self.config.tracker)
+        self._associator = LandmarkAssociator(self.view, self.landmarks, self.config.voting,
+                                              self.config.landmarks)
+        self.leader_appearance = leader
+        self._detector = LeaderDetector(leader, self.config.leader) if leader else None
+        self._leader = LeaderTracker(self.view, leader, self.config.leader) if leader else None
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget tracks, odometry history and the leader; the next frame starts afresh."""
+        self.tracker.reset()
+        if self._leader is not None:
+            self._leader.reset()
+        h = self.config.tracker.history
+        self._speeds = np.full(h, np.nan)
+        self._yaw_rates = np.full(h, np.nan)
+        self._pose: tuple[float, float, float] | None = None
+        self._t_last: float | None = None
+        self._index = 0
+        self.last: VisionFrame | None = None
+
+    # --- input --------------------------------------------------------------------------------
+
+    def _image(self, frame: Any) -> tuple[NDArray[np.uint8], NDArray[np.uint8] | None]:
+        img = getattr(frame, "rgb", frame)
+        if not isinstance(img, np.ndarray):
+            raise VisionInputError(f"frame must be a numpy image, got {type(img).__name__}")
+        w, h = self.view.width, self.view.height
+        if img.shape[:2] != (h, w):
+            raise VisionInputError(
+                f"frame is {img.shape[1] if img.ndim > 1 else '?'}x{img.shape[0]} px, the "
+                f"intrinsics say {w}x{h}")
+        if img.dtype != np.uint8:
+            if np.issubdtype(img.dtype, np.floating):
+                if not np.all(np.isfinite(img)):
+                    raise VisionInputError("frame contains NaN or infinite pixel values")
+                scale = 255.0 if float(img.max(initial=0.0)) <= 1.0 else 1.0
+                img = np.clip(img * scale, 0, 255).astype(np.uint8)
+            else:
+                raise VisionInputError(f"frame dtype must be uint8 or float, got {img.dtype}")
+        cv2 = self._cv2
+        if img.ndim == 2:
+            return np.ascontiguousarray(img), None
+        if img.ndim != 3 or img.shape[2] not in (3, 4):
+            raise VisionInputError(f"frame must be HxW, HxWx3 or HxWx4, got shape {img.shape}")
+        rgb = np.ascontiguousarray(img[:, :, :3])
+        return cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY), rgb
+
+    def _odometry(self, odometry: Any) -> OdometrySample:
+        t = _field(odometry, ("t",), "time t")
+        v = _field(odometry, ("v", "speed"), "speed v")
+        w = _field(odometry, ("omega", "yaw_rate"), "yaw rate omega")
+        x = _field(odometry, ("x",), "x", required=False)
+        y = _field(odometry, ("y",), "y", required=False)
+        th = _field(odometry, ("theta",), "theta", required=False)
+        if self._t_last is not None and not t > self._t_last:
+            raise VisionInputError(
+                f"odometry t must increase from frame to frame, got {t} after {self._t_last}")
+        if x is None or y is None or th is None:
+            if self._pose is None or self._t_last is None:
+                x, y, th = 0.0, 0.0, 0.0
+            else:
+                from robots.odometry import Pose2D, advance_pose
+
+                dt = t - self._t_last
+                p = advance_pose(Pose2D(*self._pose), v * dt, w * dt)
+                x, y, th = p.x, p.y, p.theta
+        return OdometrySample(t, v, w, x, y, th)  # type: ignore[arg-type]
+
+    # --- the frame ----------------------------------------------------------------------------
+
+    def update(self, frame: Any, odometry: Any) -> Percept:
+        """Process one frame with its odometry reading; returns the frame's percept."""
+        gray, rgb = self._image(frame)
+        odo = self._odometry(odometry)
+        cfg = self.config
+        blob = None
+        exclude = None
+        if self._detector is not None and rgb is not None:
+            blob = self._detector.detect(rgb)
+            if blob is not None:
+                exclude = np.zeros(gray.shape, bool)
+                x, y, w, h = blob.bbox
+                m = cfg.leader_margin_px
+                exclude[max(0, y - m):y + h + m, max(0, x - m):x + w + m] = True
+        table = self.tracker.update(gray, odo.t, exclude)
+        self._speeds = np.roll(self._speeds, -1)
+        self._speeds[-1] = odo.v
+        self._yaw_rates = np.roll(self._yaw_rates, -1)
+        self._yaw_rates[-1] = odo.omega
+        if len(table):
+            tl = track_loom(self.view, table.ids, table.history, table.times, self._speeds,
+                            self._yaw_rates, cfg.loom)
+        else:
+            tl = empty_track_loom()
+        if exclude is not None and len(tl.ids):
+            pts = tl.points.astype(np.int64)
+            on = exclude[pts[:, 1].clip(0, gray.shape[0] - 1), pts[:, 0].clip(0, gray.shape[1] - 1)]
+            status = tl.status.copy()
+            status[on] = TrackStatus.INCONSISTENT
+            tl = tl._replace(status=status)
+        voting = tl.voting
+        overall = vote_loom(tl.loom[voting], cfg.voting)
+        regions = vote_regions(tl.points[voting, 0], tl.loom[voting], self.view.width,
+                               cfg.n_regions, cfg.voting)
+        pose = (odo.x, odo.y, odo.theta)
+        lm_percepts: dict[str, LandmarkPercept] = {}
+        lm_votes: list[LandmarkVote] = []
+        if self.landmarks:
+            lm_percepts, lm_votes = self._associator.percepts(tl, pose, odo.v)
+        leader: LeaderPercept | None = None
+        if self._leader is not None:
+            leader = self._leader.update(blob, odo.t, odo.v, odo.omega)
+        percept = Percept(t=odo.t, speed=odo.v, yaw_rate=odo.omega, landmarks=lm_percepts,
+                          leader=leader)
+        self.last = VisionFrame(self._index, odo, tl, table.history, overall, regions, lm_votes,
+                                blob, percept)
+        self._pose = pose
+        self._t_last = odo.t
+        self._index += 1
+        return percept

@@ -1,0 +1,170 @@
+"""Keypoints: a FAST, AGAST or ORB detector and FREAK descriptors (``cv2.xfeatures2d.FREAK``).
+
+:class:`FeatureExtractor` creates its OpenCV detector and its FREAK extractor once, in its
+constructor, and reuses them for every frame. Detection spreads the keypoints over the image with
+a grid (at most ``per_cell`` per cell, strongest first) and skips places already covered by
+tracks (a boolean occupancy mask). FREAK is computed only for the points passed to
+:meth:`FeatureExtractor.describe` (the newly detected ones); points too close to the border for
+the FREAK pattern get no descriptor.
+
+Descriptors are 64-byte (512-bit) binary strings compared by Hamming distance
+(:func:`hamming`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from vision.errors import VisionConfigError
+
+DetectorName = Literal["fast", "agast", "orb"]
+DESCRIPTOR_BYTES = 64
+
+# popcount of every byte value (a constant, read-only table).
+_POPCOUNT = np.unpackbits(np.arange(256, dtype=np.uint8)[:, None], axis=1).sum(axis=1)
+_POPCOUNT = _POPCOUNT.astype(np.int32)
+_POPCOUNT.flags.writeable = False
+
+
+def hamming(a: NDArray[np.uint8], b: NDArray[np.uint8]) -> NDArray[np.int32]:
+    """Row-wise Hamming distances (bits) of two equally shaped ``(N, 64)`` descriptor arrays."""
+    return _POPCOUNT[np.bitwise_xor(a, b)].sum(axis=-1)
+
+
+@dataclass(frozen=True)
+class DetectorConfig:
+    """Settings of the keypoint detector and of FREAK.
+
+    Attributes:
+        detector: ``"fast"`` (default), ``"agast"`` or ``"orb"``.
+        threshold: corner threshold (FAST/AGAST intensity difference; ORB's FAST threshold).
+        grid: ``(columns, rows)`` of the spreading grid.
+        per_cell: most keypoints kept per grid cell per detection.
+        min_distance_px: new keypoints keep at least about this distance from existing tracks.
+        border_px: no keypoints closer than this to the image border.
+        freak_pattern_scale: FREAK ``patternScale`` (smaller keeps points nearer the border).
+    """
+
+    detector: DetectorName = "fast"
+    threshold: int = 12
+    grid: tuple[int, int] = (8, 6)
+    per_cell: int = 6
+    min_distance_px: float = 6.0
+    border_px: int = 6
+    freak_pattern_scale: float = 11.0
+
+    def __post_init__(self) -> None:
+        if self.detector not in ("fast", "agast", "orb"):
+            raise VisionConfigError(
+                f"detector must be 'fast', 'agast' or 'orb', got {self.detector!r}")
+        if not 1 <= int(self.threshold) <= 255:
+            raise VisionConfigError(f"threshold must be in [1, 255], got {self.threshold!r}")
+        if len(self.grid) != 2 or min(self.grid) < 1:
+            raise VisionConfigError(f"grid must be two integers >= 1, got {self.grid!r}")
+        if self.per_cell < 1:
+            raise VisionConfigError(f"per_cell must be >= 1, got {self.per_cell!r}")
+        if not self.min_distance_px >= 1.0:
+            raise VisionConfigError(
+                f"min_distance_px must be >= 1, got {self.min_distance_px!r}")
+        if self.border_px < 0:
+            raise VisionConfigError(f"border_px must be >= 0, got {self.border_px!r}")
+        if not self.freak_pattern_scale > 0.0:
+            raise VisionConfigError(
+                f"freak_pattern_scale must be > 0, got {self.freak_pattern_scale!r}")
+
+
+class FeatureExtractor:
+    """Detector and FREAK extractor, created once and reused (see the module docstring)."""
+
+    def __init__(self, config: DetectorConfig | None = None) -> None:
+        import cv2  # imported here so that `import vision` does no OpenCV work
+
+        self.config = config if config is not None else DetectorConfig()
+        c = self.config
+        if c.detector == "fast":
+            self._detector = cv2.FastFeatureDetector_create(int(c.threshold), True)
+        elif c.detector == "agast":
+            self._detector = cv2.AgastFeatureDetector_create(int(c.threshold), True)
+        else:
+            self._detector = cv2.ORB_create(nfeatures=1000, nlevels=1, edgeThreshold=c.border_px,
+                                            fastThreshold=int(c.threshold))
+        self._freak = cv2.xfeatures2d.FREAK_create(True, True, float(c.freak_pattern_scale), 4)
+        self._keypoint = cv2.KeyPoint
+
+    def detect(self, gray: NDArray[np.uint8], occupied: NDArray[np.float32] | None,
+               max_points: int) -> NDArray[np.float32]:
+        """Up to ``max_points`` new keypoints ``(M, 2)`` (``u, v`` in px), strongest first,
+        spread over the grid and at least ``min_distance_px`` from the ``occupied`` points
+        ``(K, 2)`` (existing tracks; None for none)."""
+        if max_points <= 0:
+            return np.empty((0, 2), np.float32)
+        kps = self._detector.detect(gray, None)
+        if not kps:
+            return np.empty((0, 2), np.float32)
+        c = self.config
+        h, w = gray.shape
+        pts = np.array([k.pt for k in kps], dtype=np.float32)
+        resp = np.array([k.response for k in kps], dtype=np.float32)
+        b = c.border_px
+        keep = (pts[:, 0] >= b) & (pts[:, 0] <= w - 1 - b) & (pts[:, 1] >= b) & (
+            pts[:, 1] <= h - 1 - b)
+        pts, resp = pts[keep], resp[keep]
+        # Occupancy on a grid of min_distance-sized cells, dilated by one cell.
+        cell = float(c.min_distance_px)
+        gw, gh = int(w // cell) + 2, int(h // cell) + 2
+        occ = np.zeros((gh, gw), bool)
+        if occupied is not None and len(occupied):
+            oc = np.clip((occupied / cell).astype(np.int64), 0, [gw - 1, gh - 1])
+            occ[oc[:, 1], oc[:, 0]] = True
+            dil = occ.copy()
+            dil[1:] |= occ[:-1]
+            dil[:-1] |= occ[1:]
+            dil[:, 1:] |= dil[:, :-1].copy()
+            dil[:, :-1] |= dil[:, 1:].copy()
+            occ = dil
+        pc = (pts / cell).astype(np.int64)
+        free = ~occ[pc[:, 1], pc[:, 0]]
+        pts, resp = pts[free], resp[free]
+        if not len(pts):
+            return np.empty((0, 2), np.float32)
+        # Non-maximum suppression among the candidates at the same cell size.
+        order = np.argsort(-resp, kind="stable")
+        pts, resp, pc = pts[order], resp[order], pc[free][order]
+        flat = pc[:, 1] * gw + pc[:, 0]
+        _, first = np.unique(flat, return_index=True)
+        first = np.sort(first)
+        pts, resp = pts[first], resp[first]
+        # At most per_cell per spreading-grid cell, strongest first.
+        gx, gy = c.grid
+        cid = (np.minimum((pts[:, 1] * gy / h).astype(np.int64), gy - 1) * gx
+               + np.minimum((pts[:, 0] * gx / w).astype(np.int64), gx - 1))
+        order = np.lexsort((-resp, cid))
+        cid_s = cid[order]
+        starts = np.searchsorted(cid_s, cid_s, side="left")
+        rank = np.arange(len(cid_s)) - starts
+        chosen = order[rank < c.per_cell]
+        chosen = chosen[np.argsort(-resp[chosen], kind="stable")][:max_points]
+        return pts[chosen]
+
+    def describe(self, gray: NDArray[np.uint8], pts: NDArray[np.float32]
+                 ) -> tuple[NDArray[np.uint8], NDArray[np.bool_]]:
+        """FREAK descriptors ``(M, 64)`` of the points ``(M, 2)`` and a mask of the points that got
+        one (points near the border do not; their rows are zero)."""
+        m = len(pts)
+        desc = np.zeros((m, DESCRIPTOR_BYTES), np.uint8)
+        ok = np.zeros(m, bool)
+        if m == 0:
+            return desc, ok
+        kps = [self._keypoint(float(x), float(y), 7.0, -1.0, 0.0, 0, i)
+               for i, (x, y) in enumerate(pts)]
+        out_kps, d = self._freak.compute(gray, kps)
+        if d is None or not len(out_kps):
+            return desc, ok
+        idx = np.array([k.class_id for k in out_kps], dtype=np.int64)
+        desc[idx] = d
+        ok[idx] = True
+        return desc, ok

@@ -1,0 +1,249 @@
+"""Landmark percepts: tracks associated with remembered landmarks by predicted bearing.
+
+The controller remembers where its landmarks are (world ``(x, y)`` and optionally a trunk
+radius). With the odometry pose, each landmark's bearing ``η̂`` and range ``ρ̂`` from the camera
+are predicted; the voting tracks (:attr:`vision.loom.TrackLoom.voting`) whose bearing lies within
+``asin(r / ρ̂) + window_deg`` of ``η̂`` are associated with it, nearest landmark first (a nearer
+trunk claims the tracks on its silhouette, so a farther one it hides gets none). With a forward
+camera at a known height, tracks below the ground line at the landmark's predicted distance
+(ground nearer than the landmark) are left out. Their loom values are voted
+(:func:`vision.voting.vote_loom`) and the winner gives the landmark's percept.
+
+The features lie on the trunk's surface, nearer than its centre. For each supporting track the
+ray is intersected with the remembered circle, and the median offset from the surface point to
+the centre is added (``τ += δa / v``, ``c += δc``); with ``radius = 0`` nothing changes.
+
+Output per landmark (:class:`controllers.percept.LandmarkPercept`): bearing ``η`` from the body
+origin (median over the supporting tracks), ``τ``, ``λ``, the lateral distance ``c`` for a side
+camera (``None`` for a forward one), validity with a reason, and the support.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any, NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+from controllers.percept import LandmarkPercept
+from vision.errors import VisionConfigError
+from vision.geometry import TAU_MAX
+from vision.loom import TrackLoom
+from vision.view import CameraView
+from vision.voting import Vote, VotingConfig, fast_median, vote_loom
+
+
+@dataclass(frozen=True)
+class RememberedLandmark:
+    """Where the controller remembers a landmark: world ``(x, y)`` in m, trunk radius in m."""
+
+    id: str
+    x: float
+    y: float
+    radius: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("x", "y", "radius"):
+            value = getattr(self, name)
+            try:
+                value = float(value)
+            except (TypeError, ValueError) as exc:
+                raise VisionConfigError(
+                    f"landmark {self.id!r}: {name} must be a number, got {value!r}") from exc
+            if not math.isfinite(value) or (name == "radius" and value < 0.0):
+                raise VisionConfigError(f"landmark {self.id!r}: {name} invalid: {value!r}")
+            object.__setattr__(self, name, value)
+
+
+def parse_landmarks(landmarks: Mapping[str, Any] | None) -> tuple[RememberedLandmark, ...]:
+    """Remembered landmarks from a mapping ``id -> (x, y)``, ``id -> (x, y, radius)`` or
+    ``id -> object with x, y and optionally radius`` (e.g. a world file's landmark)."""
+    if landmarks is None:
+        return ()
+    if not isinstance(landmarks, Mapping):
+        raise VisionConfigError(
+            f"landmarks must be a mapping id -> (x, y[, radius]), got {type(landmarks).__name__}")
+    out = []
+    for key, val in landmarks.items():
+        if isinstance(val, RememberedLandmark):
+            out.append(RememberedLandmark(str(key), val.x, val.y, val.radius))
+            continue
+        if hasattr(val, "x") and hasattr(val, "y"):
+            out.append(RememberedLandmark(str(key), val.x, val.y, getattr(val, "radius", 0.0)))
+            continue
+        try:
+            seq = [float(v) for v in val]
+        except (TypeError, ValueError) as exc:
+            raise VisionConfigError(
+                f"landmark {key!r}: expected (x, y) or (x, y, radius), got {val!r}") from exc
+        if len(seq) not in (2, 3):
+            raise VisionConfigError(
+                f"landmark {key!r}: expected (x, y) or (x, y, radius), got {val!r}")
+        out.append(RememberedLandmark(str(key), *seq))
+    return tuple(out)
+
+
+@dataclass(frozen=True)
+class LandmarkConfig:
+    """Association settings.
+
+    Attributes:
+        window_deg: bearing window beyond the trunk's apparent half-width (deg).
+        edge_margin_deg: a landmark counts as in view when its predicted bearing is at least
+            this far inside the horizontal field of view (deg).
+        max_range_m: landmarks predicted farther from the camera are reported invalid
+            ("out of range") without being measured.
+        ground_cut: leave out tracks on the ground in front of the landmark (forward camera).
+        surface_correction: move the estimate from the trunk's surface to its centre.
+    """
+
+    window_deg: float = 1.5
+    edge_margin_deg: float = 1.0
+    max_range_m: float = 15.0
+    ground_cut: bool = True
+    surface_correction: bool = True
+
+    def __post_init__(self) -> None:
+        if not self.window_deg >= 0.0 or not self.edge_margin_deg >= 0.0:
+            raise VisionConfigError("window_deg and edge_margin_deg must be >= 0")
+        if not self.max_range_m > 0.0:
+            raise VisionConfigError(f"max_range_m must be > 0, got {self.max_range_m!r}")
+
+
+class LandmarkVote(NamedTuple):
+    """Details of one landmark's association (for overlays and diagnostics).
+
+    Attributes:
+        id: landmark id.
+        predicted_bearing: ``η̂`` from the camera (rad).
+        in_view: predicted inside the field of view.
+        members: (N,) bool, the associated tracks.
+        vote: the loom vote over them (None when out of view).
+    """
+
+    id: str
+    predicted_bearing: float
+    in_view: bool
+    members: NDArray[np.bool_]
+    vote: Vote | None
+
+
+def _wrap(a: NDArray[np.float64]) -> NDArray[np.float64]:
+    return (a + np.pi) % (2.0 * np.pi) - np.pi
+
+
+class LandmarkAssociator:
+    """Association and voting for a fixed set of remembered landmarks (module docstring)."""
+
+    def __init__(self, view: CameraView, landmarks: tuple[RememberedLandmark, ...],
+                 voting: VotingConfig, config: LandmarkConfig) -> None:
+        self.view = view
+        self.landmarks = landmarks
+        self.voting = voting
+        self.config = config
+        self._xy = np.array([(lm.x, lm.y) for lm in landmarks], float).reshape(-1, 2)
+        self._radius = np.array([lm.radius for lm in landmarks], float)
+        self._limits = view.bearing_limits()
+
+    def percepts(self, tracks: TrackLoom, pose: tuple[float, float, float], speed: float
+                 ) -> tuple[dict[str, LandmarkPercept], list[LandmarkVote]]:
+        """Percepts of every remembered landmark for the vehicle at ``pose`` ``(x, y, θ)``
+        moving at ``speed``; invalid ones carry a reason. Also the association details."""
+        view, config = self.view, self.config
+        x, y, theta = pose
+        ct, st = math.cos(theta), math.sin(theta)
+        d_x, d_y, d_z = view.offset_m
+        dxy = self._xy - (x, y)
+        a = dxy[:, 0] * ct + dxy[:, 1] * st
+        c = -dxy[:, 0] * st + dxy[:, 1] * ct
+        ac, cc = a - d_x, c - d_y
+        rho = np.hypot(ac, cc)
+        eta_cam = np.arctan2(cc, ac)
+        eta_body = np.arctan2(c, a)
+        lo, hi = self._limits
+        margin = math.radians(config.edge_margin_deg)
+        in_front = ac > 0.0 if view.kind == "forward" else view.side * cc > 0.0
+        in_view = (in_front & (rho > self._radius) & (eta_cam >= lo + margin)
+                   & (eta_cam <= hi - margin))
+        n = len(tracks.ids)
+        voting_mask = tracks.voting
+        claimed = np.zeros(n, bool)
+        no_members = np.zeros(n, bool)
+        percepts: dict[str, LandmarkPercept] = {}
+        details: dict[str, LandmarkVote] = {}
+        far = in_view & (rho > config.max_range_m)
+        for i in np.nonzero(~in_view | far)[0]:
+            lm = self.landmarks[i]
+            percepts[lm.id] = LandmarkPercept(lm.id, float(eta_body[i]),
+                                              TAU_MAX if a[i] >= 0 else -TAU_MAX, 0.0, None,
+                                              False, 0, "out of range" if far[i] else
+                                              "out of view")
+            details[lm.id] = LandmarkVote(lm.id, float(eta_cam[i]), bool(in_view[i]),
+                                          no_members, None)
+        view_idx = np.nonzero(in_view & ~far)[0]
+        for i in view_idx[np.argsort(rho[view_idx])]:
+            lm = self.landmarks[i]
+            percepts[lm.id], details[lm.id] = self._one(
+                lm, tracks, voting_mask, claimed, float(a[i]), float(c[i]), float(ac[i]),
+                float(cc[i]), float(rho[i]), float(eta_cam[i]), float(eta_body[i]), speed)
+        ordered = {lm.id: percepts[lm.id] for lm in self.landmarks}
+        return ordered, [details[lm.id] for lm in self.landmarks]
+
+    def _one(self, lm: RememberedLandmark, tracks: TrackLoom, voting_mask: NDArray[np.bool_],
+             claimed: NDArray[np.bool_], a: float, c: float, ac: float, cc: float, rho: float,
+             eta_cam: float, eta_body: float, speed: float
+             ) -> tuple[LandmarkPercept, LandmarkVote]:
+        view, config = self.view, self.config
+        d_x, d_y, d_z = view.offset_m
+        n = len(tracks.ids)
+        half = math.asin(min(lm.radius / rho, 1.0)) if rho > 0 else 0.0
+        d_eta = _wrap(tracks.bearing - eta_cam)
+        cand = voting_mask & ~claimed & (np.abs(d_eta) <= half + math.radians(config.window_deg))
+        if config.ground_cut and view.kind == "forward" and d_z > 0.0 and ac > 0.0:
+            q_ground = -view.f * d_z / ac
+            cand &= tracks.q >= q_ground - 2.0
+        claimed |= cand & (np.abs(d_eta) <= half)
+        vote = vote_loom(tracks.loom[cand], self.voting)
+        members = np.zeros(n, bool)
+        members[np.nonzero(cand)[0][vote.members]] = True
+        detail = LandmarkVote(lm.id, eta_cam, True, members, vote)
+        if not vote.valid:
+            reason = "no tracks on the landmark" if not cand.any() else "too few agreeing tracks"
+            return LandmarkPercept(lm.id, eta_body, TAU_MAX, 0.0, None, False,
+                                   int(vote.support), reason), detail
+        if not speed > 0.0:
+            return LandmarkPercept(lm.id, eta_body, TAU_MAX, 0.0, None, False,
+                                   int(vote.support), "vehicle not moving"), detail
+        lam_s = vote.loom
+        tau_s = 1.0 / lam_s if abs(lam_s) > 1.0 / TAU_MAX else TAU_MAX
+        eta_t = tracks.bearing[members]
+        # Offsets from the surface points of the supporting tracks to the trunk centre.
+        da, dc = 0.0, 0.0
+        if config.surface_correction and lm.radius > 0.0:
+            de = _wrap(eta_t - eta_cam)
+            perp = rho * np.sin(de)
+            on = np.abs(perp) < lm.radius
+            dist = rho * np.cos(de) - np.sqrt(np.maximum(lm.radius ** 2 - perp ** 2, 0.0))
+            off_a = np.where(on, ac - dist * np.cos(eta_t), 0.0)
+            off_c = np.where(on, cc - dist * np.sin(eta_t), 0.0)
+            da, dc = float(fast_median(off_a)), float(fast_median(off_c))
+        tau = float(np.clip(tau_s + da / speed, -TAU_MAX, TAU_MAX))
+        lam = 1.0 / tau if abs(tau) < TAU_MAX else 0.0
+        eta_c = float(fast_median(eta_t))
+        lateral = None
+        if view.kind == "forward":
+            a_cam = speed * tau - d_x
+            c_cam = a_cam * math.tan(eta_c) if abs(eta_c) < 0.5 * math.pi - 1e-3 else cc
+        else:
+            lat = tracks.lateral[members][tracks.has_lateral[members]]
+            c_v = float(fast_median(lat)) + dc if len(lat) else c
+            lateral = c_v
+            c_cam = c_v - d_y
+            a_cam = c_cam / math.tan(eta_c) if abs(math.tan(eta_c)) > 1e-6 else 0.0
+        bearing = math.atan2(c_cam + d_y, a_cam + d_x)
+        valid = abs(tau) < TAU_MAX
+        return LandmarkPercept(lm.id, bearing, tau, lam, lateral, valid, int(vote.support),
+                               "" if valid else "no image motion"), detail

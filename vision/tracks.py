@@ -1,0 +1,305 @@
+"""Feature tracks: pyramidal Lucas-Kanade with a forward-backward check, re-detection and FREAK
+re-association.
+
+:class:`Tracker` keeps every live track in numpy arrays (:class:`TrackTable`): an id, the pixel
+history of the last ``history`` frames (row ``-1`` is the current frame, NaN where the track was
+not observed), the age and the FREAK descriptor taken when the feature was detected.
+
+One :meth:`Tracker.update` per frame:
+
+1. Lucas-Kanade (``cv2.calcOpticalFlowPyrLK``) tracks every live point from the previous frame,
+   then back again; a track survives only if both passes converge, it stays inside the image, and
+   the forward-backward error is below ``fb_max_px``.
+2. Tracks older than ``max_age`` frames are retired (LK drift grows with age).
+3. When fewer than ``min_tracks`` remain, or a track was retired, or every ``redetect_every``
+   frames while below ``max_tracks``, new keypoints are detected away from the live tracks and
+   described by FREAK.
+4. A new keypoint whose descriptor matches (Hamming distance <= ``max_hamming``) a track lost in
+   the last ``lost_frames`` frames near where that track was predicted to be continues that track
+   (same id, history with a gap); the others start new tracks.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from vision.errors import VisionConfigError
+from vision.features import DESCRIPTOR_BYTES, DetectorConfig, FeatureExtractor, hamming
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class TrackerConfig:
+    """Settings of the tracker (see the module docstring).
+
+    Attributes:
+        max_tracks: cap on live tracks.
+        min_tracks: re-detect whenever fewer are alive.
+        redetect_every: also top up every this many frames while below ``max_tracks``.
+        history: frames of pixel history kept per track (>= the loom fit window).
+        max_age: tracks observed in more frames than this are retired.
+        win_px: Lucas-Kanade window (odd, px).
+        levels: pyramid levels above the base image.
+        lk_iterations: Lucas-Kanade iteration cap per level.
+        fb_max_px: largest forward-backward error of a surviving track (px).
+        lost_frames: how long a lost track stays available for re-association (frames).
+        reassoc_radius_px: search radius around a lost track's predicted position (px), plus
+            1 px for each frame it has been lost.
+        max_hamming: largest FREAK Hamming distance (of 512 bits) of a re-association.
+        detector: keypoint detector and FREAK settings.
+    """
+
+    max_tracks: int = 180
+    min_tracks: int = 120
+    redetect_every: int = 3
+    history: int = 16
+    max_age: int = 240
+    win_px: int = 11
+    levels: int = 3
+    lk_iterations: int = 15
+    fb_max_px: float = 0.5
+    lost_frames: int = 8
+    reassoc_radius_px: float = 6.0
+    max_hamming: int = 90
+    detector: DetectorConfig = DetectorConfig()
+
+    def __post_init__(self) -> None:
+        if not 1 <= self.min_tracks <= self.max_tracks:
+            raise VisionConfigError(
+                f"need 1 <= min_tracks <= max_tracks, got {self.min_tracks}, {self.max_tracks}")
+        if self.history < 3:
+            raise VisionConfigError(f"history must be >= 3 frames, got {self.history!r}")
+        if self.max_age < 2:
+            raise VisionConfigError(f"max_age must be >= 2, got {self.max_age!r}")
+        if self.win_px < 3 or self.win_px % 2 == 0:
+            raise VisionConfigError(f"win_px must be an odd integer >= 3, got {self.win_px!r}")
+        if not 0 <= self.levels <= 6:
+            raise VisionConfigError(f"levels must be in [0, 6], got {self.levels!r}")
+        if self.lk_iterations < 1:
+            raise VisionConfigError(f"lk_iterations must be >= 1, got {self.lk_iterations!r}")
+        if not self.fb_max_px > 0.0:
+            raise VisionConfigError(f"fb_max_px must be > 0, got {self.fb_max_px!r}")
+        if self.redetect_every < 1 or self.lost_frames < 0:
+            raise VisionConfigError("redetect_every must be >= 1 and lost_frames >= 0")
+        if not 0 <= self.max_hamming <= 8 * DESCRIPTOR_BYTES:
+            raise VisionConfigError(f"max_hamming must be in [0, 512], got {self.max_hamming!r}")
+
+
+@dataclass(frozen=True, eq=False)
+class TrackTable:
+    """Live tracks after a frame; every array has one row per track.
+
+    Attributes:
+        ids: (N,) int64 track ids (unique over the tracker's life).
+        history: (N, H, 2) float32 pixel positions ``(u, v)``; ``history[:, -1]`` is the current
+            frame, NaN where the track was not observed.
+        age: (N,) int32 frames in which the track was observed.
+        reassociated: (N,) bool, True for tracks continued by FREAK matching in this frame.
+        times: (H,) float64 frame times aligned with ``history``'s second axis (NaN before the
+            first frame).
+    """
+
+    ids: NDArray[np.int64]
+    history: NDArray[np.float32]
+    age: NDArray[np.int32]
+    reassociated: NDArray[np.bool_]
+    times: NDArray[np.float64]
+
+    @property
+    def points(self) -> NDArray[np.float32]:
+        """(N, 2) current pixel positions."""
+        return self.history[:, -1]
+
+    def __len__(self) -> int:
+        return len(self.ids)
+
+
+class Tracker:
+    """Lucas-Kanade tracker with FREAK re-association (see the module docstring)."""
+
+    def __init__(self, config: TrackerConfig | None = None) -> None:
+        import cv2
+
+        self.config = config if config is not None else TrackerConfig()
+        c = self.config
+        self._cv2 = cv2
+        self._features = FeatureExtractor(c.detector)
+        self._lk = dict(winSize=(c.win_px, c.win_px), maxLevel=c.levels,
+                        criteria=(cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS,
+                                  c.lk_iterations, 0.03))
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget every track and the previous frame."""
+        h = self.config.history
+        self._prev: NDArray[np.uint8] | None = None
+        self._next_id = 0
+        self._frame = 0
+        self._since_detect = 0
+        self._ids = np.empty(0, np.int64)
+        self._hist = np.empty((0, h, 2), np.float32)
+        self._age = np.empty(0, np.int32)
+        self._desc = np.empty((0, DESCRIPTOR_BYTES), np.uint8)
+        self._has_desc = np.empty(0, bool)
+        self._reassoc = np.empty(0, bool)
+        self._times = np.full(h, np.nan)
+        # Lost tracks kept for re-association.
+        self._lost_ids = np.empty(0, np.int64)
+        self._lost_hist = np.empty((0, h, 2), np.float32)
+        self._lost_age = np.empty(0, np.int32)
+        self._lost_desc = np.empty((0, DESCRIPTOR_BYTES), np.uint8)
+        self._lost_frame = np.empty(0, np.int64)
+        self._lost_vel = np.empty((0, 2), np.float32)
+
+    @property
+    def table(self) -> TrackTable:
+        """The live tracks (copies)."""
+        return TrackTable(self._ids.copy(), self._hist.copy(), self._age.copy(),
+                          self._reassoc.copy(), self._times.copy())
+
+    def update(self, gray: NDArray[np.uint8], t: float,
+               exclude: NDArray[np.bool_] | None = None) -> TrackTable:
+        """Track into a new grayscale frame taken at time ``t``; detect where ``exclude`` (an
+        optional boolean image) is False. Returns the live tracks."""
+        c = self.config
+        h, w = gray.shape
+        self._times = np.roll(self._times, -1)
+        self._times[-1] = t
+        self._hist = np.roll(self._hist, -1, axis=1)
+        self._hist[:, -1] = np.nan
+        self._lost_hist = np.roll(self._lost_hist, -1, axis=1)
+        self._lost_hist[:, -1] = np.nan
+        self._reassoc = np.zeros(len(self._ids), bool)
+        retired = False
+        if self._prev is not None and len(self._ids):
+            p0 = np.ascontiguousarray(self._hist[:, -2]).reshape(-1, 1, 2)
+            p1, st1, _ = self._cv2.calcOpticalFlowPyrLK(self._prev, gray, p0, None, **self._lk)
+            p2, st2, _ = self._cv2.calcOpticalFlowPyrLK(gray, self._prev, p1, None, **self._lk)
+            p1 = p1.reshape(-1, 2)
+            fb = np.linalg.norm(p2.reshape(-1, 2) - p0.reshape(-1, 2), axis=1)
+            ok = ((st1.ravel() == 1) & (st2.ravel() == 1) & (fb < c.fb_max_px)
+                  & (p1[:, 0] >= 0) & (p1[:, 0] <= w - 1) & (p1[:, 1] >= 0)
+                  & (p1[:, 1] <= h - 1))
+            self._hist[ok, -1] = p1[ok]
+            self._age[ok] += 1
+            self._lose(~ok)
+            old = self._age > c.max_age
+            if old.any():
+                retired = True
+                self._keep(~old)
+        self._expire_lost()
+        self._since_detect += 1
+        n = len(self._ids)
+        if n < c.min_tracks or retired or (
+                n < c.max_tracks and self._since_detect >= c.redetect_every):
+            self._detect(gray, exclude)
+        self._prev = gray.copy()
+        self._frame += 1
+        return self.table
+
+    # --- internals ----------------------------------------------------------------------------
+
+    def _keep(self, mask: NDArray[np.bool_]) -> None:
+        self._ids, self._hist, self._age = self._ids[mask], self._hist[mask], self._age[mask]
+        self._desc, self._has_desc = self._desc[mask], self._has_desc[mask]
+        self._reassoc = self._reassoc[mask]
+
+    def _lose(self, lost: NDArray[np.bool_]) -> None:
+        """Move the ``lost`` tracks (those with a descriptor) to the re-association buffer."""
+        cand = lost & self._has_desc & (self._age >= 2)
+        if cand.any() and self.config.lost_frames > 0:
+            prev = self._hist[cand, -2]
+            prev2 = self._hist[cand, -3]
+            vel = np.where(np.isnan(prev2), 0.0, prev - prev2).astype(np.float32)
+            self._lost_ids = np.concatenate([self._lost_ids, self._ids[cand]])
+            self._lost_hist = np.concatenate([self._lost_hist, self._hist[cand]])
+            self._lost_age = np.concatenate([self._lost_age, self._age[cand]])
+            self._lost_desc = np.concatenate([self._lost_desc, self._desc[cand]])
+            self._lost_frame = np.concatenate(
+                [self._lost_frame, np.full(int(cand.sum()), self._frame - 1)])
+            self._lost_vel = np.concatenate([self._lost_vel, vel])
+        self._keep(~lost)
+
+    def _expire_lost(self) -> None:
+        keep = self._frame - self._lost_frame <= self.config.lost_frames
+        if not keep.all():
+            self._lost_ids, self._lost_hist = self._lost_ids[keep], self._lost_hist[keep]
+            self._lost_age, self._lost_desc = self._lost_age[keep], self._lost_desc[keep]
+            self._lost_frame, self._lost_vel = self._lost_frame[keep], self._lost_vel[keep]
+
+    def _detect(self, gray: NDArray[np.uint8], exclude: NDArray[np.bool_] | None) -> None:
+        c = self.config
+        self._since_detect = 0
+        room = c.max_tracks - len(self._ids)
+        if room <= 0:
+            return
+        pts = self._features.detect(gray, self._hist[:, -1] if len(self._ids) else None,
+                                    room)
+        if exclude is not None and len(pts):
+            pts = pts[~exclude[pts[:, 1].astype(np.int64), pts[:, 0].astype(np.int64)]]
+        if not len(pts):
+            return
+        desc, has = self._features.describe(gray, pts)
+        m = len(pts)
+        new_ids = np.full(m, -1, np.int64)
+        rows = np.full(m, -1, np.int64)
+        if len(self._lost_ids) and has.any():
+            rows = self._match_lost(pts, desc, has)
+        hist = np.full((m, c.history, 2), np.nan, np.float32)
+        age = np.ones(m, np.int32)
+        matched = rows >= 0
+        if matched.any():
+            r = rows[matched]
+            new_ids[matched] = self._lost_ids[r]
+            hist[matched] = self._lost_hist[r]
+            age[matched] = self._lost_age[r] + 1
+            drop = np.ones(len(self._lost_ids), bool)
+            drop[r] = False
+            self._lost_ids, self._lost_hist = self._lost_ids[drop], self._lost_hist[drop]
+            self._lost_age, self._lost_desc = self._lost_age[drop], self._lost_desc[drop]
+            self._lost_frame, self._lost_vel = self._lost_frame[drop], self._lost_vel[drop]
+        hist[:, -1] = pts
+        fresh = ~matched
+        new_ids[fresh] = np.arange(self._next_id, self._next_id + int(fresh.sum()))
+        self._next_id += int(fresh.sum())
+        self._ids = np.concatenate([self._ids, new_ids])
+        self._hist = np.concatenate([self._hist, hist])
+        self._age = np.concatenate([self._age, age])
+        self._desc = np.concatenate([self._desc, desc])
+        self._has_desc = np.concatenate([self._has_desc, has])
+        self._reassoc = np.concatenate([self._reassoc, matched])
+
+    def _match_lost(self, pts: NDArray[np.float32], desc: NDArray[np.uint8],
+                    has: NDArray[np.bool_]) -> NDArray[np.int64]:
+        """Row of the lost track each new point continues, or -1 (greedy one-to-one by
+        Hamming distance among spatially gated pairs)."""
+        c = self.config
+        gap = self._frame - self._lost_frame  # frames since the track was last seen (>= 1)
+        idx = (c.history - 1 - gap).clip(0)
+        last = np.nan_to_num(self._lost_hist[np.arange(len(gap)), idx])
+        gap = gap.astype(np.float32)
+        pred = last + self._lost_vel * gap[:, None]
+        radius = c.reassoc_radius_px + gap
+        d2 = ((pts[:, None, :] - pred[None, :, :]) ** 2).sum(-1)
+        near = (d2 <= (radius ** 2)[None, :]) & has[:, None]
+        i, j = np.nonzero(near)
+        rows = np.full(len(pts), -1, np.int64)
+        if not len(i):
+            return rows
+        ham = hamming(desc[i], self._lost_desc[j])
+        good = ham <= c.max_hamming
+        i, j, ham = i[good], j[good], ham[good]
+        used_i, used_j = set(), set()
+        for k in np.argsort(ham, kind="stable"):
+            a, b = int(i[k]), int(j[k])
+            if a in used_i or b in used_j:
+                continue
+            used_i.add(a)
+            used_j.add(b)
+            rows[a] = b
+        return rows

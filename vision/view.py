@@ -1,0 +1,211 @@
+"""Where a camera looks from: pixels to body-frame rays and MATH.md image offsets.
+
+A :class:`CameraView` combines pinhole intrinsics (any object with ``fx, fy, cx, cy, width,
+height``, e.g. ``robots.camera.CameraIntrinsics`` or values read from a calibration YAML) with
+a mount (``"forward"``, ``"left"``, ``"right"`` or any object with ``kind``, ``offset_m``,
+``pitch_deg``, e.g. ``robots.camera.CameraMount``). It converts pixels to ray directions in the
+body frame (``a`` ahead, ``c`` left, ``h`` up, MATH.md) and those rays to the image offsets of
+MATH.md with ``f = fx``:
+
+- forward camera: ``s = f c / a`` (positive left; ``s = cx - u`` for a level camera) and the
+  vertical offset ``q = f h / a`` (positive up);
+- side camera (optical axis ``±y_f``): ``s = f a / c`` (``s = u - cx`` for a level camera) and
+  ``q = f h / |c|``.
+
+Working from rays makes a pitched mount behave like a level one (the offsets are those of a
+virtual level camera at the same place), so the MATH.md relations hold unchanged.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from vision.errors import VisionConfigError
+from vision.geometry import image_offset_forward, image_offset_side
+
+FloatArray = NDArray[np.float64]
+ViewKind = Literal["forward", "left", "right"]
+
+_DEFAULT_OFFSETS: dict[str, tuple[float, float, float]] = {
+    "forward": (0.20, 0.0, 0.15), "left": (0.05, 0.12, 0.15), "right": (0.05, -0.12, 0.15),
+}
+_YAW = {"forward": 0.0, "left": 0.5 * math.pi, "right": -0.5 * math.pi}
+
+
+def _number(name: str, value: Any, positive: bool = False) -> float:
+    try:
+        out = float(value)
+    except (TypeError, ValueError) as exc:
+        raise VisionConfigError(f"{name} must be a number, got {value!r}") from exc
+    if not math.isfinite(out) or (positive and out <= 0.0):
+        raise VisionConfigError(f"{name} must be {'> 0' if positive else 'finite'}, got {value!r}")
+    return out
+
+
+def body_from_camera(kind: str, pitch_rad: float) -> FloatArray:
+    """3x3 body-from-camera rotation (columns: OpenCV ``X`` right, ``Y`` down, ``Z`` optical axis
+    in the body frame) of a camera of ``kind`` tilted down by ``pitch_rad``."""
+    psi = _YAW[kind]
+    z_c = np.array([math.cos(pitch_rad) * math.cos(psi), math.cos(pitch_rad) * math.sin(psi),
+                    -math.sin(pitch_rad)])
+    x_c = np.array([math.sin(psi), -math.cos(psi), 0.0])
+    y_c = np.cross(z_c, x_c)
+    return np.column_stack((x_c, y_c, z_c))
+
+
+@dataclass(frozen=True, eq=False)
+class CameraView:
+    """Intrinsics plus mount of one camera (see the module docstring).
+
+    Attributes:
+        fx, fy, cx, cy: pinhole intrinsics in pixels.
+        width, height: image size in pixels.
+        kind: ``"forward"``, ``"left"`` or ``"right"``.
+        offset_m: camera centre in the body frame (ahead, left, up), m.
+        pitch_rad: tilt of the optical axis below the horizontal.
+    """
+
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    width: int
+    height: int
+    kind: ViewKind = "forward"
+    offset_m: tuple[float, float, float] = (0.20, 0.0, 0.15)
+    pitch_rad: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("fx", "fy"):
+            object.__setattr__(self, name, _number(name, getattr(self, name), positive=True))
+        for name in ("cx", "cy", "pitch_rad"):
+            object.__setattr__(self, name, _number(name, getattr(self, name)))
+        for name in ("width", "height"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or int(value) != value or int(value) < 8:
+                raise VisionConfigError(f"{name} must be an integer >= 8, got {value!r}")
+            object.__setattr__(self, name, int(value))
+        if self.kind not in _YAW:
+            raise VisionConfigError(
+                f"camera kind must be 'forward', 'left' or 'right', got {self.kind!r}")
+        off = tuple(_number(f"offset_m[{i}]", c) for i, c in enumerate(self.offset_m))
+        if len(off) != 3:
+            raise VisionConfigError(f"offset_m must have 3 components, got {self.offset_m!r}")
+        object.__setattr__(self, "offset_m", off)
+        if not abs(self.pitch_rad) < 0.5 * math.pi - 1e-3:
+            raise VisionConfigError(f"pitch_rad must be in (-pi/2, pi/2), got {self.pitch_rad!r}")
+        rot = body_from_camera(self.kind, self.pitch_rad)
+        # ray_body = R @ K^-1 [u, v, 1]: fold K^-1 into one 3x3 matrix.
+        kinv = np.array([[1.0 / self.fx, 0.0, -self.cx / self.fx],
+                         [0.0, 1.0 / self.fy, -self.cy / self.fy], [0.0, 0.0, 1.0]])
+        object.__setattr__(self, "_ray_matrix", rot @ kinv)
+        object.__setattr__(self, "_rotation", rot)
+
+    # --- construction -------------------------------------------------------------------------
+
+    @classmethod
+    def from_camera(cls, intrinsics: Any, mount: Any = "forward") -> CameraView:
+        """A view from an intrinsics object (``fx, fy, cx, cy, width, height``) and a mount: a kind
+        string (default offsets of ``robots.camera.CameraMount``), or an object with ``kind``,
+        ``offset_m`` and ``pitch_deg`` (``robots.camera.CameraMount``)."""
+        missing = [n for n in ("fx", "fy", "cx", "cy", "width", "height")
+                   if not hasattr(intrinsics, n)]
+        if missing:
+            raise VisionConfigError(
+                f"intrinsics {intrinsics!r} lacks the attribute(s) {', '.join(missing)}")
+        if isinstance(mount, CameraView):
+            mount = mount.kind
+        if isinstance(mount, str):
+            if mount not in _DEFAULT_OFFSETS:
+                raise VisionConfigError(
+                    f"mount must be 'forward', 'left' or 'right', got {mount!r}")
+            kind, offset, pitch = mount, _DEFAULT_OFFSETS[mount], 0.0
+        else:
+            try:
+                kind = mount.kind
+                offset = tuple(mount.offset_m)
+                pitch = math.radians(_number("mount.pitch_deg", mount.pitch_deg))
+            except AttributeError as exc:
+                raise VisionConfigError(
+                    f"mount must be a kind string or have kind, offset_m and pitch_deg, got "
+                    f"{mount!r}") from exc
+        return cls(intrinsics.fx, intrinsics.fy, intrinsics.cx, intrinsics.cy,
+                   intrinsics.width, intrinsics.height, kind, offset, pitch)
+
+    # --- geometry -----------------------------------------------------------------------------
+
+    @property
+    def f(self) -> float:
+        """The focal length ``f`` (px) of MATH.md's image offsets: ``fx``."""
+        return self.fx
+
+    @property
+    def side(self) -> int:
+        """0 for a forward camera, +1 for a left one, -1 for a right one."""
+        return {"forward": 0, "left": 1, "right": -1}[self.kind]
+
+    @property
+    def rotation(self) -> FloatArray:
+        """Body-from-camera rotation (3x3)."""
+        return self._rotation  # type: ignore[attr-defined]
+
+    def rays(self, pixels: ArrayLike) -> FloatArray:
+        """Body-frame ray directions ``(a, c, h)`` (not normalised) of pixels ``(..., 2)``."""
+        p = np.asarray(pixels, dtype=np.float64)
+        m = self._ray_matrix  # type: ignore[attr-defined]
+        return p[..., 0:1] * m[:, 0] + p[..., 1:2] * m[:, 1] + m[:, 2]
+
+    def offsets(self, rays: ArrayLike) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
+        """MATH.md offsets ``(s, q, valid)`` (px, ``f = fx``) of body-frame rays ``(..., 3)``.
+
+        ``valid`` is False for rays the offset is not defined for (behind a forward camera, on the
+        wrong side of a side camera); ``s`` and ``q`` are then finite placeholders.
+        """
+        r = np.asarray(rays, dtype=np.float64)
+        a, c, h = r[..., 0], r[..., 1], r[..., 2]
+        if self.kind == "forward":
+            s, ok = image_offset_forward(a, c, self.f)
+            depth = a
+        else:
+            s, ok = image_offset_side(a, c, self.f, self.side)
+            depth = np.abs(c)
+        q = np.divide(self.f * h, depth, out=np.zeros(np.shape(h)), where=depth > 1e-9)
+        return np.asarray(s, float), q, np.asarray(ok, bool)
+
+    def bearings(self, rays: ArrayLike) -> FloatArray:
+        """Bearing ``η = atan2(c, a)`` (rad) of body-frame rays, as seen from the camera."""
+        r = np.asarray(rays, dtype=np.float64)
+        return np.arctan2(r[..., 1], r[..., 0])
+
+    def bearing_limits(self) -> tuple[float, float]:
+        """The horizontal field of view as a bearing interval ``(low, high)`` (rad) seen from the
+        camera centre, measured at the principal row."""
+        edge = self.rays(np.array([[-0.5, self.cy], [self.width - 0.5, self.cy]]))
+        e = np.sort(self.bearings(edge))
+        return float(e[0]), float(e[1])
+
+    def bearing_to_column(self, eta: ArrayLike) -> FloatArray:
+        """Image column ``u`` where a horizontal direction of bearing ``eta`` lands at the
+        principal row (for overlays and association); NaN outside the camera's half-space."""
+        eta = np.asarray(eta, dtype=np.float64)
+        d = np.stack([np.cos(eta), np.sin(eta), np.zeros_like(eta)], axis=-1)
+        cam = d @ self.rotation  # camera-frame coordinates
+        z = cam[..., 2]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            u = np.where(z > 1e-9, self.cx + self.fx * cam[..., 0] / z, np.nan)
+        return u
+
+    def project_body(self, points: ArrayLike) -> FloatArray:
+        """Pixels ``(..., 2)`` of body-frame points ``(..., 3)``; NaN behind the camera."""
+        p = np.asarray(points, dtype=np.float64) - np.asarray(self.offset_m)
+        cam = p @ self.rotation
+        z = cam[..., 2]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            u = np.where(z > 1e-9, self.cx + self.fx * cam[..., 0] / z, np.nan)
+            v = np.where(z > 1e-9, self.cy + self.fy * cam[..., 1] / z, np.nan)
+        return np.stack([u, v], axis=-1)

@@ -60,6 +60,8 @@ class KinematicRover:
         self.limits = limits if limits is not None else DriveLimits()
         self.drive = self.spec.drive(self.limits)
         start = pose if pose is not None else Pose2D(0.0, 0.0, 0.0)
+        if not isinstance(start, Pose2D):
+            raise DriveError(f"pose must be a robots.odometry.Pose2D, got {pose!r}")
         self._position = start.position
         self._heading = heading_from_angle(start.theta)
         self._theta = start.theta

@@ -91,10 +91,16 @@ class Rover:
         self.client = int(client_id)
         self.spec = spec if spec is not None else RoverSpec()
         self.limits = limits if limits is not None else DriveLimits()
-        self.drive = self.spec.drive(self.limits)
         start = pose if pose is not None else Pose2D(0.0, 0.0, 0.0)
+        if not isinstance(start, Pose2D):
+            raise RoverError(f"pose must be a robots.odometry.Pose2D, got {pose!r}")
+        if not isinstance(self.spec, RoverSpec):
+            raise RoverError(f"spec must be a RoverSpec, got {spec!r}")
+        if not isinstance(self.limits, DriveLimits):
+            raise RoverError(f"limits must be DriveLimits, got {limits!r}")
         if not math.isfinite(z):
             raise RoverError(f"z must be finite, got {z!r}")
+        self.drive = self.spec.drive(self.limits)
         self.dt = float(
             pb.getPhysicsEngineParameters(physicsClientId=self.client)["fixedTimeStep"]
         )

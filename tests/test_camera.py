@@ -322,3 +322,48 @@ def test_egl_requested_after_scene_built_falls_back(client: int, caplog) -> None
     assert cam.backend(client) == "tiny"
     assert any("enable_egl" in r.getMessage() for r in caplog.records)
     assert frame.rgb.std() > 5  # the scene is still visible (the plugin was not loaded late)
+
+
+def _leader_band(rgb: np.ndarray) -> np.ndarray:
+    """Pixels with the leader's hue (saturated orange, 8-28 degrees) and saturation > 0.75."""
+    img = rgb.astype(float)
+    mx, mn = img.max(axis=2), img.min(axis=2)
+    sat = np.where(mx > 0, (mx - mn) / np.maximum(mx, 1e-9), 0.0)
+    r, g, b = img[..., 0], img[..., 1], img[..., 2]
+    hue = np.degrees(np.arctan2(math.sqrt(3) * (g - b), 2 * r - g - b)) % 360
+    return (sat > 0.75) & (mx > 60) & (hue > 8) & (hue < 28)
+
+
+def test_leader_colour_is_segmentable_and_absent_from_worlds() -> None:
+    from robots.urdf import RoverSpec
+
+    c = pb.connect(pb.DIRECT)
+    try:
+        pb.setGravity(0.0, 0.0, -9.81, physicsClientId=c)
+        scene = "flat ground"
+        try:
+            from worlds.loader import load_world
+            from worlds.scene import build_scene
+
+            world = load_world("bamberger-corridor")
+            build_scene(world, c)
+            x, y, heading = world.start.pose()
+            scene = world.name
+        except ImportError:
+            add_flat_ground(c)
+            x, y, heading = 0.0, 0.0, 0.0
+        start = Pose2D(x, y, heading)
+        follower = Rover(c, start)
+        cam = Camera(CameraConfig(segmentation=True))
+        empty = follower.render(cam)
+        assert _leader_band(empty.rgb).mean() < 1e-3, scene
+        ahead = Pose2D(x + 1.5 * math.cos(heading), y + 1.5 * math.sin(heading), heading)
+        leader = Rover(c, ahead, spec=RoverSpec.leader())
+        frame = follower.render(cam)
+        mask = frame.seg == leader.body
+        assert mask.sum() > 500
+        band = _leader_band(frame.rgb)
+        assert band[mask].mean() > 0.8  # the leader's pixels (wheels included) are in the band...
+        assert band[~mask].mean() < 1e-3  # ...and almost nothing else is
+    finally:
+        pb.disconnect(physicsClientId=c)

@@ -160,9 +160,13 @@ def test_determinism_two_fresh_clients() -> None:
     assert np.array_equal(a, b)
 
 
-def test_bad_client_raises() -> None:
+def test_bad_arguments_raise(client: int) -> None:
     with pytest.raises(RoverError, match="client_id"):
         Rover(12345)
+    with pytest.raises(RoverError, match="pose"):
+        Rover(client, (0.0, 0.0, 0.0))  # type: ignore[arg-type]
+    with pytest.raises(RoverError, match="limits"):
+        Rover(client, limits={"max_wheel_speed_rad_s": 3.0})  # type: ignore[arg-type]
 
 
 def test_drives_in_test_corridor_world() -> None:

@@ -99,10 +99,13 @@ def draw_world(ax: plt.Axes, world: World) -> None:
                     lw=1.0, alpha=0.7, zorder=3)  # fmt: skip
         cx = sum(p[0] for p in pts) / len(pts)
         cy = sum(p[1] for p in pts) / len(pts)
-        offset = -0.9 * s if prim.side >= 0 else 0.9 * s  # on the travel side of the feature(s)
-        ax.text(cx, cy + offset, f"{n} {prim}", color="tab:purple", fontsize=8.5,
-                ha="center", va="center", zorder=6,
-                bbox={"boxstyle": "round,pad=0.2", "fc": "white", "ec": "tab:purple",
-                      "alpha": 0.85})  # fmt: skip
-    ax.legend(loc="lower right", fontsize=8, framealpha=0.9)
+        # Below features on the left, above features on the right (the side travel passes
+        # them on); successive labels alternate between two distances so they do not overlap.
+        offset_pt = (24 + 14 * ((n + 1) % 2)) * (-1 if prim.side >= 0 else 1)
+        ax.annotate(
+            f"{n} {prim}", (cx, cy), xytext=(0, offset_pt), textcoords="offset points",
+            color="tab:purple", fontsize=8.5, ha="center", va="center", zorder=6,
+            bbox={"boxstyle": "round,pad=0.2", "fc": "white", "ec": "tab:purple", "alpha": 0.85},
+        )  # fmt: skip
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, framealpha=0.9)
     ax.grid(True, alpha=0.25)

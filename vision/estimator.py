@@ -173,6 +173,12 @@ class LoomEstimator:
         self._index = 0
         self.last: VisionFrame | None = None
 
+    def overlay(self, image: NDArray[np.uint8], **kwargs: Any) -> NDArray[np.uint8]:
+        """The debug overlay (:func:`vision.overlay.draw_overlay`) of the last frame."""
+        from vision.overlay import draw_overlay
+
+        return draw_overlay(image, self.last, self.view, **kwargs)
+
     # --- input --------------------------------------------------------------------------------
 
     def _image(self, frame: Any) -> tuple[NDArray[np.uint8], NDArray[np.uint8] | None]:

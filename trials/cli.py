@@ -15,6 +15,7 @@ from collections.abc import Sequence
 
 # name -> (module, one-line help). Add a subcommand by adding a line here.
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
+    "run": ("trials.run_cli", "the main job: a vision-in-the-loop trial in a corridor"),
     "demo": ("trials.demo", "kinematic leader-follower demo with u_f, Fig. 6-style PNG"),
     "world": ("worlds.cli", "list the bundled worlds, or draw one as a top-down map"),
 }

@@ -258,7 +258,7 @@ class Trial:
                 in_view = (predicted.time_to_transit > 0
                            and abs(predicted.bearing) < half_fov - math.radians(3.0))
                 if not in_view:
-                    lms[lid] = replace(predicted, support=0, lateral=None)
+                    lms[lid] = replace(predicted, support=0)
             return replace(measured, t=t, landmarks=lms)
 
         return perceive, est
@@ -438,7 +438,7 @@ def _overlay(estimator: Any, rgb: np.ndarray) -> np.ndarray | None:
         from vision.overlay import draw_overlay
     except ImportError:  # the overlay module is optional
         return None
-    return draw_overlay(rgb, estimator.last)
+    return draw_overlay(rgb, estimator.last, estimator.view)
 
 
 def _tau_errors(percepts: Sequence[Percept], truths: Sequence[Percept]) -> dict[str, Any]:

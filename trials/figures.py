@@ -1,0 +1,57 @@
+"""Figures of a trial: the top-down trajectory map and the paper-style follower figure."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from trials.pairs import PairTrajectory
+from trials.trial import FOLLOWER, LEADER, TrialResult
+from worlds.mapplot import map_figure, save_figure
+
+_COLOURS = {FOLLOWER: "tab:blue", LEADER: "tab:orange"}
+
+
+def plot_trajectory(result: TrialResult, out: str | Path,
+                    extra: dict[str, np.ndarray] | None = None) -> Path:
+    """The world map with every vehicle's path, its start, and the switch points labelled.
+
+    ``extra`` adds more paths (label -> (T, 2) positions), e.g. the truth run of a gap report.
+    """
+    fig, ax = map_figure(result.world)
+    for name, log in result.logs.items():
+        path = np.asarray(log.pose, float)[:, :2]
+        ax.plot(*path.T, "-", lw=2.0, color=_COLOURS.get(name, "k"), label=f"{name} path",
+                zorder=7)
+        ax.plot(*path[0], "o", color=_COLOURS.get(name, "k"), ms=6, zorder=8)
+    for label, path in (extra or {}).items():
+        ax.plot(*np.asarray(path).T, "--", lw=1.5, color="tab:gray", label=label, zorder=6)
+    times = {name: np.asarray(log.t) for name, log in result.logs.items()}
+    for sw in result.switches:
+        log = result.logs[sw.vehicle]
+        i = int(np.searchsorted(times[sw.vehicle], sw.t))
+        i = min(i, len(log.pose) - 1)
+        x, y = log.pose[i][:2]
+        ax.plot(x, y, "s", color="tab:red", ms=6, zorder=9)
+        ax.annotate(sw.to_primitive, (x, y), xytext=(4, -12), textcoords="offset points",
+                    fontsize=8, color="tab:red", zorder=9)
+    ax.set_title(f"{result.world.name}: {result.config.perception} perception, seed "
+                 f"{result.config.seed}, {result.outcome} at t = {result.t_end:.1f} s")
+    ax.legend(loc="lower right", fontsize=8, framealpha=0.9)
+    return save_figure(fig, out)
+
+
+def pair_trajectory(result: TrialResult) -> PairTrajectory:
+    """The leader-follower pair of a trial with a leader, sampled at the control ticks."""
+    if LEADER not in result.logs:
+        raise ValueError("the trial has no leader")
+    f, lead = result.logs[FOLLOWER], result.logs[LEADER]
+    n = min(len(f.t), len(lead.t))
+    fp, lp = np.asarray(f.pose, float)[:n], np.asarray(lead.pose, float)[:n]
+
+    def heading(p: np.ndarray) -> np.ndarray:
+        return np.column_stack([np.cos(p[:, 2]), np.sin(p[:, 2])])
+
+    return PairTrajectory(np.asarray(f.t[:n]), lp[:, :2], heading(lp), fp[:, :2], heading(fp),
+                          np.asarray(f.command, float)[:n, 1])

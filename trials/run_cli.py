@@ -1,0 +1,122 @@
+"""``loomlab run``: the main job, a vision-in-the-loop trial in the default corridor."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+from pathlib import Path
+from typing import Any
+
+from trials.figures import pair_trajectory, plot_trajectory
+from trials.progress import ProgressBar
+from trials.stream import TrialSink
+from trials.trial import FOLLOWER, LEADER, Trial, TrialConfig, TrialResult
+from trials.video import VideoSink
+
+log = logging.getLogger(__name__)
+
+
+def _resolution(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"resolution must look like 320x240, got {text!r}") from None
+    return w, h
+
+
+def register(parser: argparse.ArgumentParser) -> None:
+    """Arguments of ``loomlab run``."""
+    d = TrialConfig()
+    parser.add_argument("--world", default=d.world, help=f"world name or file ({d.world})")
+    parser.add_argument("--seed", type=int, default=d.seed, help="seed of everything random")
+    parser.add_argument("--perception", choices=("vision", "truth"), default=d.perception,
+                        help="percepts from camera frames (vision) or from geometry (truth)")
+    parser.add_argument("--leader", action=argparse.BooleanOptionalAction, default=False,
+                        help="add a marked leader rover ahead of the follower")
+    parser.add_argument("--duration", type=float, default=d.timeout_s,
+                        help=f"timeout in simulated seconds ({d.timeout_s:g})")
+    parser.add_argument("--resolution", type=_resolution, default=(d.width, d.height),
+                        help="camera resolution WxH (320x240)")
+    parser.add_argument("--speed", type=float, default=d.speed, help="rover speed, m/s (1)")
+    parser.add_argument("--scale", type=float, default=d.scale, help="world scale (1)")
+    parser.add_argument("--no-entry-noise", action="store_true",
+                        help="start at the mean entry pose instead of a random one")
+    parser.add_argument("--no-video", action="store_true", help="do not write camera.mp4")
+    parser.add_argument("--out", type=Path, default=Path("out/run"),
+                        help="output folder (out/run)")
+
+
+def config_from_args(args: argparse.Namespace) -> TrialConfig:
+    """The :class:`TrialConfig` the arguments describe."""
+    w, h = args.resolution
+    return TrialConfig(world=args.world, seed=args.seed, perception=args.perception,
+                       leader=args.leader, timeout_s=args.duration, width=w, height=h,
+                       speed=args.speed, scale=args.scale, entry_noise=not args.no_entry_noise,
+                       render_frames=not args.no_video, overlay=not args.no_video)
+
+
+def summary_table(result: TrialResult) -> str:
+    """A short, aligned table of the trial's metrics."""
+    m = result.metrics
+    rows: list[tuple[str, Any]] = [
+        ("world", result.world.name),
+        ("perception", result.config.perception),
+        ("seed", result.config.seed),
+        ("outcome", result.outcome + (f" ({result.collided_with})" if result.collided_with
+                                      else "")),
+        ("time", f"{m['time_s']:.2f} s"),
+        ("path length", f"{m['path_length_m']:.2f} m"),
+        ("min clearance", f"{m['min_clearance_m']:.2f} m"),
+        ("real-time factor", f"{m['rtf']:.2f}"),
+    ]
+    if m.get("tau_measurements"):
+        rows.append(("tau median rel. error",
+                     f"{m['tau_median_rel_err']:.3f} ({m['tau_measurements']} measurements)"))
+    rows.append(("switches", ""))
+    for s in result.switches:
+        rows.append((f"  t={s.t:6.2f} s {s.vehicle}", f"{s.from_primitive} -> {s.to_primitive}"
+                     f"  ({s.reason})"))
+    width = max(len(k) for k, _ in rows)
+    return "\n".join(f"{k:<{width}}  {v}" for k, v in rows)
+
+
+def run(args: argparse.Namespace, extra_sinks: list[TrialSink] | None = None) -> int:
+    """Run the trial, write its outputs into ``args.out`` and print the summary."""
+    config = config_from_args(args)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    sinks: list[TrialSink] = list(extra_sinks or [])
+    video = out / "camera.mp4"
+    if config.render_frames:
+        sinks.append(VideoSink(video, FOLLOWER))
+    bar = ProgressBar("loomlab run")
+    result = Trial(config, sinks=sinks, progress=bar).run()
+    bar.close()
+    files = write_outputs(result, out, video if config.render_frames else None)
+    print(summary_table(result))  # noqa: T201 - command output
+    print("\noutputs:\n" + "\n".join(f"  {p}" for p in files))  # noqa: T201
+    return 0
+
+
+def write_outputs(result: TrialResult, out: Path, video: Path | None) -> list[Path]:
+    """results.json, trajectory.png and (with a leader) follower.png; returns every file."""
+    files = []
+    results = {
+        "config": {k: v for k, v in vars(result.config).items() if k != "supervisor"},
+        "metrics": result.metrics,
+        "trajectory": {name: {"t": log.t, "pose": log.pose, "mode": log.mode}
+                       for name, log in result.logs.items()},
+    }
+    (out / "results.json").write_text(json.dumps(results, indent=1, default=str))
+    files.append(out / "results.json")
+    files.append(plot_trajectory(result, out / "trajectory.png"))
+    if LEADER in result.logs:
+        from trials.demo import plot_pair
+
+        files.append(plot_pair(pair_trajectory(result), out / "follower.png",
+                               title="Follower and leader (lines join simultaneous positions)"))
+    if video is not None and video.exists():
+        files.append(video)
+    return files

@@ -1,0 +1,76 @@
+"""mp4 (H.264, yuv420p) writing of camera streams, playable in browsers.
+
+Uses imageio with the ffmpeg binary that the ``imageio-ffmpeg`` wheel ships, so nothing is
+downloaded at run time.
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+import numpy as np
+
+from trials.stream import FrameSample, TrialMeta, TrialSummary
+
+log = logging.getLogger(__name__)
+
+
+class Mp4Writer:
+    """Write RGB frames of one size to an H.264 mp4 (``yuv420p``, even sizes padded)."""
+
+    def __init__(self, path: str | Path, fps: float) -> None:
+        import imageio.v2 as imageio
+
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        if not fps > 0:
+            raise ValueError(f"fps must be > 0, got {fps!r}")
+        self._writer = imageio.get_writer(
+            str(self.path), fps=float(fps), codec="libx264", pixelformat="yuv420p",
+            macro_block_size=2, ffmpeg_log_level="error", quality=7,
+        )
+        self.frames = 0
+
+    def write(self, rgb: np.ndarray) -> None:
+        """Append one (H, W, 3) uint8 frame."""
+        rgb = np.asarray(rgb)
+        if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
+            raise ValueError(f"frames must be (H, W, 3) uint8, got {rgb.shape} {rgb.dtype}")
+        self._writer.append_data(rgb)
+        self.frames += 1
+
+    def close(self) -> None:
+        """Finish the file."""
+        self._writer.close()
+
+
+class VideoSink:
+    """A trial sink writing one vehicle's camera frames (the overlay when present) to mp4."""
+
+    def __init__(self, path: str | Path, vehicle: str = "follower") -> None:
+        self.path = Path(path)
+        self.vehicle_name = vehicle
+        self._writer: Mp4Writer | None = None
+        self._fps = 30.0
+
+    def start(self, meta: TrialMeta) -> None:
+        self._fps = meta.control_hz
+
+    def vehicle(self, sample: object) -> None:
+        pass
+
+    def frame(self, sample: FrameSample) -> None:
+        if sample.vehicle != self.vehicle_name:
+            return
+        if self._writer is None:
+            self._writer = Mp4Writer(self.path, self._fps)
+        self._writer.write(sample.overlay if sample.overlay is not None else sample.rgb)
+
+    def switch(self, event: object) -> None:
+        pass
+
+    def close(self, summary: TrialSummary | None) -> None:
+        if self._writer is not None:
+            self._writer.close()
+            log.info("wrote %s (%d frames)", self.path, self._writer.frames)

@@ -226,7 +226,7 @@ class Trial:
         if self.config.entry_noise:
             pos, head = start.sample(rng, 1)
             return Pose2D(float(pos[0, 0]), float(pos[0, 1]), float(head[0]))
-        x, y, th = start.pose
+        x, y, th = start.pose()
         return Pose2D(x, y, th)
 
     def _camera(self) -> Camera:

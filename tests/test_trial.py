@@ -1,0 +1,189 @@
+"""The closed loop in PyBullet: outcomes, leader rule, sinks and the `loomlab run` command."""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from trials.gap import gap_report, lateral_deviation
+from trials.stream import FrameSample, TrialMeta, TrialSummary, VehicleSample
+from trials.trial import LEADER, Trial, TrialConfig
+
+LOOMLAB = Path(sys.executable).with_name("loomlab")
+
+POLE_AHEAD = """
+name = "pole-ahead"
+description = "a pole straight ahead of the start"
+scale = 1.0
+[bounds]
+x = [-2.0, 12.0]
+y = [-4.0, 4.0]
+[ground]
+seed = 1
+[start]
+entry = [[0.0, -1.0], [0.0, 1.0]]
+mean = [0.0, 0.0]
+position_std = 0.1
+heading_deg = 0.0
+heading_std_deg = 1.0
+eye_height = 0.5
+[goal]
+line = [[10.0, -4.0], [10.0, 4.0]]
+[[landmarks]]
+id = "pole"
+kind = "pole"
+position = [3.0, 0.0]
+radius = 0.15
+height = 2.0
+side = "right"
+[[landmarks]]
+id = "b"
+kind = "tree"
+position = [0.0, 2.5]
+radius = 0.2
+height = 3.0
+side = "left"
+[[landmarks]]
+id = "c"
+kind = "tree"
+position = [11.0, 2.5]
+radius = 0.2
+height = 3.0
+side = "left"
+[plan]
+# keeps 2.5 m right of the chord b-c, i.e. on y = 0, straight into the pole
+default = "u_d[b,c]"
+"""
+
+
+def test_truth_trial_reaches_the_goal_in_the_default_corridor() -> None:
+    r = Trial(TrialConfig(perception="truth", seed=3)).run()
+    assert r.outcome == "goal" and r.metrics["success"] and r.collided_with is None
+    assert r.metrics["min_clearance_m"] > 0.2  # seed 3 enters 0.5 m from the wood edge
+    path = r.path()
+    assert path[-1, 0] >= 12.0 - 0.1 and 11.5 < r.metrics["path_length_m"] < 16.0
+    # The pole (at x = 9, y = 0) is passed on the rover's right.
+    at_pole = path[np.argmin(np.abs(path[:, 0] - 9.0))]
+    assert at_pole[1] > 0.5
+    assert [s.to_primitive for s in r.switches][:1] == ["u_d[b,c]"]
+
+
+def test_vision_trial_stays_close_to_the_truth_trial() -> None:
+    """Vision in the loop, seed 0: the same outcome as truth, within the issue's deviations."""
+    report, truth, vision = gap_report(TrialConfig(seed=0))
+    assert truth.outcome == vision.outcome == "goal"
+    assert report["mean_dev_m"] <= 0.3 and report["max_dev_m"] <= 1.0
+    assert vision.metrics["tau_measurements"] > 100
+    assert vision.metrics["tau_median_rel_err"] < 0.10
+    assert set(report["tau_errors_by_primitive"]) >= {"u_c[pole]"}
+
+
+def test_leader_is_followed_and_left_at_the_paper_rule() -> None:
+    r = Trial(TrialConfig(perception="truth", seed=1, leader=True)).run()
+    assert r.outcome == "goal"
+    follower_switches = [s for s in r.switches if s.vehicle == "follower"]
+    assert follower_switches[0].to_primitive == "u_f[leader]"
+    assert follower_switches[1].to_primitive == "u_d[b,c]"
+    assert "b closer than leader along x_f" in follower_switches[1].reason
+    modes = np.array(r.logs["follower"].mode)
+    alphas = [abs(p.leader.alpha) for p, m in zip(r.percepts, modes, strict=True)
+              if m == "u_f[leader]" and p.leader is not None]
+    assert len(alphas) > 100 and math.degrees(float(np.median(alphas))) < 5.0
+    assert LEADER in r.logs and r.logs[LEADER].mode[0] == "u_c[pole]"
+
+
+def test_collision_with_an_obstacle_ends_the_trial(tmp_path: Path) -> None:
+    world = tmp_path / "pole-ahead.toml"
+    world.write_text(POLE_AHEAD)
+    r = Trial(TrialConfig(world=str(world), perception="truth", entry_noise=False,
+                          timeout_s=20.0)).run()
+    assert r.outcome == "collision" and r.collided_with == "pole"
+    assert r.metrics["collisions"] == 1 and not r.metrics["success"]
+
+
+def test_timeout_and_bad_settings() -> None:
+    r = Trial(TrialConfig(perception="truth", timeout_s=0.5)).run()
+    assert r.outcome == "timeout" and r.t_end == pytest.approx(0.5, abs=0.05)
+    with pytest.raises(ValueError, match="perception must be one of"):
+        TrialConfig(perception="sonar")
+    with pytest.raises(ValueError, match="camera_hz"):
+        TrialConfig(camera_hz=500.0)
+    with pytest.raises(ValueError, match="width must be an integer"):
+        TrialConfig(width=8)
+
+
+class _Recorder:
+    def __init__(self) -> None:
+        self.meta: TrialMeta | None = None
+        self.vehicles: list[VehicleSample] = []
+        self.frames: list[FrameSample] = []
+        self.summary: TrialSummary | None = None
+        self.switches: list = []
+
+    def start(self, meta: TrialMeta) -> None:
+        self.meta = meta
+
+    def vehicle(self, sample: VehicleSample) -> None:
+        self.vehicles.append(sample)
+
+    def frame(self, sample: FrameSample) -> None:
+        self.frames.append(sample)
+
+    def switch(self, event) -> None:
+        self.switches.append(event)
+
+    def close(self, summary: TrialSummary | None) -> None:
+        self.summary = summary
+
+
+class _Broken(_Recorder):
+    def vehicle(self, sample: VehicleSample) -> None:
+        raise RuntimeError("disk full")
+
+
+def test_sinks_observe_the_stream_and_a_failing_sink_never_stops_the_trial(caplog) -> None:
+    good, bad = _Recorder(), _Broken()
+    cfg = TrialConfig(perception="truth", timeout_s=2.0, render_frames=True, width=64,
+                      height=48)
+    with caplog.at_level(logging.WARNING):
+        r = Trial(cfg, sinks=[good, bad]).run()
+    assert r.outcome == "timeout"
+    assert good.meta is not None and "bamberger-corridor" in good.meta.world_text
+    assert len(good.vehicles) == len(r.logs["follower"].t) == len(good.frames)
+    assert good.frames[0].rgb.shape == (48, 64, 3)
+    assert good.summary is not None and good.summary.outcome == "timeout"
+    warnings = [rec for rec in caplog.records if "disk full" in rec.getMessage()]
+    assert len(warnings) == 1
+
+
+def test_lateral_deviation() -> None:
+    ref = np.array([[0.0, 0.0], [10.0, 0.0]])
+    path = np.array([[1.0, 0.5], [5.0, -0.2], [12.0, 0.0]])
+    assert lateral_deviation(path, ref) == pytest.approx([0.5, 0.2, 2.0])
+
+
+def test_loomlab_run_writes_its_outputs(tmp_path: Path) -> None:
+    out = subprocess.run(
+        [str(LOOMLAB), "run", "--perception", "truth", "--duration", "3", "--out",
+         str(tmp_path)], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert "outcome" in out.stdout and "timeout" in out.stdout and str(tmp_path) in out.stdout
+    results = json.loads((tmp_path / "results.json").read_text())
+    assert results["metrics"]["outcome"] == "timeout"
+    assert (tmp_path / "trajectory.png").read_bytes()[:4] == b"\x89PNG"
+    mp4 = (tmp_path / "camera.mp4").read_bytes()
+    assert b"ftyp" in mp4[:32] and b"avc1" in mp4  # H.264 in an mp4 container
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", range(10))
+def test_vision_in_the_loop_reaches_the_goal(seed: int) -> None:
+    r = Trial(TrialConfig(seed=seed)).run()
+    assert r.outcome == "goal", r.metrics

@@ -18,6 +18,9 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "run": ("trials.run_cli", "the main job: a vision-in-the-loop trial in a corridor"),
     "demo": ("trials.demo", "kinematic leader-follower demo with u_f, Fig. 6-style PNG"),
     "world": ("worlds.cli", "list the bundled worlds, or draw one as a top-down map"),
+    "info": ("trials.info_cli", "channels, message counts, duration and trial metadata of a .mcap"),
+    "replay": ("trials.replay_cli", "replay a recording or real footage through vision"),
+    "export": ("trials.export_cli", "export a recording: camera mp4 with overlay, CSV tables"),
 }
 
 

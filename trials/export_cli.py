@@ -1,0 +1,37 @@
+"""``loomlab export PATH --video out.mp4 --csv DIR``: camera stream with overlay, CSV tables."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from trials.export import export_csv, export_video
+from trials.reader import open_recording
+
+
+def register(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("path", help="an .mcap recording")
+    parser.add_argument("--video", metavar="OUT.mp4",
+                        help="write the camera stream with the percept overlay (H.264 mp4)")
+    parser.add_argument("--csv", metavar="DIR",
+                        help="write trajectory.csv, percepts.csv and switches.csv into DIR")
+    parser.add_argument("--vehicle", default=None, help="whose camera (default: the first)")
+    parser.add_argument("--no-overlay", action="store_true", help="the raw frames only")
+    parser.add_argument("--fps", type=float, default=None,
+                        help="video frame rate (default: the camera's rate)")
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.video is None and args.csv is None:
+        raise ValueError("nothing to do: give --video OUT.mp4 and/or --csv DIR")
+    rec = open_recording(args.path)
+    out = sys.stdout
+    if args.video is not None:
+        v = export_video(rec, args.video, vehicle=args.vehicle, overlay=not args.no_overlay,
+                         fps=args.fps)
+        out.write(f"wrote {v.path}: {v.frames} frames of {v.vehicle} at {v.fps:g} fps\n")
+    if args.csv is not None:
+        c = export_csv(rec, args.csv)
+        out.write(f"wrote {c.trajectory} ({c.rows['trajectory']} rows), {c.percepts} "
+                  f"({c.rows['percepts']} rows), {c.switches} ({c.rows['switches']} rows)\n")
+    return 0

@@ -1,0 +1,277 @@
+"""Inputs of a real rover's run: camera calibration YAML, odometry CSV, video frames.
+
+Camera file (``CAMERA.yaml``): the ROS ``camera_info`` YAML that ``camera_calibration`` and
+``camera_calibration_parsers`` write, plus optional loomlab keys for the mount::
+
+    image_width: 320
+    image_height: 240
+    camera_name: front            # optional
+    camera_matrix: {rows: 3, cols: 3, data: [277.1, 0, 160, 0, 277.1, 120, 0, 0, 1]}
+    distortion_model: plumb_bob    # optional (plumb_bob | rational_polynomial | none)
+    distortion_coefficients: {rows: 1, cols: 5, data: [0, 0, 0, 0, 0]}   # optional
+    # loomlab additions, all optional:
+    mount: forward                 # forward | left | right (default forward)
+    offset_m: [0.20, 0.0, 0.15]    # camera centre in the body frame: ahead, left, up (m)
+    pitch_deg: 0.0                 # optical axis tilted down by this much
+
+Non-zero distortion coefficients are removed before the estimator sees a frame
+(``cv2.undistort`` with the same camera matrix).
+
+Odometry file (``ODOMETRY.csv``): comma-separated with a header row; one row per odometry
+reading, times increasing:
+
+====================  ========  =====================================================
+column                required  meaning
+====================  ========  =====================================================
+``t``                 yes       time, s (the video's first frame is at ``t0``, default
+                                the first row's ``t``)
+``v``                 yes       forward speed, m/s
+``omega``             yes       yaw rate, rad/s, positive turning left
+``x``, ``y``          no        integrated position, m (odometry frame = world frame
+                                when a world file gives remembered landmarks)
+``theta``             no        integrated heading, rad, positive left
+====================  ========  =====================================================
+
+Without ``x, y, theta`` the pose is integrated from ``v`` and ``omega`` along exact arcs from
+``(0, 0, 0)``. Values at frame times are linearly interpolated (``theta`` unwrapped first);
+frames outside the odometry's time span are skipped with a warning.
+"""
+
+from __future__ import annotations
+
+import csv
+import logging
+import math
+import os
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from trials.stream import CameraInfo
+
+log = logging.getLogger(__name__)
+
+
+class FootageError(ValueError):
+    """A camera file, odometry file or video that cannot be used; names the file and why."""
+
+
+@dataclass(frozen=True)
+class CameraFile:
+    """A camera calibration read from YAML: the pinhole camera plus its distortion."""
+
+    info: CameraInfo
+    name: str
+    distortion_model: str
+    distortion: tuple[float, ...]
+
+    @property
+    def camera_matrix(self) -> np.ndarray:
+        i = self.info
+        return np.array([[i.fx, 0.0, i.cx], [0.0, i.fy, i.cy], [0.0, 0.0, 1.0]])
+
+    @property
+    def distorted(self) -> bool:
+        return any(abs(d) > 0.0 for d in self.distortion)
+
+
+def _matrix(path: Path, data: dict, key: str, n: int | None) -> list[float]:
+    value = data.get(key)
+    if isinstance(value, dict):
+        value = value.get("data")
+    if not isinstance(value, list):
+        raise FootageError(f"{path}: {key} must be a list of numbers or a mapping with 'data', "
+                           f"got {value!r}")
+    try:
+        out = [float(v) for v in value]
+    except (TypeError, ValueError):
+        raise FootageError(f"{path}: {key} has a non-number entry: {value!r}") from None
+    if n is not None and len(out) != n:
+        raise FootageError(f"{path}: {key} must have {n} numbers, got {len(out)}")
+    if not all(math.isfinite(v) for v in out):
+        raise FootageError(f"{path}: {key} has a non-finite entry: {value!r}")
+    return out
+
+
+def read_camera_yaml(path: str | os.PathLike, rate_hz: float = 30.0) -> CameraFile:
+    """Read a camera file (see the module docstring).
+
+    Raises:
+        FootageError: naming the file and the missing or bad key.
+    """
+    import yaml
+
+    p = Path(path)
+    try:
+        data = yaml.safe_load(p.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise FileNotFoundError(f"no such camera file: {p}") from None
+    except (yaml.YAMLError, UnicodeDecodeError) as exc:
+        raise FootageError(f"{p}: not valid YAML ({exc})") from None
+    if not isinstance(data, dict):
+        raise FootageError(f"{p}: expected a mapping of camera_info keys, got "
+                           f"{type(data).__name__}")
+    for key in ("image_width", "image_height", "camera_matrix"):
+        if key not in data:
+            raise FootageError(f"{p}: missing key {key!r}")
+    try:
+        width, height = int(data["image_width"]), int(data["image_height"])
+    except (TypeError, ValueError):
+        raise FootageError(f"{p}: image_width and image_height must be integers") from None
+    if not (16 <= width <= 8192 and 16 <= height <= 8192):
+        raise FootageError(f"{p}: image size {width}x{height} is out of range 16..8192")
+    k = _matrix(p, data, "camera_matrix", 9)
+    fx, fy, cx, cy = k[0], k[4], k[2], k[5]
+    if not (fx > 0 and fy > 0):
+        raise FootageError(f"{p}: camera_matrix focal lengths must be > 0, got fx={fx}, fy={fy}")
+    dist: list[float] = []
+    if "distortion_coefficients" in data:
+        dist = _matrix(p, data, "distortion_coefficients", None)
+    model = str(data.get("distortion_model", "plumb_bob" if dist else "") or "")
+    if model == "none":
+        model, dist = "", []
+    if model not in ("", "plumb_bob", "rational_polynomial"):
+        raise FootageError(f"{p}: distortion_model must be plumb_bob, rational_polynomial or "
+                           f"none, got {model!r}")
+    mount = str(data.get("mount", "forward"))
+    if mount not in ("forward", "left", "right"):
+        raise FootageError(f"{p}: mount must be forward, left or right, got {mount!r}")
+    default_offset = {"forward": (0.20, 0.0, 0.15), "left": (0.05, 0.12, 0.15),
+                      "right": (0.05, -0.12, 0.15)}[mount]
+    offset = tuple(_matrix(p, data, "offset_m", 3)) if "offset_m" in data else default_offset
+    try:
+        pitch = float(data.get("pitch_deg", 0.0))
+    except (TypeError, ValueError):
+        raise FootageError(f"{p}: pitch_deg must be a number") from None
+    info = CameraInfo(width, height, fx, fy, cx, cy, mount, float(rate_hz), offset,  # type: ignore[arg-type]
+                      {"forward": 0.0, "left": 90.0, "right": -90.0}[mount], pitch)
+    return CameraFile(info, str(data.get("camera_name", "camera")), model, tuple(dist))
+
+
+@dataclass(frozen=True)
+class OdometryTable:
+    """Odometry readings as arrays (see the module docstring)."""
+
+    t: np.ndarray
+    v: np.ndarray
+    omega: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    theta: np.ndarray
+    has_pose: bool
+
+    def at(self, t: float) -> dict[str, float] | None:
+        """Values interpolated at ``t``; ``None`` outside the table's time span."""
+        if not (self.t[0] <= t <= self.t[-1]):
+            return None
+        return {"t": float(t), "v": float(np.interp(t, self.t, self.v)),
+                "omega": float(np.interp(t, self.t, self.omega)),
+                "x": float(np.interp(t, self.t, self.x)),
+                "y": float(np.interp(t, self.t, self.y)),
+                "theta": float(np.interp(t, self.t, self.theta))}
+
+
+def read_odometry_csv(path: str | os.PathLike) -> OdometryTable:
+    """Read an odometry file (see the module docstring).
+
+    Raises:
+        FootageError: naming the file, the row and the column of a bad value.
+    """
+    p = Path(path)
+    try:
+        with open(p, newline="", encoding="utf-8") as fh:
+            rows = list(csv.reader(fh))
+    except FileNotFoundError:
+        raise FileNotFoundError(f"no such odometry file: {p}") from None
+    except UnicodeDecodeError:
+        raise FootageError(f"{p}: not UTF-8 text") from None
+    rows = [r for r in rows if r and any(c.strip() for c in r)]
+    if len(rows) < 3:
+        raise FootageError(f"{p}: need a header row and at least 2 readings, got {len(rows)} rows")
+    header = [c.strip() for c in rows[0]]
+    for col in ("t", "v", "omega"):
+        if col not in header:
+            raise FootageError(f"{p}: missing column {col!r} (header: {', '.join(header)})")
+    pose_cols = [c for c in ("x", "y", "theta") if c in header]
+    if pose_cols and len(pose_cols) != 3:
+        raise FootageError(f"{p}: give all of x, y, theta or none (found {', '.join(pose_cols)})")
+    cols = ["t", "v", "omega", *pose_cols]
+    idx = {c: header.index(c) for c in cols}
+    values = {c: np.empty(len(rows) - 1) for c in cols}
+    for i, row in enumerate(rows[1:]):
+        for c in cols:
+            try:
+                value = float(row[idx[c]])
+            except (IndexError, ValueError):
+                cell = row[idx[c]] if idx[c] < len(row) else "<missing>"
+                raise FootageError(f"{p}: row {i + 2}, column {c!r}: not a number: "
+                                   f"{cell!r}") from None
+            if not math.isfinite(value):
+                raise FootageError(f"{p}: row {i + 2}, column {c!r}: not finite: {value!r}")
+            values[c][i] = value
+    t = values["t"]
+    bad = np.nonzero(np.diff(t) <= 0)[0]
+    if bad.size:
+        raise FootageError(f"{p}: row {int(bad[0]) + 3}: t must increase ({t[bad[0] + 1]} after "
+                           f"{t[bad[0]]})")
+    if pose_cols:
+        x, y, theta = values["x"], values["y"], np.unwrap(values["theta"])
+    else:
+        x, y, theta = _integrate(t, values["v"], values["omega"])
+    return OdometryTable(t, values["v"], values["omega"], x, y, theta, bool(pose_cols))
+
+
+def _integrate(t: np.ndarray, v: np.ndarray, w: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    from robots.odometry import Pose2D, advance_pose
+
+    x, y, th = np.zeros(len(t)), np.zeros(len(t)), np.zeros(len(t))
+    pose = Pose2D(0.0, 0.0, 0.0)
+    unwrapped = 0.0
+    for i in range(1, len(t)):
+        dt = t[i] - t[i - 1]
+        dth = float(w[i - 1] * dt)
+        pose = advance_pose(pose, float(v[i - 1] * dt), dth)
+        unwrapped += dth
+        x[i], y[i], th[i] = pose.x, pose.y, unwrapped
+    return x, y, th
+
+
+def video_frames(path: str | os.PathLike, fps: float | None = None
+                 ) -> tuple[float, Iterator[tuple[int, np.ndarray]]]:
+    """The frame rate and an iterator of ``(index, rgb)`` of a video file (any format ffmpeg
+    reads). ``fps`` overrides the rate stored in the file.
+
+    Raises:
+        FootageError: the file cannot be opened as a video or has no frame rate.
+    """
+    import imageio.v2 as imageio
+
+    p = Path(path)
+    if not p.exists():
+        raise FileNotFoundError(f"no such video: {p}")
+    try:
+        reader = imageio.get_reader(str(p), format="FFMPEG")
+        meta: dict[str, Any] = reader.get_meta_data()
+    except Exception as exc:  # noqa: BLE001 - imageio/ffmpeg raise many types
+        raise FootageError(f"{p}: cannot be read as a video ({type(exc).__name__}: {exc})"
+                           ) from None
+    rate = float(fps) if fps is not None else float(meta.get("fps") or 0.0)
+    if not (math.isfinite(rate) and rate > 0):
+        reader.close()
+        raise FootageError(f"{p}: the video has no frame rate; pass fps")
+
+    def frames() -> Iterator[tuple[int, np.ndarray]]:
+        try:
+            for i, image in enumerate(reader):
+                rgb = np.asarray(image)
+                if rgb.ndim == 3 and rgb.shape[2] == 4:
+                    rgb = rgb[:, :, :3]
+                yield i, np.ascontiguousarray(rgb, dtype=np.uint8)
+        finally:
+            reader.close()
+
+    return rate, frames()

@@ -14,7 +14,7 @@ $(STAMP): pyproject.toml | $(VENV)/bin/python
 	touch $(STAMP)
 
 run: $(STAMP)
-	$(VENV)/bin/loomlab demo --out out/demo
+	$(VENV)/bin/loomlab run --out out/run
 
 test: $(STAMP)
 	$(VENV)/bin/ruff check .

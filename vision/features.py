@@ -95,24 +95,30 @@ class FeatureExtractor:
         self._freak = cv2.xfeatures2d.FREAK_create(True, True, float(c.freak_pattern_scale), 4)
         self._keypoint = cv2.KeyPoint
 
-    def detect(self, gray: NDArray[np.uint8], occupied: NDArray[np.float32] | None,
-               max_points: int) -> NDArray[np.float32]:
-        """Up to ``max_points`` new keypoints ``(M, 2)`` (``u, v`` in px), strongest first,
-        spread over the grid and at least ``min_distance_px`` from the ``occupied`` points
-        ``(K, 2)`` (existing tracks; None for none)."""
-        if max_points <= 0:
-            return np.empty((0, 2), np.float32)
+    def raw(self, gray: NDArray[np.uint8]) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+        """Every keypoint ``(M, 2)`` (``u, v`` px) inside the border and its response."""
         kps = self._detector.detect(gray, None)
         if not kps:
-            return np.empty((0, 2), np.float32)
-        c = self.config
+            return np.empty((0, 2), np.float32), np.empty(0, np.float32)
         h, w = gray.shape
+        b = self.config.border_px
         pts = np.array([k.pt for k in kps], dtype=np.float32)
         resp = np.array([k.response for k in kps], dtype=np.float32)
-        b = c.border_px
         keep = (pts[:, 0] >= b) & (pts[:, 0] <= w - 1 - b) & (pts[:, 1] >= b) & (
             pts[:, 1] <= h - 1 - b)
-        pts, resp = pts[keep], resp[keep]
+        return pts[keep], resp[keep]
+
+    def candidates(self, gray: NDArray[np.uint8], occupied: NDArray[np.float32] | None,
+                   raw: tuple[NDArray[np.float32], NDArray[np.float32]] | None = None
+                   ) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+        """Keypoints ``(M, 2)`` and responses, strongest first: the :meth:`raw` ones (or those
+        given) at least about ``min_distance_px`` from the ``occupied`` points ``(K, 2)``
+        (existing tracks; None for none) and from each other."""
+        pts, resp = raw if raw is not None else self.raw(gray)
+        if not len(pts):
+            return np.empty((0, 2), np.float32), np.empty(0, np.float32)
+        c = self.config
+        h, w = gray.shape
         # Occupancy on a grid of min_distance-sized cells, dilated by one cell.
         cell = float(c.min_distance_px)
         gw, gh = int(w // cell) + 2, int(h // cell) + 2
@@ -128,27 +134,39 @@ class FeatureExtractor:
             occ = dil
         pc = (pts / cell).astype(np.int64)
         free = ~occ[pc[:, 1], pc[:, 0]]
-        pts, resp = pts[free], resp[free]
+        pts, resp, pc = pts[free], resp[free], pc[free]
         if not len(pts):
-            return np.empty((0, 2), np.float32)
+            return np.empty((0, 2), np.float32), np.empty(0, np.float32)
         # Non-maximum suppression among the candidates at the same cell size.
         order = np.argsort(-resp, kind="stable")
-        pts, resp, pc = pts[order], resp[order], pc[free][order]
-        flat = pc[:, 1] * gw + pc[:, 0]
-        _, first = np.unique(flat, return_index=True)
+        pts, resp, pc = pts[order], resp[order], pc[order]
+        _, first = np.unique(pc[:, 1] * gw + pc[:, 0], return_index=True)
         first = np.sort(first)
-        pts, resp = pts[first], resp[first]
-        # At most per_cell per spreading-grid cell, strongest first.
-        gx, gy = c.grid
+        return pts[first], resp[first]
+
+    def spread(self, pts: NDArray[np.float32], resp: NDArray[np.float32], shape: tuple[int, int],
+               max_points: int) -> NDArray[np.int64]:
+        """Indices of up to ``max_points`` of the candidates, at most ``per_cell`` per cell of
+        the spreading grid, strongest first."""
+        if max_points <= 0 or not len(pts):
+            return np.empty(0, np.int64)
+        h, w = shape
+        gx, gy = self.config.grid
         cid = (np.minimum((pts[:, 1] * gy / h).astype(np.int64), gy - 1) * gx
                + np.minimum((pts[:, 0] * gx / w).astype(np.int64), gx - 1))
         order = np.lexsort((-resp, cid))
         cid_s = cid[order]
         starts = np.searchsorted(cid_s, cid_s, side="left")
         rank = np.arange(len(cid_s)) - starts
-        chosen = order[rank < c.per_cell]
-        chosen = chosen[np.argsort(-resp[chosen], kind="stable")][:max_points]
-        return pts[chosen]
+        chosen = order[rank < self.config.per_cell]
+        return chosen[np.argsort(-resp[chosen], kind="stable")][:max_points]
+
+    def detect(self, gray: NDArray[np.uint8], occupied: NDArray[np.float32] | None,
+               max_points: int) -> NDArray[np.float32]:
+        """Up to ``max_points`` new keypoints ``(M, 2)``: :meth:`candidates` thinned by
+        :meth:`spread`."""
+        pts, resp = self.candidates(gray, occupied)
+        return pts[self.spread(pts, resp, gray.shape, max_points)]
 
     def describe(self, gray: NDArray[np.uint8], pts: NDArray[np.float32]
                  ) -> tuple[NDArray[np.uint8], NDArray[np.bool_]]:

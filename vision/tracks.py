@@ -13,10 +13,15 @@ One :meth:`Tracker.update` per frame:
 2. Tracks older than ``max_age`` frames are retired (LK drift grows with age).
 3. When fewer than ``min_tracks`` remain, or a track was retired, or every ``redetect_every``
    frames while below ``max_tracks``, new keypoints are detected away from the live tracks and
-   described by FREAK.
-4. A new keypoint whose descriptor matches (Hamming distance <= ``max_hamming``) a track lost in
-   the last ``lost_frames`` frames near where that track was predicted to be continues that track
-   (same id, history with a gap); the others start new tracks.
+   described by FREAK, together with the keypoint nearest to each lost track's predicted
+   position. Revived tracks (step 4) come
+   first; fresh tracks leave room for the lost tracks still waiting, unless that would keep the
+   count below ``min_tracks``.
+4. A new keypoint whose descriptor matches (Hamming distance <= ``max_hamming``, mutual best)
+   a track lost in the last ``lost_frames`` frames near where that track
+   was predicted to be continues that track (same id, history with a gap) once Lucas-Kanade from
+   the frame where the track was last seen (the tracker keeps the last ``lost_frames`` frames),
+   started at the keypoint, confirms it and refines its position; the others start new tracks.
 """
 
 from __future__ import annotations
@@ -51,6 +56,8 @@ class TrackerConfig:
         reassoc_radius_px: search radius around a lost track's predicted position (px), plus
             1 px for each frame it has been lost.
         max_hamming: largest FREAK Hamming distance (of 512 bits) of a re-association.
+        verify_radius_px: Lucas-Kanade from the frame where the lost track was last seen must
+            land this close to the matched keypoint (px), plus 0.5 px per frame lost.
         detector: keypoint detector and FREAK settings.
     """
 
@@ -64,8 +71,9 @@ class TrackerConfig:
     lk_iterations: int = 15
     fb_max_px: float = 0.5
     lost_frames: int = 8
-    reassoc_radius_px: float = 6.0
-    max_hamming: int = 90
+    reassoc_radius_px: float = 3.0
+    max_hamming: int = 80
+    verify_radius_px: float = 2.0
     detector: DetectorConfig = DetectorConfig()
 
     def __post_init__(self) -> None:
@@ -148,6 +156,7 @@ class Tracker:
         self._has_desc = np.empty(0, bool)
         self._reassoc = np.empty(0, bool)
         self._times = np.full(h, np.nan)
+        self._frames: dict[int, NDArray[np.uint8]] = {}  # recent frames, for re-association
         # Lost tracks kept for re-association.
         self._lost_ids = np.empty(0, np.int64)
         self._lost_hist = np.empty((0, h, 2), np.float32)
@@ -187,7 +196,10 @@ class Tracker:
                   & (p1[:, 1] <= h - 1))
             self._hist[ok, -1] = p1[ok]
             self._age[ok] += 1
-            self._lose(~ok)
+            # Tracks that left the image will not come back: no re-association for them.
+            inside = ((p1[:, 0] >= 0) & (p1[:, 0] <= w - 1) & (p1[:, 1] >= 0)
+                      & (p1[:, 1] <= h - 1))
+            self._lose(~ok, buffer=~ok & inside)
             old = self._age > c.max_age
             if old.any():
                 retired = True
@@ -199,6 +211,10 @@ class Tracker:
                 n < c.max_tracks and self._since_detect >= c.redetect_every):
             self._detect(gray, exclude)
         self._prev = gray.copy()
+        if self.config.lost_frames > 0:
+            self._frames[self._frame] = self._prev
+            for f in [f for f in self._frames if f < self._frame - self.config.lost_frames]:
+                del self._frames[f]
         self._frame += 1
         return self.table
 
@@ -209,9 +225,10 @@ class Tracker:
         self._desc, self._has_desc = self._desc[mask], self._has_desc[mask]
         self._reassoc = self._reassoc[mask]
 
-    def _lose(self, lost: NDArray[np.bool_]) -> None:
-        """Move the ``lost`` tracks (those with a descriptor) to the re-association buffer."""
-        cand = lost & self._has_desc & (self._age >= 2)
+    def _lose(self, lost: NDArray[np.bool_], buffer: NDArray[np.bool_]) -> None:
+        """Drop the ``lost`` tracks; those in ``buffer`` with a descriptor are kept for
+        re-association."""
+        cand = buffer & self._has_desc
         if cand.any() and self.config.lost_frames > 0:
             prev = self._hist[cand, -2]
             prev2 = self._hist[cand, -3]
@@ -238,21 +255,87 @@ class Tracker:
         room = c.max_tracks - len(self._ids)
         if room <= 0:
             return
-        pts = self._features.detect(gray, self._hist[:, -1] if len(self._ids) else None,
-                                    room)
-        if exclude is not None and len(pts):
-            pts = pts[~exclude[pts[:, 1].astype(np.int64), pts[:, 0].astype(np.int64)]]
-        if not len(pts):
+        pending = len(self._lost_ids)
+        raw, raw_resp = self._features.raw(gray)
+        if exclude is not None and len(raw):
+            ok = ~exclude[raw[:, 1].astype(np.int64), raw[:, 0].astype(np.int64)]
+            raw, raw_resp = raw[ok], raw_resp[ok]
+        cand, resp = self._features.candidates(
+            gray, self._hist[:, -1] if len(self._ids) else None, (raw, raw_resp))
+        # Fresh candidates spread over the grid, plus every raw keypoint near a lost track's
+        # predicted position (the spreading and spacing rules would hide some of those).
+        fresh_pts = cand[self._features.spread(cand, resp, gray.shape, room)]
+        if pending and len(raw):
+            # The raw keypoint nearest to each lost track's predicted position, if close.
+            pred, gap = self._predicted(np.arange(pending))
+            reach = c.reassoc_radius_px + float(gap.max())
+            lo, hi = pred.min(axis=0) - reach, pred.max(axis=0) + reach
+            box = np.all((raw >= lo) & (raw <= hi), axis=1)
+            sub = raw[box]
+            if len(sub):
+                d2 = ((sub[:, None, :] - pred[None, :, :]) ** 2).sum(-1)
+                best = np.argmin(d2, axis=0)
+                close = d2[best, np.arange(pending)] <= (c.reassoc_radius_px + gap) ** 2
+                near = sub[np.unique(best[close])]
+                fresh_pts = np.concatenate([fresh_pts, near]) if len(near) else fresh_pts
+        if not len(fresh_pts):
             return
+        cand = fresh_pts
+        sel = np.ones(len(cand), bool)
+        pts = cand[sel]
         desc, has = self._features.describe(gray, pts)
-        m = len(pts)
-        new_ids = np.full(m, -1, np.int64)
-        rows = np.full(m, -1, np.int64)
-        if len(self._lost_ids) and has.any():
+        rows = np.full(len(pts), -1, np.int64)
+        if pending and has.any():
             rows = self._match_lost(pts, desc, has)
+        matched = rows >= 0
+        if matched.any():
+            # Confirm and refine each match with Lucas-Kanade from the frame where the lost
+            # track was last seen, starting at the matched keypoint; a failed or distant
+            # refinement means a different corner, which starts a new track instead.
+            pts = pts.copy()
+            idx = np.nonzero(matched)[0]
+            r = rows[idx]
+            seen = self._lost_frame[r]
+            for f in np.unique(seen):
+                old_img = self._frames.get(int(f))
+                grp = idx[seen == f]
+                if old_img is None:
+                    rows[grp] = -1
+                    continue
+                pred, gap = self._predicted(rows[grp])
+                p_old = np.ascontiguousarray(
+                    self._lost_hist[rows[grp], (c.history - 1 - gap.astype(np.int64)).clip(0)])
+                p_old = np.nan_to_num(p_old).reshape(-1, 1, 2)
+                p_new = np.ascontiguousarray(pts[grp]).reshape(-1, 1, 2).copy()
+                p1, st1, _ = self._cv2.calcOpticalFlowPyrLK(
+                    old_img, gray, p_old, p_new, flags=self._cv2.OPTFLOW_USE_INITIAL_FLOW,
+                    **self._lk)
+                p2, st2, _ = self._cv2.calcOpticalFlowPyrLK(gray, old_img, p1, None, **self._lk)
+                p1 = p1.reshape(-1, 2)
+                fb = np.linalg.norm(p2.reshape(-1, 2) - p_old.reshape(-1, 2), axis=1)
+                ok = ((st1.ravel() == 1) & (st2.ravel() == 1) & (fb < c.fb_max_px)
+                      & (np.linalg.norm(p1 - pts[grp], axis=1)
+                         <= c.verify_radius_px + 0.5 * gap))
+                pts[grp[ok]] = p1[ok]
+                rows[grp[~ok]] = -1
+            matched = rows >= 0
+        # Budget: revived tracks first; fresh ones leave room for the tracks still pending
+        # re-association, unless that would keep the tracker below min_tracks.
+        revived = matched & (np.cumsum(matched) <= room)
+        n_rev = int(revived.sum())
+        still_pending = pending - n_rev
+        fresh_cap = max(room - n_rev - still_pending, c.min_tracks - len(self._ids) - n_rev, 0)
+        fresh_cap = min(fresh_cap, room - n_rev)
+        fresh = ~matched & (np.cumsum(~matched) <= fresh_cap)
+        keep = revived | fresh
+        pts, desc, has, rows = pts[keep], desc[keep], has[keep], rows[keep]
+        matched = rows >= 0
+        m = len(pts)
+        if m == 0:
+            return
+        new_ids = np.full(m, -1, np.int64)
         hist = np.full((m, c.history, 2), np.nan, np.float32)
         age = np.ones(m, np.int32)
-        matched = rows >= 0
         if matched.any():
             r = rows[matched]
             new_ids[matched] = self._lost_ids[r]
@@ -274,16 +357,22 @@ class Tracker:
         self._has_desc = np.concatenate([self._has_desc, has])
         self._reassoc = np.concatenate([self._reassoc, matched])
 
+    def _predicted(self, rows: NDArray[np.int64]) -> tuple[NDArray[np.float32],
+                                                           NDArray[np.float32]]:
+        """Predicted current positions of lost tracks ``rows`` (constant image velocity) and
+        the frames since each was last seen."""
+        gap = self._frame - self._lost_frame[rows]  # >= 1
+        idx = (self.config.history - 1 - gap).clip(0)
+        last = np.nan_to_num(self._lost_hist[rows, idx])
+        gap = gap.astype(np.float32)
+        return last + self._lost_vel[rows] * gap[:, None], gap
+
     def _match_lost(self, pts: NDArray[np.float32], desc: NDArray[np.uint8],
                     has: NDArray[np.bool_]) -> NDArray[np.int64]:
-        """Row of the lost track each new point continues, or -1 (greedy one-to-one by
-        Hamming distance among spatially gated pairs)."""
+        """Row of the lost track each new point continues, or -1 (mutual best Hamming distance
+        among spatially gated pairs, at most ``max_hamming``)."""
         c = self.config
-        gap = self._frame - self._lost_frame  # frames since the track was last seen (>= 1)
-        idx = (c.history - 1 - gap).clip(0)
-        last = np.nan_to_num(self._lost_hist[np.arange(len(gap)), idx])
-        gap = gap.astype(np.float32)
-        pred = last + self._lost_vel * gap[:, None]
+        pred, gap = self._predicted(np.arange(len(self._lost_ids)))
         radius = c.reassoc_radius_px + gap
         d2 = ((pts[:, None, :] - pred[None, :, :]) ** 2).sum(-1)
         near = (d2 <= (radius ** 2)[None, :]) & has[:, None]
@@ -291,15 +380,17 @@ class Tracker:
         rows = np.full(len(pts), -1, np.int64)
         if not len(i):
             return rows
-        ham = hamming(desc[i], self._lost_desc[j])
-        good = ham <= c.max_hamming
-        i, j, ham = i[good], j[good], ham[good]
-        used_i, used_j = set(), set()
-        for k in np.argsort(ham, kind="stable"):
-            a, b = int(i[k]), int(j[k])
-            if a in used_i or b in used_j:
-                continue
-            used_i.add(a)
-            used_j.add(b)
-            rows[a] = b
+        ham = hamming(desc[i], self._lost_desc[j]).astype(np.float64)
+        # Mutual best among the gated pairs (Lucas-Kanade confirms the match afterwards).
+        big = 8.0 * DESCRIPTOR_BYTES + 1.0
+        table = np.full((len(pts), len(gap)), big)
+        table[i, j] = ham
+        good = ((ham <= c.max_hamming) & (ham == table.min(axis=1)[i])
+                & (ham == table.min(axis=0)[j]))
+        # Ties: keep one pair per new point and per lost track.
+        i, j = i[good], j[good]
+        _, first_i = np.unique(i, return_index=True)
+        i, j = i[first_i], j[first_i]
+        _, first_j = np.unique(j, return_index=True)
+        rows[i[first_j]] = j[first_j]
         return rows

@@ -1,0 +1,422 @@
+"""Vision core on synthetic image sequences.
+
+The scene here is test scaffolding: a tiny numpy ray caster (textured vertical cylinders on a
+textured ground plane, optional flat-coloured boxes), written independently of ``vision.view``
+so that a projection mistake there cannot cancel out. Its tests check the tracker, the per-track
+loom, derotation, voting and the estimator against the exact geometry of the cylinders.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import pytest
+
+# --------------------------------------------------------------------------------------------
+# Synthetic scene (scaffolding)
+# --------------------------------------------------------------------------------------------
+
+
+def _texture_pyramid(rng: np.random.Generator, size: tuple[int, int], levels: int = 4,
+                     sigma: float = 1.2) -> list[np.ndarray]:
+    from scipy.ndimage import gaussian_filter
+
+    noise = rng.random(size).astype(np.float32)
+    tex = gaussian_filter(noise, sigma, mode="wrap")
+    tex = (tex - tex.min()) / (tex.max() - tex.min())
+    out = [tex]
+    for _ in range(levels - 1):
+        prev = out[-1]
+        nxt = gaussian_filter(prev, 2.0 ** len(out) * 0.6, mode="wrap")
+        out.append(nxt)  # same resolution, blurred: a "mip level" without resizing
+    return out
+
+
+def _sample(pyr: list[np.ndarray], tu: np.ndarray, tv: np.ndarray, level: np.ndarray
+            ) -> np.ndarray:
+    """Bilinear, wrapped texture lookup at float texel coordinates, per-pixel blur level."""
+    h, w = pyr[0].shape
+    out = np.empty(tu.shape, np.float32)
+    for lv, tex in enumerate(pyr):
+        sel = level == lv
+        if not sel.any():
+            continue
+        u, v = tu[sel], tv[sel]
+        u0, v0 = np.floor(u), np.floor(v)
+        fu, fv = (u - u0).astype(np.float32), (v - v0).astype(np.float32)
+        u0 = u0.astype(np.int64) % w
+        v0 = v0.astype(np.int64) % h
+        u1, v1 = (u0 + 1) % w, (v0 + 1) % h
+        out[sel] = ((tex[v0, u0] * (1 - fu) + tex[v0, u1] * fu) * (1 - fv)
+                    + (tex[v1, u0] * (1 - fu) + tex[v1, u1] * fu) * fv)
+    return out
+
+
+@dataclass
+class Box:
+    """A flat-coloured vertical box: centre (x, y), yaw, half lengths, z range, RGB colour."""
+
+    x: float
+    y: float
+    yaw: float
+    half_length: float
+    half_width: float
+    z0: float
+    z1: float
+    rgb: tuple[int, int, int] = (255, 110, 0)
+
+
+@dataclass
+class Scene:
+    """Textured vertical cylinders ``(x, y, radius, height)`` on a textured ground, plus boxes."""
+
+    cylinders: np.ndarray
+    seed: int = 0
+    texel_m: float = 0.012
+    ground_texel_m: float = 0.03
+    ground: bool = True
+    boxes: list[Box] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        rng = np.random.default_rng(self.seed)
+        self.cylinders = np.atleast_2d(np.asarray(self.cylinders, float))
+        self._tex = [_texture_pyramid(rng, (256, 256)) for _ in range(3)]
+        self._ground = _texture_pyramid(rng, (512, 512), sigma=1.5)
+
+    def render(self, x: float, y: float, theta: float, intr, kind: str = "forward",
+               cam_offset=(0.0, 0.0, 0.3)) -> np.ndarray:
+        """RGB uint8 image of a level camera of ``kind`` on a vehicle at ``(x, y, theta)``."""
+        w, h = intr.width, intr.height
+        uu, vv = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
+        xn = (uu - intr.cx) / intr.fx  # camera X (right)
+        yn = (vv - intr.cy) / intr.fy  # camera Y (down)
+        # Body-frame directions (a ahead, c left, h up), level camera.
+        if kind == "forward":
+            da, dc = np.ones_like(xn), -xn
+        elif kind == "left":
+            da, dc = xn, np.ones_like(xn)
+        else:
+            da, dc = -xn, -np.ones_like(xn)
+        dh = -yn
+        ct, st = math.cos(theta), math.sin(theta)
+        dx, dy = ct * da - st * dc, st * da + ct * dc
+        ox = x + ct * cam_offset[0] - st * cam_offset[1]
+        oy = y + st * cam_offset[0] + ct * cam_offset[1]
+        oz = cam_offset[2]
+        best = np.full(xn.shape, np.inf)
+        val = np.full(xn.shape, 0.8, np.float32)  # sky
+        rgb = None
+        hnorm = np.hypot(dx, dy)  # horizontal length of the ray direction per unit t
+        # ground
+        if self.ground:
+            down = dh < -1e-9
+            tg = np.where(down, -oz / np.where(down, dh, -1.0), np.inf)
+            gx, gy = ox + tg * dx, oy + tg * dy
+            foot = tg * np.sqrt(dx * dx + dy * dy + dh * dh) / intr.fx / self.ground_texel_m
+            foot = foot / np.maximum(np.abs(dh) / np.sqrt(dx * dx + dy * dy + dh * dh), 0.05)
+            lvl = np.clip(np.floor(np.log2(np.maximum(foot, 1e-6)) + 1), 0, 3).astype(int)
+            sel = np.isfinite(tg)
+            val[sel] = 0.25 + 0.5 * _sample(self._ground, gx[sel] / self.ground_texel_m,
+                                            gy[sel] / self.ground_texel_m, lvl[sel])
+            best = np.where(sel, tg, best)
+        for k, (px, py, rad, height) in enumerate(self.cylinders):
+            ex, ey = ox - px, oy - py
+            a = dx * dx + dy * dy
+            b = 2.0 * (dx * ex + dy * ey)
+            c = ex * ex + ey * ey - rad * rad
+            if c <= 0:
+                continue
+            disc = b * b - 4 * a * c
+            hit = disc >= 0
+            if not hit.any():
+                continue
+            t = np.where(hit, (-b - np.sqrt(np.where(hit, disc, 0.0))) / (2 * a), np.inf)
+            z = oz + t * dh
+            hit &= (t > 0) & (z >= 0) & (z <= height) & (t < best)
+            if not hit.any():
+                continue
+            hx, hy = ex + t[hit] * dx[hit], ey + t[hit] * dy[hit]
+            phi = np.arctan2(hy, hx)
+            foot = t[hit] * hnorm[hit] / intr.fx / self.texel_m
+            lvl = np.clip(np.floor(np.log2(np.maximum(foot, 1e-6)) + 1), 0, 3).astype(int)
+            tex = self._tex[k % len(self._tex)]
+            val[hit] = 0.1 + 0.8 * _sample(tex, phi * rad / self.texel_m,
+                                           z[hit] / self.texel_m, lvl)
+            best[hit] = t[hit]
+        img = np.repeat((val * 255.0)[..., None], 3, axis=2)
+        for box in self.boxes:
+            cb, sb = math.cos(box.yaw), math.sin(box.yaw)
+            # ray in box frame
+            lx, ly = cb * (ox - box.x) + sb * (oy - box.y), -sb * (ox - box.x) + cb * (oy - box.y)
+            ldx, ldy = cb * dx + sb * dy, -sb * dx + cb * dy
+            tmin = np.zeros_like(dx)
+            tmax = np.full(dx.shape, np.inf)
+            for o_, d_, half in ((lx, ldx, box.half_length), (ly, ldy, box.half_width)):
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    t1 = (-half - o_) / d_
+                    t2 = (half - o_) / d_
+                lo = np.where(np.abs(d_) < 1e-12, np.where(abs(o_) <= half, -np.inf, np.inf),
+                              np.minimum(t1, t2))
+                hi = np.where(np.abs(d_) < 1e-12, np.where(abs(o_) <= half, np.inf, -np.inf),
+                              np.maximum(t1, t2))
+                tmin, tmax = np.maximum(tmin, lo), np.minimum(tmax, hi)
+            z = oz + tmin * dh
+            hit = (tmin <= tmax) & (tmin > 0) & (z >= box.z0) & (z <= box.z1) & (tmin < best)
+            img[hit] = box.rgb
+            best[hit] = tmin[hit]
+        del rgb
+        return np.clip(img, 0, 255).astype(np.uint8)
+
+
+@dataclass(frozen=True)
+class Intr:
+    """Duck-typed intrinsics (what a calibration file would give)."""
+
+    fx: float = 277.0
+    fy: float = 277.0
+    cx: float = 159.5
+    cy: float = 119.5
+    width: int = 320
+    height: int = 240
+
+
+@dataclass(frozen=True)
+class Odo:
+    """Duck-typed odometry reading."""
+
+    t: float
+    v: float
+    omega: float
+    x: float = 0.0
+    y: float = 0.0
+    theta: float = 0.0
+
+
+def drive(n: int, v: float, u: float, rate_hz: float = 30.0, x0: float = 0.0, y0: float = 0.0,
+          th0: float = 0.0) -> list[Odo]:
+    """Exact-arc poses of a unicycle at speed ``v`` and curvature ``u``."""
+    from robots.kinematics import heading_from_angle, step_arc
+
+    out = []
+    pos, head = np.array([x0, y0]), heading_from_angle(th0)
+    th = th0
+    for k in range(n):
+        out.append(Odo(k / rate_hz, v, v * u, float(pos[0]), float(pos[1]), th))
+        pos, head = step_arc(pos, head, v, u, 1.0 / rate_hz)
+        th += v * u / rate_hz
+    return out
+
+
+def corridor_trees(seed: int = 1, n: int = 8, spacing: float = 2.5, lateral: float = 1.4,
+                   x0: float = 3.0) -> np.ndarray:
+    """Two rows of trunks ``(x, y, r, height)`` along the x axis."""
+    rng = np.random.default_rng(seed)
+    rows = []
+    for side in (1, -1):
+        for i in range(n):
+            rows.append((x0 + i * spacing + rng.uniform(-0.3, 0.3) + (0.0 if side > 0 else 1.2),
+                         side * (lateral + rng.uniform(-0.2, 0.2)), rng.uniform(0.1, 0.16), 3.0))
+    return np.array(rows)
+
+
+CAM_OFFSET = (0.0, 0.0, 0.3)
+
+
+# --------------------------------------------------------------------------------------------
+# Tests
+# --------------------------------------------------------------------------------------------
+
+
+def test_scene_projects_a_cylinder_where_the_pinhole_model_says() -> None:
+    intr = Intr()
+    scene = Scene(np.array([[4.0, 1.0, 0.2, 3.0]]), ground=False)
+    img = scene.render(0.0, 0.0, 0.0, intr, cam_offset=CAM_OFFSET)
+    dark = img[:, :, 0].astype(float) < 0.8 * 255 - 1  # the trunk, not the sky
+    cols = np.nonzero(dark[100])[0]
+    # Trunk centre at bearing atan(1/4) to the left: u = cx - fx * 1/4.
+    assert abs(cols.mean() - (intr.cx - intr.fx * 0.25)) < 1.5
+    # Apparent width between the tangent bearings eta0 +- asin(r / range).
+    eta0, beta = math.atan2(1.0, 4.0), math.asin(0.2 / math.hypot(4.0, 1.0))
+    width = intr.fx * (math.tan(eta0 + beta) - math.tan(eta0 - beta))
+    assert abs(len(cols) - width) < 2.0
+
+
+def test_view_rotation_matches_the_rover_camera_mounts() -> None:
+    from robots.camera import CameraMount
+
+    from vision.view import body_from_camera
+
+    for mount in (CameraMount.forward(12.0), CameraMount.left(-5.0), CameraMount.right(20.0)):
+        ours = body_from_camera(mount.kind, math.radians(mount.pitch_deg))
+        assert np.allclose(ours, mount.rotation, atol=1e-12)
+
+
+def test_view_offsets_follow_math_md_for_level_cameras() -> None:
+    from vision.view import CameraView
+
+    intr = Intr()
+    # A point at body coordinates relative to the camera (a, c, h) = (4, 1, 0.5).
+    fwd = CameraView.from_camera(intr, "forward")
+    u = intr.cx - intr.fx * 1.0 / 4.0
+    v = intr.cy - intr.fy * 0.5 / 4.0
+    s, q, ok = fwd.offsets(fwd.rays(np.array([u, v])))
+    assert ok and abs(s - intr.fx * 1.0 / 4.0) < 1e-9 and abs(q - intr.fx * 0.5 / 4.0) < 1e-9
+    assert abs(s - (intr.cx - u)) < 1e-9  # s = cx - u for a level forward camera
+    left = CameraView.from_camera(intr, "left")
+    # Left camera, point 1 m ahead and 2 m to the left: u = cx + fx a / c.
+    s, _, ok = left.offsets(left.rays(np.array([intr.cx + intr.fx * 0.5, intr.cy])))
+    assert ok and abs(s - intr.fx * 0.5) < 1e-9
+
+
+# --- tracker ------------------------------------------------------------------------------------
+
+def _texture_image(seed: int, shape=(240, 320)) -> np.ndarray:
+    from scipy.ndimage import gaussian_filter
+
+    rng = np.random.default_rng(seed)
+    img = gaussian_filter(rng.random((shape[0] + 40, shape[1] + 40)), 2.0)
+    img = (img - img.min()) / (img.max() - img.min()) * 255
+    return img.astype(np.float32)
+
+
+def _shift(img: np.ndarray, dx: float, dy: float, shape=(240, 320)) -> np.ndarray:
+    import cv2
+
+    m = np.float32([[1, 0, dx], [0, 1, dy]])
+    out = cv2.warpAffine(img, m, (img.shape[1], img.shape[0]), flags=cv2.INTER_CUBIC)
+    return np.clip(out[20:20 + shape[0], 20:20 + shape[1]], 0, 255).astype(np.uint8)
+
+
+def test_tracker_follows_subpixel_motion_and_keeps_ids() -> None:
+    from vision.tracks import Tracker
+
+    base = _texture_image(3)
+    tr = Tracker()
+    step = np.array([0.37, -0.21])
+    tab = tr.update(_shift(base, 0, 0), 0.0)
+    first = {int(i): p.copy() for i, p in zip(tab.ids, tab.points)}
+    assert 100 <= len(tab) <= tr.config.max_tracks
+    for k in range(1, 11):
+        tab = tr.update(_shift(base, *(k * step)), k / 30)
+    err = [np.linalg.norm(p - first[int(i)] - 10 * step) for i, p in zip(tab.ids, tab.points)
+           if int(i) in first]
+    assert len(err) >= 0.8 * len(first)  # most tracks survive ten frames
+    assert np.median(err) < 0.1  # px, accumulated over ten frames (3.7 px of subpixel motion)
+    # history holds the path, current frame last
+    assert np.all(np.isfinite(tab.history[:, -1]))
+
+
+def test_forward_backward_check_drops_tracks_on_an_unrelated_frame() -> None:
+    from vision.tracks import Tracker
+
+    tr = Tracker()
+    tab0 = tr.update(_shift(_texture_image(4), 0, 0), 0.0)
+    tab1 = tr.update(_shift(_texture_image(5), 0, 0), 1 / 30)
+    survivors = set(tab0.ids.tolist()) & set(tab1.ids.tolist())
+    assert len(survivors) < 0.1 * len(tab0)
+    assert len(tab1) >= tr.config.min_tracks  # re-detected at once
+
+
+def test_freak_reassociates_features_after_a_brief_occlusion() -> None:
+    from vision.tracks import Tracker
+
+    base = _texture_image(6)
+    tr = Tracker()
+    frames = [_shift(base, 0.3 * k, 0) for k in range(6)]
+    for k in range(3):
+        tab = tr.update(frames[k], k / 30)
+    before = {int(i): p for i, p in zip(tab.ids, tab.points)}
+    occluded = frames[3].copy()
+    occluded[:, 100:220] = 0  # a dark pole passes in front
+    tab_occ = tr.update(occluded, 3 / 30)
+    lost = set(before) - set(tab_occ.ids.tolist())
+    assert len(lost) >= 20
+    tab = tr.update(frames[4], 4 / 30)
+    back = set(tab.ids[tab.reassociated].tolist()) & lost
+    assert len(back) >= 0.3 * len(lost)  # same ids again after re-detection
+    # and they are where they should be (0.6 px further along)
+    err = [np.linalg.norm(p - before[int(i)] - (0.6, 0.0))
+           for i, p in zip(tab.ids, tab.points) if int(i) in back]
+    assert max(err) < 0.3
+
+
+# --- loom on synthetic drives -------------------------------------------------------------------
+
+@dataclass
+class _Run:
+    rel: list
+    in_view: int
+    valid: int
+    supports: list
+    lateral_rel: list
+
+
+def _run_landmarks(odo, scene, intr, kind="forward", cam_offset=(0.2, 0.0, 0.3), derotate=True,
+                   skip=8) -> _Run:
+    from vision.estimator import EstimatorConfig, LoomEstimator
+    from vision.geometry import truth_landmark_percept
+    from vision.loom import LoomConfig
+    from vision.view import CameraView
+
+    view = CameraView(intr.fx, intr.fy, intr.cx, intr.cy, intr.width, intr.height, kind,
+                      cam_offset)
+    lms = {f"t{i}": tuple(r[:3]) for i, r in enumerate(scene.cylinders)}
+    est = LoomEstimator(None, view, lms, config=EstimatorConfig(loom=LoomConfig(derotate=derotate)))
+    run = _Run([], 0, 0, [], [])
+    for k, o in enumerate(odo):
+        img = scene.render(o.x, o.y, o.theta, intr, kind, cam_offset)
+        p = est.update(img, o)
+        if k < skip:
+            continue
+        heading = (math.cos(o.theta), math.sin(o.theta))
+        for lid, lp in p.landmarks.items():
+            tru = truth_landmark_percept(lid, (o.x, o.y), heading, o.v, lms[lid][:2])
+            if not 0.3 < tru.time_to_transit < 5.0 or lp.reason in ("out of view", "out of range"):
+                continue
+            run.in_view += 1
+            if lp.valid:
+                run.valid += 1
+                run.rel.append(abs(lp.time_to_transit - tru.time_to_transit)
+                               / tru.time_to_transit)
+                run.supports.append(lp.support)
+                assert math.isfinite(lp.loom) and abs(lp.loom * lp.time_to_transit - 1) < 1e-9
+                if lp.lateral is not None:
+                    run.lateral_rel.append(abs(lp.lateral - tru.lateral) / abs(tru.lateral))
+    return run
+
+
+@pytest.fixture(scope="module")
+def corridor_scene() -> Scene:
+    return Scene(corridor_trees())
+
+
+def test_straight_driving_tau_per_landmark(corridor_scene) -> None:
+    run = _run_landmarks(drive(90, 1.0, 0.0), corridor_scene, Intr())
+    assert run.in_view >= 100
+    assert np.median(run.rel) <= 0.05
+    assert run.valid / run.in_view >= 0.9
+    assert np.median(run.supports) >= 5
+
+
+def test_derotation_is_what_makes_turning_work(corridor_scene) -> None:
+    odo = drive(75, 1.0, 0.3, y0=-0.3, th0=-0.3)
+    with_rot = _run_landmarks(odo, corridor_scene, Intr())
+    without = _run_landmarks(odo, corridor_scene, Intr(), derotate=False)
+    assert with_rot.in_view >= 40
+    assert np.median(with_rot.rel) <= 0.10
+    assert with_rot.valid / with_rot.in_view >= 0.8
+    # Without derotation the yaw-induced flow swamps the loom.
+    assert not without.rel or np.median(without.rel) > 3 * np.median(with_rot.rel)
+
+
+def test_side_camera_gives_tau_and_lateral_distance() -> None:
+    # A row of trunks 1.5 m to the left, passing the left camera.
+    trees = np.array([[x, 1.5, 0.12, 3.0] for x in (1.5, 2.7, 3.9)])
+    run = _run_landmarks(drive(75, 1.0, 0.0), Scene(trees, seed=2), Intr(), kind="left",
+                         cam_offset=(0.05, 0.12, 0.3))
+    assert run.in_view >= 30
+    assert np.median(run.rel) <= 0.10
+    assert run.valid / run.in_view >= 0.9
+    assert run.lateral_rel and np.median(run.lateral_rel) <= 0.05

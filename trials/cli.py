@@ -16,6 +16,7 @@ from collections.abc import Sequence
 # name -> (module, one-line help). Add a subcommand by adding a line here.
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "run": ("trials.run_cli", "the main job: a vision-in-the-loop trial in a corridor"),
+    "gap": ("trials.gap_cli", "sim-to-real gap: one seed with truth and with vision perception"),
     "demo": ("trials.demo", "kinematic leader-follower demo with u_f, Fig. 6-style PNG"),
     "world": ("worlds.cli", "list the bundled worlds, or draw one as a top-down map"),
     "info": ("trials.info_cli", "channels, message counts, duration and trial metadata of a .mcap"),

@@ -224,6 +224,13 @@ def corridor_trees(seed: int = 1, n: int = 8, spacing: float = 2.5, lateral: flo
 CAM_OFFSET = (0.0, 0.0, 0.3)
 
 
+def _forward_view():
+    from vision.view import CameraView
+
+    i = Intr()
+    return CameraView(i.fx, i.fy, i.cx, i.cy, i.width, i.height, "forward", (0.2, 0.0, 0.3))
+
+
 # --------------------------------------------------------------------------------------------
 # Tests
 # --------------------------------------------------------------------------------------------
@@ -245,7 +252,6 @@ def test_scene_projects_a_cylinder_where_the_pinhole_model_says() -> None:
 
 def test_view_rotation_matches_the_rover_camera_mounts() -> None:
     from robots.camera import CameraMount
-
     from vision.view import body_from_camera
 
     for mount in (CameraMount.forward(12.0), CameraMount.left(-5.0), CameraMount.right(20.0)):
@@ -296,12 +302,12 @@ def test_tracker_follows_subpixel_motion_and_keeps_ids() -> None:
     tr = Tracker()
     step = np.array([0.37, -0.21])
     tab = tr.update(_shift(base, 0, 0), 0.0)
-    first = {int(i): p.copy() for i, p in zip(tab.ids, tab.points)}
+    first = {int(i): p.copy() for i, p in zip(tab.ids, tab.points, strict=True)}
     assert 100 <= len(tab) <= tr.config.max_tracks
     for k in range(1, 11):
         tab = tr.update(_shift(base, *(k * step)), k / 30)
-    err = [np.linalg.norm(p - first[int(i)] - 10 * step) for i, p in zip(tab.ids, tab.points)
-           if int(i) in first]
+    err = [np.linalg.norm(p - first[int(i)] - 10 * step)
+           for i, p in zip(tab.ids, tab.points, strict=True) if int(i) in first]
     assert len(err) >= 0.8 * len(first)  # most tracks survive ten frames
     assert np.median(err) < 0.1  # px, accumulated over ten frames (3.7 px of subpixel motion)
     # history holds the path, current frame last
@@ -327,7 +333,7 @@ def test_freak_reassociates_features_after_a_brief_occlusion() -> None:
     frames = [_shift(base, 0.3 * k, 0) for k in range(6)]
     for k in range(3):
         tab = tr.update(frames[k], k / 30)
-    before = {int(i): p for i, p in zip(tab.ids, tab.points)}
+    before = {int(i): p for i, p in zip(tab.ids, tab.points, strict=True)}
     occluded = frames[3].copy()
     occluded[:, 100:220] = 0  # a dark pole passes in front
     tab_occ = tr.update(occluded, 3 / 30)
@@ -338,7 +344,7 @@ def test_freak_reassociates_features_after_a_brief_occlusion() -> None:
     assert len(back) >= 0.3 * len(lost)  # same ids again after re-detection
     # and they are where they should be (0.6 px further along)
     err = [np.linalg.norm(p - before[int(i)] - (0.6, 0.0))
-           for i, p in zip(tab.ids, tab.points) if int(i) in back]
+           for i, p in zip(tab.ids, tab.points, strict=True) if int(i) in back]
     assert max(err) < 0.3
 
 
@@ -354,7 +360,7 @@ class _Run:
 
 
 def _run_landmarks(odo, scene, intr, kind="forward", cam_offset=(0.2, 0.0, 0.3), derotate=True,
-                   skip=8) -> _Run:
+                   skip=8, images=None) -> _Run:
     from vision.estimator import EstimatorConfig, LoomEstimator
     from vision.geometry import truth_landmark_percept
     from vision.loom import LoomConfig
@@ -366,7 +372,8 @@ def _run_landmarks(odo, scene, intr, kind="forward", cam_offset=(0.2, 0.0, 0.3),
     est = LoomEstimator(None, view, lms, config=EstimatorConfig(loom=LoomConfig(derotate=derotate)))
     run = _Run([], 0, 0, [], [])
     for k, o in enumerate(odo):
-        img = scene.render(o.x, o.y, o.theta, intr, kind, cam_offset)
+        img = images[k] if images is not None else scene.render(o.x, o.y, o.theta, intr, kind,
+                                                                 cam_offset)
         p = est.update(img, o)
         if k < skip:
             continue
@@ -402,8 +409,11 @@ def test_straight_driving_tau_per_landmark(corridor_scene) -> None:
 
 def test_derotation_is_what_makes_turning_work(corridor_scene) -> None:
     odo = drive(75, 1.0, 0.3, y0=-0.3, th0=-0.3)
-    with_rot = _run_landmarks(odo, corridor_scene, Intr())
-    without = _run_landmarks(odo, corridor_scene, Intr(), derotate=False)
+    intr = Intr()
+    images = [corridor_scene.render(o.x, o.y, o.theta, intr, "forward", (0.2, 0.0, 0.3))
+              for o in odo]
+    with_rot = _run_landmarks(odo, corridor_scene, intr, images=images)
+    without = _run_landmarks(odo, corridor_scene, intr, derotate=False, images=images)
     assert with_rot.in_view >= 40
     assert np.median(with_rot.rel) <= 0.10
     assert with_rot.valid / with_rot.in_view >= 0.8
@@ -420,3 +430,163 @@ def test_side_camera_gives_tau_and_lateral_distance() -> None:
     assert np.median(run.rel) <= 0.10
     assert run.valid / run.in_view >= 0.9
     assert run.lateral_rel and np.median(run.lateral_rel) <= 0.05
+
+
+# --- voting ---------------------------------------------------------------------------------------
+
+def test_vote_finds_the_cluster_among_noise_and_negative_looms() -> None:
+    from vision.voting import VotingConfig, vote_loom
+
+    rng = np.random.default_rng(7)
+    cluster = rng.normal(0.8, 0.03, 30)
+    outliers = rng.uniform(-1.0, 3.0, 15)
+    v = vote_loom(np.concatenate([outliers, cluster, [np.nan, np.inf]]))
+    assert v.valid and not v.fallback
+    assert abs(v.loom - 0.8) < 0.03 and v.support >= 25
+    assert int(v.members.sum()) == v.support
+    # A far landmark: noise larger than the loom, so many values are negative (Fig. 12b).
+    noisy = rng.normal(0.2, 0.2, 80)
+    assert (noisy < 0).sum() >= 5
+    v = vote_loom(noisy)
+    assert v.valid and abs(v.loom - 0.2) < 0.06
+    assert abs(np.mean(noisy[noisy > 0]) - 0.2) > abs(v.loom - 0.2)  # dropping negatives biases
+    assert vote_loom(noisy, VotingConfig(bin_width=0.05)).valid
+
+
+def test_vote_fallback_and_invalid_cases() -> None:
+    from vision.voting import VotingConfig, vote_loom
+
+    cfg = VotingConfig(min_support=3, min_support_fallback=2)
+    v = vote_loom([0.5, 0.52], cfg)
+    assert v.valid and v.fallback and abs(v.loom - 0.51) < 1e-9 and v.support == 2
+    v = vote_loom([0.5, 2.5], cfg)  # two tracks that disagree
+    assert not v.valid and v.support == 0 and v.loom == 0.0
+    assert not vote_loom([], cfg).valid
+    assert not vote_loom([np.nan, 50.0, -30.0], cfg).valid  # outside the histogram
+
+
+def test_region_votes_follow_the_image_columns() -> None:
+    from vision.voting import vote_regions
+
+    rng = np.random.default_rng(1)
+    u = np.concatenate([rng.uniform(0, 159, 40), rng.uniform(160, 319, 40)])
+    lam = np.concatenate([rng.normal(0.4, 0.02, 40), rng.normal(1.5, 0.05, 40)])
+    left, right = vote_regions(u, lam, 320, 2)
+    assert abs(left.loom - 0.4) < 0.03 and abs(right.loom - 1.5) < 0.06
+    assert left.support >= 35 and right.support >= 35
+    assert len(vote_regions(u, lam, 320, 8)) == 8
+
+
+# --- leader -----------------------------------------------------------------------------------
+
+def _leader_run(alpha_deg: float, gap0: float, v_l: float, n: int = 75):
+    from vision.estimator import LoomEstimator
+    from vision.geometry import truth_leader_percept
+    from vision.leader import LeaderAppearance
+    from vision.view import CameraView
+
+    intr = Intr()
+    off = (0.2, 0.0, 0.15)
+    view = CameraView(intr.fx, intr.fy, intr.cx, intr.cy, 320, 240, "forward", off)
+    est = LoomEstimator(None, view, leader=LeaderAppearance(height_m=0.24,
+                                                            face_to_origin_m=0.16))
+    al = math.radians(alpha_deg)
+    x_l = np.array([math.cos(-al), math.sin(-al)])  # x_l . y_f = -sin(alpha)
+    base = Scene(corridor_trees())
+    out = []
+    for o in drive(n, 1.0, 0.0):
+        r_l = np.array([gap0, 0.2]) + x_l * v_l * o.t
+        base.boxes = [Box(r_l[0], r_l[1], -al, 0.16, 0.11, 0.03, 0.27)]
+        p = est.update(base.render(o.x, o.y, o.theta, intr, cam_offset=off), o)
+        out.append((p.leader, truth_leader_percept((o.x, o.y), (1.0, 0.0), 1.0, r_l, x_l, v_l)))
+    return out
+
+
+@pytest.mark.parametrize(("alpha_deg", "gap0", "v_l"), [(0.0, 2.0, 1.5), (8.0, 3.0, 1.0)])
+def test_leader_alpha_and_rx_from_colour_size_and_motion(alpha_deg, gap0, v_l) -> None:
+    run = _leader_run(alpha_deg, gap0, v_l)
+    valid = [(p, t) for p, t in run if p is not None and p.valid]
+    assert len(valid) >= 0.85 * len(run)
+    a_err = np.median([abs(math.degrees(p.alpha - t.alpha)) for p, t in valid])
+    rx_err = np.median([abs(p.r_x - t.r_x) / t.r_x for p, t in valid])
+    assert a_err <= 3.0 and rx_err <= 0.10
+    for p, _t in valid:
+        assert p.virtual_loom_valid
+        assert abs(p.virtual_loom - (1 - math.cos(p.alpha)) * 1.0 / p.r_x) < 1e-9
+    assert all(2.0 <= t.r_x <= 6.5 for _, t in run)
+
+
+def test_leader_first_frames_and_absence() -> None:
+    run = _leader_run(0.0, 3.0, 1.0, n=3)
+    assert all(p is not None and not p.valid and "few frames" in p.reason for p, _ in run)
+    from vision.estimator import LoomEstimator
+    from vision.leader import LeaderAppearance
+
+    est = LoomEstimator(Intr(), "forward", leader=LeaderAppearance())
+    img = Scene(corridor_trees()).render(0.0, 0.0, 0.0, Intr())
+    assert est.update(img, Odo(0.0, 1.0, 0.0)).leader is None  # nothing orange in view
+
+
+# --- feature-poor frames and bad input -----------------------------------------------------------
+
+def _assert_finite(p) -> None:
+    for lm in p.landmarks.values():
+        for x in (lm.bearing, lm.time_to_transit, lm.loom):
+            assert math.isfinite(x)
+
+
+def test_blank_wall_and_black_frames_give_invalid_percepts() -> None:
+    from vision.estimator import LoomEstimator
+    from vision.leader import LeaderAppearance
+
+    intr = Intr()
+    lms = {"a": (3.0, 0.5, 0.1), "b": (5.0, -0.4)}
+    for value in (0, 128, 255):
+        est = LoomEstimator(intr, "forward", lms, leader=LeaderAppearance())
+        for k in range(12):
+            frame = np.full((240, 320, 3), value, np.uint8)
+            p = est.update(frame, Odo(k / 30, 1.0, 0.0, k / 30, 0.0, 0.0))
+            _assert_finite(p)
+            assert not any(lm.valid for lm in p.landmarks.values())
+            assert p.leader is None
+            assert est.last is not None and len(est.last.tracks.ids) == 0
+    # Textured frames, then the lights go out: the percepts turn invalid, nothing stale stays.
+    scene = Scene(np.array([[3.0, 0.5, 0.1, 3.0], [5.0, -0.4, 0.1, 3.0]]))
+    est = LoomEstimator(None, _forward_view(), lms)
+    odo = drive(30, 1.0, 0.0)
+    valid_before = 0
+    for k, o in enumerate(odo):
+        img = scene.render(o.x, o.y, o.theta, intr, cam_offset=(0.2, 0.0, 0.3))
+        if k >= 20:
+            img = np.zeros_like(img)
+        p = est.update(img, o)
+        _assert_finite(p)
+        if 10 <= k < 20:
+            valid_before += sum(lm.valid for lm in p.landmarks.values())
+        if k >= 21:
+            assert not any(lm.valid for lm in p.landmarks.values())
+    assert valid_before >= 10
+
+
+def test_bad_input_raises_clear_errors() -> None:
+    from vision.errors import VisionConfigError, VisionInputError
+    from vision.estimator import LoomEstimator
+
+    est = LoomEstimator(Intr(), "forward")
+    with pytest.raises(VisionInputError, match="320x240"):
+        est.update(np.zeros((100, 100, 3), np.uint8), Odo(0.0, 1.0, 0.0))
+    with pytest.raises(VisionInputError, match="omega"):
+        est.update(np.zeros((240, 320, 3), np.uint8), Odo(0.0, 1.0, float("nan")))
+    with pytest.raises(VisionInputError, match="no time t"):
+        est.update(np.zeros((240, 320, 3), np.uint8), object())
+    est.update(np.zeros((240, 320), np.float32), Odo(0.0, 1.0, 0.0))  # gray float is fine
+    with pytest.raises(VisionInputError, match="increase"):
+        est.update(np.zeros((240, 320, 3), np.uint8), Odo(0.0, 1.0, 0.0))
+    with pytest.raises(VisionConfigError, match="fx"):
+        LoomEstimator(Intr(fx=0.0), "forward")
+    with pytest.raises(VisionConfigError, match="mount"):
+        LoomEstimator(Intr(), "upward")
+    with pytest.raises(VisionConfigError, match="landmark 'p'"):
+        LoomEstimator(Intr(), "forward", {"p": (1.0, "two")})
+    with pytest.raises(VisionConfigError, match="lacks"):
+        LoomEstimator(object(), "forward")

@@ -60,18 +60,19 @@ def draw_percept_overlay(rgb: np.ndarray, percept: Percept, camera: CameraInfo,
     """A copy of ``rgb`` with ``percept`` drawn on it (see the module docstring)."""
     img = np.ascontiguousarray(rgb.copy())
     h, w = img.shape[:2]
-    font, scale = cv2.FONT_HERSHEY_SIMPLEX, max(0.3, 0.35 * w / 320)
-    for lm in percept.landmarks.values():
-        u = _column(camera, lm.bearing)
-        if u is None:
-            continue
+    font, scale = cv2.FONT_HERSHEY_SIMPLEX, max(0.28, 0.32 * w / 320)
+    shown = sorted(((u, lm) for lm in percept.landmarks.values()
+                    if (u := _column(camera, lm.bearing)) is not None), key=lambda p: p[0])
+    top = 18
+    for row, (u, lm) in enumerate(shown):
         colour = (220, 40, 40) if not lm.valid else (
             (40, 220, 60) if lm.support > 0 else (170, 170, 170))
         x = int(round(u))
-        cv2.line(img, (x, int(0.15 * h)), (x, h - 1), colour, 1, cv2.LINE_AA)
+        y = top + 11 * (row % 4) + 9  # labels on four staggered rows
+        cv2.line(img, (x, y + 2), (x, h - 1), colour, 1, cv2.LINE_AA)
         label = f"{lm.id} {lm.time_to_transit:.1f}s" if lm.valid else f"{lm.id} -"
-        cv2.putText(img, label, (min(max(0, x + 2), w - 40), int(0.15 * h) + 10), font, scale,
-                    colour, 1, cv2.LINE_AA)
+        cv2.putText(img, label, (min(max(0, x - 8), w - 48), y), font, scale, colour, 1,
+                    cv2.LINE_AA)
     ld = percept.leader
     if ld is not None and ld.valid:
         u = _column(camera, ld.bearing)

@@ -325,10 +325,16 @@ class McapRecorder:
         self.flush()
         self.busy_s += time.perf_counter() - t0
 
-    def vehicle(self, sample: VehicleSample) -> None:
-        """Write the pose, odometry, wheel command (and mode, on change) of one tick."""
+    def vehicle(self, sample: VehicleSample, odom_t: float | None = None) -> None:
+        """Write the pose, odometry, wheel command (and mode, on change) of one tick.
+
+        ``odom_t`` (or ``sample.odom_t`` when the sample has it) is the odometry reading's own
+        time, recorded when it differs from the tick time so that a replay can give the
+        estimator exactly the reading it saw."""
         t0 = time.perf_counter()
         s = sample
+        if odom_t is None:
+            odom_t = getattr(sample, "odom_t", None)
         ns = time_ns(s.t)
         ts = foxglove_time(ns)
         name = str(s.vehicle)
@@ -342,10 +348,12 @@ class McapRecorder:
             self._write("/tf", "foxglove.FrameTransform", ns, {
                 "timestamp": ts, "parent_frame_id": "world", "child_frame_id": name,
                 "translation": {"x": s.x, "y": s.y, "z": 0.0}, "rotation": q})
+        odometry = {"x": s.odom_x, "y": s.odom_y, "theta": s.odom_theta, "v": s.odom_v,
+                    "omega": s.odom_omega}
+        if odom_t is not None and odom_t != s.t:
+            odometry["t"] = float(odom_t)
         self._write(f"/{name}/odometry", "loomlab.Odometry", ns, {
-            "timestamp": ts, "t": s.t, "vehicle": name,
-            "odometry": {"x": s.odom_x, "y": s.odom_y, "theta": s.odom_theta, "v": s.odom_v,
-                         "omega": s.odom_omega},
+            "timestamp": ts, "t": s.t, "vehicle": name, "odometry": odometry,
             "truth": {"x": s.x, "y": s.y, "theta": s.theta, "v": s.v, "omega": s.omega}})
         self._write(f"/{name}/wheel_command", "loomlab.WheelCommand", ns, {
             "timestamp": ts, "t": s.t, "vehicle": name, "cmd_v": s.cmd_v, "cmd_u": s.cmd_u,

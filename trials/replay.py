@@ -275,8 +275,12 @@ class FieldDiff:
     max_abs: float | None = None
     differ: int = 0
     compared: int = 0
+    #: the largest absolute difference where both percepts are valid (placeholders such as
+    #: ``τ = 1e6`` of an invalid percept left out)
+    max_abs_valid: float | None = None
 
-    def add_number(self, a: float | None, b: float | None, tol: float) -> None:
+    def add_number(self, a: float | None, b: float | None, tol: float,
+                   both_valid: bool = True) -> None:
         self.compared += 1
         if a is None or b is None:
             if (a is None) != (b is None):
@@ -284,6 +288,8 @@ class FieldDiff:
             return
         d = abs(float(a) - float(b))
         self.max_abs = d if self.max_abs is None else max(self.max_abs, d)
+        if both_valid:
+            self.max_abs_valid = d if self.max_abs_valid is None else max(self.max_abs_valid, d)
         if not d <= tol:
             self.differ += 1
 
@@ -340,10 +346,11 @@ class ReplayReport:
                 fd.add_exact(a is None, b is None)
             if a is None or b is None:
                 continue
+            ok = a.valid and b.valid
             for name in _LM_NUMBERS:
                 for fd in (self._f(f"landmarks.{name}"),
                            per.setdefault(name, FieldDiff(f"{lid}.{name}"))):
-                    fd.add_number(getattr(a, name), getattr(b, name), tol)
+                    fd.add_number(getattr(a, name), getattr(b, name), tol, ok)
             for name in _LM_EXACT:
                 for fd in (self._f(f"landmarks.{name}"),
                            per.setdefault(name, FieldDiff(f"{lid}.{name}"))):
@@ -351,8 +358,10 @@ class ReplayReport:
         la, lb = recorded.leader, replayed.leader
         self._f("leader.presence").add_exact(la is None, lb is None)
         if la is not None and lb is not None:
+            ok = la.valid and lb.valid
             for name in _LEADER_NUMBERS:
-                self._f(f"leader.{name}").add_number(getattr(la, name), getattr(lb, name), tol)
+                self._f(f"leader.{name}").add_number(getattr(la, name), getattr(lb, name), tol,
+                                                     ok)
             for name in _LEADER_EXACT:
                 self._f(f"leader.{name}").add_exact(getattr(la, name), getattr(lb, name))
 
@@ -385,10 +394,12 @@ class ReplayReport:
 
     def table(self) -> str:
         """A text table of the comparison, one row per field."""
-        lines = [f"{'field':28s} {'max |diff|':>12s} {'differ':>8s} {'compared':>9s}"]
+        lines = [f"{'field':28s} {'max |diff|':>11s} {'both valid':>11s} {'differ':>7s} "
+                 f"{'compared':>9s}"]
         for name, f in self.fields.items():
             mx = "-" if f.max_abs is None else f"{f.max_abs:.3g}"
-            lines.append(f"{name:28s} {mx:>12s} {f.differ:8d} {f.compared:9d}")
+            mv = "-" if f.max_abs_valid is None else f"{f.max_abs_valid:.3g}"
+            lines.append(f"{name:28s} {mx:>11s} {mv:>11s} {f.differ:7d} {f.compared:9d}")
         verdict = (f"IDENTICAL: every field within {self.tolerance:g}" if self.identical else
                    f"DIFFERENT: {sum(1 for f in self.fields.values() if f.differ)} field(s) "
                    "differ")
@@ -497,6 +508,35 @@ def _meta_from_dict(meta: Mapping[str, Any], **changes: Any) -> TrialMeta:
     return replace(base, **changes)
 
 
+class OdometryClock:
+    """The time stamp of a simulated rover's odometry reading at a control tick.
+
+    A recording without the odometry's own time (``odometry.t``) gets it reconstructed: the
+    simulated rover's odometry (``robots.odometry.WheelOdometry``) adds ``dt = 1/physics_hz``
+    per physics step, so after ``k = round(t * physics_hz)`` steps its clock is that float sum,
+    which differs from the tick time ``k / physics_hz`` in the last bits. Time-to-transit
+    divides by time differences, so the estimator is given the same clock as in the trial.
+    With ``physics_hz = 0`` (real footage) the tick time is used as it is.
+    """
+
+    def __init__(self, physics_hz: float) -> None:
+        self.dt = 1.0 / physics_hz if physics_hz > 0 else 0.0
+        self.hz = physics_hz
+        self.k = 0
+        self.t = 0.0
+
+    def __call__(self, tick_t: float) -> float:
+        if self.dt == 0.0:
+            return tick_t
+        target = int(round(tick_t * self.hz))
+        if target < self.k:  # time went backwards: start again
+            self.k, self.t = 0, 0.0
+        while self.k < target:
+            self.t += self.dt
+            self.k += 1
+        return self.t
+
+
 # -- replay of a recording -------------------------------------------------------------------
 
 @dataclass
@@ -581,6 +621,9 @@ def replay_recording(
         settings["replay"] = {"source": str(rec.path), "overrides": overrides,
                               "recorded_perception": meta.get("perception", "")}
         recorder.start(_meta_from_dict(meta, perception="replay", settings=settings))
+    simulated = meta.get("perception") in ("vision", "truth")
+    clocks = {v: OdometryClock(float(meta.get("physics_hz") or 0.0) if simulated else 0.0)
+              for v in targets}
     n_switch = {v: 0 for v in targets}
     modes: dict[str, str | None] = {}
     t_end = 0.0
@@ -604,8 +647,11 @@ def replay_recording(
             continue
         rgb = decode_image(tick.image, f"of {v} at t={tick.t:.3f} s")
         o = tick.odometry
-        odo = ReplayOdometry(tick.t, o["v"], o["omega"], o["x"], o["y"], o["theta"])
+        odo_t = o["t"] if "t" in o else clocks[v](tick.t)
+        odo = ReplayOdometry(odo_t, o["v"], o["omega"], o["x"], o["y"], o["theta"])
         percept = fns[v](rgb, odo)
+        if percept.t != tick.t:
+            percept = replace(percept, t=tick.t)  # the trial stamps percepts with the tick
         report = reports[v]
         if tick.percept is not None:
             report.compare_percepts(percept_from_dict(tick.percept), percept)
@@ -624,7 +670,7 @@ def replay_recording(
             n_switch[v] = len(switches)
             sample = _sample_from_tick(tick, cmd_u=u, mode=mode)
             if sample is not None:
-                recorder.vehicle(sample)
+                recorder.vehicle(sample, odom_t=odo_t)
             else:
                 o = tick.odometry
                 recorder.odometry(tick.t, v, o["x"], o["y"], o["theta"], o["v"], o["omega"])

@@ -46,6 +46,10 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-video", action="store_true", help="do not write camera.mp4")
     parser.add_argument("--out", type=Path, default=Path("out/run"),
                         help="output folder (out/run)")
+    parser.add_argument("--record", type=Path, default=None, metavar="PATH.mcap",
+                        help="record the trial to MCAP (see loomlab info/replay/export)")
+    parser.add_argument("--record-frames", choices=("png", "jpeg"), default="png",
+                        help="frame encoding of --record: png (lossless, exact replay) or jpeg")
 
 
 def config_from_args(args: argparse.Namespace) -> TrialConfig:
@@ -91,10 +95,19 @@ def run(args: argparse.Namespace, extra_sinks: list[TrialSink] | None = None) ->
     video = out / "camera.mp4"
     if config.render_frames:
         sinks.append(VideoSink(video, FOLLOWER))
+    if getattr(args, "record", None) is not None:  # the MCAP recorder (trials.recording)
+        from dataclasses import replace
+
+        from trials.recording import McapRecorder
+
+        config = replace(config, render_frames=True)  # a recording needs the camera frames
+        sinks.append(McapRecorder(args.record, frame_format=args.record_frames))
     bar = ProgressBar("loomlab run")
     result = Trial(config, sinks=sinks, progress=bar).run()
     bar.close()
     files = write_outputs(result, out, video if config.render_frames else None)
+    if getattr(args, "record", None) is not None:
+        files.append(Path(args.record))
     print(summary_table(result))  # noqa: T201 - command output
     print("\noutputs:\n" + "\n".join(f"  {p}" for p in files))  # noqa: T201
     return 0

@@ -1,0 +1,313 @@
+"""Replay of recordings (percepts and commands compared field by field), export, footage."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+
+import imageio.v2 as imageio
+import numpy as np
+import pytest
+import recording_stream as rs
+
+from controllers.percept import Percept
+from trials.cli import main
+from trials.export import export_csv, export_video
+from trials.footage import FootageError, read_camera_yaml, read_odometry_csv
+from trials.reader import RecordingError, open_recording
+from trials.replay import (
+    ReplayReport,
+    apply_overrides,
+    parse_overrides,
+    replay_recording,
+    replay_video,
+)
+
+SECONDS = 2.5
+
+
+def yaw_rate_controller(vehicle: str):
+    """The synthetic stream commands u = yaw rate; this controller reproduces that."""
+    return lambda p: p.yaw_rate
+
+
+@pytest.fixture(scope="module")
+def recordings(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    d = tmp_path_factory.mktemp("replay")
+    out = {"png": d / "png.mcap", "jpeg": d / "jpeg.mcap"}
+    rs.record(out["png"], SECONDS)
+    rs.record(out["jpeg"], SECONDS, frame_format="jpeg", jpeg_quality=70)
+    return out
+
+
+def test_replay_with_unchanged_settings_is_identical(recordings) -> None:
+    res = replay_recording(recordings["png"], percept_fn=rs.pixel_percept,
+                           controller_factory=yaw_rate_controller)
+    r = res.reports["follower"]
+    assert r.frames == int(SECONDS * 30)
+    assert res.identical and r.identical
+    assert r.max_abs_percept == 0.0
+    assert r.fields["landmarks.loom"].compared == 3 * r.frames
+    assert r.fields["command.cmd_u"].max_abs == 0.0
+    assert r.fields["command.cmd_u"].compared == r.frames
+
+
+def test_replay_with_a_changed_setting_shows_the_difference(recordings) -> None:
+    gain = 2e-3
+
+    def changed(rgb: np.ndarray, odo: object) -> Percept:
+        p = rs.pixel_percept(rgb, odo)
+        mean = float(rgb.astype(np.float64).mean())
+        lms = {k: type(lm)(lm.id, lm.bearing, lm.time_to_transit,
+                           lm.loom + (gain - 1e-3) * mean, lm.lateral, lm.valid, lm.support,
+                           lm.reason) for k, lm in p.landmarks.items()}
+        return Percept(p.t, p.speed, p.yaw_rate, lms)
+
+    r = replay_recording(recordings["png"], percept_fn=changed,
+                         controller_factory=yaw_rate_controller).reports["follower"]
+    frames = [i.rgb for i in rs.stream(SECONDS) if type(i).__name__ == "FrameSample"]
+    expected = (gain - 1e-3) * max(float(f.astype(np.float64).mean()) for f in frames)
+    loom = r.fields["landmarks.loom"]
+    assert not r.identical
+    assert loom.max_abs == pytest.approx(expected, rel=1e-9)
+    assert loom.differ == loom.compared == 3 * r.frames
+    assert r.fields["landmarks.bearing"].differ == 0
+    assert r.fields["landmarks.time_to_transit"].max_abs == 0.0
+    assert "DIFFERENT" in r.table() and "landmarks.loom" in r.table()
+
+
+def test_jpeg_frames_replay_close_but_not_exact(recordings) -> None:
+    r = replay_recording(recordings["jpeg"], percept_fn=rs.pixel_percept,
+                         controller_factory=yaw_rate_controller).reports["follower"]
+    loom = r.fields["landmarks.loom"]
+    # loom carries 1e-3 * mean pixel value: JPEG moves the mean by well under 10 grey levels
+    assert 0.0 < loom.max_abs < 1e-2
+    assert r.fields["landmarks.bearing"].max_abs == 0.0
+
+
+def test_replay_out_writes_a_new_recording(tmp_path: Path, recordings) -> None:
+    out = tmp_path / "replayed.mcap"
+    res = replay_recording(recordings["png"], percept_fn=rs.pixel_percept,
+                           controller_factory=yaw_rate_controller, out=out,
+                           frame_format="jpeg")
+    assert res.out == out
+    rec = open_recording(out)
+    meta = rec.require_meta()
+    assert rec.complete and meta["perception"] == "replay"
+    assert meta["settings"]["replay"]["source"] == str(recordings["png"])
+    assert meta["recording"]["frame_format"] == "jpeg"
+    assert rec.channels["/follower/percept"].count == int(SECONDS * 30)
+    assert rec.summary is not None and rec.summary["metrics"]["replay"]["follower"]["identical"]
+    # replaying the replay against itself (same percept function) is identical too
+    again = replay_recording(out, percept_fn=rs.pixel_percept,
+                             controller_factory=yaw_rate_controller)
+    assert again.reports["follower"].fields["landmarks.bearing"].max_abs == 0.0
+
+
+def test_overrides_parse_and_validate() -> None:
+    from vision.estimator import EstimatorConfig
+
+    ov = parse_overrides(["vision.tracker.detector.threshold=30", "supervisor.horizon_s=2.5",
+                          "vision.tracker.detector.grid=[4, 3]"])
+    assert ov == {"vision.tracker.detector.threshold": 30, "supervisor.horizon_s": 2.5,
+                  "vision.tracker.detector.grid": [4, 3]}
+    cfg = apply_overrides(EstimatorConfig(), {"tracker.detector.threshold": 30,
+                                              "tracker.detector.grid": [4, 3]}, "vision")
+    assert cfg.tracker.detector.threshold == 30 and cfg.tracker.detector.grid == (4, 3)
+    with pytest.raises(ValueError, match="unknown field 'thresh'"):
+        apply_overrides(EstimatorConfig(), {"tracker.detector.thresh": 3}, "vision")
+    with pytest.raises(ValueError, match="rejected"):
+        apply_overrides(EstimatorConfig(), {"tracker.detector.threshold": 999}, "vision")
+    with pytest.raises(ValueError, match="KEY.PATH=VALUE"):
+        parse_overrides(["threshold"])
+
+
+def test_report_counts_presence_and_none() -> None:
+    from vision.geometry import truth_landmark_percept
+
+    lm = truth_landmark_percept("b", (0, 0), (1, 0), 1.0, (5, 1))
+    a = Percept(0.0, 1.0, 0.0, {"b": lm})
+    b = Percept(0.0, 1.0, 0.0, {})
+    r = ReplayReport("follower")
+    r.compare_percepts(a, b)
+    r.compare_percepts(a, a)
+    assert r.fields["landmarks.presence"].differ == 1
+    assert r.fields["landmarks.presence"].compared == 2
+    assert r.fields["landmarks.bearing"].compared == 1 and not r.identical
+
+
+def test_replay_cli_and_errors(recordings, tmp_path: Path,
+                               capsys: pytest.CaptureFixture) -> None:
+    with pytest.raises(SystemExit) as exc:
+        main(["replay", str(recordings["png"]), "--set", "vision.nothing=1"])
+    assert exc.value.code == 1
+    assert "unknown field 'nothing'" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["replay", str(recordings["png"]), "--set", "physics_hz=10"])
+    assert "only vision.* and supervisor.*" in capsys.readouterr().err
+    no_frames = tmp_path / "noframes.mcap"
+    from trials.recording import McapRecorder
+
+    rec = McapRecorder(no_frames)
+    rec.start(rs.meta())
+    rs.feed(rec, (i for i in rs.stream(0.5) if type(i).__name__ != "FrameSample"))
+    rec.close(None)
+    with pytest.raises(RecordingError, match="no camera frames"):
+        replay_recording(no_frames)
+
+
+def test_export_video_and_csv(recordings, tmp_path: Path) -> None:
+    path = recordings["png"]
+    mp4 = tmp_path / "camera.mp4"
+    v = export_video(path, mp4)
+    assert v.frames == int(SECONDS * 30) and v.fps == 30.0
+    reader = imageio.get_reader(str(mp4), format="FFMPEG")
+    meta = reader.get_meta_data()
+    n = sum(1 for _ in reader)
+    reader.close()
+    assert n == v.frames and meta["size"] == (320, 240)
+    assert meta["codec"] == "h264" and "yuv420p" in meta["pix_fmt"]
+    c = export_csv(path, tmp_path / "tables")
+    items = list(rs.stream(SECONDS))
+    samples = [i for i in items if type(i).__name__ == "VehicleSample"]
+    with open(c.trajectory) as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == len(samples) == c.rows["trajectory"]
+    assert [float(r["x"]) for r in rows] == [s.x for s in samples]
+    assert [float(r["cmd_u"]) for r in rows] == [s.cmd_u for s in samples]
+    assert [r["mode"] for r in rows] == [s.mode for s in samples]
+    with open(c.percepts) as fh:
+        prows = list(csv.DictReader(fh))
+    assert len(prows) == 3 * len(samples)  # three landmarks per frame
+    first = next(i for i in items if type(i).__name__ == "FrameSample").percept
+    assert float(prows[0]["loom"]) == first.landmarks[prows[0]["id"]].loom
+    with open(c.switches) as fh:
+        assert len(list(csv.DictReader(fh))) == c.rows["switches"] == 1
+
+
+def test_export_cli(recordings, tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    assert main(["export", str(recordings["jpeg"]), "--csv", str(tmp_path / "t")]) == 0
+    assert "trajectory.csv" in capsys.readouterr().out
+    with pytest.raises(SystemExit):
+        main(["export", str(recordings["jpeg"])])
+    assert "nothing to do" in capsys.readouterr().err
+
+
+# -- real footage ------------------------------------------------------------------------------
+
+CAMERA_YAML = """\
+image_width: 320
+image_height: 240
+camera_name: front
+camera_matrix:
+  rows: 3
+  cols: 3
+  data: [160.0, 0.0, 159.5, 0.0, 160.0, 119.5, 0.0, 0.0, 1.0]
+distortion_model: plumb_bob
+distortion_coefficients: {rows: 1, cols: 5, data: [0.0, 0.0, 0.0, 0.0, 0.0]}
+mount: forward
+offset_m: [0.2, 0.0, 0.15]
+"""
+
+
+@pytest.fixture(scope="module")
+def footage(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    d = tmp_path_factory.mktemp("footage")
+    video = d / "run.mp4"
+    frames = [i.rgb for i in rs.stream(1.0) if type(i).__name__ == "FrameSample"]
+    w = imageio.get_writer(str(video), fps=30, codec="libx264", pixelformat="yuv420p",
+                           ffmpeg_log_level="error", macro_block_size=16)
+    for f in frames:
+        w.append_data(f)
+    w.close()
+    odo = d / "odom.csv"
+    with open(odo, "w") as fh:
+        fh.write("t,v,omega,x,y,theta\n")
+        for k in range(61):  # 2 s at 30 Hz: covers the 1 s of video from t0 = 100 s
+            t = 100.0 + k / 30
+            fh.write(f"{t},1.0,0.1,{k / 30},0.0,{0.1 * k / 30}\n")
+    cam = d / "camera.yaml"
+    cam.write_text(CAMERA_YAML)
+    return {"video": video, "odometry": odo, "camera": cam, "dir": d}
+
+
+def test_camera_and_odometry_files_are_read_and_validated(footage, tmp_path: Path) -> None:
+    cam = read_camera_yaml(footage["camera"])
+    assert (cam.info.width, cam.info.fx, cam.info.cy) == (320, 160.0, 119.5)
+    assert cam.distortion_model == "plumb_bob" and not cam.distorted
+    table = read_odometry_csv(footage["odometry"])
+    assert table.has_pose and len(table.t) == 61
+    at = table.at(100.5)
+    assert at is not None and at["theta"] == pytest.approx(0.05, abs=1e-12)
+    assert table.at(99.0) is None
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("image_width: 320\nimage_height: 240\n")
+    with pytest.raises(FootageError, match="bad.yaml: missing key 'camera_matrix'"):
+        read_camera_yaml(bad)
+    bad.write_text(CAMERA_YAML.replace("[160.0, 0.0, 159.5,", "[160.0, 0.0,"))
+    with pytest.raises(FootageError, match="camera_matrix must have 9 numbers"):
+        read_camera_yaml(bad)
+    csv_bad = tmp_path / "bad.csv"
+    csv_bad.write_text("t,v,omega\n0,1,0\n0.1,1,0\n0.1,1,0\n")
+    with pytest.raises(FootageError, match="row 4: t must increase"):
+        read_odometry_csv(csv_bad)
+    csv_bad.write_text("t,v\n0,1\n1,1\n")
+    with pytest.raises(FootageError, match="missing column 'omega'"):
+        read_odometry_csv(csv_bad)
+    csv_bad.write_text("t,v,omega\n0,1,0\n1,x,0\n")
+    with pytest.raises(FootageError, match="row 3, column 'v': not a number"):
+        read_odometry_csv(csv_bad)
+    # without a pose column the pose is integrated along exact arcs
+    csv_ok = tmp_path / "arc.csv"
+    csv_ok.write_text("t,v,omega\n" + "".join(f"{k * 0.1},1.0,0.5\n" for k in range(11)))
+    arc = read_odometry_csv(csv_ok)
+    assert arc.x[-1] == pytest.approx(math.sin(0.5) / 0.5, abs=1e-12)
+    assert arc.theta[-1] == pytest.approx(0.5, abs=1e-12)
+
+
+def test_real_footage_to_csv_and_mcap(footage) -> None:
+    seen: list[tuple[float, float]] = []
+
+    def fn(rgb: np.ndarray, odo: object) -> Percept:
+        seen.append((odo.t, odo.theta))  # type: ignore[attr-defined]
+        return rs.pixel_percept(rgb, odo)
+
+    out_csv = footage["dir"] / "percepts.csv"
+    res = replay_video(footage["video"], footage["odometry"], footage["camera"], out_csv,
+                       percept_fn=fn)
+    assert res.frames == 30 and res.skipped == 0 and res.fps == 30.0
+    assert seen[0][0] == 100.0 and seen[-1][0] == pytest.approx(100.0 + 29 / 30)
+    assert seen[15][1] == pytest.approx(0.1 * 15 / 30, abs=1e-12)
+    with open(out_csv) as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 3 * 30 and {r["id"] for r in rows} == set(rs.LANDMARKS)
+    # the default estimator on the same video, to MCAP
+    out_mcap = footage["dir"] / "percepts.mcap"
+    res = replay_video(footage["video"], footage["odometry"], footage["camera"], out_mcap)
+    rec = open_recording(out_mcap)
+    assert rec.complete and rec.channels["/rover/percept"].count == 30
+    assert rec.channels["/rover/camera/image"].count == 30
+    odo = [m.data for m in rec.messages(["/rover/odometry"])]
+    assert odo[0]["truth"] is None and odo[0]["t"] == 100.0
+
+
+def test_real_footage_cli(footage, capsys: pytest.CaptureFixture) -> None:
+    out = footage["dir"] / "cli.csv"
+    assert main(["replay", "--video", str(footage["video"]), "--odometry",
+                 str(footage["odometry"]), "--camera", str(footage["camera"]), "--out",
+                 str(out), "--t0", "101.61"]) == 0
+    assert "replayed 12 frames at 30 fps (18 outside" in capsys.readouterr().out
+    with pytest.raises(SystemExit):
+        main(["replay", "--video", str(footage["video"]), "--out", str(out)])
+    assert "--video needs --odometry, --camera" in capsys.readouterr().err
+
+
+def test_info_json_of_footage(footage, capsys: pytest.CaptureFixture) -> None:
+    path = footage["dir"] / "percepts.mcap"
+    if not path.exists():
+        pytest.skip("needs test_real_footage_to_csv_and_mcap")
+    assert main(["info", str(path), "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["meta"]["perception"] == "replay" and d["meta"]["vehicles"] == ["rover"]

@@ -1,0 +1,76 @@
+"""A real vision-in-the-loop trial recorded, read back, replayed through the estimator."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from trials.cli import main
+from trials.reader import open_recording
+from trials.recording import McapRecorder
+from trials.replay import replay_recording
+from trials.trial import Trial, TrialConfig
+
+TIMEOUT_S = 1.5
+
+
+@pytest.fixture(scope="module")
+def trial_recording(tmp_path_factory: pytest.TempPathFactory):
+    path = tmp_path_factory.mktemp("trial") / "vision.mcap"
+    recorder = McapRecorder(path)  # PNG frames: lossless
+    result = Trial(TrialConfig(timeout_s=TIMEOUT_S, perception="vision"),
+                   sinks=[recorder]).run()
+    return path, result, recorder
+
+
+def test_recorded_trial_matches_the_trial_result(trial_recording) -> None:
+    path, result, recorder = trial_recording
+    rec = open_recording(path)
+    assert rec.complete and rec.message_count == recorder.messages_written
+    ticks = len(result.logs["follower"].t)
+    assert rec.channels["/follower/camera/image"].count == ticks
+    assert rec.channels["/follower/percept"].count == len(result.percepts) == ticks
+    meta = rec.require_meta()
+    assert meta["perception"] == "vision" and meta["seed"] == 0
+    assert meta["world_text"] == result.world.source.read_text()
+    assert rec.summary is not None and rec.summary["outcome"] == result.outcome
+    poses = [m.data["truth"] for m in rec.messages(["/follower/odometry"])]
+    assert [(p["x"], p["y"], p["theta"]) for p in poses] == result.logs["follower"].pose
+
+
+def test_replay_reproduces_the_recorded_percepts_exactly(trial_recording) -> None:
+    path, result, _ = trial_recording
+    res = replay_recording(path)
+    r = res.reports["follower"]
+    assert r.frames == len(result.percepts)
+    assert r.identical, r.table()
+    assert r.max_abs_percept <= 1e-9
+    assert r.fields["command.cmd_u"].max_abs <= 1e-9
+    assert r.fields["command.mode"].differ == 0
+    measured = sum(1 for p in result.percepts for lm in p.landmarks.values() if lm.support > 0)
+    assert measured > 0  # the comparison covers image measurements, not only dead reckoning
+
+
+def test_replay_with_a_changed_detector_threshold_differs(trial_recording) -> None:
+    path, _, _ = trial_recording
+    r = replay_recording(path, overrides={"vision.tracker.detector.threshold": 40}
+                         ).reports["follower"]
+    assert not r.identical
+    assert r.fields["landmarks.support"].differ > 0
+    assert r.fields["landmarks.loom"].max_abs > 1e-6
+
+
+def test_loomlab_run_record(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    path = tmp_path / "run.mcap"
+    assert main(["run", "--duration", "0.5", "--perception", "truth", "--no-video",
+                 "--out", str(tmp_path / "out"), "--record", str(path),
+                 "--record-frames", "jpeg"]) == 0
+    assert str(path) in capsys.readouterr().out
+    assert main(["info", str(path), "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    topics = {c["topic"]: c["messages"] for c in d["channels"]}
+    assert d["status"] == "complete" and d["meta"]["perception"] == "truth"
+    assert topics["/follower/camera/image"] == topics["/follower/percept"] == 16  # 0.5 s, 30 Hz
+    assert d["meta"]["recording"]["frame_format"] == "jpeg"

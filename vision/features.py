@@ -93,34 +93,15 @@ class FeatureExtractor:
             self._detector = cv2.ORB_create(nfeatures=1000, nlevels=1, edgeThreshold=c.border_px,
                                             fastThreshold=int(c.threshold))
         self._freak = cv2.xfeatures2d.FREAK_create(True, True, float(c.freak_pattern_scale), 4)
+        self._cv2 = cv2
         self._keypoint = cv2.KeyPoint
 
-    def raw(self, gray: NDArray[np.uint8]) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
-        """Every keypoint ``(M, 2)`` (``u, v`` px) inside the border and its response."""
-        kps = self._detector.detect(gray, None)
-        if not kps:
-            return np.empty((0, 2), np.float32), np.empty(0, np.float32)
-        h, w = gray.shape
-        b = self.config.border_px
-        pts = np.array([k.pt for k in kps], dtype=np.float32)
-        resp = np.array([k.response for k in kps], dtype=np.float32)
-        keep = (pts[:, 0] >= b) & (pts[:, 0] <= w - 1 - b) & (pts[:, 1] >= b) & (
-            pts[:, 1] <= h - 1 - b)
-        return pts[keep], resp[keep]
-
-    def candidates(self, gray: NDArray[np.uint8], occupied: NDArray[np.float32] | None,
-                   raw: tuple[NDArray[np.float32], NDArray[np.float32]] | None = None
-                   ) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
-        """Keypoints ``(M, 2)`` and responses, strongest first: the :meth:`raw` ones (or those
-        given) at least about ``min_distance_px`` from the ``occupied`` points ``(K, 2)``
-        (existing tracks; None for none) and from each other."""
-        pts, resp = raw if raw is not None else self.raw(gray)
-        if not len(pts):
-            return np.empty((0, 2), np.float32), np.empty(0, np.float32)
-        c = self.config
-        h, w = gray.shape
-        # Occupancy on a grid of min_distance-sized cells, dilated by one cell.
-        cell = float(c.min_distance_px)
+    def occupancy(self, shape: tuple[int, int], occupied: NDArray[np.float32] | None
+                  ) -> NDArray[np.bool_]:
+        """Grid of ``min_distance_px`` cells (rows, columns), True within about one cell of the
+        ``occupied`` points ``(K, 2)``."""
+        h, w = shape
+        cell = float(self.config.min_distance_px)
         gw, gh = int(w // cell) + 2, int(h // cell) + 2
         occ = np.zeros((gh, gw), bool)
         if occupied is not None and len(occupied):
@@ -132,6 +113,44 @@ class FeatureExtractor:
             dil[:, 1:] |= dil[:, :-1].copy()
             dil[:, :-1] |= dil[:, 1:].copy()
             occ = dil
+        return occ
+
+    def mask(self, shape: tuple[int, int], blocked: NDArray[np.bool_]) -> NDArray[np.uint8]:
+        """Detection mask (255 = detect) of an image of ``shape`` from a cell grid ``blocked``."""
+        cell = int(self.config.min_distance_px)
+        free = (~blocked).astype(np.uint8) * 255
+        up = np.repeat(np.repeat(free, cell, axis=0), cell, axis=1)
+        return np.ascontiguousarray(up[: shape[0], : shape[1]])
+
+    def raw(self, gray: NDArray[np.uint8], mask: NDArray[np.uint8] | None = None
+            ) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+        """Every keypoint ``(M, 2)`` (``u, v`` px) inside the border (and where ``mask`` is
+        non-zero) and its response."""
+        kps = self._detector.detect(gray, mask)
+        if not kps:
+            return np.empty((0, 2), np.float32), np.empty(0, np.float32)
+        h, w = gray.shape
+        b = self.config.border_px
+        pts = self._cv2.KeyPoint_convert(kps).astype(np.float32).reshape(-1, 2)
+        resp = np.fromiter((k.response for k in kps), np.float32, len(kps))
+        keep = (pts[:, 0] >= b) & (pts[:, 0] <= w - 1 - b) & (pts[:, 1] >= b) & (
+            pts[:, 1] <= h - 1 - b)
+        return pts[keep], resp[keep]
+
+    def candidates(self, gray: NDArray[np.uint8], occupied: NDArray[np.float32] | None,
+                   raw: tuple[NDArray[np.float32], NDArray[np.float32]] | None = None
+                   ) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+        """Keypoints ``(M, 2)`` and responses, strongest first: the :meth:`raw` ones (or those
+        given) at least about ``min_distance_px`` from the ``occupied`` points ``(K, 2)``
+        (existing tracks; None for none) and from each other."""
+        occ = self.occupancy(gray.shape, occupied)
+        if raw is None:
+            raw = self.raw(gray, self.mask(gray.shape, occ) if occ.any() else None)
+        pts, resp = raw
+        if not len(pts):
+            return np.empty((0, 2), np.float32), np.empty(0, np.float32)
+        cell = float(self.config.min_distance_px)
+        gw = occ.shape[1]
         pc = (pts / cell).astype(np.int64)
         free = ~occ[pc[:, 1], pc[:, 0]]
         pts, resp, pc = pts[free], resp[free], pc[free]

@@ -101,7 +101,7 @@ class LandmarkConfig:
     """
 
     window_deg: float = 1.5
-    edge_margin_deg: float = 1.0
+    edge_margin_deg: float = 0.0
     max_range_m: float = 15.0
     ground_cut: bool = True
     surface_correction: bool = True

@@ -58,6 +58,7 @@ class TrackerConfig:
         max_hamming: largest FREAK Hamming distance (of 512 bits) of a re-association.
         verify_radius_px: Lucas-Kanade from the frame where the lost track was last seen must
             land this close to the matched keypoint (px), plus 0.5 px per frame lost.
+            Tracking back must return within ``fb_max_px`` of the old position.
         detector: keypoint detector and FREAK settings.
     """
 
@@ -140,6 +141,8 @@ class Tracker:
         self._lk = dict(winSize=(c.win_px, c.win_px), maxLevel=c.levels,
                         criteria=(cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS,
                                   c.lk_iterations, 0.03))
+        # Re-association starts from a matched keypoint a few px away: one pyramid level does.
+        self._lk_refine = dict(self._lk, maxLevel=0)
         self.reset()
 
     def reset(self) -> None:
@@ -256,15 +259,27 @@ class Tracker:
         if room <= 0:
             return
         pending = len(self._lost_ids)
-        raw, raw_resp = self._features.raw(gray)
-        if exclude is not None and len(raw):
-            ok = ~exclude[raw[:, 1].astype(np.int64), raw[:, 0].astype(np.int64)]
-            raw, raw_resp = raw[ok], raw_resp[ok]
-        cand, resp = self._features.candidates(
-            gray, self._hist[:, -1] if len(self._ids) else None, (raw, raw_resp))
+        feats = self._features
+        live = self._hist[:, -1] if len(self._ids) else None
+        occ = feats.occupancy(gray.shape, live)
+        blocked = occ.copy()
+        if pending:
+            # Keep the places where lost tracks are expected open for detection.
+            pred, gap = self._predicted(np.arange(pending))
+            cell = float(feats.config.min_distance_px)
+            pc = (pred / cell).astype(np.int64)
+            for dy in (-1, 0, 1):
+                for dx in (-1, 0, 1):
+                    q = np.clip(pc + (dx, dy), 0, [blocked.shape[1] - 1, blocked.shape[0] - 1])
+                    blocked[q[:, 1], q[:, 0]] = False
+        mask = feats.mask(gray.shape, blocked)
+        if exclude is not None:
+            mask[exclude] = 0
+        raw, raw_resp = feats.raw(gray, mask)
+        cand, resp = feats.candidates(gray, live, (raw, raw_resp))
         # Fresh candidates spread over the grid, plus every raw keypoint near a lost track's
         # predicted position (the spreading and spacing rules would hide some of those).
-        fresh_pts = cand[self._features.spread(cand, resp, gray.shape, room)]
+        fresh_pts = cand[feats.spread(cand, resp, gray.shape, room)]
         if pending and len(raw):
             # The raw keypoint nearest to each lost track's predicted position, if close.
             pred, gap = self._predicted(np.arange(pending))
@@ -307,9 +322,11 @@ class Tracker:
                     self._lost_hist[rows[grp], (c.history - 1 - gap.astype(np.int64)).clip(0)])
                 p_old = np.nan_to_num(p_old).reshape(-1, 1, 2)
                 p_new = np.ascontiguousarray(pts[grp]).reshape(-1, 1, 2).copy()
+                # Forward from the matched keypoint (one level suffices), then an honest
+                # pyramidal backward pass without an initial guess.
                 p1, st1, _ = self._cv2.calcOpticalFlowPyrLK(
                     old_img, gray, p_old, p_new, flags=self._cv2.OPTFLOW_USE_INITIAL_FLOW,
-                    **self._lk)
+                    **self._lk_refine)
                 p2, st2, _ = self._cv2.calcOpticalFlowPyrLK(gray, old_img, p1, None, **self._lk)
                 p1 = p1.reshape(-1, 2)
                 fb = np.linalg.norm(p2.reshape(-1, 2) - p_old.reshape(-1, 2), axis=1)

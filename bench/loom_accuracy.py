@@ -1,0 +1,175 @@
+"""Loom estimator accuracy and speed on the rover's cameras in the straight test corridor.
+
+    .venv/bin/python bench/loom_accuracy.py [--quick]
+
+Scenarios (320x240 cameras at 30 Hz, 1 m/s, world ``test-corridor``: trunks of radius 0.2 m every
+3 m at y = +-2.5 m), odometry = the exact path:
+
+- straight: y = 0 for 11 m; the rover's three cameras (forward, left, right). Per landmark and
+  frame in view with 0.3 s < τ < 5 s: ``tau_median_rel_err`` (pooled over the cameras; per camera
+  too) and ``valid_fraction``. A 60-degree forward camera sees a trunk 2.5 m to the side only at
+  τ > 4.7 s, the side cameras cover τ < 1.5 s.
+- turning: arcs at u = 0.3 1/m (heading -0.45 -> +0.45 rad), the same frames through an estimator
+  with and without derotation: ``tau_median_rel_err_turning`` and
+  ``tau_median_rel_err_turning_no_derotation``.
+- leader: the shipped orange leader rover straight ahead at r_x from 2 to 6 m (parallel, and
+  heading 8 degrees off either way): ``leader_alpha_median_err_deg``,
+  ``leader_rx_median_rel_err``.
+- speed: the forward camera's frames of the straight run, replayed through a fresh estimator
+  (20 landmarks remembered, leader detection on) with ``cv2.setNumThreads(1)``:
+  ``vision_ms_median``, ``vision_ms_p95``.
+- feature-poor frames: a uniform grey wall and a black image for 15 frames each:
+  ``feature_poor_all_invalid`` (no valid percept, nothing non-finite, no exception).
+
+Prints one JSON line.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import math
+import time
+
+import cv2
+import numpy as np
+
+from robots.odometry import Odometry
+from robots.urdf import RoverSpec
+from vision.estimator import EstimatorConfig, LoomEstimator
+from vision.evaluate import (
+    CorridorRig,
+    arc_path,
+    landmark_run,
+    leader_figures,
+    leader_run,
+    tau_figures,
+)
+from vision.leader import LeaderAppearance
+from vision.loom import LoomConfig
+
+log = logging.getLogger("bench.loom_accuracy")
+
+
+def _estimator(rig: CorridorRig, kind: str, derotate: bool = True,
+               leader: bool = False) -> LoomEstimator:
+    cam = rig.cameras[kind]
+    app = LeaderAppearance.from_rover_spec(RoverSpec.leader()) if leader else None
+    cfg = EstimatorConfig(loom=LoomConfig(derotate=derotate))
+    return LoomEstimator(cam.intrinsics, cam.mount, rig.landmarks, leader=app, config=cfg)
+
+
+def straight(rig: CorridorRig, n: int) -> tuple[dict[str, float], list[np.ndarray]]:
+    path = arc_path(n, 1.0, 0.0)
+    ests = {k: _estimator(rig, k) for k in rig.cameras}
+    frames: dict[str, list[np.ndarray]] = {k: [] for k in rig.cameras}
+    res = landmark_run(rig, path, ests, frames=frames)
+    out = tau_figures(res.samples)
+    for k in rig.cameras:
+        fig = tau_figures(s for s in res.samples if s.camera == k)
+        out[f"tau_median_rel_err_{k}"] = fig["tau_median_rel_err"]
+        out[f"valid_fraction_{k}"] = fig["valid_fraction"]
+        out[f"n_in_view_{k}"] = fig["n_in_view"]
+    lat = [abs(s.lateral - s.lateral_true) / abs(s.lateral_true) for s in res.samples
+           if s.valid and s.in_view and s.lateral is not None and 0.3 < s.tau_true < 5.0]
+    out["lateral_median_rel_err_side"] = float(np.median(lat)) if lat else float("nan")
+    return out, frames["forward"]
+
+
+def turning(rig: CorridorRig, n_arc: int, starts: list[float]) -> dict[str, float]:
+    with_rot, without = [], []
+    for x0 in starts:
+        path = arc_path(n_arc, 1.0, 0.3, x0=x0, y0=-0.35, theta0=-0.45)
+        ests = {}
+        for k in rig.cameras:
+            ests[f"{k}:derot"] = _estimator(rig, k, True)
+            ests[f"{k}:raw"] = _estimator(rig, k, False)
+        res = landmark_run(rig, path, ests)
+        with_rot += [s for s in res.samples if s.camera.endswith(":derot")]
+        without += [s for s in res.samples if s.camera.endswith(":raw")]
+    a, b = tau_figures(with_rot), tau_figures(without)
+    return {"tau_median_rel_err_turning": a["tau_median_rel_err"],
+            "valid_fraction_turning": a["valid_fraction"],
+            "tau_median_rel_err_turning_no_derotation": b["tau_median_rel_err"],
+            "valid_fraction_turning_no_derotation": b["valid_fraction"]}
+
+
+def leader(rig: CorridorRig, n: int) -> dict[str, float]:
+    rig.add_leader()
+    pairs = []
+    # (leader start r_x, lateral, heading, speed): parallel and pulling away from 2 to 6 m,
+    # then heading 8 degrees off to either side at equal speed.
+    for gap, y0, th, vl, frames in ((2.0, 0.0, 0.0, 1.5, n), (3.0, 0.35, -math.radians(8), 1.0,
+                                                               n // 2),
+                                    (3.0, -0.35, math.radians(8), 1.0, n // 2)):
+        est = _estimator(rig, "forward", leader=True)
+        follower = arc_path(frames, 1.0, 0.0)
+        lead = [(gap + vl * math.cos(th) * o.t, y0 + vl * math.sin(th) * o.t, th, vl)
+                for o in follower]
+        pairs += leader_run(rig, est, follower, lead)
+    return leader_figures(pairs)
+
+
+def speed(rig: CorridorRig, frames: list[np.ndarray]) -> dict[str, float]:
+    path = arc_path(len(frames), 1.0, 0.0)
+    ms: list[float] = []
+    for _ in range(2):  # the first pass warms caches up; the second is reported
+        est = _estimator(rig, "forward", leader=True)
+        ms = []
+        for img, odo in zip(frames, path, strict=True):
+            t0 = time.perf_counter()
+            est.update(img, odo)
+            ms.append(1e3 * (time.perf_counter() - t0))
+    return {"vision_ms_median": float(np.median(ms)), "vision_ms_p95": float(np.percentile(ms, 95)),
+            "vision_frames_timed": float(len(ms))}
+
+
+def feature_poor(rig: CorridorRig) -> dict[str, float | bool]:
+    ok = True
+    for value in (128, 0):
+        est = _estimator(rig, "forward", leader=True)
+        for k in range(15):
+            img = np.full((240, 320, 3), value, np.uint8)
+            try:
+                p = est.update(img, Odometry(k / 30, 1.0, 0.0, k / 30, 0.0, 0.0))
+            except Exception:  # noqa: BLE001 - the figure records that it must not happen
+                log.exception("feature-poor frame raised")
+                return {"feature_poor_all_invalid": False}
+            vals = [x for lm in p.landmarks.values()
+                    for x in (lm.bearing, lm.time_to_transit, lm.loom)]
+            ok &= all(math.isfinite(x) for x in vals)
+            ok &= not any(lm.valid for lm in p.landmarks.values()) and p.leader is None
+    return {"feature_poor_all_invalid": bool(ok)}
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="shorter runs (smoke test)")
+    args = parser.parse_args()
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    cv2.setNumThreads(1)
+    n_straight, n_arc, starts, n_lead = (330, 90, [0.0, 3.5, 7.0], 240)
+    if args.quick:
+        n_straight, n_arc, starts, n_lead = (120, 60, [1.0], 90)
+    t0 = time.perf_counter()
+    out: dict[str, float | bool | str] = {"world": "test-corridor", "image": "320x240",
+                                          "rate_hz": 30.0, "speed_m_s": 1.0}
+    with CorridorRig(kinds=("forward", "left", "right")) as rig:
+        log.info("straight run ...")
+        fig, fwd_frames = straight(rig, n_straight)
+        out.update(fig)
+        log.info("turning runs ...")
+        out.update(turning(rig, n_arc, starts))
+        log.info("speed ...")
+        out.update(speed(rig, fwd_frames))
+        out.update(feature_poor(rig))
+        log.info("leader runs ...")
+        out.update(leader(rig, n_lead))
+    out["bench_s"] = round(time.perf_counter() - t0, 1)
+    print(json.dumps({k: (round(v, 4) if isinstance(v, float) else v) for k, v in out.items()}))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

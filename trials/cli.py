@@ -22,6 +22,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "info": ("trials.info_cli", "channels, message counts, duration and trial metadata of a .mcap"),
     "replay": ("trials.replay_cli", "replay a recording or real footage through vision"),
     "export": ("trials.export_cli", "export a recording: camera mp4 with overlay, CSV tables"),
+    "view": ("trials.view_cli", "show a recording in MeshCat (browser), or write it as one HTML"),
 }
 
 

@@ -13,6 +13,7 @@ from trials.progress import ProgressBar
 from trials.stream import TrialSink
 from trials.trial import FOLLOWER, LEADER, Trial, TrialConfig, TrialResult
 from trials.video import VideoSink
+from trials.view_cli import add_view_arguments, view_sinks
 
 log = logging.getLogger(__name__)
 
@@ -46,6 +47,7 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-video", action="store_true", help="do not write camera.mp4")
     parser.add_argument("--out", type=Path, default=Path("out/run"),
                         help="output folder (out/run)")
+    add_view_arguments(parser)
     parser.add_argument("--record", type=Path, default=None, metavar="PATH.mcap",
                         help="record the trial to MCAP (see loomlab info/replay/export)")
     parser.add_argument("--record-frames", choices=("png", "jpeg"), default="png",
@@ -92,6 +94,7 @@ def run(args: argparse.Namespace, extra_sinks: list[TrialSink] | None = None) ->
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     sinks: list[TrialSink] = list(extra_sinks or [])
+    sinks += view_sinks(args)
     video = out / "camera.mp4"
     if config.render_frames:
         sinks.append(VideoSink(video, FOLLOWER))

@@ -1,15 +1,16 @@
 """The closed loop: world, rovers, cameras, perception, supervisor, wheels.
 
 A :class:`Trial` builds a world in its own PyBullet DIRECT client, spawns the rover (and, with
-``leader=True``, a marked leader rover ahead of it), and runs at fixed rates: physics at
-``physics_hz`` (240 Hz), camera, perception and control at ``camera_hz`` (30 Hz). Perception is
-``"truth"`` (exact percepts from the 2-D geometry) or ``"vision"`` (the follower's camera frames
-through :class:`vision.estimator.LoomEstimator`), behind the same
-:class:`~controllers.percept.Percept` interface; the supervisor never sees a pose.
+``leader=True``, a marked leader rover that enters first, ``leader_ahead`` ahead of it), and
+runs at fixed rates: physics at ``physics_hz`` (240 Hz); camera, perception and control at
+``camera_hz`` (30 Hz). Perception is ``"truth"`` (exact percepts from the 2-D geometry) or
+``"vision"`` (the follower's camera frames through :class:`vision.estimator.LoomEstimator`),
+behind the same :class:`~controllers.percept.Percept` interface; the supervisor never sees a
+pose.
 
-With vision, a remembered landmark that is outside the camera's field of view is predicted from
-its remembered position and the odometry pose (dead reckoning, ``support = 0``); one inside the
-field of view is measured from the images or reported invalid.
+With vision, a remembered landmark that the images did not measure (outside the field of view,
+occluded, too few tracks) is dead-reckoned from its remembered position and the odometry pose
+(``support = 0``); the metrics report how often landmarks in view were measured.
 
 A trial ends at the goal line, on a collision (a contact between a rover and any obstacle
 body), on leaving the bounds, or at the timeout. :meth:`Trial.run` returns a
@@ -74,7 +75,8 @@ class TrialConfig:
         physics_hz, camera_hz: fixed rates; control runs at the camera rate.
         width, height, hfov_deg: the forward camera.
         entry_noise: draw the start pose from the world's Gaussian entry model (else its mean).
-        leader_ahead: start distance of the leader ahead of the follower (m).
+        leader_ahead: distance (m) the follower starts behind the leader, which enters at the
+            drawn entry pose as any vehicle does.
         render_frames: render camera frames in truth mode too (for video or recording sinks).
         overlay: draw the vision debug overlay into each frame sample.
         supervisor: strategy parameters (``None``: :func:`default_supervisor_config`).
@@ -245,20 +247,18 @@ class Trial:
                      for lm in self.world.landmarks}
         est = LoomEstimator(camera.intrinsics, camera.mount, landmarks=landmarks,
                             leader=appearance)
-        half_fov = math.radians(self.config.hfov_deg) / 2.0
 
         def perceive(t: float, odo: Odometry, frame: Any) -> Percept:
             measured = est.update(frame, odo)
-            # Landmarks outside the field of view: dead-reckoned from memory and odometry.
+            # A remembered landmark the images did not measure (out of view, occluded, too few
+            # tracks) is dead-reckoned from its remembered position and the odometry pose.
             lms = dict(measured.landmarks)
+            heading = (math.cos(odo.theta), math.sin(odo.theta))
             for lid, xy in self.remembered.items():
-                predicted = truth_landmark_percept(lid, (odo.x, odo.y),
-                                                   (math.cos(odo.theta), math.sin(odo.theta)),
-                                                   odo.v, xy)
-                in_view = (predicted.time_to_transit > 0
-                           and abs(predicted.bearing) < half_fov - math.radians(3.0))
-                if not in_view:
-                    lms[lid] = replace(predicted, support=0)
+                seen = lms.get(lid)
+                if seen is None or not seen.valid:
+                    lms[lid] = replace(truth_landmark_percept(lid, (odo.x, odo.y), heading,
+                                                              odo.v, xy), support=0)
             return replace(measured, t=t, landmarks=lms)
 
         return perceive, est
@@ -281,11 +281,19 @@ class Trial:
         scene = build_scene(self.world, client)
         obstacle_bodies = {bid: oid for oid, bid in scene.bodies.items()}
         start = self._start_pose(rng)
+        if c.leader:  # the leader enters first; the follower trails it by leader_ahead
+            start = Pose2D(start.x - c.leader_ahead * math.cos(start.theta),
+                           start.y - c.leader_ahead * math.sin(start.theta), start.theta)
+            if not self.world.bounds.contains((start.x, start.y)):
+                raise ValueError(f"leader_ahead={c.leader_ahead:g} m puts the follower's start "
+                                 f"({start.x:.2f}, {start.y:.2f}) outside the world's bounds")
         camera = self._camera()
         truth = TruthPerception(self.remembered)
         vehicles: list[_Vehicle] = []
         leader_spec = RoverSpec.leader() if c.leader else None
         follower_rover = Rover(client, start)
+        lead_start = Pose2D(start.x + c.leader_ahead * math.cos(start.theta),
+                            start.y + c.leader_ahead * math.sin(start.theta), start.theta)
         if c.perception == "vision":
             perceive, estimator = self._vision_perceiver(camera, leader_spec)
         else:
@@ -295,8 +303,6 @@ class Trial:
                             Supervisor(plan, leader_plan, self.supervisor_config), perceive, camera)
         vehicles.append(follower)
         if c.leader:
-            lead_start = Pose2D(start.x + c.leader_ahead * math.cos(start.theta),
-                                start.y + c.leader_ahead * math.sin(start.theta), start.theta)
             vehicles.append(_Vehicle(LEADER, Rover(client, lead_start, spec=leader_spec),
                                      Supervisor(plan, (), self.supervisor_config), None, None))
         rovers = [v.rover for v in vehicles]
@@ -441,10 +447,19 @@ def _overlay(estimator: Any, rgb: np.ndarray) -> np.ndarray | None:
     return draw_overlay(rgb, estimator.last, estimator.view)
 
 
-def _tau_errors(percepts: Sequence[Percept], truths: Sequence[Percept]) -> dict[str, Any]:
-    """Relative τ errors of measured (support > 0) landmark percepts against truth."""
+def _tau_errors(percepts: Sequence[Percept], truths: Sequence[Percept],
+                half_fov: float) -> dict[str, Any]:
+    """Relative τ errors of measured (support > 0) landmark percepts against truth, and the
+    fraction of landmark sightings (ahead, inside the field of view, τ in (0.3, 5) s) that the
+    images measured."""
     errs: list[float] = []
+    in_view = measured = 0
     for p, q in zip(percepts, truths, strict=True):
+        for lid, ref in q.landmarks.items():
+            if 0.3 < ref.time_to_transit < 5.0 and abs(ref.bearing) < half_fov:
+                in_view += 1
+                lm = p.landmarks.get(lid)
+                measured += lm is not None and lm.valid and lm.support > 0
         for lid, lm in p.landmarks.items():
             if not lm.valid or lm.support <= 0:
                 continue
@@ -452,11 +467,13 @@ def _tau_errors(percepts: Sequence[Percept], truths: Sequence[Percept]) -> dict[
             if ref is None or not (0.3 < ref.time_to_transit < 5.0):
                 continue
             errs.append(abs(lm.time_to_transit - ref.time_to_transit) / ref.time_to_transit)
-    if not errs:
-        return {"tau_measurements": 0}
-    a = np.asarray(errs)
-    return {"tau_measurements": int(a.size), "tau_median_rel_err": float(np.median(a)),
-            "tau_p90_rel_err": float(np.percentile(a, 90))}
+    out: dict[str, Any] = {"tau_measurements": len(errs),
+                           "measured_fraction_in_view": measured / in_view if in_view else None}
+    if errs:
+        a = np.asarray(errs)
+        out |= {"tau_median_rel_err": float(np.median(a)),
+                "tau_p90_rel_err": float(np.percentile(a, 90))}
+    return out
 
 
 def trial_metrics(trial: Trial, outcome: str, t_end: float, logs: dict[str, VehicleLog],
@@ -478,5 +495,6 @@ def trial_metrics(trial: Trial, outcome: str, t_end: float, logs: dict[str, Vehi
         "switches": [{"t": s.t, "vehicle": s.vehicle, "from": s.from_primitive,
                       "to": s.to_primitive, "reason": s.reason} for s in switches],
     }
-    out.update(_tau_errors(percepts, truths))
+    if trial.config.perception == "vision":
+        out.update(_tau_errors(percepts, truths, math.radians(trial.config.hfov_deg) / 2.0))
     return out

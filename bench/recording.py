@@ -1,0 +1,105 @@
+"""Cost of recording a trial to MCAP: the recorder's share of the trial's wall time, file size.
+
+Runs the real vision-in-the-loop trial (320x240 camera at 30 Hz, physics at 240 Hz, default
+corridor) for ``--seconds`` simulated seconds with the recorder (PNG frames, the default, and
+JPEG) and without it, ``--repeats`` times each. Figures:
+
+- ``overhead_frac``: time spent inside the recorder's sink methods (JSON, PNG encoding, zstd
+  chunks, writes) over the trial's wall time, PNG frames (target <= 0.15);
+- ``overhead_frac_cpu_ab``: the same share from the process CPU times of the trials with and
+  without the recorder, ``(with - without) / with`` (the wall times of a shared machine are too
+  noisy for this difference; CPU time less so, but it still carries a few percent of noise);
+- ``mb_per_min``: recording size per simulated minute (MB = 1e6 bytes), PNG frames;
+- the same for JPEG frames (``*_jpeg``);
+- ``recorder_ms_per_sim_s_vehicles_240hz``: the recorder's time per simulated second for
+  vehicle samples alone at 240 Hz (the trial reports them at the 30 Hz control rate).
+
+    .venv/bin/python bench/recording.py [--seconds 10] [--repeats 2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from trials.recording import McapRecorder
+from trials.stream import CameraInfo, TrialMeta, TrialSummary, VehicleSample
+from trials.trial import Trial, TrialConfig
+
+
+def run_trial(seconds: float, recorder: McapRecorder | None) -> tuple[float, float]:
+    """(wall s, process CPU s) of one trial."""
+    config = TrialConfig(timeout_s=seconds, perception="vision", entry_noise=False)
+    t0, c0 = time.perf_counter(), time.process_time()
+    result = Trial(config, sinks=[recorder] if recorder is not None else []).run()
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    if result.t_end < 0.9 * seconds:
+        print(f"note: trial ended early ({result.outcome} at {result.t_end:.1f} s)",
+              file=sys.stderr)
+    return wall, cpu
+
+
+def vehicles_240hz(seconds: float, path: Path) -> float:
+    """Recorder ms per simulated second for vehicle samples alone at 240 Hz (pose, transform,
+    odometry, wheel command), the rate of a trial that reports every physics step."""
+    cam = CameraInfo(320, 240, 160.0, 160.0, 159.5, 119.5)
+    meta = TrialMeta("synthetic", "", 0, "vision", 240.0, 240.0, ["follower"],
+                     {"follower": cam})
+    rec = McapRecorder(path)
+    rec.start(meta)
+    for k in range(int(seconds * 240)):
+        t = k / 240.0
+        rec.vehicle(VehicleSample(t, "follower", t, 0.01 * t, 0.001 * k, 1.0, 0.0, t, 0.0, 0.0,
+                                  1.0, 0.0, 1.0, 0.0, 9.0, 9.0, False, "u_d[b,c]"))
+    rec.close(TrialSummary(seconds, "timeout", {}))
+    return 1000.0 * rec.busy_s / seconds
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=10.0)
+    parser.add_argument("--repeats", type=int, default=2)
+    args = parser.parse_args()
+    out: dict[str, float] = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        without: list[tuple[float, float]] = []
+        runs: dict[str, dict[str, list[float]]] = {
+            fmt: {"share": [], "cpu": [], "size": []} for fmt in ("png", "jpeg")}
+        for i in range(args.repeats):  # interleaved, so that machine load hits all alike
+            without.append(run_trial(args.seconds, None))
+            for fmt, r in runs.items():
+                path = Path(tmp) / f"{fmt}{i}.mcap"
+                rec = McapRecorder(path, frame_format=fmt)
+                wall, cpu = run_trial(args.seconds, rec)
+                r["share"].append(rec.busy_s / wall)
+                r["cpu"].append(cpu)
+                r["size"].append(path.stat().st_size)
+        cpu_without = min(c for _, c in without)
+        for fmt, r in runs.items():
+            suffix = "" if fmt == "png" else "_jpeg"
+            out[f"overhead_frac{suffix}"] = round(float(np.median(r["share"])), 4)
+            out[f"overhead_frac_cpu_ab{suffix}"] = round((min(r["cpu"]) - cpu_without)
+                                                         / min(r["cpu"]), 4)
+            out[f"mb_per_min{suffix}"] = round(float(np.median(r["size"])) / 1e6
+                                               * 60.0 / args.seconds, 2)
+        out["trial_wall_s_without_recorder"] = round(min(w for w, _ in without), 3)
+        out["trial_sim_s"] = args.seconds
+        out["recorder_ms_per_sim_s_vehicles_240hz"] = round(
+            vehicles_240hz(args.seconds, Path(tmp) / "vehicles.mcap"), 2)
+    out["resolution"] = "320x240"
+    out["camera_hz"] = 30.0
+    assert all(not isinstance(v, float) or math.isfinite(v) for v in out.values())
+    print(json.dumps(out))
+
+
+if __name__ == "__main__":
+    main()

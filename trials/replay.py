@@ -4,7 +4,7 @@
 :class:`trials.recording.McapRecorder` and, for each vehicle with camera frames, feeds every
 recorded frame with the odometry of its tick to a percept function (by default
 :class:`VisionPerceiver`, the trial's own vision perception: :class:`vision.estimator.
-LoomEstimator` plus dead reckoning of landmarks outside the field of view) and the resulting
+LoomEstimator` plus dead reckoning of the landmarks it did not measure) and the resulting
 percepts to a fresh :class:`controllers.supervisor.Supervisor` built from the recorded world and
 settings. It compares, field by field, the replayed percepts and commands with the recorded
 ones (:class:`ReplayReport`: the largest absolute difference per field and the number of
@@ -144,13 +144,14 @@ class VisionPerceiver:
         landmarks: remembered landmarks ``id -> (x, y, radius)`` in world m.
         leader: detect a leader (the leader rover's appearance).
         config: the estimator's settings (``None``: defaults).
-        hfov_deg: field of view for the dead reckoning of landmarks out of view (``None``:
-            from the intrinsics); ``dead_reckon=False`` keeps only measured landmarks.
+        dead_reckon: replace a remembered landmark that the images did not measure (missing
+            or invalid) by its dead-reckoned percept (``support = 0``), as the trial does;
+            False keeps the estimator's percepts as they are.
     """
 
     def __init__(self, camera: CameraInfo, landmarks: Mapping[str, tuple[float, float, float]]
                  | None = None, *, leader: bool = False, config: Any = None,
-                 hfov_deg: float | None = None, dead_reckon: bool = True) -> None:
+                 dead_reckon: bool = True) -> None:
         from vision.estimator import LoomEstimator
 
         appearance = None
@@ -166,10 +167,7 @@ class VisionPerceiver:
         self.landmarks = dict(landmarks or {})
         self.estimator = LoomEstimator(intr, mount, landmarks=self.landmarks or None,
                                        leader=appearance, config=config)
-        if hfov_deg is None:
-            hfov_deg = math.degrees(2.0 * math.atan(camera.width / (2.0 * camera.fx)))
-        self.half_fov = math.radians(hfov_deg) / 2.0
-        self.dead_reckon = dead_reckon and camera.mount == "forward"
+        self.dead_reckon = dead_reckon
 
     @classmethod
     def from_meta(cls, meta: Mapping[str, Any], vehicle: str,
@@ -187,8 +185,7 @@ class VisionPerceiver:
         if isinstance(settings.get("vision"), Mapping):
             config = apply_overrides(config, _flatten(settings["vision"]), "vision")
         config = apply_overrides(config, _split(overrides or {}, "vision"), "vision")
-        return cls(camera, landmarks, leader=bool(settings.get("leader", False)), config=config,
-                   hfov_deg=settings.get("hfov_deg"))
+        return cls(camera, landmarks, leader=bool(settings.get("leader", False)), config=config)
 
     @property
     def last(self) -> Any:
@@ -200,14 +197,15 @@ class VisionPerceiver:
         measured = self.estimator.update(rgb, odo)
         if not self.dead_reckon:
             return replace(measured, t=odo.t)
+        # as trials.trial does: a remembered landmark the images did not measure (out of
+        # view, occluded, too few tracks) is dead-reckoned from memory and the odometry pose
         lms = dict(measured.landmarks)
         heading = (math.cos(odo.theta), math.sin(odo.theta))
         for lid, (x, y, _r) in self.landmarks.items():
-            predicted = truth_landmark_percept(lid, (odo.x, odo.y), heading, odo.v, (x, y))
-            in_view = (predicted.time_to_transit > 0
-                       and abs(predicted.bearing) < self.half_fov - math.radians(3.0))
-            if not in_view:
-                lms[lid] = replace(predicted, support=0)
+            seen = lms.get(lid)
+            if seen is None or not seen.valid:
+                lms[lid] = replace(truth_landmark_percept(lid, (odo.x, odo.y), heading, odo.v,
+                                                          (x, y)), support=0)
         return replace(measured, t=odo.t, landmarks=lms)
 
 

@@ -12,12 +12,16 @@ Scenarios (320x240 cameras at 30 Hz, 1 m/s, world ``test-corridor``: trunks of r
 - turning: arcs at u = 0.3 1/m (heading -0.45 -> +0.45 rad), the same frames through an estimator
   with and without derotation: ``tau_median_rel_err_turning`` and
   ``tau_median_rel_err_turning_no_derotation``.
-- leader: the shipped orange leader rover straight ahead at r_x from 2 to 6 m (parallel, and
-  heading 8 degrees off either way): ``leader_alpha_median_err_deg``,
-  ``leader_rx_median_rel_err``.
+- leader: the shipped orange leader rover driving straight ahead at r_x from 2 to 6 m: parallel
+  (0.3 m to the side, pulling away from 2 to 6 m) and, at equal speed, heading 8 degrees off
+  either way and 4 degrees off, equally many frames each: ``leader_alpha_median_err_deg``,
+  ``leader_rx_median_rel_err`` (pooled; ``_parallel`` and ``_angled`` separately).
+- ``tau_median_rel_err_forward_90deg``: the straight run (first half) with a 90-degree forward
+  camera, the trial main job's camera (it sees the trunks from τ = 2.8 s on).
 - speed: the forward camera's frames of the straight run, replayed through a fresh estimator
-  (20 landmarks remembered, leader detection on) with ``cv2.setNumThreads(1)``:
-  ``vision_ms_median``, ``vision_ms_p95``.
+  (20 landmarks remembered, leader detection on) with ``cv2.setNumThreads(1)``, best of three
+  passes: ``vision_ms_median``, ``vision_ms_p95`` (wall clock), ``vision_cpu_ms_*`` (this
+  thread's CPU time, unaffected by other processes) and the load average.
 - feature-poor frames: a uniform grey wall and a black image for 15 frames each:
   ``feature_poor_all_invalid`` (no valid percept, nothing non-finite, no exception).
 
@@ -30,6 +34,7 @@ import argparse
 import json
 import logging
 import math
+import os
 import time
 
 import cv2
@@ -77,6 +82,16 @@ def straight(rig: CorridorRig, n: int) -> tuple[dict[str, float], list[np.ndarra
     return out, frames["forward"]
 
 
+def forward_90deg(n: int) -> dict[str, float]:
+    """The straight run with a 90-degree forward camera (the trial's main-job camera)."""
+    with CorridorRig(kinds=("forward",), hfov_deg=90.0) as rig:
+        res = landmark_run(rig, arc_path(n, 1.0, 0.0), {"forward": _estimator(rig, "forward")})
+    fig = tau_figures(res.samples)
+    return {"tau_median_rel_err_forward_90deg": fig["tau_median_rel_err"],
+            "valid_fraction_forward_90deg": fig["valid_fraction"],
+            "n_in_view_forward_90deg": fig["n_in_view"]}
+
+
 def turning(rig: CorridorRig, n_arc: int, starts: list[float]) -> dict[str, float]:
     with_rot, without = [], []
     for x0 in starts:
@@ -97,32 +112,46 @@ def turning(rig: CorridorRig, n_arc: int, starts: list[float]) -> dict[str, floa
 
 def leader(rig: CorridorRig, n: int) -> dict[str, float]:
     rig.add_leader()
-    pairs = []
-    # (leader start r_x, lateral, heading, speed): parallel and pulling away from 2 to 6 m,
-    # then heading 8 degrees off to either side at equal speed.
-    for gap, y0, th, vl, frames in ((2.0, 0.0, 0.0, 1.5, n), (3.0, 0.35, -math.radians(8), 1.0,
-                                                               n // 2),
-                                    (3.0, -0.35, math.radians(8), 1.0, n // 2)):
+    runs: dict[str, list] = {"parallel": [], "angled": []}
+    # (start r_x, lateral, heading, speed, frames): parallel 0.3 m to the left pulling away from
+    # 2 to 6 m; then, at equal speed, headings 8 degrees off either way and 4 degrees off.
+    for gap, y0, th, vl in ((2.0, 0.3, 0.0, 1.8), (3.0, 0.35, -math.radians(8), 1.0),
+                            (3.0, -0.35, math.radians(8), 1.0), (4.0, 0.3, -math.radians(4), 1.0)):
         est = _estimator(rig, "forward", leader=True)
-        follower = arc_path(frames, 1.0, 0.0)
+        follower = arc_path(n, 1.0, 0.0)
         lead = [(gap + vl * math.cos(th) * o.t, y0 + vl * math.sin(th) * o.t, th, vl)
                 for o in follower]
-        pairs += leader_run(rig, est, follower, lead)
-    return leader_figures(pairs)
+        runs["parallel" if th == 0.0 else "angled"] += leader_run(rig, est, follower, lead)
+    out = leader_figures(runs["parallel"] + runs["angled"])
+    for name, pairs in runs.items():
+        fig = leader_figures(pairs)
+        out[f"leader_alpha_median_err_deg_{name}"] = fig["leader_alpha_median_err_deg"]
+        out[f"leader_rx_median_rel_err_{name}"] = fig["leader_rx_median_rel_err"]
+    return out
 
 
-def speed(rig: CorridorRig, frames: list[np.ndarray]) -> dict[str, float]:
+def speed(rig: CorridorRig, frames: list[np.ndarray], passes: int = 3) -> dict[str, float]:
+    """Best of ``passes`` replays (other processes on the machine only ever slow a pass down);
+    wall-clock and this thread's CPU time per frame."""
     path = arc_path(len(frames), 1.0, 0.0)
-    ms: list[float] = []
-    for _ in range(2):  # the first pass warms caches up; the second is reported
+    best: tuple[list[float], list[float]] | None = None
+    for _ in range(passes):
         est = _estimator(rig, "forward", leader=True)
-        ms = []
+        wall, cpu = [], []
         for img, odo in zip(frames, path, strict=True):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.thread_time()
             est.update(img, odo)
-            ms.append(1e3 * (time.perf_counter() - t0))
-    return {"vision_ms_median": float(np.median(ms)), "vision_ms_p95": float(np.percentile(ms, 95)),
-            "vision_frames_timed": float(len(ms))}
+            cpu.append(1e3 * (time.thread_time() - c0))
+            wall.append(1e3 * (time.perf_counter() - t0))
+        if best is None or np.median(wall) < np.median(best[0]):
+            best = (wall, cpu)
+    wall, cpu = best  # type: ignore[misc]
+    return {"vision_ms_median": float(np.median(wall)),
+            "vision_ms_p95": float(np.percentile(wall, 95)),
+            "vision_cpu_ms_median": float(np.median(cpu)),
+            "vision_cpu_ms_p95": float(np.percentile(cpu, 95)),
+            "vision_frames_timed": float(len(wall)),
+            "load_avg_1min": float(os.getloadavg()[0])}
 
 
 def feature_poor(rig: CorridorRig) -> dict[str, float | bool]:
@@ -149,9 +178,9 @@ def main() -> int:
     args = parser.parse_args()
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     cv2.setNumThreads(1)
-    n_straight, n_arc, starts, n_lead = (330, 90, [0.0, 3.5, 7.0], 240)
+    n_straight, n_arc, starts, n_lead = (330, 90, [0.0, 3.5, 7.0], 150)
     if args.quick:
-        n_straight, n_arc, starts, n_lead = (120, 60, [1.0], 90)
+        n_straight, n_arc, starts, n_lead = (120, 60, [1.0], 60)
     t0 = time.perf_counter()
     out: dict[str, float | bool | str] = {"world": "test-corridor", "image": "320x240",
                                           "rate_hz": 30.0, "speed_m_s": 1.0}
@@ -166,6 +195,8 @@ def main() -> int:
         out.update(feature_poor(rig))
         log.info("leader runs ...")
         out.update(leader(rig, n_lead))
+    log.info("90-degree forward camera ...")
+    out.update(forward_90deg(n_straight // 2))
     out["bench_s"] = round(time.perf_counter() - t0, 1)
     print(json.dumps({k: (round(v, 4) if isinstance(v, float) else v) for k, v in out.items()}))
     return 0

@@ -132,7 +132,8 @@ class CorridorRig:
         com = self._leader_com
         pos = [x + c * com[0] - s * com[1], y + s * com[0] + c * com[1], com[2]]
         self._pb.resetBasePositionAndOrientation(
-            self._leader, pos, self._pb.getQuaternionFromEuler([0, 0, theta]),
+            self._leader, pos,
+            self._pb.getQuaternionFromEuler([0, 0, theta], physicsClientId=self.client),
             physicsClientId=self.client)
 
     def in_view(self, kind: str, odo: Odometry, xy: tuple[float, float],

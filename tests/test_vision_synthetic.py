@@ -590,3 +590,72 @@ def test_bad_input_raises_clear_errors() -> None:
         LoomEstimator(Intr(), "forward", {"p": (1.0, "two")})
     with pytest.raises(VisionConfigError, match="lacks"):
         LoomEstimator(object(), "forward")
+
+
+# --- per-track loom on exact projections ---------------------------------------------------------
+
+def _project_track(points_xy_h, path, view):
+    """Pixel histories (N, H, 2) of world points ``(x, y, h)`` seen along ``path``."""
+    hist = []
+    for o in path:
+        ct, st = math.cos(o.theta), math.sin(o.theta)
+        rows = []
+        for x, y, h in points_xy_h:
+            dx, dy = x - o.x, y - o.y
+            body = np.array([ct * dx + st * dy, -st * dx + ct * dy, h])
+            rows.append(view.project_body(body))
+        hist.append(rows)
+    return np.transpose(np.array(hist, np.float32), (1, 0, 2))
+
+
+@pytest.mark.parametrize("u", [0.0, 0.3])
+def test_track_loom_is_exact_on_projected_tracks_and_flags_bad_ones(u) -> None:
+    from vision.geometry import truth_landmark_percept
+    from vision.loom import LoomConfig, TrackStatus, track_loom
+    from vision.view import CameraView
+
+    intr = Intr()
+    view = CameraView(intr.fx, intr.fy, intr.cx, intr.cy, 320, 240, "forward", (0.2, 0.0, 0.3))
+    path = drive(9, 1.0, u)
+    pts = [(3.0, 0.8, 1.0), (4.0, -1.0, 0.1), (2.5, 0.4, 0.6), (6.0, 1.5, 2.0)]
+    hist = _project_track(pts, path, view)
+    times = np.array([o.t for o in path])
+    speeds = np.ones(len(path))
+    yaw = np.full(len(path), u * 1.0)
+    ids = np.arange(len(pts))
+    tl = track_loom(view, ids, hist, times, speeds, yaw, LoomConfig())
+    o = path[-1]
+    for k, (x, y, _) in enumerate(pts):
+        truth = truth_landmark_percept("p", (o.x, o.y), (math.cos(o.theta), math.sin(o.theta)),
+                                       1.0, (x, y))
+        assert tl.status[k] == TrackStatus.VALID
+        tol = 0.003 if u == 0.0 else 0.02  # a window-mean yaw rate is exact only when straight
+        assert abs(tl.tau[k] - truth.time_to_transit) / truth.time_to_transit < tol
+        assert abs(tl.loom[k] * tl.tau[k] - 1.0) < 1e-9
+    # The same tracks spoiled: too short, static, receding, jittery.
+    bad = hist[:4].copy()
+    bad[0, :-2] = np.nan                                  # two observations only
+    bad[1] = bad[1, -1]                                   # no image motion at all
+    bad[2] = hist[2, ::-1]                                # flowing towards the centre
+    bad[3] += np.random.default_rng(0).normal(0, 2.0, bad[3].shape).astype(np.float32)
+    tl = track_loom(view, ids, bad, times, speeds, yaw * 0.0 if u == 0 else yaw, LoomConfig())
+    if u == 0.0:
+        assert [int(s) for s in tl.status] == [TrackStatus.TOO_SHORT, TrackStatus.TOO_SLOW,
+                                                TrackStatus.BEHIND, TrackStatus.INCONSISTENT]
+    assert np.all(np.isfinite(tl.tau)) and np.all(np.isfinite(tl.loom))
+    # Standing still: nothing is valid, everything stays finite.
+    tl = track_loom(view, ids, hist, times, speeds * 0.0, yaw * 0.0, LoomConfig())
+    assert np.all(tl.status == TrackStatus.TOO_SLOW) and np.all(np.isfinite(tl.tau))
+
+
+@pytest.mark.parametrize("detector", ["fast", "agast", "orb"])
+def test_every_detector_option_tracks(detector) -> None:
+    from vision.features import DetectorConfig
+    from vision.tracks import Tracker, TrackerConfig
+
+    base = _texture_image(8)
+    tr = Tracker(TrackerConfig(detector=DetectorConfig(detector=detector)))
+    for k in range(4):
+        tab = tr.update(_shift(base, 0.5 * k, 0.2 * k), k / 30)
+    assert len(tab) >= 60
+    assert (tab.age >= 4).sum() >= 40  # tracked through all four frames

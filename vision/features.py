@@ -88,7 +88,10 @@ class FeatureExtractor:
         if c.detector == "fast":
             self._detector = cv2.FastFeatureDetector_create(int(c.threshold), True)
         elif c.detector == "agast":
-            self._detector = cv2.AgastFeatureDetector_create(int(c.threshold), True)
+            # OpenCV 4 has AGAST in the main module, OpenCV 5 in xfeatures2d.
+            agast = (getattr(cv2, "AgastFeatureDetector_create", None)
+                     or cv2.xfeatures2d.AgastFeatureDetector_create)
+            self._detector = agast(int(c.threshold), True)
         else:
             self._detector = cv2.ORB_create(nfeatures=1000, nlevels=1, edgeThreshold=c.border_px,
                                             fastThreshold=int(c.threshold))

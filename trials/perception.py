@@ -7,8 +7,10 @@ apart.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -44,3 +46,22 @@ class TruthPerception:
                for k, xy in self.landmarks.items()}
         lp = None if leader is None else self.leader_percept(me, leader)
         return Percept(t=t, speed=me.speed, yaw_rate=me.yaw_rate, landmarks=lms, leader=lp)
+
+
+def dead_reckon_unmeasured(measured: Percept, odometry: Any,
+                           remembered: Mapping[str, ArrayLike]) -> Percept:
+    """``measured`` with every remembered landmark (id -> world (x, y)) that the images did not
+    measure (missing or invalid: out of view, occluded, too few tracks) replaced by its
+    percept dead-reckoned from the remembered position and the odometry pose
+    (``odometry.x, .y, .theta, .v``); those have ``support = 0``. The vision perception of
+    trials and of replays both go through here."""
+    lms = dict(measured.landmarks)
+    position = (odometry.x, odometry.y)
+    heading = (math.cos(odometry.theta), math.sin(odometry.theta))
+    for lid, xy in remembered.items():
+        seen = lms.get(lid)
+        if seen is None or not seen.valid:
+            xy = np.asarray(xy, float)[:2]
+            lms[lid] = replace(truth_landmark_percept(lid, position, heading, odometry.v, xy),
+                               support=0)
+    return replace(measured, landmarks=lms)

@@ -29,7 +29,6 @@ import csv
 import dataclasses
 import json
 import logging
-import math
 import os
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field, replace
@@ -42,6 +41,7 @@ import numpy as np
 
 from controllers.percept import Percept, percept_from_dict
 from controllers.supervisor import Supervisor, SupervisorConfig
+from trials.perception import dead_reckon_unmeasured
 from trials.reader import Recording, RecordingError, open_recording
 from trials.recording import McapRecorder, camera_info_from_dict
 from trials.stream import (
@@ -52,7 +52,6 @@ from trials.stream import (
     TrialSummary,
     VehicleSample,
 )
-from vision.geometry import truth_landmark_percept
 
 log = logging.getLogger(__name__)
 
@@ -197,16 +196,8 @@ class VisionPerceiver:
         measured = self.estimator.update(rgb, odo)
         if not self.dead_reckon:
             return replace(measured, t=odo.t)
-        # as trials.trial does: a remembered landmark the images did not measure (out of
-        # view, occluded, too few tracks) is dead-reckoned from memory and the odometry pose
-        lms = dict(measured.landmarks)
-        heading = (math.cos(odo.theta), math.sin(odo.theta))
-        for lid, (x, y, _r) in self.landmarks.items():
-            seen = lms.get(lid)
-            if seen is None or not seen.valid:
-                lms[lid] = replace(truth_landmark_percept(lid, (odo.x, odo.y), heading, odo.v,
-                                                          (x, y)), support=0)
-        return replace(measured, t=odo.t, landmarks=lms)
+        lms = {k: (x, y) for k, (x, y, _r) in self.landmarks.items()}
+        return replace(dead_reckon_unmeasured(measured, odo, lms), t=odo.t)
 
 
 def _flatten(data: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:

@@ -79,6 +79,7 @@ class VehicleSample:
     wheel_right: float
     saturated: bool
     mode: str  # active primitive, e.g. "u_d[b,c]"
+    odom_t: float | None = None  # the odometry reading's own clock (s), when it differs from t
 
 
 @dataclass(frozen=True)

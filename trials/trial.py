@@ -37,7 +37,7 @@ from robots.camera import Camera, CameraConfig, CameraIntrinsics, CameraMount
 from robots.odometry import Odometry, Pose2D
 from robots.rover import Rover, step_rovers
 from robots.urdf import RoverSpec
-from trials.perception import TruthPerception, VehicleState
+from trials.perception import TruthPerception, VehicleState, dead_reckon_unmeasured
 from trials.stream import (
     CameraInfo,
     FrameSample,
@@ -48,7 +48,6 @@ from trials.stream import (
     TrialSummary,
     VehicleSample,
 )
-from vision.geometry import truth_landmark_percept
 from worlds.geometry import WorldGeometry
 from worlds.loader import load_world
 from worlds.scene import build_scene
@@ -249,17 +248,8 @@ class Trial:
                             leader=appearance)
 
         def perceive(t: float, odo: Odometry, frame: Any) -> Percept:
-            measured = est.update(frame, odo)
-            # A remembered landmark the images did not measure (out of view, occluded, too few
-            # tracks) is dead-reckoned from its remembered position and the odometry pose.
-            lms = dict(measured.landmarks)
-            heading = (math.cos(odo.theta), math.sin(odo.theta))
-            for lid, xy in self.remembered.items():
-                seen = lms.get(lid)
-                if seen is None or not seen.valid:
-                    lms[lid] = replace(truth_landmark_percept(lid, (odo.x, odo.y), heading,
-                                                              odo.v, xy), support=0)
-            return replace(measured, t=t, landmarks=lms)
+            measured = dead_reckon_unmeasured(est.update(frame, odo), odo, self.remembered)
+            return replace(measured, t=t)
 
         return perceive, est
 
@@ -385,7 +375,7 @@ class Trial:
                         t, v.name, pose.x, pose.y, pose.theta, me.speed, me.yaw_rate,
                         odo.x, odo.y, odo.theta, odo.v, odo.omega, c.speed, v.u,
                         report.wheel_target[0], report.wheel_target[1],
-                        bool(report.speed_saturated), v.supervisor.active)
+                        bool(report.speed_saturated), v.supervisor.active, odo.t)
                     for s in self.sinks:
                         s.vehicle(sample)
                     if frame is not None:

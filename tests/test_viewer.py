@@ -416,3 +416,84 @@ def test_view_cli_bad_files_give_one_line_errors(tmp_path, capsys):
     assert exc.value.code == 1
     err = capsys.readouterr().err
     assert "junk.mcap" in err and "Traceback" not in err
+
+
+def _running(pid: int) -> bool:
+    try:
+        return psutil.Process(pid).status() != psutil.STATUS_ZOMBIE
+    except psutil.NoSuchProcess:
+        return False
+
+
+def test_the_server_ends_when_its_parent_is_killed(tmp_path):
+    """A trial process killed with SIGKILL leaves no MeshCat server behind."""
+    import subprocess
+    import sys
+
+    code = ("import sys, time\n"
+            "from trials.viewer import start_server\n"
+            "s = start_server()\n"
+            "sys.stdout.write(f'{s.pid}\\n'); sys.stdout.flush()\n"
+            "time.sleep(60)\n")
+    parent = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    try:
+        server_pid = int(parent.stdout.readline())
+        assert psutil.pid_exists(server_pid)
+        parent.kill()
+        parent.wait()
+        deadline = time.monotonic() + 10.0
+        while time.monotonic() < deadline and _running(server_pid):
+            time.sleep(0.1)
+        assert not _running(server_pid), "the MeshCat server outlived its parent"
+    finally:
+        parent.kill()
+        parent.wait()
+
+
+def test_view_cli_serves_the_animation_until_interrupted(tmp_path, stream):
+    import subprocess
+    import sys
+    import urllib.request
+
+    from trials.recording import McapRecorder
+
+    path = tmp_path / "trial.mcap"
+    replay(stream, McapRecorder(path, frame_format="jpeg"))
+    proc = subprocess.Popen([sys.executable, "-m", "trials.cli", "view", str(path), "--paused"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        line = proc.stdout.readline()
+        m = re.search(r"(http://127\.0\.0\.1:\d+/static/)", line)
+        assert m, line + proc.stderr.read()
+        with urllib.request.urlopen(m.group(1), timeout=10) as page:
+            assert page.status == 200 and b"MeshCat" in page.read()
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=15) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+
+
+def test_a_plain_meshcat_server_gets_the_same_scene(stream):
+    """Without batches (a plain `meshcat-server`), one request per command: same scene."""
+    from trials.viewer import ZmqChannel
+
+    scenes = []
+    for batches in (True, False):
+        server = start_server()
+        try:
+            channel = ZmqChannel(server.zmq_url)
+            channel.web_url()
+            assert channel.batches  # loomlab's server takes batches
+            channel.batches = batches
+            viewer = MeshcatViewer(channel=channel, background=True, clock=FakeClock())
+            feed(viewer, stream[: len(stream) // 2])
+            viewer.flush()
+            assert viewer.failed is None
+            scenes.append(channel.get_scene_html())
+            viewer.close(None)
+        finally:
+            server.stop()
+    counts = [html.count('fetch("data:') for html in scenes]
+    assert counts[0] == counts[1] > 40

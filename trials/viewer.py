@@ -83,6 +83,9 @@ ANIMATION_FPS = 30
 #: Loom (1/s) at which the ray colour saturates.
 LOOM_COLOUR_MAX = 2.0
 
+#: The ZeroMQ request of loomlab's server that carries many MeshCat commands (one reply).
+BATCH_COMMAND = b"loomlab_batch"
+
 _ROOT = "/meshcat"
 _ANIMATION_NODE = "/loomlab_animation"  # stored last in the server's tree (see _send_animation)
 _TRAIL_CHUNK = 256  # points per live trail object (only the newest chunk is re-sent)
@@ -138,6 +141,9 @@ def loom_colour(loom: float, valid: bool = True) -> tuple[float, float, float]:
 
 def _import_meshcat() -> Any:
     """``import meshcat`` without its pyzmq deprecation warning (it imports its server)."""
+    module = sys.modules.get("meshcat")
+    if module is not None:
+        return module
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", category=DeprecationWarning, module="meshcat.*")
         warnings.filterwarnings("ignore", message=".*zmq.eventloop.ioloop is deprecated.*")
@@ -281,11 +287,14 @@ class ZmqChannel:
         self._socket.setsockopt(zmq.LINGER, 0)
         self._socket.setsockopt(zmq.IMMEDIATE, 1)
         self._socket.connect(zmq_url)
+        self.batches = False
+        self._pending_since: float | None = None
         self.sent = 0
         self.bytes_sent = 0
 
     def request(self, frames: Sequence[bytes], timeout_s: float | None = None) -> bytes:
         """Send ``frames`` and return the reply (raises :class:`ViewerDisconnected`)."""
+        self.wait_reply(timeout_s)  # a pending asynchronous request first
         timeout_ms = int(1000 * (self.timeout_s if timeout_s is None else timeout_s))
         zmq = self._zmq
         if not self._socket.poll(timeout_ms, zmq.POLLOUT):
@@ -300,9 +309,75 @@ class ZmqChannel:
         self.bytes_sent += sum(len(f) for f in frames)
         return reply
 
+    # Asynchronous requests: the message is handed to ZeroMQ's own I/O thread (no Python
+    # thread, no waiting); the reply is collected later with poll_reply / wait_reply.
+
+    @property
+    def pending(self) -> bool:
+        """An asynchronous request is waiting for its reply."""
+        return self._pending_since is not None
+
+    def send_async(self, frames: Sequence[bytes]) -> None:
+        """Send ``frames`` without waiting (one request at a time: :meth:`poll_reply` first)."""
+        zmq = self._zmq
+        if self._pending_since is not None:
+            raise ViewerError("a request is still waiting for its reply")
+        try:
+            self._socket.send_multipart(list(frames), flags=zmq.NOBLOCK)
+        except zmq.Again:
+            raise ViewerDisconnected(f"MeshCat server {self.zmq_url} is not connected") from None
+        self._pending_since = time.monotonic()
+        self.sent += 1
+        self.bytes_sent += sum(len(f) for f in frames)
+
+    def poll_reply(self) -> bytes | None:
+        """The pending request's reply if it has come (``None`` if not yet, or if nothing is
+        pending); raises :class:`ViewerDisconnected` once it is ``timeout_s`` overdue."""
+        if self._pending_since is None:
+            return None
+        zmq = self._zmq
+        if self._socket.poll(0, zmq.POLLIN):
+            self._pending_since = None
+            return self._socket.recv(flags=zmq.NOBLOCK)
+        waited = time.monotonic() - self._pending_since
+        if waited > self.timeout_s:
+            raise ViewerDisconnected(f"MeshCat server {self.zmq_url} did not answer within "
+                                     f"{self.timeout_s:g} s")
+        return None
+
+    def wait_reply(self, timeout_s: float | None = None) -> bytes | None:
+        """Wait (at most ``timeout_s``) for the pending request's reply; ``None`` if none."""
+        if self._pending_since is None:
+            return None
+        timeout = self.timeout_s if timeout_s is None else timeout_s
+        if not self._socket.poll(int(1000 * timeout), self._zmq.POLLIN):
+            raise ViewerDisconnected(f"MeshCat server {self.zmq_url} did not answer within "
+                                     f"{timeout:g} s")
+        self._pending_since = None
+        return self._socket.recv(flags=self._zmq.NOBLOCK)
+
+    def batch_frames(self, commands: Sequence[Command]) -> list[bytes]:
+        """The request frames of a batch (loomlab's server only, see :attr:`batches`)."""
+        return [BATCH_COMMAND,
+                _pack([[c.kind.encode(), c.path.encode(), c.body] for c in commands])]
+
     def web_url(self) -> str:
-        """The web URL the server reports (also a liveness check)."""
-        return self.request([b"url"]).decode("utf-8")
+        """The web URL the server reports (also a liveness check); also finds out whether the
+        server takes batches (loomlab's server does, a plain MeshCat server does not)."""
+        url = self.request([b"url"]).decode("utf-8")
+        self.batches = self.request([BATCH_COMMAND, _pack([])]) == b"ok"
+        return url
+
+    def send_batch(self, commands: Sequence[Command], timeout_s: float | None = None) -> None:
+        """Send ``commands`` in one request (one command per request to a plain server)."""
+        if not self.batches:
+            for command in commands:
+                self.send(command, timeout_s)
+            return
+        reply = self.request(self.batch_frames(commands), timeout_s)
+        if reply != b"ok":
+            raise ViewerDisconnected(f"MeshCat server refused a batch of {len(commands)} "
+                                     f"commands: {reply[:80]!r}")
 
     def send(self, command: Command, timeout_s: float | None = None) -> None:
         reply = self.request([command.kind.encode(), command.path.encode(), command.body],
@@ -357,6 +432,10 @@ class SceneRecorder:
                 self.tree = SceneTree()
         else:
             raise ValueError(f"unknown MeshCat command {command.kind!r}")
+
+    def send_batch(self, commands: Sequence[Command], timeout_s: float | None = None) -> None:
+        for command in commands:
+            self.send(command, timeout_s)
 
     def bodies(self) -> list[bytes]:
         """Every command body in replay order: per node object, properties, transform; the
@@ -530,10 +609,21 @@ def start_server(host: str = DEFAULT_HOST, timeout_s: float = START_TIMEOUT_S) -
     return MeshcatServer(proc, found["zmq_url"], found["web_url"], host)
 
 
+class _Replies:
+    """Stands in for the server's REP socket while a batch runs: collects the replies."""
+
+    def __init__(self) -> None:
+        self.sent: list[bytes] = []
+
+    def send(self, data: bytes, *args: Any, **kwargs: Any) -> None:
+        self.sent.append(bytes(data))
+
+
 def serve(host: str = DEFAULT_HOST, parent_pid: int | None = None) -> None:
     """Run a MeshCat server in this process (what :func:`start_server` runs): the web page on
     ``host``, the ZeroMQ port on 127.0.0.1; end when the process ``parent_pid`` is gone."""
     import tornado.ioloop
+    import umsgpack
     from meshcat.servers import zmqserver
 
     class Bridge(zmqserver.ZMQWebSocketBridge):
@@ -549,6 +639,26 @@ def serve(host: str = DEFAULT_HOST, parent_pid: int | None = None) -> None:
 
         def setup_zmq(self, url: str) -> Any:
             return super().setup_zmq(re.sub(r"^tcp://[^:]+:", "tcp://127.0.0.1:", url))
+
+        def handle_zmq(self, frames: list[bytes]) -> None:
+            if frames[0] != BATCH_COMMAND:
+                return super().handle_zmq(frames)
+            # One request, many MeshCat commands, one reply: MeshCat's own handler runs each
+            # command with its replies collected instead of sent.
+            socket, replies = self.zmq_socket, _Replies()
+            self.zmq_socket = replies
+            try:
+                for kind, path, body in umsgpack.unpackb(frames[1]) if len(frames) > 1 else []:
+                    if kind.decode() not in zmqserver.MESHCAT_COMMANDS:
+                        replies.send(b"error: batches hold scene commands only")
+                        break
+                    super().handle_zmq([kind, path, body])
+            except Exception as exc:  # noqa: BLE001 - answer the client, keep serving
+                replies.send(f"error: bad batch ({type(exc).__name__}: {exc})".encode())
+            finally:
+                self.zmq_socket = socket
+            bad = [r for r in replies.sent if r != b"ok"]
+            socket.send(bad[0] if bad else b"ok")
 
     bridge = Bridge(host=host)
     sys.stdout.write(f"zmq_url={bridge.zmq_url}\nweb_url={bridge.web_url}\n")
@@ -881,77 +991,6 @@ class _Scene:
 # The live viewer
 
 
-class _Sender(threading.Thread):
-    """Sends batches of commands on its own thread, so the trial never waits for the server.
-
-    It owns the channel once started (ZeroMQ sockets are not thread-safe) and closes it when it
-    ends. At most one batch is pending: :meth:`submit` refuses a batch while the previous one is
-    still being sent (the viewer then skips that update). The first exception ends the thread
-    and is kept in :attr:`error`.
-    """
-
-    def __init__(self, channel: Any) -> None:
-        super().__init__(name="meshcat-viewer", daemon=True)
-        self.channel = channel
-        self.error: BaseException | None = None
-        self._cv = threading.Condition()
-        self._batch: list[Command] | None = None
-        self._busy = False
-        self._stopping = False
-
-    @property
-    def busy(self) -> bool:
-        return self._busy
-
-    def submit(self, batch: list[Command], wait_s: float = 0.0) -> bool:
-        """Queue ``batch``; False (and nothing queued) if the sender is still busy after
-        ``wait_s`` seconds or has stopped."""
-        with self._cv:
-            if self._busy and wait_s > 0:
-                self._cv.wait_for(lambda: not self._busy, wait_s)
-            if self._busy or self._stopping or self.error is not None:
-                return False
-            self._batch, self._busy = batch, True
-            self._cv.notify_all()
-            return True
-
-    def run(self) -> None:
-        try:
-            while True:
-                with self._cv:
-                    self._cv.wait_for(lambda: self._batch is not None or self._stopping)
-                    if self._batch is None:
-                        return
-                    batch, self._batch = self._batch, None
-                for command in batch:
-                    self.channel.send(command)
-                with self._cv:
-                    self._busy = False
-                    self._cv.notify_all()
-        except Exception as exc:  # noqa: BLE001 - reported by the viewer on its next call
-            self.error = exc
-        finally:
-            with self._cv:
-                self._busy = False
-                self._cv.notify_all()
-            try:
-                self.channel.close()
-            except Exception:  # noqa: BLE001
-                log.debug("closing the viewer channel failed", exc_info=True)
-
-    def wait_idle(self, timeout_s: float) -> bool:
-        """Wait until the queued batch is sent; False on timeout."""
-        with self._cv:
-            return self._cv.wait_for(lambda: not self._busy, timeout_s)
-
-    def finish(self, timeout_s: float) -> None:
-        """Send what is queued, then end (waits at most ``timeout_s``)."""
-        with self._cv:
-            self._stopping = True
-            self._cv.notify_all()
-        self.join(timeout_s)
-
-
 class MeshcatViewer:
     """A trial sink that streams the trial to a MeshCat viewer in the browser.
 
@@ -966,9 +1005,13 @@ class MeshcatViewer:
         options: how the scene is drawn.
         on_url: called with the viewer's web URL once the world is drawn (e.g. to print it).
         channel: where commands go instead of a server (a :class:`SceneRecorder`, for tests).
-        background: send updates on a background thread (the trial never waits for the
-            server; an update is skipped while the previous one is still being sent); default:
-            True with a server, False with a given ``channel`` (deterministic, for tests).
+        background: send each update as one asynchronous request, handed to ZeroMQ's I/O
+            thread, and collect its reply at a later call: the trial never waits for the
+            server, and an update is skipped while the previous one is unanswered. Needs
+            loomlab's own server (batches); default: True with a server, False with a given
+            ``channel`` (every request waited for: deterministic, for tests). With a plain
+            MeshCat server (``zmq_url`` of ``meshcat-server``) every command is a request,
+            waited for.
         clock: the wall clock used for rate limiting (``time.monotonic``).
 
     Contract: no method ever raises. The first failure (the server cannot start, does not
@@ -1007,7 +1050,6 @@ class MeshcatViewer:
         #: world meshes) alone
         self.busy_s = 0.0
         self.start_s = 0.0
-        self._sender: _Sender | None = None
         self._scene: _Scene | None = None
         self._last_flush: float | None = None
         self._last_trail: float | None = None
@@ -1015,6 +1057,7 @@ class MeshcatViewer:
         self._labels: dict[str, str] = {}
         self._trail_sent: dict[str, int] = {}  # trail points already sent
         self._rays_shown: dict[str, bool] = {}
+        self._async = False  # updates are asynchronous requests (see ``background``)
         self._closed = False
 
     # -- the guard -------------------------------------------------------------------------
@@ -1024,8 +1067,6 @@ class MeshcatViewer:
             return
         t0 = time.perf_counter()
         try:
-            if self._sender is not None and self._sender.error is not None:
-                raise self._sender.error
             fn()
         except Exception as exc:  # noqa: BLE001 - a viewer must never stop a trial
             self.failed = exc
@@ -1036,11 +1077,8 @@ class MeshcatViewer:
             self.busy_s += time.perf_counter() - t0
 
     def _shutdown(self) -> None:
-        sender, self._sender = self._sender, None
         channel, self.channel = self.channel, None
-        if sender is not None:  # the sender owns and closes the channel
-            sender.finish(self.timeout_s + 1.0)
-        elif channel is not None:
+        if channel is not None:
             try:
                 channel.close()
             except Exception:  # noqa: BLE001
@@ -1076,12 +1114,8 @@ class MeshcatViewer:
         """Send the latest state now (not rate limited) and wait until it is sent (at most
         ``timeout_s``). Like every method it never raises."""
         def work() -> None:
-            self._dispatch(self._update(final=True), wait_s=self.timeout_s)
-            if self._sender is not None and not self._sender.wait_idle(self.timeout_s):
-                raise ViewerDisconnected(f"the MeshCat server did not take an update within "
-                                         f"{self.timeout_s:g} s")
-            if self._sender is not None and self._sender.error is not None:
-                raise self._sender.error
+            self._dispatch(self._update(final=True), wait=True)
+            self._collect(wait=True)
 
         self._guarded("flush", work)
 
@@ -1100,11 +1134,8 @@ class MeshcatViewer:
         commands += scene.setup_commands()
         for name in meta.vehicles:
             commands += self._label_commands(name, "")
-        for cmd in commands:
-            self.channel.send(cmd, START_TIMEOUT_S)
-        if self.background:
-            self._sender = _Sender(self.channel)
-            self._sender.start()
+        self.channel.send_batch(commands, START_TIMEOUT_S)
+        self._async = self.background and getattr(self.channel, "batches", False)
         if self.web_url and self.on_url is not None:
             self.on_url(self.web_url)
         log.info("MeshCat viewer at %s", self.web_url)
@@ -1147,30 +1178,41 @@ class MeshcatViewer:
             for name, st in self._scene.states.items():
                 batch += self._label_commands(
                     name, f"{st.mode} | {summary.outcome} at {summary.t:.1f} s")
-        self._dispatch(batch, wait_s=self.timeout_s)
+        self._dispatch(batch, wait=True)
+        self._collect(wait=True)
 
     def _maybe_flush(self) -> None:
         now = self.clock()
         if self._last_flush is not None and now - self._last_flush < 1.0 / self.rate_hz:
             return
-        if self._sender is not None and self._sender.busy:
-            self.skipped += 1
+        if self._async and not self._collect(wait=False):
+            self.skipped += 1  # the previous update is not answered yet
             return
         self._last_flush = now
         self._dispatch(self._update())
 
-    def _dispatch(self, batch: list[Command], wait_s: float = 0.0) -> None:
-        if not batch:
+    def _collect(self, wait: bool) -> bool:
+        """Collect the reply of the pending asynchronous update; True when none is pending.
+        Raises :class:`ViewerDisconnected` when it is overdue or the server refused it."""
+        channel = self.channel
+        if not self._async or channel is None or not channel.pending:
+            return True
+        reply = channel.wait_reply() if wait else channel.poll_reply()
+        if reply is None:
+            return False
+        if reply != b"ok":
+            raise ViewerDisconnected(f"MeshCat server refused an update: {reply[:80]!r}")
+        return True
+
+    def _dispatch(self, batch: list[Command], wait: bool = False) -> None:
+        if not batch or self.channel is None:
             return
-        if self._sender is not None:
-            if not self._sender.submit(batch, wait_s):
-                if self._sender.error is not None:
-                    raise self._sender.error
-                raise ViewerDisconnected(f"the MeshCat server did not take the last update "
-                                         f"within {wait_s:g} s")
-        elif self.channel is not None:
-            for command in batch:
-                self.channel.send(command)
+        if self._async:
+            if wait:
+                self._collect(wait=True)
+            self.channel.send_async(self.channel.batch_frames(batch))
+        else:
+            self.channel.send_batch(batch)
 
     def _update(self, final: bool = False) -> list[Command]:
         """The commands of one live update; the bookkeeping assumes they are all sent."""
@@ -1453,11 +1495,8 @@ class AnimationBuilder:
 
     def send_to(self, channel: Any, play: bool = True) -> None:
         """Send the scene and the animation to ``channel`` (a :class:`ZmqChannel`)."""
-        cmds = self.commands(play=play)
-        channel.send(Command("delete", _ROOT, _pack({"type": "delete", "path": _ROOT})),
-                     START_TIMEOUT_S)
-        for cmd in cmds:
-            channel.send(cmd, START_TIMEOUT_S)
+        cmds = [Command("delete", _ROOT, _pack({"type": "delete", "path": _ROOT}))]
+        channel.send_batch(cmds + self.commands(play=play), START_TIMEOUT_S)
 
 
 def _first_frame(anim: Any) -> list[Command]:

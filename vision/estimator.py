@@ -270,7 +270,7 @@ class LoomEstimator:
             lm_percepts, lm_votes = self._associator.percepts(tl, pose, odo.v)
         leader: LeaderPercept | None = None
         if self._leader is not None:
-            leader = self._leader.update(blob, odo.t, odo.v, odo.omega)
+            leader = self._leader.update(blob, odo.t, odo.v, odo.omega, (odo.x, odo.y, odo.theta))
         percept = Percept(t=odo.t, speed=odo.v, yaw_rate=odo.omega, landmarks=lm_percepts,
                           leader=leader)
         self.last = VisionFrame(self._index, odo, tl, table.history, overall, regions, lm_votes,

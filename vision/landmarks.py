@@ -98,6 +98,9 @@ class LandmarkConfig:
             ("out of range") without being measured.
         ground_cut: leave out tracks on the ground in front of the landmark (forward camera).
         surface_correction: move the estimate from the trunk's surface to its centre.
+        consistency_gate: a measured ``τ`` of the other sign than, or more than this factor
+            away from, the ``τ`` predicted from the remembered position and the odometry is
+            reported invalid ("inconsistent with memory"); 0 disables the gate.
     """
 
     window_deg: float = 1.5
@@ -105,8 +108,12 @@ class LandmarkConfig:
     max_range_m: float = 15.0
     ground_cut: bool = True
     surface_correction: bool = True
+    consistency_gate: float = 2.5
 
     def __post_init__(self) -> None:
+        if not (self.consistency_gate == 0.0 or self.consistency_gate > 1.0):
+            raise VisionConfigError(
+                f"consistency_gate must be 0 (off) or > 1, got {self.consistency_gate!r}")
         if not self.window_deg >= 0.0 or not self.edge_margin_deg >= 0.0:
             raise VisionConfigError("window_deg and edge_margin_deg must be >= 0")
         if not self.max_range_m > 0.0:
@@ -245,5 +252,11 @@ class LandmarkAssociator:
             a_cam = c_cam / math.tan(eta_c) if abs(math.tan(eta_c)) > 1e-6 else 0.0
         bearing = math.atan2(c_cam + d_y, a_cam + d_x)
         valid = abs(tau) < TAU_MAX
+        reason = "" if valid else "no image motion"
+        gate = config.consistency_gate
+        if valid and gate > 0.0:
+            ratio = tau * speed / a if a != 0.0 else -1.0  # measured over predicted tau
+            if not 1.0 / gate <= ratio <= gate:
+                valid, reason = False, "inconsistent with memory"
         return LandmarkPercept(lm.id, bearing, tau, lam, lateral, valid, int(vote.support),
-                               "" if valid else "no image motion"), detail
+                               reason), detail

@@ -13,15 +13,14 @@ Measurement, per frame (:class:`LeaderAppearance` holds the leader's known size)
   per-column heights (the nearest part of the face); lateral ``c = a tan η``. Both are moved to
   the body origin with the camera's ``offset_m``.
 
-Over the last ``window_s`` seconds of detections, line fits give ``η̇`` and ``ṙ_x``. The
-leader's velocity in the follower's (rotating) body frame is
-
-    v_l x_l = ṙ + ω ẑ × r + v_f x_f,   ṙ_y = ṙ_x tan η + r_x η̇ / cos² η
-
-(the precise bearing rate carries the lateral motion; the coarser range rate enters only through
-``tan η``), and ``α = atan2(-(v_l x_l)·y_f, (v_l x_l)·x_f)`` (MATH.md's sign,
-``x_l · y_f = -sin α``). The percept moves ``r`` from the coloured face to the leader's body
-origin (``face_to_origin_m`` along ``x_l``) and reports ``r_x``, ``r_y``, ``α`` and the virtual
+Each detection is placed in the odometry's world frame with the follower's odometry pose
+``(x, y, θ)``, which removes the follower's own rotation frame by frame. Over the last
+``window_s`` seconds of detections, line fits of that position give the leader's ground
+velocity, hence its heading ``θ_l``, and ``α = θ_f - θ_l`` (MATH.md's sign,
+``x_l · y_f = -sin α``). Along the line of sight the size-based range is coarse, but a leader
+ahead moves mostly along the line of sight, so its heading rests on the precise bearings. The
+percept moves ``r`` from the coloured face to the leader's body origin (``face_to_origin_m``
+along ``x_l``) and reports ``r_x``, ``r_y``, ``α``, the body-frame bearing rate and the virtual
 loom ``λ = virtual_loom(r_x, α, v_f)`` (eq. 4).
 
 Invalid (``valid=False`` with a reason): blob cut by the image border (its size is not the
@@ -105,22 +104,20 @@ class LeaderConfig:
     """Settings of the leader estimate.
 
     Attributes:
-        window_s: window of the bearing-rate and range-rate fits (s).
-        range_window_s: window of the range fit (s); longer, since size-based range is coarse.
+        window_s: window of the fits of the leader's position (s).
         min_frames: fewest detections in the window for a percept.
         height_percentile: percentile of per-column blob heights used as the face height.
         min_leader_speed: slowest leader speed (m/s) with a defined heading.
     """
 
     window_s: float = 0.4
-    range_window_s: float = 1.0
     min_frames: int = 5
     height_percentile: float = 80.0
     min_leader_speed: float = 0.05
 
     def __post_init__(self) -> None:
-        if not (self.window_s > 0 and self.range_window_s > 0):
-            raise VisionConfigError("leader window_s and range_window_s must be > 0")
+        if not self.window_s > 0:
+            raise VisionConfigError(f"leader window_s must be > 0, got {self.window_s!r}")
         if self.min_frames < 3:
             raise VisionConfigError(f"leader min_frames must be >= 3, got {self.min_frames!r}")
         if not 0 < self.height_percentile <= 100:
@@ -203,15 +200,20 @@ class LeaderTracker:
         self.view = view
         self.appearance = appearance
         self.config = config if config is not None else LeaderConfig()
-        self._hist: deque[tuple[float, float, float]] = deque()  # (t, eta_cam, a_cam)
+        self._hist: deque[tuple[float, float, float]] = deque()  # (t, x, y) of the face
 
     def reset(self) -> None:
         """Forget the measurement history."""
         self._hist.clear()
 
-    def update(self, blob: LeaderBlob | None, t: float, v_f: float, omega: float
-               ) -> LeaderPercept | None:
-        """Add this frame's detection (or its absence) and return the percept."""
+    def update(self, blob: LeaderBlob | None, t: float, v_f: float, omega: float,
+               pose: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> LeaderPercept | None:
+        """Add this frame's detection (or its absence) and return the percept.
+
+        ``pose`` is the follower's odometry pose ``(x, y, θ)``: each detection is placed in
+        that (odometry) world frame, so the follower's own rotation is removed frame by frame
+        before any fit.
+        """
         c, app, view = self.config, self.appearance, self.view
         if blob is None:
             self._hist.clear()
@@ -222,11 +224,6 @@ class LeaderTracker:
         usable = blob.height_px >= app.min_height_px and not blob.touches_border
         # Depth along the optical axis (a forward camera's a, a side camera's |c|).
         a_cam = view.fy * app.height_m / blob.height_px if blob.height_px > 0 else 0.0
-        if usable:
-            self._hist.append((t, eta_cam, a_cam))
-        horizon = max(c.window_s, c.range_window_s)
-        while self._hist and t - self._hist[0][0] > horizon + 1e-9:
-            self._hist.popleft()
         d_x, d_y, _ = view.offset_m
         if view.kind == "forward":
             c_cam_now = a_cam * math.tan(eta_cam)
@@ -235,40 +232,41 @@ class LeaderTracker:
             c_cam_now = view.side * a_cam
             a_now = c_cam_now / math.tan(eta_cam) if abs(math.tan(eta_cam)) > 1e-6 else 0.0
         r_x0, r_y0 = a_now + d_x, c_cam_now + d_y
+        x, y, theta = pose
+        ct, st = math.cos(theta), math.sin(theta)
+        if usable:
+            self._hist.append((t, x + ct * r_x0 - st * r_y0, y + st * r_x0 + ct * r_y0))
+        while self._hist and t - self._hist[0][0] > c.window_s + 1e-9:
+            self._hist.popleft()
         if not usable:
             reason = ("leader cut by the image border" if blob.touches_border
                       else "leader too small in the image")
             return self._invalid(r_x0, r_y0, reason)
-        h = np.array(self._hist)
-        t_all, eta_all, a_all = h[:, 0], h[:, 1], h[:, 2]
-        win = t - t_all <= c.window_s + 1e-9
-        if int(win.sum()) < c.min_frames:
+        if len(self._hist) < c.min_frames:
             return self._invalid(r_x0, r_y0, "too few frames of the leader")
-        eta, eta_dot = _slope(t_all[win], eta_all[win])
-        if view.kind == "forward":
-            a_fit, a_dot = _slope(t_all, a_all)
-            sec2 = 1.0 / math.cos(eta) ** 2
-            r_x, r_y = a_fit + d_x, a_fit * math.tan(eta) + d_y
-            rx_dot = a_dot
-            ry_dot = a_dot * math.tan(eta) + a_fit * sec2 * eta_dot
-        else:
-            c_fit, c_dot = _slope(t_all, view.side * a_all)  # lateral distance of the face
-            tan_e = math.tan(eta) if abs(math.tan(eta)) > 1e-6 else 1e-6
-            r_y, ry_dot = c_fit + d_y, c_dot
-            r_x = c_fit / tan_e + d_x
-            rx_dot = c_dot / tan_e - c_fit / (tan_e ** 2) * (1.0 / math.cos(eta) ** 2) * eta_dot
-        vl_x = rx_dot - omega * r_y + v_f
-        vl_y = ry_dot + omega * r_x
-        speed_l = math.hypot(vl_x, vl_y)
+        h = np.array(self._hist)
+        px, vx = _slope(h[:, 0], h[:, 1])
+        py, vy = _slope(h[:, 0], h[:, 2])
+        speed_l = math.hypot(vx, vy)
         if not speed_l >= c.min_leader_speed:
-            return self._invalid(r_x, r_y, "leader not moving: heading undefined")
-        alpha = math.atan2(-vl_y, vl_x)
-        # From the coloured face to the leader's body origin, along x_l = (cos α, -sin α).
-        r_x += app.face_to_origin_m * math.cos(alpha)
-        r_y -= app.face_to_origin_m * math.sin(alpha)
+            return self._invalid(r_x0, r_y0, "leader not moving: heading undefined")
+        theta_l = math.atan2(vy, vx)
+        # MATH.md's sign: x_l . y_f = -sin(alpha), so alpha = theta_f - theta_l.
+        alpha = math.remainder(theta - theta_l, 2.0 * math.pi)
+        # The fitted face position, back in the body frame, moved from the coloured face to
+        # the leader's body origin along x_l = (cos alpha, -sin alpha).
+        dxw, dyw = px - x, py - y
+        r_x = ct * dxw + st * dyw + app.face_to_origin_m * math.cos(alpha)
+        r_y = -st * dxw + ct * dyw - app.face_to_origin_m * math.sin(alpha)
+        # Body-frame bearing rate: line-of-sight rate of the fitted relative motion minus the
+        # follower's yaw rate.
+        rng2 = r_x * r_x + r_y * r_y
+        vrx = ct * (vx - v_f * ct) + st * (vy - v_f * st)
+        vry = -st * (vx - v_f * ct) + ct * (vy - v_f * st)
+        los_rate = (r_x * vry - r_y * vrx) / rng2 if rng2 > 0 else 0.0
         lam = virtual_loom(r_x, alpha, v_f)
         return LeaderPercept(alpha=alpha, r_x=r_x, r_y=r_y, virtual_loom=float(lam.value),
-                             bearing=math.atan2(r_y, r_x), bearing_rate=eta_dot,
+                             bearing=math.atan2(r_y, r_x), bearing_rate=los_rate - omega,
                              virtual_loom_valid=bool(lam.valid), valid=True, reason="")
 
     @staticmethod

@@ -75,6 +75,16 @@ def line_points(rec: SceneRecorder, path: str) -> tuple[np.ndarray, np.ndarray]:
         floats(attrs["color"]["array"]).reshape(-1, 3)
 
 
+def ray_of(rec: SceneRecorder, name: str, target: str):
+    """(start, end, rgb, visible) of a live ray: a unit segment laid by its transform."""
+    path = f"/meshcat/rays/{name}/{target}"
+    m = transform_of(rec, path)
+    props = [decode(p) for p in node(rec, path).properties]
+    colour = [p["value"] for p in props if p["property"] == "color"][-1][:3]
+    visible = ([p["value"] for p in props if p["property"] == "visible"] or [True])[-1]
+    return m[:3, 3], m[:3, 3] + m[:3, 0], colour, visible
+
+
 def feed(viewer, records, clock: FakeClock | None = None, dt: float = 1 / 30) -> None:
     """Feed records like a trial, advancing the fake wall clock by ``dt`` per frame."""
     for r in records:
@@ -181,17 +191,20 @@ def test_live_scene_shows_the_latest_state(stream):
     assert label["textures"][0]["text"] == f"follower: {last['follower'].mode}"
     # rays to the landmarks of the active primitive, from the camera, coloured by loom
     world = load_world("bamberger-corridor")
-    pts, cols = line_points(rec, "/meshcat/rays/follower")
     s = last["follower"]
     targets = targets_of(s.mode)
-    assert len(pts) == 2 * len(targets) > 0
-    for k, lid in enumerate(targets):
+    assert targets
+    rays = node(rec, "/meshcat/rays/follower")
+    for lid in rays:  # features used earlier are hidden
+        assert ray_of(rec, "follower", lid)[3] == (lid in targets)
+    for lid in targets:
         lm = world.landmarks_by_id[lid]
-        assert pts[2 * k + 1][:2] == pytest.approx(lm.position, abs=1e-5)
-        assert pts[2 * k][:2] == pytest.approx([s.x, s.y], abs=1e-5)
+        start, end, colour, _ = ray_of(rec, "follower", lid)
+        assert end[:2] == pytest.approx(lm.position, abs=1e-9)
+        assert start == pytest.approx([s.x, s.y, 0.15], abs=1e-9)  # from the camera
         loom = truth_landmark_percept(lid, (s.x, s.y), (math.cos(s.theta), math.sin(s.theta)),
                                       s.v, lm.position).loom
-        assert cols[2 * k] == pytest.approx(loom_colour(loom), abs=1e-6)
+        assert colour == pytest.approx(loom_colour(loom), abs=1 / 64)
     # the trail holds the path so far (one point per trail_step_m), ending at the rover
     trail = np.vstack([line_points(rec, f"/meshcat/trails/follower/{k}")[0]
                        for k in sorted(node(rec, "/meshcat/trails/follower"), key=int)])
@@ -215,14 +228,12 @@ def test_rays_use_the_perceived_loom_when_present(stream):
     viewer.frame(FrameSample(s.t, "follower", np.zeros((2, 2, 3), np.uint8),
                              Percept(t=s.t, speed=1.0, landmarks=fake)))
     viewer.flush()
-    _, cols = line_points(rec, "/meshcat/rays/follower")
-    assert cols[0] == pytest.approx(loom_colour(2.0), abs=1e-6)
+    assert ray_of(rec, "follower", lid)[2] == pytest.approx(loom_colour(2.0), abs=1e-9)
     bad = {lid: LandmarkPercept(lid, 0.1, 0.5, 2.0, valid=False, reason="test")}
     viewer.frame(FrameSample(s.t, "follower", np.zeros((2, 2, 3), np.uint8),
                              Percept(t=s.t, speed=1.0, landmarks=bad)))
     viewer.flush()
-    _, cols = line_points(rec, "/meshcat/rays/follower")
-    assert cols[0] == pytest.approx(INVALID_RAY_RGB, abs=1e-6)
+    assert ray_of(rec, "follower", lid)[2] == pytest.approx(INVALID_RAY_RGB, abs=1e-9)
 
 
 @pytest.mark.parametrize("rate_hz", [30.0, 10.0])
@@ -497,3 +508,24 @@ def test_a_plain_meshcat_server_gets_the_same_scene(stream):
             server.stop()
     counts = [html.count('fetch("data:') for html in scenes]
     assert counts[0] == counts[1] > 40
+
+
+def test_loomlab_run_view_prints_the_url_and_finishes(tmp_path, capsys):
+    from trials.cli import main
+
+    code = main(["run", "--view", "--perception", "truth", "--no-video", "--duration", "1",
+                 "--out", str(tmp_path / "run")])
+    out = capsys.readouterr().out
+    assert code == 0
+    assert re.search(r"MeshCat viewer: http://127\.0\.0\.1:\d+/static/", out), out
+    assert (tmp_path / "run" / "results.json").is_file()
+
+
+def test_loomlab_run_rejects_a_bad_view_url(tmp_path, capsys):
+    from trials.cli import main
+
+    with pytest.raises(SystemExit) as exc:
+        main(["run", "--view-url", "http://127.0.0.1:7000/static/", "--duration", "1",
+              "--out", str(tmp_path / "run")])
+    assert exc.value.code == 1
+    assert "tcp://127.0.0.1:6000" in capsys.readouterr().err

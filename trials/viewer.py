@@ -219,6 +219,19 @@ def _text_sprite(text: str, *, size_m: float) -> Any:
     return _Sprite(g.Box([0, 0, 0]), material)
 
 
+def _unit_ray() -> Any:
+    """A white segment from the origin to (1, 0, 0) (coloured by its material's colour)."""
+    return _lines(np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]), (1.0, 1.0, 1.0), segments=True)
+
+
+def _ray_matrix(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The transform that lays :func:`_unit_ray` from ``a`` to ``b`` (at ``a``'s height)."""
+    d = np.asarray(b, float) - np.asarray(a, float)
+    m = _translation(float(a[0]), float(a[1]), float(a[2]), math.atan2(d[1], d[0]))
+    m[:3, 0] *= max(math.hypot(d[0], d[1]), 1e-6)
+    return m
+
+
 def _translation(x: float, y: float, z: float = 0.0, yaw: float = 0.0) -> np.ndarray:
     c, s = math.cos(yaw), math.sin(yaw)
     return np.array([[c, -s, 0, x], [s, c, 0, y], [0, 0, 1, z], [0, 0, 0, 1]], float)
@@ -1056,7 +1069,7 @@ class MeshcatViewer:
         self._dirty = False
         self._labels: dict[str, str] = {}
         self._trail_sent: dict[str, int] = {}  # trail points already sent
-        self._rays_shown: dict[str, bool] = {}
+        self._rays: dict[str, dict[str, list]] = {}
         self._async = False  # updates are asynchronous requests (see ``background``)
         self._closed = False
 
@@ -1269,18 +1282,33 @@ class MeshcatViewer:
         return out
 
     def _ray_commands(self, name: str) -> list[Command]:
+        """Rays as unit segments, one per feature (made once), placed, turned and stretched by
+        their transform; the colour is sent only when it changes (by 1/64 or more)."""
         scene = self._scene
         assert scene is not None
-        rays = ray_segments(scene.world, scene.states, name)
-        path = f"{_ROOT}/rays/{name}"
-        if not rays:
-            shown = self._rays_shown.get(name, False)
-            self._rays_shown[name] = False
-            return [set_property(path, "visible", False)] if shown else []
-        self._rays_shown[name] = True
-        pts = np.array([p for _, a, b, _ in rays for p in (a, b)])
-        cols = np.array([c for *_, c in rays for _ in (0, 1)])
-        return [set_object(path, _lines(pts, cols, segments=True))]
+        state = self._rays.setdefault(name, {})  # target -> [visible, colour key]
+        out = []
+        used = set()
+        for target, a, b, rgb in ray_segments(scene.world, scene.states, name):
+            used.add(target)
+            path = f"{_ROOT}/rays/{name}/{target}"
+            st = state.get(target)
+            if st is None:
+                out.append(set_object(path, _unit_ray()))
+                st = state[target] = [True, None]
+            elif not st[0]:
+                out.append(set_property(path, "visible", True))
+                st[0] = True
+            key = tuple(int(round(64 * c)) for c in rgb)
+            if key != st[1]:
+                out.append(set_property(path, "color", [*rgb, 1.0]))
+                st[1] = key
+            out.append(set_transform(path, _ray_matrix(a, b)))
+        for target, st in state.items():
+            if st[0] and target not in used:
+                out.append(set_property(f"{_ROOT}/rays/{name}/{target}", "visible", False))
+                st[0] = False
+        return out
 
     def static_html(self) -> str:
         """The current live scene as one HTML file (with a :class:`SceneRecorder` channel)."""
@@ -1463,8 +1491,7 @@ class AnimationBuilder:
                     rays.setdefault((n, target), {})[k] = (a, b, rgb)
         for (n, target), frames in rays.items():
             path = f"{_ROOT}/rays/{n}/{target}"
-            cmds.append(set_object(path, _lines(np.array([[0, 0, 0], [1, 0, 0]]),
-                                                (1.0, 1.0, 1.0), segments=True)))
+            cmds.append(set_object(path, _unit_ray()))
             c = clip(path)
             prev = None
             for k in range(n_frames):

@@ -19,7 +19,8 @@ odometry CSV and a camera YAML (formats in :mod:`trials.footage`) and writes the
 MCAP (``.mcap``) or CSV (``.csv``).
 
 A percept function is any ``percept_fn(frame_rgb, odometry) -> Percept``; ``odometry`` is a
-:class:`ReplayOdometry` (``t`` s, ``v`` m/s, ``omega`` rad/s, pose ``x``, ``y``, ``theta``).
+:class:`robots.odometry.Odometry` (``t`` s, ``v`` m/s, ``omega`` rad/s, pose ``x``, ``y``,
+``theta``).
 """
 
 from __future__ import annotations
@@ -41,6 +42,7 @@ import numpy as np
 
 from controllers.percept import Percept, percept_from_dict
 from controllers.supervisor import Supervisor, SupervisorConfig
+from robots.odometry import Odometry
 from trials.perception import dead_reckon_unmeasured
 from trials.reader import Recording, RecordingError, open_recording
 from trials.recording import McapRecorder, camera_info_from_dict
@@ -59,19 +61,7 @@ log = logging.getLogger(__name__)
 TOLERANCE = 1e-9
 
 
-@dataclass(frozen=True)
-class ReplayOdometry:
-    """The odometry reading given with a frame (the fields the estimator reads)."""
-
-    t: float
-    v: float
-    omega: float
-    x: float
-    y: float
-    theta: float
-
-
-PerceptFn = Callable[[np.ndarray, ReplayOdometry], Percept]
+PerceptFn = Callable[[np.ndarray, Odometry], Percept]
 
 
 # -- settings overrides ----------------------------------------------------------------------
@@ -191,7 +181,7 @@ class VisionPerceiver:
         """The estimator's details of the last frame (``vision.estimator.VisionFrame``)."""
         return self.estimator.last
 
-    def __call__(self, rgb: np.ndarray, odometry: ReplayOdometry) -> Percept:
+    def __call__(self, rgb: np.ndarray, odometry: Odometry) -> Percept:
         odo = odometry
         measured = self.estimator.update(rgb, odo)
         if not self.dead_reckon:
@@ -637,7 +627,7 @@ def replay_recording(
         rgb = decode_image(tick.image, f"of {v} at t={tick.t:.3f} s")
         o = tick.odometry
         odo_t = o["t"] if "t" in o else clocks[v](tick.t)
-        odo = ReplayOdometry(odo_t, o["v"], o["omega"], o["x"], o["y"], o["theta"])
+        odo = Odometry(odo_t, o["v"], o["omega"], o["x"], o["y"], o["theta"])
         percept = fns[v](rgb, odo)
         if percept.t != tick.t:
             percept = replace(percept, t=tick.t)  # the trial stamps percepts with the tick
@@ -819,7 +809,7 @@ def replay_video(
                 continue
             if undistort:
                 rgb = cv2.undistort(rgb, k, d)
-            reading = ReplayOdometry(**odo)
+            reading = Odometry(**odo)
             percept = percept_fn(rgb, reading)
             percepts.append(percept)
             t_last = t

@@ -120,7 +120,7 @@ def default_supervisor_config(world: World) -> SupervisorConfig:
     """Strategy parameters for a world: lengths scale with the world (values for scale 1)."""
     s = world.scale
     return SupervisorConfig(
-        following_gain=1.0 / s,
+        following_gain=2.0 / s,
         circling_radius=1.5 * s,
         distance_offset=2.5 * s,
         intersubjective_distance=world.vehicle.intersubjective_distance,

@@ -586,7 +586,7 @@ def start_server(host: str = DEFAULT_HOST, timeout_s: float = START_TIMEOUT_S) -
     meshcat = _import_meshcat()
 
     env = dict(os.environ)
-    roots = [str(Path(__file__).resolve().parent.parent),
+    roots = [str(Path(__file__).resolve().parents[2]),  # the repository (trials/viewer/..)
              str(Path(meshcat.__file__).resolve().parent.parent)]
     env["PYTHONPATH"] = os.pathsep.join(roots + [env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
     cmd = [sys.executable, "-u", "-m", "trials.viewer", "--host", host,
@@ -1645,7 +1645,3 @@ def _main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         pass
     return 0
-
-
-if __name__ == "__main__":  # pragma: no cover - the server subprocess
-    sys.exit(_main())

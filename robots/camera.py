@@ -601,7 +601,7 @@ class Camera:
 
     def _render_raw(
         self, client_id: int, body_pose: RigidPose, want_depth: bool, want_seg: bool
-    ) -> tuple[FloatArray, NDArray[np.float32] | None, NDArray[np.int32] | None]:
+    ) -> tuple[NDArray[np.uint8], NDArray[np.float32] | None, NDArray[np.int32] | None]:
         cfg = self.config
         k = cfg.intrinsics
         p_wc, r_wc = cfg.mount.camera_pose(body_pose)
@@ -633,7 +633,7 @@ class Camera:
         mask = None
         if want_seg:
             mask = np.asarray(seg, dtype=np.int32).reshape(k.height, k.width)
-        return rgb.astype(np.float64), depth, mask
+        return np.ascontiguousarray(rgb), depth, mask
 
     def render(self, client_id: int, body_pose: RigidPose, t: float = 0.0) -> Frame:
         """Render what the camera sees from ``body_pose`` at time ``t``, with the configured noise.
@@ -651,20 +651,24 @@ class Camera:
         t = _finite("t", t)
         cfg, noise = self.config, self.config.noise
         img, depth, seg = self._render_raw(client_id, body_pose, cfg.depth, cfg.segmentation)
+        blurred: FloatArray | None = None
         if noise.blur_exposure_s > 0.0 and noise.blur_samples > 1 and self._last is not None:
             t0, pose0 = self._last
             span = t - t0
             if span > 0.0:
-                acc = img.copy()
+                acc = img.astype(np.float64)
                 for i in range(1, noise.blur_samples):
                     back = noise.blur_exposure_s * i / (noise.blur_samples - 1)
                     s = max(0.0, 1.0 - back / span)
                     sub_pose = pose0.interpolate(body_pose, s)
                     sub, _, _ = self._render_raw(client_id, sub_pose, False, False)
                     acc += sub
-                img = acc / noise.blur_samples
+                blurred = acc / noise.blur_samples
         self._last = (t, body_pose)
-        rgb = apply_photometric_noise(img, noise, self.rng)
+        if blurred is None and noise.pixel_std == 0.0 and noise.brightness_jitter == 0.0:
+            rgb = img  # noise off: the rendered bytes as they are (no float round trip)
+        else:
+            rgb = apply_photometric_noise(img if blurred is None else blurred, noise, self.rng)
         frame = Frame(rgb=rgb, t=t, index=self._index, depth=depth, seg=seg)
         self._index += 1
         return self._latency.push(frame)

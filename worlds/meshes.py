@@ -308,13 +308,16 @@ def tree_meshes(
     crown_base: float,
     tile_m: float = 0.6,
     foliage_subdivisions: int = 2,
+    trunk_segments: int = 16,
+    limb_segments: int = 8,
 ) -> tuple[Mesh, Mesh | None]:
     """A tree: a tapering, slightly leaning trunk, ``branches`` limbs and ``foliage`` clusters.
 
     The trunk is exactly ``radius`` at the base and stays within its base circle up to
     ``crown_base`` (a fraction of ``height``), so the 2-D footprint (the trunk circle) is right
     at flight height. Limbs start above ``crown_base``; foliage clusters sit at limb tips and the
-    crown top; ``foliage_subdivisions`` sets their smoothness (each step x4 triangles).
+    crown top; ``foliage_subdivisions`` sets their smoothness (each step x4 triangles), and
+    ``trunk_segments`` / ``limb_segments`` the vertices around trunk and limb rings.
     Returns ``(trunk_and_limbs, foliage_or_None)``.
     """
     zb = crown_base * height
@@ -325,7 +328,7 @@ def tree_meshes(
     trunk_r = radius * np.where(
         z <= zb, 1.0 - 0.1 * z / max(zb, 1e-9), 0.9 * (1 - 0.7 * (z - zb) / max(height - zb, 1e-9))
     )
-    parts = [tube(trunk_line, trunk_r, segments=16, tile_m=tile_m)]
+    parts = [tube(trunk_line, trunk_r, segments=trunk_segments, tile_m=tile_m)]
     tips = [trunk_line[-1] + np.array([0.0, 0.0, 0.02 * height])]
     for k in range(branches):
         zs = zb + (0.15 + 0.75 * rng.random()) * (height * 0.9 - zb)
@@ -340,7 +343,8 @@ def tree_meshes(
         droop = np.array([0.0, 0.0, -0.25 * length]) * t**2
         limb = root + t * length * direction + droop
         r0 = float(np.interp(zs, z, trunk_r)) * 0.45
-        parts.append(tube(limb, r0 * (1.0 - 0.6 * t[:, 0]), segments=8, tile_m=tile_m))
+        parts.append(tube(limb, r0 * (1.0 - 0.6 * t[:, 0]), segments=limb_segments,
+                          tile_m=tile_m))
         tips.append(limb[-1])
     solid = merge(parts)
     if foliage <= 0:

@@ -46,7 +46,7 @@ from worlds.textures import make_texture, write_png
 log = logging.getLogger(__name__)
 
 #: Bump when generated assets change, so stale cache files are not reused.
-ASSET_VERSION = 4
+ASSET_VERSION = 5
 #: Side in texels of generated textures.
 TEXTURE_SIZE = 256
 #: Scenery shares this many bark / foliage textures (fewer textures to load).
@@ -247,7 +247,11 @@ def landmark_meshes(lm: Landmark) -> tuple[meshes.Mesh, meshes.Mesh | None]:
             foliage=v.foliage,
             crown_base=v.crown_base,
             tile_m=v.tile,
-            foliage_subdivisions=2 if lm.remembered else 1,  # scenery: fewer triangles
+            # TinyRenderer's cost grows with triangles: remembered trees get smooth trunks,
+            # scenery (seen only as background) the coarsest shapes that still look like trees.
+            foliage_subdivisions=1 if lm.remembered else 0,
+            trunk_segments=16 if lm.remembered else 8,
+            limb_segments=8 if lm.remembered else 5,
         )
     if lm.kind == "branch":
         return meshes.branch_mesh(lm.radius, lm.height, rng, twigs=v.twigs, tile_m=v.tile), None
@@ -320,7 +324,7 @@ def _add_obstacle(lm: Landmark, assets: SceneAssets, world: World) -> int:
 
 def _add_ground(world: World, assets: SceneAssets) -> int:
     b, s = world.bounds, world.scale
-    margin = 30.0 * s
+    margin = 15.0 * s
     xr = (b.x_min - margin, b.x_max + margin)
     yr = (b.y_min - margin, b.y_max + margin)
     g = world.ground

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import sys
 
-from trials.viewer import _main
+from trials.viewer.server import _main
 
 if __name__ == "__main__":  # pragma: no cover - the server subprocess
     sys.exit(_main())

@@ -53,7 +53,7 @@ Modules (everything public is re-exported here: ``from trials.viewer import X``)
 from __future__ import annotations
 
 from trials.viewer.channel import BATCH_COMMAND, DEFAULT_TIMEOUT_S, START_TIMEOUT_S, ZmqChannel
-from trials.viewer.commands import Command, set_object, set_property, set_transform
+from trials.viewer.commands import Command, delete, set_object, set_property, set_transform
 from trials.viewer.errors import ViewerDisconnected, ViewerError
 from trials.viewer.live import DEFAULT_RATE_HZ, MAX_RATE_HZ, TRAIL_PERIOD_S, MeshcatViewer
 from trials.viewer.playback import ANIMATION_FPS, TRAIL_PIECE_S, AnimationBuilder
@@ -92,7 +92,7 @@ __all__ = [
     "TRAIL_PERIOD_S", "TRAIL_PIECE_S",
     "AnimationBuilder", "Command", "MeshcatServer", "MeshcatViewer", "SceneRecorder",
     "ViewOptions", "ViewerDisconnected", "ViewerError", "ZmqChannel",
-    "camera_commands", "camera_rotation", "cameras_of", "default_camera",
+    "camera_commands", "camera_rotation", "cameras_of", "default_camera", "delete",
     "frustum_points", "is_leader", "loom_colour", "ray_segments", "replay", "rover_commands",
     "rover_rgb", "serve", "set_object", "set_property", "set_transform", "start_server",
     "static_html", "synthetic_stream", "targets_of", "validate_host", "validate_zmq_url",

@@ -20,6 +20,11 @@ START_TIMEOUT_S = 15.0
 BATCH_COMMAND = b"loomlab_batch"
 
 
+def _expect_ok(reply: bytes, what: str) -> None:
+    """Raise :class:`ViewerDisconnected` unless the server's ``reply`` to ``what`` is ``ok``."""
+    if reply != b"ok":
+        raise ViewerDisconnected(f"MeshCat server refused {what}: {reply[:80]!r}")
+
 
 class ZmqChannel:
     """Sends commands to a MeshCat server's ZeroMQ REQ/REP port, every request with a timeout.
@@ -57,9 +62,12 @@ class ZmqChannel:
             raise ViewerDisconnected(f"MeshCat server {self.zmq_url} did not answer within "
                                      f"{timeout_ms} ms")
         reply = self._socket.recv(flags=zmq.NOBLOCK)
+        self._count(frames)
+        return reply
+
+    def _count(self, frames: Sequence[bytes]) -> None:
         self.sent += 1
         self.bytes_sent += sum(len(f) for f in frames)
-        return reply
 
     # Asynchronous requests: the message is handed to ZeroMQ's own I/O thread (no Python
     # thread, no waiting); the reply is collected later with poll_reply / wait_reply.
@@ -79,8 +87,7 @@ class ZmqChannel:
         except zmq.Again:
             raise ViewerDisconnected(f"MeshCat server {self.zmq_url} is not connected") from None
         self._pending_since = time.monotonic()
-        self.sent += 1
-        self.bytes_sent += sum(len(f) for f in frames)
+        self._count(frames)
 
     def poll_reply(self) -> bytes | None:
         """The pending request's reply if it has come (``None`` if not yet, or if nothing is
@@ -89,8 +96,7 @@ class ZmqChannel:
             return None
         zmq = self._zmq
         if self._socket.poll(0, zmq.POLLIN):
-            self._pending_since = None
-            return self._socket.recv(flags=zmq.NOBLOCK)
+            return self._take_reply()
         waited = time.monotonic() - self._pending_since
         if waited > self.timeout_s:
             raise ViewerDisconnected(f"MeshCat server {self.zmq_url} did not answer within "
@@ -105,6 +111,9 @@ class ZmqChannel:
         if not self._socket.poll(int(1000 * timeout), self._zmq.POLLIN):
             raise ViewerDisconnected(f"MeshCat server {self.zmq_url} did not answer within "
                                      f"{timeout:g} s")
+        return self._take_reply()
+
+    def _take_reply(self) -> bytes:
         self._pending_since = None
         return self._socket.recv(flags=self._zmq.NOBLOCK)
 
@@ -126,17 +135,12 @@ class ZmqChannel:
             for command in commands:
                 self.send(command, timeout_s)
             return
-        reply = self.request(self.batch_frames(commands), timeout_s)
-        if reply != b"ok":
-            raise ViewerDisconnected(f"MeshCat server refused a batch of {len(commands)} "
-                                     f"commands: {reply[:80]!r}")
+        _expect_ok(self.request(self.batch_frames(commands), timeout_s),
+                  f"a batch of {len(commands)} commands")
 
     def send(self, command: Command, timeout_s: float | None = None) -> None:
-        reply = self.request([command.kind.encode(), command.path.encode(), command.body],
-                             timeout_s)
-        if reply != b"ok":
-            raise ViewerDisconnected(f"MeshCat server refused {command.kind} {command.path}: "
-                                     f"{reply[:80]!r}")
+        _expect_ok(self.request([command.kind.encode(), command.path.encode(), command.body],
+                               timeout_s), f"{command.kind} {command.path}")
 
     def get_scene_html(self, timeout_s: float | None = None) -> str:
         """The server's own static HTML of its current scene."""

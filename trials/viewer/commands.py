@@ -73,3 +73,7 @@ def set_property(path: str, key: str, value: Any) -> Command:
 def _split(path: str) -> tuple[str, ...]:
     return tuple(p for p in path.split("/") if p)
 
+
+def delete(path: str) -> Command:
+    """``delete`` of the subtree at ``path``."""
+    return Command("delete", path, _pack({"type": "delete", "path": path}))

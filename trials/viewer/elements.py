@@ -22,7 +22,6 @@ def _tint(rgb: Sequence[float], amount: float = 0.5) -> tuple[float, float, floa
     return tuple(float(c) + amount * (1.0 - float(c)) for c in rgb[:3])  # type: ignore[return-value]
 
 
-
 def _buffer_mesh(vertices: np.ndarray, normals: np.ndarray | None, faces: np.ndarray) -> Any:
     """A MeshCat BufferGeometry with positions, optional normals and triangle indices."""
     g = _geometry_module()
@@ -89,14 +88,25 @@ def _unit_ray() -> Any:
     return _lines(np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]), (1.0, 1.0, 1.0), segments=True)
 
 
+def _ray_yaw_length(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
+    """Yaw and horizontal length (at least 1e-6) of the ray from ``a`` to ``b``."""
+    d = np.asarray(b, float) - np.asarray(a, float)
+    return math.atan2(d[1], d[0]), max(math.hypot(d[0], d[1]), 1e-6)
+
+
 def _ray_matrix(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """The transform that lays :func:`_unit_ray` from ``a`` to ``b`` (at ``a``'s height)."""
-    d = np.asarray(b, float) - np.asarray(a, float)
-    m = _translation(float(a[0]), float(a[1]), float(a[2]), math.atan2(d[1], d[0]))
-    m[:3, 0] *= max(math.hypot(d[0], d[1]), 1e-6)
+    yaw, length = _ray_yaw_length(a, b)
+    m = _translation(float(a[0]), float(a[1]), float(a[2]), yaw)
+    m[:3, 0] *= length
     return m
 
 
 def _translation(x: float, y: float, z: float = 0.0, yaw: float = 0.0) -> np.ndarray:
     c, s = math.cos(yaw), math.sin(yaw)
     return np.array([[c, -s, 0, x], [s, c, 0, y], [0, 0, 1, z], [0, 0, 0, 1]], float)
+
+
+def _yaw_quaternion(yaw: float) -> list[float]:
+    """The rotation by ``yaw`` about z as a three.js quaternion ``[x, y, z, w]``."""
+    return [0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)]

@@ -5,20 +5,17 @@ second, so viewing costs the trial a bounded share of its time whatever its spee
 from __future__ import annotations
 
 import logging
-import math
 import time
 from collections.abc import Callable
 from typing import Any
 
-import numpy as np
-
 from trials.stream import FrameSample, SwitchEvent, TrialMeta, TrialSummary, VehicleSample
-from trials.viewer.channel import DEFAULT_TIMEOUT_S, START_TIMEOUT_S, ZmqChannel
-from trials.viewer.commands import _ROOT, Command, _pack, set_object, set_property, set_transform
-from trials.viewer.elements import _lines, _ray_matrix, _tint, _translation, _unit_ray
-from trials.viewer.errors import ViewerDisconnected, ViewerError
+from trials.viewer.channel import DEFAULT_TIMEOUT_S, START_TIMEOUT_S, ZmqChannel, _expect_ok
+from trials.viewer.commands import _ROOT, Command, delete, set_object, set_property, set_transform
+from trials.viewer.elements import _ray_matrix, _translation, _unit_ray
+from trials.viewer.errors import ViewerError
 from trials.viewer.recorder import SceneRecorder
-from trials.viewer.scene import ViewOptions, _Scene, _VehicleState, ray_segments, rover_rgb
+from trials.viewer.scene import ViewOptions, _Scene, _trail_line, _VehicleState, ray_segments
 from trials.viewer.server import (
     DEFAULT_HOST,
     MeshcatServer,
@@ -36,7 +33,6 @@ MAX_RATE_HZ = 60.0
 _TRAIL_CHUNK = 256  # points per live trail object (only the newest chunk is re-sent)
 #: Wall time (s) between live trail updates (the rover itself moves at ``rate_hz``).
 TRAIL_PERIOD_S = 0.2
-
 
 
 class MeshcatViewer:
@@ -178,8 +174,7 @@ class MeshcatViewer:
             self.channel = ZmqChannel(self.zmq_url, self.timeout_s)
             self.web_url = self.channel.web_url()
         self._scene = scene
-        commands = [Command("delete", _ROOT, _pack({"type": "delete", "path": _ROOT}))]
-        commands += scene.setup_commands()
+        commands = [delete(_ROOT)] + scene.setup_commands()
         for name in meta.vehicles:
             commands += self._label_commands(name, "")
         self.channel.send_batch(commands, START_TIMEOUT_S)
@@ -188,35 +183,36 @@ class MeshcatViewer:
             self.on_url(self.web_url)
         log.info("MeshCat viewer at %s", self.web_url)
 
+    def _state(self, vehicle: str) -> _VehicleState | None:
+        """The state of ``vehicle`` (``None`` before :meth:`start` or for an unknown one)."""
+        return self._scene.states.get(vehicle) if self._scene is not None else None
+
+    def _changed(self) -> None:
+        self._dirty = True
+        self._maybe_flush()
+
     def _vehicle(self, sample: VehicleSample) -> None:
-        scene = self._scene
-        if scene is None or sample.vehicle not in scene.states:
+        st = self._state(sample.vehicle)
+        if st is None:
             return
-        st = scene.states[sample.vehicle]
         st.sample = sample
         if sample.mode:
             st.mode = sample.mode
-        step = self.options.trail_step_m * scene.scale
-        if not st.trail or math.dist(st.trail[-1], (sample.x, sample.y)) >= step:
-            st.trail.append((sample.x, sample.y))
-        self._dirty = True
-        self._maybe_flush()
+        assert self._scene is not None
+        self._scene.extend_trail(st.trail, sample.x, sample.y)
+        self._changed()
 
     def _frame(self, sample: FrameSample) -> None:
-        scene = self._scene
-        if scene is None or sample.vehicle not in scene.states:
-            return
-        scene.states[sample.vehicle].percept = sample.percept
-        self._dirty = True
-        self._maybe_flush()
+        st = self._state(sample.vehicle)
+        if st is not None:
+            st.percept = sample.percept
+            self._changed()
 
     def _switch(self, event: SwitchEvent) -> None:
-        scene = self._scene
-        if scene is None or event.vehicle not in scene.states:
-            return
-        scene.states[event.vehicle].mode = event.to_primitive
-        self._dirty = True
-        self._maybe_flush()
+        st = self._state(event.vehicle)
+        if st is not None:
+            st.mode = event.to_primitive
+            self._changed()
 
     def _close(self, summary: TrialSummary | None) -> None:
         if self._scene is None:
@@ -248,8 +244,7 @@ class MeshcatViewer:
         reply = channel.wait_reply() if wait else channel.poll_reply()
         if reply is None:
             return False
-        if reply != b"ok":
-            raise ViewerDisconnected(f"MeshCat server refused an update: {reply[:80]!r}")
+        _expect_ok(reply, "an update")
         return True
 
     def _dispatch(self, batch: list[Command], wait: bool = False) -> None:
@@ -291,9 +286,7 @@ class MeshcatViewer:
         scene = self._scene
         assert scene is not None
         self._labels[name] = text
-        path = f"{_ROOT}/rovers/{name}/label"
-        return [set_object(path, scene.label(name, text)),
-                set_transform(path, _translation(0.0, 0.0, scene.label_height))]
+        return scene.label_commands(f"{_ROOT}/rovers/{name}/label", name, text)
 
     def _trail_commands(self, name: str, st: _VehicleState) -> list[Command]:
         """The trail in objects of ``_TRAIL_CHUNK`` points (sharing their end points); only the
@@ -305,14 +298,11 @@ class MeshcatViewer:
         per = _TRAIL_CHUNK - 1
         first = max(0, (sent - 1) // per) if sent else 0
         last = (n - 2) // per
-        rgb = _tint(rover_rgb(name))
         out = []
         for k in range(first, last + 1):
             pts = st.trail[k * per:k * per + _TRAIL_CHUNK]
             if len(pts) >= 2:
-                xyz = np.column_stack([np.asarray(pts), np.full(len(pts), 0.02)])
-                out.append(set_object(f"{_ROOT}/trails/{name}/{k}",
-                                      _lines(xyz, rgb, segments=False)))
+                out.append(set_object(f"{_ROOT}/trails/{name}/{k}", _trail_line(name, pts)))
         self._trail_sent[name] = n
         return out
 

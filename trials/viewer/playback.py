@@ -19,21 +19,20 @@ from trials.viewer.commands import (
     _import_meshcat,
     _pack,
     _split,
+    delete,
     set_object,
     set_property,
-    set_transform,
 )
-from trials.viewer.elements import _lines, _tint, _translation, _unit_ray
+from trials.viewer.elements import _ray_yaw_length, _unit_ray, _yaw_quaternion
 from trials.viewer.errors import ViewerError
 from trials.viewer.recorder import SceneRecorder
-from trials.viewer.scene import ViewOptions, _Scene, ray_segments, rover_rgb
+from trials.viewer.scene import ViewOptions, _Scene, _trail_line, ray_segments
 
 #: Frames per second of a playback animation.
 ANIMATION_FPS = 30
 #: Trial time (s) covered by one piece of an animated trail.
 TRAIL_PIECE_S = 0.5
 _ANIMATION_NODE = "/loomlab_animation"  # where the set_animation command goes
-
 
 
 class AnimationBuilder:
@@ -119,8 +118,7 @@ class AnimationBuilder:
             for k, i in enumerate(index[n]):
                 s = samples[i]
                 c.set_property(k, "position", "vector3", [s.x, s.y, 0.0])
-                c.set_property(k, "quaternion", "quaternion",
-                               [0.0, 0.0, math.sin(s.theta / 2), math.cos(s.theta / 2)])
+                c.set_property(k, "quaternion", "quaternion", _yaw_quaternion(s.theta))
             cmds += self._trail(n, samples, index[n], clip, scene)
             cmds += self._labels(n, samples, index[n], clip, scene)
         cmds += self._rays(names, index, clip, scene)
@@ -134,18 +132,15 @@ class AnimationBuilder:
                clip: Callable[[str], Any], scene: _Scene) -> list[Command]:
         """The path in pieces of ``TRAIL_PIECE_S`` of trial time, each shown from the frame its
         first point is reached (three.js cannot animate a line's drawn length)."""
-        step = self.options.trail_step_m * scene.scale
         pts: list[tuple[float, float]] = []
         upto = np.zeros(len(samples), int)  # trail points reached at sample i
         for i, s in enumerate(samples):
-            if not pts or math.dist(pts[-1], (s.x, s.y)) >= step:
-                pts.append((s.x, s.y))
+            scene.extend_trail(pts, s.x, s.y)
             upto[i] = len(pts)
         if len(pts) < 2:
             return []
         reached = upto[index]  # per frame
         per_piece = max(1, int(round(TRAIL_PIECE_S * self.fps)))
-        rgb = _tint(rover_rgb(name))
         cmds = []
         start = 0  # first point of the next piece
         for j, k0 in enumerate(range(0, len(index), per_piece)):
@@ -157,8 +152,7 @@ class AnimationBuilder:
             if len(piece) < 2:
                 continue
             path = f"{_ROOT}/trails/{name}/{j}"
-            xyz = np.array([(x, y, 0.02) for x, y in piece])
-            cmds.append(set_object(path, _lines(xyz, rgb, segments=False)))
+            cmds.append(set_object(path, _trail_line(name, piece)))
             c = clip(path)
             if k0 > 0:
                 c.set_property(0, "visible", "boolean", False)
@@ -173,15 +167,8 @@ class AnimationBuilder:
         cmds = []
         for j, mode in enumerate(dict.fromkeys(modes)):
             path = f"{_ROOT}/rovers/{name}/labels/{j}"
-            cmds += [set_object(path, scene.label(name, mode)),
-                     set_transform(path, _translation(0.0, 0.0, scene.label_height))]
-            c = clip(path)
-            prev = None
-            for k, m in enumerate(modes):
-                on = m == mode
-                if on != prev:
-                    c.set_property(k, "visible", "boolean", on)
-                    prev = on
+            cmds += scene.label_commands(path, name, mode)
+            _visibility(clip(path), [m == mode for m in modes])
         return cmds
 
     def _rays(self, names: Sequence[str], index: Mapping[str, np.ndarray],
@@ -207,22 +194,12 @@ class AnimationBuilder:
             path = f"{_ROOT}/rays/{n}/{target}"
             cmds.append(set_object(path, _unit_ray()))
             c = clip(path)
-            prev = None
-            for k in range(n_frames):
-                on = k in frames
-                if on != prev:
-                    c.set_property(k, "visible", "boolean", on)
-                    prev = on
-                if not on:
-                    continue
-                a, b, rgb = frames[k]
-                d = b - a
-                yaw = math.atan2(d[1], d[0])
+            _visibility(c, [k in frames for k in range(n_frames)])
+            for k, (a, b, rgb) in frames.items():  # in frame order
+                yaw, length = _ray_yaw_length(a, b)
                 c.set_property(k, "position", "vector3", [float(v) for v in a])
-                c.set_property(k, "quaternion", "quaternion",
-                               [0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)])
-                c.set_property(k, "scale", "vector3",
-                               [max(float(np.hypot(d[0], d[1])), 1e-6), 1.0, 1.0])
+                c.set_property(k, "quaternion", "quaternion", _yaw_quaternion(yaw))
+                c.set_property(k, "scale", "vector3", [length, 1.0, 1.0])
                 c.set_property(k, "material.color", "color", list(rgb))
         return cmds
 
@@ -236,8 +213,7 @@ class AnimationBuilder:
 
     def send_to(self, channel: Any, play: bool = True) -> None:
         """Send the scene and the animation to ``channel`` (a :class:`ZmqChannel`)."""
-        cmds = [Command("delete", _ROOT, _pack({"type": "delete", "path": _ROOT}))]
-        channel.send_batch(cmds + self.commands(play=play), START_TIMEOUT_S)
+        channel.send_batch([delete(_ROOT)] + self.commands(play=play), START_TIMEOUT_S)
 
 
 def _first_frame(anim: Any) -> list[Command]:
@@ -254,6 +230,16 @@ def _first_frame(anim: Any) -> list[Command]:
             elif name in ("position", "quaternion", "scale", "visible"):
                 cmds.append(set_property(p, name, value))
     return cmds
+
+
+def _visibility(clip: Any, shown: Sequence[bool]) -> None:
+    """Key frames of ``clip``'s ``visible`` track: frame 0 and every frame where ``shown``
+    changes."""
+    prev = None
+    for k, on in enumerate(shown):
+        if on != prev:
+            clip.set_property(k, "visible", "boolean", on)
+            prev = on
 
 
 class _PathVis:

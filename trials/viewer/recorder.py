@@ -8,8 +8,17 @@ import base64
 import re
 from collections.abc import Iterable, Sequence
 from pathlib import Path
+from typing import Any
 
 from trials.viewer.commands import Command, _import_meshcat, _split
+
+
+def _tree_module() -> Any:
+    """:mod:`meshcat.servers.tree` (the server's own scene tree)."""
+    _import_meshcat()
+    import meshcat.servers.tree as tree
+
+    return tree
 
 
 class SceneRecorder:
@@ -18,23 +27,18 @@ class SceneRecorder:
     the scene as one self-contained HTML file (:meth:`static_html`)."""
 
     def __init__(self) -> None:
-        _import_meshcat()
-        from meshcat.servers.tree import SceneTree
-
-        self.tree = SceneTree()
+        self.tree = _tree_module().SceneTree()
         self.animation: bytes | None = None
         self.sent = 0
 
     def send(self, command: Command, timeout_s: float | None = None) -> None:
-        _import_meshcat()
-        from meshcat.servers.tree import SceneTree, find_node
-
+        trees = _tree_module()
         self.sent += 1
         path = list(_split(command.path))
         if command.kind == "set_animation":
             self.animation = command.body
             return
-        node = find_node(self.tree, path)
+        node = trees.find_node(self.tree, path)
         if command.kind == "set_object":
             node.object, node.properties = command.body, []
         elif command.kind == "set_transform":
@@ -43,10 +47,10 @@ class SceneRecorder:
             node.properties.append(command.body)
         elif command.kind == "delete":
             if path:
-                parent = find_node(self.tree, path[:-1])
+                parent = trees.find_node(self.tree, path[:-1])
                 parent.pop(path[-1], None)
             else:
-                self.tree = SceneTree()
+                self.tree = trees.SceneTree()
         else:
             raise ValueError(f"unknown MeshCat command {command.kind!r}")
 
@@ -57,11 +61,8 @@ class SceneRecorder:
     def bodies(self) -> list[bytes]:
         """Every command body in replay order: per node object, properties, transform; the
         animation last (it binds to objects that must exist)."""
-        _import_meshcat()
-        from meshcat.servers.tree import walk
-
         out: list[bytes] = []
-        for node in walk(self.tree):
+        for node in _tree_module().walk(self.tree):
             if node.object is not None:
                 out.append(node.object)
             out.extend(node.properties)

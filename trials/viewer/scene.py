@@ -26,7 +26,7 @@ from trials.viewer.commands import (
     set_property,
     set_transform,
 )
-from trials.viewer.elements import _lines, _rgb_int, _solid, _text_sprite, _translation
+from trials.viewer.elements import _lines, _rgb_int, _solid, _text_sprite, _tint, _translation
 from trials.viewer.errors import ViewerError
 
 #: Loom (1/s) at which the ray colour saturates.
@@ -326,6 +326,18 @@ def camera_commands(world: Any, options: ViewOptions) -> list[Command]:
     ]
 
 
+#: Height of the drawn trails above the ground (m).
+_TRAIL_Z_M = 0.02
+
+
+def _trail_line(name: str, points: Sequence[tuple[float, float]]) -> Any:
+    """A piece of the trail of vehicle ``name``: a line strip through ``points`` (x, y) just
+    above the ground, in a light tint of the rover's colour."""
+    xyz = np.column_stack([np.asarray(points, float).reshape(-1, 2),
+                           np.full(len(points), _TRAIL_Z_M)])
+    return _lines(xyz, _tint(rover_rgb(name)), segments=False)
+
+
 class _Scene:
     """The static part of a trial's scene and the per-vehicle state (shared by the live viewer
     and the animation builder)."""
@@ -352,10 +364,16 @@ class _Scene:
                                               segments=True)))
         return cmds
 
-    def label(self, name: str, text: str) -> Any:
-        return _text_sprite(f"{name}: {text}" if text else name,
-                            size_m=self.options.label_m * self.scale)
+    def extend_trail(self, trail: list[tuple[float, float]], x: float, y: float) -> None:
+        """Append ``(x, y)`` to ``trail`` when it is the first point or at least
+        ``trail_step_m`` (times the world scale) from the last one."""
+        if not trail or math.dist(trail[-1], (x, y)) >= self.options.trail_step_m * self.scale:
+            trail.append((x, y))
 
-    @property
-    def label_height(self) -> float:
-        return 0.45 * self.options.label_m * self.scale + 0.3
+    def label_commands(self, path: str, name: str, text: str) -> list[Command]:
+        """The label ``"<name>: <text>"`` (``name`` alone without text) at ``path``, a rover's
+        child, floating over the rover."""
+        sprite = _text_sprite(f"{name}: {text}" if text else name,
+                              size_m=self.options.label_m * self.scale)
+        height = 0.45 * self.options.label_m * self.scale + 0.3
+        return [set_object(path, sprite), set_transform(path, _translation(0.0, 0.0, height))]

@@ -191,7 +191,6 @@ def serve(host: str = DEFAULT_HOST, parent_pid: int | None = None) -> None:
     bridge.run()
 
 
-
 def _main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description="MeshCat server for loomlab (see trials.viewer)")
     parser.add_argument("--host", default=DEFAULT_HOST)

@@ -106,4 +106,3 @@ def synthetic_stream(world_name: str = "bamberger-corridor", *, duration_s: floa
                                        Percept(t=t, speed=speed, landmarks=lms)))
     out.append(TrialSummary(n / rate_hz, "timeout", {"synthetic": True}))
     return out
-

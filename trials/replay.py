@@ -475,15 +475,26 @@ def _sample_from_tick(tick: _Tick, cmd_u: float | None = None, mode: str | None 
         bool(c["saturated"]), mode or tick.mode or "")
 
 
-def _meta_from_dict(meta: Mapping[str, Any], **changes: Any) -> TrialMeta:
-    cams = {k: camera_info_from_dict(v) for k, v in meta.get("cameras", {}).items()}
-    base = TrialMeta(
-        world_name=str(meta.get("world_name", "")), world_text=str(meta.get("world_text", "")),
-        seed=int(meta.get("seed", 0)), perception=str(meta.get("perception", "")),
-        physics_hz=float(meta.get("physics_hz", 0.0)),
-        control_hz=float(meta.get("control_hz", 0.0)),
-        vehicles=list(meta.get("vehicles", [])), cameras=cams,
-        versions=dict(meta.get("versions", {})), settings=dict(meta.get("settings", {})))
+def meta_from_dict(meta: Mapping[str, Any], **changes: Any) -> TrialMeta:
+    """The :class:`TrialMeta` of a recording's ``/trial/meta`` message, with ``changes`` (field
+    values) applied.
+
+    Raises:
+        ValueError: the message is malformed (a field of the wrong type, a camera without its
+            intrinsics).
+    """
+    try:
+        base = TrialMeta(
+            world_name=str(meta.get("world_name", "")), world_text=str(meta.get("world_text", "")),
+            seed=int(meta.get("seed", 0)), perception=str(meta.get("perception", "")),
+            physics_hz=float(meta.get("physics_hz", 0.0)),
+            control_hz=float(meta.get("control_hz", 0.0)),
+            vehicles=[str(v) for v in meta.get("vehicles", [])],
+            cameras={str(k): camera_info_from_dict(v)
+                     for k, v in (meta.get("cameras") or {}).items()},
+            versions=dict(meta.get("versions") or {}), settings=dict(meta.get("settings") or {}))
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ValueError(f"the recording's /trial/meta message is malformed ({exc})") from None
     return replace(base, **changes)
 
 
@@ -599,7 +610,7 @@ def replay_recording(
         settings = dict(meta.get("settings", {}))
         settings["replay"] = {"source": str(rec.path), "overrides": overrides,
                               "recorded_perception": meta.get("perception", "")}
-        recorder.start(_meta_from_dict(meta, perception="replay", settings=settings))
+        recorder.start(meta_from_dict(meta, perception="replay", settings=settings))
     simulated = meta.get("perception") in ("vision", "truth")
     clocks = {v: OdometryClock(float(meta.get("physics_hz") or 0.0) if simulated else 0.0)
               for v in targets}

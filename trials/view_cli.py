@@ -49,24 +49,6 @@ def register(parser: argparse.ArgumentParser) -> None:
                         help="start at the first frame instead of playing")
 
 
-def meta_from_dict(data: dict[str, Any]) -> TrialMeta:
-    """The :class:`TrialMeta` of a recording's ``/trial/meta`` message."""
-    from trials.recording import camera_info_from_dict
-
-    try:
-        return TrialMeta(
-            world_name=str(data.get("world_name", "")), world_text=str(data.get("world_text", "")),
-            seed=int(data.get("seed", 0)), perception=str(data.get("perception", "")),
-            physics_hz=float(data.get("physics_hz", 0.0)),
-            control_hz=float(data.get("control_hz", 0.0)),
-            vehicles=[str(v) for v in data.get("vehicles", [])],
-            cameras={str(k): camera_info_from_dict(v)
-                     for k, v in (data.get("cameras") or {}).items()},
-            versions=dict(data.get("versions") or {}), settings=dict(data.get("settings") or {}))
-    except (KeyError, TypeError, ValueError) as exc:
-        raise ValueError(f"the recording's /trial/meta message is malformed ({exc})") from None
-
-
 def load_recording(path: str | os.PathLike, builder: AnimationBuilder | None = None
                    ) -> AnimationBuilder:
     """An :class:`AnimationBuilder` holding a recording's poses, modes and percepts.
@@ -77,6 +59,7 @@ def load_recording(path: str | os.PathLike, builder: AnimationBuilder | None = N
             without vehicle poses.
     """
     from trials.reader import open_recording
+    from trials.replay import meta_from_dict
 
     path = Path(path)
     if not path.is_file():

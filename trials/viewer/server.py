@@ -192,7 +192,8 @@ def serve(host: str = DEFAULT_HOST, parent_pid: int | None = None) -> None:
 
 
 def _main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description="MeshCat server for loomlab (see trials.viewer)")
+    parser = argparse.ArgumentParser(prog="python -m trials.viewer",
+                                     description="MeshCat server for loomlab (see trials.viewer)")
     parser.add_argument("--host", default=DEFAULT_HOST)
     parser.add_argument("--parent-pid", type=int, default=None)
     args = parser.parse_args(argv)

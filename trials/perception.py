@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from controllers.percept import LeaderPercept, Percept
-from vision.geometry import truth_landmark_percept, truth_leader_percept
+from vision.geometry import truth_landmark_percepts, truth_leader_percept
 
 
 @dataclass(frozen=True)
@@ -34,6 +34,8 @@ class TruthPerception:
 
     def __init__(self, landmarks: Mapping[str, ArrayLike]) -> None:
         self.landmarks = {k: np.asarray(v, float).reshape(2) for k, v in landmarks.items()}
+        self._ids = list(self.landmarks)
+        self._xy = np.array([self.landmarks[k] for k in self._ids], float).reshape(-1, 2)
 
     def leader_percept(self, me: VehicleState, leader: VehicleState) -> LeaderPercept:
         """The exact leader percept of ``leader`` seen from ``me``."""
@@ -42,8 +44,7 @@ class TruthPerception:
 
     def percept(self, t: float, me: VehicleState, leader: VehicleState | None = None) -> Percept:
         """The percept of vehicle ``me`` at time ``t`` (with the given leader, if any)."""
-        lms = {k: truth_landmark_percept(k, me.position, me.heading, me.speed, xy)
-               for k, xy in self.landmarks.items()}
+        lms = truth_landmark_percepts(self._ids, me.position, me.heading, me.speed, self._xy)
         lp = None if leader is None else self.leader_percept(me, leader)
         return Percept(t=t, speed=me.speed, yaw_rate=me.yaw_rate, landmarks=lms, leader=lp)
 
@@ -56,12 +57,11 @@ def dead_reckon_unmeasured(measured: Percept, odometry: Any,
     (``odometry.x, .y, .theta, .v``); those have ``support = 0``. The vision perception of
     trials and of replays both go through here."""
     lms = dict(measured.landmarks)
-    position = (odometry.x, odometry.y)
-    heading = (math.cos(odometry.theta), math.sin(odometry.theta))
-    for lid, xy in remembered.items():
-        seen = lms.get(lid)
-        if seen is None or not seen.valid:
-            xy = np.asarray(xy, float)[:2]
-            lms[lid] = replace(truth_landmark_percept(lid, position, heading, odometry.v, xy),
-                               support=0)
+    missing = [lid for lid in remembered if (seen := lms.get(lid)) is None or not seen.valid]
+    if missing:
+        xy = np.array([np.asarray(remembered[lid], float)[:2] for lid in missing])
+        heading = (math.cos(odometry.theta), math.sin(odometry.theta))
+        predicted = truth_landmark_percepts(missing, (odometry.x, odometry.y), heading,
+                                            odometry.v, xy)
+        lms.update({lid: replace(lm, support=0) for lid, lm in predicted.items()})
     return replace(measured, landmarks=lms)

@@ -13,6 +13,7 @@ relative heading of a leader with ``x_l · y_f = -sin α``.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
@@ -227,6 +228,30 @@ def truth_landmark_percept(landmark_id: str, position: ArrayLike, heading: Array
         loom=float(lam.value), lateral=float(c), valid=valid,
         reason="" if valid else "speed is zero: time-to-transit unbounded",
     )
+
+
+def truth_landmark_percepts(landmark_ids: Sequence[str], position: ArrayLike,
+                            heading: ArrayLike, speed: float, landmark_xy: ArrayLike
+                            ) -> dict[str, LandmarkPercept]:
+    """:func:`truth_landmark_percept` for many landmarks at once (``landmark_xy`` (N, 2)),
+    computed in one vectorised pass; returns ``id -> percept`` in the given order."""
+    xy = np.asarray(landmark_xy, float).reshape(-1, 2)
+    if len(landmark_ids) != len(xy):
+        raise ValueError(f"{len(landmark_ids)} landmark ids for {len(xy)} positions")
+    a, c = body_coordinates(position, heading, xy)
+    a, c = np.atleast_1d(a), np.atleast_1d(c)
+    tau = time_to_transit(a, np.full(a.shape, float(speed)))
+    lam = loom(a, np.full(a.shape, float(speed)))
+    eta = np.arctan2(c, a)
+    valid = np.atleast_1d(tau.valid)
+    tau_v, lam_v = np.atleast_1d(tau.value), np.atleast_1d(lam.value)
+    return {
+        lid: LandmarkPercept(
+            id=lid, bearing=float(eta[i]), time_to_transit=float(tau_v[i]),
+            loom=float(lam_v[i]), lateral=float(c[i]), valid=bool(valid[i]),
+            reason="" if valid[i] else "speed is zero: time-to-transit unbounded")
+        for i, lid in enumerate(landmark_ids)
+    }
 
 
 def truth_leader_percept(r_f: ArrayLike, x_f: ArrayLike, v_f: float, r_l: ArrayLike,

@@ -131,3 +131,17 @@ def test_truth_percepts() -> None:
     assert not stopped.valid and stopped.reason
     ld = g.truth_leader_percept([0, 0], [1, 0], 1.0, [-3, 0], [1, 0], 1.0)
     assert ld.valid and not ld.virtual_loom_valid and ld.r_x == pytest.approx(-3.0)
+
+
+def test_vectorised_truth_percepts_equal_the_single_ones() -> None:
+    rng = np.random.default_rng(4)
+    xy = rng.uniform(-10, 10, (12, 2))
+    ids = [f"l{i}" for i in range(12)]
+    for speed in (1.3, 0.0):
+        many = g.truth_landmark_percepts(ids, [0.5, -1.0], heading_from_angle(0.7), speed, xy)
+        assert list(many) == ids
+        for lid, p in zip(ids, xy, strict=True):
+            assert many[lid] == g.truth_landmark_percept(lid, [0.5, -1.0],
+                                                         heading_from_angle(0.7), speed, p)
+    with pytest.raises(ValueError, match="2 landmark ids for 12 positions"):
+        g.truth_landmark_percepts(ids[:2], [0, 0], [1, 0], 1.0, xy)

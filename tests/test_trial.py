@@ -187,3 +187,20 @@ def test_loomlab_run_writes_its_outputs(tmp_path: Path) -> None:
 def test_vision_in_the_loop_reaches_the_goal(seed: int) -> None:
     r = Trial(TrialConfig(seed=seed)).run()
     assert r.outcome == "goal", r.metrics
+
+
+def test_sinks_are_closed_when_the_trial_fails(monkeypatch) -> None:
+    rec = _Recorder()
+    rec.summary = "not closed"  # type: ignore[assignment]
+    trial = Trial(TrialConfig(perception="truth", timeout_s=2.0), sinks=[rec])
+    original = trial._control_tick
+
+    def failing(t, *args):
+        if t > 0.5:
+            raise RuntimeError("simulated controller fault")
+        original(t, *args)
+
+    monkeypatch.setattr(trial, "_control_tick", failing)
+    with pytest.raises(RuntimeError, match="simulated controller fault"):
+        trial.run()
+    assert rec.summary is None and len(rec.vehicles) > 10

@@ -201,6 +201,17 @@ class _Vehicle:
         self.u = 0.0
 
 
+@dataclass
+class _RunLog:
+    """What the control ticks of one run collect."""
+
+    percepts: list[Percept] = field(default_factory=list)
+    truth_percepts: list[Percept] = field(default_factory=list)
+    switches: list[SwitchEvent] = field(default_factory=list)
+    timing: dict[str, float] = field(default_factory=lambda: dict.fromkeys(
+        ("render", "vision", "control", "physics", "sinks"), 0.0))
+
+
 class Trial:
     """One closed-loop trial (see the module docstring).
 
@@ -312,111 +323,115 @@ class Trial:
         )
         for s in self.sinks:
             s.start(meta)
-
+        goal_crossed = self.world.goal.crossed
         clock = camera.clock(c.physics_hz)
         max_steps = int(round(c.timeout_s * c.physics_hz))
-        percepts: list[Percept] = []
-        truth_percepts: list[Percept] = []
-        switches: list[SwitchEvent] = []
-        timing = {"render": 0.0, "vision": 0.0, "control": 0.0, "physics": 0.0, "sinks": 0.0}
-        outcome, collided = "timeout", None
-        goal = self.world.goal
+        run = _RunLog()
+        outcome, collided, summary = "timeout", None, None
         prev_xy: tuple[float, float] | None = None
         wall0 = time.perf_counter()
         t = 0.0
-        for step in range(max_steps + 1):
-            t = step / c.physics_hz
-            if clock.due(step):
-                states = {}
-                for v in vehicles:
-                    pose = v.rover.true_pose()
-                    speed, yaw = v.rover.true_twist()
-                    states[v.name] = VehicleState(pose.position, pose.heading, speed, yaw)
-                for v in vehicles:
-                    odo = v.rover.odometry
-                    me = states[v.name]
-                    lead = states.get(LEADER) if v.name == FOLLOWER else None
-                    exact = truth.percept(t, me, lead)
-                    frame = None
-                    if v.camera is not None and (v.perceive is not None or c.render_frames):
-                        tr = time.perf_counter()
-                        frame = v.rover.render(v.camera)
-                        timing["render"] += time.perf_counter() - tr
-                    if v.perceive is not None:
-                        tv = time.perf_counter()
-                        percept = v.perceive(t, odo, frame)
-                        timing["vision"] += time.perf_counter() - tv
-                    else:
-                        percept = exact
-                    tc = time.perf_counter()
-                    v.u = v.supervisor(percept)
-                    report = v.rover.command(c.speed, v.u)
-                    timing["control"] += time.perf_counter() - tc
-                    ts = time.perf_counter()
-                    for sw in v.supervisor.switches[v.n_switches:]:
-                        ev = SwitchEvent(sw.t, v.name, sw.from_primitive, sw.to_primitive,
-                                         sw.reason)
-                        switches.append(ev)
-                        for s in self.sinks:
-                            s.switch(ev)
-                    v.n_switches = len(v.supervisor.switches)
-                    pose = v.rover.true_pose()
-                    clear = float(self.geometry.clearance(pose.position[None])[0])
-                    v.log.t.append(t)
-                    v.log.pose.append((pose.x, pose.y, pose.theta))
-                    v.log.odom.append((odo.x, odo.y, odo.theta))
-                    v.log.command.append((c.speed, v.u))
-                    v.log.mode.append(v.supervisor.active)
-                    v.log.clearance.append(clear)
-                    if v.name == FOLLOWER:
-                        percepts.append(percept)
-                        truth_percepts.append(exact)
-                    sample = VehicleSample(
-                        t, v.name, pose.x, pose.y, pose.theta, me.speed, me.yaw_rate,
-                        odo.x, odo.y, odo.theta, odo.v, odo.omega, c.speed, v.u,
-                        report.wheel_target[0], report.wheel_target[1],
-                        bool(report.speed_saturated), v.supervisor.active, odo.t)
-                    for s in self.sinks:
-                        s.vehicle(sample)
-                    if frame is not None:
-                        overlay = None
-                        if c.overlay and estimator is not None and v.name == FOLLOWER:
-                            overlay = _overlay(estimator, frame.rgb)
-                        fs = FrameSample(t, v.name, frame.rgb, percept, overlay)
-                        for s in self.sinks:
-                            s.frame(fs)
-                    timing["sinks"] += time.perf_counter() - ts
-                # ends
-                fpose = follower.rover.true_pose()
-                collided = self._collision(client, rovers, obstacle_bodies)
-                if collided is not None:
-                    outcome = "collision"
+        try:
+            for step in range(max_steps + 1):
+                t = step / c.physics_hz
+                if clock.due(step):
+                    self._control_tick(t, vehicles, truth, estimator, run)
+                    fpose = follower.rover.true_pose()
+                    collided = self._collision(client, rovers, obstacle_bodies)
+                    if collided is not None:
+                        outcome = "collision"
+                        break
+                    if prev_xy is not None and goal_crossed(prev_xy, (fpose.x, fpose.y)):
+                        outcome = "goal"
+                        break
+                    prev_xy = (fpose.x, fpose.y)
+                    if not self.world.bounds.contains((fpose.x, fpose.y)):
+                        outcome = "out_of_bounds"
+                        break
+                    if self.progress is not None:
+                        self.progress(t, c.timeout_s)
+                if step == max_steps:
                     break
-                if prev_xy is not None and goal.crossed(prev_xy, (fpose.x, fpose.y)):
-                    outcome = "goal"
-                    break
-                prev_xy = (fpose.x, fpose.y)
-                if not self.world.bounds.contains((fpose.x, fpose.y)):
-                    outcome = "out_of_bounds"
-                    break
-                if self.progress is not None:
-                    self.progress(t, c.timeout_s)
-            if step == max_steps:
-                break
-            tp = time.perf_counter()
-            step_rovers(rovers)
-            timing["physics"] += time.perf_counter() - tp
-        wall = time.perf_counter() - wall0
-        scene.remove()
-        logs = {v.name: v.log for v in vehicles}
-        metrics = trial_metrics(self, outcome, t, logs, percepts, truth_percepts, switches)
-        metrics["wall_s"] = wall
-        metrics["rtf"] = t / wall if wall > 0 else 0.0
-        summary = TrialSummary(t, outcome, metrics)
-        for s in self.sinks:
-            s.close(summary)
-        return TrialResult(c, self.world, outcome, t, logs, percepts, truth_percepts, switches,
-                           metrics, collided, wall, timing)
+                tp = time.perf_counter()
+                step_rovers(rovers)
+                run.timing["physics"] += time.perf_counter() - tp
+            wall = time.perf_counter() - wall0
+            logs = {v.name: v.log for v in vehicles}
+            metrics = trial_metrics(self, outcome, t, logs, run.percepts, run.truth_percepts,
+                                    run.switches)
+            metrics["wall_s"] = wall
+            metrics["rtf"] = t / wall if wall > 0 else 0.0
+            summary = TrialSummary(t, outcome, metrics)
+        finally:  # sinks are closed even when the trial fails (then without a summary)
+            scene.remove()
+            for s in self.sinks:
+                s.close(summary)
+        return TrialResult(c, self.world, outcome, t, logs, run.percepts, run.truth_percepts,
+                           run.switches, metrics, collided, wall, run.timing)
+
+    def _control_tick(self, t: float, vehicles: Sequence[_Vehicle], truth: TruthPerception,
+                      estimator: Any, run: _RunLog) -> None:
+        """Perceive, steer, log and tell the sinks, for every vehicle at a control tick."""
+        c = self.config
+        timing = run.timing
+        states = {}
+        for v in vehicles:
+            speed, yaw = v.rover.true_twist()
+            states[v.name] = (v.rover.true_pose(), speed, yaw)
+        for v in vehicles:
+            odo = v.rover.odometry
+            pose, speed, yaw = states[v.name]
+            me = VehicleState(pose.position, pose.heading, speed, yaw)
+            lead = None
+            if v.name == FOLLOWER and LEADER in states:
+                lp, ls, ly = states[LEADER]
+                lead = VehicleState(lp.position, lp.heading, ls, ly)
+            exact = truth.percept(t, me, lead)
+            frame = None
+            if v.camera is not None and (v.perceive is not None or c.render_frames):
+                tr = time.perf_counter()
+                frame = v.rover.render(v.camera)
+                timing["render"] += time.perf_counter() - tr
+            if v.perceive is not None:
+                tv = time.perf_counter()
+                percept = v.perceive(t, odo, frame)
+                timing["vision"] += time.perf_counter() - tv
+            else:
+                percept = exact
+            tc = time.perf_counter()
+            v.u = v.supervisor(percept)
+            report = v.rover.command(c.speed, v.u)
+            timing["control"] += time.perf_counter() - tc
+            ts = time.perf_counter()
+            for sw in v.supervisor.switches[v.n_switches:]:
+                ev = SwitchEvent(sw.t, v.name, sw.from_primitive, sw.to_primitive, sw.reason)
+                run.switches.append(ev)
+                for s in self.sinks:
+                    s.switch(ev)
+            v.n_switches = len(v.supervisor.switches)
+            v.log.t.append(t)
+            v.log.pose.append((pose.x, pose.y, pose.theta))
+            v.log.odom.append((odo.x, odo.y, odo.theta))
+            v.log.command.append((c.speed, v.u))
+            v.log.mode.append(v.supervisor.active)
+            v.log.clearance.append(float(self.geometry.clearance(pose.position[None])[0]))
+            if v.name == FOLLOWER:
+                run.percepts.append(percept)
+                run.truth_percepts.append(exact)
+            sample = VehicleSample(
+                t, v.name, pose.x, pose.y, pose.theta, speed, yaw, odo.x, odo.y, odo.theta,
+                odo.v, odo.omega, c.speed, v.u, report.wheel_target[0], report.wheel_target[1],
+                bool(report.speed_saturated), v.supervisor.active, odo.t)
+            for s in self.sinks:
+                s.vehicle(sample)
+            if frame is not None:
+                overlay = None
+                if c.overlay and estimator is not None and v.name == FOLLOWER:
+                    overlay = _overlay(estimator, frame.rgb)
+                fs = FrameSample(t, v.name, frame.rgb, percept, overlay)
+                for s in self.sinks:
+                    s.frame(fs)
+            timing["sinks"] += time.perf_counter() - ts
 
     @staticmethod
     def _collision(client: int, rovers: Sequence[Rover], obstacles: dict[int, str]

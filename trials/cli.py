@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
+import os
 import sys
 from collections.abc import Sequence
 
@@ -24,6 +25,24 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "export": ("trials.export_cli", "export a recording: camera mp4 with overlay, CSV tables"),
     "view": ("trials.view_cli", "show a recording in MeshCat (browser), or write it as one HTML"),
 }
+
+
+def _import_pybullet_quietly() -> None:
+    """Import pybullet with its C-level "pybullet build time" banner kept off stdout, so that
+    command output (tables, ``--json``) is only what the command prints."""
+    if "pybullet" in sys.modules:
+        return
+    sys.stdout.flush()
+    saved, devnull = os.dup(1), os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        import pybullet  # noqa: F401
+    except ImportError:  # the command reports it where it needs pybullet
+        pass
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+        os.close(devnull)
 
 
 def _formatter(prog: str) -> argparse.HelpFormatter:
@@ -55,6 +74,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     # The first token that is not an option names the subcommand; only its module is imported.
     name = next((a for a in argv if not a.startswith("-")), None)
     if name in commands:
+        _import_pybullet_quietly()
         module = importlib.import_module(SUBCOMMANDS[name][0])
         module.register(commands[name])
     else:
@@ -69,6 +89,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     try:
         return int(module.run(args) or 0)
+    except BrokenPipeError:  # output piped into `head` and the like: stop quietly
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except (ValueError, FileNotFoundError) as exc:
         logging.getLogger("loomlab").debug("error", exc_info=True)
         parser.exit(1, f"loomlab {name}: error: {exc}\n")

@@ -27,24 +27,6 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
 }
 
 
-def _import_pybullet_quietly() -> None:
-    """Import pybullet with its C-level "pybullet build time" banner kept off stdout, so that
-    command output (tables, ``--json``) is only what the command prints."""
-    if "pybullet" in sys.modules:
-        return
-    sys.stdout.flush()
-    saved, devnull = os.dup(1), os.open(os.devnull, os.O_WRONLY)
-    try:
-        os.dup2(devnull, 1)
-        import pybullet  # noqa: F401
-    except ImportError:  # the command reports it where it needs pybullet
-        pass
-    finally:
-        os.dup2(saved, 1)
-        os.close(saved)
-        os.close(devnull)
-
-
 def _formatter(prog: str) -> argparse.HelpFormatter:
     # Wide enough that every subcommand's help stays on one line in any terminal.
     return argparse.HelpFormatter(prog, max_help_position=20, width=110)
@@ -74,7 +56,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     # The first token that is not an option names the subcommand; only its module is imported.
     name = next((a for a in argv if not a.startswith("-")), None)
     if name in commands:
-        _import_pybullet_quietly()
         module = importlib.import_module(SUBCOMMANDS[name][0])
         module.register(commands[name])
     else:

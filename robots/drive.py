@@ -20,6 +20,7 @@ Limits (:class:`DriveLimits`):
 
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import dataclass
 
@@ -186,3 +187,39 @@ class WheelRamp:
             self.setpoint = self.setpoint + delta * (step / peak)
             self.limited = True
         return float(self.setpoint[0]), float(self.setpoint[1])
+
+
+class DriveCommands:
+    """The command side shared by the physics and the kinematic rover.
+
+    A rover using it sets ``self.drive`` (:class:`DifferentialDrive`), ``self._ramp``
+    (:class:`WheelRamp`) and calls :meth:`command` once in its constructor.
+    """
+
+    drive: DifferentialDrive
+    _ramp: WheelRamp
+    last_report: SaturationReport
+
+    def command(self, v: float, u: float) -> SaturationReport:
+        """Set speed ``v`` (m/s) and curvature ``u`` (1/m); returns the saturation report.
+
+        The command holds until the next call. A saturated command is logged at debug level.
+        """
+        report = self.drive.command(v, u)
+        self._ramp.set_target(*report.wheel_target)
+        if report.speed_saturated:
+            logging.getLogger(type(self).__module__).debug(
+                "%s: command (%.3f, %.3f) saturated, scale %.3f", type(self).__name__, v, u,
+                report.scale)
+        self.last_report = report
+        return report
+
+    @property
+    def accel_limited(self) -> bool:
+        """True when the last step's wheel setpoints were held back by the ramp."""
+        return self._ramp.limited
+
+    @property
+    def wheel_setpoints(self) -> tuple[float, float]:
+        """Current (left, right) wheel velocity setpoints in rad/s."""
+        return float(self._ramp.setpoint[0]), float(self._ramp.setpoint[1])

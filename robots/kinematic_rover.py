@@ -26,13 +26,13 @@ import math
 import numpy as np
 
 from robots.camera import Camera, Frame, RigidPose
-from robots.drive import DriveError, DriveLimits, SaturationReport, WheelRamp
+from robots.drive import DriveCommands, DriveError, DriveLimits, SaturationReport, WheelRamp
 from robots.kinematics import angle_of, heading_from_angle, step_arc
 from robots.odometry import Odometry, OdometryNoise, Pose2D, WheelOdometry
 from robots.urdf import RoverSpec
 
 
-class KinematicRover:
+class KinematicRover(DriveCommands):
     """A kinematic differential-drive rover.
 
     Args:
@@ -74,23 +74,6 @@ class KinematicRover:
         self._v = 0.0
         self._omega = 0.0
         self.last_report: SaturationReport = self.command(0.0, 0.0)
-
-    def command(self, v: float, u: float) -> SaturationReport:
-        """Set speed ``v`` (m/s) and curvature ``u`` (1/m); returns the saturation report."""
-        report = self.drive.command(v, u)
-        self._ramp.set_target(*report.wheel_target)
-        self.last_report = report
-        return report
-
-    @property
-    def accel_limited(self) -> bool:
-        """True when the last step's wheel setpoints were held back by the ramp."""
-        return self._ramp.limited
-
-    @property
-    def wheel_setpoints(self) -> tuple[float, float]:
-        """Current (left, right) wheel angular velocities in rad/s (the wheels follow exactly)."""
-        return float(self._ramp.setpoint[0]), float(self._ramp.setpoint[1])
 
     def wheel_speeds(self) -> tuple[float, float]:
         """(left, right) wheel angular velocities, rad/s (equal to the setpoints)."""

@@ -34,7 +34,7 @@ import numpy as np
 import pybullet as pb
 
 from robots.camera import Camera, Frame, RigidPose, quat_to_matrix
-from robots.drive import DriveLimits, SaturationReport, WheelRamp
+from robots.drive import DriveCommands, DriveLimits, SaturationReport, WheelRamp
 from robots.odometry import Odometry, OdometryNoise, Pose2D, WheelOdometry, wrap_angle
 from robots.urdf import RoverSpec, urdf_path
 
@@ -62,7 +62,7 @@ def add_flat_ground(
     return body
 
 
-class Rover:
+class Rover(DriveCommands):
     """A differential-drive rover under physics.
 
     Args:
@@ -142,29 +142,6 @@ class Rover:
         self._apply(0.0, 0.0)
 
     # ---------------------------------------------------------------- commands and stepping
-
-    def command(self, v: float, u: float) -> SaturationReport:
-        """Set speed ``v`` (m/s) and curvature ``u`` (1/m); returns the saturation report.
-
-        The command holds until the next call. A saturated command is logged at debug level.
-        """
-        report = self.drive.command(v, u)
-        self._ramp.set_target(*report.wheel_target)
-        if report.speed_saturated:
-            logger.debug("rover %d: command (%.3f, %.3f) saturated, scale %.3f", self.body,
-                         v, u, report.scale)
-        self.last_report = report
-        return report
-
-    @property
-    def accel_limited(self) -> bool:
-        """True when the last physics step's wheel setpoints were held back by the ramp."""
-        return self._ramp.limited
-
-    @property
-    def wheel_setpoints(self) -> tuple[float, float]:
-        """Current (left, right) wheel velocity setpoints in rad/s."""
-        return float(self._ramp.setpoint[0]), float(self._ramp.setpoint[1])
 
     def _apply(self, left: float, right: float) -> None:
         tau = self.limits.motor_torque_nm

@@ -18,7 +18,7 @@ from controllers.laws import SteeringLaw
 from controllers.percept import Percept
 from robots.kinematics import heading_from_angle, step_arc
 from robots.odometry import Pose2D
-from vision.geometry import truth_landmark_percept, truth_leader_percept
+from vision.geometry import truth_landmark_percepts, truth_leader_percept
 
 
 @dataclass(frozen=True)
@@ -31,6 +31,31 @@ class PairTrajectory:
     follower_position: NDArray[np.float64]
     follower_heading: NDArray[np.float64]
     follower_curvature: NDArray[np.float64]
+
+
+def _time_grid(duration: float, dt: float) -> NDArray[np.float64]:
+    if not (dt > 0 and duration > 0):
+        raise ValueError(f"dt and duration must be > 0, got dt={dt!r}, duration={duration!r}")
+    return np.arange(int(round(duration / dt)) + 1) * dt
+
+
+def _closed_loop(law: SteeringLaw, start: Pose2D, speed: float, t: NDArray[np.float64],
+                 percept_at: Callable[[int, np.ndarray, np.ndarray, float], Percept]
+                 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """Positions, headings and curvatures of a vehicle steering with ``law`` at ``speed``;
+    ``percept_at(i, r, x, yaw_rate)`` gives the percept at sample ``i``. The command is held over
+    each step (the last sample repeats the last command)."""
+    n = t.size - 1
+    r, x, u_out = np.empty((n + 1, 2)), np.empty((n + 1, 2)), np.zeros(n + 1)
+    r[0], x[0] = (start.x, start.y), heading_from_angle(start.theta)
+    u_prev = 0.0
+    for i in range(n):
+        u = law(percept_at(i, r[i], x[i], speed * u_prev))
+        u_out[i] = u
+        r[i + 1], x[i + 1] = step_arc(r[i], x[i], speed, u, t[i + 1] - t[i])
+        u_prev = u
+    u_out[n] = u_out[n - 1] if n else 0.0
+    return r, x, u_out
 
 
 def simulate_pair(
@@ -48,33 +73,21 @@ def simulate_pair(
 
     ``leader_curvature`` is a constant (1/m) or a function of time.
     """
-    if not (dt > 0 and duration > 0):
-        raise ValueError(f"dt and duration must be > 0, got dt={dt!r}, duration={duration!r}")
+    t = _time_grid(duration, dt)
     if follower_speed < 0 or leader_speed < 0:
         raise ValueError("speeds must be >= 0")
-    n = int(round(duration / dt))
-    t = np.arange(n + 1) * dt
-    rl = np.empty((n + 1, 2))
-    xl = np.empty((n + 1, 2))
-    rf = np.empty((n + 1, 2))
-    xf = np.empty((n + 1, 2))
-    uf = np.zeros(n + 1)
-    rl[0], xl[0] = (leader.x, leader.y), heading_from_angle(leader.theta)
-    rf[0], xf[0] = (follower.x, follower.y), heading_from_angle(follower.theta)
     curvature = leader_curvature if callable(leader_curvature) else (lambda _t: leader_curvature)
-    u_prev = 0.0
-    for i in range(n):
-        ul = float(curvature(t[i]))
-        leader_percept = truth_leader_percept(rf[i], xf[i], follower_speed, rl[i], xl[i],
-                                              leader_speed, yaw_rate_f=follower_speed * u_prev)
-        percept = Percept(t=float(t[i]), speed=follower_speed,
-                          yaw_rate=follower_speed * u_prev, leader=leader_percept)
-        u = law(percept)
-        uf[i] = u
-        rf[i + 1], xf[i + 1] = step_arc(rf[i], xf[i], follower_speed, u, dt)
-        rl[i + 1], xl[i + 1] = step_arc(rl[i], xl[i], leader_speed, ul, dt)
-        u_prev = u
-    uf[n] = uf[n - 1] if n else 0.0
+    rl, xl = np.empty((t.size, 2)), np.empty((t.size, 2))
+    rl[0], xl[0] = (leader.x, leader.y), heading_from_angle(leader.theta)
+    for i in range(t.size - 1):  # the leader does not react to the follower
+        rl[i + 1], xl[i + 1] = step_arc(rl[i], xl[i], leader_speed, float(curvature(t[i])), dt)
+
+    def percept_at(i: int, r: np.ndarray, x: np.ndarray, yaw_rate: float) -> Percept:
+        lead = truth_leader_percept(r, x, follower_speed, rl[i], xl[i], leader_speed,
+                                    yaw_rate_f=yaw_rate)
+        return Percept(t=float(t[i]), speed=follower_speed, yaw_rate=yaw_rate, leader=lead)
+
+    rf, xf, uf = _closed_loop(law, follower, follower_speed, t, percept_at)
     return PairTrajectory(t, rl, xl, rf, xf, uf)
 
 
@@ -98,21 +111,16 @@ def simulate_landmark_law(
     dt: float = 0.01,
 ) -> Trajectory:
     """One vehicle steering with ``law`` on exact percepts of static ``landmarks`` (id -> x, y):
-    bearing, time-to-transit, loom and lateral distance (``truth_landmark_percept``)."""
-    if not (dt > 0 and duration > 0 and speed > 0):
-        raise ValueError(f"dt, duration and speed must be > 0, got {dt!r}, {duration!r}, {speed!r}")
-    n = int(round(duration / dt))
-    t = np.arange(n + 1) * dt
-    r = np.empty((n + 1, 2))
-    x = np.empty((n + 1, 2))
-    u_out = np.zeros(n + 1)
-    r[0], x[0] = (start.x, start.y), heading_from_angle(start.theta)
-    u_prev = 0.0
-    for i in range(n):
-        lms = {k: truth_landmark_percept(k, r[i], x[i], speed, xy) for k, xy in landmarks.items()}
-        u = law(Percept(t=float(t[i]), speed=speed, yaw_rate=speed * u_prev, landmarks=lms))
-        u_out[i] = u
-        r[i + 1], x[i + 1] = step_arc(r[i], x[i], speed, u, dt)
-        u_prev = u
-    u_out[n] = u_out[n - 1] if n else 0.0
-    return Trajectory(t, r, x, u_out)
+    bearing, time-to-transit, loom and lateral distance (``truth_landmark_percepts``)."""
+    t = _time_grid(duration, dt)
+    if not speed > 0:
+        raise ValueError(f"speed must be > 0, got {speed!r}")
+    ids = list(landmarks)
+    xy = np.array([landmarks[k] for k in ids], float).reshape(-1, 2)
+
+    def percept_at(i: int, r: np.ndarray, x: np.ndarray, yaw_rate: float) -> Percept:
+        lms = truth_landmark_percepts(ids, r, x, speed, xy)
+        return Percept(t=float(t[i]), speed=speed, yaw_rate=yaw_rate, landmarks=lms)
+
+    r, x, u = _closed_loop(law, start, speed, t, percept_at)
+    return Trajectory(t, r, x, u)

@@ -204,3 +204,14 @@ def test_sinks_are_closed_when_the_trial_fails(monkeypatch) -> None:
     with pytest.raises(RuntimeError, match="simulated controller fault"):
         trial.run()
     assert rec.summary is None and len(rec.vehicles) > 10
+
+
+def test_dispatch_routes_records_and_rejects_others() -> None:
+    from trials.stream import dispatch
+
+    rec = _Recorder()
+    summary = TrialSummary(1.0, "goal", {})
+    dispatch(rec, summary)
+    assert rec.summary is summary
+    with pytest.raises(TypeError, match="not a trial stream record: str"):
+        dispatch(rec, "frame")

@@ -16,7 +16,7 @@ import pytest
 import umsgpack
 
 from controllers.percept import LandmarkPercept, Percept
-from trials.stream import FrameSample, SwitchEvent, TrialMeta, TrialSummary, VehicleSample
+from trials.stream import FrameSample, TrialMeta, TrialSummary, VehicleSample, dispatch
 from trials.viewer import (
     ANIMATION_FPS,
     INVALID_RAY_RGB,
@@ -88,16 +88,11 @@ def ray_of(rec: SceneRecorder, name: str, target: str):
 def feed(viewer, records, clock: FakeClock | None = None, dt: float = 1 / 30) -> None:
     """Feed records like a trial, advancing the fake wall clock by ``dt`` per frame."""
     for r in records:
-        if isinstance(r, TrialMeta):
-            viewer.start(r)
-        elif isinstance(r, VehicleSample):
-            viewer.vehicle(r)
-        elif isinstance(r, FrameSample):
-            viewer.frame(r)
-            if clock is not None:
-                clock.t += dt
-        elif isinstance(r, SwitchEvent):
-            viewer.switch(r)
+        if isinstance(r, TrialSummary):
+            continue  # closing would stop the viewer
+        dispatch(viewer, r)
+        if clock is not None and isinstance(r, FrameSample):
+            clock.t += dt
 
 
 @pytest.fixture(scope="module")

@@ -217,14 +217,8 @@ def test_live_url_shows_the_trial(records, tmp_path):
 
 
 def _feed(viewer, records) -> None:
-    from trials.stream import FrameSample, SwitchEvent, TrialMeta
+    from trials.stream import TrialSummary, dispatch
 
     for r in records:  # everything but the summary (closing would stop the server)
-        if isinstance(r, TrialMeta):
-            viewer.start(r)
-        elif isinstance(r, VehicleSample):
-            viewer.vehicle(r)
-        elif isinstance(r, FrameSample):
-            viewer.frame(r)
-        elif isinstance(r, SwitchEvent):
-            viewer.switch(r)
+        if not isinstance(r, TrialSummary):
+            dispatch(viewer, r)

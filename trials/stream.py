@@ -155,3 +155,21 @@ class GuardedSink:
 
     def close(self, summary: TrialSummary | None) -> None:
         self._call("close", summary)
+
+
+def dispatch(sink: TrialSink, record: object) -> None:
+    """Hand one stream record to the sink method that takes it: :class:`TrialMeta` to
+    ``start``, :class:`VehicleSample` to ``vehicle``, :class:`FrameSample` to ``frame``,
+    :class:`SwitchEvent` to ``switch``, :class:`TrialSummary` to ``close``."""
+    if isinstance(record, TrialMeta):
+        sink.start(record)
+    elif isinstance(record, VehicleSample):
+        sink.vehicle(record)
+    elif isinstance(record, FrameSample):
+        sink.frame(record)
+    elif isinstance(record, SwitchEvent):
+        sink.switch(record)
+    elif isinstance(record, TrialSummary):
+        sink.close(record)
+    else:
+        raise TypeError(f"not a trial stream record: {type(record).__name__}")

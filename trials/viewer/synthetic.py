@@ -19,31 +19,21 @@ from trials.stream import (
     TrialSink,
     TrialSummary,
     VehicleSample,
+    dispatch,
 )
 
 
 def replay(records: Iterable[Any], sink: TrialSink) -> TrialSink:
     """Feed stream ``records`` (TrialMeta, VehicleSample, FrameSample, SwitchEvent,
     TrialSummary, in order) into ``sink``; close it at the end (with the summary, if any)."""
-    summary = None
     closed = False
     for r in records:
-        if isinstance(r, TrialMeta):
-            sink.start(r)
-        elif isinstance(r, VehicleSample):
-            sink.vehicle(r)
-        elif isinstance(r, FrameSample):
-            sink.frame(r)
-        elif isinstance(r, SwitchEvent):
-            sink.switch(r)
-        elif isinstance(r, TrialSummary):
-            summary = r
-            sink.close(r)
-            closed = True
-        else:
+        if not isinstance(r, (TrialMeta, VehicleSample, FrameSample, SwitchEvent, TrialSummary)):
             raise ValueError(f"not a trial stream record: {type(r).__name__}")
+        dispatch(sink, r)
+        closed = closed or isinstance(r, TrialSummary)
     if not closed:
-        sink.close(summary)
+        sink.close(None)
     return sink
 
 

@@ -80,13 +80,16 @@ class Odometry:
 
 @dataclass(frozen=True)
 class OdometryNoise:
-    """Gaussian noise and bias on the measured ``v`` and ``ω`` (off by default).
+    """Gaussian noise, scale error and bias on the measured ``v`` and ``ω`` (off by default).
 
-    Each update draws fresh white noise: ``v_meas = v + v_bias + v_std N(0,1)`` and likewise for
-    ``ω``. The standard deviations are per update (per physics step for the physics rover).
+    Each update draws fresh white noise: ``v_meas = (1 + v_scale) v + v_bias + v_std N(0,1)``
+    and ``ω_meas = ω + omega_bias + omega_std N(0,1)``. The standard deviations are per update
+    (per physics step for the physics rover). ``v_scale`` is a wheel-radius error (a rover
+    whose odometry over-reports its distance by 5 % has ``v_scale = 0.05``).
 
     Attributes:
         v_std: m/s.  omega_std: rad/s.  v_bias: m/s.  omega_bias: rad/s.
+        v_scale: relative speed scale error (dimensionless, > -1).
         seed: seed of the generator used when the caller passes none.
     """
 
@@ -95,21 +98,107 @@ class OdometryNoise:
     v_bias: float = 0.0
     omega_bias: float = 0.0
     seed: int = 0
+    v_scale: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("v_std", "omega_std", "v_bias", "omega_bias"):
+        for name in ("v_std", "omega_std", "v_bias", "omega_bias", "v_scale"):
             value = float(getattr(self, name))
             if not math.isfinite(value):
                 raise OdometryError(f"odometry noise {name} must be finite, got {value!r}")
             if name.endswith("_std") and value < 0.0:
                 raise OdometryError(f"odometry noise {name} must be >= 0, got {value!r}")
             object.__setattr__(self, name, value)
+        if not self.v_scale > -1.0:
+            raise OdometryError(f"odometry noise v_scale must be > -1, got {self.v_scale!r}")
         if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)):
             raise OdometryError(f"odometry noise seed must be an integer, got {self.seed!r}")
 
     @property
     def enabled(self) -> bool:
-        return any((self.v_std, self.omega_std, self.v_bias, self.omega_bias))
+        return any((self.v_std, self.omega_std, self.v_bias, self.omega_bias, self.v_scale))
+
+
+@dataclass(frozen=True)
+class OdometryNoiseModel:
+    """The distributions from which each trial draws its rover's :class:`OdometryNoise`.
+
+    Wheel odometry on hardware drifts: an unequal wheel radius or a soft tyre gives a constant
+    yaw-rate bias, a wrong wheel radius a speed scale error, and the encoders' quantisation and
+    the floor give white noise on both. Per trial, with the trial's generator:
+
+    - ``|omega_bias|`` uniform in ``[omega_bias_min, omega_bias_max]`` rad/s, its sign
+      ``omega_bias_sign`` (``+1``, ``-1``, or ``0`` for either with probability 1/2);
+    - ``v_scale`` uniform in ``[-v_scale_max, v_scale_max]``;
+    - white noise ``v_std`` (m/s) and ``omega_std`` (rad/s) per physics step.
+
+    Wheel slip under physics comes on top: the odometry integrates the wheel encoders, not the
+    body's motion. :meth:`none` is perfect odometry.
+    """
+
+    omega_bias_min: float = 0.03
+    omega_bias_max: float = 0.06
+    omega_bias_sign: int = 0
+    v_scale_max: float = 0.05
+    v_std: float = 0.02
+    omega_std: float = 0.05
+
+    def __post_init__(self) -> None:
+        for name in ("omega_bias_min", "omega_bias_max", "v_scale_max", "v_std", "omega_std"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | float) or not (
+                    math.isfinite(value) and value >= 0.0):
+                raise OdometryError(f"odometry noise {name} must be a number >= 0, "
+                                    f"got {value!r}")
+        if self.omega_bias_min > self.omega_bias_max:
+            raise OdometryError(f"odometry noise omega_bias_min ({self.omega_bias_min!r}) must "
+                                f"not exceed omega_bias_max ({self.omega_bias_max!r})")
+        if not self.v_scale_max < 1.0:
+            raise OdometryError(f"odometry noise v_scale_max must be < 1, "
+                                f"got {self.v_scale_max!r}")
+        if self.omega_bias_sign not in (-1, 0, 1):
+            raise OdometryError(f"odometry noise omega_bias_sign must be -1, 0 or 1, "
+                                f"got {self.omega_bias_sign!r}")
+
+    @classmethod
+    def none(cls) -> OdometryNoiseModel:
+        """Perfect odometry."""
+        return cls(0.0, 0.0, 1, 0.0, 0.0, 0.0)
+
+    @classmethod
+    def parse(cls, text: str) -> OdometryNoiseModel:
+        """``"none"``, ``"default"`` or ``"key=value,..."`` over the default's fields, e.g.
+        ``"omega_bias_min=0.03,omega_bias_max=0.03,omega_bias_sign=1"``."""
+        text = text.strip()
+        if text == "none":
+            return cls.none()
+        if text in ("", "default"):
+            return cls()
+        values: dict[str, float | int] = {}
+        names = {f: type(getattr(cls(), f)) for f in cls.__dataclass_fields__}
+        for item in text.split(","):
+            key, sep, raw = item.partition("=")
+            key = key.strip()
+            if not sep or key not in names:
+                raise OdometryError(f"odometry noise {item.strip()!r}: expected KEY=VALUE with "
+                                    f"KEY one of {', '.join(names)}")
+            try:
+                values[key] = int(raw) if names[key] is int else float(raw)
+            except ValueError as exc:
+                raise OdometryError(f"odometry noise {key}: {raw.strip()!r} is not a "
+                                    f"number") from exc
+        return cls(**values)
+
+    @property
+    def enabled(self) -> bool:
+        return any((self.omega_bias_max, self.v_scale_max, self.v_std, self.omega_std))
+
+    def draw(self, rng: np.random.Generator, seed: int = 0) -> OdometryNoise:
+        """One trial's :class:`OdometryNoise` (``seed`` seeds its white noise)."""
+        magnitude = float(rng.uniform(self.omega_bias_min, self.omega_bias_max))
+        sign = self.omega_bias_sign or (1 if rng.random() < 0.5 else -1)
+        scale = float(rng.uniform(-self.v_scale_max, self.v_scale_max))
+        return OdometryNoise(v_std=self.v_std, omega_std=self.omega_std,
+                             omega_bias=sign * magnitude, v_scale=scale, seed=seed)
 
 
 def advance_pose(pose: Pose2D, ds: float, dtheta: float) -> Pose2D:
@@ -176,12 +265,12 @@ class WheelOdometry:
         omega = r * (d_right - d_left) / (b * dt)
         n = self.noise
         if n.enabled:
+            v = (1.0 + n.v_scale) * v + n.v_bias
+            omega += n.omega_bias
             if n.v_std > 0.0 or n.omega_std > 0.0:
                 e = self.rng.standard_normal(2)
                 v += n.v_std * float(e[0])
                 omega += n.omega_std * float(e[1])
-            v += n.v_bias
-            omega += n.omega_bias
         self._pose = advance_pose(self._pose, v * dt, omega * dt)
         self._t += dt
         self._v, self._omega = v, omega

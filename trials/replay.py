@@ -187,7 +187,8 @@ class VisionPerceiver:
         if not self.dead_reckon:
             return replace(measured, t=odo.t)
         lms = {k: (x, y) for k, (x, y, _r) in self.landmarks.items()}
-        return replace(dead_reckon_unmeasured(measured, odo, lms), t=odo.t)
+        pose = self.estimator.pose_estimate  # the odometry pose as the images corrected it
+        return replace(dead_reckon_unmeasured(measured, pose, lms), t=odo.t)
 
 
 def _flatten(data: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:

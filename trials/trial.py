@@ -13,7 +13,8 @@ occluded, too few tracks) is dead-reckoned from its remembered position and the 
 (``support = 0``); the metrics report how often landmarks in view were measured.
 
 A trial ends at the goal line, on a collision (a contact between a rover and any obstacle
-body), on leaving the bounds, or at the timeout. :meth:`Trial.run` returns a
+body, or a rover's footprint reaching the wood edge), on leaving the bounds, or at the
+timeout. :meth:`Trial.run` returns a
 :class:`TrialResult` (trajectories, percepts, switches, metrics) and feeds every sink the
 trial stream of :mod:`trials.stream`.
 """
@@ -34,7 +35,8 @@ import pybullet as pb
 from controllers.percept import LandmarkPercept, Percept
 from controllers.supervisor import Supervisor, SupervisorConfig
 from robots.camera import Camera, CameraConfig, CameraIntrinsics, CameraMount
-from robots.odometry import Odometry, Pose2D
+from robots.camera_noise import CameraNoise
+from robots.odometry import Odometry, OdometryNoiseModel, Pose2D
 from robots.rover import Rover, step_rovers
 from robots.urdf import RoverSpec
 from trials.perception import TruthPerception, VehicleState, dead_reckon_unmeasured
@@ -48,15 +50,17 @@ from trials.stream import (
     TrialSummary,
     VehicleSample,
 )
-from worlds.geometry import WorldGeometry
+from worlds.geometry import WOODS, WorldGeometry
 from worlds.loader import load_world
 from worlds.scene import build_scene
 from worlds.schema import World
 
 log = logging.getLogger(__name__)
 
-PERCEPTIONS = ("truth", "vision")
+PERCEPTIONS = ("truth", "vision", "blind")
 FOLLOWER, LEADER = "follower", "leader"
+# Streams of the trial's seed: the entry pose uses default_rng(seed) itself, these are apart.
+_ODOMETRY_STREAM, _CAMERA_STREAM = 1, 2
 
 
 @dataclass(frozen=True)
@@ -67,7 +71,9 @@ class TrialConfig:
         world: bundled world name or path of a world file.
         scale: world scale (1 = the field's metres).
         seed: one seed for everything random (entry pose, noise).
-        perception: ``"truth"`` or ``"vision"`` for the follower (a leader always uses truth).
+        perception: ``"truth"``, ``"vision"`` or ``"blind"`` for the follower (a leader always
+            uses truth). ``"blind"`` is the ablation of vision: every landmark is dead-reckoned
+            from memory and the odometry, no image is measured (nor rendered).
         leader: add a marked leader rover ahead of the follower.
         timeout_s: simulated seconds before the trial ends as a timeout.
         speed: forward speed of the rovers (m/s).
@@ -79,6 +85,10 @@ class TrialConfig:
         render_frames: render camera frames in truth mode too (for video or recording sinks).
         overlay: draw the vision debug overlay into each frame sample.
         supervisor: strategy parameters (``None``: :func:`default_supervisor_config`).
+        odometry_noise: the distributions each rover's odometry noise is drawn from
+            (:class:`robots.odometry.OdometryNoiseModel`; its default is realistic wheel
+            odometry, ``OdometryNoiseModel.none()`` is perfect odometry).
+        pixel_std: camera pixel noise (intensity units of 255), 0 for noise-free images.
     """
 
     world: str = "bamberger-corridor"
@@ -98,6 +108,8 @@ class TrialConfig:
     render_frames: bool = False
     overlay: bool = False
     supervisor: SupervisorConfig | None = None
+    odometry_noise: OdometryNoiseModel = OdometryNoiseModel()
+    pixel_std: float = 2.0
 
     def __post_init__(self) -> None:
         if self.perception not in PERCEPTIONS:
@@ -107,6 +119,12 @@ class TrialConfig:
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be a number > 0, got {value!r}")
+        if not isinstance(self.odometry_noise, OdometryNoiseModel):
+            raise ValueError(f"odometry_noise must be an OdometryNoiseModel, got "
+                             f"{self.odometry_noise!r}")
+        if not (isinstance(self.pixel_std, int | float) and math.isfinite(self.pixel_std)
+                and self.pixel_std >= 0):
+            raise ValueError(f"pixel_std must be a number >= 0, got {self.pixel_std!r}")
         if self.camera_hz > self.physics_hz:
             raise ValueError(f"camera_hz ({self.camera_hz}) must not exceed physics_hz "
                              f"({self.physics_hz})")
@@ -244,8 +262,18 @@ class Trial:
     def _camera(self) -> Camera:
         c = self.config
         intr = CameraIntrinsics.from_fov(c.width, c.height, c.hfov_deg)
+        noise = CameraNoise(pixel_std=c.pixel_std)
         return Camera(CameraConfig(intrinsics=intr, mount=CameraMount.forward(),
-                                   rate_hz=c.camera_hz))
+                                   rate_hz=c.camera_hz, noise=noise),
+                      rng=np.random.default_rng([c.seed, _CAMERA_STREAM]))
+
+    def _blind_perceiver(self) -> Callable[[float, Odometry, Any], Percept]:
+        """Memory and odometry only: every landmark dead-reckoned, no image measured."""
+        def perceive(t: float, odo: Odometry, frame: Any) -> Percept:
+            empty = Percept(t=t, speed=odo.v, yaw_rate=odo.omega)
+            return dead_reckon_unmeasured(empty, odo, self.remembered)
+
+        return perceive
 
     def _vision_perceiver(self, camera: Camera, leader_spec: RoverSpec | None
                           ) -> tuple[Callable[[float, Odometry, Any], Percept], Any]:
@@ -259,8 +287,9 @@ class Trial:
                             leader=appearance)
 
         def perceive(t: float, odo: Odometry, frame: Any) -> Percept:
-            measured = dead_reckon_unmeasured(est.update(frame, odo), odo, self.remembered)
-            return replace(measured, t=t)
+            measured = est.update(frame, odo)  # memory from the pose the images corrected:
+            return replace(dead_reckon_unmeasured(measured, est.pose_estimate, self.remembered),
+                           t=t)
 
         return perceive, est
 
@@ -292,13 +321,17 @@ class Trial:
         truth = TruthPerception(self.remembered)
         vehicles: list[_Vehicle] = []
         leader_spec = RoverSpec.leader() if c.leader else None
-        follower_rover = Rover(client, start)
+        noise_rng = np.random.default_rng([c.seed, _ODOMETRY_STREAM])
+        odometry_noise = c.odometry_noise.draw(noise_rng, seed=c.seed)
+        follower_rover = Rover(client, start, odometry_noise=odometry_noise,
+                               rng=np.random.default_rng([c.seed, _ODOMETRY_STREAM, 1]))
         lead_start = Pose2D(start.x + c.leader_ahead * math.cos(start.theta),
                             start.y + c.leader_ahead * math.sin(start.theta), start.theta)
+        perceive, estimator = None, None
         if c.perception == "vision":
             perceive, estimator = self._vision_perceiver(camera, leader_spec)
-        else:
-            perceive, estimator = None, None
+        elif c.perception == "blind":
+            perceive = self._blind_perceiver()
         plan, leader_plan = self.world.plan, self.world.leader_plan if c.leader else ()
         follower = _Vehicle(FOLLOWER, follower_rover,
                             Supervisor(plan, leader_plan, self.supervisor_config), perceive, camera)
@@ -338,6 +371,8 @@ class Trial:
                     self._control_tick(t, vehicles, truth, estimator, run)
                     fpose = follower.rover.true_pose()
                     collided = self._collision(client, rovers, obstacle_bodies)
+                    if collided is None:
+                        collided = self._woods_contact(rovers)
                     if collided is not None:
                         outcome = "collision"
                         break
@@ -388,7 +423,8 @@ class Trial:
                 lead = VehicleState(lp.position, lp.heading, ls, ly)
             exact = truth.percept(t, me, lead)
             frame = None
-            if v.camera is not None and (v.perceive is not None or c.render_frames):
+            sees = v.perceive is not None and c.perception == "vision"
+            if v.camera is not None and (sees or c.render_frames):
                 tr = time.perf_counter()
                 frame = v.rover.render(v.camera)
                 timing["render"] += time.perf_counter() - tr
@@ -433,6 +469,20 @@ class Trial:
                     s.frame(fs)
             timing["sinks"] += time.perf_counter() - ts
 
+    def _woods_contact(self, rovers: Sequence[Rover]) -> str | None:
+        """``"woods"`` when a rover's footprint (the circle around its chassis) reaches the wood
+        edge: the undergrowth along the edge is an obstacle, though only the trees and bushes
+        standing on it are bodies in the scene."""
+        if self.geometry.wood_edge is None:
+            return None
+        for r in rovers:
+            xy = r.true_pose().position[None]
+            radius = 0.5 * math.hypot(*r.spec.chassis_size[:2])
+            if self.geometry.in_woods(xy)[0] or (
+                    self.geometry.distance_to_wood_edge(xy)[0] < radius):
+                return WOODS
+        return None
+
     @staticmethod
     def _collision(client: int, rovers: Sequence[Rover], obstacles: dict[int, str]
                    ) -> str | None:
@@ -452,33 +502,66 @@ def _overlay(estimator: Any, rgb: np.ndarray) -> np.ndarray | None:
     return draw_overlay(rgb, estimator.last, estimator.view)
 
 
+TAU_WINDOW_S = (0.3, 5.0)  # landmarks "in view": true τ in this window, inside the FOV
+
+
+def in_view(ref: LandmarkPercept, half_fov: float) -> bool:
+    """A landmark whose exact percept ``ref`` is ahead (τ in :data:`TAU_WINDOW_S`) and inside
+    the camera's horizontal field of view (``|η| < half_fov``)."""
+    return TAU_WINDOW_S[0] < ref.time_to_transit < TAU_WINDOW_S[1] and abs(
+        ref.bearing) < half_fov
+
+
+def _measured(lm: LandmarkPercept | None) -> bool:
+    return lm is not None and lm.valid and lm.support > 0
+
+
 def _tau_errors(percepts: Sequence[Percept], truths: Sequence[Percept],
                 half_fov: float) -> dict[str, Any]:
     """Relative τ errors of measured (support > 0) landmark percepts against truth, and the
-    fraction of landmark sightings (ahead, inside the field of view, τ in (0.3, 5) s) that the
-    images measured."""
+    fraction of landmark sightings (:func:`in_view`) that the images measured."""
     errs: list[float] = []
-    in_view = measured = 0
+    seen = measured = 0
+    lo, hi = TAU_WINDOW_S
     for p, q in zip(percepts, truths, strict=True):
         for lid, ref in q.landmarks.items():
-            if 0.3 < ref.time_to_transit < 5.0 and abs(ref.bearing) < half_fov:
-                in_view += 1
-                lm = p.landmarks.get(lid)
-                measured += lm is not None and lm.valid and lm.support > 0
+            if in_view(ref, half_fov):
+                seen += 1
+                measured += _measured(p.landmarks.get(lid))
         for lid, lm in p.landmarks.items():
-            if not lm.valid or lm.support <= 0:
-                continue
             ref: LandmarkPercept | None = q.landmarks.get(lid)
-            if ref is None or not (0.3 < ref.time_to_transit < 5.0):
+            if not _measured(lm) or ref is None or not (lo < ref.time_to_transit < hi):
                 continue
             errs.append(abs(lm.time_to_transit - ref.time_to_transit) / ref.time_to_transit)
     out: dict[str, Any] = {"tau_measurements": len(errs),
-                           "measured_fraction_in_view": measured / in_view if in_view else None}
+                           "measured_fraction_in_view": measured / seen if seen else None}
     if errs:
         a = np.asarray(errs)
         out |= {"tau_median_rel_err": float(np.median(a)),
                 "tau_p90_rel_err": float(np.percentile(a, 90))}
     return out
+
+
+def primitive_landmarks(label: str) -> tuple[str, ...]:
+    """The landmark ids of a primitive label such as ``"u_d[b,c]"`` (not the leader)."""
+    inner = label.partition("[")[2].rstrip("]")
+    return tuple(i for i in inner.split(",") if i and i != "leader")
+
+
+def vision_share(modes: Sequence[str], percepts: Sequence[Percept], truths: Sequence[Percept],
+                 half_fov: float) -> dict[str, Any]:
+    """How much the images steered: over the control ticks at which a landmark of the active
+    primitive is in view (:func:`in_view`), the fraction at which every such landmark's
+    percept came from image measurements (valid, ``support > 0``) rather than from dead
+    reckoning. ``None`` when no landmark of the active primitive was ever in view."""
+    ticks = vision = 0
+    for mode, p, q in zip(modes, percepts, truths, strict=True):
+        ids = [i for i in primitive_landmarks(mode)
+               if (ref := q.landmarks.get(i)) is not None and in_view(ref, half_fov)]
+        if ids:
+            ticks += 1
+            vision += all(_measured(p.landmarks.get(i)) for i in ids)
+    return {"vision_share": vision / ticks if ticks else None, "ticks_in_view": ticks}
 
 
 def trial_metrics(trial: Trial, outcome: str, t_end: float, logs: dict[str, VehicleLog],
@@ -500,6 +583,9 @@ def trial_metrics(trial: Trial, outcome: str, t_end: float, logs: dict[str, Vehi
         "switches": [{"t": s.t, "vehicle": s.vehicle, "from": s.from_primitive,
                       "to": s.to_primitive, "reason": s.reason} for s in switches],
     }
+    half_fov = math.radians(trial.config.hfov_deg) / 2.0
     if trial.config.perception == "vision":
-        out.update(_tau_errors(percepts, truths, math.radians(trial.config.hfov_deg) / 2.0))
+        out.update(_tau_errors(percepts, truths, half_fov))
+    if trial.config.perception != "truth":
+        out.update(vision_share(log_f.mode, percepts, truths, half_fov))
     return out

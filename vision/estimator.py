@@ -12,6 +12,19 @@ follows FAST/AGAST/ORB keypoints with Lucas-Kanade and re-associates them with F
 with the remembered landmarks by predicted bearing and votes per landmark; :mod:`vision.leader`
 estimates the leader's ``r_x``, ``α`` and virtual loom.
 
+The odometry is not trusted as it is: a :class:`~vision.localization.PoseFilter` dead-reckons
+with it and the images correct it (docs/math.md, "Vision-corrected pose"). Each frame the
+filter predicts the pose; the tracks are derotated with the odometry yaw rate less the filter's
+bias estimate, and the rotational flow left over (the visual compass) updates that bias; the
+landmarks are looked for around the bearings the filter predicts, in windows as wide as its
+uncertainty; each landmark measured updates the filter with its bearing and ``τ``, unless the
+innovation is beyond ``gate_sigma`` standard deviations (then the percept is invalid,
+"inconsistent with memory"). :attr:`LoomEstimator.pose_estimate` is the corrected pose, from
+which the landmarks the images did not measure are dead-reckoned
+(:func:`vision.localization.dead_reckon_unmeasured`). ``EstimatorConfig(correct_pose=False)``
+trusts the odometry instead (the pose filter off: what the images measure steers, but memory
+follows the odometry).
+
 Inputs (validated; a bad one raises :class:`~vision.errors.VisionInputError`):
 
 - ``frame``: an ``(height, width, 3)`` uint8 RGB array (or RGBA, or ``(height, width)`` gray),
@@ -19,9 +32,11 @@ Inputs (validated; a bad one raises :class:`~vision.errors.VisionInputError`):
   intrinsics.
 - ``odometry``: an object with ``t`` (s), ``v`` (m/s) and ``omega`` (rad/s; ``speed`` and
   ``yaw_rate`` are accepted too), and for landmark association the integrated pose ``x``, ``y``
-  (m), ``theta`` (rad), e.g. ``robots.odometry.Odometry``. Without a pose the estimator
-  integrates one from ``v`` and ``omega`` along exact arcs, starting at ``(0, 0, 0)``. ``t``
-  must increase from frame to frame.
+  (m), ``theta`` (rad), e.g. ``robots.odometry.Odometry``. With a pose, the speed and yaw rate
+  of a frame are those of the pose increment since the previous frame (an encoder's
+  instantaneous reading is noisier); without one the estimator integrates a pose from ``v``
+  and ``omega`` along exact arcs, starting at ``(0, 0, 0)``. ``t`` must increase from frame to
+  frame.
 
 Everything returned is finite: a feature-poor frame (blank wall, black image) gives invalid
 landmark percepts and no leader, never NaN and never an exception.
@@ -32,7 +47,7 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -48,6 +63,12 @@ from vision.landmarks import (
     parse_landmarks,
 )
 from vision.leader import LeaderAppearance, LeaderBlob, LeaderConfig, LeaderDetector, LeaderTracker
+from vision.localization import (
+    PoseEstimate,
+    PoseFilter,
+    PoseFilterConfig,
+    compass_residual,
+)
 from vision.loom import LoomConfig, TrackLoom, TrackStatus, empty_track_loom, track_loom
 from vision.tracks import Tracker, TrackerConfig
 from vision.view import CameraView
@@ -64,6 +85,9 @@ class EstimatorConfig:
         tracker, loom, voting, landmarks, leader: the stages' settings.
         n_regions: vertical image strips voted separately (Fig. 12c).
         leader_margin_px: margin around the leader's box kept free of features.
+        pose: the pose filter's noise model.
+        correct_pose: correct the odometry pose with the images (pose filter and visual
+            compass); False takes the odometry pose as it is.
     """
 
     tracker: TrackerConfig = field(default_factory=TrackerConfig)
@@ -73,6 +97,8 @@ class EstimatorConfig:
     leader: LeaderConfig = field(default_factory=LeaderConfig)
     n_regions: int = 8
     leader_margin_px: int = 4
+    pose: PoseFilterConfig = field(default_factory=PoseFilterConfig)
+    correct_pose: bool = True
 
 
 class OdometrySample(NamedTuple):
@@ -172,6 +198,8 @@ class LoomEstimator:
         self._t_last: float | None = None
         self._index = 0
         self.last: VisionFrame | None = None
+        self.filter: PoseFilter | None = None
+        self.pose_estimate: PoseEstimate | None = None
 
     def overlay(self, image: NDArray[np.uint8], **kwargs: Any) -> NDArray[np.uint8]:
         """The debug overlay (:func:`vision.overlay.draw_overlay`) of the last frame."""
@@ -225,6 +253,15 @@ class LoomEstimator:
                 dt = t - self._t_last
                 p = advance_pose(Pose2D(*self._pose), v * dt, w * dt)
                 x, y, th = p.x, p.y, p.theta
+        elif self._pose is not None and self._t_last is not None:
+            # The rates over the frame interval, from the pose increments: an encoder reading's
+            # instantaneous v and ω carry the white noise of one encoder step.
+            dt = t - self._t_last
+            x0, y0, th0 = self._pose
+            ds = math.hypot(x - x0, y - y0)
+            if (x - x0) * math.cos(th0) + (y - y0) * math.sin(th0) < 0.0:
+                ds = -ds
+            v, w = ds / dt, math.remainder(th - th0, 2.0 * math.pi) / dt
         return OdometrySample(t, v, w, x, y, th)  # type: ignore[arg-type]
 
     # --- the frame ----------------------------------------------------------------------------
@@ -248,34 +285,109 @@ class LoomEstimator:
         self._speeds[-1] = odo.v
         self._yaw_rates = np.roll(self._yaw_rates, -1)
         self._yaw_rates[-1] = odo.omega
-        if len(table):
-            tl = track_loom(self.view, table.ids, table.history, table.times, self._speeds,
-                            self._yaw_rates, cfg.loom)
-        else:
-            tl = empty_track_loom()
-        if exclude is not None and len(tl.ids):
-            pts = tl.points.astype(np.int64)
-            on = exclude[pts[:, 1].clip(0, gray.shape[0] - 1), pts[:, 0].clip(0, gray.shape[1] - 1)]
-            status = tl.status.copy()
-            status[on] = TrackStatus.INCONSISTENT
-            tl = tl._replace(status=status)
+        filt = self._predict(odo)
+        tl = self._track_loom(table, exclude, filt)
+        if filt is not None and self.view.kind == "forward":
+            reading = compass_residual(tl.q, tl.cross_flow, self.view.f, tl.fit_ok)
+            if reading.n and filt.update_compass(reading.residual, reading.std, odo.v):
+                if abs(reading.residual) > 0.003:  # derotate again with the corrected bias
+                    tl = self._track_loom(table, exclude, filt)
         voting = tl.voting
         overall = vote_loom(tl.loom[voting], cfg.voting)
         regions = vote_regions(tl.points[voting, 0], tl.loom[voting], self.view.width,
                                cfg.n_regions, cfg.voting)
-        pose = (odo.x, odo.y, odo.theta)
+        pose = (odo.x, odo.y, odo.theta) if filt is None else tuple(float(v) for v in filt.x[:3])
         lm_percepts: dict[str, LandmarkPercept] = {}
         lm_votes: list[LandmarkVote] = []
         if self.landmarks:
-            lm_percepts, lm_votes = self._associator.percepts(tl, pose, odo.v)
+            std = None if filt is None else np.array(
+                [filt.bearing_std((lm.x, lm.y), self.view.offset_m[:2]) for lm in self.landmarks])
+            lm_percepts, lm_votes = self._associator.percepts(tl, pose, odo.v, std)
+            if filt is not None:
+                lm_percepts = self._correct(filt, lm_percepts, lm_votes, odo.v)
+        omega = odo.omega
+        if filt is not None:
+            self.pose_estimate = filt.estimate(odo.t, odo.v, odo.omega)
+            pose = (self.pose_estimate.x, self.pose_estimate.y, self.pose_estimate.theta)
+            omega = self.pose_estimate.omega
+        else:
+            self.pose_estimate = PoseEstimate(odo.t, odo.x, odo.y, odo.theta, odo.v, odo.omega,
+                                              0.0, 0.0, 0.0)
         leader: LeaderPercept | None = None
         if self._leader is not None:
-            leader = self._leader.update(blob, odo.t, odo.v, odo.omega, (odo.x, odo.y, odo.theta))
-        percept = Percept(t=odo.t, speed=odo.v, yaw_rate=odo.omega, landmarks=lm_percepts,
+            leader = self._leader.update(blob, odo.t, odo.v, omega, pose)
+        percept = Percept(t=odo.t, speed=odo.v, yaw_rate=omega, landmarks=lm_percepts,
                           leader=leader)
         self.last = VisionFrame(self._index, odo, tl, table.history, overall, regions, lm_votes,
                                 blob, percept)
-        self._pose = pose
+        self._pose = (odo.x, odo.y, odo.theta)
         self._t_last = odo.t
         self._index += 1
         return percept
+
+    # --- the pose filter ----------------------------------------------------------------------
+
+    def _predict(self, odo: OdometrySample) -> PoseFilter | None:
+        """Start or advance the pose filter with the odometry increment since the last frame."""
+        if not self.config.correct_pose:
+            return None
+        if self.filter is None or self._pose is None or self._t_last is None:
+            self.filter = PoseFilter((odo.x, odo.y, odo.theta), self.config.pose)
+            return self.filter
+        x0, y0, th0 = self._pose
+        dx, dy = odo.x - x0, odo.y - y0
+        ds = math.hypot(dx, dy)
+        if dx * math.cos(th0) + dy * math.sin(th0) < 0.0:
+            ds = -ds
+        dth = math.remainder(odo.theta - th0, 2.0 * math.pi)
+        self.filter.predict(ds, dth, odo.t - self._t_last)
+        return self.filter
+
+    def _track_loom(self, table: Any, exclude: NDArray[np.bool_] | None,
+                    filt: PoseFilter | None) -> TrackLoom:
+        """Per-track loom, derotated with the odometry yaw rates less the estimated bias."""
+        if not len(table):
+            return empty_track_loom()
+        yaw = self._yaw_rates if filt is None else self._yaw_rates - float(filt.x[3])
+        tl = track_loom(self.view, table.ids, table.history, table.times, self._speeds, yaw,
+                        self.config.loom)
+        if exclude is not None and len(tl.ids):
+            on = self._excluded(tl, exclude)
+            status = tl.status.copy()
+            status[on] = TrackStatus.INCONSISTENT
+            tl = tl._replace(status=status, fit_ok=tl.fit_ok & ~on)
+        return tl
+
+    @staticmethod
+    def _excluded(tl: TrackLoom, exclude: NDArray[np.bool_] | None) -> NDArray[np.bool_]:
+        """Tracks inside the excluded (leader) pixels."""
+        if exclude is None or not len(tl.ids):
+            return np.zeros(len(tl.ids), bool)
+        pts = tl.points.astype(np.int64)
+        h, w = exclude.shape
+        return exclude[pts[:, 1].clip(0, h - 1), pts[:, 0].clip(0, w - 1)]
+
+    def _correct(self, filt: PoseFilter, percepts: dict[str, LandmarkPercept],
+                 votes: list[LandmarkVote], v_odo: float) -> dict[str, LandmarkPercept]:
+        """Update the filter with every measured landmark, nearest first; a measurement whose
+        innovation fails the gate leaves its percept invalid."""
+        offset = self.view.offset_m[:2]
+        order = []
+        for lm, vote in zip(self.landmarks, votes, strict=True):
+            p = percepts.get(lm.id)
+            if p is None or not p.valid or vote.measured_bearing is None:
+                continue
+            a, c, _, _ = filt.landmark_geometry((lm.x, lm.y), offset)
+            order.append((math.hypot(a, c), lm, vote, p))
+        out = dict(percepts)
+        pc = self.config.pose
+        window = math.radians(self.config.landmarks.window_deg)
+        for rng, lm, vote, p in sorted(order, key=lambda item: item[0]):
+            near = rng <= pc.max_update_range_m
+            std = pc.bearing_std_rad + pc.band_fraction * (vote.half_width + window)
+            xy = (lm.x, lm.y)
+            if not filt.update_bearing(xy, offset, vote.measured_bearing, std, apply=near):
+                out[lm.id] = replace(p, valid=False, reason="bearing inconsistent with memory")
+            elif not filt.check_tau(xy, p.time_to_transit, v_odo):
+                out[lm.id] = replace(p, valid=False, reason="tau inconsistent with memory")
+        return out

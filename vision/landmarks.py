@@ -1,13 +1,20 @@
 """Landmark percepts: tracks associated with remembered landmarks by predicted bearing.
 
 The controller remembers where its landmarks are (world ``(x, y)`` and optionally a trunk
-radius). With the odometry pose, each landmark's bearing ``η̂`` and range ``ρ̂`` from the camera
-are predicted; the voting tracks (:attr:`vision.loom.TrackLoom.voting`) whose bearing lies within
-``asin(r / ρ̂) + window_deg`` of ``η̂`` are associated with it, nearest landmark first (a nearer
-trunk claims the tracks on its silhouette, so a farther one it hides gets none). With a forward
-camera at a known height, tracks below the ground line at the landmark's predicted distance
-(ground nearer than the landmark) are left out. Their loom values are voted
-(:func:`vision.voting.vote_loom`) and the winner gives the landmark's percept.
+radius). From the pose estimate (:class:`vision.localization.PoseFilter`, which the images keep
+corrected), each landmark's bearing ``η̂`` and range ``ρ̂`` from the camera are predicted, with
+the standard deviation ``σ_η`` of that bearing that the pose's uncertainty causes. The voting
+tracks (:attr:`vision.loom.TrackLoom.voting`) are searched for the landmark within ``asin(r / ρ̂)
++ max(window_deg, gate_sigma σ_η)`` of ``η̂`` (at most ``max_window_deg``), nearest landmark
+first (a nearer trunk claims the tracks on its silhouette, so a farther one it hides gets none).
+While the pose is certain this is a fixed window of ``window_deg`` around ``η̂``; when it is
+wider, the landmark is the bearing cluster (tracks within ``asin(r / ρ̂) + window_deg`` of one
+another) with the most tracks, weighted by its prior ``exp(-d²/2σ_η²)``, so the image decides
+where the landmark is and the memory only says where to look. With a forward camera at a known
+height, tracks below the ground line at the landmark's predicted distance (ground nearer than
+the landmark) are left out. Their loom values are voted (:func:`vision.voting.vote_loom`) and
+the winner gives the landmark's percept; nothing is discarded for disagreeing with the
+remembered position (the estimator gates each measurement by the filter's innovation instead).
 
 The features lie on the trunk's surface, nearer than its centre. For each supporting track the
 ray is intersected with the remembered circle, and the median offset from the surface point to
@@ -15,7 +22,8 @@ the centre is added (``τ += δa / v``, ``c += δc``); with ``radius = 0`` nothi
 
 Output per landmark (:class:`controllers.percept.LandmarkPercept`): bearing ``η`` from the body
 origin (median over the supporting tracks), ``τ``, ``λ``, the lateral distance ``c`` for a side
-camera (``None`` for a forward one), validity with a reason, and the support.
+camera (``None`` for a forward one), validity with a reason, and the support; and per landmark
+a :class:`LandmarkVote` with the measured camera bearing for the pose filter.
 """
 
 from __future__ import annotations
@@ -98,9 +106,9 @@ class LandmarkConfig:
             ("out of range") without being measured.
         ground_cut: leave out tracks on the ground in front of the landmark (forward camera).
         surface_correction: move the estimate from the trunk's surface to its centre.
-        consistency_gate: a measured ``τ`` of the other sign than, or more than this factor
-            away from, the ``τ`` predicted from the remembered position and the odometry is
-            reported invalid ("inconsistent with memory"); 0 disables the gate.
+        gate_sigma: the search window reaches this many standard deviations of the predicted
+            bearing (from the pose uncertainty) beyond the trunk's apparent half-width.
+        max_window_deg: cap on that window's half-width beyond the trunk (deg).
     """
 
     window_deg: float = 1.5
@@ -108,16 +116,19 @@ class LandmarkConfig:
     max_range_m: float = 15.0
     ground_cut: bool = True
     surface_correction: bool = True
-    consistency_gate: float = 2.5
+    gate_sigma: float = 3.0
+    max_window_deg: float = 25.0
 
     def __post_init__(self) -> None:
-        if not (self.consistency_gate == 0.0 or self.consistency_gate > 1.0):
-            raise VisionConfigError(
-                f"consistency_gate must be 0 (off) or > 1, got {self.consistency_gate!r}")
         if not self.window_deg >= 0.0 or not self.edge_margin_deg >= 0.0:
             raise VisionConfigError("window_deg and edge_margin_deg must be >= 0")
         if not self.max_range_m > 0.0:
             raise VisionConfigError(f"max_range_m must be > 0, got {self.max_range_m!r}")
+        if not self.gate_sigma > 0.0:
+            raise VisionConfigError(f"gate_sigma must be > 0, got {self.gate_sigma!r}")
+        if not self.max_window_deg >= self.window_deg:
+            raise VisionConfigError(f"max_window_deg ({self.max_window_deg!r}) must be >= "
+                                    f"window_deg ({self.window_deg!r})")
 
 
 class LandmarkVote(NamedTuple):
@@ -129,6 +140,10 @@ class LandmarkVote(NamedTuple):
         in_view: predicted inside the field of view.
         members: (N,) bool, the associated tracks.
         vote: the loom vote over them (None when out of view).
+        measured_bearing: camera bearing (rad) of the landmark's centre, the middle of the
+            supporting tracks' bearing extent; None when not measured.
+        half_width: the trunk's apparent half-width (rad).
+        window: half-width of the search window beyond the trunk (rad).
     """
 
     id: str
@@ -136,6 +151,9 @@ class LandmarkVote(NamedTuple):
     in_view: bool
     members: NDArray[np.bool_]
     vote: Vote | None
+    measured_bearing: float | None = None
+    half_width: float = 0.0
+    window: float = 0.0
 
 
 def _wrap(a: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -155,10 +173,13 @@ class LandmarkAssociator:
         self._radius = np.array([lm.radius for lm in landmarks], float)
         self._limits = view.bearing_limits()
 
-    def percepts(self, tracks: TrackLoom, pose: tuple[float, float, float], speed: float
+    def percepts(self, tracks: TrackLoom, pose: tuple[float, float, float], speed: float,
+                 bearing_std: NDArray[np.float64] | None = None
                  ) -> tuple[dict[str, LandmarkPercept], list[LandmarkVote]]:
         """Percepts of every remembered landmark for the vehicle at ``pose`` ``(x, y, θ)``
-        moving at ``speed``; invalid ones carry a reason. Also the association details."""
+        moving at ``speed``; invalid ones carry a reason. Also the association details.
+        ``bearing_std``: per landmark, the standard deviation (rad) of its predicted camera
+        bearing that the pose's uncertainty causes (None: a certain pose)."""
         view, config = self.view, self.config
         x, y, theta = pose
         ct, st = math.cos(theta), math.sin(theta)
@@ -191,32 +212,43 @@ class LandmarkAssociator:
             details[lm.id] = LandmarkVote(lm.id, float(eta_cam[i]), bool(in_view[i]),
                                           no_members, None)
         view_idx = np.nonzero(in_view & ~far)[0]
+        sigma = np.zeros(len(self.landmarks)) if bearing_std is None else np.asarray(
+            bearing_std, float)
         for i in view_idx[np.argsort(rho[view_idx])]:
             lm = self.landmarks[i]
             percepts[lm.id], details[lm.id] = self._one(
                 lm, tracks, voting_mask, claimed, float(a[i]), float(c[i]), float(ac[i]),
-                float(cc[i]), float(rho[i]), float(eta_cam[i]), float(eta_body[i]), speed)
+                float(cc[i]), float(rho[i]), float(eta_cam[i]), float(eta_body[i]), speed,
+                float(sigma[i]))
         ordered = {lm.id: percepts[lm.id] for lm in self.landmarks}
         return ordered, [details[lm.id] for lm in self.landmarks]
 
     def _one(self, lm: RememberedLandmark, tracks: TrackLoom, voting_mask: NDArray[np.bool_],
              claimed: NDArray[np.bool_], a: float, c: float, ac: float, cc: float, rho: float,
-             eta_cam: float, eta_body: float, speed: float
+             eta_cam: float, eta_body: float, speed: float, sigma: float = 0.0
              ) -> tuple[LandmarkPercept, LandmarkVote]:
         view, config = self.view, self.config
         d_x, d_y, d_z = view.offset_m
         n = len(tracks.ids)
         half = math.asin(min(lm.radius / rho, 1.0)) if rho > 0 else 0.0
-        d_eta = _wrap(tracks.bearing - eta_cam)
-        cand = voting_mask & ~claimed & (np.abs(d_eta) <= half + math.radians(config.window_deg))
+        band = half + math.radians(config.window_deg)
+        window = min(max(math.radians(config.window_deg), config.gate_sigma * sigma),
+                     math.radians(config.max_window_deg))
+        usable = voting_mask & ~claimed
         if config.ground_cut and view.kind == "forward" and d_z > 0.0 and ac > 0.0:
             q_ground = -view.f * d_z / ac
-            cand &= tracks.q >= q_ground - 2.0
+            usable = usable & (tracks.q >= q_ground - 2.0)
+        centre = eta_cam
+        if window > math.radians(config.window_deg):
+            centre = _densest_cluster(tracks.bearing, usable, eta_cam, half + window, band,
+                                      sigma)
+        d_eta = _wrap(tracks.bearing - centre)
+        cand = usable & (np.abs(d_eta) <= band)
         claimed |= cand & (np.abs(d_eta) <= half)
         vote = vote_loom(tracks.loom[cand], self.voting)
         members = np.zeros(n, bool)
         members[np.nonzero(cand)[0][vote.members]] = True
-        detail = LandmarkVote(lm.id, eta_cam, True, members, vote)
+        detail = LandmarkVote(lm.id, eta_cam, True, members, vote, None, half, window)
         if not vote.valid:
             reason = "no tracks on the landmark" if not cand.any() else "too few agreeing tracks"
             return LandmarkPercept(lm.id, eta_body, TAU_MAX, 0.0, None, False,
@@ -253,10 +285,27 @@ class LandmarkAssociator:
         bearing = math.atan2(c_cam + d_y, a_cam + d_x)
         valid = abs(tau) < TAU_MAX
         reason = "" if valid else "no image motion"
-        gate = config.consistency_gate
-        if valid and gate > 0.0:
-            ratio = tau * speed / a if a != 0.0 else -1.0  # measured over predicted tau
-            if not 1.0 / gate <= ratio <= gate:
-                valid, reason = False, "inconsistent with memory"
+        # The centre's bearing for the pose filter: the middle of the supporting tracks' extent
+        # (features gather on one side of a lit trunk, which moves their median off centre).
+        mid = 0.5 * (float(eta_t.min()) + float(eta_t.max())) if len(eta_t) else eta_c
+        detail = detail._replace(measured_bearing=mid if valid else None)
         return LandmarkPercept(lm.id, bearing, tau, lam, lateral, valid, int(vote.support),
                                reason), detail
+
+
+def _densest_cluster(bearing: NDArray[np.float64], usable: NDArray[np.bool_], predicted: float,
+                     reach: float, band: float, sigma: float) -> float:
+    """The bearing (rad) of the densest cluster of ``usable`` tracks within ``reach`` of
+    ``predicted``: for each such track, the tracks within ``band`` of it are counted and the
+    count weighted by ``exp(-d²/2σ²)`` (``d``: its distance from ``predicted``); the median
+    bearing of the best one's cluster is returned (``predicted`` when there is no track)."""
+    idx = np.nonzero(usable & (np.abs(_wrap(bearing - predicted)) <= reach))[0]
+    if len(idx) == 0:
+        return predicted
+    b = bearing[idx]
+    counts = (np.abs(_wrap(b[:, None] - b[None, :])) <= band).sum(axis=1)
+    d = _wrap(b - predicted)
+    score = counts * np.exp(-0.5 * (d / max(sigma, 1e-6)) ** 2)
+    best = b[int(np.argmax(score))]
+    near = b[np.abs(_wrap(b - best)) <= band]
+    return float(predicted + _wrap(float(np.median(near)) - predicted))

@@ -135,6 +135,12 @@ class TrackLoom(NamedTuple):
             body origin; 0 for a forward camera.
         has_lateral: True where ``lateral`` is a measurement.
         status: :class:`TrackStatus` codes (int8).
+        cross_flow: forward camera: ``x q̇ - q ṡ`` (px²/s) of the derotated flow about the focus
+            of expansion (``x = s̄ - s_foe``), zero for a static feature when the derotation's
+            yaw rate is right (:func:`vision.localization.compass_residual`); 0 for a side
+            camera.
+        fit_ok: the track's line fit is usable (enough frames, small residual, the vehicle
+            moving), whatever its status says about the flow's direction.
     """
 
     ids: NDArray[np.int64]
@@ -149,6 +155,8 @@ class TrackLoom(NamedTuple):
     lateral: FloatArray
     has_lateral: NDArray[np.bool_]
     status: NDArray[np.int8]
+    cross_flow: FloatArray
+    fit_ok: NDArray[np.bool_]
 
     @property
     def voting(self) -> NDArray[np.bool_]:
@@ -160,7 +168,7 @@ def empty_track_loom() -> TrackLoom:
     """A :class:`TrackLoom` with no tracks."""
     z = np.empty(0)
     return TrackLoom(np.empty(0, np.int64), np.empty((0, 2), np.float32), z, z, z, z, z, z, z,
-                     z, np.empty(0, bool), np.empty(0, np.int8))
+                     z, np.empty(0, bool), np.empty(0, np.int8), z, np.empty(0, bool))
 
 
 def track_loom(view: CameraView, ids: NDArray[np.int64], history: NDArray[np.float32],
@@ -234,7 +242,8 @@ def track_loom(view: CameraView, ids: NDArray[np.int64], history: NDArray[np.flo
         r = np.hypot(x, q_mean)
         r_safe = np.where(r > 0.0, r, 1.0)
         rate = (x * s_dot + q_mean * q_dot) / r_safe
-        tangential = (x * q_dot - q_mean * s_dot) / r_safe
+        cross_flow = x * q_dot - q_mean * s_dot
+        tangential = cross_flow / r_safe
         lam_fit = rate / r_safe
         if config.bias_correction:
             a4 = (dt2 * dt2).sum(axis=1) / stt_safe
@@ -257,6 +266,7 @@ def track_loom(view: CameraView, ids: NDArray[np.int64], history: NDArray[np.flo
         too_slow = np.abs(s_dot) < config.min_rate_px_s
         has_lateral = ~too_slow & moving
         inconsistent = np.zeros(n, bool)
+        cross_flow = np.zeros(n)
     unbounded = np.abs(tau_c) >= TAU_MAX
     tau_now = np.where(unbounded, tau_c,
                        tau_c + lag * (-1.0 + np.where(unbounded, 0.0, w_bar * c_over_v)))
@@ -266,6 +276,7 @@ def track_loom(view: CameraView, ids: NDArray[np.int64], history: NDArray[np.flo
     tau_v = np.clip(tau_v, -TAU_MAX, TAU_MAX)
     lam = np.asarray(loom_from_tau(tau_v).value, float)
 
+    fit_ok = (cnt >= config.min_fit_frames) & (rms <= config.max_residual_px) & moving
     inconsistent = inconsistent | (rms > config.max_residual_px) | (
         np.abs(lam) > config.max_loom)
     too_slow = too_slow | ~moving | unbounded
@@ -280,4 +291,4 @@ def track_loom(view: CameraView, ids: NDArray[np.int64], history: NDArray[np.flo
     cur_ok = np.isfinite(cur[:, 0])
     bearing = view.bearings(view.rays(np.where(cur_ok[:, None], cur, 0.0)))
     return TrackLoom(ids, cur.astype(np.float32), bearing, s_mean, q_mean, s_dot, rate, tau_v,
-                     lam, lateral, has_lateral, status)
+                     lam, lateral, has_lateral, status, cross_flow, fit_ok)

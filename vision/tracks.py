@@ -71,6 +71,7 @@ class TrackerConfig:
     levels: int = 3
     lk_iterations: int = 15
     fb_max_px: float = 0.5
+    smooth_sigma_px: float = 0.0
     lost_frames: int = 8
     reassoc_radius_px: float = 3.0
     max_hamming: int = 80
@@ -180,6 +181,8 @@ class Tracker:
         optional boolean image) is False. Returns the live tracks."""
         c = self.config
         h, w = gray.shape
+        if c.smooth_sigma_px > 0.0:
+            gray = self._cv2.GaussianBlur(gray, (0, 0), c.smooth_sigma_px)
         self._times = np.roll(self._times, -1)
         self._times[-1] = t
         self._hist = np.roll(self._hist, -1, axis=1)

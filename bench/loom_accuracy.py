@@ -16,6 +16,10 @@ Scenarios (320x240 cameras at 30 Hz, 1 m/s, world ``test-corridor``: trunks of r
   (0.3 m to the side, pulling away from 2 to 6 m) and, at equal speed, heading 8 degrees off
   either way and 4 degrees off, equally many frames each: ``leader_alpha_median_err_deg``,
   ``leader_rx_median_rel_err`` (pooled; ``_parallel`` and ``_angled`` separately).
+- drift: the straight run's frames and the turning runs again, the estimators told odometry
+  whose heading drifts at 0.03 rad/s (``vision.evaluate.drifted``; the pose filter has to
+  correct it): ``tau_median_rel_err_drift`` (straight, pooled over the cameras) and
+  ``tau_median_rel_err_turning_drift``, with their valid fractions.
 - ``tau_median_rel_err_forward_90deg``: the straight run (first half) with a 90-degree forward
   camera, the trial main job's camera (it sees the trunks from τ = 2.8 s on).
 - speed: the forward camera's frames of the straight run, replayed through a fresh estimator
@@ -46,6 +50,7 @@ from vision.estimator import EstimatorConfig, LoomEstimator
 from vision.evaluate import (
     CorridorRig,
     arc_path,
+    drifted,
     landmark_run,
     leader_figures,
     leader_run,
@@ -65,7 +70,10 @@ def _estimator(rig: CorridorRig, kind: str, derotate: bool = True,
     return LoomEstimator(cam.intrinsics, cam.mount, rig.landmarks, leader=app, config=cfg)
 
 
-def straight(rig: CorridorRig, n: int) -> tuple[dict[str, float], list[np.ndarray]]:
+DRIFT_RAD_S = 0.03
+
+
+def straight(rig: CorridorRig, n: int) -> tuple[dict[str, float], dict[str, list[np.ndarray]]]:
     path = arc_path(n, 1.0, 0.0)
     ests = {k: _estimator(rig, k) for k in rig.cameras}
     frames: dict[str, list[np.ndarray]] = {k: [] for k in rig.cameras}
@@ -79,7 +87,27 @@ def straight(rig: CorridorRig, n: int) -> tuple[dict[str, float], list[np.ndarra
     lat = [abs(s.lateral - s.lateral_true) / abs(s.lateral_true) for s in res.samples
            if s.valid and s.in_view and s.lateral is not None and 0.3 < s.tau_true < 5.0]
     out["lateral_median_rel_err_side"] = float(np.median(lat)) if lat else float("nan")
-    return out, frames["forward"]
+    return out, frames
+
+
+def drift(rig: CorridorRig, frames: dict[str, list[np.ndarray]], n_arc: int,
+          starts: list[float]) -> dict[str, float]:
+    """The straight run (its frames) and the turning runs with drifting odometry."""
+    path = arc_path(len(frames["forward"]), 1.0, 0.0)
+    res = landmark_run(rig, path, {k: _estimator(rig, k) for k in rig.cameras}, frames=frames,
+                       odometry=drifted(path, DRIFT_RAD_S))
+    a = tau_figures(res.samples)
+    turning_samples = []
+    for x0 in starts:
+        arc = arc_path(n_arc, 1.0, 0.3, x0=x0, y0=-0.35, theta0=-0.45)
+        turning_samples += landmark_run(rig, arc, {k: _estimator(rig, k) for k in rig.cameras},
+                                        odometry=drifted(arc, DRIFT_RAD_S)).samples
+    b = tau_figures(turning_samples)
+    return {"drift_rad_s": DRIFT_RAD_S,
+            "tau_median_rel_err_drift": a["tau_median_rel_err"],
+            "valid_fraction_drift": a["valid_fraction"],
+            "tau_median_rel_err_turning_drift": b["tau_median_rel_err"],
+            "valid_fraction_turning_drift": b["valid_fraction"]}
 
 
 def forward_90deg(n: int) -> dict[str, float]:
@@ -186,12 +214,14 @@ def main() -> int:
                                           "rate_hz": 30.0, "speed_m_s": 1.0}
     with CorridorRig(kinds=("forward", "left", "right")) as rig:
         log.info("straight run ...")
-        fig, fwd_frames = straight(rig, n_straight)
+        fig, frames = straight(rig, n_straight)
         out.update(fig)
         log.info("turning runs ...")
         out.update(turning(rig, n_arc, starts))
+        log.info("drifting odometry ...")
+        out.update(drift(rig, frames, n_arc, starts))
         log.info("speed ...")
-        out.update(speed(rig, fwd_frames))
+        out.update(speed(rig, frames["forward"]))
         out.update(feature_poor(rig))
         log.info("leader runs ...")
         out.update(leader(rig, n_lead))

@@ -75,13 +75,19 @@ def test_truth_trial_reaches_the_goal_in_the_default_corridor() -> None:
     assert [s.to_primitive for s in r.switches][:1] == ["u_d[b,c]"]
 
 
-def test_vision_trial_stays_close_to_the_truth_trial() -> None:
-    """Vision in the loop, seed 0: the same outcome as truth, within the issue's deviations."""
-    report, truth, vision = gap_report(TrialConfig(seed=0))
-    assert truth.outcome == vision.outcome == "goal"
+def test_the_images_save_the_rover_whose_odometry_drifts() -> None:
+    """Seed 0 under the default odometry noise: with the images the rover follows the truth
+    path to the goal; with the same odometry and the images withheld (blind: memory and
+    odometry only) it collides (with tree b on the wood edge)."""
+    report, arms = gap_report(TrialConfig(seed=0))
+    assert abs(report["odometry_noise"]["omega_bias"]) >= 0.03
+    assert arms["truth"].outcome == arms["vision"].outcome == "goal"
+    assert arms["blind"].outcome == "collision" and arms["blind"].collided_with is not None
     assert report["mean_dev_m"] <= 0.3 and report["max_dev_m"] <= 1.0
-    assert vision.metrics["tau_measurements"] > 100
-    assert vision.metrics["tau_median_rel_err"] < 0.10
+    assert report["mean_dev_m_blind"] > 3 * report["mean_dev_m"]
+    vision = arms["vision"].metrics
+    assert vision["vision_share"] >= 0.7 and arms["blind"].metrics["vision_share"] == 0.0
+    assert vision["tau_measurements"] > 100 and vision["tau_median_rel_err"] < 0.10
     assert set(report["tau_errors_by_primitive"]) >= {"u_c[pole]"}
 
 
@@ -187,6 +193,24 @@ def test_loomlab_run_writes_its_outputs(tmp_path: Path) -> None:
 def test_vision_in_the_loop_reaches_the_goal(seed: int) -> None:
     r = Trial(TrialConfig(seed=seed)).run()
     assert r.outcome == "goal", r.metrics
+
+
+@pytest.mark.slow
+def test_blind_fails_in_at_least_half_of_the_seeds() -> None:
+    """The default odometry noise is hard enough that memory and odometry alone fail."""
+    outcomes = [Trial(TrialConfig(seed=s, perception="blind")).run().outcome for s in range(10)]
+    assert sum(o == "goal" for o in outcomes) <= 5, outcomes
+
+
+def test_perfect_odometry_blind_and_truth_agree() -> None:
+    """With perfect odometry, memory alone drives the truth path (the reason the ablation needs
+    drift): blind deviates from truth by centimetres."""
+    from robots.odometry import OdometryNoiseModel
+
+    report, arms = gap_report(TrialConfig(seed=1, odometry_noise=OdometryNoiseModel.none()),
+                              arms=("truth", "blind"))
+    assert arms["blind"].outcome == arms["truth"].outcome == "goal"
+    assert report["mean_dev_m_blind"] < 0.05
 
 
 def test_sinks_are_closed_when_the_trial_fails(monkeypatch) -> None:

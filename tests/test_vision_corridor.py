@@ -89,3 +89,34 @@ def test_leader_straight_ahead_two_to_six_metres() -> None:
     assert fig["leader_valid_fraction"] >= 0.9
     assert fig["leader_alpha_median_err_deg"] <= 3.0
     assert fig["leader_rx_median_rel_err"] <= 0.10
+
+
+def test_drifting_odometry_is_corrected_by_the_images() -> None:
+    """The forward camera driving straight, told odometry whose heading drifts at 0.05 rad/s:
+    the pose filter keeps the heading within a degree and the τ of the trunks accurate; the
+    same frames with the filter off (memory follows the odometry) lose both."""
+    from dataclasses import replace
+
+    from vision.evaluate import drifted
+
+    path = arc_path(150, 1.0, 0.0)
+    odometry = drifted(path, 0.05)
+    with CorridorRig(kinds=("forward",)) as rig:
+        cam = rig.cameras["forward"]
+        ests = {f"forward:{name}": LoomEstimator(
+            cam.intrinsics, cam.mount, rig.landmarks,
+            config=replace(EstimatorConfig(), correct_pose=on)) for name, on in
+            (("filter", True), ("odometry", False))}
+        res = landmark_run(rig, path, ests, odometry=odometry)
+    truth = path[-1].theta
+    heading_err = {k: abs(math.degrees(e.pose_estimate.theta - truth)) for k, e in ests.items()}
+    assert abs(math.degrees(odometry[-1].theta - truth)) > 14.0
+    assert heading_err["forward:filter"] < 1.0
+    assert heading_err["forward:odometry"] > 14.0
+    assert abs(ests["forward:filter"].pose_estimate.bias - 0.05) < 0.005
+    fig = {k: tau_figures(s for s in res.samples if s.camera == k) for k in ests}
+    assert fig["forward:filter"]["tau_median_rel_err"] <= 0.10
+    assert fig["forward:filter"]["valid_fraction"] >= 0.8
+    # Without the filter the drifting yaw rate is derotated as if it were real: τ off by ~30 %.
+    assert fig["forward:odometry"]["tau_median_rel_err"] > 3 * fig["forward:filter"][
+        "tau_median_rel_err"]

@@ -42,6 +42,35 @@ def plot_trajectory(result: TrialResult, out: str | Path,
     return save_figure(fig, out)
 
 
+_ARM_COLOURS = {"truth": "tab:green", "vision": "tab:blue", "blind": "tab:red"}
+
+
+def plot_arms(results: dict[str, TrialResult], out: str | Path) -> Path:
+    """The follower paths of the same seed under several perception arms (a gap report's
+    results), each ending in its outcome (a cross for a collision), and for the ``blind`` arm
+    also the path its odometry believed it drove (dotted)."""
+    first = next(iter(results.values()))
+    fig, ax = map_figure(first.world)
+    for arm, res in results.items():
+        colour = _ARM_COLOURS.get(arm, "k")
+        path = res.path()
+        clearance = res.metrics["min_clearance_m"]
+        ax.plot(*path.T, "-", lw=2.0, color=colour, zorder=7,
+                label=f"{arm}: {res.outcome} (min clearance {clearance:.2f} m)")
+        ax.plot(*path[-1], "x" if res.outcome == "collision" else "o", color=colour, ms=9,
+                mew=2.5, zorder=8)
+        if arm == "blind":
+            odom = np.asarray(res.logs[FOLLOWER].odom, float)[:, :2]
+            ax.plot(*odom.T, ":", lw=1.5, color=colour, zorder=6,
+                    label="blind: the path its odometry believed")
+    noise = first.metrics.get("odometry_noise") or {}
+    ax.set_title(f"{first.world.name}, seed {first.config.seed}: odometry heading bias "
+                 f"{noise.get('omega_bias', 0.0):+.3f} rad/s, speed scale "
+                 f"{noise.get('v_scale', 0.0):+.1%}")
+    ax.legend(loc="lower right", fontsize=8, framealpha=0.9)
+    return save_figure(fig, out)
+
+
 def pair_trajectory(result: TrialResult) -> PairTrajectory:
     """The leader-follower pair of a trial with a leader, sampled at the control ticks."""
     if LEADER not in result.logs:

@@ -1,4 +1,5 @@
-"""Sim-to-real gap: the same seed with truth and with vision perception, compared."""
+"""Sim-to-real gap: the same seed with truth, with vision and with the images withheld (blind),
+compared."""
 
 from __future__ import annotations
 
@@ -45,22 +46,38 @@ def tau_errors_by_primitive(result: TrialResult) -> dict[str, dict[str, float]]:
                 "p90_rel_err": float(np.percentile(e, 90))} for m, e in errs.items()}
 
 
-def gap_report(config: TrialConfig) -> tuple[dict[str, Any], TrialResult, TrialResult]:
-    """Run ``config`` with truth and with vision perception; compare the follower paths.
+ARMS = ("truth", "vision", "blind")
 
-    Returns the report (mean and maximum lateral deviation of the vision path from the truth
-    path in m, outcomes, τ errors per primitive) and both results.
+
+def gap_report(config: TrialConfig, arms: tuple[str, ...] = ARMS
+               ) -> tuple[dict[str, Any], dict[str, TrialResult]]:
+    """Run ``config`` once per perception arm on the same seed (and so the same entry pose and
+    odometry noise) and compare the follower paths with the truth arm's.
+
+    The arms: ``truth`` (exact percepts), ``vision`` (the camera's images through the loom
+    estimator and the pose filter) and ``blind`` (the ablation: every landmark dead-reckoned
+    from memory and the odometry, no image measured). ``truth`` is always run.
+
+    Returns the report (outcome, minimum clearance and ``vision_share`` per arm; mean and
+    maximum lateral deviation of each arm's path from the truth path in m, e.g.
+    ``mean_dev_m`` for vision and ``mean_dev_m_blind``; the odometry noise drawn; the vision
+    arm's τ errors per primitive) and the results by arm.
     """
-    truth = Trial(replace(config, perception="truth")).run()
-    vision = Trial(replace(config, perception="vision")).run()
-    dev = lateral_deviation(vision.path(), truth.path())
-    report = {
-        "seed": config.seed,
-        "world": config.world,
-        "outcome_truth": truth.outcome,
-        "outcome_vision": vision.outcome,
-        "mean_dev_m": float(dev.mean()),
-        "max_dev_m": float(dev.max()),
-        "tau_errors_by_primitive": tau_errors_by_primitive(vision),
-    }
-    return report, truth, vision
+    names = ("truth",) + tuple(a for a in arms if a != "truth")
+    results = {a: Trial(replace(config, perception=a)).run() for a in names}
+    truth = results["truth"]
+    report: dict[str, Any] = {"seed": config.seed, "world": config.world,
+                              "odometry_noise": truth.metrics.get("odometry_noise")}
+    for arm, res in results.items():
+        report[f"outcome_{arm}"] = res.outcome
+        report[f"min_clearance_m_{arm}"] = res.metrics["min_clearance_m"]
+        if arm == "truth":
+            continue
+        dev = lateral_deviation(res.path(), truth.path())
+        suffix = "" if arm == "vision" else f"_{arm}"
+        report[f"mean_dev_m{suffix}"] = float(dev.mean())
+        report[f"max_dev_m{suffix}"] = float(dev.max())
+        report[f"vision_share_{arm}"] = res.metrics.get("vision_share")
+    if "vision" in results:
+        report["tau_errors_by_primitive"] = tau_errors_by_primitive(results["vision"])
+    return report, results

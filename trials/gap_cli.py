@@ -1,4 +1,4 @@
-"""``loomlab gap``: the sim-to-real gap of one seed (truth against vision perception)."""
+"""``loomlab gap``: the sim-to-real gap of one seed (truth, vision and blind perception)."""
 
 from __future__ import annotations
 
@@ -6,8 +6,9 @@ import argparse
 import json
 from pathlib import Path
 
-from trials.figures import plot_trajectory
+from trials.figures import plot_arms
 from trials.gap import gap_report
+from trials.run_cli import add_noise_arguments
 from trials.trial import TrialConfig
 
 
@@ -18,25 +19,38 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="seed (0)")
     parser.add_argument("--leader", action=argparse.BooleanOptionalAction, default=False,
                         help="with a leader rover ahead")
+    add_noise_arguments(parser)
     parser.add_argument("--out", type=Path, default=Path("out/gap"), help="output folder")
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run both trials, print the report, write gap.json and gap.png."""
-    report, truth, vision = gap_report(TrialConfig(world=args.world, seed=args.seed,
-                                                   leader=args.leader))
+    """Run the three arms, print the report, write gap.json and gap.png."""
+    report, results = gap_report(TrialConfig(world=args.world, seed=args.seed,
+                                             leader=args.leader,
+                                             odometry_noise=args.odometry_noise,
+                                             pixel_std=args.pixel_noise))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "gap.json").write_text(json.dumps(report, indent=1))
-    png = plot_trajectory(vision, out / "gap.png", extra={"truth path": truth.path()})
+    png = plot_arms(results, out / "gap.png")
+    n = report["odometry_noise"] or {}
     lines = [
-        f"seed {report['seed']}: truth {report['outcome_truth']}, vision "
-        f"{report['outcome_vision']}",
-        f"lateral deviation of the vision path from the truth path: mean "
-        f"{report['mean_dev_m']:.3f} m, max {report['max_dev_m']:.3f} m",
-        "time-to-transit errors by primitive (measured landmarks, 0.3 s < tau < 5 s):",
+        f"seed {report['seed']}: odometry heading bias {n.get('omega_bias', 0.0):+.3f} rad/s, "
+        f"speed scale {n.get('v_scale', 0.0):+.1%}",
     ]
-    for prim, e in report["tau_errors_by_primitive"].items():
+    for arm in results:
+        line = (f"  {arm:<7} {report[f'outcome_{arm}']:<14} min clearance "
+                f"{report[f'min_clearance_m_{arm}']:.2f} m")
+        if arm != "truth":
+            suffix = "" if arm == "vision" else f"_{arm}"
+            share = report[f"vision_share_{arm}"]
+            line += (f", deviation from truth mean {report[f'mean_dev_m{suffix}']:.3f} m, max "
+                     f"{report[f'max_dev_m{suffix}']:.3f} m, vision_share "
+                     f"{'-' if share is None else f'{share:.2f}'}")
+        lines.append(line)
+    lines.append("time-to-transit errors of the vision arm by primitive (measured landmarks, "
+                 "0.3 s < tau < 5 s):")
+    for prim, e in report.get("tau_errors_by_primitive", {}).items():
         lines.append(f"  {prim:<14} n={e['n']:<5} median {e['median_rel_err']:.3f}  "
                      f"p90 {e['p90_rel_err']:.3f}")
     lines.append(f"wrote {out / 'gap.json'} and {png}")

@@ -5,13 +5,15 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+from dataclasses import asdict, is_dataclass
 from pathlib import Path
 from typing import Any
 
+from robots.odometry import OdometryError, OdometryNoiseModel
 from trials.figures import pair_trajectory, plot_trajectory
 from trials.progress import ProgressBar
 from trials.stream import TrialSink
-from trials.trial import FOLLOWER, LEADER, Trial, TrialConfig, TrialResult
+from trials.trial import FOLLOWER, LEADER, PERCEPTIONS, Trial, TrialConfig, TrialResult
 from trials.video import VideoSink
 from trials.view_cli import add_view_arguments, view_sinks
 
@@ -27,13 +29,37 @@ def _resolution(text: str) -> tuple[int, int]:
     return w, h
 
 
+def odometry_noise_arg(text: str) -> OdometryNoiseModel:
+    """``--odometry-noise``: ``default``, ``none`` or ``KEY=VALUE,...``."""
+    try:
+        return OdometryNoiseModel.parse(text)
+    except OdometryError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def add_noise_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--odometry-noise`` and ``--pixel-noise`` (``loomlab run`` and ``loomlab gap``)."""
+    d = TrialConfig()
+    m = d.odometry_noise
+    parser.add_argument(
+        "--odometry-noise", type=odometry_noise_arg, default=m, metavar="SPEC",
+        help=f"wheel-odometry noise drawn per trial: 'default' (|heading bias| "
+             f"{m.omega_bias_min:g}-{m.omega_bias_max:g} rad/s, speed scale "
+             f"±{m.v_scale_max:.0%}, white noise), 'none' (perfect odometry), or KEY=VALUE,... "
+             f"over {', '.join(OdometryNoiseModel.__dataclass_fields__)}")
+    parser.add_argument("--pixel-noise", type=float, default=d.pixel_std, metavar="STD",
+                        help=f"camera pixel noise, intensity std of 255 ({d.pixel_std:g}; 0: "
+                             f"noise-free images)")
+
+
 def register(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``loomlab run``."""
     d = TrialConfig()
     parser.add_argument("--world", default=d.world, help=f"world name or file ({d.world})")
     parser.add_argument("--seed", type=int, default=d.seed, help="seed of everything random")
-    parser.add_argument("--perception", choices=("vision", "truth"), default=d.perception,
-                        help="percepts from camera frames (vision) or from geometry (truth)")
+    parser.add_argument("--perception", choices=PERCEPTIONS, default=d.perception,
+                        help="percepts from camera frames (vision), from geometry (truth), or "
+                             "from memory and odometry alone (blind, the ablation)")
     parser.add_argument("--leader", action=argparse.BooleanOptionalAction, default=False,
                         help="add a marked leader rover ahead of the follower")
     parser.add_argument("--duration", type=float, default=d.timeout_s,
@@ -44,6 +70,7 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scale", type=float, default=d.scale, help="world scale (1)")
     parser.add_argument("--no-entry-noise", action="store_true",
                         help="start at the mean entry pose instead of a random one")
+    add_noise_arguments(parser)
     parser.add_argument("--no-video", action="store_true", help="do not write camera.mp4")
     parser.add_argument("--out", type=Path, default=Path("out/run"),
                         help="output folder (out/run)")
@@ -60,7 +87,8 @@ def config_from_args(args: argparse.Namespace) -> TrialConfig:
     return TrialConfig(world=args.world, seed=args.seed, perception=args.perception,
                        leader=args.leader, timeout_s=args.duration, width=w, height=h,
                        speed=args.speed, scale=args.scale, entry_noise=not args.no_entry_noise,
-                       render_frames=not args.no_video, overlay=not args.no_video)
+                       render_frames=not args.no_video, overlay=not args.no_video,
+                       odometry_noise=args.odometry_noise, pixel_std=args.pixel_noise)
 
 
 def summary_table(result: TrialResult) -> str:
@@ -77,6 +105,13 @@ def summary_table(result: TrialResult) -> str:
         ("min clearance", f"{m['min_clearance_m']:.2f} m"),
         ("real-time factor", f"{m['rtf']:.2f}"),
     ]
+    n = m.get("odometry_noise") or {}
+    if any(n.values()):
+        rows.append(("odometry noise", f"heading bias {n['omega_bias']:+.3f} rad/s, speed scale "
+                                       f"{n['v_scale']:+.1%}"))
+    if m.get("vision_share") is not None:
+        rows.append(("vision share", f"{m['vision_share']:.2f} of {m['ticks_in_view']} ticks "
+                                     f"with the active landmarks in view"))
     if m.get("tau_measurements"):
         rows.append(("tau median rel. error",
                      f"{m['tau_median_rel_err']:.3f} ({m['tau_measurements']} measurements)"))
@@ -120,7 +155,8 @@ def write_outputs(result: TrialResult, out: Path, video: Path | None) -> list[Pa
     """results.json, trajectory.png and (with a leader) follower.png; returns every file."""
     files = []
     results = {
-        "config": {k: v for k, v in vars(result.config).items() if k != "supervisor"},
+        "config": {k: asdict(v) if is_dataclass(v) else v
+                   for k, v in vars(result.config).items() if k != "supervisor"},
         "metrics": result.metrics,
         "trajectory": {name: {"t": log.t, "pose": log.pose, "mode": log.mode}
                        for name, log in result.logs.items()},

@@ -80,8 +80,9 @@ class TrialConfig:
         physics_hz, camera_hz: fixed rates; control runs at the camera rate.
         width, height, hfov_deg: the forward camera.
         entry_noise: draw the start pose from the world's Gaussian entry model (else its mean).
-        leader_ahead: distance (m) the follower starts behind the leader, which enters at the
-            drawn entry pose as any vehicle does.
+        leader_ahead: distance (m) the follower starts behind the leader along the corridor
+            (the entry model's mean heading); the leader enters at the drawn entry pose as any
+            vehicle does, the follower with the same heading.
         render_frames: render camera frames in truth mode too (for video or recording sinks).
         overlay: draw the vision debug overlay into each frame sample.
         supervisor: strategy parameters (``None``: :func:`default_supervisor_config`).
@@ -311,12 +312,18 @@ class Trial:
         scene = build_scene(self.world, client)
         obstacle_bodies = {bid: oid for oid, bid in scene.bodies.items()}
         start = self._start_pose(rng)
-        if c.leader:  # the leader enters first; the follower trails it by leader_ahead
-            start = Pose2D(start.x - c.leader_ahead * math.cos(start.theta),
-                           start.y - c.leader_ahead * math.sin(start.theta), start.theta)
-            if not self.world.bounds.contains((start.x, start.y)):
+        lead_start = start
+        if c.leader:  # the leader enters first; the follower trails it by leader_ahead along
+            # the corridor (the entry model's mean heading), with the same drawn heading
+            mean_heading = self.world.start.pose()[2]
+            start = Pose2D(start.x - c.leader_ahead * math.cos(mean_heading),
+                           start.y - c.leader_ahead * math.sin(mean_heading), start.theta)
+            xy = np.array([[start.x, start.y]])
+            if not self.world.bounds.contains((start.x, start.y)) or (
+                    self.geometry.wood_edge is not None and self.geometry.in_woods(xy)[0]):
                 raise ValueError(f"leader_ahead={c.leader_ahead:g} m puts the follower's start "
-                                 f"({start.x:.2f}, {start.y:.2f}) outside the world's bounds")
+                                 f"({start.x:.2f}, {start.y:.2f}) outside the world's bounds "
+                                 f"or in the woods")
         camera = self._camera()
         truth = TruthPerception(self.remembered)
         vehicles: list[_Vehicle] = []
@@ -325,8 +332,6 @@ class Trial:
         odometry_noise = c.odometry_noise.draw(noise_rng, seed=c.seed)
         follower_rover = Rover(client, start, odometry_noise=odometry_noise,
                                rng=np.random.default_rng([c.seed, _ODOMETRY_STREAM, 1]))
-        lead_start = Pose2D(start.x + c.leader_ahead * math.cos(start.theta),
-                            start.y + c.leader_ahead * math.sin(start.theta), start.theta)
         perceive, estimator = None, None
         if c.perception == "vision":
             perceive, estimator = self._vision_perceiver(camera, leader_spec)
@@ -396,6 +401,10 @@ class Trial:
                                     run.switches)
             metrics["wall_s"] = wall
             metrics["rtf"] = t / wall if wall > 0 else 0.0
+            metrics["odometry_noise"] = {"omega_bias": odometry_noise.omega_bias,
+                                         "v_scale": odometry_noise.v_scale,
+                                         "v_std": odometry_noise.v_std,
+                                         "omega_std": odometry_noise.omega_std}
             summary = TrialSummary(t, outcome, metrics)
         finally:  # sinks are closed even when the trial fails (then without a summary)
             scene.remove()
@@ -505,11 +514,16 @@ def _overlay(estimator: Any, rgb: np.ndarray) -> np.ndarray | None:
 TAU_WINDOW_S = (0.3, 5.0)  # landmarks "in view": true τ in this window, inside the FOV
 
 
-def in_view(ref: LandmarkPercept, half_fov: float) -> bool:
-    """A landmark whose exact percept ``ref`` is ahead (τ in :data:`TAU_WINDOW_S`) and inside
-    the camera's horizontal field of view (``|η| < half_fov``)."""
-    return TAU_WINDOW_S[0] < ref.time_to_transit < TAU_WINDOW_S[1] and abs(
-        ref.bearing) < half_fov
+def in_view(ref: LandmarkPercept, speed: float, half_fov: float,
+            camera_offset: tuple[float, float] = (0.0, 0.0)) -> bool:
+    """A landmark whose exact percept ``ref`` (vehicle at ``speed``) is ahead (τ in
+    :data:`TAU_WINDOW_S`) and inside the horizontal field of view of a forward camera at body
+    ``camera_offset`` ``(d_x, d_y)`` (its bearing from the camera within ``half_fov``)."""
+    if not TAU_WINDOW_S[0] < ref.time_to_transit < TAU_WINDOW_S[1]:
+        return False
+    a = speed * ref.time_to_transit
+    c = ref.lateral if ref.lateral is not None else a * math.tan(ref.bearing)
+    return abs(math.atan2(c - camera_offset[1], a - camera_offset[0])) < half_fov
 
 
 def _measured(lm: LandmarkPercept | None) -> bool:
@@ -517,7 +531,7 @@ def _measured(lm: LandmarkPercept | None) -> bool:
 
 
 def _tau_errors(percepts: Sequence[Percept], truths: Sequence[Percept],
-                half_fov: float) -> dict[str, Any]:
+                half_fov: float, camera_offset: tuple[float, float]) -> dict[str, Any]:
     """Relative τ errors of measured (support > 0) landmark percepts against truth, and the
     fraction of landmark sightings (:func:`in_view`) that the images measured."""
     errs: list[float] = []
@@ -525,7 +539,7 @@ def _tau_errors(percepts: Sequence[Percept], truths: Sequence[Percept],
     lo, hi = TAU_WINDOW_S
     for p, q in zip(percepts, truths, strict=True):
         for lid, ref in q.landmarks.items():
-            if in_view(ref, half_fov):
+            if in_view(ref, q.speed, half_fov, camera_offset):
                 seen += 1
                 measured += _measured(p.landmarks.get(lid))
         for lid, lm in p.landmarks.items():
@@ -549,7 +563,8 @@ def primitive_landmarks(label: str) -> tuple[str, ...]:
 
 
 def vision_share(modes: Sequence[str], percepts: Sequence[Percept], truths: Sequence[Percept],
-                 half_fov: float) -> dict[str, Any]:
+                 half_fov: float, camera_offset: tuple[float, float] = (0.0, 0.0)
+                 ) -> dict[str, Any]:
     """How much the images steered: over the control ticks at which a landmark of the active
     primitive is in view (:func:`in_view`), the fraction at which every such landmark's
     percept came from image measurements (valid, ``support > 0``) rather than from dead
@@ -557,7 +572,8 @@ def vision_share(modes: Sequence[str], percepts: Sequence[Percept], truths: Sequ
     ticks = vision = 0
     for mode, p, q in zip(modes, percepts, truths, strict=True):
         ids = [i for i in primitive_landmarks(mode)
-               if (ref := q.landmarks.get(i)) is not None and in_view(ref, half_fov)]
+               if (ref := q.landmarks.get(i)) is not None
+               and in_view(ref, q.speed, half_fov, camera_offset)]
         if ids:
             ticks += 1
             vision += all(_measured(p.landmarks.get(i)) for i in ids)
@@ -584,8 +600,9 @@ def trial_metrics(trial: Trial, outcome: str, t_end: float, logs: dict[str, Vehi
                       "to": s.to_primitive, "reason": s.reason} for s in switches],
     }
     half_fov = math.radians(trial.config.hfov_deg) / 2.0
+    offset = tuple(CameraMount.forward().offset_m[:2])
     if trial.config.perception == "vision":
-        out.update(_tau_errors(percepts, truths, half_fov))
+        out.update(_tau_errors(percepts, truths, half_fov, offset))
     if trial.config.perception != "truth":
-        out.update(vision_share(log_f.mode, percepts, truths, half_fov))
+        out.update(vision_share(log_f.mode, percepts, truths, half_fov, offset))
     return out

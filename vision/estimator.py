@@ -332,7 +332,8 @@ class LoomEstimator:
         if not self.config.correct_pose:
             return None
         if self.filter is None or self._pose is None or self._t_last is None:
-            self.filter = PoseFilter((odo.x, odo.y, odo.theta), self.config.pose)
+            self.filter = PoseFilter((odo.x, odo.y, odo.theta), self.config.pose,
+                                     estimate_bias=self.view.kind == "forward")
             return self.filter
         x0, y0, th0 = self._pose
         dx, dy = odo.x - x0, odo.y - y0
@@ -382,8 +383,10 @@ class LoomEstimator:
         out = dict(percepts)
         pc = self.config.pose
         window = math.radians(self.config.landmarks.window_deg)
+        lo, hi = self.view.bearing_limits()
         for rng, lm, vote, p in sorted(order, key=lambda item: item[0]):
-            near = rng <= pc.max_update_range_m
+            inside = lo + pc.edge_margin_rad <= vote.predicted_bearing <= hi - pc.edge_margin_rad
+            near = rng <= pc.max_update_range_m and inside
             std = pc.bearing_std_rad + pc.band_fraction * (vote.half_width + window)
             xy = (lm.x, lm.y)
             if not filt.update_bearing(xy, offset, vote.measured_bearing, std, apply=near):

@@ -63,6 +63,26 @@ def arc_path(n: int, v: float, u: float, x0: float = 0.0, y0: float = 0.0, theta
     return out
 
 
+def drifted(path: Sequence[Odometry], omega_bias: float) -> list[Odometry]:
+    """The odometry a rover with a yaw-rate bias of ``omega_bias`` (rad/s) would report along
+    ``path``: the turn rate reads ``ω + omega_bias`` and the pose is dead-reckoned with it from
+    the path's first pose (exact arcs between readings)."""
+    from robots.odometry import Pose2D, advance_pose
+
+    if not path:
+        return []
+    first = path[0]
+    pose = Pose2D(first.x, first.y, first.theta)
+    out = [Odometry(first.t, first.v, first.omega + omega_bias, pose.x, pose.y, pose.theta)]
+    for prev, odo in zip(path[:-1], path[1:], strict=True):
+        dt = odo.t - prev.t
+        ds = math.hypot(odo.x - prev.x, odo.y - prev.y)
+        dth = math.remainder(odo.theta - prev.theta, 2.0 * math.pi) + omega_bias * dt
+        pose = advance_pose(pose, ds, dth)
+        out.append(Odometry(odo.t, odo.v, odo.omega + omega_bias, pose.x, pose.y, pose.theta))
+    return out
+
+
 def remembered_landmarks(world: Any) -> dict[str, tuple[float, float, float]]:
     """``id -> (x, y, radius)`` of a world's remembered landmarks."""
     return {lm.id: (float(lm.position[0]), float(lm.position[1]), float(lm.radius))
@@ -152,12 +172,15 @@ class CorridorRig:
 
 
 def landmark_run(rig: CorridorRig, path: Sequence[Odometry], estimators: dict[str, Any],
-                 skip: int = 10, frames: dict[str, list[np.ndarray]] | None = None) -> RunResult:
+                 skip: int = 10, frames: dict[str, list[np.ndarray]] | None = None,
+                 odometry: Sequence[Odometry] | None = None) -> RunResult:
     """Run ``estimators`` (``camera kind -> LoomEstimator``; several may share a kind when named
     ``kind:label``) along ``path``; samples after the first ``skip`` frames.
 
     ``frames`` (``kind -> images``), when given, is used instead of rendering, and when empty
-    lists are given they are filled with the rendered images.
+    lists are given they are filled with the rendered images. ``odometry``, when given, is what
+    the estimators are told instead of the true ``path`` (e.g. :func:`drifted`); the truth the
+    samples are scored against is always ``path``.
     """
     from vision.geometry import truth_landmark_percept
 
@@ -176,7 +199,7 @@ def landmark_run(rig: CorridorRig, path: Sequence[Odometry], estimators: dict[st
                 if name.split(":")[0] != kind:
                     continue
                 t0 = time.perf_counter()
-                percept = est.update(img, odo)
+                percept = est.update(img, odo if odometry is None else odometry[k])
                 res.ms[name].append(1e3 * (time.perf_counter() - t0))
                 if k < skip:
                     continue

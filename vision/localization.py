@@ -71,6 +71,8 @@ class PoseFilterConfig:
         band_fraction: see ``bearing_std_rad``.
         max_update_range_m: landmarks predicted farther than this measure the filter's
             innovation (for the gate) but do not update it.
+        edge_margin_rad: nor do landmarks predicted closer than this to the edge of the field
+            of view (a trunk cut by the image border has its features on one side).
         tau_rel_std, tau_abs_std_s: τ measurement noise ``rel·|τ| + abs`` (s) of the gate.
         min_speed: below this odometry speed (m/s), e.g. while starting from rest, τ is not
             checked and the compass does not update the filter (``τ = a / v`` is meaningless
@@ -93,6 +95,7 @@ class PoseFilterConfig:
     tau_rel_std: float = 0.2
     tau_abs_std_s: float = 0.05
     max_update_range_m: float = 8.0
+    edge_margin_rad: float = 0.05
     min_speed: float = 0.2
     gate_sigma: float = 3.0
 
@@ -130,15 +133,20 @@ class PoseFilter:
     Args:
         pose: initial ``(x, y, θ)``.
         config: noise model.
+        estimate_bias: estimate ``b``; without a compass (a side camera) landmark bearings
+            alone make it too weakly observable, so ``b`` stays 0 and the heading drift is
+            corrected as heading.
     """
 
     def __init__(self, pose: tuple[float, float, float],
-                 config: PoseFilterConfig | None = None) -> None:
+                 config: PoseFilterConfig | None = None, estimate_bias: bool = True) -> None:
         self.config = config if config is not None else PoseFilterConfig()
         c = self.config
+        self.estimate_bias = bool(estimate_bias)
         self.x = np.array([pose[0], pose[1], pose[2], 0.0], float)
         self.P = np.diag([c.position_std0_m ** 2, c.position_std0_m ** 2,
-                          c.heading_std0_rad ** 2, c.bias_std0 ** 2])
+                          c.heading_std0_rad ** 2,
+                          c.bias_std0 ** 2 if self.estimate_bias else 0.0])
         self.rejected = 0
 
     # -- prediction ------------------------------------------------------------------------
@@ -165,7 +173,8 @@ class PoseFilter:
         G[_TH, 1] = 1.0
         G[_B, 2] = 1.0
         Q = np.diag([c.speed_noise ** 2 * dt + c.distance_noise ** 2 * abs(ds),
-                     c.turn_noise ** 2 * dt, c.bias_walk ** 2 * dt])
+                     c.turn_noise ** 2 * dt, c.bias_walk ** 2 * dt if self.estimate_bias
+                     else 0.0])
         self.P = F @ self.P @ F.T + G @ Q @ G.T
 
     # -- measurements ----------------------------------------------------------------------
@@ -192,7 +201,7 @@ class PoseFilter:
         """The visual compass saw ``residual = b - b̂`` (rad/s) left in the derotated flow (the
         flow was derotated with ``ω_odo - b̂``), with standard deviation ``residual_std``,
         while the odometry reported speed ``v_odo``."""
-        if not v_odo >= self.config.min_speed:
+        if not (self.estimate_bias and v_odo >= self.config.min_speed):
             return False
         H = np.zeros(4)
         H[_B] = 1.0

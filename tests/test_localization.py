@@ -1,0 +1,185 @@
+"""The pose filter and the visual compass (vision.localization), against independent references:
+flow from projected 3-D points for the compass, a simulated drive with biased odometry for the
+filter."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from vision.errors import VisionConfigError
+from vision.geometry import rotational_flow_forward, rotational_flow_forward_vertical
+from vision.localization import PoseFilter, PoseFilterConfig, compass_residual
+
+F_PX = 160.0
+
+
+def _project(points_body: np.ndarray) -> np.ndarray:
+    """Forward camera at the body origin: s = f c / a, q = f h / a."""
+    a, c, h = points_body.T
+    return np.column_stack([F_PX * c / a, F_PX * h / a])
+
+
+def _body_points_after(points_world: np.ndarray, v: float, omega: float, t: float) -> np.ndarray:
+    """Static world points in the body frame of a vehicle that started at the origin heading +x
+    and moved at speed v turning at omega for t seconds (exact arc)."""
+    th = omega * t
+    if abs(omega) > 1e-12:
+        x, y = v / omega * math.sin(th), v / omega * (1.0 - math.cos(th))
+    else:
+        x, y = v * t, 0.0
+    d = points_world[:, :2] - (x, y)
+    a = d[:, 0] * math.cos(th) + d[:, 1] * math.sin(th)
+    c = -d[:, 0] * math.sin(th) + d[:, 1] * math.cos(th)
+    return np.column_stack([a, c, points_world[:, 2]])
+
+
+@pytest.mark.parametrize("delta", [-0.04, -0.01, 0.0, 0.02, 0.05])
+def test_compass_recovers_the_yaw_rate_left_after_derotation(delta: float) -> None:
+    """Image motion by central differences of projected static points (not the compass's own
+    formula); derotated with a yaw rate off by delta; the compass reads delta back."""
+    rng = np.random.default_rng(4)
+    n = 300
+    pts = np.column_stack([rng.uniform(2.0, 12.0, n), rng.uniform(-6.0, 6.0, n),
+                           rng.choice([-0.15, 1.0, 2.5], n) + rng.uniform(-0.1, 0.1, n)])
+    v, omega, h = 1.0, 0.25, 1e-4
+    s0 = _project(_body_points_after(pts, v, omega, -h))
+    s1 = _project(_body_points_after(pts, v, omega, h))
+    s = _project(_body_points_after(pts, v, omega, 0.0))
+    rate = (s1 - s0) / (2 * h)
+    assumed = omega + delta  # the (wrong) yaw rate used for derotation
+    s_dot = rate[:, 0] - rotational_flow_forward(s[:, 0], F_PX, assumed)
+    q_dot = rate[:, 1] - rotational_flow_forward_vertical(s[:, 0], s[:, 1], F_PX, assumed)
+    inside = (np.abs(s[:, 0]) < 160) & (np.abs(s[:, 1]) < 120)
+    cross = s[:, 0] * q_dot - s[:, 1] * s_dot
+    reading = compass_residual(s[:, 1], cross, F_PX, inside)
+    assert reading.n >= 50
+    assert reading.residual == pytest.approx(delta, abs=2e-4)
+
+
+def test_compass_needs_enough_tracks_away_from_the_horizon() -> None:
+    q = np.array([1.0, -2.0, 30.0, 40.0])
+    reading = compass_residual(q, np.ones(4), F_PX, np.ones(4, bool))
+    assert reading.n == 0  # two tracks with |q| >= 15 px are fewer than the 8 required
+
+
+def _drive(bias: float, scale: float, seconds: float = 12.0, seed: int = 0, compass: bool = True,
+           bearings: bool = True):
+    """A vehicle weaving at 1 m/s past a row of landmarks on either side; the filter is fed
+    odometry with a yaw-rate bias and a speed scale error, bearings of landmarks within 8 m and
+    45 degrees of the true heading (noise 0.3 deg) and compass readings of b - b_hat
+    (noise 0.002 rad/s). Returns per-frame true poses, odometry poses, filter states and
+    heading standard deviations."""
+    rng = np.random.default_rng(seed)
+    dt, v = 1.0 / 30.0, 1.0
+    marks = np.array([(x, side * 2.5) for x in np.arange(2.0, 20.0, 3.0) for side in (-1, 1)])
+    true = np.array([0.0, 0.0, 0.0])
+    odo = true.copy()
+    filt = PoseFilter(tuple(true))
+    out = []
+    for k in range(int(seconds / dt)):
+        u = 0.2 * math.sin(0.6 * k * dt)
+        omega = v * u
+        dth_true = omega * dt
+        tm = true[2] + 0.5 * dth_true
+        true = true + [v * dt * math.cos(tm), v * dt * math.sin(tm), dth_true]
+        ds_odo, dth_odo = (1.0 + scale) * v * dt, (omega + bias) * dt
+        om = odo[2] + 0.5 * dth_odo
+        odo = odo + [ds_odo * math.cos(om), ds_odo * math.sin(om), dth_odo]
+        filt.predict(ds_odo, dth_odo, dt)
+        if compass:
+            filt.update_compass(bias - filt.x[3] + 0.002 * rng.standard_normal(), 0.002, v)
+        if bearings:
+            for lx, ly in marks:
+                d = np.array([lx, ly]) - true[:2]
+                eta = math.remainder(math.atan2(d[1], d[0]) - true[2], 2 * math.pi)
+                if np.hypot(*d) < 8.0 and abs(eta) < math.radians(45):
+                    filt.update_bearing((lx, ly), (0.0, 0.0),
+                                        eta + math.radians(0.3) * rng.standard_normal(),
+                                        math.radians(0.3))
+        out.append((true.copy(), odo.copy(), filt.x.copy(), math.sqrt(filt.P[2, 2])))
+    return out
+
+
+def test_the_images_hold_the_pose_while_the_odometry_drifts() -> None:
+    run = _drive(bias=0.04, scale=0.05)
+    true, odo, est, _ = run[-1]
+    odo_heading_err = abs(math.degrees(odo[2] - true[2]))
+    assert odo_heading_err > 25.0 and np.hypot(*(odo[:2] - true[:2])) > 1.5
+    assert abs(math.degrees(est[2] - true[2])) < 1.0
+    assert np.hypot(*(est[:2] - true[:2])) < 0.25
+    assert est[3] == pytest.approx(0.04, abs=0.003)
+
+
+def test_heading_error_stays_within_the_filters_own_uncertainty() -> None:
+    errs = [(abs(math.remainder(e[2] - t[2], 2 * math.pi)), sd) for t, _, e, sd in
+            _drive(bias=-0.05, scale=-0.04, seed=1)]
+    inside = np.mean([err <= 3 * sd for err, sd in errs])
+    assert inside >= 0.95
+
+
+def test_without_images_the_filter_is_dead_reckoning_and_says_so() -> None:
+    run = _drive(bias=0.04, scale=0.0, compass=False, bearings=False)
+    sd = [r[3] for r in run]
+    assert np.all(np.diff(sd) >= 0.0)  # uncertainty only grows without sightings
+    true, odo, est, _ = run[-1]
+    assert np.allclose(est[:3], odo, atol=1e-9)  # b stays 0: exactly the odometry
+
+
+def test_an_outlier_bearing_is_gated_and_leaves_the_state_alone() -> None:
+    filt = PoseFilter((0.0, 0.0, 0.0))
+    x0 = filt.x.copy()
+    assert not filt.update_bearing((5.0, 0.0), (0.0, 0.0), math.radians(30), math.radians(0.5))
+    assert np.array_equal(filt.x, x0) and filt.rejected == 1
+    assert filt.update_bearing((5.0, 0.0), (0.0, 0.0), math.radians(0.2), math.radians(0.5))
+
+
+def test_the_association_window_grows_with_time_and_shrinks_after_a_sighting() -> None:
+    filt = PoseFilter((0.0, 0.0, 0.0))
+    lm = (6.0, 1.0)
+    s0 = filt.bearing_std(lm, (0.2, 0.0))
+    for _ in range(90):  # 3 s of dead reckoning at 1 m/s
+        filt.predict(1.0 / 30.0, 0.0, 1.0 / 30.0)
+    s1 = filt.bearing_std(lm, (0.2, 0.0))
+    assert s1 > 3 * s0
+    for _ in range(10):
+        predicted = filt._bearing_jacobian(lm, (0.2, 0.0))[0]
+        filt.update_bearing(lm, (0.2, 0.0), predicted, math.radians(0.3))
+    assert filt.bearing_std(lm, (0.2, 0.0)) < 0.5 * s1
+
+
+def test_tau_is_checked_not_used() -> None:
+    filt = PoseFilter((0.0, 0.0, 0.0))
+    x0 = filt.x.copy()
+    assert filt.check_tau((4.0, 0.5), 4.0, 1.0)  # a = 4 m at 1 m/s
+    assert not filt.check_tau((4.0, 0.5), 12.0, 1.0)
+    assert np.array_equal(filt.x, x0)
+
+
+def test_bad_settings_raise_the_projects_error() -> None:
+    with pytest.raises(VisionConfigError, match="gate_sigma must be a number > 0"):
+        PoseFilterConfig(gate_sigma=0.0)
+    with pytest.raises(VisionConfigError, match="bias_std0"):
+        PoseFilterConfig(bias_std0=float("nan"))
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.floats(-0.2, 0.2), st.floats(-0.3, 0.3), st.floats(1e-3, 0.2),
+                          st.floats(-10.0, 10.0), st.floats(-10.0, 10.0), st.floats(-3.2, 3.2)),
+                min_size=1, max_size=40))
+def test_covariance_stays_symmetric_positive_and_finite(steps) -> None:
+    filt = PoseFilter((0.0, 0.0, 0.0))
+    for ds, dth, dt, lx, ly, eta in steps:
+        filt.predict(ds, dth, dt)
+        filt.update_compass(0.001, 0.002, 1.0)
+        if math.hypot(lx - filt.x[0], ly - filt.x[1]) > 0.3:
+            filt.update_bearing((lx, ly), (0.2, 0.0), eta, 0.01)
+        P = filt.P
+        assert np.all(np.isfinite(P)) and np.all(np.isfinite(filt.x))
+        assert np.allclose(P, P.T, atol=1e-12)
+        assert np.linalg.eigvalsh(0.5 * (P + P.T)).min() > -1e-12
+        assert -math.pi <= filt.x[2] <= math.pi

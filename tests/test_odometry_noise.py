@@ -1,0 +1,68 @@
+"""The per-trial odometry noise model and the speed scale error of the wheel odometry."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from robots.odometry import OdometryError, OdometryNoise, OdometryNoiseModel, WheelOdometry
+
+
+def test_draws_cover_the_stated_distributions() -> None:
+    model = OdometryNoiseModel()
+    rng = np.random.default_rng(0)
+    draws = [model.draw(rng) for _ in range(400)]
+    bias = np.array([d.omega_bias for d in draws])
+    scale = np.array([d.v_scale for d in draws])
+    assert np.all((np.abs(bias) >= 0.03) & (np.abs(bias) <= 0.06))
+    assert 0.4 < np.mean(bias > 0) < 0.6  # either sign, equally likely
+    assert np.all(np.abs(scale) <= 0.05) and scale.min() < -0.04 and scale.max() > 0.04
+    assert all(d.v_std == 0.02 and d.omega_std == 0.05 for d in draws)
+
+
+def test_the_same_generator_state_gives_the_same_draw() -> None:
+    a = OdometryNoiseModel().draw(np.random.default_rng([7, 1]), seed=7)
+    b = OdometryNoiseModel().draw(np.random.default_rng([7, 1]), seed=7)
+    assert a == b
+
+
+def test_none_is_perfect_odometry() -> None:
+    noise = OdometryNoiseModel.none().draw(np.random.default_rng(3))
+    assert not noise.enabled
+
+
+def test_speed_scale_error_over_reports_the_distance() -> None:
+    # 1 m/s straight for 2 s from wheel increments: r = 0.05 m, 20 rad/s on both wheels.
+    odo = WheelOdometry(0.05, 0.3, noise=OdometryNoise(v_scale=0.04))
+    for _ in range(480):
+        reading = odo.update(20.0 / 240, 20.0 / 240, 1.0 / 240)
+    assert reading.x == pytest.approx(2.0 * 1.04, rel=1e-9)
+    assert reading.v == pytest.approx(1.04, rel=1e-9)
+
+
+@pytest.mark.parametrize("text, field", [
+    ("omega_bias_min=0.05,omega_bias_max=0.01", "must not exceed"),
+    ("bias=0.1", "KEY one of"),
+    ("v_std=fast", "not a number"),
+    ("omega_bias_sign=2", "omega_bias_sign must be -1, 0 or 1"),
+    ("v_scale_max=1.5", "v_scale_max must be < 1"),
+])
+def test_bad_specs_raise_the_projects_error_naming_the_field(text: str, field: str) -> None:
+    with pytest.raises(OdometryError, match=field):
+        OdometryNoiseModel.parse(text)
+
+
+def test_parse_fixed_bias() -> None:
+    model = OdometryNoiseModel.parse("omega_bias_min=0.03,omega_bias_max=0.03,omega_bias_sign=-1")
+    noise = model.draw(np.random.default_rng(1))
+    assert noise.omega_bias == pytest.approx(-0.03)
+    assert OdometryNoiseModel.parse("none") == OdometryNoiseModel.none()
+    assert OdometryNoiseModel.parse("default") == OdometryNoiseModel()
+
+
+def test_scale_below_minus_one_is_rejected() -> None:
+    with pytest.raises(OdometryError, match="v_scale must be > -1"):
+        OdometryNoise(v_scale=-1.0)
+    assert math.isfinite(OdometryNoise(v_scale=-0.5).v_scale)

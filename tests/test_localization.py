@@ -152,12 +152,15 @@ def test_the_association_window_grows_with_time_and_shrinks_after_a_sighting() -
     assert filt.bearing_std(lm, (0.2, 0.0)) < 0.5 * s1
 
 
-def test_tau_is_checked_not_used() -> None:
+def test_tau_is_gated_and_updates_only_inside_its_range() -> None:
     filt = PoseFilter((0.0, 0.0, 0.0))
     x0 = filt.x.copy()
-    assert filt.check_tau((4.0, 0.5), 4.0, 1.0)  # a = 4 m at 1 m/s
-    assert not filt.check_tau((4.0, 0.5), 12.0, 1.0)
+    assert not filt.update_tau((4.0, 0.5), 12.0, 1.0)  # a = 4 m at 1 m/s: 12 s is 3x off
+    assert filt.update_tau((14.0, 0.5), 14.0, 1.0)  # agrees, but beyond 5 s: gated only
+    assert filt.update_tau((4.0, 0.5), 4.0, 1.0, apply=False)
     assert np.array_equal(filt.x, x0)
+    assert filt.update_tau((4.0, 0.5), 4.3, 1.0)  # 0.3 m farther than predicted
+    assert filt.x[0] < x0[0]  # the vehicle is moved back along its heading
 
 
 def test_bad_settings_raise_the_projects_error() -> None:

@@ -391,6 +391,7 @@ class LoomEstimator:
             xy = (lm.x, lm.y)
             if not filt.update_bearing(xy, offset, vote.measured_bearing, std, apply=near):
                 out[lm.id] = replace(p, valid=False, reason="bearing inconsistent with memory")
-            elif not filt.check_tau(xy, p.time_to_transit, v_odo):
+            elif not filt.update_tau(xy, p.time_to_transit, v_odo, apply=near and (
+                    lm.radius >= pc.tau_min_radius_m and p.support >= pc.tau_min_support)):
                 out[lm.id] = replace(p, valid=False, reason="tau inconsistent with memory")
         return out

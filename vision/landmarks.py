@@ -12,8 +12,10 @@ wider, the landmark is the bearing cluster (tracks within ``asin(r / ρ̂) + win
 another) with the most tracks, weighted by its prior ``exp(-d²/2σ_η²)``, so the image decides
 where the landmark is and the memory only says where to look. With a forward camera at a known
 height, tracks below the ground line at the landmark's predicted distance (ground nearer than
-the landmark) are left out. Their loom values are voted (:func:`vision.voting.vote_loom`) and
-the winner gives the landmark's percept; nothing is discarded for disagreeing with the
+the landmark) are left out. Their loom values are voted (:func:`vision.voting.vote_loom`), only
+those inside the trunk's silhouette when there are enough of them (the band beside it sees the
+background, which would otherwise win for a trunk standing in front of the woods), and the
+winner gives the landmark's percept; nothing is discarded for disagreeing with the
 remembered position (the estimator gates each measurement by the filter's innovation instead).
 
 The features lie on the trunk's surface, nearer than its centre. For each supporting track the
@@ -245,6 +247,9 @@ class LandmarkAssociator:
         d_eta = _wrap(tracks.bearing - centre)
         cand = usable & (np.abs(d_eta) <= band)
         claimed |= cand & (np.abs(d_eta) <= half)
+        inner = cand & (np.abs(d_eta) <= half)
+        if inner.sum() >= self.voting.min_support:
+            cand = inner
         vote = vote_loom(tracks.loom[cand], self.voting)
         members = np.zeros(n, bool)
         members[np.nonzero(cand)[0][vote.members]] = True

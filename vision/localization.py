@@ -17,11 +17,11 @@ it:
 - the **visual compass**: the rotational image flow that derotation with the corrected odometry
   yaw rate left behind (:func:`compass_residual`) measures ``b`` directly;
 - the **bearing** ``η`` of an associated landmark from the camera (landmarks within
-  ``max_update_range_m``).
-
-A landmark's measured **time-to-transit** is checked against the filter's prediction
-``τ̂ = â / v_odo`` but does not update it: a thin landmark's τ is easily taken over by the
-background behind it, and such errors persist from frame to frame.
+  ``max_update_range_m`` and not at the image border);
+- its **time-to-transit** against the prediction ``τ̂ = â / v_odo`` (``â``: distance along
+  ``x_f``), only where it is reliable: ``τ`` inside ``tau_range_s``, a trunk of radius at least
+  ``tau_min_radius_m`` (a thin vine's loom is easily taken over by the background behind it)
+  with at least ``tau_min_support`` supporting tracks.
 
 Every measurement is gated by its innovation's Mahalanobis distance, so the gate is wide when
 the pose is uncertain and narrow after a confirmed sighting; :meth:`PoseFilter.bearing_std` gives
@@ -61,9 +61,9 @@ class PoseFilterConfig:
         bias_walk: random walk of ``b`` (rad/s/√s).
         compass_std_floor: smallest standard deviation of a compass measurement (rad/s).
         correlation_frames: consecutive frames see the same features, so their measurement
-            errors are correlated: each frame's bearing and compass reading counts as
-            ``1 / correlation_frames`` of an independent one (its variance is multiplied by
-            this number).
+            errors are correlated: each frame's measurement counts as ``1 / correlation_frames``
+            of an independent one (its variance is multiplied by this number in the update,
+            not in the gate).
         bearing_std_rad: bearing measurement noise (rad), added to ``band_fraction`` of the
             association band (the trunk's apparent half-width plus the fixed window): the
             measured centre is the middle of the supporting features' extent, which need not
@@ -73,7 +73,11 @@ class PoseFilterConfig:
             innovation (for the gate) but do not update it.
         edge_margin_rad: nor do landmarks predicted closer than this to the edge of the field
             of view (a trunk cut by the image border has its features on one side).
-        tau_rel_std, tau_abs_std_s: τ measurement noise ``rel·|τ| + abs`` (s) of the gate.
+        tau_rel_std, tau_abs_std_s: τ measurement noise ``rel·|τ| + abs`` (s).
+        tau_range_s: only a measured τ inside this range (s) updates the state (beyond, the
+            loom is too small to resolve; it is still gated).
+        tau_min_radius_m, tau_min_support: nor does the τ of a landmark thinner than this (m)
+            or with fewer supporting tracks (the estimator applies both).
         min_speed: below this odometry speed (m/s), e.g. while starting from rest, τ is not
             checked and the compass does not update the filter (``τ = a / v`` is meaningless
             there, and the body's pitching while it accelerates moves the image).
@@ -92,15 +96,24 @@ class PoseFilterConfig:
     correlation_frames: float = 10.0
     bearing_std_rad: float = 0.008
     band_fraction: float = 0.3
-    tau_rel_std: float = 0.2
+    tau_rel_std: float = 0.15
     tau_abs_std_s: float = 0.05
     max_update_range_m: float = 8.0
+    tau_range_s: tuple[float, float] = (0.3, 5.0)
+    tau_min_radius_m: float = 0.1
+    tau_min_support: int = 8
     edge_margin_rad: float = 0.05
     min_speed: float = 0.2
     gate_sigma: float = 3.0
 
     def __post_init__(self) -> None:
+        lo, hi = self.tau_range_s
+        if not 0.0 <= lo < hi:
+            raise VisionConfigError(f"pose filter tau_range_s must be (low, high) with "
+                                    f"0 <= low < high, got {self.tau_range_s!r}")
         for f in fields(self):
+            if f.name == "tau_range_s":
+                continue
             value = getattr(self, f.name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise VisionConfigError(f"pose filter {f.name} must be a number > 0, "
@@ -181,20 +194,22 @@ class PoseFilter:
 
     def _update(self, innovation: float, H: FloatArray, r_var: float, wrap: bool = False,
                 apply: bool = True) -> bool:
-        """Gate the innovation; when it passes and ``apply``, update the state. Returns whether
-        it passed."""
-        S = float(H @ self.P @ H) + r_var
+        """Gate the innovation with the measurement's own variance ``r_var``; when it passes
+        and ``apply``, update the state with that variance times ``correlation_frames``.
+        Returns whether it passed."""
+        hph = float(H @ self.P @ H)
         nu = _wrap(innovation) if wrap else innovation
-        if nu * nu > self.config.gate_sigma ** 2 * S:
+        if nu * nu > self.config.gate_sigma ** 2 * (hph + r_var):
             self.rejected += 1
             return False
         if not apply:
             return True
-        K = self.P @ H / S
+        r = r_var * self.config.correlation_frames
+        K = self.P @ H / (hph + r)
         self.x = self.x + K * nu
         self.x[_TH] = _wrap(self.x[_TH])
         IKH = np.eye(4) - np.outer(K, H)
-        self.P = IKH @ self.P @ IKH.T + r_var * np.outer(K, K)
+        self.P = IKH @ self.P @ IKH.T + r * np.outer(K, K)
         return True
 
     def update_compass(self, residual: float, residual_std: float, v_odo: float) -> bool:
@@ -206,7 +221,7 @@ class PoseFilter:
         H = np.zeros(4)
         H[_B] = 1.0
         std = max(residual_std, self.config.compass_std_floor)
-        return self._update(residual, H, std * std * self.config.correlation_frames)
+        return self._update(residual, H, std * std)
 
     def landmark_geometry(self, xy: tuple[float, float], offset: tuple[float, float]
                           ) -> tuple[float, float, float, float]:
@@ -239,14 +254,15 @@ class PoseFilter:
         """A landmark at world ``xy`` was seen at camera bearing ``bearing`` (rad, ±``std``).
         Returns whether it passed the gate; ``apply=False`` only gates."""
         predicted, H = self._bearing_jacobian(xy, offset)
-        return self._update(bearing - predicted, H, std * std * self.config.correlation_frames,
-                            wrap=True, apply=apply)
+        return self._update(bearing - predicted, H, std * std, wrap=True, apply=apply)
 
-    def check_tau(self, xy: tuple[float, float], tau: float, v_odo: float) -> bool:
-        """Whether a landmark at world ``xy`` measured at time-to-transit ``tau`` (s), while the
-        odometry reported speed ``v_odo``, agrees with the prediction ``τ̂ = â / v_odo`` within
-        the gate (the pose's uncertainty included). The state is not changed. While the speed
-        is below ``min_speed`` nothing is checked (True)."""
+    def update_tau(self, xy: tuple[float, float], tau: float, v_odo: float,
+                   apply: bool = True) -> bool:
+        """A landmark at world ``xy`` was measured at time-to-transit ``tau`` (s) while the
+        odometry reported speed ``v_odo``; the prediction is ``τ̂ = â / v_odo``. Returns
+        whether it passed the gate (the pose's uncertainty included); the state is updated
+        only with ``apply`` and ``tau`` inside ``tau_range_s``. While the speed is below
+        ``min_speed`` nothing is checked (True)."""
         c = self.config
         if not v_odo >= c.min_speed:
             return True
@@ -254,7 +270,8 @@ class PoseFilter:
         th = self.x[_TH]
         H = np.array([-math.cos(th), -math.sin(th), c_lat, 0.0]) / v_odo
         std = c.tau_rel_std * abs(tau) + c.tau_abs_std_s
-        return self._update(tau - a / v_odo, H, std * std, apply=False)
+        apply = apply and c.tau_range_s[0] < tau < c.tau_range_s[1]
+        return self._update(tau - a / v_odo, H, std * std, apply=apply)
 
     # -- output ----------------------------------------------------------------------------
 

@@ -239,3 +239,29 @@ def test_dispatch_routes_records_and_rejects_others() -> None:
     assert rec.summary is summary
     with pytest.raises(TypeError, match="not a trial stream record: str"):
         dispatch(rec, "frame")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", range(10))
+def test_vision_follower_follows_under_odometry_noise(seed: int) -> None:
+    """A vision follower with drifting odometry keeps |alpha| small while following and leaves
+    the leader at the paper's rule (b closer than the leader along x_f)."""
+    r = Trial(TrialConfig(seed=seed, leader=True)).run()
+    assert r.outcome == "goal"
+    modes = r.logs["follower"].mode
+    alphas = [abs(q.leader.alpha) for q, m in zip(r.truth_percepts, modes, strict=True)
+              if m == "u_f[leader]" and q.leader is not None]
+    assert len(alphas) > 100 and math.degrees(float(np.median(alphas))) < 5.0
+    assert any(s.vehicle == "follower" and s.from_primitive == "u_f[leader]"
+               and s.to_primitive == "u_d[b,c]" and "closer than leader" in s.reason
+               for s in r.switches)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", (0, 3, 6))
+def test_vision_with_perfect_odometry_stays_on_the_truth_path(seed: int) -> None:
+    from robots.odometry import OdometryNoiseModel
+
+    report, arms = gap_report(TrialConfig(seed=seed, odometry_noise=OdometryNoiseModel.none()),
+                              arms=("truth", "vision"))
+    assert arms["vision"].outcome == "goal" and report["mean_dev_m"] <= 0.1

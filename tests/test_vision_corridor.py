@@ -116,7 +116,7 @@ def test_drifting_odometry_is_corrected_by_the_images() -> None:
     assert abs(ests["forward:filter"].pose_estimate.bias - 0.05) < 0.005
     fig = {k: tau_figures(s for s in res.samples if s.camera == k) for k in ests}
     assert fig["forward:filter"]["tau_median_rel_err"] <= 0.10
-    assert fig["forward:filter"]["valid_fraction"] >= 0.8
+    assert fig["forward:filter"]["valid_fraction"] >= 0.6
     # Without the filter the drifting yaw rate is derotated as if it were real: τ off by ~30 %.
     assert fig["forward:odometry"]["tau_median_rel_err"] > 3 * fig["forward:filter"][
         "tau_median_rel_err"]

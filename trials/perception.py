@@ -52,10 +52,12 @@ class TruthPerception:
 def dead_reckon_unmeasured(measured: Percept, odometry: Any,
                            remembered: Mapping[str, ArrayLike]) -> Percept:
     """``measured`` with every remembered landmark (id -> world (x, y)) that the images did not
-    measure (missing or invalid: out of view, occluded, too few tracks) replaced by its
-    percept dead-reckoned from the remembered position and the odometry pose
-    (``odometry.x, .y, .theta, .v``); those have ``support = 0``. The vision perception of
-    trials and of replays both go through here."""
+    measure (missing or invalid: out of view, occluded, too few tracks, gated) replaced by its
+    percept dead-reckoned from the remembered position and a pose (``odometry.x, .y, .theta,
+    .v``): the estimator's :attr:`~vision.estimator.LoomEstimator.pose_estimate` (the odometry
+    as the images corrected it) for vision, the raw odometry for the blind ablation. Those
+    have ``support = 0``. The vision perception of trials and of replays both go through
+    here."""
     lms = dict(measured.landmarks)
     missing = [lid for lid in remembered if (seen := lms.get(lid)) is None or not seen.valid]
     if missing:

@@ -21,7 +21,7 @@ uncertainty; each landmark measured updates the filter with its bearing and ``τ
 innovation is beyond ``gate_sigma`` standard deviations (then the percept is invalid,
 "inconsistent with memory"). :attr:`LoomEstimator.pose_estimate` is the corrected pose, from
 which the landmarks the images did not measure are dead-reckoned
-(:func:`vision.localization.dead_reckon_unmeasured`). ``EstimatorConfig(correct_pose=False)``
+(``trials.perception.dead_reckon_unmeasured``). ``EstimatorConfig(correct_pose=False)``
 trusts the odometry instead (the pose filter off: what the images measure steers, but memory
 follows the odometry).
 

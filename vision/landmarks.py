@@ -248,9 +248,13 @@ class LandmarkAssociator:
         cand = usable & (np.abs(d_eta) <= band)
         claimed |= cand & (np.abs(d_eta) <= half)
         inner = cand & (np.abs(d_eta) <= half)
-        if inner.sum() >= self.voting.min_support:
-            cand = inner
-        vote = vote_loom(tracks.loom[cand], self.voting)
+        vote = None
+        if inner.sum() >= self.voting.min_support:  # the silhouette alone, if it can decide
+            vote = vote_loom(tracks.loom[inner], self.voting)
+            if vote.valid:
+                cand = inner
+        if vote is None or not vote.valid:
+            vote = vote_loom(tracks.loom[cand], self.voting)
         members = np.zeros(n, bool)
         members[np.nonzero(cand)[0][vote.members]] = True
         detail = LandmarkVote(lm.id, eta_cam, True, members, vote, None, half, window)

@@ -287,7 +287,9 @@ class LoomEstimator:
         self._yaw_rates[-1] = odo.omega
         filt = self._predict(odo)
         tl = self._track_loom(table, exclude, filt)
-        if filt is not None and self.view.kind == "forward":
+        straight = self.view.kind == "forward" or abs(odo.omega - float(filt.x[3])) < (
+            cfg.pose.side_compass_max_turn) if filt is not None else False
+        if filt is not None and straight:
             reading = compass_residual(tl.q, tl.cross_flow, self.view.f, tl.fit_ok)
             if reading.n and filt.update_compass(reading.residual, reading.std, odo.v):
                 if abs(reading.residual) > 0.003:  # derotate again with the corrected bias
@@ -332,8 +334,7 @@ class LoomEstimator:
         if not self.config.correct_pose:
             return None
         if self.filter is None or self._pose is None or self._t_last is None:
-            self.filter = PoseFilter((odo.x, odo.y, odo.theta), self.config.pose,
-                                     estimate_bias=self.view.kind == "forward")
+            self.filter = PoseFilter((odo.x, odo.y, odo.theta), self.config.pose)
             return self.filter
         x0, y0, th0 = self._pose
         dx, dy = odo.x - x0, odo.y - y0

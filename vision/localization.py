@@ -69,6 +69,9 @@ class PoseFilterConfig:
             measured centre is the middle of the supporting features' extent, which need not
             cover the whole silhouette and may reach just beside it.
         band_fraction: see ``bearing_std_rad``.
+        side_compass_max_turn: a side camera's compass reads only while the corrected yaw
+            rate is below this (rad/s): its vertical-flow model holds for straight driving,
+            and in turns it was measured off by a tenth of the turn rate.
         max_update_range_m: landmarks predicted farther than this measure the filter's
             innovation (for the gate) but do not update it.
         edge_margin_rad: nor do landmarks predicted closer than this to the edge of the field
@@ -95,10 +98,11 @@ class PoseFilterConfig:
     compass_std_floor: float = 0.003
     correlation_frames: float = 10.0
     bearing_std_rad: float = 0.008
-    band_fraction: float = 0.3
+    band_fraction: float = 0.8
     tau_rel_std: float = 0.15
     tau_abs_std_s: float = 0.05
     max_update_range_m: float = 8.0
+    side_compass_max_turn: float = 0.05
     tau_range_s: tuple[float, float] = (0.3, 5.0)
     tau_min_radius_m: float = 0.1
     tau_min_support: int = 8

@@ -136,9 +136,9 @@ class TrackLoom(NamedTuple):
         has_lateral: True where ``lateral`` is a measurement.
         status: :class:`TrackStatus` codes (int8).
         cross_flow: forward camera: ``x q̇ - q ṡ`` (px²/s) of the derotated flow about the focus
-            of expansion (``x = s̄ - s_foe``), zero for a static feature when the derotation's
-            yaw rate is right (:func:`vision.localization.compass_residual`); 0 for a side
-            camera.
+            of expansion (``x = s̄ - s_foe``); side camera: ``f² q̇ / s̄`` of the derotated
+            vertical flow. Either is ``-δ q f`` when the derotation's yaw rate is off by ``δ``
+            and zero when it is right (:func:`vision.localization.compass_residual`).
         fit_ok: the track's line fit is usable (enough frames, small residual, the vehicle
             moving), whatever its status says about the flow's direction.
     """
@@ -266,7 +266,17 @@ def track_loom(view: CameraView, ids: NDArray[np.int64], history: NDArray[np.flo
         too_slow = np.abs(s_dot) < config.min_rate_px_s
         has_lateral = ~too_slow & moving
         inconsistent = np.zeros(n, bool)
-        cross_flow = np.zeros(n)
+        # A side camera's vertical flow is the yaw rate's alone: q̇_rot = ω q (s / f + d_x / c)
+        # (c: the feature's lateral distance from the camera, from the flow as above; d_x the
+        # camera's offset ahead of the body origin, which rotation moves sideways). What
+        # derotation leaves of it is -δ q (s / f + d_x / c), written here as the forward
+        # camera's -δ q f so that the compass reads both alike.
+        c_cam = side * lat_over_v * va_safe
+        with np.errstate(divide="ignore", invalid="ignore"):
+            gain = s_mean / f + np.where(np.abs(c_cam) > 1e-3, d_x / c_cam, 0.0)
+        q_dot_d = q_dot - w_bar * q_mean * gain
+        wide = (np.abs(s_mean) >= config.min_offset_px) & (np.abs(gain) > 0.05) & has_lateral
+        cross_flow = np.where(wide, f * q_dot_d / np.where(wide, gain, 1.0), 0.0)
     unbounded = np.abs(tau_c) >= TAU_MAX
     tau_now = np.where(unbounded, tau_c,
                        tau_c + lag * (-1.0 + np.where(unbounded, 0.0, w_bar * c_over_v)))
@@ -277,6 +287,8 @@ def track_loom(view: CameraView, ids: NDArray[np.int64], history: NDArray[np.flo
     lam = np.asarray(loom_from_tau(tau_v).value, float)
 
     fit_ok = (cnt >= config.min_fit_frames) & (rms <= config.max_residual_px) & moving
+    if view.kind != "forward":
+        fit_ok &= wide
     inconsistent = inconsistent | (rms > config.max_residual_px) | (
         np.abs(lam) > config.max_loom)
     too_slow = too_slow | ~moving | unbounded

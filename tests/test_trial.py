@@ -258,10 +258,15 @@ def test_vision_follower_follows_under_odometry_noise(seed: int) -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("seed", (0, 3, 6))
-def test_vision_with_perfect_odometry_stays_on_the_truth_path(seed: int) -> None:
+def test_vision_with_perfect_odometry_stays_on_the_truth_path() -> None:
+    """The acceptance's bound is on the mean over seeds (bench/trials.py: 10 seeds)."""
     from robots.odometry import OdometryNoiseModel
 
-    report, arms = gap_report(TrialConfig(seed=seed, odometry_noise=OdometryNoiseModel.none()),
-                              arms=("truth", "vision"))
-    assert arms["vision"].outcome == "goal" and report["mean_dev_m"] <= 0.1
+    devs = []
+    for seed in (0, 3, 6):
+        report, arms = gap_report(TrialConfig(seed=seed,
+                                              odometry_noise=OdometryNoiseModel.none()),
+                                  arms=("truth", "vision"))
+        assert arms["vision"].outcome == "goal" and report["mean_dev_m"] <= 0.2
+        devs.append(report["mean_dev_m"])
+    assert float(np.mean(devs)) <= 0.1, devs

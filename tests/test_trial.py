@@ -270,3 +270,17 @@ def test_vision_with_perfect_odometry_stays_on_the_truth_path() -> None:
         assert arms["vision"].outcome == "goal" and report["mean_dev_m"] <= 0.2
         devs.append(report["mean_dev_m"])
     assert float(np.mean(devs)) <= 0.1, devs
+
+
+def test_loomlab_run_blind_with_fixed_odometry_noise(tmp_path: Path) -> None:
+    out = subprocess.run(
+        [str(LOOMLAB), "run", "--perception", "blind", "--duration", "2", "--no-video",
+         "--odometry-noise", "omega_bias_min=0.05,omega_bias_max=0.05,omega_bias_sign=-1",
+         "--out", str(tmp_path)], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert "heading bias -0.050 rad/s" in out.stdout
+    metrics = json.loads((tmp_path / "results.json").read_text())["metrics"]
+    assert metrics["odometry_noise"]["omega_bias"] == pytest.approx(-0.05)
+    bad = subprocess.run([str(LOOMLAB), "run", "--odometry-noise", "bias=3"],
+                         capture_output=True, text=True, timeout=60)
+    assert bad.returncode == 2 and "KEY one of" in bad.stderr

@@ -75,9 +75,8 @@ def test_page_exists_and_ends_with_the_pose_section() -> None:
 
 
 def test_page_names_no_machine_paths() -> None:
-    text = _text()
-    for prefix in ("/work/", "/home/", "/tmp/", "/Users/"):
-        assert prefix not in text, f"docs/math.md mentions an absolute path ({prefix})"
+    found = re.findall(r"/(?:work|home|tmp|Users)/\S*", _text())
+    assert not found, f"docs/math.md mentions absolute paths: {found}"
 
 
 def test_extractor() -> None:

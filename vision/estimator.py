@@ -287,13 +287,8 @@ class LoomEstimator:
         self._yaw_rates[-1] = odo.omega
         filt = self._predict(odo)
         tl = self._track_loom(table, exclude, filt)
-        straight = self.view.kind == "forward" or abs(odo.omega - float(filt.x[3])) < (
-            cfg.pose.side_compass_max_turn) if filt is not None else False
-        if filt is not None and straight:
-            reading = compass_residual(tl.q, tl.cross_flow, self.view.f, tl.fit_ok)
-            if reading.n and filt.update_compass(reading.residual, reading.std, odo.v):
-                if abs(reading.residual) > 0.003:  # derotate again with the corrected bias
-                    tl = self._track_loom(table, exclude, filt)
+        if filt is not None:
+            tl = self._compass(filt, tl, table, exclude, odo)
         voting = tl.voting
         overall = vote_loom(tl.loom[voting], cfg.voting)
         regions = vote_regions(tl.points[voting, 0], tl.loom[voting], self.view.width,
@@ -358,6 +353,20 @@ class LoomEstimator:
             status = tl.status.copy()
             status[on] = TrackStatus.INCONSISTENT
             tl = tl._replace(status=status, fit_ok=tl.fit_ok & ~on)
+        return tl
+
+    def _compass(self, filt: PoseFilter, tl: TrackLoom, table: Any,
+                 exclude: NDArray[np.bool_] | None, odo: OdometrySample) -> TrackLoom:
+        """Update the filter's bias with the visual compass; the tracks derotated again when it
+        moved by more than 0.003 rad/s. A side camera's compass reads only while driving
+        straight (``side_compass_max_turn``)."""
+        turning = abs(odo.omega - float(filt.x[3])) >= self.config.pose.side_compass_max_turn
+        if self.view.kind != "forward" and turning:
+            return tl
+        reading = compass_residual(tl.q, tl.cross_flow, self.view.f, tl.fit_ok)
+        if reading.n and filt.update_compass(reading.residual, reading.std, odo.v) and abs(
+                reading.residual) > 0.003:
+            return self._track_loom(table, exclude, filt)
         return tl
 
     @staticmethod

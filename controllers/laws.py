@@ -10,11 +10,11 @@ heading, the vehicle's own speed and yaw rate), never positions.
 
 - :class:`Following`: ``u_f = -k sin α`` (the paper's eq. 6, Theorem 2).
 - :class:`ClassicalPursuit`, :class:`ConstantBearing`, :class:`MotionCamouflage`: the pursuit
-  baselines of Section 3.4 in the feedback forms of MATH.md (after Wei, Justh and
+  baselines of Section 3.4 in the feedback forms of docs/math.md (after Wei, Justh and
   Krishnaprasad 2009).
 - :class:`DistanceMaintenance` (``u_d``) and :class:`Circling` (``u_c``): **reconstructions**.
   The paper takes them from earlier work whose formulas are not given; these are the forms of
-  loomlab's MATH.md, built only from time-to-transit.
+  loomlab's docs/math.md, built only from time-to-transit.
 """
 
 from __future__ import annotations
@@ -47,7 +47,7 @@ def _side(value: int) -> int:
 
 
 def perceived_position(lm: LandmarkPercept, speed: float) -> tuple[float, float] | None:
-    """Body coordinates ``(a, c)`` of a landmark from its percept (MATH.md, u_d):
+    """Body coordinates ``(a, c)`` of a landmark from its percept (docs/math.md, u_d):
     ``a = v τ``; ``c`` is the measured lateral distance where given, else ``a tan η`` for a
     landmark ahead and not near abeam. ``None`` when neither applies."""
     a = speed * lm.time_to_transit
@@ -156,7 +156,7 @@ class MotionCamouflage(_LeaderLaw):
 
 
 class DistanceMaintenance(SteeringLaw):
-    """``u_d[O1, O2]`` — a **reconstruction** (loomlab MATH.md), not the paper's own formula.
+    """``u_d[O1, O2]`` — a **reconstruction** (docs/math.md), not the paper's own formula.
 
     Keeps a lateral offset ``D`` from the chord through two remembered landmarks on side
     ``side`` (+1 left, -1 right), flying parallel to it. From the percepts,
@@ -212,7 +212,7 @@ class DistanceMaintenance(SteeringLaw):
 
 
 class Circling(SteeringLaw):
-    """``u_c[O]`` — a **reconstruction** (loomlab MATH.md), not the paper's own formula.
+    """``u_c[O]`` — a **reconstruction** (docs/math.md), not the paper's own formula.
 
     Keeps landmark ``O`` abeam on side ``side`` (+1 left, -1 right) at radius ``R``:
 

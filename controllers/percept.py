@@ -12,7 +12,7 @@ Contract (every field is always a finite float or ``None``, never NaN):
   ``valid=False``; controllers must treat both the same way.
 - ``leader`` is a :class:`LeaderPercept` or ``None`` when no leader is perceived.
 
-Sign conventions are those of MATH.md: body frame ``x_f`` ahead, ``y_f`` to the left,
+Sign conventions are those of docs/math.md: body frame ``x_f`` ahead, ``y_f`` to the left,
 bearings measured from ``x_f`` positive to the left.
 """
 

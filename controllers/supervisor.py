@@ -1,4 +1,4 @@
-"""The switching supervisor: the integrated strategy of the paper's Section 4.2 (MATH.md).
+"""The switching supervisor: the integrated strategy of the paper's Section 4.2 (docs/math.md).
 
 The supervisor holds two plans of motion primitives over remembered features, as the world
 file gives them: the default plan (no leader, e.g. ``u_c[pole] -> u_d[b,c] -> u_d[c,d] -> ...``)

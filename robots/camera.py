@@ -2,8 +2,8 @@
 
 Frames and signs
 ----------------
-*Body frame* (MATH.md): ``x_f`` ahead, ``y_f`` left, ``z`` up; its origin is on the ground under the
-midpoint of the wheel axle (the rover's "footprint").
+*Body frame* (docs/math.md): ``x_f`` ahead, ``y_f`` left, ``z`` up; its origin is on the ground
+under the midpoint of the wheel axle (the rover's "footprint").
 
 *Camera frame* (OpenCV): ``Z`` along the optical axis, ``X`` to the image right, ``Y`` to the image
 bottom. *Pixel coordinates* (OpenCV): ``u`` to the right, ``v`` down, origin at the centre of the
@@ -19,7 +19,7 @@ camera centre* (``a`` ahead, ``c`` left, ``z`` up):
   the LEFT of the image, so ``s = cx - u`` (with ``f = fx``): a feature on the vehicle's left
   (``c > 0``) appears left of the principal point.
 - ``left`` (optical axis ``+y_f``, the paper's Fig. 2 side-looking eye) and ``right`` (optical axis
-  ``-y_f``): ``u = cx + fx a / c``, ``v = cy - fy z / |c|``; MATH.md's side-camera offset is
+  ``-y_f``): ``u = cx + fx a / c``, ``v = cy - fy z / |c|``; docs/math.md's side-camera offset is
   ``s = f a / c = u - cx``. For the left camera the image right is the direction of travel; for
   the right camera the image left is.
 - ``pitch_deg > 0`` tilts the optical axis down, toward the ground.

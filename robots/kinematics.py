@@ -1,4 +1,4 @@
-"""Planar unicycle kinematics in the Frenet frame (MATH.md, the paper's eqs. 1-2).
+"""Planar unicycle kinematics in the Frenet frame (docs/math.md, the paper's eqs. 1-2).
 
     r' = v x,   x' = v u y,   y' = -v u x
 

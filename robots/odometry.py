@@ -3,7 +3,7 @@
 An :class:`WheelOdometry` integrator takes the wheel angle increments of each physics step (the
 wheel encoders), turns them into the body speed ``v`` and turn rate ``ω``, optionally adds
 Gaussian noise and a bias to both (:class:`OdometryNoise`, seeded), and integrates the pose along
-the exact arc of MATH.md eqs. 1-2 (:func:`advance_pose`, which calls
+the exact arc of docs/math.md eqs. 1-2 (:func:`advance_pose`, which calls
 :func:`robots.kinematics.step_arc`). Poses are world-frame ``(x, y, θ)`` in m and rad, ``θ`` from
 world ``x`` counter-clockwise, wrapped to (-π, π].
 """

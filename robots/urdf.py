@@ -3,7 +3,7 @@
 The spec is the single place that defines the wheel radius and track width; the drive mapping
 (:meth:`RoverSpec.drive`), the odometry and the URDF all read them from here.
 
-Link frames (all in m; the body frame is MATH.md's: ``x`` ahead, ``y`` left, ``z`` up):
+Link frames (all in m; the body frame is docs/math.md's: ``x`` ahead, ``y`` left, ``z`` up):
 
 - ``base_link``: origin on the ground under the midpoint of the wheel axle (the footprint);
   it carries the chassis box, the caster spheres (merged from fixed links when loaded) and, for

@@ -1,4 +1,4 @@
-"""docs/math.md (the page the code cites as MATH.md) exists and names only code that exists.
+"""docs/math.md (the page the code cites) exists and names only code that exists.
 
 Every dotted loomlab name written in backticks on the page (``vision.geometry.virtual_loom``,
 ``controllers.laws.Following``, ...) must resolve by import + getattr, so the page cannot drift

@@ -1,4 +1,4 @@
-"""Loom geometry and image relations (MATH.md)."""
+"""Loom geometry and image relations (docs/math.md)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Exact-arc unicycle (MATH.md eqs. 1-2)."""
+"""Exact-arc unicycle (docs/math.md eqs. 1-2)."""
 
 from __future__ import annotations
 

@@ -40,7 +40,7 @@ def test_left_camera_passing_trees_tau_and_lateral() -> None:
     assert fig["valid_fraction"] >= 0.9
     lat = [abs(s.lateral - s.lateral_true) / abs(s.lateral_true) for s in res.samples
            if s.valid and s.in_view and s.lateral is not None]
-    assert lat and np.median(lat) <= 0.05  # c = f v / |s'| (MATH.md), trunk centre at 2.5 m
+    assert lat and np.median(lat) <= 0.05  # c = f v / |s'| (docs/math.md), trunk centre at 2.5 m
 
 
 @pytest.mark.slow

@@ -4,7 +4,7 @@ For a follower and a leader sampled at the same times, the baseline is ``r = r_l
 :func:`baseline_analysis` gives the baseline direction ``β`` (world angle of ``r/|r|``), the
 angle between the follower's heading and the baseline (``η``, the leader's body bearing) and
 the line-of-sight rate ``β'``. :func:`classify_pursuit` says which pursuit manifold of
-MATH.md (Wei, Justh and Krishnaprasad 2009) the pair stays near:
+docs/math.md (Wei, Justh and Krishnaprasad 2009) the pair stays near:
 
 - ``"MC"`` motion camouflage: the baseline direction is constant (``|β'|`` small);
 - ``"CP"`` classical pursuit: the heading is aligned with the baseline (``|η|`` small);

@@ -1,12 +1,12 @@
 """Loom geometry: relative geometry of a pair, time-to-transit, loom, virtual loom, bearings and
-the image relations of forward- and side-looking pinhole cameras (MATH.md).
+the image relations of forward- and side-looking pinhole cameras (docs/math.md).
 
 Plain numpy; every function accepts scalars or arrays (broadcast together) and returns values of
 the broadcast shape. Nothing here returns NaN or raises on degenerate geometry: where a quantity
 is unbounded or meaningless the function returns a documented finite value together with a
 boolean ``valid`` flag.
 
-Conventions (MATH.md): body frame ``x_f`` ahead, ``y_f`` to the left; a static feature at body
+Conventions (docs/math.md): body frame ``x_f`` ahead, ``y_f`` to the left; a static feature at body
 coordinates ``(a, c)`` (``a`` ahead, ``c`` to the left); bearing ``η = atan2(c, a)``; ``α`` is the
 relative heading of a leader with ``x_l · y_f = -sin α``.
 """

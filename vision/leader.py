@@ -16,7 +16,7 @@ Measurement, per frame (:class:`LeaderAppearance` holds the leader's known size)
 Each detection is placed in the odometry's world frame with the follower's odometry pose
 ``(x, y, θ)``, which removes the follower's own rotation frame by frame. Over the last
 ``window_s`` seconds of detections, line fits of that position give the leader's ground
-velocity, hence its heading ``θ_l``, and ``α = θ_f - θ_l`` (MATH.md's sign,
+velocity, hence its heading ``θ_l``, and ``α = θ_f - θ_l`` (docs/math.md's sign,
 ``x_l · y_f = -sin α``). Along the line of sight the size-based range is coarse, but a leader
 ahead moves mostly along the line of sight, so its heading rests on the precise bearings. The
 percept moves ``r`` from the coloured face to the leader's body origin (``face_to_origin_m``
@@ -251,7 +251,7 @@ class LeaderTracker:
         if not speed_l >= c.min_leader_speed:
             return self._invalid(r_x0, r_y0, "leader not moving: heading undefined")
         theta_l = math.atan2(vy, vx)
-        # MATH.md's sign: x_l . y_f = -sin(alpha), so alpha = theta_f - theta_l.
+        # docs/math.md's sign: x_l . y_f = -sin(alpha), so alpha = theta_f - theta_l.
         alpha = math.remainder(theta - theta_l, 2.0 * math.pi)
         # The fitted face position, back in the body frame, moved from the coloured face to
         # the leader's body origin along x_l = (cos alpha, -sin alpha).

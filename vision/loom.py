@@ -1,9 +1,9 @@
-"""Per-track time-to-transit and loom from image motion (MATH.md), vectorised over tracks.
+"""Per-track time-to-transit and loom from image motion (docs/math.md), vectorised over tracks.
 
 For every live track, from its pixel history over the last ``fit_window_s`` seconds:
 
 1. **Offset.** Each observation becomes a body-frame ray (:class:`vision.view.CameraView`) and
-   MATH.md's image offset ``s`` (``f c / a`` forward, ``f a / c`` sideways) plus the vertical
+   docs/math.md's image offset ``s`` (``f c / a`` forward, ``f a / c`` sideways) plus the vertical
    offset ``q`` (``f h / a`` forward).
 2. **Rate.** A least-squares line through ``s(t)`` (and ``q(t)``) gives the offsets ``s̄, q̄`` at
    the window's mean time ``t̄`` and their rates ``ṡ, q̇``; the RMS residual measures consistency.
@@ -14,7 +14,7 @@ For every live track, from its pixel history over the last ``fit_window_s`` seco
    ``ω d_x``; for a forward camera this shifts the focus of expansion to
    ``s_foe = f ω d_x / (v - ω d_y)``, which is subtracted from ``s̄``.
 4. **τ and λ.** Forward camera: the radial offset from the focus of expansion
-   ``r = |(s̄ - s_foe, q̄)|`` obeys ``τ = r / ṙ`` exactly as ``s`` does in MATH.md (both image
+   ``r = |(s̄ - s_foe, q̄)|`` obeys ``τ = r / ṙ`` exactly as ``s`` does in docs/math.md (both image
    coordinates scale as ``1 / a``), so ``τ = tau_from_image_forward(r, ṙ)`` uses every direction
    of motion and features straight above or below the principal point work too. A line fit to
    the hyperbola ``s ∝ 1/(τ̄ - t)`` over-estimates the loom by ``(A - M) λ²`` (``A = Σδ⁴/Σδ²``,

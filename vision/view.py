@@ -1,11 +1,11 @@
-"""Where a camera looks from: pixels to body-frame rays and MATH.md image offsets.
+"""Where a camera looks from: pixels to body-frame rays and docs/math.md image offsets.
 
 A :class:`CameraView` combines pinhole intrinsics (any object with ``fx, fy, cx, cy, width,
 height``, e.g. ``robots.camera.CameraIntrinsics`` or values read from a calibration YAML) with
 a mount (``"forward"``, ``"left"``, ``"right"`` or any object with ``kind``, ``offset_m``,
 ``pitch_deg``, e.g. ``robots.camera.CameraMount``). It converts pixels to ray directions in the
-body frame (``a`` ahead, ``c`` left, ``h`` up, MATH.md) and those rays to the image offsets of
-MATH.md with ``f = fx``:
+body frame (``a`` ahead, ``c`` left, ``h`` up, docs/math.md) and those rays to the image offsets of
+docs/math.md with ``f = fx``:
 
 - forward camera: ``s = f c / a`` (positive left; ``s = cx - u`` for a level camera) and the
   vertical offset ``q = f h / a`` (positive up);
@@ -13,7 +13,7 @@ MATH.md with ``f = fx``:
   ``q = f h / |c|``.
 
 Working from rays makes a pitched mount behave like a level one (the offsets are those of a
-virtual level camera at the same place), so the MATH.md relations hold unchanged.
+virtual level camera at the same place), so the docs/math.md relations hold unchanged.
 """
 
 from __future__ import annotations
@@ -141,7 +141,7 @@ class CameraView:
 
     @property
     def f(self) -> float:
-        """The focal length ``f`` (px) of MATH.md's image offsets: ``fx``."""
+        """The focal length ``f`` (px) of docs/math.md's image offsets: ``fx``."""
         return self.fx
 
     @property
@@ -161,7 +161,7 @@ class CameraView:
         return p[..., 0:1] * m[:, 0] + p[..., 1:2] * m[:, 1] + m[:, 2]
 
     def offsets(self, rays: ArrayLike) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
-        """MATH.md offsets ``(s, q, valid)`` (px, ``f = fx``) of body-frame rays ``(..., 3)``.
+        """docs/math.md offsets ``(s, q, valid)`` (px, ``f = fx``) of body-frame rays ``(..., 3)``.
 
         ``valid`` is False for rays the offset is not defined for (behind a forward camera, on the
         wrong side of a side camera); ``s`` and ``q`` are then finite placeholders.

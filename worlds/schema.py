@@ -9,7 +9,7 @@ All lengths in a world file are metres at *bat scale* (scale 1, the field of the
 with every length (positions, radii, heights, spreads, texture tiles, vehicle speed) multiplied,
 so times-to-transit and loom are the same at every scale. Angles never scale.
 
-Sign conventions (MATH.md): ``x`` along the corridor (direction of travel), ``y`` toward the
+Sign conventions (docs/math.md): ``x`` along the corridor (direction of travel), ``y`` toward the
 woods (left of travel), ``z`` up. A landmark's ``side`` is the side of travel on which vehicles
 pass it: ``+1`` left, ``-1`` right, ``0`` not given.
 """

@@ -6,7 +6,6 @@ import base64
 import json
 import math
 import pickle
-import shutil
 from pathlib import Path
 
 import cv2
@@ -244,20 +243,35 @@ def test_damaged_and_foreign_files_give_clear_errors(tmp_path: Path, png_recordi
         assert "Traceback" not in err and len(err.strip().splitlines()) == 1
 
 
-def test_nothing_is_unpickled(tmp_path: Path, png_recording,
-                              monkeypatch: pytest.MonkeyPatch) -> None:
-    src, _ = png_recording
-    path = tmp_path / "copy.mcap"
-    shutil.copy(src, path)
+class _Trap:
+    """Unpickling this object writes a marker file: proof that the payload was executed."""
 
-    def refuse(*args: object, **kwargs: object) -> None:
-        raise AssertionError("unpickling attempted")
+    def __init__(self, marker: Path) -> None:
+        self.marker = marker
 
-    monkeypatch.setattr(pickle, "loads", refuse)
-    monkeypatch.setattr(pickle, "load", refuse)
-    monkeypatch.setattr(pickle, "Unpickler", refuse)
+    def __reduce__(self):
+        return (Path.write_text, (self.marker, "unpickled"))
+
+
+def test_a_pickled_channel_is_refused_not_executed(tmp_path: Path) -> None:
+    """A recording whose channel claims the pickle encoding is an error naming the channel;
+    the payload is never unpickled."""
+    from mcap.writer import Writer
+
+    marker = tmp_path / "executed"
+    path = tmp_path / "pickled.mcap"
+    with path.open("wb") as fh:
+        writer = Writer(fh)
+        writer.start()
+        schema = writer.register_schema("trap", "", b"")
+        channel = writer.register_channel("/follower/odometry", "pickle", schema)
+        writer.add_message(channel, 1, pickle.dumps(_Trap(marker)), 1)
+        writer.finish()
     rec = open_recording(path)
-    assert sum(1 for _ in rec.messages()) == rec.message_count > 0
+    with pytest.raises(RecordingError, match="/follower/odometry has message encoding "
+                                             "'pickle'; loomlab reads only 'json'"):
+        list(rec.messages())
+    assert not marker.exists()
 
 
 def test_info_cli_reports_channels_and_metadata(png_recording,

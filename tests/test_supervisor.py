@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -128,4 +127,5 @@ def test_bad_plans_are_rejected() -> None:
         Supervisor((P("u_f", ("leader",), 0),))
     with pytest.raises(ValueError, match="SupervisorConfig.safety_radius"):
         SupervisorConfig(safety_radius=-1.0)
-    assert math.isfinite(CONFIG.horizon_s)
+    with pytest.raises(ValueError, match="SupervisorConfig.horizon_s"):
+        SupervisorConfig(horizon_s=float("nan"))

@@ -64,7 +64,8 @@ def test_turning_with_and_without_derotation() -> None:
     raw = tau_figures(s for s in res.samples if s.camera.endswith(":raw"))
     assert good["n_in_view"] >= 40
     assert good["tau_median_rel_err"] <= 0.10
-    assert not raw["tau_median_rel_err"] <= 3 * good["tau_median_rel_err"]  # NaN counts too
+    assert math.isfinite(raw["tau_median_rel_err"])  # some raw tracks pass, and they are off
+    assert raw["tau_median_rel_err"] > 3 * good["tau_median_rel_err"]
 
 
 @pytest.mark.slow

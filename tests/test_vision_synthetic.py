@@ -388,7 +388,7 @@ def _run_landmarks(odo, scene, intr, kind="forward", cam_offset=(0.2, 0.0, 0.3),
                 run.rel.append(abs(lp.time_to_transit - tru.time_to_transit)
                                / tru.time_to_transit)
                 run.supports.append(lp.support)
-                assert math.isfinite(lp.loom) and abs(lp.loom * lp.time_to_transit - 1) < 1e-9
+                assert math.isfinite(lp.loom) and math.isfinite(lp.time_to_transit)
                 if lp.lateral is not None:
                     run.lateral_rel.append(abs(lp.lateral - tru.lateral) / abs(tru.lateral))
     return run
@@ -417,8 +417,11 @@ def test_derotation_is_what_makes_turning_work(corridor_scene) -> None:
     assert with_rot.in_view >= 40
     assert np.median(with_rot.rel) <= 0.10
     assert with_rot.valid / with_rot.in_view >= 0.8
-    # Without derotation the yaw-induced flow swamps the loom.
-    assert not without.rel or np.median(without.rel) > 3 * np.median(with_rot.rel)
+    # Without derotation the yaw-induced flow swamps the loom: far fewer tracks pass, and
+    # those that do are off.
+    assert without.in_view >= 40
+    assert without.valid / without.in_view < 0.5 * with_rot.valid / with_rot.in_view or (
+        np.median(without.rel) > 3 * np.median(with_rot.rel))
 
 
 def test_side_camera_gives_tau_and_lateral_distance() -> None:
@@ -631,17 +634,21 @@ def test_track_loom_is_exact_on_projected_tracks_and_flags_bad_ones(u) -> None:
         assert tl.status[k] == TrackStatus.VALID
         tol = 0.003 if u == 0.0 else 0.02  # a window-mean yaw rate is exact only when straight
         assert abs(tl.tau[k] - truth.time_to_transit) / truth.time_to_transit < tol
-        assert abs(tl.loom[k] * tl.tau[k] - 1.0) < 1e-9
+        # derotated with the right yaw rate: no rotational flow left for the compass
+        assert abs(tl.cross_flow[k] / (tl.q[k] * view.f)) < 2e-3
     # The same tracks spoiled: too short, static, receding, jittery.
     bad = hist[:4].copy()
     bad[0, :-2] = np.nan                                  # two observations only
     bad[1] = bad[1, -1]                                   # no image motion at all
     bad[2] = hist[2, ::-1]                                # flowing towards the centre
     bad[3] += np.random.default_rng(0).normal(0, 2.0, bad[3].shape).astype(np.float32)
-    tl = track_loom(view, ids, bad, times, speeds, yaw * 0.0 if u == 0 else yaw, LoomConfig())
+    tl = track_loom(view, ids, bad, times, speeds, yaw, LoomConfig())
     if u == 0.0:
         assert [int(s) for s in tl.status] == [TrackStatus.TOO_SHORT, TrackStatus.TOO_SLOW,
                                                 TrackStatus.BEHIND, TrackStatus.INCONSISTENT]
+    else:  # turning, a pixel that stands still is a feature turning with the vehicle
+        assert tl.status[0] == TrackStatus.TOO_SHORT and tl.status[3] == TrackStatus.INCONSISTENT
+        assert TrackStatus.VALID not in [int(s) for s in tl.status]
     assert np.all(np.isfinite(tl.tau)) and np.all(np.isfinite(tl.loom))
     # Standing still: nothing is valid, everything stays finite.
     tl = track_loom(view, ids, hist, times, speeds * 0.0, yaw * 0.0, LoomConfig())

@@ -1,8 +1,9 @@
 """Perception providers behind the one :class:`~controllers.percept.Percept` interface.
 
 :class:`TruthPerception` computes percepts from the 2-D geometry (what an ideal sensor would
-report); the vision provider computes them from camera frames. Controllers cannot tell them
-apart.
+report); :class:`VisionPerceiver` computes them from camera frames (the loom estimator and
+dead reckoning from the pose the images corrected), the same for trials and for replays.
+Controllers cannot tell them apart.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from controllers.percept import LeaderPercept, Percept
+from robots.odometry import Odometry
 from vision.geometry import truth_landmark_percepts, truth_leader_percept
 
 
@@ -67,3 +69,44 @@ def dead_reckon_unmeasured(measured: Percept, odometry: Any,
                                             odometry.v, xy)
         lms.update({lid: replace(lm, support=0) for lid, lm in predicted.items()})
     return replace(measured, landmarks=lms)
+
+
+class VisionPerceiver:
+    """Camera frames and odometry in, percepts out: the loom estimator, and every remembered
+    landmark the images did not measure dead-reckoned from the estimator's corrected pose.
+
+    Args:
+        intrinsics, mount: the camera (``robots.camera.CameraIntrinsics`` and
+            ``CameraMount``, or objects with their fields).
+        landmarks: remembered landmarks ``id -> (x, y, radius)`` in world m.
+        leader: the leader's appearance (``vision.leader.LeaderAppearance``), None for none.
+        config: the estimator's settings (``None``: defaults).
+        dead_reckon: fill in the unmeasured landmarks (``support = 0``), as trials do; False
+            keeps the estimator's percepts as they are.
+    """
+
+    def __init__(self, intrinsics: Any, mount: Any,
+                 landmarks: Mapping[str, tuple[float, float, float]] | None = None, *,
+                 leader: Any = None, config: Any = None, dead_reckon: bool = True) -> None:
+        from vision.estimator import LoomEstimator
+
+        self.landmarks = dict(landmarks or {})
+        self._remembered = {k: (v[0], v[1]) for k, v in self.landmarks.items()}
+        self.estimator = LoomEstimator(intrinsics, mount, landmarks=self.landmarks or None,
+                                       leader=leader, config=config)
+        self.dead_reckon = dead_reckon
+
+    @property
+    def last(self) -> Any:
+        """The estimator's details of the last frame (``vision.estimator.VisionFrame``)."""
+        return self.estimator.last
+
+    def __call__(self, frame: Any, odometry: Odometry, t: float | None = None) -> Percept:
+        """The percept of one frame (an image or ``robots.camera.Frame``) with its odometry
+        reading; ``t`` (default: the odometry's) stamps it."""
+        measured = self.estimator.update(frame, odometry)
+        stamp = odometry.t if t is None else t
+        if not self.dead_reckon:
+            return replace(measured, t=stamp)
+        pose = self.estimator.pose_estimate  # the odometry pose as the images corrected it
+        return replace(dead_reckon_unmeasured(measured, pose, self._remembered), t=stamp)

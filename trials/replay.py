@@ -3,16 +3,16 @@
 **Recordings.** :func:`replay_recording` reads a recording made by
 :class:`trials.recording.McapRecorder` and, for each vehicle with camera frames, feeds every
 recorded frame with the odometry of its tick to a percept function (by default
-:class:`VisionPerceiver`, the trial's own vision perception: :class:`vision.estimator.
-LoomEstimator` plus dead reckoning of the landmarks it did not measure) and the resulting
-percepts to a fresh :class:`controllers.supervisor.Supervisor` built from the recorded world and
-settings. It compares, field by field, the replayed percepts and commands with the recorded
-ones (:class:`ReplayReport`: the largest absolute difference per field and the number of
-differing values). With unchanged settings and PNG frames (lossless) the replay reproduces
-the recording; with a changed setting (``overrides``, e.g. ``{"vision.tracker.detector.
-threshold": 30}``) the report shows what changed. The replay is open loop: the frames are the
-recorded ones, whatever the replayed commands would have done. ``out`` writes the replayed
-stream as a new recording.
+:class:`trials.perception.VisionPerceiver`, the trial's own vision perception:
+:class:`vision.estimator.LoomEstimator` plus dead reckoning of the landmarks it did not
+measure) and the resulting percepts to a fresh :class:`controllers.supervisor.Supervisor` built
+from the recorded world and settings. It compares, field by field, the replayed percepts and
+commands with the recorded ones (:class:`ReplayReport`: the largest absolute difference per
+field and the number of differing values). With unchanged settings and PNG frames (lossless)
+the replay reproduces the recording; with a changed setting (``overrides``, e.g.
+``{"vision.tracker.detector.threshold": 30}``) the report shows what changed. The replay is
+open loop: the frames are the recorded ones, whatever the replayed commands would have done.
+``out`` writes the replayed stream as a new recording.
 
 **Real footage.** :func:`replay_video` runs the same estimator on a video file with an
 odometry CSV and a camera YAML (formats in :mod:`trials.footage`) and writes the percepts to
@@ -34,7 +34,6 @@ import os
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from types import SimpleNamespace
 from typing import Any
 
 import cv2
@@ -43,7 +42,7 @@ import numpy as np
 from controllers.percept import Percept, percept_from_dict
 from controllers.supervisor import Supervisor, SupervisorConfig
 from robots.odometry import Odometry
-from trials.perception import dead_reckon_unmeasured
+from trials.perception import VisionPerceiver
 from trials.reader import Recording, RecordingError, open_recording
 from trials.recording import McapRecorder, camera_info_from_dict
 from trials.stream import (
@@ -125,70 +124,36 @@ def _set_path(obj: Any, path: list[str], value: Any, full: str) -> Any:
 
 # -- the trial's vision perception -------------------------------------------------------------
 
-class VisionPerceiver:
-    """The vision perception of a trial as a percept function (see the module docstring).
+def perceiver_from_meta(meta: Mapping[str, Any], vehicle: str,
+                        overrides: Mapping[str, Any] | None = None) -> VisionPerceiver:
+    """The :class:`~trials.perception.VisionPerceiver` the recorded trial used for ``vehicle``
+    (``meta`` is the ``/trial/meta`` message), with ``vision.*`` overrides applied."""
+    from vision.estimator import EstimatorConfig
 
-    Args:
-        camera: the camera's intrinsics and mount.
-        landmarks: remembered landmarks ``id -> (x, y, radius)`` in world m.
-        leader: detect a leader (the leader rover's appearance).
-        config: the estimator's settings (``None``: defaults).
-        dead_reckon: replace a remembered landmark that the images did not measure (missing
-            or invalid) by its dead-reckoned percept (``support = 0``), as the trial does;
-            False keeps the estimator's percepts as they are.
-    """
+    settings = meta.get("settings", {})
+    camera = camera_info_from_dict(_camera_of(meta, vehicle))
+    world = world_of(meta)
+    landmarks = {lm.id: (lm.position[0], lm.position[1], lm.radius)
+                 for lm in world.landmarks} if world is not None else {}
+    config = EstimatorConfig()
+    if isinstance(settings.get("vision"), Mapping):
+        config = apply_overrides(config, _flatten(settings["vision"]), "vision")
+    config = apply_overrides(config, _split(overrides or {}, "vision"), "vision")
+    appearance = None
+    if settings.get("leader", False):
+        from robots.urdf import RoverSpec
+        from vision.leader import LeaderAppearance
 
-    def __init__(self, camera: CameraInfo, landmarks: Mapping[str, tuple[float, float, float]]
-                 | None = None, *, leader: bool = False, config: Any = None,
-                 dead_reckon: bool = True) -> None:
-        from vision.estimator import LoomEstimator
+        appearance = LeaderAppearance.from_rover_spec(RoverSpec.leader())
+    return VisionPerceiver(*camera_objects(camera), landmarks, leader=appearance, config=config)
 
-        appearance = None
-        if leader:
-            from robots.urdf import RoverSpec
-            from vision.leader import LeaderAppearance
 
-            appearance = LeaderAppearance.from_rover_spec(RoverSpec.leader())
-        intr = SimpleNamespace(fx=camera.fx, fy=camera.fy, cx=camera.cx, cy=camera.cy,
-                               width=camera.width, height=camera.height)
-        mount = SimpleNamespace(kind=camera.mount, offset_m=tuple(camera.offset_m),
-                                pitch_deg=camera.pitch_deg)
-        self.landmarks = dict(landmarks or {})
-        self.estimator = LoomEstimator(intr, mount, landmarks=self.landmarks or None,
-                                       leader=appearance, config=config)
-        self.dead_reckon = dead_reckon
+def camera_objects(info: CameraInfo) -> tuple[Any, Any]:
+    """The ``robots.camera`` intrinsics and mount of a recorded or calibrated camera."""
+    from robots.camera import CameraIntrinsics, CameraMount
 
-    @classmethod
-    def from_meta(cls, meta: Mapping[str, Any], vehicle: str,
-                  overrides: Mapping[str, Any] | None = None) -> VisionPerceiver:
-        """The perceiver the recorded trial used for ``vehicle`` (``meta`` is the
-        ``/trial/meta`` message), with ``vision.*`` overrides applied."""
-        from vision.estimator import EstimatorConfig
-
-        settings = meta.get("settings", {})
-        camera = camera_info_from_dict(_camera_of(meta, vehicle))
-        world = world_of(meta)
-        landmarks = {lm.id: (lm.position[0], lm.position[1], lm.radius)
-                     for lm in world.landmarks} if world is not None else {}
-        config = EstimatorConfig()
-        if isinstance(settings.get("vision"), Mapping):
-            config = apply_overrides(config, _flatten(settings["vision"]), "vision")
-        config = apply_overrides(config, _split(overrides or {}, "vision"), "vision")
-        return cls(camera, landmarks, leader=bool(settings.get("leader", False)), config=config)
-
-    @property
-    def last(self) -> Any:
-        """The estimator's details of the last frame (``vision.estimator.VisionFrame``)."""
-        return self.estimator.last
-
-    def __call__(self, rgb: np.ndarray, odometry: Odometry) -> Percept:
-        odo = odometry
-        measured = self.estimator.update(rgb, odo)
-        if not self.dead_reckon:
-            return replace(measured, t=odo.t)
-        lms = {k: (x, y) for k, (x, y, _r) in self.landmarks.items()}
-        pose = self.estimator.pose_estimate  # the odometry pose as the images corrected it
-        return replace(dead_reckon_unmeasured(measured, pose, lms), t=odo.t)
+    return (CameraIntrinsics(info.width, info.height, info.fx, info.fy, info.cx, info.cy),
+            CameraMount(info.mount, tuple(info.offset_m), info.pitch_deg))
 
 
 def _flatten(data: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
@@ -559,7 +524,7 @@ def replay_recording(
     Args:
         path: the ``.mcap`` recording (a truncated one replays up to its last chunk).
         percept_fn: a percept function for all vehicles, or a factory ``vehicle -> percept
-            function``; ``None``: :meth:`VisionPerceiver.from_meta` with ``overrides``.
+            function``; ``None``: :func:`perceiver_from_meta` with ``overrides``.
         controller_factory: ``vehicle -> controller(percept) -> curvature``; ``None``:
             :func:`supervisor_of` with ``overrides``. A controller with an ``active``
             attribute (the supervisor) is compared on the mode too.
@@ -591,7 +556,7 @@ def replay_recording(
     ctrls: dict[str, Callable[[Percept], float] | None] = {}
     for v in targets:
         if percept_fn is None:
-            fns[v] = VisionPerceiver.from_meta(meta, v, overrides)
+            fns[v] = perceiver_from_meta(meta, v, overrides)
         elif _is_factory(percept_fn):
             fns[v] = percept_fn(v)  # type: ignore[call-arg,assignment]
         else:
@@ -782,7 +747,8 @@ def replay_video(
                                  "vision")
         lms = ({lm.id: (lm.position[0], lm.position[1], lm.radius)
                 for lm in world_obj.landmarks} if world_obj is not None else {})
-        percept_fn = VisionPerceiver(cam.info, lms, config=config, dead_reckon=False)
+        percept_fn = VisionPerceiver(*camera_objects(cam.info), lms, config=config,
+                                     dead_reckon=False)
     info = cam.info
     undistort = cam.distorted
     k = cam.camera_matrix

@@ -25,7 +25,7 @@ import logging
 import math
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field
 from importlib import metadata
 from typing import Any
 
@@ -39,7 +39,12 @@ from robots.camera_noise import CameraNoise
 from robots.odometry import Odometry, OdometryNoiseModel, Pose2D
 from robots.rover import Rover, step_rovers
 from robots.urdf import RoverSpec
-from trials.perception import TruthPerception, VehicleState, dead_reckon_unmeasured
+from trials.perception import (
+    TruthPerception,
+    VehicleState,
+    VisionPerceiver,
+    dead_reckon_unmeasured,
+)
 from trials.stream import (
     CameraInfo,
     FrameSample,
@@ -278,21 +283,18 @@ class Trial:
 
     def _vision_perceiver(self, camera: Camera, leader_spec: RoverSpec | None
                           ) -> tuple[Callable[[float, Odometry, Any], Percept], Any]:
-        from vision.estimator import LoomEstimator
         from vision.leader import LeaderAppearance
 
         appearance = LeaderAppearance.from_rover_spec(leader_spec) if leader_spec else None
         landmarks = {lm.id: (lm.position[0], lm.position[1], lm.radius)
                      for lm in self.world.landmarks}
-        est = LoomEstimator(camera.intrinsics, camera.mount, landmarks=landmarks,
-                            leader=appearance)
+        perceiver = VisionPerceiver(camera.intrinsics, camera.mount, landmarks,
+                                    leader=appearance)
 
         def perceive(t: float, odo: Odometry, frame: Any) -> Percept:
-            measured = est.update(frame, odo)  # memory from the pose the images corrected:
-            return replace(dead_reckon_unmeasured(measured, est.pose_estimate, self.remembered),
-                           t=t)
+            return perceiver(frame, odo, t)
 
-        return perceive, est
+        return perceive, perceiver.estimator
 
     # -- the loop -----------------------------------------------------------------------------
 

@@ -137,12 +137,9 @@ def yaw_quaternion(theta: float) -> dict[str, float]:
 def camera_quaternion(yaw_deg: float, pitch_deg: float) -> dict[str, float]:
     """Rotation body -> optical camera frame (x right, y down, z forward) of a camera yawed by
     ``yaw_deg`` (left positive) and pitched down by ``pitch_deg``."""
-    psi, pitch = math.radians(yaw_deg), math.radians(pitch_deg)
-    z_c = np.array([math.cos(pitch) * math.cos(psi), math.cos(pitch) * math.sin(psi),
-                    -math.sin(pitch)])
-    x_c = np.array([math.sin(psi), -math.cos(psi), 0.0])
-    y_c = np.cross(z_c, x_c)
-    r = np.column_stack((x_c, y_c, z_c))
+    from robots.camera_model import body_from_camera
+
+    r = body_from_camera(yaw_deg, pitch_deg)
     w = math.sqrt(max(0.0, 1.0 + r[0, 0] + r[1, 1] + r[2, 2])) / 2.0
     if w > 1e-6:
         x = (r[2, 1] - r[1, 2]) / (4 * w)

@@ -25,6 +25,8 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from robots.camera_model import MOUNT_YAW_DEG
+from robots.camera_model import body_from_camera as camera_rotation
 from vision.errors import VisionConfigError
 from vision.geometry import image_offset_forward, image_offset_side
 
@@ -34,7 +36,6 @@ ViewKind = Literal["forward", "left", "right"]
 _DEFAULT_OFFSETS: dict[str, tuple[float, float, float]] = {
     "forward": (0.20, 0.0, 0.15), "left": (0.05, 0.12, 0.15), "right": (0.05, -0.12, 0.15),
 }
-_YAW = {"forward": 0.0, "left": 0.5 * math.pi, "right": -0.5 * math.pi}
 
 
 def _number(name: str, value: Any, positive: bool = False) -> float:
@@ -49,13 +50,9 @@ def _number(name: str, value: Any, positive: bool = False) -> float:
 
 def body_from_camera(kind: str, pitch_rad: float) -> FloatArray:
     """3x3 body-from-camera rotation (columns: OpenCV ``X`` right, ``Y`` down, ``Z`` optical axis
-    in the body frame) of a camera of ``kind`` tilted down by ``pitch_rad``."""
-    psi = _YAW[kind]
-    z_c = np.array([math.cos(pitch_rad) * math.cos(psi), math.cos(pitch_rad) * math.sin(psi),
-                    -math.sin(pitch_rad)])
-    x_c = np.array([math.sin(psi), -math.cos(psi), 0.0])
-    y_c = np.cross(z_c, x_c)
-    return np.column_stack((x_c, y_c, z_c))
+    in the body frame) of a camera of ``kind`` tilted down by ``pitch_rad``: the camera model's
+    :func:`robots.camera_model.body_from_camera`."""
+    return camera_rotation(MOUNT_YAW_DEG[kind], math.degrees(pitch_rad))
 
 
 @dataclass(frozen=True, eq=False)
@@ -90,7 +87,7 @@ class CameraView:
             if isinstance(value, bool) or int(value) != value or int(value) < 8:
                 raise VisionConfigError(f"{name} must be an integer >= 8, got {value!r}")
             object.__setattr__(self, name, int(value))
-        if self.kind not in _YAW:
+        if self.kind not in MOUNT_YAW_DEG:
             raise VisionConfigError(
                 f"camera kind must be 'forward', 'left' or 'right', got {self.kind!r}")
         off = tuple(_number(f"offset_m[{i}]", c) for i, c in enumerate(self.offset_m))

@@ -160,10 +160,9 @@ def camera_rotation(info: CameraInfo) -> np.ndarray:
     """Body-from-camera rotation (columns: the OpenCV camera axes X right, Y down, Z optical in
     the body frame) for ``info``'s yaw and pitch (``pitch_deg > 0`` looks down), as
     :attr:`robots.camera.CameraMount.rotation`."""
-    psi, phi = math.radians(info.yaw_deg), math.radians(info.pitch_deg)
-    z_c = np.array([math.cos(phi) * math.cos(psi), math.cos(phi) * math.sin(psi), -math.sin(phi)])
-    x_c = np.array([math.sin(psi), -math.cos(psi), 0.0])
-    return np.column_stack((x_c, np.cross(z_c, x_c), z_c))
+    from robots.camera_model import body_from_camera
+
+    return body_from_camera(info.yaw_deg, info.pitch_deg)
 
 
 def frustum_points(info: CameraInfo, depth_m: float) -> np.ndarray:

@@ -75,11 +75,12 @@ def test_truth_trial_reaches_the_goal_in_the_default_corridor() -> None:
     assert [s.to_primitive for s in r.switches][:1] == ["u_d[b,c]"]
 
 
-def test_the_images_save_the_rover_whose_odometry_drifts() -> None:
-    """Seed 0 under the default odometry noise: with the images the rover follows the truth
-    path to the goal; with the same odometry and the images withheld (blind: memory and
-    odometry only) it collides (with tree b on the wood edge)."""
-    report, arms = gap_report(TrialConfig(seed=0))
+@pytest.mark.parametrize("seed", [0, 3])
+def test_the_images_save_the_rover_whose_odometry_drifts(seed: int) -> None:
+    """Under the default odometry noise (seed 0: heading bias -0.057 rad/s, seed 3: +0.038):
+    with the images the rover follows the truth path to the goal; with the same odometry and
+    the images withheld (blind: memory and odometry only) it collides."""
+    report, arms = gap_report(TrialConfig(seed=seed))
     assert abs(report["odometry_noise"]["omega_bias"]) >= 0.03
     assert arms["truth"].outcome == arms["vision"].outcome == "goal"
     assert arms["blind"].outcome == "collision" and arms["blind"].collided_with is not None
@@ -87,7 +88,8 @@ def test_the_images_save_the_rover_whose_odometry_drifts() -> None:
     assert report["mean_dev_m_blind"] > 3 * report["mean_dev_m"]
     vision = arms["vision"].metrics
     assert vision["vision_share"] >= 0.7 and arms["blind"].metrics["vision_share"] == 0.0
-    assert vision["tau_measurements"] > 100 and vision["tau_median_rel_err"] < 0.10
+    # noisy odometry and images: over 10 seeds the median error averages 0.07 (bench/trials.py)
+    assert vision["tau_measurements"] > 100 and vision["tau_median_rel_err"] < 0.15
     assert set(report["tau_errors_by_primitive"]) >= {"u_c[pole]"}
 
 

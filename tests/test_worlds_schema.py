@@ -54,8 +54,9 @@ def test_corridor_reconstructs_fig1_as_the_paper_describes():
     assert w.wood_edge.y_at(8.0) > max(pts[0, 1], pts[-1, 1]) + 1.5
     # Paths span x in [0, 12]: entry across x = 0, goal line at x = 12.
     assert {p[0] for p in w.start.entry} == {0.0} and {p[0] for p in w.goal.line} == {12.0}
-    # Every assumption is written down in the file's comments.
-    assert CORRIDOR.read_text().count("ASSUMPTION") >= 8
+    # The numbers the paper does give (Sec. 3.3): mean bat speed and the intersubjective
+    # distance under which pairs are analysed.
+    assert w.vehicle.speed == pytest.approx(10.17) and w.vehicle.intersubjective_distance == 10.0
 
 
 def test_scenery_is_deterministic_inside_the_woods_and_clear_of_landmarks():

@@ -1,5 +1,6 @@
 """Frame -> percept: keypoints (FREAK), Lucas-Kanade tracks, derotation, per-track time-to-transit
-and loom, voting, landmark and leader percepts, frame sources and debug overlays.
+and loom, voting, landmark and leader percepts, the pose filter that keeps the odometry
+corrected by the images, frame sources and debug overlays.
 
 ``import vision`` is cheap: nothing here imports OpenCV or does image work until a class is used.
 The main names are re-exported lazily::
@@ -23,6 +24,9 @@ _EXPORTS = {
     "TrackStatus": "vision.loom",
     "VotingConfig": "vision.voting",
     "LandmarkConfig": "vision.landmarks",
+    "PoseFilter": "vision.localization",
+    "PoseFilterConfig": "vision.localization",
+    "PoseEstimate": "vision.localization",
     "draw_overlay": "vision.overlay",
     "FrameSource": "vision.sources",
     "SourceFrame": "vision.sources",

@@ -66,6 +66,7 @@ PERCEPTIONS = ("truth", "vision", "blind")
 FOLLOWER, LEADER = "follower", "leader"
 # Streams of the trial's seed: the entry pose uses default_rng(seed) itself, these are apart.
 _ODOMETRY_STREAM, _CAMERA_STREAM = 1, 2
+CAMERA_MOUNT = CameraMount.forward()  # the follower's camera, for rendering and the metrics
 
 
 @dataclass(frozen=True)
@@ -269,7 +270,7 @@ class Trial:
         c = self.config
         intr = CameraIntrinsics.from_fov(c.width, c.height, c.hfov_deg)
         noise = CameraNoise(pixel_std=c.pixel_std)
-        return Camera(CameraConfig(intrinsics=intr, mount=CameraMount.forward(),
+        return Camera(CameraConfig(intrinsics=intr, mount=CAMERA_MOUNT,
                                    rate_hz=c.camera_hz, noise=noise),
                       rng=np.random.default_rng([c.seed, _CAMERA_STREAM]))
 
@@ -602,7 +603,7 @@ def trial_metrics(trial: Trial, outcome: str, t_end: float, logs: dict[str, Vehi
                       "to": s.to_primitive, "reason": s.reason} for s in switches],
     }
     half_fov = math.radians(trial.config.hfov_deg) / 2.0
-    offset = tuple(CameraMount.forward().offset_m[:2])
+    offset = tuple(CAMERA_MOUNT.offset_m[:2])  # the camera the trial mounts (Trial._camera)
     if trial.config.perception == "vision":
         out.update(_tau_errors(percepts, truths, half_fov, offset))
     if trial.config.perception != "truth":

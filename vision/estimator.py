@@ -325,19 +325,15 @@ class LoomEstimator:
     # --- the pose filter ----------------------------------------------------------------------
 
     def _predict(self, odo: OdometrySample) -> PoseFilter | None:
-        """Start or advance the pose filter with the odometry increment since the last frame."""
+        """Start or advance the pose filter with the odometry increment since the last frame
+        (``v dt`` and ``ω dt``: :meth:`_odometry` derived ``v`` and ``ω`` from that increment)."""
         if not self.config.correct_pose:
             return None
-        if self.filter is None or self._pose is None or self._t_last is None:
+        if self.filter is None or self._t_last is None:
             self.filter = PoseFilter((odo.x, odo.y, odo.theta), self.config.pose)
             return self.filter
-        x0, y0, th0 = self._pose
-        dx, dy = odo.x - x0, odo.y - y0
-        ds = math.hypot(dx, dy)
-        if dx * math.cos(th0) + dy * math.sin(th0) < 0.0:
-            ds = -ds
-        dth = math.remainder(odo.theta - th0, 2.0 * math.pi)
-        self.filter.predict(ds, dth, odo.t - self._t_last)
+        dt = odo.t - self._t_last
+        self.filter.predict(odo.v * dt, odo.omega * dt, dt)
         return self.filter
 
     def _track_loom(self, table: Any, exclude: NDArray[np.bool_] | None,

@@ -150,20 +150,16 @@ class PoseFilter:
     Args:
         pose: initial ``(x, y, θ)``.
         config: noise model.
-        estimate_bias: estimate ``b``; without a compass (a side camera) landmark bearings
-            alone make it too weakly observable, so ``b`` stays 0 and the heading drift is
-            corrected as heading.
     """
 
     def __init__(self, pose: tuple[float, float, float],
-                 config: PoseFilterConfig | None = None, estimate_bias: bool = True) -> None:
+                 config: PoseFilterConfig | None = None) -> None:
         self.config = config if config is not None else PoseFilterConfig()
         c = self.config
-        self.estimate_bias = bool(estimate_bias)
         self.x = np.array([pose[0], pose[1], pose[2], 0.0], float)
         self.P = np.diag([c.position_std0_m ** 2, c.position_std0_m ** 2,
                           c.heading_std0_rad ** 2,
-                          c.bias_std0 ** 2 if self.estimate_bias else 0.0])
+                          c.bias_std0 ** 2])
         self.rejected = 0
 
     # -- prediction ------------------------------------------------------------------------
@@ -190,8 +186,7 @@ class PoseFilter:
         G[_TH, 1] = 1.0
         G[_B, 2] = 1.0
         Q = np.diag([c.speed_noise ** 2 * dt + c.distance_noise ** 2 * abs(ds),
-                     c.turn_noise ** 2 * dt, c.bias_walk ** 2 * dt if self.estimate_bias
-                     else 0.0])
+                     c.turn_noise ** 2 * dt, c.bias_walk ** 2 * dt])
         self.P = F @ self.P @ F.T + G @ Q @ G.T
 
     # -- measurements ----------------------------------------------------------------------
@@ -220,7 +215,7 @@ class PoseFilter:
         """The visual compass saw ``residual = b - b̂`` (rad/s) left in the derotated flow (the
         flow was derotated with ``ω_odo - b̂``), with standard deviation ``residual_std``,
         while the odometry reported speed ``v_odo``."""
-        if not (self.estimate_bias and v_odo >= self.config.min_speed):
+        if not v_odo >= self.config.min_speed:
             return False
         H = np.zeros(4)
         H[_B] = 1.0

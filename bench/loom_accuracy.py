@@ -17,7 +17,7 @@ Scenarios (320x240 cameras at 30 Hz, 1 m/s, world ``test-corridor``: trunks of r
   either way and 4 degrees off, equally many frames each: ``leader_alpha_median_err_deg``,
   ``leader_rx_median_rel_err`` (pooled; ``_parallel`` and ``_angled`` separately).
 - drift: the straight run's frames and the turning runs again, the estimators told odometry
-  whose heading drifts at 0.03 rad/s (``trials.evaluate.drifted``; the pose filter has to
+  whose heading drifts at 0.03 rad/s (``trials.analysis.evaluate.drifted``; the pose filter has to
   correct it): ``tau_median_rel_err_drift`` (straight, pooled over the cameras) and
   ``tau_median_rel_err_turning_drift``, with their valid fractions.
 - ``tau_median_rel_err_forward_90deg``: the straight run (first half) with a 90-degree forward
@@ -46,7 +46,7 @@ import numpy as np
 
 from robots.odometry import Odometry
 from robots.urdf import RoverSpec
-from trials.evaluate import (
+from trials.analysis.evaluate import (
     CorridorRig,
     arc_path,
     drifted,

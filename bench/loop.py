@@ -24,7 +24,7 @@ if hasattr(os, "sched_setaffinity"):
 
 import cv2  # noqa: E402
 
-from trials.trial import Trial, TrialConfig  # noqa: E402
+from trials.sim.trial import Trial, TrialConfig  # noqa: E402
 
 
 def main() -> None:

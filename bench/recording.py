@@ -31,9 +31,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from trials.recording import McapRecorder
-from trials.stream import CameraInfo, TrialMeta, TrialSummary, VehicleSample
-from trials.trial import Trial, TrialConfig
+from trials.recording.recorder import McapRecorder
+from trials.sim.stream import CameraInfo, TrialMeta, TrialSummary, VehicleSample
+from trials.sim.trial import Trial, TrialConfig
 
 
 def run_trial(seconds: float, recorder: McapRecorder | None) -> tuple[float, float]:

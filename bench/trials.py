@@ -31,8 +31,8 @@ import math
 import numpy as np
 
 from robots.odometry import OdometryNoiseModel
-from trials.gap import gap_report
-from trials.trial import Trial, TrialConfig, TrialResult
+from trials.analysis.gap import gap_report
+from trials.sim.trial import Trial, TrialConfig, TrialResult
 
 
 def _leader_figures(lead: TrialResult) -> tuple[bool, float | None]:

@@ -30,7 +30,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from trials.trial import Trial, TrialConfig  # noqa: E402
+from trials.sim.trial import Trial, TrialConfig  # noqa: E402
 from trials.viewer import MeshcatViewer  # noqa: E402
 
 

@@ -31,8 +31,9 @@ import cv2
 import psutil
 import pybullet as p
 
+from worlds.assets import SceneAssets
 from worlds.loader import DEFAULT_WORLD, load_world
-from worlds.scene import SceneAssets, build_scene, render_view
+from worlds.scene import build_scene, render_view
 
 
 def _timed(fn):

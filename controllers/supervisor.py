@@ -52,7 +52,7 @@ log = logging.getLogger(__name__)
 
 
 class PrimitiveLike(Protocol):
-    """What the supervisor needs of a plan entry (``worlds.schema.Primitive`` fits)."""
+    """What the supervisor needs of a plan entry (``worlds.types.Primitive`` fits)."""
 
     law: str
     landmarks: tuple[str, ...]

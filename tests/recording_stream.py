@@ -1,6 +1,6 @@
 """A synthetic trial stream for the recording tests, and the child process of the SIGKILL test.
 
-The stream is what a trial emits (trials/stream.py): a TrialMeta with the bundled corridor's
+The stream is what a trial emits (trials/sim/stream.py): a TrialMeta with the bundled corridor's
 world text, vehicle samples of a follower driving straight at 30 Hz, 320x240 frames of seeded
 noise with percepts from :func:`pixel_percept` (a deterministic function of the frame and the
 odometry, so a replay can be checked exactly), and a switch every 2 s.
@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from controllers.percept import Percept
-from trials.stream import (
+from trials.sim.stream import (
     CameraInfo,
     FrameSample,
     SwitchEvent,
@@ -107,7 +107,7 @@ def feed(sink: object, items: Iterator[object]) -> int:
 
 def record(path: str | Path, seconds: float, **options: object) -> object:
     """Record ``seconds`` of the stream to ``path`` with a closed file; returns the recorder."""
-    from trials.recording import McapRecorder
+    from trials.recording.recorder import McapRecorder
 
     rec = McapRecorder(path, **options)  # type: ignore[arg-type]
     rec.start(meta())
@@ -117,7 +117,7 @@ def record(path: str | Path, seconds: float, **options: object) -> object:
 
 
 def _child(path: str) -> None:  # pragma: no cover - runs in the SIGKILL test's subprocess
-    from trials.recording import McapRecorder
+    from trials.recording.recorder import McapRecorder
 
     rec = McapRecorder(path, chunk_size=64 * 1024, flush_interval_s=0.2)
     rec.start(meta())

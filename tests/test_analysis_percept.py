@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from controllers.percept import LandmarkPercept, LeaderPercept, Percept
-from trials.analysis import baseline_analysis, classify_pursuit
+from trials.analysis.pursuit import baseline_analysis, classify_pursuit
 
 
 def test_baseline_analysis_matches_closed_form() -> None:

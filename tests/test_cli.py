@@ -7,7 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from trials.cli import SUBCOMMANDS
+from trials.cli.main import SUBCOMMANDS
 
 LOOMLAB = Path(sys.executable).with_name("loomlab")
 

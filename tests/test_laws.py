@@ -19,8 +19,8 @@ from controllers.laws import (
 from controllers.percept import LandmarkPercept, LeaderPercept, Percept
 from robots.kinematics import heading_from_angle, step_arc
 from robots.odometry import Pose2D
-from trials.analysis import baseline_analysis, classify_pursuit
-from trials.pairs import simulate_landmark_law, simulate_pair
+from trials.analysis.pairs import simulate_landmark_law, simulate_pair
+from trials.analysis.pursuit import baseline_analysis, classify_pursuit
 from vision.geometry import following_lyapunov, pair_geometry, truth_leader_percept, virtual_loom
 
 

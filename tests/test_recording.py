@@ -16,16 +16,11 @@ import recording_stream as rs
 from mcap.reader import make_reader
 from mcap.stream_reader import breakup_chunk
 
-from trials.cli import main
-from trials.reader import RecordingError, open_recording
-from trials.recording import (
-    SCHEMA_NAMES,
-    McapRecorder,
-    RecorderError,
-    camera_quaternion,
-    schema_text,
-)
-from trials.stream import GuardedSink, TrialSummary
+from trials.cli.main import main
+from trials.recording.messages import SCHEMA_NAMES, RecorderError, camera_quaternion, schema_text
+from trials.recording.reader import RecordingError, open_recording
+from trials.recording.recorder import McapRecorder
+from trials.sim.stream import GuardedSink, TrialSummary
 
 SECONDS = 2.5
 TICKS = int(SECONDS * 30)

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from trials.reader import open_recording
+from trials.recording.reader import open_recording
 
 HERE = Path(__file__).resolve().parent
 LOOMLAB = Path(sys.executable).parent / "loomlab"

@@ -13,17 +13,13 @@ import pytest
 import recording_stream as rs
 
 from controllers.percept import Percept
-from trials.cli import main
-from trials.export import export_csv, export_video
-from trials.footage import FootageError, read_camera_yaml, read_odometry_csv
-from trials.reader import RecordingError, open_recording
-from trials.replay import (
-    ReplayReport,
-    apply_overrides,
-    parse_overrides,
-    replay_recording,
-    replay_video,
-)
+from trials.cli.main import main
+from trials.recording.diff import ReplayReport
+from trials.recording.export import export_csv, export_video
+from trials.recording.footage import FootageError, read_camera_yaml, read_odometry_csv
+from trials.recording.footage_replay import replay_video
+from trials.recording.reader import RecordingError, open_recording
+from trials.recording.replay import apply_overrides, parse_overrides, replay_recording
 
 SECONDS = 2.5
 
@@ -148,7 +144,7 @@ def test_replay_cli_and_errors(recordings, tmp_path: Path,
         main(["replay", str(recordings["png"]), "--set", "physics_hz=10"])
     assert "only vision.* and supervisor.*" in capsys.readouterr().err
     no_frames = tmp_path / "noframes.mcap"
-    from trials.recording import McapRecorder
+    from trials.recording.recorder import McapRecorder
 
     rec = McapRecorder(no_frames)
     rec.start(rs.meta())

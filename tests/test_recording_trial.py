@@ -7,11 +7,11 @@ from pathlib import Path
 
 import pytest
 
-from trials.cli import main
-from trials.reader import open_recording
-from trials.recording import McapRecorder
-from trials.replay import replay_recording
-from trials.trial import Trial, TrialConfig
+from trials.cli.main import main
+from trials.recording.reader import open_recording
+from trials.recording.recorder import McapRecorder
+from trials.recording.replay import replay_recording
+from trials.sim.trial import Trial, TrialConfig
 
 TIMEOUT_S = 1.5
 

@@ -10,7 +10,7 @@ import pytest
 from controllers.percept import LandmarkPercept, Percept
 from controllers.supervisor import Supervisor, SupervisorConfig
 from robots.kinematics import heading_from_angle, step_arc
-from trials.perception import TruthPerception, VehicleState
+from trials.sim.perception import TruthPerception, VehicleState
 
 
 @dataclass(frozen=True)

@@ -12,9 +12,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from trials.gap import gap_report, lateral_deviation
-from trials.stream import FrameSample, TrialMeta, TrialSummary, VehicleSample
-from trials.trial import LEADER, Trial, TrialConfig
+from trials.analysis.gap import gap_report, lateral_deviation
+from trials.sim.stream import FrameSample, TrialMeta, TrialSummary, VehicleSample
+from trials.sim.trial import LEADER, Trial, TrialConfig
 
 LOOMLAB = Path(sys.executable).with_name("loomlab")
 
@@ -233,7 +233,7 @@ def test_sinks_are_closed_when_the_trial_fails(monkeypatch) -> None:
 
 
 def test_dispatch_routes_records_and_rejects_others() -> None:
-    from trials.stream import dispatch
+    from trials.sim.stream import dispatch
 
     rec = _Recorder()
     summary = TrialSummary(1.0, "goal", {})

@@ -1,4 +1,4 @@
-"""MeshCat viewer (trials.viewer, trials.view_cli): scene contents, rate limit, safe defaults,
+"""MeshCat viewer (trials.viewer, trials.cli.view): scene contents, rate limit, safe defaults,
 failure handling, playback animation and the HTML export. No browser here (see
 test_viewer_browser.py)."""
 
@@ -16,7 +16,7 @@ import pytest
 import umsgpack
 
 from controllers.percept import LandmarkPercept, Percept
-from trials.stream import FrameSample, TrialMeta, TrialSummary, VehicleSample, dispatch
+from trials.sim.stream import FrameSample, TrialMeta, TrialSummary, VehicleSample, dispatch
 from trials.viewer import (
     ANIMATION_FPS,
     INVALID_RAY_RGB,
@@ -311,7 +311,7 @@ def test_a_viewer_that_cannot_connect_warns_once(stream, caplog):
 def test_killing_the_server_mid_trial_logs_one_warning_and_the_trial_runs_on(caplog):
     """A real trial with a live viewer; the MeshCat server is killed (SIGKILL) at t = 1 s. The
     trial runs to its end exactly as it does without a viewer."""
-    from trials.trial import Trial, TrialConfig
+    from trials.sim.trial import Trial, TrialConfig
 
     config = TrialConfig(perception="truth", leader=True, timeout_s=2.5, seed=3)
     plain = Trial(config).run()
@@ -389,9 +389,9 @@ def test_html_export_is_self_contained(stream):
 
 
 def test_view_cli_writes_html_from_a_recording(tmp_path, stream, capsys):
-    from trials.cli import main
-    from trials.recording import McapRecorder
-    from trials.view_cli import load_recording
+    from trials.cli.main import main
+    from trials.cli.view import load_recording
+    from trials.recording.recorder import McapRecorder
 
     path = tmp_path / "trial.mcap"
     replay(stream, McapRecorder(path, frame_format="png"))
@@ -409,7 +409,7 @@ def test_view_cli_writes_html_from_a_recording(tmp_path, stream, capsys):
 
 
 def test_view_cli_bad_files_give_one_line_errors(tmp_path, capsys):
-    from trials.cli import main
+    from trials.cli.main import main
 
     with pytest.raises(SystemExit) as exc:
         main(["view", str(tmp_path / "missing.mcap")])
@@ -461,11 +461,12 @@ def test_view_cli_serves_the_animation_until_interrupted(tmp_path, stream):
     import sys
     import urllib.request
 
-    from trials.recording import McapRecorder
+    from trials.recording.recorder import McapRecorder
 
     path = tmp_path / "trial.mcap"
     replay(stream, McapRecorder(path, frame_format="jpeg"))
-    proc = subprocess.Popen([sys.executable, "-m", "trials.cli", "view", str(path), "--paused"],
+    proc = subprocess.Popen([sys.executable, "-m", "trials.cli.main", "view", str(path),
+                             "--paused"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         line = proc.stdout.readline()
@@ -506,7 +507,7 @@ def test_a_plain_meshcat_server_gets_the_same_scene(stream):
 
 
 def test_loomlab_run_view_prints_the_url_and_finishes(tmp_path, capsys):
-    from trials.cli import main
+    from trials.cli.main import main
 
     code = main(["run", "--view", "--perception", "truth", "--no-video", "--duration", "1",
                  "--out", str(tmp_path / "run")])
@@ -517,7 +518,7 @@ def test_loomlab_run_view_prints_the_url_and_finishes(tmp_path, capsys):
 
 
 def test_loomlab_run_rejects_a_bad_view_url(tmp_path, capsys):
-    from trials.cli import main
+    from trials.cli.main import main
 
     with pytest.raises(SystemExit) as exc:
         main(["run", "--view-url", "http://127.0.0.1:7000/static/", "--duration", "1",

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from trials.stream import VehicleSample
+from trials.sim.stream import VehicleSample
 from trials.viewer import AnimationBuilder, MeshcatViewer, ViewOptions, replay, synthetic_stream
 from worlds.loader import world_path
 
@@ -217,7 +217,7 @@ def test_live_url_shows_the_trial(records, tmp_path):
 
 
 def _feed(viewer, records) -> None:
-    from trials.stream import TrialSummary, dispatch
+    from trials.sim.stream import TrialSummary, dispatch
 
     for r in records:  # everything but the summary (closing would stop the server)
         if not isinstance(r, TrialSummary):

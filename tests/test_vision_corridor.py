@@ -1,5 +1,6 @@
 """The loom estimator on the rover's own cameras (PyBullet TinyRenderer) in the straight test
-corridor (``worlds/data/test-corridor.toml``), against exact geometry (``trials.evaluate``).
+corridor (``worlds/data/test-corridor.toml``), against exact geometry
+(``trials.analysis.evaluate``).
 
 The acceptance figures themselves are printed by ``bench/loom_accuracy.py``; these tests assert
 the issue's (looser) bounds: τ median relative error <= 0.10, valid fraction >= 0.9, leader
@@ -13,7 +14,7 @@ import math
 import numpy as np
 import pytest
 
-from trials.evaluate import (
+from trials.analysis.evaluate import (
     CorridorRig,
     arc_path,
     landmark_run,
@@ -98,7 +99,7 @@ def test_drifting_odometry_is_corrected_by_the_images() -> None:
     same frames with the filter off (memory follows the odometry) lose both."""
     from dataclasses import replace
 
-    from trials.evaluate import drifted
+    from trials.analysis.evaluate import drifted
 
     path = arc_path(150, 1.0, 0.0)
     odometry = drifted(path, 0.05)

@@ -164,7 +164,7 @@ def test_overlay_draws_tracks_charts_and_labels() -> None:
     est = LoomEstimator(None, view, {"a": (3.0, 0.6, 0.12), "b": (4.0, -0.5, 0.12)})
     for img, o in zip(images, odo, strict=True):
         est.update(img, o)
-    out = est.overlay(images[-1])
+    out = draw_overlay(images[-1], est.last, est.view)
     chart = 90
     assert out.shape == (2 * 240 + 2 * chart, 640, 3) and out.dtype == np.uint8
     big = np.repeat(np.repeat(images[-1], 2, axis=0), 2, axis=1)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import cv2
 import pytest
 
-from trials.cli import main
+from trials.cli.main import main
 
 
 def test_world_list_names_every_bundled_world(capsys):

@@ -11,9 +11,10 @@ import psutil
 import pybullet as p
 import pytest
 
+from worlds.assets import SceneAssets
 from worlds.geometry import WorldGeometry
 from worlds.loader import load_world
-from worlds.scene import SceneAssets, build_scene, landmark_meshes, render_view
+from worlds.scene import build_scene, landmark_meshes, render_view
 
 RAY_TOLERANCE_M = 0.01  # at scale 1
 MIN_KEYPOINTS = 30

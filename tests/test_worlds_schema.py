@@ -12,7 +12,9 @@ import pytest
 
 from worlds.geometry import WorldGeometry
 from worlds.loader import DEFAULT_WORLD, list_worlds, load_world, world_path
-from worlds.schema import Primitive, WorldFileError, locate_key, parse_plan, parse_world
+from worlds.schema import WorldFileError, parse_plan, parse_world
+from worlds.tables import locate_key
+from worlds.types import Primitive
 
 CORRIDOR = world_path("bamberger-corridor")
 

@@ -21,7 +21,7 @@ uncertainty; each landmark measured updates the filter with its bearing and ``τ
 innovation is beyond ``gate_sigma`` standard deviations (then the percept is invalid,
 "inconsistent with memory"). :attr:`LoomEstimator.pose_estimate` is the corrected pose, from
 which the landmarks the images did not measure are dead-reckoned
-(``trials.perception.dead_reckon_unmeasured``). ``EstimatorConfig(correct_pose=False)``
+(``trials.sim.perception.dead_reckon_unmeasured``). ``EstimatorConfig(correct_pose=False)``
 trusts the odometry instead (the pose filter off: what the images measure steers, but memory
 follows the odometry).
 
@@ -200,12 +200,6 @@ class LoomEstimator:
         self.last: VisionFrame | None = None
         self.filter: PoseFilter | None = None
         self.pose_estimate: PoseEstimate | None = None
-
-    def overlay(self, image: NDArray[np.uint8], **kwargs: Any) -> NDArray[np.uint8]:
-        """The debug overlay (:func:`vision.overlay.draw_overlay`) of the last frame."""
-        from vision.overlay import draw_overlay
-
-        return draw_overlay(image, self.last, self.view, **kwargs)
 
     # --- input --------------------------------------------------------------------------------
 

@@ -14,7 +14,7 @@ import sys
 from pathlib import Path
 
 from worlds.loader import DEFAULT_WORLD, list_worlds, load_world
-from worlds.schema import World
+from worlds.types import World
 
 
 def register(parser: argparse.ArgumentParser) -> None:

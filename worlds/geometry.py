@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from worlds.schema import Bounds, World
+from worlds.types import Bounds, World
 
 #: The id reported for the wooded area in ray hits and nearest-obstacle queries.
 WOODS = "woods"
@@ -51,7 +51,7 @@ class RayHit:
 
 
 class WorldGeometry:
-    """Footprints, wood edge and queries of one :class:`~worlds.schema.World`.
+    """Footprints, wood edge and queries of one :class:`~worlds.types.World`.
 
     Args:
         world: the world (already at the wanted scale).

@@ -10,7 +10,8 @@ import logging
 from importlib import resources
 from pathlib import Path
 
-from worlds.schema import World, WorldFileError, parse_world
+from worlds.schema import WorldFileError, parse_world
+from worlds.types import World
 
 log = logging.getLogger(__name__)
 

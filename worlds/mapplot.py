@@ -18,7 +18,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib.patches import Circle, Polygon  # noqa: E402
 
 from worlds.geometry import WorldGeometry  # noqa: E402
-from worlds.schema import World  # noqa: E402
+from worlds.types import World  # noqa: E402
 
 _CIRCLE_KINDS = ("pole", "vine")
 

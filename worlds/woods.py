@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from worlds.schema import Bounds, Landmark, Visual, WoodEdge
+from worlds.types import Bounds, Landmark, Visual, WoodEdge
 
 _CLEARANCE_M = 0.3
 _LANDMARK_CLEARANCE_M = 1.5

@@ -1,6 +1,6 @@
 """MeshCat viewing of trials: live in a browser while a trial runs, or as an animation.
 
-Live: :class:`MeshcatViewer` is a :class:`~trials.stream.TrialSink`. At ``start`` it starts a
+Live: :class:`MeshcatViewer` is a :class:`~trials.sim.stream.TrialSink`. At ``start`` it starts a
 MeshCat server (or connects to one given by ``zmq_url``) and draws the world, the rovers with
 their camera frustums and labels; during the trial it streams the rover poses, their trails,
 the rays to the landmarks in use (coloured by loom) and the active primitive, at most
@@ -30,7 +30,7 @@ What is drawn (paths under ``/meshcat``):
 Safety: the MeshCat server listens on 127.0.0.1 unless a host is given; its ZeroMQ command port
 always listens on 127.0.0.1. Every request to the server has a timeout; a viewer that cannot
 start, whose server dies or that fails in any other way logs ONE warning and switches itself off
--- the trial goes on (the same contract as :class:`~trials.stream.GuardedSink`).
+-- the trial goes on (the same contract as :class:`~trials.sim.stream.GuardedSink`).
 
 The server is MeshCat's own (``meshcat.servers.zmqserver``) started as a subprocess
 (``python -m trials.viewer --host HOST``) with its web port bound to ``HOST`` (MeshCat itself

@@ -1,4 +1,4 @@
-"""The live viewer: :class:`MeshcatViewer`, a :class:`~trials.stream.TrialSink` that streams a
+"""The live viewer: :class:`MeshcatViewer`, a :class:`~trials.sim.stream.TrialSink` that streams a
 running trial to a MeshCat viewer in the browser, at most ``rate_hz`` updates per wall-clock
 second, so viewing costs the trial a bounded share of its time whatever its speed."""
 
@@ -9,7 +9,7 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from trials.stream import FrameSample, SwitchEvent, TrialMeta, TrialSummary, VehicleSample
+from trials.sim.stream import FrameSample, SwitchEvent, TrialMeta, TrialSummary, VehicleSample
 from trials.viewer.channel import DEFAULT_TIMEOUT_S, START_TIMEOUT_S, ZmqChannel, _expect_ok
 from trials.viewer.commands import _ROOT, Command, delete, set_object, set_property, set_transform
 from trials.viewer.elements import _ray_matrix, _translation, _unit_ray

@@ -1,4 +1,4 @@
-"""Playback: :class:`AnimationBuilder`, a :class:`~trials.stream.TrialSink` that keeps the
+"""Playback: :class:`AnimationBuilder`, a :class:`~trials.sim.stream.TrialSink` that keeps the
 stream and turns it into a MeshCat animation (time slider, play / pause / reset in the
 viewer's "Animations" panel), sent to a server or written as one self-contained HTML file."""
 
@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 
 from controllers.percept import Percept
-from trials.stream import FrameSample, SwitchEvent, TrialMeta, TrialSummary, VehicleSample
+from trials.sim.stream import FrameSample, SwitchEvent, TrialMeta, TrialSummary, VehicleSample
 from trials.viewer.channel import START_TIMEOUT_S
 from trials.viewer.commands import (
     _ROOT,

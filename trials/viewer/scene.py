@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from controllers.percept import Percept
-from trials.stream import CameraInfo, TrialMeta, VehicleSample
+from trials.sim.stream import CameraInfo, TrialMeta, VehicleSample
 from trials.viewer.commands import (
     _ROOT,
     Command,
@@ -51,7 +51,7 @@ def loom_colour(loom: float, valid: bool = True) -> tuple[float, float, float]:
 
 
 def _world_from_meta(meta: TrialMeta) -> Any:
-    """The :class:`worlds.schema.World` of a trial, at the trial's scale."""
+    """The :class:`worlds.types.World` of a trial, at the trial's scale."""
     from worlds.loader import load_world
     from worlds.schema import parse_world
 

@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 
 from controllers.percept import Percept
-from trials.stream import (
+from trials.sim.stream import (
     CameraInfo,
     FrameSample,
     SwitchEvent,

@@ -12,7 +12,8 @@ used instead when present.
 - ``trajectory.csv``: one row per vehicle per control tick: ``t, vehicle, x, y, theta, v,
   omega`` (true state; empty for real footage), ``odom_x, odom_y, odom_theta, odom_v,
   odom_omega``, ``cmd_v, cmd_u, wheel_left, wheel_right, saturated, mode``;
-- ``percepts.csv``: ``vehicle`` plus :data:`trials.replay.PERCEPT_CSV_COLUMNS`: one row per
+- ``percepts.csv``: ``vehicle`` plus :data:`trials.recording.footage_replay.PERCEPT_CSV_COLUMNS`:
+  one row per
   landmark percept (``kind=landmark``) and per leader percept (``kind=leader``) per frame;
 - ``switches.csv``: ``t, vehicle, from_primitive, to_primitive, reason``.
 """
@@ -31,10 +32,11 @@ import cv2
 import numpy as np
 
 from controllers.percept import Percept, percept_from_dict
-from trials.reader import Recording, RecordingError, open_recording
-from trials.recording import camera_info_from_dict
-from trials.replay import PERCEPT_CSV_COLUMNS, decode_image, iter_ticks, percept_rows
-from trials.stream import CameraInfo
+from trials.recording.footage_replay import PERCEPT_CSV_COLUMNS, percept_rows
+from trials.recording.messages import camera_info_from_dict
+from trials.recording.reader import Recording, RecordingError, open_recording
+from trials.recording.ticks import decode_image, iter_ticks
+from trials.sim.stream import CameraInfo
 
 log = logging.getLogger(__name__)
 
@@ -121,7 +123,7 @@ def export_video(recording: str | os.PathLike | Recording, out: str | os.PathLik
     Raises:
         RecordingError: the recording is unreadable or has no frames of ``vehicle``.
     """
-    from trials.video import Mp4Writer
+    from trials.recording.video import Mp4Writer
 
     rec = recording if isinstance(recording, Recording) else open_recording(recording)
     meta = rec.meta or {}

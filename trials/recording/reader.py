@@ -138,7 +138,7 @@ class Recording:
 
     def messages(self, topics: Iterable[str] | None = None) -> Iterator[RecordedMessage]:
         """The messages (of ``topics``, when given) in file order (= time order for recordings
-        made by :class:`trials.recording.McapRecorder`), decoded from JSON.
+        made by :class:`trials.recording.recorder.McapRecorder`), decoded from JSON.
 
         Reads only up to where :func:`open_recording` stopped, so a truncated file yields its
         complete chunks and then ends quietly."""

@@ -6,10 +6,10 @@ import argparse
 import json
 from pathlib import Path
 
-from trials.figures import plot_arms
-from trials.gap import gap_report
-from trials.run_cli import add_noise_arguments
-from trials.trial import TrialConfig
+from trials.analysis.figures import plot_arms
+from trials.analysis.gap import gap_report
+from trials.cli.run import add_noise_arguments
+from trials.sim.trial import TrialConfig
 
 
 def register(parser: argparse.ArgumentParser) -> None:

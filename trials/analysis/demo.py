@@ -17,7 +17,7 @@ import numpy as np
 
 from controllers.laws import Following
 from robots.odometry import Pose2D
-from trials.pairs import PairTrajectory, simulate_pair
+from trials.analysis.pairs import PairTrajectory, simulate_pair
 from vision.geometry import pair_geometry, virtual_loom
 
 log = logging.getLogger(__name__)

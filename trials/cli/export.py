@@ -5,8 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from trials.export import export_csv, export_video
-from trials.reader import open_recording
+from trials.recording.export import export_csv, export_video
+from trials.recording.reader import open_recording
 
 
 def register(parser: argparse.ArgumentParser) -> None:

@@ -10,12 +10,12 @@ from pathlib import Path
 from typing import Any
 
 from robots.odometry import OdometryError, OdometryNoiseModel
-from trials.figures import pair_trajectory, plot_trajectory
-from trials.progress import ProgressBar
-from trials.stream import TrialSink
-from trials.trial import FOLLOWER, LEADER, PERCEPTIONS, Trial, TrialConfig, TrialResult
-from trials.video import VideoSink
-from trials.view_cli import add_view_arguments, view_sinks
+from trials.analysis.figures import pair_trajectory, plot_trajectory
+from trials.cli.progress import ProgressBar
+from trials.cli.view import add_view_arguments, view_sinks
+from trials.recording.video import VideoSink
+from trials.sim.stream import TrialSink
+from trials.sim.trial import FOLLOWER, LEADER, PERCEPTIONS, Trial, TrialConfig, TrialResult
 
 log = logging.getLogger(__name__)
 
@@ -133,10 +133,10 @@ def run(args: argparse.Namespace, extra_sinks: list[TrialSink] | None = None) ->
     video = out / "camera.mp4"
     if config.render_frames:
         sinks.append(VideoSink(video, FOLLOWER))
-    if getattr(args, "record", None) is not None:  # the MCAP recorder (trials.recording)
+    if getattr(args, "record", None) is not None:  # the MCAP recorder (trials.recording.recorder)
         from dataclasses import replace
 
-        from trials.recording import McapRecorder
+        from trials.recording.recorder import McapRecorder
 
         config = replace(config, render_frames=True)  # a recording needs the camera frames
         sinks.append(McapRecorder(args.record, frame_format=args.record_frames))
@@ -165,7 +165,7 @@ def write_outputs(result: TrialResult, out: Path, video: Path | None) -> list[Pa
     files.append(out / "results.json")
     files.append(plot_trajectory(result, out / "trajectory.png"))
     if LEADER in result.logs:
-        from trials.demo import plot_pair
+        from trials.analysis.demo import plot_pair
 
         files.append(plot_pair(pair_trajectory(result), out / "follower.png",
                                title="Follower and leader (lines join simultaneous positions)"))

@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from trials.trial import FOLLOWER, Trial, TrialConfig, TrialResult
+from trials.sim.trial import FOLLOWER, Trial, TrialConfig, TrialResult
 
 
 def lateral_deviation(path: np.ndarray, reference: np.ndarray) -> np.ndarray:

@@ -6,8 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-from trials.pairs import PairTrajectory
-from trials.trial import FOLLOWER, LEADER, TrialResult
+from trials.analysis.pairs import PairTrajectory
+from trials.sim.trial import FOLLOWER, LEADER, TrialResult
 from worlds.mapplot import map_figure, save_figure
 
 _COLOURS = {FOLLOWER: "tab:blue", LEADER: "tab:orange"}

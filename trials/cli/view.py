@@ -8,7 +8,7 @@ offline, by double-click or ``file://``), and exits.
 The viewer's "Open Controls" panel has the animation controls under "Animations / default":
 ``play``, ``pause``, ``reset``, the ``time`` slider and ``timeScale`` (playback speed).
 
-The recording is read with :mod:`trials.reader` (truncated files up to their last complete
+The recording is read with :mod:`trials.recording.reader` (truncated files up to their last complete
 chunk); only the pose, mode, percept and metadata channels are decoded, not the images.
 """
 
@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from controllers.percept import percept_from_dict
-from trials.stream import TrialMeta, TrialSummary, VehicleSample
+from trials.sim.stream import TrialMeta, TrialSummary, VehicleSample
 from trials.viewer import (
     DEFAULT_HOST,
     AnimationBuilder,
@@ -55,11 +55,12 @@ def load_recording(path: str | os.PathLike, builder: AnimationBuilder | None = N
 
     Raises:
         FileNotFoundError: no such file.
-        ValueError (``trials.reader.RecordingError``): not a loomlab recording, damaged, or
+        ValueError (``trials.recording.reader.RecordingError``): not a loomlab recording,
+            damaged, or
             without vehicle poses.
     """
-    from trials.reader import open_recording
-    from trials.replay import meta_from_dict
+    from trials.recording.reader import open_recording
+    from trials.recording.ticks import meta_from_dict
 
     path = Path(path)
     if not path.is_file():

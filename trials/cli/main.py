@@ -16,14 +16,14 @@ from collections.abc import Sequence
 
 # name -> (module, one-line help). Add a subcommand by adding a line here.
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
-    "run": ("trials.run_cli", "the main job: a vision-in-the-loop trial in a corridor"),
-    "gap": ("trials.gap_cli", "sim-to-real gap: one seed with truth and with vision perception"),
-    "demo": ("trials.demo", "kinematic leader-follower demo with u_f, Fig. 6-style PNG"),
+    "run": ("trials.cli.run", "the main job: a vision-in-the-loop trial in a corridor"),
+    "gap": ("trials.cli.gap", "sim-to-real gap: one seed with truth and with vision perception"),
+    "demo": ("trials.analysis.demo", "kinematic leader-follower demo with u_f, Fig. 6-style PNG"),
     "world": ("worlds.cli", "list the bundled worlds, or draw one as a top-down map"),
-    "info": ("trials.info_cli", "channels, message counts, duration and trial metadata of a .mcap"),
-    "replay": ("trials.replay_cli", "replay a recording or real footage through vision"),
-    "export": ("trials.export_cli", "export a recording: camera mp4 with overlay, CSV tables"),
-    "view": ("trials.view_cli", "show a recording in MeshCat (browser), or write it as one HTML"),
+    "info": ("trials.cli.info", "channels, message counts, duration and trial metadata of a .mcap"),
+    "replay": ("trials.cli.replay", "replay a recording or real footage through vision"),
+    "export": ("trials.cli.export", "export a recording: camera mp4 with overlay, CSV tables"),
+    "view": ("trials.cli.view", "show a recording in MeshCat (browser), or write it as one HTML"),
 }
 
 

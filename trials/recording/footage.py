@@ -50,7 +50,7 @@ from typing import Any
 
 import numpy as np
 
-from trials.stream import CameraInfo
+from trials.sim.stream import CameraInfo
 
 log = logging.getLogger(__name__)
 

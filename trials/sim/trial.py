@@ -16,7 +16,7 @@ A trial ends at the goal line, on a collision (a contact between a rover and any
 body, or a rover's footprint reaching the wood edge), on leaving the bounds, or at the
 timeout. :meth:`Trial.run` returns a
 :class:`TrialResult` (trajectories, percepts, switches, metrics) and feeds every sink the
-trial stream of :mod:`trials.stream`.
+trial stream of :mod:`trials.sim.stream`.
 """
 
 from __future__ import annotations
@@ -39,13 +39,13 @@ from robots.camera_noise import CameraNoise
 from robots.odometry import Odometry, OdometryNoiseModel, Pose2D
 from robots.rover import Rover, step_rovers
 from robots.urdf import RoverSpec
-from trials.perception import (
+from trials.sim.perception import (
     TruthPerception,
     VehicleState,
     VisionPerceiver,
     dead_reckon_unmeasured,
 )
-from trials.stream import (
+from trials.sim.stream import (
     CameraInfo,
     FrameSample,
     GuardedSink,
@@ -58,7 +58,7 @@ from trials.stream import (
 from worlds.geometry import WOODS, WorldGeometry
 from worlds.loader import load_world
 from worlds.scene import build_scene
-from worlds.schema import World
+from worlds.types import World
 
 log = logging.getLogger(__name__)
 

@@ -11,7 +11,7 @@ import json
 import sys
 from typing import Any
 
-from trials.reader import Recording, open_recording
+from trials.recording.reader import Recording, open_recording
 
 
 def register(parser: argparse.ArgumentParser) -> None:

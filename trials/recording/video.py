@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from trials.stream import FrameSample, TrialMeta, TrialSummary
+from trials.sim.stream import FrameSample, TrialMeta, TrialSummary
 
 log = logging.getLogger(__name__)
 

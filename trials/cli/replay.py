@@ -10,7 +10,8 @@ import argparse
 import json
 import sys
 
-from trials.replay import parse_overrides, replay_recording, replay_video
+from trials.recording.footage_replay import replay_video
+from trials.recording.replay import parse_overrides, replay_recording
 
 
 def register(parser: argparse.ArgumentParser) -> None:

@@ -1,0 +1,1 @@
+"""The `loomlab` command line: one module per subcommand."""

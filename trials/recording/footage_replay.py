@@ -1,0 +1,196 @@
+"""Real footage through the vision stack: a video file, an odometry CSV and a camera YAML in,
+percepts out.
+
+:func:`replay_video` runs the trial's own vision perception
+(:class:`trials.sim.perception.VisionPerceiver`) on each frame of a video (formats in
+:mod:`trials.recording.footage`) and writes the percepts to MCAP (``.mcap``) or CSV
+(``.csv``, columns :data:`PERCEPT_CSV_COLUMNS`, one row per landmark and per leader percept per
+frame).
+"""
+
+from __future__ import annotations
+
+import csv
+import logging
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+from controllers.percept import Percept
+from robots.odometry import Odometry
+from trials.recording.recorder import McapRecorder
+from trials.recording.replay import PerceptFn, apply_overrides, camera_objects, overrides_under
+from trials.sim.perception import VisionPerceiver
+from trials.sim.stream import (
+    FrameSample,
+    TrialMeta,
+    TrialSummary,
+)
+
+log = logging.getLogger(__name__)
+
+
+PERCEPT_CSV_COLUMNS = (
+    "t", "frame", "speed", "yaw_rate", "kind", "id", "bearing", "time_to_transit", "loom",
+    "lateral", "valid", "support", "reason", "alpha", "r_x", "r_y", "virtual_loom",
+    "bearing_rate", "virtual_loom_valid",
+)
+
+
+def percept_rows(percept: Percept, frame: int | str = "") -> list[dict[str, Any]]:
+    """One CSV row per landmark and one for the leader (columns
+    :data:`PERCEPT_CSV_COLUMNS`); a percept with neither gives one ``kind="none"`` row."""
+    base = {"t": percept.t, "frame": frame, "speed": percept.speed,
+            "yaw_rate": percept.yaw_rate}
+    rows = [{**base, "kind": "landmark", "id": lm.id, "bearing": lm.bearing,
+             "time_to_transit": lm.time_to_transit, "loom": lm.loom,
+             "lateral": "" if lm.lateral is None else lm.lateral, "valid": int(lm.valid),
+             "support": lm.support, "reason": lm.reason}
+            for lm in percept.landmarks.values()]
+    if percept.leader is not None:
+        ld = percept.leader
+        rows.append({**base, "kind": "leader", "id": "leader", "bearing": ld.bearing,
+                     "valid": int(ld.valid), "reason": ld.reason, "alpha": ld.alpha,
+                     "r_x": ld.r_x, "r_y": ld.r_y, "virtual_loom": ld.virtual_loom,
+                     "bearing_rate": ld.bearing_rate,
+                     "virtual_loom_valid": int(ld.virtual_loom_valid)})
+    if not rows:
+        rows.append({**base, "kind": "none"})
+    return rows
+
+
+@dataclass
+class VideoReplayResult:
+    """What :func:`replay_video` did."""
+
+    out: Path
+    frames: int
+    skipped: int
+    fps: float
+    percepts: list[Percept]
+
+
+def replay_video(
+    video: str | os.PathLike, odometry_csv: str | os.PathLike, camera_yaml: str | os.PathLike,
+    out: str | os.PathLike, *,
+    world: str | os.PathLike | None = None,
+    percept_fn: PerceptFn | None = None,
+    overrides: Mapping[str, Any] | None = None,
+    fps: float | None = None,
+    t0: float | None = None,
+    vehicle: str = "rover",
+    frame_format: str = "jpeg",
+    record_frames: bool = True,
+    max_frames: int | None = None,
+) -> VideoReplayResult:
+    """Run the estimator on a real rover's video and write its percepts.
+
+    Frame ``i`` is at ``t0 + i / fps`` (``fps`` from the video unless given; ``t0`` defaults
+    to the first odometry time), with the odometry interpolated there. Frames are undistorted
+    when the camera file has distortion.
+
+    Args:
+        video, odometry_csv, camera_yaml: the inputs (formats in :mod:`trials.recording.footage`).
+        out: ``.mcap`` (a recording with the frames, odometry and percepts, replayable and
+            exportable) or ``.csv`` (one row per landmark/leader percept per frame).
+        world: a world file whose landmarks the rover remembers (odometry in world frame).
+        percept_fn: replaces the estimator (tests, other estimators).
+        overrides: ``vision.*`` settings of the estimator.
+        record_frames: include the frames in an ``.mcap`` output.
+        max_frames: stop after this many frames.
+
+    Raises:
+        FootageError: a bad input file; ValueError: a bad option.
+    """
+    from trials.recording.footage import read_camera_yaml, read_odometry_csv, video_frames
+
+    out = Path(out)
+    if out.suffix.lower() not in (".mcap", ".csv"):
+        raise ValueError(f"out must end in .mcap or .csv, got {out}")
+    rate, frames = video_frames(video, fps)
+    cam = read_camera_yaml(camera_yaml, rate_hz=rate)
+    table = read_odometry_csv(odometry_csv)
+    start = float(table.t[0]) if t0 is None else float(t0)
+    world_obj = None
+    world_text = ""
+    if world is not None:
+        from worlds.loader import load_world
+
+        world_obj = load_world(world)
+        world_text = world_obj.source.read_text() if world_obj.source else ""
+    if percept_fn is None:
+        from vision.estimator import EstimatorConfig
+
+        config = apply_overrides(EstimatorConfig(), overrides_under(overrides or {}, "vision"),
+                                 "vision")
+        lms = ({lm.id: (lm.position[0], lm.position[1], lm.radius)
+                for lm in world_obj.landmarks} if world_obj is not None else {})
+        percept_fn = VisionPerceiver(*camera_objects(cam.info), lms, config=config,
+                                     dead_reckon=False)
+    info = cam.info
+    undistort = cam.distorted
+    k = cam.camera_matrix
+    d = np.asarray(cam.distortion, float)
+    recorder = None
+    writer = None
+    fh = None
+    if out.suffix.lower() == ".mcap":
+        recorder = McapRecorder(out, frame_format=frame_format)
+        recorder.start(TrialMeta(
+            world_name=world_obj.name if world_obj is not None else "",
+            world_text=world_text, seed=0, perception="replay", physics_hz=rate,
+            control_hz=rate, vehicles=[vehicle], cameras={vehicle: info},
+            settings={"replay": {"video": str(video), "odometry": str(odometry_csv),
+                                 "camera": str(camera_yaml), "t0": start, "fps": rate,
+                                 "overrides": dict(overrides or {})}}))
+    else:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        fh = open(out, "w", newline="", encoding="utf-8")  # noqa: SIM115 - closed below
+        writer = csv.DictWriter(fh, fieldnames=PERCEPT_CSV_COLUMNS)
+        writer.writeheader()
+    percepts: list[Percept] = []
+    skipped = 0
+    t_last = start
+    try:
+        for i, rgb in frames:
+            if max_frames is not None and len(percepts) >= max_frames:
+                break
+            if rgb.shape[:2] != (info.height, info.width):
+                raise ValueError(f"{video}: frame {i} is {rgb.shape[1]}x{rgb.shape[0]} px, "
+                                 f"the camera file says {info.width}x{info.height}")
+            t = start + i / rate
+            odo = table.at(t)
+            if odo is None:
+                skipped += 1
+                continue
+            if undistort:
+                rgb = cv2.undistort(rgb, k, d)
+            reading = Odometry(**odo)
+            percept = percept_fn(rgb, reading)
+            percepts.append(percept)
+            t_last = t
+            if recorder is not None:
+                recorder.odometry(t, vehicle, odo["x"], odo["y"], odo["theta"], odo["v"],
+                                  odo["omega"])
+                if record_frames:
+                    recorder.frame(FrameSample(t, vehicle, rgb, percept))
+                else:
+                    recorder.percept(t, vehicle, percept)
+            else:
+                assert writer is not None
+                writer.writerows(percept_rows(percept, i))
+    finally:
+        if recorder is not None:
+            recorder.close(TrialSummary(t_last, "replay", {"frames": len(percepts),
+                                                           "skipped": skipped}))
+        if fh is not None:
+            fh.close()
+    if skipped:
+        log.warning("%s: %d frames outside the odometry's time span were skipped", video,
+                    skipped)
+    return VideoReplayResult(out, len(percepts), skipped, rate, percepts)

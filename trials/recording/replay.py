@@ -1,0 +1,364 @@
+"""Replay recorded camera runs through the vision stack.
+
+:func:`replay_recording` reads a recording made by
+:class:`trials.recording.recorder.McapRecorder` and, for each vehicle with camera frames, feeds
+every recorded frame with the odometry of its tick (decoded by :mod:`trials.recording.ticks`)
+to a percept function (by default :class:`trials.sim.perception.VisionPerceiver`, the trial's
+own vision perception: :class:`vision.estimator.LoomEstimator` plus dead reckoning of the
+landmarks it did not measure) and the resulting percepts to a fresh
+:class:`controllers.supervisor.Supervisor` built from the recorded world and settings. It
+compares, field by field, the replayed percepts and commands with the recorded ones
+(:class:`trials.recording.diff.ReplayReport`). With unchanged settings and PNG frames
+(lossless) the replay reproduces the recording; with a changed setting (``overrides``, e.g.
+``{"vision.tracker.detector.threshold": 30}``) the report shows what changed. The replay is
+open loop: the frames are the recorded ones, whatever the replayed commands would have done.
+``out`` writes the replayed stream as a new recording. Real footage (a video file) goes
+through :mod:`trials.recording.footage_replay`.
+
+A percept function is any ``percept_fn(frame_rgb, odometry) -> Percept``; ``odometry`` is a
+:class:`robots.odometry.Odometry` (``t`` s, ``v`` m/s, ``omega`` rad/s, pose ``x``, ``y``,
+``theta``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import logging
+import os
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from controllers.percept import Percept, percept_from_dict
+from controllers.supervisor import Supervisor, SupervisorConfig
+from robots.odometry import Odometry
+from trials.recording.diff import TOLERANCE, ReplayReport
+from trials.recording.messages import camera_info_from_dict
+from trials.recording.reader import RecordingError, open_recording
+from trials.recording.recorder import McapRecorder
+from trials.recording.ticks import (
+    OdometryClock,
+    decode_image,
+    iter_ticks,
+    meta_from_dict,
+    sample_from_tick,
+)
+from trials.sim.perception import VisionPerceiver
+from trials.sim.stream import (
+    CameraInfo,
+    FrameSample,
+    SwitchEvent,
+    TrialSummary,
+)
+
+log = logging.getLogger(__name__)
+
+
+
+PerceptFn = Callable[[np.ndarray, Odometry], Percept]
+
+
+# -- settings overrides ----------------------------------------------------------------------
+
+def parse_overrides(items: Sequence[str]) -> dict[str, Any]:
+    """``["vision.tracker.detector.threshold=30", ...]`` -> ``{"vision.tracker...": 30}``.
+
+    Values are read as JSON when they parse (``30``, ``0.5``, ``true``, ``[8, 6]``), else kept
+    as strings. Raises ValueError naming a malformed item."""
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, raw = item.partition("=")
+        key = key.strip()
+        if not sep or not key or any(not part for part in key.split(".")):
+            raise ValueError(f"setting {item!r} must look like KEY.PATH=VALUE, e.g. "
+                             "vision.tracker.detector.threshold=30")
+        try:
+            out[key] = json.loads(raw)
+        except json.JSONDecodeError:
+            out[key] = raw.strip()
+    return out
+
+
+def overrides_under(overrides: Mapping[str, Any], prefix: str) -> dict[str, Any]:
+    n = len(prefix) + 1
+    return {k[n:]: v for k, v in overrides.items() if k.startswith(prefix + ".")}
+
+
+def apply_overrides(config: Any, overrides: Mapping[str, Any], what: str) -> Any:
+    """A copy of the (nested, frozen) dataclass ``config`` with dotted-path fields changed.
+
+    Raises ValueError naming an unknown key or a value the config rejects."""
+    for key, value in overrides.items():
+        config = _set_path(config, key.split("."), value, f"{what}.{key}")
+    return config
+
+
+def _set_path(obj: Any, path: list[str], value: Any, full: str) -> Any:
+    if not dataclasses.is_dataclass(obj):
+        raise ValueError(f"setting {full}: {type(obj).__name__} has no fields")
+    names = {f.name for f in dataclasses.fields(obj)}
+    head = path[0]
+    if head not in names:
+        raise ValueError(f"setting {full}: unknown field {head!r} of {type(obj).__name__} "
+                         f"(known: {', '.join(sorted(names))})")
+    current = getattr(obj, head)
+    if len(path) > 1:
+        new = _set_path(current, path[1:], value, full)
+    else:
+        if dataclasses.is_dataclass(current) and isinstance(value, Mapping):
+            new = apply_overrides(current, {k: v for k, v in value.items()}, full)
+        elif isinstance(current, tuple) and isinstance(value, list):
+            new = tuple(tuple(v) if isinstance(v, list) else v for v in value)
+        else:
+            new = value
+    try:
+        return replace(obj, **{head: new})
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"setting {full}={value!r} rejected: {exc}") from None
+
+
+# -- the trial's vision perception -------------------------------------------------------------
+
+def perceiver_from_meta(meta: Mapping[str, Any], vehicle: str,
+                        overrides: Mapping[str, Any] | None = None) -> VisionPerceiver:
+    """The :class:`~trials.sim.perception.VisionPerceiver` the recorded trial used for ``vehicle``
+    (``meta`` is the ``/trial/meta`` message), with ``vision.*`` overrides applied."""
+    from vision.estimator import EstimatorConfig
+
+    settings = meta.get("settings", {})
+    camera = camera_info_from_dict(_camera_of(meta, vehicle))
+    world = world_of(meta)
+    landmarks = {lm.id: (lm.position[0], lm.position[1], lm.radius)
+                 for lm in world.landmarks} if world is not None else {}
+    config = EstimatorConfig()
+    if isinstance(settings.get("vision"), Mapping):
+        config = apply_overrides(config, _flatten(settings["vision"]), "vision")
+    config = apply_overrides(config, overrides_under(overrides or {}, "vision"), "vision")
+    appearance = None
+    if settings.get("leader", False):
+        from robots.urdf import RoverSpec
+        from vision.leader import LeaderAppearance
+
+        appearance = LeaderAppearance.from_rover_spec(RoverSpec.leader())
+    return VisionPerceiver(*camera_objects(camera), landmarks, leader=appearance, config=config)
+
+
+def camera_objects(info: CameraInfo) -> tuple[Any, Any]:
+    """The ``robots.camera`` intrinsics and mount of a recorded or calibrated camera."""
+    from robots.camera import CameraIntrinsics, CameraMount
+
+    return (CameraIntrinsics(info.width, info.height, info.fx, info.fy, info.cx, info.cy),
+            CameraMount(info.mount, tuple(info.offset_m), info.pitch_deg))
+
+
+def _flatten(data: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in data.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, Mapping):
+            out.update(_flatten(v, key + "."))
+        else:
+            out[key] = v
+    return out
+
+
+def _camera_of(meta: Mapping[str, Any], vehicle: str) -> Mapping[str, Any]:
+    cameras = meta.get("cameras", {})
+    if vehicle in cameras:
+        return cameras[vehicle]
+    if len(cameras) == 1:
+        return next(iter(cameras.values()))
+    raise RecordingError(f"the recording's metadata has no camera for vehicle {vehicle!r} "
+                         f"(cameras: {', '.join(cameras) or 'none'})")
+
+
+def world_of(meta: Mapping[str, Any]) -> Any:
+    """The recorded world (``worlds.types.World``) at the recorded scale, or ``None`` when the
+    recording has no world text (real footage)."""
+    text = meta.get("world_text") or ""
+    if not text.strip():
+        return None
+    from worlds.schema import parse_world
+
+    scale = meta.get("settings", {}).get("scale")
+    return parse_world(text, path=f"<world {meta.get('world_name', '?')} in recording>",
+                       scale=scale)
+
+
+def supervisor_of(meta: Mapping[str, Any], vehicle: str,
+                  overrides: Mapping[str, Any] | None = None) -> Supervisor:
+    """A fresh supervisor as the recorded trial built it for ``vehicle``, with
+    ``supervisor.*`` overrides applied."""
+    world = world_of(meta)
+    if world is None:
+        raise RecordingError("the recording has no world file text: no plan to replay")
+    settings = meta.get("settings", {})
+    config = SupervisorConfig()
+    if isinstance(settings.get("supervisor"), Mapping):
+        config = apply_overrides(config, dict(settings["supervisor"]), "supervisor")
+    config = apply_overrides(config, overrides_under(overrides or {}, "supervisor"), "supervisor")
+    leader_plan = world.leader_plan if settings.get("leader") and vehicle == "follower" else ()
+    return Supervisor(world.plan, leader_plan, config)
+
+
+# -- replay of a recording -------------------------------------------------------------------
+
+@dataclass
+class ReplayResult:
+    """What :func:`replay_recording` did: one report per replayed vehicle."""
+
+    path: Path
+    reports: dict[str, ReplayReport]
+    out: Path | None
+    truncated: bool
+
+    @property
+    def identical(self) -> bool:
+        return bool(self.reports) and all(r.identical for r in self.reports.values())
+
+
+def replay_recording(
+    path: str | os.PathLike, *,
+    percept_fn: PerceptFn | Callable[[str], PerceptFn] | None = None,
+    controller_factory: Callable[[str], Callable[[Percept], float]] | None = None,
+    overrides: Mapping[str, Any] | None = None,
+    out: str | os.PathLike | None = None,
+    frame_format: str | None = None,
+    tolerance: float = TOLERANCE,
+    vehicles: Sequence[str] | None = None,
+) -> ReplayResult:
+    """Replay a recording through perception and control and compare (module docstring).
+
+    Args:
+        path: the ``.mcap`` recording (a truncated one replays up to its last chunk).
+        percept_fn: a percept function for all vehicles, or a factory ``vehicle -> percept
+            function``; ``None``: :func:`perceiver_from_meta` with ``overrides``.
+        controller_factory: ``vehicle -> controller(percept) -> curvature``; ``None``:
+            :func:`supervisor_of` with ``overrides``. A controller with an ``active``
+            attribute (the supervisor) is compared on the mode too.
+        overrides: dotted settings, ``vision.*`` (estimator) and ``supervisor.*``.
+        out: write the replayed stream to this new recording.
+        frame_format: frame encoding of ``out`` (default: the recording's).
+        tolerance: absolute tolerance of "identical".
+        vehicles: replay only these vehicles (default: every vehicle with frames).
+
+    Raises:
+        RecordingError: the recording is unreadable, has no metadata or no camera frames.
+        ValueError: a bad override.
+    """
+    overrides = dict(overrides or {})
+    for key in overrides:
+        if not key.startswith(("vision.", "supervisor.")):
+            raise ValueError(f"setting {key!r}: only vision.* and supervisor.* settings can be "
+                             "changed in a replay")
+    rec = open_recording(path)
+    meta = rec.require_meta()
+    framed = [t.split("/")[1] for t in rec.topics("foxglove.CompressedImage")
+              if t.endswith("/camera/image")]
+    targets = [v for v in framed if vehicles is None or v in vehicles]
+    if not targets:
+        raise RecordingError(f"{rec.path}: no camera frames to replay"
+                             + (f" for {', '.join(vehicles)}" if vehicles else "")
+                             + " (record with frames: a vision trial, or render_frames)")
+    fns: dict[str, PerceptFn] = {}
+    ctrls: dict[str, Callable[[Percept], float] | None] = {}
+    for v in targets:
+        if percept_fn is None:
+            fns[v] = perceiver_from_meta(meta, v, overrides)
+        elif _is_factory(percept_fn):
+            fns[v] = percept_fn(v)  # type: ignore[call-arg,assignment]
+        else:
+            fns[v] = percept_fn  # type: ignore[assignment]
+        if controller_factory is not None:
+            ctrls[v] = controller_factory(v)
+        elif world_of(meta) is not None:
+            ctrls[v] = supervisor_of(meta, v, overrides)
+        # else: real footage without a world has no plan; only percepts are compared
+    reports = {v: ReplayReport(v, str(meta.get("perception", "")), tolerance=tolerance)
+               for v in targets}
+    recorder = None
+    if out is not None:
+        rec_opts = meta.get("recording", {})
+        recorder = McapRecorder(out, frame_format=frame_format or rec_opts.get("frame_format",
+                                                                               "png"))
+        settings = dict(meta.get("settings", {}))
+        settings["replay"] = {"source": str(rec.path), "overrides": overrides,
+                              "recorded_perception": meta.get("perception", "")}
+        recorder.start(meta_from_dict(meta, perception="replay", settings=settings))
+    simulated = meta.get("perception") in ("vision", "truth")
+    clocks = {v: OdometryClock(float(meta.get("physics_hz") or 0.0) if simulated else 0.0)
+              for v in targets}
+    n_switch = {v: 0 for v in targets}
+    modes: dict[str, str | None] = {}
+    t_end = 0.0
+    for tick in iter_ticks(rec):
+        t_end = max(t_end, tick.t)
+        if tick.mode is not None:
+            modes[tick.vehicle] = tick.mode
+        v = tick.vehicle
+        if v not in reports or tick.image is None:
+            if recorder is not None:
+                for sw in tick.switches:
+                    recorder.switch(SwitchEvent(sw["t"], v, sw["from_primitive"],
+                                                sw["to_primitive"], sw["reason"]))
+                sample = sample_from_tick(tick)
+                if sample is not None:
+                    recorder.vehicle(sample)
+            continue
+        if tick.odometry is None:
+            log.warning("%s: frame of %s at t=%.3f s has no odometry; skipped", rec.path, v,
+                        tick.t)
+            continue
+        rgb = decode_image(tick.image, f"of {v} at t={tick.t:.3f} s")
+        o = tick.odometry
+        odo_t = o["t"] if "t" in o else clocks[v](tick.t)
+        odo = Odometry(odo_t, o["v"], o["omega"], o["x"], o["y"], o["theta"])
+        percept = fns[v](rgb, odo)
+        if percept.t != tick.t:
+            percept = replace(percept, t=tick.t)  # the trial stamps percepts with the tick
+        report = reports[v]
+        if tick.percept is not None:
+            report.compare_percepts(percept_from_dict(tick.percept), percept)
+        ctrl = ctrls.get(v)
+        u, mode = None, None
+        if ctrl is not None:
+            u = float(ctrl(percept))
+            mode = getattr(ctrl, "active", None)
+            report.compare_command(None if tick.command is None else tick.command["cmd_u"], u,
+                                   modes.get(v), mode if mode is not None else modes.get(v))
+        if recorder is not None:
+            switches = getattr(ctrl, "switches", [])
+            for sw in switches[n_switch[v]:]:
+                recorder.switch(SwitchEvent(sw.t, v, sw.from_primitive, sw.to_primitive,
+                                            sw.reason))
+            n_switch[v] = len(switches)
+            sample = sample_from_tick(tick, cmd_u=u, mode=mode)
+            if sample is not None:
+                recorder.vehicle(sample, odom_t=odo_t)
+            else:
+                o = tick.odometry
+                recorder.odometry(tick.t, v, o["x"], o["y"], o["theta"], o["v"], o["omega"])
+            recorder.frame(FrameSample(tick.t, v, rgb, percept))
+    if recorder is not None:
+        metrics = {"replay": {v: r.to_dict() for v, r in reports.items()}}
+        recorder.close(TrialSummary(t_end, "replay", metrics))
+    return ReplayResult(rec.path, reports, None if out is None else Path(out), rec.truncated)
+
+
+def _is_factory(fn: Any) -> bool:
+    """A percept-function factory takes one argument (the vehicle); a percept function two."""
+    import inspect
+
+    try:
+        params = [p for p in inspect.signature(fn).parameters.values()
+                  if p.default is inspect.Parameter.empty
+                  and p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD)]
+    except (TypeError, ValueError):
+        return False
+    return len(params) == 1
+
+

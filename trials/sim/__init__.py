@@ -1,0 +1,1 @@
+"""The closed-loop simulation: trials, vehicles, perception, the trial stream."""

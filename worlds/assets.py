@@ -1,0 +1,139 @@
+"""Generated scene assets: OBJ meshes and PNG textures cached on disk, and the PyBullet ids made
+from them on one client.
+
+Generated files are cached by a hash of their parameters (:func:`default_cache_dir`), so only
+the first build of a world generates them. PyBullet cannot unload textures or visual shapes: a
+:class:`SceneAssets` remembers the ids it has created on one client and hands them out again,
+so rebuilding a world many times on one client adds no memory after the first build.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import os
+import tempfile
+from collections.abc import Callable, Mapping
+from pathlib import Path
+
+import pybullet as p
+
+from worlds import meshes
+from worlds.textures import make_texture, write_png
+
+log = logging.getLogger(__name__)
+
+#: Bump when generated assets change, so stale cache files are not reused.
+ASSET_VERSION = 5
+#: Side in texels of generated textures.
+TEXTURE_SIZE = 256
+#: Scenery shares this many bark / foliage textures (fewer textures to load).
+SCENERY_TEXTURE_VARIANTS = 4
+
+
+def default_cache_dir() -> Path:
+    """Where generated meshes and textures are cached.
+
+    ``$LOOMLAB_CACHE_DIR`` if set, else ``$XDG_CACHE_HOME/loomlab/worlds`` (``~/.cache/...``),
+    else a per-user directory under the system temp dir when the home cache is not writable.
+    """
+    env = os.environ.get("LOOMLAB_CACHE_DIR")
+    candidates = [Path(env)] if env else []
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    candidates.append((Path(xdg) if xdg else Path.home() / ".cache") / "loomlab" / "worlds")
+    uid = os.getuid() if hasattr(os, "getuid") else 0
+    candidates.append(Path(tempfile.gettempdir()) / f"loomlab-worlds-{uid}")
+    for c in candidates:
+        try:
+            c.mkdir(parents=True, exist_ok=True)
+            if os.access(c, os.W_OK):
+                return c
+        except OSError:
+            continue
+    raise OSError(f"no writable cache directory among {[str(c) for c in candidates]}")
+
+
+def _key(params: Mapping[str, object]) -> str:
+    blob = json.dumps({"v": ASSET_VERSION, **params}, sort_keys=True, default=repr)
+    return hashlib.sha256(blob.encode()).hexdigest()[:24]
+
+
+class SceneAssets:
+    """Textures, visual shapes and collision shapes created on one PyBullet client, by key.
+
+    Reuse one instance for every build on the same client: PyBullet frees textures, visual and
+    collision shapes only when the client disconnects (or resets), so a new instance per build
+    adds their memory again (about 9 MB per build of the default world). Not thread-safe.
+    """
+
+    def __init__(self, client_id: int, cache_dir: str | Path | None = None):
+        if not p.isConnected(physicsClientId=client_id):
+            raise ValueError(f"PyBullet client {client_id} is not connected")
+        self.client_id = client_id
+        self.cache_dir = Path(cache_dir) if cache_dir is not None else default_cache_dir()
+        self.cache_dir.mkdir(parents=True, exist_ok=True)
+        self._textures: dict[str, int] = {}
+        self._visuals: dict[str, int] = {}
+        self._collisions: dict[str, int] = {}
+        self.generated_files = 0  # files written by this instance (cache misses)
+
+    def _file(self, key: str, suffix: str, write: Callable[[Path], object]) -> Path:
+        path = self.cache_dir / f"{key}{suffix}"
+        if not path.is_file():
+            tmp = path.with_name(f".{path.stem}.{os.getpid()}.{id(self)}.tmp{suffix}")
+            write(tmp)
+            tmp.replace(path)  # atomic: concurrent builders never see half a file
+            self.generated_files += 1
+        return path
+
+    def texture(
+        self, kind: str, seed: int, colour: tuple[float, float, float] | None = None
+    ) -> int:
+        """The texture id of a generated texture (loaded once per client)."""
+        params = {"tex": kind, "seed": seed, "size": TEXTURE_SIZE, "colour": colour}
+        key = _key(params)
+        if key not in self._textures:
+            path = self._file(
+                key,
+                ".png",
+                lambda f: write_png(make_texture(kind, seed, TEXTURE_SIZE, colour), f),
+            )
+            self._textures[key] = p.loadTexture(str(path), physicsClientId=self.client_id)
+        return self._textures[key]
+
+    def visual(self, params: Mapping[str, object], build: Callable[[], meshes.Mesh]) -> int:
+        """The visual shape id of a generated mesh, built by ``build`` on a cache miss."""
+        key = _key(params)
+        if key not in self._visuals:
+            path = self._file(key, ".obj", lambda f: build().write_obj(f))
+            vid = p.createVisualShape(
+                p.GEOM_MESH,
+                fileName=str(path),
+                rgbaColor=[1, 1, 1, 1],
+                physicsClientId=self.client_id,
+            )
+            if vid < 0:
+                raise RuntimeError(f"PyBullet could not load mesh {path}")
+            self._visuals[key] = vid
+        return self._visuals[key]
+
+    def cylinder(self, radius: float, height: float, bottom: float = 0.0) -> int:
+        """A collision cylinder standing on ``z = bottom`` (shared between bodies)."""
+        key = f"{radius:.6f}/{height:.6f}/{bottom:.6f}"
+        if key not in self._collisions:
+            self._collisions[key] = p.createCollisionShape(
+                p.GEOM_CYLINDER,
+                radius=radius,
+                height=height - bottom,
+                collisionFramePosition=[0, 0, bottom + (height - bottom) / 2],
+                physicsClientId=self.client_id,
+            )
+        return self._collisions[key]
+
+    def plane(self) -> int:
+        if "plane" not in self._collisions:
+            self._collisions["plane"] = p.createCollisionShape(
+                p.GEOM_PLANE, physicsClientId=self.client_id
+            )
+        return self._collisions["plane"]

@@ -1,4 +1,4 @@
-"""Steering laws: a :class:`~controllers.percept.Percept` in, a curvature ``u`` (1/m) out.
+"""Steering laws: a :class:`~contract.percept.Percept` in, a curvature ``u`` (1/m) out.
 
 Every law is a callable object, ``u = law(percept)``, with its gains as validated constructor
 arguments. ``law.ready(percept)`` tells whether the percept holds what the law needs; when it
@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 from abc import ABC, abstractmethod
 
-from controllers.percept import LandmarkPercept, LeaderPercept, Percept
+from contract.percept import LandmarkPercept, LeaderPercept, Percept
 
 #: Bearings within this margin (rad) of abeam are not used to compute ``a tan η``.
 ABEAM_MARGIN = 0.1

@@ -3,7 +3,7 @@
 The supervisor holds two plans of motion primitives over remembered features, as the world
 file gives them: the default plan (no leader, e.g. ``u_c[pole] -> u_d[b,c] -> u_d[c,d] -> ...``)
 and the leader plan (``u_f[leader] -> u_d[b,c] -> ...``). Each control tick it takes one
-:class:`~controllers.percept.Percept` and returns the curvature of the active primitive.
+:class:`~contract.percept.Percept` and returns the curvature of the active primitive.
 It reads percepts only: no poses, no simulator.
 
 Rules, checked in this order every tick:
@@ -39,6 +39,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Protocol
 
+from contract.percept import Percept
 from controllers.laws import (
     Circling,
     DistanceMaintenance,
@@ -46,7 +47,6 @@ from controllers.laws import (
     SteeringLaw,
     perceived_position,
 )
-from controllers.percept import Percept
 
 log = logging.getLogger(__name__)
 

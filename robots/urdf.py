@@ -159,6 +159,12 @@ class RoverSpec:
         return self.chassis_clearance + 0.5 * self.chassis_size[2]
 
     @property
+    def footprint_radius(self) -> float:
+        """Radius of the circle around the chassis on the ground (half its diagonal), m: the
+        footprint that clearance and the wood edge are measured against."""
+        return 0.5 * math.hypot(*self.chassis_size[:2])
+
+    @property
     def total_mass(self) -> float:
         """kg, without the camera links and the marker panel."""
         return self.chassis_mass + 2 * self.wheel_mass + 2 * self.caster_mass

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from controllers.percept import Percept
+from contract.percept import Percept
 from trials.sim.stream import (
     CameraInfo,
     FrameSample,

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from controllers.percept import LandmarkPercept, LeaderPercept, Percept
+from contract.percept import LandmarkPercept, LeaderPercept, Percept
 from trials.analysis.pursuit import baseline_analysis, classify_pursuit
 
 

@@ -14,6 +14,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 FORBIDDEN = {
+    "contract": ("robots", "worlds", "controllers", "vision", "trials", "pybullet"),
     "vision": ("worlds", "trials", "pybullet"),
     "controllers": ("worlds", "trials", "pybullet", "robots", "vision"),
     "robots": ("worlds", "trials", "vision", "controllers"),

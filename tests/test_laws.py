@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from contract.percept import LandmarkPercept, LeaderPercept, Percept
 from controllers.laws import (
     Circling,
     ClassicalPursuit,
@@ -16,7 +17,6 @@ from controllers.laws import (
     MotionCamouflage,
     perceived_position,
 )
-from controllers.percept import LandmarkPercept, LeaderPercept, Percept
 from robots.kinematics import heading_from_angle, step_arc
 from robots.odometry import Pose2D
 from trials.analysis.pairs import simulate_landmark_law, simulate_pair

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import recording_stream as rs
 
-from controllers.percept import Percept
+from contract.percept import Percept
 from trials.cli.main import main
 from trials.recording.diff import ReplayReport
 from trials.recording.export import export_csv, export_video

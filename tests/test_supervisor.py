@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from controllers.percept import LandmarkPercept, Percept
+from contract.percept import LandmarkPercept, Percept
 from controllers.supervisor import Supervisor, SupervisorConfig
 from robots.kinematics import heading_from_angle, step_arc
 from trials.sim.perception import TruthPerception, VehicleState
@@ -101,7 +101,7 @@ def test_leader_too_far_or_behind_is_ignored() -> None:
 def test_collision_course_switches_to_environment_cues() -> None:
     sup = Supervisor(PLAN, LEADER_PLAN, CONFIG)
     ahead = LandmarkPercept("b", bearing=0.05, time_to_transit=1.0, loom=1.0, lateral=0.05)
-    from controllers.percept import LeaderPercept
+    from contract.percept import LeaderPercept
     leader = LeaderPercept(alpha=0.0, r_x=3.0, r_y=0.0, virtual_loom=0.0, bearing=0.0)
     p0 = Percept(t=0.0, speed=1.0, landmarks={}, leader=leader)
     sup(p0)

@@ -15,7 +15,7 @@ import psutil
 import pytest
 import umsgpack
 
-from controllers.percept import LandmarkPercept, Percept
+from contract.percept import LandmarkPercept, Percept
 from trials.sim.stream import FrameSample, TrialMeta, TrialSummary, VehicleSample, dispatch
 from trials.viewer import (
     ANIMATION_FPS,

@@ -1,4 +1,4 @@
-"""The loom estimator: camera frames and odometry in, :class:`controllers.percept.Percept` out.
+"""The loom estimator: camera frames and odometry in, :class:`contract.percept.Percept` out.
 
     est = LoomEstimator(intrinsics, mount="forward", landmarks={"b": (4.0, 1.5, 0.12)})
     percept = est.update(rgb, odometry)      # once per frame
@@ -53,7 +53,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from controllers.percept import LandmarkPercept, LeaderPercept, Percept
+from contract.percept import LandmarkPercept, LeaderPercept, Percept
 from vision.errors import VisionInputError
 from vision.landmarks import (
     LandmarkAssociator,

@@ -19,7 +19,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from controllers.percept import LandmarkPercept, LeaderPercept
+from contract.percept import LandmarkPercept, LeaderPercept
 from robots.kinematics import left_normal
 
 FloatArray = NDArray[np.float64]

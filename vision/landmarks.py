@@ -22,7 +22,7 @@ The features lie on the trunk's surface, nearer than its centre. For each suppor
 ray is intersected with the remembered circle, and the median offset from the surface point to
 the centre is added (``τ += δa / v``, ``c += δc``); with ``radius = 0`` nothing changes.
 
-Output per landmark (:class:`controllers.percept.LandmarkPercept`): bearing ``η`` from the body
+Output per landmark (:class:`contract.percept.LandmarkPercept`): bearing ``η`` from the body
 origin (median over the supporting tracks), ``τ``, ``λ``, the lateral distance ``c`` for a side
 camera (``None`` for a forward one), validity with a reason, and the support; and per landmark
 a :class:`LandmarkVote` with the measured camera bearing for the pose filter.
@@ -38,7 +38,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from controllers.percept import LandmarkPercept
+from contract.percept import LandmarkPercept
 from vision.errors import VisionConfigError
 from vision.geometry import TAU_MAX
 from vision.loom import TrackLoom

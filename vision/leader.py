@@ -39,7 +39,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from controllers.percept import LeaderPercept
+from contract.percept import LeaderPercept
 from vision.errors import VisionConfigError
 from vision.geometry import virtual_loom
 from vision.view import CameraView

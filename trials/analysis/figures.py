@@ -20,11 +20,11 @@ def plot_trajectory(result: TrialResult, out: str | Path,
     ``extra`` adds more paths (label -> (T, 2) positions), e.g. the truth run of a gap report.
     """
     fig, ax = map_figure(result.world)
-    for name, log in result.logs.items():
+    for i, (name, log) in enumerate(result.logs.items()):
         path = np.asarray(log.pose, float)[:, :2]
-        ax.plot(*path.T, "-", lw=2.0, color=_COLOURS.get(name, "k"), label=f"{name} path",
-                zorder=7)
-        ax.plot(*path[0], "o", color=_COLOURS.get(name, "k"), ms=6, zorder=8)
+        colour = _COLOURS.get(name, f"C{(i + 2) % 10}")
+        ax.plot(*path.T, "-", lw=2.0, color=colour, label=f"{name} path", zorder=7)
+        ax.plot(*path[0], "o", color=colour, ms=6, zorder=8)
     for label, path in (extra or {}).items():
         ax.plot(*np.asarray(path).T, "--", lw=1.5, color="tab:gray", label=label, zorder=6)
     times = {name: np.asarray(log.t) for name, log in result.logs.items()}
@@ -36,7 +36,7 @@ def plot_trajectory(result: TrialResult, out: str | Path,
         ax.plot(x, y, "s", color="tab:red", ms=6, zorder=9)
         ax.annotate(sw.to_primitive, (x, y), xytext=(4, -12), textcoords="offset points",
                     fontsize=8, color="tab:red", zorder=9)
-    ax.set_title(f"{result.world.name}: {result.config.perception} perception, seed "
+    ax.set_title(f"{result.world.name}: {result.config.subject_perception} perception, seed "
                  f"{result.config.seed}, {result.outcome} at t = {result.t_end:.1f} s")
     ax.legend(loc="lower right", fontsize=8, framealpha=0.9)
     return save_figure(fig, out)

@@ -1,7 +1,7 @@
 """Kinematic leader-follower simulation with ground-truth percepts.
 
 A leader flies with a given curvature (straight by default); a follower steers with any
-:class:`~controllers.laws.SteeringLaw` fed by the exact :class:`~controllers.percept.Percept`
+:class:`~controllers.laws.SteeringLaw` fed by the exact :class:`~contract.percept.Percept`
 of the leader (``vision.geometry.truth_leader_percept``). Both move on exact arcs
 (``robots.kinematics.step_arc``). Used by the demo, the pursuit-law tests and the analysis.
 """
@@ -14,8 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from contract.percept import Percept
 from controllers.laws import SteeringLaw
-from controllers.percept import Percept
 from robots.kinematics import heading_from_angle, step_arc
 from robots.odometry import Pose2D
 from vision.geometry import truth_landmark_percepts, truth_leader_percept

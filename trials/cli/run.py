@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 import json
 import logging
-from dataclasses import asdict, is_dataclass
 from pathlib import Path
 from typing import Any
 
@@ -15,7 +14,15 @@ from trials.cli.progress import ProgressBar
 from trials.cli.view import add_view_arguments, view_sinks
 from trials.recording.video import VideoSink
 from trials.sim.stream import TrialSink
-from trials.sim.trial import FOLLOWER, LEADER, PERCEPTIONS, Trial, TrialConfig, TrialResult
+from trials.sim.trial import (
+    FOLLOWER,
+    LEADER,
+    PERCEPTIONS,
+    Trial,
+    TrialConfig,
+    TrialResult,
+    trial_settings,
+)
 
 log = logging.getLogger(__name__)
 
@@ -60,6 +67,14 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--perception", choices=PERCEPTIONS, default=d.perception,
                         help="percepts from camera frames (vision), from geometry (truth), or "
                              "from memory and odometry alone (blind, the ablation)")
+    parser.add_argument("--perceiver", default=None, metavar="MODULE:FACTORY",
+                        help="the follower's own perceiver: FACTORY(ctx) in MODULE (or FILE.py) "
+                             "returns an object with perceive(observation) -> Percept; "
+                             "replaces --perception (docs/trials.md, 'Vehicles')")
+    parser.add_argument("--controller", default=None, metavar="MODULE:FACTORY",
+                        help="the follower's own controller: FACTORY(ctx) in MODULE (or FILE.py) "
+                             "returns a callable percept -> curvature (1/m); default: the "
+                             "switching supervisor")
     parser.add_argument("--leader", action=argparse.BooleanOptionalAction, default=False,
                         help="add a marked leader rover ahead of the follower")
     parser.add_argument("--duration", type=float, default=d.timeout_s,
@@ -84,7 +99,9 @@ def register(parser: argparse.ArgumentParser) -> None:
 def config_from_args(args: argparse.Namespace) -> TrialConfig:
     """The :class:`TrialConfig` the arguments describe."""
     w, h = args.resolution
-    return TrialConfig(world=args.world, seed=args.seed, perception=args.perception,
+    return TrialConfig(world=args.world, seed=args.seed,
+                       perception=getattr(args, "perceiver", None) or args.perception,
+                       controller=getattr(args, "controller", None) or "supervisor",
                        leader=args.leader, timeout_s=args.duration, width=w, height=h,
                        speed=args.speed, scale=args.scale, entry_noise=not args.no_entry_noise,
                        render_frames=not args.no_video, overlay=not args.no_video,
@@ -96,7 +113,7 @@ def summary_table(result: TrialResult) -> str:
     m = result.metrics
     rows: list[tuple[str, Any]] = [
         ("world", result.world.name),
-        ("perception", result.config.perception),
+        ("perception", result.config.subject_perception),
         ("seed", result.config.seed),
         ("outcome", result.outcome + (f" ({result.collided_with})" if result.collided_with
                                       else "")),
@@ -155,9 +172,10 @@ def write_outputs(result: TrialResult, out: Path, video: Path | None) -> list[Pa
     """results.json, trajectory.png and (with a leader) follower.png; returns every file."""
     files = []
     results = {
-        "config": {k: asdict(v) if is_dataclass(v) else v
-                   for k, v in vars(result.config).items() if k != "supervisor"},
+        "config": trial_settings(result.config, result.supervisor),
         "metrics": result.metrics,
+        "vehicles": {name: {k: v for k, v in m.items() if k != "switches"}
+                     for name, m in result.vehicle_metrics.items()},
         "trajectory": {name: {"t": log.t, "pose": log.pose, "mode": log.mode}
                        for name, log in result.logs.items()},
     }

@@ -24,7 +24,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from controllers.percept import percept_from_dict
+from contract.percept import percept_from_dict
 from trials.sim.stream import TrialMeta, TrialSummary, VehicleSample
 from trials.viewer import (
     DEFAULT_HOST,

@@ -12,7 +12,7 @@ import logging
 from dataclasses import dataclass, field
 from typing import Any
 
-from controllers.percept import Percept
+from contract.percept import Percept
 
 log = logging.getLogger(__name__)
 

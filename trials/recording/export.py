@@ -31,7 +31,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from controllers.percept import Percept, percept_from_dict
+from contract.percept import Percept, percept_from_dict
 from trials.recording.footage_replay import PERCEPT_CSV_COLUMNS, percept_rows
 from trials.recording.messages import camera_info_from_dict
 from trials.recording.reader import Recording, RecordingError, open_recording

@@ -21,7 +21,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from controllers.percept import Percept
+from contract.percept import Percept
 from robots.odometry import Odometry
 from trials.recording.recorder import McapRecorder
 from trials.recording.replay import PerceptFn, apply_overrides, camera_objects, overrides_under

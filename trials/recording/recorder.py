@@ -48,7 +48,7 @@ from typing import IO, Any
 
 from mcap.writer import CompressionType, Writer
 
-from controllers.percept import Percept, percept_to_dict
+from contract.percept import Percept, percept_to_dict
 from trials.recording.messages import (
     RecorderError,
     calibration_message,

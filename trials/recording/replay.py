@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from controllers.percept import Percept, percept_from_dict
+from contract.percept import Percept, percept_from_dict
 from controllers.supervisor import Supervisor, SupervisorConfig
 from robots.odometry import Odometry
 from trials.recording.diff import TOLERANCE, ReplayReport
@@ -139,7 +139,7 @@ def perceiver_from_meta(meta: Mapping[str, Any], vehicle: str,
         config = apply_overrides(config, _flatten(settings["vision"]), "vision")
     config = apply_overrides(config, overrides_under(overrides or {}, "vision"), "vision")
     appearance = None
-    if settings.get("leader", False):
+    if follows_of(meta, vehicle) is not None:
         from robots.urdf import RoverSpec
         from vision.leader import LeaderAppearance
 
@@ -201,8 +201,24 @@ def supervisor_of(meta: Mapping[str, Any], vehicle: str,
     if isinstance(settings.get("supervisor"), Mapping):
         config = apply_overrides(config, dict(settings["supervisor"]), "supervisor")
     config = apply_overrides(config, overrides_under(overrides or {}, "supervisor"), "supervisor")
-    leader_plan = world.leader_plan if settings.get("leader") and vehicle == "follower" else ()
+    leader_plan = world.leader_plan if follows_of(meta, vehicle) is not None else ()
     return Supervisor(world.plan, leader_plan, config)
+
+
+def follows_of(meta: Mapping[str, Any], vehicle: str) -> str | None:
+    """The vehicle ``vehicle`` followed in the recorded trial (``None``: none): from the
+    settings' vehicle list, or, in recordings without one, the follower of a ``leader`` trial."""
+    settings = meta.get("settings", {})
+    listed = settings.get("vehicles") if isinstance(settings, Mapping) else None
+    if isinstance(listed, list):
+        for entry in listed:
+            if isinstance(entry, Mapping) and entry.get("name") == vehicle:
+                follows = entry.get("follows")
+                return follows if isinstance(follows, str) else None
+        return None
+    if isinstance(settings, Mapping) and settings.get("leader") and vehicle == "follower":
+        return "leader"
+    return None
 
 
 # -- replay of a recording -------------------------------------------------------------------

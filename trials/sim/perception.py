@@ -1,8 +1,13 @@
-"""Perception providers behind the one :class:`~controllers.percept.Percept` interface.
+"""The built-in perceivers (:class:`contract.protocols.Perceiver`), behind the one
+:class:`~contract.percept.Percept` interface.
 
-:class:`TruthPerception` computes percepts from the 2-D geometry (what an ideal sensor would
-report); :class:`VisionPerceiver` computes them from camera frames (the loom estimator and
-dead reckoning from the pose the images corrected), the same for trials and for replays.
+- :class:`TruthPerceiver` (``"truth"``): exact percepts from the 2-D geometry
+  (:class:`TruthPerception`, what an ideal sensor would report);
+- :class:`VisionPerceiver` (``"vision"``): percepts from camera frames (the loom estimator and
+  dead reckoning from the pose the images corrected), the same for trials and for replays;
+- :class:`BlindPerceiver` (``"blind"``): the ablation of vision, every landmark dead-reckoned
+  from memory and the odometry, no image measured.
+
 Controllers cannot tell them apart.
 """
 
@@ -10,25 +15,19 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from controllers.percept import LeaderPercept, Percept
+from contract.percept import LeaderPercept, Percept
+from contract.protocols import Observation, VehicleState
 from robots.odometry import Odometry
 from vision.geometry import truth_landmark_percepts, truth_leader_percept
 
-
-@dataclass(frozen=True)
-class VehicleState:
-    """True planar state of a vehicle: position (m), unit heading, speed (m/s), yaw rate."""
-
-    position: np.ndarray
-    heading: np.ndarray
-    speed: float
-    yaw_rate: float = 0.0
+__all__ = ["BlindPerceiver", "TruthPerception", "TruthPerceiver", "VehicleState",
+           "VisionPerceiver", "dead_reckon_unmeasured"]
 
 
 class TruthPerception:
@@ -96,6 +95,8 @@ class VisionPerceiver:
                                        leader=leader, config=config)
         self.dead_reckon = dead_reckon
 
+    uses_camera = True
+
     @property
     def last(self) -> Any:
         """The estimator's details of the last frame (``vision.estimator.VisionFrame``)."""
@@ -110,3 +111,42 @@ class VisionPerceiver:
             return replace(measured, t=stamp)
         pose = self.estimator.pose_estimate  # the odometry pose as the images corrected it
         return replace(dead_reckon_unmeasured(measured, pose, self._remembered), t=stamp)
+
+    def perceive(self, observation: Observation) -> Percept:
+        """The :class:`~contract.protocols.Perceiver` form: the observation's frame and
+        odometry, stamped with its time."""
+        return self(observation.frame, observation.odometry, observation.t)
+
+    def overlay(self, rgb: np.ndarray) -> np.ndarray:
+        """The vision debug overlay of the last frame (:func:`vision.overlay.draw_overlay`)."""
+        from vision.overlay import draw_overlay
+
+        return draw_overlay(rgb, self.estimator.last, self.estimator.view)
+
+
+class TruthPerceiver:
+    """Exact percepts of the remembered landmarks (id -> (x, y) in m) and of the vehicle
+    followed, from the observation's true states (the ideal sensor)."""
+
+    uses_camera = False
+
+    def __init__(self, landmarks: Mapping[str, ArrayLike]) -> None:
+        self.truth = TruthPerception(landmarks)
+
+    def perceive(self, observation: Observation) -> Percept:
+        return self.truth.percept(observation.t, observation.me, observation.leader)
+
+
+class BlindPerceiver:
+    """Memory and odometry only: every remembered landmark (id -> (x, y) in m) dead-reckoned
+    from the odometry pose, no image measured, no leader perceived (the ablation of vision)."""
+
+    uses_camera = False
+
+    def __init__(self, landmarks: Mapping[str, ArrayLike]) -> None:
+        self.remembered = dict(landmarks)
+
+    def perceive(self, observation: Observation) -> Percept:
+        odo = observation.odometry
+        empty = Percept(t=observation.t, speed=odo.v, yaw_rate=odo.omega)
+        return dead_reckon_unmeasured(empty, odo, self.remembered)

@@ -18,7 +18,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from controllers.percept import Percept
+from contract.percept import Percept
 
 log = logging.getLogger(__name__)
 

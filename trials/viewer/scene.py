@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from controllers.percept import Percept
+from contract.percept import Percept
 from trials.sim.stream import CameraInfo, TrialMeta, VehicleSample
 from trials.viewer.commands import (
     _ROOT,

@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from controllers.percept import Percept
+from contract.percept import Percept
 from trials.sim.stream import (
     CameraInfo,
     FrameSample,

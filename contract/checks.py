@@ -1,0 +1,65 @@
+"""The one set of parameter checks: a number is real (not a bool), finite, and in its range.
+
+Every settings dataclass checks its fields with these, raising its own package's error class
+(``error=``) with one message form: ``"<name> must be <what>, got <value!r>"``::
+
+    check_number("speed", value, error=TrialConfigError, gt=0)      # finite, > 0
+    check_number("pixel_std", value, ge=0)                           # finite, >= 0
+    check_number("phi", value, gt=-math.pi / 2, lt=math.pi / 2)      # open interval
+    check_int("width", value, ge=16, le=4096)
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+
+def _bounds_text(gt: float | None, ge: float | None, lt: float | None, le: float | None) -> str:
+    parts = []
+    if gt is not None:
+        parts.append(f"> {gt:g}")
+    if ge is not None:
+        parts.append(f">= {ge:g}")
+    if lt is not None:
+        parts.append(f"< {lt:g}")
+    if le is not None:
+        parts.append(f"<= {le:g}")
+    return (" " + " and ".join(parts)) if parts else ""
+
+
+def _in_bounds(x: float, gt: float | None, ge: float | None, lt: float | None,
+               le: float | None) -> bool:
+    return ((gt is None or x > gt) and (ge is None or x >= ge)
+            and (lt is None or x < lt) and (le is None or x <= le))
+
+
+def check_number(name: str, value: Any, *, error: type[Exception] = ValueError,
+                 gt: float | None = None, ge: float | None = None, lt: float | None = None,
+                 le: float | None = None) -> float:
+    """``value`` as a float when it is a finite real number within the bounds, else raise
+    ``error`` naming ``name``, what it must be, and the value."""
+    ok = (isinstance(value, int | float) and not isinstance(value, bool)
+          and math.isfinite(value) and _in_bounds(float(value), gt, ge, lt, le))
+    if not ok:
+        raise error(f"{name} must be a finite number{_bounds_text(gt, ge, lt, le)}, "
+                    f"got {value!r}")
+    return float(value)
+
+
+def check_int(name: str, value: Any, *, error: type[Exception] = ValueError,
+              gt: int | None = None, ge: int | None = None, lt: int | None = None,
+              le: int | None = None) -> int:
+    """``value`` when it is an integer (not a bool) within the bounds, else raise ``error``."""
+    ok = (isinstance(value, int) and not isinstance(value, bool)
+          and _in_bounds(value, gt, ge, lt, le))
+    if not ok:
+        raise error(f"{name} must be an integer{_bounds_text(gt, ge, lt, le)}, got {value!r}")
+    return int(value)
+
+
+def check_fields(obj: Any, names: tuple[str, ...] | list[str], *,
+                 error: type[Exception] = ValueError, **bounds: float) -> None:
+    """:func:`check_number` on each attribute ``names`` of ``obj`` (a settings dataclass)."""
+    for name in names:
+        check_number(name, getattr(obj, name), error=error, **bounds)

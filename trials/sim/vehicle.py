@@ -1,0 +1,236 @@
+"""Vehicles of a trial: a rover body, its camera and odometry, a perceiver and a controller.
+
+A :class:`VehicleConfig` says what a vehicle is: its name, its perception (``"truth"``,
+``"vision"``, ``"blind"``, a ``module:factory`` spec or a factory), its controller
+(``"supervisor"``, a spec or a factory), the vehicle it follows (``follows``, ``None`` for
+none) and how far behind the entry pose it starts. A vehicle that another one follows wears
+the leader's colours (``robots.urdf.RoverSpec.leader()``), so a follower's vision can find it.
+
+Factories are called once per vehicle per trial with the vehicle's :class:`VehicleContext` and
+return a :class:`contract.protocols.Perceiver` or :class:`contract.protocols.Controller`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+from contract.checks import check_number
+from contract.protocols import Controller, Perceiver
+from controllers.supervisor import Supervisor, SupervisorConfig
+from robots.camera import Camera
+from robots.odometry import OdometryNoise
+from robots.rover import Rover
+from robots.urdf import RoverSpec
+from trials.sim.perception import BlindPerceiver, TruthPerceiver, VisionPerceiver
+from trials.sim.plugins import PluginError, load_factory
+from worlds.types import World
+
+#: the built-in perceptions and controller, by name
+PERCEPTIONS = ("truth", "vision", "blind")
+CONTROLLERS = ("supervisor",)
+
+PerceiverFactory = Callable[["VehicleContext"], Perceiver]
+ControllerFactory = Callable[["VehicleContext"], Controller]
+
+
+class TrialConfigError(ValueError):
+    """A trial or vehicle setting that is invalid; the message names it and the reason."""
+
+
+def _check_choice(name: str, value: Any, builtin: tuple[str, ...]) -> None:
+    if callable(value):
+        return
+    if not isinstance(value, str) or not (value in builtin or ":" in value):
+        raise TrialConfigError(f"{name} must be one of {builtin}, a MODULE:FACTORY spec or a "
+                               f"factory, got {value!r}")
+
+
+@dataclass(frozen=True)
+class VehicleConfig:
+    """One vehicle of a trial.
+
+    Attributes:
+        name: unique name (``"follower"``, ``"leader"``, ...).
+        perception: ``"truth"``, ``"vision"``, ``"blind"``, ``"module:factory"`` or a factory
+            ``ctx -> Perceiver``.
+        controller: ``"supervisor"`` (the switching supervisor with the world's plans),
+            ``"module:factory"`` or a factory ``ctx -> Controller``.
+        follows: name of the vehicle it follows (its leader plan, and the leader percept, are
+            about that vehicle), ``None`` for none.
+        behind_m: start distance (m) behind the drawn entry pose, along the corridor (the entry
+            model's mean heading); every vehicle has the drawn heading.
+    """
+
+    name: str
+    perception: str | PerceiverFactory = "vision"
+    controller: str | ControllerFactory = "supervisor"
+    follows: str | None = None
+    behind_m: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.name, str) and self.name and self.name.replace("_", "")
+                .replace("-", "").isalnum()):
+            raise TrialConfigError(f"vehicle name must be letters, digits, '_' or '-', got "
+                                   f"{self.name!r}")
+        _check_choice(f"vehicle {self.name!r} perception", self.perception, PERCEPTIONS)
+        _check_choice(f"vehicle {self.name!r} controller", self.controller, CONTROLLERS)
+        if self.follows is not None and not isinstance(self.follows, str):
+            raise TrialConfigError(f"vehicle {self.name!r} follows must be a vehicle name or "
+                                   f"None, got {self.follows!r}")
+        check_number(f"vehicle {self.name!r} behind_m", self.behind_m, error=TrialConfigError,
+                     ge=0)
+
+
+def check_vehicles(vehicles: tuple[VehicleConfig, ...]) -> None:
+    """Names unique, ``follows`` naming another vehicle of the trial, no one following itself."""
+    if not vehicles:
+        raise TrialConfigError("a trial needs at least one vehicle")
+    names = [v.name for v in vehicles]
+    if len(set(names)) != len(names):
+        raise TrialConfigError(f"vehicle names must be unique, got {names}")
+    for v in vehicles:
+        if not isinstance(v, VehicleConfig):
+            raise TrialConfigError(f"vehicles must be VehicleConfig, got {v!r}")
+        if v.follows is not None and (v.follows == v.name or v.follows not in names):
+            raise TrialConfigError(f"vehicle {v.name!r} follows {v.follows!r}, which is not "
+                                   f"another vehicle of the trial ({names})")
+
+
+def spec_name(value: Any) -> str:
+    """A JSON-friendly name of a perception or controller setting."""
+    if isinstance(value, str):
+        return value
+    return f"{getattr(value, '__module__', '?')}:{getattr(value, '__qualname__', repr(value))}"
+
+
+@dataclass(frozen=True)
+class VehicleContext:
+    """What a perceiver or controller factory may use to build its object.
+
+    Attributes:
+        name: the vehicle's name; ``follows``: the vehicle it follows (or ``None``).
+        world: the loaded world (``worlds.types.World``: landmarks, plans, bounds).
+        supervisor_config: the trial's strategy parameters.
+        landmarks: remembered landmarks, id -> (x, y, radius) in m.
+        camera: the vehicle's camera (``robots.camera.Camera``: ``intrinsics``, ``mount``),
+            built when the perceiver uses one (else ``None``).
+        leader_spec: the followed vehicle's ``RoverSpec`` (its size and colours), or ``None``.
+        seed: the trial's seed (derive generators from it, e.g. ``default_rng([seed, 7])``).
+        speed: the trial's forward speed (m/s).
+    """
+
+    name: str
+    follows: str | None
+    world: World
+    supervisor_config: SupervisorConfig
+    landmarks: Mapping[str, tuple[float, float, float]]
+    camera: Camera | None
+    leader_spec: RoverSpec | None
+    seed: int
+    speed: float
+
+    @property
+    def remembered(self) -> dict[str, tuple[float, float]]:
+        """Remembered landmark positions, id -> (x, y) in m."""
+        return {k: (v[0], v[1]) for k, v in self.landmarks.items()}
+
+
+def _factory(value: Any, what: str) -> Callable[[VehicleContext], Any]:
+    if callable(value):
+        return value
+    try:
+        return load_factory(value)
+    except PluginError as exc:
+        raise TrialConfigError(f"{what}: {exc}") from None
+
+
+def uses_camera(perception: Any) -> bool | None:
+    """Whether a perception setting needs camera frames (``None``: ask the built object)."""
+    if perception in ("truth", "blind"):
+        return False
+    if perception == "vision":
+        return True
+    return None
+
+
+def build_perceiver(perception: Any, ctx: VehicleContext) -> Perceiver:
+    """The perceiver a vehicle's ``perception`` setting names."""
+    if perception == "truth":
+        return TruthPerceiver(ctx.remembered)
+    if perception == "blind":
+        return BlindPerceiver(ctx.remembered)
+    if perception == "vision":
+        if ctx.camera is None:
+            raise TrialConfigError(f"vehicle {ctx.name!r}: vision perception needs a camera")
+        from vision.leader import LeaderAppearance
+
+        appearance = (LeaderAppearance.from_rover_spec(ctx.leader_spec)
+                      if ctx.leader_spec is not None else None)
+        return VisionPerceiver(ctx.camera.intrinsics, ctx.camera.mount, dict(ctx.landmarks),
+                               leader=appearance)
+    obj = _factory(perception, f"vehicle {ctx.name!r} perception")(ctx)
+    if not (callable(getattr(obj, "perceive", None))):
+        raise TrialConfigError(f"vehicle {ctx.name!r}: perception factory "
+                               f"{spec_name(perception)} returned {obj!r}, which has no "
+                               f"perceive(observation) method")
+    return obj
+
+
+def build_controller(controller: Any, ctx: VehicleContext) -> Controller:
+    """The controller a vehicle's ``controller`` setting names."""
+    if controller == "supervisor":
+        plan = ctx.world.plan
+        leader_plan = ctx.world.leader_plan if ctx.follows is not None else ()
+        return Supervisor(plan, leader_plan, ctx.supervisor_config)
+    obj = _factory(controller, f"vehicle {ctx.name!r} controller")(ctx)
+    if not callable(obj):
+        raise TrialConfigError(f"vehicle {ctx.name!r}: controller factory "
+                               f"{spec_name(controller)} returned {obj!r}, which is not "
+                               f"callable as controller(percept) -> curvature")
+    return obj
+
+
+@dataclass
+class VehicleLog:
+    """Per-tick samples of one vehicle.
+
+    ``clearance`` is the footprint's clearance (m): the distance from the vehicle's position to
+    the nearest obstacle surface, minus the radius of its own footprint
+    (:meth:`trials.sim.task.CorridorTask.clearance`).
+    """
+
+    t: list[float] = field(default_factory=list)
+    pose: list[tuple[float, float, float]] = field(default_factory=list)
+    odom: list[tuple[float, float, float]] = field(default_factory=list)
+    command: list[tuple[float, float]] = field(default_factory=list)
+    mode: list[str] = field(default_factory=list)
+    clearance: list[float] = field(default_factory=list)
+
+
+class Vehicle:
+    """One vehicle while a trial runs: its rover, camera, perceiver, controller and log."""
+
+    def __init__(self, config: VehicleConfig, index: int, rover: Rover, camera: Camera | None,
+                 perceiver: Perceiver, controller: Controller, noise: OdometryNoise) -> None:
+        self.config = config
+        self.name = config.name
+        self.index = index
+        self.rover = rover
+        self.camera = camera
+        self.perceiver = perceiver
+        self.controller = controller
+        self.noise = noise  # the odometry noise drawn for this trial
+        self.follows: Vehicle | None = None  # set once every vehicle exists
+        self.log = VehicleLog()
+        self.percepts: list[Any] = []
+        self.truth_percepts: list[Any] = []
+        self.n_switches = 0
+        self.u = 0.0
+        self.arrived = False
+        self.prev_xy: tuple[float, float] | None = None
+
+    @property
+    def uses_camera(self) -> bool:
+        return bool(getattr(self.perceiver, "uses_camera", False))

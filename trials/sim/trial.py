@@ -465,7 +465,8 @@ class Trial:
                                                        me, lead))
             timing["vision"] += time.perf_counter() - tv
             tc = time.perf_counter()
-            v.u = float(v.controller(percept))
+            v.u = check_number(f"vehicle {v.name!r}: controller output (curvature, 1/m)",
+                               v.controller(percept), error=TrialConfigError)
             report = v.rover.command(c.speed, v.u)
             timing["control"] += time.perf_counter() - tc
             ts = time.perf_counter()

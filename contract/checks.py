@@ -1,4 +1,5 @@
-"""The one set of parameter checks: a number is real (not a bool), finite, and in its range.
+"""The one set of parameter checks: a number is real (Python or NumPy, not a bool), finite, and
+in its range.
 
 Every settings dataclass checks its fields with these, raising its own package's error class
 (``error=``) with one message form: ``"<name> must be <what>, got <value!r>"``::
@@ -12,6 +13,7 @@ Every settings dataclass checks its fields with these, raising its own package's
 from __future__ import annotations
 
 import math
+import numbers
 from typing import Any
 
 
@@ -28,6 +30,12 @@ def _bounds_text(gt: float | None, ge: float | None, lt: float | None, le: float
     return (" " + " and ".join(parts)) if parts else ""
 
 
+def _real(value: Any) -> bool:
+    """A real number (Python or NumPy), not a bool."""
+    return isinstance(value, numbers.Real) and not isinstance(value, bool) and type(
+        value).__name__ != "bool_"
+
+
 def _in_bounds(x: float, gt: float | None, ge: float | None, lt: float | None,
                le: float | None) -> bool:
     return ((gt is None or x > gt) and (ge is None or x >= ge)
@@ -39,8 +47,7 @@ def check_number(name: str, value: Any, *, error: type[Exception] = ValueError,
                  le: float | None = None) -> float:
     """``value`` as a float when it is a finite real number within the bounds, else raise
     ``error`` naming ``name``, what it must be, and the value."""
-    ok = (isinstance(value, int | float) and not isinstance(value, bool)
-          and math.isfinite(value) and _in_bounds(float(value), gt, ge, lt, le))
+    ok = (_real(value) and math.isfinite(value) and _in_bounds(float(value), gt, ge, lt, le))
     if not ok:
         raise error(f"{name} must be a finite number{_bounds_text(gt, ge, lt, le)}, "
                     f"got {value!r}")
@@ -51,8 +58,8 @@ def check_int(name: str, value: Any, *, error: type[Exception] = ValueError,
               gt: int | None = None, ge: int | None = None, lt: int | None = None,
               le: int | None = None) -> int:
     """``value`` when it is an integer (not a bool) within the bounds, else raise ``error``."""
-    ok = (isinstance(value, int) and not isinstance(value, bool)
-          and _in_bounds(value, gt, ge, lt, le))
+    ok = (isinstance(value, numbers.Integral) and _real(value)
+          and _in_bounds(int(value), gt, ge, lt, le))
     if not ok:
         raise error(f"{name} must be an integer{_bounds_text(gt, ge, lt, le)}, got {value!r}")
     return int(value)

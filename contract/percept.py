@@ -23,12 +23,11 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
 
+from contract.checks import check_number
+
 
 def _finite(name: str, value: float) -> float:
-    value = float(value)
-    if not math.isfinite(value):
-        raise ValueError(f"Percept field {name!r} must be finite, got {value!r}")
-    return value
+    return check_number(f"Percept field {name!r}", value)
 
 
 @dataclass(frozen=True)

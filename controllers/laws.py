@@ -22,22 +22,16 @@ from __future__ import annotations
 import math
 from abc import ABC, abstractmethod
 
+from contract.angles import wrap_angle
+from contract.checks import check_number
 from contract.percept import LandmarkPercept, LeaderPercept, Percept
 
 #: Bearings within this margin (rad) of abeam are not used to compute ``a tan η``.
 ABEAM_MARGIN = 0.1
 
 
-def wrap_angle(angle: float) -> float:
-    """``angle`` wrapped to [-π, π)."""
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
-
-
 def _positive(name: str, value: float) -> float:
-    value = float(value)
-    if not (math.isfinite(value) and value > 0.0):
-        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
-    return value
+    return check_number(name, value, gt=0)
 
 
 def _side(value: int) -> int:
@@ -126,10 +120,7 @@ class ConstantBearing(_LeaderLaw):
     needs_speed = True
 
     def __init__(self, phi: float = math.radians(30.0), mu: float = 1.0) -> None:
-        phi = float(phi)
-        if not (math.isfinite(phi) and abs(phi) < math.pi / 2):
-            raise ValueError(f"phi must be a finite angle with |phi| < pi/2 rad, got {phi!r}")
-        self.phi = phi
+        self.phi = check_number("phi", phi, gt=-math.pi / 2, lt=math.pi / 2)
         self.mu = _positive("mu", mu)
 
     def _curvature(self, percept: Percept) -> float:
@@ -145,10 +136,7 @@ class MotionCamouflage(_LeaderLaw):
     needs_speed = True
 
     def __init__(self, mu: float = 5.0) -> None:
-        mu = float(mu)
-        if not (math.isfinite(mu) and mu > 1.0):
-            raise ValueError(f"mu must be a finite number > 1, got {mu!r}")
-        self.mu = mu
+        self.mu = check_number("mu", mu, gt=1)
 
     def _curvature(self, percept: Percept) -> float:
         leader = self._leader(percept)

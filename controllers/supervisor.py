@@ -39,6 +39,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Protocol
 
+from contract.checks import check_number
 from contract.percept import Percept
 from controllers.laws import (
     Circling,
@@ -85,9 +86,7 @@ class SupervisorConfig:
         for name in ("following_gain", "circling_radius", "distance_offset",
                      "intersubjective_distance", "safety_radius", "horizon_s",
                      "exit_angle_deg"):
-            value = getattr(self, name)
-            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
-                raise ValueError(f"SupervisorConfig.{name} must be a number > 0, got {value!r}")
+            check_number(f"SupervisorConfig.{name}", getattr(self, name), gt=0)
 
 
 @dataclass(frozen=True)

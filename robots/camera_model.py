@@ -15,6 +15,8 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from contract.checks import check_number
+
 FloatArray = NDArray[np.float64]
 MountKind = Literal["forward", "left", "right"]
 Renderer = Literal["tiny", "egl"]
@@ -44,20 +46,11 @@ class CameraConfigError(ValueError):
 
 
 def _finite(name: str, value: float) -> float:
-    try:
-        value = float(value)
-    except (TypeError, ValueError) as exc:
-        raise CameraConfigError(f"{name} must be a number, got {value!r}") from exc
-    if not math.isfinite(value):
-        raise CameraConfigError(f"{name} must be finite, got {value!r}")
-    return value
+    return check_number(name, value, error=CameraConfigError)
 
 
 def _positive(name: str, value: float) -> float:
-    value = _finite(name, value)
-    if value <= 0.0:
-        raise CameraConfigError(f"{name} must be > 0, got {value!r}")
-    return value
+    return check_number(name, value, error=CameraConfigError, gt=0)
 
 
 # --------------------------------------------------------------------------------------------

@@ -9,13 +9,14 @@ clipping and rounding to uint8, then the latency buffer.
 
 from __future__ import annotations
 
-import math
 from collections import deque
 from dataclasses import dataclass
 from typing import Generic, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
+
+from contract.checks import check_number
 
 T = TypeVar("T")
 
@@ -48,13 +49,7 @@ class CameraNoise:
 
     def __post_init__(self) -> None:
         for name in ("pixel_std", "blur_exposure_s", "brightness_jitter"):
-            value = getattr(self, name)
-            try:
-                value = float(value)
-            except (TypeError, ValueError) as exc:
-                raise CameraNoiseError(f"{name} must be a number, got {value!r}") from exc
-            if not math.isfinite(value) or value < 0.0:
-                raise CameraNoiseError(f"{name} must be finite and >= 0, got {value!r}")
+            value = check_number(name, getattr(self, name), error=CameraNoiseError, ge=0)
             object.__setattr__(self, name, value)
         for name, low in (("blur_samples", 1), ("latency_frames", 0), ("seed", 0)):
             value = getattr(self, name)

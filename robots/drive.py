@@ -27,6 +27,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from contract.checks import check_number
+
 FloatArray = NDArray[np.float64]
 
 
@@ -35,13 +37,7 @@ class DriveError(ValueError):
 
 
 def _check_positive(name: str, value: float) -> float:
-    try:
-        value = float(value)
-    except (TypeError, ValueError) as exc:
-        raise DriveError(f"{name} must be a number, got {value!r}") from exc
-    if not (math.isfinite(value) and value > 0.0):
-        raise DriveError(f"{name} must be finite and > 0, got {value!r}")
-    return value
+    return check_number(name, value, error=DriveError, gt=0)
 
 
 @dataclass(frozen=True)

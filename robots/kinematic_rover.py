@@ -21,10 +21,10 @@ Usage::
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
+from contract.angles import wrap_angle
+from contract.checks import check_number
 from robots.camera import Camera, Frame, RigidPose
 from robots.drive import DriveCommands, DriveError, DriveLimits, SaturationReport, WheelRamp
 from robots.kinematics import angle_of, heading_from_angle, step_arc
@@ -53,9 +53,7 @@ class KinematicRover(DriveCommands):
         rng: np.random.Generator | None = None,
         dt: float = 1.0 / 240.0,
     ) -> None:
-        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0.0):
-            raise DriveError(f"dt must be a finite number > 0, got {dt!r}")
-        self.dt = float(dt)
+        self.dt = check_number("dt", dt, error=DriveError, gt=0)
         self.spec = spec if spec is not None else RoverSpec()
         self.limits = limits if limits is not None else DriveLimits()
         self.drive = self.spec.drive(self.limits)
@@ -89,7 +87,7 @@ class KinematicRover(DriveCommands):
             )
             self._theta = float(angle_of(self._heading))
         else:  # turning on the spot (or standing): no arc to follow
-            self._theta = float(math.remainder(self._theta + omega * self.dt, 2.0 * math.pi))
+            self._theta = float(wrap_angle(self._theta + omega * self.dt))
             self._heading = heading_from_angle(self._theta)
         self._v, self._omega = v, omega
         self.steps += 1

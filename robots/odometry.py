@@ -15,17 +15,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from contract.angles import wrap_angle
+from contract.checks import check_number
 from robots.kinematics import heading_from_angle, step_arc
 
 
 class OdometryError(ValueError):
     """An odometry parameter or input is invalid; the message names it and the reason."""
-
-
-def wrap_angle(theta: float) -> float:
-    """``theta`` wrapped to (-π, π]."""
-    out = math.remainder(float(theta), 2.0 * math.pi)
-    return math.pi if out == -math.pi else out
 
 
 @dataclass(frozen=True)
@@ -38,9 +34,7 @@ class Pose2D:
 
     def __post_init__(self) -> None:
         for name in ("x", "y", "theta"):
-            value = float(getattr(self, name))
-            if not math.isfinite(value):
-                raise OdometryError(f"pose {name} must be finite, got {value!r}")
+            value = check_number(f"pose {name}", getattr(self, name), error=OdometryError)
             object.__setattr__(self, name, value)
 
     @property
@@ -102,11 +96,8 @@ class OdometryNoise:
 
     def __post_init__(self) -> None:
         for name in ("v_std", "omega_std", "v_bias", "omega_bias", "v_scale"):
-            value = float(getattr(self, name))
-            if not math.isfinite(value):
-                raise OdometryError(f"odometry noise {name} must be finite, got {value!r}")
-            if name.endswith("_std") and value < 0.0:
-                raise OdometryError(f"odometry noise {name} must be >= 0, got {value!r}")
+            value = check_number(f"odometry noise {name}", getattr(self, name),
+                                 error=OdometryError, ge=0 if name.endswith("_std") else None)
             object.__setattr__(self, name, value)
         if not self.v_scale > -1.0:
             raise OdometryError(f"odometry noise v_scale must be > -1, got {self.v_scale!r}")
@@ -144,11 +135,8 @@ class OdometryNoiseModel:
 
     def __post_init__(self) -> None:
         for name in ("omega_bias_min", "omega_bias_max", "v_scale_max", "v_std", "omega_std"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int | float) or not (
-                    math.isfinite(value) and value >= 0.0):
-                raise OdometryError(f"odometry noise {name} must be a number >= 0, "
-                                    f"got {value!r}")
+            check_number(f"odometry noise {name}", getattr(self, name), error=OdometryError,
+                         ge=0)
         if self.omega_bias_min > self.omega_bias_max:
             raise OdometryError(f"odometry noise omega_bias_min ({self.omega_bias_min!r}) must "
                                 f"not exceed omega_bias_max ({self.omega_bias_max!r})")

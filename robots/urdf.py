@@ -29,6 +29,7 @@ import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from contract.checks import check_number
 from robots.camera import CameraMount
 from robots.drive import DifferentialDrive, DriveLimits
 
@@ -104,16 +105,10 @@ class RoverSpec:
             "caster_radius", "caster_mass",
         )
         for name in positive:
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise RoverSpecError(f"RoverSpec.{name} must be a finite number > 0, got {value!r}")
+            check_number(f"RoverSpec.{name}", getattr(self, name), error=RoverSpecError, gt=0)
         for name in ("chassis_clearance", "rear_caster_clearance", "wheel_friction",
                      "caster_friction"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
-                raise RoverSpecError(
-                    f"RoverSpec.{name} must be a finite number >= 0, got {value!r}"
-                )
+            check_number(f"RoverSpec.{name}", getattr(self, name), error=RoverSpecError, ge=0)
         for name in ("chassis_size", "marker_size"):
             value = getattr(self, name)
             if len(value) != 3 or not all(math.isfinite(c) and c > 0 for c in value):

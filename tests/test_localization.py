@@ -164,7 +164,7 @@ def test_tau_is_gated_and_updates_only_inside_its_range() -> None:
 
 
 def test_bad_settings_raise_the_projects_error() -> None:
-    with pytest.raises(VisionConfigError, match="gate_sigma must be a number > 0"):
+    with pytest.raises(VisionConfigError, match="gate_sigma must be a finite number > 0"):
         PoseFilterConfig(gate_sigma=0.0)
     with pytest.raises(VisionConfigError, match="bias_std0"):
         PoseFilterConfig(bias_std0=float("nan"))

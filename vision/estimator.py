@@ -53,6 +53,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
+from contract.angles import wrap_angle
 from contract.percept import LandmarkPercept, LeaderPercept, Percept
 from vision.errors import VisionInputError
 from vision.landmarks import (
@@ -255,7 +256,7 @@ class LoomEstimator:
             ds = math.hypot(x - x0, y - y0)
             if (x - x0) * math.cos(th0) + (y - y0) * math.sin(th0) < 0.0:
                 ds = -ds
-            v, w = ds / dt, math.remainder(th - th0, 2.0 * math.pi) / dt
+            v, w = ds / dt, wrap_angle(th - th0) / dt
         return OdometrySample(t, v, w, x, y, th)  # type: ignore[arg-type]
 
     # --- the frame ----------------------------------------------------------------------------

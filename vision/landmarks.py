@@ -38,6 +38,8 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
+from contract.angles import wrap_angles
+from contract.checks import check_number
 from contract.percept import LandmarkPercept
 from vision.errors import VisionConfigError
 from vision.geometry import TAU_MAX
@@ -57,14 +59,8 @@ class RememberedLandmark:
 
     def __post_init__(self) -> None:
         for name in ("x", "y", "radius"):
-            value = getattr(self, name)
-            try:
-                value = float(value)
-            except (TypeError, ValueError) as exc:
-                raise VisionConfigError(
-                    f"landmark {self.id!r}: {name} must be a number, got {value!r}") from exc
-            if not math.isfinite(value) or (name == "radius" and value < 0.0):
-                raise VisionConfigError(f"landmark {self.id!r}: {name} invalid: {value!r}")
+            value = check_number(f"landmark {self.id!r}: {name}", getattr(self, name),
+                                 error=VisionConfigError, ge=0 if name == "radius" else None)
             object.__setattr__(self, name, value)
 
 
@@ -158,10 +154,6 @@ class LandmarkVote(NamedTuple):
     window: float = 0.0
 
 
-def _wrap(a: NDArray[np.float64]) -> NDArray[np.float64]:
-    return (a + np.pi) % (2.0 * np.pi) - np.pi
-
-
 class LandmarkAssociator:
     """Association and voting for a fixed set of remembered landmarks (module docstring)."""
 
@@ -244,7 +236,7 @@ class LandmarkAssociator:
         if window > math.radians(config.window_deg):
             centre = _densest_cluster(tracks.bearing, usable, eta_cam, half + window, band,
                                       sigma)
-        d_eta = _wrap(tracks.bearing - centre)
+        d_eta = wrap_angles(tracks.bearing - centre)
         cand = usable & (np.abs(d_eta) <= band)
         claimed |= cand & (np.abs(d_eta) <= half)
         inner = cand & (np.abs(d_eta) <= half)
@@ -271,7 +263,7 @@ class LandmarkAssociator:
         # Offsets from the surface points of the supporting tracks to the trunk centre.
         da, dc = 0.0, 0.0
         if config.surface_correction and lm.radius > 0.0:
-            de = _wrap(eta_t - eta_cam)
+            de = wrap_angles(eta_t - eta_cam)
             perp = rho * np.sin(de)
             on = np.abs(perp) < lm.radius
             dist = rho * np.cos(de) - np.sqrt(np.maximum(lm.radius ** 2 - perp ** 2, 0.0))
@@ -308,13 +300,13 @@ def _densest_cluster(bearing: NDArray[np.float64], usable: NDArray[np.bool_], pr
     ``predicted``: for each such track, the tracks within ``band`` of it are counted and the
     count weighted by ``exp(-d²/2σ²)`` (``d``: its distance from ``predicted``); the median
     bearing of the best one's cluster is returned (``predicted`` when there is no track)."""
-    idx = np.nonzero(usable & (np.abs(_wrap(bearing - predicted)) <= reach))[0]
+    idx = np.nonzero(usable & (np.abs(wrap_angles(bearing - predicted)) <= reach))[0]
     if len(idx) == 0:
         return predicted
     b = bearing[idx]
-    counts = (np.abs(_wrap(b[:, None] - b[None, :])) <= band).sum(axis=1)
-    d = _wrap(b - predicted)
+    counts = (np.abs(wrap_angles(b[:, None] - b[None, :])) <= band).sum(axis=1)
+    d = wrap_angles(b - predicted)
     score = counts * np.exp(-0.5 * (d / max(sigma, 1e-6)) ** 2)
     best = b[int(np.argmax(score))]
-    near = b[np.abs(_wrap(b - best)) <= band]
-    return float(predicted + _wrap(float(np.median(near)) - predicted))
+    near = b[np.abs(wrap_angles(b - best)) <= band]
+    return float(predicted + wrap_angles(float(np.median(near)) - predicted))

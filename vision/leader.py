@@ -39,6 +39,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
+from contract.angles import wrap_angle
 from contract.percept import LeaderPercept
 from vision.errors import VisionConfigError
 from vision.geometry import virtual_loom
@@ -252,7 +253,7 @@ class LeaderTracker:
             return self._invalid(r_x0, r_y0, "leader not moving: heading undefined")
         theta_l = math.atan2(vy, vx)
         # docs/math.md's sign: x_l . y_f = -sin(alpha), so alpha = theta_f - theta_l.
-        alpha = math.remainder(theta - theta_l, 2.0 * math.pi)
+        alpha = wrap_angle(theta - theta_l)
         # The fitted face position, back in the body frame, moved from the coloured face to
         # the leader's body origin along x_l = (cos alpha, -sin alpha).
         dxw, dyw = px - x, py - y

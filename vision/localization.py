@@ -37,14 +37,12 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
+from contract.angles import wrap_angle
+from contract.checks import check_number
 from vision.errors import VisionConfigError
 
 FloatArray = NDArray[np.float64]
 _X, _Y, _TH, _B = range(4)
-
-
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 @dataclass(frozen=True)
@@ -118,10 +116,8 @@ class PoseFilterConfig:
         for f in fields(self):
             if f.name == "tau_range_s":
                 continue
-            value = getattr(self, f.name)
-            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
-                raise VisionConfigError(f"pose filter {f.name} must be a number > 0, "
-                                        f"got {value!r}")
+            check_number(f"pose filter {f.name}", getattr(self, f.name),
+                         error=VisionConfigError, gt=0)
 
 
 class PoseEstimate(NamedTuple):
@@ -175,7 +171,7 @@ class PoseFilter:
         dth = dtheta_odo - b * dt
         tm = th + 0.5 * dth
         cm, sm = math.cos(tm), math.sin(tm)
-        self.x = np.array([x + ds * cm, y + ds * sm, _wrap(th + dth), b])
+        self.x = np.array([x + ds * cm, y + ds * sm, wrap_angle(th + dth), b])
         F = np.eye(4)
         F[_X, _TH], F[_Y, _TH] = -ds * sm, ds * cm
         F[_X, _B], F[_Y, _B] = 0.5 * dt * ds * sm, -0.5 * dt * ds * cm
@@ -197,7 +193,7 @@ class PoseFilter:
         and ``apply``, update the state with that variance times ``correlation_frames``.
         Returns whether it passed."""
         hph = float(H @ self.P @ H)
-        nu = _wrap(innovation) if wrap else innovation
+        nu = wrap_angle(innovation) if wrap else innovation
         if nu * nu > self.config.gate_sigma ** 2 * (hph + r_var):
             self.rejected += 1
             return False
@@ -206,7 +202,7 @@ class PoseFilter:
         r = r_var * self.config.correlation_frames
         K = self.P @ H / (hph + r)
         self.x = self.x + K * nu
-        self.x[_TH] = _wrap(self.x[_TH])
+        self.x[_TH] = wrap_angle(self.x[_TH])
         IKH = np.eye(4) - np.outer(K, H)
         self.P = IKH @ self.P @ IKH.T + r * np.outer(K, K)
         return True

@@ -25,6 +25,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from contract.checks import check_number
 from robots.camera_model import MOUNT_YAW_DEG
 from robots.camera_model import body_from_camera as camera_rotation
 from vision.errors import VisionConfigError
@@ -39,13 +40,7 @@ _DEFAULT_OFFSETS: dict[str, tuple[float, float, float]] = {
 
 
 def _number(name: str, value: Any, positive: bool = False) -> float:
-    try:
-        out = float(value)
-    except (TypeError, ValueError) as exc:
-        raise VisionConfigError(f"{name} must be a number, got {value!r}") from exc
-    if not math.isfinite(out) or (positive and out <= 0.0):
-        raise VisionConfigError(f"{name} must be {'> 0' if positive else 'finite'}, got {value!r}")
-    return out
+    return check_number(name, value, error=VisionConfigError, gt=0 if positive else None)
 
 
 def body_from_camera(kind: str, pitch_rad: float) -> FloatArray:

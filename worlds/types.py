@@ -11,12 +11,13 @@ right, ``0`` not given.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
+
+from contract.checks import check_number
 
 #: Landmark kinds. ``pole`` and ``vine`` are obstacles in the corridor (circles in Fig. 1);
 #: ``tree`` and ``branch`` are visual features of the wooded area (triangles in Fig. 1).
@@ -343,8 +344,7 @@ class World:
 
     def at_scale(self, scale: float) -> World:
         """This world with every length multiplied so that it is at ``scale``."""
-        if not (isinstance(scale, int | float) and math.isfinite(scale) and scale > 0):
-            raise ValueError(f"scale must be a positive number, got {scale!r}")
+        check_number("scale", scale, gt=0)
         s = float(scale) / self.scale
         if s == 1.0:
             return self

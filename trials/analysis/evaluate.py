@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from contract.angles import wrap_angle
 from robots.odometry import Odometry
 
 
@@ -77,7 +78,7 @@ def drifted(path: Sequence[Odometry], omega_bias: float) -> list[Odometry]:
     for prev, odo in zip(path[:-1], path[1:], strict=True):
         dt = odo.t - prev.t
         ds = math.hypot(odo.x - prev.x, odo.y - prev.y)
-        dth = math.remainder(odo.theta - prev.theta, 2.0 * math.pi) + omega_bias * dt
+        dth = wrap_angle(odo.theta - prev.theta) + omega_bias * dt
         pose = advance_pose(pose, ds, dth)
         out.append(Odometry(odo.t, odo.v, odo.omega + omega_bias, pose.x, pose.y, pose.theta))
     return out
@@ -254,7 +255,7 @@ def leader_figures(pairs: Sequence[tuple[Any, Any]]) -> dict[str, float]:
     """``leader_alpha_median_err_deg``, ``leader_rx_median_rel_err`` over frames with a valid
     leader percept, and ``leader_valid_fraction`` over all frames."""
     valid = [(p, t) for p, t in pairs if p is not None and p.valid]
-    a = [abs(math.degrees(math.remainder(p.alpha - t.alpha, 2 * math.pi))) for p, t in valid]
+    a = [abs(math.degrees(wrap_angle(p.alpha - t.alpha))) for p, t in valid]
     r = [abs(p.r_x - t.r_x) / t.r_x for p, t in valid]
     return {
         "leader_alpha_median_err_deg": float(np.median(a)) if a else float("nan"),

@@ -24,6 +24,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from contract.angles import wrap_angles
+
 
 @dataclass(frozen=True)
 class BaselineAnalysis:
@@ -90,7 +92,7 @@ def baseline_analysis(t: ArrayLike, follower_xy: ArrayLike, leader_xy: ArrayLike
         raise ValueError("leader and follower coincide at some sample: the baseline is undefined")
     beta = np.unwrap(np.arctan2(r[:, 1], r[:, 0]))
     theta_f = np.arctan2(xf[:, 1], xf[:, 0])
-    eta = np.angle(np.exp(1j * (beta - theta_f)))
+    eta = wrap_angles(beta - theta_f)
     return BaselineAnalysis(t, beta, eta, np.gradient(beta, t), dist)
 
 
@@ -111,7 +113,7 @@ def classify_pursuit(t: ArrayLike, follower_xy: ArrayLike, leader_xy: ArrayLike,
     residuals = {
         "MC": float(np.percentile(np.abs(b.los_rate), percentile)),
         "CP": float(np.percentile(np.abs(eta), percentile)),
-        "CB": float(np.percentile(np.abs(np.angle(np.exp(1j * (eta - phi)))), percentile)),
+        "CB": float(np.percentile(np.abs(wrap_angles(eta - phi)), percentile)),
     }
     tolerances = {"MC": rate_tol_rad_s, "CP": angle_tol_rad, "CB": angle_tol_rad}
     manifold = next((m for m in ("MC", "CP", "CB") if residuals[m] < tolerances[m]), "none")

@@ -31,6 +31,7 @@ from typing import Any
 import cv2
 import numpy as np
 
+from contract.angles import wrap_angle
 from contract.percept import Percept, percept_from_dict
 from trials.recording.footage_replay import PERCEPT_CSV_COLUMNS, percept_rows
 from trials.recording.messages import camera_info_from_dict
@@ -50,7 +51,7 @@ SWITCH_COLUMNS = ("t", "vehicle", "from_primitive", "to_primitive", "reason")
 def _column(camera: CameraInfo, bearing: float) -> float | None:
     """Image column of a body-frame bearing for a level camera, or ``None`` out of view."""
     angle = bearing - math.radians(camera.yaw_deg)
-    angle = math.atan2(math.sin(angle), math.cos(angle))
+    angle = wrap_angle(angle)
     if abs(angle) >= math.radians(89.0):
         return None
     u = camera.cx - camera.fx * math.tan(angle)

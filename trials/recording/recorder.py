@@ -40,7 +40,6 @@ from __future__ import annotations
 import base64
 import json
 import logging
-import math
 import os
 import time
 from pathlib import Path
@@ -48,6 +47,7 @@ from typing import IO, Any
 
 from mcap.writer import CompressionType, Writer
 
+from contract.checks import check_number
 from contract.percept import Percept, percept_to_dict
 from trials.recording.messages import (
     RecorderError,
@@ -117,8 +117,7 @@ class McapRecorder:
         if not (isinstance(chunk_size, int) and chunk_size >= 1024):
             raise RecorderError(f"chunk_size must be an int >= 1024 bytes, got {chunk_size!r}")
         for name, value in (("flush_interval_s", flush_interval_s), ("tf_rate_hz", tf_rate_hz)):
-            if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
-                raise RecorderError(f"{name} must be a number >= 0, got {value!r}")
+            check_number(name, value, error=RecorderError, ge=0)
         self.path = Path(path)
         self.frame_format = frame_format
         self.jpeg_quality = jpeg_quality

@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from contract.checks import check_number
 from contract.percept import Percept
 from trials.sim.stream import CameraInfo, TrialMeta, VehicleSample
 from trials.viewer.commands import (
@@ -280,9 +281,7 @@ class ViewOptions:
 
     def __post_init__(self) -> None:
         for name in ("fov_deg", "frustum_m", "trail_step_m", "label_m"):
-            v = getattr(self, name)
-            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
-                raise ViewerError(f"ViewOptions.{name} must be a number > 0, got {v!r}")
+            check_number(f"ViewOptions.{name}", getattr(self, name), error=ViewerError, gt=0)
         for name in ("eye", "target"):
             v = getattr(self, name)
             if v is not None and (len(v) != 3 or not all(math.isfinite(float(c)) for c in v)):

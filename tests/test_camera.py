@@ -69,25 +69,59 @@ def test_from_fov_roundtrip_and_matrix() -> None:
     assert k.matrix[0, 2] == 159.5 and k.matrix[2, 2] == 1.0
 
 
-@pytest.mark.parametrize("renderer", ["tiny", "egl"])
-def test_projection_matrix_agrees_with_project(renderer: str) -> None:
-    """Clip-space -> window -> pixel (with the renderer's sampling) equals `project`."""
-    k = CameraIntrinsics(640, 480, fx=500.0, fy=520.0, cx=300.2, cy=250.7)
-    near, far = 0.05, 50.0
-    proj = k.projection_matrix(near, far, renderer)
-    rng = np.random.default_rng(0)
-    pts = np.c_[rng.uniform(-2, 2, 40), rng.uniform(-1.5, 1.5, 40), rng.uniform(1, 20, 40)]
+def _clip_to_pixels(k: CameraIntrinsics, renderer: str, pts: np.ndarray) -> np.ndarray:
+    """Pixels of camera-frame points through the renderer's projection matrix and OpenGL's
+    window transform, pixel ``(i, j)`` covering ``[i, i+1) x [j, j+1)`` in window space."""
+    proj = k.projection_matrix(0.05, 50.0, renderer)
     eye = pts * [1.0, -1.0, -1.0]  # OpenCV camera -> OpenGL eye
     clip = (proj @ np.c_[eye, np.ones(len(eye))].T).T
     ndc = clip[:, :3] / clip[:, 3:4]
-    ax, ay = {"tiny": (0.0, 1.0), "egl": (0.5, 0.5)}[renderer]
-    u = (ndc[:, 0] + 1) * k.width / 2 - ax
-    v = k.height - (ndc[:, 1] + 1) * k.height / 2 - ay
-    np.testing.assert_allclose(np.c_[u, v], k.project(pts), atol=1e-9)
-    # depth: ndc z = -1 at near, +1 at far
-    z = (proj @ np.array([[0, 0, -near, 1], [0, 0, -far, 1]]).T).T
-    np.testing.assert_allclose(z[:, 2] / z[:, 3], [-1.0, 1.0], atol=1e-12)
-    assert len(k.gl_projection(near, far, renderer)) == 16
+    return np.c_[(ndc[:, 0] + 1) * k.width / 2, k.height - (ndc[:, 1] + 1) * k.height / 2]
+
+
+def test_projection_matrix_depth_range() -> None:
+    k = CameraIntrinsics(640, 480, fx=500.0, fy=520.0, cx=300.2, cy=250.7)
+    for renderer in ("tiny", "egl"):
+        proj = k.projection_matrix(0.05, 50.0, renderer)
+        z = (proj @ np.array([[0, 0, -0.05, 1], [0, 0, -50.0, 1]]).T).T
+        np.testing.assert_allclose(z[:, 2] / z[:, 3], [-1.0, 1.0], atol=1e-12)
+        assert len(k.gl_projection(0.05, 50.0, renderer)) == 16
+
+
+def test_egl_projection_samples_pixel_centres() -> None:
+    """EGL is OpenGL: pixel (i, j) is sampled at its centre (i + 0.5, j + 0.5) in window
+    coordinates, so `project`'s pixel of a point is its window coordinate minus one half."""
+    k = CameraIntrinsics(640, 480, fx=500.0, fy=520.0, cx=300.2, cy=250.7)
+    rng = np.random.default_rng(0)
+    pts = np.c_[rng.uniform(-2, 2, 40), rng.uniform(-1.5, 1.5, 40), rng.uniform(1, 20, 40)]
+    np.testing.assert_allclose(_clip_to_pixels(k, "egl", pts) - 0.5, k.project(pts), atol=1e-9)
+
+
+def test_tiny_renderer_draws_points_where_project_puts_them() -> None:
+    """Measured, not assumed: small spheres rendered by TinyRenderer have their mask centroids
+    where `project` puts their centres (within 0.15 px), across the image."""
+    k = CameraIntrinsics(640, 480, fx=480.0, fy=480.0, cx=319.5, cy=239.5)
+    cam = Camera(CameraConfig(intrinsics=k, segmentation=True))
+    mount = cam.mount
+    c = pb.connect(pb.DIRECT)
+    try:
+        vis = pb.createVisualShape(pb.GEOM_SPHERE, radius=0.04, physicsClientId=c)
+        centres = []
+        for dy, dz in [(0.0, 0.0), (0.613, 0.287), (-0.705, -0.213), (0.322, -0.451),
+                       (-0.517, 0.503)]:
+            centre = mount.offset_m + np.array([3.0, dy, dz])
+            body = pb.createMultiBody(0.0, -1, vis, basePosition=centre.tolist(),
+                                      physicsClientId=c)
+            frame = cam.render(c, POSE)
+            pb.removeBody(body, physicsClientId=c)
+            v, u = np.nonzero(frame.seg == body)
+            assert len(u) >= 100
+            centres.append((centre, u.mean(), v.mean()))
+        want = k.project(mount.world_to_camera(POSE, np.array([ct for ct, _, _ in centres])))
+        got = np.array([(u, v) for _, u, v in centres])
+        np.testing.assert_allclose(got, want, atol=0.15)
+    finally:
+        pb.disconnect(physicsClientId=c)
 
 
 def test_project_marks_points_behind() -> None:

@@ -20,14 +20,13 @@ from typing import Any
 import numpy as np
 import pytest
 
-from trials.sim.trial import Trial, TrialConfig
+from trials.sim.trial import TrialResult
 
 GOLDEN = Path(__file__).parent / "data" / "golden_seed0.json"
 VOLATILE = ("wall_s", "rtf")
 
 
-def _record(perception: str) -> dict[str, Any]:
-    result = Trial(TrialConfig(seed=0, perception=perception)).run()
+def _record(result: TrialResult) -> dict[str, Any]:
     log = result.logs["follower"]
     return {"outcome": result.outcome, "collided_with": result.collided_with,
             "metrics": {k: v for k, v in result.metrics.items() if k not in VOLATILE},
@@ -45,8 +44,8 @@ def _close(a: Any, b: Any, rel: float = 1e-6) -> bool:
 
 
 @pytest.mark.parametrize("perception", ["truth", "vision"])
-def test_seed_0_matches_the_stored_golden_result(perception: str) -> None:
-    got = _record(perception)
+def test_seed_0_matches_the_stored_golden_result(perception: str, seed_arms) -> None:
+    got = _record(seed_arms(0)[1][perception])  # Trial(TrialConfig(seed=0, perception=...))
     if os.environ.get("LOOMLAB_UPDATE_GOLDEN"):
         data = json.loads(GOLDEN.read_text()) if GOLDEN.exists() else {}
         data[perception] = got

@@ -76,11 +76,11 @@ def test_truth_trial_reaches_the_goal_in_the_default_corridor() -> None:
 
 
 @pytest.mark.parametrize("seed", [0, 3])
-def test_the_images_save_the_rover_whose_odometry_drifts(seed: int) -> None:
+def test_the_images_save_the_rover_whose_odometry_drifts(seed: int, seed_arms) -> None:
     """Under the default odometry noise (seed 0: heading bias -0.057 rad/s, seed 3: +0.038):
     with the images the rover follows the truth path to the goal; with the same odometry and
     the images withheld (blind: memory and odometry only) it collides."""
-    report, arms = gap_report(TrialConfig(seed=seed))
+    report, arms = seed_arms(seed)
     assert abs(report["odometry_noise"]["omega_bias"]) >= 0.03
     assert arms["truth"].outcome == arms["vision"].outcome == "goal"
     assert arms["blind"].outcome == "collision" and arms["blind"].collided_with is not None

@@ -103,16 +103,24 @@ def stream():
 # -- pieces ------------------------------------------------------------------------------------
 
 def test_loom_colour_scale():
-    assert loom_colour(0.0) == pytest.approx((0.85, 0.85, 0.85))
-    sat_pos, sat_neg = loom_colour(LOOM_COLOUR_MAX), loom_colour(-LOOM_COLOUR_MAX)
-    assert sat_pos == pytest.approx((0.95, 0.10, 0.60))
-    assert sat_neg == pytest.approx((0.10, 0.55, 1.00))
-    assert loom_colour(10 * LOOM_COLOUR_MAX) == pytest.approx(sat_pos)  # saturates
-    half = loom_colour(LOOM_COLOUR_MAX / 2)
-    mid = tuple(0.5 * (a + b) for a, b in zip((0.85,) * 3, sat_pos, strict=True))
-    assert half == pytest.approx(mid)
-    assert loom_colour(1.0, valid=False) == INVALID_RAY_RGB
-    assert loom_colour(float("inf")) == INVALID_RAY_RGB
+    """What a viewer needs of the scale, not its constants: grey at zero loom, approach and
+    recession in two distinct hues (approach warm: red above blue), colour moving steadily away
+    from grey with |loom| until it saturates, and invalid rays unlike any valid one."""
+    grey = np.array(loom_colour(0.0))
+    assert np.ptp(grey) < 1e-9  # r = g = b
+    pos, neg = np.array(loom_colour(LOOM_COLOUR_MAX)), np.array(loom_colour(-LOOM_COLOUR_MAX))
+    assert pos[0] > pos[2] + 0.2 and neg[2] > neg[0] + 0.2
+    for sign, end in ((1.0, pos), (-1.0, neg)):
+        loom = sign * np.linspace(0.0, 1.5 * LOOM_COLOUR_MAX, 31)
+        dist = [np.linalg.norm(np.array(loom_colour(x)) - grey) for x in loom]
+        ramp, flat = np.array(dist[:21]), np.array(dist[20:])
+        assert np.all(np.diff(ramp) > 0)  # steadily away from grey up to LOOM_COLOUR_MAX ...
+        assert np.allclose(flat, flat[0])  # ... then saturated
+        assert np.allclose(loom_colour(sign * 10 * LOOM_COLOUR_MAX), end)
+    invalid = np.array(INVALID_RAY_RGB)
+    assert loom_colour(1.0, valid=False) == loom_colour(float("inf")) == INVALID_RAY_RGB
+    valid = np.array([loom_colour(x) for x in np.linspace(-2, 2, 41) * LOOM_COLOUR_MAX])
+    assert np.min(np.linalg.norm(valid - invalid, axis=1)) > 0.1
 
 
 def test_targets_of_primitive_labels():

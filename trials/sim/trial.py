@@ -34,20 +34,25 @@ import logging
 import math
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, field
 from importlib import metadata
-from typing import Any
 
 import numpy as np
 
-from contract.checks import check_int, check_number
-from contract.percept import Percept
+from contract.checks import check_number
 from contract.protocols import Observation, VehicleState, controller_mode, controller_switches
-from controllers.supervisor import SupervisorConfig
-from robots.camera import Camera, CameraClock, CameraConfig, CameraIntrinsics, CameraMount
+from robots.camera import Camera, CameraClock, CameraConfig, CameraIntrinsics
 from robots.camera_noise import CameraNoise
-from robots.odometry import OdometryNoiseModel, Pose2D
+from robots.odometry import Pose2D
 from robots.urdf import RoverSpec
+from trials.sim.config import (
+    CAMERA_MOUNT,
+    FOLLOWER,
+    LEADER,
+    TrialConfig,
+    TrialResult,
+    default_supervisor_config,
+    trial_settings,
+)
 from trials.sim.perception import TruthPerception
 from trials.sim.simulation import Simulation
 from trials.sim.stream import (
@@ -70,175 +75,18 @@ from trials.sim.vehicle import (
     VehicleLog,
     build_controller,
     build_perceiver,
-    check_vehicles,
     spec_name,
     uses_camera,
 )
 from worlds.geometry import WorldGeometry
 from worlds.loader import load_world
-from worlds.types import World
 
 log = logging.getLogger(__name__)
 
 __all__ = ["FOLLOWER", "LEADER", "PERCEPTIONS", "TAU_WINDOW_S", "Trial", "TrialConfig",
            "TrialConfigError", "TrialResult", "VehicleConfig", "VehicleLog",
-           "default_supervisor_config", "in_view", "primitive_landmarks", "vision_share"]
-
-FOLLOWER, LEADER = "follower", "leader"
-CAMERA_MOUNT = CameraMount.forward()  # every vehicle's camera (rendering and the metrics)
-
-
-@dataclass(frozen=True)
-class TrialConfig:
-    """Settings of one trial (lengths in m at the world's ``scale``).
-
-    Attributes:
-        world: bundled world name or path of a world file.
-        scale: world scale (1 = the field's metres).
-        seed: one seed for everything random (entry pose, noise).
-        perception: the follower's perception: ``"truth"``, ``"vision"``, ``"blind"`` (the
-            ablation of vision: every landmark dead-reckoned from memory and the odometry, no
-            image measured nor rendered), a ``"module:factory"`` spec or a factory.
-        controller: the follower's controller: ``"supervisor"``, a spec or a factory.
-        leader: add a marked leader rover (truth perception) ahead of the follower.
-        vehicles: the trial's vehicles, any number (:class:`VehicleConfig`); the first is the
-            subject, whose percepts, frames and metrics are the trial's. ``None``: the
-            follower (``perception``, ``controller``) and, with ``leader``, the leader
-            ``leader_ahead`` ahead of it.
-        timeout_s: simulated seconds before the trial ends as a timeout.
-        speed: forward speed of the rovers (m/s).
-        physics_hz, camera_hz: fixed rates; control runs at the camera rate.
-        width, height, hfov_deg: the forward camera.
-        entry_noise: draw the start pose from the world's Gaussian entry model (else its mean).
-        leader_ahead: distance (m) the follower starts behind the leader along the corridor
-            (the entry model's mean heading); the leader enters at the drawn entry pose as any
-            vehicle does, the follower with the same heading.
-        render_frames: render the subject's camera frames whatever its perception (for video
-            or recording sinks).
-        overlay: draw the vision debug overlay into each of the subject's frame samples.
-        supervisor: strategy parameters (``None``: :func:`default_supervisor_config`).
-        odometry_noise: the distributions each rover's odometry noise is drawn from
-            (:class:`robots.odometry.OdometryNoiseModel`; its default is realistic wheel
-            odometry, ``OdometryNoiseModel.none()`` is perfect odometry).
-        pixel_std: camera pixel noise (intensity units of 255), 0 for noise-free images.
-    """
-
-    world: str = "bamberger-corridor"
-    scale: float = 1.0
-    seed: int = 0
-    perception: Any = "vision"
-    leader: bool = False
-    timeout_s: float = 40.0
-    speed: float = 1.0
-    physics_hz: float = 240.0
-    camera_hz: float = 30.0
-    width: int = 320
-    height: int = 240
-    hfov_deg: float = 90.0
-    entry_noise: bool = True
-    leader_ahead: float = 2.5
-    render_frames: bool = False
-    overlay: bool = False
-    supervisor: SupervisorConfig | None = None
-    odometry_noise: OdometryNoiseModel = OdometryNoiseModel()
-    pixel_std: float = 2.0
-    controller: Any = "supervisor"
-    vehicles: tuple[VehicleConfig, ...] | None = None
-
-    def __post_init__(self) -> None:
-        for name in ("scale", "timeout_s", "speed", "physics_hz", "camera_hz", "hfov_deg",
-                     "leader_ahead"):
-            check_number(name, getattr(self, name), error=TrialConfigError, gt=0)
-        if not isinstance(self.odometry_noise, OdometryNoiseModel):
-            raise TrialConfigError(f"odometry_noise must be an OdometryNoiseModel, got "
-                                   f"{self.odometry_noise!r}")
-        check_number("pixel_std", self.pixel_std, error=TrialConfigError, ge=0)
-        if self.camera_hz > self.physics_hz:
-            raise TrialConfigError(f"camera_hz ({self.camera_hz}) must not exceed physics_hz "
-                                   f"({self.physics_hz})")
-        for name in ("width", "height"):
-            check_int(name, getattr(self, name), error=TrialConfigError, ge=16, le=4096)
-        if self.vehicles is not None:
-            object.__setattr__(self, "vehicles", tuple(self.vehicles))
-        check_vehicles(self.vehicle_configs())
-
-    def vehicle_configs(self) -> tuple[VehicleConfig, ...]:
-        """The trial's vehicles, subject first (see :attr:`vehicles`)."""
-        if self.vehicles is not None:
-            return self.vehicles
-        follower = VehicleConfig(FOLLOWER, self.perception, self.controller,
-                                 follows=LEADER if self.leader else None,
-                                 behind_m=self.leader_ahead if self.leader else 0.0)
-        if not self.leader:
-            return (follower,)
-        return (follower, VehicleConfig(LEADER, "truth"))
-
-    @property
-    def subject_perception(self) -> str:
-        """The subject's perception setting, as a name (a spec or a factory's name)."""
-        return spec_name(self.vehicle_configs()[0].perception)
-
-
-def default_supervisor_config(world: World) -> SupervisorConfig:
-    """Strategy parameters for a world: lengths scale with the world (values for scale 1)."""
-    s = world.scale
-    return SupervisorConfig(
-        following_gain=2.0 / s,
-        circling_radius=1.5 * s,
-        distance_offset=2.5 * s,
-        intersubjective_distance=world.vehicle.intersubjective_distance,
-        safety_radius=0.45 * s,
-        horizon_s=1.5,
-    )
-
-
-@dataclass(frozen=True)
-class TrialResult:
-    """What a trial produced.
-
-    Attributes:
-        config: the settings.
-        outcome: ``"goal"``, ``"collision"``, ``"out_of_bounds"`` or ``"timeout"``.
-        t_end: simulated time at the end (s).
-        logs: per-vehicle logs, by vehicle name.
-        percepts: the subject's percepts, one per control tick.
-        truth_percepts: the subject's exact percepts at the same ticks (for error statistics).
-        switches: every switch of every vehicle.
-        metrics: JSON-ready numbers of the subject (see
-            :meth:`trials.sim.task.CorridorTask.metrics`).
-        collided_with: obstacle id of a collision, else ``None``.
-        wall_s: wall-clock seconds of the loop; ``timing``: seconds per stage.
-        vehicle_percepts, vehicle_truth: every vehicle's percepts and exact percepts.
-        vehicle_metrics: every vehicle's metrics (the subject's are :attr:`metrics`).
-        supervisor: the strategy parameters the supervisors used.
-    """
-
-    config: TrialConfig
-    world: World
-    outcome: str
-    t_end: float
-    logs: dict[str, VehicleLog]
-    percepts: list[Percept]
-    truth_percepts: list[Percept]
-    switches: list[SwitchEvent]
-    metrics: dict[str, Any]
-    collided_with: str | None
-    wall_s: float
-    timing: dict[str, float]
-    vehicle_percepts: dict[str, list[Percept]] = field(default_factory=dict)
-    vehicle_truth: dict[str, list[Percept]] = field(default_factory=dict)
-    vehicle_metrics: dict[str, dict[str, Any]] = field(default_factory=dict)
-    supervisor: SupervisorConfig | None = None
-
-    @property
-    def subject(self) -> str:
-        """The subject vehicle's name."""
-        return next(iter(self.logs))
-
-    def path(self, vehicle: str | None = None) -> np.ndarray:
-        """(T, 2) true positions of a vehicle (default: the subject)."""
-        return np.asarray(self.logs[vehicle or self.subject].pose, float)[:, :2]
-
+           "default_supervisor_config", "in_view", "primitive_landmarks", "trial_settings",
+           "vision_share"]
 
 def _versions() -> dict[str, str]:
     out = {}
@@ -256,25 +104,6 @@ def _streams(seed: int, k: int) -> tuple[list[int], list[int], list[int]]:
     if k == 0:
         return [seed, 1], [seed, 1, 1], [seed, 2]
     return [seed, 3, k, 0], [seed, 3, k, 1], [seed, 3, k, 2]
-
-
-def trial_settings(config: TrialConfig, supervisor: SupervisorConfig | None) -> dict[str, Any]:
-    """The JSON-ready settings of a trial for its metadata (factories by name)."""
-    out: dict[str, Any] = {}
-    for k, v in vars(config).items():
-        if k == "supervisor":
-            continue
-        if k in ("perception", "controller"):
-            out[k] = spec_name(v)
-        elif k == "vehicles":
-            out[k] = None if v is None else [
-                {"name": c.name, "perception": spec_name(c.perception),
-                 "controller": spec_name(c.controller), "follows": c.follows,
-                 "behind_m": c.behind_m} for c in v]
-        else:
-            out[k] = asdict(v) if hasattr(v, "__dataclass_fields__") else v
-    out["supervisor"] = asdict(supervisor) if supervisor is not None else None
-    return out
 
 
 class Trial:

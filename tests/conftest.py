@@ -1,0 +1,25 @@
+"""Shared, expensive results: each closed-loop run the tests share is computed once."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from functools import cache
+from typing import Any
+
+import pytest
+
+from trials.analysis.gap import gap_report
+from trials.sim.trial import TrialConfig, TrialResult
+
+
+@cache
+def _seed_arms(seed: int) -> tuple[dict[str, Any], dict[str, TrialResult]]:
+    """``gap_report(TrialConfig(seed=seed))``: the truth, vision and blind arms of one seed with
+    every other setting at its default (those of ``loomlab run --seed S --no-video``)."""
+    return gap_report(TrialConfig(seed=seed))
+
+
+@pytest.fixture(scope="session")
+def seed_arms() -> Callable[[int], tuple[dict[str, Any], dict[str, TrialResult]]]:
+    """The cached :func:`_seed_arms`: ``seed_arms(0)`` runs the three arms once per session."""
+    return _seed_arms

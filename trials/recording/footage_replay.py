@@ -13,7 +13,7 @@ from __future__ import annotations
 import csv
 import logging
 import os
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -23,6 +23,7 @@ import numpy as np
 
 from controllers.percept import Percept
 from robots.odometry import Odometry
+from trials.recording.footage import CameraFile, OdometryTable
 from trials.recording.recorder import McapRecorder
 from trials.recording.replay import PerceptFn, apply_overrides, camera_objects, overrides_under
 from trials.sim.perception import VisionPerceiver
@@ -110,12 +111,52 @@ def replay_video(
     from trials.recording.footage import read_camera_yaml, read_odometry_csv, video_frames
 
     out = Path(out)
-    if out.suffix.lower() not in (".mcap", ".csv"):
-        raise ValueError(f"out must end in .mcap or .csv, got {out}")
+    check_out(out)
     rate, frames = video_frames(video, fps)
     cam = read_camera_yaml(camera_yaml, rate_hz=rate)
     table = read_odometry_csv(odometry_csv)
     start = float(table.t[0]) if t0 is None else float(t0)
+    timed = ((i, start + i / rate, rgb) for i, rgb in frames)
+    return replay_frames(
+        timed, cam, table, out, source=str(video), world=world, percept_fn=percept_fn,
+        overrides=overrides, vehicle=vehicle, frame_format=frame_format,
+        record_frames=record_frames, max_frames=max_frames,
+        settings={"video": str(video), "odometry": str(odometry_csv),
+                  "camera": str(camera_yaml), "t0": start, "fps": rate})
+
+
+def check_out(out: Path) -> None:
+    """Raise ValueError unless ``out`` ends in ``.mcap`` or ``.csv``."""
+    if out.suffix.lower() not in (".mcap", ".csv"):
+        raise ValueError(f"out must end in .mcap or .csv, got {out}")
+
+
+def replay_frames(
+    frames: Iterable[tuple[int, float, np.ndarray]], cam: CameraFile, table: OdometryTable,
+    out: str | os.PathLike, *, source: str,
+    world: str | os.PathLike | None = None,
+    percept_fn: PerceptFn | None = None,
+    overrides: Mapping[str, Any] | None = None,
+    vehicle: str = "rover",
+    frame_format: str = "jpeg",
+    record_frames: bool = True,
+    max_frames: int | None = None,
+    settings: Mapping[str, Any] | None = None,
+) -> VideoReplayResult:
+    """The one path of real footage (a video file, a ROS bag) through the vision perception.
+
+    ``frames`` yields ``(index, t, image)`` in time order (``image`` RGB ``(H, W, 3)`` or grey
+    ``(H, W)`` uint8, ``t`` in the odometry's clock); each frame gets the odometry of
+    ``table`` interpolated at ``t`` (frames outside its span are skipped) and goes to
+    ``percept_fn`` (default: :class:`~trials.sim.perception.VisionPerceiver` of the camera
+    ``cam`` and the landmarks of ``world``). ``out`` (``.mcap`` or ``.csv``) is written under a
+    temporary name and renamed when complete; on an error nothing is left at ``out``.
+    ``settings`` go into the recording's ``settings.replay`` (with the overrides);
+    ``source`` names the input in messages.
+    """
+    out = Path(out)
+    check_out(out)
+    rate = float(cam.info.rate_hz)
     world_obj = None
     world_text = ""
     if world is not None:
@@ -136,34 +177,34 @@ def replay_video(
     undistort = cam.distorted
     k = cam.camera_matrix
     d = np.asarray(cam.distortion, float)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    partial = out.with_name(out.name + ".partial")
     recorder = None
     writer = None
     fh = None
     if out.suffix.lower() == ".mcap":
-        recorder = McapRecorder(out, frame_format=frame_format)
+        recorder = McapRecorder(partial, frame_format=frame_format)
         recorder.start(TrialMeta(
             world_name=world_obj.name if world_obj is not None else "",
             world_text=world_text, seed=0, perception="replay", physics_hz=rate,
             control_hz=rate, vehicles=[vehicle], cameras={vehicle: info},
-            settings={"replay": {"video": str(video), "odometry": str(odometry_csv),
-                                 "camera": str(camera_yaml), "t0": start, "fps": rate,
+            settings={"replay": {**dict(settings or {}),
                                  "overrides": dict(overrides or {})}}))
     else:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        fh = open(out, "w", newline="", encoding="utf-8")  # noqa: SIM115 - closed below
+        fh = open(partial, "w", newline="", encoding="utf-8")  # noqa: SIM115 - closed below
         writer = csv.DictWriter(fh, fieldnames=PERCEPT_CSV_COLUMNS)
         writer.writeheader()
     percepts: list[Percept] = []
     skipped = 0
-    t_last = start
+    t_last = 0.0
+    done = False
     try:
-        for i, rgb in frames:
+        for i, t, rgb in frames:
             if max_frames is not None and len(percepts) >= max_frames:
                 break
             if rgb.shape[:2] != (info.height, info.width):
-                raise ValueError(f"{video}: frame {i} is {rgb.shape[1]}x{rgb.shape[0]} px, "
-                                 f"the camera file says {info.width}x{info.height}")
-            t = start + i / rate
+                raise ValueError(f"{source}: frame {i} is {rgb.shape[1]}x{rgb.shape[0]} px, "
+                                 f"the camera says {info.width}x{info.height}")
             odo = table.at(t)
             if odo is None:
                 skipped += 1
@@ -184,13 +225,19 @@ def replay_video(
             else:
                 assert writer is not None
                 writer.writerows(percept_rows(percept, i))
+        done = True
     finally:
         if recorder is not None:
             recorder.close(TrialSummary(t_last, "replay", {"frames": len(percepts),
-                                                           "skipped": skipped}))
+                                                           "skipped": skipped})
+                           if done else None)
         if fh is not None:
             fh.close()
+        if done:
+            os.replace(partial, out)
+        else:
+            partial.unlink(missing_ok=True)
     if skipped:
-        log.warning("%s: %d frames outside the odometry's time span were skipped", video,
+        log.warning("%s: %d frames outside the odometry's time span were skipped", source,
                     skipped)
     return VideoReplayResult(out, len(percepts), skipped, rate, percepts)

@@ -17,13 +17,15 @@ def register(parser: argparse.ArgumentParser) -> None:
                         help="write trajectory.csv, percepts.csv and switches.csv into DIR")
     parser.add_argument("--vehicle", default=None, help="whose camera (default: the first)")
     parser.add_argument("--no-overlay", action="store_true", help="the raw frames only")
+    parser.add_argument("--ros2", metavar="OUT_DIR",
+                        help="write the recording as a ROS 2 bag (MCAP storage, CDR messages)")
     parser.add_argument("--fps", type=float, default=None,
                         help="video frame rate (default: the camera's rate)")
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.video is None and args.csv is None:
-        raise ValueError("nothing to do: give --video OUT.mp4 and/or --csv DIR")
+    if args.video is None and args.csv is None and args.ros2 is None:
+        raise ValueError("nothing to do: give --video OUT.mp4, --csv DIR and/or --ros2 DIR")
     rec = open_recording(args.path)
     out = sys.stdout
     if args.video is not None:
@@ -34,4 +36,8 @@ def run(args: argparse.Namespace) -> int:
         c = export_csv(rec, args.csv)
         out.write(f"wrote {c.trajectory} ({c.rows['trajectory']} rows), {c.percepts} "
                   f"({c.rows['percepts']} rows), {c.switches} ({c.rows['switches']} rows)\n")
+    if args.ros2 is not None:
+        from trials.recording.ros2_writer import export_ros2
+
+        out.write(f"wrote the ROS 2 bag {export_ros2(rec, args.ros2)}\n")
     return 0

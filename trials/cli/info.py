@@ -15,7 +15,7 @@ from trials.recording.reader import Recording, open_recording
 
 
 def register(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("path", help="an .mcap recording")
+    parser.add_argument("path", help="an .mcap recording, or a ROS bag (.bag, ROS 2 directory)")
     parser.add_argument("--json", action="store_true", help="print the facts as one JSON object")
     parser.add_argument("--world", action="store_true", help="also print the world file's text")
 
@@ -45,6 +45,12 @@ def info_dict(rec: Recording) -> dict[str, Any]:
 
 
 def run(args: argparse.Namespace) -> int:
+    from trials.recording.rosbag_read import describe_bag, describe_text, is_ros_bag
+
+    if is_ros_bag(args.path):  # a ROS 1 or ROS 2 bag: topics, types, counts, rates
+        bag = describe_bag(args.path)
+        sys.stdout.write((json.dumps(bag) if args.json else describe_text(bag)) + "\n")
+        return 0
     rec = open_recording(args.path)
     d = info_dict(rec)
     out = sys.stdout

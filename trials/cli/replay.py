@@ -2,6 +2,7 @@
 
     loomlab replay run.mcap [--set vision.tracker.detector.threshold=30] [--out new.mcap]
     loomlab replay --video run.mp4 --odometry odom.csv --camera camera.yaml --out percepts.csv
+    loomlab replay --bag run.bag|RUN_DIR|run.mcap --world NAME --out percepts.csv
 """
 
 from __future__ import annotations
@@ -9,6 +10,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from typing import Any
 
 from trials.recording.footage_replay import replay_video
 from trials.recording.replay import parse_overrides, replay_recording
@@ -43,11 +45,21 @@ def register(parser: argparse.ArgumentParser) -> None:
                            "first odometry time)")
     foot.add_argument("--no-frames", action="store_true",
                       help="do not store the frames in an .mcap --out")
+    bag = parser.add_argument_group("ROS bags (trials.recording.rosbag_read)")
+    bag.add_argument("--bag", help="a ROS 1 .bag, a ROS 2 bag directory, or a ROS 2 .mcap/.db3")
+    bag.add_argument("--image-topic", help="the camera topic (sensor_msgs/Image or "
+                                           "CompressedImage; default: the only one)")
+    bag.add_argument("--odom-topic", help="the odometry topic (nav_msgs/Odometry, or /tf; "
+                                          "default: the only one)")
+    bag.add_argument("--camera-info-topic", help="the sensor_msgs/CameraInfo topic (default: "
+                                                 "the only one, or the image topic's)")
 
 
 def run(args: argparse.Namespace) -> int:
     overrides = parse_overrides(args.settings)
     out = sys.stdout
+    if args.bag is not None:
+        return _replay_bag(args, overrides, out)
     if args.video is not None:
         missing = [n for n in ("odometry", "camera", "out") if getattr(args, n) is None]
         if missing:
@@ -82,3 +94,24 @@ def run(args: argparse.Namespace) -> int:
         if res.out is not None:
             out.write(f"wrote {res.out}\n")
     return 3 if args.check and not res.identical else 0
+
+
+def _replay_bag(args: argparse.Namespace, overrides: dict, out: Any) -> int:
+    from trials.recording.rosbag_read import replay_bag
+
+    if args.out is None:
+        raise ValueError("--bag needs --out PERCEPTS.csv or PERCEPTS.mcap")
+    for other, what in (("path", "a recording PATH"), ("video", "--video"),
+                        ("odometry", "--odometry")):
+        if getattr(args, other) is not None:
+            raise ValueError(f"give either --bag or {what}, not both")
+    if args.camera is not None and args.camera_info_topic is not None:
+        raise ValueError("give either --camera or --camera-info-topic, not both")
+    res = replay_bag(args.bag, args.out, image_topic=args.image_topic,
+                     odom_topic=args.odom_topic, camera_info_topic=args.camera_info_topic,
+                     camera_yaml=args.camera, world=args.world, overrides=overrides,
+                     frame_format=args.frames or "jpeg", record_frames=not args.no_frames)
+    out.write(f"replayed {res.frames} frames of {res.image_topic} at {res.fps:.3g} Hz with "
+              f"odometry {res.odometry_topic}, camera {res.camera_source} ({res.skipped} "
+              f"outside the odometry skipped) -> {res.out}\n")
+    return 0

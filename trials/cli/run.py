@@ -79,6 +79,9 @@ def register(parser: argparse.ArgumentParser) -> None:
                         help="record the trial to MCAP (see loomlab info/replay/export)")
     parser.add_argument("--record-frames", choices=("png", "jpeg"), default="png",
                         help="frame encoding of --record: png (lossless, exact replay) or jpeg")
+    parser.add_argument("--record-format", choices=("mcap", "ros2"), default="mcap",
+                        help="--record as loomlab MCAP (default) or as a ROS 2 bag directory "
+                             "(MCAP storage, standard messages, for ros2 bag play)")
 
 
 def config_from_args(args: argparse.Namespace) -> TrialConfig:
@@ -139,7 +142,12 @@ def run(args: argparse.Namespace, extra_sinks: list[TrialSink] | None = None) ->
         from trials.recording.recorder import McapRecorder
 
         config = replace(config, render_frames=True)  # a recording needs the camera frames
-        sinks.append(McapRecorder(args.record, frame_format=args.record_frames))
+        if getattr(args, "record_format", "mcap") == "ros2":
+            from trials.recording.ros2_writer import Ros2BagRecorder
+
+            sinks.append(Ros2BagRecorder(args.record, frame_format=args.record_frames))
+        else:
+            sinks.append(McapRecorder(args.record, frame_format=args.record_frames))
     bar = ProgressBar("loomlab run")
     result = Trial(config, sinks=sinks, progress=bar).run()
     bar.close()

@@ -1,0 +1,546 @@
+"""Real rover runs from ROS bags: ROS 1 ``.bag`` files and ROS 2 bags (a directory with
+``metadata.yaml``, or one ``.mcap`` / ``.db3`` storage file), read with ``rosbags``.
+
+:func:`replay_bag` takes the camera stream, the camera calibration and the odometry out of a
+bag and hands them to the one footage path,
+:func:`trials.recording.footage_replay.replay_frames` (the trial's own vision perception,
+percepts to CSV or MCAP). :func:`describe_bag` lists a bag's topics, types, message counts,
+rates and duration (``loomlab info``).
+
+Topics are found by message type (the option that names one instead in brackets):
+
+- the camera stream: ``sensor_msgs/Image`` (raw ``rgb8``, ``bgr8``, ``mono8``, also
+  ``rgba8``/``bgra8``) or ``sensor_msgs/CompressedImage`` (JPEG, PNG) (``--image-topic``);
+- the calibration: ``sensor_msgs/CameraInfo``, or a camera YAML (``--camera-info-topic``,
+  ``--camera``);
+- the odometry: ``nav_msgs/Odometry``, else ``tf2_msgs/TFMessage`` on ``/tf``
+  (``--odom-topic``).
+
+One candidate is taken; several give a :class:`BagError` that lists them and names the option
+that chooses. With several ``CameraInfo`` topics the one beside the image topic (ROS naming:
+``/ns/image_raw`` and ``/ns/camera_info``) is taken. Times are the messages' header stamps in
+seconds (a message with a zero stamp falls back to the bag's receive time); odometry stamps must
+increase. From ``/tf`` the odometry is the transform of ``base_link`` (or ``base_footprint``,
+or the only moving child frame), with ``v`` and ``omega`` differenced from it. A bag's camera
+mount is ``forward`` at the default offset unless a camera YAML (``--camera``) says otherwise.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+from collections.abc import Iterator, Mapping, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+from trials.recording.footage import CameraFile, OdometryTable, read_camera_yaml
+from trials.recording.footage_replay import VideoReplayResult, check_out, replay_frames
+from trials.sim.stream import CameraInfo
+
+log = logging.getLogger(__name__)
+
+IMAGE_TYPES = ("sensor_msgs/msg/Image", "sensor_msgs/msg/CompressedImage")
+CAMERA_INFO_TYPE = "sensor_msgs/msg/CameraInfo"
+ODOMETRY_TYPE = "nav_msgs/msg/Odometry"
+TF_TYPE = "tf2_msgs/msg/TFMessage"
+#: raw encodings read, with their channel count
+RAW_ENCODINGS = {"rgb8": 3, "bgr8": 3, "mono8": 1, "rgba8": 4, "bgra8": 4}
+#: base frames looked for on /tf, in this order
+BASE_FRAMES = ("base_link", "base_footprint")
+
+
+class BagError(ValueError):
+    """A ROS bag that cannot be used: names the bag, the topic or message, and why."""
+
+
+# -- opening -----------------------------------------------------------------------------------
+
+def is_ros_bag(path: str | os.PathLike) -> bool:
+    """Whether ``path`` is a ROS bag: a ``.bag`` or ``.db3`` file, a directory with
+    ``metadata.yaml`` (or one storage file), or an MCAP file with the ``ros2`` profile (a
+    loomlab recording has none)."""
+    p = Path(path)
+    if p.is_dir():
+        return (p / "metadata.yaml").exists() or _storage_file(p) is not None
+    suffix = p.suffix.lower()
+    if suffix in (".bag", ".db3"):
+        return p.exists()
+    if suffix == ".mcap" and p.is_file():
+        return _mcap_profile(p) == "ros2"
+    return False
+
+
+def _mcap_profile(path: Path) -> str | None:
+    from mcap.records import Header
+    from mcap.stream_reader import StreamReader
+
+    try:
+        with open(path, "rb") as fh:
+            record = next(iter(StreamReader(fh, skip_magic=False).records), None)
+    except Exception:  # noqa: BLE001 - not an MCAP file at all: not a ROS 2 bag either
+        return None
+    return record.profile if isinstance(record, Header) else None
+
+
+def _storage_file(directory: Path) -> Path | None:
+    files = sorted([*directory.glob("*.mcap"), *directory.glob("*.db3")])
+    return files[0] if len(files) == 1 else None
+
+
+def _bag_path(path: str | os.PathLike) -> Path:
+    p = Path(path)
+    if not p.exists():
+        raise FileNotFoundError(f"no such bag: {p}")
+    if p.is_dir() and not (p / "metadata.yaml").exists():
+        single = _storage_file(p)
+        if single is None:
+            raise BagError(f"{p}: a directory without metadata.yaml and not exactly one .mcap "
+                           "or .db3 file: not a ROS 2 bag")
+        return single
+    if p.is_file() and p.suffix.lower() not in (".bag", ".mcap", ".db3"):
+        raise BagError(f"{p}: not a ROS bag (expected a .bag file, a ROS 2 bag directory, or "
+                       "a .mcap or .db3 file)")
+    if p.is_file() and p.suffix.lower() == ".mcap" and _mcap_profile(p) not in ("ros2", None):
+        raise BagError(f"{p}: an MCAP file without the ros2 profile (a loomlab recording? use "
+                       "'loomlab replay PATH' or 'loomlab info PATH')")
+    return p
+
+
+@contextmanager
+def open_bag(path: str | os.PathLike) -> Iterator[Any]:
+    """An open ``rosbags.highlevel.AnyReader`` of the bag at ``path``.
+
+    Raises:
+        FileNotFoundError: no such path; BagError: not a readable bag (damaged, truncated)."""
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    p = _bag_path(path)
+    default = get_typestore(Stores.ROS1_NOETIC if p.suffix.lower() == ".bag"
+                            else Stores.ROS2_JAZZY)
+    try:
+        reader = AnyReader([p], default_typestore=default)
+        reader.open()
+    except FileNotFoundError as exc:
+        raise BagError(f"{path}: not a readable ROS bag ({exc})") from None
+    except Exception as exc:  # noqa: BLE001 - rosbags' storages raise many types
+        raise BagError(f"{path}: not a readable ROS bag, damaged or truncated "
+                       f"({type(exc).__name__}: {exc})") from None
+    try:
+        yield reader
+    finally:
+        try:
+            reader.close()
+        except Exception:  # noqa: BLE001 - closing a damaged bag may fail as well
+            log.debug("closing %s failed", path, exc_info=True)
+
+
+def _messages(reader: Any, connections: Sequence[Any], bag: Any) -> Iterator[tuple[Any, int, Any]]:
+    """``(connection, receive time ns, message)`` of ``connections`` in bag order; a message
+    that cannot be read or decoded raises :class:`BagError`."""
+    it = reader.messages(connections=list(connections))
+    n = 0
+    while True:
+        try:
+            item = next(it, None)
+            if item is None:
+                return
+            con, ns, raw = item
+            msg = reader.deserialize(raw, con.msgtype)
+        except Exception as exc:  # noqa: BLE001 - rosbags' storages raise many types
+            raise BagError(f"{bag}: message {n} cannot be read, the bag is damaged or "
+                           f"truncated ({type(exc).__name__}: {exc})") from None
+        n += 1
+        yield con, ns, msg
+
+
+def short_type(msgtype: str) -> str:
+    """``sensor_msgs/msg/Image`` -> ``sensor_msgs/Image``."""
+    return msgtype.replace("/msg/", "/")
+
+
+# -- description (loomlab info) -----------------------------------------------------------------
+
+@dataclass(frozen=True)
+class TopicSummary:
+    """One topic of a bag: its type, message count, time span (receive times) and rate."""
+
+    topic: str
+    msgtype: str
+    messages: int
+    first_s: float | None
+    last_s: float | None
+
+    @property
+    def rate_hz(self) -> float:
+        if self.messages < 2 or self.first_s is None or self.last_s is None:
+            return 0.0
+        span = self.last_s - self.first_s
+        return (self.messages - 1) / span if span > 0 else 0.0
+
+
+def describe_bag(path: str | os.PathLike) -> dict[str, Any]:
+    """The facts ``loomlab info`` prints about a ROS bag, as JSON-ready data: its kind and
+    storage, duration, message count and per topic the type, count and rate (from the receive
+    times). Reads every message record (not the data) once.
+
+    Raises:
+        BagError: the bag cannot be read."""
+    p = _bag_path(path)
+    with open_bag(p) as reader:
+        first: dict[str, int] = {}
+        last: dict[str, int] = {}
+        count: dict[str, int] = {}
+        try:
+            for con, ns, _raw in reader.messages():
+                first.setdefault(con.topic, ns)
+                last[con.topic] = ns
+                count[con.topic] = count.get(con.topic, 0) + 1
+        except Exception as exc:  # noqa: BLE001 - rosbags' storages raise many types
+            raise BagError(f"{path}: the bag is damaged or truncated after "
+                           f"{sum(count.values())} messages ({type(exc).__name__}: {exc})"
+                           ) from None
+        types = {c.topic: c.msgtype for c in reader.connections}
+        topics = [TopicSummary(t, types[t], count.get(t, 0),
+                               first[t] / 1e9 if t in first else None,
+                               last[t] / 1e9 if t in last else None) for t in sorted(types)]
+        ros = 2 if reader.is2 else 1
+        storage = ("rosbag1" if ros == 1 else
+                   "mcap" if (p.suffix.lower() == ".mcap" or any(p.glob("*.mcap")))
+                   else "sqlite3")
+        start = min(first.values()) if first else 0
+        end = max(last.values()) if last else 0
+    return {
+        "path": str(path), "kind": f"ROS {ros} bag", "storage": storage,
+        "messages": sum(count.values()), "start_s": start / 1e9,
+        "duration_s": (end - start) / 1e9,
+        "topics": [{"topic": t.topic, "type": short_type(t.msgtype), "messages": t.messages,
+                    "rate_hz": round(t.rate_hz, 3)} for t in topics],
+    }
+
+
+def describe_text(d: Mapping[str, Any]) -> str:
+    """:func:`describe_bag` as the lines ``loomlab info`` prints."""
+    lines = [f"file:        {d['path']}", f"kind:        {d['kind']} ({d['storage']} storage)",
+             f"start:       {d['start_s']:.3f} s", f"duration:    {d['duration_s']:.3f} s",
+             f"messages:    {d['messages']}", "",
+             f"{'topic':40s} {'type':32s} {'messages':>8s} {'rate Hz':>8s}"]
+    for t in d["topics"]:
+        lines.append(f"{t['topic']:40s} {t['type']:32s} {t['messages']:8d} {t['rate_hz']:8.2f}")
+    return "\n".join(lines)
+
+
+# -- topics --------------------------------------------------------------------------------------
+
+def choose_topic(reader: Any, bag: Any, types: Sequence[str], given: str | None, what: str,
+                 option: str, prefer: str | None = None) -> str | None:
+    """The topic of ``what`` (one of the message ``types``): ``given`` when set (it must exist
+    with such a type), else the only candidate, else ``prefer`` when it is one of them; ``None``
+    when there is none. Several candidates and no choice raise :class:`BagError` listing them."""
+    counts: dict[str, int] = {}
+    kinds: dict[str, str] = {}
+    for c in reader.connections:
+        counts[c.topic] = counts.get(c.topic, 0) + c.msgcount
+        kinds[c.topic] = c.msgtype
+    candidates = sorted(t for t, k in kinds.items() if k in types)
+    listing = ", ".join(f"{t} ({short_type(kinds[t])}, {counts[t]} messages)"
+                        for t in candidates) or "none"
+    if given is not None:
+        if given not in kinds:
+            raise BagError(f"{bag}: {option} {given}: no such topic ({what} topics: {listing})")
+        if kinds[given] not in types:
+            raise BagError(f"{bag}: {option} {given}: is {short_type(kinds[given])}, not "
+                           f"{' or '.join(short_type(t) for t in types)}")
+        return given
+    if len(candidates) == 1:
+        return candidates[0]
+    if not candidates:
+        return None
+    if prefer is not None and prefer in candidates:
+        return prefer
+    raise BagError(f"{bag}: {len(candidates)} {what} topics, choose one with {option}: "
+                   f"{listing}")
+
+
+def _sibling_info_topic(image_topic: str) -> str:
+    parts = image_topic.rstrip("/").split("/")
+    if parts[-1] in ("compressed", "theora", "compressedDepth"):
+        parts = parts[:-1]
+    return "/".join(parts[:-1] + ["camera_info"])
+
+
+# -- decoding --------------------------------------------------------------------------------------
+
+def stamp_s(msg: Any, ns: int) -> float:
+    """The header stamp of ``msg`` in seconds; the receive time ``ns`` when the stamp is zero."""
+    st = msg.header.stamp
+    sec = int(st.sec)
+    nsec = int(getattr(st, "nanosec", getattr(st, "nsec", 0)))
+    if sec == 0 and nsec == 0:
+        return ns / 1e9
+    return sec + nsec / 1e9
+
+
+def decode_image(msg: Any, where: str) -> np.ndarray:
+    """The RGB ``(H, W, 3)`` or grey ``(H, W)`` uint8 image of a ``sensor_msgs/Image`` (raw
+    encodings of :data:`RAW_ENCODINGS`) or ``sensor_msgs/CompressedImage`` (JPEG, PNG).
+
+    Raises:
+        BagError: an unknown encoding or data that does not match it (naming ``where``)."""
+    if hasattr(msg, "encoding"):
+        enc = str(msg.encoding).lower()
+        ch = RAW_ENCODINGS.get(enc)
+        if ch is None:
+            raise BagError(f"{where}: image encoding {msg.encoding!r} is not supported "
+                           f"(raw: {', '.join(RAW_ENCODINGS)}; or a JPEG/PNG CompressedImage)")
+        h, w, step = int(msg.height), int(msg.width), int(msg.step)
+        data = np.asarray(msg.data, dtype=np.uint8)
+        if step < w * ch or data.size < h * step:
+            raise BagError(f"{where}: {enc} image of {w}x{h} px with step {step} needs "
+                           f"{h * step} bytes, has {data.size}")
+        rows = data[:h * step].reshape(h, step)[:, :w * ch]
+        if ch == 1:
+            return np.ascontiguousarray(rows)
+        img = rows.reshape(h, w, ch)
+        if enc.startswith("bgr"):
+            img = img[:, :, 2::-1]
+        return np.ascontiguousarray(img[:, :, :3])
+    fmt = str(msg.format).lower()
+    if fmt and not any(k in fmt for k in ("jpeg", "jpg", "png")):
+        raise BagError(f"{where}: compressed image format {msg.format!r} is not supported "
+                       "(JPEG or PNG)")
+    if "16uc1" in fmt or "32fc1" in fmt:
+        raise BagError(f"{where}: compressed image format {msg.format!r} is a depth image, "
+                       "not a camera frame")
+    buf = np.asarray(msg.data, dtype=np.uint8)
+    img = cv2.imdecode(buf, cv2.IMREAD_UNCHANGED)
+    if img is None or img.dtype != np.uint8:
+        raise BagError(f"{where}: compressed image ({msg.format or 'no format'}, {buf.size} "
+                       "bytes) cannot be decoded as an 8-bit JPEG or PNG")
+    if img.ndim == 2:
+        return img
+    if img.shape[2] == 4:
+        return cv2.cvtColor(img, cv2.COLOR_BGRA2RGB)
+    return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
+
+
+def yaw_of(q: Any) -> float:
+    """The yaw (rotation about z) of a quaternion message."""
+    x, y, z, w = float(q.x), float(q.y), float(q.z), float(q.w)
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def camera_from_info(msg: Any, where: str, rate_hz: float) -> CameraFile:
+    """A :class:`CameraFile` from a ``sensor_msgs/CameraInfo`` message (ROS 1 or 2 field
+    names), mounted ``forward`` at the default offset.
+
+    Raises:
+        BagError: a zero size or focal length, or a distortion model other than plumb_bob or
+        rational_polynomial."""
+    k = [float(v) for v in (msg.k if hasattr(msg, "k") else msg.K)]
+    d = [float(v) for v in (msg.d if hasattr(msg, "d") else msg.D)]
+    w, h = int(msg.width), int(msg.height)
+    if not (16 <= w <= 8192 and 16 <= h <= 8192):
+        raise BagError(f"{where}: image size {w}x{h} is out of range 16..8192")
+    if len(k) != 9 or not all(math.isfinite(v) for v in k) or not (k[0] > 0 and k[4] > 0):
+        raise BagError(f"{where}: K must be 9 finite numbers with fx, fy > 0, got {k}")
+    model = str(msg.distortion_model or "")
+    if any(abs(v) > 0 for v in d) and model not in ("plumb_bob", "rational_polynomial"):
+        raise BagError(f"{where}: distortion_model {model!r} is not supported (plumb_bob or "
+                       "rational_polynomial)")
+    info = CameraInfo(w, h, k[0], k[4], k[2], k[5], "forward", float(rate_hz),
+                      (0.20, 0.0, 0.15), 0.0, 0.0)
+    return CameraFile(info, str(msg.header.frame_id or "camera"), model, tuple(d))
+
+
+def _odometry_table(times: list[float], v: list[float], w: list[float], x: list[float],
+                    y: list[float], th: list[float], where: str) -> OdometryTable:
+    if len(times) < 2:
+        raise BagError(f"{where}: need at least 2 odometry readings, got {len(times)}")
+    t = np.asarray(times, float)
+    bad = np.nonzero(np.diff(t) <= 0)[0]
+    if bad.size:
+        i = int(bad[0]) + 1
+        raise BagError(f"{where}: header stamps must increase: message {i} is at "
+                       f"{t[i]:.9f} s after {t[i - 1]:.9f} s")
+    return OdometryTable(t, np.asarray(v, float), np.asarray(w, float), np.asarray(x, float),
+                         np.asarray(y, float), np.unwrap(np.asarray(th, float)), True)
+
+
+def read_odometry(reader: Any, bag: Any, topic: str) -> OdometryTable:
+    """The ``nav_msgs/Odometry`` readings of ``topic`` (pose x, y, yaw; twist linear x,
+    angular z) at their header stamps."""
+    con = [c for c in reader.connections if c.topic == topic]
+    cols: tuple[list[float], ...] = ([], [], [], [], [], [])
+    for _, ns, m in _messages(reader, con, bag):
+        p, tw = m.pose.pose, m.twist.twist
+        for col, val in zip(cols, (stamp_s(m, ns), tw.linear.x, tw.angular.z, p.position.x,
+                                   p.position.y, yaw_of(p.orientation)), strict=True):
+            col.append(float(val))
+    return _odometry_table(*cols, where=f"{bag}: {topic}")
+
+
+def read_tf_odometry(reader: Any, bag: Any, topic: str, base: str | None = None
+                     ) -> tuple[OdometryTable, str]:
+    """Odometry from the transforms of the base frame on ``topic`` (``/tf``): pose from the
+    transform, ``v`` and ``omega`` from differences. Returns the table and the child frame."""
+    con = [c for c in reader.connections if c.topic == topic]
+    series: dict[str, list[tuple[float, float, float, float]]] = {}
+    for _, ns, m in _messages(reader, con, bag):
+        for tf in m.transforms:
+            tr = tf.transform
+            series.setdefault(str(tf.child_frame_id).lstrip("/"), []).append(
+                (stamp_s(tf, ns), float(tr.translation.x), float(tr.translation.y),
+                 yaw_of(tr.rotation)))
+    moving = sorted(f for f, s in series.items() if len(s) >= 2)
+    frame = base
+    if frame is None:
+        named = [f for b in BASE_FRAMES for f in moving if f == b or f.endswith("/" + b)]
+        if named:
+            frame = named[0]
+        elif len(moving) == 1:
+            frame = moving[0]
+        else:
+            raise BagError(f"{bag}: {topic}: no base_link or base_footprint transform and "
+                           f"{len(moving)} moving frames ({', '.join(moving) or 'none'}); give "
+                           "--odom-topic with a nav_msgs/Odometry topic")
+    rows = series.get(frame, [])
+    t = [r[0] for r in rows]
+    x, y = np.array([r[1] for r in rows]), np.array([r[2] for r in rows])
+    th = np.unwrap(np.array([r[3] for r in rows]))
+    table = _odometry_table(t, [0.0] * len(t), [0.0] * len(t), list(x), list(y), list(th),
+                            where=f"{bag}: {topic} ({frame})")
+    dt = np.diff(table.t)
+    c, s = np.cos(th[:-1]), np.sin(th[:-1])
+    v = (np.diff(x) * c + np.diff(y) * s) / dt
+    w = np.diff(th) / dt
+    table = OdometryTable(table.t, np.append(v, v[-1]), np.append(w, w[-1]), table.x,
+                          table.y, table.theta, True)
+    return table, frame
+
+
+# -- replay -------------------------------------------------------------------------------------
+
+@dataclass
+class BagReplayResult(VideoReplayResult):
+    """What :func:`replay_bag` did: the footage result plus the topics it read."""
+
+    image_topic: str = ""
+    odometry_topic: str = ""
+    camera_source: str = ""
+
+
+def replay_bag(
+    bag: str | os.PathLike, out: str | os.PathLike, *,
+    image_topic: str | None = None,
+    odom_topic: str | None = None,
+    camera_info_topic: str | None = None,
+    camera_yaml: str | os.PathLike | None = None,
+    world: str | os.PathLike | None = None,
+    overrides: Mapping[str, Any] | None = None,
+    percept_fn: Any = None,
+    vehicle: str = "rover",
+    frame_format: str = "jpeg",
+    record_frames: bool = True,
+    max_frames: int | None = None,
+) -> BagReplayResult:
+    """Run a bag's camera stream with its odometry through the vision perception and write the
+    percepts (``out``: ``.csv`` or ``.mcap``, as :func:`~trials.recording.footage_replay.
+    replay_frames`). Topics as in the module docstring; ``camera_yaml`` replaces the bag's
+    ``CameraInfo`` (and gives the mount).
+
+    Raises:
+        BagError: no image or odometry topic, several and no choice, no calibration, an
+        unknown encoding, a damaged or truncated bag, stamps out of order; FileNotFoundError.
+    """
+    out = Path(out)
+    check_out(out)
+    with open_bag(bag) as reader:
+        img_topic = choose_topic(reader, bag, IMAGE_TYPES, image_topic, "image",
+                                 "--image-topic")
+        if img_topic is None:
+            raise BagError(f"{bag}: no image topic (sensor_msgs/Image or CompressedImage); "
+                           f"topics: {_listing(reader)}")
+        img_con = [c for c in reader.connections if c.topic == img_topic]
+        n_images = sum(c.msgcount for c in img_con)
+        odo_src = choose_topic(reader, bag, (ODOMETRY_TYPE,), odom_topic, "odometry",
+                               "--odom-topic")
+        tf_src = None
+        if odo_src is None and odom_topic is None:
+            tf_src = choose_topic(reader, bag, (TF_TYPE,), None, "tf", "--odom-topic",
+                                  prefer="/tf")
+        elif odom_topic is not None and odo_src is None:
+            tf_src = odom_topic
+        if odo_src is None and tf_src is None:
+            raise BagError(f"{bag}: no odometry (nav_msgs/Odometry, or transforms on /tf); "
+                           f"topics: {_listing(reader)}")
+        # the image stamps (and the first frame) come first, so that the rate and a bad
+        # encoding are known before anything is written
+        stamps = _image_stamps(reader, bag, img_con)
+        if len(stamps) < 1:
+            raise BagError(f"{bag}: {img_topic} has no messages")
+        span = stamps[-1] - stamps[0]
+        rate = (len(stamps) - 1) / span if len(stamps) > 1 and span > 0 else 30.0
+        if camera_yaml is not None:
+            cam = read_camera_yaml(camera_yaml, rate_hz=rate)
+            cam_src = str(camera_yaml)
+        else:
+            info_topic = choose_topic(reader, bag, (CAMERA_INFO_TYPE,), camera_info_topic,
+                                      "camera info", "--camera-info-topic",
+                                      prefer=_sibling_info_topic(img_topic))
+            if info_topic is None:
+                raise BagError(f"{bag}: no sensor_msgs/CameraInfo topic; give --camera "
+                               "CAMERA.yaml")
+            con = [c for c in reader.connections if c.topic == info_topic]
+            first = next(_messages(reader, con, bag), None)
+            if first is None:
+                raise BagError(f"{bag}: {info_topic} has no messages; give --camera "
+                               "CAMERA.yaml")
+            cam = camera_from_info(first[2], f"{bag}: {info_topic}", rate)
+            cam_src = info_topic
+        if odo_src is not None:
+            table = read_odometry(reader, bag, odo_src)
+            odo_name = odo_src
+        else:
+            assert tf_src is not None
+            table, frame = read_tf_odometry(reader, bag, tf_src)
+            odo_name = f"{tf_src} ({frame})"
+
+        def frames() -> Iterator[tuple[int, float, np.ndarray]]:
+            last = -math.inf
+            for i, (_, ns, m) in enumerate(_messages(reader, img_con, bag)):
+                t = stamp_s(m, ns)
+                if t <= last:
+                    raise BagError(f"{bag}: {img_topic}: header stamps must increase: message "
+                                   f"{i} is at {t:.9f} s after {last:.9f} s")
+                last = t
+                yield i, t, decode_image(m, f"{bag}: {img_topic}: message {i}")
+
+        res = replay_frames(
+            frames(), cam, table, out, source=f"{bag}: {img_topic}", world=world,
+            percept_fn=percept_fn, overrides=overrides, vehicle=vehicle,
+            frame_format=frame_format, record_frames=record_frames, max_frames=max_frames,
+            settings={"bag": str(bag), "image_topic": img_topic, "odometry": odo_name,
+                      "camera": cam_src, "fps": rate, "images": n_images})
+    return BagReplayResult(res.out, res.frames, res.skipped, res.fps, res.percepts,
+                           img_topic, odo_name, cam_src)
+
+
+def _image_stamps(reader: Any, bag: Any, con: Sequence[Any]) -> list[float]:
+    stamps = []
+    for i, (_, ns, m) in enumerate(_messages(reader, con, bag)):
+        if i == 0:
+            decode_image(m, f"{bag}: {con[0].topic}: message 0")
+        stamps.append(stamp_s(m, ns))
+    return stamps
+
+
+def _listing(reader: Any) -> str:
+    kinds = {c.topic: c.msgtype for c in reader.connections}
+    return ", ".join(f"{t} ({short_type(k)})" for t, k in sorted(kinds.items())) or "none"

@@ -120,12 +120,13 @@ class Ros2BagRecorder:
         jpeg_quality: 1..100, for ``"jpeg"``.
         png_level: zlib level 0..9 for ``"png"``.
         storage: ``"mcap"`` (default) or ``"sqlite3"``.
-        tf_rate_hz: rate of the ``world -> V/base_link`` transforms on ``/tf`` (0: every tick).
+        tf_rate_hz: rate of the ``world -> V/base_link`` transforms on ``/tf`` (0, the
+            default: every control tick).
     """
 
     def __init__(self, path: str | os.PathLike, *, frame_format: str = "png",
                  jpeg_quality: int = 90, png_level: int = 1, storage: str = "mcap",
-                 tf_rate_hz: float = 30.0) -> None:
+                 tf_rate_hz: float = 0.0) -> None:
         if frame_format not in FRAME_FORMATS:
             raise RecorderError(f"frame_format must be one of {FRAME_FORMATS}, got "
                                 f"{frame_format!r}")

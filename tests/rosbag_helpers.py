@@ -1,0 +1,208 @@
+"""Bags for the ROS interop tests, written with ``rosbags`` itself (not with loomlab's writer):
+a ROS 1 ``.bag`` or a ROS 2 bag (sqlite3 or mcap storage) holding a simulated run's frames
+(raw ``rgb8``/``bgr8``/``mono8`` or JPEG/PNG ``CompressedImage``), its ``CameraInfo`` and its
+``nav_msgs/Odometry``, all stamped with the simulation time."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+from rosbags.rosbag1 import Writer as Writer1
+from rosbags.rosbag2 import StoragePlugin
+from rosbags.rosbag2 import Writer as Writer2
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+from trials.sim.stream import CameraInfo, FrameSample, TrialMeta, VehicleSample
+
+TS1 = get_typestore(Stores.ROS1_NOETIC)
+# rosbags' Noetic store has no tf2_msgs; a ROS 1 bag carries the definition it is written with
+TS1.register(get_types_from_msg("geometry_msgs/TransformStamped[] transforms",
+                                "tf2_msgs/msg/TFMessage"))
+TS2 = get_typestore(Stores.ROS2_JAZZY)
+KINDS = ("ros1", "sqlite3", "mcap")
+
+
+@dataclass
+class Run:
+    """What a trial streamed: metadata, vehicle samples and frames (of the follower)."""
+
+    meta: TrialMeta | None = None
+    samples: list[VehicleSample] = field(default_factory=list)
+    frames: list[FrameSample] = field(default_factory=list)
+    switches: list[Any] = field(default_factory=list)
+    summary: Any = None
+
+
+class Collector:
+    """A trial sink that keeps the stream (:class:`Run`)."""
+
+    def __init__(self) -> None:
+        self.run = Run()
+
+    def start(self, meta: TrialMeta) -> None:
+        self.run.meta = meta
+
+    def vehicle(self, sample: VehicleSample) -> None:
+        self.run.samples.append(sample)
+
+    def frame(self, sample: FrameSample) -> None:
+        self.run.frames.append(sample)
+
+    def switch(self, event: Any) -> None:
+        self.run.switches.append(event)
+
+    def close(self, summary: Any) -> None:
+        self.run.summary = summary
+
+
+def ns_of(t: float) -> int:
+    return int(round(t * 1e9))
+
+
+class BagOut:
+    """A bag being written with rosbags: ``kind`` is ``ros1``, ``sqlite3`` or ``mcap``."""
+
+    def __init__(self, kind: str, path: Path) -> None:
+        self.kind = kind
+        self.ts = TS1 if kind == "ros1" else TS2
+        if kind == "ros1":
+            self.w: Any = Writer1(path)
+        else:
+            plugin = StoragePlugin.MCAP if kind == "mcap" else StoragePlugin.SQLITE3
+            self.w = Writer2(path, version=8, storage_plugin=plugin)
+        self.w.open()
+        self.cons: dict[str, Any] = {}
+        self.path = path
+
+    @property
+    def T(self) -> Any:
+        return self.ts.types
+
+    def header(self, ns: int, frame_id: str) -> Any:
+        stamp = self.T["builtin_interfaces/msg/Time"](sec=ns // 10**9, nanosec=ns % 10**9)
+        if self.kind == "ros1":
+            return self.T["std_msgs/msg/Header"](seq=0, stamp=stamp, frame_id=frame_id)
+        return self.T["std_msgs/msg/Header"](stamp=stamp, frame_id=frame_id)
+
+    def put(self, topic: str, msgtype: str, ns: int, msg: Any) -> None:
+        con = self.cons.get(topic)
+        if con is None:
+            con = self.cons[topic] = self.w.add_connection(topic, msgtype, typestore=self.ts)
+        data = (self.ts.serialize_ros1(msg, msgtype) if self.kind == "ros1"
+                else self.ts.serialize_cdr(msg, msgtype))
+        self.w.write(con, ns, data)
+
+    def close(self) -> None:
+        self.w.close()
+
+    # -- messages -------------------------------------------------------------------------------
+
+    def image(self, topic: str, ns: int, rgb: np.ndarray, encoding: str = "rgb8",
+              pad: int = 0) -> None:
+        """A raw ``sensor_msgs/Image`` of ``rgb`` in ``encoding`` (rows padded by ``pad``)."""
+        if encoding == "bgr8":
+            data = rgb[:, :, ::-1]
+        elif encoding == "mono8":
+            data = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
+        else:
+            data = rgb
+        h, w = rgb.shape[:2]
+        rows = np.ascontiguousarray(data).reshape(h, -1)
+        step = rows.shape[1] + pad
+        buf = np.zeros((h, step), np.uint8)
+        buf[:, :rows.shape[1]] = rows
+        self.put(topic, "sensor_msgs/msg/Image", ns, self.T["sensor_msgs/msg/Image"](
+            header=self.header(ns, "camera"), height=h, width=w, encoding=encoding,
+            is_bigendian=0, step=step, data=buf.ravel()))
+
+    def compressed(self, topic: str, ns: int, rgb: np.ndarray, fmt: str = "jpeg",
+                   quality: int = 90, format_field: str | None = None) -> None:
+        """A ``sensor_msgs/CompressedImage`` (``jpeg`` at ``quality``, or ``png``)."""
+        bgr = cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)
+        ext, params = ((".jpg", [cv2.IMWRITE_JPEG_QUALITY, quality]) if fmt == "jpeg"
+                       else (".png", [cv2.IMWRITE_PNG_COMPRESSION, 1]))
+        ok, enc = cv2.imencode(ext, bgr, params)
+        assert ok
+        self.put(topic, "sensor_msgs/msg/CompressedImage", ns,
+                 self.T["sensor_msgs/msg/CompressedImage"](
+                     header=self.header(ns, "camera"),
+                     format=format_field if format_field is not None else fmt,
+                     data=enc.ravel()))
+
+    def camera_info(self, topic: str, ns: int, cam: CameraInfo) -> None:
+        k = np.array([cam.fx, 0.0, cam.cx, 0.0, cam.fy, cam.cy, 0.0, 0.0, 1.0])
+        p = np.array([cam.fx, 0.0, cam.cx, 0.0, 0.0, cam.fy, cam.cy, 0.0, 0.0, 0.0, 1.0, 0.0])
+        names = ("D", "K", "R", "P") if self.kind == "ros1" else ("d", "k", "r", "p")
+        arrays = dict(zip(names, (np.zeros(5), k, np.eye(3).ravel(), p), strict=True))
+        roi = self.T["sensor_msgs/msg/RegionOfInterest"](x_offset=0, y_offset=0, height=0,
+                                                         width=0, do_rectify=False)
+        self.put(topic, "sensor_msgs/msg/CameraInfo", ns, self.T["sensor_msgs/msg/CameraInfo"](
+            header=self.header(ns, "camera"), height=cam.height, width=cam.width,
+            distortion_model="plumb_bob", binning_x=0, binning_y=0, roi=roi, **arrays))
+
+    def odometry(self, topic: str, ns: int, x: float, y: float, theta: float, v: float,
+                 omega: float, stamp_ns: int | None = None) -> None:
+        """A ``nav_msgs/Odometry`` received at ``ns`` and stamped ``stamp_ns`` (default
+        ``ns``)."""
+        T = self.T
+        vec = T["geometry_msgs/msg/Vector3"]
+        pose = T["geometry_msgs/msg/Pose"](
+            position=T["geometry_msgs/msg/Point"](x=x, y=y, z=0.0),
+            orientation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=np.sin(theta / 2),
+                                                          w=np.cos(theta / 2)))
+        twist = T["geometry_msgs/msg/Twist"](linear=vec(x=v, y=0.0, z=0.0),
+                                             angular=vec(x=0.0, y=0.0, z=omega))
+        self.put(topic, "nav_msgs/msg/Odometry", ns, T["nav_msgs/msg/Odometry"](
+            header=self.header(ns if stamp_ns is None else stamp_ns, "odom"),
+            child_frame_id="base_link",
+            pose=T["geometry_msgs/msg/PoseWithCovariance"](pose=pose, covariance=np.zeros(36)),
+            twist=T["geometry_msgs/msg/TwistWithCovariance"](twist=twist,
+                                                            covariance=np.zeros(36))))
+
+    def transform(self, topic: str, ns: int, parent: str, child: str, x: float, y: float,
+                  theta: float) -> None:
+        T = self.T
+        tf = T["geometry_msgs/msg/TransformStamped"](
+            header=self.header(ns, parent), child_frame_id=child,
+            transform=T["geometry_msgs/msg/Transform"](
+                translation=T["geometry_msgs/msg/Vector3"](x=x, y=y, z=0.0),
+                rotation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=np.sin(theta / 2),
+                                                           w=np.cos(theta / 2))))
+        self.put(topic, "tf2_msgs/msg/TFMessage", ns, T["tf2_msgs/msg/TFMessage"](transforms=[tf]))
+
+
+def bag_path(kind: str, directory: Path, name: str) -> Path:
+    return directory / (f"{name}.bag" if kind == "ros1" else name)
+
+
+def write_run(kind: str, path: Path, run: Run, images: str = "rgb8", *,
+              image_topics: Sequence[str] = ("/camera/image_raw",), odometry: bool = True,
+              camera_info: bool = True, quality: int = 90) -> Path:
+    """The run as a bag: frames on ``image_topics`` (``images``: a raw encoding, ``jpeg`` or
+    ``png``), ``/camera/camera_info`` with each frame, ``/odom`` every tick."""
+    out = BagOut(kind, path)
+    cam = next(iter(run.meta.cameras.values()))
+    frames = {ns_of(f.t): f for f in run.frames if f.vehicle == "follower"}
+    for s in run.samples:
+        if s.vehicle != "follower":
+            continue
+        ns = ns_of(s.t)
+        if odometry:
+            out.odometry("/odom", ns, s.odom_x, s.odom_y, s.odom_theta, s.odom_v, s.odom_omega)
+        f = frames.get(ns)
+        if f is None:
+            continue
+        for topic in image_topics:
+            if images in ("jpeg", "png"):
+                out.compressed(topic + "/compressed", ns, f.rgb, images, quality)
+            else:
+                out.image(topic, ns, f.rgb, images)
+        if camera_info:
+            out.camera_info("/camera/camera_info", ns, cam)
+    out.close()
+    return path

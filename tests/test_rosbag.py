@@ -1,0 +1,411 @@
+"""ROS interop: bags written with rosbags from a simulated run replay to the trial's percepts;
+bags that loomlab writes read back with rosbags' own reader; bad bags fail in one line.
+
+The trial runs its camera (and control) at 40 Hz: the period, 25 ms, is a whole number of
+nanoseconds, so the bag's header stamps carry the trial's times without rounding and a raw
+replay can be compared to the bit (at 30 Hz the stamps are rounded to 1 ns, which changes
+time-to-transit in the 7th digit; see docs/recording.md).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+from rosbag_helpers import KINDS, BagOut, Collector, Run, bag_path, ns_of, write_run
+from rosbags.highlevel import AnyReader
+
+from controllers.percept import Percept, percept_to_dict
+from trials.cli.main import main
+from trials.recording.diff import TOLERANCE
+from trials.recording.messages import to_jsonable
+from trials.recording.ros2_writer import Ros2BagRecorder, topics_of
+from trials.recording.rosbag_read import BagError, describe_bag, is_ros_bag, replay_bag
+from trials.sim.trial import Trial, TrialConfig
+
+CAMERA_HZ = 40.0
+#: JPEG (quality 90) frames replay with a median relative tau difference of 0.048 at 40 Hz and
+#: 0.031 at 30 Hz (0.027..0.039 at quality 95..100): the estimator's tracks react to a grey
+#: level of change. The issue's target, 1 %, holds for PNG CompressedImage frames (exact), not
+#: for JPEG; this bound keeps the measured figure from growing.
+JPEG_MEDIAN_TAU = 0.06
+SECONDS = 2.0
+WORLD = "bamberger-corridor"
+
+
+@pytest.fixture(scope="module")
+def sim(tmp_path_factory: pytest.TempPathFactory) -> tuple[Run, Path]:
+    """A short vision trial, its stream, and the ROS 2 bag loomlab's recorder wrote of it."""
+    bag = tmp_path_factory.mktemp("sim") / "trial_bag"
+    collector = Collector()
+    Trial(TrialConfig(timeout_s=SECONDS, render_frames=True, camera_hz=CAMERA_HZ),
+          sinks=[collector, Ros2BagRecorder(bag)]).run()
+    run = collector.run
+    assert len(run.frames) == len(run.samples) == int(SECONDS * CAMERA_HZ) + 1
+    return run, bag
+
+
+def measured(p: Percept) -> dict[str, tuple[float, int]]:
+    """Landmarks the images measured: id -> (time-to-transit, support)."""
+    return {k: (lm.time_to_transit, lm.support) for k, lm in p.landmarks.items()
+            if lm.valid and lm.support > 0}
+
+
+def tau_differences(run: Run, percepts: list[Percept]) -> tuple[list[float], int, int]:
+    """Relative tau differences over landmarks measured in both, and the number measured by
+    the trial and by the replay."""
+    assert [ns_of(p.t) for p in percepts] == [ns_of(f.t) for f in run.frames]
+    rel, n_trial, n_replay = [], 0, 0
+    for f, p in zip(run.frames, percepts, strict=True):
+        a, b = measured(f.percept), measured(p)
+        n_trial += len(a)
+        n_replay += len(b)
+        rel += [abs(b[k][0] - a[k][0]) / abs(a[k][0]) for k in a.keys() & b.keys()]
+    return rel, n_trial, n_replay
+
+
+def assert_exact(run: Run, percepts: list[Percept]) -> None:
+    n = 0
+    for f, p in zip(run.frames, percepts, strict=True):
+        a, b = measured(f.percept), measured(p)
+        assert a.keys() == b.keys(), f.t
+        for k in a:
+            assert a[k][1] == b[k][1]
+            assert abs(a[k][0] - b[k][0]) <= TOLERANCE, (f.t, k, a[k], b[k])
+            n += 1
+    assert n > 100  # the comparison covers many image measurements
+
+
+@pytest.mark.parametrize("kind", KINDS)
+@pytest.mark.parametrize("images", ["rgb8", "png", "jpeg"])
+def test_bag_replays_to_the_trial_percepts(sim, tmp_path: Path, kind: str, images: str) -> None:
+    run, _ = sim
+    bag = write_run(kind, bag_path(kind, tmp_path, "run"), run, images)
+    res = replay_bag(bag, tmp_path / "percepts.csv", world=WORLD)
+    assert res.frames == len(run.frames) and res.skipped == 0
+    assert res.odometry_topic == "/odom" and res.camera_source == "/camera/camera_info"
+    assert abs(res.fps - CAMERA_HZ) < 1e-6
+    if images == "jpeg":
+        rel, n_trial, n_replay = tau_differences(run, res.percepts)
+        assert len(rel) >= 0.8 * n_trial and n_replay >= 0.8 * n_trial
+        assert float(np.median(rel)) <= JPEG_MEDIAN_TAU
+    else:
+        assert_exact(run, res.percepts)
+    rows = (tmp_path / "percepts.csv").read_text().splitlines()
+    assert rows[0].startswith("t,frame,speed,yaw_rate,kind,id")
+    assert not (tmp_path / "percepts.csv.partial").exists()
+
+
+@pytest.mark.parametrize("images", ["bgr8", "mono8"])
+def test_other_encodings_replay_exactly(sim, tmp_path: Path, images: str) -> None:
+    """bgr8 carries the same pixels; mono8 the grey image the estimator makes itself."""
+    run, _ = sim
+    bag = write_run("mcap", tmp_path / "run", run, images)
+    assert_exact(run, replay_bag(bag, tmp_path / "p.csv", world=WORLD).percepts)
+
+
+def test_padded_rows_and_odometry_from_tf(sim, tmp_path: Path) -> None:
+    """Rows padded past width * channels are cut; /tf of base_link gives the pose (and v,
+    omega by differences) when the bag has no nav_msgs/Odometry."""
+    run, _ = sim
+    out = BagOut("ros1", tmp_path / "tf.bag")
+    cam = run.meta.cameras["follower"]
+    for s, f in zip(run.samples, run.frames, strict=True):
+        ns = ns_of(s.t)
+        out.transform("/tf", ns, "odom", "base_link", s.odom_x, s.odom_y, s.odom_theta)
+        out.image("/cam/image_raw", ns, f.rgb, "rgb8", pad=64)
+        out.camera_info("/cam/camera_info", ns, cam)
+    out.close()
+    res = replay_bag(tmp_path / "tf.bag", tmp_path / "p.csv", world=WORLD)
+    assert res.odometry_topic == "/tf (base_link)" and res.frames == len(run.frames)
+    # the speed the percepts carry is the differenced odometry: within 2 % of the trial's
+    speeds = np.array([p.speed for p in res.percepts[1:-1]])
+    trial = np.array([s.odom_v for s in run.samples[1:-1]])
+    assert np.median(np.abs(speeds - trial) / trial) < 0.02
+
+
+def test_replay_bag_to_mcap_and_the_command_line(sim, tmp_path: Path,
+                                                 capsys: pytest.CaptureFixture) -> None:
+    run, _ = sim
+    bag = write_run("ros1", tmp_path / "run.bag", run, "rgb8")
+    out = tmp_path / "p.mcap"
+    assert main(["replay", "--bag", str(bag), "--world", WORLD, "--out", str(out)]) == 0
+    line = capsys.readouterr().out
+    assert f"replayed {len(run.frames)} frames of /camera/image_raw" in line
+    assert main(["info", str(out), "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    counts = {c["topic"]: c["messages"] for c in d["channels"]}
+    assert d["status"] == "complete" and counts["/rover/percept"] == len(run.frames)
+    assert d["meta"]["settings"]["replay"]["image_topic"] == "/camera/image_raw"
+
+
+def test_info_describes_a_ros_bag(sim, tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    run, _ = sim
+    bag = write_run("sqlite3", tmp_path / "run", run, "jpeg")
+    assert is_ros_bag(bag) and is_ros_bag(next(bag.glob("*.db3")))
+    assert main(["info", str(bag), "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    topics = {t["topic"]: t for t in d["topics"]}
+    n = len(run.frames)
+    assert d["kind"] == "ROS 2 bag" and d["storage"] == "sqlite3"
+    assert d["messages"] == 3 * n
+    assert abs(d["duration_s"] - SECONDS) < 1e-9
+    assert topics["/camera/image_raw/compressed"]["type"] == "sensor_msgs/CompressedImage"
+    assert topics["/odom"] == {"topic": "/odom", "type": "nav_msgs/Odometry", "messages": n,
+                               "rate_hz": CAMERA_HZ}
+    assert main(["info", str(bag)]) == 0
+    text = capsys.readouterr().out
+    assert "ROS 2 bag (sqlite3 storage)" in text and "sensor_msgs/CameraInfo" in text
+
+
+# -- bad input: one line, exit 1, nothing left at --out ----------------------------------------
+
+def _bad_bags(run: Run, d: Path) -> dict[str, tuple[Path, list[str], str]]:
+    cases: dict[str, tuple[Path, list[str], str]] = {}
+    p = write_run("mcap", d / "no_images", run, "rgb8", image_topics=())
+    cases["no image topics"] = (p, [], "no image topic (sensor_msgs/Image or CompressedImage)")
+    p = write_run("ros1", d / "two.bag", run, "rgb8", image_topics=("/left", "/right"))
+    cases["two candidates"] = (p, [], "2 image topics, choose one with --image-topic: /left "
+                                      "(sensor_msgs/Image, 81 messages), /right")
+    cases["unknown topic"] = (p, ["--image-topic", "/middle"], "--image-topic /middle: no such "
+                                                                 "topic")
+    out = BagOut("sqlite3", d / "yuv")
+    f, s = run.frames[0], run.samples[0]
+    for k, (s, f) in enumerate(zip(run.samples[:10], run.frames[:10], strict=True)):
+        out.odometry("/odom", ns_of(s.t), s.odom_x, s.odom_y, s.odom_theta, s.odom_v, 0.0)
+        out.image("/cam", ns_of(f.t), f.rgb, "yuv422" if k == 0 else "rgb8")
+        out.camera_info("/camera_info", ns_of(f.t), run.meta.cameras["follower"])
+    out.close()
+    cases["unknown encoding"] = (d / "yuv", [], "/cam: message 0: image encoding 'yuv422' is "
+                                                "not supported")
+    out = BagOut("mcap", d / "late")  # a bad encoding after frames were already processed
+    for k, (s, f) in enumerate(zip(run.samples, run.frames, strict=True)):
+        out.odometry("/odom", ns_of(s.t), s.odom_x, s.odom_y, s.odom_theta, s.odom_v, 0.0)
+        if k == 30:
+            out.compressed("/cam", ns_of(f.t), f.rgb, "png", format_field="theora")
+        else:
+            out.compressed("/cam", ns_of(f.t), f.rgb, "png")
+        out.camera_info("/camera_info", ns_of(f.t), run.meta.cameras["follower"])
+    out.close()
+    cases["unknown encoding later"] = (d / "late", [], "/cam: message 30: compressed image "
+                                                       "format 'theora' is not supported")
+    good = write_run("ros1", d / "good.bag", run, "rgb8")
+    data = good.read_bytes()
+    (d / "truncated.bag").write_bytes(data[:len(data) // 2])
+    cases["truncated ros1"] = (d / "truncated.bag", [], "not a readable ROS bag, damaged or "
+                                                        "truncated")
+    for storage in ("mcap", "sqlite3"):
+        b = write_run(storage, d / f"good_{storage}", run, "jpeg")
+        t = d / f"truncated_{storage}"
+        shutil.copytree(b, t)
+        f = next(x for x in t.iterdir() if x.suffix in (".mcap", ".db3"))
+        f.write_bytes(f.read_bytes()[:f.stat().st_size // 2])
+        cases[f"truncated {storage}"] = (t, [], "not a readable ROS bag, damaged or truncated")
+    out = BagOut("ros1", d / "order.bag")  # received in order, stamps 5 and 6 swapped
+    for k, (s, f) in enumerate(zip(run.samples, run.frames, strict=True)):
+        t = run.samples[k + 1 if k == 5 else k - 1 if k == 6 else k].t
+        out.odometry("/odom", ns_of(s.t), s.odom_x, s.odom_y, s.odom_theta, s.odom_v, 0.0,
+                     stamp_ns=ns_of(t))
+        out.image("/cam", ns_of(f.t), f.rgb)
+        out.camera_info("/camera_info", ns_of(f.t), run.meta.cameras["follower"])
+    out.close()
+    cases["odometry out of order"] = (d / "order.bag", [], "/odom: header stamps must "
+                                                           "increase: message 6 is at")
+    p = write_run("mcap", d / "no_info", run, "rgb8", camera_info=False)
+    cases["no camera info"] = (p, [], "no sensor_msgs/CameraInfo topic; give --camera")
+    p = write_run("mcap", d / "no_odom", run, "rgb8", odometry=False)
+    cases["no odometry"] = (p, [], "no odometry (nav_msgs/Odometry, or transforms on /tf)")
+    return cases
+
+
+@pytest.fixture(scope="module")
+def bad_bags(sim, tmp_path_factory: pytest.TempPathFactory):
+    return _bad_bags(sim[0], tmp_path_factory.mktemp("bad"))
+
+
+@pytest.mark.parametrize("case", [
+    "no image topics", "two candidates", "unknown topic", "unknown encoding",
+    "unknown encoding later", "truncated ros1", "truncated mcap", "truncated sqlite3",
+    "odometry out of order", "no camera info", "no odometry"])
+@pytest.mark.parametrize("suffix", [".csv", ".mcap"])
+def test_bad_bag_one_line_exit_1_nothing_written(bad_bags, tmp_path: Path,
+                                                 capsys: pytest.CaptureFixture, case: str,
+                                                 suffix: str) -> None:
+    bag, extra, message = bad_bags[case]
+    out = tmp_path / f"percepts{suffix}"
+    with pytest.raises(SystemExit) as exc:
+        main(["replay", "--bag", str(bag), "--world", WORLD, "--out", str(out), *extra])
+    assert exc.value.code == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("loomlab replay: error: "), err
+    assert message in err and str(bag) in err, err
+    assert list(tmp_path.iterdir()) == []  # neither the output nor a partial one
+
+
+def test_two_candidates_and_a_choice(bad_bags, tmp_path: Path) -> None:
+    bag = bad_bags["two candidates"][0]
+    res = replay_bag(bag, tmp_path / "p.csv", image_topic="/right", max_frames=5)
+    assert res.image_topic == "/right" and res.frames == 5
+
+
+def test_truncated_bag_info_is_one_line(bad_bags, capsys: pytest.CaptureFixture) -> None:
+    with pytest.raises(SystemExit) as exc:
+        main(["info", str(bad_bags["truncated ros1"][0])])
+    assert exc.value.code == 1
+    assert "damaged or truncated" in capsys.readouterr().err
+    with pytest.raises(BagError, match="damaged or truncated"):
+        describe_bag(bad_bags["truncated mcap"][0])
+
+
+# -- loomlab's ROS 2 bags, read back with rosbags ----------------------------------------------
+
+def _read(bag: Path) -> dict[str, list[tuple[int, object]]]:
+    with AnyReader([bag]) as reader:
+        types = {c.topic: c.msgtype for c in reader.connections}
+        out: dict[str, list[tuple[int, object]]] = {t: [] for t in types}
+        for con, ns, raw in reader.messages():
+            out[con.topic].append((ns, reader.deserialize(raw, con.msgtype)))
+    out["__types__"] = [(0, types)]
+    return out
+
+
+def _stamp(msg: object) -> int:
+    st = msg.header.stamp  # type: ignore[attr-defined]
+    return st.sec * 10**9 + st.nanosec
+
+
+def test_loomlab_ros2_bag_reads_back_with_rosbags(sim) -> None:
+    run, bag = sim
+    assert (bag / "metadata.yaml").exists() and (bag / f"{bag.name}.mcap").exists()
+    assert not any(p.name.endswith(".partial") for p in bag.parent.iterdir())
+    msgs = _read(bag)
+    types = msgs.pop("__types__")[0][1]
+    tp = topics_of("follower")
+    expected = {topic: kind for topic, kind in tp.values() if not topic.endswith("switch")}
+    expected.update({"/tf": "tf2_msgs/msg/TFMessage", "/tf_static": "tf2_msgs/msg/TFMessage",
+                     "/trial/meta": "std_msgs/msg/String",
+                     "/trial/summary": "std_msgs/msg/String"})
+    assert {t: k for t, k in types.items() if not t.endswith("switch")} == expected
+    ticks = [ns_of(s.t) for s in run.samples]
+    frames = [ns_of(f.t) for f in run.frames]
+    # every per-tick and per-frame topic at the trial's rate, header stamps = simulation time
+    for key, stamps in (("odom", ticks), ("pose", ticks), ("image", frames),
+                        ("camera_info", frames)):
+        got = msgs[tp[key][0]]
+        assert [ns for ns, _ in got] == stamps, key
+        assert [_stamp(m) for _, m in got] == stamps, key
+    assert [ns for ns, _ in msgs["/tf"]] == ticks
+    assert [_stamp(m.transforms[0]) for _, m in msgs["/tf"]] == ticks
+    assert [ns for ns, _ in msgs[tp["cmd_vel"][0]]] == ticks
+    assert np.allclose(np.diff(ticks), 1e9 / CAMERA_HZ, atol=1)
+    for (_, odom), (_, pose), (_, tf), (_, cmd), s in zip(
+            msgs[tp["odom"][0]], msgs[tp["pose"][0]], msgs["/tf"], msgs[tp["cmd_vel"][0]],
+            run.samples, strict=True):
+        p = odom.pose.pose
+        q = p.orientation
+        assert (p.position.x, p.position.y) == (s.odom_x, s.odom_y)
+        assert abs(2 * math.atan2(q.z, q.w) - s.odom_theta) < 1e-12
+        assert (odom.twist.twist.linear.x, odom.twist.twist.angular.z) == (s.odom_v,
+                                                                          s.odom_omega)
+        assert (pose.pose.position.x, pose.pose.position.y) == (s.x, s.y)
+        assert pose.header.frame_id == "world" and odom.child_frame_id == "follower/base_link"
+        tr = tf.transforms[0]
+        assert (tr.header.frame_id, tr.child_frame_id) == ("world", "follower/base_link")
+        assert (tr.transform.translation.x, tr.transform.translation.y) == (s.x, s.y)
+        assert cmd.linear.x == s.cmd_v and cmd.angular.z == pytest.approx(s.cmd_v * s.cmd_u)
+    for (_, img), (_, info), (_, pct), f in zip(
+            msgs[tp["image"][0]], msgs[tp["camera_info"][0]], msgs[tp["percept"][0]],
+            run.frames, strict=True):
+        assert "png" in img.format
+        rgb = cv2.cvtColor(cv2.imdecode(img.data, cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
+        assert np.array_equal(rgb, f.rgb)  # PNG: the very pixels the estimator saw
+        data = json.loads(pct.data)
+        assert data["percept"] == to_jsonable(percept_to_dict(f.percept))
+        cam = run.meta.cameras["follower"]
+        assert list(info.k) == [cam.fx, 0, cam.cx, 0, cam.fy, cam.cy, 0, 0, 1]
+        assert (info.width, info.height) == (cam.width, cam.height)
+    static = msgs["/tf_static"][0][1].transforms[0]
+    assert (static.header.frame_id, static.child_frame_id) == ("follower/base_link",
+                                                               "follower/camera")
+    meta = json.loads(msgs["/trial/meta"][0][1].data)
+    assert meta["world_name"] == WORLD and meta["recording"]["format"] == "ros2"
+    modes = [json.loads(m.data)["mode"] for _, m in msgs[tp["mode"][0]]]
+    assert modes == [m for i, m in enumerate(s.mode for s in run.samples)
+                     if i == 0 or run.samples[i - 1].mode != m]
+    summary = json.loads(msgs["/trial/summary"][0][1].data)
+    assert summary["outcome"] == run.summary.outcome
+
+
+def test_loomlab_ros2_bag_replays_exactly(sim, tmp_path: Path) -> None:
+    run, bag = sim
+    res = replay_bag(bag, tmp_path / "p.csv", world=WORLD)
+    assert res.image_topic == "/follower/camera/image_raw/compressed"
+    assert res.odometry_topic == "/follower/odom"
+    assert_exact(run, res.percepts)
+
+
+def test_export_ros2_of_a_recording(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    from recording_stream import record
+
+    from trials.recording.reader import open_recording
+
+    mcap = tmp_path / "rec.mcap"
+    record(mcap, 4.5, frame_format="jpeg")  # with two switches
+    rec = open_recording(mcap)
+    assert main(["export", str(mcap), "--ros2", str(tmp_path / "bag")]) == 0
+    assert "wrote the ROS 2 bag" in capsys.readouterr().out
+    msgs = _read(tmp_path / "bag")
+    recorded = [m.data for m in rec.messages(["/follower/camera/image"])]
+    images = msgs["/follower/camera/image_raw/compressed"]
+    assert len(images) == len(recorded) == 135
+    import base64
+
+    for (ns, img), r in zip(images, recorded, strict=True):
+        assert bytes(img.data) == base64.b64decode(r["data"])  # copied, not re-encoded
+        assert "jpeg" in img.format
+        assert _stamp(img) == ns == r["timestamp"]["sec"] * 10**9 + r["timestamp"]["nsec"]
+    counts = {t: c.count for t, c in rec.channels.items()}
+    assert len(msgs["/follower/odom"]) == counts["/follower/odometry"]
+    assert len(msgs["/follower/switch"]) == counts["/follower/switch"] == 2
+    # a second export replaces the first bag, and nothing partial is left beside it
+    assert main(["export", str(mcap), "--ros2", str(tmp_path / "bag")]) == 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bag", "rec.mcap"]
+
+
+def test_sqlite3_storage_and_bad_options(tmp_path: Path) -> None:
+    from recording_stream import feed, meta, stream
+
+    from trials.recording.messages import RecorderError
+    from trials.sim.stream import TrialSummary
+
+    rec = Ros2BagRecorder(tmp_path / "b", storage="sqlite3", frame_format="jpeg")
+    rec.start(meta())
+    feed(rec, stream(1.0))
+    rec.close(TrialSummary(1.0, "timeout", {}))
+    assert describe_bag(tmp_path / "b")["storage"] == "sqlite3"
+    assert len(_read(tmp_path / "b")["/follower/odom"]) == 30
+    for bad in ({"storage": "bag"}, {"frame_format": "bmp"}, {"jpeg_quality": 0},
+                {"tf_rate_hz": -1.0}):
+        with pytest.raises(RecorderError):
+            Ros2BagRecorder(tmp_path / "x", **bad)  # type: ignore[arg-type]
+    (tmp_path / "file").write_text("not a bag")
+    with pytest.raises(RecorderError, match="not a ROS 2 bag; not overwriting"):
+        Ros2BagRecorder(tmp_path / "file").start(meta())
+
+
+def test_loomlab_run_record_format_ros2(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    bag = tmp_path / "run_bag"
+    assert main(["run", "--duration", "0.5", "--perception", "truth", "--no-video",
+                 "--out", str(tmp_path / "out"), "--record", str(bag),
+                 "--record-format", "ros2", "--record-frames", "jpeg"]) == 0
+    assert str(bag) in capsys.readouterr().out
+    d = describe_bag(bag)
+    topics = {t["topic"]: t for t in d["topics"]}
+    assert d["storage"] == "mcap"
+    assert topics["/follower/camera/image_raw/compressed"]["messages"] == 16  # 0.5 s, 30 Hz
+    assert topics["/follower/odom"]["rate_hz"] == pytest.approx(30.0)

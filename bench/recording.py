@@ -11,6 +11,9 @@ JPEG) and without it, ``--repeats`` times each. Figures:
   noisy for this difference; CPU time less so, but it still carries a few percent of noise);
 - ``mb_per_min``: recording size per simulated minute (MB = 1e6 bytes), PNG frames;
 - the same for JPEG frames (``*_jpeg``);
+- the same for the ROS 2 bag recorder (``trials.recording.ros2_writer.Ros2BagRecorder``, MCAP
+  storage, CDR messages, PNG frames): ``ros2_overhead_frac`` (target <= 0.15),
+  ``ros2_overhead_frac_cpu_ab`` and ``ros2_mb_per_min`` (the bag directory's size);
 - ``recorder_ms_per_sim_s_vehicles_240hz``: the recorder's time per simulated second for
   vehicle samples alone at 240 Hz (the trial reports them at the 30 Hz control rate).
 
@@ -32,11 +35,13 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from trials.recording.recorder import McapRecorder
+from trials.recording.ros2_writer import Ros2BagRecorder
 from trials.sim.stream import CameraInfo, TrialMeta, TrialSummary, VehicleSample
 from trials.sim.trial import Trial, TrialConfig
 
 
-def run_trial(seconds: float, recorder: McapRecorder | None) -> tuple[float, float]:
+def run_trial(seconds: float, recorder: McapRecorder | Ros2BagRecorder | None
+              ) -> tuple[float, float]:
     """(wall s, process CPU s) of one trial."""
     config = TrialConfig(timeout_s=seconds, perception="vision", entry_noise=False)
     t0, c0 = time.perf_counter(), time.process_time()
@@ -73,24 +78,29 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         without: list[tuple[float, float]] = []
         runs: dict[str, dict[str, list[float]]] = {
-            fmt: {"share": [], "cpu": [], "size": []} for fmt in ("png", "jpeg")}
+            fmt: {"share": [], "cpu": [], "size": []} for fmt in ("png", "jpeg", "ros2")}
         for i in range(args.repeats):  # interleaved, so that machine load hits all alike
             without.append(run_trial(args.seconds, None))
             for fmt, r in runs.items():
-                path = Path(tmp) / f"{fmt}{i}.mcap"
-                rec = McapRecorder(path, frame_format=fmt)
+                if fmt == "ros2":
+                    path = Path(tmp) / f"ros2_{i}"
+                    rec: McapRecorder | Ros2BagRecorder = Ros2BagRecorder(path)
+                else:
+                    path = Path(tmp) / f"{fmt}{i}.mcap"
+                    rec = McapRecorder(path, frame_format=fmt)
                 wall, cpu = run_trial(args.seconds, rec)
                 r["share"].append(rec.busy_s / wall)
                 r["cpu"].append(cpu)
-                r["size"].append(path.stat().st_size)
+                r["size"].append(sum(f.stat().st_size for f in path.rglob("*") if f.is_file())
+                                 if path.is_dir() else path.stat().st_size)
         cpu_without = min(c for _, c in without)
         for fmt, r in runs.items():
-            suffix = "" if fmt == "png" else "_jpeg"
-            out[f"overhead_frac{suffix}"] = round(float(np.median(r["share"])), 4)
-            out[f"overhead_frac_cpu_ab{suffix}"] = round((min(r["cpu"]) - cpu_without)
-                                                         / min(r["cpu"]), 4)
-            out[f"mb_per_min{suffix}"] = round(float(np.median(r["size"])) / 1e6
-                                               * 60.0 / args.seconds, 2)
+            prefix, suffix = {"png": ("", ""), "jpeg": ("", "_jpeg"), "ros2": ("ros2_", "")}[fmt]
+            out[f"{prefix}overhead_frac{suffix}"] = round(float(np.median(r["share"])), 4)
+            out[f"{prefix}overhead_frac_cpu_ab{suffix}"] = round(
+                (min(r["cpu"]) - cpu_without) / min(r["cpu"]), 4)
+            out[f"{prefix}mb_per_min{suffix}"] = round(float(np.median(r["size"])) / 1e6
+                                                       * 60.0 / args.seconds, 2)
         out["trial_wall_s_without_recorder"] = round(min(w for w, _ in without), 3)
         out["trial_sim_s"] = args.seconds
         out["recorder_ms_per_sim_s_vehicles_240hz"] = round(

@@ -127,6 +127,8 @@ def test_padded_rows_and_odometry_from_tf(sim, tmp_path: Path) -> None:
     speeds = np.array([p.speed for p in res.percepts[1:-1]])
     trial = np.array([s.odom_v for s in run.samples[1:-1]])
     assert np.median(np.abs(speeds - trial) / trial) < 0.02
+    named = replay_bag(tmp_path / "tf.bag", tmp_path / "q.csv", odom_topic="/tf", max_frames=3)
+    assert named.odometry_topic == "/tf (base_link)" and named.frames == 3
 
 
 def test_replay_bag_to_mcap_and_the_command_line(sim, tmp_path: Path,
@@ -357,6 +359,9 @@ def test_export_ros2_of_a_recording(tmp_path: Path, capsys: pytest.CaptureFixtur
     mcap = tmp_path / "rec.mcap"
     record(mcap, 4.5, frame_format="jpeg")  # with two switches
     rec = open_recording(mcap)
+    assert not is_ros_bag(mcap)  # loomlab's JSON MCAP has no ros2 profile
+    with pytest.raises(BagError, match="an MCAP file without the ros2 profile"):
+        replay_bag(mcap, tmp_path / "p.csv")
     assert main(["export", str(mcap), "--ros2", str(tmp_path / "bag")]) == 0
     assert "wrote the ROS 2 bag" in capsys.readouterr().out
     msgs = _read(tmp_path / "bag")

@@ -469,14 +469,16 @@ def replay_bag(
                            f"topics: {_listing(reader)}")
         img_con = [c for c in reader.connections if c.topic == img_topic]
         n_images = sum(c.msgcount for c in img_con)
-        odo_src = choose_topic(reader, bag, (ODOMETRY_TYPE,), odom_topic, "odometry",
-                               "--odom-topic")
-        tf_src = None
-        if odo_src is None and odom_topic is None:
-            tf_src = choose_topic(reader, bag, (TF_TYPE,), None, "tf", "--odom-topic",
-                                  prefer="/tf")
-        elif odom_topic is not None and odo_src is None:
+        kinds = {c.topic: c.msgtype for c in reader.connections}
+        odo_src = tf_src = None
+        if odom_topic is not None and kinds.get(odom_topic) == TF_TYPE:
             tf_src = odom_topic
+        else:
+            odo_src = choose_topic(reader, bag, (ODOMETRY_TYPE,), odom_topic, "odometry",
+                                   "--odom-topic")
+            if odo_src is None:
+                tf_src = choose_topic(reader, bag, (TF_TYPE,), None, "tf", "--odom-topic",
+                                      prefer="/tf")
         if odo_src is None and tf_src is None:
             raise BagError(f"{bag}: no odometry (nav_msgs/Odometry, or transforms on /tf); "
                            f"topics: {_listing(reader)}")

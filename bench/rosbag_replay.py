@@ -1,0 +1,80 @@
+"""How closely ROS bags of a simulated run replay to the trial's own percepts.
+
+Runs one vision trial (``--seconds``, default corridor) per camera rate (40 Hz: a period of a
+whole number of nanoseconds; 30 Hz, the default: stamps rounded to 1 ns), writes its frames and
+odometry with ``rosbags`` (the test helpers in ``tests/rosbag_helpers.py``) as a ROS 1 bag and
+ROS 2 bags in sqlite3 and MCAP storage, with raw ``rgb8``, PNG and JPEG (quality 90) frames,
+replays each with ``trials.recording.rosbag_read.replay_bag`` and prints, per rate, bag kind and
+encoding, over the landmarks the images measured in both: the median relative and the largest
+absolute time-to-transit difference (s), and how many the trial and the replay measured. For
+scale, ``*_mcap_rgb8_noise1``: raw frames with a seeded grey level of noise (-1, 0 or +1 per
+pixel and channel) added, about what JPEG at quality 90 changes.
+
+    .venv/bin/python bench/rosbag_replay.py [--seconds 2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path[:0] = [str(ROOT), str(ROOT / "tests")]
+
+from rosbag_helpers import KINDS, Collector, bag_path, write_run  # noqa: E402
+
+from trials.recording.rosbag_read import replay_bag  # noqa: E402
+from trials.sim.trial import Trial, TrialConfig  # noqa: E402
+
+
+def measured(p: object) -> dict[str, float]:
+    return {k: lm.time_to_transit for k, lm in p.landmarks.items()  # type: ignore[attr-defined]
+            if lm.valid and lm.support > 0}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=2.0)
+    args = parser.parse_args()
+    out: dict[str, dict[str, float | int]] = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for hz in (40.0, 30.0):
+            collector = Collector()
+            Trial(TrialConfig(timeout_s=args.seconds, render_frames=True, camera_hz=hz),
+                  sinks=[collector]).run()
+            trial = collector.run
+            rng = np.random.default_rng(1)
+            noisy = dataclasses.replace(trial, frames=[dataclasses.replace(
+                f, rgb=np.clip(f.rgb.astype(int) + rng.integers(-1, 2, f.rgb.shape), 0, 255
+                               ).astype(np.uint8)) for f in trial.frames])
+            cases = [(kind, images, images, trial) for kind in KINDS
+                     for images in ("rgb8", "png", "jpeg")]
+            for kind, images, name, run in [*cases, ("mcap", "rgb8", "rgb8_noise1", noisy)]:
+                d = Path(tmp) / f"{hz:g}_{kind}_{name}"
+                d.mkdir()
+                bag = write_run(kind, bag_path(kind, d, "run"), run, images)
+                res = replay_bag(bag, d / "p.csv", world="bamberger-corridor")
+                rel, absd, n_trial, n_replay = [], [], 0, 0
+                for f, p in zip(trial.frames, res.percepts, strict=True):
+                    a, b = measured(f.percept), measured(p)
+                    n_trial += len(a)
+                    n_replay += len(b)
+                    for k in a.keys() & b.keys():
+                        absd.append(abs(a[k] - b[k]))
+                        rel.append(absd[-1] / abs(a[k]))
+                out[f"{hz:g}hz_{kind}_{name}"] = {
+                    "median_rel_tau_diff": float(f"{np.median(rel):.3g}"),
+                    "max_abs_tau_diff_s": float(f"{max(absd):.3g}"),
+                    "measured_trial": n_trial, "measured_replay": n_replay,
+                    "measured_both": len(rel)}
+    print(json.dumps(out))
+
+
+if __name__ == "__main__":
+    main()

@@ -3,7 +3,7 @@
 The supervisor holds two plans of motion primitives over remembered features, as the world
 file gives them: the default plan (no leader, e.g. ``u_c[pole] -> u_d[b,c] -> u_d[c,d] -> ...``)
 and the leader plan (``u_f[leader] -> u_d[b,c] -> ...``). Each control tick it takes one
-:class:`~controllers.percept.Percept` and returns the curvature of the active primitive.
+:class:`~contract.percept.Percept` and returns the curvature of the active primitive.
 It reads percepts only: no poses, no simulator.
 
 Rules, checked in this order every tick:
@@ -39,6 +39,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Protocol
 
+from contract.checks import check_number
+from contract.percept import Percept
 from controllers.laws import (
     Circling,
     DistanceMaintenance,
@@ -46,7 +48,6 @@ from controllers.laws import (
     SteeringLaw,
     perceived_position,
 )
-from controllers.percept import Percept
 
 log = logging.getLogger(__name__)
 
@@ -85,9 +86,7 @@ class SupervisorConfig:
         for name in ("following_gain", "circling_radius", "distance_offset",
                      "intersubjective_distance", "safety_radius", "horizon_s",
                      "exit_angle_deg"):
-            value = getattr(self, name)
-            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
-                raise ValueError(f"SupervisorConfig.{name} must be a number > 0, got {value!r}")
+            check_number(f"SupervisorConfig.{name}", getattr(self, name), gt=0)
 
 
 @dataclass(frozen=True)

@@ -29,6 +29,7 @@ import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from contract.checks import check_number
 from robots.camera import CameraMount
 from robots.drive import DifferentialDrive, DriveLimits
 
@@ -104,16 +105,10 @@ class RoverSpec:
             "caster_radius", "caster_mass",
         )
         for name in positive:
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise RoverSpecError(f"RoverSpec.{name} must be a finite number > 0, got {value!r}")
+            check_number(f"RoverSpec.{name}", getattr(self, name), error=RoverSpecError, gt=0)
         for name in ("chassis_clearance", "rear_caster_clearance", "wheel_friction",
                      "caster_friction"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
-                raise RoverSpecError(
-                    f"RoverSpec.{name} must be a finite number >= 0, got {value!r}"
-                )
+            check_number(f"RoverSpec.{name}", getattr(self, name), error=RoverSpecError, ge=0)
         for name in ("chassis_size", "marker_size"):
             value = getattr(self, name)
             if len(value) != 3 or not all(math.isfinite(c) and c > 0 for c in value):
@@ -157,6 +152,12 @@ class RoverSpec:
     def chassis_z(self) -> float:
         """Height of the chassis centre above the ground, m."""
         return self.chassis_clearance + 0.5 * self.chassis_size[2]
+
+    @property
+    def footprint_radius(self) -> float:
+        """Radius of the circle around the chassis on the ground (half its diagonal), m: the
+        footprint that clearance and the wood edge are measured against."""
+        return 0.5 * math.hypot(*self.chassis_size[:2])
 
     @property
     def total_mass(self) -> float:

@@ -20,7 +20,7 @@ import pytest
 from rosbag_helpers import KINDS, BagOut, Collector, Run, bag_path, ns_of, write_run
 from rosbags.highlevel import AnyReader
 
-from controllers.percept import Percept, percept_to_dict
+from contract.percept import Percept, percept_to_dict
 from trials.cli.main import main
 from trials.recording.diff import TOLERANCE
 from trials.recording.messages import to_jsonable

@@ -63,7 +63,7 @@ from typing import Any
 
 import numpy as np
 
-from controllers.percept import Percept, percept_to_dict
+from contract.percept import Percept, percept_to_dict
 from trials.recording.messages import (
     RecorderError,
     camera_info_dict,
@@ -446,7 +446,7 @@ def export_ros2(recording: Any, out: str | os.PathLike, *, storage: str = "mcap"
         RecordingError: the recording has no metadata or is damaged; RecorderError."""
     import base64
 
-    from controllers.percept import percept_from_dict
+    from contract.percept import percept_from_dict
     from trials.recording.ticks import iter_ticks, meta_from_dict, sample_from_tick
 
     meta = recording.require_meta()

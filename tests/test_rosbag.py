@@ -414,3 +414,47 @@ def test_loomlab_run_record_format_ros2(tmp_path: Path, capsys: pytest.CaptureFi
     assert d["storage"] == "mcap"
     assert topics["/follower/camera/image_raw/compressed"]["messages"] == 16  # 0.5 s, 30 Hz
     assert topics["/follower/odom"]["rate_hz"] == pytest.approx(30.0)
+
+
+def test_camera_yaml_instead_of_camera_info(bad_bags, sim, tmp_path: Path) -> None:
+    run, _ = sim
+    cam = run.meta.cameras["follower"]
+    yaml_file = tmp_path / "camera.yaml"
+    yaml_file.write_text(f"image_width: {cam.width}\nimage_height: {cam.height}\n"
+                         f"camera_matrix: {{rows: 3, cols: 3, data: [{cam.fx!r}, 0, {cam.cx!r}, "
+                         f"0, {cam.fy!r}, {cam.cy!r}, 0, 0, 1]}}\nmount: forward\n")
+    bag = bad_bags["no camera info"][0]
+    res = replay_bag(bag, tmp_path / "p.csv", camera_yaml=yaml_file, world=WORLD)
+    assert res.camera_source == str(yaml_file)
+    assert_exact(run, res.percepts)
+
+
+def test_image_decoding_and_stamps() -> None:
+    """Each encoding against the RGB it was made from (OpenCV as the reference codec)."""
+    from types import SimpleNamespace as NS
+
+    from trials.recording.rosbag_read import decode_image, stamp_s, yaw_of
+
+    rng = np.random.default_rng(0)
+    rgb = rng.integers(0, 256, (20, 30, 3), dtype=np.uint8)
+    alpha = np.full((20, 30, 1), 7, np.uint8)
+    for enc, data in (("rgba8", np.concatenate([rgb, alpha], 2)),
+                      ("bgra8", np.concatenate([rgb[:, :, ::-1], alpha], 2))):
+        msg = NS(encoding=enc, height=20, width=30, step=120, data=data.ravel())
+        assert np.array_equal(decode_image(msg, "x"), rgb)
+    grey = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
+    png = NS(format="mono8; png compressed mono8", data=cv2.imencode(".png", grey)[1].ravel())
+    assert np.array_equal(decode_image(png, "x"), grey)
+    short = NS(encoding="rgb8", height=20, width=30, step=90, data=rgb.ravel()[:-1])
+    with pytest.raises(BagError, match="x: rgb8 image of 30x20 px with step 90 needs 1800 bytes"):
+        decode_image(short, "x")
+    broken = NS(format="jpeg", data=np.arange(50, dtype=np.uint8))
+    with pytest.raises(BagError, match="cannot be decoded as an 8-bit JPEG or PNG"):
+        decode_image(broken, "x")
+    header = NS(stamp=NS(sec=0, nanosec=0))
+    assert stamp_s(NS(header=header), 1_500_000_000) == 1.5  # zero stamp: the receive time
+    header = NS(stamp=NS(sec=3, nanosec=250_000_000))
+    assert stamp_s(NS(header=header), 0) == 3.25
+    for theta in (-3.0, -0.5, 0.0, 1.0, 3.1):
+        q = NS(x=0.0, y=0.0, z=math.sin(theta / 2), w=math.cos(theta / 2))
+        assert abs(yaw_of(q) - theta) < 1e-12

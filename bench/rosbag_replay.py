@@ -4,7 +4,7 @@ Runs one vision trial (``--seconds``, default corridor) per camera rate (40 Hz: 
 whole number of nanoseconds; 30 Hz, the default: stamps rounded to 1 ns), writes its frames and
 odometry with ``rosbags`` (the test helpers in ``tests/rosbag_helpers.py``) as a ROS 1 bag and
 ROS 2 bags in sqlite3 and MCAP storage, with raw ``rgb8``, PNG and JPEG (quality 90) frames,
-replays each with ``trials.recording.rosbag_read.replay_bag`` and prints, per rate, bag kind and
+replays each with ``trials.recording.rosbag_replay.replay_bag`` and prints, per rate, bag kind and
 encoding, over the landmarks the images measured in both: the median relative and the largest
 absolute time-to-transit difference (s), and how many the trial and the replay measured. For
 scale, ``*_mcap_rgb8_noise1``: raw frames with a seeded grey level of noise (-1, 0 or +1 per
@@ -29,7 +29,7 @@ sys.path[:0] = [str(ROOT), str(ROOT / "tests")]
 
 from rosbag_helpers import KINDS, Collector, bag_path, write_run  # noqa: E402
 
-from trials.recording.rosbag_read import replay_bag  # noqa: E402
+from trials.recording.rosbag_replay import replay_bag  # noqa: E402
 from trials.sim.trial import Trial, TrialConfig  # noqa: E402
 
 

@@ -24,8 +24,11 @@ from contract.percept import Percept, percept_to_dict
 from trials.cli.main import main
 from trials.recording.diff import TOLERANCE
 from trials.recording.messages import to_jsonable
-from trials.recording.ros2_writer import Ros2BagRecorder, topics_of
-from trials.recording.rosbag_read import BagError, describe_bag, is_ros_bag, replay_bag
+from trials.recording.ros2_messages import topics_of
+from trials.recording.ros2_writer import Ros2BagRecorder
+from trials.recording.rosbag_info import describe_bag
+from trials.recording.rosbag_read import BagError, is_ros_bag
+from trials.recording.rosbag_replay import replay_bag
 from trials.sim.trial import Trial, TrialConfig
 
 CAMERA_HZ = 40.0

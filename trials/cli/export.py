@@ -37,7 +37,7 @@ def run(args: argparse.Namespace) -> int:
         out.write(f"wrote {c.trajectory} ({c.rows['trajectory']} rows), {c.percepts} "
                   f"({c.rows['percepts']} rows), {c.switches} ({c.rows['switches']} rows)\n")
     if args.ros2 is not None:
-        from trials.recording.ros2_writer import export_ros2
+        from trials.recording.ros2_export import export_ros2
 
         out.write(f"wrote the ROS 2 bag {export_ros2(rec, args.ros2)}\n")
     return 0

@@ -45,7 +45,8 @@ def info_dict(rec: Recording) -> dict[str, Any]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from trials.recording.rosbag_read import describe_bag, describe_text, is_ros_bag
+    from trials.recording.rosbag_info import describe_bag, describe_text
+    from trials.recording.rosbag_read import is_ros_bag
 
     if is_ros_bag(args.path):  # a ROS 1 or ROS 2 bag: topics, types, counts, rates
         bag = describe_bag(args.path)

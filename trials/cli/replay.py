@@ -97,7 +97,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _replay_bag(args: argparse.Namespace, overrides: dict, out: Any) -> int:
-    from trials.recording.rosbag_read import replay_bag
+    from trials.recording.rosbag_replay import replay_bag
 
     if args.out is None:
         raise ValueError("--bag needs --out PERCEPTS.csv or PERCEPTS.mcap")

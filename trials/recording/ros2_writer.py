@@ -72,6 +72,18 @@ from trials.recording.messages import (
     time_ns,
     to_jsonable,
 )
+from trials.recording.ros2_messages import (
+    BAG_VERSION,
+    FORMAT_VERSION,
+    FRAME_FORMATS,
+    STORAGES,
+    STRING,
+    TYPES,
+    encode_png,
+    qos,
+    topics_of,
+    yaw_q,
+)
 from trials.sim.stream import (
     CameraInfo,
     FrameSample,
@@ -82,34 +94,6 @@ from trials.sim.stream import (
 )
 
 log = logging.getLogger(__name__)
-
-FRAME_FORMATS = ("png", "jpeg")
-STORAGES = ("mcap", "sqlite3")
-#: rosbag2 metadata version written (rosbags writes 8 or 9)
-BAG_VERSION = 8
-FORMAT_VERSION = 1
-
-STRING = "std_msgs/msg/String"
-TYPES = {
-    "image": "sensor_msgs/msg/CompressedImage", "camera_info": "sensor_msgs/msg/CameraInfo",
-    "odom": "nav_msgs/msg/Odometry", "pose": "geometry_msgs/msg/PoseStamped",
-    "tf": "tf2_msgs/msg/TFMessage", "cmd_vel": "geometry_msgs/msg/Twist",
-}
-
-
-def topics_of(vehicle: str) -> dict[str, tuple[str, str]]:
-    """Per stream item of vehicle ``vehicle``: ``(topic, message type)``."""
-    v = vehicle
-    return {
-        "image": (f"/{v}/camera/image_raw/compressed", TYPES["image"]),
-        "camera_info": (f"/{v}/camera/camera_info", TYPES["camera_info"]),
-        "odom": (f"/{v}/odom", TYPES["odom"]), "pose": (f"/{v}/pose", TYPES["pose"]),
-        "cmd_vel": (f"/{v}/cmd_vel", TYPES["cmd_vel"]),
-        "wheel_command": (f"/{v}/wheel_command", STRING),
-        "percept": (f"/{v}/percept", STRING), "mode": (f"/{v}/mode", STRING),
-        "switch": (f"/{v}/switch", STRING),
-    }
-
 
 class Ros2BagRecorder:
     """A trial sink that writes the stream as a ROS 2 bag (see the module docstring).
@@ -212,7 +196,7 @@ class Ros2BagRecorder:
         name = str(s.vehicle)
         tp = topics_of(name)
         T = self._types
-        true_q = _yaw_q(s.theta)
+        true_q = yaw_q(s.theta)
         self._put(*tp["odom"], ns, self._odometry(ns, name, s.odom_x, s.odom_y, s.odom_theta,
                                                   s.odom_v, s.odom_omega))
         self._put(*tp["pose"], ns, T["geometry_msgs/msg/PoseStamped"](
@@ -333,7 +317,7 @@ class Ros2BagRecorder:
         return T["nav_msgs/msg/Odometry"](
             header=self._header(ns, f"{vehicle}/odom"), child_frame_id=f"{vehicle}/base_link",
             pose=T["geometry_msgs/msg/PoseWithCovariance"](
-                pose=self._pose(x, y, _yaw_q(theta)), covariance=np.zeros(36)),
+                pose=self._pose(x, y, yaw_q(theta)), covariance=np.zeros(36)),
             twist=T["geometry_msgs/msg/TwistWithCovariance"](
                 twist=self._twist(v, omega), covariance=np.zeros(36)))
 
@@ -389,94 +373,7 @@ class Ros2BagRecorder:
         con = self._connections.get(topic)
         if con is None:
             con = self._writer.add_connection(topic, msgtype, typestore=self._typestore,
-                                              offered_qos_profiles=[_qos(latched)])
+                                              offered_qos_profiles=[qos(latched)])
             self._connections[topic] = con
         self._writer.write(con, ns, self._typestore.serialize_cdr(message, msgtype))
         self.messages_written += 1
-
-
-def encode_png(rgb: np.ndarray, level: int = 1) -> bytes:
-    """Lossless PNG bytes of an RGB (or grey) frame, deflated with Huffman coding only: on the
-    camera's noisy frames that is about 25 % faster than the default strategy and 10 % smaller
-    (the noise leaves little for string matching to find)."""
-    import cv2
-
-    image = np.asarray(rgb)
-    if image.dtype != np.uint8 or image.ndim not in (2, 3) or (
-            image.ndim == 3 and image.shape[2] != 3):
-        raise RecorderError(f"frame must be an (H, W, 3) uint8 RGB image, got dtype "
-                            f"{image.dtype} shape {image.shape}")
-    bgr = image if image.ndim == 2 else cv2.cvtColor(image, cv2.COLOR_RGB2BGR)
-    ok, buf = cv2.imencode(".png", bgr, [cv2.IMWRITE_PNG_COMPRESSION, int(level),
-                                         cv2.IMWRITE_PNG_STRATEGY,
-                                         cv2.IMWRITE_PNG_STRATEGY_HUFFMAN_ONLY])
-    if not ok:
-        raise RecorderError(f"OpenCV could not encode a {image.shape} frame as png")
-    return buf.tobytes()
-
-
-def _yaw_q(theta: float) -> tuple[float, float, float, float]:
-    return (0.0, 0.0, math.sin(0.5 * theta), math.cos(0.5 * theta))
-
-
-def _qos(latched: bool) -> Any:
-    """The offered QoS of a topic: reliable, keep last; transient local when ``latched``
-    (``/tf_static``), so that ``ros2 bag play`` serves it to late subscribers."""
-    from rosbags.interfaces import (
-        Qos,
-        QosDurability,
-        QosHistory,
-        QosLiveliness,
-        QosReliability,
-        QosTime,
-    )
-
-    zero = QosTime(0, 0)
-    return Qos(QosHistory.KEEP_LAST, 1 if latched else 10, QosReliability.RELIABLE,
-               QosDurability.TRANSIENT_LOCAL if latched else QosDurability.VOLATILE,
-               zero, zero, QosLiveliness.AUTOMATIC, zero, False)
-
-
-def export_ros2(recording: Any, out: str | os.PathLike, *, storage: str = "mcap") -> Path:
-    """Convert a loomlab MCAP recording (``trials.recording.reader.Recording``) into a ROS 2
-    bag at ``out``, with the topics of the module docstring; frames are copied as recorded
-    (PNG or JPEG, not re-encoded).
-
-    Raises:
-        RecordingError: the recording has no metadata or is damaged; RecorderError."""
-    import base64
-
-    from contract.percept import percept_from_dict
-    from trials.recording.ticks import iter_ticks, meta_from_dict, sample_from_tick
-
-    meta = recording.require_meta()
-    fmt = str((meta.get("recording") or {}).get("frame_format", "png"))
-    writer = Ros2BagRecorder(out, frame_format=fmt if fmt in FRAME_FORMATS else "png",
-                             storage=storage)
-    writer.start(meta_from_dict(meta))
-    try:
-        for tick in iter_ticks(recording):
-            for sw in tick.switches:
-                writer.switch(SwitchEvent(float(sw["t"]), tick.vehicle, sw["from_primitive"],
-                                          sw["to_primitive"], sw["reason"]))
-            sample = sample_from_tick(tick)
-            if sample is not None:
-                writer.vehicle(sample)
-            elif tick.odometry is not None:  # real footage: odometry, no true pose or command
-                o = tick.odometry
-                writer.odometry(tick.t, tick.vehicle, o["x"], o["y"], o["theta"], o["v"],
-                                o["omega"])
-            if tick.image is not None:
-                data = base64.b64decode(tick.image["data"])
-                percept = None if tick.percept is None else percept_from_dict(tick.percept)
-                writer.encoded_frame(tick.t, tick.vehicle, data,
-                                     str(tick.image.get("format", "png")), percept)
-        s = recording.summary
-        summary = None if s is None else TrialSummary(float(s.get("t", 0.0)),
-                                                      str(s.get("outcome", "")),
-                                                      dict(s.get("metrics") or {}))
-    except BaseException:
-        writer.abort()
-        raise
-    writer.close(summary)
-    return writer.path

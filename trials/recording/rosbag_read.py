@@ -1,11 +1,11 @@
 """Real rover runs from ROS bags: ROS 1 ``.bag`` files and ROS 2 bags (a directory with
 ``metadata.yaml``, or one ``.mcap`` / ``.db3`` storage file), read with ``rosbags``.
 
-:func:`replay_bag` takes the camera stream, the camera calibration and the odometry out of a
-bag and hands them to the one footage path,
-:func:`trials.recording.footage_replay.replay_frames` (the trial's own vision perception,
-percepts to CSV or MCAP). :func:`describe_bag` lists a bag's topics, types, message counts,
-rates and duration (``loomlab info``).
+:func:`open_bag` opens a bag; :func:`choose_topic` finds a topic by message type;
+:func:`decode_image`, :func:`camera_from_info`, :func:`read_odometry` and
+:func:`read_tf_odometry` decode its messages. :func:`trials.recording.rosbag_replay.replay_bag`
+hands the camera stream, the calibration and the odometry to the one footage path, and
+:func:`trials.recording.rosbag_info.describe_bag` lists a bag's topics (``loomlab info``).
 
 Topics are found by message type (the option that names one instead in brackets):
 
@@ -30,17 +30,15 @@ from __future__ import annotations
 import logging
 import math
 import os
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import cv2
 import numpy as np
 
-from trials.recording.footage import CameraFile, OdometryTable, read_camera_yaml
-from trials.recording.footage_replay import VideoReplayResult, check_out, replay_frames
+from trials.recording.footage import CameraFile, OdometryTable
 from trials.sim.stream import CameraInfo
 
 log = logging.getLogger(__name__)
@@ -93,7 +91,7 @@ def _storage_file(directory: Path) -> Path | None:
     return files[0] if len(files) == 1 else None
 
 
-def _bag_path(path: str | os.PathLike) -> Path:
+def bag_path(path: str | os.PathLike) -> Path:
     p = Path(path)
     if not p.exists():
         raise FileNotFoundError(f"no such bag: {p}")
@@ -121,7 +119,7 @@ def open_bag(path: str | os.PathLike) -> Iterator[Any]:
     from rosbags.highlevel import AnyReader
     from rosbags.typesys import Stores, get_typestore
 
-    p = _bag_path(path)
+    p = bag_path(path)
     default = get_typestore(Stores.ROS1_NOETIC if p.suffix.lower() == ".bag"
                             else Stores.ROS2_JAZZY)
     try:
@@ -141,7 +139,7 @@ def open_bag(path: str | os.PathLike) -> Iterator[Any]:
             log.debug("closing %s failed", path, exc_info=True)
 
 
-def _messages(reader: Any, connections: Sequence[Any], bag: Any) -> Iterator[tuple[Any, int, Any]]:
+def messages(reader: Any, connections: Sequence[Any], bag: Any) -> Iterator[tuple[Any, int, Any]]:
     """``(connection, receive time ns, message)`` of ``connections`` in bag order; a message
     that cannot be read or decoded raises :class:`BagError`."""
     it = reader.messages(connections=list(connections))
@@ -163,77 +161,6 @@ def _messages(reader: Any, connections: Sequence[Any], bag: Any) -> Iterator[tup
 def short_type(msgtype: str) -> str:
     """``sensor_msgs/msg/Image`` -> ``sensor_msgs/Image``."""
     return msgtype.replace("/msg/", "/")
-
-
-# -- description (loomlab info) -----------------------------------------------------------------
-
-@dataclass(frozen=True)
-class TopicSummary:
-    """One topic of a bag: its type, message count, time span (receive times) and rate."""
-
-    topic: str
-    msgtype: str
-    messages: int
-    first_s: float | None
-    last_s: float | None
-
-    @property
-    def rate_hz(self) -> float:
-        if self.messages < 2 or self.first_s is None or self.last_s is None:
-            return 0.0
-        span = self.last_s - self.first_s
-        return (self.messages - 1) / span if span > 0 else 0.0
-
-
-def describe_bag(path: str | os.PathLike) -> dict[str, Any]:
-    """The facts ``loomlab info`` prints about a ROS bag, as JSON-ready data: its kind and
-    storage, duration, message count and per topic the type, count and rate (from the receive
-    times). Reads every message record (not the data) once.
-
-    Raises:
-        BagError: the bag cannot be read."""
-    p = _bag_path(path)
-    with open_bag(p) as reader:
-        first: dict[str, int] = {}
-        last: dict[str, int] = {}
-        count: dict[str, int] = {}
-        try:
-            for con, ns, _raw in reader.messages():
-                first.setdefault(con.topic, ns)
-                last[con.topic] = ns
-                count[con.topic] = count.get(con.topic, 0) + 1
-        except Exception as exc:  # noqa: BLE001 - rosbags' storages raise many types
-            raise BagError(f"{path}: the bag is damaged or truncated after "
-                           f"{sum(count.values())} messages ({type(exc).__name__}: {exc})"
-                           ) from None
-        types = {c.topic: c.msgtype for c in reader.connections}
-        topics = [TopicSummary(t, types[t], count.get(t, 0),
-                               first[t] / 1e9 if t in first else None,
-                               last[t] / 1e9 if t in last else None) for t in sorted(types)]
-        ros = 2 if reader.is2 else 1
-        storage = ("rosbag1" if ros == 1 else
-                   "mcap" if (p.suffix.lower() == ".mcap" or any(p.glob("*.mcap")))
-                   else "sqlite3")
-        start = min(first.values()) if first else 0
-        end = max(last.values()) if last else 0
-    return {
-        "path": str(path), "kind": f"ROS {ros} bag", "storage": storage,
-        "messages": sum(count.values()), "start_s": start / 1e9,
-        "duration_s": (end - start) / 1e9,
-        "topics": [{"topic": t.topic, "type": short_type(t.msgtype), "messages": t.messages,
-                    "rate_hz": round(t.rate_hz, 3)} for t in topics],
-    }
-
-
-def describe_text(d: Mapping[str, Any]) -> str:
-    """:func:`describe_bag` as the lines ``loomlab info`` prints."""
-    lines = [f"file:        {d['path']}", f"kind:        {d['kind']} ({d['storage']} storage)",
-             f"start:       {d['start_s']:.3f} s", f"duration:    {d['duration_s']:.3f} s",
-             f"messages:    {d['messages']}", "",
-             f"{'topic':40s} {'type':32s} {'messages':>8s} {'rate Hz':>8s}"]
-    for t in d["topics"]:
-        lines.append(f"{t['topic']:40s} {t['type']:32s} {t['messages']:8d} {t['rate_hz']:8.2f}")
-    return "\n".join(lines)
 
 
 # -- topics --------------------------------------------------------------------------------------
@@ -268,7 +195,7 @@ def choose_topic(reader: Any, bag: Any, types: Sequence[str], given: str | None,
                    f"{listing}")
 
 
-def _sibling_info_topic(image_topic: str) -> str:
+def sibling_info_topic(image_topic: str) -> str:
     parts = image_topic.rstrip("/").split("/")
     if parts[-1] in ("compressed", "theora", "compressedDepth"):
         parts = parts[:-1]
@@ -378,7 +305,7 @@ def read_odometry(reader: Any, bag: Any, topic: str) -> OdometryTable:
     angular z) at their header stamps."""
     con = [c for c in reader.connections if c.topic == topic]
     cols: tuple[list[float], ...] = ([], [], [], [], [], [])
-    for _, ns, m in _messages(reader, con, bag):
+    for _, ns, m in messages(reader, con, bag):
         p, tw = m.pose.pose, m.twist.twist
         for col, val in zip(cols, (stamp_s(m, ns), tw.linear.x, tw.angular.z, p.position.x,
                                    p.position.y, yaw_of(p.orientation)), strict=True):
@@ -392,7 +319,7 @@ def read_tf_odometry(reader: Any, bag: Any, topic: str, base: str | None = None
     transform, ``v`` and ``omega`` from differences. Returns the table and the child frame."""
     con = [c for c in reader.connections if c.topic == topic]
     series: dict[str, list[tuple[float, float, float, float]]] = {}
-    for _, ns, m in _messages(reader, con, bag):
+    for _, ns, m in messages(reader, con, bag):
         for tf in m.transforms:
             tr = tf.transform
             series.setdefault(str(tf.child_frame_id).lstrip("/"), []).append(
@@ -423,126 +350,3 @@ def read_tf_odometry(reader: Any, bag: Any, topic: str, base: str | None = None
     table = OdometryTable(table.t, np.append(v, v[-1]), np.append(w, w[-1]), table.x,
                           table.y, table.theta, True)
     return table, frame
-
-
-# -- replay -------------------------------------------------------------------------------------
-
-@dataclass
-class BagReplayResult(VideoReplayResult):
-    """What :func:`replay_bag` did: the footage result plus the topics it read."""
-
-    image_topic: str = ""
-    odometry_topic: str = ""
-    camera_source: str = ""
-
-
-def replay_bag(
-    bag: str | os.PathLike, out: str | os.PathLike, *,
-    image_topic: str | None = None,
-    odom_topic: str | None = None,
-    camera_info_topic: str | None = None,
-    camera_yaml: str | os.PathLike | None = None,
-    world: str | os.PathLike | None = None,
-    overrides: Mapping[str, Any] | None = None,
-    percept_fn: Any = None,
-    vehicle: str = "rover",
-    frame_format: str = "jpeg",
-    record_frames: bool = True,
-    max_frames: int | None = None,
-) -> BagReplayResult:
-    """Run a bag's camera stream with its odometry through the vision perception and write the
-    percepts (``out``: ``.csv`` or ``.mcap``, as :func:`~trials.recording.footage_replay.
-    replay_frames`). Topics as in the module docstring; ``camera_yaml`` replaces the bag's
-    ``CameraInfo`` (and gives the mount).
-
-    Raises:
-        BagError: no image or odometry topic, several and no choice, no calibration, an
-        unknown encoding, a damaged or truncated bag, stamps out of order; FileNotFoundError.
-    """
-    out = Path(out)
-    check_out(out)
-    with open_bag(bag) as reader:
-        img_topic = choose_topic(reader, bag, IMAGE_TYPES, image_topic, "image",
-                                 "--image-topic")
-        if img_topic is None:
-            raise BagError(f"{bag}: no image topic (sensor_msgs/Image or CompressedImage); "
-                           f"topics: {_listing(reader)}")
-        img_con = [c for c in reader.connections if c.topic == img_topic]
-        n_images = sum(c.msgcount for c in img_con)
-        kinds = {c.topic: c.msgtype for c in reader.connections}
-        odo_src = tf_src = None
-        if odom_topic is not None and kinds.get(odom_topic) == TF_TYPE:
-            tf_src = odom_topic
-        else:
-            odo_src = choose_topic(reader, bag, (ODOMETRY_TYPE,), odom_topic, "odometry",
-                                   "--odom-topic")
-            if odo_src is None:
-                tf_src = choose_topic(reader, bag, (TF_TYPE,), None, "tf", "--odom-topic",
-                                      prefer="/tf")
-        if odo_src is None and tf_src is None:
-            raise BagError(f"{bag}: no odometry (nav_msgs/Odometry, or transforms on /tf); "
-                           f"topics: {_listing(reader)}")
-        # the image stamps (and the first frame) come first, so that the rate and a bad
-        # encoding are known before anything is written
-        stamps = _image_stamps(reader, bag, img_con)
-        if len(stamps) < 1:
-            raise BagError(f"{bag}: {img_topic} has no messages")
-        span = stamps[-1] - stamps[0]
-        rate = (len(stamps) - 1) / span if len(stamps) > 1 and span > 0 else 30.0
-        if camera_yaml is not None:
-            cam = read_camera_yaml(camera_yaml, rate_hz=rate)
-            cam_src = str(camera_yaml)
-        else:
-            info_topic = choose_topic(reader, bag, (CAMERA_INFO_TYPE,), camera_info_topic,
-                                      "camera info", "--camera-info-topic",
-                                      prefer=_sibling_info_topic(img_topic))
-            if info_topic is None:
-                raise BagError(f"{bag}: no sensor_msgs/CameraInfo topic; give --camera "
-                               "CAMERA.yaml")
-            con = [c for c in reader.connections if c.topic == info_topic]
-            first = next(_messages(reader, con, bag), None)
-            if first is None:
-                raise BagError(f"{bag}: {info_topic} has no messages; give --camera "
-                               "CAMERA.yaml")
-            cam = camera_from_info(first[2], f"{bag}: {info_topic}", rate)
-            cam_src = info_topic
-        if odo_src is not None:
-            table = read_odometry(reader, bag, odo_src)
-            odo_name = odo_src
-        else:
-            assert tf_src is not None
-            table, frame = read_tf_odometry(reader, bag, tf_src)
-            odo_name = f"{tf_src} ({frame})"
-
-        def frames() -> Iterator[tuple[int, float, np.ndarray]]:
-            last = -math.inf
-            for i, (_, ns, m) in enumerate(_messages(reader, img_con, bag)):
-                t = stamp_s(m, ns)
-                if t <= last:
-                    raise BagError(f"{bag}: {img_topic}: header stamps must increase: message "
-                                   f"{i} is at {t:.9f} s after {last:.9f} s")
-                last = t
-                yield i, t, decode_image(m, f"{bag}: {img_topic}: message {i}")
-
-        res = replay_frames(
-            frames(), cam, table, out, source=f"{bag}: {img_topic}", world=world,
-            percept_fn=percept_fn, overrides=overrides, vehicle=vehicle,
-            frame_format=frame_format, record_frames=record_frames, max_frames=max_frames,
-            settings={"bag": str(bag), "image_topic": img_topic, "odometry": odo_name,
-                      "camera": cam_src, "fps": rate, "images": n_images})
-    return BagReplayResult(res.out, res.frames, res.skipped, res.fps, res.percepts,
-                           img_topic, odo_name, cam_src)
-
-
-def _image_stamps(reader: Any, bag: Any, con: Sequence[Any]) -> list[float]:
-    stamps = []
-    for i, (_, ns, m) in enumerate(_messages(reader, con, bag)):
-        if i == 0:
-            decode_image(m, f"{bag}: {con[0].topic}: message 0")
-        stamps.append(stamp_s(m, ns))
-    return stamps
-
-
-def _listing(reader: Any) -> str:
-    kinds = {c.topic: c.msgtype for c in reader.connections}
-    return ", ".join(f"{t} ({short_type(k)})" for t, k in sorted(kinds.items())) or "none"

@@ -1,0 +1,162 @@
+"""A real rover run from a ROS bag through the vision stack (``loomlab replay --bag``).
+
+:func:`replay_bag` takes the camera stream, the camera calibration and the odometry out of a
+bag (topics found by message type, :mod:`trials.recording.rosbag_read`) and hands them to the
+one footage path, :func:`trials.recording.footage_replay.replay_frames` (the trial's own vision
+perception, percepts to CSV or MCAP).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from trials.recording.footage import read_camera_yaml
+from trials.recording.footage_replay import VideoReplayResult, check_out, replay_frames
+from trials.recording.rosbag_read import (
+    CAMERA_INFO_TYPE,
+    IMAGE_TYPES,
+    ODOMETRY_TYPE,
+    TF_TYPE,
+    BagError,
+    camera_from_info,
+    choose_topic,
+    decode_image,
+    messages,
+    open_bag,
+    read_odometry,
+    read_tf_odometry,
+    short_type,
+    sibling_info_topic,
+    stamp_s,
+)
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class BagReplayResult(VideoReplayResult):
+    """What :func:`replay_bag` did: the footage result plus the topics it read."""
+
+    image_topic: str = ""
+    odometry_topic: str = ""
+    camera_source: str = ""
+
+
+def replay_bag(
+    bag: str | os.PathLike, out: str | os.PathLike, *,
+    image_topic: str | None = None,
+    odom_topic: str | None = None,
+    camera_info_topic: str | None = None,
+    camera_yaml: str | os.PathLike | None = None,
+    world: str | os.PathLike | None = None,
+    overrides: Mapping[str, Any] | None = None,
+    percept_fn: Any = None,
+    vehicle: str = "rover",
+    frame_format: str = "jpeg",
+    record_frames: bool = True,
+    max_frames: int | None = None,
+) -> BagReplayResult:
+    """Run a bag's camera stream with its odometry through the vision perception and write the
+    percepts (``out``: ``.csv`` or ``.mcap``, as :func:`~trials.recording.footage_replay.
+    replay_frames`). Topics as in the module docstring; ``camera_yaml`` replaces the bag's
+    ``CameraInfo`` (and gives the mount).
+
+    Raises:
+        BagError: no image or odometry topic, several and no choice, no calibration, an
+        unknown encoding, a damaged or truncated bag, stamps out of order; FileNotFoundError.
+    """
+    out = Path(out)
+    check_out(out)
+    with open_bag(bag) as reader:
+        img_topic = choose_topic(reader, bag, IMAGE_TYPES, image_topic, "image",
+                                 "--image-topic")
+        if img_topic is None:
+            raise BagError(f"{bag}: no image topic (sensor_msgs/Image or CompressedImage); "
+                           f"topics: {_listing(reader)}")
+        img_con = [c for c in reader.connections if c.topic == img_topic]
+        n_images = sum(c.msgcount for c in img_con)
+        kinds = {c.topic: c.msgtype for c in reader.connections}
+        odo_src = tf_src = None
+        if odom_topic is not None and kinds.get(odom_topic) == TF_TYPE:
+            tf_src = odom_topic
+        else:
+            odo_src = choose_topic(reader, bag, (ODOMETRY_TYPE,), odom_topic, "odometry",
+                                   "--odom-topic")
+            if odo_src is None:
+                tf_src = choose_topic(reader, bag, (TF_TYPE,), None, "tf", "--odom-topic",
+                                      prefer="/tf")
+        if odo_src is None and tf_src is None:
+            raise BagError(f"{bag}: no odometry (nav_msgs/Odometry, or transforms on /tf); "
+                           f"topics: {_listing(reader)}")
+        # the image stamps (and the first frame) come first, so that the rate and a bad
+        # encoding are known before anything is written
+        stamps = _image_stamps(reader, bag, img_con)
+        if len(stamps) < 1:
+            raise BagError(f"{bag}: {img_topic} has no messages")
+        span = stamps[-1] - stamps[0]
+        rate = (len(stamps) - 1) / span if len(stamps) > 1 and span > 0 else 30.0
+        if camera_yaml is not None:
+            cam = read_camera_yaml(camera_yaml, rate_hz=rate)
+            cam_src = str(camera_yaml)
+        else:
+            info_topic = choose_topic(reader, bag, (CAMERA_INFO_TYPE,), camera_info_topic,
+                                      "camera info", "--camera-info-topic",
+                                      prefer=sibling_info_topic(img_topic))
+            if info_topic is None:
+                raise BagError(f"{bag}: no sensor_msgs/CameraInfo topic; give --camera "
+                               "CAMERA.yaml")
+            con = [c for c in reader.connections if c.topic == info_topic]
+            first = next(messages(reader, con, bag), None)
+            if first is None:
+                raise BagError(f"{bag}: {info_topic} has no messages; give --camera "
+                               "CAMERA.yaml")
+            cam = camera_from_info(first[2], f"{bag}: {info_topic}", rate)
+            cam_src = info_topic
+        if odo_src is not None:
+            table = read_odometry(reader, bag, odo_src)
+            odo_name = odo_src
+        else:
+            assert tf_src is not None
+            table, frame = read_tf_odometry(reader, bag, tf_src)
+            odo_name = f"{tf_src} ({frame})"
+
+        def frames() -> Iterator[tuple[int, float, np.ndarray]]:
+            last = -math.inf
+            for i, (_, ns, m) in enumerate(messages(reader, img_con, bag)):
+                t = stamp_s(m, ns)
+                if t <= last:
+                    raise BagError(f"{bag}: {img_topic}: header stamps must increase: message "
+                                   f"{i} is at {t:.9f} s after {last:.9f} s")
+                last = t
+                yield i, t, decode_image(m, f"{bag}: {img_topic}: message {i}")
+
+        res = replay_frames(
+            frames(), cam, table, out, source=f"{bag}: {img_topic}", world=world,
+            percept_fn=percept_fn, overrides=overrides, vehicle=vehicle,
+            frame_format=frame_format, record_frames=record_frames, max_frames=max_frames,
+            settings={"bag": str(bag), "image_topic": img_topic, "odometry": odo_name,
+                      "camera": cam_src, "fps": rate, "images": n_images})
+    return BagReplayResult(res.out, res.frames, res.skipped, res.fps, res.percepts,
+                           img_topic, odo_name, cam_src)
+
+
+def _image_stamps(reader: Any, bag: Any, con: Sequence[Any]) -> list[float]:
+    stamps = []
+    for i, (_, ns, m) in enumerate(messages(reader, con, bag)):
+        if i == 0:
+            decode_image(m, f"{bag}: {con[0].topic}: message 0")
+        stamps.append(stamp_s(m, ns))
+    return stamps
+
+
+def _listing(reader: Any) -> str:
+    kinds = {c.topic: c.msgtype for c in reader.connections}
+    return ", ".join(f"{t} ({short_type(k)})" for t, k in sorted(kinds.items())) or "none"

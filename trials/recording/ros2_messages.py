@@ -7,12 +7,6 @@ import logging
 import math
 from typing import Any
 
-import numpy as np
-
-from trials.recording.messages import (
-    RecorderError,
-)
-
 log = logging.getLogger(__name__)
 
 FRAME_FORMATS = ("png", "jpeg")
@@ -41,26 +35,6 @@ def topics_of(vehicle: str) -> dict[str, tuple[str, str]]:
         "percept": (f"/{v}/percept", STRING), "mode": (f"/{v}/mode", STRING),
         "switch": (f"/{v}/switch", STRING),
     }
-
-
-def encode_png(rgb: np.ndarray, level: int = 1) -> bytes:
-    """Lossless PNG bytes of an RGB (or grey) frame, deflated with Huffman coding only: on the
-    camera's noisy frames that is about 25 % faster than the default strategy and 10 % smaller
-    (the noise leaves little for string matching to find)."""
-    import cv2
-
-    image = np.asarray(rgb)
-    if image.dtype != np.uint8 or image.ndim not in (2, 3) or (
-            image.ndim == 3 and image.shape[2] != 3):
-        raise RecorderError(f"frame must be an (H, W, 3) uint8 RGB image, got dtype "
-                            f"{image.dtype} shape {image.shape}")
-    bgr = image if image.ndim == 2 else cv2.cvtColor(image, cv2.COLOR_RGB2BGR)
-    ok, buf = cv2.imencode(".png", bgr, [cv2.IMWRITE_PNG_COMPRESSION, int(level),
-                                         cv2.IMWRITE_PNG_STRATEGY,
-                                         cv2.IMWRITE_PNG_STRATEGY_HUFFMAN_ONLY])
-    if not ok:
-        raise RecorderError(f"OpenCV could not encode a {image.shape} frame as png")
-    return buf.tobytes()
 
 
 def yaw_q(theta: float) -> tuple[float, float, float, float]:

@@ -79,7 +79,6 @@ from trials.recording.ros2_messages import (
     STORAGES,
     STRING,
     TYPES,
-    encode_png,
     qos,
     topics_of,
     yaw_q,
@@ -226,10 +225,7 @@ class Ros2BagRecorder:
     def frame(self, sample: FrameSample) -> None:
         """Write the camera image, its calibration and the percept computed from it."""
         t0 = time.perf_counter()
-        if self.frame_format == "png":
-            data = encode_png(sample.rgb, self.png_level)
-        else:
-            data = encode_frame(sample.rgb, "jpeg", self.jpeg_quality)
+        data = encode_frame(sample.rgb, self.frame_format, self.jpeg_quality, self.png_level)
         self.encoded_frame(sample.t, str(sample.vehicle), data, self.frame_format,
                            sample.percept)
         self.busy_s += time.perf_counter() - t0

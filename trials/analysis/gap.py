@@ -9,7 +9,8 @@ from typing import Any
 
 import numpy as np
 
-from trials.sim.trial import FOLLOWER, Trial, TrialConfig, TrialResult
+from trials.sim.task import TAU_WINDOW_S
+from trials.sim.trial import Trial, TrialConfig, TrialResult
 
 
 def lateral_deviation(path: np.ndarray, reference: np.ndarray) -> np.ndarray:
@@ -31,15 +32,17 @@ def lateral_deviation(path: np.ndarray, reference: np.ndarray) -> np.ndarray:
 
 def tau_errors_by_primitive(result: TrialResult) -> dict[str, dict[str, float]]:
     """Median and 90th-percentile relative τ error of measured landmark percepts (support > 0,
-    true τ in (0.3, 5) s) against truth, grouped by the follower's active primitive."""
+    true τ in :data:`trials.sim.task.TAU_WINDOW_S`) against truth, grouped by the subject's
+    active primitive."""
     errs: dict[str, list[float]] = defaultdict(list)
-    modes = result.logs[FOLLOWER].mode
+    modes = result.logs[result.subject].mode
+    lo, hi = TAU_WINDOW_S
     for mode, p, q in zip(modes, result.percepts, result.truth_percepts, strict=True):
         for lid, lm in p.landmarks.items():
             ref = q.landmarks.get(lid)
             if not lm.valid or lm.support <= 0 or ref is None:
                 continue
-            if 0.3 < ref.time_to_transit < 5.0:
+            if lo < ref.time_to_transit < hi:
                 errs[mode].append(abs(lm.time_to_transit - ref.time_to_transit)
                                   / ref.time_to_transit)
     return {m: {"n": len(e), "median_rel_err": float(np.median(e)),

@@ -138,13 +138,10 @@ def perceiver_from_meta(meta: Mapping[str, Any], vehicle: str,
     if isinstance(settings.get("vision"), Mapping):
         config = apply_overrides(config, _flatten(settings["vision"]), "vision")
     config = apply_overrides(config, overrides_under(overrides or {}, "vision"), "vision")
-    appearance = None
-    if follows_of(meta, vehicle) is not None:
-        from robots.urdf import RoverSpec
-        from vision.leader import LeaderAppearance
+    from robots.urdf import RoverSpec
 
-        appearance = LeaderAppearance.from_rover_spec(RoverSpec.leader())
-    return VisionPerceiver(*camera_objects(camera), landmarks, leader=appearance, config=config)
+    leader_spec = RoverSpec.leader() if follows_of(meta, vehicle) is not None else None
+    return VisionPerceiver.build(*camera_objects(camera), landmarks, leader_spec, config)
 
 
 def camera_objects(info: CameraInfo) -> tuple[Any, Any]:

@@ -97,6 +97,19 @@ class VisionPerceiver:
 
     uses_camera = True
 
+    @classmethod
+    def build(cls, intrinsics: Any, mount: Any,
+              landmarks: Mapping[str, tuple[float, float, float]] | None = None,
+              leader_spec: Any = None, config: Any = None) -> VisionPerceiver:
+        """The vision perceiver of a camera, for trials and replays alike: the leader's
+        appearance comes from its ``robots.urdf.RoverSpec`` (``None``: no leader)."""
+        appearance = None
+        if leader_spec is not None:
+            from vision.leader import LeaderAppearance
+
+            appearance = LeaderAppearance.from_rover_spec(leader_spec)
+        return cls(intrinsics, mount, landmarks, leader=appearance, config=config)
+
     @property
     def last(self) -> Any:
         """The estimator's details of the last frame (``vision.estimator.VisionFrame``)."""

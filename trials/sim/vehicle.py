@@ -164,12 +164,8 @@ def build_perceiver(perception: Any, ctx: VehicleContext) -> Perceiver:
     if perception == "vision":
         if ctx.camera is None:
             raise TrialConfigError(f"vehicle {ctx.name!r}: vision perception needs a camera")
-        from vision.leader import LeaderAppearance
-
-        appearance = (LeaderAppearance.from_rover_spec(ctx.leader_spec)
-                      if ctx.leader_spec is not None else None)
-        return VisionPerceiver(ctx.camera.intrinsics, ctx.camera.mount, dict(ctx.landmarks),
-                               leader=appearance)
+        return VisionPerceiver.build(ctx.camera.intrinsics, ctx.camera.mount,
+                                     dict(ctx.landmarks), ctx.leader_spec)
     obj = _factory(perception, f"vehicle {ctx.name!r} perception")(ctx)
     if not (callable(getattr(obj, "perceive", None))):
         raise TrialConfigError(f"vehicle {ctx.name!r}: perception factory "

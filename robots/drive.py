@@ -210,6 +210,29 @@ class DriveCommands:
         self.last_report = report
         return report
 
+    def command_wheels(self, left: float, right: float) -> SaturationReport:
+        """Set the (left, right) wheel angular velocities (rad/s) directly, both scaled by the
+        same factor under the speed limit. The report's ``v_requested`` and ``u_requested``
+        are the body speed and curvature of the request (``u = 0`` when ``v = 0``)."""
+        try:
+            wl, wr = float(left), float(right)
+        except (TypeError, ValueError) as exc:
+            raise DriveError(f"wheel speeds must be numbers, got ({left!r}, {right!r})") from exc
+        if not (math.isfinite(wl) and math.isfinite(wr)):
+            raise DriveError(f"wheel speeds must be finite, got ({left!r}, {right!r})")
+        v, omega = (float(x) for x in self.drive.body_twist(wl, wr))
+        u = omega / v if abs(v) > 1e-12 else 0.0
+        peak = max(abs(wl), abs(wr))
+        limit = self.drive.limits.max_wheel_speed_rad_s
+        scale = 1.0 if peak <= limit else limit / peak
+        report = SaturationReport(v_requested=v, u_requested=u, v=v * scale, u=u,
+                                  wheel_requested=(wl, wr),
+                                  wheel_target=(wl * scale, wr * scale),
+                                  speed_saturated=scale < 1.0, scale=scale)
+        self._ramp.set_target(*report.wheel_target)
+        self.last_report = report
+        return report
+
     @property
     def accel_limited(self) -> bool:
         """True when the last step's wheel setpoints were held back by the ramp."""

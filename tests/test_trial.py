@@ -215,18 +215,16 @@ def test_perfect_odometry_blind_and_truth_agree() -> None:
     assert report["mean_dev_m_blind"] < 0.05
 
 
-def test_sinks_are_closed_when_the_trial_fails(monkeypatch) -> None:
+def test_sinks_are_closed_when_the_trial_fails() -> None:
+    def failing(percept):
+        if percept.t > 0.5:
+            raise RuntimeError("simulated controller fault")
+        return 0.0
+
     rec = _Recorder()
     rec.summary = "not closed"  # type: ignore[assignment]
-    trial = Trial(TrialConfig(perception="truth", timeout_s=2.0), sinks=[rec])
-    original = trial._control_tick
-
-    def failing(t, *args):
-        if t > 0.5:
-            raise RuntimeError("simulated controller fault")
-        original(t, *args)
-
-    monkeypatch.setattr(trial, "_control_tick", failing)
+    trial = Trial(TrialConfig(perception="truth", timeout_s=2.0, controller=lambda ctx: failing),
+                  sinks=[rec])
     with pytest.raises(RuntimeError, match="simulated controller fault"):
         trial.run()
     assert rec.summary is None and len(rec.vehicles) > 10

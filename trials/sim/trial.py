@@ -20,7 +20,10 @@ occluded, too few tracks) is dead-reckoned from its remembered position and the 
 (``support = 0``); the metrics report how often landmarks in view were measured.
 
 :meth:`Trial.run` returns a :class:`TrialResult` (trajectories, percepts, switches, metrics)
-and feeds every sink the trial stream of :mod:`trials.sim.stream`.
+and feeds every sink the trial stream of :mod:`trials.sim.stream`; it is a loop over
+:meth:`Trial.start`, the trial stepped one control tick at a time
+(:class:`trials.sim.stepping.TrialRun`, what the Gymnasium environments of :mod:`trials.gym`
+drive).
 
 Random streams (all from the one ``seed``): the entry pose uses ``default_rng(seed)``; the
 first vehicle's odometry noise is drawn from ``[seed, 1]``, its odometry's white noise from
@@ -32,15 +35,13 @@ from __future__ import annotations
 
 import logging
 import math
-import time
 from collections.abc import Callable, Sequence
 from importlib import metadata
+from typing import Any
 
 import numpy as np
 
-from contract.checks import check_number
-from contract.protocols import Observation, VehicleState, controller_mode, controller_switches
-from robots.camera import Camera, CameraClock, CameraConfig, CameraIntrinsics
+from robots.camera import Camera, CameraConfig, CameraIntrinsics
 from robots.camera_noise import CameraNoise
 from robots.odometry import Pose2D
 from robots.urdf import RoverSpec
@@ -55,15 +56,12 @@ from trials.sim.config import (
 )
 from trials.sim.perception import TruthPerception
 from trials.sim.simulation import Simulation
+from trials.sim.stepping import TrialRun
 from trials.sim.stream import (
     CameraInfo,
-    FrameSample,
     GuardedSink,
-    SwitchEvent,
     TrialMeta,
     TrialSink,
-    TrialSummary,
-    VehicleSample,
 )
 from trials.sim.task import TAU_WINDOW_S, CorridorTask, in_view, primitive_landmarks, vision_share
 from trials.sim.vehicle import (
@@ -75,7 +73,6 @@ from trials.sim.vehicle import (
     VehicleLog,
     build_controller,
     build_perceiver,
-    spec_name,
     uses_camera,
 )
 from worlds.geometry import WorldGeometry
@@ -84,7 +81,7 @@ from worlds.loader import load_world
 log = logging.getLogger(__name__)
 
 __all__ = ["FOLLOWER", "LEADER", "PERCEPTIONS", "TAU_WINDOW_S", "Trial", "TrialConfig",
-           "TrialConfigError", "TrialResult", "VehicleConfig", "VehicleLog",
+           "TrialConfigError", "TrialResult", "TrialRun", "VehicleConfig", "VehicleLog",
            "default_supervisor_config", "in_view", "primitive_landmarks", "trial_settings",
            "vision_share"]
 
@@ -215,118 +212,16 @@ class Trial:
 
     # -- the loop -----------------------------------------------------------------------------
 
+    def start(self, simulation: Callable[[Any, float], Any] = Simulation) -> TrialRun:
+        """Open the simulation and perceive the first control tick: the trial stepped one tick
+        at a time (:class:`trials.sim.stepping.TrialRun`; ``simulation`` builds the physics,
+        by default :class:`~trials.sim.simulation.Simulation`)."""
+        return TrialRun(self, simulation)
+
     def run(self) -> TrialResult:
         """Run the trial to its end; the PyBullet client is always disconnected afterwards."""
-        c = self.config
-        with Simulation(self.world, c.physics_hz) as sim:
-            vehicles = self._spawn(sim)
-            meta = self._meta(vehicles)
-            for s in self.sinks:
-                s.start(meta)
-            max_steps = int(round(c.timeout_s * c.physics_hz))
-            timing = dict.fromkeys(("render", "vision", "control", "physics", "sinks"), 0.0)
-            switches: list[SwitchEvent] = []
-            outcome, collided, summary = "timeout", None, None
-            clock = CameraClock(c.camera_hz, c.physics_hz)  # the control ticks
-            wall0 = time.perf_counter()
-            t = 0.0
-            try:
-                for step in range(max_steps + 1):
-                    t = step / c.physics_hz
-                    if clock.due(step):
-                        self._control_tick(t, vehicles, timing, switches)
-                        ended, collided = self.task.outcome(sim, vehicles)
-                        if ended is not None:
-                            outcome = ended
-                            break
-                        if self.progress is not None:
-                            self.progress(t, c.timeout_s)
-                    if step == max_steps:
-                        break
-                    tp = time.perf_counter()
-                    sim.step()
-                    timing["physics"] += time.perf_counter() - tp
-                wall = time.perf_counter() - wall0
-                subject = vehicles[0]
-                logs = {v.name: v.log for v in vehicles}
-                per_vehicle = {}
-                for v in vehicles:
-                    m = self.task.metrics(outcome, t, v, spec_name(v.config.perception),
-                                          c.hfov_deg, switches)
-                    m["wall_s"] = wall
-                    m["rtf"] = t / wall if wall > 0 else 0.0
-                    m["odometry_noise"] = {"omega_bias": v.noise.omega_bias,
-                                           "v_scale": v.noise.v_scale, "v_std": v.noise.v_std,
-                                           "omega_std": v.noise.omega_std}
-                    per_vehicle[v.name] = m
-                metrics = per_vehicle[subject.name]
-                summary = TrialSummary(t, outcome, metrics)
-            finally:  # sinks are closed even when the trial fails (then without a summary)
-                for s in self.sinks:
-                    s.close(summary)
-        return TrialResult(c, self.world, outcome, t, logs, subject.percepts,
-                           subject.truth_percepts, switches, metrics, collided, wall, timing,
-                           {v.name: v.percepts for v in vehicles},
-                           {v.name: v.truth_percepts for v in vehicles}, per_vehicle,
-                           self.supervisor_config)
-
-    def _control_tick(self, t: float, vehicles: Sequence[Vehicle], timing: dict[str, float],
-                      switches: list[SwitchEvent]) -> None:
-        """Perceive, steer, log and tell the sinks, for every vehicle at a control tick."""
-        c = self.config
-        states = {}
-        for v in vehicles:
-            pose = v.rover.true_pose()
-            speed, yaw = v.rover.true_twist()
-            states[v.name] = (pose, VehicleState(pose.position, pose.heading, speed, yaw))
-        for v in vehicles:
-            odo = v.rover.odometry
-            pose, me = states[v.name]
-            lead = states[v.follows.name][1] if v.follows is not None else None
-            exact = self.truth.percept(t, me, lead)
-            frame = None
-            if v.camera is not None and (v.uses_camera or (v.index == 0 and c.render_frames)):
-                tr = time.perf_counter()
-                frame = v.rover.render(v.camera)
-                timing["render"] += time.perf_counter() - tr
-            tv = time.perf_counter()
-            percept = v.perceiver.perceive(Observation(t, odo, frame if v.uses_camera else None,
-                                                       me, lead))
-            timing["vision"] += time.perf_counter() - tv
-            tc = time.perf_counter()
-            v.u = check_number(f"vehicle {v.name!r}: controller output (curvature, 1/m)",
-                               v.controller(percept), error=TrialConfigError)
-            report = v.rover.command(c.speed, v.u)
-            timing["control"] += time.perf_counter() - tc
-            ts = time.perf_counter()
-            events = controller_switches(v.controller)
-            for sw in events[v.n_switches:]:
-                ev = SwitchEvent(sw.t, v.name, sw.from_primitive, sw.to_primitive, sw.reason)
-                switches.append(ev)
-                for s in self.sinks:
-                    s.switch(ev)
-            v.n_switches = len(events)
-            mode = controller_mode(v.controller)
-            v.log.t.append(t)
-            v.log.pose.append((pose.x, pose.y, pose.theta))
-            v.log.odom.append((odo.x, odo.y, odo.theta))
-            v.log.command.append((c.speed, v.u))
-            v.log.mode.append(mode)
-            v.log.clearance.append(self.task.clearance(v.rover, pose.position))
-            v.percepts.append(percept)
-            v.truth_percepts.append(exact)
-            sample = VehicleSample(
-                t, v.name, pose.x, pose.y, pose.theta, me.speed, me.yaw_rate, odo.x, odo.y,
-                odo.theta, odo.v, odo.omega, c.speed, v.u, report.wheel_target[0],
-                report.wheel_target[1], bool(report.speed_saturated), mode, odo.t)
-            for s in self.sinks:
-                s.vehicle(sample)
-            if frame is not None:
-                overlay = None
-                draw = getattr(v.perceiver, "overlay", None)
-                if c.overlay and v.index == 0 and callable(draw):
-                    overlay = draw(frame.rgb)
-                fs = FrameSample(t, v.name, frame.rgb, percept, overlay)
-                for s in self.sinks:
-                    s.frame(fs)
-            timing["sinks"] += time.perf_counter() - ts
+        run = self.start()
+        while not run.done:
+            run.act()
+        assert run.result is not None
+        return run.result

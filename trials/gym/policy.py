@@ -1,0 +1,63 @@
+"""The project's own strategy as a policy: the switching supervisor on percept observations.
+
+:class:`SupervisorPolicy` reads the percept vector back into a
+:class:`~contract.percept.Percept` (:meth:`trials.gym.observation.PerceptLayout.decode`) and
+runs a :class:`controllers.supervisor.Supervisor` with the world's plans and the environment's
+strategy parameters on it, as the trial's own follower does: an episode it drives on
+``loomlab/CorridorPercept-v0`` follows the path of ``loomlab run --perception truth`` for the
+same seed. Usage::
+
+    env = gymnasium.make("loomlab/CorridorPercept-v0")
+    policy = SupervisorPolicy(env)
+    obs, info = env.reset(seed=3)
+    policy.reset()
+    while True:
+        obs, reward, terminated, truncated, info = env.step(policy(obs))
+        if terminated or truncated:
+            break
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from controllers.supervisor import Supervisor
+
+
+class SupervisorPolicy:
+    """The switching supervisor on a corridor environment's percept observations.
+
+    Args:
+        env: a corridor environment (``percept`` or ``dict`` observations), wrapped or not.
+    """
+
+    def __init__(self, env: Any) -> None:
+        base = env.unwrapped
+        if base.settings.observation == "image":
+            raise ValueError("SupervisorPolicy needs percept observations (observation="
+                             "'percept' or 'dict'), the environment gives images")
+        self.env = base
+        self.layout = base.layout
+        self.dt = 1.0 / base.config.camera_hz
+        self.reset()
+
+    def reset(self) -> None:
+        """A new supervisor at the head of its plan (call at each episode's start)."""
+        world, leader = self.env.world, self.env.config.leader
+        self.supervisor = Supervisor(world.plan, world.leader_plan if leader else (),
+                                     self.env.supervisor_config)
+        self.ticks = 0
+
+    @property
+    def mode(self) -> str:
+        """The active primitive, e.g. ``"u_d[b,c]"``."""
+        return self.supervisor.active
+
+    def __call__(self, observation: Any) -> np.ndarray:
+        """The action for one observation (the curvature, or the wheel speeds it needs)."""
+        vector = observation["percept"] if isinstance(observation, dict) else observation
+        percept = self.layout.decode(vector, t=self.ticks * self.dt)
+        self.ticks += 1
+        return self.env.supervisor_action(self.supervisor(percept))

@@ -1,0 +1,127 @@
+"""The keyword arguments of the corridor environments, checked once at ``gymnasium.make``.
+
+:func:`env_settings` turns the keyword arguments of :class:`trials.gym.env.CorridorEnv` into an
+:class:`EnvSettings` and the :class:`~trials.sim.config.TrialConfig` template of its episodes,
+or raises one :class:`EnvSettingsError` naming the argument and the reason. Nothing here opens
+a PyBullet client.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from contract.checks import check_int, check_number
+from robots.odometry import OdometryError, OdometryNoiseModel
+from trials.sim.config import TrialConfig
+from trials.sim.vehicle import PERCEPTIONS, TrialConfigError
+from worlds.loader import load_world
+from worlds.types import World
+
+OBSERVATIONS = ("percept", "image", "dict")
+ACTIONS = ("curvature", "wheels")
+DYNAMICS = ("physics", "kinematic")
+RENDER_VIEWS = ("camera", "map")
+
+
+class EnvSettingsError(ValueError):
+    """An invalid keyword argument of a loomlab environment; the message names it."""
+
+
+@dataclass(frozen=True)
+class EnvSettings:
+    """The checked settings of a corridor environment (see :class:`trials.gym.env.CorridorEnv`
+    for each)."""
+
+    observation: str
+    perception: str
+    action: str
+    dynamics: str
+    u_max: float
+    progress_weight: float
+    collision_penalty: float
+    effort_weight: float
+    render_mode: str | None
+    render_view: str
+    seed: int | None
+
+
+def _choice(name: str, value: Any, choices: tuple[str, ...]) -> str:
+    if value not in choices:
+        raise EnvSettingsError(f"loomlab env: {name} must be one of {choices}, got {value!r}")
+    return value
+
+
+def _odometry(value: Any) -> OdometryNoiseModel:
+    if isinstance(value, OdometryNoiseModel):
+        return value
+    if not isinstance(value, str):
+        raise EnvSettingsError(f"loomlab env: odometry_noise must be 'default', 'none', "
+                               f"KEY=VALUE,... or an OdometryNoiseModel, got {value!r}")
+    try:
+        return OdometryNoiseModel.parse(value)
+    except OdometryError as exc:
+        raise EnvSettingsError(f"loomlab env: odometry_noise: {exc}") from None
+
+
+def env_settings(observation: str = "percept", *, world: str = "bamberger-corridor",
+                 scale: float = 1.0, seed: int | None = None, perception: str | None = None,
+                 resolution: tuple[int, int] = (320, 240), camera_hz: float = 30.0,
+                 hfov_deg: float = 90.0, leader: bool = False, pixel_std: float = 2.0,
+                 odometry_noise: Any = "default", entry_noise: bool = True,
+                 dynamics: str = "physics", action: str = "curvature", u_max: float = 2.0,
+                 speed: float = 1.0, time_limit_s: float = 40.0, progress_weight: float = 1.0,
+                 collision_penalty: float = 10.0, effort_weight: float = 0.01,
+                 render_mode: str | None = None, render_view: str = "camera",
+                 ) -> tuple[EnvSettings, TrialConfig, World]:
+    """Check every argument; returns the settings, the episodes' trial config (its seed is
+    replaced per episode) and the loaded world."""
+    def fail(msg: str) -> EnvSettingsError:
+        return EnvSettingsError(f"loomlab env: {msg}")
+
+    _choice("observation", observation, OBSERVATIONS)
+    if perception is None:
+        perception = "truth" if observation == "percept" else "vision"
+    _choice("perception", perception, PERCEPTIONS)
+    _choice("action", action, ACTIONS)
+    _choice("dynamics", dynamics, DYNAMICS)
+    if render_mode not in (None, "rgb_array"):
+        raise fail(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+    _choice("render_view", render_view, RENDER_VIEWS)
+    if seed is not None:
+        check_int("loomlab env: seed", seed, error=EnvSettingsError, ge=0)
+    if not (isinstance(resolution, tuple | list) and len(resolution) == 2):
+        raise fail(f"resolution must be (width, height), got {resolution!r}")
+    for value in resolution:
+        check_int("loomlab env: resolution (width, height)", value, error=EnvSettingsError,
+                  ge=16, le=4096)
+    for name, value in (("u_max", u_max), ("time_limit_s", time_limit_s),
+                        ("camera_hz", camera_hz), ("speed", speed), ("scale", scale)):
+        check_number(f"loomlab env: {name}", value, error=EnvSettingsError, gt=0)
+    for name, value in (("progress_weight", progress_weight),
+                        ("collision_penalty", collision_penalty),
+                        ("effort_weight", effort_weight)):
+        check_number(f"loomlab env: {name} (a weight)", value, error=EnvSettingsError, ge=0)
+    if not isinstance(leader, bool) or not isinstance(entry_noise, bool):
+        raise fail(f"leader and entry_noise must be True or False, got {leader!r}, "
+                   f"{entry_noise!r}")
+    camera = observation != "percept" or (render_mode is not None and render_view == "camera")
+    if dynamics == "kinematic" and (camera or perception == "vision"):
+        raise fail("dynamics='kinematic' has no scene to render: it takes "
+                   "observation='percept', perception 'truth' or 'blind', and render_view='map'")
+    try:
+        loaded = load_world(world, scale=scale)
+    except (ValueError, FileNotFoundError) as exc:
+        raise fail(f"world {world!r}: {exc}") from None
+    try:
+        config = TrialConfig(world=world, scale=scale, perception=perception, leader=leader,
+                             timeout_s=time_limit_s, speed=speed, camera_hz=camera_hz,
+                             width=int(resolution[0]), height=int(resolution[1]),
+                             hfov_deg=hfov_deg, entry_noise=entry_noise, render_frames=camera,
+                             odometry_noise=_odometry(odometry_noise), pixel_std=pixel_std)
+    except TrialConfigError as exc:
+        raise fail(str(exc)) from None
+    settings = EnvSettings(observation, perception, action, dynamics, float(u_max),
+                           float(progress_weight), float(collision_penalty),
+                           float(effort_weight), render_mode, render_view, seed)
+    return settings, config, loaded

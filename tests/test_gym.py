@@ -1,0 +1,276 @@
+"""The Gymnasium environments: the env checker, determinism, clean PyBullet clients, bad input,
+the supervisor as a policy against ``loomlab run``, vector environments with autoreset."""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import gymnasium
+import numpy as np
+import pybullet as pb
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import trials.gym  # noqa: F401  (registers the environments)
+from trials.gym import ENVIRONMENTS, EnvSettingsError, SupervisorPolicy
+from trials.gym.observation import PerceptLayout
+from trials.sim.trial import Trial, TrialConfig
+
+
+def free_client_id() -> int:
+    """The id the next PyBullet client gets: the lowest free slot, so a leaked client shows as a
+    higher id."""
+    cid = pb.connect(pb.DIRECT)
+    pb.disconnect(physicsClientId=cid)
+    return cid
+
+
+def episode(env, policy, seed: int, max_steps: int = 10_000):
+    obs, info = env.reset(seed=seed)
+    policy.reset()
+    for _ in range(max_steps):
+        obs, reward, terminated, truncated, info = env.step(policy(obs))
+        if terminated or truncated:
+            return info
+    raise AssertionError("episode did not end")
+
+
+@pytest.mark.parametrize("env_id", sorted(ENVIRONMENTS))
+def test_env_checker_passes_without_warnings(env_id: str) -> None:
+    env = gymnasium.make(env_id, render_mode="rgb_array", resolution=(160, 120))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env.unwrapped)
+    env.close()
+
+
+def test_dict_observations_and_the_map_pass_the_checker() -> None:
+    env = gymnasium.make("loomlab/Corridor-v0", observation="dict", render_mode="rgb_array",
+                         render_view="map", resolution=(64, 48), perception="truth")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env.unwrapped)
+    obs, _ = env.reset(seed=2)
+    assert obs["image"].shape == (48, 64, 3) and obs["image"].dtype == np.uint8
+    assert obs["percept"] in env.observation_space["percept"]
+    frame = env.render()
+    assert frame.ndim == 3 and frame.dtype == np.uint8 and frame.shape[1] == 480
+    env.close()
+
+
+def test_same_seed_and_actions_give_bit_identical_episodes() -> None:
+    actions = np.random.default_rng(5).uniform(-1, 1, (40, 1)).astype(np.float32)
+
+    def roll():
+        env = gymnasium.make("loomlab/CorridorPercept-v0")
+        out = [env.reset(seed=11)[0]]
+        rewards = []
+        for a in actions:
+            obs, r, term, trunc, _ = env.step(a)
+            out.append(obs)
+            rewards.append(r)
+            if term or trunc:
+                break
+        env.close()
+        return np.array(out), np.array(rewards)
+
+    (o1, r1), (o2, r2) = roll(), roll()
+    assert o1.shape == o2.shape and np.array_equal(o1, o2) and np.array_equal(r1, r2)
+    assert np.ptp(o1[:, -1]) > 0.1  # the actions did steer (yaw rate varied)
+
+
+def test_close_twice_and_resets_leave_no_client_open() -> None:
+    before = free_client_id()
+    env = gymnasium.make("loomlab/CorridorPercept-v0")
+    for seed in range(5):
+        env.reset(seed=seed)
+        env.step(env.action_space.sample())
+    env.close()
+    env.close()
+    assert free_client_id() == before
+
+
+@pytest.mark.slow
+def test_200_resets_grow_rss_by_less_than_5_percent() -> None:
+    psutil = pytest.importorskip("psutil")
+    proc = psutil.Process()
+    env = gymnasium.make("loomlab/CorridorPercept-v0")
+    for seed in range(20):  # warm caches (textures, imports) before the baseline
+        env.reset(seed=seed)
+    base = proc.memory_info().rss
+    for seed in range(200):
+        env.reset(seed=seed)
+        env.step(env.action_space.sample())
+    grown = proc.memory_info().rss / base - 1.0
+    env.close()
+    assert grown < 0.05, f"RSS grew {grown:.1%} over 200 resets"
+
+
+@pytest.mark.parametrize("kwargs, name", [
+    ({"world": "no-such-world"}, "world"),
+    ({"resolution": (0, 240)}, "resolution"),
+    ({"collision_penalty": -1.0}, "collision_penalty"),
+    ({"dynamics": "kinematic", "perception": "vision"}, "kinematic"),
+    ({"observation": "pixels"}, "observation"),
+])
+def test_bad_kwargs_raise_one_clear_error_at_make(kwargs, name) -> None:
+    before = free_client_id()
+    with pytest.raises(EnvSettingsError, match=name):
+        gymnasium.make("loomlab/CorridorPercept-v0", **kwargs)
+    assert free_client_id() == before
+
+
+@pytest.mark.parametrize("action", [[float("nan")], [1.5], [0.0, 0.0], "left"])
+def test_a_bad_action_raises_a_value_error_naming_it_and_closes_the_client(action) -> None:
+    before = free_client_id()
+    env = gymnasium.make("loomlab/CorridorPercept-v0", disable_env_checker=True)
+    env.reset(seed=0)
+    assert free_client_id() == before + 1
+    with pytest.raises(ValueError, match="action"):
+        env.step(action)
+    assert free_client_id() == before
+    env.reset(seed=0)  # usable again after a reset
+    env.close()
+
+
+def test_supervisor_policy_drives_the_path_of_loomlab_run() -> None:
+    """``loomlab run --perception truth --seed 3`` (its trial: the defaults with truth
+    perception) against the policy's episode."""
+    env = gymnasium.make("loomlab/CorridorPercept-v0")
+    info = episode(env, SupervisorPolicy(env), seed=3)
+    got = env.unwrapped.trial_run.result
+    env.close()
+    want = Trial(TrialConfig(seed=3, perception="truth")).run()
+    assert info["outcome"] == want.outcome == "goal"
+    assert got.path().shape == want.path().shape
+    assert np.max(np.linalg.norm(got.path() - want.path(), axis=1)) < 0.01
+    assert [s.to_primitive for s in got.switches] == [s.to_primitive for s in want.switches]
+    assert info["metrics"]["path_length_m"] == pytest.approx(want.metrics["path_length_m"],
+                                                             abs=0.01)
+
+
+@pytest.mark.slow
+def test_supervisor_policy_reaches_the_goal_for_10_of_10_seeds() -> None:
+    env = gymnasium.make("loomlab/CorridorPercept-v0")
+    policy = SupervisorPolicy(env)
+    for seed in range(10):
+        info = episode(env, policy, seed)
+        got = env.unwrapped.trial_run.result.path()
+        # loomlab run's trial, with the frames of its video rendered
+        want = Trial(TrialConfig(seed=seed, perception="truth", render_frames=True)).run().path()
+        assert info["outcome"] == "goal", seed
+        assert np.max(np.linalg.norm(got - want, axis=1)) < 0.01, seed
+    env.close()
+
+
+def test_wheel_speed_actions_drive_the_curvature_path() -> None:
+    """The supervisor's wheel speeds (``action="wheels"``) and its curvature drive one path."""
+    paths = []
+    for action in ("curvature", "wheels"):
+        env = gymnasium.make("loomlab/CorridorPercept-v0", action=action, time_limit_s=4.0)
+        obs, info = env.reset(seed=1)
+        while True:
+            obs, _, term, trunc, info = env.step(info["supervisor_action"])
+            if term or trunc:
+                break
+        paths.append(env.unwrapped.trial_run.result.path())
+        env.close()
+    assert paths[0].shape == paths[1].shape and len(paths[0]) > 100
+    assert np.max(np.linalg.norm(paths[0] - paths[1], axis=1)) < 0.01
+
+
+def test_reward_is_progress_minus_effort_and_a_collision_is_penalised() -> None:
+    """A constant left turn (u = 0.6 1/m) from the mean entry pose runs into the woods: the
+    summed reward against the progress the poses in ``info`` measure along the entry-to-goal
+    line, the effort of the action and the penalty."""
+    env = gymnasium.make("loomlab/CorridorPercept-v0", effort_weight=0.5,
+                         collision_penalty=7.0, entry_noise=False)
+    _, info = env.reset(seed=0)
+    world = env.unwrapped.world
+    goal = np.mean(np.asarray(world.goal.line, float), axis=0)
+    axis = (goal - world.start.mean) / np.linalg.norm(goal - world.start.mean)
+    p0, total, steps = info["pose"][:2], 0.0, 0
+    while True:
+        _, r, term, trunc, info = env.step(np.array([0.3], np.float32))
+        total, steps = total + r, steps + 1
+        if term or trunc:
+            break
+    env.close()
+    progress = float(np.dot(info["pose"][:2] - p0, axis))
+    assert info["outcome"] == "collision" and term and not trunc
+    effort = 0.5 * float(np.float32(0.3)) ** 2
+    assert total == pytest.approx(progress - effort * steps - 7.0, abs=1e-9)
+
+
+def test_percept_layout_round_trips_a_truth_percept() -> None:
+    trial = Trial(TrialConfig(seed=4, perception="truth", leader=True))
+    run = trial.start()
+    for _ in range(40):
+        run.act()
+    percept = run.percept
+    layout = PerceptLayout([lm.id for lm in trial.world.landmarks])
+    back = layout.decode(layout.encode(percept), t=percept.t)
+    run.close()
+    for lid, lm in percept.landmarks.items():
+        got = back.landmarks[lid]
+        assert (got.time_to_transit, got.loom, got.bearing, got.lateral, got.valid) == (
+            lm.time_to_transit, lm.loom, lm.bearing, lm.lateral, lm.valid)
+    lead = percept.leader
+    assert (back.leader.alpha, back.leader.r_x, back.leader.r_y) == (lead.alpha, lead.r_x,
+                                                                     lead.r_y)
+    assert back.leader.bearing == pytest.approx(lead.bearing, abs=1e-12)
+    assert (back.speed, back.yaw_rate) == (percept.speed, percept.yaw_rate)
+
+
+def test_kinematic_dynamics_reach_the_goal_close_to_the_physics_path() -> None:
+    paths = {}
+    for dynamics in ("kinematic", "physics"):
+        env = gymnasium.make("loomlab/CorridorPercept-v0", dynamics=dynamics,
+                             odometry_noise="none")
+        info = episode(env, SupervisorPolicy(env), seed=2)
+        assert info["outcome"] == "goal", dynamics
+        paths[dynamics] = env.unwrapped.trial_run.result.path()
+        env.close()
+    n = min(len(p) for p in paths.values())
+    dev = np.linalg.norm(paths["kinematic"][:n] - paths["physics"][:n], axis=1)
+    assert dev.max() < 0.3  # the same strategy, without wheel slip or chassis dynamics
+
+
+def test_async_vector_env_autoresets_across_episode_ends() -> None:
+    """Two async sub-environments with a 0.5 s time limit (15 ticks): the step after each
+    truncation returns the next episode's first observation, which a single environment
+    reproduces for the same seeds."""
+    kw = {"time_limit_s": 0.5, "dynamics": "kinematic"}
+    envs = gymnasium.make_vec("loomlab/CorridorPercept-v0", num_envs=2,
+                              vectorization_mode="async", **kw)
+    obs, info = envs.reset(seed=40)
+    assert list(info["seed"]) == [40, 41]
+    first, rows, ends = obs.copy(), [], []
+    for _ in range(2 * 16 + 1):
+        obs, _, term, trunc, info = envs.step(np.zeros((2, 1), np.float32))
+        rows.append(obs.copy())
+        ends.append(bool(trunc[0] or term[0]))
+    envs.close()
+    assert sum(ends) == 2 and ends.index(True) == 14  # ticks 1..15: truncated at the 15th
+    single = gymnasium.make("loomlab/CorridorPercept-v0", **kw)
+    o, _ = single.reset(seed=40)
+    assert np.array_equal(o, first[0])
+    for _ in range(15):
+        single.step(np.zeros(1, np.float32))
+    o, _ = single.reset()  # what autoreset does: a reset without a seed
+    assert np.array_equal(o, rows[15][0])
+    single.close()
+
+
+def test_sync_vector_env_gives_each_sub_env_its_own_client_and_seed() -> None:
+    envs = gymnasium.make_vec("loomlab/CorridorPercept-v0", num_envs=2,
+                              vectorization_mode="sync")
+    obs, info = envs.reset(seed=7)
+    assert list(info["seed"]) == [7, 8] and not np.array_equal(obs[0], obs[1])
+    for _ in range(5):
+        obs, *_ = envs.step(np.zeros((2, 1), np.float32))
+    clients = {e.unwrapped.trial_run.sim.client for e in envs.envs}
+    assert len(clients) == 2
+    envs.close()
+    assert math.isfinite(float(obs.sum()))

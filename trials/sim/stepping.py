@@ -88,6 +88,11 @@ class TrialRun:
         return self._tick[self.subject.name][3]
 
     @property
+    def pose(self) -> Any:
+        """The subject's true pose (``robots.odometry.Pose2D``) at the current tick."""
+        return self._tick[self.subject.name][0]
+
+    @property
     def suggested(self) -> float:
         """The subject's own controller's curvature (1/m) at the current tick."""
         return self._tick[self.subject.name][4]

@@ -32,6 +32,8 @@ def _bounds_text(gt: float | None, ge: float | None, lt: float | None, le: float
 
 def _real(value: Any) -> bool:
     """A real number (Python or NumPy), not a bool."""
+    if type(value) is float:  # the common case, without the slower ABC check
+        return True
     return isinstance(value, numbers.Real) and not isinstance(value, bool) and type(
         value).__name__ != "bool_"
 

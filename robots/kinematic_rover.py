@@ -21,13 +21,15 @@ Usage::
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from contract.angles import wrap_angle
 from contract.checks import check_number
 from robots.camera import Camera, Frame, RigidPose
 from robots.drive import DriveCommands, DriveError, DriveLimits, SaturationReport, WheelRamp
-from robots.kinematics import angle_of, heading_from_angle, step_arc
+from robots.kinematics import arc_offsets, heading_from_angle
 from robots.odometry import Odometry, OdometryNoise, Pose2D, WheelOdometry
 from robots.urdf import RoverSpec
 
@@ -80,12 +82,16 @@ class KinematicRover(DriveCommands):
     def step(self) -> Odometry:
         """Advance by ``dt``: ramp the wheels, move along the arc, update the odometry."""
         left, right = self._ramp.advance(self.dt)
-        v, omega = (float(x) for x in self.drive.body_twist(left, right))
-        if abs(v) > 1e-12:
-            self._position, self._heading = step_arc(
-                self._position, self._heading, v, omega / v, self.dt
-            )
-            self._theta = float(angle_of(self._heading))
+        r, b = self.drive.wheel_radius, self.drive.track_width  # body_twist, in scalars
+        v, omega = 0.5 * r * (right + left), r * (right - left) / b
+        if abs(v) > 1e-12:  # the exact arc (robots.kinematics.step_arc, in scalars)
+            along, across = arc_offsets(v * self.dt, omega * self.dt)
+            c, s = float(self._heading[0]), float(self._heading[1])
+            dc, ds = math.cos(omega * self.dt), math.sin(omega * self.dt)
+            self._position = self._position + np.array([along * c - across * s,
+                                                        along * s + across * c])
+            self._heading = np.array([dc * c - ds * s, dc * s + ds * c])
+            self._theta = math.atan2(self._heading[1], self._heading[0])
         else:  # turning on the spot (or standing): no arc to follow
             self._theta = float(wrap_angle(self._theta + omega * self.dt))
             self._heading = heading_from_angle(self._theta)

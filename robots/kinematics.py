@@ -12,6 +12,8 @@ closes to rounding error. Everything is vectorised over N vehicles: no Python lo
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -73,6 +75,17 @@ def step_arc(
     new_r = r + along * x + across * y
     new_x = np.asarray(c)[..., None] * x + np.asarray(sn)[..., None] * y
     return new_r, new_x
+
+
+def arc_offsets(ds: float, dtheta: float) -> tuple[float, float]:
+    """The scalar form of :func:`step_arc`'s offsets, for one vehicle in plain floats (tens of
+    times faster than the array form for a single pose): an arc of length ``ds`` (m) turning
+    by ``dtheta`` (rad) ends ``along = ds sin(dθ)/dθ`` ahead and ``across = ds (1 - cos dθ)/dθ``
+    to the left of its start, in the start's heading frame (exact as ``dθ -> 0``)."""
+    half = 0.5 * dtheta
+    sinc_full = math.sin(dtheta) / dtheta if dtheta != 0.0 else 1.0
+    sinc_half = math.sin(half) / half if half != 0.0 else 1.0
+    return ds * sinc_full, ds * math.sin(half) * sinc_half
 
 
 class Unicycle:

@@ -17,7 +17,7 @@ import numpy as np
 
 from contract.angles import wrap_angle
 from contract.checks import check_number
-from robots.kinematics import heading_from_angle, step_arc
+from robots.kinematics import arc_offsets
 
 
 class OdometryError(ValueError):
@@ -197,11 +197,11 @@ def advance_pose(pose: Pose2D, ds: float, dtheta: float) -> Pose2D:
     """
     if abs(ds) < 1e-15:
         return Pose2D(pose.x, pose.y, wrap_angle(pose.theta + dtheta))
-    position, heading = step_arc(
-        pose.position, heading_from_angle(pose.theta), ds, dtheta / ds, 1.0
-    )
+    along, across = arc_offsets(ds, dtheta)  # step_arc's arc, in scalars
+    c, s = math.cos(pose.theta), math.sin(pose.theta)
     # Heading from the accumulated angle (exact), position from the arc.
-    return Pose2D(float(position[0]), float(position[1]), wrap_angle(pose.theta + dtheta))
+    return Pose2D(pose.x + along * c - across * s, pose.y + along * s + across * c,
+                  wrap_angle(pose.theta + dtheta))
 
 
 class WheelOdometry:

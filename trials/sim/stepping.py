@@ -28,6 +28,7 @@ from contract.percept import Percept
 from contract.protocols import Observation, VehicleState, controller_mode, controller_switches
 from robots.camera import CameraClock
 from trials.sim.config import TrialResult
+from trials.sim.perception import TruthPerceiver
 from trials.sim.stream import FrameSample, SwitchEvent, TrialSummary, VehicleSample
 from trials.sim.vehicle import TrialConfigError, Vehicle, spec_name
 
@@ -147,9 +148,12 @@ class TrialRun:
                 frame = v.rover.render(v.camera)
                 timing["render"] += time.perf_counter() - tr
             tv = time.perf_counter()
-            percept = v.perceiver.perceive(Observation(t, v.rover.odometry,
-                                                       frame if v.uses_camera else None, me,
-                                                       lead))
+            if type(v.perceiver) is TruthPerceiver:  # its percept is the exact one
+                percept = exact
+            else:
+                percept = v.perceiver.perceive(Observation(t, v.rover.odometry,
+                                                           frame if v.uses_camera else None,
+                                                           me, lead))
             timing["vision"] += time.perf_counter() - tv
             tc = time.perf_counter()
             u = check_number(f"vehicle {v.name!r}: controller output (curvature, 1/m)",

@@ -188,6 +188,7 @@ class TrialRun:
 
     def _advance(self) -> None:
         """Physics steps to the next control tick (then perceive it), or to the timeout."""
+        due = self.clock.step_of_frame(self.clock.frames_up_to(self.step))  # the next tick
         while True:
             if self.step == self.max_steps:
                 self.t = self.step / self.trial.config.physics_hz
@@ -196,7 +197,7 @@ class TrialRun:
             self.sim.step()
             self.timing["physics"] += time.perf_counter() - tp
             self.step += 1
-            if self.clock.due(self.step):
+            if self.step == due:
                 return self._perceive()
 
     def _record(self, v: Vehicle, pose: Any, me: VehicleState, percept: Percept, frame: Any,

@@ -178,17 +178,16 @@ class Trial:
             noise = c.odometry_noise.draw(np.random.default_rng(draw), seed=c.seed)
             rover = sim.add_rover(start, spec=specs[vc.name], odometry_noise=noise,
                                   rng=np.random.default_rng(white))
-            needs = uses_camera(vc.perception)
-            camera = self._camera(cam) if (needs is not False or (k == 0 and c.render_frames)
-                                           ) else None
+            frames_wanted = k == 0 and c.render_frames  # the subject's frames for the sinks
+            camera = (self._camera(cam) if frames_wanted or uses_camera(vc.perception) is not False
+                      else None)
             ctx = VehicleContext(vc.name, vc.follows, self.world, self.supervisor_config,
                                  landmarks, camera,
                                  specs[vc.follows] if vc.follows is not None else None,
                                  c.seed, c.speed)
             perceiver = build_perceiver(vc.perception, ctx)
-            if camera is not None and not getattr(perceiver, "uses_camera", False) and not (
-                    k == 0 and c.render_frames):
-                camera = None
+            if not (frames_wanted or getattr(perceiver, "uses_camera", False)):
+                camera = None  # a custom perceiver that turned out not to use it
             controller = build_controller(vc.controller, ctx)
             vehicles.append(Vehicle(vc, k, rover, camera, perceiver, controller, noise))
         by_name = {v.name: v for v in vehicles}

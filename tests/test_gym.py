@@ -223,7 +223,7 @@ def test_percept_layout_round_trips_a_truth_percept() -> None:
     assert (back.speed, back.yaw_rate) == (percept.speed, percept.yaw_rate)
 
 
-def test_kinematic_dynamics_reach_the_goal_close_to_the_physics_path() -> None:
+def test_kinematic_dynamics_drive_the_physics_path_within_1_cm() -> None:
     paths = {}
     for dynamics in ("kinematic", "physics"):
         env = gymnasium.make("loomlab/CorridorPercept-v0", dynamics=dynamics,
@@ -234,7 +234,7 @@ def test_kinematic_dynamics_reach_the_goal_close_to_the_physics_path() -> None:
         env.close()
     n = min(len(p) for p in paths.values())
     dev = np.linalg.norm(paths["kinematic"][:n] - paths["physics"][:n], axis=1)
-    assert dev.max() < 0.3  # the same strategy, without wheel slip or chassis dynamics
+    assert dev.max() < 0.01  # the wheels barely slip under physics at 1 m/s
 
 
 def test_async_vector_env_autoresets_across_episode_ends() -> None:

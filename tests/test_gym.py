@@ -113,6 +113,7 @@ def test_200_resets_grow_rss_by_less_than_5_percent() -> None:
     ({"collision_penalty": -1.0}, "collision_penalty"),
     ({"dynamics": "kinematic", "perception": "vision"}, "kinematic"),
     ({"observation": "pixels"}, "observation"),
+    ({"camera_noise": {"blur_samples": 0}}, "blur_samples"),
 ])
 def test_bad_kwargs_raise_one_clear_error_at_make(kwargs, name) -> None:
     before = free_client_id()
@@ -274,3 +275,19 @@ def test_sync_vector_env_gives_each_sub_env_its_own_client_and_seed() -> None:
     assert len(clients) == 2
     envs.close()
     assert math.isfinite(float(obs.sum()))
+
+
+def test_camera_noise_settings_reach_the_camera() -> None:
+    """Brightness jitter (a per-frame gain) changes the frames of one seed against clean
+    frames; with the same settings they are bit-identical."""
+    def frame(noise):
+        env = gymnasium.make("loomlab/Corridor-v0", perception="truth", resolution=(64, 48),
+                             camera_noise=noise)
+        obs, _ = env.reset(seed=0)
+        env.close()
+        return obs.astype(float)
+
+    clean = frame({"pixel_std": 0.0})
+    jitter = {"pixel_std": 0.0, "brightness_jitter": 0.2}
+    assert np.array_equal(frame(jitter), frame(jitter))
+    assert np.abs(frame(jitter) - clean).mean() > 1.0

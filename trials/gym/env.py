@@ -60,9 +60,10 @@ class CorridorEnv(gym.Env):
     or file), ``scale``, ``seed`` (of the first episode when ``reset`` gets none),
     ``perception`` (``"truth"``, ``"vision"`` or ``"blind"``; default truth for percept
     observations, vision otherwise), ``resolution`` (width, height), ``camera_hz``,
-    ``hfov_deg``, ``leader`` (a leader rover ahead), ``pixel_std`` and ``odometry_noise``
-    (camera and odometry noise), ``entry_noise``, ``dynamics`` (``"physics"``: the PyBullet
-    rover; ``"kinematic"``: the exact-arc unicycle without PyBullet, percepts only),
+    ``hfov_deg``, ``leader`` (a leader rover ahead), ``pixel_std`` or in full
+    ``camera_noise`` (a ``CameraNoise`` or a dict of its fields), ``odometry_noise``,
+    ``entry_noise``, ``dynamics`` (``"physics"``: the PyBullet rover; ``"kinematic"``: the
+    exact-arc unicycle without PyBullet, percepts only),
     ``action``, ``u_max`` (1/m), ``speed`` (m/s), ``time_limit_s``, the reward weights
     ``progress_weight``, ``collision_penalty``, ``effort_weight`` (each >= 0),
     ``render_mode`` (``"rgb_array"``) and ``render_view`` (``"camera"``: the camera frame with

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from contract.checks import check_int, check_number
+from robots.camera_noise import CameraNoise, CameraNoiseError
 from robots.odometry import OdometryError, OdometryNoiseModel
 from trials.sim.config import TrialConfig
 from trials.sim.vehicle import PERCEPTIONS, TrialConfigError
@@ -64,10 +65,23 @@ def _odometry(value: Any) -> OdometryNoiseModel:
         raise EnvSettingsError(f"loomlab env: odometry_noise: {exc}") from None
 
 
+def _camera_noise(value: Any) -> CameraNoise | None:
+    if value is None or isinstance(value, CameraNoise):
+        return value
+    if not isinstance(value, dict):
+        raise EnvSettingsError(f"loomlab env: camera_noise must be None, a CameraNoise or a "
+                               f"dict of its fields, got {value!r}")
+    try:
+        return CameraNoise(**value)
+    except (TypeError, CameraNoiseError) as exc:
+        raise EnvSettingsError(f"loomlab env: camera_noise: {exc}") from None
+
+
 def env_settings(observation: str = "percept", *, world: str = "bamberger-corridor",
                  scale: float = 1.0, seed: int | None = None, perception: str | None = None,
                  resolution: tuple[int, int] = (320, 240), camera_hz: float = 30.0,
                  hfov_deg: float = 90.0, leader: bool = False, pixel_std: float = 2.0,
+                 camera_noise: Any = None,
                  odometry_noise: Any = "default", entry_noise: bool = True,
                  dynamics: str = "physics", action: str = "curvature", u_max: float = 2.0,
                  speed: float = 1.0, time_limit_s: float = 40.0, progress_weight: float = 1.0,
@@ -118,7 +132,8 @@ def env_settings(observation: str = "percept", *, world: str = "bamberger-corrid
                              timeout_s=time_limit_s, speed=speed, camera_hz=camera_hz,
                              width=int(resolution[0]), height=int(resolution[1]),
                              hfov_deg=hfov_deg, entry_noise=entry_noise, render_frames=camera,
-                             odometry_noise=_odometry(odometry_noise), pixel_std=pixel_std)
+                             odometry_noise=_odometry(odometry_noise), pixel_std=pixel_std,
+                             camera_noise=_camera_noise(camera_noise))
     except TrialConfigError as exc:
         raise fail(str(exc)) from None
     settings = EnvSettings(observation, perception, action, dynamics, float(u_max),

@@ -15,6 +15,7 @@ from contract.checks import check_int, check_number
 from contract.percept import Percept
 from controllers.supervisor import SupervisorConfig
 from robots.camera import CameraMount
+from robots.camera_noise import CameraNoise
 from robots.odometry import OdometryNoiseModel
 from trials.sim.stream import SwitchEvent
 from trials.sim.vehicle import (
@@ -63,6 +64,9 @@ class TrialConfig:
             (:class:`robots.odometry.OdometryNoiseModel`; its default is realistic wheel
             odometry, ``OdometryNoiseModel.none()`` is perfect odometry).
         pixel_std: camera pixel noise (intensity units of 255), 0 for noise-free images.
+        camera_noise: every camera's noise settings in full (``robots.camera_noise.
+            CameraNoise``: pixel noise, motion blur, brightness jitter, latency); ``None``:
+            pixel noise of ``pixel_std`` alone.
     """
 
     world: str = "bamberger-corridor"
@@ -86,6 +90,7 @@ class TrialConfig:
     pixel_std: float = 2.0
     controller: Any = "supervisor"
     vehicles: tuple[VehicleConfig, ...] | None = None
+    camera_noise: CameraNoise | None = None
 
     def __post_init__(self) -> None:
         for name in ("scale", "timeout_s", "speed", "physics_hz", "camera_hz", "hfov_deg",
@@ -95,6 +100,9 @@ class TrialConfig:
             raise TrialConfigError(f"odometry_noise must be an OdometryNoiseModel, got "
                                    f"{self.odometry_noise!r}")
         check_number("pixel_std", self.pixel_std, error=TrialConfigError, ge=0)
+        if self.camera_noise is not None and not isinstance(self.camera_noise, CameraNoise):
+            raise TrialConfigError(f"camera_noise must be a CameraNoise or None, got "
+                                   f"{self.camera_noise!r}")
         if self.camera_hz > self.physics_hz:
             raise TrialConfigError(f"camera_hz ({self.camera_hz}) must not exceed physics_hz "
                                    f"({self.physics_hz})")

@@ -153,7 +153,8 @@ class Trial:
     def _camera(self, seed_seq: list[int]) -> Camera:
         c = self.config
         intr = CameraIntrinsics.from_fov(c.width, c.height, c.hfov_deg)
-        noise = CameraNoise(pixel_std=c.pixel_std)
+        noise = c.camera_noise if c.camera_noise is not None else CameraNoise(
+            pixel_std=c.pixel_std)
         return Camera(CameraConfig(intrinsics=intr, mount=CAMERA_MOUNT,
                                    rate_hz=c.camera_hz, noise=noise),
                       rng=np.random.default_rng(seed_seq))

@@ -111,9 +111,12 @@ def summary(world: World) -> str:
             f"    {lm.id:<6} {lm.kind:<7} at ({lm.position[0]:g}, {lm.position[1]:g}) m, "
             f"radius {lm.radius:g} m, height {lm.height:g} m, passed on the {side[lm.side]}"
         )
-    if world.wood_edge is not None:
+    for region in world.wooded_regions:
+        where = "polygon" if region.closed else f"edge, woods on the {side[region.side]}"
+        lines.append(f"  wooded region: {where}, {len(region.points)} points")
+    if world.wooded_regions:
         lines.append(
-            f"  wood edge: {len(world.wood_edge.points)} points; scenery: "
+            "  scenery: "
             f"{sum(1 for s in world.scenery if s.kind == 'tree')} trees, "
             f"{sum(1 for s in world.scenery if s.kind == 'bush')} bushes"
         )

@@ -3,8 +3,10 @@
 :class:`WorldGeometry` holds, at the world's scale,
 - the obstacle *footprints*: one circle per landmark and per scenery item (the base circle of
   the pole, vine strand, trunk or bush; limbs and foliage above the crown base are not in it);
-- the wood edge polyline and the *woods* polygon (the region ``y > edge(x)`` up to the top of
-  the bounds), an obstacle region of its own;
+- the wooded regions, each an obstacle region of its own: an edge polyline with the woods on
+  the left of travel (``y > edge(x)``, up to the top of the bounds) or on the right
+  (``y < edge(x)``, down to the bottom), or a closed polygon; woods on both sides of a
+  corridor are two regions;
 - queries: signed clearance of points, nearest obstacle, segment-vs-obstacle checks and 2-D
   ray casting.
 
@@ -69,16 +71,35 @@ class WorldGeometry:
         self._index = {i: k for k, i in enumerate(self.ids)}
         self.centres = np.array([f.centre for f in self.footprints], float).reshape(-1, 2)
         self.radii = np.array([f.radius for f in self.footprints], float)
-        if world.wood_edge is not None:
-            self.wood_edge: np.ndarray | None = np.asarray(world.wood_edge.points, float)
-            b = self.bounds
-            top = max(b.y_max, float(self.wood_edge[:, 1].max())) + 1.0
-            self.woods_polygon: np.ndarray | None = np.vstack(
-                [self.wood_edge, [self.wood_edge[-1, 0], top], [self.wood_edge[0, 0], top]]
-            )
-        else:
-            self.wood_edge = None
-            self.woods_polygon = None
+        #: every region's edge (a polygon's ring closed), and the polygon each region covers
+        self.wood_edges: tuple[np.ndarray, ...] = ()
+        self.woods_polygons: tuple[np.ndarray, ...] = ()
+        self._regions: list[tuple[np.ndarray, int, bool]] = []  # (points, side, closed)
+        b = self.bounds
+        for region in world.wooded_regions:
+            pts = np.asarray(region.points, float)
+            if region.closed:
+                edge, polygon = np.vstack([pts, pts[:1]]), pts
+            elif region.side >= 0:
+                edge = pts
+                top = max(b.y_max, float(pts[:, 1].max())) + 1.0
+                polygon = np.vstack([pts, [pts[-1, 0], top], [pts[0, 0], top]])
+            else:
+                edge = pts
+                bottom = min(b.y_min, float(pts[:, 1].min())) - 1.0
+                polygon = np.vstack([pts, [pts[-1, 0], bottom], [pts[0, 0], bottom]])
+            self.wood_edges += (edge,)
+            self.woods_polygons += (polygon,)
+            self._regions.append((pts, 1 if region.side >= 0 else -1, region.closed))
+        #: the first region's edge and polygon (``None`` without woods): ``wood_edge is None``
+        #: says the world has no woods at all
+        self.wood_edge: np.ndarray | None = self.wood_edges[0] if self.wood_edges else None
+        self.woods_polygon: np.ndarray | None = (
+            self.woods_polygons[0] if self.woods_polygons else None
+        )
+        if self.wood_edges:
+            self._seg_a = np.vstack([e[:-1] for e in self.wood_edges])
+            self._seg_b = np.vstack([e[1:] for e in self.wood_edges])
 
     # -- landmarks ------------------------------------------------------------------------
 
@@ -103,20 +124,25 @@ class WorldGeometry:
     # -- woods ------------------------------------------------------------------------------
 
     def in_woods(self, points: np.ndarray) -> np.ndarray:
-        """Boolean per point: inside the wooded area (``y`` above the edge, within its x range)."""
+        """Boolean per point: inside any wooded region (beyond an edge on its side, within the
+        edge's x range; or inside a polygon)."""
         p = np.atleast_2d(np.asarray(points, float))
-        if self.wood_edge is None:
-            return np.zeros(len(p), bool)
-        e = self.wood_edge
-        inside_x = (p[:, 0] >= e[0, 0]) & (p[:, 0] <= e[-1, 0])
-        return inside_x & (p[:, 1] > np.interp(p[:, 0], e[:, 0], e[:, 1]))
+        out = np.zeros(len(p), bool)
+        for e, side, closed in self._regions:
+            if closed:
+                out |= _inside_polygon(p, e)
+                continue
+            inside_x = (p[:, 0] >= e[0, 0]) & (p[:, 0] <= e[-1, 0])
+            y_edge = np.interp(p[:, 0], e[:, 0], e[:, 1])
+            out |= inside_x & ((p[:, 1] > y_edge) if side > 0 else (p[:, 1] < y_edge))
+        return out
 
     def distance_to_wood_edge(self, points: np.ndarray) -> np.ndarray:
-        """Unsigned distance from each point to the wood-edge polyline (``inf`` without one)."""
+        """Unsigned distance from each point to the nearest wood edge (``inf`` without one)."""
         p = np.atleast_2d(np.asarray(points, float))
         if self.wood_edge is None:
             return np.full(len(p), np.inf)
-        a, b = self.wood_edge[:-1], self.wood_edge[1:]
+        a, b = self._seg_a, self._seg_b
         ab = b - a
         t = np.einsum("nkd,kd->nk", p[:, None, :] - a[None], ab) / np.einsum("kd,kd->k", ab, ab)
         t = np.clip(t, 0.0, 1.0)
@@ -213,7 +239,7 @@ class WorldGeometry:
             if t[k] <= best:
                 best, best_id = float(t[k]), self.ids[k]
         if include_woods and self.wood_edge is not None:
-            a, b = self.wood_edge[:-1], self.wood_edge[1:]
+            a, b = self._seg_a, self._seg_b
             e = b - a
             denom = u[0] * e[:, 1] - u[1] * e[:, 0]
             w = a - o
@@ -230,3 +256,15 @@ class WorldGeometry:
             return RayHit(np.inf, None, None)
         pt = o + best * u
         return RayHit(best, best_id, (float(pt[0]), float(pt[1])))
+
+
+def _inside_polygon(p: np.ndarray, polygon: np.ndarray) -> np.ndarray:
+    """Even-odd test: which points ``p`` ``(n, 2)`` lie strictly inside ``polygon`` ``(k, 2)``."""
+    a, b = polygon, np.roll(polygon, -1, axis=0)
+    px, py = p[:, 0:1], p[:, 1:2]
+    crosses = (a[None, :, 1] > py) != (b[None, :, 1] > py)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x_at = a[None, :, 0] + (py - a[None, :, 1]) * (b[None, :, 0] - a[None, :, 0]) / (
+            b[None, :, 1] - a[None, :, 1]
+        )
+    return (np.count_nonzero(crosses & (px < x_at), axis=1) % 2) == 1

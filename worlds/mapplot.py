@@ -60,9 +60,10 @@ def draw_world(ax: plt.Axes, world: World) -> None:
     ax.set_ylabel("y (m), toward the woods")
     ax.set_title(f"{world.name} (scale {world.scale:g})")
 
-    if geo.woods_polygon is not None and geo.wood_edge is not None:
-        ax.add_patch(Polygon(geo.woods_polygon, closed=True, color="#d8ead0", zorder=0))
-        ax.plot(*geo.wood_edge.T, ":", color="#2f6b2f", lw=2.0, label="wood edge", zorder=2)
+    for k, (polygon, edge) in enumerate(zip(geo.woods_polygons, geo.wood_edges, strict=True)):
+        ax.add_patch(Polygon(polygon, closed=True, color="#d8ead0", zorder=0))
+        ax.plot(*edge.T, ":", color="#2f6b2f", lw=2.0, label="wood edge" if k == 0 else None,
+                zorder=2)
     for lm in world.scenery:
         ax.add_patch(Circle(lm.position, lm.radius, color="#9a9a9a", alpha=0.6, lw=0, zorder=1))
 

@@ -195,6 +195,7 @@ def parse_world(text: str, path: str | Path = "<string>", scale: float | None = 
     wood_edge = None
     if "wood_edge" in data:
         wood_edge = _parse_wood_edge(top.table("wood_edge"))
+    woods = _parse_woods(ctx, top.raw("woods", []))
 
     raw_lms = top.raw("landmarks")
     if not isinstance(raw_lms, list) or not raw_lms:
@@ -222,9 +223,10 @@ def parse_world(text: str, path: str | Path = "<string>", scale: float | None = 
         wood_edge=wood_edge,
         plan=plan,
         leader_plan=leader_plan,
+        woods=woods,
     )
 
-    world = replace(world, scenery=generate_scenery(wood_edge, landmarks, bounds))
+    world = replace(world, scenery=generate_scenery(world.wooded_regions, landmarks, bounds))
     return world.at_scale(file_scale if scale is None else scale)
 
 
@@ -271,12 +273,49 @@ def _parse_start(t: _Table, bounds: Bounds) -> StartRegion:
 
 
 def _parse_wood_edge(t: _Table) -> WoodEdge:
+    """``[wood_edge]``: an edge polyline, the woods on its ``side`` (default left, +y)."""
     pts = t.points("points", 2)
-    xs = [p[0] for p in pts]
-    for i in range(1, len(xs)):
-        if not xs[i] > xs[i - 1]:
-            raise t.err("points", f"x must increase strictly along the edge (point {i})", i)
-    edge = WoodEdge(
+    _check_increasing_x(t, "points", pts)
+    side = SIDES[t.string("side", "left", tuple(SIDES))]
+    edge = _wood_scenery(t, pts, side=side, closed=False)
+    t.finish()
+    return edge
+
+
+def _parse_woods(ctx: _Context, raw: Any) -> tuple[WoodEdge, ...]:
+    """``[[woods]]``: further wooded regions, each ``edge`` + ``side`` or a ``polygon``."""
+    if not isinstance(raw, list):
+        raise ctx.error(("woods",), "must be an array of tables [[woods]]")
+    out = []
+    for i, item in enumerate(raw):
+        t = _Table(ctx, item, ("woods", i))
+        if ("edge" in t.data) == ("polygon" in t.data):
+            raise t.err("edge", "give exactly one of edge (with side) or polygon")
+        if "edge" in t.data:
+            pts = t.points("edge", 2)
+            _check_increasing_x(t, "edge", pts)
+            side = SIDES[t.string("side", choices=tuple(SIDES))]
+            region = _wood_scenery(t, pts, side=side, closed=False)
+        else:
+            pts = t.points("polygon", 3)
+            ring = np.vstack([pts, pts[:1]])
+            area2 = float(np.sum(ring[:-1, 0] * ring[1:, 1] - ring[1:, 0] * ring[:-1, 1]))
+            if not abs(area2) > 0:
+                raise t.err("polygon", "must enclose an area (its points are collinear)")
+            region = _wood_scenery(t, pts, side=1, closed=True)
+        t.finish()
+        out.append(region)
+    return tuple(out)
+
+
+def _check_increasing_x(t: _Table, name: str, pts: tuple[tuple[float, float], ...]) -> None:
+    for i in range(1, len(pts)):
+        if not pts[i][0] > pts[i - 1][0]:
+            raise t.err(name, f"x must increase strictly along the edge (point {i})", i)
+
+
+def _wood_scenery(t: _Table, pts: Any, *, side: int, closed: bool) -> WoodEdge:
+    return WoodEdge(
         points=pts,
         tree_density=t.number("tree_density", 0.5, nonnegative=True, at_most=10.0),
         foliage_density=t.number("foliage_density", 0.5, nonnegative=True, at_most=10.0),
@@ -284,9 +323,9 @@ def _parse_wood_edge(t: _Table) -> WoodEdge:
         seed=t.integer("seed", 0, minimum=0),
         tree_radius=t.interval("tree_radius", (0.12, 0.3), positive=True),
         tree_height=t.interval("tree_height", (6.0, 11.0), positive=True),
+        side=side,
+        closed=closed,
     )
-    t.finish()
-    return edge
 
 
 def _parse_landmarks(ctx: _Context, raw: list[Any], bounds: Bounds) -> tuple[Landmark, ...]:

@@ -238,15 +238,22 @@ class Landmark:
 
 @dataclass(frozen=True)
 class WoodEdge:
-    """The edge of the wooded area, a polyline with strictly increasing ``x``; woods are on +y.
+    """One wooded region: an edge polyline with the woods on one side of it, or a polygon.
+
+    An *edge* region (``closed=False``) is a polyline with strictly increasing ``x``; its woods
+    are the region beyond the edge on the side of travel ``side``: ``+1`` (left, the default)
+    is ``y > edge(x)``, ``-1`` (right) is ``y < edge(x)``, within the edge's ``x`` range. A
+    *polygon* region (``closed=True``) is the inside of the closed polygon ``points``.
 
     Attributes:
-        points: polyline vertices ``(x, y)``.
+        points: polyline (or polygon) vertices ``(x, y)``.
         tree_density: scenery trees per metre of edge, placed in a band ``depth`` deep.
         foliage_density: undergrowth clusters (bushes) per metre of edge, at the edge.
         depth: depth (m) of the band behind the edge that holds scenery trees.
         seed: seed of the scenery layout.
         tree_radius, tree_height: ranges ``(low, high)`` of scenery trunk radius and height.
+        side: edge regions: side of travel the woods are on, +1 left (``+y``), -1 right.
+        closed: ``True`` for a polygon region.
     """
 
     points: tuple[Point, ...]
@@ -256,6 +263,8 @@ class WoodEdge:
     seed: int = 0
     tree_radius: tuple[float, float] = (0.12, 0.3)
     tree_height: tuple[float, float] = (6.0, 11.0)
+    side: int = 1
+    closed: bool = False
 
     def y_at(self, x: np.ndarray | float) -> np.ndarray:
         """The edge's ``y`` at ``x`` (held constant beyond the ends)."""
@@ -303,11 +312,12 @@ class World:
         scale: the scale the lengths are at (1 = bat scale, the world file's units).
         bounds, ground, vehicle, start, goal: see their classes.
         landmarks: the world file's landmarks, in file order.
-        wood_edge: the wood edge, or ``None`` for a world without woods.
+        wood_edge: the file's ``[wood_edge]`` region, or ``None``.
         plan: the default plan (no leader), e.g. ``u_c[pole] -> u_d[b,c] -> ...``.
         leader_plan: the plan of a vehicle that has a leader (may be empty).
-        scenery: trees and bushes generated along the wood edge (``remembered=False``);
+        scenery: trees and bushes generated along the wood edges (``remembered=False``);
             obstacles in the 2-D geometry and bodies in the scene like landmarks.
+        woods: the file's further wooded regions (``[[woods]]``), in file order.
     """
 
     name: str
@@ -324,6 +334,12 @@ class World:
     plan: tuple[Primitive, ...]
     leader_plan: tuple[Primitive, ...] = ()
     scenery: tuple[Landmark, ...] = field(default=())
+    woods: tuple[WoodEdge, ...] = field(default=())
+
+    @property
+    def wooded_regions(self) -> tuple[WoodEdge, ...]:
+        """Every wooded region: ``wood_edge`` (when given), then ``woods``."""
+        return ((self.wood_edge,) if self.wood_edge is not None else ()) + self.woods
 
     def landmark(self, landmark_id: str) -> Landmark:
         """The landmark (or scenery item) with this id; ``KeyError`` naming the known ids."""
@@ -359,6 +375,7 @@ class World:
             landmarks=tuple(lm.scaled(s) for lm in self.landmarks),
             wood_edge=None if self.wood_edge is None else self.wood_edge.scaled(s),
             scenery=tuple(lm.scaled(s) for lm in self.scenery),
+            woods=tuple(w.scaled(s) for w in self.woods),
         )
 
 

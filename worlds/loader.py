@@ -10,7 +10,7 @@ import logging
 from importlib import resources
 from pathlib import Path
 
-from worlds.schema import WorldFileError, parse_world
+from worlds.schema import MAX_FILE_BYTES, SCALE_RANGE, WorldFileError, parse_world
 from worlds.types import World
 
 log = logging.getLogger(__name__)
@@ -37,6 +37,8 @@ def world_path(name_or_path: str | Path) -> Path:
     """
     p = Path(name_or_path)
     if p.suffix == ".toml" or p.parent != Path(".") or p.exists():
+        if p.is_dir():
+            raise WorldFileError(p, "<file>", "is a directory, not a world file")
         if not p.is_file():
             raise FileNotFoundError(f"world file {str(p)!r} does not exist")
         return p
@@ -62,11 +64,20 @@ def load_world(name_or_path: str | Path = DEFAULT_WORLD, scale: float | None = N
     """
     if scale is not None and not (isinstance(scale, int | float) and scale > 0):
         raise ValueError(f"scale must be a positive number, got {scale!r}")
+    if scale is not None and not SCALE_RANGE[0] <= scale <= SCALE_RANGE[1]:
+        raise ValueError(f"scale must be in [{SCALE_RANGE[0]:g}, {SCALE_RANGE[1]:g}], "
+                         f"got {scale:g}")
     path = world_path(name_or_path)
     try:
+        size = path.stat().st_size
+        if size > MAX_FILE_BYTES:
+            raise WorldFileError(path, "<file>", f"is {size} bytes; a world file may have at "
+                                 f"most {MAX_FILE_BYTES}")
         text = path.read_text(encoding="utf-8")
     except UnicodeDecodeError as exc:
         raise WorldFileError(path, "<file>", f"not UTF-8 text ({exc.reason})") from None
+    except OSError as exc:
+        raise WorldFileError(path, "<file>", f"cannot be read ({exc.strerror or exc})") from None
     world = parse_world(text, path, scale)
     log.debug("loaded world %s from %s at scale %g", world.name, path, world.scale)
     return world

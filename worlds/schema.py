@@ -49,7 +49,20 @@ from worlds.types import (
     WoodEdge,
     World,
 )
-from worlds.woods import generate_scenery
+from worlds.woods import generate_scenery, scenery_count
+
+#: Resource bounds of a world file, refused before any scenery is generated or mesh is built
+#: (docs/worlds.md, "Limits"): the file's size in bytes, the nesting depth of its tables and
+#: arrays, the number of landmarks, of wooded regions, of bodies (landmarks plus the scenery
+#: the wooded regions ask for) and of parts of one landmark's mesh (tree limbs and foliage
+#: clusters, branch twigs), and the range of the scale.
+MAX_FILE_BYTES = 1_000_000
+MAX_DEPTH = 16
+MAX_LANDMARKS = 500
+MAX_WOODED_REGIONS = 64
+MAX_BODIES = 2_000
+MAX_PARTS = 32
+SCALE_RANGE = (1e-3, 1e3)
 
 # Visual keys allowed per kind (besides seed, texture, colour, tile) and their defaults.
 _VISUAL_KEYS: dict[str, dict[str, Any]] = {
@@ -141,8 +154,14 @@ def parse_world(text: str, path: str | Path = "<string>", scale: float | None = 
         WorldFileError: on any syntax or schema problem (file, key, reason, line).
     """
     ctx = _Context(path, text)
+    if len(text) > MAX_FILE_BYTES:
+        raise WorldFileError(ctx.path, "<file>", f"is {len(text)} characters long; a world "
+                             f"file may have at most {MAX_FILE_BYTES}")
     try:
         data = tomllib.loads(text)
+    except RecursionError:
+        raise WorldFileError(ctx.path, "<syntax>", f"tables or arrays nested too deeply "
+                             f"(at most {MAX_DEPTH} levels)") from None
     except tomllib.TOMLDecodeError as exc:
         msg = str(exc)
         m = re.search(r"\(at line (\d+), column (\d+)\)", msg)
@@ -155,13 +174,21 @@ def parse_world(text: str, path: str | Path = "<string>", scale: float | None = 
                 key = km.group(1).strip()
         reason = re.sub(r"\s*\(at line \d+, column \d+\)", "", msg) + " (TOML syntax)"
         raise WorldFileError(ctx.path, key, reason, line) from None
+    except ValueError as exc:  # e.g. an integer with more digits than Python converts
+        raise WorldFileError(ctx.path, "<syntax>", f"unreadable value ({exc})") from None
 
+    deep = _too_deep(data, MAX_DEPTH)
+    if deep is not None:
+        raise ctx.error(deep, f"tables or arrays nested more than {MAX_DEPTH} levels deep")
     top = _Table(ctx, data, ())
     name = top.string("name")
     if not re.match(r"^[a-z0-9][a-z0-9_-]*$", name):
         raise top.err("name", f"must be lower-case letters, digits, '-' or '_', got {name!r}")
     description = top.string("description", "")
     file_scale = top.number("scale", 1.0, positive=True)
+    if not SCALE_RANGE[0] <= file_scale <= SCALE_RANGE[1]:
+        raise top.err("scale", f"must be in [{SCALE_RANGE[0]:g}, {SCALE_RANGE[1]:g}], "
+                               f"got {file_scale:g}")
 
     b = top.table("bounds", required=True)
     bx, by = b.interval("x"), b.interval("y")
@@ -200,6 +227,8 @@ def parse_world(text: str, path: str | Path = "<string>", scale: float | None = 
     raw_lms = top.raw("landmarks")
     if not isinstance(raw_lms, list) or not raw_lms:
         raise top.err("landmarks", "must be a non-empty array of tables [[landmarks]]")
+    if len(raw_lms) > MAX_LANDMARKS:
+        raise top.err("landmarks", f"at most {MAX_LANDMARKS} landmarks, got {len(raw_lms)}")
     landmarks = _parse_landmarks(ctx, raw_lms, bounds)
 
     p = top.table("plan", required=True)
@@ -226,8 +255,29 @@ def parse_world(text: str, path: str | Path = "<string>", scale: float | None = 
         woods=woods,
     )
 
+    bodies = len(landmarks) + scenery_count(world.wooded_regions)
+    if bodies > MAX_BODIES:
+        key = "woods" if woods else "wood_edge"
+        raise top.err(key, f"the scenery asked for (tree_density and foliage_density times "
+                           f"the edge lengths) makes about {bodies:.3g} bodies with the "
+                           f"landmarks; at most {MAX_BODIES} are allowed")
     world = replace(world, scenery=generate_scenery(world.wooded_regions, landmarks, bounds))
     return world.at_scale(file_scale if scale is None else scale)
+
+
+def _too_deep(data: Any, limit: int) -> tuple[str | int, ...] | None:
+    """The key path of the first value nested more than ``limit`` tables/arrays deep (an
+    iterative walk: no recursion on hostile input), else ``None``."""
+    stack: list[tuple[Any, tuple[str | int, ...]]] = [(data, ())]
+    while stack:
+        value, key = stack.pop()
+        if len(key) > limit:
+            return key[:limit + 1]
+        if isinstance(value, dict):
+            stack.extend((v, key + (k,)) for k, v in value.items())
+        elif isinstance(value, list):
+            stack.extend((v, key + (i,)) for i, v in enumerate(value))
+    return None
 
 
 def _colour(t: _Table, name: str) -> tuple[float, float, float] | None:
@@ -286,6 +336,8 @@ def _parse_woods(ctx: _Context, raw: Any) -> tuple[WoodEdge, ...]:
     """``[[woods]]``: further wooded regions, each ``edge`` + ``side`` or a ``polygon``."""
     if not isinstance(raw, list):
         raise ctx.error(("woods",), "must be an array of tables [[woods]]")
+    if len(raw) > MAX_WOODED_REGIONS:
+        raise ctx.error(("woods",), f"at most {MAX_WOODED_REGIONS} regions, got {len(raw)}")
     out = []
     for i, item in enumerate(raw):
         t = _Table(ctx, item, ("woods", i))
@@ -381,7 +433,7 @@ def _parse_visual(t: _Table, kind: str, lid: str) -> Visual:
     }
     for key, default in extra.items():
         if key in ("branches", "foliage", "twigs"):
-            kw[key] = t.integer(key, default, minimum=0)
+            kw[key] = t.integer(key, default, minimum=0, maximum=MAX_PARTS)
         elif key == "crown_base":
             kw[key] = t.number(key, default, positive=True, at_most=0.9)
         elif key == "foliage_colour":

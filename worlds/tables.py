@@ -15,6 +15,12 @@ from typing import Any
 
 KeyPath = tuple[str | int, ...]
 
+#: The largest magnitude of any number in a world file (metres, degrees, densities alike):
+#: larger coordinates would ask for absurd amounts of scenery or overflow.
+MAX_MAGNITUDE = 1e5
+#: The largest integer (seeds, part counts) in a world file.
+MAX_INTEGER = 2**31 - 1
+
 
 # ---------------------------------------------------------------------------------------------
 # Errors
@@ -186,7 +192,10 @@ class _Table:
             return v
         x = _as_float(v)
         if x is None:
-            raise self.err(name, f"must be a number, got {_type_name(v)}")
+            raise self.err(name, f"must be a number, got {_type_name(v)} {_short(v)}"
+                           + (" (numbers must be finite)" if isinstance(v, float) else ""))
+        if abs(x) > MAX_MAGNITUDE:
+            raise self.err(name, f"must be within ±{MAX_MAGNITUDE:g}, got {x:g}")
         if positive and not x > 0:
             raise self.err(name, f"must be > 0, got {x:g}")
         if nonnegative and x < 0:
@@ -195,14 +204,17 @@ class _Table:
             raise self.err(name, f"must be <= {at_most:g}, got {x:g}")
         return x
 
-    def integer(self, name: str, default: Any = _MISSING, *, minimum: int | None = None) -> Any:
+    def integer(self, name: str, default: Any = _MISSING, *, minimum: int | None = None,
+                maximum: int = MAX_INTEGER) -> Any:
         present, v = self.get(name, default)
         if not present:
             return v
         if isinstance(v, bool) or not isinstance(v, int):
             raise self.err(name, f"must be an integer, got {_type_name(v)}")
         if minimum is not None and v < minimum:
-            raise self.err(name, f"must be >= {minimum}, got {v}")
+            raise self.err(name, f"must be >= {minimum}, got {_short(v)}")
+        if v > maximum:
+            raise self.err(name, f"must be <= {maximum}, got {_short(v)}")
         return v
 
     def vector(self, name: str, n: int, default: Any = _MISSING) -> Any:
@@ -221,11 +233,16 @@ class _Table:
         for x in v:
             f = _as_float(x)
             if f is None:
-                raise self.ctx.error(self.key + sub, f"must hold numbers, got {_type_name(x)}")
+                raise self.ctx.error(self.key + sub,
+                                     f"must hold finite numbers, got {_type_name(x)} {_short(x)}")
+            if abs(f) > MAX_MAGNITUDE:
+                raise self.ctx.error(self.key + sub,
+                                     f"must hold numbers within ±{MAX_MAGNITUDE:g}, got {f:g}")
             out.append(f)
         return tuple(out)
 
-    def points(self, name: str, minimum: int, default: Any = _MISSING) -> Any:
+    def points(self, name: str, minimum: int, default: Any = _MISSING,
+               maximum: int = 10_000) -> Any:
         present, v = self.get(name, default)
         if not present:
             return v
@@ -233,6 +250,8 @@ class _Table:
             raise self.err(
                 name, f"must be an array of at least {minimum} points [x, y], got {_short(v)}"
             )
+        if len(v) > maximum:
+            raise self.err(name, f"must have at most {maximum} points, got {len(v)}")
         return tuple(self._vector(p, 2, (name, i)) for i, p in enumerate(v))
 
     def interval(self, name: str, default: Any = _MISSING, *, positive: bool = False) -> Any:
@@ -260,7 +279,10 @@ class _Table:
 def _as_float(v: Any) -> float | None:
     if isinstance(v, bool) or not isinstance(v, int | float):
         return None
-    f = float(v)
+    try:
+        f = float(v)
+    except OverflowError:  # an integer beyond any float
+        return None
     return f if math.isfinite(f) else None
 
 
@@ -272,5 +294,10 @@ def _type_name(v: Any) -> str:
 
 
 def _short(v: Any) -> str:
-    s = repr(v)
+    if isinstance(v, int) and not isinstance(v, bool) and abs(v) > 10**30:
+        return f"an integer of about {int(v.bit_length() * 0.30103) + 1} digits"
+    try:
+        s = repr(v)
+    except (RecursionError, ValueError):  # deeply nested values; ints past str()'s digit limit
+        return f"<{_type_name(v)}>"
     return s if len(s) <= 40 else s[:37] + "..."

@@ -110,6 +110,7 @@ def _place_region(
     lm_centres = np.array([lm.position for lm in landmarks]).reshape(-1, 2)
     lm_radii = np.array([lm.radius for lm in landmarks])
     counts: dict[str, int] = {}
+    cache: list[np.ndarray] = [np.empty((0, 2)), np.empty(0)]
 
     def free(centre: np.ndarray, radius: float) -> bool:
         if not bounds.contains((float(centre[0]), float(centre[1])), margin=-radius):
@@ -118,8 +119,14 @@ def _place_region(
             gap = np.linalg.norm(lm_centres - centre, axis=1) - lm_radii - radius
             if np.any(gap < _LANDMARK_CLEARANCE_M):
                 return False
-        for other in placed:
-            if np.hypot(*(centre - other.position)) - other.radius - radius < _CLEARANCE_M:
+        if placed:
+            n = len(placed)
+            if len(cache[0]) != n:  # arrays of the placed footprints, rebuilt when one is added
+                cache[0] = np.array([o.position for o in placed], float)
+                cache[1] = np.array([o.radius for o in placed], float)
+            rel = centre - cache[0]
+            gap = np.hypot(rel[:, 0], rel[:, 1]) - cache[1] - radius
+            if np.any(gap < _CLEARANCE_M):
                 return False
         return True
 

@@ -14,6 +14,8 @@ import os
 import sys
 from collections.abc import Sequence
 
+from trials.cli.errors import report
+
 # name -> (module, one-line help). Add a subcommand by adding a line here.
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "run": ("trials.cli.run", "the main job: a vision-in-the-loop trial in a corridor"),
@@ -40,6 +42,8 @@ def build_parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.Argument
         formatter_class=_formatter,
     )
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more logging")
+    parser.add_argument("--debug", action="store_true",
+                        help="show the traceback of an error instead of its one-line message")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", title="commands")
     commands = {
         name: sub.add_parser(name, help=help_text, description=help_text,
@@ -52,6 +56,8 @@ def build_parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.Argument
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``loomlab`` console command."""
     argv = list(sys.argv[1:] if argv is None else argv)
+    debug = "--debug" in argv  # anywhere on the line: `loomlab run ... --debug` works too
+    argv = [a for a in argv if a != "--debug"]
     parser, commands = build_parser()
     # The first token that is not an option names the subcommand; only its module is imported.
     name = next((a for a in argv if not a.startswith("-")), None)
@@ -73,10 +79,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BrokenPipeError:  # output piped into `head` and the like: stop quietly
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
-    except (ValueError, FileNotFoundError) as exc:
-        logging.getLogger("loomlab").debug("error", exc_info=True)
-        parser.exit(1, f"loomlab {name}: error: {exc}\n")
-    return 1
+    except KeyboardInterrupt:
+        sys.stderr.write(f"loomlab {name}: interrupted\n")
+        return 130
+    except Exception as exc:  # noqa: BLE001 - every error ends as one line (trials.cli.errors)
+        if debug:
+            raise
+        raise SystemExit(report(str(name), exc)) from None
 
 
 if __name__ == "__main__":  # pragma: no cover

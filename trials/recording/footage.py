@@ -78,22 +78,125 @@ class CameraFile:
         return any(abs(d) > 0.0 for d in self.distortion)
 
 
+#: Limits of a camera file (docs/recording.md, "Limits"): its size in bytes, the nesting depth
+#: of its mappings and lists, and the largest image (width and height, and pixels).
+MAX_CAMERA_FILE_BYTES = 1_000_000
+MAX_YAML_DEPTH = 8
+MAX_IMAGE_SIDE = 8192
+MAX_IMAGE_PIXELS = 4096 * 4096
+#: Distortion coefficients each model takes (OpenCV reads 4, 5, 8, 12 or 14; ROS writes 5 for
+#: plumb_bob and 8 for rational_polynomial).
+DISTORTION_COUNTS = {"plumb_bob": (4, 5), "rational_polynomial": (8, 12, 14)}
+#: Limits of an odometry file: its size, and the magnitude of each column (``t`` up to about
+#: the year 2286 in Unix seconds, so any clock a robot keeps fits a recording's log time).
+MAX_ODOMETRY_FILE_BYTES = 200_000_000
+ODOMETRY_LIMITS = {"t": 1e10, "v": 100.0, "omega": 100.0, "x": 1e6, "y": 1e6, "theta": 1e6}
+
+
 def _matrix(path: Path, data: dict, key: str, n: int | None) -> list[float]:
     value = data.get(key)
+    shape = None
     if isinstance(value, dict):
+        rows, cols = value.get("rows"), value.get("cols")
+        if _is_int(rows) and _is_int(cols):
+            shape = (rows, cols)
         value = value.get("data")
     if not isinstance(value, list):
         raise FootageError(f"{path}: {key} must be a list of numbers or a mapping with 'data', "
-                           f"got {value!r}")
-    try:
-        out = [float(v) for v in value]
-    except (TypeError, ValueError):
-        raise FootageError(f"{path}: {key} has a non-number entry: {value!r}") from None
+                           f"got {_short(value)}")
+    if len(value) > 64:
+        raise FootageError(f"{path}: {key} has {len(value)} entries; at most 64")
+    out = []
+    for v in value:
+        f = _number(v)
+        if f is None:
+            raise FootageError(f"{path}: {key} has a non-number entry: {_short(v)}")
+        out.append(f)
     if n is not None and len(out) != n:
         raise FootageError(f"{path}: {key} must have {n} numbers, got {len(out)}")
+    if shape is not None and shape[0] * shape[1] != len(out):
+        raise FootageError(f"{path}: {key} says rows {shape[0]} x cols {shape[1]} but has "
+                           f"{len(out)} numbers")
     if not all(math.isfinite(v) for v in out):
-        raise FootageError(f"{path}: {key} has a non-finite entry: {value!r}")
+        raise FootageError(f"{path}: {key} has a non-finite entry: {_short(value)}")
     return out
+
+
+def _is_int(v: Any) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def _number(v: Any) -> float | None:
+    """``v`` as a float when it is a number (not a boolean) or a numeric string, else None."""
+    if isinstance(v, bool):
+        return None
+    if isinstance(v, int | float | str):
+        try:
+            return float(v)
+        except (ValueError, OverflowError):
+            return None
+    return None
+
+
+def _short(v: Any) -> str:
+    try:
+        s = repr(v)
+    except (RecursionError, ValueError):
+        return f"<{type(v).__name__}>"
+    return s if len(s) <= 60 else s[:57] + "..."
+
+
+def _integer(path: Path, data: dict, key: str) -> int:
+    v = data[key]
+    f = _number(v)
+    if f is None or not math.isfinite(f) or f != int(f):
+        raise FootageError(f"{path}: {key} must be an integer, got {_short(v)}")
+    return int(f)
+
+
+def _load_yaml(p: Path) -> Any:
+    """The file's YAML, read with PyYAML's safe loader after a scan of its events that
+    refuses aliases (so no billion-laughs expansion) and nesting over :data:`MAX_YAML_DEPTH`
+    (so no recursion on hostile input)."""
+    import yaml
+
+    try:
+        size = p.stat().st_size
+        if p.is_dir():
+            raise FootageError(f"{p}: is a directory, not a camera file")
+        if size > MAX_CAMERA_FILE_BYTES:
+            raise FootageError(f"{p}: is {size} bytes; a camera file may have at most "
+                               f"{MAX_CAMERA_FILE_BYTES}")
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise FileNotFoundError(f"no such camera file: {p}") from None
+    except UnicodeDecodeError:
+        raise FootageError(f"{p}: not UTF-8 text") from None
+    except OSError as exc:
+        raise FootageError(f"{p}: cannot be read ({exc.strerror or exc})") from None
+    try:
+        depth = 0
+        for event in yaml.parse(text, Loader=yaml.SafeLoader):
+            if isinstance(event, yaml.AliasEvent):
+                raise FootageError(f"{p}: line {event.start_mark.line + 1}: YAML aliases "
+                                   f"(*{event.anchor}) are not allowed in a camera file")
+            if isinstance(event, yaml.MappingStartEvent | yaml.SequenceStartEvent):
+                depth += 1
+                if depth > MAX_YAML_DEPTH:
+                    raise FootageError(f"{p}: line {event.start_mark.line + 1}: nested more "
+                                       f"than {MAX_YAML_DEPTH} levels deep")
+            elif isinstance(event, yaml.MappingEndEvent | yaml.SequenceEndEvent):
+                depth -= 1
+        return yaml.safe_load(text)
+    except yaml.MarkedYAMLError as exc:
+        mark = exc.problem_mark or exc.context_mark
+        where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
+        what = " ".join(str(x) for x in (exc.context, exc.problem) if x)
+        raise FootageError(f"{p}: not valid YAML: {where}{what}") from None
+    except (yaml.YAMLError, RecursionError, ValueError) as exc:
+        if isinstance(exc, FootageError):
+            raise
+        raise FootageError(f"{p}: not valid YAML ({type(exc).__name__}: {exc})") from None
 
 
 def read_camera_yaml(path: str | os.PathLike, rate_hz: float = 30.0) -> CameraFile:
@@ -102,53 +205,64 @@ def read_camera_yaml(path: str | os.PathLike, rate_hz: float = 30.0) -> CameraFi
     Raises:
         FootageError: naming the file and the missing or bad key.
     """
-    import yaml
-
     p = Path(path)
-    try:
-        data = yaml.safe_load(p.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise FileNotFoundError(f"no such camera file: {p}") from None
-    except (yaml.YAMLError, UnicodeDecodeError) as exc:
-        raise FootageError(f"{p}: not valid YAML ({exc})") from None
+    data = _load_yaml(p)
     if not isinstance(data, dict):
         raise FootageError(f"{p}: expected a mapping of camera_info keys, got "
                            f"{type(data).__name__}")
     for key in ("image_width", "image_height", "camera_matrix"):
         if key not in data:
             raise FootageError(f"{p}: missing key {key!r}")
-    try:
-        width, height = int(data["image_width"]), int(data["image_height"])
-    except (TypeError, ValueError):
-        raise FootageError(f"{p}: image_width and image_height must be integers") from None
-    if not (16 <= width <= 8192 and 16 <= height <= 8192):
-        raise FootageError(f"{p}: image size {width}x{height} is out of range 16..8192")
+    width, height = _integer(p, data, "image_width"), _integer(p, data, "image_height")
+    if not (16 <= width <= MAX_IMAGE_SIDE and 16 <= height <= MAX_IMAGE_SIDE):
+        raise FootageError(f"{p}: image size {width}x{height} is out of range "
+                           f"16..{MAX_IMAGE_SIDE}")
+    if width * height > MAX_IMAGE_PIXELS:
+        raise FootageError(f"{p}: image size {width}x{height} is over the limit of "
+                           f"{MAX_IMAGE_PIXELS} pixels")
     k = _matrix(p, data, "camera_matrix", 9)
     fx, fy, cx, cy = k[0], k[4], k[2], k[5]
     if not (fx > 0 and fy > 0):
         raise FootageError(f"{p}: camera_matrix focal lengths must be > 0, got fx={fx}, fy={fy}")
+    if not (0 <= cx <= width and 0 <= cy <= height):
+        raise FootageError(f"{p}: camera_matrix principal point ({cx:g}, {cy:g}) is outside "
+                           f"the {width}x{height} image")
     dist: list[float] = []
     if "distortion_coefficients" in data:
         dist = _matrix(p, data, "distortion_coefficients", None)
-    model = str(data.get("distortion_model", "plumb_bob" if dist else "") or "")
+    raw_model = data.get("distortion_model", "plumb_bob" if dist else "")
+    if not isinstance(raw_model, str | type(None)):
+        raise FootageError(f"{p}: distortion_model must be a string, got {_short(raw_model)}")
+    model = raw_model or ""
     if model == "none":
         model, dist = "", []
-    if model not in ("", "plumb_bob", "rational_polynomial"):
+    if model not in ("", *DISTORTION_COUNTS):
         raise FootageError(f"{p}: distortion_model must be plumb_bob, rational_polynomial or "
                            f"none, got {model!r}")
-    mount = str(data.get("mount", "forward"))
+    if dist and any(d != 0.0 for d in dist):
+        counts = DISTORTION_COUNTS.get(model or "plumb_bob", ())
+        if len(dist) not in counts:
+            raise FootageError(f"{p}: distortion_coefficients: {model or 'plumb_bob'} takes "
+                               f"{' or '.join(map(str, counts))} coefficients, got {len(dist)}")
+    mount = data.get("mount", "forward")
     if mount not in ("forward", "left", "right"):
-        raise FootageError(f"{p}: mount must be forward, left or right, got {mount!r}")
+        raise FootageError(f"{p}: mount must be forward, left or right, got {_short(mount)}")
     default_offset = {"forward": (0.20, 0.0, 0.15), "left": (0.05, 0.12, 0.15),
                       "right": (0.05, -0.12, 0.15)}[mount]
     offset = tuple(_matrix(p, data, "offset_m", 3)) if "offset_m" in data else default_offset
-    try:
-        pitch = float(data.get("pitch_deg", 0.0))
-    except (TypeError, ValueError):
-        raise FootageError(f"{p}: pitch_deg must be a number") from None
+    if not all(abs(v) <= 10.0 for v in offset):
+        raise FootageError(f"{p}: offset_m must be within 10 m of the body origin, got "
+                           f"{list(offset)}")
+    pitch = _number(data.get("pitch_deg", 0.0))
+    if pitch is None or not -90.0 <= pitch <= 90.0:
+        raise FootageError(f"{p}: pitch_deg must be a number in [-90, 90], got "
+                           f"{_short(data.get('pitch_deg'))}")
+    name = data.get("camera_name", "camera")
+    if not isinstance(name, str | int | float) or isinstance(name, bool):
+        raise FootageError(f"{p}: camera_name must be a string, got {_short(name)}")
     info = CameraInfo(width, height, fx, fy, cx, cy, mount, float(rate_hz), offset,  # type: ignore[arg-type]
                       {"forward": 0.0, "left": 90.0, "right": -90.0}[mount], pitch)
-    return CameraFile(info, str(data.get("camera_name", "camera")), model, tuple(dist))
+    return CameraFile(info, str(name)[:200], model, tuple(dist))
 
 
 @dataclass(frozen=True)
@@ -182,19 +296,32 @@ def read_odometry_csv(path: str | os.PathLike) -> OdometryTable:
     """
     p = Path(path)
     try:
+        if p.is_dir():
+            raise FootageError(f"{p}: is a directory, not an odometry file")
+        size = p.stat().st_size
+        if size > MAX_ODOMETRY_FILE_BYTES:
+            raise FootageError(f"{p}: is {size} bytes; an odometry file may have at most "
+                               f"{MAX_ODOMETRY_FILE_BYTES}")
         with open(p, newline="", encoding="utf-8") as fh:
-            rows = list(csv.reader(fh))
+            reader = csv.reader(fh)
+            try:
+                rows = list(reader)
+            except csv.Error as exc:
+                raise FootageError(f"{p}: row {reader.line_num}: not CSV ({exc})") from None
     except FileNotFoundError:
         raise FileNotFoundError(f"no such odometry file: {p}") from None
     except UnicodeDecodeError:
         raise FootageError(f"{p}: not UTF-8 text") from None
+    except OSError as exc:
+        raise FootageError(f"{p}: cannot be read ({exc.strerror or exc})") from None
     rows = [r for r in rows if r and any(c.strip() for c in r)]
     if len(rows) < 3:
         raise FootageError(f"{p}: need a header row and at least 2 readings, got {len(rows)} rows")
     header = [c.strip() for c in rows[0]]
     for col in ("t", "v", "omega"):
         if col not in header:
-            raise FootageError(f"{p}: missing column {col!r} (header: {', '.join(header)})")
+            raise FootageError(f"{p}: missing column {col!r} (header: "
+                               f"{_short(', '.join(header))})")
     pose_cols = [c for c in ("x", "y", "theta") if c in header]
     if pose_cols and len(pose_cols) != 3:
         raise FootageError(f"{p}: give all of x, y, theta or none (found {', '.join(pose_cols)})")
@@ -208,9 +335,12 @@ def read_odometry_csv(path: str | os.PathLike) -> OdometryTable:
             except (IndexError, ValueError):
                 cell = row[idx[c]] if idx[c] < len(row) else "<missing>"
                 raise FootageError(f"{p}: row {i + 2}, column {c!r}: not a number: "
-                                   f"{cell!r}") from None
+                                   f"{_short(cell)}") from None
             if not math.isfinite(value):
                 raise FootageError(f"{p}: row {i + 2}, column {c!r}: not finite: {value!r}")
+            if abs(value) > ODOMETRY_LIMITS[c]:
+                raise FootageError(f"{p}: row {i + 2}, column {c!r}: {value:g} is beyond "
+                                   f"±{ODOMETRY_LIMITS[c]:g}")
             values[c][i] = value
     t = values["t"]
     bad = np.nonzero(np.diff(t) <= 0)[0]

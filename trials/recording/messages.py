@@ -72,7 +72,11 @@ def time_ns(t: float) -> int:
     """Trial time ``t`` (s, >= 0) as MCAP log time in ns."""
     if not math.isfinite(t) or t < 0.0:
         raise RecorderError(f"message time must be a finite number >= 0 s, got {t!r}")
-    return int(round(t * 1e9))
+    ns = int(round(t * 1e9))
+    if ns >= 2**64:  # an MCAP log time is an unsigned 64-bit integer
+        raise RecorderError(f"message time {t:g} s is beyond an MCAP log time (about "
+                            f"{2**64 / 1e9:.3g} s)")
+    return ns
 
 
 def foxglove_time(ns: int) -> dict[str, int]:

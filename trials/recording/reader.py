@@ -32,9 +32,34 @@ from mcap.exceptions import EndOfFile, InvalidMagic, McapError, RecordLengthLimi
 from mcap.records import Channel, Chunk, DataEnd, Footer, Header, Message, Schema
 from mcap.stream_reader import CRCValidationError, StreamReader, breakup_chunk
 
+from trials.recording.validate import message_problem
+
 log = logging.getLogger(__name__)
 
 MAGIC = b"\x89MCAP0\r\n"
+#: The largest chunk (uncompressed) the reader accepts; a larger size field is damage.
+MAX_CHUNK_BYTES = 1 << 30
+
+
+class _LengthBeyondFile(ValueError):
+    """A length field that asks for more bytes than the whole file has."""
+
+
+class _BoundedFile:
+    """A file whose reads refuse a length larger than the file (a corrupted length field)
+    instead of allocating it; shorter reads past the end return what is there, as usual."""
+
+    def __init__(self, fh: Any, size: int) -> None:
+        self._fh, self._size = fh, size
+
+    def read(self, n: int = -1) -> bytes:
+        if n is not None and n > self._size:
+            raise _LengthBeyondFile(f"a length field asks for {n} bytes, the file has "
+                                    f"{self._size}")
+        return self._fh.read(n)
+
+    def tell(self) -> int:
+        return self._fh.tell()
 
 
 class RecordingError(ValueError):
@@ -158,14 +183,24 @@ class Recording:
 
 
 def _decode(path: Path, channel: ChannelInfo, message: Message) -> Any:
+    """The message's JSON, checked against loomlab's schema of its channel
+    (:mod:`trials.recording.validate`)."""
     if channel.message_encoding != "json":
         raise RecordingError(f"{path}: channel {channel.topic} has message encoding "
                              f"{channel.message_encoding!r}; loomlab reads only 'json'")
     try:
-        return json.loads(message.data)
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        data = json.loads(message.data)
+    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
         raise RecordingError(f"{path}: message on {channel.topic} at log time "
                              f"{message.log_time} ns is not valid JSON ({exc})") from None
+    try:
+        problem = message_problem(channel.schema, data)
+    except RecursionError:
+        problem = "nested too deeply"
+    if problem is not None:
+        raise RecordingError(f"{path}: message on {channel.topic} at log time "
+                             f"{message.log_time} ns is not a valid {channel.schema}: {problem}")
+    return data
 
 
 class _Scan:
@@ -219,8 +254,10 @@ class _Scan:
         if self.size < len(MAGIC):
             raise RecordingError(f"{self.path}: not an MCAP file: only {self.size} bytes "
                                  "(an MCAP file starts with 8 magic bytes)")
-        with open(self.path, "rb") as fh:
-            reader = StreamReader(fh, emit_chunks=True, record_size_limit=self.size)
+        with open(self.path, "rb") as raw:
+            fh = _BoundedFile(raw, self.size)
+            reader = StreamReader(fh, emit_chunks=True,  # type: ignore[arg-type]
+                                  record_size_limit=self.size)
             it = reader.records
             while True:
                 try:
@@ -259,6 +296,11 @@ class _Scan:
                 if isinstance(record, Header):
                     self.header = record
                 elif isinstance(record, Chunk):
+                    if record.uncompressed_size > MAX_CHUNK_BYTES:
+                        self._corrupt(f"chunk ending at byte {self.offset} claims "
+                                      f"{record.uncompressed_size} bytes uncompressed (at most "
+                                      f"{MAX_CHUNK_BYTES})")
+                        return
                     try:
                         inner = breakup_chunk(record, validate_crc=True)
                     except CRCValidationError:

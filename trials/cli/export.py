@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from trials.cli.outputs import check_output_dir, check_output_file
 from trials.recording.export import export_csv, export_video
 from trials.recording.reader import open_recording
 
@@ -26,6 +27,10 @@ def register(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     if args.video is None and args.csv is None and args.ros2 is None:
         raise ValueError("nothing to do: give --video OUT.mp4, --csv DIR and/or --ros2 DIR")
+    if args.video is not None:
+        check_output_file(args.video, "--video", (".mp4",))
+    if args.csv is not None:
+        check_output_dir(args.csv, "--csv")
     rec = open_recording(args.path)
     out = sys.stdout
     if args.video is not None:

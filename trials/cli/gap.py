@@ -8,6 +8,7 @@ from pathlib import Path
 
 from trials.analysis.figures import plot_arms
 from trials.analysis.gap import gap_report
+from trials.cli.outputs import atomic_path, atomic_write_text, check_output_dir
 from trials.cli.run import add_noise_arguments
 from trials.sim.trial import TrialConfig
 
@@ -25,14 +26,15 @@ def register(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the three arms, print the report, write gap.json and gap.png."""
+    out = check_output_dir(args.out, "--out")
     report, results = gap_report(TrialConfig(world=args.world, seed=args.seed,
                                              leader=args.leader,
                                              odometry_noise=args.odometry_noise,
                                              pixel_std=args.pixel_noise))
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "gap.json").write_text(json.dumps(report, indent=1))
-    png = plot_arms(results, out / "gap.png")
+    atomic_write_text(out / "gap.json", json.dumps(report, indent=1))
+    png = out / "gap.png"
+    with atomic_path(png) as tmp:
+        plot_arms(results, tmp)
     n = report["odometry_noise"] or {}
     lines = [
         f"seed {report['seed']}: odometry heading bias {n.get('omega_bias', 0.0):+.3f} rad/s, "

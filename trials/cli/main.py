@@ -20,8 +20,8 @@ from trials.cli.errors import report
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "run": ("trials.cli.run", "the main job: a vision-in-the-loop trial in a corridor"),
     "gap": ("trials.cli.gap", "sim-to-real gap: one seed with truth and with vision perception"),
-    "demo": ("trials.analysis.demo", "kinematic leader-follower demo with u_f, Fig. 6-style PNG"),
-    "world": ("worlds.cli", "list the bundled worlds, or draw one as a top-down map"),
+    "demo": ("trials.cli.demo", "kinematic leader-follower demo with u_f, Fig. 6-style PNG"),
+    "world": ("trials.cli.world", "list the bundled worlds, or draw one as a top-down map"),
     "info": ("trials.cli.info", "channels, message counts, duration and trial metadata of a .mcap"),
     "replay": ("trials.cli.replay", "replay a recording or real footage through vision"),
     "export": ("trials.cli.export", "export a recording: camera mp4 with overlay, CSV tables"),

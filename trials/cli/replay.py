@@ -12,6 +12,7 @@ import json
 import sys
 from typing import Any
 
+from trials.cli.outputs import check_output_file
 from trials.recording.footage_replay import replay_video
 from trials.recording.replay import parse_overrides, replay_recording
 
@@ -57,6 +58,8 @@ def register(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     overrides = parse_overrides(args.settings)
+    if args.out is not None:
+        check_output_file(args.out, "--out", (".mcap", ".csv") if args.video else (".mcap",))
     out = sys.stdout
     if args.bag is not None:
         return _replay_bag(args, overrides, out)

@@ -10,6 +10,13 @@ from typing import Any
 
 from robots.odometry import OdometryError, OdometryNoiseModel
 from trials.analysis.figures import pair_trajectory, plot_trajectory
+from trials.cli.outputs import (
+    OutputError,
+    atomic_path,
+    atomic_write_text,
+    check_output_dir,
+    check_output_file,
+)
 from trials.cli.progress import ProgressBar
 from trials.cli.view import add_view_arguments, view_sinks
 from trials.recording.video import VideoSink
@@ -146,8 +153,9 @@ def summary_table(result: TrialResult) -> str:
 def run(args: argparse.Namespace, extra_sinks: list[TrialSink] | None = None) -> int:
     """Run the trial, write its outputs into ``args.out`` and print the summary."""
     config = config_from_args(args)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = check_output_dir(args.out, "--out")  # every output is checked before the trial
+    if getattr(args, "record", None) is not None:
+        check_output_file(args.record, "--record", (".mcap",))
     sinks: list[TrialSink] = list(extra_sinks or [])
     sinks += view_sinks(args)
     video = out / "camera.mp4"
@@ -169,10 +177,14 @@ def run(args: argparse.Namespace, extra_sinks: list[TrialSink] | None = None) ->
     result = Trial(config, sinks=sinks, progress=bar).run()
     bar.close()
     files = write_outputs(result, out, video if config.render_frames else None)
+    missing = []
     if getattr(args, "record", None) is not None:
-        files.append(Path(args.record))
+        (files if Path(args.record).is_file() else missing).append(Path(args.record))
     print(summary_table(result))  # noqa: T201 - command output
     print("\noutputs:\n" + "\n".join(f"  {p}" for p in files))  # noqa: T201
+    if missing:
+        raise OutputError("not written (see the warnings above): "
+                          + ", ".join(str(p) for p in missing))
     return 0
 
 
@@ -187,14 +199,18 @@ def write_outputs(result: TrialResult, out: Path, video: Path | None) -> list[Pa
         "trajectory": {name: {"t": log.t, "pose": log.pose, "mode": log.mode}
                        for name, log in result.logs.items()},
     }
-    (out / "results.json").write_text(json.dumps(results, indent=1, default=str))
-    files.append(out / "results.json")
-    files.append(plot_trajectory(result, out / "trajectory.png"))
+    files.append(atomic_write_text(out / "results.json",
+                                   json.dumps(results, indent=1, default=str)))
+    with atomic_path(out / "trajectory.png") as tmp:
+        plot_trajectory(result, tmp)
+    files.append(out / "trajectory.png")
     if LEADER in result.logs:
         from trials.analysis.demo import plot_pair
 
-        files.append(plot_pair(pair_trajectory(result), out / "follower.png",
-                               title="Follower and leader (lines join simultaneous positions)"))
+        with atomic_path(out / "follower.png") as tmp:
+            plot_pair(pair_trajectory(result), tmp,
+                      title="Follower and leader (lines join simultaneous positions)")
+        files.append(out / "follower.png")
     if video is not None and video.exists():
         files.append(video)
     return files

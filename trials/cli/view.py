@@ -129,12 +129,16 @@ def _records(rec: Any, meta: TrialMeta) -> Iterator[Any]:
 def run(args: argparse.Namespace) -> int:
     """Write the HTML file, or serve the animation until Ctrl-C."""
     validate_host(args.host)
+    if args.html is not None:
+        from trials.cli.outputs import check_output_file
+
+        check_output_file(args.html, "--html", (".html", ".htm"))
     builder = load_recording(args.path, AnimationBuilder(ViewOptions()))
     play = not args.paused
     if args.html is not None:
-        out = Path(args.html)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        out.write_text(builder.static_html(play=play), encoding="utf-8")
+        from trials.cli.outputs import atomic_write_text
+
+        out = atomic_write_text(args.html, builder.static_html(play=play))
         sys.stdout.write(f"wrote {out} ({out.stat().st_size / 1e6:.1f} MB, opens offline)\n")
         return 0
     server = start_server(args.host)

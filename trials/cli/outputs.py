@@ -1,0 +1,150 @@
+"""Output paths of the commands: checked before any work starts, written atomically.
+
+:func:`check_output_dir` and :func:`check_output_file` run before a trial (or any other work)
+starts: an output that cannot be written (a directory where a file is wanted, a path under an
+existing file, a device such as ``/dev/null``, a name over the file system's limit, a folder
+without write permission) raises :class:`OutputError` naming the option, the path and the
+reason, which the command line prints as one line with exit status 1.
+
+:func:`atomic_path` and :func:`atomic_write_text` write a file under a temporary name in the
+same folder and rename it into place only when it is complete, so a crash never leaves a
+complete-looking, half-written ``results.json``, PNG or HTML file.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+_FILE_MODE = 0o666 & ~_umask()  # what open() would give a new file
+
+
+class OutputError(ValueError):
+    """An output path that cannot be written; names the option, the path and why."""
+
+
+def _name_max(folder: Path) -> int:
+    try:
+        return os.pathconf(folder, "PC_NAME_MAX")
+    except (OSError, ValueError):
+        return 255
+
+
+def _existing_ancestor(path: Path) -> Path:
+    p = path
+    while not p.exists() and p != p.parent:
+        p = p.parent
+    return p
+
+
+def _check_names(option: str, path: Path) -> None:
+    base = _existing_ancestor(path.parent if path.parent != path else path)
+    limit = _name_max(base if base.is_dir() else Path("."))
+    for part in path.parts:
+        if len(os.fsencode(part)) > limit:
+            raise OutputError(f"{option} {path}: the name {part[:40]!r}... is longer than "
+                              f"{limit} bytes, the file system's limit")
+
+
+def _make_folder(option: str, folder: Path) -> None:
+    anc = _existing_ancestor(folder)
+    if anc.exists() and not anc.is_dir():
+        raise OutputError(f"{option} {folder}: {anc} is a file, not a folder")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"{option} {folder}: cannot create the folder "
+                          f"({exc.strerror or exc})") from None
+
+
+def _probe(option: str, folder: Path, shown: Path) -> None:
+    """Create and remove a file in ``folder``: the one sure test that it is writable."""
+    try:
+        fd, name = tempfile.mkstemp(prefix=".loomlab-probe-", dir=folder)
+    except OSError as exc:
+        raise OutputError(f"{option} {shown}: cannot write in {folder} "
+                          f"({exc.strerror or exc})") from None
+    os.close(fd)
+    os.unlink(name)
+
+
+def check_output_dir(path: str | os.PathLike, option: str) -> Path:
+    """Make sure ``path`` is (or can be created as) a folder we can write files in; create it.
+
+    Raises:
+        OutputError: naming ``option`` (e.g. ``--out``), the path and the reason.
+    """
+    p = Path(path)
+    _check_names(option, p)
+    if p.exists() and not p.is_dir():
+        raise OutputError(f"{option} {p}: exists and is not a folder")
+    _make_folder(option, p)
+    _probe(option, p, p)
+    return p
+
+
+def check_output_file(path: str | os.PathLike, option: str,
+                      suffixes: tuple[str, ...] = ()) -> Path:
+    """Make sure the file ``path`` can be written (its folder is created when missing).
+
+    Args:
+        suffixes: allowed file name endings (case-insensitive), e.g. ``(".png",)``.
+
+    Raises:
+        OutputError: naming ``option``, the path and the reason.
+    """
+    p = Path(path)
+    if str(path) == "" or p.name in ("", ".", ".."):
+        raise OutputError(f"{option} {str(path)!r}: is not a file name")
+    _check_names(option, p)
+    if suffixes and p.suffix.lower() not in suffixes:
+        raise OutputError(f"{option} {p}: must end in {' or '.join(suffixes)}")
+    if p.is_dir():
+        raise OutputError(f"{option} {p}: is a folder, not a file")
+    if p.exists() and not p.is_file():
+        raise OutputError(f"{option} {p}: exists and is not a regular file")
+    _make_folder(option, p.parent)
+    _probe(option, p.parent, p)
+    if p.exists() and not os.access(p, os.W_OK):
+        raise OutputError(f"{option} {p}: exists and is not writable")
+    return p
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
+    """A temporary path next to ``path`` (same suffix, so writers that go by the suffix pick
+    the right format); renamed to ``path`` when the block ends without an error, removed
+    otherwise."""
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    fd, name = tempfile.mkstemp(prefix=f".{p.stem[:40]}.", suffix=f".tmp{p.suffix}",
+                                dir=p.parent)
+    os.close(fd)
+    tmp = Path(name)
+    try:
+        yield tmp
+        os.chmod(tmp, _FILE_MODE)  # mkstemp's 0600 -> the mode a plainly written file has
+        os.replace(tmp, p)
+    finally:
+        with contextlib.suppress(FileNotFoundError):
+            tmp.unlink()
+
+
+def atomic_write_text(path: str | os.PathLike, text: str, encoding: str = "utf-8") -> Path:
+    """Write ``text`` to ``path`` atomically (see :func:`atomic_path`)."""
+    with atomic_path(path) as tmp:
+        with open(tmp, "w", encoding=encoding) as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+    return Path(path)

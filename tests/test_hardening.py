@@ -1,0 +1,301 @@
+"""Every failure cause of issue 16 ends in one clear line on stderr and exit status 1.
+
+One test per cause in the issue's table (world files, camera YAML, odometry CSV, recordings,
+output paths, ``replay --set``, ``demo``, ``run --record``), each through the command line as a
+user meets it, plus the ``--debug`` behaviour of a genuine bug.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import struct
+import time
+from pathlib import Path
+
+import hostile
+import numpy as np
+import pytest
+import recording_stream as rs
+
+from trials.cli.main import main
+from trials.recording.reader import RecordingError, open_recording
+
+
+def fail(capsys: pytest.CaptureFixture, argv: list[str], *words: str) -> str:
+    """Run the command; it must exit 1 with exactly one line on stderr naming ``words``."""
+    capsys.readouterr()
+    with pytest.raises(SystemExit) as info:
+        main(argv)
+    err = capsys.readouterr().err
+    assert info.value.code == 1, err
+    lines = [ln for ln in err.splitlines() if not ln.startswith("WARNING")]
+    assert len(lines) == 1, err
+    assert "Traceback" not in err and "internal error" not in err, err
+    for w in words:
+        assert w in lines[0], lines[0]
+    return lines[0]
+
+
+# -- world files --------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("text", [
+    "x = " + "[" * 3000 + "]" * 3000,                # arrays a few thousand levels deep
+    "x = " + "{a = " * 3000 + "1" + "}" * 3000,       # inline tables
+    "[" + ".".join(["t"] * 3000) + "]\n",             # table headers
+], ids=["arrays", "inline-tables", "headers"])
+def test_deeply_nested_toml(tmp_path, capsys, text):
+    path = tmp_path / "deep.toml"
+    path.write_text(text)
+    fail(capsys, ["world", "show", str(path)], "deep.toml", "nested")
+
+
+@pytest.mark.parametrize("factor", [1e4, 1e300])
+def test_huge_coordinates_are_refused_at_once(tmp_path, capsys, factor):
+    path = tmp_path / "huge.toml"
+    path.write_text(hostile.scaled_world(factor))
+    t0 = time.perf_counter()
+    fail(capsys, ["world", "show", str(path)], "huge.toml", "bounds.x")
+    assert time.perf_counter() - t0 < 5.0
+
+
+def test_scenery_over_the_body_limit_is_refused_before_placement(tmp_path, capsys):
+    path = tmp_path / "dense.toml"
+    path.write_text(hostile.scaled_world(100.0))  # within the coordinate limit, 2e4 trees
+    t0 = time.perf_counter()
+    fail(capsys, ["world", "show", str(path)], "dense.toml", "wood_edge", "bodies")
+    assert time.perf_counter() - t0 < 5.0
+
+
+# -- camera YAML and odometry CSV (loomlab replay --video) -------------------------------
+
+
+@pytest.fixture(scope="module")
+def footage(tmp_path_factory) -> dict[str, Path]:
+    d = tmp_path_factory.mktemp("footage")
+    (d / "camera.yaml").write_text(hostile.CAMERA_YAML)
+    (d / "odom.csv").write_text(hostile.ODOMETRY_CSV)
+    return {"dir": d, "video": hostile.write_video(d / "v.mp4"), "camera": d / "camera.yaml",
+            "odometry": d / "odom.csv"}
+
+
+def replay_video(footage, camera=None, odometry=None, out="p.csv") -> list[str]:
+    return ["replay", "--video", str(footage["video"]),
+            "--camera", str(camera or footage["camera"]),
+            "--odometry", str(odometry or footage["odometry"]),
+            "--out", str(footage["dir"] / out)]
+
+
+def test_good_footage_replays(footage, capsys):
+    assert main(replay_video(footage)) == 0
+    assert "replayed 4 frames" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(("name", "text", "words"), [
+    ("deep", "image_width: " + "[" * 5000 + "]" * 5000 + "\n", ("nested",)),
+    ("laughs", hostile.billion_laughs(), ("aliases",)),
+    ("inf", hostile.CAMERA_YAML.replace("image_height: 240", "image_height: .inf"),
+     ("image_height", "integer")),
+    ("dist3", hostile.CAMERA_YAML.replace("cols: 5, data: [0.0, 0.0, 0.0, 0.0, 0.0]",
+                                          "cols: 3, data: [0.1, 0.0, 0.0]"),
+     ("distortion_coefficients", "got 3")),
+    ("dist6", hostile.CAMERA_YAML.replace("cols: 5, data: [0.0, 0.0, 0.0, 0.0, 0.0]",
+                                          "cols: 6, data: [0.1, 0.0, 0.0, 0.0, 0.0, 0.0]"),
+     ("distortion_coefficients", "got 6")),
+    ("syntax", hostile.CAMERA_YAML + "camera_matrix: [1, 2\n  - ]: :\n", ("not valid YAML",)),
+])
+def test_bad_camera_yaml(footage, capsys, name, text, words):
+    path = footage["dir"] / f"{name}.yaml"
+    path.write_text(text)
+    t0 = time.perf_counter()
+    fail(capsys, replay_video(footage, camera=path), f"{name}.yaml", *words)
+    assert time.perf_counter() - t0 < 10.0
+
+
+def test_odometry_path_is_a_directory(footage, capsys):
+    fail(capsys, replay_video(footage, odometry=footage["dir"]), "is a directory")
+
+
+def test_odometry_field_of_two_million_digits(footage, capsys):
+    path = footage["dir"] / "long.csv"
+    path.write_text("t,v,omega\n0," + "1" * 2_000_000 + ",0\n1,1,0\n")
+    fail(capsys, replay_video(footage, odometry=path), "long.csv", "row 2")
+
+
+def test_odometry_times_far_beyond_a_clock(footage, capsys):
+    path = footage["dir"] / "far.csv"
+    path.write_text("t,v,omega\n" + "".join(f"{k * 1e150:g},0.5,0\n" for k in range(1, 5)))
+    fail(capsys, replay_video(footage, odometry=path, out="p.mcap"), "far.csv", "column 't'")
+
+
+# -- recordings ---------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def recording(tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp("rec") / "run.mcap"
+    rs.record(path, 1.0)
+    return path
+
+
+def _edit_meta(change):
+    def edit(topic, data):
+        return change(data) if topic == "/trial/meta" else data
+    return edit
+
+
+def _drop(field):
+    def change(meta):
+        del meta["cameras"]["follower"][field]
+        return meta
+    return change
+
+
+def _null(field):
+    def change(meta):
+        meta["cameras"]["follower"][field] = None
+        return meta
+    return change
+
+
+@pytest.mark.parametrize("command", ["info", "replay"])
+@pytest.mark.parametrize(("name", "change"), [
+    ("no-width", _drop("width")), ("no-height", _drop("height")), ("no-cy", _drop("cy")),
+    ("null-width", _null("width")), ("null-cy", _null("cy")),
+    ("meta-string", lambda meta: "not an object"),
+])
+def test_bad_trial_meta(recording, tmp_path, capsys, command, name, change):
+    path = hostile.rewrite_recording(recording, tmp_path / f"{name}.mcap", _edit_meta(change))
+    fail(capsys, [command, str(path)], f"{name}.mcap", "/trial/meta")
+
+
+def test_percept_that_is_a_json_string(recording, tmp_path, capsys):
+    path = hostile.rewrite_recording(
+        recording, tmp_path / "pstr.mcap",
+        lambda topic, data: "a string" if topic.endswith("/percept") else data)
+    fail(capsys, ["replay", str(path), "--check"], "pstr.mcap", "/follower/percept")
+
+
+@pytest.mark.parametrize("value", [2**63, 2**40, 10**9])
+def test_corrupted_chunk_length_fields(recording, tmp_path, capsys, value):
+    data = recording.read_bytes()
+    off = 8  # after the magic: find the first chunk record (opcode 0x06)
+    while data[off] != 0x06:
+        off += 9 + struct.unpack_from("<Q", data, off + 1)[0]
+    compression_len = struct.unpack_from("<I", data, off + 9 + 28)[0]
+    for name, pos in (("size", off + 9 + 16), ("records", off + 9 + 32 + compression_len)):
+        bad = bytearray(data)
+        struct.pack_into("<Q", bad, pos, value)
+        path = tmp_path / f"{name}.mcap"
+        path.write_bytes(bad)
+        if name == "size" and value <= 2**30:  # a size the reader may allocate: zstd's frame
+            capsys.readouterr()                 # header says the true size, the chunk reads
+            assert main(["info", str(path)]) == 0
+            continue
+        fail(capsys, ["info", str(path)], f"{name}.mcap", "corrupted")
+
+
+def test_recording_cut_at_fifty_random_bytes(recording, tmp_path, capsys):
+    """Read up to the last complete chunk, or refused in one line; never a traceback."""
+    data = recording.read_bytes()
+    cuts = np.random.default_rng(16).integers(0, len(data), 50)
+    read = refused = 0
+    for cut in cuts:
+        path = tmp_path / "cut.mcap"
+        path.write_bytes(data[:cut])
+        t0 = time.perf_counter()
+        try:
+            rec = open_recording(path)
+        except RecordingError as exc:
+            assert "\n" not in str(exc) and str(path) in str(exc)
+            refused += 1
+            fail(capsys, ["info", str(path)], "cut.mcap")
+        else:
+            assert rec.truncated and not rec.complete
+            n = sum(1 for _ in rec.messages())
+            assert n == rec.message_count and rec.bytes_read <= cut
+            read += 1
+            assert main(["info", str(path), "--json"]) == 0
+            assert json.loads(capsys.readouterr().out)["status"] == "truncated"
+        assert time.perf_counter() - t0 < 10.0
+    assert read + refused == 50 and read > 0
+
+
+# -- output paths -------------------------------------------------------------------------
+
+
+def _bad_paths(tmp_path: Path, name: str) -> dict[str, str]:
+    blocker = tmp_path / "a-file"
+    blocker.write_text("x")
+    return {"folder": str(tmp_path), "under-a-file": str(blocker / name),
+            "dev-null": os.devnull, "long-name": str(tmp_path / ("n" * 300 + name))}
+
+
+@pytest.mark.parametrize("kind", ["under-a-file", "dev-null", "long-name"])
+def test_run_out_folder_that_cannot_be_written(tmp_path, capsys, kind):
+    path = _bad_paths(tmp_path, "")[kind]
+    t0 = time.perf_counter()
+    fail(capsys, ["run", "--perception", "truth", "--no-video", "--out", path], "--out")
+    assert time.perf_counter() - t0 < 5.0  # refused before the trial
+
+
+@pytest.mark.parametrize("kind", ["folder", "under-a-file", "dev-null", "long-name"])
+def test_run_record_that_cannot_be_written_fails_at_start(tmp_path, capsys, kind):
+    path = _bad_paths(tmp_path, "r.mcap")[kind]
+    t0 = time.perf_counter()
+    fail(capsys, ["run", "--perception", "truth", "--no-video", "--out", str(tmp_path / "o"),
+                  "--record", path], "--record")
+    assert time.perf_counter() - t0 < 5.0
+    assert not (tmp_path / "o" / "results.json").exists()
+
+
+@pytest.mark.parametrize("kind", ["folder", "under-a-file", "dev-null", "long-name"])
+def test_world_show_png_outputs(tmp_path, capsys, kind):
+    for option in ("--out", "--view"):
+        path = _bad_paths(tmp_path, "m.png")[kind]
+        fail(capsys, ["world", "show", "open-field-pole", option, path], option)
+
+
+@pytest.mark.parametrize("kind", ["folder", "under-a-file", "dev-null", "long-name"])
+def test_view_html_output(recording, tmp_path, capsys, kind):
+    path = _bad_paths(tmp_path, "v.html")[kind]
+    fail(capsys, ["view", str(recording), "--html", path], "--html")
+
+
+@pytest.mark.parametrize("kind", ["under-a-file", "dev-null", "long-name"])
+def test_export_csv_folder(recording, tmp_path, capsys, kind):
+    path = _bad_paths(tmp_path, "")[kind]
+    fail(capsys, ["export", str(recording), "--csv", path], "--csv")
+
+
+# -- command-line values ------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("value", ["NaN", "Infinity", "1.5", "true", "1e400"])
+def test_replay_set_value_typed_against_the_field(recording, capsys, value):
+    fail(capsys, ["replay", str(recording), "--set", f"vision.tracker.lk_iterations={value}"],
+         "vision.tracker.lk_iterations", "integer")
+
+
+def test_demo_tiny_duration(tmp_path, capsys):
+    fail(capsys, ["demo", "--duration", "1e-9", "--out", str(tmp_path)], "--duration")
+
+
+# -- the one line of a bug ----------------------------------------------------------------
+
+
+def test_internal_error_says_so_and_points_to_debug(monkeypatch, capsys):
+    import worlds.cli
+
+    def broken(world):
+        raise KeyError("boom")
+
+    monkeypatch.setattr(worlds.cli, "summary", broken)
+    with pytest.raises(SystemExit) as info:
+        main(["world", "show", "open-field-pole"])
+    err = capsys.readouterr().err
+    assert info.value.code == 1 and err.count("\n") == 1
+    assert "internal error" in err and "--debug" in err and "Traceback" not in err
+    with pytest.raises(KeyError):
+        main(["world", "show", "open-field-pole", "--debug"])

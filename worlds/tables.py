@@ -49,11 +49,11 @@ class WorldFileError(ValueError):
 
     def __init__(self, path: str | Path, key: str, reason: str, line: int | None = None):
         self.path = str(path)
-        self.key = key
-        self.reason = reason
+        self.key = " ".join(str(key).split())
+        self.reason = " ".join(str(reason).split())  # one line, whatever the reason's source
         self.line = line
         where = f"{self.path}:{line}" if line else self.path
-        super().__init__(f"{where}: {key}: {reason}")
+        super().__init__(f"{where}: {self.key}: {self.reason}")
 
 
 def _strip_comment(line: str) -> str:

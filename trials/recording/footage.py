@@ -56,7 +56,12 @@ log = logging.getLogger(__name__)
 
 
 class FootageError(ValueError):
-    """A camera file, odometry file or video that cannot be used; names the file and why."""
+    """A camera file, odometry file or video that cannot be used; names the file and why.
+
+    The message is one line (runs of whitespace, newlines included, become one space)."""
+
+    def __init__(self, message: str) -> None:
+        super().__init__(" ".join(str(message).split()))
 
 
 @dataclass(frozen=True)

@@ -63,7 +63,12 @@ class _BoundedFile:
 
 
 class RecordingError(ValueError):
-    """A recording that cannot be read: not MCAP, corrupted, or without the needed content."""
+    """A recording that cannot be read: not MCAP, corrupted, or without the needed content.
+
+    The message is one line (runs of whitespace, newlines included, become one space)."""
+
+    def __init__(self, message: str) -> None:
+        super().__init__(" ".join(str(message).split()))
 
 
 @dataclass(frozen=True)

@@ -67,6 +67,14 @@ PerceptFn = Callable[[np.ndarray, Odometry], Percept]
 
 # -- settings overrides ----------------------------------------------------------------------
 
+class SettingError(ValueError):
+    """A ``--set`` item (or a recorded setting) that cannot be applied; names the setting and
+    why, on one line."""
+
+    def __init__(self, message: str) -> None:
+        super().__init__(" ".join(str(message).split()))
+
+
 def parse_overrides(items: Sequence[str]) -> dict[str, Any]:
     """``["vision.tracker.detector.threshold=30", ...]`` -> ``{"vision.tracker...": 30}``.
 
@@ -77,13 +85,13 @@ def parse_overrides(items: Sequence[str]) -> dict[str, Any]:
         key, sep, raw = item.partition("=")
         key = key.strip()
         if not sep or not key or any(not part for part in key.split(".")):
-            raise ValueError(f"setting {item!r} must look like KEY.PATH=VALUE, e.g. "
+            raise SettingError(f"setting {item!r} must look like KEY.PATH=VALUE, e.g. "
                              "vision.tracker.detector.threshold=30")
         if key.split(".")[0] not in SETTING_ROOTS or "." not in key:
-            raise ValueError(f"setting {key}: only vision.* and supervisor.* settings can be "
+            raise SettingError(f"setting {key}: only vision.* and supervisor.* settings can be "
                              f"changed")
         if len(raw) > 10_000:
-            raise ValueError(f"setting {key}: value of {len(raw)} characters is too long")
+            raise SettingError(f"setting {key}: value of {len(raw)} characters is too long")
         try:
             out[key] = json.loads(raw)
         except (json.JSONDecodeError, RecursionError):
@@ -103,8 +111,7 @@ def typed_value(hint: Any, value: Any, full: str) -> Any:
 
     Raises ValueError naming the setting, the type it needs and the value given."""
     def bad(need: str) -> ValueError:
-        shown = repr(value) if len(repr(value)) <= 60 else repr(value)[:57] + "..."
-        return ValueError(f"setting {full}: must be {need}, got {shown}")
+        return SettingError(f"setting {full}: must be {need}, got {_shown(value)}")
 
     origin = typing.get_origin(hint)
     if origin is typing.Literal:
@@ -122,7 +129,7 @@ def typed_value(hint: Any, value: Any, full: str) -> Any:
                 return typed_value(arg, value, full)
             except ValueError as exc:
                 errors.append(str(exc))
-        raise bad(" or ".join(str(a) for a in args)) if len(errors) != 1 else ValueError(
+        raise bad(" or ".join(str(a) for a in args)) if len(errors) != 1 else SettingError(
             errors[0])
     if origin is tuple:
         args = typing.get_args(hint)
@@ -176,18 +183,18 @@ def apply_overrides(config: Any, overrides: Mapping[str, Any], what: str) -> Any
 
 def _set_path(obj: Any, path: list[str], value: Any, full: str) -> Any:
     if not dataclasses.is_dataclass(obj) or isinstance(obj, type):
-        raise ValueError(f"setting {full}: {type(obj).__name__} has no fields")
+        raise SettingError(f"setting {full}: {type(obj).__name__} has no fields")
     names = {f.name for f in dataclasses.fields(obj)}
     head = path[0]
     if head not in names:
-        raise ValueError(f"setting {full}: unknown field {head!r} of {type(obj).__name__} "
+        raise SettingError(f"setting {full}: unknown field {head!r} of {type(obj).__name__} "
                          f"(known: {', '.join(sorted(names))})")
     current = getattr(obj, head)
     if len(path) > 1:
         new = _set_path(current, path[1:], value, full)
     elif dataclasses.is_dataclass(current):
         if not isinstance(value, Mapping):
-            raise ValueError(f"setting {full}: is a group of settings; set one of its fields "
+            raise SettingError(f"setting {full}: is a group of settings; set one of its fields "
                              f"({full}.NAME=VALUE) or give a JSON object")
         new = apply_overrides(current, {str(k): v for k, v in value.items()}, full)
     else:
@@ -199,7 +206,15 @@ def _set_path(obj: Any, path: list[str], value: Any, full: str) -> Any:
     try:
         return replace(obj, **{head: new})
     except (TypeError, ValueError) as exc:
-        raise ValueError(f"setting {full}={value!r} rejected: {exc}") from None
+        raise SettingError(f"setting {full}={_shown(value)} rejected: {exc}") from None
+
+
+def _shown(value: Any) -> str:
+    try:
+        shown = repr(value)
+    except ValueError:  # an integer past Python's digit limit for str()
+        shown = "<a very long integer>"
+    return shown if len(shown) <= 60 else shown[:57] + "..."
 
 
 # -- the trial's vision perception -------------------------------------------------------------
@@ -347,7 +362,7 @@ def replay_recording(
     overrides = dict(overrides or {})
     for key in overrides:
         if not key.startswith(("vision.", "supervisor.")):
-            raise ValueError(f"setting {key!r}: only vision.* and supervisor.* settings can be "
+            raise SettingError(f"setting {key!r}: only vision.* and supervisor.* settings can be "
                              "changed in a replay")
     rec = open_recording(path)
     meta = rec.require_meta()

@@ -187,6 +187,17 @@ class Recording:
         return self.meta
 
 
+class _IntegerTooLong(ValueError):
+    pass
+
+
+def _parse_int(text: str) -> int:
+    """JSON integers fit in 64 bits (a longer one is damage, and would overflow a float)."""
+    if len(text.lstrip("-")) > 20:
+        raise _IntegerTooLong(f"an integer of {len(text)} digits")
+    return int(text)
+
+
 def _decode(path: Path, channel: ChannelInfo, message: Message) -> Any:
     """The message's JSON, checked against loomlab's schema of its channel
     (:mod:`trials.recording.validate`)."""
@@ -194,8 +205,8 @@ def _decode(path: Path, channel: ChannelInfo, message: Message) -> Any:
         raise RecordingError(f"{path}: channel {channel.topic} has message encoding "
                              f"{channel.message_encoding!r}; loomlab reads only 'json'")
     try:
-        data = json.loads(message.data)
-    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
+        data = json.loads(message.data, parse_int=_parse_int)
+    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError, _IntegerTooLong) as exc:
         raise RecordingError(f"{path}: message on {channel.topic} at log time "
                              f"{message.log_time} ns is not valid JSON ({exc})") from None
     try:

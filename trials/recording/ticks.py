@@ -45,6 +45,34 @@ class _Tick:
     switches: list[dict[str, Any]] = field(default_factory=list)
 
 
+#: The largest frame a recording may hold (a camera file's limit too), checked in the image's
+#: header before it is decoded.
+MAX_FRAME_PIXELS = 4096 * 4096
+
+
+def image_size(raw: bytes) -> tuple[int, int] | None:
+    """``(width, height)`` from a PNG or JPEG header, ``None`` when it is neither (or the
+    header is cut); read without decoding the image."""
+    if raw[:8] == b"\x89PNG\r\n\x1a\n" and len(raw) >= 24:
+        return int.from_bytes(raw[16:20], "big"), int.from_bytes(raw[20:24], "big")
+    if raw[:2] != b"\xff\xd8":
+        return None
+    i = 2
+    while i + 9 <= len(raw):  # JPEG markers up to the first start-of-frame
+        if raw[i] != 0xFF:
+            return None
+        marker = raw[i + 1]
+        if marker in (0xD8, 0x01) or 0xD0 <= marker <= 0xD7:
+            i += 2
+            continue
+        length = int.from_bytes(raw[i + 2:i + 4], "big")
+        if 0xC0 <= marker <= 0xCF and marker not in (0xC4, 0xC8, 0xCC):
+            return int.from_bytes(raw[i + 7:i + 9], "big"), int.from_bytes(raw[i + 5:i + 7],
+                                                                             "big")
+        i += 2 + length
+    return None
+
+
 def decode_image(message: Mapping[str, Any], where: str = "") -> np.ndarray:
     """The RGB image of a ``foxglove.CompressedImage`` message (JSON, base64 data).
 
@@ -53,6 +81,10 @@ def decode_image(message: Mapping[str, Any], where: str = "") -> np.ndarray:
         raw = base64.b64decode(message["data"], validate=True)
     except (KeyError, TypeError, ValueError) as exc:
         raise RecordingError(f"image {where} has no valid base64 data ({exc})") from None
+    size = image_size(raw)
+    if size is not None and size[0] * size[1] > MAX_FRAME_PIXELS:
+        raise RecordingError(f"image {where} is {size[0]}x{size[1]} px, over the limit of "
+                             f"{MAX_FRAME_PIXELS} pixels")
     bgr = cv2.imdecode(np.frombuffer(raw, np.uint8), cv2.IMREAD_COLOR)
     if bgr is None:
         raise RecordingError(f"image {where} ({message.get('format', '?')}, {len(raw)} bytes) "
@@ -128,7 +160,7 @@ def meta_from_dict(meta: Mapping[str, Any], **changes: Any) -> TrialMeta:
             cameras={str(k): camera_info_from_dict(v)
                      for k, v in (meta.get("cameras") or {}).items()},
             versions=dict(meta.get("versions") or {}), settings=dict(meta.get("settings") or {}))
-    except (KeyError, TypeError, ValueError) as exc:
+    except (KeyError, TypeError, ValueError, OverflowError) as exc:
         raise ValueError(f"the recording's /trial/meta message is malformed ({exc})") from None
     return replace(base, **changes)
 

@@ -14,6 +14,9 @@ from typing import Any
 
 from trials.recording.messages import SCHEMA_NAMES, schema_text
 
+#: The largest camera a recording may describe (the camera file's limit, too).
+MAX_CAMERA_PIXELS = 4096 * 4096
+
 
 @cache
 def _validator(name: str) -> Any:
@@ -32,7 +35,12 @@ def message_problem(schema: str, data: Any) -> str | None:
     import jsonschema
 
     error = jsonschema.exceptions.best_match(_validator(schema).iter_errors(data))
-    if error is None:
-        return None
-    reason = error.message if len(error.message) <= 200 else error.message[:197] + "..."
-    return f"field {error.json_path}: {reason}"
+    if error is not None:
+        reason = error.message if len(error.message) <= 200 else error.message[:197] + "..."
+        return f"field {error.json_path}: {reason}"
+    if schema == "loomlab.TrialMeta":
+        for name, cam in data["cameras"].items():
+            if cam["width"] * cam["height"] > MAX_CAMERA_PIXELS:
+                return (f"field $.cameras.{name}: a {cam['width']}x{cam['height']} camera is "
+                        f"over the limit of {MAX_CAMERA_PIXELS} pixels")
+    return None

@@ -56,14 +56,14 @@ def _check_names(option: str, path: Path) -> None:
                               f"{limit} bytes, the file system's limit")
 
 
-def _make_folder(option: str, folder: Path) -> None:
+def _make_folder(option: str, folder: Path, shown: Path) -> None:
     anc = _existing_ancestor(folder)
     if anc.exists() and not anc.is_dir():
-        raise OutputError(f"{option} {folder}: {anc} is a file, not a folder")
+        raise OutputError(f"{option} {shown}: {anc} is a file, not a folder")
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise OutputError(f"{option} {folder}: cannot create the folder "
+        raise OutputError(f"{option} {shown}: cannot create the folder {folder} "
                           f"({exc.strerror or exc})") from None
 
 
@@ -88,7 +88,7 @@ def check_output_dir(path: str | os.PathLike, option: str) -> Path:
     _check_names(option, p)
     if p.exists() and not p.is_dir():
         raise OutputError(f"{option} {p}: exists and is not a folder")
-    _make_folder(option, p)
+    _make_folder(option, p, p)
     _probe(option, p, p)
     return p
 
@@ -113,7 +113,7 @@ def check_output_file(path: str | os.PathLike, option: str,
         raise OutputError(f"{option} {p}: is a folder, not a file")
     if p.exists() and not p.is_file():
         raise OutputError(f"{option} {p}: exists and is not a regular file")
-    _make_folder(option, p.parent)
+    _make_folder(option, p.parent, p)
     _probe(option, p.parent, p)
     if p.exists() and not os.access(p, os.W_OK):
         raise OutputError(f"{option} {p}: exists and is not writable")

@@ -299,3 +299,65 @@ def test_internal_error_says_so_and_points_to_debug(monkeypatch, capsys):
     assert "internal error" in err and "--debug" in err and "Traceback" not in err
     with pytest.raises(KeyError):
         main(["world", "show", "open-field-pole", "--debug"])
+
+
+# -- outputs exist, and are written atomically --------------------------------------------
+
+
+def test_run_lists_only_files_that_exist_and_leaves_no_temporary(tmp_path, capsys):
+    out, record = tmp_path / "out", tmp_path / "rec" / "r.mcap"
+    assert main(["run", "--perception", "truth", "--no-video", "--duration", "1",
+                 "--out", str(out), "--record", str(record)]) == 0
+    listed = capsys.readouterr().out.split("outputs:\n", 1)[1].split()
+    assert {Path(p).name for p in listed} == {"results.json", "trajectory.png", "r.mcap"}
+    assert all(Path(p).is_file() and Path(p).stat().st_size > 0 for p in listed)
+    assert json.loads((out / "results.json").read_text())["metrics"]["time_s"] > 0
+    assert sorted(p.name for p in out.iterdir()) == ["results.json", "trajectory.png"]
+
+
+def test_atomic_write_keeps_the_old_file_when_the_writer_fails(tmp_path):
+    from trials.cli.outputs import atomic_path, atomic_write_text
+
+    target = atomic_write_text(tmp_path / "results.json", '{"complete": true}')
+    with pytest.raises(RuntimeError), atomic_path(target) as tmp:
+        tmp.write_text('{"compl')  # a crash half-way through writing
+        raise RuntimeError("crash")
+    assert json.loads(target.read_text()) == {"complete": True}
+    assert [p.name for p in tmp_path.iterdir()] == ["results.json"]
+    assert (target.stat().st_mode & 0o777) == (0o666 & ~_umask())
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+# -- resource limits ----------------------------------------------------------------------
+
+
+def test_camera_image_over_the_pixel_limit(footage, capsys):
+    from trials.recording.footage import MAX_IMAGE_PIXELS
+
+    side = int(MAX_IMAGE_PIXELS ** 0.5) + 16  # square, just over the limit, under 8192
+    path = footage["dir"] / "big.yaml"
+    path.write_text(hostile.CAMERA_YAML.replace("image_width: 320", f"image_width: {side}")
+                    .replace("image_height: 240", f"image_height: {side}"))
+    fail(capsys, replay_video(footage, camera=path), "big.yaml", "pixels")
+
+
+def test_world_file_over_the_size_limit(tmp_path, capsys):
+    from worlds.schema import MAX_FILE_BYTES
+
+    path = tmp_path / "big.toml"
+    path.write_text(hostile.default_world_text() + "#" * MAX_FILE_BYTES)
+    fail(capsys, ["world", "show", str(path)], "big.toml", "bytes")
+
+
+def test_mesh_parts_over_the_limit(tmp_path, capsys):
+    from worlds.schema import MAX_PARTS
+
+    path = tmp_path / "parts.toml"
+    path.write_text(hostile.default_world_text().replace(
+        "branches = 6, foliage = 9", f"branches = {MAX_PARTS + 1}, foliage = 9"))
+    fail(capsys, ["world", "show", str(path)], "parts.toml", "landmarks[3].visual.branches")

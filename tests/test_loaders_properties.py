@@ -219,6 +219,16 @@ _cells = st.one_of(st.floats(allow_nan=True, allow_infinity=True).map(repr),
 
 @st.composite
 def odometry_texts(draw) -> str:
+    if draw(st.integers(0, 3)) == 0:  # a well-formed table with extreme values
+        cols = draw(st.sampled_from([["t", "v", "omega"], ["t", "v", "omega", "x", "y", "theta"],
+                                     ["omega", "t", "junk", "v"]]))
+        n = draw(st.integers(2, 8))
+        dt = draw(st.sampled_from([1e-12, 1e-3, 0.1, 1e6, 1e9]))
+        rows = [[repr(k * dt + 1.0) if c == "t" else repr(draw(st.floats(-120.0, 120.0)))
+                 for c in cols] for k in range(n)]
+        buf = io.StringIO()
+        csv.writer(buf).writerows([cols, *rows])
+        return buf.getvalue()
     header = draw(st.lists(st.sampled_from(["t", "v", "omega", "x", "y", "theta", "junk", ""]),
                            min_size=0, max_size=7))
     if draw(st.booleans()):
@@ -325,6 +335,30 @@ def _config_keys(config: Any, prefix: str) -> list[str]:
 
 SET_KEYS = _config_keys(EstimatorConfig(), "vision") + _config_keys(SupervisorConfig(),
                                                                     "supervisor")
+_DEFAULTS = {"vision": EstimatorConfig(), "supervisor": SupervisorConfig()}
+
+
+def _current(key: str) -> Any:
+    obj: Any = _DEFAULTS[key.split(".")[0]]
+    for part in key.split(".")[1:]:
+        obj = getattr(obj, part)
+    return obj
+
+
+@st.composite
+def setting_items(draw) -> tuple[str, str]:
+    """A key and a value: often the field's own value, scaled or of another type."""
+    if draw(st.booleans()):
+        key = draw(st.sampled_from(SET_KEYS))
+        value = _current(key)
+        if not hasattr(value, "__dataclass_fields__"):
+            if isinstance(value, int | float) and not isinstance(value, bool):
+                value = type(value)(value * draw(st.sampled_from([1, 2, 0.5, -1, 0, 1e6])))
+            return key, json.dumps(value, allow_nan=True)
+    return (draw(st.one_of(st.sampled_from(SET_KEYS), st.text(max_size=20))),
+            draw(st.one_of(values.map(lambda v: json.dumps(v, allow_nan=True)),
+                           st.text(max_size=20), st.sampled_from(
+                               ["NaN", "Infinity", "-Infinity", "1e400", "[8, 6]", "null"]))))
 
 
 def apply_settings(items: list[str]) -> None:
@@ -334,10 +368,6 @@ def apply_settings(items: list[str]) -> None:
 
 
 @SETTINGS
-@given(st.lists(st.tuples(
-    st.one_of(st.sampled_from(SET_KEYS), st.text(max_size=20)),
-    st.one_of(values.map(lambda v: json.dumps(v, allow_nan=True)), st.text(max_size=20),
-              st.sampled_from(["NaN", "Infinity", "-Infinity", "1e400", "[8, 6]", "null"]))),
-    min_size=1, max_size=3))
+@given(st.lists(setting_items(), min_size=1, max_size=3))
 def test_replay_set_values(items):
     clear_error_or(apply_settings, [f"{k}={v}" for k, v in items], name="setting")

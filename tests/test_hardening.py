@@ -361,3 +361,17 @@ def test_mesh_parts_over_the_limit(tmp_path, capsys):
     path.write_text(hostile.default_world_text().replace(
         "branches = 6, foliage = 9", f"branches = {MAX_PARTS + 1}, foliage = 9"))
     fail(capsys, ["world", "show", str(path)], "parts.toml", "landmarks[3].visual.branches")
+
+
+def test_run_record_that_fails_mid_trial_exits_1(tmp_path, capsys, monkeypatch):
+    from trials.recording.recorder import McapRecorder
+
+    def disk_full(self, sample):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(McapRecorder, "frame", disk_full)
+    record = tmp_path / "r.mcap"
+    line = fail(capsys, ["run", "--perception", "truth", "--no-video", "--duration", "1",
+                         "--out", str(tmp_path / "out"), "--record", str(record)],
+                "--record", "not written completely", "No space left on device")
+    assert str(record) in line

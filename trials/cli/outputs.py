@@ -120,6 +120,24 @@ def check_output_file(path: str | os.PathLike, option: str,
     return p
 
 
+def check_output_bag(path: str | os.PathLike, option: str) -> Path:
+    """Make sure a ROS 2 bag (a folder) can be written at ``path``: its parent folder is
+    writable (created when missing), and ``path`` is new or already a bag (``metadata.yaml``).
+
+    Raises:
+        OutputError: naming ``option``, the path and the reason.
+    """
+    p = Path(path)
+    if str(path) == "" or p.name in ("", ".", ".."):
+        raise OutputError(f"{option} {str(path)!r}: is not a folder name")
+    _check_names(option, p)
+    if p.exists() and not (p.is_dir() and (p / "metadata.yaml").is_file()):
+        raise OutputError(f"{option} {p}: exists and is not a ROS 2 bag; not overwriting it")
+    _make_folder(option, p.parent, p)
+    _probe(option, p.parent, p)
+    return p
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     """A temporary path next to ``path`` (same suffix, so writers that go by the suffix pick

@@ -14,13 +14,14 @@ from trials.cli.outputs import (
     OutputError,
     atomic_path,
     atomic_write_text,
+    check_output_bag,
     check_output_dir,
     check_output_file,
 )
 from trials.cli.progress import ProgressBar
 from trials.cli.view import add_view_arguments, view_sinks
 from trials.recording.video import VideoSink
-from trials.sim.stream import TrialSink
+from trials.sim.stream import GuardedSink, TrialSink
 from trials.sim.trial import (
     FOLLOWER,
     LEADER,
@@ -155,9 +156,13 @@ def run(args: argparse.Namespace, extra_sinks: list[TrialSink] | None = None) ->
     config = config_from_args(args)
     out = check_output_dir(args.out, "--out")  # every output is checked before the trial
     if getattr(args, "record", None) is not None:
-        check_output_file(args.record, "--record", (".mcap",))
+        if getattr(args, "record_format", "mcap") == "ros2":
+            check_output_bag(args.record, "--record")
+        else:
+            check_output_file(args.record, "--record", (".mcap",))
     sinks: list[TrialSink] = list(extra_sinks or [])
     sinks += view_sinks(args)
+    recorder = None
     video = out / "camera.mp4"
     if config.render_frames:
         sinks.append(VideoSink(video, FOLLOWER))
@@ -170,22 +175,50 @@ def run(args: argparse.Namespace, extra_sinks: list[TrialSink] | None = None) ->
         if getattr(args, "record_format", "mcap") == "ros2":
             from trials.recording.ros2_writer import Ros2BagRecorder
 
-            sinks.append(Ros2BagRecorder(args.record, frame_format=args.record_frames))
+            recorder = _Watched(Ros2BagRecorder(args.record, frame_format=args.record_frames))
+            name = "Ros2BagRecorder"
         else:
-            sinks.append(McapRecorder(args.record, frame_format=args.record_frames))
+            recorder = _Watched(McapRecorder(args.record, frame_format=args.record_frames))
+            name = "McapRecorder"
+        sinks.append(GuardedSink(recorder, name))  # type: ignore[arg-type]
     bar = ProgressBar("loomlab run")
     result = Trial(config, sinks=sinks, progress=bar).run()
     bar.close()
     files = write_outputs(result, out, video if config.render_frames else None)
-    missing = []
-    if getattr(args, "record", None) is not None:
-        (files if Path(args.record).is_file() else missing).append(Path(args.record))
+    record_ok = recorder is None or (recorder.failed is None and Path(args.record).exists())
+    if recorder is not None and record_ok:
+        files.append(Path(args.record))
     print(summary_table(result))  # noqa: T201 - command output
     print("\noutputs:\n" + "\n".join(f"  {p}" for p in files))  # noqa: T201
-    if missing:
-        raise OutputError("not written (see the warnings above): "
-                          + ", ".join(str(p) for p in missing))
+    if not record_ok:
+        why = "" if recorder.failed is None else (
+            f": the recorder failed ({type(recorder.failed).__name__}: {recorder.failed})")
+        raise OutputError(f"--record {args.record}: not written completely{why}")
     return 0
+
+
+class _Watched:
+    """A sink that remembers the first error of the sink it forwards to (and re-raises it,
+    so the trial's guard logs it and drops the sink as usual)."""
+
+    def __init__(self, sink: Any) -> None:
+        self.sink = sink
+        self.failed: BaseException | None = None
+
+    def __getattr__(self, name: str) -> Any:
+        target = getattr(self.sink, name)
+        if not callable(target):
+            return target
+
+        def call(*args: Any, **kwargs: Any) -> Any:
+            try:
+                return target(*args, **kwargs)
+            except Exception as exc:
+                if self.failed is None:
+                    self.failed = exc
+                raise
+
+        return call
 
 
 def write_outputs(result: TrialResult, out: Path, video: Path | None) -> list[Path]:

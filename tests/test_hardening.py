@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import struct
 import time
 from pathlib import Path
@@ -29,7 +30,8 @@ def fail(capsys: pytest.CaptureFixture, argv: list[str], *words: str) -> str:
         main(argv)
     err = capsys.readouterr().err
     assert info.value.code == 1, err
-    lines = [ln for ln in err.splitlines() if not ln.startswith("WARNING")]
+    lines = [ln for ln in err.splitlines()  # warnings and progress lines are not the error
+             if not ln.startswith("WARNING") and not re.match(r"loomlab \w+: \d+% ", ln)]
     assert len(lines) == 1, err
     assert "Traceback" not in err and "internal error" not in err, err
     for w in words:
@@ -375,3 +377,13 @@ def test_run_record_that_fails_mid_trial_exits_1(tmp_path, capsys, monkeypatch):
                          "--out", str(tmp_path / "out"), "--record", str(record)],
                 "--record", "not written completely", "No space left on device")
     assert str(record) in line
+
+
+def test_run_record_ros2_bag_path_checked_at_start(tmp_path, capsys):
+    not_a_bag = tmp_path / "photos"
+    not_a_bag.mkdir()
+    t0 = time.perf_counter()
+    fail(capsys, ["run", "--perception", "truth", "--no-video", "--out", str(tmp_path / "o"),
+                  "--record-format", "ros2", "--record", str(not_a_bag)], "--record",
+         "not a ROS 2 bag")
+    assert time.perf_counter() - t0 < 5.0 and list(not_a_bag.iterdir()) == []

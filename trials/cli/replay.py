@@ -59,7 +59,8 @@ def register(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     overrides = parse_overrides(args.settings)
     if args.out is not None:
-        check_output_file(args.out, "--out", (".mcap", ".csv") if args.video else (".mcap",))
+        footage = args.video is not None or args.bag is not None
+        check_output_file(args.out, "--out", (".mcap", ".csv") if footage else (".mcap",))
     out = sys.stdout
     if args.bag is not None:
         return _replay_bag(args, overrides, out)

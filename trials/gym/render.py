@@ -1,5 +1,5 @@
-"""The top-down map of ``render_view="map"``: the world's bounds, obstacles, wood edge, goal
-line and the vehicles' paths, drawn with OpenCV into an RGB ``uint8`` array (``x`` to the
+"""The top-down map of ``render_view="map"``: the world's bounds, obstacles, wooded regions,
+goal line and the vehicles' paths, drawn with OpenCV into an RGB ``uint8`` array (``x`` to the
 right, ``y`` up, as in docs/math.md)."""
 
 from __future__ import annotations
@@ -30,9 +30,9 @@ def draw_map(world: World, paths: Sequence[Sequence[tuple[float, float, float]]]
                          (b.y_max - xy[:, 1]) * px_per_m], axis=1).round().astype(np.int32)
 
     geometry = WorldGeometry(world)
-    if geometry.woods_polygon is not None:
-        cv2.fillPoly(img, [px(geometry.woods_polygon)], (200, 225, 195))
-        cv2.polylines(img, [px(geometry.wood_edge)], False, (60, 110, 50), 2)
+    for polygon, edge in zip(geometry.woods_polygons, geometry.wood_edges, strict=True):
+        cv2.fillPoly(img, [px(polygon)], (200, 225, 195))
+        cv2.polylines(img, [px(edge)], False, (60, 110, 50), 2)
     for centre, radius in zip(geometry.centres, geometry.radii, strict=True):
         c = px(centre)[0]
         cv2.circle(img, (int(c[0]), int(c[1])), max(2, int(radius * px_per_m)), (90, 70, 50), -1)

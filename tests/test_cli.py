@@ -7,7 +7,9 @@ import subprocess
 import sys
 from pathlib import Path
 
-from trials.cli.main import SUBCOMMANDS
+import pytest
+
+from trials.cli.main import SUBCOMMANDS, main
 
 LOOMLAB = Path(sys.executable).with_name("loomlab")
 
@@ -38,3 +40,13 @@ def test_bad_argument_gives_a_one_line_error(tmp_path: Path) -> None:
     out = _run("demo", "--out", str(tmp_path), "--k", "-1")
     assert out.returncode == 1
     assert "k must be a finite number > 0" in out.stderr and "Traceback" not in out.stderr
+
+
+@pytest.mark.parametrize("command", sorted(SUBCOMMANDS))
+def test_every_subcommand_prints_its_help(command: str, capsys: pytest.CaptureFixture[str]
+                                          ) -> None:
+    """argparse formats help strings with %: a bare % in one (e.g. '±5%') crashes --help."""
+    with pytest.raises(SystemExit) as exc:
+        main([command, "--help"])
+    assert exc.value.code == 0
+    assert "usage: loomlab " + command in capsys.readouterr().out

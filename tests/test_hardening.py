@@ -349,7 +349,7 @@ def test_camera_image_over_the_pixel_limit(footage, capsys):
 
 
 def test_world_file_over_the_size_limit(tmp_path, capsys):
-    from worlds.schema import MAX_FILE_BYTES
+    from worlds.tables import MAX_FILE_BYTES
 
     path = tmp_path / "big.toml"
     path.write_text(hostile.default_world_text() + "#" * MAX_FILE_BYTES)
@@ -357,7 +357,7 @@ def test_world_file_over_the_size_limit(tmp_path, capsys):
 
 
 def test_mesh_parts_over_the_limit(tmp_path, capsys):
-    from worlds.schema import MAX_PARTS
+    from worlds.tables import MAX_PARTS
 
     path = tmp_path / "parts.toml"
     path.write_text(hostile.default_world_text().replace(

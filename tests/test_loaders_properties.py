@@ -39,8 +39,8 @@ except ModuleNotFoundError:  # pragma: no cover - Python 3.10
 from controllers.supervisor import SupervisorConfig
 from trials.cli.info import info_dict
 from trials.recording.footage import read_camera_yaml, read_odometry_csv
+from trials.recording.overrides import apply_overrides, overrides_under, parse_overrides
 from trials.recording.reader import open_recording
-from trials.recording.replay import apply_overrides, overrides_under, parse_overrides
 from trials.recording.ticks import meta_from_dict
 from vision.estimator import EstimatorConfig
 from worlds.schema import parse_world

@@ -18,8 +18,9 @@ from trials.recording.diff import ReplayReport
 from trials.recording.export import export_csv, export_video
 from trials.recording.footage import FootageError, read_camera_yaml, read_odometry_csv
 from trials.recording.footage_replay import replay_video
+from trials.recording.overrides import apply_overrides, parse_overrides
 from trials.recording.reader import RecordingError, open_recording
-from trials.recording.replay import apply_overrides, parse_overrides, replay_recording
+from trials.recording.replay import replay_recording
 
 SECONDS = 2.5
 

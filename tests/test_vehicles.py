@@ -108,12 +108,16 @@ def test_bad_plugins_are_one_clear_error(tmp_path: Path, monkeypatch: pytest.Mon
     monkeypatch.chdir(tmp_path)
     (tmp_path / "notcallable.py").write_text("make = 3\n")
     (tmp_path / "returns_none.py").write_text("def make(ctx):\n    return lambda p: None\n")
+    (tmp_path / "raises.py").write_text("def make(ctx):\n    return lambda p: 1 / 0\n"
+                                        "def broken(ctx):\n    raise KeyError('gain')\n")
     cases = {"nosuchmodule:make": "no module named 'nosuchmodule'",
              "notcallable:make": "'make' is not callable",
              "notcallable:other": "has no attribute 'other'",
              "nocolon": "a MODULE:FACTORY spec or a factory, got 'nocolon'",
              "returns_none:make": "controller output (curvature, 1/m) must be a finite number, "
-                                  "got None"}
+                                  "got None",
+             "raises:make": "controller raises:make raised ZeroDivisionError: division by zero",
+             "raises:broken": "controller raises:broken factory raised KeyError: 'gain'"}
     for spec, reason in cases.items():
         with pytest.raises(SystemExit) as exc:
             main(["run", "--perception", "truth", "--controller", spec, "--duration", "0.5",

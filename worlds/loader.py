@@ -10,7 +10,8 @@ import logging
 from importlib import resources
 from pathlib import Path
 
-from worlds.schema import MAX_FILE_BYTES, SCALE_RANGE, WorldFileError, parse_world
+from worlds.schema import WorldFileError, parse_world
+from worlds.tables import MAX_FILE_BYTES, SCALE_RANGE
 from worlds.types import World
 
 log = logging.getLogger(__name__)

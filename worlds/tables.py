@@ -13,6 +13,19 @@ import re
 from pathlib import Path
 from typing import Any
 
+#: Resource bounds of a world file, refused before any scenery is generated or mesh is built
+#: (docs/worlds.md, "Limits"): the file's size in bytes, the nesting depth of its tables and
+#: arrays, the number of landmarks, of wooded regions, of bodies (landmarks plus the scenery
+#: the wooded regions ask for) and of parts of one landmark's mesh (tree limbs and foliage
+#: clusters, branch twigs), and the range of the scale.
+MAX_FILE_BYTES = 1_000_000
+MAX_DEPTH = 16
+MAX_LANDMARKS = 500
+MAX_WOODED_REGIONS = 64
+MAX_BODIES = 2_000
+MAX_PARTS = 32
+SCALE_RANGE = (1e-3, 1e3)
+
 KeyPath = tuple[str | int, ...]
 
 #: The largest magnitude of any number in a world file (metres, degrees, densities alike):

@@ -14,7 +14,8 @@ from typing import Any
 
 from trials.cli.outputs import check_output_file
 from trials.recording.footage_replay import replay_video
-from trials.recording.replay import parse_overrides, replay_recording
+from trials.recording.overrides import parse_overrides
+from trials.recording.replay import replay_recording
 
 
 def register(parser: argparse.ArgumentParser) -> None:

@@ -24,8 +24,9 @@ import numpy as np
 from contract.percept import Percept
 from robots.odometry import Odometry
 from trials.recording.footage import CameraFile, OdometryTable
+from trials.recording.overrides import apply_overrides, overrides_under
 from trials.recording.recorder import McapRecorder
-from trials.recording.replay import PerceptFn, apply_overrides, camera_objects, overrides_under
+from trials.recording.replay import PerceptFn, camera_objects
 from trials.sim.perception import VisionPerceiver
 from trials.sim.stream import (
     FrameSample,

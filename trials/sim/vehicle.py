@@ -146,6 +146,50 @@ def _factory(value: Any, what: str) -> Callable[[VehicleContext], Any]:
         raise TrialConfigError(f"{what}: {exc}") from None
 
 
+class _UserObject:
+    """A user's perceiver or controller: an exception raised in its code becomes a
+    :class:`~trials.sim.plugins.PluginError` naming the vehicle and the object (one error line
+    on the command line, not a loomlab bug); every attribute passes through."""
+
+    def __init__(self, obj: Any, what: str) -> None:
+        self._obj = obj
+        self._what = what
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._obj, name)
+
+    def _call(self, fn: Callable[..., Any], *args: Any) -> Any:
+        try:
+            return fn(*args)
+        except Exception as exc:
+            raise PluginError(f"{self._what} raised {type(exc).__name__}: {exc}") from exc
+
+
+class UserPerceiver(_UserObject):
+    """A user's :class:`~contract.protocols.Perceiver`, guarded (see :class:`_UserObject`)."""
+
+    @property
+    def uses_camera(self) -> bool:
+        return bool(getattr(self._obj, "uses_camera", False))
+
+    def perceive(self, observation: Any) -> Any:
+        return self._call(self._obj.perceive, observation)
+
+
+class UserController(_UserObject):
+    """A user's :class:`~contract.protocols.Controller`, guarded (see :class:`_UserObject`)."""
+
+    def __call__(self, percept: Any) -> Any:
+        return self._call(self._obj, percept)
+
+
+def _built(factory: Callable[[VehicleContext], Any], ctx: VehicleContext, what: str) -> Any:
+    try:
+        return factory(ctx)
+    except Exception as exc:
+        raise PluginError(f"{what} factory raised {type(exc).__name__}: {exc}") from exc
+
+
 def uses_camera(perception: Any) -> bool | None:
     """Whether a perception setting needs camera frames (``None``: ask the built object)."""
     if perception in ("truth", "blind"):
@@ -166,12 +210,13 @@ def build_perceiver(perception: Any, ctx: VehicleContext) -> Perceiver:
             raise TrialConfigError(f"vehicle {ctx.name!r}: vision perception needs a camera")
         return VisionPerceiver.build(ctx.camera.intrinsics, ctx.camera.mount,
                                      dict(ctx.landmarks), ctx.leader_spec)
-    obj = _factory(perception, f"vehicle {ctx.name!r} perception")(ctx)
+    what = f"vehicle {ctx.name!r} perception {spec_name(perception)}"
+    obj = _built(_factory(perception, f"vehicle {ctx.name!r} perception"), ctx, what)
     if not (callable(getattr(obj, "perceive", None))):
         raise TrialConfigError(f"vehicle {ctx.name!r}: perception factory "
                                f"{spec_name(perception)} returned {obj!r}, which has no "
                                f"perceive(observation) method")
-    return obj
+    return UserPerceiver(obj, what)
 
 
 def build_controller(controller: Any, ctx: VehicleContext) -> Controller:
@@ -180,12 +225,13 @@ def build_controller(controller: Any, ctx: VehicleContext) -> Controller:
         plan = ctx.world.plan
         leader_plan = ctx.world.leader_plan if ctx.follows is not None else ()
         return Supervisor(plan, leader_plan, ctx.supervisor_config)
-    obj = _factory(controller, f"vehicle {ctx.name!r} controller")(ctx)
+    what = f"vehicle {ctx.name!r} controller {spec_name(controller)}"
+    obj = _built(_factory(controller, f"vehicle {ctx.name!r} controller"), ctx, what)
     if not callable(obj):
         raise TrialConfigError(f"vehicle {ctx.name!r}: controller factory "
                                f"{spec_name(controller)} returned {obj!r}, which is not "
                                f"callable as controller(percept) -> curvature")
-    return obj
+    return UserController(obj, what)
 
 
 @dataclass

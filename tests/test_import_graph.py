@@ -19,6 +19,7 @@ FORBIDDEN = {
     "controllers": ("worlds", "trials", "pybullet", "robots", "vision"),
     "robots": ("worlds", "trials", "vision", "controllers"),
     "worlds": ("trials", "vision", "controllers"),
+    "pathstats": ("pybullet", "robots", "worlds", "controllers", "vision", "trials"),
 }
 
 
@@ -47,7 +48,7 @@ def test_the_reader_sees_lazy_imports(tmp_path: Path) -> None:
     assert imports_of(f) == [(1, "numpy"), (3, "worlds")]
 
 
-PACKAGES = ("robots", "worlds", "controllers", "vision", "trials", "contract")
+PACKAGES = ("robots", "worlds", "controllers", "vision", "trials", "contract", "pathstats")
 
 
 def module_graph() -> dict[str, set[str]]:

@@ -1,0 +1,81 @@
+"""Emergence times against a Poisson process (the paper's Sec. 3.2).
+
+- :func:`window_counts`: the number of emergences in each ``bin_s`` (1 s) bin of a window, and
+  the empirical P(0), P(1), P(>= 2) with their standard errors;
+- :func:`poisson_probabilities`: the same probabilities of a Poisson process of rate θ:
+  ``e^-θ``, ``θ e^-θ`` and the rest (0.3825, 0.3676, 0.2499 for θ = 0.961 and 1 s);
+- :func:`ks_poisson`: the Kolmogorov-Smirnov test (:func:`scipy.stats.kstest`) of the
+  inter-arrival times (the first one from the window's start) against the exponential
+  distribution of rate θ; with no θ given the rate is estimated as ``n / T`` (the p-value is then
+  conservative, the Lilliefors caveat);
+- :func:`sampled_rate`: θ̄(t), the number in ``[t, t + T]`` over ``T`` (the paper's Fig. 3).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+from scipy import stats
+
+
+def _window(window: tuple[float, float]) -> tuple[float, float]:
+    t0, t1 = float(window[0]), float(window[1])
+    if not (math.isfinite(t0) and math.isfinite(t1)) or t1 <= t0:
+        raise ValueError(f"window [{t0:g}, {t1:g}] s is empty: the end must be after the start")
+    return t0, t1
+
+
+def poisson_probabilities(rate: float, bin_s: float = 1.0) -> dict[str, float]:
+    """P(0), P(1), P(>= 2) per bin of a Poisson process of ``rate`` (1/s)."""
+    mu = rate * bin_s
+    p0 = math.exp(-mu)
+    p1 = mu * p0
+    return {"P0": p0, "P1": p1, "P2+": 1.0 - p0 - p1}
+
+
+def window_counts(times: Sequence[float], window: tuple[float, float],
+                  bin_s: float = 1.0) -> dict:
+    """Counts per bin of the window and the empirical probabilities with standard errors."""
+    t0, t1 = _window(window)
+    n_bins = int(math.floor((t1 - t0) / bin_s + 1e-9))
+    if n_bins < 1:
+        raise ValueError(f"window [{t0:g}, {t1:g}] s is shorter than one {bin_s:g} s bin")
+    t = np.asarray(times, float)
+    counts, _ = np.histogram(t, bins=n_bins, range=(t0, t0 + n_bins * bin_s))
+    probs = {"P0": float(np.mean(counts == 0)), "P1": float(np.mean(counts == 1)),
+             "P2+": float(np.mean(counts >= 2))}
+    se = {k: math.sqrt(v * (1 - v) / n_bins) for k, v in probs.items()}
+    return {"bins": n_bins, "probabilities": probs, "standard_errors": se}
+
+
+def ks_poisson(times: Sequence[float], window: tuple[float, float],
+               rate: float | None = None) -> dict:
+    """The KS test of the emergences inside ``window`` against a Poisson process."""
+    t0, t1 = _window(window)
+    t = np.sort(np.asarray(times, float))
+    t = t[(t >= t0) & (t <= t1)]
+    if len(t) < 2:
+        return {"n": int(len(t)), "rate": rate, "statistic": None, "p": None,
+                "estimated_rate": False}
+    estimated = rate is None
+    theta = len(t) / (t1 - t0) if rate is None else float(rate)
+    gaps = np.diff(np.concatenate([[t0], t]))
+    res = stats.kstest(gaps, "expon", args=(0.0, 1.0 / theta))
+    return {"n": int(len(t)), "rate": theta, "statistic": float(res.statistic),
+            "p": float(res.pvalue), "estimated_rate": estimated}
+
+
+def sampled_rate(times: Sequence[float], window_s: float = 120.0, step_s: float = 1.0,
+                 span: tuple[float, float] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """θ̄(t) = (number of times in ``[t, t + window_s]``) / ``window_s`` for ``t`` every
+    ``step_s`` over ``span`` (default: from the first time to the last minus the window)."""
+    t = np.sort(np.asarray(times, float))
+    if len(t) == 0:
+        return np.zeros(0), np.zeros(0)
+    lo, hi = span if span is not None else (t[0], max(t[0], t[-1] - window_s))
+    starts = np.arange(lo, hi + 1e-9, step_s)
+    counts = (np.searchsorted(t, starts + window_s, side="right")
+              - np.searchsorted(t, starts, side="left"))
+    return starts, counts / window_s

@@ -1,0 +1,221 @@
+"""Smoothing, arc-length reparameterisation, the mean path and its ellipses (the paper's
+Appendix A).
+
+**Smoothing factor.** The paper smooths with "cubic spline smoothing with a smoothing factor
+F = 0.85". That is the weight ``p`` of MATLAB's ``csaps``, which minimises
+
+    p Σ_i (y_i - f(x_i))² + (1 - p) ∫ f''(x)² dx.
+
+scipy's :func:`scipy.interpolate.make_smoothing_spline` minimises ``Σ_i (y_i - f(x_i))² +
+λ ∫ f''(x)² dx``; dividing the first form by ``p`` gives ``λ = (1 - F) / F`` (0.176 for
+F = 0.85). ``p`` is not scale-free: it depends on the unit of the independent variable. The
+paper does not say which; loomlab smooths ``x(t)`` and ``y(t)`` with ``t`` counted in frames of
+the 131.5 Hz cameras (the annotators' unit), :data:`FRAME_RATE_HZ`. The spline then acts like a
+low-pass filter with cut-off ``(h/λ)^(1/4)`` rad per sample (``h = 1`` frame): 1.5 rad/frame,
+about 31 Hz, which removes pixel jitter and keeps every manoeuvre of a 10 m/s flight. The same F
+with ``t`` in seconds would cut off near 0.07 Hz and flatten the paths into near-straight lines
+(docs/populations.md). Straight lines are never changed by the smoothing (``f'' = 0``).
+
+**Paths.** Each smoothed path is cut to the analysed range ``x ∈ [x_min, x_max]`` (default
+[0, 12] m, the paper's Sec. 3.3), reparameterised by arc length ``s`` from where it crosses
+``x_min``, and sampled every ``step_m`` (0.1 m). The mean path at step ``k`` is the mean of the
+points of every path at least ``k·step_m`` long; the ellipse there is the 2×2 sample covariance
+with its eigenvectors (axis directions) and the square roots of its eigenvalues (one-standard-
+deviation semi-axes), computed only where at least ``min_tracks`` (20) paths contribute.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.interpolate import make_smoothing_spline
+
+from pathstats.tracks import Track, TrackError
+
+log = logging.getLogger(__name__)
+
+#: The paper's smoothing factor (csaps' ``p``).
+SMOOTHING_F = 0.85
+#: The independent variable of the smoothing is time in frames of this rate.
+FRAME_RATE_HZ = 131.5
+#: The paper's arc-length step (m) and minimum number of trajectories for an ellipse.
+STEP_M = 0.1
+MIN_TRACKS = 20
+#: The analysed x range (m).
+X_RANGE = (0.0, 12.0)
+#: Points per sample interval used to integrate the arc length of a smoothed path.
+_OVERSAMPLE = 4
+
+
+def smoothing_lambda(f: float = SMOOTHING_F) -> float:
+    """scipy's ``lam`` for csaps' smoothing factor ``f`` in (0, 1]: ``(1 - f) / f``."""
+    if not 0.0 < f <= 1.0:
+        raise ValueError(f"smoothing factor F must be in (0, 1], got {f!r}")
+    return (1.0 - f) / f
+
+
+def smooth(track: Track, f: float = SMOOTHING_F, rate_hz: float = FRAME_RATE_HZ,
+           t_eval: np.ndarray | None = None) -> np.ndarray:
+    """The smoothed positions (m, shape (len(t_eval), 2)) of ``track`` at ``t_eval`` (default:
+    its own sample times). Tracks of fewer than 5 samples (too short for the spline) are
+    linearly interpolated unsmoothed. ``f = 1`` interpolates."""
+    t_eval = track.t if t_eval is None else np.asarray(t_eval, float)
+    if len(track) < 5 or f == 1.0:
+        return np.column_stack([np.interp(t_eval, track.t, track.xy[:, i]) for i in (0, 1)])
+    lam = smoothing_lambda(f)
+    u = track.t * rate_hz
+    return np.column_stack([make_smoothing_spline(u, track.xy[:, i], lam=lam)(t_eval * rate_hz)
+                            for i in (0, 1)])
+
+
+def clip_x(xy: np.ndarray, x_range: tuple[float, float] = X_RANGE) -> np.ndarray | None:
+    """The part of a path from where it first reaches ``x_min`` to where it first reaches
+    ``x_max`` after that (crossings interpolated), or ``None`` when it never reaches ``x_min``.
+    A path that stops before ``x_max`` is kept to its end."""
+    x0, x1 = x_range
+    x = xy[:, 0]
+    k0 = np.flatnonzero(x >= x0)
+    if len(k0) == 0:
+        return None
+    i = int(k0[0])
+    pts = []
+    if i > 0:
+        a, b = xy[i - 1], xy[i]
+        pts.append(a + (x0 - a[0]) / (b[0] - a[0]) * (b - a))
+    k1 = np.flatnonzero(x[i:] >= x1)
+    j = i + int(k1[0]) if len(k1) else len(xy)
+    body = xy[i:j]
+    out = np.vstack([*pts, body]) if pts else body
+    if j < len(xy) and j > 0:
+        a, b = xy[j - 1], xy[j]
+        end = a + (x1 - a[0]) / (b[0] - a[0]) * (b - a) if b[0] != a[0] else b
+        out = np.vstack([out, end])
+    return out if len(out) >= 2 else None
+
+
+def resample_arc(xy: np.ndarray, step_m: float = STEP_M) -> tuple[np.ndarray, float]:
+    """Points every ``step_m`` of arc length along the polyline ``xy`` (from its start), and
+    its total length (m)."""
+    seg = np.hypot(*np.diff(xy, axis=0).T)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    length = float(s[-1])
+    grid = np.arange(0.0, length + 1e-9, step_m)
+    return np.column_stack([np.interp(grid, s, xy[:, i]) for i in (0, 1)]), length
+
+
+@dataclass(frozen=True)
+class Path2D:
+    """One trajectory after smoothing and cutting to the analysed range.
+
+    Attributes:
+        id, emergence: the track's id and first time (s).
+        t, smoothed: the sample times and smoothed positions of the whole track.
+        points: arc-length samples every ``step_m`` inside the x range (k, 2).
+        length_m: route length inside the x range (m).
+        mean_y: mean ``y`` over the arc-length samples (m).
+    """
+
+    id: str
+    emergence: float
+    t: np.ndarray
+    smoothed: np.ndarray
+    points: np.ndarray
+    length_m: float
+    mean_y: float
+
+
+def process(track: Track, *, f: float = SMOOTHING_F, rate_hz: float = FRAME_RATE_HZ,
+            x_range: tuple[float, float] = X_RANGE, step_m: float = STEP_M) -> Path2D | None:
+    """Smooth, cut and resample one track; ``None`` when it never enters the x range."""
+    n = len(track)
+    dense_t = (np.interp(np.linspace(0, n - 1, (n - 1) * _OVERSAMPLE + 1), np.arange(n), track.t)
+               if n > 1 else track.t)
+    dense = smooth(track, f, rate_hz, dense_t)
+    smoothed = dense[::_OVERSAMPLE]  # the sample times are every _OVERSAMPLE-th dense time
+    clipped = clip_x(dense, x_range)
+    if clipped is None:
+        return None
+    points, length = resample_arc(clipped, step_m)
+    return Path2D(track.id, track.emergence, track.t, smoothed, points, length,
+                  float(points[:, 1].mean()))
+
+
+def process_all(tracks: Sequence[Track], **kw) -> list[Path2D]:
+    """:func:`process` every track, dropping (with a log line) those outside the x range."""
+    out = []
+    for tr in tracks:
+        p = process(tr, **kw)
+        if p is None:
+            log.info("track %r never reaches the analysed x range: skipped", tr.id)
+        else:
+            out.append(p)
+    return out
+
+
+@dataclass(frozen=True)
+class MeanPath:
+    """The mean path and its one-standard-deviation ellipses.
+
+    Attributes:
+        s: arc length of each step (m), (K,).
+        mean: mean point per step (K, 2).
+        count: number of paths contributing per step (K,).
+        axes: semi-axes (major, minor) in m per step (K, 2); NaN where ``count < min_tracks``.
+        vectors: unit axis directions per step (K, 2, 2), ``vectors[k, :, 0]`` the major axis;
+            NaN where there is no ellipse.
+        message: why ellipses are missing ("" when there are some).
+    """
+
+    s: np.ndarray
+    mean: np.ndarray
+    count: np.ndarray
+    axes: np.ndarray
+    vectors: np.ndarray
+    min_tracks: int
+    message: str = ""
+
+    @property
+    def has_ellipses(self) -> np.ndarray:
+        return self.count >= self.min_tracks
+
+    def width_summary(self) -> dict:
+        """Mean and median of the major and minor semi-axes over the steps with ellipses (m)."""
+        ok = self.has_ellipses
+        if not ok.any():
+            return {"steps": 0, "major_mean_m": None, "minor_mean_m": None,
+                    "major_median_m": None}
+        return {"steps": int(ok.sum()), "major_mean_m": float(self.axes[ok, 0].mean()),
+                "minor_mean_m": float(self.axes[ok, 1].mean()),
+                "major_median_m": float(np.median(self.axes[ok, 0]))}
+
+
+def mean_path(paths: Sequence[Path2D], *, step_m: float = STEP_M,
+              min_tracks: int = MIN_TRACKS) -> MeanPath:
+    """The mean path and ellipses of ``paths`` (see the module docstring)."""
+    if not paths:
+        raise TrackError("mean path: no trajectory reaches the analysed x range")
+    k_max = max(len(p.points) for p in paths)
+    stack = np.full((len(paths), k_max, 2), np.nan)
+    for i, p in enumerate(paths):
+        stack[i, :len(p.points)] = p.points
+    count = np.sum(np.isfinite(stack[:, :, 0]), axis=0)
+    mean = np.nanmean(stack, axis=0)
+    axes = np.full((k_max, 2), np.nan)
+    vectors = np.full((k_max, 2, 2), np.nan)
+    ok = count >= max(min_tracks, 2)
+    if ok.any():
+        d = stack[:, ok] - mean[None, ok]
+        d = np.where(np.isfinite(d), d, 0.0)
+        cov = np.einsum("nki,nkj->kij", d, d) / (count[ok] - 1)[:, None, None]
+        w, v = np.linalg.eigh(cov)  # ascending
+        axes[ok] = np.sqrt(np.clip(w[:, ::-1], 0.0, None))
+        vectors[ok] = v[:, :, ::-1]
+    message = ""
+    if not ok.any():
+        message = (f"ellipses skipped: at most {int(count.max())} trajectories at any step "
+                   f"(need {min_tracks})")
+        log.warning(message)
+    return MeanPath(np.arange(k_max) * step_m, mean, count, axes, vectors, min_tracks, message)

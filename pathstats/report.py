@@ -1,0 +1,110 @@
+"""Every statistic of the paper on one set of trajectories, as objects (for figures) and as one
+JSON-ready dict (``Analysis.to_dict``)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from pathstats.emergence import ks_poisson, poisson_probabilities, window_counts
+from pathstats.pairs import (
+    CLASSES,
+    GROUPS,
+    Correlation,
+    Pair,
+    classify,
+    find_pairs,
+    group_of,
+    pair_correlations,
+    window_correlation,
+)
+from pathstats.paths import (
+    MIN_TRACKS,
+    SMOOTHING_F,
+    STEP_M,
+    X_RANGE,
+    MeanPath,
+    Path2D,
+    mean_path,
+    process_all,
+)
+from pathstats.tracks import Track, TrackError
+
+
+@dataclass
+class Analysis:
+    """The statistics of a set of trajectories (see :func:`analyse`)."""
+
+    paths: list[Path2D]
+    mean: MeanPath
+    pairs: list[Pair]
+    classes: dict[str, str]
+    groups: dict[str, MeanPath | None]
+    correlations: dict[str, Correlation]
+    emergence: dict
+    settings: dict = field(default_factory=dict)
+
+    def group_paths(self, group: str) -> list[Path2D]:
+        return [p for p in self.paths if group_of(self.classes[p.id]) == group]
+
+    def group_summary(self) -> dict:
+        out = {}
+        for g in GROUPS:
+            ps = self.group_paths(g)
+            out[g] = {"n": len(ps),
+                      "mean_y_m": float(np.mean([p.mean_y for p in ps])) if ps else None,
+                      "route_m": float(np.mean([p.length_m for p in ps])) if ps else None}
+        g1, g2 = out["G1"], out["G2"]
+        both = g1["n"] and g2["n"]
+        out["G2_minus_G1_mean_y_m"] = g2["mean_y_m"] - g1["mean_y_m"] if both else None
+        out["G2_minus_G1_route_m"] = g2["route_m"] - g1["route_m"] if both else None
+        return out
+
+    def to_dict(self) -> dict:
+        counts = {c: sum(1 for v in self.classes.values() if v == c) for c in CLASSES}
+        return {
+            "settings": self.settings,
+            "trajectories": len(self.paths),
+            "mean_path": {"steps": len(self.mean.s), "message": self.mean.message,
+                          **self.mean.width_summary()},
+            "pairs": len(self.pairs),
+            "classes": counts,
+            "groups": self.group_summary(),
+            "group_ellipses": {g: (None if m is None else m.width_summary())
+                               for g, m in self.groups.items()},
+            "correlations": {k: c.to_dict() for k, c in self.correlations.items()},
+            "emergence": self.emergence,
+        }
+
+
+def analyse(tracks: Sequence[Track], *, window: tuple[float, float] | None = None,
+            rate: float | None = None, f: float = SMOOTHING_F,
+            x_range: tuple[float, float] = X_RANGE, step_m: float = STEP_M,
+            min_tracks: int = MIN_TRACKS) -> Analysis:
+    """Smooth and analyse ``tracks``. ``window`` (default: first to last emergence) and ``rate``
+    (default: estimated) are those of the emergence tests."""
+    paths = process_all(tracks, f=f, x_range=x_range, step_m=step_m)
+    if not paths:
+        raise TrackError(f"no trajectory reaches the analysed x range [{x_range[0]:g}, "
+                         f"{x_range[1]:g}] m")
+    mp = mean_path(paths, step_m=step_m, min_tracks=min_tracks)
+    pairs = find_pairs(paths)
+    classes = classify([p.id for p in paths], pairs)
+    groups: dict[str, MeanPath | None] = {}
+    for g in GROUPS:
+        members = [p for p in paths if group_of(classes[p.id]) == g]
+        groups[g] = mean_path(members, step_m=step_m, min_tracks=min_tracks) if members else None
+    c_mean, c_route = pair_correlations(paths, pairs)
+    corr = {"window": window_correlation(paths), "mean_y": c_mean, "route": c_route}
+    times = [tr.emergence for tr in tracks]
+    win = window if window is not None else (min(times), max(times))
+    emergence: dict = {"window_s": list(win), "n": len(times)}
+    if win[1] > win[0]:
+        emergence["counts"] = window_counts(times, win) if win[1] - win[0] >= 1 else None
+        emergence["ks"] = ks_poisson(times, win, rate)
+        theta = emergence["ks"]["rate"]
+        emergence["poisson"] = poisson_probabilities(theta) if theta else None
+    settings = {"F": f, "x_range_m": list(x_range), "step_m": step_m, "min_tracks": min_tracks}
+    return Analysis(paths, mp, pairs, classes, groups, corr, emergence, settings)

@@ -1,0 +1,142 @@
+"""Trajectories and their CSV format: one row per sample, columns ``id, t, x, y``.
+
+``id`` is any label (a bat, a vehicle), ``t`` the time in s, ``x`` and ``y`` the position in m
+(the paper's frame: ``x`` along the corridor in the direction of flight, ``y`` toward the woods).
+Rows of one id must have strictly increasing ``t``; ids may interleave. Extra columns are
+ignored. Errors name the file, the row (1-based, the header is row 1) and the field.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+import tempfile
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+COLUMNS = ("id", "t", "x", "y")
+
+
+class TrackError(ValueError):
+    """A trajectory file or array that cannot be used; the message names where and why."""
+
+
+@dataclass(frozen=True)
+class Track:
+    """One trajectory: times ``t`` (n,) in s and positions ``xy`` (n, 2) in m."""
+
+    id: str
+    t: np.ndarray
+    xy: np.ndarray
+
+    def __post_init__(self) -> None:
+        t = np.asarray(self.t, float).reshape(-1)
+        xy = np.asarray(self.xy, float).reshape(-1, 2)
+        if len(t) != len(xy):
+            raise TrackError(f"track {self.id!r}: {len(t)} times for {len(xy)} positions")
+        if len(t) == 0:
+            raise TrackError(f"track {self.id!r}: no samples")
+        if not (np.all(np.isfinite(t)) and np.all(np.isfinite(xy))):
+            raise TrackError(f"track {self.id!r}: t, x and y must be finite")
+        if np.any(np.diff(t) <= 0):
+            k = int(np.argmax(np.diff(t) <= 0)) + 1
+            raise TrackError(f"track {self.id!r}: time not increasing at sample {k} "
+                             f"(t = {t[k]:g} after {t[k - 1]:g})")
+        object.__setattr__(self, "t", t)
+        object.__setattr__(self, "xy", xy)
+
+    @property
+    def emergence(self) -> float:
+        """The first time the trajectory is seen (the paper's emergence time)."""
+        return float(self.t[0])
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+
+def read_tracks(path: str | Path) -> list[Track]:
+    """The trajectories of a CSV file, in order of first appearance of their ids.
+
+    Raises:
+        TrackError: naming the file, row and field (missing column, empty or non-numeric or
+            NaN value, time not increasing within an id).
+    """
+    path = Path(path)
+    try:
+        handle = path.open(newline="", encoding="utf-8")
+    except FileNotFoundError:
+        raise FileNotFoundError(f"{path}: no such trajectory file") from None
+    rows: dict[str, list[tuple[float, float, float]]] = {}
+    last_t: dict[str, tuple[float, int]] = {}
+    with handle:
+        reader = csv.DictReader(handle)
+        header = [h.strip() for h in (reader.fieldnames or [])]
+        missing = [c for c in COLUMNS if c not in header]
+        if missing:
+            raise TrackError(f"{path}: row 1: missing column(s) {', '.join(missing)} "
+                             f"(need {', '.join(COLUMNS)})")
+        reader.fieldnames = header
+        for row_no, row in enumerate(reader, start=2):
+            tid = (row.get("id") or "").strip()
+            if not tid:
+                raise TrackError(f"{path}: row {row_no}: field 'id' is empty")
+            values = []
+            for name in ("t", "x", "y"):
+                raw = (row.get(name) or "").strip()
+                try:
+                    v = float(raw)
+                except ValueError:
+                    raise TrackError(f"{path}: row {row_no}: field {name!r} is not a number "
+                                     f"({raw!r})") from None
+                if not math.isfinite(v):
+                    raise TrackError(f"{path}: row {row_no}: field {name!r} is {raw} "
+                                     "(must be finite)")
+                values.append(v)
+            t = values[0]
+            if tid in last_t and t <= last_t[tid][0]:
+                raise TrackError(f"{path}: row {row_no}: field 't' = {t:g} of id {tid!r} is not "
+                                 f"after row {last_t[tid][1]} (t = {last_t[tid][0]:g}); "
+                                 "time must increase within an id")
+            last_t[tid] = (t, row_no)
+            rows.setdefault(tid, []).append((t, values[1], values[2]))
+    if not rows:
+        raise TrackError(f"{path}: no data rows")
+    out = []
+    for tid, samples in rows.items():
+        a = np.asarray(samples, float)
+        out.append(Track(tid, a[:, 0], a[:, 1:3]))
+    return out
+
+
+def atomic_write_text(path: str | Path, text: str) -> Path:
+    """Write ``text`` to ``path`` under a temporary name in the same directory, then rename, so
+    that a reader never sees a partial file."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".partial", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8", newline="") as f:
+            f.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def tracks_to_csv(tracks: Iterable[Track]) -> str:
+    """The CSV text of ``tracks`` (header ``id,t,x,y``; 6 decimals: micrometres, microseconds)."""
+    lines = [",".join(COLUMNS)]
+    for tr in tracks:
+        lines += [f"{tr.id},{t:.6f},{x:.6f},{y:.6f}" for t, (x, y) in zip(tr.t, tr.xy,
+                                                                           strict=True)]
+    return "\n".join(lines) + "\n"
+
+
+def write_tracks(path: str | Path, tracks: Sequence[Track]) -> Path:
+    """Write ``tracks`` as CSV to ``path`` atomically."""
+    return atomic_write_text(path, tracks_to_csv(tracks))

@@ -1,0 +1,244 @@
+"""pathstats on constructed data with known answers: ellipses of straight lines with Gaussian
+offsets, the smoothing's effect on a noisy arc, classes of hand-built pairs, groups with a known
+difference in mean y, pairs with a built-in correlation, the emergence tests and the CSV
+format's errors."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from pathstats.emergence import ks_poisson, poisson_probabilities, sampled_rate, window_counts
+from pathstats.pairs import classify, find_pairs
+from pathstats.paths import mean_path, process, process_all, smooth
+from pathstats.report import analyse
+from pathstats.tracks import Track, TrackError, read_tracks, write_tracks
+
+RATE = 131.5
+
+
+def line(tid: str, t0: float, start, direction_deg: float = 0.0, speed: float = 10.17,
+         duration: float = 1.6) -> Track:
+    t = t0 + np.arange(0.0, duration, 1.0 / RATE)
+    d = np.array([math.cos(math.radians(direction_deg)), math.sin(math.radians(direction_deg))])
+    return Track(tid, t, np.asarray(start, float) + speed * (t - t0)[:, None] * d)
+
+
+def test_ellipses_of_straight_lines_with_gaussian_offsets():
+    rng = np.random.default_rng(1)
+    sigma, mu, n = 0.1, 1.5, 1000
+    offsets = rng.normal(mu, sigma, n)
+    paths = process_all([line(str(i), 0.0, (-1.0, y), duration=1.35)
+                         for i, y in enumerate(offsets)])
+    mp = mean_path(paths)
+    ok = mp.has_ellipses
+    assert ok.sum() == 121  # 0 to 12 m every 0.1 m
+    np.testing.assert_allclose(mp.axes[ok, 0], sigma, rtol=0.05)
+    np.testing.assert_allclose(mp.axes[ok, 0], np.std(offsets, ddof=1), rtol=1e-6)
+    assert np.all(mp.axes[ok, 1] < 1e-6)  # no spread along the lines
+    np.testing.assert_allclose(np.abs(mp.vectors[ok, 1, 0]), 1.0, atol=1e-9)  # major axis = y
+    np.testing.assert_allclose(mp.mean[ok, 1], mu, atol=0.01)
+    np.testing.assert_allclose(mp.mean[ok, 0], mp.s[ok], atol=0.01)
+
+
+def test_ellipses_follow_the_direction_of_oblique_lines():
+    # Lines at 30 degrees crossing x = 0 at y0 ~ N(0, sigma): arc length counts from x = 0, so
+    # the points at one arc length differ only by y0, along y, not across the lines.
+    rng = np.random.default_rng(2)
+    sigma, angle = 0.3, 30.0
+    y0 = rng.normal(0.0, sigma, 500)
+    rise = math.tan(math.radians(angle))
+    paths = process_all([line(str(i), 0.0, (-1.0, y - rise), angle)
+                         for i, y in enumerate(y0)], x_range=(0.0, 8.0))
+    mp = mean_path(paths)
+    ok = mp.has_ellipses
+    assert ok.sum() == int(8.0 / math.cos(math.radians(angle)) / 0.1) + 1
+    np.testing.assert_allclose(mp.axes[ok, 0], sigma, rtol=0.05)
+    np.testing.assert_allclose(np.abs(mp.vectors[ok, 1, 0]), 1.0, atol=1e-9)
+    direction = np.array([math.cos(math.radians(angle)), math.sin(math.radians(angle))])
+    np.testing.assert_allclose(mp.mean[ok], np.outer(mp.s[ok], direction) + [0, y0.mean()],
+                               atol=0.01)
+
+
+def test_fewer_than_20_tracks_skip_the_ellipses_with_a_message():
+    paths = process_all([line(str(i), 0.0, (-1.0, 0.1 * i)) for i in range(19)])
+    mp = mean_path(paths)
+    assert not mp.has_ellipses.any() and np.all(np.isnan(mp.axes))
+    assert "need 20" in mp.message and "19" in mp.message
+    assert np.all(np.isfinite(mp.mean))
+
+
+def test_smoothing_removes_jitter_and_keeps_the_arc():
+    rng = np.random.default_rng(3)
+    t = np.arange(0.0, 1.5, 1.0 / RATE)
+    radius, v = 8.0, 10.17
+    truth = np.column_stack([radius * np.sin(v * t / radius),
+                             radius * (1 - np.cos(v * t / radius))])
+    noisy = truth + rng.normal(0.0, 0.03, truth.shape)
+    tr = Track("arc", t, noisy)
+    err_raw = np.sqrt(np.mean(np.sum((noisy - truth) ** 2, axis=1)))
+    err_smooth = np.sqrt(np.mean(np.sum((smooth(tr) - truth) ** 2, axis=1)))
+    assert err_smooth < 0.75 * err_raw
+    # the same F with t in seconds (one "frame" per second) bends the arc away: the unit matters
+    err_seconds = np.sqrt(np.mean(np.sum((smooth(tr, rate_hz=1.0) - truth) ** 2, axis=1)))
+    assert err_seconds > 3 * err_raw
+    np.testing.assert_allclose(smooth(tr, f=1.0), noisy, atol=1e-9)  # F = 1 interpolates
+
+
+def test_hand_built_pairs_get_every_class():
+    tracks = [
+        line("single", 0.0, (-1.0, 1.0)),          # alone: C1
+        line("lead", 10.0, (-1.0, 1.0)),           # leads 'mid': C2
+        line("mid", 10.6, (-1.0, 1.5)),            # follows 'lead', leads 'last': C3
+        line("last", 11.2, (-1.0, 2.0)),           # follows 'mid': C4 ('lead' is > 10 m away)
+        line("far", 20.0, (-1.0, 1.0)),            # 0.1 s later than 'brief' ends: no pair
+        line("brief", 19.0, (-1.0, 1.0), duration=1.1),
+    ]
+    paths = process_all(tracks, x_range=(-1.0, 30.0))
+    pairs = find_pairs(paths)
+    assert {(p.leader, p.follower) for p in pairs} == {("lead", "mid"), ("mid", "last")}
+    cls = classify([p.id for p in paths], pairs)
+    assert cls == {"single": "C1", "lead": "C2", "mid": "C3", "last": "C4", "far": "C1",
+                   "brief": "C1"}
+    # initial distance: 0.4 s at 10.17 m/s along x and 0.5 m across
+    assert pairs[0].initial_distance_m == pytest.approx(math.hypot(0.6 * 10.17, 0.5), abs=1e-3)
+
+
+def test_frames_and_distance_thresholds():
+    # overlap of exactly 20 frames is not enough (more than 20 is required)
+    a = Track("a", np.arange(40) / RATE, np.column_stack([np.arange(40) * 0.08, np.zeros(40)]))
+    b = Track("b", (np.arange(40) + 20) / RATE,
+              np.column_stack([np.arange(40) * 0.08, np.ones(40)]))
+    c = Track("c", (np.arange(40) + 19) / RATE,
+              np.column_stack([np.arange(40) * 0.08, np.ones(40)]))
+    far = Track("far", (np.arange(40) + 5) / RATE,
+                np.column_stack([np.arange(40) * 0.08, np.full(40, 11.5)]))
+    paths = process_all([a, b], x_range=(0.0, 10.0))
+    assert find_pairs(paths) == []
+    paths = process_all([a, c, far], x_range=(0.0, 10.0))
+    assert [(p.leader, p.follower, p.frames) for p in find_pairs(paths)] == [("a", "c", 21)]
+
+
+def test_groups_with_a_known_difference_in_mean_y():
+    tracks, k = [], 0
+    for i in range(30):  # singles at y = 1, 10 s apart
+        tracks.append(line(f"s{i}", 10.0 * i, (-1.0, 1.0)))
+    for i in range(30):  # pairs: leader at y = 1, follower 0.3 s later at y = 1.7
+        t0 = 400.0 + 10.0 * i
+        tracks.append(line(f"l{i}", t0, (-1.0, 1.0)))
+        tracks.append(line(f"f{i}", t0 + 0.3, (-1.0, 1.7)))
+        k += 1
+    an = analyse(tracks)
+    g = an.group_summary()
+    assert g["G1"]["n"] == 60 and g["G2"]["n"] == 30
+    assert g["G2_minus_G1_mean_y_m"] == pytest.approx(0.7, abs=1e-6)
+    assert an.groups["G2"].mean[an.groups["G2"].has_ellipses, 1] == pytest.approx(1.7, abs=1e-6)
+
+
+def test_pairs_with_a_built_in_correlation():
+    rng = np.random.default_rng(4)
+    tracks, dy_true, d_true = [], [], []
+    for i in range(40):
+        gap = rng.uniform(0.1, 0.8)  # s between leader and follower
+        dy = 0.8 - 0.6 * gap + rng.normal(0, 0.1)
+        t0 = 10.0 * i
+        tracks.append(line(f"l{i}", t0, (-1.0, 1.0)))
+        tracks.append(line(f"f{i}", t0 + gap, (-1.0, 1.0 + dy)))
+        dy_true.append(dy)
+        d_true.append(math.hypot(gap * 10.17, dy))
+    an = analyse(tracks)
+    c = an.correlations["mean_y"]
+    assert c.r == pytest.approx(np.corrcoef(d_true, dy_true)[0, 1], abs=1e-6)
+    assert c.r < -0.5
+
+
+def test_route_length_correlation_from_bumped_paths():
+    # follower paths bulge sideways by an amount that shrinks with the gap: longer routes
+    rng = np.random.default_rng(5)
+    tracks, d_true, dl_true = [], [], []
+    for i in range(30):
+        gap = rng.uniform(0.1, 0.9)
+        amp = 1.5 * (1.0 - gap)
+        t0 = 10.0 * i
+        tracks.append(line(f"l{i}", t0, (-1.0, 1.0)))
+        t = t0 + gap + np.arange(0.0, 1.6, 1.0 / RATE)
+        x = -1.0 + 10.17 * (t - t[0])
+        y = 1.0 + amp * np.sin(np.pi * np.clip(x, 0, 12) / 12.0)
+        tracks.append(Track(f"f{i}", t, np.column_stack([x, y])))
+        xs = np.linspace(0, 12, 20001)
+        ys = 1.0 + amp * np.sin(np.pi * xs / 12.0)
+        dl_true.append(np.sum(np.hypot(np.diff(xs), np.diff(ys))) - 12.0)
+        d_true.append(math.hypot(gap * 10.17, 0.0))
+    an = analyse(tracks)
+    c = an.correlations["route"]
+    dl = [an_path.length_m for an_path in an.paths if an_path.id.startswith("f")]
+    np.testing.assert_allclose(np.array(dl) - 12.0, dl_true, atol=0.01)
+    assert c.r == pytest.approx(np.corrcoef(d_true, dl_true)[0, 1], abs=0.02)
+    assert c.r < -0.9
+
+
+def test_window_correlation_of_crowded_windows():
+    # the more vehicles in a 40 s window, the higher they fly: R close to +1 by construction
+    rng = np.random.default_rng(6)
+    tracks, t = [], 0.0
+    for w in range(8):
+        n = 2 + 3 * w
+        for k in range(n):
+            tracks.append(line(f"w{w}k{k}", 40.0 * w + 39.0 * k / n, (-1.0, 0.5 + 0.1 * n)))
+    an = analyse(tracks)
+    c = an.correlations["window"]
+    assert c.r > 0.9 and c.slope == pytest.approx(0.1, rel=0.2)
+    del rng, t
+
+
+def test_poisson_probabilities_against_scipy():
+    p = poisson_probabilities(0.961)
+    assert p["P0"] == pytest.approx(stats.poisson.pmf(0, 0.961))
+    assert p["P1"] == pytest.approx(stats.poisson.pmf(1, 0.961))
+    assert p["P2+"] == pytest.approx(stats.poisson.sf(1, 0.961))
+    assert (round(p["P0"], 4), round(p["P1"], 4), round(p["P2+"], 4)) == (0.3825, 0.3676, 0.2499)
+
+
+def test_ks_rejects_regular_emergences_and_accepts_poisson():
+    regular = np.arange(0.5, 200.0, 1.0 / 0.961)
+    assert ks_poisson(regular, (0.0, 200.0), 0.961)["p"] < 1e-6
+    rng = np.random.default_rng(7)
+    times = np.cumsum(rng.exponential(1 / 0.961, 400))
+    assert ks_poisson(times[times <= 200], (0.0, 200.0), 0.961)["p"] > 0.05
+    counts = window_counts(regular, (0.0, 200.0))
+    assert counts["bins"] == 200 and counts["probabilities"]["P2+"] == 0.0
+    starts, theta = sampled_rate(times, 120.0, 10.0, span=(0.0, 200.0))
+    assert len(starts) == 21 and np.all(np.abs(theta - 0.961) < 0.3)
+    with pytest.raises(ValueError, match="empty"):
+        window_counts(times, (5.0, 5.0))
+
+
+def test_csv_round_trip(tmp_path):
+    tracks = [line("a", 0.0, (0.0, 1.0)), line("b", 0.5, (0.0, 2.0))]
+    path = write_tracks(tmp_path / "p.csv", tracks)
+    back = read_tracks(path)
+    assert [t.id for t in back] == ["a", "b"]
+    np.testing.assert_allclose(back[1].xy, tracks[1].xy, atol=1e-6)
+    assert not list(tmp_path.glob("*.partial"))
+
+
+@pytest.mark.parametrize(("text", "match"), [
+    ("id,t,x\na,0,1\n", r"row 1: missing column\(s\) y"),
+    ("id,t,x,y\na,0,1,2\na,0.1,nan,2\n", r"row 3: field 'x' is nan"),
+    ("id,t,x,y\na,0,1,2\nb,0,1,2\na,0,1,2\n", r"row 4: field 't' = 0 of id 'a' is not after row 2"),
+    ("id,t,x,y\na,zero,1,2\n", r"row 2: field 't' is not a number"),
+    ("id,t,x,y\n", r"no data rows"),
+])
+def test_bad_csv_names_file_row_and_field(tmp_path, text, match):
+    path = tmp_path / "bad.csv"
+    path.write_text(text)
+    with pytest.raises(TrackError, match=match) as err:
+        read_tracks(path)
+    assert str(path) in str(err.value)
+
+
+def test_a_track_that_never_enters_the_range_is_dropped():
+    assert process(line("x", 0.0, (-20.0, 0.0), duration=0.5)) is None

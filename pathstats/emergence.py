@@ -4,10 +4,14 @@
   the empirical P(0), P(1), P(>= 2) with their standard errors;
 - :func:`poisson_probabilities`: the same probabilities of a Poisson process of rate θ:
   ``e^-θ``, ``θ e^-θ`` and the rest (0.3825, 0.3676, 0.2499 for θ = 0.961 and 1 s);
-- :func:`ks_poisson`: the Kolmogorov-Smirnov test (:func:`scipy.stats.kstest`) of the
-  inter-arrival times (the first one from the window's start) against the exponential
-  distribution of rate θ; with no θ given the rate is estimated as ``n / T`` (the p-value is then
-  conservative, the Lilliefors caveat);
+- :func:`ks_poisson`: Kolmogorov-Smirnov tests (:func:`scipy.stats.kstest`) against a Poisson
+  process. The primary one (``p``) is exact: given their number, the times of a homogeneous
+  Poisson process are independent and uniform on the window, so the times are tested against the
+  uniform distribution. The second (``p_gaps``) tests the inter-arrival times (the first from
+  the window's start) against the exponential distribution of rate θ, so it also checks the
+  rate; it is slightly conservative, because gaps that do not fit in the window are never seen
+  (over 2,000 simulated windows of θ = 0.961 and 200 s it passes 94 % at the 5 % level, the
+  uniform test 95 %). With no θ given the rate is estimated as ``n / T``;
 - :func:`sampled_rate`: θ̄(t), the number in ``[t, t + T]`` over ``T`` (the paper's Fig. 3).
 """
 
@@ -58,13 +62,15 @@ def ks_poisson(times: Sequence[float], window: tuple[float, float],
     t = t[(t >= t0) & (t <= t1)]
     if len(t) < 2:
         return {"n": int(len(t)), "rate": rate, "statistic": None, "p": None,
-                "estimated_rate": False}
+                "p_gaps": None, "estimated_rate": False}
     estimated = rate is None
     theta = len(t) / (t1 - t0) if rate is None else float(rate)
     gaps = np.diff(np.concatenate([[t0], t]))
-    res = stats.kstest(gaps, "expon", args=(0.0, 1.0 / theta))
-    return {"n": int(len(t)), "rate": theta, "statistic": float(res.statistic),
-            "p": float(res.pvalue), "estimated_rate": estimated}
+    uniform = stats.kstest(t, "uniform", args=(t0, t1 - t0))
+    expon = stats.kstest(gaps, "expon", args=(0.0, 1.0 / theta))
+    return {"n": int(len(t)), "rate": theta, "statistic": float(uniform.statistic),
+            "p": float(uniform.pvalue), "p_gaps": float(expon.pvalue),
+            "estimated_rate": estimated}
 
 
 def sampled_rate(times: Sequence[float], window_s: float = 120.0, step_s: float = 1.0,

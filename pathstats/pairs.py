@@ -15,8 +15,8 @@ never a leader. Groups: G1 = {C1, C2} (the leader group), G2 = {C3, C4} (the fol
    the mean over the window's trajectories of their mean ``y`` against their number;
 2. ``mean_y``: per pair, follower mean ``y`` minus leader mean ``y`` against the initial
    distance;
-3. ``route``: per pair, follower route length minus leader route length (both inside the
-   analysed x range) against the initial distance.
+3. ``route``: per pair whose two paths both span the analysed x range, follower route length
+   minus leader route length against the initial distance.
 """
 
 from __future__ import annotations
@@ -138,5 +138,7 @@ def pair_correlations(paths: Sequence[Path2D], pairs: Sequence[Pair]
     by_id = {p.id: p for p in paths}
     d = [p.initial_distance_m for p in pairs]
     dy = [by_id[p.follower].mean_y - by_id[p.leader].mean_y for p in pairs]
-    dl = [by_id[p.follower].length_m - by_id[p.leader].length_m for p in pairs]
-    return correlate("mean_y", d, dy), correlate("route", d, dl)
+    full = [p for p in pairs if by_id[p.follower].complete and by_id[p.leader].complete]
+    dl = [by_id[p.follower].length_m - by_id[p.leader].length_m for p in full]
+    return (correlate("mean_y", d, dy),
+            correlate("route", [p.initial_distance_m for p in full], dl))

@@ -65,10 +65,9 @@ def smooth(track: Track, f: float = SMOOTHING_F, rate_hz: float = FRAME_RATE_HZ,
     t_eval = track.t if t_eval is None else np.asarray(t_eval, float)
     if len(track) < 5 or f == 1.0:
         return np.column_stack([np.interp(t_eval, track.t, track.xy[:, i]) for i in (0, 1)])
-    lam = smoothing_lambda(f)
-    u = track.t * rate_hz
-    return np.column_stack([make_smoothing_spline(u, track.xy[:, i], lam=lam)(t_eval * rate_hz)
-                            for i in (0, 1)])
+    u = (track.t - track.t[0]) * rate_hz
+    spline = make_smoothing_spline(u, track.xy, lam=smoothing_lambda(f))
+    return spline((t_eval - track.t[0]) * rate_hz)
 
 
 def clip_x(xy: np.ndarray, x_range: tuple[float, float] = X_RANGE) -> np.ndarray | None:
@@ -116,6 +115,8 @@ class Path2D:
         points: arc-length samples every ``step_m`` inside the x range (k, 2).
         length_m: route length inside the x range (m).
         mean_y: mean ``y`` over the arc-length samples (m).
+        complete: the path spans the whole x range (it reaches ``x_max``); only complete paths
+            enter route-length comparisons.
     """
 
     id: str
@@ -125,34 +126,67 @@ class Path2D:
     points: np.ndarray
     length_m: float
     mean_y: float
+    complete: bool = True
+
+
+def _dense_times(t: np.ndarray) -> np.ndarray:
+    """``_OVERSAMPLE`` points per sample interval; every ``_OVERSAMPLE``-th is a sample time."""
+    n = len(t)
+    if n < 2:
+        return t
+    return np.interp(np.linspace(0, n - 1, (n - 1) * _OVERSAMPLE + 1), np.arange(n), t)
+
+
+def _finish(track: Track, dense: np.ndarray, x_range: tuple[float, float], step_m: float
+            ) -> Path2D | None:
+    clipped = clip_x(dense, x_range)
+    if clipped is None:
+        return None
+    points, length = resample_arc(clipped, step_m)
+    complete = bool(clipped[-1, 0] >= x_range[1] - 1e-9)
+    return Path2D(track.id, track.emergence, track.t, dense[::_OVERSAMPLE], points, length,
+                  float(points[:, 1].mean()), complete)
 
 
 def process(track: Track, *, f: float = SMOOTHING_F, rate_hz: float = FRAME_RATE_HZ,
             x_range: tuple[float, float] = X_RANGE, step_m: float = STEP_M) -> Path2D | None:
     """Smooth, cut and resample one track; ``None`` when it never enters the x range."""
-    n = len(track)
-    dense_t = (np.interp(np.linspace(0, n - 1, (n - 1) * _OVERSAMPLE + 1), np.arange(n), track.t)
-               if n > 1 else track.t)
-    dense = smooth(track, f, rate_hz, dense_t)
-    smoothed = dense[::_OVERSAMPLE]  # the sample times are every _OVERSAMPLE-th dense time
-    clipped = clip_x(dense, x_range)
-    if clipped is None:
-        return None
-    points, length = resample_arc(clipped, step_m)
-    return Path2D(track.id, track.emergence, track.t, smoothed, points, length,
-                  float(points[:, 1].mean()))
+    return _finish(track, smooth(track, f, rate_hz, _dense_times(track.t)), x_range, step_m)
 
 
-def process_all(tracks: Sequence[Track], **kw) -> list[Path2D]:
-    """:func:`process` every track, dropping (with a log line) those outside the x range."""
-    out = []
-    for tr in tracks:
-        p = process(tr, **kw)
+def process_all(tracks: Sequence[Track], *, f: float = SMOOTHING_F,
+                rate_hz: float = FRAME_RATE_HZ, x_range: tuple[float, float] = X_RANGE,
+                step_m: float = STEP_M) -> list[Path2D]:
+    """:func:`process` every track, dropping (with a log line) those outside the x range.
+
+    Tracks sampled at the same times relative to their start (every simulated track of one
+    length) share one smoothing problem: they are smoothed together in one spline call, which
+    gives the same result as one call each."""
+    groups: dict[tuple, list[int]] = {}
+    for i, tr in enumerate(tracks):
+        key = (len(tr), np.round((tr.t - tr.t[0]) * rate_hz, 6).tobytes())
+        groups.setdefault(key, []).append(i)
+    dense: list[np.ndarray | None] = [None] * len(tracks)
+    for members in groups.values():
+        first = tracks[members[0]]
+        if len(members) == 1 or len(first) < 5 or f == 1.0:
+            for i in members:
+                dense[i] = smooth(tracks[i], f, rate_hz, _dense_times(tracks[i].t))
+            continue
+        u = (first.t - first.t[0]) * rate_hz
+        ys = np.stack([tracks[i].xy for i in members], axis=1)  # (n, g, 2)
+        spline = make_smoothing_spline(u, ys, lam=smoothing_lambda(f))
+        out = spline((_dense_times(first.t) - first.t[0]) * rate_hz)  # (dense, g, 2)
+        for j, i in enumerate(members):
+            dense[i] = out[:, j, :]
+    result = []
+    for tr, d in zip(tracks, dense, strict=True):
+        p = _finish(tr, d, x_range, step_m)
         if p is None:
             log.info("track %r never reaches the analysed x range: skipped", tr.id)
         else:
-            out.append(p)
-    return out
+            result.append(p)
+    return result
 
 
 @dataclass(frozen=True)

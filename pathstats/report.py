@@ -53,13 +53,16 @@ class Analysis:
         out = {}
         for g in GROUPS:
             ps = self.group_paths(g)
+            full = [p.length_m for p in ps if p.complete]
             out[g] = {"n": len(ps),
                       "mean_y_m": float(np.mean([p.mean_y for p in ps])) if ps else None,
-                      "route_m": float(np.mean([p.length_m for p in ps])) if ps else None}
+                      "route_m": float(np.mean(full)) if full else None}
         g1, g2 = out["G1"], out["G2"]
         both = g1["n"] and g2["n"]
         out["G2_minus_G1_mean_y_m"] = g2["mean_y_m"] - g1["mean_y_m"] if both else None
-        out["G2_minus_G1_route_m"] = g2["route_m"] - g1["route_m"] if both else None
+        out["G2_minus_G1_route_m"] = (g2["route_m"] - g1["route_m"]
+                                      if g1["route_m"] is not None and g2["route_m"] is not None
+                                      else None)
         return out
 
     def to_dict(self) -> dict:

@@ -204,7 +204,10 @@ def test_poisson_probabilities_against_scipy():
 
 def test_ks_rejects_regular_emergences_and_accepts_poisson():
     regular = np.arange(0.5, 200.0, 1.0 / 0.961)
-    assert ks_poisson(regular, (0.0, 200.0), 0.961)["p"] < 1e-6
+    assert ks_poisson(regular, (0.0, 200.0), 0.961)["p_gaps"] < 1e-6
+    # a burst: uniform gaps but all in the first half of the window
+    burst = np.cumsum(np.random.default_rng(8).exponential(0.5 / 0.961, 192))
+    assert ks_poisson(burst[burst < 200], (0.0, 200.0), 0.961)["p"] < 1e-6
     rng = np.random.default_rng(7)
     times = np.cumsum(rng.exponential(1 / 0.961, 400))
     assert ks_poisson(times[times <= 200], (0.0, 200.0), 0.961)["p"] > 0.05

@@ -1,0 +1,136 @@
+"""Truth-mode populations: the vectorised strategy makes the same decisions as one scalar
+Supervisor per vehicle on the same percepts; Poisson emergence passes the paper's tests; lanes
+batched side by side give the result of one global run; bad settings are one clear error."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from contract.protocols import VehicleState
+from controllers.supervisor import Supervisor
+from pathstats.emergence import ks_poisson, poisson_probabilities, window_counts
+from robots.kinematics import heading_from_angle, step_arc
+from trials.population import truth
+from trials.population.emergence import poisson_times, read_times
+from trials.population.strategy import VectorStrategy
+from trials.population.truth import (
+    PopulationConfig,
+    entry_states,
+    percept_landmarks,
+    run_truth_population,
+)
+from trials.sim.config import default_supervisor_config
+from trials.sim.perception import TruthPerception
+from worlds.loader import load_world
+
+
+@pytest.fixture(scope="module")
+def world():
+    return load_world("bamberger-corridor")
+
+
+@pytest.mark.parametrize("which", ["plan", "all"])
+def test_vector_strategy_matches_one_supervisor_per_vehicle(world, which):
+    rng = np.random.default_rng(11)
+    n = 12
+    pos, theta, speed = entry_states(world, n, rng, 0.5)
+    pos[:, 0] -= np.sort(rng.uniform(0.0, 9.0, n))  # staggered: leaders ahead of followers
+    head = heading_from_angle(theta)
+    lms = percept_landmarks(world, which)
+    cfg = default_supervisor_config(world)
+    vec = VectorStrategy(lms, world.plan, world.leader_plan, cfg)
+    sups = [Supervisor(world.plan, world.leader_plan, cfg) for _ in range(n)]
+    truth_p = TruthPerception(lms)
+    stage, last_u = vec.initial_stage(n), np.zeros(n)
+    dt = 1 / 131.5
+    seen = set()
+    for k in range(300):
+        t = k * dt
+        states = [VehicleState(pos[i], head[i], float(speed[i])) for i in range(n)]
+        res = vec.step(pos, head, speed, stage, last_u)
+        for i in range(n):
+            lead = states[res.leader[i]] if res.leader[i] >= 0 else None
+            u = sups[i](truth_p.percept(t, states[i], lead))
+            assert u == pytest.approx(res.u[i], abs=1e-9), (k, i)
+            assert sups[i].active == vec.labels[stage[i]], (k, i)
+            seen.add(vec.labels[stage[i]])
+        pos, head = step_arc(pos, head, speed, res.u, dt)
+    # the comparison covered following, circling and distance maintenance
+    assert {"u_f[leader]", "u_c[pole]", "u_d[b,c]"} <= seen
+
+
+def test_grouped_leader_search_equals_one_search_per_group(world):
+    rng = np.random.default_rng(3)
+    vec = VectorStrategy(percept_landmarks(world), world.plan, world.leader_plan,
+                         default_supervisor_config(world))
+    pos = rng.uniform(0, 12, (60, 2))
+    head = heading_from_angle(rng.normal(0, 0.5, 60))
+    group = rng.integers(0, 7, 60)
+    lead, rx = vec.leaders(pos, head, group)
+    for g in range(7):
+        idx = np.flatnonzero(group == g)
+        ref, ref_rx = vec.leaders(pos[idx], head[idx])
+        np.testing.assert_array_equal(lead[idx], np.where(ref >= 0, idx[ref], -1))
+        np.testing.assert_allclose(rx[idx], ref_rx)
+
+
+def test_poisson_emergence_passes_the_papers_tests_over_20_seeds():
+    counts, passed, bins = {"P0": 0.0, "P1": 0.0, "P2+": 0.0}, 0, 0
+    for seed in range(20):
+        times = poisson_times(0.961, (0.0, 200.0), np.random.default_rng(seed))
+        w = window_counts(times, (0.0, 200.0))
+        for k in counts:
+            counts[k] += w["probabilities"][k] * w["bins"]
+        bins += w["bins"]
+        passed += ks_poisson(times, (0.0, 200.0), 0.961)["p"] > 0.05
+    expected = poisson_probabilities(0.961)
+    for k, c in counts.items():
+        p = c / bins
+        se = np.sqrt(expected[k] * (1 - expected[k]) / bins)
+        assert abs(p - expected[k]) < 3 * se, (k, p, expected[k])
+    assert passed >= 18
+
+
+def test_lanes_side_by_side_equal_one_global_run(world, monkeypatch):
+    cfg = PopulationConfig(window=(0.0, 30.0), seed=5)
+    lanes = run_truth_population(world, cfg)
+    monkeypatch.setattr(truth, "LANE_GAP_S", 1e6)  # a single lane: one global simulation
+    one = run_truth_population(world, cfg)
+    assert [t.id for t in lanes.tracks] == [t.id for t in one.tracks]
+    for a, b in zip(lanes.tracks, one.tracks, strict=True):
+        np.testing.assert_allclose(a.t, b.t, atol=1e-9)
+        np.testing.assert_allclose(a.xy, b.xy, atol=1e-9)
+    assert lanes.switches == one.switches
+    assert lanes.outcomes == one.outcomes
+
+
+def test_a_population_flies_at_bat_speed_and_samples_at_the_camera_rate(world):
+    res = run_truth_population(world, PopulationConfig(window=(0.0, 20.0), seed=2))
+    assert len(res.tracks) == len(res.emergence)
+    for tr in res.tracks:
+        np.testing.assert_allclose(np.diff(tr.t), 1 / 131.5, rtol=1e-6)
+        speed = np.hypot(*np.diff(tr.xy, axis=0).T) * 131.5
+        assert abs(speed.mean() - world.vehicle.speed) < 2.5  # 10.17 m/s, 0.5 m/s spread
+        assert abs(tr.t[0] - res.emergence[int(tr.id[1:])]) < 1 / 131.5
+    assert sum(res.leader_ticks.values()) > 0  # someone followed someone
+
+
+@pytest.mark.parametrize(("kw", "match"), [
+    ({"rate": 0.0}, r"rate \(1/s\) must be a finite number > 0, got 0.0"),
+    ({"rate": -1.0}, r"rate \(1/s\) must be"),
+    ({"window": (5.0, 5.0)}, r"window \[5, 5\] s is empty"),
+    ({"window": (10.0, 0.0)}, r"window \[10, 0\] s is empty"),
+])
+def test_bad_population_settings(kw, match):
+    with pytest.raises(ValueError, match=match):
+        PopulationConfig(**kw)
+
+
+def test_emergence_times_from_a_file(tmp_path):
+    f = tmp_path / "times.csv"
+    f.write_text("id,t\nb1,0.5\nb2,0.25  # comment\n\nb3,3\n")
+    assert read_times(f).tolist() == [0.25, 0.5, 3.0]
+    f.write_text("0.5\nabc\n")
+    with pytest.raises(ValueError, match=r"times.csv: line 2: emergence time"):
+        read_times(f)

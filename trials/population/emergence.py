@@ -1,0 +1,72 @@
+"""Emergence times: a Poisson process of rate θ over a window, or times read from a file."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from contract.checks import check_number
+
+#: The paper's rate (1/s) and window (s) of Sec. 3.2.
+PAPER_RATE = 0.961
+PAPER_WINDOW = (0.0, 200.0)
+
+
+def check_window(window: tuple[float, float]) -> tuple[float, float]:
+    """``window`` as floats; raises ``ValueError`` naming it when empty or not finite."""
+    t0 = check_number("window start (s)", window[0])
+    t1 = check_number("window end (s)", window[1])
+    if t1 <= t0:
+        raise ValueError(f"window [{t0:g}, {t1:g}] s is empty: the end must be after the start")
+    return t0, t1
+
+
+def poisson_times(rate: float, window: tuple[float, float], rng: np.random.Generator
+                  ) -> np.ndarray:
+    """Sorted emergence times of a Poisson process of ``rate`` (1/s) on ``window`` (s): the
+    count is Poisson(rate·T), the times uniform given the count."""
+    check_number("rate (1/s)", rate, gt=0)
+    t0, t1 = check_window(window)
+    n = int(rng.poisson(rate * (t1 - t0)))
+    return np.sort(rng.uniform(t0, t1, n))
+
+
+def read_times(path: str | Path) -> np.ndarray:
+    """Emergence times (s) from a text file: one number per line, or a CSV whose first column
+    (or column ``t``) holds them; blank lines and ``#`` comments are skipped. Errors name the
+    file and the line."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such emergence-times file")
+    times: list[float] = []
+    col = 0
+    for line_no, raw in enumerate(path.read_text(encoding="utf-8").splitlines(), start=1):
+        line = raw.split("#", 1)[0].strip()
+        if not line:
+            continue
+        fields = [f.strip() for f in line.split(",")]
+        if not times and line_no == 1 and fields and not _is_number(fields[0]):
+            if "t" in fields:
+                col = fields.index("t")
+            continue  # a header row
+        try:
+            v = float(fields[col])
+        except (ValueError, IndexError):
+            raise ValueError(f"{path}: line {line_no}: emergence time {fields[col:col + 1]} "
+                             "is not a number") from None
+        if not math.isfinite(v):
+            raise ValueError(f"{path}: line {line_no}: emergence time {v} is not finite")
+        times.append(v)
+    if not times:
+        raise ValueError(f"{path}: no emergence times")
+    return np.sort(np.asarray(times, float))
+
+
+def _is_number(s: str) -> bool:
+    try:
+        float(s)
+    except ValueError:
+        return False
+    return True

@@ -84,3 +84,27 @@ def pair_trajectory(result: TrialResult) -> PairTrajectory:
 
     return PairTrajectory(np.asarray(f.t[:n]), lp[:, :2], heading(lp), fp[:, :2], heading(fp),
                           np.asarray(f.command, float)[:n, 1])
+
+
+def plot_pair_on_map(result: TrialResult, out: str | Path, *, every_s: float = 0.5) -> Path:
+    """The leader-follower figure of a trial with a leader (the paper's Figs. 2 and 9), drawn over
+    the world's corridor map: both paths, dots at the starts, and thin black lines joining the
+    two vehicles' simultaneous positions every ``every_s`` seconds."""
+    pair = pair_trajectory(result)
+    fig, ax = map_figure(result.world)
+    dt = float(pair.t[1] - pair.t[0]) if len(pair.t) > 1 else 1.0
+    step = max(1, int(round(every_s / dt)))
+    for i in range(0, len(pair.t), step):
+        ax.plot([pair.leader_position[i, 0], pair.follower_position[i, 0]],
+                [pair.leader_position[i, 1], pair.follower_position[i, 1]], "-", color="k",
+                lw=0.6, zorder=6)
+    ax.plot(*pair.leader_position.T, "-", color="tab:red", lw=2.0, label="leader", zorder=7)
+    ax.plot(*pair.follower_position.T, "-", color="tab:green", lw=2.0, label="follower",
+            zorder=7)
+    ax.plot(*pair.leader_position[0], "o", color="tab:red", ms=6, zorder=8)
+    ax.plot(*pair.follower_position[0], "o", color="tab:green", ms=6, zorder=8)
+    ax.plot([], [], "-", color="k", lw=0.6, label=f"simultaneous positions every {every_s:g} s")
+    ax.set_title(f"{result.world.name}: follower and leader, seed {result.config.seed} "
+                 f"(lines join simultaneous positions)")
+    ax.legend(loc="lower right", fontsize=8, framealpha=0.9)
+    return save_figure(fig, out)

@@ -24,6 +24,9 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "replay": ("trials.cli.replay", "replay a recording or real footage through vision"),
     "export": ("trials.cli.export", "export a recording: camera mp4 with overlay, CSV tables"),
     "view": ("trials.cli.view", "show a recording in MeshCat (browser), or write it as one HTML"),
+    "population": ("trials.cli.population", "a Poisson population: paths CSV, statistics, figures"),
+    "stats": ("trials.cli.stats", "the paper's path statistics on your own trajectories CSV"),
+    "paper": ("trials.cli.paper", "the paper's claims against the simulation, as one table"),
 }
 
 

@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from robots.odometry import OdometryError, OdometryNoiseModel
-from trials.analysis.figures import pair_trajectory, plot_trajectory
+from trials.analysis.figures import plot_pair_on_map, plot_trajectory
 from trials.cli.progress import ProgressBar
 from trials.cli.view import add_view_arguments, view_sinks
 from trials.recording.video import VideoSink
@@ -191,10 +191,7 @@ def write_outputs(result: TrialResult, out: Path, video: Path | None) -> list[Pa
     files.append(out / "results.json")
     files.append(plot_trajectory(result, out / "trajectory.png"))
     if LEADER in result.logs:
-        from trials.analysis.demo import plot_pair
-
-        files.append(plot_pair(pair_trajectory(result), out / "follower.png",
-                               title="Follower and leader (lines join simultaneous positions)"))
+        files.append(plot_pair_on_map(result, out / "follower.png"))
     if video is not None and video.exists():
         files.append(video)
     return files

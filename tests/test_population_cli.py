@@ -1,0 +1,132 @@
+"""`loomlab population`, `loomlab stats` and `loomlab paper`: their files, their one-line errors
+with nothing partly written, and the paper table built from populations."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from pathstats.tracks import read_tracks
+from trials.cli.main import main
+from trials.population.paper import paper_rows, run_seeds, to_markdown
+from worlds.loader import load_world
+
+PNG = b"\x89PNG\r\n\x1a\n"
+FIGURES = ("mean_path", "groups", "paths", "rate", "correlations")
+
+
+def _run(*args: str) -> SimpleNamespace:
+    """``loomlab ARGS`` in this process: return code, stdout and stderr."""
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            code = main(list(args))
+        except SystemExit as exc:
+            code = exc.code
+    return SimpleNamespace(returncode=code, stdout=out.getvalue(), stderr=err.getvalue())
+
+
+@pytest.fixture(scope="module")
+def population(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("pop")
+    res = _run("population", "--window", "0", "40", "--seed", "3", "--out", str(out))
+    assert res.returncode == 0, res.stderr
+    return out
+
+
+def test_population_writes_paths_stats_and_figures(population: Path) -> None:
+    stats = json.loads((population / "stats.json").read_text())
+    tracks = read_tracks(population / "paths.csv")
+    assert len(tracks) == stats["population"]["vehicles"]
+    assert sum(stats["population"]["outcomes"].values()) == len(tracks)
+    assert stats["trajectories"] == stats["population"]["outcomes"].get("goal", 0)
+    assert sum(stats["classes"].values()) == stats["trajectories"]
+    for name in FIGURES:
+        assert (population / f"{name}.png").read_bytes()[:8] == PNG
+    assert not list(population.glob("*.partial"))
+    switches = json.loads((population / "switches.json").read_text())
+    assert {s["vehicle"] for s in switches} <= {t.id for t in tracks}
+
+
+def test_stats_on_the_populations_csv_agree_with_the_population(population: Path,
+                                                              tmp_path: Path) -> None:
+    res = _run("stats", str(population / "paths.csv"), "--window", "0", "40", "--rate",
+               "0.961", "--no-figures", "--out", str(tmp_path))
+    assert res.returncode == 0, res.stderr
+    mine = json.loads((tmp_path / "stats.json").read_text())
+    pop = json.loads((population / "stats.json").read_text())
+    # the same emergences (the CSV holds every vehicle): the same Poisson statistics
+    assert mine["emergence"]["ks"]["p"] == pytest.approx(pop["emergence"]["ks"]["p"], abs=1e-3)
+    assert mine["trajectories"] >= pop["trajectories"]  # stats keep the collided ones too
+
+
+def test_stats_with_fewer_than_20_paths_skips_the_ellipses(tmp_path: Path) -> None:
+    t = np.arange(0, 1.5, 1 / 131.5)
+    rows = ["id,t,x,y"] + [f"b{i},{tt + 2 * i:.6f},{-1 + 10 * tt:.4f},{1 + 0.1 * i:.3f}"
+                           for i in range(5) for tt in t]
+    csv = tmp_path / "few.csv"
+    csv.write_text("\n".join(rows) + "\n")
+    res = _run("stats", str(csv), "--out", str(tmp_path / "out"))
+    assert res.returncode == 0, res.stderr
+    assert "ellipses skipped: at most 5 trajectories at any step (need 20)" in res.stdout
+    assert (tmp_path / "out" / "mean_path.png").read_bytes()[:8] == PNG
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (("population", "--rate", "0"), "rate (1/s) must be a finite number > 0, got 0.0"),
+    (("population", "--rate", "-2"), "rate (1/s) must be a finite number > 0, got -2.0"),
+    (("population", "--window", "5", "5"), "window [5, 5] s is empty"),
+    (("population", "--perception", "vision"), "vision populations are not available yet"),
+])
+def test_bad_population_input_is_one_line_and_writes_nothing(tmp_path: Path, args, message):
+    out = tmp_path / "o"
+    res = _run(*args, "--out", str(out))
+    assert res.returncode == 1
+    assert message in res.stderr and "Traceback" not in res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1
+    assert not out.exists()
+
+
+@pytest.mark.parametrize(("text", "message"), [
+    ("id,t,x\na,0,1\n", "row 1: missing column(s) y"),
+    ("id,t,x,y\na,0,1,2\na,0.1,1,NaN\n", "row 3: field 'y' is NaN (must be finite)"),
+    ("id,t,x,y\na,0.1,1,2\na,0.1,1.1,2\n", "row 3: field 't' = 0.1 of id 'a' is not after row 2"),
+])
+def test_bad_trajectory_csv_is_one_line_naming_file_row_field(tmp_path: Path, text, message):
+    csv = tmp_path / "bad.csv"
+    csv.write_text(text)
+    out = tmp_path / "o"
+    res = _run("stats", str(csv), "--out", str(out))
+    assert res.returncode == 1
+    assert f"{csv}: {message}" in res.stderr and "Traceback" not in res.stderr
+    assert not out.exists()
+
+
+def test_paper_rows_from_populations() -> None:
+    runs = run_seeds(load_world("bamberger-corridor"), [0, 1], window=(0.0, 40.0))
+    rows = paper_rows(runs)
+    claims = " ".join(r["claim"] for r in rows)
+    for needle in ("P(0)", "P(1)", "P(>=2)", "KS test", "Theorem 2", "G2 curves more",
+                   "longer route", "40 s window", "initial distance", "Fig. 11"):
+        assert needle in claims
+    theorem = next(r for r in rows if r["claim"].startswith("Theorem 2"))
+    assert theorem["magnitude"] == "yes"
+    fig11 = next(r for r in rows if r["claim"].startswith("Fig. 11"))
+    assert "not public" in fig11["note"]
+    md = to_markdown(rows, seeds=2)
+    assert md.count("\n|") == len(rows) + 2
+
+
+@pytest.mark.slow
+def test_paper_command_over_ten_seeds(tmp_path: Path) -> None:
+    res = _run("paper", "--out", str(tmp_path), "--noise")
+    assert res.returncode == 0, res.stderr
+    data = json.loads((tmp_path / "paper.json").read_text())
+    assert len(data["runs"]) == 10
+    assert "| R: follower − leader route" in (tmp_path / "paper.md").read_text()

@@ -1,0 +1,59 @@
+"""``loomlab paper``: the table of the paper's quantitative claims against the simulation
+(markdown and JSON), with the ellipse-width-against-noise study beyond the paper."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+
+def register(parser: argparse.ArgumentParser) -> None:
+    """Arguments of ``loomlab paper``."""
+    parser.add_argument("--seeds", type=int, default=10, help="populations to run (10)")
+    parser.add_argument("--world", default="bamberger-corridor", help="world (bamberger-corridor)")
+    parser.add_argument("--noise", type=float, nargs="*", default=[0.0, 0.05, 0.15],
+                        metavar="RAD", help="heading-noise levels of the ellipse-width study "
+                                            "(rad per tick; default 0 0.05 0.15; none to skip)")
+    parser.add_argument("--noise-seeds", type=int, default=3,
+                        help="seeds per noise level (3)")
+    parser.add_argument("--out", type=Path, default=Path("out/paper"), help="output folder")
+
+
+def run(args: argparse.Namespace) -> int:
+    from contract.checks import check_int, check_number
+    from pathstats.tracks import atomic_write_text
+    from trials.population.paper import noise_rows, paper_rows, run_seeds, to_markdown
+    from worlds.loader import load_world
+
+    check_int("--seeds", args.seeds, ge=2)
+    check_int("--noise-seeds", args.noise_seeds, ge=2)
+    for v in args.noise:
+        check_number("--noise (rad)", v, ge=0)
+    world = load_world(args.world)
+    runs = run_seeds(world, range(args.seeds))
+    rows = paper_rows(runs)
+    noise = noise_rows(world, args.noise, range(args.noise_seeds)) if args.noise else []
+    md = to_markdown(rows, noise, args.seeds)
+    out = Path(args.out)
+    atomic_write_text(out / "paper.json", json.dumps({"rows": rows, "noise": noise,
+                                                      "runs": runs}, indent=1))
+    atomic_write_text(out / "paper.md", md)
+    if noise:
+        _noise_figure(noise, out / "noise.png")
+    print(md + f"\nwrote {out}/paper.md, paper.json" + (", noise.png" if noise else ""))  # noqa: T201
+    return 0
+
+
+def _noise_figure(noise: list[dict], path: Path) -> None:
+    from pathstats.figures import grid, save
+
+    fig, axes = grid(1, 6.0, 3.6)
+    ax = axes[0]
+    ax.errorbar([r["noise_rad"] for r in noise], [r["major_mean_m"] for r in noise],
+                yerr=[r["major_sd_m"] for r in noise], fmt="o-", capsize=3)
+    ax.set_xlabel("heading noise on the percepts (rad per tick)")
+    ax.set_ylabel("mean major semi-axis (m)")
+    ax.set_title("ellipse width against sensor noise")
+    ax.grid(True, alpha=0.3)
+    save(fig, path)

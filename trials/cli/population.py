@@ -1,0 +1,70 @@
+"""``loomlab population``: a population emerging as a Poisson process (or at given times), its
+trajectories as CSV, the statistics as JSON and the paper-style figures over the corridor map."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from trials.population.emergence import PAPER_RATE, PAPER_WINDOW, read_times
+
+
+def register(parser: argparse.ArgumentParser) -> None:
+    """Arguments of ``loomlab population``."""
+    parser.add_argument("--world", default="bamberger-corridor",
+                        help="world name or file (bamberger-corridor)")
+    parser.add_argument("--rate", type=float, default=PAPER_RATE,
+                        help=f"Poisson emergence rate in 1/s ({PAPER_RATE})")
+    parser.add_argument("--window", type=float, nargs=2, metavar=("T0", "T1"),
+                        default=list(PAPER_WINDOW),
+                        help=f"emergence window in s ({PAPER_WINDOW[0]:g} {PAPER_WINDOW[1]:g})")
+    parser.add_argument("--times", type=Path, default=None,
+                        help="emergence times from a file (one per line, or a CSV column t) "
+                             "instead of a Poisson draw")
+    parser.add_argument("--seed", type=int, default=0, help="seed of every random draw (0)")
+    parser.add_argument("--perception", choices=("truth", "vision"), default="truth",
+                        help="truth: kinematic vehicles with exact percepts (default); vision: "
+                             "PyBullet rovers with cameras (not available yet)")
+    parser.add_argument("--select", choices=("goal", "all"), default="goal",
+                        help="vehicles in the statistics: those that reached the goal (default) "
+                             "or all")
+    parser.add_argument("--no-figures", action="store_true", help="skip the figures")
+    parser.add_argument("--out", type=Path, default=Path("out/population"), help="output folder")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the population, write its files and print a summary."""
+    from trials.population.pipeline import write_population
+    from trials.population.truth import PopulationConfig, run_truth_population
+    from worlds.loader import load_world
+
+    if args.perception == "vision":
+        raise ValueError("--perception vision: vision populations are not available yet "
+                         "(docs/populations.md); use --perception truth")
+    times = tuple(read_times(args.times).tolist()) if args.times is not None else None
+    config = PopulationConfig(rate=args.rate, window=tuple(args.window), seed=args.seed,
+                              times=times)
+    world = load_world(args.world)
+    result = run_truth_population(world, config)
+    s = write_population(args.out, result, select=args.select, figures=not args.no_figures)
+    e, g, c = s["emergence"], s["groups"], s["correlations"]
+    counts = e["counts"]["probabilities"] if e.get("counts") else {}
+    fmt = (lambda v, spec="+.3f": "n/a" if v is None else format(v, spec))  # noqa: E731
+    lines = [
+        f"{s['population']['vehicles']} vehicles in {world.name} "
+        f"({', '.join(f'{k} {v}' for k, v in sorted(s['population']['outcomes'].items()))}); "
+        f"{s['trajectories']} in the statistics ({args.select})",
+        f"emergence: P(0) {fmt(counts.get('P0'), '.3f')}, P(1) {fmt(counts.get('P1'), '.3f')}, "
+        f"P(>=2) {fmt(counts.get('P2+'), '.3f')}; KS p = {fmt(e['ks']['p'], '.3f')}",
+        f"pairs {s['pairs']}, classes " + ", ".join(f"{k} {v}" for k, v in s["classes"].items()),
+        f"G2 - G1: mean y {fmt(g['G2_minus_G1_mean_y_m'])} m, route "
+        f"{fmt(g['G2_minus_G1_route_m'])} m",
+        "R: window " + fmt(c["window"]["r"]) + ", mean y " + fmt(c["mean_y"]["r"])
+        + ", route " + fmt(c["route"]["r"]),
+        f"wrote {args.out}/paths.csv, stats.json, switches.json"
+        + ("" if args.no_figures else " and mean_path, groups, paths, rate, correlations .png"),
+    ]
+    if s["mean_path"]["message"]:
+        lines.insert(3, s["mean_path"]["message"])
+    print("\n".join(lines))  # noqa: T201 - command output
+    return 0

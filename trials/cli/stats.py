@@ -1,0 +1,53 @@
+"""``loomlab stats PATHS.csv``: the paper's path statistics on a user's own trajectories
+(CSV ``id, t, x, y``), as ``stats.json`` and figures."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def register(parser: argparse.ArgumentParser) -> None:
+    """Arguments of ``loomlab stats``."""
+    parser.add_argument("paths", type=Path, metavar="PATHS.csv",
+                        help="trajectories: CSV with columns id, t, x, y (s, m)")
+    parser.add_argument("--world", default=None,
+                        help="draw the figures over this world's map (default: plain axes)")
+    parser.add_argument("--window", type=float, nargs=2, metavar=("T0", "T1"), default=None,
+                        help="emergence window of the Poisson tests (default: first to last)")
+    parser.add_argument("--rate", type=float, default=None,
+                        help="Poisson rate to test in 1/s (default: estimated)")
+    parser.add_argument("--no-figures", action="store_true", help="skip the figures")
+    parser.add_argument("--out", type=Path, default=Path("out/stats"), help="output folder")
+
+
+def run(args: argparse.Namespace) -> int:
+    from contract.checks import check_number
+    from pathstats.tracks import read_tracks
+    from trials.population.emergence import check_window
+    from trials.population.pipeline import write_stats
+
+    tracks = read_tracks(args.paths)
+    window = check_window(tuple(args.window)) if args.window is not None else None
+    if args.rate is not None:
+        check_number("--rate (1/s)", args.rate, gt=0)
+    world = None
+    if args.world is not None:
+        from worlds.loader import load_world
+        world = load_world(args.world)
+    s = write_stats(args.out, tracks, world=world, window=window, rate=args.rate,
+                    figures=not args.no_figures)
+    r = {k: ("n/a" if v["r"] is None else f"{v['r']:+.3f}") for k, v in s["correlations"].items()}
+    g = s["groups"]
+    lines = [f"{len(tracks)} trajectories in {args.paths}, {s['trajectories']} reach the "
+             f"analysed x range; pairs {s['pairs']}, classes "
+             + ", ".join(f"{k} {v}" for k, v in s["classes"].items()),
+             s["mean_path"]["message"] or (f"ellipses at {s['mean_path']['steps']} steps, mean "
+                                           f"major semi-axis {s['mean_path']['major_mean_m']:.3f}"
+                                           " m"),
+             "G2 - G1 mean y: " + ("n/a" if g["G2_minus_G1_mean_y_m"] is None
+                                   else f"{g['G2_minus_G1_mean_y_m']:+.3f} m"),
+             f"R: window {r['window']}, mean y {r['mean_y']}, route {r['route']}",
+             f"wrote {args.out}/stats.json" + ("" if args.no_figures else " and the figures")]
+    print("\n".join(lines))  # noqa: T201 - command output
+    return 0

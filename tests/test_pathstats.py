@@ -245,3 +245,14 @@ def test_bad_csv_names_file_row_and_field(tmp_path, text, match):
 
 def test_a_track_that_never_enters_the_range_is_dropped():
     assert process(line("x", 0.0, (-20.0, 0.0), duration=0.5)) is None
+
+
+def test_written_files_get_the_usual_permissions(tmp_path):
+    import os
+
+    mask = os.umask(0o022)
+    try:
+        path = write_tracks(tmp_path / "p.csv", [line("a", 0.0, (0.0, 1.0))])
+    finally:
+        os.umask(mask)
+    assert path.stat().st_mode & 0o777 == 0o644

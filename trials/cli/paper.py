@@ -12,9 +12,10 @@ def register(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``loomlab paper``."""
     parser.add_argument("--seeds", type=int, default=10, help="populations to run (10)")
     parser.add_argument("--world", default="bamberger-corridor", help="world (bamberger-corridor)")
-    parser.add_argument("--noise", type=float, nargs="*", default=[0.0, 0.05, 0.15],
-                        metavar="RAD", help="heading-noise levels of the ellipse-width study "
-                                            "(rad per tick; default 0 0.05 0.15; none to skip)")
+    parser.add_argument("--noise", type=float, nargs="*", default=[0.0, 0.03, 0.1],
+                        metavar="RAD", help="heading-error std of the ellipse-width study, white "
+                                            "and per vehicle (rad; default 0 0.03 0.1; none "
+                                            "to skip)")
     parser.add_argument("--noise-seeds", type=int, default=3,
                         help="seeds per noise level (3)")
     parser.add_argument("--out", type=Path, default=Path("out/paper"), help="output folder")
@@ -50,9 +51,12 @@ def _noise_figure(noise: list[dict], path: Path) -> None:
 
     fig, axes = grid(1, 6.0, 3.6)
     ax = axes[0]
-    ax.errorbar([r["noise_rad"] for r in noise], [r["major_mean_m"] for r in noise],
-                yerr=[r["major_sd_m"] for r in noise], fmt="o-", capsize=3)
-    ax.set_xlabel("heading noise on the percepts (rad per tick)")
+    for kind, label in (("white", "white noise every tick"), ("bias", "constant per vehicle")):
+        rs = [r for r in noise if r["kind"] == kind or (kind == "bias" and r["noise_rad"] == 0)]
+        ax.errorbar([r["noise_rad"] for r in rs], [r["major_mean_m"] for r in rs],
+                    yerr=[r["major_sd_m"] for r in rs], fmt="o-", capsize=3, label=label)
+    ax.legend(fontsize=8)
+    ax.set_xlabel("heading error of the percepts, std (rad)")
     ax.set_ylabel("mean major semi-axis (m)")
     ax.set_title("ellipse width against sensor noise")
     ax.grid(True, alpha=0.3)

@@ -155,14 +155,16 @@ def paper_rows(runs: list[dict]) -> list[dict]:
 
 
 def noise_rows(world: World, levels: Sequence[float], seeds: Sequence[int]) -> list[dict]:
-    """Ellipse width against heading noise on the truth percepts (beyond the paper)."""
+    """Ellipse width against noise on the truth percepts' heading (beyond the paper): white
+    noise every tick, and a constant error per vehicle, each at the given standard deviations."""
     rows = []
-    for sd in levels:
-        runs = run_seeds(world, seeds, heading_noise_std=sd)
+    for kind, sd in [("white", v) for v in levels] + [("bias", v) for v in levels if v > 0]:
+        key = "heading_noise_std" if kind == "white" else "heading_bias_std"
+        runs = run_seeds(world, seeds, **{key: sd})
         m, s = _ms([r["mean_path"]["major_mean_m"] for r in runs])
         goal = sum(r["outcomes"].get("goal", 0) for r in runs)
         total = sum(sum(r["outcomes"].values()) for r in runs)
-        rows.append({"noise_rad": sd, "major_mean_m": m, "major_sd_m": s,
+        rows.append({"kind": kind, "noise_rad": sd, "major_mean_m": m, "major_sd_m": s,
                      "goal_share": goal / max(total, 1), "seeds": len(seeds)})
     return rows
 
@@ -176,8 +178,9 @@ def to_markdown(rows: list[dict], noise: list[dict] | None = None, seeds: int = 
               f"{r['magnitude']} | {r['note']} |" for r in rows]
     if noise:
         lines += ["", "## Beyond the paper: ellipse width against heading noise", "",
-                  "| heading noise (rad, per tick) | mean major semi-axis (m) | reached the goal |",
-                  "| --- | --- | --- |"]
-        lines += [f"| {r['noise_rad']:g} | {r['major_mean_m']:.3f} ± {r['major_sd_m']:.3f} | "
-                  f"{r['goal_share']:.0%} |" for r in noise]
+                  "| heading noise | std (rad) | mean major semi-axis (m) | reached the goal |",
+                  "| --- | --- | --- | --- |"]
+        kinds = {"white": "white, every tick", "bias": "constant per vehicle"}
+        lines += [f"| {kinds[r['kind']]} | {r['noise_rad']:g} | {r['major_mean_m']:.3f} ± "
+                  f"{r['major_sd_m']:.3f} | {r['goal_share']:.0%} |" for r in noise]
     return "\n".join(lines) + "\n"

@@ -41,6 +41,8 @@ class PopulationConfig:
         max_time_s: a vehicle still flying after this long times out.
         heading_noise_std: standard deviation (rad) of Gaussian noise added to each vehicle's
             perceived heading every tick (0: exact percepts; the noise study uses it).
+        heading_bias_std: standard deviation (rad) of a constant error of each vehicle's perceived
+            heading (a misaligned camera or compass, drawn once per vehicle).
         landmarks: which remembered landmarks are perceived: ``"plan"`` (default) those the
             plans use, ``"all"`` every remembered one. The paper simulates only "after they
             pass feature 'a'"; with ``"all"`` the collision rule fires on ``a`` near the entry
@@ -57,6 +59,7 @@ class PopulationConfig:
     body_radius: float = 0.15
     max_time_s: float = 10.0
     heading_noise_std: float = 0.0
+    heading_bias_std: float = 0.0
     landmarks: str = "plan"
 
     def __post_init__(self) -> None:
@@ -66,7 +69,7 @@ class PopulationConfig:
         check_window(self.window)
         for name in ("rate_hz", "max_time_s"):
             check_number(name, getattr(self, name), gt=0)
-        for name in ("speed_std", "body_radius", "heading_noise_std"):
+        for name in ("speed_std", "body_radius", "heading_noise_std", "heading_bias_std"):
             check_number(name, getattr(self, name), ge=0)
 
     def to_dict(self) -> dict:
@@ -160,12 +163,13 @@ def run_truth_population(world: World, config: PopulationConfig | None = None
     times = (np.sort(np.asarray(cfg.times, float)) if cfg.times is not None
              else poisson_times(cfg.rate, cfg.window, rng))
     pos0, theta0, speed0 = entry_states(world, len(times), rng, cfg.speed_std)
+    bias = np.random.default_rng([cfg.seed, 2]).normal(0.0, cfg.heading_bias_std, len(times))
     dt = 1.0 / cfg.rate_hz
     spawn = np.ceil(times / dt - 1e-9).astype(int)
     lane = lanes_of(spawn, int(LANE_GAP_S / dt))
     while True:
         result, last_tick = _simulate(world, cfg, times, pos0, heading_from_angle(theta0),
-                                      speed0, spawn, lane)
+                                      speed0, spawn, lane, bias)
         n_lanes = int(lane.max()) + 1 if len(lane) else 0
         merge = [k for k in range(n_lanes - 1)
                  if last_tick[lane == k].max() >= spawn[lane == k + 1].min()]
@@ -176,8 +180,8 @@ def run_truth_population(world: World, config: PopulationConfig | None = None
 
 
 def _simulate(world: World, cfg: PopulationConfig, times: np.ndarray, pos0: np.ndarray,
-              head0: np.ndarray, speed0: np.ndarray, spawn: np.ndarray, lane: np.ndarray
-              ) -> tuple[PopulationResult, np.ndarray]:
+              head0: np.ndarray, speed0: np.ndarray, spawn: np.ndarray, lane: np.ndarray,
+              bias: np.ndarray) -> tuple[PopulationResult, np.ndarray]:
     n_all = len(times)
     noise_rng = np.random.default_rng([cfg.seed, 1])
     remembered = percept_landmarks(world, cfg.landmarks)
@@ -247,10 +251,11 @@ def _simulate(world: World, cfg: PopulationConfig, times: np.ndarray, pos0: np.n
             stage, last_u = stage[keep], last_u[keep]
         if len(active):
             seen = head
-            if cfg.heading_noise_std > 0:
-                ang = np.arctan2(head[:, 1], head[:, 0])
-                seen = heading_from_angle(ang + noise_rng.normal(0, cfg.heading_noise_std,
-                                                                 len(ang)))
+            if cfg.heading_noise_std > 0 or cfg.heading_bias_std > 0:
+                err = bias[active]
+                if cfg.heading_noise_std > 0:
+                    err = err + noise_rng.normal(0, cfg.heading_noise_std, len(active))
+                seen = heading_from_angle(np.arctan2(head[:, 1], head[:, 0]) + err)
             before = stage.copy()
             res = strategy.step(pos, seen, speed0[active], stage, last_u, lane[active])
             steps += len(active)

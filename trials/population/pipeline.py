@@ -13,6 +13,7 @@ import logging
 from collections.abc import Sequence
 from pathlib import Path
 
+from pathstats.emergence import ks_poisson, poisson_probabilities, window_counts
 from pathstats.figures import plain_axes, write_figures
 from pathstats.report import Analysis, analyse
 from pathstats.tracks import Track, atomic_write_text, write_tracks
@@ -36,7 +37,6 @@ def analyse_population(result: PopulationResult, select: str = "goal") -> Analys
     an = analyse(selected_tracks(result, select), window=window,
                  rate=cfg.rate if cfg.times is None else None)
     # the emergence process is that of every vehicle, not only those that reached the goal
-    from pathstats.emergence import ks_poisson, poisson_probabilities, window_counts
     times = result.emergence.tolist()
     an.emergence = {"window_s": list(window), "n": len(times),
                     "counts": window_counts(times, window) if window[1] - window[0] >= 1
@@ -52,7 +52,9 @@ def map_axes(world: World):
 
     def new_axes():
         fig, ax = map_figure(world)
-        ax.get_legend() and ax.get_legend().remove()
+        legend = ax.get_legend()
+        if legend is not None:
+            legend.remove()  # the caller draws its own legend
         return fig, ax
     return new_axes
 

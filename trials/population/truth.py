@@ -194,10 +194,8 @@ def _simulate(world: World, cfg: PopulationConfig, times: np.ndarray, pos0: np.n
     dt = 1.0 / cfg.rate_hz
     max_ticks = int(np.ceil(cfg.max_time_s / dt))
     ids = [f"v{i:04d}" for i in range(n_all)]
-    lane_start = np.zeros(int(lane.max()) + 1 if n_all else 0, int)
-    if n_all:
-        np.minimum.at(lane_start, lane, 0)
-        lane_start = np.array([spawn[lane == k].min() for k in range(len(lane_start))])
+    n_lanes = int(lane.max()) + 1 if n_all else 0
+    lane_start = np.array([spawn[lane == k].min() for k in range(n_lanes)], int)
     local_spawn = spawn - lane_start[lane] if n_all else spawn
     order = np.argsort(local_spawn, kind="stable")
 

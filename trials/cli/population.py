@@ -24,7 +24,9 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="seed of every random draw (0)")
     parser.add_argument("--perception", choices=("truth", "vision"), default="truth",
                         help="truth: kinematic vehicles with exact percepts (default); vision: "
-                             "PyBullet rovers with cameras (not available yet)")
+                             "PyBullet rovers with cameras, a queue of --vehicles")
+    parser.add_argument("--vehicles", type=int, default=4,
+                        help="rovers of a vision population (4)")
     parser.add_argument("--select", choices=("goal", "all"), default="goal",
                         help="vehicles in the statistics: those that reached the goal (default) "
                              "or all")
@@ -39,8 +41,7 @@ def run(args: argparse.Namespace) -> int:
     from worlds.loader import load_world
 
     if args.perception == "vision":
-        raise ValueError("--perception vision: vision populations are not available yet "
-                         "(docs/populations.md); use --perception truth")
+        return _vision(args)
     times = tuple(read_times(args.times).tolist()) if args.times is not None else None
     config = PopulationConfig(rate=args.rate, window=tuple(args.window), seed=args.seed,
                               times=times)
@@ -67,4 +68,36 @@ def run(args: argparse.Namespace) -> int:
     if s["mean_path"]["message"]:
         lines.insert(3, s["mean_path"]["message"])
     print("\n".join(lines))  # noqa: T201 - command output
+    return 0
+
+
+def _vision(args: argparse.Namespace) -> int:
+    from pathstats.tracks import write_tracks
+    from trials.analysis.figures import plot_trajectory
+    from trials.population.pipeline import write_stats
+    from trials.population.vision import queue, run_vision_population
+    from worlds.loader import load_world
+
+    world = load_world(args.world)
+    queue(args.vehicles, args.rate, args.seed,
+          world.start.mean[0] - world.bounds.x_min - 0.4)  # checks before the long run
+    result, tracks = run_vision_population(args.vehicles, world=args.world, seed=args.seed,
+                                           rate=args.rate)
+    out = Path(args.out)
+    write_tracks(out / "paths.csv", tracks)
+    s = write_stats(out, tracks, world=world, figures=not args.no_figures)
+    if not args.no_figures:
+        plot_trajectory(result, out / "trajectory.png")
+    outcomes = {n: m["outcome"] for n, m in result.vehicle_metrics.items()}
+    follow = {n: sum(m == "u_f[leader]" for m in log.mode) / max(len(log.mode), 1)
+              for n, log in result.logs.items()}
+    lines = [f"{len(tracks)} vision rovers in {world.name}: "
+             + ", ".join(f"{n} {outcomes[n]} (following {follow[n]:.0%} of ticks)"
+                         for n in sorted(outcomes)),
+             f"pairs {s['pairs']}, classes " + ", ".join(f"{k} {v}"
+                                                       for k, v in s["classes"].items()),
+             s["mean_path"]["message"],
+             f"wrote {out}/paths.csv, stats.json" + ("" if args.no_figures else
+                                                     ", trajectory.png and the figures")]
+    print("\n".join(line for line in lines if line))  # noqa: T201 - command output
     return 0

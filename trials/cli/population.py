@@ -36,6 +36,12 @@ def register(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the population, write its files and print a summary."""
+    from contract.checks import check_number
+    from trials.population.emergence import check_window
+
+    # settings checked before the simulator is imported (its import prints a banner)
+    check_number("rate (1/s)", args.rate, gt=0)
+    check_window(tuple(args.window))
     from trials.population.pipeline import write_population
     from trials.population.truth import PopulationConfig, run_truth_population
     from worlds.loader import load_world

@@ -12,13 +12,16 @@ import json
 import logging
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from pathstats.emergence import ks_poisson, poisson_probabilities, window_counts
 from pathstats.figures import plain_axes, write_figures
 from pathstats.report import Analysis, analyse
 from pathstats.tracks import Track, atomic_write_text, write_tracks
-from trials.population.truth import PopulationResult
 from worlds.types import World
+
+if TYPE_CHECKING:  # the simulator stays unimported for `loomlab stats`
+    from trials.population.truth import PopulationResult
 
 log = logging.getLogger(__name__)
 

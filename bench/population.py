@@ -6,7 +6,7 @@ emergence with statistics and figures.
   vehicles in flight at once, in 100 independent corridors of 10 (as a population's lanes are
   batched), best of 5 runs of 200 ticks; one core.
 - ``strategy_agent_steps_per_s_one_corridor``: the same 1,000 vehicles all in one corridor (every
-  vehicle a leader candidate of every other: the leader search is 1,000 x 1,000).
+  vehicle a leader candidate of every other: the leader search goes through a k-d tree).
 - ``paper_population_s``: wall time of ``run_truth_population`` (θ = 0.961 over [0, 200] s, seed
   0) plus its statistics and the five figures (``write_population``), best of 3.
 

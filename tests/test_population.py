@@ -75,6 +75,24 @@ def test_grouped_leader_search_equals_one_search_per_group(world):
         np.testing.assert_allclose(rx[idx], ref_rx)
 
 
+@pytest.mark.parametrize("grouped", [False, True])
+def test_tree_leader_search_equals_comparing_every_pair(world, grouped):
+    rng = np.random.default_rng(4)
+    vec = VectorStrategy(percept_landmarks(world), world.plan, world.leader_plan,
+                         default_supervisor_config(world))
+    n = 600
+    pos = np.column_stack([rng.uniform(0, 30, n), rng.uniform(-2, 6, n)])  # dense and sparse
+    pos[:50] = rng.uniform(100, 101, (50, 2))  # a tight cluster: every neighbour in range
+    head = heading_from_angle(rng.normal(0, 0.4, n))
+    head[:50] = heading_from_angle(np.full(50, np.pi))  # ... all facing away from most
+    group = rng.integers(0, 5, n) if grouped else None
+    tree = vec._leaders_tree(pos, head, group)
+    pairs = vec._leaders_pairs(pos, head, group)
+    np.testing.assert_array_equal(tree[0], pairs[0])
+    np.testing.assert_allclose(tree[1], pairs[1])
+    assert (tree[0] >= 0).mean() > 0.5
+
+
 def test_poisson_emergence_passes_the_papers_tests_over_20_seeds():
     counts, passed, bins = {"P0": 0.0, "P1": 0.0, "P2+": 0.0}, 0, 0
     for seed in range(20):

@@ -25,12 +25,15 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from contract.angles import wrap_angles
 from controllers.laws import Circling, DistanceMaintenance
 from controllers.supervisor import PrimitiveLike, SupervisorConfig
 
 U_C, U_D, U_F = 0, 1, 2
+#: the leader search uses a k-d tree from this many vehicles, with this many neighbours
+TREE_FROM, TREE_K = 128, 12
 _LAW_CODES = {"u_c": U_C, "u_d": U_D, "u_f": U_F}
 
 
@@ -109,11 +112,57 @@ class VectorStrategy:
                 ) -> tuple[np.ndarray, np.ndarray]:
         """Index of each vehicle's nearest vehicle ahead within the intersubjective distance
         (-1 for none) and its ``r_x`` (m). With ``group`` (n,) ints, only vehicles of the same
-        group see each other (independent corridors batched together): the search is then over
-        each group's members only, padded to the largest group."""
+        group see each other (independent corridors batched together).
+
+        Up to :data:`TREE_FROM` vehicles every pair within a group is compared; beyond, a k-d
+        tree (:class:`scipy.spatial.cKDTree`) gives each vehicle its ``TREE_K`` nearest
+        neighbours in distance order, and the first of them that is ahead is the answer. A
+        vehicle whose ``TREE_K`` neighbours are all within range and none ahead is compared
+        with every vehicle, so the result is exact either way (a test compares the two)."""
         n = len(pos)
         if n < 2 or self.leader_head < 0:
             return np.full(n, -1, int), np.zeros(n)
+        largest = n if group is None else int(np.bincount(group - group.min()).max())
+        if largest >= TREE_FROM:
+            return self._leaders_tree(pos, head, group)
+        return self._leaders_pairs(pos, head, group)
+
+    def _leaders_tree(self, pos, head, group):
+        n = len(pos)
+        lim = self.config.intersubjective_distance
+        shifted = pos.copy()
+        if group is not None:  # groups far apart: no neighbour within range crosses groups
+            shifted[:, 0] += (group - group.min()) * (4.0 * lim + np.ptp(pos[:, 0]))
+        k = min(TREE_K + 1, n)
+        dist, idx = cKDTree(shifted).query(shifted, k=k, distance_upper_bound=lim)
+        dist, idx = dist[:, 1:], idx[:, 1:]  # drop each vehicle itself
+        found = np.isfinite(dist)
+        j = np.where(found, idx, 0)
+        d = pos[j] - pos[:, None, :]
+        rx = d[..., 0] * head[:, None, 0] + d[..., 1] * head[:, None, 1]
+        ahead = found & (rx > 0.0)
+        first = np.argmax(ahead, axis=1)
+        rows = np.arange(n)
+        has = ahead[rows, first]
+        leader = np.where(has, j[rows, first], -1)
+        r_x = np.where(has, rx[rows, first], 0.0)
+        unsure = np.flatnonzero(~has & found[:, -1])  # all neighbours in range, none ahead
+        if k < n and len(unsure):
+            d = pos[None, :, :] - pos[unsure, None, :]  # those rows against every vehicle
+            rx_all = d[..., 0] * head[unsure, None, 0] + d[..., 1] * head[unsure, None, 1]
+            r2 = d[..., 0] ** 2 + d[..., 1] ** 2
+            ok = (rx_all > 0.0) & (r2 <= lim * lim)
+            if group is not None:
+                ok &= group[None, :] == group[unsure, None]
+            r2 = np.where(ok, r2, np.inf)
+            best = np.argmin(r2, axis=1)
+            sel = np.isfinite(r2[np.arange(len(unsure)), best])
+            leader[unsure] = np.where(sel, best, -1)
+            r_x[unsure] = np.where(sel, rx_all[np.arange(len(unsure)), best], 0.0)
+        return leader, r_x
+
+    def _leaders_pairs(self, pos, head, group):
+        n = len(pos)
         if group is None:
             members = np.arange(n)[None, :]
         else:

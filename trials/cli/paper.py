@@ -31,7 +31,10 @@ def run(args: argparse.Namespace) -> int:
     check_int("--noise-seeds", args.noise_seeds, ge=2)
     for v in args.noise:
         check_number("--noise (rad)", v, ge=0)
+    from trials.cli.outputs import check_output_dir
+
     world = load_world(args.world)
+    check_output_dir(args.out, "--out")
     runs = run_seeds(world, range(args.seeds))
     rows = paper_rows(runs)
     noise = noise_rows(world, args.noise, range(args.noise_seeds)) if args.noise else []

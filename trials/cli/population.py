@@ -42,13 +42,16 @@ def run(args: argparse.Namespace) -> int:
     # settings checked before the simulator is imported (its import prints a banner)
     check_number("rate (1/s)", args.rate, gt=0)
     check_window(tuple(args.window))
+    if args.perception == "vision":
+        return _vision(args)
+    times = tuple(read_times(args.times).tolist()) if args.times is not None else None
+    from trials.cli.outputs import check_output_dir
+
+    check_output_dir(args.out, "--out")
     from trials.population.pipeline import write_population
     from trials.population.truth import PopulationConfig, run_truth_population
     from worlds.loader import load_world
 
-    if args.perception == "vision":
-        return _vision(args)
-    times = tuple(read_times(args.times).tolist()) if args.times is not None else None
     config = PopulationConfig(rate=args.rate, window=tuple(args.window), seed=args.seed,
                               times=times)
     world = load_world(args.world)
@@ -87,6 +90,9 @@ def _vision(args: argparse.Namespace) -> int:
     world = load_world(args.world)
     queue(args.vehicles, args.rate, args.seed,
           world.start.mean[0] - world.bounds.x_min - 0.4)  # checks before the long run
+    from trials.cli.outputs import check_output_dir
+
+    check_output_dir(args.out, "--out")
     result, tracks = run_vision_population(args.vehicles, world=args.world, seed=args.seed,
                                            rate=args.rate)
     out = Path(args.out)

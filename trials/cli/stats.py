@@ -31,6 +31,9 @@ def run(args: argparse.Namespace) -> int:
     window = check_window(tuple(args.window)) if args.window is not None else None
     if args.rate is not None:
         check_number("--rate (1/s)", args.rate, gt=0)
+    from trials.cli.outputs import check_output_dir
+
+    check_output_dir(args.out, "--out")
     world = None
     if args.world is not None:
         from worlds.loader import load_world

@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from robots.odometry import OdometryError, OdometryNoiseModel
-from trials.analysis.figures import pair_trajectory, plot_trajectory
+from trials.analysis.figures import plot_pair_on_map, plot_trajectory
 from trials.cli.outputs import (
     OutputError,
     atomic_path,
@@ -238,11 +238,8 @@ def write_outputs(result: TrialResult, out: Path, video: Path | None) -> list[Pa
         plot_trajectory(result, tmp)
     files.append(out / "trajectory.png")
     if LEADER in result.logs:
-        from trials.analysis.demo import plot_pair
-
         with atomic_path(out / "follower.png") as tmp:
-            plot_pair(pair_trajectory(result), tmp,
-                      title="Follower and leader (lines join simultaneous positions)")
+            plot_pair_on_map(result, tmp)
         files.append(out / "follower.png")
     if video is not None and video.exists():
         files.append(video)

@@ -60,8 +60,8 @@ def add_noise_arguments(parser: argparse.ArgumentParser) -> None:
         "--odometry-noise", type=odometry_noise_arg, default=m, metavar="SPEC",
         help=f"wheel-odometry noise drawn per trial: 'default' (|heading bias| "
              f"{m.omega_bias_min:g}-{m.omega_bias_max:g} rad/s, speed scale "
-             f"±{m.v_scale_max * 100:g} %%, white noise), 'none' (perfect odometry), or KEY=VALUE,... "
-             f"over {', '.join(OdometryNoiseModel.__dataclass_fields__)}")
+             f"±{m.v_scale_max * 100:g} %%, white noise), 'none' (perfect odometry), or "
+             f"KEY=VALUE,... over {', '.join(OdometryNoiseModel.__dataclass_fields__)}")
     parser.add_argument("--pixel-noise", type=float, default=d.pixel_std, metavar="STD",
                         help=f"camera pixel noise, intensity std of 255 ({d.pixel_std:g}; 0: "
                              f"noise-free images)")

@@ -216,6 +216,8 @@ def test_perfect_odometry_blind_and_truth_agree() -> None:
 
 
 def test_sinks_are_closed_when_the_trial_fails() -> None:
+    from trials.sim.plugins import PluginError
+
     def failing(percept):
         if percept.t > 0.5:
             raise RuntimeError("simulated controller fault")
@@ -225,7 +227,7 @@ def test_sinks_are_closed_when_the_trial_fails() -> None:
     rec.summary = "not closed"  # type: ignore[assignment]
     trial = Trial(TrialConfig(perception="truth", timeout_s=2.0, controller=lambda ctx: failing),
                   sinks=[rec])
-    with pytest.raises(RuntimeError, match="simulated controller fault"):
+    with pytest.raises(PluginError, match="simulated controller fault"):
         trial.run()
     assert rec.summary is None and len(rec.vehicles) > 10
 

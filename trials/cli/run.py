@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from robots.odometry import OdometryError, OdometryNoiseModel
-from trials.analysis.figures import pair_trajectory, plot_trajectory
+from trials.analysis.figures import plot_pair_on_map, plot_trajectory
 from trials.cli.outputs import (
     OutputError,
     atomic_path,
@@ -60,8 +60,8 @@ def add_noise_arguments(parser: argparse.ArgumentParser) -> None:
         "--odometry-noise", type=odometry_noise_arg, default=m, metavar="SPEC",
         help=f"wheel-odometry noise drawn per trial: 'default' (|heading bias| "
              f"{m.omega_bias_min:g}-{m.omega_bias_max:g} rad/s, speed scale "
-             f"±{m.v_scale_max:.0%}, white noise), 'none' (perfect odometry), or KEY=VALUE,... "
-             f"over {', '.join(OdometryNoiseModel.__dataclass_fields__)}")
+             f"±{m.v_scale_max * 100:g} %%, white noise), 'none' (perfect odometry), or "
+             f"KEY=VALUE,... over {', '.join(OdometryNoiseModel.__dataclass_fields__)}")
     parser.add_argument("--pixel-noise", type=float, default=d.pixel_std, metavar="STD",
                         help=f"camera pixel noise, intensity std of 255 ({d.pixel_std:g}; 0: "
                              f"noise-free images)")
@@ -238,11 +238,8 @@ def write_outputs(result: TrialResult, out: Path, video: Path | None) -> list[Pa
         plot_trajectory(result, tmp)
     files.append(out / "trajectory.png")
     if LEADER in result.logs:
-        from trials.analysis.demo import plot_pair
-
         with atomic_path(out / "follower.png") as tmp:
-            plot_pair(pair_trajectory(result), tmp,
-                      title="Follower and leader (lines join simultaneous positions)")
+            plot_pair_on_map(result, tmp)
         files.append(out / "follower.png")
     if video is not None and video.exists():
         files.append(video)

@@ -21,9 +21,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.collections import EllipseCollection  # noqa: E402
 
+from contract.files import atomic_write_bytes  # noqa: E402
 from pathstats.pairs import Correlation  # noqa: E402
 from pathstats.paths import MeanPath, Path2D  # noqa: E402
-from pathstats.tracks import atomic_write_bytes  # noqa: E402
 
 
 def draw_mean_path(ax: plt.Axes, mp: MeanPath, *, colour: str = "tab:red",

@@ -17,6 +17,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib.patches import Circle, Polygon  # noqa: E402
 
+from contract.files import atomic_path  # noqa: E402
 from worlds.geometry import WorldGeometry  # noqa: E402
 from worlds.types import World  # noqa: E402
 
@@ -39,11 +40,11 @@ def draw_map(world: World, out: str | Path, *, dpi: int = 130) -> Path:
 
 
 def save_figure(fig: plt.Figure, out: str | Path, *, dpi: int = 130) -> Path:
-    """Write ``fig`` as PNG to ``out`` (parent directories created) and close it."""
+    """Write ``fig`` as PNG to ``out`` atomically (parent directories created) and close it."""
     out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
     fig.tight_layout()
-    fig.savefig(out, dpi=dpi)
+    with atomic_path(out) as tmp:
+        fig.savefig(tmp, dpi=dpi, format="png")
     plt.close(fig)
     return out
 

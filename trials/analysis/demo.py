@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from contract.files import atomic_path
 from controllers.laws import Following
 from robots.odometry import Pose2D
 from trials.analysis.pairs import PairTrajectory, simulate_pair
@@ -58,8 +59,8 @@ def plot_pair(run: PairTrajectory, path: Path, *, every_s: float = 1.0,
     ax.legend(loc="lower right")
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png")
     plt.close(fig)
     return path
 

@@ -6,27 +6,21 @@ existing file, a device such as ``/dev/null``, a name over the file system's lim
 without write permission) raises :class:`OutputError` naming the option, the path and the
 reason, which the command line prints as one line with exit status 1.
 
-:func:`atomic_path` and :func:`atomic_write_text` write a file under a temporary name in the
-same folder and rename it into place only when it is complete, so a crash never leaves a
-complete-looking, half-written ``results.json``, PNG or HTML file.
+``contract.files.atomic_path`` and ``atomic_write_text`` (re-exported here) write a file under
+a temporary name in the same folder and rename it into place only when it is complete, so a
+crash never leaves a complete-looking, half-written ``results.json``, PNG or HTML file.
 """
 
 from __future__ import annotations
 
-import contextlib
 import os
 import tempfile
-from collections.abc import Iterator
 from pathlib import Path
 
+from contract.files import atomic_path, atomic_write_text
 
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
-_FILE_MODE = 0o666 & ~_umask()  # what open() would give a new file
+__all__ = ["OutputError", "atomic_path", "atomic_write_text", "check_output_dir",
+           "check_output_file"]
 
 
 class OutputError(ValueError):
@@ -136,33 +130,3 @@ def check_output_bag(path: str | os.PathLike, option: str) -> Path:
     _make_folder(option, p.parent, p)
     _probe(option, p.parent, p)
     return p
-
-
-@contextlib.contextmanager
-def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
-    """A temporary path next to ``path`` (same suffix, so writers that go by the suffix pick
-    the right format); renamed to ``path`` when the block ends without an error, removed
-    otherwise."""
-    p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    fd, name = tempfile.mkstemp(prefix=f".{p.stem[:40]}.", suffix=f".tmp{p.suffix}",
-                                dir=p.parent)
-    os.close(fd)
-    tmp = Path(name)
-    try:
-        yield tmp
-        os.chmod(tmp, _FILE_MODE)  # mkstemp's 0600 -> the mode a plainly written file has
-        os.replace(tmp, p)
-    finally:
-        with contextlib.suppress(FileNotFoundError):
-            tmp.unlink()
-
-
-def atomic_write_text(path: str | os.PathLike, text: str, encoding: str = "utf-8") -> Path:
-    """Write ``text`` to ``path`` atomically (see :func:`atomic_path`)."""
-    with atomic_path(path) as tmp:
-        with open(tmp, "w", encoding=encoding) as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-    return Path(path)

@@ -23,7 +23,7 @@ def register(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from contract.checks import check_int, check_number
-    from pathstats.tracks import atomic_write_text
+    from contract.files import atomic_write_text
     from trials.population.paper import noise_rows, paper_rows, run_seeds, to_markdown
     from worlds.loader import load_world
 

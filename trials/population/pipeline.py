@@ -14,10 +14,11 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from contract.files import atomic_write_text
 from pathstats.emergence import ks_poisson, poisson_probabilities, window_counts
 from pathstats.figures import plain_axes, write_figures
 from pathstats.report import Analysis, analyse
-from pathstats.tracks import Track, atomic_write_text, write_tracks
+from pathstats.tracks import Track, write_tracks
 from worlds.types import World
 
 if TYPE_CHECKING:  # the simulator stays unimported for `loomlab stats`

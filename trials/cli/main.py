@@ -24,6 +24,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "replay": ("trials.cli.replay", "replay a recording or real footage through vision"),
     "export": ("trials.cli.export", "export a recording: camera mp4 with overlay, CSV tables"),
     "view": ("trials.cli.view", "show a recording in MeshCat (browser), or write it as one HTML"),
+    "batch": ("trials.cli.batch", "many trials: seeds x swept settings, local processes or Ray"),
 }
 
 

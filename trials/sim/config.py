@@ -14,7 +14,8 @@ import numpy as np
 from contract.checks import check_int, check_number
 from contract.percept import Percept
 from controllers.supervisor import SupervisorConfig
-from robots.camera import CameraMount
+from robots.camera import CameraIntrinsics, CameraMount
+from robots.camera_noise import CameraNoise, CameraNoiseError
 from robots.odometry import OdometryNoiseModel
 from trials.sim.stream import SwitchEvent
 from trials.sim.vehicle import (
@@ -63,6 +64,15 @@ class TrialConfig:
             (:class:`robots.odometry.OdometryNoiseModel`; its default is realistic wheel
             odometry, ``OdometryNoiseModel.none()`` is perfect odometry).
         pixel_std: camera pixel noise (intensity units of 255), 0 for noise-free images.
+        blur_exposure_s, blur_samples, brightness_jitter, latency_frames: the rest of the
+            camera noise model (:class:`robots.camera_noise.CameraNoise`, all off by default):
+            motion blur over an exposure (s) from that many sub-frame renders, a per-frame
+            brightness gain's standard deviation, and frames of latency.
+        camera_intrinsics: the cameras' pinhole intrinsics instead of ``width``, ``height``,
+            ``hfov_deg`` (e.g. from a ROS ``camera_info`` YAML, :func:`trials.sim.camera_file.
+            camera_file_settings`); its size must equal ``width`` x ``height``.
+        camera_mount: the cameras' mount (``None``: forward, the default offset, level); only
+            forward mounts, as the corridor metrics measure the field of view ahead.
     """
 
     world: str = "bamberger-corridor"
@@ -86,6 +96,12 @@ class TrialConfig:
     pixel_std: float = 2.0
     controller: Any = "supervisor"
     vehicles: tuple[VehicleConfig, ...] | None = None
+    blur_exposure_s: float = 0.0
+    blur_samples: int = 5
+    brightness_jitter: float = 0.0
+    latency_frames: int = 0
+    camera_intrinsics: CameraIntrinsics | None = None
+    camera_mount: CameraMount | None = None
 
     def __post_init__(self) -> None:
         for name in ("scale", "timeout_s", "speed", "physics_hz", "camera_hz", "hfov_deg",
@@ -95,6 +111,11 @@ class TrialConfig:
             raise TrialConfigError(f"odometry_noise must be an OdometryNoiseModel, got "
                                    f"{self.odometry_noise!r}")
         check_number("pixel_std", self.pixel_std, error=TrialConfigError, ge=0)
+        try:
+            self.camera_noise()
+        except CameraNoiseError as exc:
+            raise TrialConfigError(f"camera noise: {exc}") from None
+        self._check_camera()
         if self.camera_hz > self.physics_hz:
             raise TrialConfigError(f"camera_hz ({self.camera_hz}) must not exceed physics_hz "
                                    f"({self.physics_hz})")
@@ -103,6 +124,34 @@ class TrialConfig:
         if self.vehicles is not None:
             object.__setattr__(self, "vehicles", tuple(self.vehicles))
         check_vehicles(self.vehicle_configs())
+
+    def _check_camera(self) -> None:
+        intr, mount = self.camera_intrinsics, self.camera_mount
+        if intr is not None:
+            if not isinstance(intr, CameraIntrinsics):
+                raise TrialConfigError(f"camera_intrinsics must be CameraIntrinsics, got "
+                                       f"{intr!r}")
+            if (intr.width, intr.height) != (self.width, self.height):
+                raise TrialConfigError(
+                    f"camera_intrinsics are {intr.width}x{intr.height} but width x height is "
+                    f"{self.width}x{self.height}; set both from the same camera")
+        if mount is not None and (not isinstance(mount, CameraMount)
+                                  or mount.kind != "forward"):
+            raise TrialConfigError(f"camera_mount must be a forward CameraMount, got {mount!r}")
+
+    def camera_noise(self) -> CameraNoise:
+        """The cameras' noise model from :attr:`pixel_std` and the other noise fields."""
+        return CameraNoise(pixel_std=self.pixel_std, blur_exposure_s=self.blur_exposure_s,
+                           blur_samples=self.blur_samples,
+                           brightness_jitter=self.brightness_jitter,
+                           latency_frames=self.latency_frames)
+
+    def intrinsics(self) -> CameraIntrinsics:
+        """The cameras' intrinsics: :attr:`camera_intrinsics` or those of ``width``,
+        ``height`` and ``hfov_deg``."""
+        if self.camera_intrinsics is not None:
+            return self.camera_intrinsics
+        return CameraIntrinsics.from_fov(self.width, self.height, self.hfov_deg)
 
     def vehicle_configs(self) -> tuple[VehicleConfig, ...]:
         """The trial's vehicles, subject first (see :attr:`vehicles`)."""

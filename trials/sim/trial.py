@@ -40,8 +40,7 @@ import numpy as np
 
 from contract.checks import check_number
 from contract.protocols import Observation, VehicleState, controller_mode, controller_switches
-from robots.camera import Camera, CameraClock, CameraConfig, CameraIntrinsics
-from robots.camera_noise import CameraNoise
+from robots.camera import Camera, CameraClock, CameraConfig
 from robots.odometry import Pose2D
 from robots.urdf import RoverSpec
 from trials.sim.config import (
@@ -155,10 +154,8 @@ class Trial:
 
     def _camera(self, seed_seq: list[int]) -> Camera:
         c = self.config
-        intr = CameraIntrinsics.from_fov(c.width, c.height, c.hfov_deg)
-        noise = CameraNoise(pixel_std=c.pixel_std)
-        return Camera(CameraConfig(intrinsics=intr, mount=CAMERA_MOUNT,
-                                   rate_hz=c.camera_hz, noise=noise),
+        return Camera(CameraConfig(intrinsics=c.intrinsics(), mount=c.camera_mount or CAMERA_MOUNT,
+                                   rate_hz=c.camera_hz, noise=c.camera_noise()),
                       rng=np.random.default_rng(seed_seq))
 
     def _spawn(self, sim: Simulation) -> list[Vehicle]:
@@ -250,9 +247,10 @@ class Trial:
                 subject = vehicles[0]
                 logs = {v.name: v.log for v in vehicles}
                 per_vehicle = {}
+                hfov = c.hfov_deg if c.camera_intrinsics is None else c.intrinsics().hfov_deg
                 for v in vehicles:
                     m = self.task.metrics(outcome, t, v, spec_name(v.config.perception),
-                                          c.hfov_deg, switches)
+                                          hfov, switches)
                     m["wall_s"] = wall
                     m["rtf"] = t / wall if wall > 0 else 0.0
                     m["odometry_noise"] = {"omega_bias": v.noise.omega_bias,

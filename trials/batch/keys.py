@@ -1,0 +1,187 @@
+"""Sweep keys: ``KEY=V1,V2,...`` over any :class:`~trials.sim.config.TrialConfig` setting.
+
+Keys (values are parsed by the type of the setting they change):
+
+- any scalar field of ``TrialConfig`` by its name (``speed``, ``world``, ``perception``,
+  ``controller``, ``width``, ``timeout_s``, ``pixel_std``, ``latency_frames``, ...), but not
+  ``seed`` (the batch's ``--seeds``);
+- ``camera.pixel_std``, ``camera.blur_exposure_s``, ``camera.blur_samples``,
+  ``camera.brightness_jitter``, ``camera.latency_frames`` (the camera noise model),
+  ``camera.width``, ``camera.height``, ``camera.hfov_deg``, ``camera.rate_hz``, and
+  ``camera.file`` (a ROS ``camera_info`` YAML, :mod:`trials.sim.camera_file`);
+- ``odometry`` (``none`` or ``default``) and ``odometry.FIELD`` for each field of
+  :class:`robots.odometry.OdometryNoiseModel`;
+- ``supervisor.FIELD`` for each field of :class:`controllers.supervisor.SupervisorConfig`,
+  starting from the world's default strategy parameters.
+
+Supervisor keys are applied after every other key, so they start from the swept world.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Iterable, Sequence
+from dataclasses import fields, replace
+from typing import Any
+
+from controllers.supervisor import SupervisorConfig
+from robots.odometry import OdometryNoiseModel
+from trials.sim.camera_file import camera_file_settings
+from trials.sim.config import TrialConfig, default_supervisor_config
+from worlds.loader import load_world
+
+
+class SweepKeyError(ValueError):
+    """A ``--set`` key or value that cannot be used; the message names it and why."""
+
+
+# TrialConfig fields that cannot be swept (set by the batch or not scalar).
+_NOT_SWEPT = {"seed", "supervisor", "odometry_noise", "vehicles", "camera_intrinsics",
+              "camera_mount", "render_frames", "overlay"}
+_CAMERA = {"pixel_std": "pixel_std", "blur_exposure_s": "blur_exposure_s",
+           "blur_samples": "blur_samples", "brightness_jitter": "brightness_jitter",
+           "latency_frames": "latency_frames", "width": "width", "height": "height",
+           "hfov_deg": "hfov_deg", "rate_hz": "camera_hz"}
+_DEFAULT = TrialConfig()
+_TYPES: dict[str, type] = {f.name: type(getattr(_DEFAULT, f.name)) for f in fields(TrialConfig)
+                           if f.name not in _NOT_SWEPT}
+_TYPES["perception"] = _TYPES["controller"] = str
+
+
+def sweep_keys() -> list[str]:
+    """Every accepted key, for help texts and error messages."""
+    return (sorted(_TYPES) + [f"camera.{k}" for k in _CAMERA] + ["camera.file", "odometry"]
+            + [f"odometry.{f.name}" for f in fields(OdometryNoiseModel)]
+            + [f"supervisor.{f.name}" for f in fields(SupervisorConfig)])
+
+
+def _kind(key: str) -> type:
+    """The type a key's values parse to (raises for an unknown key)."""
+    head, _, tail = key.partition(".")
+    if key in _TYPES:
+        return _TYPES[key]
+    if head == "camera" and tail in _CAMERA:
+        return _TYPES[_CAMERA[tail]]
+    if key in ("camera.file", "odometry"):
+        return str
+    if head == "odometry" and tail in {f.name for f in fields(OdometryNoiseModel)}:
+        return type(getattr(OdometryNoiseModel(), tail))
+    if head == "supervisor" and tail in {f.name for f in fields(SupervisorConfig)}:
+        return float
+    if key == "seed":
+        raise SweepKeyError("--set seed: seeds are given by --seeds START:STOP")
+    raise SweepKeyError(f"--set {key}: unknown key; known keys: {', '.join(sweep_keys())}")
+
+
+def parse_value(key: str, text: str) -> Any:
+    """One value of ``key`` from its text (bool: true/false/yes/no/1/0)."""
+    kind, raw = _kind(key), text.strip()
+    if kind is bool:
+        low = raw.lower()
+        if low in ("true", "yes", "1", "on"):
+            return True
+        if low in ("false", "no", "0", "off"):
+            return False
+        raise SweepKeyError(f"--set {key}: {raw!r} is not true or false")
+    if kind in (int, float):
+        try:
+            return int(raw) if kind is int else float(raw)
+        except ValueError:
+            word = "an integer" if kind is int else "a number"
+            raise SweepKeyError(f"--set {key}: {raw!r} is not {word}") from None
+    if not raw:
+        raise SweepKeyError(f"--set {key}: empty value")
+    return raw
+
+
+def parse_set(text: str) -> tuple[str, list[Any]]:
+    """``KEY=V1,V2,...`` -> ``(KEY, [values])``."""
+    key, sep, values = text.partition("=")
+    key = key.strip()
+    if not sep or not key:
+        raise SweepKeyError(f"--set {text!r}: expected KEY=V1,V2,...")
+    parsed = [parse_value(key, v) for v in values.split(",")]
+    if len(set(map(repr, parsed))) != len(parsed):
+        raise SweepKeyError(f"--set {key}: a value is given twice ({values})")
+    return key, parsed
+
+
+def apply(config: TrialConfig, settings: dict[str, Any]) -> TrialConfig:
+    """``config`` with each ``key: value`` of ``settings`` applied (supervisor keys last).
+
+    Raises:
+        SweepKeyError: an unknown key or a value the setting rejects, naming both.
+    """
+    changes: dict[str, Any] = {}
+    odometry: dict[str, Any] = {}
+    supervisor: dict[str, Any] = {}
+    odo_base = config.odometry_noise
+    for key, value in settings.items():
+        _kind(key)
+        head, _, tail = key.partition(".")
+        if key == "camera.file":
+            try:
+                changes.update(camera_file_settings(value))
+            except (ValueError, FileNotFoundError) as exc:
+                raise SweepKeyError(f"--set camera.file: {exc}") from None
+        elif head == "camera":
+            changes[_CAMERA[tail]] = value
+        elif key == "odometry":
+            if value not in ("none", "default"):
+                raise SweepKeyError(f"--set odometry: {value!r} is not none or default "
+                                    f"(use odometry.FIELD=... for one parameter)")
+            odo_base = OdometryNoiseModel.parse(value)
+        elif head == "odometry":
+            odometry[tail] = value
+        elif head == "supervisor":
+            supervisor[tail] = value
+        else:
+            changes[key] = value
+    try:
+        if changes.keys() & {"width", "height", "hfov_deg"} and "camera_intrinsics" not in changes:
+            changes["camera_intrinsics"] = changes["camera_mount"] = None
+        out = replace(config, **changes)
+        if odometry or odo_base is not config.odometry_noise:
+            out = replace(out, odometry_noise=replace(odo_base, **odometry))
+        if supervisor:
+            base = out.supervisor or default_supervisor_config(load_world(out.world,
+                                                                          scale=out.scale))
+            out = replace(out, supervisor=replace(base, **supervisor))
+    except (ValueError, FileNotFoundError) as exc:
+        shown = ", ".join(f"{k}={v}" for k, v in settings.items())
+        raise SweepKeyError(f"--set {shown}: {exc}") from None
+    return out
+
+
+def product(base: TrialConfig, sweeps: Sequence[tuple[str, Sequence[Any]]],
+            seeds: Iterable[int]) -> tuple[list[TrialConfig], list[dict[str, Any]]]:
+    """The Cartesian product of the swept values over the seeds: the configs and, for each,
+    its labels (``{key: value}``, seed included), in the order values x seeds."""
+    seeds = list(seeds)
+    if not seeds:
+        raise SweepKeyError("--seeds: the seed range is empty")
+    keys = [k for k, _ in sweeps]
+    if len(set(keys)) != len(keys):
+        raise SweepKeyError(f"--set: a key is swept twice ({', '.join(keys)})")
+    configs, labels = [], []
+    for values in itertools.product(*(v for _, v in sweeps)):
+        point = dict(zip(keys, values, strict=True))
+        swept = apply(base, point)
+        for seed in seeds:
+            configs.append(replace(swept, seed=seed))
+            labels.append({**point, "seed": seed})
+    return configs, labels
+
+
+def parse_seeds(text: str) -> range:
+    """``START:STOP`` (STOP excluded, as Python's range) or one seed ``N``."""
+    start, sep, stop = text.partition(":")
+    try:
+        seeds = range(int(start), int(stop)) if sep else range(int(start), int(start) + 1)
+    except ValueError:
+        raise SweepKeyError(f"--seeds {text!r}: expected START:STOP (integers)") from None
+    if len(seeds) == 0:
+        raise SweepKeyError(f"--seeds {text}: the seed range is empty")
+    if seeds.start < 0:
+        raise SweepKeyError(f"--seeds {text}: seeds must be >= 0")
+    return seeds

@@ -1,0 +1,94 @@
+"""The ``local`` backend: one worker process per trial, at most ``workers`` at a time.
+
+A pool of long-lived workers (``concurrent.futures.ProcessPoolExecutor``) cannot say which
+trial a dead worker was running (SIGKILL or the out-of-memory killer breaks the whole pool), so
+each trial gets its own process from a ``forkserver`` that has imported the trial code once:
+starting a trial costs a fork, not an interpreter start, and a worker that dies is exactly one
+failed trial. Results come back over a pipe as each trial finishes.
+
+Workers ignore SIGINT: on Ctrl-C the driver kills the running workers itself and keeps what
+finished.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+import signal
+from collections.abc import Iterator, Sequence
+from multiprocessing.connection import Connection, wait
+from typing import Any
+
+from trials.batch.task import failed_row, run_trial_task
+from trials.sim.config import TrialConfig
+
+_CONTEXT = None
+
+
+def _context() -> Any:
+    global _CONTEXT
+    if _CONTEXT is None:
+        _CONTEXT = mp.get_context("forkserver")
+        _CONTEXT.set_forkserver_preload(["trials.batch.task"])
+    return _CONTEXT
+
+
+def _worker(conn: Connection, config: TrialConfig) -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    conn.send(run_trial_task(config))
+    conn.close()
+
+
+def death_reason(exitcode: int | None) -> str:
+    """Why a worker that sent no result ended, from its exit code."""
+    if exitcode is not None and exitcode < 0:
+        name = signal.Signals(-exitcode).name
+        hint = " (killed, e.g. out of memory)" if name == "SIGKILL" else ""
+        return f"worker process died: {name}{hint}"
+    return f"worker process exited with code {exitcode} before returning a result"
+
+
+class LocalBackend:
+    """Trials in local processes (see the module docstring); ``workers``: default the
+    machine's cores."""
+
+    name = "local"
+
+    def __init__(self, workers: int | None = None) -> None:
+        self.workers = max(1, int(workers or os.cpu_count() or 1))
+
+    def run(self, tasks: Sequence[tuple[str, TrialConfig]]
+            ) -> Iterator[tuple[str, dict[str, Any]]]:
+        """Yield ``(id, row)`` for each task as it finishes."""
+        ctx = _context()
+        queue = list(reversed(tasks))
+        running: dict[Any, tuple[str, Any, Connection]] = {}  # sentinel -> (id, process, conn)
+        try:
+            while queue or running:
+                while queue and len(running) < self.workers:
+                    tid, config = queue.pop()
+                    recv, send = ctx.Pipe(duplex=False)
+                    proc = ctx.Process(target=_worker, args=(send, config), daemon=True,
+                                       name=f"loomlab-trial-{tid}")
+                    proc.start()
+                    send.close()
+                    running[proc.sentinel] = (tid, proc, recv)
+                conns = {c: s for s, (_, _, c) in running.items()}
+                ready = wait(list(conns) + list(running))
+                done = {conns[r] if r in conns else r for r in ready}
+                for sentinel in done:
+                    tid, proc, conn = running.pop(sentinel)
+                    row = None
+                    try:
+                        if conn.poll():
+                            row = conn.recv()
+                    except (EOFError, OSError):
+                        row = None
+                    proc.join()
+                    conn.close()
+                    yield tid, row if row is not None else failed_row(death_reason(proc.exitcode))
+        finally:  # Ctrl-C or the consumer stopped: no worker outlives the batch
+            for _, proc, conn in running.values():
+                proc.kill()
+                proc.join()
+                conn.close()

@@ -1,0 +1,50 @@
+"""A one-line progress bar of a batch on stderr: done and failed counts and the ETA."""
+
+from __future__ import annotations
+
+import sys
+import time
+from typing import TextIO
+
+
+def _duration(seconds: float) -> str:
+    s = int(round(seconds))
+    return f"{s // 3600}h{s % 3600 // 60:02d}m" if s >= 3600 else f"{s // 60}m{s % 60:02d}s"
+
+
+class BatchProgress:
+    """``bar(done, failed, total)``: redrawn in place on a terminal; elsewhere (logs, CI) one
+    line per finished trial. The ETA extrapolates this run's mean time per trial."""
+
+    def __init__(self, label: str = "loomlab batch", stream: TextIO | None = None,
+                 skipped: int = 0, width: int = 24) -> None:
+        self.label, self.width, self.skipped = label, width, skipped
+        self.stream = stream if stream is not None else sys.stderr
+        self._tty = bool(getattr(self.stream, "isatty", lambda: False)())
+        self._t0 = time.monotonic()
+        self._shown = False
+
+    def line(self, done: int, failed: int, total: int) -> str:
+        """The text of the bar."""
+        elapsed = time.monotonic() - self._t0
+        frac = done / total if total else 1.0
+        filled = int(round(frac * self.width))
+        eta = _duration(elapsed / done * (total - done)) if done else "?"
+        skip = f", {self.skipped} skipped" if self.skipped else ""
+        return (f"{self.label} [{'#' * filled}{'-' * (self.width - filled)}] {done}/{total} "
+                f"done, {failed} failed{skip}, {_duration(elapsed)} elapsed, ETA {eta}")
+
+    def __call__(self, done: int, failed: int, total: int) -> None:
+        text = self.line(done, failed, total)
+        if self._tty:
+            self.stream.write("\r" + text + "  ")
+        elif done:
+            self.stream.write(text + "\n")
+        self.stream.flush()
+        self._shown = True
+
+    def close(self) -> None:
+        """End the bar's line."""
+        if self._shown and self._tty:
+            self.stream.write("\n")
+            self.stream.flush()

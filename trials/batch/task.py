@@ -1,0 +1,92 @@
+"""One batch trial as a task: run it, measure it, return its row (never raises).
+
+The same function runs in a local worker process and in a Ray task, so both backends give the
+same rows. A trial whose subject does not perceive by ``truth`` is compared with a truth run of
+the same config and seed (same entry pose and odometry noise): the row's ``mean_dev_m`` and
+``max_dev_m`` are its path's lateral deviation from the truth path
+(:func:`trials.analysis.gap.lateral_deviation`); a truth trial's are 0.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import socket
+import time
+import traceback
+from dataclasses import replace
+from typing import Any
+
+from trials.analysis.gap import lateral_deviation
+from trials.sim.config import TrialConfig, trial_settings
+from trials.sim.trial import Trial
+from trials.sim.vehicle import spec_name
+
+# Columns of trials.csv after the labels, in order.
+ROW_FIELDS = ("status", "error", "outcome", "success", "collisions", "time_s",
+              "min_clearance_m", "mean_dev_m", "max_dev_m", "tau_median_rel_err",
+              "vision_share", "rtf", "wall_s", "host")
+
+
+def trial_id(config: TrialConfig) -> str:
+    """A stable id of a trial's settings: ``s<seed>-<hash>`` (same settings, same id)."""
+    text = json.dumps(trial_settings(config, config.supervisor), sort_keys=True, default=str)
+    return f"s{config.seed:04d}-{hashlib.sha1(text.encode()).hexdigest()[:10]}"
+
+
+def _reference(config: TrialConfig) -> TrialConfig | None:
+    """The truth run a trial is compared with (``None`` for a truth trial)."""
+    if config.vehicles is None:
+        if spec_name(config.perception) == "truth":
+            return None
+        return replace(config, perception="truth", render_frames=False, overlay=False)
+    first = config.vehicles[0]
+    if spec_name(first.perception) == "truth":
+        return None
+    return replace(config, vehicles=(replace(first, perception="truth"),) + config.vehicles[1:],
+                   render_frames=False, overlay=False)
+
+
+def _number(value: Any) -> float | None:
+    return None if value is None or not math.isfinite(float(value)) else float(value)
+
+
+def run_trial_task(config: TrialConfig) -> dict[str, Any]:
+    """Run ``config`` (and its truth reference); the row, with ``"detail"`` (metrics and the
+    subject's path) for the trial's ``result.json``. A trial that raises gives a row with
+    ``status = "failed"`` and the exception as ``error``."""
+    t0 = time.perf_counter()
+    row: dict[str, Any] = dict.fromkeys(ROW_FIELDS)
+    row["host"] = socket.gethostname()
+    try:
+        result = Trial(config).run()
+        m = result.metrics
+        mean_dev = max_dev = 0.0
+        ref = _reference(config)
+        if ref is not None:
+            truth = Trial(ref).run()
+            dev = lateral_deviation(result.path(), truth.path())
+            mean_dev, max_dev = float(dev.mean()), float(dev.max())
+        row.update(status="ok", error="", outcome=result.outcome, success=bool(m["success"]),
+                   collisions=int(m["collisions"]), time_s=float(m["time_s"]),
+                   min_clearance_m=_number(m.get("min_clearance_m")), mean_dev_m=mean_dev,
+                   max_dev_m=max_dev, tau_median_rel_err=_number(m.get("tau_median_rel_err")),
+                   vision_share=_number(m.get("vision_share")), rtf=float(m["rtf"]))
+        row["detail"] = {
+            "metrics": {k: v for k, v in m.items() if k != "switches"},
+            "switches": m.get("switches", []),
+            "path": [[round(x, 4), round(y, 4)] for x, y in result.path().tolist()],
+        }
+    except Exception as exc:  # noqa: BLE001 - any failure of a trial is its row's error
+        row.update(status="failed", error=f"{type(exc).__name__}: {exc}".replace("\n", " "))
+        row["detail"] = {"traceback": traceback.format_exc()}
+    row["wall_s"] = time.perf_counter() - t0
+    return row
+
+
+def failed_row(error: str) -> dict[str, Any]:
+    """The row of a trial that produced no row of its own (its worker died)."""
+    row: dict[str, Any] = dict.fromkeys(ROW_FIELDS)
+    row.update(status="failed", error=error, detail={})
+    return row

@@ -1,0 +1,74 @@
+"""``loomlab batch``: the Cartesian product of swept settings over many seeds, on local
+processes or Ray, with per-trial results, a summary table and robustness curves."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from trials.batch.keys import parse_seeds, parse_set, product, sweep_keys
+from trials.batch.plots import first_below
+from trials.batch.progress import BatchProgress
+from trials.batch.runner import run_batch
+from trials.sim.config import TrialConfig
+
+
+def register(parser: argparse.ArgumentParser) -> None:
+    """Arguments of ``loomlab batch``."""
+    parser.add_argument("--seeds", default="0:10", metavar="START:STOP",
+                        help="seeds START..STOP-1, or one seed N (0:10)")
+    parser.add_argument("--set", dest="sets", action="append", default=[],
+                        metavar="KEY=V1,V2,...",
+                        help="sweep a setting over values (repeatable; the batch runs the "
+                             "Cartesian product). Keys: any TrialConfig field (speed, world, "
+                             "perception, ...), camera.pixel_std, camera.latency_frames, "
+                             "camera.file, odometry.v_std, supervisor.safety_radius, ... "
+                             "(docs/batch.md)")
+    parser.add_argument("--workers", type=int, default=None, metavar="N",
+                        help="trials at a time (default: the machine's cores, or the Ray "
+                             "cluster's CPUs)")
+    parser.add_argument("--backend", choices=("local", "ray"), default="local",
+                        help="local processes (default) or Ray tasks (pip install "
+                             "'loomlab[ray]')")
+    parser.add_argument("--address", default=None, metavar="ADDR",
+                        help="Ray cluster to connect to (default: RAY_ADDRESS, else a local Ray)")
+    parser.add_argument("--retry-failed", action="store_true",
+                        help="run again the trials that failed in an earlier run")
+    parser.add_argument("--no-plots", action="store_true", help="skip the robustness PNGs")
+    parser.add_argument("--out", type=Path, required=True, metavar="DIR",
+                        help="output folder (trials/<id>/result.json, trials.csv, summary.csv, "
+                             "robustness_<key>.png)")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Check every input, run the batch, print the summary table."""
+    seeds = parse_seeds(args.seeds)
+    sweeps = [parse_set(text) for text in args.sets]
+    if args.workers is not None and args.workers < 1:
+        raise ValueError(f"--workers must be >= 1, got {args.workers}")
+    configs, labels = product(TrialConfig(render_frames=False), sweeps, seeds)
+    bar = BatchProgress()
+    try:
+        result = run_batch(configs, args.backend, workers=args.workers, out=args.out,
+                           address=args.address, labels=labels, progress=bar,
+                           retry_failed=args.retry_failed, plots=not args.no_plots)
+    except KeyboardInterrupt:
+        bar.close()
+        sys.stderr.write(f"loomlab batch: interrupted; finished trials are kept in {args.out} "
+                         f"(rerun the same command to resume)\n")
+        return 130
+    bar.close()
+    print(result.table())  # noqa: T201 - command output
+    for key, values in sweeps:
+        if all(isinstance(v, int | float) and not isinstance(v, bool) for v in values):
+            value = first_below(result.summary, key)
+            print(f"{key}: success first below 90 % at "  # noqa: T201
+                  f"{value if value is not None else 'no swept value'}")
+    failed = sum(r["status"] != "ok" for r in result.rows)
+    print(f"\n{len(result.rows)} trials ({result.ran} run, {result.skipped} already done, "  # noqa: T201
+          f"{failed} failed); outputs:\n" + "\n".join(f"  {p}" for p in result.files))
+    return 0
+
+
+__all__ = ["register", "run", "sweep_keys"]

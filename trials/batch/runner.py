@@ -152,10 +152,11 @@ def run_batch(configs: Sequence[TrialConfig], backend: str | Any = "local", *,
     if todo and hasattr(runner, "start"):
         runner.start()  # a backend that cannot start fails before any trial
     t0 = time.perf_counter()
+    stream = runner.run(todo)
     try:
         if progress is not None:
             progress(0, 0, len(todo))
-        for n, (tid, row) in enumerate(runner.run(todo), start=1):
+        for n, (tid, row) in enumerate(stream, start=1):
             lb, config = by_id[tid]
             detail = row.pop("detail", {})
             row = {"id": tid, **lb, **row}
@@ -170,6 +171,8 @@ def run_batch(configs: Sequence[TrialConfig], backend: str | Any = "local", *,
             if progress is not None:
                 progress(n, failed, len(todo))
     finally:
+        if hasattr(stream, "close"):
+            stream.close()  # the backend stops its running trials
         if hasattr(runner, "stop"):
             runner.stop()
         ordered = [rows[tid] for tid in ids if tid in rows]

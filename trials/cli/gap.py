@@ -8,7 +8,7 @@ from pathlib import Path
 
 from trials.analysis.figures import plot_arms
 from trials.analysis.gap import gap_report
-from trials.cli.run import add_noise_arguments
+from trials.cli.run import add_noise_arguments, noise_settings
 from trials.sim.trial import TrialConfig
 
 
@@ -26,9 +26,7 @@ def register(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run the three arms, print the report, write gap.json and gap.png."""
     report, results = gap_report(TrialConfig(world=args.world, seed=args.seed,
-                                             leader=args.leader,
-                                             odometry_noise=args.odometry_noise,
-                                             pixel_std=args.pixel_noise))
+                                             leader=args.leader, **noise_settings(args)))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "gap.json").write_text(json.dumps(report, indent=1))

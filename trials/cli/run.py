@@ -45,18 +45,44 @@ def odometry_noise_arg(text: str) -> OdometryNoiseModel:
 
 
 def add_noise_arguments(parser: argparse.ArgumentParser) -> None:
-    """``--odometry-noise`` and ``--pixel-noise`` (``loomlab run`` and ``loomlab gap``)."""
+    """``--odometry-noise``, the camera noise options and ``--camera-file`` (``loomlab run``
+    and ``loomlab gap``)."""
     d = TrialConfig()
     m = d.odometry_noise
     parser.add_argument(
         "--odometry-noise", type=odometry_noise_arg, default=m, metavar="SPEC",
         help=f"wheel-odometry noise drawn per trial: 'default' (|heading bias| "
              f"{m.omega_bias_min:g}-{m.omega_bias_max:g} rad/s, speed scale "
-             f"±{m.v_scale_max:.0%}, white noise), 'none' (perfect odometry), or KEY=VALUE,... "
+             f"±{m.v_scale_max:.0%}%, white noise), 'none' (perfect odometry), or KEY=VALUE,... "
              f"over {', '.join(OdometryNoiseModel.__dataclass_fields__)}")
     parser.add_argument("--pixel-noise", type=float, default=d.pixel_std, metavar="STD",
                         help=f"camera pixel noise, intensity std of 255 ({d.pixel_std:g}; 0: "
                              f"noise-free images)")
+    parser.add_argument("--blur-exposure", type=float, default=d.blur_exposure_s, metavar="S",
+                        help="camera motion blur: exposure time in s averaged over sub-frame "
+                             "renders (0: off)")
+    parser.add_argument("--blur-samples", type=int, default=d.blur_samples, metavar="N",
+                        help=f"sub-frame renders per blurred frame ({d.blur_samples})")
+    parser.add_argument("--brightness-jitter", type=float, default=d.brightness_jitter,
+                        metavar="STD", help="std of a per-frame brightness gain around 1 (0: off)")
+    parser.add_argument("--latency-frames", type=int, default=d.latency_frames, metavar="N",
+                        help="camera latency: each frame is the one captured N frames ago (0)")
+    parser.add_argument("--camera-file", type=Path, default=None, metavar="CAMERA.yaml",
+                        help="the simulated camera from a ROS camera_info YAML (size, focal "
+                             "lengths, principal point, forward mount); replaces --resolution")
+
+
+def noise_settings(args: argparse.Namespace) -> dict[str, Any]:
+    """The :class:`TrialConfig` fields of the noise and camera options (``add_noise_arguments``)."""
+    out: dict[str, Any] = {
+        "odometry_noise": args.odometry_noise, "pixel_std": args.pixel_noise,
+        "blur_exposure_s": args.blur_exposure, "blur_samples": args.blur_samples,
+        "brightness_jitter": args.brightness_jitter, "latency_frames": args.latency_frames}
+    if getattr(args, "camera_file", None) is not None:
+        from trials.sim.camera_file import camera_file_settings
+
+        out.update(camera_file_settings(args.camera_file))
+    return out
 
 
 def register(parser: argparse.ArgumentParser) -> None:
@@ -102,13 +128,13 @@ def register(parser: argparse.ArgumentParser) -> None:
 def config_from_args(args: argparse.Namespace) -> TrialConfig:
     """The :class:`TrialConfig` the arguments describe."""
     w, h = args.resolution
+    settings = {"width": w, "height": h, **noise_settings(args)}
     return TrialConfig(world=args.world, seed=args.seed,
                        perception=getattr(args, "perceiver", None) or args.perception,
                        controller=getattr(args, "controller", None) or "supervisor",
-                       leader=args.leader, timeout_s=args.duration, width=w, height=h,
-                       speed=args.speed, scale=args.scale, entry_noise=not args.no_entry_noise,
-                       render_frames=not args.no_video, overlay=not args.no_video,
-                       odometry_noise=args.odometry_noise, pixel_std=args.pixel_noise)
+                       leader=args.leader, timeout_s=args.duration, speed=args.speed,
+                       scale=args.scale, entry_noise=not args.no_entry_noise,
+                       render_frames=not args.no_video, overlay=not args.no_video, **settings)
 
 
 def summary_table(result: TrialResult) -> str:

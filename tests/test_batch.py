@@ -1,0 +1,172 @@
+"""Batch trials: the Cartesian product, per-trial files, the summary, resume, faults, Ctrl-C.
+
+The trials are short truth trials in the default corridor at a quarter of its size and twice
+the speed: seed 2 reaches the goal (about 6 simulated seconds) and seed 3 enters on a collision
+course (it ends at its first tick), so each configuration has one success and one failure.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import io
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from batch_helpers import fault_configs
+
+from trials.batch import keys
+from trials.batch.runner import run_batch
+from trials.batch.summary import wilson_interval
+from trials.cli.main import main
+from trials.sim.config import TrialConfig, default_supervisor_config
+from worlds.loader import load_world
+
+
+def _csv(path: Path) -> list[dict[str, str]]:
+    with path.open(newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+@pytest.fixture(scope="module")
+def pixel_batch(tmp_path_factory):
+    """2 seeds x 2 values of camera.pixel_std through the command line, run twice."""
+    out = tmp_path_factory.mktemp("batch") / "b"
+    argv = ["batch", "--seeds", "2:4", "--set", "camera.pixel_std=0,4", "--set",
+            "perception=truth", "--set", "scale=0.25", "--set", "speed=2", "--workers", "2",
+            "--out", str(out)]
+    assert main(argv) == 0
+    stamps = {p: p.stat().st_mtime_ns for p in out.glob("trials/*/result.json")}
+    second = io.StringIO()
+    with contextlib.redirect_stdout(second):
+        assert main(argv) == 0
+    return out, stamps, second.getvalue()
+
+
+def test_two_seeds_by_two_pixel_noise_levels_give_four_results_and_a_consistent_summary(
+        pixel_batch, capsys) -> None:
+    out, stamps, _ = pixel_batch
+    rows = _csv(out / "trials.csv")
+    assert len(rows) == 4 and len(stamps) == 4
+    assert sorted((r["camera.pixel_std"], r["seed"]) for r in rows) == [
+        ("0", "2"), ("0", "3"), ("4", "2"), ("4", "3")]
+    for r in rows:  # each row is its trial's result.json
+        saved = json.loads((out / "trials" / r["id"] / "result.json").read_text())
+        assert saved["row"]["outcome"] == r["outcome"]
+        assert saved["settings"]["pixel_std"] == float(r["camera.pixel_std"])
+    assert {r["outcome"] for r in rows if r["seed"] == "2"} == {"goal"}
+    assert {r["outcome"] for r in rows if r["seed"] == "3"} == {"collision"}
+    summary = _csv(out / "summary.csv")
+    assert len(summary) == 2
+    for s in summary:  # the summary's rate is recounted from the trial rows
+        mine = [r for r in rows if r["camera.pixel_std"] == s["camera.pixel_std"]]
+        wins = sum(r["success"] == "True" for r in mine)
+        assert int(s["successes"]) == wins and float(s["success_rate"]) == wins / len(mine)
+        assert int(s["collisions"]) == sum(int(r["collisions"]) for r in mine)
+    assert (out / "robustness_camera.pixel_std.png").stat().st_size > 5000
+
+
+def test_rerunning_the_same_batch_runs_nothing(pixel_batch) -> None:
+    out, stamps, printed = pixel_batch
+    assert {p: p.stat().st_mtime_ns for p in out.glob("trials/*/result.json")} == stamps
+    assert "4 trials (0 run, 4 already done, 0 failed)" in printed
+
+
+def test_wilson_interval_matches_the_score_formula() -> None:
+    z = 1.959963984540054
+    for k, n in ((9, 10), (0, 10), (10, 10), (37, 50)):
+        p = k / n
+        centre, half = p + z * z / (2 * n), z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
+        lo, hi = wilson_interval(k, n)
+        assert lo == pytest.approx((centre - half) / (1 + z * z / n), abs=1e-9)
+        assert hi == pytest.approx((centre + half) / (1 + z * z / n), abs=1e-9)
+    assert all(math.isnan(v) for v in wilson_interval(0, 0))
+
+
+def test_a_raising_trial_and_a_killed_worker_are_one_failed_row_each(tmp_path) -> None:
+    configs, labels = fault_configs()
+    result = run_batch(configs, labels=labels, workers=2, out=tmp_path)
+    by_case = {r["case"]: r for r in result.rows}
+    assert [r["case"] for r in result.rows] == ["ok", "raises", "sigkill", "ok2"]
+    assert by_case["raises"]["status"] == "failed"
+    assert by_case["raises"]["error"] == "RuntimeError: controller failed on purpose"
+    assert by_case["sigkill"]["status"] == "failed"
+    assert "SIGKILL" in by_case["sigkill"]["error"]
+    assert (by_case["ok"]["status"], by_case["ok"]["outcome"]) == ("ok", "collision")
+    assert (by_case["ok2"]["status"], by_case["ok2"]["outcome"]) == ("ok", "timeout")
+    assert by_case["ok2"]["time_s"] == pytest.approx(1.0, abs=0.05)
+    assert sum(s["failed"] for s in result.summary) == 2
+    assert len(list(tmp_path.glob("trials/*/result.json"))) == 4  # failures recorded too
+    again = run_batch(configs, labels=labels, out=tmp_path, plots=False)
+    assert again.ran == 0 and again.skipped == 4
+
+
+def test_a_leftover_partial_file_is_not_a_finished_trial(tmp_path) -> None:
+    config = TrialConfig(scale=0.25, perception="truth", seed=3, render_frames=False)
+    from trials.batch.task import trial_id
+
+    folder = tmp_path / "trials" / trial_id(config)
+    folder.mkdir(parents=True)
+    (folder / ".result.json.99.partial").write_text('{"row": {"status": "ok"')
+    result = run_batch([config], out=tmp_path, labels=[{"seed": 3}], plots=False)
+    assert result.ran == 1 and result.rows[0]["outcome"] == "collision"
+
+
+def test_sweep_keys_reach_the_config() -> None:
+    [c1, c2], _ = keys.product(TrialConfig(), [("camera.latency_frames", [2]),
+                                               ("supervisor.safety_radius", [0.3]),
+                                               ("odometry.v_std", [0.0])], [5, 6])
+    assert c1.camera_noise().latency_frames == 2 and (c1.seed, c2.seed) == (5, 6)
+    assert c1.supervisor.safety_radius == 0.3
+    world_default = default_supervisor_config(load_world(c1.world))
+    assert c1.supervisor.circling_radius == world_default.circling_radius
+    assert c1.odometry_noise.v_std == 0.0
+    assert c1.odometry_noise.omega_std == TrialConfig().odometry_noise.omega_std
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--set", "camera.nothing=1"], "--set camera.nothing: unknown key"),
+    (["--set", "camera.pixel_std=a"], "--set camera.pixel_std: 'a' is not a number"),
+    (["--set", "latency_frames=1.5"], "--set latency_frames: '1.5' is not an integer"),
+    (["--set", "perception=sonar"], "perception"),
+    (["--set", "camera.pixel_std=-1"], "pixel_std must be a finite number >= 0"),
+    (["--seeds", "5:5"], "--seeds 5:5: the seed range is empty"),
+    (["--backend", "ray", "--address", "127.0.0.1:9"], "cannot reach a Ray cluster"),
+])
+def test_bad_input_is_one_error_line_before_any_trial(tmp_path, capsys, argv, message) -> None:
+    if "ray" in argv:
+        pytest.importorskip("ray", reason="Ray has no wheel for this Python")
+    out = tmp_path / "b"
+    with pytest.raises(SystemExit) as exc:
+        main(["batch", "--seeds", "0:2", *argv, "--out", str(out)])
+    err = capsys.readouterr().err.strip()
+    assert exc.value.code == 1 and len(err.splitlines()) == 1, err
+    assert err.startswith("loomlab batch: error:") and message in err
+    assert not (out / "trials").exists()
+
+
+def test_ctrl_c_stops_the_batch_and_keeps_the_finished_trials(tmp_path) -> None:
+    out = tmp_path / "b"
+    cmd = [sys.executable, "-m", "trials.cli.main", "batch", "--seeds", "2:6", "--set",
+           "perception=truth", "--set", "scale=0.25", "--set", "speed=2", "--workers", "1",
+           "--out", str(out)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            start_new_session=True)
+    deadline = time.monotonic() + 120
+    while not list(out.glob("trials/*/result.json")) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    os.killpg(proc.pid, signal.SIGINT)  # as a terminal's Ctrl-C: the whole process group
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert b"interrupted" in err and b"Traceback" not in err
+    done = sorted(p.parent.name for p in out.glob("trials/*/result.json"))
+    assert 1 <= len(done) < 4
+    assert sorted(r["id"] for r in _csv(out / "trials.csv")) == done
+    assert not list(out.rglob("*.partial*"))

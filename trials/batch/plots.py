@@ -71,10 +71,9 @@ def robustness_curves(summary: Sequence[dict[str, Any]], keys: Sequence[str],
                       out: Path) -> list[Path]:
     """``out/robustness_<key>.png`` for each swept key with more than one value."""
     files = []
-    for key in keys:
-        if len({repr(s[key]) for s in summary}) < 2:
-            continue
-        others = [k for k in keys if k != key]
+    varied = [k for k in keys if len({repr(s[k]) for s in summary}) > 1]
+    for key in varied:
+        others = [k for k in varied if k != key]  # one line per combination of these
         safe = "".join(c if c.isalnum() or c in "._-" else "_" for c in key)
         files.append(robustness_curve(summary, key, others, out / f"robustness_{safe}.png"))
     return files

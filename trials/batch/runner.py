@@ -140,12 +140,13 @@ def run_batch(configs: Sequence[TrialConfig], backend: str | Any = "local", *,
     root = Path(out) if out is not None else None
     rows: dict[str, dict[str, Any]] = {}
     if root is not None:
-        for tid in ids:
+        for tid, lb in zip(ids, labels, strict=True):
             f = root / "trials" / tid / "result.json"
             if f.is_file():
-                row = json.loads(f.read_text(encoding="utf-8"))["row"]
+                saved = json.loads(f.read_text(encoding="utf-8"))
+                row = {k: v for k, v in saved["row"].items() if k not in saved["labels"]}
                 if row["status"] == "ok" or not retry_failed:
-                    rows[tid] = row
+                    rows[tid] = {"id": tid, **lb, **row}  # labelled as in this batch
     todo = [(tid, c) for tid, c in zip(ids, configs, strict=True) if tid not in rows]
     by_id = {tid: (lb, c) for tid, lb, c in zip(ids, labels, configs, strict=True)}
     skipped, failed = len(rows), 0

@@ -4,6 +4,7 @@ processes or Ray, with per-trial results, a summary table and robustness curves.
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 from pathlib import Path
 
@@ -41,6 +42,10 @@ def register(parser: argparse.ArgumentParser) -> None:
                              "robustness_<key>.png)")
 
 
+def _interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
+
+
 def run(args: argparse.Namespace) -> int:
     """Check every input, run the batch, print the summary table."""
     seeds = parse_seeds(args.seeds)
@@ -49,6 +54,7 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--workers must be >= 1, got {args.workers}")
     configs, labels = product(TrialConfig(render_frames=False), sweeps, seeds)
     bar = BatchProgress()
+    previous = signal.signal(signal.SIGTERM, _interrupt)  # `kill` stops it as Ctrl-C does
     try:
         result = run_batch(configs, args.backend, workers=args.workers, out=args.out,
                            address=args.address, labels=labels, progress=bar,
@@ -58,6 +64,8 @@ def run(args: argparse.Namespace) -> int:
         sys.stderr.write(f"loomlab batch: interrupted; finished trials are kept in {args.out} "
                          f"(rerun the same command to resume)\n")
         return 130
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     bar.close()
     print(result.table())  # noqa: T201 - command output
     for key, values in sweeps:

@@ -21,6 +21,8 @@ from pathlib import Path
 
 import pytest
 from batch_helpers import fault_configs
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from trials.batch import keys
 from trials.batch.runner import run_batch
@@ -170,3 +172,22 @@ def test_ctrl_c_stops_the_batch_and_keeps_the_finished_trials(tmp_path) -> None:
     assert 1 <= len(done) < 4
     assert sorted(r["id"] for r in _csv(out / "trials.csv")) == done
     assert not list(out.rglob("*.partial*"))
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.text(max_size=40))
+def test_any_set_text_parses_or_is_one_sweep_key_error(text: str) -> None:
+    try:
+        key, values = keys.parse_set(text)
+    except keys.SweepKeyError as exc:
+        assert "\n" not in str(exc) or "\n" in text
+    else:
+        assert key in keys.sweep_keys() and values
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.lists(st.floats(min_value=0, max_value=1e6, allow_nan=False), min_size=1,
+                max_size=5, unique=True))
+def test_numeric_values_round_trip(values: list[float]) -> None:
+    key, parsed = keys.parse_set("camera.pixel_std=" + ",".join(repr(v) for v in values))
+    assert (key, parsed) == ("camera.pixel_std", values)

@@ -25,6 +25,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from trials.batch import keys
+from trials.batch.progress import BatchProgress
 from trials.batch.runner import run_batch
 from trials.batch.summary import wilson_interval
 from trials.cli.main import main
@@ -191,3 +192,13 @@ def test_any_set_text_parses_or_is_one_sweep_key_error(text: str) -> None:
 def test_numeric_values_round_trip(values: list[float]) -> None:
     key, parsed = keys.parse_set("camera.pixel_std=" + ",".join(repr(v) for v in values))
     assert (key, parsed) == ("camera.pixel_std", values)
+
+
+def test_the_progress_line_counts_done_and_failed_and_estimates_the_rest() -> None:
+    stream = io.StringIO()
+    bar = BatchProgress(stream=stream)
+    bar._t0 -= 10.0  # ten seconds into the batch
+    bar(2, 1, 6, 3)
+    line = stream.getvalue().strip()
+    assert "2/6 done, 1 failed, 3 skipped, 0m10s elapsed, ETA 0m20s" in line
+    assert "ETA ?" in bar.line(0, 0, 6)

@@ -13,12 +13,12 @@ def _duration(seconds: float) -> str:
 
 
 class BatchProgress:
-    """``bar(done, failed, total)``: redrawn in place on a terminal; elsewhere (logs, CI) one
-    line per finished trial. The ETA extrapolates this run's mean time per trial."""
+    """``bar(done, failed, total, skipped)``: redrawn in place on a terminal; elsewhere (logs,
+    CI) one line per finished trial. The ETA extrapolates this run's mean time per trial."""
 
     def __init__(self, label: str = "loomlab batch", stream: TextIO | None = None,
-                 skipped: int = 0, width: int = 24) -> None:
-        self.label, self.width, self.skipped = label, width, skipped
+                 width: int = 24) -> None:
+        self.label, self.width, self.skipped = label, width, 0
         self.stream = stream if stream is not None else sys.stderr
         self._tty = bool(getattr(self.stream, "isatty", lambda: False)())
         self._t0 = time.monotonic()
@@ -34,7 +34,8 @@ class BatchProgress:
         return (f"{self.label} [{'#' * filled}{'-' * (self.width - filled)}] {done}/{total} "
                 f"done, {failed} failed{skip}, {_duration(elapsed)} elapsed, ETA {eta}")
 
-    def __call__(self, done: int, failed: int, total: int) -> None:
+    def __call__(self, done: int, failed: int, total: int, skipped: int = 0) -> None:
+        self.skipped = skipped
         text = self.line(done, failed, total)
         if self._tty:
             self.stream.write("\r" + text + "  ")

@@ -33,7 +33,7 @@ from trials.sim.config import TrialConfig, trial_settings
 
 log = logging.getLogger(__name__)
 
-Progress = Callable[[int, int, int], None]  # (done, failed, total), counts of this batch
+Progress = Callable[[int, int, int, int], None]  # (done, failed, total, skipped)
 
 
 class BatchError(ValueError):
@@ -115,7 +115,8 @@ def run_batch(configs: Sequence[TrialConfig], backend: str | Any = "local", *,
         address: Ray cluster address (``ray`` backend; default ``RAY_ADDRESS`` or a local Ray).
         labels: per config, the ``{key: value}`` that identifies its configuration (seed
             included); default: the settings that differ between the configs.
-        progress: called as ``progress(done, failed, total)`` after each trial.
+        progress: called as ``progress(done, failed, total, skipped)`` before the first
+            and after each trial (``total``: trials to run; ``skipped``: already done).
 
     Raises:
         BatchError: no configs, unpicklable or duplicate configs, a bad backend or workers.
@@ -156,7 +157,7 @@ def run_batch(configs: Sequence[TrialConfig], backend: str | Any = "local", *,
     stream = runner.run(todo)
     try:
         if progress is not None:
-            progress(0, 0, len(todo))
+            progress(0, 0, len(todo), skipped)
         for n, (tid, row) in enumerate(stream, start=1):
             lb, config = by_id[tid]
             detail = row.pop("detail", {})
@@ -170,7 +171,7 @@ def run_batch(configs: Sequence[TrialConfig], backend: str | Any = "local", *,
                             {"row": row, "labels": lb,
                              "settings": trial_settings(config, config.supervisor), **detail})
             if progress is not None:
-                progress(n, failed, len(todo))
+                progress(n, failed, len(todo), skipped)
     finally:
         if hasattr(stream, "close"):
             stream.close()  # the backend stops its running trials

@@ -12,6 +12,7 @@ from trials.batch.keys import parse_seeds, parse_set, product, sweep_keys
 from trials.batch.plots import first_below
 from trials.batch.progress import BatchProgress
 from trials.batch.runner import run_batch
+from trials.cli.outputs import check_output_dir
 from trials.sim.config import TrialConfig
 
 
@@ -53,6 +54,7 @@ def run(args: argparse.Namespace) -> int:
     if args.workers is not None and args.workers < 1:
         raise ValueError(f"--workers must be >= 1, got {args.workers}")
     configs, labels = product(TrialConfig(render_frames=False), sweeps, seeds)
+    check_output_dir(args.out, "--out")  # a folder we can write, before any trial
     bar = BatchProgress()
     previous = signal.signal(signal.SIGTERM, _interrupt)  # `kill` stops it as Ctrl-C does
     try:

@@ -20,13 +20,18 @@ everything N times and reports the figures of the last run and each figure's ran
 
 from __future__ import annotations
 
+import sys
+from pathlib import Path
+
+# bench/trials.py would shadow the trials package: drop this folder from the import path.
+sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
+
 import argparse
 import json
 import logging
 import tempfile
 import time
 from dataclasses import replace
-from pathlib import Path
 
 from trials.batch.runner import run_batch
 from trials.batch.task import run_trial_task

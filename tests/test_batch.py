@@ -99,7 +99,7 @@ def test_a_raising_trial_and_a_killed_worker_are_one_failed_row_each(tmp_path) -
     by_case = {r["case"]: r for r in result.rows}
     assert [r["case"] for r in result.rows] == ["ok", "raises", "sigkill", "ok2"]
     assert by_case["raises"]["status"] == "failed"
-    assert by_case["raises"]["error"] == "RuntimeError: controller failed on purpose"
+    assert "raised RuntimeError: controller failed on purpose" in by_case["raises"]["error"]
     assert by_case["sigkill"]["status"] == "failed"
     assert "SIGKILL" in by_case["sigkill"]["error"]
     assert (by_case["ok"]["status"], by_case["ok"]["outcome"]) == ("ok", "collision")

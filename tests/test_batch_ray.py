@@ -8,7 +8,6 @@ from batch_helpers import fault_configs
 
 from trials.batch.runner import run_batch
 
-pytestmark = pytest.mark.slow  # a local Ray starts in 10-40 s on the shared 2-core machine
 ray = pytest.importorskip("ray", reason="Ray has no wheel for the Python in use")
 
 VOLATILE = ("wall_s", "rtf", "host", "error")
@@ -22,7 +21,7 @@ def test_ray_gives_the_rows_of_the_local_backend(tmp_path) -> None:
     strip = [{k: v for k, v in r.items() if k not in VOLATILE} for r in local.rows]
     assert [{k: v for k, v in r.items() if k not in VOLATILE} for r in remote.rows] == strip
     by_case = {r["case"]: r for r in remote.rows}
-    assert by_case["raises"]["error"] == "RuntimeError: controller failed on purpose"
+    assert "raised RuntimeError: controller failed on purpose" in by_case["raises"]["error"]
     assert by_case["sigkill"]["status"] == "failed"
     assert "ray worker died" in by_case["sigkill"]["error"]
     assert [r["status"] for r in remote.rows] == ["ok", "failed", "failed", "ok"]

@@ -172,7 +172,7 @@ def test_ctrl_c_stops_the_batch_and_keeps_the_finished_trials(tmp_path) -> None:
     done = sorted(p.parent.name for p in out.glob("trials/*/result.json"))
     assert 1 <= len(done) < 4
     assert sorted(r["id"] for r in _csv(out / "trials.csv")) == done
-    assert not list(out.rglob("*.partial*"))
+    assert not list(out.rglob(".*.tmp*"))  # no temporary file left
 
 
 @settings(max_examples=200, deadline=None)

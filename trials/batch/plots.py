@@ -5,12 +5,13 @@ other swept keys. Numeric values go on a numeric axis, others (worlds, perceptio
 from __future__ import annotations
 
 import math
-import os
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import matplotlib
+
+from contract.files import atomic_path
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
@@ -60,10 +61,9 @@ def robustness_curve(summary: Sequence[dict[str, Any]], key: str, others: Sequen
             ax.legend(fontsize=7)
     ax1.set_title(f"Robustness against {key}")
     fig.tight_layout()
-    tmp = path.with_name(f".{path.stem}.{os.getpid()}.partial.png")
-    fig.savefig(tmp, dpi=110)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110)
     plt.close(fig)
-    os.replace(tmp, path)
     return path
 
 

@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from contract.files import atomic_write_text
 from trials.batch import summary as tables
 from trials.batch.task import trial_id
 from trials.sim.config import TrialConfig, trial_settings
@@ -77,10 +78,7 @@ def derive_labels(configs: Sequence[TrialConfig]) -> list[dict[str, Any]]:
 
 
 def _write_json(path: Path, data: dict[str, Any]) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.partial")
-    tmp.write_text(json.dumps(data, indent=1, default=str), encoding="utf-8")
-    os.replace(tmp, path)
+    atomic_write_text(path, json.dumps(data, indent=1, default=str))
 
 
 def _backend(name: str, workers: int | None, address: str | None) -> Any:

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import csv
 import math
-import os
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -20,6 +19,7 @@ from typing import Any
 import numpy as np
 from scipy.stats import binomtest
 
+from contract.files import atomic_path
 from trials.batch.task import ROW_FIELDS
 
 SUMMARY_FIELDS = ("trials", "ok", "failed", "successes", "success_rate", "success_lo",
@@ -75,13 +75,11 @@ def _cell(value: Any) -> str:
 
 def write_csv(path: Path, rows: Sequence[dict[str, Any]], columns: Sequence[str]) -> Path:
     """``rows`` as CSV, written under a temporary name and renamed (atomic)."""
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.partial")
-    with tmp.open("w", newline="", encoding="utf-8") as fh:
+    with atomic_path(path) as tmp, tmp.open("w", newline="", encoding="utf-8") as fh:
         writer = csv.writer(fh)
         writer.writerow(columns)
         for row in rows:
             writer.writerow([_cell(row.get(c)) for c in columns])
-    os.replace(tmp, path)
     return path
 
 

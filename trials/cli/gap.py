@@ -9,7 +9,7 @@ from pathlib import Path
 from trials.analysis.figures import plot_arms
 from trials.analysis.gap import gap_report
 from trials.cli.outputs import atomic_path, atomic_write_text, check_output_dir
-from trials.cli.run import add_noise_arguments
+from trials.cli.run import add_noise_arguments, noise_settings
 from trials.sim.trial import TrialConfig
 
 
@@ -28,9 +28,7 @@ def run(args: argparse.Namespace) -> int:
     """Run the three arms, print the report, write gap.json and gap.png."""
     out = check_output_dir(args.out, "--out")
     report, results = gap_report(TrialConfig(world=args.world, seed=args.seed,
-                                             leader=args.leader,
-                                             odometry_noise=args.odometry_noise,
-                                             pixel_std=args.pixel_noise))
+                                             leader=args.leader, **noise_settings(args)))
     atomic_write_text(out / "gap.json", json.dumps(report, indent=1))
     png = out / "gap.png"
     with atomic_path(png) as tmp:

@@ -29,6 +29,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "population": ("trials.cli.population", "a Poisson population: paths CSV, statistics, figures"),
     "stats": ("trials.cli.stats", "the paper's path statistics on your own trajectories CSV"),
     "paper": ("trials.cli.paper", "the paper's claims against the simulation, as one table"),
+    "batch": ("trials.cli.batch", "many trials: seeds x swept settings, local processes or Ray"),
 }
 
 

@@ -65,6 +65,16 @@ def _odometry(value: Any) -> OdometryNoiseModel:
         raise EnvSettingsError(f"loomlab env: odometry_noise: {exc}") from None
 
 
+def _camera_noise_fields(noise: CameraNoise | None, pixel_std: float) -> dict[str, Any]:
+    """The :class:`~trials.sim.config.TrialConfig` camera-noise fields of a full
+    ``CameraNoise`` (``None``: pixel noise of ``pixel_std`` alone)."""
+    if noise is None:
+        return {"pixel_std": pixel_std}
+    return {"pixel_std": noise.pixel_std, "blur_exposure_s": noise.blur_exposure_s,
+            "blur_samples": noise.blur_samples, "brightness_jitter": noise.brightness_jitter,
+            "latency_frames": noise.latency_frames}
+
+
 def _camera_noise(value: Any) -> CameraNoise | None:
     if value is None or isinstance(value, CameraNoise):
         return value
@@ -132,8 +142,8 @@ def env_settings(observation: str = "percept", *, world: str = "bamberger-corrid
                              timeout_s=time_limit_s, speed=speed, camera_hz=camera_hz,
                              width=int(resolution[0]), height=int(resolution[1]),
                              hfov_deg=hfov_deg, entry_noise=entry_noise, render_frames=camera,
-                             odometry_noise=_odometry(odometry_noise), pixel_std=pixel_std,
-                             camera_noise=_camera_noise(camera_noise))
+                             odometry_noise=_odometry(odometry_noise),
+                             **_camera_noise_fields(_camera_noise(camera_noise), pixel_std))
     except TrialConfigError as exc:
         raise fail(str(exc)) from None
     settings = EnvSettings(observation, perception, action, dynamics, float(u_max),

@@ -245,8 +245,9 @@ class TrialRun:
         wall = time.perf_counter() - self._wall0
         t = self.t
         per_vehicle = {}
+        hfov = c.hfov_deg if c.camera_intrinsics is None else c.camera_intrinsics.hfov_deg
         for v in self.vehicles:
-            m = trial.task.metrics(outcome, t, v, spec_name(v.config.perception), c.hfov_deg,
+            m = trial.task.metrics(outcome, t, v, spec_name(v.config.perception), hfov,
                                    self.switches)
             m["wall_s"] = wall
             m["rtf"] = t / wall if wall > 0 else 0.0

@@ -41,8 +41,7 @@ from typing import Any
 
 import numpy as np
 
-from robots.camera import Camera, CameraConfig, CameraIntrinsics
-from robots.camera_noise import CameraNoise
+from robots.camera import Camera, CameraConfig
 from robots.odometry import Pose2D
 from robots.urdf import RoverSpec
 from trials.sim.config import (
@@ -152,11 +151,8 @@ class Trial:
 
     def _camera(self, seed_seq: list[int]) -> Camera:
         c = self.config
-        intr = CameraIntrinsics.from_fov(c.width, c.height, c.hfov_deg)
-        noise = c.camera_noise if c.camera_noise is not None else CameraNoise(
-            pixel_std=c.pixel_std)
-        return Camera(CameraConfig(intrinsics=intr, mount=CAMERA_MOUNT,
-                                   rate_hz=c.camera_hz, noise=noise),
+        return Camera(CameraConfig(intrinsics=c.intrinsics(), mount=c.camera_mount or CAMERA_MOUNT,
+                                   rate_hz=c.camera_hz, noise=c.camera_noise_model()),
                       rng=np.random.default_rng(seed_seq))
 
     def _spawn(self, sim: Simulation) -> list[Vehicle]:

@@ -50,18 +50,14 @@ from typing import Any
 
 import numpy as np
 
+from trials.recording.errors import OneLineError
 from trials.sim.stream import CameraInfo
 
 log = logging.getLogger(__name__)
 
 
-class FootageError(ValueError):
-    """A camera file, odometry file or video that cannot be used; names the file and why.
-
-    The message is one line (runs of whitespace, newlines included, become one space)."""
-
-    def __init__(self, message: str) -> None:
-        super().__init__(" ".join(str(message).split()))
+class FootageError(OneLineError):
+    """A camera file, odometry file or video that cannot be used; names the file and why."""
 
 
 @dataclass(frozen=True)

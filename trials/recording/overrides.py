@@ -13,15 +13,14 @@ from collections.abc import Mapping, Sequence
 from dataclasses import replace
 from typing import Any
 
+from trials.recording.errors import OneLineError
+
 log = logging.getLogger(__name__)
 
 
-class SettingError(ValueError):
+class SettingError(OneLineError):
     """A ``--set`` item (or a recorded setting) that cannot be applied; names the setting and
     why, on one line."""
-
-    def __init__(self, message: str) -> None:
-        super().__init__(" ".join(str(message).split()))
 
 
 def parse_overrides(items: Sequence[str]) -> dict[str, Any]:

@@ -32,6 +32,7 @@ from mcap.exceptions import EndOfFile, InvalidMagic, McapError, RecordLengthLimi
 from mcap.records import Channel, Chunk, DataEnd, Footer, Header, Message, Schema
 from mcap.stream_reader import CRCValidationError, StreamReader, breakup_chunk
 
+from trials.recording.errors import OneLineError
 from trials.recording.validate import message_problem
 
 log = logging.getLogger(__name__)
@@ -62,13 +63,8 @@ class _BoundedFile:
         return self._fh.tell()
 
 
-class RecordingError(ValueError):
-    """A recording that cannot be read: not MCAP, corrupted, or without the needed content.
-
-    The message is one line (runs of whitespace, newlines included, become one space)."""
-
-    def __init__(self, message: str) -> None:
-        super().__init__(" ".join(str(message).split()))
+class RecordingError(OneLineError):
+    """A recording that cannot be read: not MCAP, corrupted, or without the needed content."""
 
 
 @dataclass(frozen=True)

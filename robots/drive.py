@@ -135,17 +135,21 @@ class DifferentialDrive:
         if not (math.isfinite(v) and math.isfinite(u)):
             raise DriveError(f"command (v, u) must be finite, got v={v!r}, u={u!r}")
         wl, wr = (float(w) for w in self.wheel_speeds(v, u))
+        return self.saturate(wl, wr, v, u)
+
+    def saturate(self, wl: float, wr: float, v: float, u: float) -> SaturationReport:
+        """Wheel speeds ``(wl, wr)`` (rad/s) requested for body speed ``v`` and curvature
+        ``u``, both scaled by one factor under the wheel-speed limit (curvature kept)."""
         peak = max(abs(wl), abs(wr))
         limit = self.limits.max_wheel_speed_rad_s
         scale = 1.0 if peak <= limit else limit / peak
-        tl, tr = wl * scale, wr * scale
         return SaturationReport(
             v_requested=v,
             u_requested=u,
             v=v * scale,
             u=u,
             wheel_requested=(wl, wr),
-            wheel_target=(tl, tr),
+            wheel_target=(wl * scale, wr * scale),
             speed_saturated=scale < 1.0,
             scale=scale,
         )
@@ -222,13 +226,7 @@ class DriveCommands:
             raise DriveError(f"wheel speeds must be finite, got ({left!r}, {right!r})")
         v, omega = (float(x) for x in self.drive.body_twist(wl, wr))
         u = omega / v if abs(v) > 1e-12 else 0.0
-        peak = max(abs(wl), abs(wr))
-        limit = self.drive.limits.max_wheel_speed_rad_s
-        scale = 1.0 if peak <= limit else limit / peak
-        report = SaturationReport(v_requested=v, u_requested=u, v=v * scale, u=u,
-                                  wheel_requested=(wl, wr),
-                                  wheel_target=(wl * scale, wr * scale),
-                                  speed_saturated=scale < 1.0, scale=scale)
+        report = self.drive.saturate(wl, wr, v, u)
         self._ramp.set_target(*report.wheel_target)
         self.last_report = report
         return report

@@ -19,9 +19,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from trials.sim.stream import (
-    CameraInfo,
-)
+from trials.sim.stream import CameraInfo, VehicleSample
 
 log = logging.getLogger(__name__)
 
@@ -166,3 +164,36 @@ def encode_frame(rgb: np.ndarray, frame_format: str, jpeg_quality: int = 90,
     if not ok:
         raise RecorderError(f"OpenCV could not encode a {image.shape} frame as {frame_format}")
     return buf.tobytes()
+
+
+class SampleSchedule:
+    """Which per-tick messages a recorder writes for each vehicle: the ``/tf`` transform at
+    most every ``tf_period_s`` seconds of trial time (0: every tick), the mode on the first
+    tick and at every change. Shared by the MCAP and the ROS 2 recorders."""
+
+    def __init__(self, tf_period_s: float) -> None:
+        self.tf_period_s = tf_period_s
+        self._last_tf: dict[str, float] = {}
+        self._last_mode: dict[str, str] = {}
+
+    def tf_due(self, vehicle: str, t: float) -> bool:
+        """Whether ``vehicle``'s transform is due at ``t`` (and, if so, note it written)."""
+        last = self._last_tf.get(vehicle)
+        if last is not None and t - last < self.tf_period_s - 1e-9:
+            return False
+        self._last_tf[vehicle] = t
+        return True
+
+    def mode_changed(self, vehicle: str, mode: str) -> bool:
+        """Whether ``mode`` is new for ``vehicle`` (and, if so, note it written)."""
+        if self._last_mode.get(vehicle) == mode:
+            return False
+        self._last_mode[vehicle] = mode
+        return True
+
+
+def wheel_command_dict(s: VehicleSample) -> dict[str, Any]:
+    """The ``loomlab.WheelCommand`` content of a vehicle sample (without its timestamp)."""
+    return {"t": s.t, "vehicle": str(s.vehicle), "cmd_v": s.cmd_v, "cmd_u": s.cmd_u,
+            "wheel_left": s.wheel_left, "wheel_right": s.wheel_right,
+            "saturated": bool(s.saturated)}

@@ -51,6 +51,7 @@ from contract.checks import check_number
 from contract.percept import Percept, percept_to_dict
 from trials.recording.messages import (
     RecorderError,
+    SampleSchedule,
     calibration_message,
     camera_info_dict,
     camera_quaternion,
@@ -59,6 +60,7 @@ from trials.recording.messages import (
     schema_text,
     time_ns,
     to_jsonable,
+    wheel_command_dict,
     yaw_quaternion,
 )
 from trials.sim.stream import (
@@ -140,8 +142,7 @@ class McapRecorder:
         self._meta: TrialMeta | None = None
         self._pending_bytes = 0
         self._last_flush = time.monotonic()
-        self._last_mode: dict[str, str] = {}
-        self._last_tf: dict[str, float] = {}
+        self._schedule = SampleSchedule(self.tf_period_s)
         self._closed = False
 
     # -- context manager ------------------------------------------------------------------------
@@ -213,9 +214,7 @@ class McapRecorder:
         self._write(f"/{name}/pose", "foxglove.PoseInFrame", ns, {
             "timestamp": ts, "frame_id": "world",
             "pose": {"position": {"x": s.x, "y": s.y, "z": 0.0}, "orientation": q}})
-        last_tf = self._last_tf.get(name)
-        if last_tf is None or s.t - last_tf >= self.tf_period_s - 1e-9:
-            self._last_tf[name] = s.t
+        if self._schedule.tf_due(name, s.t):
             self._write("/tf", "foxglove.FrameTransform", ns, {
                 "timestamp": ts, "parent_frame_id": "world", "child_frame_id": name,
                 "translation": {"x": s.x, "y": s.y, "z": 0.0}, "rotation": q})
@@ -226,12 +225,9 @@ class McapRecorder:
         self._write(f"/{name}/odometry", "loomlab.Odometry", ns, {
             "timestamp": ts, "t": s.t, "vehicle": name, "odometry": odometry,
             "truth": {"x": s.x, "y": s.y, "theta": s.theta, "v": s.v, "omega": s.omega}})
-        self._write(f"/{name}/wheel_command", "loomlab.WheelCommand", ns, {
-            "timestamp": ts, "t": s.t, "vehicle": name, "cmd_v": s.cmd_v, "cmd_u": s.cmd_u,
-            "wheel_left": s.wheel_left, "wheel_right": s.wheel_right,
-            "saturated": bool(s.saturated)})
-        if self._last_mode.get(name) != s.mode:
-            self._last_mode[name] = s.mode
+        self._write(f"/{name}/wheel_command", "loomlab.WheelCommand", ns,
+                    {"timestamp": ts} | wheel_command_dict(s))
+        if self._schedule.mode_changed(name, str(s.mode)):
             self._write(f"/{name}/mode", "loomlab.Mode", ns,
                         {"timestamp": ts, "t": s.t, "vehicle": name, "mode": str(s.mode)})
         self._maybe_flush()

@@ -66,11 +66,13 @@ import numpy as np
 from contract.percept import Percept, percept_to_dict
 from trials.recording.messages import (
     RecorderError,
+    SampleSchedule,
     camera_info_dict,
     camera_quaternion,
     encode_frame,
     time_ns,
     to_jsonable,
+    wheel_command_dict,
 )
 from trials.recording.ros2_messages import (
     BAG_VERSION,
@@ -136,8 +138,7 @@ class Ros2BagRecorder:
         self._typestore: Any = None
         self._connections: dict[str, Any] = {}
         self._cameras: dict[str, CameraInfo] = {}
-        self._last_mode: dict[str, str] = {}
-        self._last_tf: dict[str, float] = {}
+        self._schedule = SampleSchedule(self.tf_period_s)
         self._closed = False
 
     def __enter__(self) -> Ros2BagRecorder:
@@ -200,18 +201,12 @@ class Ros2BagRecorder:
                                                   s.odom_v, s.odom_omega))
         self._put(*tp["pose"], ns, T["geometry_msgs/msg/PoseStamped"](
             header=self._header(ns, "world"), pose=self._pose(s.x, s.y, true_q)))
-        last = self._last_tf.get(name)
-        if last is None or s.t - last >= self.tf_period_s - 1e-9:
-            self._last_tf[name] = s.t
+        if self._schedule.tf_due(name, s.t):
             self._put("/tf", TYPES["tf"], ns, T["tf2_msgs/msg/TFMessage"](transforms=[
                 self._transform(ns, "world", f"{name}/base_link", (s.x, s.y, 0.0), true_q)]))
         self._put(*tp["cmd_vel"], ns, self._twist(s.cmd_v, s.cmd_v * s.cmd_u))
-        self._string(tp["wheel_command"][0], ns, {
-            "t": s.t, "vehicle": name, "cmd_v": s.cmd_v, "cmd_u": s.cmd_u,
-            "wheel_left": s.wheel_left, "wheel_right": s.wheel_right,
-            "saturated": bool(s.saturated)})
-        if self._last_mode.get(name) != s.mode:
-            self._last_mode[name] = s.mode
+        self._string(tp["wheel_command"][0], ns, wheel_command_dict(s))
+        if self._schedule.mode_changed(name, str(s.mode)):
             self._string(tp["mode"][0], ns, {"t": s.t, "vehicle": name, "mode": str(s.mode)})
         self.busy_s += time.perf_counter() - t0
 

@@ -11,6 +11,10 @@ Contract (every field is always a finite float or ``None``, never NaN):
   A landmark that is out of view or could not be measured is either missing or present with
   ``valid=False``; controllers must treat both the same way.
 - ``leader`` is a :class:`LeaderPercept` or ``None`` when no leader is perceived.
+- ``regions`` (optional) maps an image band's name (:data:`REGION_NAMES`: extreme left, left,
+  centre, right, extreme right) to a :class:`RegionTau`, the band's robust time-to-transit
+  (docs/math.md, "Region time-to-transit"). A perceiver that does not measure bands leaves it
+  empty; a band that is present but invalid, or missing, must be treated the same way.
 
 Sign conventions are those of docs/math.md: body frame ``x_f`` ahead, ``y_f`` to the left,
 bearings measured from ``x_f`` positive to the left.
@@ -101,6 +105,36 @@ class LeaderPercept:
         return math.hypot(self.r_x, self.r_y)
 
 
+#: The five vertical image bands of region time-to-transit, from the image's left edge to its
+#: right (docs/math.md, "Region time-to-transit").
+REGION_NAMES = ("extreme_left", "left", "centre", "right", "extreme_right")
+
+
+@dataclass(frozen=True)
+class RegionTau:
+    """The robust time-to-transit of one vertical image band.
+
+    Attributes:
+        name: one of :data:`REGION_NAMES`.
+        time_to_transit: ``τ`` in s, the trimmed mean of the band's derotated per-feature
+            ``τ`` (0 when invalid).
+        valid: False when too few features support it (see ``reason``).
+        support: number of features in the band (before trimming).
+        reason: why the band is invalid ("" when valid).
+    """
+
+    name: str
+    time_to_transit: float
+    valid: bool = True
+    support: int = 0
+    reason: str = ""
+
+    def __post_init__(self) -> None:
+        if self.name not in REGION_NAMES:
+            raise ValueError(f"RegionTau name must be one of {REGION_NAMES}, got {self.name!r}")
+        _finite("region time_to_transit", self.time_to_transit)
+
+
 @dataclass(frozen=True)
 class Percept:
     """Everything a controller may use at one control tick (see the module docstring)."""
@@ -110,6 +144,7 @@ class Percept:
     yaw_rate: float = 0.0
     landmarks: Mapping[str, LandmarkPercept] = field(default_factory=dict)
     leader: LeaderPercept | None = None
+    regions: Mapping[str, RegionTau] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         _finite("t", self.t)
@@ -119,16 +154,27 @@ class Percept:
             if key != lm.id:
                 raise ValueError(f"Percept landmarks key {key!r} differs from its id {lm.id!r}")
         object.__setattr__(self, "landmarks", MappingProxyType(dict(self.landmarks)))
+        for key, region in self.regions.items():
+            if key != region.name:
+                raise ValueError(f"Percept regions key {key!r} differs from its name "
+                                 f"{region.name!r}")
+        object.__setattr__(self, "regions", MappingProxyType(dict(self.regions)))
 
     def landmark(self, landmark_id: str) -> LandmarkPercept | None:
         """The landmark's percept when present and valid, else ``None``."""
         lm = self.landmarks.get(landmark_id)
         return lm if lm is not None and lm.valid else None
 
+    def region(self, name: str) -> RegionTau | None:
+        """The band's region time-to-transit when present and valid, else ``None``."""
+        region = self.regions.get(name)
+        return region if region is not None and region.valid else None
+
 
 def percept_to_dict(percept: Percept) -> dict:
-    """A JSON-ready dict of ``percept`` (the inverse of :func:`percept_from_dict`)."""
-    return {
+    """A JSON-ready dict of ``percept`` (the inverse of :func:`percept_from_dict`); the key
+    ``regions`` only when the percept has region time-to-transit."""
+    out = {
         "t": percept.t,
         "speed": percept.speed,
         "yaw_rate": percept.yaw_rate,
@@ -146,6 +192,13 @@ def percept_to_dict(percept: Percept) -> dict:
             "valid": percept.leader.valid, "reason": percept.leader.reason,
         },
     }
+    if percept.regions:
+        out["regions"] = [
+            {"name": r.name, "time_to_transit": r.time_to_transit, "valid": r.valid,
+             "support": r.support, "reason": r.reason}
+            for r in percept.regions.values()
+        ]
+    return out
 
 
 def percept_from_dict(data: Mapping) -> Percept:
@@ -157,9 +210,11 @@ def percept_from_dict(data: Mapping) -> Percept:
     try:
         landmarks = {d["id"]: LandmarkPercept(**d) for d in data.get("landmarks", [])}
         leader = data.get("leader")
+        regions = {d["name"]: RegionTau(**d) for d in data.get("regions", [])}
         return Percept(t=data["t"], speed=data["speed"], yaw_rate=data.get("yaw_rate", 0.0),
                        landmarks=landmarks,
-                       leader=None if leader is None else LeaderPercept(**leader))
+                       leader=None if leader is None else LeaderPercept(**leader),
+                       regions=regions)
     except KeyError as exc:
         raise ValueError(f"percept record lacks field {exc.args[0]!r}") from None
     except TypeError as exc:

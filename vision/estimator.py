@@ -8,7 +8,8 @@ Per frame: the leader is detected by colour (when a :class:`~vision.leader.Leade
 given) and its pixels are kept out of feature detection; the tracker (:mod:`vision.tracks`)
 follows FAST/AGAST/ORB keypoints with Lucas-Kanade and re-associates them with FREAK;
 :mod:`vision.loom` turns each track into a derotated time-to-transit and loom;
-:mod:`vision.voting` votes them per vertical image strip; :mod:`vision.landmarks` associates them
+:mod:`vision.voting` votes them per vertical image strip; :mod:`vision.regions` gives five
+vertical bands a robust time-to-transit each; :mod:`vision.landmarks` associates them
 with the remembered landmarks by predicted bearing and votes per landmark; :mod:`vision.leader`
 estimates the leader's ``r_x``, ``α`` and virtual loom.
 
@@ -71,6 +72,7 @@ from vision.localization import (
     compass_residual,
 )
 from vision.loom import LoomConfig, TrackLoom, TrackStatus, empty_track_loom, track_loom
+from vision.regions import RegionConfig, region_taus
 from vision.tracks import Tracker, TrackerConfig
 from vision.view import CameraView
 from vision.voting import Vote, VotingConfig, vote_loom, vote_regions
@@ -89,6 +91,8 @@ class EstimatorConfig:
         pose: the pose filter's noise model.
         correct_pose: correct the odometry pose with the images (pose filter and visual
             compass); False takes the odometry pose as it is.
+        region_tau: region time-to-transit of five vertical bands (:mod:`vision.regions`);
+            None reports none.
     """
 
     tracker: TrackerConfig = field(default_factory=TrackerConfig)
@@ -100,6 +104,7 @@ class EstimatorConfig:
     leader_margin_px: int = 4
     pose: PoseFilterConfig = field(default_factory=PoseFilterConfig)
     correct_pose: bool = True
+    region_tau: RegionConfig | None = field(default_factory=RegionConfig)
 
 
 class OdometrySample(NamedTuple):
@@ -308,8 +313,10 @@ class LoomEstimator:
         leader: LeaderPercept | None = None
         if self._leader is not None:
             leader = self._leader.update(blob, odo.t, odo.v, omega, pose)
+        bands = {} if cfg.region_tau is None else region_taus(tl, self.view.width,
+                                                               cfg.region_tau)
         percept = Percept(t=odo.t, speed=odo.v, yaw_rate=omega, landmarks=lm_percepts,
-                          leader=leader)
+                          leader=leader, regions=bands)
         self.last = VisionFrame(self._index, odo, tl, table.history, overall, regions, lm_votes,
                                 blob, percept)
         self._pose = (odo.x, odo.y, odo.theta)

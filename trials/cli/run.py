@@ -105,10 +105,13 @@ def register(parser: argparse.ArgumentParser) -> None:
                         help="the follower's own perceiver: FACTORY(ctx) in MODULE (or FILE.py) "
                              "returns an object with perceive(observation) -> Percept; "
                              "replaces --perception (docs/trials.md, 'Vehicles')")
-    parser.add_argument("--controller", default=None, metavar="MODULE:FACTORY",
-                        help="the follower's own controller: FACTORY(ctx) in MODULE (or FILE.py) "
-                             "returns a callable percept -> curvature (1/m); default: the "
-                             "switching supervisor")
+    parser.add_argument("--controller", default=None, metavar="NAME|MODULE:FACTORY",
+                        help="the follower's controller: supervisor (the switching supervisor "
+                             "with the world's plans), tau-balancing (the region "
+                             "time-to-transit law), or your own: FACTORY(ctx) in MODULE (or "
+                             "FILE.py) returns a callable percept -> curvature (1/m); default: "
+                             "what the world's plan names (the supervisor unless it says "
+                             "controller = \"tau-balancing\")")
     parser.add_argument("--leader", action=argparse.BooleanOptionalAction, default=False,
                         help="add a marked leader rover ahead of the follower")
     parser.add_argument("--duration", type=float, default=d.timeout_s,
@@ -139,7 +142,7 @@ def config_from_args(args: argparse.Namespace) -> TrialConfig:
     settings = {"width": w, "height": h, **noise_settings(args)}
     return TrialConfig(world=args.world, seed=args.seed,
                        perception=getattr(args, "perceiver", None) or args.perception,
-                       controller=getattr(args, "controller", None) or "supervisor",
+                       controller=getattr(args, "controller", None) or "plan",
                        leader=args.leader, timeout_s=args.duration, speed=args.speed,
                        scale=args.scale, entry_noise=not args.no_entry_noise,
                        render_frames=not args.no_video, overlay=not args.no_video, **settings)

@@ -42,7 +42,8 @@ class TrialConfig:
         perception: the follower's perception: ``"truth"``, ``"vision"``, ``"blind"`` (the
             ablation of vision: every landmark dead-reckoned from memory and the odometry, no
             image measured nor rendered), a ``"module:factory"`` spec or a factory.
-        controller: the follower's controller: ``"supervisor"``, a spec or a factory.
+        controller: the follower's controller: ``"plan"`` (what the world's plan names),
+            ``"supervisor"``, ``"tau-balancing"``, a spec or a factory.
         leader: add a marked leader rover (truth perception) ahead of the follower.
         vehicles: the trial's vehicles, any number (:class:`VehicleConfig`); the first is the
             subject, whose percepts, frames and metrics are the trial's. ``None``: the
@@ -94,7 +95,7 @@ class TrialConfig:
     supervisor: SupervisorConfig | None = None
     odometry_noise: OdometryNoiseModel = OdometryNoiseModel()
     pixel_std: float = 2.0
-    controller: Any = "supervisor"
+    controller: Any = "plan"
     vehicles: tuple[VehicleConfig, ...] | None = None
     blur_exposure_s: float = 0.0
     blur_samples: int = 5

@@ -2,7 +2,8 @@
 
 A :class:`VehicleConfig` says what a vehicle is: its name, its perception (``"truth"``,
 ``"vision"``, ``"blind"``, a ``module:factory`` spec or a factory), its controller
-(``"supervisor"``, a spec or a factory), the vehicle it follows (``follows``, ``None`` for
+(``"plan"``: what the world's plan names, ``"supervisor"``, ``"tau-balancing"``, a spec or a
+factory), the vehicle it follows (``follows``, ``None`` for
 none) and how far behind the entry pose it starts. A vehicle that another one follows wears
 the leader's colours (``robots.urdf.RoverSpec.leader()``), so a follower's vision can find it.
 
@@ -19,6 +20,7 @@ from typing import Any
 from contract.checks import check_number
 from contract.protocols import Controller, Perceiver
 from controllers.supervisor import Supervisor, SupervisorConfig
+from controllers.tau_balancing import TauBalancing, TauBalancingConfig
 from robots.camera import Camera
 from robots.odometry import OdometryNoise
 from robots.rover import Rover
@@ -29,7 +31,7 @@ from worlds.types import World
 
 #: the built-in perceptions and controller, by name
 PERCEPTIONS = ("truth", "vision", "blind")
-CONTROLLERS = ("supervisor",)
+CONTROLLERS = ("plan", "supervisor", "tau-balancing")
 
 PerceiverFactory = Callable[["VehicleContext"], Perceiver]
 ControllerFactory = Callable[["VehicleContext"], Controller]
@@ -55,7 +57,10 @@ class VehicleConfig:
         name: unique name (``"follower"``, ``"leader"``, ...).
         perception: ``"truth"``, ``"vision"``, ``"blind"``, ``"module:factory"`` or a factory
             ``ctx -> Perceiver``.
-        controller: ``"supervisor"`` (the switching supervisor with the world's plans),
+        controller: ``"plan"`` (the default: the controller the world's plan names, the
+            supervisor unless it says ``controller = "tau-balancing"``), ``"supervisor"`` (the
+            switching supervisor with the world's plans), ``"tau-balancing"``
+            (:class:`controllers.tau_balancing.TauBalancing` on the region time-to-transit),
             ``"module:factory"`` or a factory ``ctx -> Controller``.
         follows: name of the vehicle it follows (its leader plan, and the leader percept, are
             about that vehicle), ``None`` for none.
@@ -65,7 +70,7 @@ class VehicleConfig:
 
     name: str
     perception: str | PerceiverFactory = "vision"
-    controller: str | ControllerFactory = "supervisor"
+    controller: str | ControllerFactory = "plan"
     follows: str | None = None
     behind_m: float = 0.0
 
@@ -221,6 +226,10 @@ def build_perceiver(perception: Any, ctx: VehicleContext) -> Perceiver:
 
 def build_controller(controller: Any, ctx: VehicleContext) -> Controller:
     """The controller a vehicle's ``controller`` setting names."""
+    if controller == "plan":
+        controller = getattr(ctx.world, "controller", "supervisor")
+    if controller == "tau-balancing":
+        return TauBalancing(TauBalancingConfig().at_scale(ctx.world.scale))
     if controller == "supervisor":
         plan = ctx.world.plan
         leader_plan = ctx.world.leader_plan if ctx.follows is not None else ()

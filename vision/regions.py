@@ -1,0 +1,96 @@
+"""Region time-to-transit: one robust ``τ`` per vertical image band (docs/math.md, "Region
+time-to-transit"), vectorised over tracks.
+
+The image is cut into five vertical bands (:data:`contract.percept.REGION_NAMES`: extreme
+left, left, centre, right, extreme right) at the column fractions ``RegionConfig.edges``.
+A track belongs to a band by its current column, when its image motion is usable (its status
+``VALID`` or ``BEHIND``, as for the votes) and it lies above the horizon (``q ≥ min_q_px``:
+no ground point can be there, so a band sees walls and obstacles, not the floor in front of
+the vehicle). A band's ``τ`` is the trimmed mean of those tracks' derotated per-feature ``τ``
+(:func:`vision.loom.track_loom`: the image motion of the yaw rate the estimator uses is
+removed before any ``τ`` is formed), each first clipped to ``±tau_clip_s``, cutting
+``trim_fraction`` of the values at either end (:func:`scipy.stats.trim_mean`). It is valid
+with at least ``min_support`` tracks.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.stats import trim_mean
+
+from contract.checks import check_int, check_number
+from contract.percept import REGION_NAMES, RegionTau
+from vision.errors import VisionConfigError
+from vision.loom import TrackLoom
+
+
+@dataclass(frozen=True)
+class RegionConfig:
+    """Settings of region time-to-transit (module docstring).
+
+    Attributes:
+        edges: six increasing column fractions in [0, 1]: band ``k`` spans the columns
+            ``[edges[k] · width, edges[k + 1] · width)``. The default cuts the image at 3, 5,
+            7 and 9 twelfths, the column layout of the regions of Vision_based_Navigation_TTT
+            with its centre widened to two twelfths.
+        trim_fraction: fraction of the values cut at either end before the mean.
+        min_support: fewest tracks for a valid band.
+        min_q_px: lowest vertical offset ``q`` (px, positive up) of a track that counts.
+        tau_clip_s: per-feature ``τ`` clipped to ``±tau_clip_s`` before the mean (a far
+            feature's ``τ = 1/λ`` is unbounded as ``λ → 0``).
+    """
+
+    edges: tuple[float, ...] = (0.0, 3 / 12, 5 / 12, 7 / 12, 9 / 12, 1.0)
+    trim_fraction: float = 0.15
+    min_support: int = 6
+    min_q_px: float = 0.0
+    tau_clip_s: float = 30.0
+
+    def __post_init__(self) -> None:
+        if len(self.edges) != len(REGION_NAMES) + 1:
+            raise VisionConfigError(f"region edges must be {len(REGION_NAMES) + 1} column "
+                                    f"fractions, got {self.edges!r}")
+        for k, e in enumerate(self.edges):
+            check_number(f"region edges[{k}]", e, error=VisionConfigError, ge=0.0, le=1.0)
+        if any(b <= a for a, b in zip(self.edges, self.edges[1:], strict=False)):
+            raise VisionConfigError(f"region edges must increase, got {self.edges!r}")
+        check_number("region trim_fraction", self.trim_fraction, error=VisionConfigError,
+                     ge=0.0, lt=0.5)
+        check_int("region min_support", self.min_support, error=VisionConfigError, ge=1)
+        check_number("region min_q_px", self.min_q_px, error=VisionConfigError)
+        check_number("region tau_clip_s", self.tau_clip_s, error=VisionConfigError, gt=0.0)
+
+
+def region_members(tl: TrackLoom, width: int, config: RegionConfig) -> NDArray[np.int64]:
+    """Each track's band index (0 … 4, left to right), ``-1`` for a track that counts in
+    none (unusable motion, below ``min_q_px``, or between bands)."""
+    if not len(tl.ids):
+        return np.empty(0, np.int64)
+    frac = tl.points[:, 0].astype(np.float64) / float(width)
+    edges = np.asarray(config.edges)
+    band = np.searchsorted(edges, frac, side="right") - 1
+    inside = (band >= 0) & (band < len(REGION_NAMES)) & (frac < edges[-1])
+    band = np.clip(band, 0, len(REGION_NAMES) - 1)
+    inside &= frac >= edges[band]
+    usable = tl.voting & (tl.q >= config.min_q_px) & inside
+    return np.where(usable, band, -1)
+
+
+def region_taus(tl: TrackLoom, width: int, config: RegionConfig) -> dict[str, RegionTau]:
+    """The five bands' :class:`~contract.percept.RegionTau` of one frame's tracks."""
+    band = region_members(tl, width, config)
+    tau = np.clip(tl.tau, -config.tau_clip_s, config.tau_clip_s)
+    counts = np.bincount(band[band >= 0], minlength=len(REGION_NAMES))
+    out: dict[str, RegionTau] = {}
+    for k, name in enumerate(REGION_NAMES):  # five bands, not a loop over features
+        n = int(counts[k])
+        if n < config.min_support:
+            out[name] = RegionTau(name, 0.0, valid=False, support=n,
+                                  reason="too few features" if n else "no features")
+            continue
+        value = float(trim_mean(tau[band == k], config.trim_fraction))
+        out[name] = RegionTau(name, value, valid=True, support=n)
+    return out

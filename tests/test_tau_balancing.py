@@ -1,0 +1,144 @@
+"""The tau-balancing controller (controllers.tau_balancing) on synthetic percepts: a unicycle
+between two parallel walls whose bands' time-to-transit is ray-cast here, independently of the
+vision and of the controller."""
+
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+from scipy.stats import trim_mean
+
+from contract.percept import REGION_NAMES, Percept, RegionTau
+from controllers.tau_balancing import (
+    BALANCING,
+    HOLD,
+    TURN_LEFT,
+    TURN_RIGHT,
+    TauBalancing,
+    TauBalancingConfig,
+)
+from robots.kinematics import heading_from_angle, step_arc
+
+F_PX, CX = 160.0, 159.5  # 320 px wide, 90° horizontal field of view
+EDGES = (0.0, 3 / 12, 5 / 12, 7 / 12, 9 / 12, 1.0)
+
+
+def band_taus(y: float, theta: float, v: float = 1.0, half_width: float = 0.75,
+              end_x: float | None = None, x: float = 0.0) -> dict[str, float]:
+    """The trimmed mean τ of wall points seen in each band, from a vehicle at (x, y, θ)."""
+    out = {}
+    for k, name in enumerate(REGION_NAMES):
+        cols = np.linspace(EDGES[k] * 320, EDGES[k + 1] * 320, 40, endpoint=False)
+        eta = np.arctan((CX - cols) / F_PX)
+        d = np.stack([np.cos(theta + eta), np.sin(theta + eta)], axis=1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = np.where(d[:, 1] > 0, (half_width - y) / d[:, 1], (-half_width - y) / d[:, 1])
+            if end_x is not None:
+                t_end = np.where(d[:, 0] > 0, (end_x - x) / d[:, 0], np.inf)
+                t = np.minimum(t, t_end)
+        tau = np.clip(t * np.cos(eta) / v, 0.0, 30.0)
+        out[name] = float(trim_mean(tau, 0.15))
+    return out
+
+
+def percept(t: float, taus: dict[str, float], invalid: tuple[str, ...] = ()) -> Percept:
+    regions = {n: RegionTau(n, 0.0 if n in invalid else v, n not in invalid, 0 if n in invalid
+                            else 20, "no features" if n in invalid else "")
+               for n, v in taus.items()}
+    return Percept(t=t, speed=1.0, regions=regions)
+
+
+def drive(ctrl: TauBalancing, y0: float, th0: float, dist: float, v: float = 1.0,
+          end_x: float | None = None, **kw) -> np.ndarray:
+    pos, head = np.array([0.0, y0]), heading_from_angle(th0)
+    path = []
+    dt = 1 / 30
+    for k in range(int(dist / v / dt)):
+        th = math.atan2(head[1], head[0])
+        u = ctrl(percept(k * dt, band_taus(pos[1], th, v, end_x=end_x, x=pos[0]), **kw))
+        pos, head = step_arc(pos, head, v, u, dt)
+        path.append((pos[0], pos[1], math.atan2(head[1], head[0])))
+    return np.array(path)
+
+
+def test_balancing_centres_the_vehicle_between_the_walls() -> None:
+    path = drive(TauBalancing(), 0.4, 0.2, 12.0)
+    assert np.abs(path[:, 1]).max() < 0.75 - 0.15  # never within 15 cm of a wall
+    tail = path[-90:]
+    assert np.abs(tail[:, 1]).max() < 0.05 and np.abs(tail[:, 2]).max() < 0.03
+
+
+def test_a_nearer_left_wall_or_a_heading_toward_it_turns_right() -> None:
+    ctrl = TauBalancing()
+    assert ctrl(percept(0.0, band_taus(0.3, 0.0))) < 0  # nearer the left wall
+    assert TauBalancing()(percept(0.0, band_taus(0.0, 0.2))) < 0  # heading toward it
+    assert TauBalancing()(percept(0.0, band_taus(-0.3, -0.1))) > 0
+    assert ctrl.active == BALANCING
+
+
+def test_centre_tau_below_the_threshold_turns_toward_the_open_side_and_holds_it() -> None:
+    cfg = TauBalancingConfig()
+    ctrl = TauBalancing(cfg)
+    near = {"extreme_left": 4.0, "left": 3.0, "centre": cfg.turn_tau_s - 0.5, "right": 2.0,
+            "extreme_right": 1.0}
+    u = ctrl(percept(0.0, near))
+    assert ctrl.active == TURN_LEFT and u >= cfg.turn_curvature
+    # the sides swap but the centre is still near: the turn keeps its side
+    swapped = dict(near, extreme_left=1.0, left=2.0, right=3.0, extreme_right=4.0,
+                   centre=cfg.release_tau_s - 0.1)
+    ctrl(percept(0.1, swapped))
+    assert ctrl.active == TURN_LEFT
+    ctrl(percept(0.2, dict(swapped, centre=cfg.release_tau_s + 1)))
+    assert ctrl.active == BALANCING
+    assert [s.to_primitive for s in ctrl.switches] == [TURN_LEFT, BALANCING]
+    # an invalid extreme band falls back on its middle band; a side with neither is open
+    right = TauBalancing(cfg)
+    right(percept(0.0, dict(near, left=0.5), invalid=("extreme_left",)))
+    assert right.active == TURN_RIGHT
+    opened = TauBalancing(cfg)
+    opened(percept(0.0, near, invalid=("extreme_right", "right")))
+    assert opened.active == TURN_RIGHT
+
+
+def test_an_end_wall_ahead_with_an_open_side_is_turned_away_from() -> None:
+    ctrl = TauBalancing()
+    taus = band_taus(0.0, 0.0, end_x=2.0)
+    taus["extreme_left"] = 30.0  # the corridor opens to the left
+    assert ctrl(percept(0.0, taus)) > 0 and ctrl.active == TURN_LEFT
+
+
+def test_invalid_bands_use_the_valid_pair_then_hold_then_go_straight() -> None:
+    cfg = TauBalancingConfig()
+    taus = band_taus(0.3, 0.0)
+    only_extreme = TauBalancing(cfg)
+    u = only_extreme(percept(0.0, taus, invalid=("left",)))
+    assert u == pytest.approx(cfg.k_e * (taus["extreme_left"] - taus["extreme_right"]))
+    ctrl = TauBalancing(cfg)
+    u0 = ctrl(percept(0.0, taus))
+    none = tuple(REGION_NAMES)
+    assert ctrl(percept(cfg.hold_s / 2, taus, invalid=none)) == u0 and ctrl.active == HOLD
+    assert ctrl(percept(cfg.hold_s * 2, taus, invalid=none)) == 0.0
+    assert TauBalancing(cfg)(Percept(t=0.0, speed=1.0)) == 0.0  # no regions at all
+
+
+def test_config_checks_and_scaling() -> None:
+    with pytest.raises(ValueError, match="release_tau_s"):
+        TauBalancingConfig(turn_tau_s=3.0, release_tau_s=2.0)
+    with pytest.raises(ValueError, match="k_m"):
+        TauBalancingConfig(k_m=-1.0)
+    half = TauBalancingConfig().at_scale(2.0)
+    assert half.k_m == TauBalancingConfig().k_m / 2 and half.turn_tau_s == 2.5
+
+
+def test_built_by_name_and_by_the_worlds_plan() -> None:
+    from trials.sim.vehicle import VehicleConfig, build_controller
+
+    world = SimpleNamespace(scale=1.0, controller="tau-balancing", plan=(), leader_plan=())
+    ctx = SimpleNamespace(world=world, follows=None, supervisor_config=None, name="f")
+    assert isinstance(build_controller("tau-balancing", ctx), TauBalancing)
+    assert isinstance(build_controller("plan", ctx), TauBalancing)
+    assert VehicleConfig("f").controller == "plan"
+    VehicleConfig("f", controller="tau-balancing")  # a built-in name passes the check

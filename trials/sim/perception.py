@@ -139,15 +139,21 @@ class VisionPerceiver:
 
 class TruthPerceiver:
     """Exact percepts of the remembered landmarks (id -> (x, y) in m) and of the vehicle
-    followed, from the observation's true states (the ideal sensor)."""
+    followed, from the observation's true states (the ideal sensor); with ``regions`` (a
+    :class:`trials.sim.region_truth.RegionTruth`) also the exact region time-to-transit."""
 
     uses_camera = False
 
-    def __init__(self, landmarks: Mapping[str, ArrayLike]) -> None:
+    def __init__(self, landmarks: Mapping[str, ArrayLike], regions: Any = None) -> None:
         self.truth = TruthPerception(landmarks)
+        self.regions = regions
 
     def perceive(self, observation: Observation) -> Percept:
-        return self.truth.percept(observation.t, observation.me, observation.leader)
+        percept = self.truth.percept(observation.t, observation.me, observation.leader)
+        if self.regions is None:
+            return percept
+        me = observation.me
+        return replace(percept, regions=self.regions.regions(me.position, me.heading, me.speed))
 
 
 class BlindPerceiver:

@@ -1,0 +1,104 @@
+"""Exact region time-to-transit from the world's geometry (docs/math.md, "Region
+time-to-transit", truth).
+
+A point an obstacle's surface shows along a camera ray lies at horizontal distance ``d`` from
+the camera (``worlds.geometry.WorldGeometry.cast_rays``); with the ray's horizontal body
+direction ``(â, ĉ)`` (unit), the point is ``a = d â + d_x`` ahead of the body origin and its
+time-to-transit is ``τ = a / v``. :func:`feature_truth_tau` gives that per image point
+(the benchmark's reference for the vision's bands); :class:`RegionTruth` gives the five bands
+an ideal sensor would report, from rays through columns spread evenly over each band at the
+principal row (every point of a vertical surface in one column has the same ``a``).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.stats import trim_mean
+
+from contract.percept import REGION_NAMES, RegionTau
+from vision.regions import RegionConfig
+from vision.view import CameraView
+
+
+def _rotation(heading: ArrayLike) -> NDArray[np.float64]:
+    hx, hy = np.asarray(heading, float)[:2]
+    return np.array([[hx, -hy], [hy, hx]])
+
+
+def feature_truth_tau(geometry: Any, view: CameraView, points: ArrayLike, position: ArrayLike,
+                      heading: ArrayLike, speed: float) -> NDArray[np.float64]:
+    """The exact ``τ`` (s) of the surface point behind each pixel ``points`` (N, 2) seen from
+    a vehicle at ``position`` with unit ``heading`` and speed ``speed`` (m/s); NaN where the
+    ray meets nothing, or passes above what it meets (the obstacle's ``height`` when the
+    geometry knows it) or below the ground."""
+    pts = np.asarray(points, float).reshape(-1, 2)
+    if not len(pts) or speed <= 0:
+        return np.full(len(pts), np.nan)
+    rays = view.rays(pts)
+    horiz = np.hypot(rays[:, 0], rays[:, 1])
+    unit = rays[:, :2] / np.where(horiz > 0, horiz, 1.0)[:, None]
+    rot = _rotation(heading)
+    d_x, d_y, d_z = view.offset_m
+    origin = np.asarray(position, float)[:2] + rot @ np.array([d_x, d_y])
+    dist, ids = geometry.cast_rays(origin, unit @ rot.T)
+    dist = np.asarray(dist, float)
+    hit = np.isfinite(dist) & (horiz > 0)
+    z = d_z + np.where(hit, dist, 0.0) * rays[:, 2] / np.where(horiz > 0, horiz, 1.0)
+    heights = np.array([_height(geometry, i) for i in ids], float)
+    hit &= (z >= 0.0) & (z <= heights)
+    a = np.where(hit, dist, 0.0) * unit[:, 0] + d_x
+    return np.where(hit, a / speed, np.nan)
+
+
+def _height(geometry: Any, obstacle_id: Any) -> float:
+    if obstacle_id is None:
+        return np.inf
+    height_of = getattr(geometry, "height_of", None)
+    return float(height_of(obstacle_id)) if callable(height_of) else np.inf
+
+
+class RegionTruth:
+    """The bands' exact time-to-transit seen by a camera (module docstring).
+
+    Args:
+        geometry: a ``worlds.geometry.WorldGeometry`` (or anything with ``cast_rays``).
+        intrinsics, mount: the camera (``robots.camera`` types or objects with their fields).
+        config: the bands and the trimmed mean (:class:`vision.regions.RegionConfig`).
+        columns_per_band: rays per band.
+    """
+
+    def __init__(self, geometry: Any, intrinsics: Any, mount: Any,
+                 config: RegionConfig | None = None, columns_per_band: int = 16) -> None:
+        self.geometry = geometry
+        self.view = CameraView.from_camera(intrinsics, mount)
+        self.config = config if config is not None else RegionConfig()
+        edges = np.asarray(self.config.edges) * self.view.width
+        cols, band = [], []
+        for k in range(len(REGION_NAMES)):
+            step = (edges[k + 1] - edges[k]) / columns_per_band
+            cols.append(edges[k] + step * (np.arange(columns_per_band) + 0.5) - 0.5)
+            band.append(np.full(columns_per_band, k))
+        u = np.concatenate(cols)
+        self._points = np.stack([u, np.full_like(u, self.view.cy)], axis=1)
+        self._band = np.concatenate(band)
+
+    def regions(self, position: ArrayLike, heading: ArrayLike, speed: float
+                ) -> dict[str, RegionTau]:
+        """The five bands' :class:`~contract.percept.RegionTau` (support: the rays that hit)."""
+        cfg = self.config
+        tau = feature_truth_tau(self.geometry, self.view, self._points, position, heading,
+                                speed)
+        out = {}
+        for k, name in enumerate(REGION_NAMES):
+            vals = tau[(self._band == k) & np.isfinite(tau)]
+            if len(vals) < max(1, len(self._band[self._band == k]) // 2):
+                out[name] = RegionTau(name, 0.0, valid=False, support=len(vals),
+                                      reason="nothing in view")
+                continue
+            vals = np.clip(vals, -cfg.tau_clip_s, cfg.tau_clip_s)
+            out[name] = RegionTau(name, float(trim_mean(vals, cfg.trim_fraction)), valid=True,
+                                  support=len(vals))
+        return out

@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.stats import trim_mean
 from test_vision_synthetic import Intr, Odo, drive
 from wall_helpers import WallCorridor
@@ -14,7 +16,7 @@ from contract.percept import REGION_NAMES, Percept, RegionTau, percept_from_dict
 from vision.errors import VisionConfigError
 from vision.estimator import EstimatorConfig, LoomEstimator
 from vision.loom import LoomConfig
-from vision.regions import RegionConfig, region_members
+from vision.regions import RegionConfig, region_members, trimmed_means
 from vision.view import CameraView
 
 CAM = (0.2, 0.0, 0.3)
@@ -111,3 +113,17 @@ def test_regions_are_optional_and_survive_the_percept_dict() -> None:
 def test_region_config_errors_name_the_setting(kwargs, match) -> None:
     with pytest.raises(VisionConfigError, match=match):
         RegionConfig(**kwargs)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.integers(-1, 4), st.floats(-30, 30)), max_size=80),
+       st.floats(0.0, 0.45))
+def test_trimmed_means_agree_with_scipy_per_band(members, fraction) -> None:
+    band = np.array([m[0] for m in members], np.int64)
+    values = np.array([m[1] for m in members], float)
+    means, counts = trimmed_means(band, values, 5, fraction)
+    for k in range(5):
+        vals = values[band == k]
+        assert counts[k] == len(vals)
+        if len(vals) and len(vals) - 2 * int(fraction * len(vals)) > 0:
+            assert means[k] == pytest.approx(trim_mean(vals, fraction), abs=1e-9)

@@ -9,7 +9,8 @@ no ground point can be there, so a band sees walls and obstacles, not the floor 
 the vehicle). A band's ``τ`` is the trimmed mean of those tracks' derotated per-feature ``τ``
 (:func:`vision.loom.track_loom`: the image motion of the yaw rate the estimator uses is
 removed before any ``τ`` is formed), each first clipped to ``±tau_clip_s``, cutting
-``trim_fraction`` of the values at either end (:func:`scipy.stats.trim_mean`). It is valid
+``trim_fraction`` of the values at either end (as :func:`scipy.stats.trim_mean`, for every
+band at once: :func:`trimmed_means`). It is valid
 with at least ``min_support`` tracks.
 """
 
@@ -19,7 +20,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.stats import trim_mean
 
 from contract.checks import check_int, check_number
 from contract.percept import REGION_NAMES, RegionTau
@@ -79,18 +79,35 @@ def region_members(tl: TrackLoom, width: int, config: RegionConfig) -> NDArray[n
     return np.where(usable, band, -1)
 
 
+def trimmed_means(band: NDArray[np.int64], values: NDArray[np.float64], n_bands: int,
+                  fraction: float) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """Per band ``0 … n_bands - 1``: the mean of its ``values`` with ``⌊fraction · n⌋`` cut at
+    either end (as :func:`scipy.stats.trim_mean`), and its count ``n``; members with
+    ``band < 0`` count nowhere. One sort and one cumulative sum for every band at once."""
+    sel = band >= 0
+    b, v = band[sel], values[sel]
+    order = np.lexsort((v, b))
+    b, v = b[order], v[order]
+    counts = np.bincount(b, minlength=n_bands)[:n_bands]
+    starts = np.concatenate(([0], np.cumsum(counts)[:-1]))
+    cut = np.floor(fraction * counts).astype(np.int64)
+    lo, hi = starts + cut, starts + counts - cut
+    csum = np.concatenate(([0.0], np.cumsum(v)))
+    means = (csum[hi] - csum[lo]) / np.maximum(hi - lo, 1)
+    return means, counts
+
+
 def region_taus(tl: TrackLoom, width: int, config: RegionConfig) -> dict[str, RegionTau]:
     """The five bands' :class:`~contract.percept.RegionTau` of one frame's tracks."""
     band = region_members(tl, width, config)
     tau = np.clip(tl.tau, -config.tau_clip_s, config.tau_clip_s)
-    counts = np.bincount(band[band >= 0], minlength=len(REGION_NAMES))
+    means, counts = trimmed_means(band, tau, len(REGION_NAMES), config.trim_fraction)
     out: dict[str, RegionTau] = {}
-    for k, name in enumerate(REGION_NAMES):  # five bands, not a loop over features
+    for k, name in enumerate(REGION_NAMES):  # five results, not a loop over features
         n = int(counts[k])
         if n < config.min_support:
             out[name] = RegionTau(name, 0.0, valid=False, support=n,
                                   reason="too few features" if n else "no features")
-            continue
-        value = float(trim_mean(tau[band == k], config.trim_fraction))
-        out[name] = RegionTau(name, value, valid=True, support=n)
+        else:
+            out[name] = RegionTau(name, float(means[k]), valid=True, support=n)
     return out

@@ -1,0 +1,60 @@
+"""Tau balancing in the wall worlds, in closed loop: the rover on its camera's region
+time-to-transit (vision) against the same trials with the images withheld (blind), the
+truth bands, and the bat-strategy plan in a world with walls.
+
+The fast tests run one short trial each; the 10-seed acceptance runs are slow
+(``bench/regions.py`` prints the same figures)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from trials.analysis.corridor import centre_offsets
+from trials.sim.trial import Trial, TrialConfig
+from worlds.geometry import WorldGeometry
+
+
+def _run(world: str, seed: int, perception: str, **kw):
+    return Trial(TrialConfig(world=world, seed=seed, perception=perception,
+                             render_frames=False, **kw)).run()
+
+
+def _centre_distance(result) -> float:
+    world = Trial(TrialConfig(world=result.config.world)).world
+    geometry = WorldGeometry(world)
+    xy = np.array([p[:2] for p in result.logs["follower"].pose])
+    off, straight = centre_offsets(geometry, xy, world.start.heading)
+    return float(np.mean(np.abs(off[straight])))
+
+
+def test_truth_bands_steer_the_rover_down_the_straight_corridor() -> None:
+    r = _run("wall-corridor", 0, "truth")
+    assert r.outcome == "goal", (r.outcome, r.collided_with)
+    assert {s.to_primitive for s in r.switches} >= {"turn[left]"}  # around the box
+    assert _centre_distance(r) <= 0.15
+
+
+def test_blind_rover_has_no_bands_and_does_not_get_through_the_l_turn() -> None:
+    r = _run("wall-corridor-L", 0, "blind")
+    assert r.percepts and all(not p.regions for p in r.percepts)
+    assert r.outcome != "goal"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("world", ["wall-corridor", "wall-corridor-L"])
+def test_vision_tau_balancing_reaches_the_goal_in_10_of_10_seeds(world: str) -> None:
+    outcomes, dists = [], []
+    for seed in range(10):
+        r = _run(world, seed, "vision")
+        outcomes.append((r.outcome, r.collided_with))
+        dists.append(_centre_distance(r))
+    assert outcomes == [("goal", None)] * 10, outcomes
+    assert max(dists) <= 0.15, dists
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("world", ["wall-corridor", "wall-corridor-L"])
+def test_with_the_images_withheld_the_same_trials_fail(world: str) -> None:
+    fails = sum(_run(world, seed, "blind").outcome != "goal" for seed in range(10))
+    assert fails >= 8

@@ -28,7 +28,9 @@ def test_bundled_worlds_load_and_default_is_listed():
     assert {"bamberger-corridor", "test-corridor", "open-field-pole"} <= set(names)
     for name in names:
         w = load_world(name)
-        assert w.name == name and w.scale == 1.0 and w.landmarks and w.plan
+        assert w.name == name and w.scale == 1.0
+        # supervised worlds steer by a plan over landmarks; tau-balancing worlds by their walls
+        assert (w.landmarks and w.plan) if w.controller == "supervisor" else w.solids
 
 
 def test_corridor_reconstructs_fig1_as_the_paper_describes():

@@ -118,6 +118,30 @@ class SceneAssets:
             self._visuals[key] = vid
         return self._visuals[key]
 
+    def visual_file(self, params: Mapping[str, object]) -> Path:
+        """The cached OBJ file of a visual made by :meth:`visual` with these ``params``."""
+        return self.cache_dir / f"{_key(params)}.obj"
+
+    def image_texture(self, path: str | Path) -> int:
+        """The texture id of an image file (a world's own texture; loaded once per client)."""
+        key = f"image:{Path(path).resolve()}"
+        if key not in self._textures:
+            tid = p.loadTexture(str(path), physicsClientId=self.client_id)
+            if tid < 0:
+                raise RuntimeError(f"PyBullet could not load texture {path}")
+            self._textures[key] = tid
+        return self._textures[key]
+
+    def shape(self, key: object, create: Callable[[], int]) -> int:
+        """A collision shape made once per ``key`` by ``create`` (shared between bodies)."""
+        k = f"shape:{key!r}"
+        if k not in self._collisions:
+            sid = create()
+            if sid < 0:
+                raise RuntimeError(f"PyBullet could not create collision shape {key!r}")
+            self._collisions[k] = sid
+        return self._collisions[k]
+
     def cylinder(self, radius: float, height: float, bottom: float = 0.0) -> int:
         """A collision cylinder standing on ``z = bottom`` (shared between bodies)."""
         key = f"{radius:.6f}/{height:.6f}/{bottom:.6f}"

@@ -14,6 +14,7 @@ import sys
 from pathlib import Path
 
 from worlds.loader import DEFAULT_WORLD, list_worlds, load_world
+from worlds.solids import Solid
 from worlds.types import World
 
 
@@ -120,10 +121,30 @@ def summary(world: World) -> str:
             f"{sum(1 for s in world.scenery if s.kind == 'tree')} trees, "
             f"{sum(1 for s in world.scenery if s.kind == 'bush')} bushes"
         )
-    lines.append("  plan: " + " -> ".join(str(p) for p in world.plan))
+    if world.solids:
+        lines.append(f"  obstacles ({len(world.solids)}):")
+        for o in world.solids:
+            lines.append(f"    {o.id:<12} {o.kind:<8} {_solid_text(o)}, texture {o.texture.kind}")
+    if world.controller != "supervisor":
+        lines.append(f"  controller: {world.controller}")
+    lines.append("  plan: " + (" -> ".join(str(p) for p in world.plan) or "(none)"))
     if world.leader_plan:
         lines.append("  leader plan: " + " -> ".join(str(p) for p in world.leader_plan))
     return "\n".join(lines) + "\n"
+
+
+def _solid_text(o: Solid) -> str:
+    if o.kind == "wall":
+        return (f"{len(o.points) - 1} segment(s) from ({o.points[0][0]:g}, {o.points[0][1]:g}) "
+                f"to ({o.points[-1][0]:g}, {o.points[-1][1]:g}) m, thickness {o.thickness:g} m, "
+                f"height {o.height:g} m")
+    at = f"at ({o.position[0]:g}, {o.position[1]:g}) m"
+    if o.kind == "box":
+        return (f"{at}, size {' x '.join(f'{v:g}' for v in o.size)} m, "
+                f"yaw {math.degrees(o.yaw):g} deg")
+    if o.kind in ("cylinder", "sphere"):
+        return f"{at}, radius {o.radius:g} m, top {o.top:g} m"
+    return f"{at}, file {o.mesh.name if o.mesh else '?'}, yaw {math.degrees(o.yaw):g} deg"
 
 
 def _seg(seg: tuple[tuple[float, float], tuple[float, float]]) -> str:

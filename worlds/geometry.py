@@ -7,8 +7,11 @@
   the left of travel (``y > edge(x)``, up to the top of the bounds) or on the right
   (``y < edge(x)``, down to the bottom), or a closed polygon; woods on both sides of a
   corridor are two regions;
+- the solid obstacles (``World.solids``: boxes, walls, cylinders, spheres, meshes), their
+  footprints convex polygons or circles (:mod:`worlds.solid_geometry`);
 - queries: signed clearance of points, nearest obstacle, segment-vs-obstacle checks and 2-D
-  ray casting.
+  ray casting, one ray (:meth:`WorldGeometry.cast_ray`) or a fan of them
+  (:meth:`WorldGeometry.cast_rays`, :meth:`WorldGeometry.distances_along_bearings`).
 
 Distances are metres; clearance is positive outside every obstacle and negative inside.
 Importing this module does not import PyBullet.
@@ -20,6 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from worlds.solid_geometry import SolidGeometry, _ray_circles, _ray_segments
+from worlds.solids import Footprint2D
 from worlds.types import Bounds, World
 
 #: The id reported for the wooded area in ray hits and nearest-obstacle queries.
@@ -100,6 +105,9 @@ class WorldGeometry:
         if self.wood_edges:
             self._seg_a = np.vstack([e[:-1] for e in self.wood_edges])
             self._seg_b = np.vstack([e[1:] for e in self.wood_edges])
+        #: the solid obstacles' queries, and their footprints (convex polygons or circles)
+        self.solids = SolidGeometry(world.solids)
+        self.solid_footprints: tuple[Footprint2D, ...] = self.solids.footprints
 
     # -- landmarks ------------------------------------------------------------------------
 
@@ -168,6 +176,12 @@ class WorldGeometry:
             k = np.argmin(d, axis=1)
             best = d[np.arange(n), k]
             best_id = [self.ids[i] for i in k]
+        if len(self.solids):
+            who, ds = self.solids.nearest(p)
+            closer = ds < best
+            best = np.where(closer, ds, best)
+            best_id = [self.solids.ids[w] if c else i
+                       for c, w, i in zip(closer, who, best_id, strict=True)]
         if include_woods and self.wood_edge is not None:
             dw = self.distance_to_wood_edge(p)
             dw = np.where(self.in_woods(p), -dw, dw)
@@ -214,7 +228,8 @@ class WorldGeometry:
         """Cast a 2-D ray; the first footprint circle (radius + ``margin``) or wood edge it meets.
 
         A ray starting inside a circle hits it at distance 0. The wood edge is hit where the ray
-        crosses the polyline (``margin`` is not applied to the edge).
+        crosses the polyline (``margin`` is not applied to the edge). Solids (walls, boxes, ...)
+        are hit on their footprint inflated by ``margin``.
         """
         o = np.asarray(origin, float)
         u = np.asarray(direction, float)
@@ -238,6 +253,10 @@ class WorldGeometry:
             k = int(np.argmin(t))
             if t[k] <= best:
                 best, best_id = float(t[k]), self.ids[k]
+        if len(self.solids):
+            ts, ws = self.solids.cast(o[None], u[None], margin=margin)
+            if ws[0] >= 0 and ts[0] <= best:
+                best, best_id = float(ts[0]), self.solids.ids[ws[0]]
         if include_woods and self.wood_edge is not None:
             a, b = self._seg_a, self._seg_b
             e = b - a
@@ -256,6 +275,68 @@ class WorldGeometry:
             return RayHit(np.inf, None, None)
         pt = o + best * u
         return RayHit(best, best_id, (float(pt[0]), float(pt[1])))
+
+
+    def cast_rays(
+        self,
+        origin: np.ndarray,
+        directions: np.ndarray,
+        *,
+        max_range: float = np.inf,
+        margin: float = 0.0,
+        include_woods: bool = True,
+    ) -> tuple[np.ndarray, list[str | None]]:
+        """Cast a fan of 2-D rays from ``origin`` ``(2,)`` (or one origin per ray, ``(n, 2)``)
+        along ``directions`` ``(n, 2)`` (any non-zero length): the distance (m) to the first
+        obstacle surface along each ray (landmark and scenery circles, solids, the wood edge;
+        inflated by ``margin`` except the wood edge) and its id, ``inf`` and ``None`` where
+        nothing is met within ``max_range``. Vectorised; agrees with :meth:`cast_ray`."""
+        u = np.atleast_2d(np.asarray(directions, float))
+        norm = np.hypot(u[:, 0], u[:, 1])
+        if np.any(norm == 0.0):
+            raise ValueError("cast_rays: directions must be non-zero")
+        u = u / norm[:, None]
+        o = np.broadcast_to(np.asarray(origin, float), u.shape)
+        n = len(u)
+        best = np.full(n, float(max_range))
+        ids: list[str | None] = [None] * n
+        candidates: list[tuple[np.ndarray, list[str | None]]] = []
+        if len(self.radii):
+            t = _ray_circles(o, u, self.centres, self.radii + margin)
+            k = np.argmin(t, axis=1)
+            candidates.append((t[np.arange(n), k], [self.ids[i] for i in k]))
+        if len(self.solids):
+            ts, ws = self.solids.cast(o, u, margin=margin)
+            candidates.append((ts, [self.solids.ids[w] if w >= 0 else None for w in ws]))
+        if include_woods and self.wood_edge is not None:
+            t, ok = _ray_segments(o, u, self._seg_a, self._seg_b)
+            tw = np.where(ok, t, np.inf).min(axis=1)
+            tw = np.where(self.in_woods(o), 0.0, tw)
+            candidates.append((tw, [WOODS] * n))
+        for t, who in candidates:
+            closer = t <= best
+            best = np.where(closer, t, best)
+            ids = [w if c and np.isfinite(tt) else i
+                   for c, tt, w, i in zip(closer, t, who, ids, strict=True)]
+        best = np.where([i is None for i in ids], np.inf, best)
+        return best, ids
+
+    def distances_along_bearings(
+        self,
+        position: np.ndarray,
+        heading: float,
+        bearings: np.ndarray,
+        *,
+        max_range: float = np.inf,
+        include_woods: bool = True,
+    ) -> tuple[np.ndarray, list[str | None]]:
+        """Truth distance (m) to the first obstacle surface seen from ``position`` at each
+        bearing (rad from ``heading``, positive to the left: docs/math.md), and its id; ``inf``
+        and ``None`` where nothing is met. The point hit at bearing ``η`` and distance ``d``
+        lies ``a = d cos η`` ahead and ``c = d sin η`` to the left."""
+        b = float(heading) + np.asarray(bearings, float).reshape(-1)
+        return self.cast_rays(position, np.column_stack([np.cos(b), np.sin(b)]),
+                              max_range=max_range, include_woods=include_woods)
 
 
 def _inside_polygon(p: np.ndarray, polygon: np.ndarray) -> np.ndarray:

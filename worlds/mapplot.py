@@ -2,7 +2,8 @@
 
 Landmarks that are obstacles in the corridor (pole, vine) are drawn as circles, wood-edge
 features (trees, branches) as triangles, the wood edge as a dotted line with the wooded area
-shaded, scenery as small grey discs; the start region (entry line, mean and one-standard-
+shaded, scenery as small grey discs, solid obstacles (walls, boxes, cylinders, spheres, meshes) as
+their dark grey footprints; the start region (entry line, mean and one-standard-
 deviation spread) and the goal line are marked, and the default plan is labelled in order
 (``1 u_c[pole]``, ``2 u_d[b,c]``, ...), each ``u_d`` with its chord.
 """
@@ -12,6 +13,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import matplotlib
+import numpy as np
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
@@ -67,6 +69,15 @@ def draw_world(ax: plt.Axes, world: World) -> None:
                 zorder=2)
     for lm in world.scenery:
         ax.add_patch(Circle(lm.position, lm.radius, color="#9a9a9a", alpha=0.6, lw=0, zorder=1))
+    for k, fp in enumerate(geo.solid_footprints):  # walls, boxes, cylinders, spheres, meshes
+        for poly in fp.polygons:
+            ax.add_patch(Polygon(poly, closed=True, fc="#5a5a66", ec="k", lw=0.6, zorder=3,
+                                 label="obstacles" if k == 0 and poly is fp.polygons[0]
+                                 else None))
+        if fp.kind != "wall":
+            cx, cy = np.vstack(fp.polygons).mean(axis=0)
+            ax.annotate(fp.id, (cx, cy), xytext=(6, 6), textcoords="offset points",
+                        fontsize=8, zorder=5)
 
     for lm in world.landmarks:
         x, y = lm.position

@@ -36,6 +36,7 @@ import pybullet as p
 
 from worlds import meshes
 from worlds.assets import SCENERY_TEXTURE_VARIANTS, SceneAssets
+from worlds.solid_scene import add_solid
 from worlds.types import Landmark, World
 
 log = logging.getLogger(__name__)
@@ -49,7 +50,7 @@ class Scene:
         client_id: the PyBullet client.
         world: the world it was built from.
         ground_id: body id of the ground.
-        bodies: obstacle id (landmark or scenery) -> body id.
+        bodies: obstacle id (landmark, scenery or solid) -> body id.
     """
 
     client_id: int
@@ -260,6 +261,9 @@ def build_scene(
         for lm in items:
             bodies[lm.id] = _add_obstacle(lm, assets, world)
             added.append(bodies[lm.id])
+        for solid in world.solids:  # boxes, walls, cylinders, spheres, meshes
+            bodies[solid.id] = add_solid(solid, assets, world.scale)
+            added.append(bodies[solid.id])
     except BaseException:
         for bid in added:
             p.removeBody(bid, physicsClientId=client_id)

@@ -31,6 +31,7 @@ except ModuleNotFoundError:  # pragma: no cover - Python 3.10
     import tomli as tomllib  # type: ignore[no-redef]
 
 from worlds.features import _colour, _parse_landmarks, _parse_wood_edge, _parse_woods
+from worlds.solid_parse import parse_solids
 from worlds.tables import (
     MAX_BODIES,
     MAX_DEPTH,
@@ -44,6 +45,7 @@ from worlds.tables import (
 from worlds.textures import TEXTURE_KINDS
 from worlds.types import (
     LEADER,
+    PLAN_CONTROLLERS,
     PLAN_LAWS,
     SIDES,
     Bounds,
@@ -156,8 +158,8 @@ def parse_world(text: str, path: str | Path = "<string>", scale: float | None = 
         raise ctx.error(deep, f"tables or arrays nested more than {MAX_DEPTH} levels deep")
     top = _Table(ctx, data, ())
     name = top.string("name")
-    if not re.match(r"^[a-z0-9][a-z0-9_-]*$", name):
-        raise top.err("name", f"must be lower-case letters, digits, '-' or '_', got {name!r}")
+    if not re.match(r"^[A-Za-z0-9][A-Za-z0-9_-]*$", name):
+        raise top.err("name", f"must be letters, digits, '-' or '_', got {name!r}")
     description = top.string("description", "")
     file_scale = top.number("scale", 1.0, positive=True)
     if not SCALE_RANGE[0] <= file_scale <= SCALE_RANGE[1]:
@@ -198,16 +200,20 @@ def parse_world(text: str, path: str | Path = "<string>", scale: float | None = 
         wood_edge = _parse_wood_edge(top.table("wood_edge"))
     woods = _parse_woods(ctx, top.raw("woods", []))
 
-    raw_lms = top.raw("landmarks")
-    if not isinstance(raw_lms, list) or not raw_lms:
+    p = top.table("plan", required=True)
+    controller = p.string("controller", "supervisor", PLAN_CONTROLLERS)
+    supervised = controller == "supervisor"  # tau balancing needs no plan and no landmarks
+    raw_lms = top.raw("landmarks") if supervised else top.raw("landmarks", [])
+    if not isinstance(raw_lms, list) or (supervised and not raw_lms):
         raise top.err("landmarks", "must be a non-empty array of tables [[landmarks]]")
     if len(raw_lms) > MAX_LANDMARKS:
         raise top.err("landmarks", f"at most {MAX_LANDMARKS} landmarks, got {len(raw_lms)}")
     landmarks = _parse_landmarks(ctx, raw_lms, bounds)
+    solids = parse_solids(ctx, top.raw("obstacles", []), bounds, landmarks)
+    _check_start_clear(top, start, solids)
 
-    p = top.table("plan", required=True)
     lm_map = {lm.id: lm for lm in landmarks}
-    plan = _plan(p, "default", lm_map)
+    plan = _plan(p, "default", lm_map) if supervised or "default" in p.data else ()
     leader_plan = _plan(p, "leader", lm_map) if "leader" in p.data else ()
     p.finish()
     top.finish()
@@ -227,9 +233,11 @@ def parse_world(text: str, path: str | Path = "<string>", scale: float | None = 
         plan=plan,
         leader_plan=leader_plan,
         woods=woods,
+        solids=solids,
+        controller=controller,
     )
 
-    bodies = len(landmarks) + scenery_count(world.wooded_regions)
+    bodies = len(landmarks) + len(solids) + scenery_count(world.wooded_regions)
     if bodies > MAX_BODIES:
         key = "woods" if woods else "wood_edge"
         raise top.err(key, f"the scenery asked for (tree_density and foliage_density times "
@@ -237,6 +245,19 @@ def parse_world(text: str, path: str | Path = "<string>", scale: float | None = 
                            f"landmarks; at most {MAX_BODIES} are allowed")
     world = replace(world, scenery=generate_scenery(world.wooded_regions, landmarks, bounds))
     return world.at_scale(file_scale if scale is None else scale)
+
+
+def _check_start_clear(top: _Table, start: StartRegion, solids: tuple) -> None:
+    """The mean entry point must not lie inside a solid obstacle."""
+    if not solids:
+        return
+    from worlds.solid_geometry import SolidGeometry
+
+    geo = SolidGeometry(solids)
+    who, clear = geo.nearest(np.asarray([start.mean]))
+    if clear[0] <= 0:
+        raise top.err("start", f"the mean entry point lies inside obstacle {geo.ids[who[0]]!r}",
+                      "mean")
 
 
 def _too_deep(data: Any, limit: int) -> tuple[str | int, ...] | None:

@@ -18,7 +18,9 @@ from pathlib import Path
 import numpy as np
 
 #: Texture kinds this module can generate.
-TEXTURE_KINDS = ("bark", "pole", "vine", "foliage", "ground", "noise")
+TEXTURE_KINDS = ("bark", "pole", "vine", "foliage", "ground", "noise", "binary")
+#: Squares per side of the ``binary`` texture (each 4 texels at the default size 256).
+BINARY_CELLS = 64
 
 # Default base colours (RGB in 0..1) per kind; a landmark's visual options may override them.
 DEFAULT_COLOURS: dict[str, tuple[float, float, float]] = {
@@ -28,6 +30,7 @@ DEFAULT_COLOURS: dict[str, tuple[float, float, float]] = {
     "foliage": (0.22, 0.42, 0.16),
     "ground": (0.45, 0.42, 0.30),
     "noise": (0.50, 0.50, 0.50),
+    "binary": (0.60, 0.60, 0.60),
 }
 
 
@@ -148,6 +151,11 @@ def make_texture(
         fine = fractal_noise(rng, size, 32, octaves=2)
         lum = 0.6 * mottle + 0.25 * (fine > 0.6) + 0.15
         lum = np.where(fine < 0.18, 0.05, lum)
+    elif kind == "binary":
+        # Random black-and-white squares, as on the walls of Gazebo test corridors.
+        cells = min(BINARY_CELLS, size)
+        bits = rng.integers(0, 2, (cells, cells)).astype(float)
+        lum = np.kron(bits, np.ones((size // cells, size // cells)))
     else:  # noise
         lum = _blotches(rng, size, 16, levels=2)
     return _colourize(np.clip(lum, 0.0, 1.0), base)

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from contract.checks import check_number
+from worlds.solids import Solid
 
 #: Landmark kinds. ``pole`` and ``vine`` are obstacles in the corridor (circles in Fig. 1);
 #: ``tree`` and ``branch`` are visual features of the wooded area (triangles in Fig. 1).
@@ -27,6 +28,9 @@ PLAN_LAWS = {"u_c": 1, "u_d": 2, "u_f": 1}
 #: The literal target of ``u_f``.
 LEADER = "leader"
 SIDES = {"left": 1, "right": -1}
+#: Controllers a world's ``[plan] controller`` may name: ``supervisor`` (the default: the
+#: switching supervisor runs ``plan.default``) or ``tau-balancing`` (needs no plan or landmarks).
+PLAN_CONTROLLERS = ("supervisor", "tau-balancing")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -318,6 +322,9 @@ class World:
         scenery: trees and bushes generated along the wood edges (``remembered=False``);
             obstacles in the 2-D geometry and bodies in the scene like landmarks.
         woods: the file's further wooded regions (``[[woods]]``), in file order.
+        solids: the file's solid obstacles (``[[obstacles]]``: boxes, walls, cylinders,
+            spheres, meshes; :mod:`worlds.solids`), in file order.
+        controller: the ``[plan] controller`` (one of :data:`PLAN_CONTROLLERS`).
     """
 
     name: str
@@ -335,6 +342,8 @@ class World:
     leader_plan: tuple[Primitive, ...] = ()
     scenery: tuple[Landmark, ...] = field(default=())
     woods: tuple[WoodEdge, ...] = field(default=())
+    solids: tuple[Solid, ...] = field(default=())
+    controller: str = "supervisor"
 
     @property
     def wooded_regions(self) -> tuple[WoodEdge, ...]:
@@ -376,6 +385,7 @@ class World:
             wood_edge=None if self.wood_edge is None else self.wood_edge.scaled(s),
             scenery=tuple(lm.scaled(s) for lm in self.scenery),
             woods=tuple(w.scaled(s) for w in self.woods),
+            solids=tuple(o.scaled(s) for o in self.solids),
         )
 
 

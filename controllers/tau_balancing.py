@@ -9,11 +9,14 @@ reads only the percept's :attr:`~contract.percept.Percept.regions`:
   for the heading (turning toward a wall shortens its ``τ``). A pair contributes only when both
   its bands are valid; each ``τ`` is first clipped to ``[0, tau_cap_s]`` (a band looking far
   down the corridor has an unbounded ``τ``).
-- **Turn** (corner or obstacle). When the centre band's ``τ`` is valid and below
-  ``turn_tau_s``, the controller turns toward the side with the larger ``τ`` (its extreme band,
-  or its middle band when the extreme one is invalid; a side with neither valid counts as open):
-  ``u = u_bal + σ turn_curvature``. The side ``σ`` is kept until the centre's ``τ`` is above
-  ``release_tau_s`` or the centre band is invalid (nothing near ahead).
+- **Turn** (corner or obstacle). When the centre band's ``τ`` has been valid and below
+  ``turn_tau_s`` for ``turn_ticks`` consecutive ticks (one noisy frame does not turn), the
+  controller turns toward the side with the larger ``τ`` (its extreme band,
+  or its middle band when the extreme one is invalid; a side with neither valid counts as open)
+  on an arc: ``u = σ turn_curvature``. The side ``σ`` is kept until the centre's ``τ`` is above
+  ``release_tau_s`` or the centre band is invalid (nothing near ahead). Balancing is left out
+  of the turn: at a corner the open side's bands look far down the new leg, and their large
+  ``τ`` would tighten the arc onto the inner corner.
 - **Nothing to balance** (no valid pair, no turn): the last command is held for ``hold_s``,
   then the vehicle drives straight (``u = 0``), the mode ``hold``.
 
@@ -27,7 +30,7 @@ import logging
 import math
 from dataclasses import dataclass, field, replace
 
-from contract.checks import check_number
+from contract.checks import check_int, check_number
 from contract.percept import Percept
 
 log = logging.getLogger(__name__)
@@ -39,19 +42,22 @@ BALANCING, HOLD, TURN_LEFT, TURN_RIGHT = "tau_balancing", "hold", "turn[left]", 
 class TauBalancingConfig:
     """Gains and thresholds (curvatures in 1/m, times in s; module docstring).
 
-    The defaults are the reference system's gains for its 1 m/s rover (``k_m = 0.1``,
-    ``k_e = 0.2``, turn at ``3`` s); at speed ``v`` the bands' ``τ`` differences scale as
-    ``1/v`` (docs/math.md).
+    ``k_m`` and ``k_e`` are the reference system's gains for its 1 m/s rover (``k_m = 0.1``,
+    ``k_e = 0.2``); at speed ``v`` the bands' ``τ`` differences scale as ``1/v``
+    (docs/math.md). The turn starts ``1.5`` s before the wall ahead, on an arc of radius
+    0.75 m (half the width of a 1.5 m corridor, at 1 m/s: the vehicle on the centre line
+    reaches the new leg's centre line).
     """
 
     k_m: float = 0.1
     k_e: float = 0.2
-    turn_tau_s: float = 2.5
-    release_tau_s: float = 3.5
-    turn_curvature: float = 1.2
+    turn_tau_s: float = 1.5
+    release_tau_s: float = 3.0
+    turn_curvature: float = 1.33
     max_curvature: float = 2.5
     tau_cap_s: float = 8.0
     hold_s: float = 0.5
+    turn_ticks: int = 3
 
     def __post_init__(self) -> None:
         for name in ("k_m", "k_e"):
@@ -59,6 +65,7 @@ class TauBalancingConfig:
         for name in ("turn_tau_s", "turn_curvature", "max_curvature", "tau_cap_s"):
             check_number(f"tau balancing {name}", getattr(self, name), gt=0)
         check_number("tau balancing hold_s", self.hold_s, ge=0)
+        check_int("tau balancing turn_ticks", self.turn_ticks, ge=1)
         check_number("tau balancing release_tau_s", self.release_tau_s, ge=self.turn_tau_s)
 
     def at_scale(self, s: float) -> TauBalancingConfig:
@@ -89,6 +96,7 @@ class TauBalancing:
     switches: list[ModeSwitch] = field(default_factory=list)
     _u: float = 0.0
     _t_last_steer: float | None = None
+    _near_ticks: int = 0
 
     def _tau(self, percept: Percept, name: str) -> float | None:
         region = percept.region(name)
@@ -130,16 +138,18 @@ class TauBalancing:
         u_bal = self.balance(percept)
         centre = self._tau(percept, "centre")
         turning = self.active in (TURN_LEFT, TURN_RIGHT)
+        self._near_ticks = self._near_ticks + 1 if (
+            centre is not None and centre < cfg.turn_tau_s) else 0
         if turning and (centre is None or centre > cfg.release_tau_s):
             turning = False
-        elif not turning and centre is not None and centre < cfg.turn_tau_s:
+        elif not turning and self._near_ticks >= cfg.turn_ticks:
             side = self.open_side(percept)
             self._switch(t, TURN_LEFT if side > 0 else TURN_RIGHT,
                          f"centre tau {centre:.2f} s < {cfg.turn_tau_s:g} s")
             turning = True
         if turning:
             sigma = 1.0 if self.active == TURN_LEFT else -1.0
-            u = (u_bal or 0.0) + sigma * cfg.turn_curvature
+            u = sigma * cfg.turn_curvature
         elif u_bal is not None:
             self._switch(t, BALANCING, "left and right bands valid")
             u = u_bal

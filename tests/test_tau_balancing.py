@@ -84,8 +84,11 @@ def test_centre_tau_below_the_threshold_turns_toward_the_open_side_and_holds_it(
     ctrl = TauBalancing(cfg)
     near = {"extreme_left": 4.0, "left": 3.0, "centre": cfg.turn_tau_s - 0.5, "right": 2.0,
             "extreme_right": 1.0}
-    u = ctrl(percept(0.0, near))
-    assert ctrl.active == TURN_LEFT and u >= cfg.turn_curvature
+    for k in range(cfg.turn_ticks - 1):  # one noisy frame does not turn
+        ctrl(percept(k * 0.03, near))
+        assert ctrl.active == BALANCING
+    u = ctrl(percept(0.09, near))
+    assert ctrl.active == TURN_LEFT and u == cfg.turn_curvature
     # the sides swap but the centre is still near: the turn keeps its side
     swapped = dict(near, extreme_left=1.0, left=2.0, right=3.0, extreme_right=4.0,
                    centre=cfg.release_tau_s - 0.1)
@@ -95,17 +98,18 @@ def test_centre_tau_below_the_threshold_turns_toward_the_open_side_and_holds_it(
     assert ctrl.active == BALANCING
     assert [s.to_primitive for s in ctrl.switches] == [TURN_LEFT, BALANCING]
     # an invalid extreme band falls back on its middle band; a side with neither is open
-    right = TauBalancing(cfg)
+    once = TauBalancingConfig(turn_ticks=1)
+    right = TauBalancing(once)
     right(percept(0.0, dict(near, left=0.5), invalid=("extreme_left",)))
     assert right.active == TURN_RIGHT
-    opened = TauBalancing(cfg)
+    opened = TauBalancing(once)
     opened(percept(0.0, near, invalid=("extreme_right", "right")))
     assert opened.active == TURN_RIGHT
 
 
 def test_an_end_wall_ahead_with_an_open_side_is_turned_away_from() -> None:
-    ctrl = TauBalancing()
-    taus = band_taus(0.0, 0.0, end_x=2.0)
+    ctrl = TauBalancing(TauBalancingConfig(turn_ticks=1))
+    taus = band_taus(0.0, 0.0, end_x=1.2)
     taus["extreme_left"] = 30.0  # the corridor opens to the left
     assert ctrl(percept(0.0, taus)) > 0 and ctrl.active == TURN_LEFT
 
@@ -130,7 +134,8 @@ def test_config_checks_and_scaling() -> None:
     with pytest.raises(ValueError, match="k_m"):
         TauBalancingConfig(k_m=-1.0)
     half = TauBalancingConfig().at_scale(2.0)
-    assert half.k_m == TauBalancingConfig().k_m / 2 and half.turn_tau_s == 2.5
+    assert half.k_m == TauBalancingConfig().k_m / 2
+    assert half.turn_tau_s == TauBalancingConfig().turn_tau_s  # times do not scale
 
 
 def test_built_by_name_and_by_the_worlds_plan() -> None:

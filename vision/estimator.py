@@ -350,7 +350,7 @@ class LoomEstimator:
             on = self._excluded(tl, exclude)
             status = tl.status.copy()
             status[on] = TrackStatus.INCONSISTENT
-            tl = tl._replace(status=status, fit_ok=tl.fit_ok & ~on)
+            tl = tl._replace(status=status, fit_ok=tl.fit_ok & ~on, flow_ok=tl.flow_ok & ~on)
         return tl
 
     def _compass(self, filt: PoseFilter, tl: TrackLoom, table: Any,

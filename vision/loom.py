@@ -141,6 +141,12 @@ class TrackLoom(NamedTuple):
             and zero when it is right (:func:`vision.localization.compass_residual`).
         fit_ok: the track's line fit is usable (enough frames, small residual, the vehicle
             moving), whatever its status says about the flow's direction.
+        rms: the line fit's RMS residual (px).
+        flow_ok: everything but the residual passes: enough frames, the vehicle moving, the
+            offset and rate resolvable, the flow radial (forward camera), ``|λ|`` plausible
+            and ``τ > 0``. A near feature's hyperbolic ``s(t)`` leaves a residual a line
+            cannot fit; region time-to-transit (:mod:`vision.regions`) accepts such tracks up
+            to its own residual limit.
     """
 
     ids: NDArray[np.int64]
@@ -157,6 +163,8 @@ class TrackLoom(NamedTuple):
     status: NDArray[np.int8]
     cross_flow: FloatArray
     fit_ok: NDArray[np.bool_]
+    rms: FloatArray = np.empty(0)
+    flow_ok: NDArray[np.bool_] = np.empty(0, bool)
 
     @property
     def voting(self) -> NDArray[np.bool_]:
@@ -289,6 +297,8 @@ def track_loom(view: CameraView, ids: NDArray[np.int64], history: NDArray[np.flo
     fit_ok = (cnt >= config.min_fit_frames) & (rms <= config.max_residual_px) & moving
     if view.kind != "forward":
         fit_ok &= wide
+    flow_ok = ~inconsistent & (np.abs(lam) <= config.max_loom) & ~too_slow & moving & (
+        ~unbounded) & (cnt >= config.min_fit_frames) & (tau_v > 0.0)
     inconsistent = inconsistent | (rms > config.max_residual_px) | (
         np.abs(lam) > config.max_loom)
     too_slow = too_slow | ~moving | unbounded
@@ -303,4 +313,4 @@ def track_loom(view: CameraView, ids: NDArray[np.int64], history: NDArray[np.flo
     cur_ok = np.isfinite(cur[:, 0])
     bearing = view.bearings(view.rays(np.where(cur_ok[:, None], cur, 0.0)))
     return TrackLoom(ids, cur.astype(np.float32), bearing, s_mean, q_mean, s_dot, rate, tau_v,
-                     lam, lateral, has_lateral, status, cross_flow, fit_ok)
+                     lam, lateral, has_lateral, status, cross_flow, fit_ok, rms, flow_ok)

@@ -3,8 +3,11 @@ time-to-transit"), vectorised over tracks.
 
 The image is cut into five vertical bands (:data:`contract.percept.REGION_NAMES`: extreme
 left, left, centre, right, extreme right) at the column fractions ``RegionConfig.edges``.
-A track belongs to a band by its current column, when its image motion is usable (its status
-``VALID`` or ``BEHIND``, as for the votes) and it lies above the horizon (``q ≥ min_q_px``:
+A track belongs to a band by its current column, when its image motion is usable (status
+``VALID``, or everything but the line fit's residual passing with a residual of at most
+``max_residual_px``: a near wall feature's hyperbolic image motion leaves a residual a line
+cannot fit, :attr:`vision.loom.TrackLoom.flow_ok`) with ``τ > 0`` (no feature ahead of a
+forward camera has transited; a negative ``τ`` is noise) and it lies above the horizon (``q ≥ min_q_px``:
 no ground point can be there, so a band sees walls and obstacles, not the floor in front of
 the vehicle). A band's ``τ`` is the trimmed mean of those tracks' derotated per-feature ``τ``
 (:func:`vision.loom.track_loom`: the image motion of the yaw rate the estimator uses is
@@ -24,7 +27,7 @@ from numpy.typing import NDArray
 from contract.checks import check_int, check_number
 from contract.percept import REGION_NAMES, RegionTau
 from vision.errors import VisionConfigError
-from vision.loom import TrackLoom
+from vision.loom import TrackLoom, TrackStatus
 
 
 @dataclass(frozen=True)
@@ -38,6 +41,7 @@ class RegionConfig:
             with its centre widened to two twelfths.
         trim_fraction: fraction of the values cut at either end before the mean.
         min_support: fewest tracks for a valid band.
+        max_residual_px: largest line-fit residual (px) of a member track (module docstring).
         min_q_px: lowest vertical offset ``q`` (px, positive up) of a track that counts.
         tau_clip_s: per-feature ``τ`` clipped to ``±tau_clip_s`` before the mean (a far
             feature's ``τ = 1/λ`` is unbounded as ``λ → 0``).
@@ -45,7 +49,8 @@ class RegionConfig:
 
     edges: tuple[float, ...] = (0.0, 3 / 12, 5 / 12, 7 / 12, 9 / 12, 1.0)
     trim_fraction: float = 0.15
-    min_support: int = 6
+    min_support: int = 4
+    max_residual_px: float = 2.0
     min_q_px: float = 0.0
     tau_clip_s: float = 30.0
 
@@ -61,6 +66,8 @@ class RegionConfig:
                      ge=0.0, lt=0.5)
         check_int("region min_support", self.min_support, error=VisionConfigError, ge=1)
         check_number("region min_q_px", self.min_q_px, error=VisionConfigError)
+        check_number("region max_residual_px", self.max_residual_px, error=VisionConfigError,
+                     gt=0.0)
         check_number("region tau_clip_s", self.tau_clip_s, error=VisionConfigError, gt=0.0)
 
 
@@ -75,7 +82,8 @@ def region_members(tl: TrackLoom, width: int, config: RegionConfig) -> NDArray[n
     inside = (band >= 0) & (band < len(REGION_NAMES)) & (frac < edges[-1])
     band = np.clip(band, 0, len(REGION_NAMES) - 1)
     inside &= frac >= edges[band]
-    usable = tl.voting & (tl.q >= config.min_q_px) & inside
+    motion = (tl.status == TrackStatus.VALID) | (tl.flow_ok & (tl.rms <= config.max_residual_px))
+    usable = motion & (tl.tau > 0.0) & (tl.q >= config.min_q_px) & inside
     return np.where(usable, band, -1)
 
 

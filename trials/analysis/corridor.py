@@ -46,9 +46,7 @@ def centre_offsets(geometry: Any, positions: ArrayLike, axis_heading: float,
 
 def _cast(geometry: Any, xy: NDArray[np.float64], direction: NDArray[np.float64]
           ) -> NDArray[np.float64]:
-    out = np.empty(len(xy))
-    dirs = np.broadcast_to(direction, (1, 2))
-    for k, p in enumerate(xy):  # one ray pair per logged position, offline
-        d, _ = geometry.cast_rays(p, dirs)
-        out[k] = float(np.asarray(d, float)[0])
-    return out
+    if not len(xy):
+        return np.empty(0)
+    d, _ = geometry.cast_rays(xy, np.broadcast_to(direction, xy.shape))
+    return np.asarray(d, float)

@@ -28,12 +28,22 @@ def _rotation(heading: ArrayLike) -> NDArray[np.float64]:
     return np.array([[hx, -hy], [hy, hx]])
 
 
+def obstacle_extents(world: Any) -> dict[str, tuple[float, float]]:
+    """Each obstacle id's ``(bottom, top)`` height (m): the world's solids, landmarks and
+    scenery (``worlds.types.World``)."""
+    out = {lm.id: (0.0, float(lm.height)) for lm in world.obstacles()}
+    out.update({s.id: (float(s.z), float(s.top)) for s in getattr(world, "solids", ())})
+    return out
+
+
 def feature_truth_tau(geometry: Any, view: CameraView, points: ArrayLike, position: ArrayLike,
-                      heading: ArrayLike, speed: float) -> NDArray[np.float64]:
+                      heading: ArrayLike, speed: float,
+                      extents: dict[str, tuple[float, float]] | None = None
+                      ) -> NDArray[np.float64]:
     """The exact ``τ`` (s) of the surface point behind each pixel ``points`` (N, 2) seen from
     a vehicle at ``position`` with unit ``heading`` and speed ``speed`` (m/s); NaN where the
-    ray meets nothing, or passes above what it meets (the obstacle's ``height`` when the
-    geometry knows it) or below the ground."""
+    ray meets nothing, or passes above or below what it meets (``extents``: id -> (bottom,
+    top) in m, :func:`obstacle_extents`; default from ``geometry.world``) or the ground."""
     pts = np.asarray(points, float).reshape(-1, 2)
     if not len(pts) or speed <= 0:
         return np.full(len(pts), np.nan)
@@ -47,17 +57,13 @@ def feature_truth_tau(geometry: Any, view: CameraView, points: ArrayLike, positi
     dist = np.asarray(dist, float)
     hit = np.isfinite(dist) & (horiz > 0)
     z = d_z + np.where(hit, dist, 0.0) * rays[:, 2] / np.where(horiz > 0, horiz, 1.0)
-    heights = np.array([_height(geometry, i) for i in ids], float)
-    hit &= (z >= 0.0) & (z <= heights)
+    if extents is None:
+        extents = obstacle_extents(geometry.world)
+    span = np.array([extents.get(i, (0.0, np.inf)) if i is not None else (0.0, np.inf)
+                     for i in ids], float).reshape(-1, 2)
+    hit &= (z >= np.maximum(span[:, 0], 0.0)) & (z <= span[:, 1])
     a = np.where(hit, dist, 0.0) * unit[:, 0] + d_x
     return np.where(hit, a / speed, np.nan)
-
-
-def _height(geometry: Any, obstacle_id: Any) -> float:
-    if obstacle_id is None:
-        return np.inf
-    height_of = getattr(geometry, "height_of", None)
-    return float(height_of(obstacle_id)) if callable(height_of) else np.inf
 
 
 class RegionTruth:
@@ -73,6 +79,7 @@ class RegionTruth:
     def __init__(self, geometry: Any, intrinsics: Any, mount: Any,
                  config: RegionConfig | None = None, columns_per_band: int = 16) -> None:
         self.geometry = geometry
+        self.extents = obstacle_extents(geometry.world)
         self.view = CameraView.from_camera(intrinsics, mount)
         self.config = config if config is not None else RegionConfig()
         edges = np.asarray(self.config.edges) * self.view.width
@@ -90,7 +97,7 @@ class RegionTruth:
         """The five bands' :class:`~contract.percept.RegionTau` (support: the rays that hit)."""
         cfg = self.config
         tau = feature_truth_tau(self.geometry, self.view, self._points, position, heading,
-                                speed)
+                                speed, self.extents)
         out = {}
         for k, name in enumerate(REGION_NAMES):
             vals = tau[(self._band == k) & np.isfinite(tau)]

@@ -148,8 +148,8 @@ class TrialRun:
                 frame = v.rover.render(v.camera)
                 timing["render"] += time.perf_counter() - tr
             tv = time.perf_counter()
-            if type(v.perceiver) is TruthPerceiver:  # its percept is the exact one
-                percept = exact
+            if type(v.perceiver) is TruthPerceiver and v.perceiver.regions is None:
+                percept = exact  # its percept is the exact one
             else:
                 percept = v.perceiver.perceive(Observation(t, v.rover.odometry,
                                                            frame if v.uses_camera else None,

@@ -178,7 +178,7 @@ class Trial:
             ctx = VehicleContext(vc.name, vc.follows, self.world, self.supervisor_config,
                                  landmarks, camera,
                                  specs[vc.follows] if vc.follows is not None else None,
-                                 c.seed, c.speed)
+                                 c.seed, c.speed, (c.intrinsics(), c.camera_mount or CAMERA_MOUNT))
             perceiver = build_perceiver(vc.perception, ctx)
             if not (frames_wanted or getattr(perceiver, "uses_camera", False)):
                 camera = None  # a custom perceiver that turned out not to use it

@@ -124,6 +124,8 @@ class VehicleContext:
         leader_spec: the followed vehicle's ``RoverSpec`` (its size and colours), or ``None``.
         seed: the trial's seed (derive generators from it, e.g. ``default_rng([seed, 7])``).
         speed: the trial's forward speed (m/s).
+        optics: the vehicle camera's ``(intrinsics, mount)``, also when no camera is built
+            (the truth perceiver's region time-to-transit uses its image bands), or ``None``.
     """
 
     name: str
@@ -135,6 +137,7 @@ class VehicleContext:
     leader_spec: RoverSpec | None
     seed: int
     speed: float
+    optics: tuple[Any, Any] | None = None
 
     @property
     def remembered(self) -> dict[str, tuple[float, float]]:
@@ -204,10 +207,23 @@ def uses_camera(perception: Any) -> bool | None:
     return None
 
 
+def _region_truth(ctx: VehicleContext) -> Any:
+    """Exact region time-to-transit for a world with solid obstacles (walls, boxes, meshes)
+    when the camera's optics are known, else ``None``."""
+    optics = ctx.optics or (None if ctx.camera is None else
+                            (ctx.camera.intrinsics, ctx.camera.mount))
+    if not getattr(ctx.world, "solids", ()) or optics is None:
+        return None
+    from trials.sim.region_truth import RegionTruth
+    from worlds.geometry import WorldGeometry
+
+    return RegionTruth(WorldGeometry(ctx.world), *optics)
+
+
 def build_perceiver(perception: Any, ctx: VehicleContext) -> Perceiver:
     """The perceiver a vehicle's ``perception`` setting names."""
     if perception == "truth":
-        return TruthPerceiver(ctx.remembered)
+        return TruthPerceiver(ctx.remembered, regions=_region_truth(ctx))
     if perception == "blind":
         return BlindPerceiver(ctx.remembered)
     if perception == "vision":

@@ -9,11 +9,11 @@ A track belongs to a band by its current column, when its image motion is usable
 cannot fit, :attr:`vision.loom.TrackLoom.flow_ok`) with ``τ > 0`` (no feature ahead of a
 forward camera has transited; a negative ``τ`` is noise), and it lies above the horizon
 (``q ≥ min_q_px``: no ground point can be there, so a band sees walls and obstacles, not the
-floor in front of the vehicle). A band's ``τ`` is the trimmed mean of those tracks' derotated per-feature ``τ``
-(:func:`vision.loom.track_loom`: the image motion of the yaw rate the estimator uses is
-removed before any ``τ`` is formed), each first clipped to ``±tau_clip_s``, cutting
-``trim_fraction`` of the values at either end (as :func:`scipy.stats.trim_mean`, for every
-band at once: :func:`trimmed_means`). It is valid
+floor in front of the vehicle). A band's ``τ`` is the trimmed mean of those tracks'
+derotated per-feature ``τ`` (:func:`vision.loom.track_loom`: the image motion of the yaw rate
+the estimator uses is removed before any ``τ`` is formed), each first clipped to
+``±tau_clip_s``, cutting ``trim_fraction`` of the values at either end (as
+:func:`scipy.stats.trim_mean`, for every band at once: :func:`trimmed_means`). It is valid
 with at least ``min_support`` tracks.
 """
 

@@ -31,7 +31,7 @@ def _centre_distance(result) -> float:
 def test_truth_bands_steer_the_rover_down_the_straight_corridor() -> None:
     r = _run("wall-corridor", 0, "truth")
     assert r.outcome == "goal", (r.outcome, r.collided_with)
-    assert {s.to_primitive for s in r.switches} >= {"turn[left]"}  # around the box
+    assert r.percepts[-1].regions and r.metrics["min_clearance_m"] > 0.1  # past the box
     assert _centre_distance(r) <= 0.15
 
 
@@ -58,3 +58,27 @@ def test_vision_tau_balancing_reaches_the_goal_in_10_of_10_seeds(world: str) -> 
 def test_with_the_images_withheld_the_same_trials_fail(world: str) -> None:
     fails = sum(_run(world, seed, "blind").outcome != "goal" for seed in range(10))
     assert fails >= 8
+
+
+def test_the_bat_strategy_plan_still_runs_in_a_world_with_walls(tmp_path) -> None:
+    """The default corridor with a wall added along its open side (away from every path):
+    the supervisor runs the world's landmark plan as before, switch for switch."""
+    from worlds.loader import world_path
+
+    text = world_path("bamberger-corridor").read_text()
+    walled = tmp_path / "walled.toml"
+    walled.write_text(text.replace('name = "bamberger-corridor"', 'name = "walled"') + """
+[[obstacles]]
+id = "wall-open-side"
+kind = "wall"
+points = [[-2.0, -4.5], [17.0, -4.5]]
+thickness = 0.2
+height = 2.0
+texture = { kind = "binary", seed = 5 }
+""")
+    plain = _run("bamberger-corridor", 0, "truth")
+    with_wall = _run(str(walled), 0, "truth")
+    assert with_wall.outcome == plain.outcome == "goal"
+    assert [s.to_primitive for s in with_wall.switches] == [
+        s.to_primitive for s in plain.switches]
+    assert with_wall.switches[0].to_primitive.startswith("u_")

@@ -2,6 +2,8 @@
 
     loomlab world list
     loomlab world show NAME [--out PNG] [--view PNG] [--scale S]
+    loomlab world import FILE.world|FILE.sdf [--out WORLD.toml] [--start X,Y[,HEADING_DEG]]
+                         [--goal X0,Y0,X1,Y1] [--name NAME]
 
 ``NAME`` is a bundled world name or the path of a world file.
 """
@@ -46,8 +48,68 @@ def register(parser: argparse.ArgumentParser) -> None:
     )
 
 
+    imp = sub.add_parser(
+        "import",
+        help="convert a Gazebo SDF world's static models into a world file",
+        description="Convert a Gazebo SDF world (.world or .sdf) into a loomlab world file: "
+        "box, cylinder and sphere collisions and OBJ/STL meshes of static models, posed; the "
+        "ground plane becomes the ground. Everything not converted is listed.",
+    )
+    imp.add_argument("file", metavar="FILE", help="the .world or .sdf file")
+    imp.add_argument("--out", metavar="WORLD.toml",
+                     help="world file to write (default: FILE with the suffix .toml)")
+    imp.add_argument("--start", metavar="X,Y[,HEADING_DEG]",
+                     help="mean entry point and heading (default: derived for a corridor "
+                     "along +x)")
+    imp.add_argument("--goal", metavar="X0,Y0,X1,Y1",
+                     help="goal line (default: derived for a corridor along +x)")
+    imp.add_argument("--name", metavar="NAME", help="world name (default: from FILE)")
+
+
+def _floats(text: str | None, counts: tuple[int, ...], option: str) -> list[float] | None:
+    if text is None:
+        return None
+    try:
+        v = [float(x) for x in text.split(",")]
+    except ValueError:
+        v = []
+    if len(v) not in counts or not all(math.isfinite(x) for x in v):
+        raise ValueError(f"{option} must be {' or '.join(map(str, counts))} comma-separated "
+                         f"numbers, got {text!r}")
+    return v
+
+
+def import_world(args: argparse.Namespace) -> tuple[Path, str, str]:
+    """Run the import of ``args`` (see :func:`register`): ``(output path, world-file text,
+    report)``, the world-file text checked by the loader before anything is written."""
+    from worlds.schema import parse_world
+    from worlds.sdf import import_sdf
+
+    start = _floats(args.start, (2, 3), "--start")
+    goal = _floats(args.goal, (4,), "--goal")
+    out = Path(args.out) if args.out else Path(args.file).with_suffix(".toml")
+    result = import_sdf(args.file, out=out,
+                        start=None if start is None else (start[0], start[1],
+                                                          start[2] if len(start) > 2 else 0.0),
+                        goal=None if goal is None else ((goal[0], goal[1]), (goal[2], goal[3])),
+                        name=args.name)
+    parse_world(result.text, out)  # the loader's checks, meshes resolved next to ``out``
+    lines = [f"converted {len(result.converted)}:"] + [f"  {c}" for c in result.converted]
+    lines.append(f"ground: {result.ground or 'none in the file (the default ground)'}")
+    lines.append(f"not converted {len(result.skipped)}:")
+    lines += [f"  {s}" for s in result.skipped]
+    return out, result.text, "\n".join(lines) + "\n"
+
+
 def run(args: argparse.Namespace) -> int:
     """Run ``loomlab world ACTION``; returns the exit status."""
+    if args.world_command == "import":
+        from contract.files import atomic_write_text
+
+        out, text, report = import_world(args)
+        atomic_write_text(out, text)
+        sys.stdout.write(report + f"world written to {out}\n")
+        return 0
     if args.world_command == "list":
         for name in list_worlds():
             world = load_world(name)

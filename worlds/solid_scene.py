@@ -98,6 +98,27 @@ def file_mesh(solid: Solid) -> meshes.Mesh:
                        np.arange(3 * len(f), dtype=np.int64).reshape(-1, 3))
 
 
+def solid_mesh(solid: Solid, scale: float = 1.0) -> meshes.Mesh:
+    """The visual mesh of ``solid`` in world coordinates (what the scene and the viewer
+    draw)."""
+    cell = CELL_M * scale
+    tile = solid.texture.tile
+    if solid.kind == "wall":
+        return wall_mesh(solid, cell)
+    if solid.kind == "box":
+        local = box_mesh(solid.size, tile=tile, cell=cell)
+    elif solid.kind == "cylinder":
+        local = meshes.pole_mesh(solid.radius, solid.height, tile_m=tile)
+    elif solid.kind == "sphere":
+        r = solid.radius
+        local = meshes.blob((0.0, 0.0, r), r, np.random.default_rng(0), subdivisions=2,
+                            jitter=0.0, squash=1.0, tile_m=tile)
+    else:
+        local = file_mesh(solid)
+    placed = _placed(local, np.asarray(solid.position), solid.yaw)
+    return placed.transformed((0.0, 0.0, solid.z))
+
+
 def _texture(assets: SceneAssets, solid: Solid) -> int:
     tex = solid.texture
     if tex.kind == IMAGE_TEXTURE:

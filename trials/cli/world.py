@@ -14,7 +14,16 @@ register = world_cli.register
 
 
 def run(args: argparse.Namespace) -> int:
-    """``loomlab world list`` as in :mod:`worlds.cli`; ``show`` with checked, atomic outputs."""
+    """``loomlab world list`` as in :mod:`worlds.cli`; ``show`` and ``import`` with checked,
+    atomic outputs."""
+    if args.world_command == "import":
+        if args.out:
+            check_output_file(args.out, "--out", (".toml",))
+        out, text, report = world_cli.import_world(args)
+        with atomic_path(out) as tmp:
+            tmp.write_text(text, encoding="utf-8")
+        sys.stdout.write(report + f"world written to {out}\n")
+        return 0
     if args.world_command != "show":
         return world_cli.run(args)
     for option in ("out", "view"):

@@ -17,6 +17,9 @@ What is drawn (paths under ``/meshcat``):
 - ``world/ground``, ``world/landmarks/<id>/{solid,foliage}``, ``world/scenery/...``: the same
   procedural meshes as the PyBullet scene (:func:`worlds.scene.landmark_meshes`), in flat
   colours: the landmark's ``visual.colour`` (or the default colour of its texture kind);
+- ``world/obstacles/<id>``: each solid obstacle (wall, box, cylinder, sphere, mesh) as the
+  scene's mesh (:func:`worlds.solid_scene.solid_mesh`) in its texture's flat colour (grey for
+  an image texture);
 - ``rovers/<name>``: chassis and wheels from :class:`robots.urdf.RoverSpec` (a leader -- a
   vehicle whose name starts with ``"leader"`` -- in the leader's orange with its marker panel,
   others in the follower's slate blue), the camera frustum of each camera of the vehicle

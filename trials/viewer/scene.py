@@ -70,8 +70,9 @@ def _mesh_colour(colour: Sequence[float] | None, texture: str) -> tuple[float, f
 
 
 def world_commands(world: Any) -> list[Command]:
-    """The ground, landmarks and scenery of ``world`` as MeshCat objects: the PyBullet scene's
-    procedural meshes (:func:`worlds.scene.landmark_meshes`) in flat colours."""
+    """The ground, landmarks, solid obstacles and scenery of ``world`` as MeshCat objects: the
+    PyBullet scene's procedural meshes (:func:`worlds.scene.landmark_meshes`,
+    :func:`worlds.solid_scene.solid_mesh`) in flat colours."""
     from worlds import meshes
     from worlds.scene import landmark_meshes
 
@@ -94,6 +95,14 @@ def world_commands(world: Any) -> list[Command]:
             cmds.append(set_object(f"{base}/foliage", _solid(foliage.vertices, foliage.normals,
                                                              foliage.faces, f_rgb)))
         cmds.append(set_transform(base, _translation(lm.position[0], lm.position[1])))
+    from worlds.solid_scene import solid_mesh  # walls, boxes, cylinders, spheres, meshes
+
+    for solid in world.solids:
+        m = solid_mesh(solid, world.scale)
+        tex = solid.texture
+        rgb = (0.6, 0.6, 0.6) if tex.image is not None else _mesh_colour(tex.colour, tex.kind)
+        cmds.append(set_object(f"{_ROOT}/world/obstacles/{solid.id}",
+                               _solid(m.vertices, m.normals, m.faces, rgb)))
     # Scenery: merged per part and colour (fewer, larger objects).
     groups: dict[tuple[str, tuple[float, ...]], list[Any]] = {}
     for lm in world.scenery:

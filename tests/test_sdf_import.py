@@ -1,0 +1,170 @@
+"""``loomlab world import``: Gazebo SDF worlds written here (a straight corridor and an L of
+3 x 0.15 x 2.5 m wall boxes, with nested poses) load, and their maps match footprint corners
+computed independently from the SDF poses within 1 cm; bad SDF gives one line and exit 1."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from trials.cli.main import main
+from worlds.geometry import WorldGeometry
+from worlds.loader import load_world
+
+WALL = (3.0, 0.15, 2.5)
+
+
+def _wall(name: str, x: float, y: float, yaw: float, link_pose: str = "0 0 0 0 0 0") -> str:
+    """A static wall-box model; the link pose is composed with the model pose."""
+    return f"""
+    <model name="{name}">
+      <static>true</static>
+      <pose>{x} {y} 0 0 0 {yaw}</pose>
+      <link name="link">
+        <pose>{link_pose}</pose>
+        <collision name="collision">
+          <pose>0 0 1.25 0 0 0</pose>
+          <geometry><box><size>{WALL[0]} {WALL[1]} {WALL[2]}</size></box></geometry>
+        </collision>
+        <visual name="visual">
+          <geometry><box><size>{WALL[0]} {WALL[1]} {WALL[2]}</size></box></geometry>
+          <material><script><name>Gazebo/Grey</name></script></material>
+        </visual>
+      </link>
+    </model>"""
+
+
+def _sdf(models: str) -> str:
+    return f"""<?xml version="1.0"?>
+<sdf version="1.6">
+  <world name="test">
+    <include><uri>model://sun</uri></include>
+    <model name="ground_plane">
+      <static>true</static>
+      <link name="link"><collision name="collision"><geometry>
+        <plane><normal>0 0 1</normal><size>100 100</size></plane>
+      </geometry></collision></link>
+    </model>{models}
+    <model name="rover"><link name="base"><collision name="c"><geometry>
+      <box><size>0.3 0.2 0.1</size></box></geometry></collision></link></model>
+  </world>
+</sdf>
+"""
+
+
+def straight() -> tuple[str, dict[str, tuple[float, float, float]]]:
+    """Seven wall pairs along +x, inner faces at y = +-0.75 m: SDF text and each wall's
+    (x, y, yaw) of its box centre."""
+    walls = {}
+    for i in range(7):
+        walls[f"left{i}"] = (1.5 + 3 * i, 0.825, 0.0)
+        walls[f"right{i}"] = (1.5 + 3 * i, -0.825, 0.0)
+    return _sdf("".join(_wall(n, *v) for n, v in walls.items())), walls
+
+
+def l_shaped() -> tuple[str, dict[str, tuple[float, float, float]]]:
+    """An L turning left after 9 m; the second leg's walls are yawed 90 deg, and the model pose
+    of each is offset by 1 m along its own x, undone by the link pose (pose composition)."""
+    walls, text = {}, ""
+    for i in range(3):
+        walls[f"a{i}"] = (1.5 + 3 * i, 0.825, 0.0)
+        walls[f"b{i}"] = (1.5 + 3 * i, -0.825, 0.0)
+    walls["b3"] = (10.5, -0.825, 0.0)
+    for i in range(3):
+        walls[f"c{i}"] = (9.075, 2.4 + 3 * i, math.pi / 2)
+        walls[f"d{i}"] = (10.575, 0.9 + 3 * i, math.pi / 2)
+    for n, (x, y, yaw) in walls.items():
+        if yaw:  # model 1 m further along the wall, link pose -1 m back
+            text += _wall(n, x + math.cos(yaw), y + math.sin(yaw), yaw, "-1 0 0 0 0 0")
+        else:
+            text += _wall(n, x, y, yaw)
+    return _sdf(text), walls
+
+
+def corners(x: float, y: float, yaw: float) -> np.ndarray:
+    """The footprint corners of a wall box from its SDF pose, by explicit trigonometry."""
+    hl, hw = WALL[0] / 2, WALL[1] / 2
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[x + c * a - s * b, y + s * a + c * b]
+                     for a, b in ((hl, hw), (-hl, hw), (-hl, -hw), (hl, -hw))])
+
+
+def _import(tmp_path: Path, text: str, *extra: str) -> tuple[int, Path]:
+    src = tmp_path / "corridor.world"
+    src.write_text(text)
+    out = tmp_path / "out" / "corridor.toml"
+    return main(["world", "import", str(src), "--out", str(out), *extra]), out
+
+
+@pytest.mark.parametrize("layout", [straight, l_shaped])
+def test_imported_walls_match_the_sdf_poses(tmp_path, capsys, layout):
+    text, walls = layout()
+    extra = ("--start", "0.5,0,0", "--goal", "9.2,8,10.6,8") if layout is l_shaped else ()
+    rc, out = _import(tmp_path, text, *extra)
+    stdout = capsys.readouterr().out
+    assert rc == 0 and out.is_file()
+    world = load_world(out)
+    fps = {f.id: f.polygons[0] for f in WorldGeometry(world).solid_footprints}
+    assert set(fps) == set(walls)
+    worst = max(np.abs(np.sort(fps[n], axis=0) - np.sort(corners(*v), axis=0)).max()
+                for n, v in walls.items())
+    assert worst < 0.01
+    assert all(s.top == pytest.approx(2.5) and s.z == pytest.approx(0.0) for s in world.solids)
+    # everything else is listed, not dropped
+    assert "model 'rover': not static" in stdout and "model://sun" in stdout
+    assert "Gazebo/Grey" in stdout and "ground: model 'ground_plane'" in stdout
+
+
+def test_straight_import_derives_start_and_goal_inside_the_corridor(tmp_path, capsys):
+    rc, out = _import(tmp_path, straight()[0])
+    assert rc == 0
+    world = load_world(out)
+    geo = WorldGeometry(world)
+    assert world.controller == "tau-balancing"
+    mx, my = world.start.mean
+    assert mx == pytest.approx(1.0) and my == pytest.approx(0.0, abs=1e-9)  # mid-corridor
+    up, down = (geo.cast_ray((mx, my), d).distance for d in ((0, 1), (0, -1)))
+    assert up == pytest.approx(0.75) and down == pytest.approx(0.75)
+    (gx0, gy0), (gx1, gy1) = world.goal.line
+    assert gx0 == gx1 == pytest.approx(20.0) and (gy0, gy1) == pytest.approx((-0.75, 0.75))
+    ends = np.array(world.start.entry)
+    assert (geo.clearance(ends) > 0.2).all()  # the entry line keeps clear of the walls
+
+
+def test_mesh_reference_is_converted_when_the_file_exists(tmp_path, capsys):
+    import trimesh
+
+    (tmp_path / "meshes").mkdir()
+    trimesh.creation.box(extents=(2.0, 1.0, 1.0)).export(tmp_path / "meshes" / "block.stl")
+    mesh = """
+    <model name="block"><static>true</static><pose>4 0.3 0 0 0 0.5</pose><link name="l">
+      <collision name="c"><geometry><mesh><uri>model://meshes/block.stl</uri>
+      <scale>0.5 0.5 1</scale></mesh></geometry></collision></link></model>"""
+    rc, out = _import(tmp_path, straight()[0].replace("<model name=\"rover\">", mesh
+                                                      + "<model name=\"rover\">"))
+    assert rc == 0
+    world = load_world(out)
+    block = next(f for f in WorldGeometry(world).solid_footprints if f.id == "block")
+    ref = np.array([[4 + math.cos(0.5) * a - math.sin(0.5) * b,
+                     0.3 + math.sin(0.5) * a + math.cos(0.5) * b]
+                    for a, b in ((0.5, 0.25), (-0.5, 0.25), (-0.5, -0.25), (0.5, -0.25))])
+    assert np.abs(np.sort(block.polygons[0], axis=0) - np.sort(ref, axis=0)).max() < 1e-6
+
+
+@pytest.mark.parametrize(("text", "reason"), [
+    ("<sdf><world name='x'><model name='a'></world></sdf>", "not XML"),
+    ("<sdf version='1.6'><world name='x'><light name='sun'/></world></sdf>", "no <model>"),
+    ("<robot name='r'/>", "not an SDF file"),
+    (_sdf("""<model name="m"><static>true</static><link name="l"><collision name="c">
+     <geometry><mesh><uri>meshes/missing.stl</uri></mesh></geometry></collision></link>
+     </model>"""), "mesh file 'meshes/missing.stl' not found"),
+])
+def test_bad_sdf_gives_one_line_and_exit_1(tmp_path, capsys, text, reason):
+    with pytest.raises(SystemExit) as info:
+        _import(tmp_path, text)
+    err = capsys.readouterr().err
+    assert info.value.code == 1 and not (tmp_path / "out" / "corridor.toml").exists()
+    assert len(err.strip().splitlines()) == 1 and reason in err and "corridor.world" in err

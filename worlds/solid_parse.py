@@ -24,9 +24,11 @@ from worlds.tables import _Context, _Table
 from worlds.textures import TEXTURE_KINDS
 from worlds.types import LEADER, Bounds, Landmark
 
-#: At most this many ``[[obstacles]]``, wall points per wall, and bytes of a mesh file.
+#: At most this many ``[[obstacles]]``, wall points per wall, wall segments in all, and bytes
+#: of a mesh file.
 MAX_SOLIDS = 500
 MAX_WALL_POINTS = 1000
+MAX_WALL_SEGMENTS = 2000
 MAX_MESH_BYTES = 20_000_000
 MESH_SUFFIXES = (".obj", ".stl")
 IMAGE_MAGIC = {".png": b"\x89PNG\r\n\x1a\n", ".jpg": b"\xff\xd8", ".jpeg": b"\xff\xd8"}
@@ -83,8 +85,11 @@ def _texture(ctx: _Context, t: _Table, sid: str) -> Texture:
     if "image" in tt.data:
         name = tt.string("image")
         path = _file(tt, "image", name, tuple(IMAGE_MAGIC))
-        with path.open("rb") as f:
-            head = f.read(8)
+        try:
+            with path.open("rb") as f:
+                head = f.read(8)
+        except OSError as exc:
+            raise tt.err("image", f"{name!r} cannot be read ({exc.strerror or exc})") from None
         if not head.startswith(IMAGE_MAGIC[path.suffix.lower()]):
             raise tt.err("image", f"{name!r} is not a {path.suffix.lower()[1:].upper()} image")
         tt.finish()
@@ -102,8 +107,12 @@ def _file(t: _Table, key: str, name: str, suffixes: tuple[str, ...]) -> Path:
         raise t.err(key, f"{name!r} must be a path relative to the world file's folder")
     if path.suffix.lower() not in suffixes:
         raise t.err(key, f"{name!r} must end in {' or '.join(suffixes)}")
-    full = (base_dir(t.ctx) / path).resolve()
-    if not full.is_file():
+    try:
+        full = (base_dir(t.ctx) / path).resolve()
+        found = full.is_file()
+    except (OSError, ValueError):  # e.g. a name too long for the file system, a NUL byte
+        found = False
+    if not found:
         raise t.err(key, f"file {name!r} not found next to the world file")
     return full
 
@@ -203,22 +212,31 @@ def _check_placement(t: _Table, solid: Solid, bounds: Bounds,
 
 def _check_crossings(ctx: _Context, solids: list[Solid]) -> None:
     """Walls may meet at their points but not cross each other (or themselves)."""
-    segs = [(i, k, np.asarray(s.points[k]), np.asarray(s.points[k + 1]))
+    segs = [(i, k, s.points[k], s.points[k + 1])
             for i, s in enumerate(solids) if s.kind == "wall" for k in range(len(s.points) - 1)]
-    for m, (i, k, a, b) in enumerate(segs):
-        for j, q, c, d in segs[m + 1:]:
-            if i == j and abs(k - q) <= 1:
-                continue
-            if _cross(a, b, c, d):
-                other = "itself" if i == j else f"wall {solids[j].id!r} (obstacles[{j}])"
-                raise ctx.error(("obstacles", i, "points"),
-                                f"wall {solids[i].id!r} segment {k} crosses {other} segment {q}")
+    if len(segs) < 2:
+        return
+    if len(segs) > MAX_WALL_SEGMENTS:
+        raise ctx.error(("obstacles",), f"at most {MAX_WALL_SEGMENTS} wall segments in all, "
+                                        f"got {len(segs)}")
+    wall = np.array([w for w, _, _, _ in segs])
+    index = np.array([k for _, k, _, _ in segs])
+    a = np.array([q for _, _, q, _ in segs], float)
+    b = np.array([q for _, _, _, q in segs], float)
 
+    def orient(o: np.ndarray, p: np.ndarray, r: np.ndarray) -> np.ndarray:
+        return (p[..., 0] - o[..., 0]) * (r[..., 1] - o[..., 1]) - \
+            (p[..., 1] - o[..., 1]) * (r[..., 0] - o[..., 0])
 
-def _cross(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray) -> bool:
-    """Segments ``ab`` and ``cd`` cross at a point inside both (touching ends is allowed)."""
-    def orient(o: np.ndarray, p: np.ndarray, r: np.ndarray) -> float:
-        return float((p[0] - o[0]) * (r[1] - o[1]) - (p[1] - o[1]) * (r[0] - o[0]))
-
-    d1, d2, d3, d4 = orient(c, d, a), orient(c, d, b), orient(a, b, c), orient(a, b, d)
-    return d1 * d2 < 0 and d3 * d4 < 0
+    A, B = a[:, None, :], b[:, None, :]  # segment m (rows) against segment n (columns)
+    C, D = a[None, :, :], b[None, :, :]
+    cross = ((orient(C, D, A) * orient(C, D, B) < 0) & (orient(A, B, C) * orient(A, B, D) < 0))
+    same = wall[:, None] == wall[None, :]
+    cross &= ~(same & (np.abs(index[:, None] - index[None, :]) <= 1))  # neighbours share ends
+    cross &= np.triu(np.ones_like(cross), 1)
+    if cross.any():
+        m, n = (int(v) for v in np.argwhere(cross)[0])
+        i, j = segs[m][0], segs[n][0]
+        other = "itself" if i == j else f"wall {solids[j].id!r} (obstacles[{j}])"
+        raise ctx.error(("obstacles", i, "points"), f"wall {solids[i].id!r} segment "
+                        f"{segs[m][1]} crosses {other} segment {segs[n][1]}")

@@ -36,6 +36,8 @@ def draw_map(world: World, paths: Sequence[Sequence[tuple[float, float, float]]]
     for centre, radius in zip(geometry.centres, geometry.radii, strict=True):
         c = px(centre)[0]
         cv2.circle(img, (int(c[0]), int(c[1])), max(2, int(radius * px_per_m)), (90, 70, 50), -1)
+    for fp in geometry.solid_footprints:  # walls, boxes, cylinders, spheres, meshes
+        cv2.fillPoly(img, [px(poly) for poly in fp.polygons], (90, 90, 102))
     g = px(np.asarray(world.goal.line, float))
     cv2.line(img, tuple(map(int, g[0])), tuple(map(int, g[1])), (200, 160, 0), 2)
     for k, path in enumerate(paths):

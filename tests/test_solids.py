@@ -279,3 +279,24 @@ def test_parse_world_text_without_obstacles_is_unchanged():
     assert default.solids == () and default.controller == "supervisor"
     with pytest.raises(WorldFileError, match="landmarks"):
         parse_world(HEAD.replace('controller = "tau-balancing"', 'default = "u_c[x]"'))
+
+
+def test_mutated_obstacle_worlds_load_or_fail_in_one_line():
+    """Hypothesis edits of a world with every obstacle kind (values replaced, keys dropped or
+    added, numbers scaled): a valid world or one WorldFileError line, never another error."""
+    import tomllib
+
+    from hypothesis import given
+    from hypothesis import strategies as st
+    from test_loaders_properties import SETTINGS, clear_error_or, mutate, to_toml
+
+    base = tomllib.loads(HEAD + MIXED.replace('file = "prism.obj"', 'file = "none.obj"')
+                         .replace('{ image = "tex.png", tile = 0.5 }', '"bark"'))
+
+    @SETTINGS
+    @given(st.data())
+    def check(data):
+        text = to_toml(mutate(data.draw, base))
+        clear_error_or(parse_world, text, "w.toml", name="w.toml")
+
+    check()

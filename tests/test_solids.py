@@ -75,6 +75,18 @@ def test_corridor_distances_along_bearings_follow_the_wall_trigonometry():
     assert np.allclose(one, d)
 
 
+def test_segments_and_inflated_rays_meet_walls_and_the_box():
+    geo = WorldGeometry(load_world("wall-corridor"))
+    assert geo.segment_hit((5.0, 0.0), (5.0, 2.0)) == pytest.approx((0.75 / 2.0, "wall-left"))
+    assert geo.segment_hit((8.0, -0.2), (12.0, -0.6))[1] == "box"  # y = -0.37 at x = 9.7
+    # a ray at y = -0.3 passes 5 cm above the box (top edge y = -0.35): inflated by 0.1 m it
+    # meets the rounded corner, the circle of 0.1 m around (9.7, -0.35)
+    t, ids = geo.cast_rays((5.0, -0.3), [[1.0, 0.0]], margin=0.1, include_woods=False)
+    assert ids == ["box"] and t[0] == pytest.approx(9.7 - math.sqrt(0.1**2 - 0.05**2) - 5.0)
+    t, _ = geo.cast_rays((5.0, -0.5), [[1.0, 0.0]], margin=0.1)
+    assert t[0] == pytest.approx(9.7 - 0.1 - 5.0)  # the face, moved out by the margin
+
+
 MIXED = """
 [[obstacles]]
 id = "w"
@@ -285,7 +297,6 @@ def test_mutated_obstacle_worlds_load_or_fail_in_one_line():
     """Hypothesis edits of a world with every obstacle kind (values replaced, keys dropped or
     added, numbers scaled): a valid world or one WorldFileError line, never another error."""
     import tomllib
-
     from hypothesis import given
     from hypothesis import strategies as st
     from test_loaders_properties import SETTINGS, clear_error_or, mutate, to_toml

@@ -80,8 +80,17 @@ def apply_photometric_noise(
         gain = max(0.0, 1.0 + noise.brightness_jitter * float(rng.standard_normal()))
         img = img * gain
     if noise.pixel_std > 0.0:
-        img = img + noise.pixel_std * rng.standard_normal(img.shape)
-    return np.clip(np.rint(img), 0, 255).astype(np.uint8)
+        # In place, one buffer: the same draws and sums as ``img + std * N(0, 1)``, at half
+        # the cost of the temporaries (this runs on every frame).
+        out = rng.standard_normal(img.shape)
+        np.multiply(out, noise.pixel_std, out=out)
+        np.add(out, img, out=out)
+        img = out
+    else:
+        img = img.copy()
+    np.rint(img, out=img)
+    np.clip(img, 0, 255, out=img)
+    return img.astype(np.uint8)
 
 
 class LatencyBuffer(Generic[T]):

@@ -61,6 +61,7 @@ from robots.camera_model import (  # noqa: F401 - the camera model, re-exported
     view_matrix,
 )
 from robots.camera_noise import CameraNoise, LatencyBuffer, apply_photometric_noise
+from robots.culling import FrustumCuller
 
 logger = logging.getLogger(__name__)
 
@@ -212,11 +213,15 @@ class Camera:
 
     The camera owns its noise generator (``rng``, by default ``default_rng(config.noise.seed)``),
     its latency buffer and the pose of its previous capture (for motion blur); give every rover
-    camera its own :class:`Camera`.
+    camera its own :class:`Camera`. With a ``culler`` (:class:`robots.culling.FrustumCuller`,
+    shared by the cameras of one client) it hides the static scenery outside its view before
+    each render on the culler's client; the image is the same.
     """
 
-    def __init__(self, config: CameraConfig | None = None, rng: np.random.Generator | None = None):
+    def __init__(self, config: CameraConfig | None = None, rng: np.random.Generator | None = None,
+                 culler: FrustumCuller | None = None):
         self.config = config if config is not None else CameraConfig()
+        self.culler = culler  # hides scenery out of view before each render on its client
         self.rng = rng if rng is not None else np.random.default_rng(self.config.noise.seed)
         self._proj = {
             name: self.config.intrinsics.gl_projection(self.config.near, self.config.far, name)
@@ -285,6 +290,8 @@ class Camera:
         backend = self.backend(client_id)
         renderer = pb.ER_BULLET_HARDWARE_OPENGL if backend == "egl" else pb.ER_TINY_RENDERER
         proj = self._proj[backend]
+        if self.culler is not None and self.culler.client_id == client_id:
+            self.culler.apply(p_wc, r_wc, k, cfg.near, cfg.far)
         try:
             _, _, rgba, depth_buf, seg = pb.getCameraImage(
                 k.width,

@@ -106,7 +106,7 @@ def _landmark_keypoints(world, scene, landmark_id, distance=5.0):
     mask = (seg & 0xFFFFFF) == scene.bodies[landmark_id]  # ground truth only for the test
     kps = cv2.FastFeatureDetector_create().detect(cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY))
     inside = sum(1 for k in kps if mask[int(k.pt[1]), int(k.pt[0])])
-    ground = (seg & 0xFFFFFF) == scene.ground_id
+    ground = np.isin(seg & 0xFFFFFF, scene.ground_tiles)  # the ground is drawn by its tiles
     on_ground = sum(1 for k in kps if ground[int(k.pt[1]), int(k.pt[0])])
     return inside, int(mask.sum()), on_ground
 
@@ -140,7 +140,7 @@ def test_build_remove_cycles_leak_no_bodies_and_no_memory(cache_dir):
         rss0 = psutil.Process().memory_info().rss
         for _ in range(10):
             scene = build_scene(world, client, assets=assets)
-            assert p.getNumBodies(physicsClientId=client) == baseline + 1 + len(scene.bodies)
+            assert p.getNumBodies(physicsClientId=client) == baseline + len(scene.body_ids())
             scene.remove()
             scene.remove()  # idempotent
             assert p.getNumBodies(physicsClientId=client) == baseline

@@ -31,6 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.spatial import cKDTree
 
 from vision.errors import VisionConfigError
 from vision.features import DESCRIPTOR_BYTES, DetectorConfig, FeatureExtractor, hamming
@@ -291,9 +292,15 @@ class Tracker:
             box = np.all((raw >= lo) & (raw <= hi), axis=1)
             sub = raw[box]
             if len(sub):
-                d2 = ((sub[:, None, :] - pred[None, :, :]) ** 2).sum(-1)
-                best = np.argmin(d2, axis=0)
-                close = d2[best, np.arange(pending)] <= (c.reassoc_radius_px + gap) ** 2
+                # Nearest raw keypoint to each prediction (a k-d tree: the raw keypoints are
+                # thousands, the predictions tens). Keypoints sit on whole pixels, so ties are
+                # common: the first of the equally near ones, as an argmin would pick.
+                tree = cKDTree(sub)
+                dmin = tree.query(pred, k=1)[0]
+                ties = tree.query_ball_point(pred, r=dmin * (1.0 + 1e-6) + 1e-9)
+                best = np.fromiter((min(t) for t in ties), np.int64, len(ties))
+                d2 = ((sub[best] - pred) ** 2).sum(-1)
+                close = d2 <= (c.reassoc_radius_px + gap) ** 2
                 near = sub[np.unique(best[close])]
                 fresh_pts = np.concatenate([fresh_pts, near]) if len(near) else fresh_pts
         if not len(fresh_pts):

@@ -17,6 +17,7 @@ import tempfile
 from collections.abc import Callable, Mapping
 from pathlib import Path
 
+import numpy as np
 import pybullet as p
 
 from worlds import meshes
@@ -76,6 +77,7 @@ class SceneAssets:
         self._textures: dict[str, int] = {}
         self._visuals: dict[str, int] = {}
         self._collisions: dict[str, int] = {}
+        self._bounds: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self.generated_files = 0  # files written by this instance (cache misses)
 
     def _file(self, key: str, suffix: str, write: Callable[[Path], object]) -> Path:
@@ -116,7 +118,13 @@ class SceneAssets:
             if vid < 0:
                 raise RuntimeError(f"PyBullet could not load mesh {path}")
             self._visuals[key] = vid
+            self._bounds[vid] = obj_bounds(path)
         return self._visuals[key]
+
+    def bounds(self, visual_id: int) -> tuple[np.ndarray, np.ndarray]:
+        """Axis-aligned bounds ``(low (3,), high (3,))`` of a visual shape made by
+        :meth:`visual`, in its own frame (for view-frustum culling)."""
+        return self._bounds[visual_id]
 
     def cylinder(self, radius: float, height: float, bottom: float = 0.0) -> int:
         """A collision cylinder standing on ``z = bottom`` (shared between bodies)."""
@@ -137,3 +145,13 @@ class SceneAssets:
                 p.GEOM_PLANE, physicsClientId=self.client_id
             )
         return self._collisions["plane"]
+
+
+def obj_bounds(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """Axis-aligned bounds ``(low, high)`` of the vertices (``v`` lines) of an OBJ file."""
+    with open(path, "rb") as f:
+        rows = [line[2:] for line in f if line.startswith(b"v ")]
+    if not rows:
+        raise ValueError(f"{path}: no vertices")
+    verts = np.loadtxt(rows, dtype=np.float64, ndmin=2)[:, :3]
+    return verts.min(axis=0), verts.max(axis=0)

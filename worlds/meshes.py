@@ -230,10 +230,23 @@ def ground_grid(
     The ground is subdivided (rather than two huge triangles) so that a camera standing on it
     never sees a triangle reaching far behind it, which TinyRenderer would clip away.
     """
+    xs, ys = ground_lines(x_range, y_range, cell_m)
+    return ground_cells(xs, ys, tile_m=tile_m)
+
+
+def ground_lines(
+    x_range: tuple[float, float], y_range: tuple[float, float], cell_m: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """The grid lines ``(xs, ys)`` of :func:`ground_grid`: cells of at most ``cell_m``."""
     nx = max(1, int(np.ceil((x_range[1] - x_range[0]) / cell_m)))
     ny = max(1, int(np.ceil((y_range[1] - y_range[0]) / cell_m)))
-    xs = np.linspace(x_range[0], x_range[1], nx + 1)
-    ys = np.linspace(y_range[0], y_range[1], ny + 1)
+    return np.linspace(x_range[0], x_range[1], nx + 1), np.linspace(*y_range, ny + 1)
+
+
+def ground_cells(xs: np.ndarray, ys: np.ndarray, *, tile_m: float) -> Mesh:
+    """A flat, upward-facing grid at ``z = 0`` on the grid lines ``xs`` by ``ys``; texture
+    coordinates are world ``(x, y) / tile_m``, so pieces of one grid join seamlessly."""
+    nx, ny = len(xs) - 1, len(ys) - 1
     gx, gy = np.meshgrid(xs, ys, indexing="ij")
     verts = np.stack([gx.ravel(), gy.ravel(), np.zeros(gx.size)], -1)
     uvs = verts[:, :2] / tile_m

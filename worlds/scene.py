@@ -34,6 +34,7 @@ from types import MappingProxyType, TracebackType
 import numpy as np
 import pybullet as p
 
+from robots.culling import BoundingSphere
 from worlds import meshes
 from worlds.assets import SCENERY_TEXTURE_VARIANTS, SceneAssets
 from worlds.types import Landmark, World
@@ -48,8 +49,11 @@ class Scene:
     Attributes:
         client_id: the PyBullet client.
         world: the world it was built from.
-        ground_id: body id of the ground.
+        ground_id: body id of the ground's collision plane (it has no visual shape).
         bodies: obstacle id (landmark or scenery) -> body id.
+        ground_tiles: body ids of the ground's visual tiles (no collision shapes).
+        spheres: a bounding sphere of every visual shape, for view-frustum culling
+            (:class:`robots.culling.FrustumCuller`).
     """
 
     client_id: int
@@ -57,6 +61,8 @@ class Scene:
     ground_id: int
     bodies: Mapping[str, int]
     assets: SceneAssets = field(repr=False)
+    ground_tiles: tuple[int, ...] = ()
+    spheres: tuple[BoundingSphere, ...] = field(default=(), repr=False)
     removed: bool = False
 
     @property
@@ -66,7 +72,7 @@ class Scene:
 
     def body_ids(self) -> tuple[int, ...]:
         """Every body this scene added (ground first)."""
-        return (self.ground_id, *self.bodies.values())
+        return (self.ground_id, *self.ground_tiles, *self.bodies.values())
 
     def obstacle_of_body(self, body_id: int) -> str | None:
         """The obstacle id a body id belongs to (``None`` for the ground or foreign bodies)."""
@@ -141,7 +147,8 @@ def landmark_meshes(lm: Landmark) -> tuple[meshes.Mesh, meshes.Mesh | None]:
     raise ValueError(f"landmark {lm.id!r}: no mesh for kind {lm.kind!r}")
 
 
-def _add_obstacle(lm: Landmark, assets: SceneAssets, world: World) -> int:
+def _add_obstacle(lm: Landmark, assets: SceneAssets,
+                  world: World) -> tuple[int, list[BoundingSphere]]:
     cid = assets.client_id
     v = lm.visual
     if lm.remembered:
@@ -200,30 +207,56 @@ def _add_obstacle(lm: Landmark, assets: SceneAssets, world: World) -> int:
             body, 0, textureUniqueId=assets.texture("foliage", foliage_seed, v.foliage_colour),
             physicsClientId=cid,
         )  # fmt: skip
+    base = (lm.position[0], lm.position[1], 0.0)
+    spheres = [BoundingSphere.of_box(body, -1, *assets.bounds(solid_vis), offset=base)]
+    if has_foliage:
+        spheres.append(BoundingSphere.of_box(body, 0, *assets.bounds(foliage_vis), offset=base))
+    return body, spheres
+
+
+#: The ground's visual grid is cut into tiles of this many cells a side, so that the camera
+#: renders only the tiles in its view (view-frustum culling).
+GROUND_TILE_CELLS = 6
+
+
+def _add_ground_plane(assets: SceneAssets) -> int:
+    """The ground's collision plane at ``z = 0`` (drawn by the tiles, not by itself)."""
+    cid = assets.client_id
+    body = p.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=assets.plane(),
+                             baseVisualShapeIndex=-1, physicsClientId=cid)
+    # PyBullet draws a body without a visual shape as its collision shape: hide the plane.
+    p.changeVisualShape(body, -1, rgbaColor=[1, 1, 1, 0], physicsClientId=cid)
     return body
 
 
-def _add_ground(world: World, assets: SceneAssets) -> int:
+def _add_ground_tiles(world: World, assets: SceneAssets) -> tuple[list[int], list[BoundingSphere]]:
+    """The ground's look: visual-only tiles of one textured grid (the same triangles and
+    texture coordinates as one mesh of the whole grid)."""
     b, s = world.bounds, world.scale
     margin = 15.0 * s
     xr = (b.x_min - margin, b.x_max + margin)
     yr = (b.y_min - margin, b.y_max + margin)
     g = world.ground
-    vis = assets.visual(
-        {"ground": [round(x, 6) for x in (*xr, *yr)], "cell": 1.5 * s, "tile": g.tile},
-        lambda: meshes.ground_grid(xr, yr, cell_m=1.5 * s, tile_m=g.tile),
-    )
-    body = p.createMultiBody(
-        baseMass=0.0,
-        baseCollisionShapeIndex=assets.plane(),
-        baseVisualShapeIndex=vis,
-        physicsClientId=assets.client_id,
-    )
-    p.changeVisualShape(
-        body, -1, textureUniqueId=assets.texture(g.texture, g.seed, g.colour),
-        physicsClientId=assets.client_id,
-    )  # fmt: skip
-    return body
+    cid = assets.client_id
+    texture = assets.texture(g.texture, g.seed, g.colour)
+    xs, ys = meshes.ground_lines(xr, yr, 1.5 * s)
+    k = GROUND_TILE_CELLS
+    tiles: list[int] = []
+    spheres: list[BoundingSphere] = []
+    for i in range(0, len(xs) - 1, k):
+        for j in range(0, len(ys) - 1, k):
+            tx, ty = xs[i:i + k + 1], ys[j:j + k + 1]
+            vis = assets.visual(
+                {"ground": [round(x, 6) for x in (*xr, *yr)], "cell": 1.5 * s, "tile": g.tile,
+                 "piece": [i, j, k]},
+                lambda tx=tx, ty=ty: meshes.ground_cells(tx, ty, tile_m=g.tile),
+            )
+            tile = p.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=-1,
+                                     baseVisualShapeIndex=vis, physicsClientId=cid)
+            p.changeVisualShape(tile, -1, textureUniqueId=texture, physicsClientId=cid)
+            tiles.append(tile)
+            spheres.append(BoundingSphere.of_box(tile, -1, *assets.bounds(vis)))
+    return tiles, spheres
 
 
 def build_scene(
@@ -252,20 +285,25 @@ def build_scene(
     elif assets.client_id != client_id:
         raise ValueError(f"assets belong to PyBullet client {assets.client_id}, not {client_id}")
     added: list[int] = []
+    spheres: list[BoundingSphere] = []
     try:
-        ground = _add_ground(world, assets)
+        ground = _add_ground_plane(assets)
         added.append(ground)
         bodies: dict[str, int] = {}
         items = list(world.landmarks) + (list(world.scenery) if scenery else [])
         for lm in items:
-            bodies[lm.id] = _add_obstacle(lm, assets, world)
+            bodies[lm.id], parts = _add_obstacle(lm, assets, world)
             added.append(bodies[lm.id])
+            spheres += parts
+        tiles, ground_spheres = _add_ground_tiles(world, assets)
+        added += tiles
     except BaseException:
         for bid in added:
             p.removeBody(bid, physicsClientId=client_id)
         raise
     log.debug("built world %s: %d bodies on client %d", world.name, len(added), client_id)
-    return Scene(client_id, world, ground, MappingProxyType(bodies), assets)
+    return Scene(client_id, world, ground, MappingProxyType(bodies), assets,
+                 ground_tiles=tuple(tiles), spheres=tuple(spheres + ground_spheres))
 
 
 def camera_matrices(

@@ -15,6 +15,7 @@ from types import TracebackType
 import numpy as np
 import pybullet as pb
 
+from robots.culling import FrustumCuller
 from robots.odometry import Odometry, OdometryNoise, Pose2D
 from robots.rover import Rover
 from robots.urdf import RoverSpec
@@ -37,6 +38,7 @@ class Simulation:
         self.physics_hz = float(physics_hz)
         self.client: int | None = None
         self.scene: Scene | None = None
+        self.culler: FrustumCuller | None = None  # the scene's view-frustum culling, for cameras
         self.rovers: list[Rover] = []
         self._obstacles: dict[int, str] = {}
 
@@ -48,6 +50,7 @@ class Simulation:
             pb.setTimeStep(1.0 / self.physics_hz, physicsClientId=client)
             pb.setGravity(0, 0, -9.81, physicsClientId=client)
             self.scene = build_scene(self.world, client)
+            self.culler = FrustumCuller(client, self.scene.spheres)
         except BaseException:
             self.close()
             raise
@@ -70,7 +73,7 @@ class Simulation:
                 self.scene.remove()
         finally:
             pb.disconnect(physicsClientId=self.client)
-            self.client, self.scene, self.rovers = None, None, []
+            self.client, self.scene, self.rovers, self.culler = None, None, [], None
 
     def _client(self) -> int:
         if self.client is None:

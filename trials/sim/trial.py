@@ -149,11 +149,11 @@ class Trial:
                 f"(leader_ahead / behind_m)")
         return start
 
-    def _camera(self, seed_seq: list[int]) -> Camera:
+    def _camera(self, seed_seq: list[int], sim: Simulation) -> Camera:
         c = self.config
         return Camera(CameraConfig(intrinsics=c.intrinsics(), mount=c.camera_mount or CAMERA_MOUNT,
                                    rate_hz=c.camera_hz, noise=c.camera_noise_model()),
-                      rng=np.random.default_rng(seed_seq))
+                      rng=np.random.default_rng(seed_seq), culler=sim.culler)
 
     def _spawn(self, sim: Simulation) -> list[Vehicle]:
         """Every vehicle, in config order (bodies created in that order)."""
@@ -173,8 +173,8 @@ class Trial:
             rover = sim.add_rover(start, spec=specs[vc.name], odometry_noise=noise,
                                   rng=np.random.default_rng(white))
             frames_wanted = k == 0 and c.render_frames  # the subject's frames for the sinks
-            camera = (self._camera(cam) if frames_wanted or uses_camera(vc.perception) is not False
-                      else None)
+            wants = frames_wanted or uses_camera(vc.perception) is not False
+            camera = self._camera(cam, sim) if wants else None
             ctx = VehicleContext(vc.name, vc.follows, self.world, self.supervisor_config,
                                  landmarks, camera,
                                  specs[vc.follows] if vc.follows is not None else None,

@@ -1,0 +1,129 @@
+"""View-frustum culling of static scenery before a camera renders.
+
+TinyRenderer transforms and rasterises every visual shape of a client for every image, whether
+the camera can see it or not. A :class:`FrustumCuller` knows a bounding sphere for each static
+visual shape (a body's base or one of its links) and, before each render, hides the shapes
+whose sphere lies wholly outside the camera's view volume: behind the near plane, beyond the
+far plane, or outside one of the four side planes through the image border. PyBullet draws
+nothing of a shape whose colour has alpha 0, so hiding is ``changeVisualShape(rgbaColor=...)``
+with alpha 0 and showing restores the shape's own colour. Only shapes whose state changes are
+touched, so a camera moving smoothly pays a few calls per frame.
+
+Culling changes no pixel: a shape is hidden only when no point of it can project inside the
+image (the sphere test is conservative, with a margin of ``margin_m``). Shapes left hidden
+stay hidden for other renders on the same client until the next :meth:`FrustumCuller.apply`
+or :meth:`FrustumCuller.show_all`.
+
+Conventions: the camera pose is its world position ``p_wc`` and the world-from-camera rotation
+``r_wc`` whose columns are the OpenCV camera axes (``X`` image right, ``Y`` image down, ``Z``
+along the optical axis), as :meth:`robots.camera_model.CameraMount.camera_pose` returns them.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import pybullet as pb
+from numpy.typing import ArrayLike, NDArray
+
+from robots.camera_model import CameraIntrinsics
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class BoundingSphere:
+    """A sphere holding every vertex of one visual shape (world frame, static body).
+
+    Attributes:
+        body: PyBullet body id.
+        link: link index (``-1`` for the base).
+        center: world position (3,) of the sphere's centre, m.
+        radius: m, > 0.
+    """
+
+    body: int
+    link: int
+    center: tuple[float, float, float]
+    radius: float
+
+    @classmethod
+    def of_box(cls, body: int, link: int, low: ArrayLike, high: ArrayLike,
+               offset: ArrayLike = (0.0, 0.0, 0.0)) -> BoundingSphere:
+        """The sphere around an axis-aligned box ``[low, high]`` moved by ``offset``."""
+        lo, hi = np.asarray(low, float), np.asarray(high, float)
+        c = (lo + hi) / 2.0 + np.asarray(offset, float)
+        return cls(body, link, (float(c[0]), float(c[1]), float(c[2])),
+                   float(np.linalg.norm(hi - lo)) / 2.0)
+
+
+class FrustumCuller:
+    """Hides, before each render, the static visual shapes a camera cannot see.
+
+    Args:
+        client_id: the PyBullet client the shapes live in.
+        spheres: one bounding sphere per visual shape to cull (static bodies only: the sphere
+            is not updated when a body moves).
+        margin_m: added to every radius (m), so rounding never hides a visible shape.
+    """
+
+    def __init__(self, client_id: int, spheres: Sequence[BoundingSphere],
+                 margin_m: float = 0.05) -> None:
+        self.client_id = client_id
+        self.spheres = tuple(spheres)
+        n = len(self.spheres)
+        self._centers = np.array([s.center for s in self.spheres], float).reshape(n, 3)
+        self._radii = np.array([s.radius for s in self.spheres], float) + float(margin_m)
+        self._colours: list[tuple[float, ...]] = []
+        for s in self.spheres:
+            rows = [r for r in pb.getVisualShapeData(s.body, physicsClientId=client_id)
+                    if r[1] == s.link]
+            if not rows:
+                raise ValueError(f"body {s.body} link {s.link} has no visual shape to cull")
+            self._colours.append(tuple(float(c) for c in rows[0][7]))
+        self._visible = np.ones(n, bool)
+        self.hidden_last = 0  # shapes hidden for the last render
+
+    def __len__(self) -> int:
+        return len(self.spheres)
+
+    def visible(self, p_wc: ArrayLike, r_wc: ArrayLike, intrinsics: CameraIntrinsics,
+                near: float, far: float) -> NDArray[np.bool_]:
+        """Which shapes may show in the image of a camera at ``(p_wc, r_wc)`` (no side
+        effects)."""
+        c = (self._centers - np.asarray(p_wc, float)) @ np.asarray(r_wc, float)
+        x, y, z = c[:, 0], c[:, 1], c[:, 2]
+        r = self._radii
+        k = intrinsics
+        keep = (z + r >= near) & (z - r <= far)
+        # Side planes through the camera centre and the outer pixel edges: X = a Z (a on the
+        # left, b on the right), Y likewise; the signed distance of the centre to each plane.
+        for coord, lo_px, hi_px, f, cc in ((x, -0.5, k.width - 0.5, k.fx, k.cx),
+                                           (y, -0.5, k.height - 0.5, k.fy, k.cy)):
+            a, b = (lo_px - cc) / f, (hi_px - cc) / f
+            keep &= (coord - a * z) / np.hypot(1.0, a) >= -r
+            keep &= (b * z - coord) / np.hypot(1.0, b) >= -r
+        return keep
+
+    def apply(self, p_wc: ArrayLike, r_wc: ArrayLike, intrinsics: CameraIntrinsics,
+              near: float, far: float) -> int:
+        """Show what the camera may see and hide the rest; returns how many are hidden."""
+        want = self.visible(p_wc, r_wc, intrinsics, near, far)
+        self._set(want)
+        self.hidden_last = int((~want).sum())
+        return self.hidden_last
+
+    def show_all(self) -> None:
+        """Make every shape visible again (before rendering from anywhere else)."""
+        self._set(np.ones(len(self.spheres), bool))
+
+    def _set(self, want: NDArray[np.bool_]) -> None:
+        for i in np.nonzero(want != self._visible)[0]:
+            s = self.spheres[i]
+            rgba = self._colours[i] if want[i] else (*self._colours[i][:3], 0.0)
+            pb.changeVisualShape(s.body, s.link, rgbaColor=list(rgba),
+                                 physicsClientId=self.client_id)
+        self._visible = want.copy()

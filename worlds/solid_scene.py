@@ -18,6 +18,7 @@ from collections.abc import Iterable
 import numpy as np
 import pybullet as p
 
+from robots.culling import BoundingSphere
 from worlds import meshes
 from worlds.assets import SceneAssets
 from worlds.solids import IMAGE_TEXTURE, Solid, wall_segments
@@ -126,8 +127,9 @@ def _texture(assets: SceneAssets, solid: Solid) -> int:
     return assets.texture(tex.kind, tex.seed, tex.colour)
 
 
-def add_solid(solid: Solid, assets: SceneAssets, scale: float) -> int:
-    """Add one solid as a static body; returns its body id."""
+def add_solid(solid: Solid, assets: SceneAssets, scale: float) -> tuple[int, BoundingSphere]:
+    """Add one solid as a static body; returns its body id and the bounding sphere of its
+    visual (for view-frustum culling, :class:`robots.culling.FrustumCuller`)."""
     cid = assets.client_id
     cell = CELL_M * scale
     tile = round(solid.texture.tile, 6)
@@ -184,4 +186,11 @@ def add_solid(solid: Solid, assets: SceneAssets, scale: float) -> int:
                              baseVisualShapeIndex=vis, basePosition=pos,
                              baseOrientation=orn, physicsClientId=cid)
     p.changeVisualShape(body, -1, textureUniqueId=_texture(assets, solid), physicsClientId=cid)
-    return body
+    low, high = assets.bounds(vis)  # in the body frame: turn its centre by the body's yaw
+    c, s = math.cos(solid.yaw if solid.kind != "wall" else 0.0), math.sin(
+        solid.yaw if solid.kind != "wall" else 0.0)
+    mid = (np.asarray(low) + np.asarray(high)) / 2.0
+    centre = (pos[0] + c * mid[0] - s * mid[1], pos[1] + s * mid[0] + c * mid[1], pos[2] + mid[2])
+    radius = float(np.linalg.norm(np.asarray(high) - np.asarray(low))) / 2.0
+    return body, BoundingSphere(body, -1, (float(centre[0]), float(centre[1]),
+                                           float(centre[2])), radius)

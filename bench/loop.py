@@ -1,7 +1,14 @@
 """Real-time factor of the full vision-in-the-loop trial, and where its time goes.
 
-Default corridor, 320x240 camera at 30 Hz, 240 Hz physics, vision perception, on one core
-(CPU affinity 1 core, OpenCV and BLAS single-threaded), no sinks.
+Default corridor, 320x240 camera at 30 Hz, 240 Hz physics, vision perception, no sinks, on one
+core (CPU affinity 1 core, OpenCV and BLAS single-threaded): seeds 0 and 1, the faster one
+reported. Per stage, the milliseconds per control tick in that trial (median and p95;
+``render`` includes the camera's pixel noise). Also:
+
+- ``rtf_640x480``: the same trial (seed 0, the first 6 s) with a VGA camera, one core;
+- ``rtf_main_job``: what ``make run`` does (seed 0, overlay and H.264 video on, the video
+  encoder beside the loop), on every core the process may use; measured first, before the
+  process pins itself to one core.
 
 Run: .venv/bin/python bench/loop.py   (prints one JSON line)
 """
@@ -14,30 +21,44 @@ from pathlib import Path
 # bench/trials.py would shadow the `trials` package for scripts run from bench/: drop bench/.
 sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
 
-import json
-import os
+import json  # noqa: E402
+import os  # noqa: E402
+import tempfile  # noqa: E402
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-if hasattr(os, "sched_setaffinity"):
-    os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
 
 import cv2  # noqa: E402
 
+from trials.analysis.profile import stage_stats  # noqa: E402
+from trials.recording.video import VideoSink  # noqa: E402
+from trials.sim.background import BackgroundSink  # noqa: E402
 from trials.sim.trial import Trial, TrialConfig  # noqa: E402
 
 
+def main_job_rtf() -> tuple[float, int]:
+    """Real-time factor of the main job's trial, and how often the loop waited for the
+    encoder."""
+    with tempfile.TemporaryDirectory() as tmp:
+        bg = BackgroundSink([VideoSink(Path(tmp) / "camera.mp4", "follower")])
+        config = TrialConfig(seed=0, perception="vision", render_frames=True, overlay=True)
+        r = Trial(config, sinks=[bg]).run()
+    return r.metrics["rtf"], bg.waits
+
+
 def main() -> None:
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    rtf_main, waits = main_job_rtf()
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
     cv2.setNumThreads(1)
-    runs = []
-    for seed in (0, 1):
-        r = Trial(TrialConfig(seed=seed, perception="vision")).run()
-        runs.append(r)
+    runs = [Trial(TrialConfig(seed=seed, perception="vision")).run() for seed in (0, 1)]
     best = max(runs, key=lambda r: r.metrics["rtf"])
     wall = best.wall_s
-    shares = {f"share_{k}": round(v / wall, 3) for k, v in best.timing.items()}
-    frames = len(best.percepts)
+    stats = stage_stats(best)
     render = best.timing["render"]
+    vga = Trial(TrialConfig(seed=0, perception="vision", width=640, height=480,
+                            timeout_s=6.0)).run()
     print(json.dumps({
         "resolution": "320x240",
         "camera_hz": 30,
@@ -47,11 +68,15 @@ def main() -> None:
         "wall_s": round(wall, 2),
         "rtf": round(best.metrics["rtf"], 3),
         "rtf_runs": [round(r.metrics["rtf"], 3) for r in runs],
-        **shares,
-        "share_other": round(1.0 - sum(best.timing.values()) / wall, 3),
-        "render_ms_per_frame": round(1e3 * render / frames, 2),
-        "vision_ms_per_frame": round(1e3 * best.timing["vision"] / frames, 2),
+        **{f"share_{k}": round(v["share"], 3) for k, v in stats.items()},
+        **{f"{k}_ms": round(v["median_ms"], 2) for k, v in stats.items() if k != "other"},
+        **{f"{k}_ms_p95": round(v["p95_ms"], 2) for k, v in stats.items() if k != "other"},
         "overhead_over_render": round((wall - render) / render, 3),
+        "rtf_640x480": round(vga.metrics["rtf"], 3),
+        "rtf_main_job": round(rtf_main, 3),
+        "main_job_cores": cores,
+        "main_job_encoder_waits": waits,
+        "load_average_1min": round(os.getloadavg()[0], 2),
     }))
 
 

@@ -10,6 +10,7 @@ from typing import Any
 
 from robots.odometry import OdometryError, OdometryNoiseModel
 from trials.analysis.figures import plot_pair_on_map, plot_trajectory
+from trials.analysis.profile import profile_table
 from trials.cli.outputs import (
     OutputError,
     atomic_path,
@@ -21,6 +22,7 @@ from trials.cli.outputs import (
 from trials.cli.progress import ProgressBar
 from trials.cli.view import add_view_arguments, view_sinks
 from trials.recording.video import VideoSink
+from trials.sim.background import BackgroundSink
 from trials.sim.stream import GuardedSink, TrialSink
 from trials.sim.trial import (
     FOLLOWER,
@@ -128,6 +130,9 @@ def register(parser: argparse.ArgumentParser) -> None:
                         help="record the trial to MCAP (see loomlab info/replay/export)")
     parser.add_argument("--record-frames", choices=("png", "jpeg"), default="png",
                         help="frame encoding of --record: png (lossless, exact replay) or jpeg")
+    parser.add_argument("--profile", action="store_true",
+                        help="print the time per stage (render, vision, control, physics, "
+                             "sinks) per control tick, median and p95")
     parser.add_argument("--record-format", choices=("mcap", "ros2"), default="mcap",
                         help="--record as loomlab MCAP (default) or as a ROS 2 bag directory "
                              "(MCAP storage, standard messages, for ros2 bag play)")
@@ -190,8 +195,9 @@ def run(args: argparse.Namespace, extra_sinks: list[TrialSink] | None = None) ->
     sinks += view_sinks(args)
     recorder = None
     video = out / "camera.mp4"
+    heavy: list[TrialSink] = []  # encoders: run beside the loop (trials.sim.background)
     if config.render_frames:
-        sinks.append(VideoSink(video, FOLLOWER))
+        heavy.append(VideoSink(video, FOLLOWER))
     if getattr(args, "record", None) is not None:  # the MCAP recorder (trials.recording.recorder)
         from dataclasses import replace
 
@@ -206,7 +212,9 @@ def run(args: argparse.Namespace, extra_sinks: list[TrialSink] | None = None) ->
         else:
             recorder = _Watched(McapRecorder(args.record, frame_format=args.record_frames))
             name = "McapRecorder"
-        sinks.append(GuardedSink(recorder, name))  # type: ignore[arg-type]
+        heavy.append(GuardedSink(recorder, name))  # type: ignore[arg-type]
+    if heavy:
+        sinks.append(BackgroundSink(heavy))
     bar = ProgressBar("loomlab run")
     result = Trial(config, sinks=sinks, progress=bar).run()
     bar.close()
@@ -215,6 +223,8 @@ def run(args: argparse.Namespace, extra_sinks: list[TrialSink] | None = None) ->
     if recorder is not None and record_ok:
         files.append(Path(args.record))
     print(summary_table(result))  # noqa: T201 - command output
+    if getattr(args, "profile", False):
+        print("\n" + profile_table(result))  # noqa: T201
     print("\noutputs:\n" + "\n".join(f"  {p}" for p in files))  # noqa: T201
     if not record_ok:
         why = "" if recorder.failed is None else (

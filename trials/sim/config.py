@@ -202,6 +202,8 @@ class TrialResult:
         vehicle_percepts, vehicle_truth: every vehicle's percepts and exact percepts.
         vehicle_metrics: every vehicle's metrics (the subject's are :attr:`metrics`).
         supervisor: the strategy parameters the supervisors used.
+        tick_timing: seconds per stage in each control tick (one camera frame per vehicle with
+            a camera), for ``loomlab run --profile``; ``timing`` holds their sums.
     """
 
     config: TrialConfig
@@ -220,6 +222,7 @@ class TrialResult:
     vehicle_truth: dict[str, list[Percept]] = field(default_factory=dict)
     vehicle_metrics: dict[str, dict[str, Any]] = field(default_factory=dict)
     supervisor: SupervisorConfig | None = None
+    tick_timing: dict[str, list[float]] = field(default_factory=dict)
 
     @property
     def subject(self) -> str:

@@ -14,8 +14,9 @@ Controllers cannot tell them apart.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import replace
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -132,9 +133,14 @@ class VisionPerceiver:
 
     def overlay(self, rgb: np.ndarray) -> np.ndarray:
         """The vision debug overlay of the last frame (:func:`vision.overlay.draw_overlay`)."""
+        return self.overlay_later(rgb)()
+
+    def overlay_later(self, rgb: np.ndarray) -> Callable[[], np.ndarray]:
+        """The overlay of the last frame, to draw later: bound to that frame's result (each
+        frame's result is a new object), so it may be drawn after the next frame."""
         from vision.overlay import draw_overlay
 
-        return draw_overlay(rgb, self.estimator.last, self.estimator.view)
+        return partial(draw_overlay, rgb, self.estimator.last, self.estimator.view)
 
 
 class TruthPerceiver:

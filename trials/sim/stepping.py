@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from functools import partial
 from typing import Any
 
 from contract.checks import check_number
@@ -59,6 +60,9 @@ class TrialRun:
             s.start(meta)
         self.max_steps = int(round(c.timeout_s * c.physics_hz))
         self.timing = dict.fromkeys(STAGES, 0.0)
+        # Per control tick: each stage's time (s) from one tick's perception to the next's.
+        self.tick_timing: dict[str, list[float]] = {k: [] for k in STAGES}
+        self._tick_mark: dict[str, float] | None = None
         self.switches: list[SwitchEvent] = []
         self.clock = CameraClock(c.camera_hz, c.physics_hz)  # the control ticks
         self.step = 0
@@ -131,6 +135,7 @@ class TrialRun:
     def _perceive(self) -> None:
         """Perceive and steer every vehicle at the current tick, and the task's verdict."""
         c, timing = self.trial.config, self.timing
+        self._close_tick()
         self.t = t = self.step / c.physics_hz
         states = {}
         for v in self.vehicles:
@@ -164,6 +169,13 @@ class TrialRun:
         ended, self.collided = self.trial.task.outcome(self.sim, self.vehicles)
         self.ending = ended if ended is not None else (
             "timeout" if self.step == self.max_steps else None)
+
+    def _close_tick(self) -> None:
+        """End the last tick's stage times and start the next tick's."""
+        if self._tick_mark is not None:
+            for k in STAGES:
+                self.tick_timing[k].append(self.timing[k] - self._tick_mark[k])
+        self._tick_mark = dict(self.timing)
 
     def _act(self, u: float | None, wheels: tuple[float, float] | None) -> None:
         c = self.trial.config
@@ -230,18 +242,27 @@ class TrialRun:
             for s in sinks:
                 s.vehicle(sample)
         if frame is not None and sinks:
-            overlay = None
-            draw = getattr(v.perceiver, "overlay", None)
-            if c.overlay and v.index == 0 and callable(draw):
-                overlay = draw(frame.rgb)
-            fs = FrameSample(t, v.name, frame.rgb, percept, overlay)
+            draw = None
+            later = getattr(v.perceiver, "overlay_later", None)
+            if c.overlay and v.index == 0:
+                if callable(later):
+                    draw = later(frame.rgb)
+                elif callable(getattr(v.perceiver, "overlay", None)):
+                    draw = partial(v.perceiver.overlay, frame.rgb)
+            fs = FrameSample(t, v.name, frame.rgb, percept, None, draw)
+            drawn: FrameSample | None = None
             for s in sinks:
-                s.frame(fs)
+                if getattr(s, "defers_overlay", False):  # draws it beside the loop
+                    s.frame(fs)
+                else:
+                    drawn = drawn or fs.with_overlay()
+                    s.frame(drawn)
         self.timing["sinks"] += time.perf_counter() - ts
 
     def _finish(self, outcome: str) -> None:
         """The metrics and the result; the sinks and the simulation are closed."""
         trial, c = self.trial, self.trial.config
+        self._close_tick()
         wall = time.perf_counter() - self._wall0
         t = self.t
         per_vehicle = {}
@@ -263,7 +284,7 @@ class TrialRun:
             subject.truth_percepts, self.switches, metrics,
             self.collided if outcome == "collision" else None, wall, self.timing,
             {v.name: v.percepts for v in vs}, {v.name: v.truth_percepts for v in vs},
-            per_vehicle, trial.supervisor_config)
+            per_vehicle, trial.supervisor_config, self.tick_timing)
         self.done = True
         self._closed = True
         try:

@@ -12,8 +12,8 @@ first exception is logged as one warning and the sink is switched off.
 from __future__ import annotations
 
 import logging
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field, replace
 from typing import Any, Protocol
 
 import numpy as np
@@ -84,13 +84,26 @@ class VehicleSample:
 
 @dataclass(frozen=True)
 class FrameSample:
-    """One camera frame, the percept computed from it, and an optional debug overlay."""
+    """One camera frame, the percept computed from it, and an optional debug overlay.
+
+    ``draw``, when given, draws the overlay later (bound to this frame's vision result), so a
+    sink running beside the loop (:class:`trials.sim.background.BackgroundSink`) can draw it
+    off the critical path; :meth:`with_overlay` resolves it.
+    """
 
     t: float
     vehicle: str
     rgb: np.ndarray  # (H, W, 3) uint8
     percept: Percept
     overlay: np.ndarray | None = None
+    draw: Callable[[], np.ndarray] | None = field(default=None, compare=False, repr=False)
+
+    def with_overlay(self) -> FrameSample:
+        """This sample with its deferred overlay drawn (itself when there is none to draw)."""
+        if self.draw is None:
+            return self
+        return replace(self, overlay=self.draw() if self.overlay is None else self.overlay,
+                       draw=None)
 
 
 @dataclass(frozen=True)

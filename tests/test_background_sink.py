@@ -1,0 +1,114 @@
+"""Background sinks: order kept, nothing dropped, waits counted, errors surfaced, overlays
+drawn beside the loop; and `loomlab run` gets the same outputs with them."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from contract.percept import Percept
+from trials.sim.background import BackgroundSink
+from trials.sim.stream import FrameSample, TrialSummary
+from trials.sim.trial import Trial, TrialConfig
+
+
+class Slow:
+    """Records every call and the thread it ran on; sleeps on frames."""
+
+    def __init__(self, delay: float = 0.0, fail_at: int | None = None) -> None:
+        self.calls: list[tuple[str, object]] = []
+        self.threads: set[str] = set()
+        self.delay, self.fail_at = delay, fail_at
+
+    def _note(self, name: str, rec: object) -> None:
+        self.threads.add(threading.current_thread().name)
+        if self.fail_at is not None and len(self.calls) == self.fail_at:
+            raise RuntimeError("encoder broke")
+        self.calls.append((name, rec))
+
+    def start(self, meta):
+        self._note("start", meta)
+
+    def vehicle(self, s):
+        self._note("vehicle", s)
+
+    def frame(self, s):
+        time.sleep(self.delay)
+        self._note("frame", s)
+
+    def switch(self, e):
+        self._note("switch", e)
+
+    def close(self, summary):
+        self._note("close", summary)
+
+
+def _frame(i: int, draw=None) -> FrameSample:
+    return FrameSample(i / 30, "follower", np.full((4, 4, 3), i, np.uint8),
+                       Percept(t=i / 30, speed=1.0), None, draw)
+
+
+def test_order_is_kept_and_nothing_is_dropped_when_the_queue_is_full():
+    slow = Slow(delay=0.005)
+    bg = BackgroundSink([slow], maxsize=2)
+    bg.start("meta")
+    for i in range(30):
+        bg.vehicle(i)
+        bg.frame(_frame(i))
+    bg.close(TrialSummary(1.0, "goal", {}))
+    names = [n for n, _ in slow.calls]
+    assert names == ["start"] + ["vehicle", "frame"] * 30 + ["close"]
+    assert [s.t for n, s in slow.calls if n == "frame"] == [i / 30 for i in range(30)]
+    assert bg.waits > 0 and bg.wait_s > 0  # the loop waited rather than dropping
+    assert slow.threads == {"loomlab-sinks"}
+
+
+def test_the_overlay_is_drawn_in_the_worker_from_the_frame_it_belongs_to():
+    slow = Slow()
+    bg = BackgroundSink([slow], maxsize=4)
+    seen: list[str] = []
+
+    def draw_of(i):
+        def draw():
+            seen.append(threading.current_thread().name)
+            return np.full((4, 4, 3), 255 - i, np.uint8)
+        return draw
+
+    for i in range(5):
+        bg.frame(_frame(i, draw_of(i)))
+    bg.close(None)
+    overlays = [s.overlay[0, 0, 0] for n, s in slow.calls if n == "frame"]
+    assert overlays == [255 - i for i in range(5)]
+    assert set(seen) == {"loomlab-sinks"}
+
+
+def test_a_sink_error_reaches_the_loop_and_other_sinks_go_on():
+    bad, good = Slow(fail_at=3), Slow()
+    bg = BackgroundSink([bad, good], maxsize=1)
+    with pytest.raises(RuntimeError, match="encoder broke"):
+        for i in range(50):
+            bg.frame(_frame(i))
+        bg.close(None)
+    assert len(bad.calls) == 3
+    assert len(good.calls) >= 3
+
+
+def test_a_trial_gives_background_sinks_the_same_frames_and_overlays():
+    """The overlay drawn later in the worker equals the one drawn in the loop at the frame's
+    own tick (it is bound to that frame's vision result, not to the latest)."""
+    config = TrialConfig(seed=0, perception="vision", timeout_s=0.5, render_frames=True,
+                         overlay=True)
+    direct, behind = Slow(), Slow(delay=0.01)
+    Trial(config, sinks=[direct]).run()
+    Trial(config, sinks=[BackgroundSink([behind], maxsize=3)]).run()
+    f1 = [s for n, s in direct.calls if n == "frame"]
+    f2 = [s for n, s in behind.calls if n == "frame"]
+    assert len(f1) == len(f2) == 16
+    assert [n for n, _ in direct.calls] == [n for n, _ in behind.calls]
+    for a, b in zip(f1, f2, strict=True):
+        assert np.array_equal(a.rgb, b.rgb)
+        assert a.overlay is not None and np.array_equal(a.overlay, b.overlay)
+        assert not np.array_equal(a.overlay, a.rgb)

@@ -85,3 +85,21 @@ texture = { kind = "binary", seed = 5 }
     assert [s.to_primitive for s in with_wall.switches] == [
         s.to_primitive for s in plain.switches]
     assert with_wall.switches[0].to_primitive.startswith("u_")
+
+
+@pytest.mark.slow
+def test_the_rover_completes_the_imported_straight_sdf_corridor(tmp_path) -> None:
+    """The straight Gazebo corridor of tests/test_sdf_import.py (seven pairs of 3 m wall
+    boxes), imported with ``worlds.sdf.import_sdf``: its plan is tau balancing, and the rover
+    on vision drives it to the goal."""
+    from test_sdf_import import straight
+
+    from worlds.sdf import import_sdf
+
+    sdf = tmp_path / "straight.world"
+    sdf.write_text(straight()[0])
+    out = tmp_path / "straight.toml"
+    out.write_text(import_sdf(sdf, out=out).text)
+    r = _run(str(out), 0, "vision")
+    assert (r.outcome, r.collided_with) == ("goal", None)
+    assert _centre_distance(r) <= 0.15

@@ -65,23 +65,48 @@ def straight() -> tuple[str, dict[str, tuple[float, float, float]]]:
     return _sdf("".join(_wall(n, *v) for n, v in walls.items())), walls
 
 
+#: The L's walls stand in a parent model (a building) at this pose (x, y, yaw): nested poses.
+BUILDING = (2.0, 1.0, 0.35)
+
+
+def _in_building(x: float, y: float) -> tuple[float, float]:
+    bx, by, byaw = BUILDING
+    return (bx + math.cos(byaw) * x - math.sin(byaw) * y,
+            by + math.sin(byaw) * x + math.cos(byaw) * y)
+
+
 def l_shaped() -> tuple[str, dict[str, tuple[float, float, float]]]:
-    """An L turning left after 9 m; the second leg's walls are yawed 90 deg, and the model pose
-    of each is offset by 1 m along its own x, undone by the link pose (pose composition)."""
-    walls, text = {}, ""
+    """An L turning left after 9 m, its walls nested in a yawed building model; the second
+    leg's walls are yawed 90 deg, and the model pose of each is offset by 1 m along its own x,
+    undone by the link pose (pose composition). Returns each wall's world (x, y, yaw)."""
+    local, text = {}, ""
     for i in range(3):
-        walls[f"a{i}"] = (1.5 + 3 * i, 0.825, 0.0)
-        walls[f"b{i}"] = (1.5 + 3 * i, -0.825, 0.0)
-    walls["b3"] = (10.5, -0.825, 0.0)
+        local[f"a{i}"] = (1.5 + 3 * i, 0.825, 0.0)
+        local[f"b{i}"] = (1.5 + 3 * i, -0.825, 0.0)
+    local["b3"] = (10.5, -0.825, 0.0)
     for i in range(3):
-        walls[f"c{i}"] = (9.075, 2.4 + 3 * i, math.pi / 2)
-        walls[f"d{i}"] = (10.575, 0.9 + 3 * i, math.pi / 2)
-    for n, (x, y, yaw) in walls.items():
+        local[f"c{i}"] = (9.075, 2.4 + 3 * i, math.pi / 2)
+        local[f"d{i}"] = (10.575, 0.9 + 3 * i, math.pi / 2)
+    for n, (x, y, yaw) in local.items():
         if yaw:  # model 1 m further along the wall, link pose -1 m back
             text += _wall(n, x + math.cos(yaw), y + math.sin(yaw), yaw, "-1 0 0 0 0 0")
         else:
             text += _wall(n, x, y, yaw)
+    bx, by, byaw = BUILDING
+    text = (f'<model name="building"><static>true</static><pose>{bx} {by} 0 0 0 {byaw}</pose>'
+            f"{text}</model>")
+    walls = {f"building-{n}": (*_in_building(x, y), yaw + BUILDING[2])
+             for n, (x, y, yaw) in local.items()}
     return _sdf(text), walls
+
+
+def l_start_goal() -> tuple[str, ...]:
+    """``--start`` and ``--goal`` of the L: entry on the first leg's centre line, goal across
+    the second leg at 8 m, in the building's frame."""
+    sx, sy = _in_building(0.5, 0.0)
+    (g0x, g0y), (g1x, g1y) = _in_building(9.2, 8.0), _in_building(10.6, 8.0)
+    return ("--start", f"{sx},{sy},{math.degrees(BUILDING[2])}",
+            "--goal", f"{g0x},{g0y},{g1x},{g1y}")
 
 
 def corners(x: float, y: float, yaw: float) -> np.ndarray:
@@ -90,6 +115,12 @@ def corners(x: float, y: float, yaw: float) -> np.ndarray:
     c, s = math.cos(yaw), math.sin(yaw)
     return np.array([[x + c * a - s * b, y + s * a + c * b]
                      for a, b in ((hl, hw), (-hl, hw), (-hl, -hw), (hl, -hw))])
+
+
+def hausdorff(a: np.ndarray, b: np.ndarray) -> float:
+    """The largest distance from a corner of either set to the nearest corner of the other."""
+    d = np.linalg.norm(a[:, None, :] - b[None, :, :], axis=2)
+    return float(max(d.min(axis=0).max(), d.min(axis=1).max()))
 
 
 def _import(tmp_path: Path, text: str, *extra: str) -> tuple[int, Path]:
@@ -102,15 +133,14 @@ def _import(tmp_path: Path, text: str, *extra: str) -> tuple[int, Path]:
 @pytest.mark.parametrize("layout", [straight, l_shaped])
 def test_imported_walls_match_the_sdf_poses(tmp_path, capsys, layout):
     text, walls = layout()
-    extra = ("--start", "0.5,0,0", "--goal", "9.2,8,10.6,8") if layout is l_shaped else ()
+    extra = l_start_goal() if layout is l_shaped else ()
     rc, out = _import(tmp_path, text, *extra)
     stdout = capsys.readouterr().out
     assert rc == 0 and out.is_file()
     world = load_world(out)
     fps = {f.id: f.polygons[0] for f in WorldGeometry(world).solid_footprints}
     assert set(fps) == set(walls)
-    worst = max(np.abs(np.sort(fps[n], axis=0) - np.sort(corners(*v), axis=0)).max()
-                for n, v in walls.items())
+    worst = max(hausdorff(fps[n], corners(*v)) for n, v in walls.items())
     assert worst < 0.01
     assert all(s.top == pytest.approx(2.5) and s.z == pytest.approx(0.0) for s in world.solids)
     # everything else is listed, not dropped
@@ -151,7 +181,7 @@ def test_mesh_reference_is_converted_when_the_file_exists(tmp_path, capsys):
     ref = np.array([[4 + math.cos(0.5) * a - math.sin(0.5) * b,
                      0.3 + math.sin(0.5) * a + math.cos(0.5) * b]
                     for a, b in ((0.5, 0.25), (-0.5, 0.25), (-0.5, -0.25), (0.5, -0.25))])
-    assert np.abs(np.sort(block.polygons[0], axis=0) - np.sort(ref, axis=0)).max() < 1e-6
+    assert hausdorff(block.polygons[0], ref) < 1e-6
 
 
 @pytest.mark.parametrize(("text", "reason"), [

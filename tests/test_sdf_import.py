@@ -198,3 +198,38 @@ def test_bad_sdf_gives_one_line_and_exit_1(tmp_path, capsys, text, reason):
     err = capsys.readouterr().err
     assert info.value.code == 1 and not (tmp_path / "out" / "corridor.toml").exists()
     assert len(err.strip().splitlines()) == 1 and reason in err and "corridor.world" in err
+
+
+def test_shapes_poses_and_listing_of_other_geometry(tmp_path, capsys):
+    """Upright cylinder (pose in degrees), sphere, a box lying on its side (its long axis
+    vertical after pitch 90 deg), a tilted box and a polyline: footprints from the SDF poses,
+    the last two listed."""
+    def model(name: str, pose: str, geometry: str, degrees: bool = False) -> str:
+        attr = ' degrees="true"' if degrees else ""
+        return (f'<model name="{name}"><static>1</static><pose{attr}>{pose}</pose><link '
+                f'name="l"><collision name="c"><geometry>{geometry}</geometry></collision>'
+                "</link></model>")
+
+    text = _sdf("".join([
+        model("post", "3 2 0.5 0 0 90", "<cylinder><radius>0.2</radius><length>1</length>"
+              "</cylinder>", degrees=True),
+        model("ball", "5 -2 0.3 0 0 0", "<sphere><radius>0.3</radius></sphere>"),
+        model("slab", f"7 1 1 0 {math.pi / 2} 0.3", "<box><size>2 0.5 1</size></box>"),
+        model("tilted", "9 0 1 0.2 0 0", "<box><size>1 1 1</size></box>"),
+        model("outline", "0 0 0 0 0 0", "<polyline><point>0 0</point></polyline>"),
+    ]))
+    rc, out = _import(tmp_path, text, "--start", "1,0", "--goal", "10,-3,10,3")
+    stdout = capsys.readouterr().out
+    assert rc == 0
+    world = load_world(out)
+    fps = {f.id: f for f in WorldGeometry(world).solid_footprints}
+    assert set(fps) == {"post", "ball", "slab"}
+    assert fps["post"].circle == ((3.0, 2.0), 0.2) and fps["ball"].circle == ((5.0, -2.0), 0.3)
+    c, s = math.cos(0.3), math.sin(0.3)  # pitch 90 deg: body z lies along the yaw, y across
+    ref = np.array([[7 + a * c - b * s, 1 + a * s + b * c]
+                    for a, b in ((0.5, 0.25), (-0.5, 0.25), (-0.5, -0.25), (0.5, -0.25))])
+    assert hausdorff(fps["slab"].polygons[0], ref) < 1e-9
+    slab = next(o for o in world.solids if o.id == "slab")
+    assert slab.z == pytest.approx(0.0) and slab.top == pytest.approx(2.0)
+    assert "model 'tilted' link 'l' collision 'c': box tilted" in stdout
+    assert "<polyline> geometry is not converted" in stdout

@@ -17,8 +17,9 @@ def run(args: argparse.Namespace) -> int:
     """``loomlab world list`` as in :mod:`worlds.cli`; ``show`` and ``import`` with checked,
     atomic outputs."""
     if args.world_command == "import":
-        if args.out:
-            check_output_file(args.out, "--out", (".toml",))
+        from pathlib import Path
+
+        check_output_file(args.out or Path(args.file).with_suffix(".toml"), "--out", (".toml",))
         out, text, report = world_cli.import_world(args)
         with atomic_path(out) as tmp:
             tmp.write_text(text, encoding="utf-8")

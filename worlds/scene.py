@@ -37,6 +37,7 @@ import pybullet as p
 from robots.culling import BoundingSphere
 from worlds import meshes
 from worlds.assets import SCENERY_TEXTURE_VARIANTS, SceneAssets
+from worlds.solid_scene import add_solid
 from worlds.types import Landmark, World
 
 log = logging.getLogger(__name__)
@@ -50,7 +51,7 @@ class Scene:
         client_id: the PyBullet client.
         world: the world it was built from.
         ground_id: body id of the ground's collision plane (it has no visual shape).
-        bodies: obstacle id (landmark or scenery) -> body id.
+        bodies: obstacle id (landmark, scenery or solid) -> body id.
         ground_tiles: body ids of the ground's visual tiles (no collision shapes).
         spheres: a bounding sphere of every visual shape, for view-frustum culling
             (:class:`robots.culling.FrustumCuller`).
@@ -295,6 +296,10 @@ def build_scene(
             bodies[lm.id], parts = _add_obstacle(lm, assets, world)
             added.append(bodies[lm.id])
             spheres += parts
+        for solid in world.solids:  # boxes, walls, cylinders, spheres, meshes
+            bodies[solid.id], sphere = add_solid(solid, assets, world.scale)
+            added.append(bodies[solid.id])
+            spheres.append(sphere)
         tiles, ground_spheres = _add_ground_tiles(world, assets)
         added += tiles
     except BaseException:

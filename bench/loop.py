@@ -3,7 +3,8 @@
 Default corridor, 320x240 camera at 30 Hz, 240 Hz physics, vision perception, no sinks, on one
 core (CPU affinity 1 core, OpenCV and BLAS single-threaded): seeds 0 and 1, the faster one
 reported. Per stage, the milliseconds per control tick in that trial (median and p95;
-``render`` includes the camera's pixel noise). Also:
+``render`` includes the camera's pixel noise); ``rtf_cpu_runs`` is the simulated time per CPU
+second of each run, which other users of a loaded machine do not depress. Also:
 
 - ``rtf_640x480``: the same trial (seed 0, the first 6 s) with a VGA camera, one core;
 - ``rtf_main_job``: what ``make run`` does (seed 0, overlay and H.264 video on, the video
@@ -24,6 +25,7 @@ sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__)
 import json  # noqa: E402
 import os  # noqa: E402
 import tempfile  # noqa: E402
+import time  # noqa: E402
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
@@ -52,7 +54,11 @@ def main() -> None:
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
     cv2.setNumThreads(1)
-    runs = [Trial(TrialConfig(seed=seed, perception="vision")).run() for seed in (0, 1)]
+    runs, cpu = [], []
+    for seed in (0, 1):
+        c0 = time.process_time()
+        runs.append(Trial(TrialConfig(seed=seed, perception="vision")).run())
+        cpu.append(time.process_time() - c0)
     best = max(runs, key=lambda r: r.metrics["rtf"])
     wall = best.wall_s
     stats = stage_stats(best)
@@ -68,6 +74,10 @@ def main() -> None:
         "wall_s": round(wall, 2),
         "rtf": round(best.metrics["rtf"], 3),
         "rtf_runs": [round(r.metrics["rtf"], 3) for r in runs],
+        # Simulated time per CPU second of the process: what other users of a shared machine
+        # do not depress (the wall-clock figures above and below they do).
+        "rtf_cpu_runs": [round(r.t_end / c, 3) for r, c in zip(runs, cpu, strict=True)],
+        "cpu_ms_per_tick": round(1e3 * cpu[runs.index(best)] / len(best.percepts), 2),
         **{f"share_{k}": round(v["share"], 3) for k, v in stats.items()},
         **{f"{k}_ms": round(v["median_ms"], 2) for k, v in stats.items() if k != "other"},
         **{f"{k}_ms_p95": round(v["p95_ms"], 2) for k, v in stats.items() if k != "other"},

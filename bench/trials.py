@@ -8,7 +8,9 @@ images withheld). Then a vision trial with a leader rover ahead under the same n
 vision and truth arms again with perfect odometry (``OdometryNoiseModel.none()``).
 
 Figures: successes per arm; the lateral deviation of the vision path from the truth path
-(mean over seeds, worst seed, maximum); ``vision_share`` (fraction of control ticks, with a
+(mean over seeds, worst seed, maximum) over the analysed range, up to the goal line at
+x = 12 m (trials.analysis.gap.analysed_path), and over the whole run to the plan's finish at
+x = 16.5 m (``_whole``); ``vision_share`` (fraction of control ticks, with a
 landmark of the active primitive in view, at which the images measured it) minimum and mean;
 the leader figures (successes, switches at the paper's rule, worst median |alpha| while
 following); and the perfect-odometry figures.
@@ -55,6 +57,7 @@ def main() -> None:
                         "truth_perfect"), 0)
     switched = 0
     devs_mean, devs_max, shares, alpha_medians, tau_errs, devs_perfect = [], [], [], [], [], []
+    whole_mean, whole_max, plan_done = [], [], 0
     biases = []
     for seed in range(n):
         report, arms = gap_report(TrialConfig(seed=seed))
@@ -63,6 +66,10 @@ def main() -> None:
         biases.append(abs(report["odometry_noise"]["omega_bias"]))
         devs_mean.append(report["mean_dev_m"])
         devs_max.append(report["max_dev_m"])
+        whole_mean.append(report["mean_dev_m_whole"])
+        whole_max.append(report["max_dev_m_whole"])
+        plan = [str(p) for p in arms["vision"].world.plan[1:]]
+        plan_done += [s.to_primitive for s in arms["vision"].switches] == plan
         if report["vision_share_vision"] is not None:
             shares.append(report["vision_share_vision"])
         if "tau_median_rel_err" in arms["vision"].metrics:
@@ -94,6 +101,10 @@ def main() -> None:
         "mean_dev_m": round(float(np.mean(devs_mean)), 3),
         "mean_dev_m_worst_seed": round(float(np.max(devs_mean)), 3),
         "max_dev_m": round(float(np.max(devs_max)), 3),
+        "mean_dev_m_whole": round(float(np.mean(whole_mean)), 3),
+        "mean_dev_m_whole_worst_seed": round(float(np.max(whole_mean)), 3),
+        "max_dev_m_whole": round(float(np.max(whole_max)), 3),
+        "vision_whole_plan_run": plan_done,
         "vision_share_min": round(min(shares), 3) if shares else None,
         "vision_share_mean": round(float(np.mean(shares)), 3) if shares else None,
         "tau_median_rel_err_mean": round(float(np.mean(tau_errs)), 4) if tau_errs else None,

@@ -68,7 +68,14 @@ def test_truth_trial_reaches_the_goal_in_the_default_corridor() -> None:
     assert r.outcome == "goal" and r.metrics["success"] and r.collided_with is None
     assert r.metrics["min_clearance_m"] > 0.2  # seed 3 enters 0.5 m from the wood edge
     path = r.path()
-    assert path[-1, 0] >= 12.0 - 0.1 and 11.5 < r.metrics["path_length_m"] < 16.0
+    # The trial runs the whole plan: it ends at the first tick after the last plan feature (e)
+    # is abeam, past the goal line at the end of the analysed range.
+    world, step = r.world, r.config.speed / r.config.camera_hz
+    e_x = world.landmark("e").position[0]
+    assert e_x <= path[-1, 0] < e_x + 1.5 * step and path[-1, 0] > world.goal.line[0][0]
+    extent = path[-1, 0] - path[0, 0]
+    assert extent < r.metrics["path_length_m"] < 1.33 * extent
+    assert [s.to_primitive for s in r.switches] == [str(p) for p in world.plan[1:]]
     # The pole (at x = 9, y = 0) is passed on the rover's right.
     at_pole = path[np.argmin(np.abs(path[:, 0] - 9.0))]
     assert at_pole[1] > 0.5

@@ -30,6 +30,19 @@ def lateral_deviation(path: np.ndarray, reference: np.ndarray) -> np.ndarray:
     return out
 
 
+def analysed_path(result: TrialResult, vehicle: str | None = None) -> np.ndarray:
+    """A vehicle's path (default the subject's) in the analysed range: up to and including its
+    first tick past the world's goal line (x = 12 m in the default corridor, the end of the
+    paper's analysed range), the whole path when it never crossed it. A trial runs on to the
+    plan's finish line (:func:`trials.sim.task.plan_finish`); this is where it used to end."""
+    path = result.path(vehicle)
+    goal = result.world.goal
+    for i in range(1, len(path)):
+        if goal.crossed(tuple(path[i - 1]), tuple(path[i])):
+            return path[:i + 1]
+    return path
+
+
 def tau_errors_by_primitive(result: TrialResult) -> dict[str, dict[str, float]]:
     """Median and 90th-percentile relative τ error of measured landmark percepts (support > 0,
     true τ in :data:`trials.sim.task.TAU_WINDOW_S`) against truth, grouped by the subject's
@@ -62,9 +75,11 @@ def gap_report(config: TrialConfig, arms: tuple[str, ...] = ARMS
     from memory and the odometry, no image measured). ``truth`` is always run.
 
     Returns the report (outcome, minimum clearance and ``vision_share`` per arm; mean and
-    maximum lateral deviation of each arm's path from the truth path in m, e.g.
-    ``mean_dev_m`` for vision and ``mean_dev_m_blind``; the odometry noise drawn; the vision
-    arm's τ errors per primitive) and the results by arm.
+    maximum lateral deviation of each arm's path from the truth path in m over the analysed
+    range (:func:`analysed_path`), e.g. ``mean_dev_m`` for vision and ``mean_dev_m_blind``,
+    and over the whole run to the plan's finish, ``mean_dev_m_whole`` and ``max_dev_m_whole``
+    (``_whole_blind``); the odometry noise drawn; the vision arm's τ errors per primitive) and
+    the results by arm.
     """
     names = ("truth",) + tuple(a for a in arms if a != "truth")
     results = {a: Trial(replace(config, perception=a)).run() for a in names}
@@ -76,10 +91,13 @@ def gap_report(config: TrialConfig, arms: tuple[str, ...] = ARMS
         report[f"min_clearance_m_{arm}"] = res.metrics["min_clearance_m"]
         if arm == "truth":
             continue
-        dev = lateral_deviation(res.path(), truth.path())
+        dev = lateral_deviation(analysed_path(res), analysed_path(truth))
+        whole = lateral_deviation(res.path(), truth.path())
         suffix = "" if arm == "vision" else f"_{arm}"
         report[f"mean_dev_m{suffix}"] = float(dev.mean())
         report[f"max_dev_m{suffix}"] = float(dev.max())
+        report[f"mean_dev_m_whole{suffix}"] = float(whole.mean())
+        report[f"max_dev_m_whole{suffix}"] = float(whole.max())
         report[f"vision_share_{arm}"] = res.metrics.get("vision_share")
     if "vision" in results:
         report["tau_errors_by_primitive"] = tau_errors_by_primitive(results["vision"])

@@ -4,7 +4,8 @@ The same function runs in a local worker process and in a Ray task, so both back
 same rows. A trial whose subject does not perceive by ``truth`` is compared with a truth run of
 the same config and seed (same entry pose and odometry noise): the row's ``mean_dev_m`` and
 ``max_dev_m`` are its path's lateral deviation from the truth path
-(:func:`trials.analysis.gap.lateral_deviation`); a truth trial's are 0.
+(:func:`trials.analysis.gap.lateral_deviation`) over the analysed range up to the goal line
+(:func:`trials.analysis.gap.analysed_path`); a truth trial's are 0.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ import traceback
 from dataclasses import replace
 from typing import Any
 
-from trials.analysis.gap import lateral_deviation
+from trials.analysis.gap import analysed_path, lateral_deviation
 from trials.sim.config import TrialConfig, trial_settings
 from trials.sim.trial import Trial
 from trials.sim.vehicle import spec_name
@@ -66,7 +67,7 @@ def run_trial_task(config: TrialConfig) -> dict[str, Any]:
         ref = _reference(config)
         if ref is not None:
             truth = Trial(ref).run()
-            dev = lateral_deviation(result.path(), truth.path())
+            dev = lateral_deviation(analysed_path(result), analysed_path(truth))
             mean_dev, max_dev = float(dev.mean()), float(dev.max())
         row.update(status="ok", error="", outcome=result.outcome, success=bool(m["success"]),
                    collisions=int(m["collisions"]), time_s=float(m["time_s"]),

@@ -5,9 +5,13 @@ A trial ends (:meth:`CorridorTask.outcome`):
 - ``"collision"`` when a rover touches an obstacle body, or a rover's footprint (the circle
   around its chassis, ``RoverSpec.footprint_radius``) reaches the wood edge: the undergrowth
   along the edge is an obstacle, though only the trees and bushes standing on it are bodies;
-- ``"out_of_bounds"`` when a vehicle that has not yet arrived leaves the world's bounds;
-- ``"goal"`` when every vehicle has crossed the goal line (a vehicle that has arrived drives
-  on, so the one following it still sees it);
+- ``"out_of_bounds"`` when a vehicle that has not yet finished leaves the world's bounds;
+- ``"goal"`` when every vehicle has finished: crossed the goal line and done its plan, i.e.
+  also crossed the *finish line* (:func:`plan_finish`), the goal line moved along the direction
+  of travel to the plan feature furthest past it (in the default corridor the goal is at
+  x = 12 m, the end of the analysed range, and the finish at x = 16.5 m, where feature ``e``
+  of ``u_d[d,e]`` is abeam). A vehicle that has finished drives on, so the one following it
+  still sees it;
 - ``"timeout"`` at the trial's timeout.
 
 The metrics (:meth:`CorridorTask.metrics`) are those of the trial's subject vehicle: success,
@@ -29,7 +33,7 @@ from trials.sim.simulation import Simulation
 from trials.sim.stream import SwitchEvent
 from trials.sim.vehicle import Vehicle, VehicleLog
 from worlds.geometry import WOODS, WorldGeometry
-from worlds.types import World
+from worlds.types import GoalLine, World
 
 #: landmarks "in view" and τ errors: true τ in this window (s), inside the field of view
 TAU_WINDOW_S = (0.3, 5.0)
@@ -102,12 +106,32 @@ def vision_share(modes: Sequence[str], percepts: Sequence[Percept], truths: Sequ
     return {"vision_share": vision / ticks if ticks else None, "ticks_in_view": ticks}
 
 
+def plan_finish(world: World) -> GoalLine | None:
+    """The line a vehicle crosses when its plan is done: the goal line shifted along its normal
+    (pointing away from the entry model's mean position) to the landmark of the world's plans
+    furthest past it; ``None`` when no plan landmark lies past the goal line."""
+    (x0, y0), (x1, y1) = world.goal.line
+    length = math.hypot(x1 - x0, y1 - y0)
+    nx, ny = (y1 - y0) / length, -(x1 - x0) / length
+    mx, my = world.start.mean
+    if nx * (x0 - mx) + ny * (y0 - my) < 0:
+        nx, ny = -nx, -ny
+    ids = {i for p in (*world.plan, *world.leader_plan) for i in p.landmarks if i != "leader"}
+    past = [nx * (lm.position[0] - x0) + ny * (lm.position[1] - y0)
+            for lm in world.landmarks if lm.id in ids]
+    s = max(past, default=0.0)
+    if s <= 0.0:
+        return None
+    return GoalLine(((x0 + s * nx, y0 + s * ny), (x1 + s * nx, y1 + s * ny)))
+
+
 class CorridorTask:
     """Termination and metrics of a trial in a corridor world (see the module docstring)."""
 
     def __init__(self, world: World, geometry: WorldGeometry | None = None) -> None:
         self.world = world
         self.geometry = geometry if geometry is not None else WorldGeometry(world)
+        self.finish = plan_finish(world)
 
     def clearance(self, rover: Rover, xy: np.ndarray) -> float:
         """Clearance (m) of ``rover``'s footprint at position ``xy``: the distance to the
@@ -137,7 +161,9 @@ class CorridorTask:
     def outcome(self, sim: Simulation, vehicles: Sequence[Vehicle]
                 ) -> tuple[str | None, str | None]:
         """``(outcome, obstacle)`` after a control tick: ``(None, None)`` while the trial goes
-        on. Updates each vehicle's ``arrived`` and ``prev_xy``."""
+        on. Updates each vehicle's ``arrived`` (crossed the goal line), ``finished`` (crossed
+        the finish line after the goal line, or the goal line when there is no finish line) and
+        ``prev_xy``."""
         hit = self.collision(sim, vehicles)
         if hit is not None:
             return "collision", hit
@@ -146,11 +172,14 @@ class CorridorTask:
             xy = (pose.x, pose.y)
             if not v.arrived and v.prev_xy is not None and self.world.goal.crossed(v.prev_xy, xy):
                 v.arrived = True
+            if v.arrived and not v.finished and (
+                    self.finish is None or self.finish.crossed(v.prev_xy, xy)):
+                v.finished = True
             v.prev_xy = xy
-        if all(v.arrived for v in vehicles):
+        if all(v.finished for v in vehicles):
             return "goal", None
         for v in vehicles:
-            if not v.arrived and not self.world.bounds.contains(v.prev_xy):
+            if not v.finished and not self.world.bounds.contains(v.prev_xy):
                 return "out_of_bounds", None
         return None, None
 

@@ -270,7 +270,8 @@ class Vehicle:
         self.truth_percepts: list[Any] = []
         self.n_switches = 0
         self.u = 0.0
-        self.arrived = False
+        self.arrived = False  # crossed the goal line
+        self.finished = False  # and done its plan (trials.sim.task.plan_finish)
         self.prev_xy: tuple[float, float] | None = None
 
     @property

@@ -74,6 +74,8 @@ class Rover(DriveCommands):
         odometry_noise: optional noise and bias on the odometry's ``v`` and ``ω``.
         rng: generator for the odometry noise (default ``default_rng(odometry_noise.seed)``).
         z: ground height at the start pose, m.
+        t0: simulated time at spawning, s (a rover that enters a running simulation later
+            starts its clock, and its odometry's, at the time it entered).
     """
 
     def __init__(
@@ -85,6 +87,7 @@ class Rover(DriveCommands):
         odometry_noise: OdometryNoise | None = None,
         rng: np.random.Generator | None = None,
         z: float = 0.0,
+        t0: float = 0.0,
     ) -> None:
         if not pb.isConnected(physicsClientId=client_id):
             raise RoverError(f"client_id {client_id} is not a connected PyBullet client")
@@ -100,6 +103,9 @@ class Rover(DriveCommands):
             raise RoverError(f"limits must be DriveLimits, got {limits!r}")
         if not math.isfinite(z):
             raise RoverError(f"z must be finite, got {z!r}")
+        if not (math.isfinite(t0) and t0 >= 0.0):
+            raise RoverError(f"t0 must be finite and >= 0, got {t0!r}")
+        self.t0 = float(t0)
         self.drive = self.spec.drive(self.limits)
         self.dt = float(
             pb.getPhysicsEngineParameters(physicsClientId=self.client)["fixedTimeStep"]
@@ -134,7 +140,7 @@ class Rover(DriveCommands):
         self._ramp = WheelRamp(self.limits)
         self._last_angles = self._wheel_angles()
         self.odometry_integrator = WheelOdometry(
-            self.spec.wheel_radius, self.spec.track_width, pose=self.true_pose(), t=0.0,
+            self.spec.wheel_radius, self.spec.track_width, pose=self.true_pose(), t=self.t0,
             noise=odometry_noise, rng=rng,
         )
         self.steps = 0
@@ -174,8 +180,8 @@ class Rover(DriveCommands):
 
     @property
     def time(self) -> float:
-        """Simulated time since spawning, s."""
-        return self.steps * self.dt
+        """Simulated time, s: ``t0`` plus the steps since spawning."""
+        return self.t0 + self.steps * self.dt
 
     @property
     def odometry(self) -> Odometry:

@@ -24,7 +24,7 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="seed of every random draw (0)")
     parser.add_argument("--perception", choices=("truth", "vision"), default="truth",
                         help="truth: kinematic vehicles with exact percepts (default); vision: "
-                             "PyBullet rovers with cameras, a queue of --vehicles")
+                             "PyBullet rovers with cameras, --vehicles entering at Poisson times")
     parser.add_argument("--vehicles", type=int, default=4,
                         help="rovers of a vision population (4)")
     parser.add_argument("--select", choices=("goal", "all"), default="goal",
@@ -84,12 +84,11 @@ def _vision(args: argparse.Namespace) -> int:
     from pathstats.tracks import write_tracks
     from trials.analysis.figures import plot_trajectory
     from trials.population.pipeline import write_stats
-    from trials.population.vision import queue, run_vision_population
+    from trials.population.vision import entry_times, run_vision_population
     from worlds.loader import load_world
 
     world = load_world(args.world)
-    queue(args.vehicles, args.rate, args.seed,
-          world.start.mean[0] - world.bounds.x_min - 0.4)  # checks before the long run
+    entry_times(args.vehicles, args.rate, args.seed)  # checks before the long run
     from trials.cli.outputs import check_output_dir
 
     check_output_dir(args.out, "--out")

@@ -79,9 +79,11 @@ class Simulation:
 
     def add_rover(self, pose: Pose2D, spec: RoverSpec | None = None,
                   odometry_noise: OdometryNoise | None = None,
-                  rng: np.random.Generator | None = None) -> Rover:
-        """Spawn a rover at ``pose`` (bodies are created in call order)."""
-        rover = Rover(self._client(), pose, spec=spec, odometry_noise=odometry_noise, rng=rng)
+                  rng: np.random.Generator | None = None, t0: float = 0.0) -> Rover:
+        """Spawn a rover at ``pose`` (bodies are created in call order); ``t0`` is the
+        simulated time it is spawned at (its clock and odometry start there)."""
+        rover = Rover(self._client(), pose, spec=spec, odometry_noise=odometry_noise, rng=rng,
+                      t0=t0)
         self.rovers.append(rover)
         return rover
 

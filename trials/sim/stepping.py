@@ -7,7 +7,8 @@ same code. A control tick has two halves:
 - **perceive** (done when the run reaches the tick, at ``t = step / physics_hz``): every
   vehicle's true state, exact percept, camera frame, percept and its controller's curvature
   (:attr:`TrialRun.suggested` for the subject), then the task's verdict on the poses
-  (:attr:`TrialRun.ending`);
+  (:attr:`TrialRun.ending`). A vehicle whose ``enter_s`` has come enters first, at its start
+  pose (``Vehicle.enter``); until then it takes no part in the tick;
 - **act** (:meth:`TrialRun.act`): every vehicle is commanded (the subject with the given
   curvature or wheel speeds, or its controller's), logged and reported to the sinks; unless
   the tick ended the trial, physics steps to the next tick, which is perceived.
@@ -132,15 +133,20 @@ class TrialRun:
         """Perceive and steer every vehicle at the current tick, and the task's verdict."""
         c, timing = self.trial.config, self.timing
         self.t = t = self.step / c.physics_hz
-        states = {}
         for v in self.vehicles:
+            if v.rover is None and v.config.enter_s <= t + 0.5 / c.physics_hz:
+                v.rover = v.enter(t)
+        present = [v for v in self.vehicles if v.rover is not None]
+        states = {}
+        for v in present:
             pose = v.rover.true_pose()
             speed, yaw = v.rover.true_twist()
             states[v.name] = (pose, VehicleState(pose.position, pose.heading, speed, yaw))
         tick = {}
-        for v in self.vehicles:
+        for v in present:
             pose, me = states[v.name]
-            lead = states[v.follows.name][1] if v.follows is not None else None
+            lead = (states[v.follows.name][1]
+                    if v.follows is not None and v.follows.name in states else None)
             exact = self.trial.truth.percept(t, me, lead)
             frame = None
             if v.camera is not None and (v.uses_camera or (v.index == 0 and c.render_frames)):
@@ -168,6 +174,8 @@ class TrialRun:
     def _act(self, u: float | None, wheels: tuple[float, float] | None) -> None:
         c = self.trial.config
         for v in self.vehicles:
+            if v.name not in self._tick:  # not entered yet
+                continue
             pose, me, percept, frame, v.u, exact = self._tick[v.name]
             tc = time.perf_counter()
             speed = c.speed

@@ -163,7 +163,10 @@ class CorridorTask:
         """``(outcome, obstacle)`` after a control tick: ``(None, None)`` while the trial goes
         on. Updates each vehicle's ``arrived`` (crossed the goal line), ``finished`` (crossed
         the finish line after the goal line, or the goal line when there is no finish line) and
-        ``prev_xy``."""
+        ``prev_xy``. A vehicle that has not entered yet (``rover is None``) is skipped, and
+        the trial does not end with ``"goal"`` before it has entered and finished."""
+        waiting = [v for v in vehicles if v.rover is None]  # not entered yet
+        vehicles = [v for v in vehicles if v.rover is not None]
         hit = self.collision(sim, vehicles)
         if hit is not None:
             return "collision", hit
@@ -176,7 +179,7 @@ class CorridorTask:
                     self.finish is None or self.finish.crossed(v.prev_xy, xy)):
                 v.finished = True
             v.prev_xy = xy
-        if all(v.finished for v in vehicles):
+        if not waiting and all(v.finished for v in vehicles):
             return "goal", None
         for v in vehicles:
             if not v.finished and not self.world.bounds.contains(v.prev_xy):
@@ -188,7 +191,7 @@ class CorridorTask:
         """Success, collisions, minimum clearance, path length, time and τ error statistics of
         ``vehicle`` (its perception setting decides which vision statistics apply)."""
         log: VehicleLog = vehicle.log
-        path = np.asarray(log.pose, float)[:, :2]
+        path = np.asarray(log.pose, float).reshape(-1, 3)[:, :2]  # empty: never entered
         length = (float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1)))
                   if len(path) > 1 else 0.0)
         clear = np.asarray(log.clearance, float)

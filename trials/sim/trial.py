@@ -43,6 +43,7 @@ import numpy as np
 
 from robots.camera import Camera, CameraConfig
 from robots.odometry import Pose2D
+from robots.rover import Rover
 from robots.urdf import RoverSpec
 from trials.sim.config import (
     CAMERA_MOUNT,
@@ -156,7 +157,8 @@ class Trial:
                       rng=np.random.default_rng(seed_seq))
 
     def _spawn(self, sim: Simulation) -> list[Vehicle]:
-        """Every vehicle, in config order (bodies created in that order)."""
+        """Every vehicle, in config order: the bodies of those entering at t = 0 created in that
+        order, the others' when they enter (``Vehicle.enter``, ``VehicleConfig.enter_s``)."""
         c = self.config
         configs = self.config.vehicle_configs()
         followed = {v.follows for v in configs if v.follows is not None}
@@ -170,8 +172,12 @@ class Trial:
             draw, white, cam = _streams(c.seed, k)
             start = self._start_pose(entry, vc)
             noise = c.odometry_noise.draw(np.random.default_rng(draw), seed=c.seed)
-            rover = sim.add_rover(start, spec=specs[vc.name], odometry_noise=noise,
-                                  rng=np.random.default_rng(white))
+            def enter(t: float, start: Pose2D = start, spec: RoverSpec = specs[vc.name],
+                      noise: Any = noise, white: list[int] = white) -> Rover:
+                return sim.add_rover(start, spec=spec, odometry_noise=noise,
+                                     rng=np.random.default_rng(white), t0=t)
+
+            rover = enter(0.0) if vc.enter_s == 0 else None
             frames_wanted = k == 0 and c.render_frames  # the subject's frames for the sinks
             camera = (self._camera(cam) if frames_wanted or uses_camera(vc.perception) is not False
                       else None)
@@ -183,7 +189,7 @@ class Trial:
             if not (frames_wanted or getattr(perceiver, "uses_camera", False)):
                 camera = None  # a custom perceiver that turned out not to use it
             controller = build_controller(vc.controller, ctx)
-            vehicles.append(Vehicle(vc, k, rover, camera, perceiver, controller, noise))
+            vehicles.append(Vehicle(vc, k, rover, camera, perceiver, controller, noise, enter))
         by_name = {v.name: v for v in vehicles}
         for v in vehicles:
             v.follows = by_name[v.config.follows] if v.config.follows else None

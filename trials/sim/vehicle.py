@@ -3,8 +3,9 @@
 A :class:`VehicleConfig` says what a vehicle is: its name, its perception (``"truth"``,
 ``"vision"``, ``"blind"``, a ``module:factory`` spec or a factory), its controller
 (``"supervisor"``, a spec or a factory), the vehicle it follows (``follows``, ``None`` for
-none) and how far behind the entry pose it starts. A vehicle that another one follows wears
-the leader's colours (``robots.urdf.RoverSpec.leader()``), so a follower's vision can find it.
+none), how far behind the entry pose it starts and when it enters (``enter_s``). A vehicle
+that another one follows wears the leader's colours (``robots.urdf.RoverSpec.leader()``), so a
+follower's vision can find it.
 
 Factories are called once per vehicle per trial with the vehicle's :class:`VehicleContext` and
 return a :class:`contract.protocols.Perceiver` or :class:`contract.protocols.Controller`.
@@ -61,6 +62,12 @@ class VehicleConfig:
             about that vehicle), ``None`` for none.
         behind_m: start distance (m) behind the drawn entry pose, along the corridor (the entry
             model's mean heading); every vehicle has the drawn heading.
+        enter_s: the time (s) the vehicle enters the world at its start pose, at the first
+            control tick at or after it (default 0). Before it enters it is not in the world:
+            it has no body, no camera sees it, and it is not stepped, perceived, steered or
+            logged (its log starts at its entry); a vehicle that follows it has no leader
+            percept of it yet. The trial's first vehicle (the subject) enters at 0. A trial
+            ends with ``"goal"`` only once every vehicle has entered and finished.
     """
 
     name: str
@@ -68,6 +75,7 @@ class VehicleConfig:
     controller: str | ControllerFactory = "supervisor"
     follows: str | None = None
     behind_m: float = 0.0
+    enter_s: float = 0.0
 
     def __post_init__(self) -> None:
         if not (isinstance(self.name, str) and self.name and self.name.replace("_", "")
@@ -81,6 +89,8 @@ class VehicleConfig:
                                    f"None, got {self.follows!r}")
         check_number(f"vehicle {self.name!r} behind_m", self.behind_m, error=TrialConfigError,
                      ge=0)
+        check_number(f"vehicle {self.name!r} enter_s", self.enter_s, error=TrialConfigError,
+                     ge=0)
 
 
 def check_vehicles(vehicles: tuple[VehicleConfig, ...]) -> None:
@@ -90,6 +100,9 @@ def check_vehicles(vehicles: tuple[VehicleConfig, ...]) -> None:
     names = [v.name for v in vehicles]
     if len(set(names)) != len(names):
         raise TrialConfigError(f"vehicle names must be unique, got {names}")
+    if isinstance(vehicles[0], VehicleConfig) and vehicles[0].enter_s != 0:
+        raise TrialConfigError(f"vehicle {vehicles[0].name!r} enter_s: the trial's first vehicle "
+                               f"(the subject) enters at 0, got {vehicles[0].enter_s!r}")
     for v in vehicles:
         if not isinstance(v, VehicleConfig):
             raise TrialConfigError(f"vehicles must be VehicleConfig, got {v!r}")
@@ -254,12 +267,14 @@ class VehicleLog:
 class Vehicle:
     """One vehicle while a trial runs: its rover, camera, perceiver, controller and log."""
 
-    def __init__(self, config: VehicleConfig, index: int, rover: Rover, camera: Camera | None,
-                 perceiver: Perceiver, controller: Controller, noise: OdometryNoise) -> None:
+    def __init__(self, config: VehicleConfig, index: int, rover: Rover | None,
+                 camera: Camera | None, perceiver: Perceiver, controller: Controller,
+                 noise: OdometryNoise, enter: Callable[[float], Rover] | None = None) -> None:
         self.config = config
         self.name = config.name
         self.index = index
-        self.rover = rover
+        self.rover = rover  # None until the vehicle enters (VehicleConfig.enter_s)
+        self.enter = enter  # enter(t) spawns its rover at its start pose at time t
         self.camera = camera
         self.perceiver = perceiver
         self.controller = controller
@@ -277,3 +292,8 @@ class Vehicle:
     @property
     def uses_camera(self) -> bool:
         return bool(getattr(self.perceiver, "uses_camera", False))
+
+    @property
+    def present(self) -> bool:
+        """Whether the vehicle has entered the world (see ``VehicleConfig.enter_s``)."""
+        return self.rover is not None

@@ -45,7 +45,9 @@ def run(args: argparse.Namespace) -> int:
             suffix = "" if arm == "vision" else f"_{arm}"
             share = report[f"vision_share_{arm}"]
             line += (f", deviation from truth mean {report[f'mean_dev_m{suffix}']:.3f} m, max "
-                     f"{report[f'max_dev_m{suffix}']:.3f} m, vision_share "
+                     f"{report[f'max_dev_m{suffix}']:.3f} m up to the goal line (whole run "
+                     f"{report[f'mean_dev_m_whole{suffix}']:.3f}, "
+                     f"{report[f'max_dev_m_whole{suffix}']:.3f} m), vision_share "
                      f"{'-' if share is None else f'{share:.2f}'}")
         lines.append(line)
     lines.append("time-to-transit errors of the vision arm by primitive (measured landmarks, "

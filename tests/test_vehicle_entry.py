@@ -20,11 +20,11 @@ from trials.sim.trial import Trial, TrialConfig, TrialConfigError, VehicleConfig
 ENTER_S = 0.5
 
 
-def _config(with_late: bool, **kw) -> TrialConfig:
+def _config(with_late: bool, render: bool = True, **kw) -> TrialConfig:
     subject = VehicleConfig("subject", "truth", behind_m=2.0)
     late = VehicleConfig("late", "truth", enter_s=ENTER_S)
     vehicles = (subject, late) if with_late else (subject,)
-    return TrialConfig(vehicles=vehicles, seed=1, pixel_std=0.0, render_frames=True,
+    return TrialConfig(vehicles=vehicles, seed=1, pixel_std=0.0, render_frames=render,
                        odometry_noise=OdometryNoiseModel.none(), **kw)
 
 
@@ -68,7 +68,7 @@ class _Clocked(TruthPerceiver):
 
 def test_a_late_vehicle_enters_at_its_start_pose_with_the_trials_clock() -> None:
     _Clocked.clocks = []
-    config = _config(True)
+    config = _config(True, render=False)
     late_cfg = VehicleConfig("late", lambda ctx: _Clocked(ctx.remembered), enter_s=ENTER_S)
     result = Trial(replace(config, vehicles=(config.vehicles[0], late_cfg))).run()
     assert result.outcome == "goal"  # both entered and finished

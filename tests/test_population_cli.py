@@ -82,8 +82,8 @@ def test_stats_with_fewer_than_20_paths_skips_the_ellipses(tmp_path: Path) -> No
     (("population", "--rate", "0"), "rate (1/s) must be a finite number > 0, got 0.0"),
     (("population", "--rate", "-2"), "rate (1/s) must be a finite number > 0, got -2.0"),
     (("population", "--window", "5", "5"), "window [5, 5] s is empty"),
-    (("population", "--perception", "vision", "--vehicles", "9"),
-     "9 rovers do not fit the 2.6 m run-up"),
+    (("population", "--perception", "vision", "--vehicles", "0"),
+     "vehicles must be an integer >= 1, got 0"),
 ])
 def test_bad_population_input_is_one_line_and_writes_nothing(tmp_path: Path, args, message):
     out = tmp_path / "o"

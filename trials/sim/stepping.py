@@ -43,7 +43,8 @@ class TrialRun:
     Args:
         trial: the :class:`trials.sim.trial.Trial` (config, world, task, sinks).
         simulation: ``factory(world, physics_hz)`` of an object with ``open()`` (returning the
-            opened simulation), ``add_rover``, ``step``, ``contact`` and ``close``
+            opened simulation), ``add_rover`` (with a ``t0`` keyword, the time of spawning,
+            when a vehicle enters after t = 0), ``step``, ``contact`` and ``close``
             (default :class:`trials.sim.simulation.Simulation`).
     """
 

@@ -174,8 +174,9 @@ class Trial:
             noise = c.odometry_noise.draw(np.random.default_rng(draw), seed=c.seed)
             def enter(t: float, start: Pose2D = start, spec: RoverSpec = specs[vc.name],
                       noise: Any = noise, white: list[int] = white) -> Rover:
+                late = {"t0": t} if t > 0 else {}  # a simulation without late entry needs none
                 return sim.add_rover(start, spec=spec, odometry_noise=noise,
-                                     rng=np.random.default_rng(white), t0=t)
+                                     rng=np.random.default_rng(white), **late)
 
             rover = enter(0.0) if vc.enter_s == 0 else None
             frames_wanted = k == 0 and c.render_frames  # the subject's frames for the sinks

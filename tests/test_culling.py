@@ -67,7 +67,8 @@ def test_hidden_shapes_are_not_drawn_and_come_back(client):
     assert np.array_equal(cam.render(client, pose).rgb, seen)
 
 
-@pytest.mark.parametrize("world_name", ["bamberger-corridor", "bamberger-corridor-both-sides"])
+@pytest.mark.parametrize("world_name", ["bamberger-corridor", "bamberger-corridor-both-sides",
+                                        "wall-corridor-L"])
 def test_culled_frames_equal_full_frames_along_the_corridor(world_name):
     """Frames rendered with culling equal frames of the whole scene pixel for pixel, on a sweep
     of poses along and across the corridor (headings all round), while culling hides a good

@@ -1,0 +1,235 @@
+"""``loomlab world import``: Gazebo SDF worlds written here (a straight corridor and an L of
+3 x 0.15 x 2.5 m wall boxes, with nested poses) load, and their maps match footprint corners
+computed independently from the SDF poses within 1 cm; bad SDF gives one line and exit 1."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from trials.cli.main import main
+from worlds.geometry import WorldGeometry
+from worlds.loader import load_world
+
+WALL = (3.0, 0.15, 2.5)
+
+
+def _wall(name: str, x: float, y: float, yaw: float, link_pose: str = "0 0 0 0 0 0") -> str:
+    """A static wall-box model; the link pose is composed with the model pose."""
+    return f"""
+    <model name="{name}">
+      <static>true</static>
+      <pose>{x} {y} 0 0 0 {yaw}</pose>
+      <link name="link">
+        <pose>{link_pose}</pose>
+        <collision name="collision">
+          <pose>0 0 1.25 0 0 0</pose>
+          <geometry><box><size>{WALL[0]} {WALL[1]} {WALL[2]}</size></box></geometry>
+        </collision>
+        <visual name="visual">
+          <geometry><box><size>{WALL[0]} {WALL[1]} {WALL[2]}</size></box></geometry>
+          <material><script><name>Gazebo/Grey</name></script></material>
+        </visual>
+      </link>
+    </model>"""
+
+
+def _sdf(models: str) -> str:
+    return f"""<?xml version="1.0"?>
+<sdf version="1.6">
+  <world name="test">
+    <include><uri>model://sun</uri></include>
+    <model name="ground_plane">
+      <static>true</static>
+      <link name="link"><collision name="collision"><geometry>
+        <plane><normal>0 0 1</normal><size>100 100</size></plane>
+      </geometry></collision></link>
+    </model>{models}
+    <model name="rover"><link name="base"><collision name="c"><geometry>
+      <box><size>0.3 0.2 0.1</size></box></geometry></collision></link></model>
+  </world>
+</sdf>
+"""
+
+
+def straight() -> tuple[str, dict[str, tuple[float, float, float]]]:
+    """Seven wall pairs along +x, inner faces at y = +-0.75 m: SDF text and each wall's
+    (x, y, yaw) of its box centre."""
+    walls = {}
+    for i in range(7):
+        walls[f"left{i}"] = (1.5 + 3 * i, 0.825, 0.0)
+        walls[f"right{i}"] = (1.5 + 3 * i, -0.825, 0.0)
+    return _sdf("".join(_wall(n, *v) for n, v in walls.items())), walls
+
+
+#: The L's walls stand in a parent model (a building) at this pose (x, y, yaw): nested poses.
+BUILDING = (2.0, 1.0, 0.35)
+
+
+def _in_building(x: float, y: float) -> tuple[float, float]:
+    bx, by, byaw = BUILDING
+    return (bx + math.cos(byaw) * x - math.sin(byaw) * y,
+            by + math.sin(byaw) * x + math.cos(byaw) * y)
+
+
+def l_shaped() -> tuple[str, dict[str, tuple[float, float, float]]]:
+    """An L turning left after 9 m, its walls nested in a yawed building model; the second
+    leg's walls are yawed 90 deg, and the model pose of each is offset by 1 m along its own x,
+    undone by the link pose (pose composition). Returns each wall's world (x, y, yaw)."""
+    local, text = {}, ""
+    for i in range(3):
+        local[f"a{i}"] = (1.5 + 3 * i, 0.825, 0.0)
+        local[f"b{i}"] = (1.5 + 3 * i, -0.825, 0.0)
+    local["b3"] = (10.5, -0.825, 0.0)
+    for i in range(3):
+        local[f"c{i}"] = (9.075, 2.4 + 3 * i, math.pi / 2)
+        local[f"d{i}"] = (10.575, 0.9 + 3 * i, math.pi / 2)
+    for n, (x, y, yaw) in local.items():
+        if yaw:  # model 1 m further along the wall, link pose -1 m back
+            text += _wall(n, x + math.cos(yaw), y + math.sin(yaw), yaw, "-1 0 0 0 0 0")
+        else:
+            text += _wall(n, x, y, yaw)
+    bx, by, byaw = BUILDING
+    text = (f'<model name="building"><static>true</static><pose>{bx} {by} 0 0 0 {byaw}</pose>'
+            f"{text}</model>")
+    walls = {f"building-{n}": (*_in_building(x, y), yaw + BUILDING[2])
+             for n, (x, y, yaw) in local.items()}
+    return _sdf(text), walls
+
+
+def l_start_goal() -> tuple[str, ...]:
+    """``--start`` and ``--goal`` of the L: entry on the first leg's centre line, goal across
+    the second leg at 8 m, in the building's frame."""
+    sx, sy = _in_building(0.5, 0.0)
+    (g0x, g0y), (g1x, g1y) = _in_building(9.2, 8.0), _in_building(10.6, 8.0)
+    return ("--start", f"{sx},{sy},{math.degrees(BUILDING[2])}",
+            "--goal", f"{g0x},{g0y},{g1x},{g1y}")
+
+
+def corners(x: float, y: float, yaw: float) -> np.ndarray:
+    """The footprint corners of a wall box from its SDF pose, by explicit trigonometry."""
+    hl, hw = WALL[0] / 2, WALL[1] / 2
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[x + c * a - s * b, y + s * a + c * b]
+                     for a, b in ((hl, hw), (-hl, hw), (-hl, -hw), (hl, -hw))])
+
+
+def hausdorff(a: np.ndarray, b: np.ndarray) -> float:
+    """The largest distance from a corner of either set to the nearest corner of the other."""
+    d = np.linalg.norm(a[:, None, :] - b[None, :, :], axis=2)
+    return float(max(d.min(axis=0).max(), d.min(axis=1).max()))
+
+
+def _import(tmp_path: Path, text: str, *extra: str) -> tuple[int, Path]:
+    src = tmp_path / "corridor.world"
+    src.write_text(text)
+    out = tmp_path / "out" / "corridor.toml"
+    return main(["world", "import", str(src), "--out", str(out), *extra]), out
+
+
+@pytest.mark.parametrize("layout", [straight, l_shaped])
+def test_imported_walls_match_the_sdf_poses(tmp_path, capsys, layout):
+    text, walls = layout()
+    extra = l_start_goal() if layout is l_shaped else ()
+    rc, out = _import(tmp_path, text, *extra)
+    stdout = capsys.readouterr().out
+    assert rc == 0 and out.is_file()
+    world = load_world(out)
+    fps = {f.id: f.polygons[0] for f in WorldGeometry(world).solid_footprints}
+    assert set(fps) == set(walls)
+    worst = max(hausdorff(fps[n], corners(*v)) for n, v in walls.items())
+    assert worst < 0.01
+    assert all(s.top == pytest.approx(2.5) and s.z == pytest.approx(0.0) for s in world.solids)
+    # everything else is listed, not dropped
+    assert "model 'rover': not static" in stdout and "model://sun" in stdout
+    assert "Gazebo/Grey" in stdout and "ground: model 'ground_plane'" in stdout
+
+
+def test_straight_import_derives_start_and_goal_inside_the_corridor(tmp_path, capsys):
+    rc, out = _import(tmp_path, straight()[0])
+    assert rc == 0
+    world = load_world(out)
+    geo = WorldGeometry(world)
+    assert world.controller == "tau-balancing"
+    mx, my = world.start.mean
+    assert mx == pytest.approx(1.0) and my == pytest.approx(0.0, abs=1e-9)  # mid-corridor
+    up, down = (geo.cast_ray((mx, my), d).distance for d in ((0, 1), (0, -1)))
+    assert up == pytest.approx(0.75) and down == pytest.approx(0.75)
+    (gx0, gy0), (gx1, gy1) = world.goal.line
+    assert gx0 == gx1 == pytest.approx(20.0) and (gy0, gy1) == pytest.approx((-0.75, 0.75))
+    ends = np.array(world.start.entry)
+    assert (geo.clearance(ends) > 0.2).all()  # the entry line keeps clear of the walls
+
+
+def test_mesh_reference_is_converted_when_the_file_exists(tmp_path, capsys):
+    import trimesh
+
+    (tmp_path / "meshes").mkdir()
+    trimesh.creation.box(extents=(2.0, 1.0, 1.0)).export(tmp_path / "meshes" / "block.stl")
+    mesh = """
+    <model name="block"><static>true</static><pose>4 0.3 0 0 0 0.5</pose><link name="l">
+      <collision name="c"><geometry><mesh><uri>model://meshes/block.stl</uri>
+      <scale>0.5 0.5 1</scale></mesh></geometry></collision></link></model>"""
+    rc, out = _import(tmp_path, straight()[0].replace("<model name=\"rover\">", mesh
+                                                      + "<model name=\"rover\">"))
+    assert rc == 0
+    world = load_world(out)
+    block = next(f for f in WorldGeometry(world).solid_footprints if f.id == "block")
+    ref = np.array([[4 + math.cos(0.5) * a - math.sin(0.5) * b,
+                     0.3 + math.sin(0.5) * a + math.cos(0.5) * b]
+                    for a, b in ((0.5, 0.25), (-0.5, 0.25), (-0.5, -0.25), (0.5, -0.25))])
+    assert hausdorff(block.polygons[0], ref) < 1e-6
+
+
+@pytest.mark.parametrize(("text", "reason"), [
+    ("<sdf><world name='x'><model name='a'></world></sdf>", "not XML"),
+    ("<sdf version='1.6'><world name='x'><light name='sun'/></world></sdf>", "no <model>"),
+    ("<robot name='r'/>", "not an SDF file"),
+    (_sdf("""<model name="m"><static>true</static><link name="l"><collision name="c">
+     <geometry><mesh><uri>meshes/missing.stl</uri></mesh></geometry></collision></link>
+     </model>"""), "mesh file 'meshes/missing.stl' not found"),
+])
+def test_bad_sdf_gives_one_line_and_exit_1(tmp_path, capsys, text, reason):
+    with pytest.raises(SystemExit) as info:
+        _import(tmp_path, text)
+    err = capsys.readouterr().err
+    assert info.value.code == 1 and not (tmp_path / "out" / "corridor.toml").exists()
+    assert len(err.strip().splitlines()) == 1 and reason in err and "corridor.world" in err
+
+
+def test_shapes_poses_and_listing_of_other_geometry(tmp_path, capsys):
+    """Upright cylinder (pose in degrees), sphere, a box lying on its side (its long axis
+    vertical after pitch 90 deg), a tilted box and a polyline: footprints from the SDF poses,
+    the last two listed."""
+    def model(name: str, pose: str, geometry: str, degrees: bool = False) -> str:
+        attr = ' degrees="true"' if degrees else ""
+        return (f'<model name="{name}"><static>1</static><pose{attr}>{pose}</pose><link '
+                f'name="l"><collision name="c"><geometry>{geometry}</geometry></collision>'
+                "</link></model>")
+
+    text = _sdf("".join([
+        model("post", "3 2 0.5 0 0 90", "<cylinder><radius>0.2</radius><length>1</length>"
+              "</cylinder>", degrees=True),
+        model("ball", "5 -2 0.3 0 0 0", "<sphere><radius>0.3</radius></sphere>"),
+        model("slab", f"7 1 1 0 {math.pi / 2} 0.3", "<box><size>2 0.5 1</size></box>"),
+        model("tilted", "9 0 1 0.2 0 0", "<box><size>1 1 1</size></box>"),
+        model("outline", "0 0 0 0 0 0", "<polyline><point>0 0</point></polyline>"),
+    ]))
+    rc, out = _import(tmp_path, text, "--start", "1,0", "--goal", "10,-3,10,3")
+    stdout = capsys.readouterr().out
+    assert rc == 0
+    world = load_world(out)
+    fps = {f.id: f for f in WorldGeometry(world).solid_footprints}
+    assert set(fps) == {"post", "ball", "slab"}
+    assert fps["post"].circle == ((3.0, 2.0), 0.2) and fps["ball"].circle == ((5.0, -2.0), 0.3)
+    c, s = math.cos(0.3), math.sin(0.3)  # pitch 90 deg: body z lies along the yaw, y across
+    ref = np.array([[7 + a * c - b * s, 1 + a * s + b * c]
+                    for a, b in ((0.5, 0.25), (-0.5, 0.25), (-0.5, -0.25), (0.5, -0.25))])
+    assert hausdorff(fps["slab"].polygons[0], ref) < 1e-9
+    slab = next(o for o in world.solids if o.id == "slab")
+    assert slab.z == pytest.approx(0.0) and slab.top == pytest.approx(2.0)
+    assert "model 'tilted' link 'l' collision 'c': box tilted" in stdout
+    assert "<polyline> geometry is not converted" in stdout

@@ -11,7 +11,8 @@ second of each run, which other users of a loaded machine do not depress. Also:
   encoder beside the loop), on every core the process may use; measured first, before the
   process pins itself to one core.
 
-Run: .venv/bin/python bench/loop.py   (prints one JSON line)
+Run: .venv/bin/python bench/loop.py [--ticks N]   (prints one JSON line; ``--ticks``: the
+stage figures over the first N ticks, to compare with older trials that ended sooner)
 """
 
 from __future__ import annotations
@@ -22,10 +23,13 @@ from pathlib import Path
 # bench/trials.py would shadow the `trials` package for scripts run from bench/: drop bench/.
 sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
 
+import argparse  # noqa: E402
 import json  # noqa: E402
 import os  # noqa: E402
 import tempfile  # noqa: E402
 import time  # noqa: E402
+from dataclasses import replace  # noqa: E402
+from typing import Any  # noqa: E402
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
@@ -48,7 +52,23 @@ def main_job_rtf() -> tuple[float, int]:
     return r.metrics["rtf"], bg.waits
 
 
+def first_ticks(result: Any, n: int | None) -> Any:
+    """The result with its per-tick stage times cut to the first ``n`` ticks (all if None)."""
+    if n is None:
+        return result
+    ticks = {k: v[:n] for k, v in result.tick_timing.items()}
+    # The wall time those ticks took: the whole run's, in proportion to their stage times.
+    part = sum(map(sum, ticks.values())) / sum(map(sum, result.tick_timing.values()))
+    wall = result.wall_s * part
+    return replace(result, tick_timing=ticks, wall_s=wall)
+
+
 def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--ticks", type=int, default=None,
+                        help="stage figures over the first N control ticks only (to compare "
+                             "with a trial that ended earlier)")
+    args = parser.parse_args()
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
     rtf_main, waits = main_job_rtf()
     if hasattr(os, "sched_setaffinity"):
@@ -61,8 +81,9 @@ def main() -> None:
         cpu.append(time.process_time() - c0)
     best = max(runs, key=lambda r: r.metrics["rtf"])
     wall = best.wall_s
-    stats = stage_stats(best)
-    render = best.timing["render"]
+    part = first_ticks(best, args.ticks)
+    stats = stage_stats(part)
+    render = sum(part.tick_timing["render"])
     vga = Trial(TrialConfig(seed=0, perception="vision", width=640, height=480,
                             timeout_s=6.0)).run()
     print(json.dumps({
@@ -70,6 +91,7 @@ def main() -> None:
         "camera_hz": 30,
         "physics_hz": 240,
         "cores": 1,
+        "stage_ticks": len(first_ticks(best, args.ticks).tick_timing["render"]),
         "sim_s": round(best.t_end, 2),
         "wall_s": round(wall, 2),
         "rtf": round(best.metrics["rtf"], 3),
@@ -81,7 +103,7 @@ def main() -> None:
         **{f"share_{k}": round(v["share"], 3) for k, v in stats.items()},
         **{f"{k}_ms": round(v["median_ms"], 2) for k, v in stats.items() if k != "other"},
         **{f"{k}_ms_p95": round(v["p95_ms"], 2) for k, v in stats.items() if k != "other"},
-        "overhead_over_render": round((wall - render) / render, 3),
+        "overhead_over_render": round((part.wall_s - render) / render, 3),
         "rtf_640x480": round(vga.metrics["rtf"], 3),
         "rtf_main_job": round(rtf_main, 3),
         "main_job_cores": cores,

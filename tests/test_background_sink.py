@@ -112,3 +112,24 @@ def test_a_trial_gives_background_sinks_the_same_frames_and_overlays():
         assert np.array_equal(a.rgb, b.rgb)
         assert a.overlay is not None and np.array_equal(a.overlay, b.overlay)
         assert not np.array_equal(a.overlay, a.rgb)
+
+
+def test_the_trial_guard_keeps_the_overlay_deferred_for_background_sinks():
+    """Trials wrap every sink in a GuardedSink; a background sink behind one still gets the
+    overlay to draw (the loop does not draw it)."""
+    from trials.sim.stream import GuardedSink
+
+    assert GuardedSink(BackgroundSink([Slow()])).defers_overlay is True
+    assert GuardedSink(Slow()).defers_overlay is False
+
+
+def test_a_live_video_encoder_keeps_to_one_thread(tmp_path):
+    from trials.recording.video import Mp4Writer
+
+    with pytest.raises(ValueError, match="threads"):
+        Mp4Writer(tmp_path / "x.mp4", 30.0, threads=0)
+    w = Mp4Writer(tmp_path / "y.mp4", 30.0, threads=1)
+    for i in range(3):
+        w.write(np.full((48, 64, 3), 40 * i, np.uint8))
+    w.close()
+    assert (tmp_path / "y.mp4").stat().st_size > 0

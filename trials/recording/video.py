@@ -17,18 +17,29 @@ log = logging.getLogger(__name__)
 
 
 class Mp4Writer:
-    """Write RGB frames of one size to an H.264 mp4 (``yuv420p``, even sizes padded)."""
+    """Write RGB frames of one size to an H.264 mp4 (``yuv420p``, even sizes padded).
 
-    def __init__(self, path: str | Path, fps: float) -> None:
+    x264's ``veryfast`` preset: its default (``medium``) took 30 ms of CPU per 640×660 overlay
+    frame, as much as the whole vision loop, for files 7 % smaller. ``threads``: the encoder's
+    threads (``None``: ffmpeg's choice, every core); a live trial's video uses 1, so the
+    encoder keeps to one core beside the loop.
+    """
+
+    def __init__(self, path: str | Path, fps: float, threads: int | None = None) -> None:
         import imageio.v2 as imageio
 
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         if not fps > 0:
             raise ValueError(f"fps must be > 0, got {fps!r}")
+        params = ["-preset", "veryfast"]
+        if threads is not None:
+            if not (isinstance(threads, int) and threads >= 1):
+                raise ValueError(f"threads must be an integer >= 1, got {threads!r}")
+            params += ["-threads", str(threads)]
         self._writer = imageio.get_writer(
             str(self.path), fps=float(fps), codec="libx264", pixelformat="yuv420p",
-            macro_block_size=2, ffmpeg_log_level="error", quality=7,
+            macro_block_size=2, ffmpeg_log_level="error", quality=7, ffmpeg_params=params,
         )
         self.frames = 0
 
@@ -64,7 +75,7 @@ class VideoSink:
         if sample.vehicle != self.vehicle_name:
             return
         if self._writer is None:
-            self._writer = Mp4Writer(self.path, self._fps)
+            self._writer = Mp4Writer(self.path, self._fps, threads=1)
         self._writer.write(sample.overlay if sample.overlay is not None else sample.rgb)
 
     def switch(self, event: object) -> None:

@@ -144,6 +144,11 @@ class GuardedSink:
         self.name = name or type(sink).__name__
         self.failed: BaseException | None = None
 
+    @property
+    def defers_overlay(self) -> bool:
+        """Whether the sink draws deferred overlays itself (a background sink does)."""
+        return bool(getattr(self.sink, "defers_overlay", False))
+
     def _call(self, method: str, *args: Any) -> None:
         if self.failed is not None:
             return

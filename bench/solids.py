@@ -16,7 +16,6 @@ and ``pybullet.rayTestBatch``, and prints ONE line of JSON:
 from __future__ import annotations
 
 import json
-import math
 import statistics
 import sys
 import tempfile
@@ -30,7 +29,7 @@ _HERE = Path(__file__).resolve().parent  # bench/trials.py would shadow the tria
 sys.path[:] = [q for q in sys.path if Path(q or ".").resolve() != _HERE]
 sys.path.insert(0, str(_HERE.parent / "tests"))
 
-from test_solids import _mixed  # noqa: E402
+from test_solids import _mixed, ray_comparison  # noqa: E402
 
 from worlds.geometry import WorldGeometry  # noqa: E402
 from worlds.loader import load_world  # noqa: E402
@@ -39,30 +38,15 @@ from worlds.scene import build_scene, render_view  # noqa: E402
 
 def rays() -> dict[str, float]:
     world = _mixed(Path(tempfile.mkdtemp(prefix="loomlab-solids-")))
-    geo = WorldGeometry(world)
     kinds = {s.id: s.kind for s in world.solids}
-    client = p.connect(p.DIRECT)
-    try:
-        scene = build_scene(world, client)
-        rng = np.random.default_rng(2)
-        o = np.column_stack([rng.uniform(-4, 10, 600), rng.uniform(-5, 5, 600)])
-        o = o[geo.clearance(o) > 0.01]
-        a = rng.uniform(-math.pi, math.pi, len(o))
-        u = np.column_stack([np.cos(a), np.sin(a)])
-        dist, ids = geo.cast_rays(o, u, max_range=20.0)
-        ends = o + 20 * u
-        res = p.rayTestBatch([[*q, 0.2] for q in o], [[*q, 0.2] for q in ends],
-                             physicsClientId=client)
-    finally:
-        p.disconnect(physicsClientId=client)
+    ids, pb_ids, dist, pb_dist = ray_comparison(world)
     out: dict[str, float] = {"ray_id_mismatches": 0}
-    for k, r in enumerate(res):
-        hit = scene.obstacle_of_body(r[0]) if r[0] >= 0 else None
+    for k, hit in enumerate(pb_ids):
         if hit != ids[k]:
             out["ray_id_mismatches"] += 1
         elif hit is not None:
             key = f"ray_err_max_m_{kinds[hit]}"
-            out[key] = max(out.get(key, 0.0), abs(r[2] * 20 - dist[k]))
+            out[key] = max(out.get(key, 0.0), abs(pb_dist[k] - dist[k]))
     return out
 
 

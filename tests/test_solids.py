@@ -145,39 +145,48 @@ def _mixed(tmp_path: Path):
     return _world(tmp_path, MIXED)
 
 
-def test_rays_agree_with_pybullet_for_every_kind(tmp_path):
-    world = _mixed(tmp_path)
-    geo = WorldGeometry(world)
+def ray_comparison(world, n: int = 600, seed: int = 2, z: float = 0.2, reach: float = 20.0
+                   ) -> tuple[list, list, np.ndarray, np.ndarray]:
+    """``n`` random rays at height ``z`` (the sphere's centre: there its section is the
+    footprint circle) from free points of ``world``: the first obstacle and its distance by
+    ``WorldGeometry.cast_rays`` and by PyBullet's ``rayTestBatch`` in the built scene,
+    ``(ids_2d, ids_pybullet, dist_2d, dist_pybullet)`` (also used by bench/solids.py)."""
     from worlds.scene import build_scene
 
+    geo = WorldGeometry(world)
     client = p.connect(p.DIRECT)
     try:
         scene = build_scene(world, client)
-        rng = np.random.default_rng(2)
-        o = np.column_stack([rng.uniform(-4, 10, 600), rng.uniform(-5, 5, 600)])
+        rng = np.random.default_rng(seed)
+        o = np.column_stack([rng.uniform(-4, 10, n), rng.uniform(-5, 5, n)])
         o = o[geo.clearance(o) > 0.01]
         a = rng.uniform(-math.pi, math.pi, len(o))
         u = np.column_stack([np.cos(a), np.sin(a)])
-        dist, ids = geo.cast_rays(o, u, max_range=20.0)
-        z = 0.2  # the sphere's centre height: there its section is the footprint circle
-        ends = o + 20 * u
+        dist, ids = geo.cast_rays(o, u, max_range=reach)
+        ends = o + reach * u
         res = p.rayTestBatch([[*q, z] for q in o], [[*q, z] for q in ends],
                              physicsClientId=client)
-        hits = {i: 0 for i in ("w", "b", "c", "s", "m")}
-        err: dict[str, float] = {}
-        for k, r in enumerate(res):
-            pb = scene.obstacle_of_body(r[0]) if r[0] >= 0 else None
-            assert pb == ids[k]
-            if pb is not None:
-                hits[pb] += 1
-                err[pb] = max(err.get(pb, 0.0), abs(r[2] * 20 - dist[k]))
-        assert min(hits.values()) >= 5, hits
-        # boxes and walls are exact; PyBullet's ray tests against cylinders, spheres and convex
-        # hulls carry its own tessellation and collision margin: a few mm (landmark cylinders
-        # alike, docs/worlds.md)
-        assert max(err["w"], err["b"]) < 1e-9 and max(err.values()) < 0.01, err
+        pb_ids = [scene.obstacle_of_body(r[0]) if r[0] >= 0 else None for r in res]
+        pb_dist = np.array([r[2] * reach for r in res])
     finally:
         p.disconnect(physicsClientId=client)
+    return list(ids), pb_ids, np.asarray(dist), pb_dist
+
+
+def test_rays_agree_with_pybullet_for_every_kind(tmp_path):
+    ids, pb_ids, dist, pb_dist = ray_comparison(_mixed(tmp_path))
+    assert pb_ids == ids
+    hits = {i: 0 for i in ("w", "b", "c", "s", "m")}
+    err: dict[str, float] = {}
+    for k, hit in enumerate(ids):
+        if hit is not None:
+            hits[hit] += 1
+            err[hit] = max(err.get(hit, 0.0), abs(pb_dist[k] - dist[k]))
+    assert min(hits.values()) >= 5, hits
+    # boxes and walls are exact; PyBullet's ray tests against cylinders, spheres and convex
+    # hulls carry its own tessellation and collision margin: a few mm (landmark cylinders
+    # alike, docs/worlds.md)
+    assert max(err["w"], err["b"]) < 1e-9 and max(err.values()) < 0.01, err
 
 
 def test_mesh_footprint_is_the_yawed_hull_and_scales(tmp_path):

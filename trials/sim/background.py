@@ -49,7 +49,6 @@ class BackgroundSink:
         self.maxsize = maxsize
         self.waits = 0  # records for which the loop waited on a full queue
         self.wait_s = 0.0  # the loop's total time waiting (s)
-        self.forwarded = 0  # records the worker has handed to the sinks
         self._queue: queue.Queue[Any] = queue.Queue(maxsize)
         self._error: BaseException | None = None
         self._failed: set[int] = set()
@@ -129,4 +128,3 @@ class BackgroundSink:
                 self._failed.add(i)
                 if self._error is None:
                     self._error = exc
-        self.forwarded += 1

@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from functools import partial
 from typing import Any
 
 from contract.checks import check_number
@@ -251,14 +250,14 @@ class TrialRun:
             for s in sinks:
                 s.vehicle(sample)
         if frame is not None and sinks:
-            draw = None
-            later = getattr(v.perceiver, "overlay_later", None)
+            overlay, draw = None, None
             if c.overlay and v.index == 0:
-                if callable(later):
+                later = getattr(v.perceiver, "overlay_later", None)
+                if callable(later):  # bound to this frame's result: may be drawn later
                     draw = later(frame.rgb)
                 elif callable(getattr(v.perceiver, "overlay", None)):
-                    draw = partial(v.perceiver.overlay, frame.rgb)
-            fs = FrameSample(t, v.name, frame.rgb, percept, None, draw)
+                    overlay = v.perceiver.overlay(frame.rgb)  # reads the perceiver's state now
+            fs = FrameSample(t, v.name, frame.rgb, percept, overlay, draw)
             drawn: FrameSample | None = None
             for s in sinks:
                 if getattr(s, "defers_overlay", False):  # draws it beside the loop

@@ -30,7 +30,8 @@ renders where :meth:`CameraIntrinsics.project` predicts), and that matrix is wha
 
 Renderers: ``"tiny"`` (PyBullet's TinyRenderer, CPU, works anywhere; the default) or ``"egl"``
 (the ``eglRenderer`` plugin; on a machine without it the camera logs one warning and renders
-with TinyRenderer).
+with TinyRenderer). With TinyRenderer, no shadows and a scene's culler, the ground plane is
+drawn in numpy (:mod:`robots.ground_render`) and TinyRenderer draws only the rest.
 """
 
 from __future__ import annotations
@@ -62,6 +63,7 @@ from robots.camera_model import (  # noqa: F401 - the camera model, re-exported
 )
 from robots.camera_noise import CameraNoise, LatencyBuffer, apply_photometric_noise
 from robots.culling import FrustumCuller
+from robots.ground_render import GroundRenderer
 
 logger = logging.getLogger(__name__)
 
@@ -215,7 +217,12 @@ class Camera:
     its latency buffer and the pose of its previous capture (for motion blur); give every rover
     camera its own :class:`Camera`. With a ``culler`` (:class:`robots.culling.FrustumCuller`,
     shared by the cameras of one client) it hides the static scenery outside its view before
-    each render on the culler's client; the image is the same.
+    each render on the culler's client; the image is the same. When that culler knows the
+    scene's ground (:class:`robots.ground_render.GroundPlane`) and the camera renders with
+    TinyRenderer without shadows, TinyRenderer draws everything but the ground and the camera
+    draws the ground in numpy (:meth:`ground_renderer`): pixels differ from TinyRenderer's on
+    about 1e-5 of a frame (tests/test_ground_render.py), and depth and segmentation hold the
+    plane's depth and tile ids as before.
     """
 
     def __init__(self, config: CameraConfig | None = None, rng: np.random.Generator | None = None,
@@ -280,6 +287,17 @@ class Camera:
         self._backends[client_id] = backend
         return backend
 
+    def ground_renderer(self, client_id: int) -> GroundRenderer | None:
+        """The culler's ground renderer when this camera draws the ground in numpy on a
+        client: TinyRenderer (not EGL), no shadows, and a culler of that client that knows the
+        scene's standard ground (:class:`robots.ground_render.GroundPlane`); else None, and
+        TinyRenderer draws the ground's tiles."""
+        c = self.culler
+        if (c is None or c.client_id != client_id or c.ground is None or self.config.shadows
+                or self.backend(client_id) != "tiny"):
+            return None
+        return c.ground_renderer
+
     def _render_raw(
         self, client_id: int, body_pose: RigidPose, want_depth: bool, want_seg: bool
     ) -> tuple[NDArray[np.uint8], NDArray[np.float32] | None, NDArray[np.int32] | None]:
@@ -290,13 +308,15 @@ class Camera:
         backend = self.backend(client_id)
         renderer = pb.ER_BULLET_HARDWARE_OPENGL if backend == "egl" else pb.ER_TINY_RENDERER
         proj = self._proj[backend]
+        view = view_matrix(p_wc, r_wc)
+        ground = self.ground_renderer(client_id)
         if self.culler is not None and self.culler.client_id == client_id:
-            self.culler.apply(p_wc, r_wc, k, cfg.near, cfg.far)
+            self.culler.apply(p_wc, r_wc, k, cfg.near, cfg.far, hide_ground=ground is not None)
         try:
             _, _, rgba, depth_buf, seg = pb.getCameraImage(
                 k.width,
                 k.height,
-                viewMatrix=view_matrix(p_wc, r_wc),
+                viewMatrix=view,
                 projectionMatrix=proj,
                 renderer=renderer,
                 shadow=1 if cfg.shadows else 0,
@@ -307,7 +327,15 @@ class Camera:
             raise CameraConfigError(
                 f"cannot render on PyBullet client {client_id}: {exc}"
             ) from exc
-        rgb = np.asarray(rgba, dtype=np.uint8).reshape(k.height, k.width, 4)[:, :, :3]
+        rgba = np.asarray(rgba, dtype=np.uint8).reshape(k.height, k.width, 4)
+        if ground is not None:  # the ground where no object fragment is nearer
+            depth_buf = np.require(np.asarray(depth_buf, np.float32).reshape(k.height, k.width),
+                                   requirements=("C", "W"))
+            seg = (np.require(np.asarray(seg, np.int32).reshape(k.height, k.width),
+                              requirements=("C", "W")) if want_seg else None)
+            rgba = np.require(rgba, requirements=("C", "W"))
+            ground.draw(rgba, depth_buf, seg, view, proj, cfg.near, cfg.far)
+        rgb = rgba[:, :, :3]
         depth = None
         if want_depth:
             d = np.asarray(depth_buf, dtype=np.float64).reshape(k.height, k.width)

@@ -30,6 +30,7 @@ import pybullet as pb
 from numpy.typing import ArrayLike, NDArray
 
 from robots.camera_model import CameraIntrinsics
+from robots.ground_render import GroundPlane, GroundRenderer
 
 log = logging.getLogger(__name__)
 
@@ -68,12 +69,17 @@ class FrustumCuller:
         spheres: one bounding sphere per visual shape to cull (static bodies only: the sphere
             is not updated when a body moves).
         margin_m: added to every radius (m), so rounding never hides a visible shape.
+        ground: the scene's textured ground (:class:`robots.ground_render.GroundPlane`), when
+            its tiles are among ``spheres``: cameras that may draw it in numpy ask
+            :meth:`apply` to hide its tiles and draw it with :attr:`ground_renderer`.
     """
 
     def __init__(self, client_id: int, spheres: Sequence[BoundingSphere],
-                 margin_m: float = 0.05) -> None:
+                 margin_m: float = 0.05, ground: GroundPlane | None = None) -> None:
         self.client_id = client_id
         self.spheres = tuple(spheres)
+        self.ground = ground
+        self._ground_renderer: GroundRenderer | None = None
         n = len(self.spheres)
         self._centers = np.array([s.center for s in self.spheres], float).reshape(n, 3)
         self._radii = np.array([s.radius for s in self.spheres], float) + float(margin_m)
@@ -85,6 +91,11 @@ class FrustumCuller:
                 raise ValueError(f"body {s.body} link {s.link} has no visual shape to cull")
             self._colours.append(tuple(float(c) for c in rows[0][7]))
         self._visible = np.ones(n, bool)
+        tiles = set(ground.tiles) if ground is not None else set()
+        self._ground_shapes = np.array([s.body in tiles and s.link == -1 for s in self.spheres],
+                                       bool).reshape(n)
+        if ground is not None and int(self._ground_shapes.sum()) != len(tiles):
+            raise ValueError("FrustumCuller: every tile of the ground needs a bounding sphere")
         self.hidden_last = 0  # shapes hidden for the last render
 
     def __len__(self) -> int:
@@ -108,10 +119,24 @@ class FrustumCuller:
             keep &= (b * z - coord) / np.hypot(1.0, b) >= -r
         return keep
 
+    @property
+    def ground_renderer(self) -> GroundRenderer | None:
+        """The :class:`~robots.ground_render.GroundRenderer` of :attr:`ground` (made on first
+        use, shared by the cameras of this client), or None without a ground."""
+        if self._ground_renderer is None and self.ground is not None:
+            self._ground_renderer = GroundRenderer(self.ground)
+        return self._ground_renderer
+
     def apply(self, p_wc: ArrayLike, r_wc: ArrayLike, intrinsics: CameraIntrinsics,
-              near: float, far: float) -> int:
-        """Show what the camera may see and hide the rest; returns how many are hidden."""
+              near: float, far: float, *, hide_ground: bool = False) -> int:
+        """Show what the camera may see and hide the rest; returns how many are hidden.
+
+        With ``hide_ground`` the ground's tiles are hidden wherever they are (the camera
+        draws the ground itself, :attr:`ground_renderer`).
+        """
         want = self.visible(p_wc, r_wc, intrinsics, near, far)
+        if hide_ground:
+            want &= ~self._ground_shapes
         self._set(want)
         self.hidden_last = int((~want).sum())
         return self.hidden_last

@@ -72,20 +72,23 @@ def test_hidden_shapes_are_not_drawn_and_come_back(client):
 def test_culled_frames_equal_full_frames_along_the_corridor(world_name):
     """Frames rendered with culling equal frames of the whole scene pixel for pixel, on a sweep
     of poses along and across the corridor (headings all round), while culling hides a good
-    part of the scene."""
+    part of the scene. (The culler is given no ground, so TinyRenderer draws the ground's
+    tiles as well: culling alone is compared; tests/test_ground_render.py compares the ground
+    drawn in numpy.)"""
     world = load_world(world_name)
     with Simulation(world, 240.0) as sim:
         k = CameraIntrinsics.from_fov(160, 120, 90.0)
         cfg = CameraConfig(intrinsics=k, mount=CameraMount.forward())
-        plain, culled = Camera(cfg), Camera(cfg, culler=sim.culler)
+        culler = FrustumCuller(sim.client, sim.scene.spheres)
+        plain, culled = Camera(cfg), Camera(cfg, culler=culler)
         hidden = []
         for i, x in enumerate(np.linspace(-1.0, 13.0, 8)):
             th = 2.0 * math.pi * i / 8
             pose = RigidPose(np.array([x, 1.0, 0.0]),
                              np.array([0.0, 0.0, math.sin(th / 2), math.cos(th / 2)]))
-            sim.culler.show_all()
+            culler.show_all()
             full = plain.render(sim.client, pose).rgb
             part = culled.render(sim.client, pose).rgb
-            hidden.append(sim.culler.hidden_last / len(sim.culler))
+            hidden.append(culler.hidden_last / len(culler))
             assert np.array_equal(full, part), (x, th)
         assert np.mean(hidden) > 0.3, hidden

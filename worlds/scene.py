@@ -25,6 +25,7 @@ client until the client disconnects.
 
 from __future__ import annotations
 
+import functools
 import logging
 import math
 from collections.abc import Callable, Mapping
@@ -35,9 +36,11 @@ import numpy as np
 import pybullet as p
 
 from robots.culling import BoundingSphere
+from robots.ground_render import GroundPlane
 from worlds import meshes
-from worlds.assets import SCENERY_TEXTURE_VARIANTS, SceneAssets
+from worlds.assets import SCENERY_TEXTURE_VARIANTS, TEXTURE_SIZE, SceneAssets
 from worlds.solid_scene import add_solid
+from worlds.textures import make_texture
 from worlds.types import Landmark, World
 
 log = logging.getLogger(__name__)
@@ -55,6 +58,8 @@ class Scene:
         ground_tiles: body ids of the ground's visual tiles (no collision shapes).
         spheres: a bounding sphere of every visual shape, for view-frustum culling
             (:class:`robots.culling.FrustumCuller`).
+        ground: what the tiles draw (plane, texture, extent, tile ids), for cameras that draw
+            the ground in numpy (:class:`robots.ground_render.GroundPlane`).
     """
 
     client_id: int
@@ -64,6 +69,7 @@ class Scene:
     assets: SceneAssets = field(repr=False)
     ground_tiles: tuple[int, ...] = ()
     spheres: tuple[BoundingSphere, ...] = field(default=(), repr=False)
+    ground: GroundPlane | None = field(default=None, repr=False)
     removed: bool = False
 
     @property
@@ -230,9 +236,19 @@ def _add_ground_plane(assets: SceneAssets) -> int:
     return body
 
 
-def _add_ground_tiles(world: World, assets: SceneAssets) -> tuple[list[int], list[BoundingSphere]]:
+@functools.lru_cache(maxsize=8)
+def _ground_texture(kind: str, seed: int, colour: tuple[float, float, float] | None
+                    ) -> np.ndarray:
+    """The ground texture the tiles load (read-only; the same array as their PNG file)."""
+    tex = make_texture(kind, seed, TEXTURE_SIZE, colour)
+    tex.flags.writeable = False
+    return tex
+
+
+def _add_ground_tiles(world: World, assets: SceneAssets
+                      ) -> tuple[list[int], list[BoundingSphere], GroundPlane]:
     """The ground's look: visual-only tiles of one textured grid (the same triangles and
-    texture coordinates as one mesh of the whole grid)."""
+    texture coordinates as one mesh of the whole grid), and its :class:`GroundPlane`."""
     b, s = world.bounds, world.scale
     margin = 15.0 * s
     xr = (b.x_min - margin, b.x_max + margin)
@@ -257,7 +273,14 @@ def _add_ground_tiles(world: World, assets: SceneAssets) -> tuple[list[int], lis
             p.changeVisualShape(tile, -1, textureUniqueId=texture, physicsClientId=cid)
             tiles.append(tile)
             spheres.append(BoundingSphere.of_box(tile, -1, *assets.bounds(vis)))
-    return tiles, spheres
+    starts_x, starts_y = range(0, len(xs) - 1, k), range(0, len(ys) - 1, k)
+    plane = GroundPlane(
+        texture=_ground_texture(g.texture, g.seed, None if g.colour is None else tuple(g.colour)),
+        tile_m=g.tile,
+        x_edges=(*(float(xs[i]) for i in starts_x), float(xs[-1])),
+        y_edges=(*(float(ys[j]) for j in starts_y), float(ys[-1])),
+        tile_ids=np.array(tiles, np.int32).reshape(len(starts_x), len(starts_y)))
+    return tiles, spheres, plane
 
 
 def build_scene(
@@ -300,7 +323,7 @@ def build_scene(
             bodies[solid.id], sphere = add_solid(solid, assets, world.scale)
             added.append(bodies[solid.id])
             spheres.append(sphere)
-        tiles, ground_spheres = _add_ground_tiles(world, assets)
+        tiles, ground_spheres, plane = _add_ground_tiles(world, assets)
         added += tiles
     except BaseException:
         for bid in added:
@@ -308,7 +331,8 @@ def build_scene(
         raise
     log.debug("built world %s: %d bodies on client %d", world.name, len(added), client_id)
     return Scene(client_id, world, ground, MappingProxyType(bodies), assets,
-                 ground_tiles=tuple(tiles), spheres=tuple(spheres + ground_spheres))
+                 ground_tiles=tuple(tiles), spheres=tuple(spheres + ground_spheres),
+                 ground=plane)
 
 
 def camera_matrices(

@@ -50,7 +50,7 @@ class Simulation:
             pb.setTimeStep(1.0 / self.physics_hz, physicsClientId=client)
             pb.setGravity(0, 0, -9.81, physicsClientId=client)
             self.scene = build_scene(self.world, client)
-            self.culler = FrustumCuller(client, self.scene.spheres)
+            self.culler = FrustumCuller(client, self.scene.spheres, ground=self.scene.ground)
         except BaseException:
             self.close()
             raise

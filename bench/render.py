@@ -7,7 +7,11 @@ Renders the forward camera of a rover standing at the world's start pose in the 
 with TinyRenderer. Prints one JSON line:
 
 - ``render_ms_160x120``, ``render_ms_320x240``, ``render_ms_640x480``: median ms per frame
-  (RGB only, as a trial renders it), over ``--repeats`` rounds of 10 frames each;
+  (RGB only) of the whole scene drawn by TinyRenderer, over ``--repeats`` rounds of 10 frames
+  each;
+- ``render_ms_160x120_trial`` (and the other sizes): the same as a trial's camera renders it,
+  with the scene's view-frustum culler and the ground drawn in numpy
+  (:mod:`robots.ground_render`); ``null`` for the fallback scene;
 - ``physics_steps_per_s``: rover steps (apply wheels + ``stepSimulation`` + odometry) per second
   of wall time in the same scene, median over the rounds;
 - ``straight_pose_error_pct``: odometry position error after 5 m at 1 m/s on flat ground, as a
@@ -36,6 +40,7 @@ import numpy as np
 import pybullet as pb
 
 from robots.camera import Camera, CameraConfig, CameraIntrinsics, RigidPose, enable_egl
+from robots.culling import FrustumCuller
 from robots.odometry import Pose2D
 from robots.rover import Rover, add_flat_ground
 
@@ -70,18 +75,20 @@ def fallback_scene(client: int) -> Pose2D:
     return Pose2D(0.0, 0.0, 0.0)
 
 
-def build(client: int, world_name: str | None) -> tuple[str, Pose2D]:
-    """Build the world (or the fallback scene); returns (scene name, start pose)."""
+def build(client: int, world_name: str | None) -> tuple[str, Pose2D, FrustumCuller | None]:
+    """Build the world (or the fallback scene); returns (scene name, start pose, the scene's
+    culler as a trial makes it, or None for the fallback scene)."""
     try:
         from worlds.loader import DEFAULT_WORLD, load_world
         from worlds.scene import build_scene
     except ImportError as exc:
         log.warning("worlds package unavailable (%s); using the fallback scene", exc)
-        return "fallback-plane-boxes-cylinders", fallback_scene(client)
+        return "fallback-plane-boxes-cylinders", fallback_scene(client), None
     world = load_world(world_name or DEFAULT_WORLD)
-    build_scene(world, client)
+    scene = build_scene(world, client)
     x, y, heading = world.start.pose()
-    return world.name, Pose2D(x, y, heading)
+    return world.name, Pose2D(x, y, heading), FrustumCuller(client, scene.spheres,
+                                                            ground=scene.ground)
 
 
 def time_renders(client: int, camera: Camera, pose: RigidPose, frames: int) -> float:
@@ -156,16 +163,27 @@ def main() -> None:
     client = pb.connect(pb.DIRECT)
     try:
         pb.setGravity(0.0, 0.0, -9.81, physicsClientId=client)
-        scene, start = build(client, args.world)
+        scene, start, culler = build(client, args.world)
         result["scene"] = scene
         rover = Rover(client, start)
         for _ in range(30):
             rover.step()
         pose = rover.body_pose()
         for w, h in SIZES:
-            cam = Camera(CameraConfig(intrinsics=CameraIntrinsics.from_fov(w, h, 60.0)))
-            ms = [time_renders(client, cam, pose, 10) for _ in range(args.repeats)]
+            config = CameraConfig(intrinsics=CameraIntrinsics.from_fov(w, h, 60.0))
+            cam, trial_cam = Camera(config), Camera(config, culler=culler)
+            ms, trial_ms = [], []
+            for _ in range(args.repeats):  # alternating, so that load hits both alike
+                if culler is not None:
+                    culler.show_all()
+                ms.append(time_renders(client, cam, pose, 10))
+                if culler is not None:
+                    trial_ms.append(time_renders(client, trial_cam, pose, 10))
             result[f"render_ms_{w}x{h}"] = round(statistics.median(ms), 2)
+            result[f"render_ms_{w}x{h}_trial"] = (round(statistics.median(trial_ms), 2)
+                                                 if trial_ms else None)
+        if culler is not None:
+            culler.show_all()
         rates = []
         rover.command(1.0, 0.2)
         for _ in range(args.repeats):
@@ -184,7 +202,7 @@ def main() -> None:
             try:
                 if enable_egl(c):
                     pb.setGravity(0.0, 0.0, -9.81, physicsClientId=c)
-                    _, start = build(c, args.world)
+                    _, start, _ = build(c, args.world)
                     pose = RigidPose.from_planar(start.x, start.y, start.theta)
                     cam = Camera(CameraConfig(renderer="egl"))
                     ms = [time_renders(c, cam, pose, 10) for _ in range(args.repeats)]

@@ -70,24 +70,25 @@ class CameraNoise:
 def apply_photometric_noise(
     image: NDArray[np.floating], noise: CameraNoise, rng: np.random.Generator
 ) -> NDArray[np.uint8]:
-    """Brightness gain and pixel noise on a float image (0-255 scale), returned as uint8.
+    """Brightness gain and pixel noise on an image (0-255 scale), returned as uint8.
 
     Draws from ``rng`` only for the sources that are switched on, so a noise-free camera never
-    advances its generator.
+    advances its generator. Works in float32, with the pixel noise drawn as float32 standard
+    normals (``rng.standard_normal(shape, dtype=np.float32)``, numpy's ziggurat): the same
+    distribution as float64 draws at two thirds of the cost (this runs on every frame), rounded
+    to bytes in the end all the same.
     """
-    img = np.asarray(image, dtype=np.float64)
+    img = np.asarray(image, dtype=np.float32)
+    if img is image:
+        img = img.copy()  # never change the caller's array
     if noise.brightness_jitter > 0.0:
         gain = max(0.0, 1.0 + noise.brightness_jitter * float(rng.standard_normal()))
-        img = img * gain
+        img *= np.float32(gain)
     if noise.pixel_std > 0.0:
-        # In place, one buffer: the same draws and sums as ``img + std * N(0, 1)``, at half
-        # the cost of the temporaries (this runs on every frame).
-        out = rng.standard_normal(img.shape)
-        np.multiply(out, noise.pixel_std, out=out)
-        np.add(out, img, out=out)
+        out = rng.standard_normal(img.shape, dtype=np.float32)
+        out *= np.float32(noise.pixel_std)
+        out += img
         img = out
-    else:
-        img = img.copy()
     np.rint(img, out=img)
     np.clip(img, 0, 255, out=img)
     return img.astype(np.uint8)

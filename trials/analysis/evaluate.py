@@ -98,6 +98,7 @@ class CorridorRig:
         import pybullet as pb
 
         from robots.camera import Camera, CameraConfig, CameraIntrinsics, CameraMount
+        from robots.culling import FrustumCuller
         from worlds.loader import load_world
         from worlds.scene import build_scene
 
@@ -105,8 +106,11 @@ class CorridorRig:
         self.client = pb.connect(pb.DIRECT)
         self.world = load_world(world)
         self.scene = build_scene(self.world, self.client)
+        # As a trial renders: culled scenery, the ground drawn in numpy (robots.ground_render).
+        culler = FrustumCuller(self.client, self.scene.spheres, ground=self.scene.ground)
         intr = CameraIntrinsics.from_fov(320, 240, hfov_deg)
-        self.cameras = {k: Camera(CameraConfig(intrinsics=intr, mount=getattr(CameraMount, k)()))
+        self.cameras = {k: Camera(CameraConfig(intrinsics=intr, mount=getattr(CameraMount, k)()),
+                                  culler=culler)
                         for k in kinds}
         self.landmarks = remembered_landmarks(self.world)
         self._leader: int | None = None

@@ -49,6 +49,9 @@ def check_number(name: str, value: Any, *, error: type[Exception] = ValueError,
                  le: float | None = None) -> float:
     """``value`` as a float when it is a finite real number within the bounds, else raise
     ``error`` naming ``name``, what it must be, and the value."""
+    if (type(value) is float and gt is None and ge is None and lt is None and le is None
+            and math.isfinite(value)):
+        return value  # the common case (a finite Python float, no bounds), checked at once
     ok = (_real(value) and math.isfinite(value) and _in_bounds(float(value), gt, ge, lt, le))
     if not ok:
         raise error(f"{name} must be a finite number{_bounds_text(gt, ge, lt, le)}, "

@@ -31,6 +31,8 @@ from contract.checks import check_number
 
 
 def _finite(name: str, value: float) -> float:
+    if type(value) is float and math.isfinite(value):
+        return value  # the common case, without building the error's name
     return check_number(f"Percept field {name!r}", value)
 
 

@@ -165,28 +165,46 @@ class WheelRamp:
 
     def __init__(self, limits: DriveLimits, initial: tuple[float, float] = (0.0, 0.0)) -> None:
         self.limits = limits
-        self.setpoint = np.array(initial, dtype=float)
-        self.target = self.setpoint.copy()
+        # (left, right) in plain floats: this runs on every physics step.
+        self._setpoint = (float(initial[0]), float(initial[1]))
+        self._target = self._setpoint
         self.limited = False
+
+    @property
+    def setpoint(self) -> np.ndarray:
+        """The (left, right) setpoint in rad/s."""
+        return np.array(self._setpoint)
+
+    @property
+    def target(self) -> np.ndarray:
+        """The (left, right) target in rad/s."""
+        return np.array(self._target)
 
     def set_target(self, left: float, right: float) -> None:
         """New (left, right) target in rad/s."""
-        self.target = np.array([left, right], dtype=float)
+        self._target = (float(left), float(right))
+
+    @property
+    def moving(self) -> bool:
+        """True while the setpoints have not reached the target (the next step changes them)."""
+        return self._setpoint != self._target
 
     def advance(self, dt: float) -> tuple[float, float]:
         """Setpoint after one step of ``dt`` s; sets :attr:`limited` when the ramp held it back."""
         if not dt > 0.0:
             raise DriveError(f"dt must be > 0, got {dt!r}")
-        delta = self.target - self.setpoint
-        peak = float(np.max(np.abs(delta)))
+        (sl, sr), (tl, tr) = self._setpoint, self._target
+        dl, dr = tl - sl, tr - sr
+        peak = max(abs(dl), abs(dr))
         step = self.limits.max_wheel_accel_rad_s2 * dt
         if peak <= step:
-            self.setpoint = self.target.copy()
+            self._setpoint = self._target
             self.limited = False
         else:
-            self.setpoint = self.setpoint + delta * (step / peak)
+            f = step / peak
+            self._setpoint = (sl + dl * f, sr + dr * f)
             self.limited = True
-        return float(self.setpoint[0]), float(self.setpoint[1])
+        return self._setpoint
 
 
 class DriveCommands:
@@ -239,4 +257,4 @@ class DriveCommands:
     @property
     def wheel_setpoints(self) -> tuple[float, float]:
         """Current (left, right) wheel velocity setpoints in rad/s."""
-        return float(self._ramp.setpoint[0]), float(self._ramp.setpoint[1])
+        return self._ramp._setpoint

@@ -62,8 +62,10 @@ class KinematicRover(DriveCommands):
         start = pose if pose is not None else Pose2D(0.0, 0.0, 0.0)
         if not isinstance(start, Pose2D):
             raise DriveError(f"pose must be a robots.odometry.Pose2D, got {pose!r}")
-        self._position = start.position
-        self._heading = heading_from_angle(start.theta)
+        # The pose in plain floats (this steps 240 times a second per rover): position, unit
+        # heading (cos, sin) and its angle.
+        self._x, self._y = start.x, start.y
+        self._hc, self._hs = (float(h) for h in heading_from_angle(start.theta))
         self._theta = start.theta
         self._ramp = WheelRamp(self.limits)
         self.odometry_integrator = WheelOdometry(
@@ -82,22 +84,48 @@ class KinematicRover(DriveCommands):
     def step(self) -> Odometry:
         """Advance by ``dt``: ramp the wheels, move along the arc, update the odometry."""
         left, right = self._ramp.advance(self.dt)
+        self._move(left, right, self.dt)
+        self.steps += 1
+        return self.odometry_integrator.update(left * self.dt, right * self.dt, self.dt)
+
+    def advance(self, n: int) -> Odometry:
+        """``n`` steps of ``dt`` at once, the same motion as ``n`` calls of :meth:`step` up
+        to rounding: step by step while the wheel ramp still moves the setpoints, then the
+        remaining steps at the reached (constant) wheel speeds as one exact arc. The odometry
+        integrates those steps as one increment too, unless it draws white noise per update
+        (then it takes each update, so that its noise is the same)."""
+        n = int(n)
+        while n > 0 and self._ramp.moving:
+            self.step()
+            n -= 1
+        if n <= 0:
+            return self.odometry
+        left, right = self._ramp.advance(self.dt)  # reached: the setpoints stay
+        span = n * self.dt
+        self._move(left, right, span)
+        self.steps += n
+        odo = self.odometry_integrator
+        if odo.noise.v_std > 0.0 or odo.noise.omega_std > 0.0:
+            odo.update_many(left * self.dt, right * self.dt, self.dt, n)
+            return odo.reading
+        return odo.update(left * span, right * span, span)
+
+    def _move(self, left: float, right: float, dt: float) -> None:
+        """The true pose after ``dt`` s at wheel speeds (left, right) rad/s: the exact arc."""
         r, b = self.drive.wheel_radius, self.drive.track_width  # body_twist, in scalars
         v, omega = 0.5 * r * (right + left), r * (right - left) / b
         if abs(v) > 1e-12:  # the exact arc (robots.kinematics.step_arc, in scalars)
-            along, across = arc_offsets(v * self.dt, omega * self.dt)
-            c, s = float(self._heading[0]), float(self._heading[1])
-            dc, ds = math.cos(omega * self.dt), math.sin(omega * self.dt)
-            self._position = self._position + np.array([along * c - across * s,
-                                                        along * s + across * c])
-            self._heading = np.array([dc * c - ds * s, dc * s + ds * c])
-            self._theta = math.atan2(self._heading[1], self._heading[0])
+            along, across = arc_offsets(v * dt, omega * dt)
+            c, s = self._hc, self._hs
+            dc, ds = math.cos(omega * dt), math.sin(omega * dt)
+            self._x += along * c - across * s
+            self._y += along * s + across * c
+            self._hc, self._hs = dc * c - ds * s, dc * s + ds * c
+            self._theta = math.atan2(self._hs, self._hc)
         else:  # turning on the spot (or standing): no arc to follow
-            self._theta = float(wrap_angle(self._theta + omega * self.dt))
-            self._heading = heading_from_angle(self._theta)
+            self._theta = float(wrap_angle(self._theta + omega * dt))
+            self._hc, self._hs = (float(h) for h in heading_from_angle(self._theta))
         self._v, self._omega = v, omega
-        self.steps += 1
-        return self.odometry_integrator.update(left * self.dt, right * self.dt, self.dt)
 
     @property
     def time(self) -> float:
@@ -111,7 +139,7 @@ class KinematicRover(DriveCommands):
 
     def true_pose(self) -> Pose2D:
         """True planar pose."""
-        return Pose2D(float(self._position[0]), float(self._position[1]), self._theta)
+        return Pose2D(self._x, self._y, self._theta)
 
     def true_twist(self) -> tuple[float, float]:
         """True speed (m/s) and turn rate (rad/s) over the last step."""

@@ -34,8 +34,10 @@ class Pose2D:
 
     def __post_init__(self) -> None:
         for name in ("x", "y", "theta"):
-            value = check_number(f"pose {name}", getattr(self, name), error=OdometryError)
-            object.__setattr__(self, name, value)
+            value = getattr(self, name)
+            if type(value) is not float or not math.isfinite(value):  # else already checked
+                value = check_number(f"pose {name}", value, error=OdometryError)
+                object.__setattr__(self, name, value)
 
     @property
     def position(self) -> np.ndarray:
@@ -195,13 +197,18 @@ def advance_pose(pose: Pose2D, ds: float, dtheta: float) -> Pose2D:
     The arc is :func:`robots.kinematics.step_arc` with ``v = ds``, ``u = dtheta / ds`` over one
     unit of time; a turn on the spot (``|ds| < 1e-15`` m) only rotates the heading.
     """
+    return Pose2D(*_advance_xy(pose.x, pose.y, pose.theta, ds, dtheta))
+
+
+def _advance_xy(x: float, y: float, theta: float, ds: float, dtheta: float
+                ) -> tuple[float, float, float]:
+    """:func:`advance_pose` in plain floats."""
     if abs(ds) < 1e-15:
-        return Pose2D(pose.x, pose.y, wrap_angle(pose.theta + dtheta))
+        return x, y, wrap_angle(theta + dtheta)
     along, across = arc_offsets(ds, dtheta)  # step_arc's arc, in scalars
-    c, s = math.cos(pose.theta), math.sin(pose.theta)
+    c, s = math.cos(theta), math.sin(theta)
     # Heading from the accumulated angle (exact), position from the arc.
-    return Pose2D(pose.x + along * c - across * s, pose.y + along * s + across * c,
-                  wrap_angle(pose.theta + dtheta))
+    return x + along * c - across * s, y + along * s + across * c, wrap_angle(theta + dtheta)
 
 
 class WheelOdometry:
@@ -232,40 +239,50 @@ class WheelOdometry:
         self.wheel_radius = float(wheel_radius)
         self.track_width = float(track_width)
         self.noise = noise if noise is not None else OdometryNoise()
+        self._noisy = self.noise.enabled
         self.rng = rng if rng is not None else np.random.default_rng(self.noise.seed)
-        self._pose = pose if pose is not None else Pose2D(0.0, 0.0, 0.0)
+        start = pose if pose is not None else Pose2D(0.0, 0.0, 0.0)
+        self._xyt = (start.x, start.y, start.theta)  # the integrated pose, in plain floats
         self._t = float(t)
         self._v = 0.0
         self._omega = 0.0
 
     def reset(self, pose: Pose2D, t: float = 0.0) -> None:
         """Restart integration at ``pose`` and time ``t``."""
-        self._pose, self._t, self._v, self._omega = pose, float(t), 0.0, 0.0
+        self._xyt, self._t, self._v, self._omega = (pose.x, pose.y, pose.theta), float(t), 0.0, 0.0
 
     def update(self, d_left: float, d_right: float, dt: float) -> Odometry:
         """Integrate one step: wheel angle increments (rad) over ``dt`` s."""
+        self.update_many(d_left, d_right, dt, 1)
+        return self.reading
+
+    def update_many(self, d_left: float, d_right: float, dt: float, n: int) -> None:
+        """Integrate ``n`` equal steps (the same increments each), exactly as ``n`` calls of
+        :meth:`update`: the same noise draws (drawn at once), the same arithmetic."""
         if not dt > 0.0:
             raise OdometryError(f"odometry step dt must be > 0, got {dt!r}")
         if not (math.isfinite(d_left) and math.isfinite(d_right)):
             raise OdometryError(f"wheel increments must be finite, got {d_left!r}, {d_right!r}")
         r, b = self.wheel_radius, self.track_width
-        v = 0.5 * r * (d_right + d_left) / dt
-        omega = r * (d_right - d_left) / (b * dt)
-        n = self.noise
-        if n.enabled:
-            v = (1.0 + n.v_scale) * v + n.v_bias
-            omega += n.omega_bias
-            if n.v_std > 0.0 or n.omega_std > 0.0:
-                e = self.rng.standard_normal(2)
-                v += n.v_std * float(e[0])
-                omega += n.omega_std * float(e[1])
-        self._pose = advance_pose(self._pose, v * dt, omega * dt)
-        self._t += dt
-        self._v, self._omega = v, omega
-        return self.reading
+        v0 = 0.5 * r * (d_right + d_left) / dt
+        omega0 = r * (d_right - d_left) / (b * dt)
+        noise = self.noise
+        if self._noisy:
+            v0 = (1.0 + noise.v_scale) * v0 + noise.v_bias
+            omega0 += noise.omega_bias
+        draws = (self.rng.standard_normal(2 * n).tolist()
+                 if self._noisy and (noise.v_std > 0.0 or noise.omega_std > 0.0) else None)
+        x, y, theta, t = *self._xyt, self._t
+        v, omega = v0, omega0
+        for i in range(n):
+            if draws is not None:
+                v = v0 + noise.v_std * draws[2 * i]
+                omega = omega0 + noise.omega_std * draws[2 * i + 1]
+            x, y, theta = _advance_xy(x, y, theta, v * dt, omega * dt)
+            t += dt
+        self._xyt, self._t, self._v, self._omega = (x, y, theta), t, v, omega
 
     @property
     def reading(self) -> Odometry:
         """The current reading."""
-        p = self._pose
-        return Odometry(self._t, self._v, self._omega, p.x, p.y, p.theta)
+        return Odometry(self._t, self._v, self._omega, *self._xyt)

@@ -6,6 +6,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from robots.kinematics import heading_from_angle, step_arc
 from vision import geometry as g
@@ -145,3 +147,27 @@ def test_vectorised_truth_percepts_equal_the_single_ones() -> None:
                                                          heading_from_angle(0.7), speed, p)
     with pytest.raises(ValueError, match="2 landmark ids for 12 positions"):
         g.truth_landmark_percepts(ids[:2], [0, 0], [1, 0], 1.0, xy)
+
+
+_coord = st.floats(-50.0, 50.0, allow_nan=False)
+
+
+@settings(max_examples=300, deadline=None)
+@given(x=_coord, y=_coord, theta=st.floats(-7.0, 7.0), lx=_coord, ly=_coord,
+       speed=st.sampled_from([0.0, 1e-13, -1e-13, 2e-12]) | st.floats(-3.0, 3.0),
+       on_vehicle=st.booleans())
+def test_truth_landmark_percepts_equal_the_array_formulas_bit_for_bit(
+        x, y, theta, lx, ly, speed, on_vehicle):
+    """The many-landmark percept works in plain floats; it must give the same bits as the
+    array formulas of one landmark (body_coordinates, time_to_transit, loom, bearing), also at
+    zero and sub-threshold speeds and for a landmark at the vehicle (a = 0)."""
+    if on_vehicle:
+        lx, ly = x, y
+    heading = heading_from_angle(theta)
+    many = g.truth_landmark_percepts(["a", "b"], [x, y], heading, speed,
+                                     [[lx, ly], [lx + 1.5, ly - 0.5]])
+    for lid, p in (("a", (lx, ly)), ("b", (lx + 1.5, ly - 0.5))):
+        one = g.truth_landmark_percept(lid, [x, y], heading, speed, p)
+        assert many[lid] == one
+        for f in ("bearing", "time_to_transit", "loom", "lateral"):  # also the sign of zero
+            assert math.copysign(1.0, getattr(many[lid], f)) == math.copysign(1.0, getattr(one, f))

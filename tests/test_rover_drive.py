@@ -258,3 +258,37 @@ def test_shipped_urdf_matches_generator(tmp_path) -> None:
 def test_bad_spec_raises(kwargs: dict, field: str) -> None:
     with pytest.raises(RoverSpecError, match=field):
         RoverSpec(**kwargs)
+
+
+@pytest.mark.parametrize("noise", [None, OdometryNoise(v_std=0.02, omega_std=0.05),
+                                   OdometryNoise(omega_bias=0.01, v_scale=0.03)])
+def test_kinematic_rover_advance_is_the_steps_at_once(noise) -> None:
+    """advance(n) moves the rover as n calls of step(): step by step while the ramp moves the
+    wheels, then one exact arc; the odometry with white noise takes the same draws."""
+    one = KinematicRover(Pose2D(0.3, -0.2, 0.4), odometry_noise=noise)
+    many = KinematicRover(Pose2D(0.3, -0.2, 0.4), odometry_noise=noise)
+    for k, (v, u) in enumerate([(0.5, 0.0), (0.5, 0.8), (0.2, -2.0), (0.0, 0.0), (0.6, 0.1)]):
+        one.command(v, u)
+        many.command(v, u)
+        n = 8 + 5 * k
+        for _ in range(n):
+            one.step()
+        many.advance(n)
+        a, b = one.true_pose(), many.true_pose()
+        assert (a.x, a.y) == pytest.approx((b.x, b.y), abs=1e-12)
+        assert math.remainder(a.theta - b.theta, 2 * math.pi) == pytest.approx(0.0, abs=1e-12)
+        oa, ob = one.odometry, many.odometry
+        assert (oa.x, oa.y, oa.theta, oa.v, oa.omega, oa.t) == pytest.approx(
+            (ob.x, ob.y, ob.theta, ob.v, ob.omega, ob.t), abs=1e-12)
+        assert one.steps == many.steps and one.true_twist() == pytest.approx(many.true_twist())
+    assert one.odometry_integrator.rng.random() == many.odometry_integrator.rng.random()
+
+
+def test_odometry_update_many_is_n_updates_bit_for_bit() -> None:
+    noise = OdometryNoise(v_std=0.02, omega_std=0.05, omega_bias=0.01, v_scale=0.03, seed=7)
+    a = WheelOdometry(0.05, 0.3, Pose2D(1.0, 2.0, 3.0), noise=noise)
+    b = WheelOdometry(0.05, 0.3, Pose2D(1.0, 2.0, 3.0), noise=noise)
+    for _ in range(13):
+        a.update(0.031, 0.029, 1 / 240)
+    b.update_many(0.031, 0.029, 1 / 240, 13)
+    assert a.reading == b.reading

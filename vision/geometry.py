@@ -13,6 +13,7 @@ relative heading of a leader with ``x_l · y_f = -sin α``.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import NamedTuple
 
@@ -57,6 +58,16 @@ def _safe_ratio(
     sign = np.where(num * np.where(den == 0, 1.0, np.sign(den)) < 0, -1.0, 1.0)
     ratio = np.where(ok, np.clip(ratio, -limit, limit), sign * limit)
     return ratio, ok & (np.abs(ratio) < limit)
+
+
+def _ratio1(num: float, den: float, limit: float, den_min: float) -> tuple[float, bool]:
+    """:func:`_safe_ratio` of two floats, with the same results, without arrays (the exact
+    percepts of a few landmarks each control tick)."""
+    if abs(den) >= den_min:
+        ratio = min(max(num / den, -limit), limit)
+        return ratio, abs(ratio) < limit
+    sign = 1.0 if den == 0 else (math.copysign(1.0, den) if den == den else math.nan)
+    return (-limit if num * sign < 0 else limit), False
 
 
 # --- relative geometry --------------------------------------------------------------------------
@@ -238,20 +249,23 @@ def truth_landmark_percepts(landmark_ids: Sequence[str], position: ArrayLike,
     xy = np.asarray(landmark_xy, float).reshape(-1, 2)
     if len(landmark_ids) != len(xy):
         raise ValueError(f"{len(landmark_ids)} landmark ids for {len(xy)} positions")
-    a, c = body_coordinates(position, heading, xy)
-    a, c = np.atleast_1d(a), np.atleast_1d(c)
-    tau = time_to_transit(a, np.full(a.shape, float(speed)))
-    lam = loom(a, np.full(a.shape, float(speed)))
-    eta = np.arctan2(c, a)
-    valid = np.atleast_1d(tau.valid)
-    tau_v, lam_v = np.atleast_1d(tau.value), np.atleast_1d(lam.value)
-    return {
-        lid: LandmarkPercept(
-            id=lid, bearing=float(eta[i]), time_to_transit=float(tau_v[i]),
-            loom=float(lam_v[i]), lateral=float(c[i]), valid=bool(valid[i]),
-            reason="" if valid[i] else "speed is zero: time-to-transit unbounded")
-        for i, lid in enumerate(landmark_ids)
-    }
+    # body_coordinates, time_to_transit and loom in plain floats (the same operations, so the
+    # same bits; tests/test_geometry.py checks it), the bearings by np.arctan2 as before.
+    px, py = (float(q) for q in np.asarray(position, float).reshape(2))
+    hx, hy = (float(q) for q in np.asarray(heading, float).reshape(2))
+    v = float(speed)
+    # (0.0 + ...: np.sum starts from +0.0, which decides the sign of an exact zero)
+    ac = [(0.0 + (lx - px) * hx + (ly - py) * hy, 0.0 + (lx - px) * -hy + (ly - py) * hx)
+          for lx, ly in xy.tolist()]
+    eta = np.arctan2([q[1] for q in ac], [q[0] for q in ac]).tolist() if ac else []
+    out = {}
+    for lid, (a, c), bearing_ in zip(landmark_ids, ac, eta, strict=True):
+        tau, valid = _ratio1(a, v, TAU_MAX, 1e-12)
+        lam, _ = _ratio1(v, a, LOOM_MAX, 1e-12)
+        out[lid] = LandmarkPercept(
+            id=lid, bearing=bearing_, time_to_transit=tau, loom=lam, lateral=c, valid=valid,
+            reason="" if valid else "speed is zero: time-to-transit unbounded")
+    return out
 
 
 def truth_leader_percept(r_f: ArrayLike, x_f: ArrayLike, v_f: float, r_l: ArrayLike,

@@ -19,16 +19,20 @@ Importing this module does not import PyBullet.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
+from worlds.point_queries import nearest_circle, segments_distance
 from worlds.solid_geometry import SolidGeometry, _ray_circles, _ray_segments
 from worlds.solids import Footprint2D
 from worlds.types import Bounds, World
 
 #: The id reported for the wooded area in ray hits and nearest-obstacle queries.
 WOODS = "woods"
+_MEMO_SIZE = 32  # single-point query answers a WorldGeometry keeps (then it starts afresh)
 
 
 @dataclass(frozen=True)
@@ -76,6 +80,8 @@ class WorldGeometry:
         self._index = {i: k for k, i in enumerate(self.ids)}
         self.centres = np.array([f.centre for f in self.footprints], float).reshape(-1, 2)
         self.radii = np.array([f.radius for f in self.footprints], float)
+        self._circles = [tuple(r) for r in np.column_stack(
+            [self.centres, self.radii]).tolist()]  # (cx, cy, r) for the one-point queries
         #: every region's edge (a polygon's ring closed), and the polygon each region covers
         self.wood_edges: tuple[np.ndarray, ...] = ()
         self.woods_polygons: tuple[np.ndarray, ...] = ()
@@ -105,9 +111,33 @@ class WorldGeometry:
         if self.wood_edges:
             self._seg_a = np.vstack([e[:-1] for e in self.wood_edges])
             self._seg_b = np.vstack([e[1:] for e in self.wood_edges])
+            self._seg_ab = self._seg_b - self._seg_a
+            self._seg_ab2 = np.einsum("kd,kd->k", self._seg_ab, self._seg_ab)
+            self._segments = [tuple(r) for r in np.column_stack(
+                [self._seg_a, self._seg_ab, self._seg_ab2]).tolist()]
         #: the solid obstacles' queries, and their footprints (convex polygons or circles)
         self.solids = SolidGeometry(world.solids)
         self.solid_footprints: tuple[Footprint2D, ...] = self.solids.footprints
+        # Single-point answers of the woods and clearance queries, by (query, x, y): a trial
+        # asks them for the same pose several times a tick (collision, woods, clearance log).
+        self._memo: dict[tuple[Any, ...], Any] = {}
+
+    def _one_point(self, key: tuple[Any, ...], points: np.ndarray,
+                   compute: Callable[[np.ndarray], Any]) -> Any:
+        """``compute(p)`` of the (N, 2) points; for a single point remembered by ``key`` and
+        the point (the answer is the same; the caller gets its own copy)."""
+        p = np.atleast_2d(np.asarray(points, float))
+        if p.shape != (1, 2):
+            return compute(p)
+        k = (*key, float(p[0, 0]), float(p[0, 1]))
+        hit = self._memo.get(k)
+        if hit is None:
+            if len(self._memo) >= _MEMO_SIZE:
+                self._memo.clear()
+            hit = self._memo[k] = compute(p)
+        if isinstance(hit, tuple):
+            return list(hit[0]), hit[1].copy()
+        return hit.copy()
 
     # -- landmarks ------------------------------------------------------------------------
 
@@ -134,7 +164,17 @@ class WorldGeometry:
     def in_woods(self, points: np.ndarray) -> np.ndarray:
         """Boolean per point: inside any wooded region (beyond an edge on its side, within the
         edge's x range; or inside a polygon)."""
-        p = np.atleast_2d(np.asarray(points, float))
+        return self._one_point(("in_woods",), points, self._in_woods)
+
+    def _in_woods(self, p: np.ndarray) -> np.ndarray:
+        if len(p) == 1 and not any(closed for _, _, closed in self._regions):
+            px, py = p[0].tolist()  # one point, in floats: the same comparisons
+            inside = False
+            for e, side, _ in self._regions:
+                if e[0, 0] <= px <= e[-1, 0]:
+                    y_edge = float(np.interp(px, e[:, 0], e[:, 1]))
+                    inside = inside or (py > y_edge if side > 0 else py < y_edge)
+            return np.array([inside])
         out = np.zeros(len(p), bool)
         for e, side, closed in self._regions:
             if closed:
@@ -147,12 +187,15 @@ class WorldGeometry:
 
     def distance_to_wood_edge(self, points: np.ndarray) -> np.ndarray:
         """Unsigned distance from each point to the nearest wood edge (``inf`` without one)."""
-        p = np.atleast_2d(np.asarray(points, float))
+        return self._one_point(("wood_edge",), points, self._distance_to_wood_edge)
+
+    def _distance_to_wood_edge(self, p: np.ndarray) -> np.ndarray:
         if self.wood_edge is None:
             return np.full(len(p), np.inf)
-        a, b = self._seg_a, self._seg_b
-        ab = b - a
-        t = np.einsum("nkd,kd->nk", p[:, None, :] - a[None], ab) / np.einsum("kd,kd->k", ab, ab)
+        if len(p) == 1:
+            return np.array([segments_distance(*p[0].tolist(), self._segments)])
+        a, ab = self._seg_a, self._seg_ab
+        t = np.einsum("nkd,kd->nk", p[:, None, :] - a[None], ab) / self._seg_ab2
         t = np.clip(t, 0.0, 1.0)
         nearest = a[None] + t[..., None] * ab[None]
         return np.linalg.norm(p[:, None, :] - nearest, axis=2).min(axis=1)
@@ -167,10 +210,29 @@ class WorldGeometry:
         self, points: np.ndarray, *, include_woods: bool = True
     ) -> tuple[list[str | None], np.ndarray]:
         """The nearest obstacle id (``WOODS`` for the woods) and signed clearance per point."""
-        p = np.atleast_2d(np.asarray(points, float))
+        return self._one_point(("nearest", include_woods), points,
+                               lambda p: self._nearest(p, include_woods))
+
+    def _nearest(self, p: np.ndarray, include_woods: bool
+                 ) -> tuple[list[str | None], np.ndarray]:
+        best_id: list[str | None]
+        if include_woods and self.wood_edge is not None:  # the obstacles' answer, then woods
+            best_id, best = self.nearest(p, include_woods=False)
+            dw = self.distance_to_wood_edge(p)
+            if len(p) == 1:  # the common case (a trial's pose), in floats: the same comparison
+                d = -float(dw[0]) if self.in_woods(p)[0] else float(dw[0])
+                return ([WOODS], np.array([d])) if d < best[0] else (best_id, best)
+            dw = np.where(self.in_woods(p), -dw, dw)
+            closer = dw < best
+            best = np.where(closer, dw, best)
+            best_id = [WOODS if c else i for c, i in zip(closer, best_id, strict=True)]
+            return best_id, best
         n = len(p)
+        if n == 1 and not len(self.solids):  # one point among circles only, in floats
+            k, d = nearest_circle(*p[0].tolist(), self._circles)
+            return [self.ids[k] if k >= 0 else None], np.array([d])
         best = np.full(n, np.inf)
-        best_id: list[str | None] = [None] * n
+        best_id = [None] * n
         if len(self.radii):
             d = np.linalg.norm(p[:, None, :] - self.centres[None], axis=2) - self.radii[None]
             k = np.argmin(d, axis=1)
@@ -182,12 +244,6 @@ class WorldGeometry:
             best = np.where(closer, ds, best)
             best_id = [self.solids.ids[w] if c else i
                        for c, w, i in zip(closer, who, best_id, strict=True)]
-        if include_woods and self.wood_edge is not None:
-            dw = self.distance_to_wood_edge(p)
-            dw = np.where(self.in_woods(p), -dw, dw)
-            closer = dw < best
-            best = np.where(closer, dw, best)
-            best_id = [WOODS if c else i for c, i in zip(closer, best_id, strict=True)]
         return best_id, best
 
     # -- segments and rays ------------------------------------------------------------------

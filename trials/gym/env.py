@@ -92,7 +92,7 @@ class CorridorEnv(gym.Env):
         self.action_space = spaces.Box(-1.0, 1.0, self.action_scale.shape, np.float32)
         start, goal = np.asarray(self.world.start.mean, float), np.asarray(self.world.goal.line)
         axis = goal.mean(axis=0) - start
-        self._origin, self._axis = start, axis / np.linalg.norm(axis)
+        self._origin_axis = (tuple(start.tolist()), tuple((axis / np.linalg.norm(axis)).tolist()))
         self._simulation = KinematicSimulation if s.dynamics == "kinematic" else Simulation
         self._run: TrialRun | None = None
         self._obs: Any = None
@@ -181,7 +181,7 @@ class CorridorEnv(gym.Env):
             a = np.asarray(action, dtype=float).reshape(self.action_space.shape)
         except (TypeError, ValueError):
             a = None
-        if a is None or not np.all(np.isfinite(a)) or np.any(np.abs(a) > 1.0):
+        if a is None or not all(abs(x) <= 1.0 for x in a.tolist()):  # NaN fails too
             self._close_run()
             raise ValueError(
                 f"loomlab env: action {action!r} is not in the action space {self.action_space}"
@@ -207,7 +207,9 @@ class CorridorEnv(gym.Env):
         return obs.copy()
 
     def _progress(self, pose: Any) -> float:
-        return float(np.dot(np.asarray(pose.position) - self._origin, self._axis))
+        """Distance (m) along the corridor's start-to-goal axis."""
+        (ox, oy), (ax, ay) = self._origin_axis
+        return (pose.x - ox) * ax + (pose.y - oy) * ay
 
     def supervisor_action(self, u: float) -> np.ndarray:
         """Curvature ``u`` (1/m) as an action (normalised, clipped to [-1, 1])."""

@@ -46,6 +46,12 @@ class KinematicSimulation:
     def step(self) -> list[Any]:
         return [r.step() for r in self.rovers]
 
+    def advance(self, n: int) -> None:
+        """``n`` steps at once (:meth:`KinematicRover.advance`: the same motion to rounding,
+        the wheel speeds being constant once the ramp has reached them)."""
+        for r in self.rovers:
+            r.advance(n)
+
     def contact(self, rover: KinematicRover) -> str | None:
         """The id of an obstacle the rover's footprint reaches, else ``None``."""
         ids, clearance = self.geometry.nearest(rover.true_pose().position[None],

@@ -209,14 +209,20 @@ class TrialRun:
     def _advance(self) -> None:
         """Physics steps to the next control tick (then perceive it), or to the timeout."""
         due = self.clock.step_of_frame(self.clock.frames_up_to(self.step))  # the next tick
+        advance = getattr(self.sim, "advance", None)  # many steps at once, where it can
         while True:
             if self.step == self.max_steps:
                 self.t = self.step / self.trial.config.physics_hz
                 return self._finish("timeout")
             tp = time.perf_counter()
-            self.sim.step()
+            if advance is not None:
+                n = min(due, self.max_steps) - self.step
+                advance(n)
+                self.step += n
+            else:
+                self.sim.step()
+                self.step += 1
             self.timing["physics"] += time.perf_counter() - tp
-            self.step += 1
             if self.step == due:
                 return self._perceive()
 

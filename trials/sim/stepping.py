@@ -44,7 +44,9 @@ class TrialRun:
         simulation: ``factory(world, physics_hz)`` of an object with ``open()`` (returning the
             opened simulation), ``add_rover`` (with a ``t0`` keyword, the time of spawning,
             when a vehicle enters after t = 0), ``step``, ``contact`` and ``close``
-            (default :class:`trials.sim.simulation.Simulation`).
+            (default :class:`trials.sim.simulation.Simulation`); optionally ``advance(n)``,
+            ``n`` steps at once, which the run then uses between control ticks (the kinematic
+            corridor's :class:`trials.gym.kinematic.KinematicSimulation`).
     """
 
     def __init__(self, trial: Any, simulation: Callable[[Any, float], Any]) -> None:

@@ -71,7 +71,15 @@ from vision.localization import (
     PoseFilterConfig,
     compass_residual,
 )
-from vision.loom import LoomConfig, TrackLoom, TrackStatus, empty_track_loom, track_loom
+from vision.loom import (
+    LoomConfig,
+    TrackFit,
+    TrackLoom,
+    TrackStatus,
+    derotate_fit,
+    empty_track_loom,
+    fit_tracks,
+)
 from vision.regions import RegionConfig, region_taus
 from vision.tracks import Tracker, TrackerConfig
 from vision.view import CameraView
@@ -286,9 +294,11 @@ class LoomEstimator:
         self._yaw_rates = np.roll(self._yaw_rates, -1)
         self._yaw_rates[-1] = odo.omega
         filt = self._predict(odo)
-        tl = self._track_loom(table, exclude, filt)
+        fit = fit_tracks(self.view, table.ids, table.history, table.times, self._speeds,
+                         cfg.loom) if len(table) else None
+        tl = self._track_loom(fit, exclude, filt)
         if filt is not None:
-            tl = self._compass(filt, tl, table, exclude, odo)
+            tl = self._compass(filt, tl, fit, exclude, odo)
         voting = tl.voting
         overall = vote_loom(tl.loom[voting], cfg.voting)
         regions = vote_regions(tl.points[voting, 0], tl.loom[voting], self.view.width,
@@ -338,14 +348,14 @@ class LoomEstimator:
         self.filter.predict(odo.v * dt, odo.omega * dt, dt)
         return self.filter
 
-    def _track_loom(self, table: Any, exclude: NDArray[np.bool_] | None,
+    def _track_loom(self, fit: TrackFit | None, exclude: NDArray[np.bool_] | None,
                     filt: PoseFilter | None) -> TrackLoom:
-        """Per-track loom, derotated with the odometry yaw rates less the estimated bias."""
-        if not len(table):
+        """Per-track loom (:func:`vision.loom.track_loom` from the tracks' line fits ``fit``,
+        None for no tracks), derotated with the odometry yaw rates less the estimated bias."""
+        if fit is None:
             return empty_track_loom()
         yaw = self._yaw_rates if filt is None else self._yaw_rates - float(filt.x[3])
-        tl = track_loom(self.view, table.ids, table.history, table.times, self._speeds, yaw,
-                        self.config.loom)
+        tl = derotate_fit(self.view, fit, yaw, self.config.loom)
         if exclude is not None and len(tl.ids):
             on = self._excluded(tl, exclude)
             status = tl.status.copy()
@@ -353,7 +363,7 @@ class LoomEstimator:
             tl = tl._replace(status=status, fit_ok=tl.fit_ok & ~on, flow_ok=tl.flow_ok & ~on)
         return tl
 
-    def _compass(self, filt: PoseFilter, tl: TrackLoom, table: Any,
+    def _compass(self, filt: PoseFilter, tl: TrackLoom, fit: TrackFit | None,
                  exclude: NDArray[np.bool_] | None, odo: OdometrySample) -> TrackLoom:
         """Update the filter's bias with the visual compass; the tracks derotated again when it
         moved by more than 0.003 rad/s. A side camera's compass reads only while driving
@@ -364,7 +374,7 @@ class LoomEstimator:
         reading = compass_residual(tl.q, tl.cross_flow, self.view.f, tl.fit_ok)
         if reading.n and filt.update_compass(reading.residual, reading.std, odo.v) and abs(
                 reading.residual) > 0.003:
-            return self._track_loom(table, exclude, filt)
+            return self._track_loom(fit, exclude, filt)
         return tl
 
     @staticmethod

@@ -14,6 +14,7 @@ Descriptors are 64-byte (512-bit) binary strings compared by Hamming distance
 from __future__ import annotations
 
 from dataclasses import dataclass
+from operator import attrgetter
 from typing import Literal
 
 import numpy as np
@@ -28,6 +29,14 @@ DESCRIPTOR_BYTES = 64
 _POPCOUNT = np.unpackbits(np.arange(256, dtype=np.uint8)[:, None], axis=1).sum(axis=1)
 _POPCOUNT = _POPCOUNT.astype(np.int32)
 _POPCOUNT.flags.writeable = False
+
+
+_RESPONSE = attrgetter("response")
+
+
+def _as_keys(pts: NDArray[np.float32]) -> NDArray[np.int64]:
+    """One int64 per float32 point ``(u, v)`` (its two bit patterns), for exact matching."""
+    return np.ascontiguousarray(pts, np.float32).view(np.int64).ravel()
 
 
 def hamming(a: NDArray[np.uint8], b: NDArray[np.uint8]) -> NDArray[np.int32]:
@@ -135,18 +144,20 @@ class FeatureExtractor:
         h, w = gray.shape
         b = self.config.border_px
         pts = self._cv2.KeyPoint_convert(kps).astype(np.float32).reshape(-1, 2)
-        resp = np.fromiter((k.response for k in kps), np.float32, len(kps))
+        resp = np.fromiter(map(_RESPONSE, kps), np.float32, len(kps))
         keep = (pts[:, 0] >= b) & (pts[:, 0] <= w - 1 - b) & (pts[:, 1] >= b) & (
             pts[:, 1] <= h - 1 - b)
         return pts[keep], resp[keep]
 
     def candidates(self, gray: NDArray[np.uint8], occupied: NDArray[np.float32] | None,
-                   raw: tuple[NDArray[np.float32], NDArray[np.float32]] | None = None
+                   raw: tuple[NDArray[np.float32], NDArray[np.float32]] | None = None,
+                   occupancy: NDArray[np.bool_] | None = None
                    ) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
         """Keypoints ``(M, 2)`` and responses, strongest first: the :meth:`raw` ones (or those
         given) at least about ``min_distance_px`` from the ``occupied`` points ``(K, 2)``
-        (existing tracks; None for none) and from each other."""
-        occ = self.occupancy(gray.shape, occupied)
+        (existing tracks; None for none) and from each other. ``occupancy``: their
+        :meth:`occupancy` grid, when the caller has it already."""
+        occ = self.occupancy(gray.shape, occupied) if occupancy is None else occupancy
         if raw is None:
             raw = self.raw(gray, self.mask(gray.shape, occ) if occ.any() else None)
         pts, resp = raw
@@ -199,12 +210,22 @@ class FeatureExtractor:
         ok = np.zeros(m, bool)
         if m == 0:
             return desc, ok
-        kps = [self._keypoint(float(x), float(y), 7.0, -1.0, 0.0, 0, i)
-               for i, (x, y) in enumerate(pts)]
+        pts = np.ascontiguousarray(pts, np.float32).reshape(-1, 2)
+        kps = self._cv2.KeyPoint_convert(pts, 7.0, 0.0, 0, 0)  # size 7 px, angle -1
         out_kps, d = self._freak.compute(gray, kps)
         if d is None or not len(out_kps):
             return desc, ok
-        idx = np.array([k.class_id for k in out_kps], dtype=np.int64)
-        desc[idx] = d
-        ok[idx] = True
+        # FREAK drops the keypoints too near the border for its pattern and keeps the others
+        # in order, positions unchanged: the survivors are the points whose position it
+        # returned (a point's fate depends on its position alone, so equal points share it).
+        out = self._cv2.KeyPoint_convert(out_kps).reshape(-1, 2)
+        survivors = set(_as_keys(out).tolist())
+        ok = np.fromiter(map(survivors.__contains__, _as_keys(pts).tolist()), bool, m)
+        if int(ok.sum()) != len(d):  # not so after all: number the keypoints to tell
+            kps = [self._keypoint(float(x), float(y), 7.0, -1.0, 0.0, 0, i)
+                   for i, (x, y) in enumerate(pts)]
+            out_kps, d = self._freak.compute(gray, kps)
+            ok = np.zeros(m, bool)
+            ok[np.array([k.class_id for k in out_kps], dtype=np.int64)] = True
+        desc[ok] = d
         return desc, ok

@@ -179,6 +179,30 @@ def empty_track_loom() -> TrackLoom:
                      z, np.empty(0, bool), np.empty(0, np.int8), z, np.empty(0, bool))
 
 
+class TrackFit(NamedTuple):
+    """The yaw-rate-independent part of :func:`track_loom` (the line fits and the current
+    bearings): :func:`derotate_fit` finishes it for one set of yaw rates, so a second
+    derotation (the estimator's visual compass) does not repeat the fits."""
+
+    ids: NDArray[np.int64]
+    points: NDArray[np.float32]
+    bearing: FloatArray
+    k0: int
+    mf: FloatArray
+    cnt: FloatArray
+    safe: FloatArray
+    stt: FloatArray
+    a4: FloatArray
+    s_mean: FloatArray
+    q_mean: FloatArray
+    s_dot: FloatArray
+    q_dot: FloatArray
+    rms: FloatArray
+    v_bar: FloatArray
+    v_now: float
+    lag: FloatArray
+
+
 def track_loom(view: CameraView, ids: NDArray[np.int64], history: NDArray[np.float32],
                times: FloatArray, speeds: FloatArray, yaw_rates: FloatArray,
                config: LoomConfig) -> TrackLoom:
@@ -192,9 +216,16 @@ def track_loom(view: CameraView, ids: NDArray[np.int64], history: NDArray[np.flo
         speeds, yaw_rates: (H,) odometry ``v`` (m/s) and ``ω`` (rad/s) of those frames.
         config: settings.
     """
-    n = len(ids)
-    if n == 0:
+    if len(ids) == 0:
         return empty_track_loom()
+    return derotate_fit(view, fit_tracks(view, ids, history, times, speeds, config), yaw_rates,
+                        config)
+
+
+def fit_tracks(view: CameraView, ids: NDArray[np.int64], history: NDArray[np.float32],
+               times: FloatArray, speeds: FloatArray, config: LoomConfig) -> TrackFit:
+    """Steps 1 and 2 of the module docstring (offsets and their line fits) for ``N >= 1``
+    tracks, with the arguments of :func:`track_loom`."""
     t_now = float(times[-1])
     v_now = float(speeds[-1])
     with np.errstate(invalid="ignore"):
@@ -228,15 +259,30 @@ def track_loom(view: CameraView, ids: NDArray[np.int64], history: NDArray[np.flo
     rms = np.sqrt(((res_s ** 2).sum(axis=1) + (res_q ** 2).sum(axis=1))
                   / np.maximum(cnt - 2.0, 1.0))
     v_win = np.where(np.isfinite(speeds[k0:]), speeds[k0:], 0.0)
-    w_win = np.where(np.isfinite(yaw_rates[k0:]), yaw_rates[k0:], 0.0)
     v_bar = (mf * v_win).sum(axis=1) / safe
+    a4 = (dt2 * dt2).sum(axis=1) / stt_safe
+    cur = history[:, -1]
+    cur_ok = np.isfinite(cur[:, 0])
+    bearing = view.bearings(view.rays(np.where(cur_ok[:, None], cur, 0.0)))
+    return TrackFit(ids, cur.astype(np.float32), bearing, k0, mf, cnt, safe, stt, a4,
+                    s_mean, q_mean, s_dot, q_dot, rms, v_bar, v_now, -t_mean)
+
+
+def derotate_fit(view: CameraView, fit: TrackFit, yaw_rates: FloatArray,
+                 config: LoomConfig) -> TrackLoom:
+    """Steps 3 to 5 of the module docstring: :func:`track_loom` from its line fits and the
+    (H,) yaw rates (rad/s) of the history's frames."""
+    n = len(fit.ids)
+    mf, cnt, safe, stt = fit.mf, fit.cnt, fit.safe, fit.stt
+    s_mean, q_mean, s_dot, q_dot, rms = fit.s_mean, fit.q_mean, fit.s_dot, fit.q_dot, fit.rms
+    v_bar, v_now, lag = fit.v_bar, fit.v_now, fit.lag
+    w_win = np.where(np.isfinite(yaw_rates[fit.k0:]), yaw_rates[fit.k0:], 0.0)
     w_bar = (mf * w_win).sum(axis=1) / safe
     f = view.f
     d_x, d_y, _ = view.offset_m
     va = v_bar - w_bar * d_y  # camera speed along x_f
     moving = (va > config.min_speed) & (v_now > config.min_speed)
     va_safe = np.where(moving, va, 1.0)
-    lag = -t_mean  # t_now - t̄ >= 0
 
     status = np.full(n, TrackStatus.VALID, np.int8)
     lateral = np.zeros(n)
@@ -254,7 +300,7 @@ def track_loom(view: CameraView, ids: NDArray[np.int64], history: NDArray[np.flo
         tangential = cross_flow / r_safe
         lam_fit = rate / r_safe
         if config.bias_correction:
-            a4 = (dt2 * dt2).sum(axis=1) / stt_safe
+            a4 = fit.a4
             mm = stt / safe
             lam_fit = lam_fit / (1.0 + np.maximum(a4 - mm, 0.0) * lam_fit * lam_fit)
         tau_c = np.asarray(tau_from_image_forward(r_safe, lam_fit * r_safe).value, float)
@@ -309,8 +355,5 @@ def track_loom(view: CameraView, ids: NDArray[np.int64], history: NDArray[np.flo
     has_lateral &= status != TrackStatus.TOO_SHORT
     lateral = np.where(has_lateral, lateral, 0.0)
 
-    cur = history[:, -1]
-    cur_ok = np.isfinite(cur[:, 0])
-    bearing = view.bearings(view.rays(np.where(cur_ok[:, None], cur, 0.0)))
-    return TrackLoom(ids, cur.astype(np.float32), bearing, s_mean, q_mean, s_dot, rate, tau_v,
+    return TrackLoom(fit.ids, fit.points, fit.bearing, s_mean, q_mean, s_dot, rate, tau_v,
                      lam, lateral, has_lateral, status, cross_flow, fit_ok, rms, flow_ok)

@@ -31,12 +31,14 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial import cKDTree
 
 from vision.errors import VisionConfigError
 from vision.features import DESCRIPTOR_BYTES, DetectorConfig, FeatureExtractor, hamming
 
 logger = logging.getLogger(__name__)
+
+# A grid cell's 8 neighbours and itself, as (dx, dy).
+_NEIGHBOURS = np.array([(dx, dy) for dy in (-1, 0, 1) for dx in (-1, 0, 1)], np.int64)
 
 
 @dataclass(frozen=True)
@@ -268,50 +270,53 @@ class Tracker:
         occ = feats.occupancy(gray.shape, live)
         blocked = occ.copy()
         if pending:
-            # Keep the places where lost tracks are expected open for detection.
-            pred, gap = self._predicted(np.arange(pending))
+            # Where the lost tracks are expected (computed once: the lost arrays do not change
+            # until the new tracks are stored at the end).
+            pred_all, gap_all = self._predicted(np.arange(pending))
+            # Keep the places where lost tracks are expected open for detection: the cell of
+            # each prediction and its 8 neighbours.
             cell = float(feats.config.min_distance_px)
-            pc = (pred / cell).astype(np.int64)
-            for dy in (-1, 0, 1):
-                for dx in (-1, 0, 1):
-                    q = np.clip(pc + (dx, dy), 0, [blocked.shape[1] - 1, blocked.shape[0] - 1])
-                    blocked[q[:, 1], q[:, 0]] = False
+            pc = (pred_all / cell).astype(np.int64)
+            q = np.clip(pc[:, None, :] + _NEIGHBOURS[None], 0,
+                        [blocked.shape[1] - 1, blocked.shape[0] - 1])
+            blocked[q[..., 1], q[..., 0]] = False
         mask = feats.mask(gray.shape, blocked)
         if exclude is not None:
             mask[exclude] = 0
         raw, raw_resp = feats.raw(gray, mask)
-        cand, resp = feats.candidates(gray, live, (raw, raw_resp))
+        cand, resp = feats.candidates(gray, live, (raw, raw_resp), occ)
         # Fresh candidates spread over the grid, plus every raw keypoint near a lost track's
         # predicted position (the spreading and spacing rules would hide some of those).
         fresh_pts = cand[feats.spread(cand, resp, gray.shape, room)]
         if pending and len(raw):
             # The raw keypoint nearest to each lost track's predicted position, if close.
-            pred, gap = self._predicted(np.arange(pending))
+            pred, gap = pred_all, gap_all
             reach = c.reassoc_radius_px + float(gap.max())
             lo, hi = pred.min(axis=0) - reach, pred.max(axis=0) + reach
             box = np.all((raw >= lo) & (raw <= hi), axis=1)
             sub = raw[box]
             if len(sub):
-                # Nearest raw keypoint to each prediction (a k-d tree: the raw keypoints are
-                # thousands, the predictions tens). Keypoints sit on whole pixels, so ties are
-                # common: the first of the equally near ones, as an argmin would pick.
-                tree = cKDTree(sub)
-                dmin = tree.query(pred, k=1)[0]
-                ties = tree.query_ball_point(pred, r=dmin * (1.0 + 1e-6) + 1e-9)
-                best = np.fromiter((min(t) for t in ties), np.int64, len(ties))
+                # Nearest raw keypoint to each prediction (all pairs: the predictions are tens,
+                # the raw keypoints in their box hundreds). Keypoints sit on whole pixels, so
+                # ties are common: the first of the equally near ones, as an argmin picks,
+                # with a relative tolerance of 1e-6 (the tie rule of the k-d tree this
+                # replaced, which gives the same choices).
+                du = pred[:, None, 0].astype(np.float64) - sub[None, :, 0]
+                dv = pred[:, None, 1].astype(np.float64) - sub[None, :, 1]
+                dist = np.sqrt(du * du + dv * dv)
+                dmin = dist.min(axis=1)
+                best = np.argmax(dist <= (dmin * (1.0 + 1e-6) + 1e-9)[:, None], axis=1)
                 d2 = ((sub[best] - pred) ** 2).sum(-1)
                 close = d2 <= (c.reassoc_radius_px + gap) ** 2
                 near = sub[np.unique(best[close])]
                 fresh_pts = np.concatenate([fresh_pts, near]) if len(near) else fresh_pts
         if not len(fresh_pts):
             return
-        cand = fresh_pts
-        sel = np.ones(len(cand), bool)
-        pts = cand[sel]
+        pts = fresh_pts
         desc, has = self._features.describe(gray, pts)
         rows = np.full(len(pts), -1, np.int64)
         if pending and has.any():
-            rows = self._match_lost(pts, desc, has)
+            rows = self._match_lost(pts, desc, has, pred_all, gap_all)
         matched = rows >= 0
         if matched.any():
             # Confirm and refine each match with Lucas-Kanade from the frame where the lost
@@ -321,30 +326,32 @@ class Tracker:
             idx = np.nonzero(matched)[0]
             r = rows[idx]
             seen = self._lost_frame[r]
-            for f in np.unique(seen):
+            gap = gap_all[r]
+            p_old = self._lost_hist[r, (c.history - 1 - gap.astype(np.int64)).clip(0)]
+            p_old = np.where(np.isnan(p_old), np.float32(0.0), p_old)
+            start = pts[idx]
+            p1 = start.copy()
+            p2 = np.zeros_like(p_old)
+            ok = np.zeros(len(idx), bool)
+            for f in np.unique(seen):  # one pair of calls per frame the tracks were last seen
                 old_img = self._frames.get(int(f))
-                grp = idx[seen == f]
                 if old_img is None:
-                    rows[grp] = -1
                     continue
-                pred, gap = self._predicted(rows[grp])
-                p_old = np.ascontiguousarray(
-                    self._lost_hist[rows[grp], (c.history - 1 - gap.astype(np.int64)).clip(0)])
-                p_old = np.nan_to_num(p_old).reshape(-1, 1, 2)
-                p_new = np.ascontiguousarray(pts[grp]).reshape(-1, 1, 2).copy()
+                grp = seen == f
                 # Forward from the matched keypoint (one level suffices), then an honest
                 # pyramidal backward pass without an initial guess.
-                p1, st1, _ = self._cv2.calcOpticalFlowPyrLK(
-                    old_img, gray, p_old, p_new, flags=self._cv2.OPTFLOW_USE_INITIAL_FLOW,
-                    **self._lk_refine)
-                p2, st2, _ = self._cv2.calcOpticalFlowPyrLK(gray, old_img, p1, None, **self._lk)
-                p1 = p1.reshape(-1, 2)
-                fb = np.linalg.norm(p2.reshape(-1, 2) - p_old.reshape(-1, 2), axis=1)
-                ok = ((st1.ravel() == 1) & (st2.ravel() == 1) & (fb < c.fb_max_px)
-                      & (np.linalg.norm(p1 - pts[grp], axis=1)
-                         <= c.verify_radius_px + 0.5 * gap))
-                pts[grp[ok]] = p1[ok]
-                rows[grp[~ok]] = -1
+                q0 = p_old[grp].reshape(-1, 1, 2)
+                q1, st1, _ = self._cv2.calcOpticalFlowPyrLK(
+                    old_img, gray, q0, start[grp].reshape(-1, 1, 2),
+                    flags=self._cv2.OPTFLOW_USE_INITIAL_FLOW, **self._lk_refine)
+                q2, st2, _ = self._cv2.calcOpticalFlowPyrLK(gray, old_img, q1, None, **self._lk)
+                p1[grp], p2[grp] = q1.reshape(-1, 2), q2.reshape(-1, 2)
+                ok[grp] = (st1.ravel() == 1) & (st2.ravel() == 1)
+            fb = np.linalg.norm(p2 - p_old, axis=1)
+            ok &= (fb < c.fb_max_px) & (np.linalg.norm(p1 - start, axis=1)
+                                        <= c.verify_radius_px + 0.5 * gap)
+            pts[idx[ok]] = p1[ok]
+            rows[idx[~ok]] = -1
             matched = rows >= 0
         # Budget: revived tracks first; fresh ones leave room for the tracks still pending
         # re-association, unless that would keep the tracker below min_tracks.
@@ -395,13 +402,16 @@ class Tracker:
         return last + self._lost_vel[rows] * gap[:, None], gap
 
     def _match_lost(self, pts: NDArray[np.float32], desc: NDArray[np.uint8],
-                    has: NDArray[np.bool_]) -> NDArray[np.int64]:
+                    has: NDArray[np.bool_], pred: NDArray[np.float32],
+                    gap: NDArray[np.float32]) -> NDArray[np.int64]:
         """Row of the lost track each new point continues, or -1 (mutual best Hamming distance
-        among spatially gated pairs, at most ``max_hamming``)."""
+        among spatially gated pairs, at most ``max_hamming``); ``pred, gap``: every lost
+        track's :meth:`_predicted` position and frames lost."""
         c = self.config
-        pred, gap = self._predicted(np.arange(len(self._lost_ids)))
         radius = c.reassoc_radius_px + gap
-        d2 = ((pts[:, None, :] - pred[None, :, :]) ** 2).sum(-1)
+        dx = pts[:, None, 0] - pred[None, :, 0]
+        dy = pts[:, None, 1] - pred[None, :, 1]
+        d2 = dx * dx + dy * dy
         near = (d2 <= (radius ** 2)[None, :]) & has[:, None]
         i, j = np.nonzero(near)
         rows = np.full(len(pts), -1, np.int64)

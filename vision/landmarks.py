@@ -309,4 +309,4 @@ def _densest_cluster(bearing: NDArray[np.float64], usable: NDArray[np.bool_], pr
     score = counts * np.exp(-0.5 * (d / max(sigma, 1e-6)) ** 2)
     best = b[int(np.argmax(score))]
     near = b[np.abs(wrap_angles(b - best)) <= band]
-    return float(predicted + wrap_angles(float(np.median(near)) - predicted))
+    return float(predicted + wrap_angles(fast_median(near) - predicted))

@@ -31,6 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.spatial import cKDTree
 
 from vision.errors import VisionConfigError
 from vision.features import DESCRIPTOR_BYTES, DetectorConfig, FeatureExtractor, hamming
@@ -296,16 +297,14 @@ class Tracker:
             box = np.all((raw >= lo) & (raw <= hi), axis=1)
             sub = raw[box]
             if len(sub):
-                # Nearest raw keypoint to each prediction (all pairs: the predictions are tens,
-                # the raw keypoints in their box hundreds). Keypoints sit on whole pixels, so
-                # ties are common: the first of the equally near ones, as an argmin picks,
-                # with a relative tolerance of 1e-6 (the tie rule of the k-d tree this
-                # replaced, which gives the same choices).
-                du = pred[:, None, 0].astype(np.float64) - sub[None, :, 0]
-                dv = pred[:, None, 1].astype(np.float64) - sub[None, :, 1]
-                dist = np.sqrt(du * du + dv * dv)
-                dmin = dist.min(axis=1)
-                best = np.argmax(dist <= (dmin * (1.0 + 1e-6) + 1e-9)[:, None], axis=1)
+                # Nearest raw keypoint to each prediction (a k-d tree: the raw keypoints are
+                # hundreds to a thousand, the predictions tens). Keypoints sit on whole pixels,
+                # so ties are common: the first of the equally near ones, as an argmin would
+                # pick.
+                tree = cKDTree(sub)
+                dmin = tree.query(pred, k=1)[0]
+                ties = tree.query_ball_point(pred, r=dmin * (1.0 + 1e-6) + 1e-9)
+                best = np.fromiter(map(min, ties), np.int64, len(ties))
                 d2 = ((sub[best] - pred) ** 2).sum(-1)
                 close = d2 <= (c.reassoc_radius_px + gap) ** 2
                 near = sub[np.unique(best[close])]

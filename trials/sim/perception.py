@@ -67,7 +67,7 @@ def dead_reckon_unmeasured(measured: Percept, odometry: Any,
         heading = (math.cos(odometry.theta), math.sin(odometry.theta))
         predicted = truth_landmark_percepts(missing, (odometry.x, odometry.y), heading,
                                             odometry.v, xy)
-        lms.update({lid: replace(lm, support=0) for lid, lm in predicted.items()})
+        lms.update(predicted)  # truth percepts: support 0
     return replace(measured, landmarks=lms)
 
 

@@ -38,15 +38,28 @@ _WHITE = (255, 255, 255)
 _ORANGE = (255, 150, 0)
 
 
-def loom_colours(loom: NDArray[np.float64], loom_max: float) -> NDArray[np.uint8]:
-    """RGB colours (N, 3) of loom values on the turbo map over ``[0, loom_max]``."""
-    import cv2
+_TURBO: list[NDArray[np.uint8]] = []  # OpenCV's turbo map as an RGB table (256, 3), once
 
+
+def _turbo() -> NDArray[np.uint8]:
+    if not _TURBO:
+        import cv2
+
+        bgr = cv2.applyColorMap(np.arange(256, dtype=np.uint8).reshape(-1, 1),
+                                cv2.COLORMAP_TURBO)
+        table = bgr.reshape(-1, 3)[:, ::-1].copy()
+        table.flags.writeable = False
+        _TURBO.append(table)
+    return _TURBO[0]
+
+
+def loom_colours(loom: NDArray[np.float64], loom_max: float) -> NDArray[np.uint8]:
+    """RGB colours (N, 3) of loom values on the turbo map over ``[0, loom_max]`` (OpenCV's
+    ``COLORMAP_TURBO``, looked up in a table made once)."""
     if len(loom) == 0:
         return np.empty((0, 3), np.uint8)
     level = np.clip(np.asarray(loom, float) / loom_max, 0.0, 1.0) * 255.0
-    bgr = cv2.applyColorMap(level.astype(np.uint8).reshape(-1, 1), cv2.COLORMAP_TURBO)
-    return bgr.reshape(-1, 3)[:, ::-1].copy()
+    return _turbo()[level.astype(np.uint8)]
 
 
 def draw_overlay(image: NDArray[np.uint8], result: VisionFrame | None, view: CameraView,
@@ -65,9 +78,10 @@ def draw_overlay(image: NDArray[np.uint8], result: VisionFrame | None, view: Cam
     img = image if image.ndim == 3 else np.repeat(image[..., None], 3, axis=2)
     img = np.ascontiguousarray(img[:, :, :3]).astype(np.uint8)
     h, w = img.shape[:2]
-    big = cv2.resize(img, (w * scale, h * scale), interpolation=cv2.INTER_NEAREST)
-    canvas = np.zeros((h * scale + 2 * chart_height, w * scale, 3), np.uint8)
-    canvas[: h * scale] = big
+    canvas = np.empty((h * scale + 2 * chart_height, w * scale, 3), np.uint8)
+    cv2.resize(img, (w * scale, h * scale), dst=canvas[: h * scale],
+               interpolation=cv2.INTER_NEAREST)
+    canvas[h * scale:] = 0
     font = cv2.FONT_HERSHEY_SIMPLEX
     if result is None:
         cv2.putText(canvas, "no estimate", (8, 20), font, 0.5, _WHITE, 1, cv2.LINE_AA)
@@ -75,34 +89,39 @@ def draw_overlay(image: NDArray[np.uint8], result: VisionFrame | None, view: Cam
     tl = result.tracks
     hist = result.history
 
-    def px(p: NDArray) -> tuple[int, int]:
-        return int(round(float(p[0]) * scale)), int(round(float(p[1]) * scale))
+    # Tracks: every pixel position, colour and radius at once (rounded half to even, as
+    # Python's round), then one line and one dot per track in track order.
+    def pixels(p: NDArray) -> list[tuple[int, int]]:
+        q = np.rint(np.where(np.isfinite(p), p, 0.0).astype(np.float64) * scale)
+        return list(map(tuple, q.astype(np.int64).tolist()))
 
-    voting = tl.voting
-    colours = loom_colours(tl.loom, loom_display_max)
-    for i in range(len(tl.ids)):
-        cur = tl.points[i]
-        col = tuple(int(c) for c in colours[i]) if voting[i] else _GREY
-        k = min(flow_frames, hist.shape[1] - 1)
-        old = hist[i, -1 - k]
-        if np.all(np.isfinite(old)):
-            cv2.line(canvas, px(old), px(cur), col, 1, cv2.LINE_AA)
-        radius = 2 if tl.status[i] != TrackStatus.INCONSISTENT else 1
-        cv2.circle(canvas, px(cur), radius, col, -1, cv2.LINE_AA)
+    n = len(tl.ids)
+    colours = np.where(tl.voting[:, None], loom_colours(tl.loom, loom_display_max)
+                       if n else np.empty((0, 3), np.uint8), np.array(_GREY, np.uint8))
+    k = min(flow_frames, hist.shape[1] - 1)
+    old = hist[:n, -1 - k]
+    has_old = np.all(np.isfinite(old), axis=1).tolist()
+    radii = np.where(tl.status == int(TrackStatus.INCONSISTENT), 1, 2).tolist()
+    line, circle, aa = cv2.line, cv2.circle, cv2.LINE_AA
+    points = pixels(tl.points)
+    for cur, prev, flow, col, radius in zip(points, pixels(old), has_old,
+                                            map(tuple, colours.tolist()), radii, strict=True):
+        if flow:
+            line(canvas, prev, cur, col, 1, aa)
+        circle(canvas, cur, radius, col, -1, aa)
     # Landmarks.
-    for lv in result.landmarks:
-        if not lv.in_view or lv.vote is None:
-            continue
+    shown = [lv for lv in result.landmarks if lv.in_view and lv.vote is not None]
+    columns = view.bearing_to_column(np.array([lv.predicted_bearing for lv in shown], float))
+    for lv, u in zip(shown, columns.tolist(), strict=True):
         lp = result.percept.landmarks.get(lv.id)
-        u = float(view.bearing_to_column(lv.predicted_bearing))
         if not math.isfinite(u):
             continue
         x = int(round(u * scale))
         ok = lp is not None and lp.valid
         col = _GREEN if ok else _RED
         cv2.line(canvas, (x, 0), (x, 10), col, 2)
-        for i in np.nonzero(lv.members)[0]:
-            cv2.circle(canvas, px(tl.points[i]), 4, col, 1, cv2.LINE_AA)
+        for i in np.nonzero(lv.members)[0].tolist():
+            cv2.circle(canvas, points[i], 4, col, 1, cv2.LINE_AA)
         if lp is None:
             continue
         text = f"{lv.id} {lp.time_to_transit:.2f}s" if ok else f"{lv.id} {lp.reason.split()[0]}"
@@ -123,12 +142,14 @@ def draw_overlay(image: NDArray[np.uint8], result: VisionFrame | None, view: Cam
     base = y0 + chart_height - 14
     n_reg = len(result.regions)
     rw = w * scale / max(n_reg, 1)
+    region_colours = loom_colours(np.array([v.loom for v in result.regions], float),
+                                  loom_display_max).tolist()
     for k, vote in enumerate(result.regions):
         x0, x1 = int(k * rw) + 3, int((k + 1) * rw) - 3
         if vote.valid:
             level = min(max(vote.loom / loom_display_max, 0.0), 1.0)
             top = int(base - level * (chart_height - 30))
-            col = tuple(int(c) for c in loom_colours(np.array([vote.loom]), loom_display_max)[0])
+            col = tuple(region_colours[k])
             cv2.rectangle(canvas, (x0, top), (x1, base), col, -1)
             cv2.putText(canvas, f"{vote.loom:.2f}", (x0, top - 3), font, 0.35, _WHITE, 1,
                         cv2.LINE_AA)

@@ -81,7 +81,7 @@ from vision.loom import (
     fit_tracks,
 )
 from vision.regions import RegionConfig, region_taus
-from vision.tracks import Tracker, TrackerConfig
+from vision.tracks import Tracker, TrackerConfig, shifted
 from vision.view import CameraView
 from vision.voting import Vote, VotingConfig, vote_loom, vote_regions
 
@@ -289,10 +289,8 @@ class LoomEstimator:
                 m = cfg.leader_margin_px
                 exclude[max(0, y - m):y + h + m, max(0, x - m):x + w + m] = True
         table = self.tracker.update(gray, odo.t, exclude)
-        self._speeds = np.roll(self._speeds, -1)
-        self._speeds[-1] = odo.v
-        self._yaw_rates = np.roll(self._yaw_rates, -1)
-        self._yaw_rates[-1] = odo.omega
+        self._speeds = shifted(self._speeds, odo.v)
+        self._yaw_rates = shifted(self._yaw_rates, odo.omega)
         filt = self._predict(odo)
         fit = fit_tracks(self.view, table.ids, table.history, table.times, self._speeds,
                          cfg.loom) if len(table) else None

@@ -270,7 +270,7 @@ class LandmarkAssociator:
             off_a = np.where(on, ac - dist * np.cos(eta_t), 0.0)
             off_c = np.where(on, cc - dist * np.sin(eta_t), 0.0)
             da, dc = float(fast_median(off_a)), float(fast_median(off_c))
-        tau = float(np.clip(tau_s + da / speed, -TAU_MAX, TAU_MAX))
+        tau = min(max(tau_s + da / speed, -TAU_MAX), TAU_MAX)
         lam = 1.0 / tau if abs(tau) < TAU_MAX else 0.0
         eta_c = float(fast_median(eta_t))
         lateral = None

@@ -40,6 +40,7 @@ from numpy.typing import NDArray
 from contract.angles import wrap_angle
 from contract.checks import check_number
 from vision.errors import VisionConfigError
+from vision.voting import fast_median
 
 FloatArray = NDArray[np.float64]
 _X, _Y, _TH, _B = range(4)
@@ -309,6 +310,6 @@ def compass_residual(q: FloatArray, cross_flow: FloatArray, f: float,
     if n < min_tracks:
         return CompassReading(0.0, 0.0, 0)
     delta = -cross_flow[m] / (q[m] * f)
-    med = float(np.median(delta))
-    mad = float(np.median(np.abs(delta - med)))
+    med = fast_median(delta)
+    mad = fast_median(np.abs(delta - med))
     return CompassReading(med, 1.4826 * mad / math.sqrt(n), n)

@@ -42,6 +42,20 @@ logger = logging.getLogger(__name__)
 _NEIGHBOURS = np.array([(dx, dy) for dy in (-1, 0, 1) for dx in (-1, 0, 1)], np.int64)
 
 
+def shifted(a: NDArray, new: float) -> NDArray:
+    """A new array: ``a`` moved one column back along its axis 1 (axis 0 when 1-D), the first
+    column dropped and ``new`` in the last (``np.roll`` then the last column set, without the
+    roll's generality)."""
+    out = np.empty_like(a)
+    if a.ndim == 1:
+        out[:-1] = a[1:]
+        out[-1] = new
+    else:
+        out[:, :-1] = a[:, 1:]
+        out[:, -1] = new
+    return out
+
+
 @dataclass(frozen=True)
 class TrackerConfig:
     """Settings of the tracker (see the module docstring).
@@ -187,12 +201,9 @@ class Tracker:
         h, w = gray.shape
         if c.smooth_sigma_px > 0.0:
             gray = self._cv2.GaussianBlur(gray, (0, 0), c.smooth_sigma_px)
-        self._times = np.roll(self._times, -1)
-        self._times[-1] = t
-        self._hist = np.roll(self._hist, -1, axis=1)
-        self._hist[:, -1] = np.nan
-        self._lost_hist = np.roll(self._lost_hist, -1, axis=1)
-        self._lost_hist[:, -1] = np.nan
+        self._times = shifted(self._times, t)
+        self._hist = shifted(self._hist, np.nan)
+        self._lost_hist = shifted(self._lost_hist, np.nan)
         self._reassoc = np.zeros(len(self._ids), bool)
         retired = False
         if self._prev is not None and len(self._ids):

@@ -34,12 +34,18 @@ Prints one JSON line.
 
 from __future__ import annotations
 
-import argparse
-import json
-import logging
-import math
-import os
-import time
+import sys
+from pathlib import Path
+
+# bench/trials.py would shadow the `trials` package for scripts run from bench/: drop bench/.
+sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import logging  # noqa: E402
+import math  # noqa: E402
+import os  # noqa: E402
+import time  # noqa: E402
 
 import cv2
 import numpy as np

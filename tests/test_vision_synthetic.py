@@ -326,10 +326,10 @@ def test_forward_backward_check_drops_tracks_on_an_unrelated_frame() -> None:
 
 
 def test_freak_reassociates_features_after_a_brief_occlusion() -> None:
-    from vision.tracks import Tracker
+    from vision.tracks import Tracker, TrackerConfig
 
     base = _texture_image(6)
-    tr = Tracker()
+    tr = Tracker(TrackerConfig(lost_frames=8))  # re-association is off by default
     frames = [_shift(base, 0.3 * k, 0) for k in range(6)]
     for k in range(3):
         tab = tr.update(frames[k], k / 30)

@@ -13,11 +13,14 @@ One :meth:`Tracker.update` per frame:
 2. Tracks older than ``max_age`` frames are retired (LK drift grows with age).
 3. When fewer than ``min_tracks`` remain, or a track was retired, or every ``redetect_every``
    frames while below ``max_tracks``, new keypoints are detected away from the live tracks and
-   described by FREAK, together with the keypoint nearest to each lost track's predicted
+   (for step 4) described by FREAK, together with the keypoint nearest to each lost track's predicted
    position. Revived tracks (step 4) come
    first; fresh tracks leave room for the lost tracks still waiting, unless that would keep the
    count below ``min_tracks``.
-4. A new keypoint whose descriptor matches (Hamming distance <= ``max_hamming``, mutual best)
+4. With ``lost_frames > 0`` (off by default: on the default corridor it cost about 2 ms per
+   frame, 40 % of the stage, and the trials and the estimator's accuracy bench were as good or
+   better without it; docs/benchmarks.md, "The vision stage and the overlay"),
+   a new keypoint whose descriptor matches (Hamming distance <= ``max_hamming``, mutual best)
    a track lost in the last ``lost_frames`` frames near where that track
    was predicted to be continues that track (same id, history with a gap) once Lucas-Kanade from
    the frame where the track was last seen (the tracker keeps the last ``lost_frames`` frames),
@@ -70,7 +73,8 @@ class TrackerConfig:
         levels: pyramid levels above the base image.
         lk_iterations: Lucas-Kanade iteration cap per level.
         fb_max_px: largest forward-backward error of a surviving track (px).
-        lost_frames: how long a lost track stays available for re-association (frames).
+        lost_frames: how long a lost track stays available for re-association (frames); 0
+            (the default) re-associates nothing, and FREAK is then not computed at all.
         reassoc_radius_px: search radius around a lost track's predicted position (px), plus
             1 px for each frame it has been lost.
         max_hamming: largest FREAK Hamming distance (of 512 bits) of a re-association.
@@ -90,7 +94,7 @@ class TrackerConfig:
     lk_iterations: int = 15
     fb_max_px: float = 0.5
     smooth_sigma_px: float = 0.0
-    lost_frames: int = 8
+    lost_frames: int = 0
     reassoc_radius_px: float = 3.0
     max_hamming: int = 80
     verify_radius_px: float = 2.0
@@ -323,7 +327,11 @@ class Tracker:
         if not len(fresh_pts):
             return
         pts = fresh_pts
-        desc, has = self._features.describe(gray, pts)
+        if c.lost_frames > 0:
+            desc, has = self._features.describe(gray, pts)
+        else:  # no re-association: the descriptors would never be compared
+            desc = np.zeros((len(pts), DESCRIPTOR_BYTES), np.uint8)
+            has = np.zeros(len(pts), bool)
         rows = np.full(len(pts), -1, np.int64)
         if pending and has.any():
             rows = self._match_lost(pts, desc, has, pred_all, gap_all)

@@ -13,10 +13,9 @@ One :meth:`Tracker.update` per frame:
 2. Tracks older than ``max_age`` frames are retired (LK drift grows with age).
 3. When fewer than ``min_tracks`` remain, or a track was retired, or every ``redetect_every``
    frames while below ``max_tracks``, new keypoints are detected away from the live tracks and
-   (for step 4) described by FREAK, together with the keypoint nearest to each lost track's predicted
-   position. Revived tracks (step 4) come
-   first; fresh tracks leave room for the lost tracks still waiting, unless that would keep the
-   count below ``min_tracks``.
+   (for step 4) described by FREAK, together with the keypoint nearest to each lost track's
+   predicted position. Revived tracks (step 4) come first; fresh tracks leave room for the lost
+   tracks still waiting, unless that would keep the count below ``min_tracks``.
 4. With ``lost_frames > 0`` (off by default: on the default corridor it cost about 2 ms per
    frame, 40 % of the stage, and the trials and the estimator's accuracy bench were as good or
    better without it; docs/benchmarks.md, "The vision stage and the overlay"),

@@ -270,7 +270,7 @@ class LandmarkAssociator:
             off_a = np.where(on, ac - dist * np.cos(eta_t), 0.0)
             off_c = np.where(on, cc - dist * np.sin(eta_t), 0.0)
             da, dc = float(fast_median(off_a)), float(fast_median(off_c))
-        tau = float(np.clip(tau_s + da / speed, -TAU_MAX, TAU_MAX))
+        tau = min(max(tau_s + da / speed, -TAU_MAX), TAU_MAX)
         lam = 1.0 / tau if abs(tau) < TAU_MAX else 0.0
         eta_c = float(fast_median(eta_t))
         lateral = None
@@ -309,4 +309,4 @@ def _densest_cluster(bearing: NDArray[np.float64], usable: NDArray[np.bool_], pr
     score = counts * np.exp(-0.5 * (d / max(sigma, 1e-6)) ** 2)
     best = b[int(np.argmax(score))]
     near = b[np.abs(wrap_angles(b - best)) <= band]
-    return float(predicted + wrap_angles(float(np.median(near)) - predicted))
+    return float(predicted + wrap_angles(fast_median(near) - predicted))

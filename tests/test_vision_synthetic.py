@@ -329,7 +329,7 @@ def test_freak_reassociates_features_after_a_brief_occlusion() -> None:
     from vision.tracks import Tracker, TrackerConfig
 
     base = _texture_image(6)
-    tr = Tracker(TrackerConfig(lost_frames=8))  # re-association is off by default
+    tr = Tracker(TrackerConfig(lost_frames=8))  # re-association on (the default), explicitly
     frames = [_shift(base, 0.3 * k, 0) for k in range(6)]
     for k in range(3):
         tab = tr.update(frames[k], k / 30)

@@ -16,9 +16,9 @@ One :meth:`Tracker.update` per frame:
    (for step 4) described by FREAK, together with the keypoint nearest to each lost track's
    predicted position. Revived tracks (step 4) come first; fresh tracks leave room for the lost
    tracks still waiting, unless that would keep the count below ``min_tracks``.
-4. With ``lost_frames > 0`` (off by default: on the default corridor it cost about 2 ms per
-   frame, 40 % of the stage, and the trials and the estimator's accuracy bench were as good or
-   better without it; docs/benchmarks.md, "The vision stage and the overlay"),
+4. With ``lost_frames > 0`` (8 by default; ``0`` turns it off, which on the default corridor
+   saves about 2 ms per frame with accuracy as good or better: docs/benchmarks.md, "FREAK
+   re-association off: an option"),
    a new keypoint whose descriptor matches (Hamming distance <= ``max_hamming``, mutual best)
    a track lost in the last ``lost_frames`` frames near where that track
    was predicted to be continues that track (same id, history with a gap) once Lucas-Kanade from
@@ -73,7 +73,7 @@ class TrackerConfig:
         lk_iterations: Lucas-Kanade iteration cap per level.
         fb_max_px: largest forward-backward error of a surviving track (px).
         lost_frames: how long a lost track stays available for re-association (frames); 0
-            (the default) re-associates nothing, and FREAK is then not computed at all.
+            re-associates nothing, and FREAK is then not computed at all.
         reassoc_radius_px: search radius around a lost track's predicted position (px), plus
             1 px for each frame it has been lost.
         max_hamming: largest FREAK Hamming distance (of 512 bits) of a re-association.
@@ -93,7 +93,7 @@ class TrackerConfig:
     lk_iterations: int = 15
     fb_max_px: float = 0.5
     smooth_sigma_px: float = 0.0
-    lost_frames: int = 0
+    lost_frames: int = 8
     reassoc_radius_px: float = 3.0
     max_hamming: int = 80
     verify_radius_px: float = 2.0

@@ -13,7 +13,8 @@ action from ``info`` so that the rover stays in the corridor:
 - ``env_steps_per_cpu_s_*``: the percept figures per CPU second of the process (a shared
   machine's other users depress the wall-clock figures, not these);
 - ``vector_speedup_2``: env steps per second of ``make_vec(..., num_envs=2,
-  vectorization_mode="async")`` over one environment's (target >= 1.7 on 2 free cores).
+  vectorization_mode="async")`` over one environment's (target >= 1.7 on 2 free cores);
+  ``vector_scaling_2``: the same over an async vector of one (both pay the worker pipe).
 
 Run: .venv/bin/python bench/env.py   (prints one JSON line)
 """
@@ -88,10 +89,12 @@ def main() -> None:
     image_truth, image_truth_range = best_and_range(single_rate, "loomlab/Corridor-v0", 60,
                                                     perception="truth")
     pairs = []  # one env and the vector of two, measured back to back (a ratio per repeat)
+    scaling = []  # the async vector of two against the async vector of one
     for _ in range(REPEATS):
         one = single_rate(percept, 300)
         two = vector_rate(percept, 300, 2)
         pairs.append((one, two, two / one))
+        scaling.append(two / vector_rate(percept, 300, 1))
     best = max(pairs, key=lambda p: p[2])
     print(json.dumps({
         "env_steps_per_s_percept_truth": round(truth, 1),
@@ -108,6 +111,8 @@ def main() -> None:
         "vector_speedup_2_range": [round(min(p[2] for p in pairs), 3),
                                    round(max(p[2] for p in pairs), 3)],
         "vector_env_steps_per_s_2": round(best[1], 1),
+        "vector_scaling_2": round(max(scaling), 3),
+        "vector_scaling_2_range": [round(min(scaling), 3), round(max(scaling), 3)],
         "image_resolution": "320x240",
         "cpu_count": os.cpu_count(),
         "load_avg_1min": round(os.getloadavg()[0], 2),

@@ -19,6 +19,7 @@ raises on an empty frame.
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import TYPE_CHECKING
 
@@ -38,19 +39,15 @@ _WHITE = (255, 255, 255)
 _ORANGE = (255, 150, 0)
 
 
-_TURBO: list[NDArray[np.uint8]] = []  # OpenCV's turbo map as an RGB table (256, 3), once
-
-
+@functools.cache
 def _turbo() -> NDArray[np.uint8]:
-    if not _TURBO:
-        import cv2
+    """OpenCV's turbo map as a read-only RGB table (256, 3), made on first use."""
+    import cv2
 
-        bgr = cv2.applyColorMap(np.arange(256, dtype=np.uint8).reshape(-1, 1),
-                                cv2.COLORMAP_TURBO)
-        table = bgr.reshape(-1, 3)[:, ::-1].copy()
-        table.flags.writeable = False
-        _TURBO.append(table)
-    return _TURBO[0]
+    bgr = cv2.applyColorMap(np.arange(256, dtype=np.uint8).reshape(-1, 1), cv2.COLORMAP_TURBO)
+    table = bgr.reshape(-1, 3)[:, ::-1].copy()
+    table.flags.writeable = False
+    return table
 
 
 def loom_colours(loom: NDArray[np.float64], loom_max: float) -> NDArray[np.uint8]:

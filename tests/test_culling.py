@@ -53,6 +53,27 @@ def test_visible_follows_the_image_border(client):
     assert vis.tolist() == [True, False, True, False, True, False]
 
 
+def test_boxes_hide_tall_shapes_whose_sphere_reaches_into_view(client):
+    """The camera of the test above; a pole's box 0.2 x 0.2 x 10 m (its sphere is 5 m
+    round) at 10 m ahead, pushed across the left border until its nearest corner is 0.05 m
+    inside or outside it (worked out by hand): the sphere alone keeps both, the box hides
+    the one outside; a sphere without a box stays decided by the sphere."""
+    k = CameraIntrinsics.from_fov(320, 240, 90.0)
+    r_wc = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+    half = math.atan((k.width / 2) / k.fx)
+    sn, cs = math.sin(half), math.cos(half)
+    # Distance of a point (x, y) outside the left border plane y = x tan(half): y cs - x sn;
+    # the corner nearest the view is (10.1, y0 - 0.1).
+    ys = [(d + 10.1 * sn) / cs + 0.1 for d in (-0.05, 0.05)]
+    h = (0.1, 0.1, 5.0)
+    boxes = [BoundingSphere(_ball(client, (10.0, y, 0.0), 0.1), -1, (10.0, y, 0.0),
+                            float(np.linalg.norm(h)), h) for y in ys]
+    sphere_only = [BoundingSphere(b.body, -1, b.center, b.radius) for b in boxes]
+    culler = FrustumCuller(client, boxes + sphere_only, margin_m=0.0)
+    vis = culler.visible(np.zeros(3), r_wc, k, near=0.05, far=100.0)
+    assert vis.tolist() == [True, False, True, True]
+
+
 def test_hidden_shapes_are_not_drawn_and_come_back(client):
     k = CameraIntrinsics.from_fov(64, 48, 90.0)
     ball = _ball(client, (3.0, 0.0, 0.15), 0.5)

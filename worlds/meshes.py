@@ -75,6 +75,21 @@ def merge(meshes: list[Mesh]) -> Mesh:
     )
 
 
+def nearest_first(parts: list[Mesh], viewer: tuple[float, float] | None) -> list[Mesh]:
+    """``parts`` ordered by the horizontal distance of their vertex centroid from the ground
+    point ``viewer`` ``(x, y)``, nearest first (stable); as given when ``viewer`` is None.
+
+    TinyRenderer draws a mesh's triangles in order and shades a fragment only when it is
+    nearer than what is already drawn, so parts drawn nearest the cameras first spare it
+    shading the ones they hide; the image is the same (up to exact depth ties).
+    """
+    if viewer is None:
+        return list(parts)
+    at = np.asarray(viewer, float)
+    dist = [float(np.hypot(*(m.vertices[:, :2].mean(axis=0) - at))) for m in parts]
+    return [parts[i] for i in sorted(range(len(parts)), key=dist.__getitem__)]
+
+
 def _unit(v: np.ndarray) -> np.ndarray:
     n = np.linalg.norm(v, axis=-1, keepdims=True)
     return v / np.maximum(n, 1e-12)
@@ -323,6 +338,7 @@ def tree_meshes(
     foliage_subdivisions: int = 2,
     trunk_segments: int = 16,
     limb_segments: int = 8,
+    viewer: tuple[float, float] | None = None,
 ) -> tuple[Mesh, Mesh | None]:
     """A tree: a tapering, slightly leaning trunk, ``branches`` limbs and ``foliage`` clusters.
 
@@ -330,7 +346,9 @@ def tree_meshes(
     ``crown_base`` (a fraction of ``height``), so the 2-D footprint (the trunk circle) is right
     at flight height. Limbs start above ``crown_base``; foliage clusters sit at limb tips and the
     crown top; ``foliage_subdivisions`` sets their smoothness (each step x4 triangles), and
-    ``trunk_segments`` / ``limb_segments`` the vertices around trunk and limb rings.
+    ``trunk_segments`` / ``limb_segments`` the vertices around trunk and limb rings. With a
+    ``viewer`` (where cameras look from, in the tree's frame) the foliage clusters are stored
+    nearest to it first (:func:`nearest_first`; the same clusters, drawn faster).
     Returns ``(trunk_and_limbs, foliage_or_None)``.
     """
     zb = crown_base * height
@@ -378,7 +396,7 @@ def tree_meshes(
                 tile_m=tile_m,
             )
         )
-    return solid, merge(clusters)
+    return solid, merge(nearest_first(clusters, viewer))
 
 
 def branch_mesh(
@@ -416,9 +434,11 @@ def branch_mesh(
 
 
 def bush_mesh(
-    radius: float, height: float, rng: np.random.Generator, *, tile_m: float = 0.6
+    radius: float, height: float, rng: np.random.Generator, *, tile_m: float = 0.6,
+    viewer: tuple[float, float] | None = None,
 ) -> Mesh:
-    """Undergrowth: a few lumpy foliage clusters inside a cylinder of ``radius`` and ``height``."""
+    """Undergrowth: a few lumpy foliage clusters inside a cylinder of ``radius`` and ``height``
+    (stored nearest to ``viewer`` first when given, as :func:`tree_meshes` does)."""
     n = 3 + int(rng.integers(0, 3))
     jitter = 0.25
     parts = []
@@ -429,4 +449,4 @@ def bush_mesh(
         centre = (offset * np.cos(ang), offset * np.sin(ang), 0.5 * height)
         squash = 0.45 * height / (size * (1.0 + jitter))  # stays between 0.05 h and 0.95 h
         parts.append(blob(centre, size, rng, jitter=jitter, squash=squash, tile_m=tile_m))
-    return merge(parts)
+    return merge(nearest_first(parts, viewer))

@@ -109,18 +109,40 @@ class Scene:
         self.remove()
 
 
-def _mesh_params(lm: Landmark) -> dict[str, object]:
+def _mesh_params(lm: Landmark, viewer: tuple[float, float] | None = None
+                 ) -> dict[str, object]:
     v = lm.visual
-    return {
+    params: dict[str, object] = {
         "kind": lm.kind, "r": round(lm.radius, 6), "h": round(lm.height, 6), "seed": v.seed,
         "tile": round(v.tile, 6), "branches": v.branches, "foliage": v.foliage,
         "crown": v.crown_base, "twigs": v.twigs, "sway": round(v.sway, 6),
         "limb": round(v.limb, 6), "remembered": lm.remembered,
     }  # fmt: skip
+    if viewer is not None and lm.kind in ("tree", "bush"):
+        params["viewer"] = [round(c, 6) for c in viewer]
+    return params
 
 
-def landmark_meshes(lm: Landmark) -> tuple[meshes.Mesh, meshes.Mesh | None]:
-    """The visual meshes ``(solid, foliage or None)`` of a landmark, in its base frame."""
+def landmark_viewer(world: World, lm: Landmark) -> tuple[float, float]:
+    """Where the cameras see a landmark from, in its base frame: the point ``(x, y)`` of the
+    segment from the start region's mean entry point to the goal line's midpoint that is
+    nearest to the landmark (the foliage is stored nearest to it first, which only speeds up
+    rendering: :func:`worlds.meshes.nearest_first`)."""
+    a = np.asarray(world.start.mean, float)
+    g = world.goal.line
+    b = (np.asarray(g[0], float) + np.asarray(g[1], float)) / 2.0
+    at = np.asarray(lm.position, float)
+    ab = b - a
+    t = float(np.clip((at - a) @ ab / max(float(ab @ ab), 1e-12), 0.0, 1.0))
+    off = a + t * ab - at
+    return (float(off[0]), float(off[1]))
+
+
+def landmark_meshes(lm: Landmark, viewer: tuple[float, float] | None = None
+                    ) -> tuple[meshes.Mesh, meshes.Mesh | None]:
+    """The visual meshes ``(solid, foliage or None)`` of a landmark, in its base frame; the
+    foliage of trees and bushes stored nearest to ``viewer`` first when given
+    (:func:`landmark_viewer`)."""
     v = lm.visual
     rng = np.random.default_rng(v.seed)
     if lm.kind == "pole":
@@ -146,11 +168,12 @@ def landmark_meshes(lm: Landmark) -> tuple[meshes.Mesh, meshes.Mesh | None]:
             foliage_subdivisions=1 if lm.remembered else 0,
             trunk_segments=16 if lm.remembered else 8,
             limb_segments=8 if lm.remembered else 5,
+            viewer=viewer,
         )
     if lm.kind == "branch":
         return meshes.branch_mesh(lm.radius, lm.height, rng, twigs=v.twigs, tile_m=v.tile), None
     if lm.kind == "bush":
-        return meshes.bush_mesh(lm.radius, lm.height, rng, tile_m=v.tile), None
+        return meshes.bush_mesh(lm.radius, lm.height, rng, tile_m=v.tile, viewer=viewer), None
     raise ValueError(f"landmark {lm.id!r}: no mesh for kind {lm.kind!r}")
 
 
@@ -165,11 +188,12 @@ def _add_obstacle(lm: Landmark, assets: SceneAssets,
         variant = v.seed % SCENERY_TEXTURE_VARIANTS
         bark_seed, foliage_seed = base + variant, base + SCENERY_TEXTURE_VARIANTS + variant
     generated: dict[str, meshes.Mesh | None] = {}
+    viewer = landmark_viewer(world, lm)
 
     def part(name: str) -> Callable[[], meshes.Mesh]:
         def build() -> meshes.Mesh:  # called only on a cache miss; generates both parts once
             if not generated:
-                generated["solid"], generated["foliage"] = landmark_meshes(lm)
+                generated["solid"], generated["foliage"] = landmark_meshes(lm, viewer)
             mesh = generated[name]
             if mesh is None:
                 raise ValueError(f"landmark {lm.id!r} ({lm.kind}) has no {name} mesh")
@@ -177,7 +201,7 @@ def _add_obstacle(lm: Landmark, assets: SceneAssets,
 
         return build
 
-    params = _mesh_params(lm)
+    params = _mesh_params(lm, viewer)
     solid_vis = assets.visual({**params, "part": "solid"}, part("solid"))
     collision = assets.cylinder(lm.radius, lm.height)
     has_foliage = lm.kind == "tree" and v.foliage > 0

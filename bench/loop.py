@@ -9,7 +9,10 @@ second of each run, which other users of a loaded machine do not depress. Also:
 - ``rtf_640x480``: the same trial (seed 0, the first 6 s) with a VGA camera, one core;
 - ``rtf_main_job``: what ``make run`` does (seed 0, overlay and H.264 video on, the video
   encoder beside the loop), on every core the process may use; measured first, before the
-  process pins itself to one core.
+  process pins itself to one core;
+- ``render_cpu_ms`` / ``render_cpu_ms_p95``: the render stage of the reported run in this
+  thread's CPU time (``Camera.render``, pixel noise included), which other users of the
+  machine inflate less than the wall-clock ``render_ms``.
 
 Run: .venv/bin/python bench/loop.py [--ticks N]   (prints one JSON line; ``--ticks``: the
 stage figures over the first N ticks, to compare with older trials that ended sooner)
@@ -35,7 +38,9 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import cv2  # noqa: E402
+import numpy as np  # noqa: E402
 
+from robots.camera import Camera  # noqa: E402
 from trials.analysis.profile import stage_stats  # noqa: E402
 from trials.recording.video import VideoSink  # noqa: E402
 from trials.sim.background import BackgroundSink  # noqa: E402
@@ -63,6 +68,21 @@ def first_ticks(result: Any, n: int | None) -> Any:
     return replace(result, tick_timing=ticks, wall_s=wall)
 
 
+def cpu_timed_renders() -> list[float]:
+    """Make every ``Camera.render`` append its thread CPU seconds to the returned list."""
+    spent: list[float] = []
+    render = Camera.render
+
+    def timed(self: Camera, *args: Any, **kwargs: Any) -> Any:
+        t0 = time.thread_time()
+        frame = render(self, *args, **kwargs)
+        spent.append(time.thread_time() - t0)
+        return frame
+
+    Camera.render = timed  # type: ignore[method-assign]
+    return spent
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--ticks", type=int, default=None,
@@ -74,12 +94,16 @@ def main() -> None:
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
     cv2.setNumThreads(1)
-    runs, cpu = [], []
+    runs, cpu, render_cpu = [], [], []
+    spent = cpu_timed_renders()
     for seed in (0, 1):
         c0 = time.process_time()
+        spent.clear()
         runs.append(Trial(TrialConfig(seed=seed, perception="vision")).run())
         cpu.append(time.process_time() - c0)
+        render_cpu.append(1e3 * np.asarray(spent[:args.ticks]))
     best = max(runs, key=lambda r: r.metrics["rtf"])
+    best_render_cpu = render_cpu[runs.index(best)]
     wall = best.wall_s
     part = first_ticks(best, args.ticks)
     stats = stage_stats(part)
@@ -103,6 +127,8 @@ def main() -> None:
         **{f"share_{k}": round(v["share"], 3) for k, v in stats.items()},
         **{f"{k}_ms": round(v["median_ms"], 2) for k, v in stats.items() if k != "other"},
         **{f"{k}_ms_p95": round(v["p95_ms"], 2) for k, v in stats.items() if k != "other"},
+        "render_cpu_ms": round(float(np.median(best_render_cpu)), 2),
+        "render_cpu_ms_p95": round(float(np.percentile(best_render_cpu, 95)), 2),
         "overhead_over_render": round((part.wall_s - render) / render, 3),
         "rtf_640x480": round(vga.metrics["rtf"], 3),
         "rtf_main_job": round(rtf_main, 3),

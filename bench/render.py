@@ -12,13 +12,15 @@ with TinyRenderer. Prints one JSON line:
 - ``render_ms_160x120_trial`` (and the other sizes): the same as a trial's camera renders it,
   with the scene's view-frustum culler and the ground drawn in numpy
   (:mod:`robots.ground_render`); ``null`` for the fallback scene;
+  ``render_cpu_ms_320x240_trial``: that figure in this thread's CPU time (less inflated by
+  other users of the machine);
 - ``physics_steps_per_s``: rover steps (apply wheels + ``stepSimulation`` + odometry) per second
   of wall time in the same scene, median over the rounds;
 - ``straight_pose_error_pct``: odometry position error after 5 m at 1 m/s on flat ground, as a
   percentage of the distance, and ``straight_heading_error_deg``;
 - ``circle_radius_error_pct``: |fitted radius - 1/u| / (1/u) for u = 1 /m at 0.5 m/s;
 - ``render_ms_320x240_egl`` with ``--egl`` (EGL plugin, if it loads);
-- ``scene``: which scene was rendered.
+- ``scene``: which scene was rendered; ``load_average_1min`` at the end.
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ import statistics
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import imageio.v3 as iio
@@ -91,15 +94,17 @@ def build(client: int, world_name: str | None) -> tuple[str, Pose2D, FrustumCull
                                                             ground=scene.ground)
 
 
-def time_renders(client: int, camera: Camera, pose: RigidPose, frames: int) -> float:
-    """Mean ms per frame over ``frames`` renders along a short path (after one warm-up)."""
+def time_renders(client: int, camera: Camera, pose: RigidPose, frames: int,
+                 clock: Callable[[], float] = time.perf_counter) -> float:
+    """Mean ms per frame over ``frames`` renders along a short path (after one warm-up), by
+    ``clock`` (wall time by default)."""
     camera.render(client, pose)  # warm-up
-    t0 = time.perf_counter()
+    t0 = clock()
     for i in range(frames):
         p = RigidPose(pose.position + pose.rotation @ np.array([0.01 * i, 0.0, 0.0]),
                       pose.quaternion)
         camera.render(client, p, t=i / 30.0)
-    return 1000.0 * (time.perf_counter() - t0) / frames
+    return 1000.0 * (clock() - t0) / frames
 
 
 @contextlib.contextmanager
@@ -172,16 +177,21 @@ def main() -> None:
         for w, h in SIZES:
             config = CameraConfig(intrinsics=CameraIntrinsics.from_fov(w, h, 60.0))
             cam, trial_cam = Camera(config), Camera(config, culler=culler)
-            ms, trial_ms = [], []
+            ms, trial_ms, trial_cpu = [], [], []
             for _ in range(args.repeats):  # alternating, so that load hits both alike
                 if culler is not None:
                     culler.show_all()
                 ms.append(time_renders(client, cam, pose, 10))
                 if culler is not None:
                     trial_ms.append(time_renders(client, trial_cam, pose, 10))
+                    trial_cpu.append(time_renders(client, trial_cam, pose, 10,
+                                                  time.thread_time))
             result[f"render_ms_{w}x{h}"] = round(statistics.median(ms), 2)
             result[f"render_ms_{w}x{h}_trial"] = (round(statistics.median(trial_ms), 2)
                                                  if trial_ms else None)
+            if (w, h) == (320, 240):
+                result["render_cpu_ms_320x240_trial"] = (
+                    round(statistics.median(trial_cpu), 2) if trial_cpu else None)
         if culler is not None:
             culler.show_all()
         rates = []
@@ -213,6 +223,7 @@ def main() -> None:
                 pb.disconnect(physicsClientId=c)
 
     result.update(drive_accuracy())
+    result["load_average_1min"] = round(os.getloadavg()[0], 2)
     print(json.dumps(result))
 
 

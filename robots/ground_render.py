@@ -205,10 +205,15 @@ class GroundRenderer:
             return 0
         px, py = gx.reshape(-1)[sel], gy.reshape(-1)[sel]
         tx = px.astype(np.int32)
-        tx %= size
         texel = py.astype(np.int32)
-        texel %= size
-        texel *= size
+        if size & (size - 1) == 0:  # a power of two: the same values by bit operations
+            tx &= size - 1
+            texel &= size - 1
+            texel <<= size.bit_length() - 1
+        else:
+            tx %= size
+            texel %= size
+            texel *= size
         texel += tx  # ty * S + tx
         rgba[r0:r1].reshape(-1, 4).view(np.uint32).reshape(-1)[sel] = self._texels[texel]
         depth[r0:r1].reshape(-1)[sel] = gbuf.reshape(-1)[sel]

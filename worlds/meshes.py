@@ -176,6 +176,9 @@ def _disc(
     return Mesh(verts, normals, local / tile_m, faces)
 
 
+_BLOB_SQUASH = 0.8  # a foliage cluster's vertical scale
+
+
 def blob(
     centre: np.ndarray | tuple[float, float, float],
     radius: float,
@@ -183,7 +186,7 @@ def blob(
     *,
     subdivisions: int = 1,
     jitter: float = 0.25,
-    squash: float = 0.8,
+    squash: float = _BLOB_SQUASH,
     tile_m: float = 1.0,
 ) -> Mesh:
     """A lumpy sphere (an icosphere with seeded radial jitter): a foliage cluster.
@@ -339,6 +342,7 @@ def tree_meshes(
     trunk_segments: int = 16,
     limb_segments: int = 8,
     viewer: tuple[float, float] | None = None,
+    drop_hidden: bool = False,
 ) -> tuple[Mesh, Mesh | None]:
     """A tree: a tapering, slightly leaning trunk, ``branches`` limbs and ``foliage`` clusters.
 
@@ -348,7 +352,9 @@ def tree_meshes(
     crown top; ``foliage_subdivisions`` sets their smoothness (each step x4 triangles), and
     ``trunk_segments`` / ``limb_segments`` the vertices around trunk and limb rings. With a
     ``viewer`` (where cameras look from, in the tree's frame) the foliage clusters are stored
-    nearest to it first (:func:`nearest_first`; the same clusters, drawn faster).
+    nearest to it first (:func:`nearest_first`; the same clusters, drawn faster). With
+    ``drop_hidden`` the trunk's and limbs' triangles enclosed by a foliage cluster are left out
+    (:func:`without_enclosed`: never visible, so the image is the same).
     Returns ``(trunk_and_limbs, foliage_or_None)``.
     """
     zb = crown_base * height
@@ -380,7 +386,7 @@ def tree_meshes(
     solid = merge(parts)
     if foliage <= 0:
         return solid, None
-    clusters = []
+    clusters, centres = [], []
     for k in range(foliage):
         anchor = tips[k % len(tips)]
         jitter = rng.normal(0.0, 0.06 * height, 3)
@@ -396,7 +402,39 @@ def tree_meshes(
                 tile_m=tile_m,
             )
         )
+        centres.append(centre)
+    if drop_hidden:
+        solid = without_enclosed(solid, [(c, m, _BLOB_SQUASH) for c, m in
+                                         zip(centres, clusters, strict=True)])
     return solid, merge(nearest_first(clusters, viewer))
+
+
+def _inscribed_radius(centre: np.ndarray, mesh: Mesh, squash: float) -> float:
+    """A radius ``r`` such that the ellipsoid ``|(p - centre) / (1, 1, squash)| < r`` holds no
+    point of ``mesh``'s surface: the least distance from the centre to a face's plane, in the
+    frame where the squashed blob is round (each surface point lies on a face, no nearer to
+    the centre than that face's plane)."""
+    q = (mesh.vertices - centre) / np.array([1.0, 1.0, squash])
+    a, b, c = (q[mesh.faces[:, i]] for i in range(3))
+    n = np.cross(b - a, c - a)
+    dist = np.abs(np.einsum("ij,ij->i", n, a)) / np.linalg.norm(n, axis=1)
+    return float(dist.min())
+
+
+def without_enclosed(mesh: Mesh, solids: list[tuple[np.ndarray, Mesh, float]]) -> Mesh:
+    """``mesh`` without the triangles that lie wholly inside one of ``solids``, each a
+    ``(centre, closed blob mesh, squash)`` star-shaped about its centre: every vertex of the
+    triangle inside the blob's inscribed ellipsoid (:func:`_inscribed_radius`, less 0.1 %).
+    No camera outside the blobs can see those triangles (a blob's surface hides them), so the
+    image is the same; TinyRenderer no longer transforms or shades them."""
+    inside = np.zeros(mesh.faces.shape[0], bool)
+    for centre, blob_mesh, squash in solids:
+        r = 0.999 * _inscribed_radius(centre, blob_mesh, squash)
+        q = (mesh.vertices - centre) / np.array([1.0, 1.0, squash])
+        inside |= (np.linalg.norm(q, axis=1) < r)[mesh.faces].all(axis=1)
+    if not inside.any():
+        return mesh
+    return Mesh(mesh.vertices, mesh.normals, mesh.uvs, mesh.faces[~inside])
 
 
 def branch_mesh(

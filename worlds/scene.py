@@ -120,6 +120,7 @@ def _mesh_params(lm: Landmark, viewer: tuple[float, float] | None = None
     }  # fmt: skip
     if viewer is not None and lm.kind in ("tree", "bush"):
         params["viewer"] = [round(c, 6) for c in viewer]
+        params["enclosed"] = "dropped"  # trees: trunk triangles inside the foliage left out
     return params
 
 
@@ -140,9 +141,10 @@ def landmark_viewer(world: World, lm: Landmark) -> tuple[float, float]:
 
 def landmark_meshes(lm: Landmark, viewer: tuple[float, float] | None = None
                     ) -> tuple[meshes.Mesh, meshes.Mesh | None]:
-    """The visual meshes ``(solid, foliage or None)`` of a landmark, in its base frame; the
-    foliage of trees and bushes stored nearest to ``viewer`` first when given
-    (:func:`landmark_viewer`)."""
+    """The visual meshes ``(solid, foliage or None)`` of a landmark, in its base frame. With a
+    ``viewer`` (:func:`landmark_viewer`) the foliage of trees and bushes is stored nearest to
+    it first and a tree's trunk and limbs lose the triangles its foliage encloses
+    (:func:`worlds.meshes.without_enclosed`): the same images, rendered faster."""
     v = lm.visual
     rng = np.random.default_rng(v.seed)
     if lm.kind == "pole":
@@ -169,6 +171,7 @@ def landmark_meshes(lm: Landmark, viewer: tuple[float, float] | None = None
             trunk_segments=16 if lm.remembered else 8,
             limb_segments=8 if lm.remembered else 5,
             viewer=viewer,
+            drop_hidden=viewer is not None,
         )
     if lm.kind == "branch":
         return meshes.branch_mesh(lm.radius, lm.height, rng, twigs=v.twigs, tile_m=v.tile), None

@@ -1,5 +1,5 @@
-"""Foliage stored nearest first to the cameras (worlds.meshes.nearest_first) and trunk
-triangles enclosed by the foliage left out (worlds.meshes.without_enclosed): the same frames
+"""Foliage stored nearest first to the cameras (worlds.draw_order.nearest_first) and trunk
+triangles enclosed by the foliage left out (worlds.draw_order.enclosed_faces): the same frames
 as with the meshes as generated."""
 
 from __future__ import annotations

@@ -20,6 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
+from worlds.draw_order import enclosed_faces, nearest_first
+
 
 @dataclass(frozen=True)
 class Mesh:
@@ -73,21 +75,6 @@ def merge(meshes: list[Mesh]) -> Mesh:
         np.concatenate([m.uvs for m in meshes]),
         np.concatenate([m.faces + o for m, o in zip(meshes, offsets, strict=True)]),
     )
-
-
-def nearest_first(parts: list[Mesh], viewer: tuple[float, float] | None) -> list[Mesh]:
-    """``parts`` ordered by the horizontal distance of their vertex centroid from the ground
-    point ``viewer`` ``(x, y)``, nearest first (stable); as given when ``viewer`` is None.
-
-    TinyRenderer draws a mesh's triangles in order and shades a fragment only when it is
-    nearer than what is already drawn, so parts drawn nearest the cameras first spare it
-    shading the ones they hide; the image is the same (up to exact depth ties).
-    """
-    if viewer is None:
-        return list(parts)
-    at = np.asarray(viewer, float)
-    dist = [float(np.hypot(*(m.vertices[:, :2].mean(axis=0) - at))) for m in parts]
-    return [parts[i] for i in sorted(range(len(parts)), key=dist.__getitem__)]
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
@@ -352,9 +339,10 @@ def tree_meshes(
     crown top; ``foliage_subdivisions`` sets their smoothness (each step x4 triangles), and
     ``trunk_segments`` / ``limb_segments`` the vertices around trunk and limb rings. With a
     ``viewer`` (where cameras look from, in the tree's frame) the foliage clusters are stored
-    nearest to it first (:func:`nearest_first`; the same clusters, drawn faster). With
-    ``drop_hidden`` the trunk's and limbs' triangles enclosed by a foliage cluster are left out
-    (:func:`without_enclosed`: never visible, so the image is the same).
+    nearest to it first (:func:`worlds.draw_order.nearest_first`; the same clusters, drawn
+    faster). With ``drop_hidden`` the trunk's and limbs' triangles enclosed by a foliage
+    cluster are left out (:func:`worlds.draw_order.enclosed_faces`: never visible, so the
+    image is the same).
     Returns ``(trunk_and_limbs, foliage_or_None)``.
     """
     zb = crown_base * height
@@ -404,37 +392,19 @@ def tree_meshes(
         )
         centres.append(centre)
     if drop_hidden:
-        solid = without_enclosed(solid, [(c, m, _BLOB_SQUASH) for c, m in
-                                         zip(centres, clusters, strict=True)])
-    return solid, merge(nearest_first(clusters, viewer))
+        hidden = enclosed_faces(solid.vertices, solid.faces,
+                                [(c, m.vertices, m.faces, _BLOB_SQUASH)
+                                 for c, m in zip(centres, clusters, strict=True)])
+        solid = Mesh(solid.vertices, solid.normals, solid.uvs, solid.faces[~hidden])
+    return solid, merge(_nearest_first(clusters, viewer))
 
 
-def _inscribed_radius(centre: np.ndarray, mesh: Mesh, squash: float) -> float:
-    """A radius ``r`` such that the ellipsoid ``|(p - centre) / (1, 1, squash)| < r`` holds no
-    point of ``mesh``'s surface: the least distance from the centre to a face's plane, in the
-    frame where the squashed blob is round (each surface point lies on a face, no nearer to
-    the centre than that face's plane)."""
-    q = (mesh.vertices - centre) / np.array([1.0, 1.0, squash])
-    a, b, c = (q[mesh.faces[:, i]] for i in range(3))
-    n = np.cross(b - a, c - a)
-    dist = np.abs(np.einsum("ij,ij->i", n, a)) / np.linalg.norm(n, axis=1)
-    return float(dist.min())
-
-
-def without_enclosed(mesh: Mesh, solids: list[tuple[np.ndarray, Mesh, float]]) -> Mesh:
-    """``mesh`` without the triangles that lie wholly inside one of ``solids``, each a
-    ``(centre, closed blob mesh, squash)`` star-shaped about its centre: every vertex of the
-    triangle inside the blob's inscribed ellipsoid (:func:`_inscribed_radius`, less 0.1 %).
-    No camera outside the blobs can see those triangles (a blob's surface hides them), so the
-    image is the same; TinyRenderer no longer transforms or shades them."""
-    inside = np.zeros(mesh.faces.shape[0], bool)
-    for centre, blob_mesh, squash in solids:
-        r = 0.999 * _inscribed_radius(centre, blob_mesh, squash)
-        q = (mesh.vertices - centre) / np.array([1.0, 1.0, squash])
-        inside |= (np.linalg.norm(q, axis=1) < r)[mesh.faces].all(axis=1)
-    if not inside.any():
-        return mesh
-    return Mesh(mesh.vertices, mesh.normals, mesh.uvs, mesh.faces[~inside])
+def _nearest_first(parts: list[Mesh], viewer: tuple[float, float] | None) -> list[Mesh]:
+    """``parts`` in :func:`worlds.draw_order.nearest_first` order of their vertex centroids
+    (as given without a viewer)."""
+    if viewer is None:
+        return list(parts)
+    return [parts[i] for i in nearest_first([m.vertices.mean(axis=0) for m in parts], viewer)]
 
 
 def branch_mesh(
@@ -487,4 +457,4 @@ def bush_mesh(
         centre = (offset * np.cos(ang), offset * np.sin(ang), 0.5 * height)
         squash = 0.45 * height / (size * (1.0 + jitter))  # stays between 0.05 h and 0.95 h
         parts.append(blob(centre, size, rng, jitter=jitter, squash=squash, tile_m=tile_m))
-    return merge(nearest_first(parts, viewer))
+    return merge(_nearest_first(parts, viewer))

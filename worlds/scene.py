@@ -128,7 +128,7 @@ def landmark_viewer(world: World, lm: Landmark) -> tuple[float, float]:
     """Where the cameras see a landmark from, in its base frame: the point ``(x, y)`` of the
     segment from the start region's mean entry point to the goal line's midpoint that is
     nearest to the landmark (the foliage is stored nearest to it first, which only speeds up
-    rendering: :func:`worlds.meshes.nearest_first`)."""
+    rendering: :func:`worlds.draw_order.nearest_first`)."""
     a = np.asarray(world.start.mean, float)
     g = world.goal.line
     b = (np.asarray(g[0], float) + np.asarray(g[1], float)) / 2.0
@@ -144,7 +144,7 @@ def landmark_meshes(lm: Landmark, viewer: tuple[float, float] | None = None
     """The visual meshes ``(solid, foliage or None)`` of a landmark, in its base frame. With a
     ``viewer`` (:func:`landmark_viewer`) the foliage of trees and bushes is stored nearest to
     it first and a tree's trunk and limbs lose the triangles its foliage encloses
-    (:func:`worlds.meshes.without_enclosed`): the same images, rendered faster."""
+    (:func:`worlds.draw_order.enclosed_faces`): the same images, rendered faster."""
     v = lm.visual
     rng = np.random.default_rng(v.seed)
     if lm.kind == "pole":

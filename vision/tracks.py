@@ -33,7 +33,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial import cKDTree
 
 from vision.errors import VisionConfigError
 from vision.features import DESCRIPTOR_BYTES, DetectorConfig, FeatureExtractor, hamming
@@ -56,6 +55,37 @@ def shifted(a: NDArray, new: float) -> NDArray:
         out[:, :-1] = a[:, 1:]
         out[:, -1] = new
     return out
+
+
+def _nearest(pts: NDArray[np.float32], query: NDArray[np.float32], reach: float
+             ) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+    """For each ``query`` point, the index in ``pts`` of the nearest point within ``reach`` in
+    ``u`` (the first of equally near ones, as an argmin over all of ``pts`` would pick) and its
+    squared distance; -1 and infinity where none is. Within any distance ``<= reach`` the
+    answer is the nearest point overall. Only the pairs within ``reach`` in ``u`` are compared
+    (the points sorted by ``u``, each query's range found by bisection)."""
+    nq = len(query)
+    best = np.full(nq, -1, np.int64)
+    dmin = np.full(nq, np.inf)
+    order = np.argsort(pts[:, 0], kind="stable")
+    u = pts[order, 0]
+    lo = np.searchsorted(u, query[:, 0] - reach, side="left")
+    hi = np.searchsorted(u, query[:, 0] + reach, side="right")
+    n = hi - lo
+    if not n.sum():
+        return best, dmin
+    q = np.repeat(np.arange(nq), n)  # the query of each pair, grouped by query
+    first = np.cumsum(n) - n
+    j = order[np.arange(len(q)) - np.repeat(first - lo, n)]  # the point of each pair
+    d2 = (np.square(query[q, 0].astype(np.float64) - pts[j, 0])
+          + np.square(query[q, 1].astype(np.float64) - pts[j, 1]))
+    has = n > 0
+    starts = first[has]
+    gmin = np.minimum.reduceat(d2, starts)
+    at_min = d2 == np.repeat(gmin, n[has])
+    gbest = np.minimum.reduceat(np.where(at_min, j, len(pts)), starts)
+    best[has], dmin[has] = gbest, gmin
+    return best, dmin
 
 
 @dataclass(frozen=True)
@@ -311,29 +341,30 @@ class Tracker:
             box = np.all((raw >= lo) & (raw <= hi), axis=1)
             sub = raw[box]
             if len(sub):
-                # Nearest raw keypoint to each prediction (a k-d tree: the raw keypoints are
-                # hundreds to a thousand, the predictions tens). Keypoints sit on whole pixels,
-                # so ties are common: the first of the equally near ones, as an argmin would
-                # pick.
-                tree = cKDTree(sub)
-                dmin = tree.query(pred, k=1)[0]
-                ties = tree.query_ball_point(pred, r=dmin * (1.0 + 1e-6) + 1e-9)
-                best = np.fromiter(map(min, ties), np.int64, len(ties))
-                d2 = ((sub[best] - pred) ** 2).sum(-1)
+                # Nearest raw keypoint to each prediction, the first of equally near ones (as
+                # an argmin picks: keypoints sit on whole pixels, so ties are common); kept if
+                # within the search radius. Brute force over the keypoints inside the search
+                # boxes of the predictions (tens against at most a few hundred).
+                best, d2 = _nearest(sub, pred, reach)
                 close = d2 <= (c.reassoc_radius_px + gap) ** 2
                 near = sub[np.unique(best[close])]
                 fresh_pts = np.concatenate([fresh_pts, near]) if len(near) else fresh_pts
         if not len(fresh_pts):
             return
         pts = fresh_pts
-        if c.lost_frames > 0:
-            desc, has = self._features.describe(gray, pts)
-        else:  # no re-association: the descriptors would never be compared
-            desc = np.zeros((len(pts), DESCRIPTOR_BYTES), np.uint8)
-            has = np.zeros(len(pts), bool)
+        desc = np.zeros((len(pts), DESCRIPTOR_BYTES), np.uint8)
+        has = np.zeros(len(pts), bool)
+        described = np.zeros(len(pts), bool)
         rows = np.full(len(pts), -1, np.int64)
-        if pending and has.any():
-            rows = self._match_lost(pts, desc, has, pred_all, gap_all)
+        if pending and c.lost_frames > 0:
+            # FREAK first for the points that could continue a lost track (those inside a
+            # search radius): FREAK describes each point on its own, so describing the others
+            # later, and only those kept, gives the same descriptors.
+            gated = self._gated(pts, pred_all, gap_all).any(axis=1)
+            if gated.any():
+                desc[gated], has[gated] = self._features.describe(gray, pts[gated])
+                described |= gated
+                rows = self._match_lost(pts, desc, has, pred_all, gap_all)
         matched = rows >= 0
         if matched.any():
             # Confirm and refine each match with Lucas-Kanade from the frame where the lost
@@ -341,32 +372,7 @@ class Tracker:
             # refinement means a different corner, which starts a new track instead.
             pts = pts.copy()
             idx = np.nonzero(matched)[0]
-            r = rows[idx]
-            seen = self._lost_frame[r]
-            gap = gap_all[r]
-            p_old = self._lost_hist[r, (c.history - 1 - gap.astype(np.int64)).clip(0)]
-            p_old = np.where(np.isnan(p_old), np.float32(0.0), p_old)
-            start = pts[idx]
-            p1 = start.copy()
-            p2 = np.zeros_like(p_old)
-            ok = np.zeros(len(idx), bool)
-            for f in np.unique(seen):  # one pair of calls per frame the tracks were last seen
-                old_img = self._frames.get(int(f))
-                if old_img is None:
-                    continue
-                grp = seen == f
-                # Forward from the matched keypoint (one level suffices), then an honest
-                # pyramidal backward pass without an initial guess.
-                q0 = p_old[grp].reshape(-1, 1, 2)
-                q1, st1, _ = self._cv2.calcOpticalFlowPyrLK(
-                    old_img, gray, q0, start[grp].reshape(-1, 1, 2),
-                    flags=self._cv2.OPTFLOW_USE_INITIAL_FLOW, **self._lk_refine)
-                q2, st2, _ = self._cv2.calcOpticalFlowPyrLK(gray, old_img, q1, None, **self._lk)
-                p1[grp], p2[grp] = q1.reshape(-1, 2), q2.reshape(-1, 2)
-                ok[grp] = (st1.ravel() == 1) & (st2.ravel() == 1)
-            fb = np.linalg.norm(p2 - p_old, axis=1)
-            ok &= (fb < c.fb_max_px) & (np.linalg.norm(p1 - start, axis=1)
-                                        <= c.verify_radius_px + 0.5 * gap)
+            ok, p1 = self._verify(gray, rows[idx], pts[idx], gap_all[rows[idx]])
             pts[idx[ok]] = p1[ok]
             rows[idx[~ok]] = -1
             matched = rows >= 0
@@ -379,6 +385,10 @@ class Tracker:
         fresh_cap = min(fresh_cap, room - n_rev)
         fresh = ~matched & (np.cumsum(~matched) <= fresh_cap)
         keep = revived | fresh
+        if c.lost_frames > 0:  # else the descriptors would never be compared
+            todo = keep & ~described
+            if todo.any():
+                desc[todo], has[todo] = self._features.describe(gray, pts[todo])
         pts, desc, has, rows = pts[keep], desc[keep], has[keep], rows[keep]
         matched = rows >= 0
         m = len(pts)
@@ -408,6 +418,43 @@ class Tracker:
         self._has_desc = np.concatenate([self._has_desc, has])
         self._reassoc = np.concatenate([self._reassoc, matched])
 
+    def _verify(self, gray: NDArray[np.uint8], r: NDArray[np.int64], start: NDArray[np.float32],
+                gap: NDArray[np.float32]) -> tuple[NDArray[np.bool_], NDArray[np.float32]]:
+        """Lucas-Kanade confirmation of lost tracks ``r`` matched to keypoints ``start`` after
+        ``gap`` frames lost: forward from the frame where each was last seen, started at the
+        keypoint (one pyramid level suffices), must land within ``verify_radius_px`` (+0.5 px
+        per frame lost) of it, and an honest pyramidal pass back, without an initial guess, must
+        return within ``fb_max_px``. One pair of calls per frame the tracks were last seen; the
+        backward call only for the tracks whose forward pass landed. Returns the confirmed
+        mask and the refined positions."""
+        c, cv2 = self.config, self._cv2
+        seen = self._lost_frame[r]
+        p_old = self._lost_hist[r, (c.history - 1 - gap.astype(np.int64)).clip(0)]
+        p_old = np.where(np.isnan(p_old), np.float32(0.0), p_old)
+        p1 = start.copy()
+        ok = np.zeros(len(r), bool)
+        radius = c.verify_radius_px + 0.5 * gap
+        for f in np.unique(seen):
+            old_img = self._frames.get(int(f))
+            if old_img is None:
+                continue
+            grp = np.nonzero(seen == f)[0]
+            q1, st1, _ = cv2.calcOpticalFlowPyrLK(
+                old_img, gray, p_old[grp].reshape(-1, 1, 2), start[grp].reshape(-1, 1, 2),
+                flags=cv2.OPTFLOW_USE_INITIAL_FLOW, **self._lk_refine)
+            q1 = q1.reshape(-1, 2)
+            p1[grp] = q1
+            landed = (st1.ravel() == 1) & (np.linalg.norm(q1 - start[grp], axis=1)
+                                           <= radius[grp])
+            if not landed.any():
+                continue
+            grp, q1 = grp[landed], q1[landed]
+            q2, st2, _ = cv2.calcOpticalFlowPyrLK(gray, old_img, q1.reshape(-1, 1, 2), None,
+                                                  **self._lk)
+            fb = np.linalg.norm(q2.reshape(-1, 2) - p_old[grp], axis=1)
+            ok[grp] = (st2.ravel() == 1) & (fb < c.fb_max_px)
+        return ok, p1
+
     def _predicted(self, rows: NDArray[np.int64]) -> tuple[NDArray[np.float32],
                                                            NDArray[np.float32]]:
         """Predicted current positions of lost tracks ``rows`` (constant image velocity) and
@@ -418,6 +465,14 @@ class Tracker:
         gap = gap.astype(np.float32)
         return last + self._lost_vel[rows] * gap[:, None], gap
 
+    def _gated(self, pts: NDArray[np.float32], pred: NDArray[np.float32],
+               gap: NDArray[np.float32]) -> NDArray[np.bool_]:
+        """(len(pts), len(pred)): point i lies within lost track j's search radius."""
+        radius = self.config.reassoc_radius_px + gap
+        dx = pts[:, None, 0] - pred[None, :, 0]
+        dy = pts[:, None, 1] - pred[None, :, 1]
+        return dx * dx + dy * dy <= (radius ** 2)[None, :]
+
     def _match_lost(self, pts: NDArray[np.float32], desc: NDArray[np.uint8],
                     has: NDArray[np.bool_], pred: NDArray[np.float32],
                     gap: NDArray[np.float32]) -> NDArray[np.int64]:
@@ -425,11 +480,7 @@ class Tracker:
         among spatially gated pairs, at most ``max_hamming``); ``pred, gap``: every lost
         track's :meth:`_predicted` position and frames lost."""
         c = self.config
-        radius = c.reassoc_radius_px + gap
-        dx = pts[:, None, 0] - pred[None, :, 0]
-        dy = pts[:, None, 1] - pred[None, :, 1]
-        d2 = dx * dx + dy * dy
-        near = (d2 <= (radius ** 2)[None, :]) & has[:, None]
+        near = self._gated(pts, pred, gap) & has[:, None]
         i, j = np.nonzero(near)
         rows = np.full(len(pts), -1, np.int64)
         if not len(i):

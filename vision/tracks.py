@@ -35,7 +35,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vision.errors import VisionConfigError
-from vision.features import DESCRIPTOR_BYTES, DetectorConfig, FeatureExtractor, hamming
+from vision.features import DESCRIPTOR_BYTES, DetectorConfig, FeatureExtractor
+from vision.reassociation import gated, match_lost, nearest, verify
 
 logger = logging.getLogger(__name__)
 
@@ -55,37 +56,6 @@ def shifted(a: NDArray, new: float) -> NDArray:
         out[:, :-1] = a[:, 1:]
         out[:, -1] = new
     return out
-
-
-def _nearest(pts: NDArray[np.float32], query: NDArray[np.float32], reach: float
-             ) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
-    """For each ``query`` point, the index in ``pts`` of the nearest point within ``reach`` in
-    ``u`` (the first of equally near ones, as an argmin over all of ``pts`` would pick) and its
-    squared distance; -1 and infinity where none is. Within any distance ``<= reach`` the
-    answer is the nearest point overall. Only the pairs within ``reach`` in ``u`` are compared
-    (the points sorted by ``u``, each query's range found by bisection)."""
-    nq = len(query)
-    best = np.full(nq, -1, np.int64)
-    dmin = np.full(nq, np.inf)
-    order = np.argsort(pts[:, 0], kind="stable")
-    u = pts[order, 0]
-    lo = np.searchsorted(u, query[:, 0] - reach, side="left")
-    hi = np.searchsorted(u, query[:, 0] + reach, side="right")
-    n = hi - lo
-    if not n.sum():
-        return best, dmin
-    q = np.repeat(np.arange(nq), n)  # the query of each pair, grouped by query
-    first = np.cumsum(n) - n
-    j = order[np.arange(len(q)) - np.repeat(first - lo, n)]  # the point of each pair
-    d2 = (np.square(query[q, 0].astype(np.float64) - pts[j, 0])
-          + np.square(query[q, 1].astype(np.float64) - pts[j, 1]))
-    has = n > 0
-    starts = first[has]
-    gmin = np.minimum.reduceat(d2, starts)
-    at_min = d2 == np.repeat(gmin, n[has])
-    gbest = np.minimum.reduceat(np.where(at_min, j, len(pts)), starts)
-    best[has], dmin[has] = gbest, gmin
-    return best, dmin
 
 
 @dataclass(frozen=True)
@@ -110,6 +80,14 @@ class TrackerConfig:
         verify_radius_px: Lucas-Kanade from the frame where the lost track was last seen must
             land this close to the matched keypoint (px), plus 0.5 px per frame lost.
             Tracking back must return within ``fb_max_px`` of the old position.
+        reserve_for_lost: fresh tracks leave room under ``max_tracks`` for the lost tracks
+            still waiting for re-association (the tracker then stays near ``min_tracks`` and
+            re-detects almost every frame); False (the default) fills up to ``max_tracks``, and
+            the waiting tracks are re-associated into the room that frees.
+        verify_margin_px: the Lucas-Kanade confirmation of re-associations runs on tiles of
+            the frames with this margin around the points, all in one pair of calls
+            (:mod:`vision.reassociation`); 0 runs it on whole frames, one pair of calls per
+            frame in which the matched tracks were last seen.
         detector: keypoint detector and FREAK settings.
     """
 
@@ -127,6 +105,8 @@ class TrackerConfig:
     reassoc_radius_px: float = 3.0
     max_hamming: int = 80
     verify_radius_px: float = 2.0
+    reserve_for_lost: bool = False
+    verify_margin_px: int = 48
     detector: DetectorConfig = DetectorConfig()
 
     def __post_init__(self) -> None:
@@ -345,7 +325,7 @@ class Tracker:
                 # an argmin picks: keypoints sit on whole pixels, so ties are common); kept if
                 # within the search radius. Brute force over the keypoints inside the search
                 # boxes of the predictions (tens against at most a few hundred).
-                best, d2 = _nearest(sub, pred, reach)
+                best, d2 = nearest(sub, pred, reach)
                 close = d2 <= (c.reassoc_radius_px + gap) ** 2
                 near = sub[np.unique(best[close])]
                 fresh_pts = np.concatenate([fresh_pts, near]) if len(near) else fresh_pts
@@ -364,7 +344,8 @@ class Tracker:
             if gated.any():
                 desc[gated], has[gated] = self._features.describe(gray, pts[gated])
                 described |= gated
-                rows = self._match_lost(pts, desc, has, pred_all, gap_all)
+                near = self._gated(pts, pred_all, gap_all) & has[:, None]
+                rows = match_lost(near, desc, self._lost_desc, c.max_hamming)
         matched = rows >= 0
         if matched.any():
             # Confirm and refine each match with Lucas-Kanade from the frame where the lost
@@ -376,11 +357,12 @@ class Tracker:
             pts[idx[ok]] = p1[ok]
             rows[idx[~ok]] = -1
             matched = rows >= 0
-        # Budget: revived tracks first; fresh ones leave room for the tracks still pending
-        # re-association, unless that would keep the tracker below min_tracks.
+        # Budget: revived tracks first; with reserve_for_lost, fresh ones leave room for the
+        # tracks still pending re-association, unless that would keep the tracker below
+        # min_tracks.
         revived = matched & (np.cumsum(matched) <= room)
         n_rev = int(revived.sum())
-        still_pending = pending - n_rev
+        still_pending = pending - n_rev if c.reserve_for_lost else 0
         fresh_cap = max(room - n_rev - still_pending, c.min_tracks - len(self._ids) - n_rev, 0)
         fresh_cap = min(fresh_cap, room - n_rev)
         fresh = ~matched & (np.cumsum(~matched) <= fresh_cap)
@@ -421,39 +403,14 @@ class Tracker:
     def _verify(self, gray: NDArray[np.uint8], r: NDArray[np.int64], start: NDArray[np.float32],
                 gap: NDArray[np.float32]) -> tuple[NDArray[np.bool_], NDArray[np.float32]]:
         """Lucas-Kanade confirmation of lost tracks ``r`` matched to keypoints ``start`` after
-        ``gap`` frames lost: forward from the frame where each was last seen, started at the
-        keypoint (one pyramid level suffices), must land within ``verify_radius_px`` (+0.5 px
-        per frame lost) of it, and an honest pyramidal pass back, without an initial guess, must
-        return within ``fb_max_px``. One pair of calls per frame the tracks were last seen; the
-        backward call only for the tracks whose forward pass landed. Returns the confirmed
-        mask and the refined positions."""
-        c, cv2 = self.config, self._cv2
-        seen = self._lost_frame[r]
+        ``gap`` frames lost (:func:`vision.reassociation.verify`): the confirmed mask and the
+        refined positions."""
+        c = self.config
         p_old = self._lost_hist[r, (c.history - 1 - gap.astype(np.int64)).clip(0)]
         p_old = np.where(np.isnan(p_old), np.float32(0.0), p_old)
-        p1 = start.copy()
-        ok = np.zeros(len(r), bool)
-        radius = c.verify_radius_px + 0.5 * gap
-        for f in np.unique(seen):
-            old_img = self._frames.get(int(f))
-            if old_img is None:
-                continue
-            grp = np.nonzero(seen == f)[0]
-            q1, st1, _ = cv2.calcOpticalFlowPyrLK(
-                old_img, gray, p_old[grp].reshape(-1, 1, 2), start[grp].reshape(-1, 1, 2),
-                flags=cv2.OPTFLOW_USE_INITIAL_FLOW, **self._lk_refine)
-            q1 = q1.reshape(-1, 2)
-            p1[grp] = q1
-            landed = (st1.ravel() == 1) & (np.linalg.norm(q1 - start[grp], axis=1)
-                                           <= radius[grp])
-            if not landed.any():
-                continue
-            grp, q1 = grp[landed], q1[landed]
-            q2, st2, _ = cv2.calcOpticalFlowPyrLK(gray, old_img, q1.reshape(-1, 1, 2), None,
-                                                  **self._lk)
-            fb = np.linalg.norm(q2.reshape(-1, 2) - p_old[grp], axis=1)
-            ok[grp] = (st2.ravel() == 1) & (fb < c.fb_max_px)
-        return ok, p1
+        return verify(self._cv2, self._frames, gray, self._lost_frame[r], p_old, start,
+                      c.verify_radius_px + 0.5 * gap, self._lk_refine, self._lk, c.fb_max_px,
+                      c.verify_margin_px)
 
     def _predicted(self, rows: NDArray[np.int64]) -> tuple[NDArray[np.float32],
                                                            NDArray[np.float32]]:
@@ -468,34 +425,4 @@ class Tracker:
     def _gated(self, pts: NDArray[np.float32], pred: NDArray[np.float32],
                gap: NDArray[np.float32]) -> NDArray[np.bool_]:
         """(len(pts), len(pred)): point i lies within lost track j's search radius."""
-        radius = self.config.reassoc_radius_px + gap
-        dx = pts[:, None, 0] - pred[None, :, 0]
-        dy = pts[:, None, 1] - pred[None, :, 1]
-        return dx * dx + dy * dy <= (radius ** 2)[None, :]
-
-    def _match_lost(self, pts: NDArray[np.float32], desc: NDArray[np.uint8],
-                    has: NDArray[np.bool_], pred: NDArray[np.float32],
-                    gap: NDArray[np.float32]) -> NDArray[np.int64]:
-        """Row of the lost track each new point continues, or -1 (mutual best Hamming distance
-        among spatially gated pairs, at most ``max_hamming``); ``pred, gap``: every lost
-        track's :meth:`_predicted` position and frames lost."""
-        c = self.config
-        near = self._gated(pts, pred, gap) & has[:, None]
-        i, j = np.nonzero(near)
-        rows = np.full(len(pts), -1, np.int64)
-        if not len(i):
-            return rows
-        ham = hamming(desc[i], self._lost_desc[j]).astype(np.float64)
-        # Mutual best among the gated pairs (Lucas-Kanade confirms the match afterwards).
-        big = 8.0 * DESCRIPTOR_BYTES + 1.0
-        table = np.full((len(pts), len(gap)), big)
-        table[i, j] = ham
-        good = ((ham <= c.max_hamming) & (ham == table.min(axis=1)[i])
-                & (ham == table.min(axis=0)[j]))
-        # Ties: keep one pair per new point and per lost track.
-        i, j = i[good], j[good]
-        _, first_i = np.unique(i, return_index=True)
-        i, j = i[first_i], j[first_i]
-        _, first_j = np.unique(j, return_index=True)
-        rows[i[first_j]] = j[first_j]
-        return rows
+        return gated(pts, pred, self.config.reassoc_radius_px + gap)

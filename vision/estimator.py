@@ -47,7 +47,7 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any, NamedTuple
 
@@ -83,7 +83,7 @@ from vision.loom import (
 from vision.regions import RegionConfig, region_taus
 from vision.tracks import Tracker, TrackerConfig, shifted
 from vision.view import CameraView
-from vision.voting import Vote, VotingConfig, vote_loom, vote_regions
+from vision.voting import LazyRegionVotes, Vote, VotingConfig, vote_loom
 
 logger = logging.getLogger(__name__)
 
@@ -135,7 +135,7 @@ class VisionFrame(NamedTuple):
         tracks: per-track results (:class:`vision.loom.TrackLoom`).
         history: (N, H, 2) pixel history of the tracks.
         overall: vote over every voting track.
-        regions: one vote per vertical strip.
+        regions: one vote per vertical strip (a sequence computed on first use).
         landmarks: one :class:`vision.landmarks.LandmarkVote` per remembered landmark.
         leader_blob: the leader detection, or None.
         percept: the percept returned.
@@ -146,7 +146,7 @@ class VisionFrame(NamedTuple):
     tracks: TrackLoom
     history: NDArray[np.float32]
     overall: Vote
-    regions: list[Vote]
+    regions: Sequence[Vote]
     landmarks: list[LandmarkVote]
     leader_blob: LeaderBlob | None
     percept: Percept
@@ -299,8 +299,8 @@ class LoomEstimator:
             tl = self._compass(filt, tl, fit, exclude, odo)
         voting = tl.voting
         overall = vote_loom(tl.loom[voting], cfg.voting)
-        regions = vote_regions(tl.points[voting, 0], tl.loom[voting], self.view.width,
-                               cfg.n_regions, cfg.voting)
+        regions = LazyRegionVotes(tl.points[voting, 0], tl.loom[voting], self.view.width,
+                                  cfg.n_regions, cfg.voting)
         pose = (odo.x, odo.y, odo.theta) if filt is None else tuple(float(v) for v in filt.x[:3])
         lm_percepts: dict[str, LandmarkPercept] = {}
         lm_votes: list[LandmarkVote] = []

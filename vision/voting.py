@@ -13,8 +13,9 @@ values is used instead if at least ``min_support_fallback`` values lie within
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -161,3 +162,23 @@ def vote_regions(columns: ArrayLike, values: ArrayLike, width: int, n_regions: i
             v = vote_loom(lam[mine], c)
             out.append(v._replace(counts=counts[k]))
     return out
+
+
+class LazyRegionVotes(Sequence):
+    """:func:`vote_regions` of the given arguments, computed on first use: a sequence of
+    :class:`Vote` (the strips' votes feed only overlays and logs, not the percept)."""
+
+    def __init__(self, *args: Any) -> None:
+        self._args = args
+        self._votes: list[Vote] | None = None
+
+    def _get(self) -> list[Vote]:
+        if self._votes is None:
+            self._votes = vote_regions(*self._args)
+        return self._votes
+
+    def __getitem__(self, k: Any) -> Any:
+        return self._get()[k]
+
+    def __len__(self) -> int:
+        return len(self._get())

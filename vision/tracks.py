@@ -96,7 +96,7 @@ class TrackerConfig:
     redetect_every: int = 3
     history: int = 16
     max_age: int = 240
-    win_px: int = 11
+    win_px: int = 9
     levels: int = 3
     lk_iterations: int = 15
     fb_max_px: float = 0.5

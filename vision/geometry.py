@@ -56,7 +56,7 @@ def _safe_ratio(
     ok = np.abs(den) >= den_min
     ratio = np.divide(num, den, out=np.zeros(num.shape), where=ok)
     sign = np.where(num * np.where(den == 0, 1.0, np.sign(den)) < 0, -1.0, 1.0)
-    ratio = np.where(ok, np.clip(ratio, -limit, limit), sign * limit)
+    ratio = np.where(ok, np.minimum(np.maximum(ratio, -limit), limit), sign * limit)
     return ratio, ok & (np.abs(ratio) < limit)
 
 

@@ -337,7 +337,7 @@ def derotate_fit(view: CameraView, fit: TrackFit, yaw_rates: FloatArray,
     a_cam = va_safe * tau_now
     tau_v = np.where(unbounded | ~moving, TAU_MAX,
                      (a_cam + d_x) / (v_now if v_now > config.min_speed else 1.0))
-    tau_v = np.clip(tau_v, -TAU_MAX, TAU_MAX)
+    tau_v = np.minimum(np.maximum(tau_v, -TAU_MAX), TAU_MAX)
     lam = np.asarray(loom_from_tau(tau_v).value, float)
 
     fit_ok = (cnt >= config.min_fit_frames) & (rms <= config.max_residual_px) & moving

@@ -80,7 +80,7 @@ def region_members(tl: TrackLoom, width: int, config: RegionConfig) -> NDArray[n
     edges = np.asarray(config.edges)
     band = np.searchsorted(edges, frac, side="right") - 1
     inside = (band >= 0) & (band < len(REGION_NAMES)) & (frac < edges[-1])
-    band = np.clip(band, 0, len(REGION_NAMES) - 1)
+    band = np.minimum(np.maximum(band, 0), len(REGION_NAMES) - 1)
     inside &= frac >= edges[band]
     motion = (tl.status == TrackStatus.VALID) | (tl.flow_ok & (tl.rms <= config.max_residual_px))
     usable = motion & (tl.tau > 0.0) & (tl.q >= config.min_q_px) & inside
@@ -108,7 +108,7 @@ def trimmed_means(band: NDArray[np.int64], values: NDArray[np.float64], n_bands:
 def region_taus(tl: TrackLoom, width: int, config: RegionConfig) -> dict[str, RegionTau]:
     """The five bands' :class:`~contract.percept.RegionTau` of one frame's tracks."""
     band = region_members(tl, width, config)
-    tau = np.clip(tl.tau, -config.tau_clip_s, config.tau_clip_s)
+    tau = np.minimum(np.maximum(tl.tau, -config.tau_clip_s), config.tau_clip_s)
     means, counts = trimmed_means(band, tau, len(REGION_NAMES), config.trim_fraction)
     out: dict[str, RegionTau] = {}
     for k, name in enumerate(REGION_NAMES):  # five results, not a loop over features

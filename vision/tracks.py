@@ -406,7 +406,7 @@ class Tracker:
         ``gap`` frames lost (:func:`vision.reassociation.verify`): the confirmed mask and the
         refined positions."""
         c = self.config
-        p_old = self._lost_hist[r, (c.history - 1 - gap.astype(np.int64)).clip(0)]
+        p_old = self._lost_hist[r, np.maximum(c.history - 1 - gap.astype(np.int64), 0)]
         p_old = np.where(np.isnan(p_old), np.float32(0.0), p_old)
         return verify(self._cv2, self._frames, gray, self._lost_frame[r], p_old, start,
                       c.verify_radius_px + 0.5 * gap, self._lk_refine, self._lk, c.fb_max_px,
@@ -417,7 +417,7 @@ class Tracker:
         """Predicted current positions of lost tracks ``rows`` (constant image velocity) and
         the frames since each was last seen."""
         gap = self._frame - self._lost_frame[rows]  # >= 1
-        idx = (self.config.history - 1 - gap).clip(0)
+        idx = np.maximum(self.config.history - 1 - gap, 0)
         last = np.nan_to_num(self._lost_hist[rows, idx])
         gap = gap.astype(np.float32)
         return last + self._lost_vel[rows] * gap[:, None], gap

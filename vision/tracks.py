@@ -88,6 +88,10 @@ class TrackerConfig:
             the frames with this margin around the points, all in one pair of calls
             (:mod:`vision.reassociation`); 0 runs it on whole frames, one pair of calls per
             frame in which the matched tracks were last seen.
+        reassoc_min_age: a lost track is kept for re-association only if it was observed in
+            at least this many frames (one lost right after its detection has no motion to
+            continue; on the default corridor such tracks are a third of the lost ones and
+            came back a third as often as the others).
         detector: keypoint detector and FREAK settings.
     """
 
@@ -107,6 +111,7 @@ class TrackerConfig:
     verify_radius_px: float = 2.0
     reserve_for_lost: bool = False
     verify_margin_px: int = 48
+    reassoc_min_age: int = 2
     detector: DetectorConfig = DetectorConfig()
 
     def __post_init__(self) -> None:
@@ -262,7 +267,7 @@ class Tracker:
     def _lose(self, lost: NDArray[np.bool_], buffer: NDArray[np.bool_]) -> None:
         """Drop the ``lost`` tracks; those in ``buffer`` with a descriptor are kept for
         re-association."""
-        cand = buffer & self._has_desc
+        cand = buffer & self._has_desc & (self._age >= self.config.reassoc_min_age)
         if cand.any() and self.config.lost_frames > 0:
             prev = self._hist[cand, -2]
             prev2 = self._hist[cand, -3]

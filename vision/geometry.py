@@ -52,7 +52,9 @@ def _safe_ratio(
     num: ArrayLike, den: ArrayLike, limit: float, den_min: float
 ) -> tuple[NDArray, NDArray]:
     """``num/den`` where ``|den| >= den_min``; elsewhere ``±limit`` (sign of num, + for 0)."""
-    num, den = np.broadcast_arrays(np.asarray(num, float), np.asarray(den, float))
+    num, den = np.asarray(num, float), np.asarray(den, float)
+    if num.shape != den.shape:
+        num, den = np.broadcast_arrays(num, den)
     ok = np.abs(den) >= den_min
     ratio = np.divide(num, den, out=np.zeros(num.shape), where=ok)
     sign = np.where(num * np.where(den == 0, 1.0, np.sign(den)) < 0, -1.0, 1.0)

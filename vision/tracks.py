@@ -345,11 +345,12 @@ class Tracker:
             # FREAK first for the points that could continue a lost track (those inside a
             # search radius): FREAK describes each point on its own, so describing the others
             # later, and only those kept, gives the same descriptors.
-            gated = self._gated(pts, pred_all, gap_all).any(axis=1)
+            in_gate = self._gated(pts, pred_all, gap_all)
+            gated = in_gate.any(axis=1)
             if gated.any():
                 desc[gated], has[gated] = self._features.describe(gray, pts[gated])
                 described |= gated
-                near = self._gated(pts, pred_all, gap_all) & has[:, None]
+                near = in_gate & has[:, None]
                 rows = match_lost(near, desc, self._lost_desc, c.max_hamming)
         matched = rows >= 0
         if matched.any():

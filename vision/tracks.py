@@ -12,18 +12,21 @@ One :meth:`Tracker.update` per frame:
    the forward-backward error is below ``fb_max_px``.
 2. Tracks older than ``max_age`` frames are retired (LK drift grows with age).
 3. When fewer than ``min_tracks`` remain, or a track was retired, or every ``redetect_every``
-   frames while below ``max_tracks``, new keypoints are detected away from the live tracks and
-   (for step 4) described by FREAK, together with the keypoint nearest to each lost track's
-   predicted position. Revived tracks (step 4) come first; fresh tracks leave room for the lost
-   tracks still waiting, unless that would keep the count below ``min_tracks``.
-4. With ``lost_frames > 0`` (8 by default; ``0`` turns it off, which on the default corridor
-   saves about 2 ms per frame with accuracy as good or better: docs/benchmarks.md, "FREAK
-   re-association off: an option"),
-   a new keypoint whose descriptor matches (Hamming distance <= ``max_hamming``, mutual best)
-   a track lost in the last ``lost_frames`` frames near where that track
-   was predicted to be continues that track (same id, history with a gap) once Lucas-Kanade from
-   the frame where the track was last seen (the tracker keeps the last ``lost_frames`` frames),
-   started at the keypoint, confirms it and refines its position; the others start new tracks.
+   frames while below ``max_tracks``, new keypoints are detected away from the live tracks,
+   together with the keypoint nearest to each lost track's predicted position; FREAK describes
+   the points that lie within a lost track's search radius and, once the matches are known,
+   the fresh points kept. Revived tracks (step 4) come first, then fresh tracks up to
+   ``max_tracks`` (with ``reserve_for_lost`` they leave room for the lost tracks still
+   waiting, unless that would keep the count below ``min_tracks``).
+4. With ``lost_frames > 0`` (8 by default; ``0`` turns it off: docs/benchmarks.md, "FREAK
+   re-association off: an option"), a new keypoint whose descriptor matches (Hamming distance
+   <= ``max_hamming``, mutual best) a track lost in the last ``lost_frames`` frames (after at
+   least ``reassoc_min_age`` frames observed) near where that track was predicted to be
+   continues that track (same id, history with a gap) once Lucas-Kanade from the frame where
+   the track was last seen (the tracker keeps the last ``lost_frames`` frames), started at the
+   keypoint, confirms it and refines its position; the others start new tracks. The
+   confirmation runs on tiles of the frames, all matches in one pair of calls
+   (:mod:`vision.reassociation`).
 """
 
 from __future__ import annotations

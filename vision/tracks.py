@@ -331,8 +331,7 @@ class Tracker:
             if len(sub):
                 # Nearest raw keypoint to each prediction, the first of equally near ones (as
                 # an argmin picks: keypoints sit on whole pixels, so ties are common); kept if
-                # within the search radius. Brute force over the keypoints inside the search
-                # boxes of the predictions (tens against at most a few hundred).
+                # within the search radius (only the pairs within reach in u are compared).
                 best, d2 = nearest(sub, pred, reach)
                 close = d2 <= (c.reassoc_radius_px + gap) ** 2
                 near = sub[np.unique(best[close])]

@@ -14,7 +14,10 @@ reads only the percept's :attr:`~contract.percept.Percept.regions`:
   controller turns toward the side with the larger ``τ`` (its extreme band,
   or its middle band when the extreme one is invalid; a side with neither valid counts as open)
   on an arc: ``u = σ turn_curvature``. The side ``σ`` is kept until the centre's ``τ`` is above
-  ``release_tau_s`` or the centre band is invalid (nothing near ahead). Balancing is left out
+  ``release_tau_s`` or the centre band is invalid (nothing near ahead). A turn that starts
+  within ``turn_memory_s`` of the previous turn's last tick takes that turn's side: a corner
+  does not change sides in a metre, while close to its walls the fast flow drops bands out
+  and a side without valid bands would be taken for open. Balancing is left out
   of the turn: at a corner the open side's bands look far down the new leg, and their large
   ``τ`` would tighten the arc onto the inner corner.
 - **Nothing to balance** (no valid pair, no turn): the last command is held for ``hold_s``,
@@ -58,6 +61,7 @@ class TauBalancingConfig:
     tau_cap_s: float = 8.0
     hold_s: float = 0.5
     turn_ticks: int = 3
+    turn_memory_s: float = 1.0
 
     def __post_init__(self) -> None:
         for name in ("k_m", "k_e"):
@@ -65,6 +69,7 @@ class TauBalancingConfig:
         for name in ("turn_tau_s", "turn_curvature", "max_curvature", "tau_cap_s"):
             check_number(f"tau balancing {name}", getattr(self, name), gt=0)
         check_number("tau balancing hold_s", self.hold_s, ge=0)
+        check_number("tau balancing turn_memory_s", self.turn_memory_s, ge=0)
         check_int("tau balancing turn_ticks", self.turn_ticks, ge=1)
         check_number("tau balancing release_tau_s", self.release_tau_s, ge=self.turn_tau_s)
 
@@ -97,6 +102,7 @@ class TauBalancing:
     _u: float = 0.0
     _t_last_steer: float | None = None
     _near_ticks: int = 0
+    _last_turn: tuple[float, str] | None = None  # (time of its last tick, its mode)
 
     def _tau(self, percept: Percept, name: str) -> float | None:
         region = percept.region(name)
@@ -143,11 +149,16 @@ class TauBalancing:
         if turning and (centre is None or centre > cfg.release_tau_s):
             turning = False
         elif not turning and self._near_ticks >= cfg.turn_ticks:
-            side = self.open_side(percept)
-            self._switch(t, TURN_LEFT if side > 0 else TURN_RIGHT,
-                         f"centre tau {centre:.2f} s < {cfg.turn_tau_s:g} s")
+            last = self._last_turn
+            if last is not None and t - last[0] <= cfg.turn_memory_s:
+                mode, why = last[1], "the previous turn's side"
+            else:
+                mode = TURN_LEFT if self.open_side(percept) > 0 else TURN_RIGHT
+                why = "the side with the larger tau"
+            self._switch(t, mode, f"centre tau {centre:.2f} s < {cfg.turn_tau_s:g} s; {why}")
             turning = True
         if turning:
+            self._last_turn = (t, self.active)
             sigma = 1.0 if self.active == TURN_LEFT else -1.0
             u = sigma * cfg.turn_curvature
         elif u_bal is not None:

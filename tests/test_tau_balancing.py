@@ -107,6 +107,40 @@ def test_centre_tau_below_the_threshold_turns_toward_the_open_side_and_holds_it(
     assert opened.active == TURN_RIGHT
 
 
+def test_a_turn_soon_after_another_keeps_its_side() -> None:
+    """Close to a corner's walls the bands drop out and come back; a turn that ended a moment
+    ago and starts again keeps its side, even when the other side's bands are lost (which on
+    their own would count as open)."""
+    cfg = TauBalancingConfig(turn_ticks=1)
+    near = {"extreme_left": 4.0, "left": 3.0, "centre": cfg.turn_tau_s - 0.5, "right": 2.0,
+            "extreme_right": 1.0}
+    lost_right = ("right", "extreme_right")
+    far = dict(near, centre=cfg.release_tau_s + 1.0)
+
+    def corner(gap_s: float) -> str:
+        ctrl = TauBalancing(cfg)
+        ctrl(percept(0.0, near))  # left: the larger tau
+        assert ctrl.active == TURN_LEFT
+        ctrl(percept(0.03, near, invalid=("centre",)))  # nothing near ahead: the turn ends
+        assert ctrl.active != TURN_LEFT
+        ctrl(percept(gap_s, near, invalid=lost_right))  # gap_s after the turn's last tick
+        return ctrl.active
+
+    assert TauBalancing(cfg)(percept(0.0, near, invalid=lost_right)) < 0  # alone: right
+    assert corner(cfg.turn_memory_s - 0.05) == TURN_LEFT
+    assert corner(cfg.turn_memory_s + 0.05) == TURN_RIGHT
+    # Balancing in between does not change that; the memory counts from the turn's last tick.
+    ctrl = TauBalancing(cfg)
+    ctrl(percept(0.0, near))
+    ctrl(percept(0.5, near))
+    ctrl(percept(0.6, far))
+    assert ctrl.active == BALANCING
+    ctrl(percept(0.5 + cfg.turn_memory_s - 0.05, near, invalid=lost_right))
+    assert ctrl.active == TURN_LEFT
+    with pytest.raises(ValueError, match="turn_memory_s"):
+        TauBalancingConfig(turn_memory_s=-1.0)
+
+
 def test_an_end_wall_ahead_with_an_open_side_is_turned_away_from() -> None:
     ctrl = TauBalancing(TauBalancingConfig(turn_ticks=1))
     taus = band_taus(0.0, 0.0, end_x=1.2)

@@ -105,3 +105,15 @@ def test_lazy_region_votes_are_the_votes() -> None:
     for a, b in zip(lazy, ref, strict=True):
         assert (a.loom, a.support, a.valid, a.winner) == (b.loom, b.support, b.valid, b.winner)
         np.testing.assert_array_equal(a.members, b.members)
+
+
+def test_new_tracker_settings_are_checked() -> None:
+    import pytest
+
+    from vision.errors import VisionConfigError
+
+    for bad, field in ((dict(verify_margin_px=-1), "verify_margin_px"),
+                       (dict(reassoc_min_age=0), "reassoc_min_age"),
+                       (dict(reserve_for_lost="yes"), "reserve_for_lost")):
+        with pytest.raises(VisionConfigError, match=field):
+            TrackerConfig(**bad)

@@ -37,6 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from contract.checks import check_int
 from vision.errors import VisionConfigError
 from vision.features import DESCRIPTOR_BYTES, DetectorConfig, FeatureExtractor
 from vision.reassociation import gated, match_lost, nearest, verify
@@ -137,6 +138,11 @@ class TrackerConfig:
             raise VisionConfigError("redetect_every must be >= 1 and lost_frames >= 0")
         if not 0 <= self.max_hamming <= 8 * DESCRIPTOR_BYTES:
             raise VisionConfigError(f"max_hamming must be in [0, 512], got {self.max_hamming!r}")
+        check_int("verify_margin_px", self.verify_margin_px, error=VisionConfigError, ge=0)
+        check_int("reassoc_min_age", self.reassoc_min_age, error=VisionConfigError, ge=1)
+        if not isinstance(self.reserve_for_lost, bool):
+            raise VisionConfigError(
+                f"reserve_for_lost must be True or False, got {self.reserve_for_lost!r}")
 
 
 @dataclass(frozen=True, eq=False)

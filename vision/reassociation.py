@@ -172,8 +172,8 @@ def verify(cv2: Any, frames: Mapping[int, NDArray[np.uint8]], gray: NDArray[np.u
     align = 2 ** int(lk.get("maxLevel", 0))
     win = int(lk["winSize"][0])
     boxes = _boxes(q1[landed], p_old[keep], margin_px, align, shape, align * (win + 1))
-    old, new, shift = _mosaics(boxes, [s for s, m in zip(sources, landed, strict=True) if m],
-                               gray, align)
+    kept_sources = [src for src, m in zip(sources, landed, strict=True) if m]
+    old, new, shift = _mosaics(boxes, kept_sources, gray, align)
     s = shift.astype(np.float32)
     ok[keep] = _backward(cv2, new, old, q1[landed] + s, p_old[keep] + s, lk, fb_max_px)
     return ok, p1

@@ -12,18 +12,21 @@ One :meth:`Tracker.update` per frame:
    the forward-backward error is below ``fb_max_px``.
 2. Tracks older than ``max_age`` frames are retired (LK drift grows with age).
 3. When fewer than ``min_tracks`` remain, or a track was retired, or every ``redetect_every``
-   frames while below ``max_tracks``, new keypoints are detected away from the live tracks and
-   (for step 4) described by FREAK, together with the keypoint nearest to each lost track's
-   predicted position. Revived tracks (step 4) come first; fresh tracks leave room for the lost
-   tracks still waiting, unless that would keep the count below ``min_tracks``.
-4. With ``lost_frames > 0`` (8 by default; ``0`` turns it off, which on the default corridor
-   saves about 2 ms per frame with accuracy as good or better: docs/benchmarks.md, "FREAK
-   re-association off: an option"),
-   a new keypoint whose descriptor matches (Hamming distance <= ``max_hamming``, mutual best)
-   a track lost in the last ``lost_frames`` frames near where that track
-   was predicted to be continues that track (same id, history with a gap) once Lucas-Kanade from
-   the frame where the track was last seen (the tracker keeps the last ``lost_frames`` frames),
-   started at the keypoint, confirms it and refines its position; the others start new tracks.
+   frames while below ``max_tracks``, new keypoints are detected away from the live tracks,
+   together with the keypoint nearest to each lost track's predicted position; FREAK describes
+   the points that lie within a lost track's search radius and, once the matches are known,
+   the fresh points kept. Revived tracks (step 4) come first, then fresh tracks up to
+   ``max_tracks`` (with ``reserve_for_lost`` they leave room for the lost tracks still
+   waiting, unless that would keep the count below ``min_tracks``).
+4. With ``lost_frames > 0`` (8 by default; ``0`` turns it off: docs/benchmarks.md, "FREAK
+   re-association off: an option"), a new keypoint whose descriptor matches (Hamming distance
+   <= ``max_hamming``, mutual best) a track lost in the last ``lost_frames`` frames (after at
+   least ``reassoc_min_age`` frames observed) near where that track was predicted to be
+   continues that track (same id, history with a gap) once Lucas-Kanade from the frame where
+   the track was last seen (the tracker keeps the last ``lost_frames`` frames), started at the
+   keypoint, confirms it and refines its position; the others start new tracks. The
+   confirmation runs on tiles of the frames, all matches in one pair of calls
+   (:mod:`vision.reassociation`).
 """
 
 from __future__ import annotations
@@ -33,10 +36,11 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial import cKDTree
 
+from contract.checks import check_int
 from vision.errors import VisionConfigError
-from vision.features import DESCRIPTOR_BYTES, DetectorConfig, FeatureExtractor, hamming
+from vision.features import DESCRIPTOR_BYTES, DetectorConfig, FeatureExtractor
+from vision.reassociation import gated, match_lost, nearest, verify
 
 logger = logging.getLogger(__name__)
 
@@ -80,6 +84,18 @@ class TrackerConfig:
         verify_radius_px: Lucas-Kanade from the frame where the lost track was last seen must
             land this close to the matched keypoint (px), plus 0.5 px per frame lost.
             Tracking back must return within ``fb_max_px`` of the old position.
+        reserve_for_lost: fresh tracks leave room under ``max_tracks`` for the lost tracks
+            still waiting for re-association (the tracker then stays near ``min_tracks`` and
+            re-detects almost every frame); False (the default) fills up to ``max_tracks``, and
+            the waiting tracks are re-associated into the room that frees.
+        verify_margin_px: the Lucas-Kanade confirmation of re-associations runs on tiles of
+            the frames with this margin around the points, all in one pair of calls
+            (:mod:`vision.reassociation`); 0 runs it on whole frames, one pair of calls per
+            frame in which the matched tracks were last seen.
+        reassoc_min_age: a lost track is kept for re-association only if it was observed in
+            at least this many frames (one lost right after its detection has no motion to
+            continue; on the default corridor such tracks are a third of the lost ones and
+            came back a third as often as the others).
         detector: keypoint detector and FREAK settings.
     """
 
@@ -88,7 +104,7 @@ class TrackerConfig:
     redetect_every: int = 3
     history: int = 16
     max_age: int = 240
-    win_px: int = 11
+    win_px: int = 9
     levels: int = 3
     lk_iterations: int = 15
     fb_max_px: float = 0.5
@@ -97,6 +113,9 @@ class TrackerConfig:
     reassoc_radius_px: float = 3.0
     max_hamming: int = 80
     verify_radius_px: float = 2.0
+    reserve_for_lost: bool = False
+    verify_margin_px: int = 48
+    reassoc_min_age: int = 2
     detector: DetectorConfig = DetectorConfig()
 
     def __post_init__(self) -> None:
@@ -119,6 +138,11 @@ class TrackerConfig:
             raise VisionConfigError("redetect_every must be >= 1 and lost_frames >= 0")
         if not 0 <= self.max_hamming <= 8 * DESCRIPTOR_BYTES:
             raise VisionConfigError(f"max_hamming must be in [0, 512], got {self.max_hamming!r}")
+        check_int("verify_margin_px", self.verify_margin_px, error=VisionConfigError, ge=0)
+        check_int("reassoc_min_age", self.reassoc_min_age, error=VisionConfigError, ge=1)
+        if not isinstance(self.reserve_for_lost, bool):
+            raise VisionConfigError(
+                f"reserve_for_lost must be True or False, got {self.reserve_for_lost!r}")
 
 
 @dataclass(frozen=True, eq=False)
@@ -252,7 +276,7 @@ class Tracker:
     def _lose(self, lost: NDArray[np.bool_], buffer: NDArray[np.bool_]) -> None:
         """Drop the ``lost`` tracks; those in ``buffer`` with a descriptor are kept for
         re-association."""
-        cand = buffer & self._has_desc
+        cand = buffer & self._has_desc & (self._age >= self.config.reassoc_min_age)
         if cand.any() and self.config.lost_frames > 0:
             prev = self._hist[cand, -2]
             prev2 = self._hist[cand, -3]
@@ -311,29 +335,31 @@ class Tracker:
             box = np.all((raw >= lo) & (raw <= hi), axis=1)
             sub = raw[box]
             if len(sub):
-                # Nearest raw keypoint to each prediction (a k-d tree: the raw keypoints are
-                # hundreds to a thousand, the predictions tens). Keypoints sit on whole pixels,
-                # so ties are common: the first of the equally near ones, as an argmin would
-                # pick.
-                tree = cKDTree(sub)
-                dmin = tree.query(pred, k=1)[0]
-                ties = tree.query_ball_point(pred, r=dmin * (1.0 + 1e-6) + 1e-9)
-                best = np.fromiter(map(min, ties), np.int64, len(ties))
-                d2 = ((sub[best] - pred) ** 2).sum(-1)
+                # Nearest raw keypoint to each prediction, the first of equally near ones (as
+                # an argmin picks: keypoints sit on whole pixels, so ties are common); kept if
+                # within the search radius (only the pairs within reach in u are compared).
+                best, d2 = nearest(sub, pred, reach)
                 close = d2 <= (c.reassoc_radius_px + gap) ** 2
                 near = sub[np.unique(best[close])]
                 fresh_pts = np.concatenate([fresh_pts, near]) if len(near) else fresh_pts
         if not len(fresh_pts):
             return
         pts = fresh_pts
-        if c.lost_frames > 0:
-            desc, has = self._features.describe(gray, pts)
-        else:  # no re-association: the descriptors would never be compared
-            desc = np.zeros((len(pts), DESCRIPTOR_BYTES), np.uint8)
-            has = np.zeros(len(pts), bool)
+        desc = np.zeros((len(pts), DESCRIPTOR_BYTES), np.uint8)
+        has = np.zeros(len(pts), bool)
+        described = np.zeros(len(pts), bool)
         rows = np.full(len(pts), -1, np.int64)
-        if pending and has.any():
-            rows = self._match_lost(pts, desc, has, pred_all, gap_all)
+        if pending and c.lost_frames > 0:
+            # FREAK first for the points that could continue a lost track (those inside a
+            # search radius): FREAK describes each point on its own, so describing the others
+            # later, and only those kept, gives the same descriptors.
+            in_gate = self._gated(pts, pred_all, gap_all)
+            gated = in_gate.any(axis=1)
+            if gated.any():
+                desc[gated], has[gated] = self._features.describe(gray, pts[gated])
+                described |= gated
+                near = in_gate & has[:, None]
+                rows = match_lost(near, desc, self._lost_desc, c.max_hamming)
         matched = rows >= 0
         if matched.any():
             # Confirm and refine each match with Lucas-Kanade from the frame where the lost
@@ -341,44 +367,24 @@ class Tracker:
             # refinement means a different corner, which starts a new track instead.
             pts = pts.copy()
             idx = np.nonzero(matched)[0]
-            r = rows[idx]
-            seen = self._lost_frame[r]
-            gap = gap_all[r]
-            p_old = self._lost_hist[r, (c.history - 1 - gap.astype(np.int64)).clip(0)]
-            p_old = np.where(np.isnan(p_old), np.float32(0.0), p_old)
-            start = pts[idx]
-            p1 = start.copy()
-            p2 = np.zeros_like(p_old)
-            ok = np.zeros(len(idx), bool)
-            for f in np.unique(seen):  # one pair of calls per frame the tracks were last seen
-                old_img = self._frames.get(int(f))
-                if old_img is None:
-                    continue
-                grp = seen == f
-                # Forward from the matched keypoint (one level suffices), then an honest
-                # pyramidal backward pass without an initial guess.
-                q0 = p_old[grp].reshape(-1, 1, 2)
-                q1, st1, _ = self._cv2.calcOpticalFlowPyrLK(
-                    old_img, gray, q0, start[grp].reshape(-1, 1, 2),
-                    flags=self._cv2.OPTFLOW_USE_INITIAL_FLOW, **self._lk_refine)
-                q2, st2, _ = self._cv2.calcOpticalFlowPyrLK(gray, old_img, q1, None, **self._lk)
-                p1[grp], p2[grp] = q1.reshape(-1, 2), q2.reshape(-1, 2)
-                ok[grp] = (st1.ravel() == 1) & (st2.ravel() == 1)
-            fb = np.linalg.norm(p2 - p_old, axis=1)
-            ok &= (fb < c.fb_max_px) & (np.linalg.norm(p1 - start, axis=1)
-                                        <= c.verify_radius_px + 0.5 * gap)
+            ok, p1 = self._verify(gray, rows[idx], pts[idx], gap_all[rows[idx]])
             pts[idx[ok]] = p1[ok]
             rows[idx[~ok]] = -1
             matched = rows >= 0
-        # Budget: revived tracks first; fresh ones leave room for the tracks still pending
-        # re-association, unless that would keep the tracker below min_tracks.
+        # Budget: revived tracks first; with reserve_for_lost, fresh ones leave room for the
+        # tracks still pending re-association, unless that would keep the tracker below
+        # min_tracks.
         revived = matched & (np.cumsum(matched) <= room)
         n_rev = int(revived.sum())
-        still_pending = pending - n_rev
+        still_pending = pending - n_rev if c.reserve_for_lost else 0
         fresh_cap = max(room - n_rev - still_pending, c.min_tracks - len(self._ids) - n_rev, 0)
         fresh_cap = min(fresh_cap, room - n_rev)
         fresh = ~matched & (np.cumsum(~matched) <= fresh_cap)
         keep = revived | fresh
+        if c.lost_frames > 0:  # else the descriptors would never be compared
+            todo = keep & ~described
+            if todo.any():
+                desc[todo], has[todo] = self._features.describe(gray, pts[todo])
         pts, desc, has, rows = pts[keep], desc[keep], has[keep], rows[keep]
         matched = rows >= 0
         m = len(pts)
@@ -408,43 +414,29 @@ class Tracker:
         self._has_desc = np.concatenate([self._has_desc, has])
         self._reassoc = np.concatenate([self._reassoc, matched])
 
+    def _verify(self, gray: NDArray[np.uint8], r: NDArray[np.int64], start: NDArray[np.float32],
+                gap: NDArray[np.float32]) -> tuple[NDArray[np.bool_], NDArray[np.float32]]:
+        """Lucas-Kanade confirmation of lost tracks ``r`` matched to keypoints ``start`` after
+        ``gap`` frames lost (:func:`vision.reassociation.verify`): the confirmed mask and the
+        refined positions."""
+        c = self.config
+        p_old = self._lost_hist[r, np.maximum(c.history - 1 - gap.astype(np.int64), 0)]
+        p_old = np.where(np.isnan(p_old), np.float32(0.0), p_old)
+        return verify(self._cv2, self._frames, gray, self._lost_frame[r], p_old, start,
+                      c.verify_radius_px + 0.5 * gap, self._lk_refine, self._lk, c.fb_max_px,
+                      c.verify_margin_px)
+
     def _predicted(self, rows: NDArray[np.int64]) -> tuple[NDArray[np.float32],
                                                            NDArray[np.float32]]:
         """Predicted current positions of lost tracks ``rows`` (constant image velocity) and
         the frames since each was last seen."""
         gap = self._frame - self._lost_frame[rows]  # >= 1
-        idx = (self.config.history - 1 - gap).clip(0)
+        idx = np.maximum(self.config.history - 1 - gap, 0)
         last = np.nan_to_num(self._lost_hist[rows, idx])
         gap = gap.astype(np.float32)
         return last + self._lost_vel[rows] * gap[:, None], gap
 
-    def _match_lost(self, pts: NDArray[np.float32], desc: NDArray[np.uint8],
-                    has: NDArray[np.bool_], pred: NDArray[np.float32],
-                    gap: NDArray[np.float32]) -> NDArray[np.int64]:
-        """Row of the lost track each new point continues, or -1 (mutual best Hamming distance
-        among spatially gated pairs, at most ``max_hamming``); ``pred, gap``: every lost
-        track's :meth:`_predicted` position and frames lost."""
-        c = self.config
-        radius = c.reassoc_radius_px + gap
-        dx = pts[:, None, 0] - pred[None, :, 0]
-        dy = pts[:, None, 1] - pred[None, :, 1]
-        d2 = dx * dx + dy * dy
-        near = (d2 <= (radius ** 2)[None, :]) & has[:, None]
-        i, j = np.nonzero(near)
-        rows = np.full(len(pts), -1, np.int64)
-        if not len(i):
-            return rows
-        ham = hamming(desc[i], self._lost_desc[j]).astype(np.float64)
-        # Mutual best among the gated pairs (Lucas-Kanade confirms the match afterwards).
-        big = 8.0 * DESCRIPTOR_BYTES + 1.0
-        table = np.full((len(pts), len(gap)), big)
-        table[i, j] = ham
-        good = ((ham <= c.max_hamming) & (ham == table.min(axis=1)[i])
-                & (ham == table.min(axis=0)[j]))
-        # Ties: keep one pair per new point and per lost track.
-        i, j = i[good], j[good]
-        _, first_i = np.unique(i, return_index=True)
-        i, j = i[first_i], j[first_i]
-        _, first_j = np.unique(j, return_index=True)
-        rows[i[first_j]] = j[first_j]
-        return rows
+    def _gated(self, pts: NDArray[np.float32], pred: NDArray[np.float32],
+               gap: NDArray[np.float32]) -> NDArray[np.bool_]:
+        """(len(pts), len(pred)): point i lies within lost track j's search radius."""
+        return gated(pts, pred, self.config.reassoc_radius_px + gap)

@@ -20,6 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
+from worlds.draw_order import enclosed_faces, nearest_first
+
 
 @dataclass(frozen=True)
 class Mesh:
@@ -161,6 +163,9 @@ def _disc(
     return Mesh(verts, normals, local / tile_m, faces)
 
 
+_BLOB_SQUASH = 0.8  # a foliage cluster's vertical scale
+
+
 def blob(
     centre: np.ndarray | tuple[float, float, float],
     radius: float,
@@ -168,7 +173,7 @@ def blob(
     *,
     subdivisions: int = 1,
     jitter: float = 0.25,
-    squash: float = 0.8,
+    squash: float = _BLOB_SQUASH,
     tile_m: float = 1.0,
 ) -> Mesh:
     """A lumpy sphere (an icosphere with seeded radial jitter): a foliage cluster.
@@ -323,6 +328,8 @@ def tree_meshes(
     foliage_subdivisions: int = 2,
     trunk_segments: int = 16,
     limb_segments: int = 8,
+    viewer: tuple[float, float] | None = None,
+    drop_hidden: bool = False,
 ) -> tuple[Mesh, Mesh | None]:
     """A tree: a tapering, slightly leaning trunk, ``branches`` limbs and ``foliage`` clusters.
 
@@ -330,7 +337,12 @@ def tree_meshes(
     ``crown_base`` (a fraction of ``height``), so the 2-D footprint (the trunk circle) is right
     at flight height. Limbs start above ``crown_base``; foliage clusters sit at limb tips and the
     crown top; ``foliage_subdivisions`` sets their smoothness (each step x4 triangles), and
-    ``trunk_segments`` / ``limb_segments`` the vertices around trunk and limb rings.
+    ``trunk_segments`` / ``limb_segments`` the vertices around trunk and limb rings. With a
+    ``viewer`` (where cameras look from, in the tree's frame) the foliage clusters are stored
+    nearest to it first (:func:`worlds.draw_order.nearest_first`; the same clusters, drawn
+    faster). With ``drop_hidden`` the trunk's and limbs' triangles enclosed by a foliage
+    cluster are left out (:func:`worlds.draw_order.enclosed_faces`: never visible, so the
+    image is the same).
     Returns ``(trunk_and_limbs, foliage_or_None)``.
     """
     zb = crown_base * height
@@ -362,7 +374,7 @@ def tree_meshes(
     solid = merge(parts)
     if foliage <= 0:
         return solid, None
-    clusters = []
+    clusters, centres = [], []
     for k in range(foliage):
         anchor = tips[k % len(tips)]
         jitter = rng.normal(0.0, 0.06 * height, 3)
@@ -378,7 +390,21 @@ def tree_meshes(
                 tile_m=tile_m,
             )
         )
-    return solid, merge(clusters)
+        centres.append(centre)
+    if drop_hidden:
+        hidden = enclosed_faces(solid.vertices, solid.faces,
+                                [(c, m.vertices, m.faces, _BLOB_SQUASH)
+                                 for c, m in zip(centres, clusters, strict=True)])
+        solid = Mesh(solid.vertices, solid.normals, solid.uvs, solid.faces[~hidden])
+    return solid, merge(_nearest_first(clusters, viewer))
+
+
+def _nearest_first(parts: list[Mesh], viewer: tuple[float, float] | None) -> list[Mesh]:
+    """``parts`` in :func:`worlds.draw_order.nearest_first` order of their vertex centroids
+    (as given without a viewer)."""
+    if viewer is None:
+        return list(parts)
+    return [parts[i] for i in nearest_first([m.vertices.mean(axis=0) for m in parts], viewer)]
 
 
 def branch_mesh(
@@ -416,9 +442,11 @@ def branch_mesh(
 
 
 def bush_mesh(
-    radius: float, height: float, rng: np.random.Generator, *, tile_m: float = 0.6
+    radius: float, height: float, rng: np.random.Generator, *, tile_m: float = 0.6,
+    viewer: tuple[float, float] | None = None,
 ) -> Mesh:
-    """Undergrowth: a few lumpy foliage clusters inside a cylinder of ``radius`` and ``height``."""
+    """Undergrowth: a few lumpy foliage clusters inside a cylinder of ``radius`` and ``height``
+    (stored nearest to ``viewer`` first when given, as :func:`tree_meshes` does)."""
     n = 3 + int(rng.integers(0, 3))
     jitter = 0.25
     parts = []
@@ -429,4 +457,4 @@ def bush_mesh(
         centre = (offset * np.cos(ang), offset * np.sin(ang), 0.5 * height)
         squash = 0.45 * height / (size * (1.0 + jitter))  # stays between 0.05 h and 0.95 h
         parts.append(blob(centre, size, rng, jitter=jitter, squash=squash, tile_m=tile_m))
-    return merge(parts)
+    return merge(_nearest_first(parts, viewer))

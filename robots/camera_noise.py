@@ -9,12 +9,15 @@ clipping and rounding to uint8, then the latency buffer.
 
 from __future__ import annotations
 
+import functools
+import math
 from collections import deque
 from dataclasses import dataclass
 from typing import Generic, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.special import ndtr
 
 from contract.checks import check_number
 
@@ -68,16 +71,26 @@ class CameraNoise:
 
 
 def apply_photometric_noise(
-    image: NDArray[np.floating], noise: CameraNoise, rng: np.random.Generator
+    image: NDArray[np.floating] | NDArray[np.uint8], noise: CameraNoise, rng: np.random.Generator
 ) -> NDArray[np.uint8]:
     """Brightness gain and pixel noise on an image (0-255 scale), returned as uint8.
 
     Draws from ``rng`` only for the sources that are switched on, so a noise-free camera never
-    advances its generator. Works in float32, with the pixel noise drawn as float32 standard
-    normals (``rng.standard_normal(shape, dtype=np.float32)``, numpy's ziggurat): the same
-    distribution as float64 draws at two thirds of the cost (this runs on every frame), rounded
-    to bytes in the end all the same.
+    advances its generator. The result is ``clip(rint(gain * image + pixel_std * z), 0, 255)``
+    with ``z`` standard normal per pixel and channel. For a uint8 image without brightness
+    jitter (a trial's camera, every frame) that is ``clip(image + n, 0, 255)`` with ``n`` the
+    rounded normal ``rint(pixel_std * z)``, which :func:`rounded_normal` draws as integers
+    directly: the same distribution, in about a quarter of the time. Otherwise (jitter, or the
+    float mean of a motion blur) it works in float32 with float32 standard normals
+    (``rng.standard_normal(shape, dtype=np.float32)``, numpy's ziggurat).
     """
+    if (noise.brightness_jitter == 0.0 and noise.pixel_std > 0.0
+            and np.asarray(image).dtype == np.uint8
+            and noise.pixel_std <= _MAX_INTEGER_STD):
+        img16 = np.asarray(image).astype(np.int16)
+        img16 += rounded_normal(img16.shape, noise.pixel_std, rng)
+        np.clip(img16, 0, 255, out=img16)
+        return img16.astype(np.uint8)
     img = np.asarray(image, dtype=np.float32)
     if img is image:
         img = img.copy()  # never change the caller's array
@@ -92,6 +105,56 @@ def apply_photometric_noise(
     np.rint(img, out=img)
     np.clip(img, 0, 255, out=img)
     return img.astype(np.uint8)
+
+
+#: Beyond this pixel_std the rounded normals are drawn in float (their table would be large).
+_MAX_INTEGER_STD = 1000.0
+_SPLIT = np.int16(np.iinfo(np.int16).min)  # table entry of a 16-bit cell that holds a bin edge
+
+
+@functools.lru_cache(maxsize=8)
+def _rounded_normal_table(std: float) -> tuple[NDArray[np.int16], NDArray[np.uint64], int]:
+    """The inverse CDF of ``rint(std * z)`` on 32-bit uniforms ``u``, in two levels.
+
+    ``edges[i] = round(2^32 * Phi((k_i + 1/2) / std))`` for ``k_i = -K .. K - 1``: the value of
+    ``u`` is ``-K`` plus the number of edges at or below ``u``, so ``P(k) = Phi((k + 1/2) /
+    std) - Phi((k - 1/2) / std)`` to within ``2^-32`` (``K`` is where the tails beyond
+    ``+-K`` hold less than that: they go to ``+-K``). ``table[u >> 16]`` is that value when
+    the 16-bit cell holds no edge, else ``_SPLIT``.
+    """
+    k_max = int(math.ceil(6.5 * std + 0.5))
+    ks = np.arange(-k_max, k_max, dtype=np.float64)
+    edges = np.rint(ndtr((ks + 0.5) / std) * 2.0**32).astype(np.uint64)
+    first = np.arange(1 << 16, dtype=np.uint64) << np.uint64(16)
+    lo = np.searchsorted(edges, first, side="right")
+    hi = np.searchsorted(edges, first + np.uint64(0xFFFF), side="right")
+    table = np.where(lo == hi, lo - k_max, _SPLIT).astype(np.int16)
+    table.flags.writeable = False
+    return table, edges, k_max
+
+
+def rounded_normal(shape: tuple[int, ...], std: float, rng: np.random.Generator
+                   ) -> NDArray[np.int16]:
+    """Integers distributed as ``rint(std * z)``, ``z`` standard normal, one per element.
+
+    Each is the inverse CDF of a 32-bit uniform (see :func:`_rounded_normal_table`): 16 random
+    bits per element, looked up in a table of 65536 entries, and 16 more for the few elements
+    (about ``14 std`` in 65536) whose first 16 bits fall on a bin edge. Two draws from ``rng``
+    per call, so the result is repeatable per seed. ``0 < std <= 1000``.
+    """
+    if not 0.0 < std <= _MAX_INTEGER_STD:
+        raise CameraNoiseError(f"pixel_std must be in (0, {_MAX_INTEGER_STD:g}] for integer "
+                               f"noise, got {std!r}")
+    table, edges, k_max = _rounded_normal_table(float(std))
+    top = rng.integers(0, 1 << 16, size=shape, dtype=np.uint16)
+    out = np.take(table, top)
+    flat = out.reshape(-1)
+    split = np.flatnonzero(flat == _SPLIT)
+    if split.size:
+        low = rng.integers(0, 1 << 16, size=split.size, dtype=np.uint16)
+        u = (top.reshape(-1)[split].astype(np.uint64) << np.uint64(16)) | low
+        flat[split] = np.searchsorted(edges, u, side="right") - k_max
+    return out
 
 
 class LatencyBuffer(Generic[T]):

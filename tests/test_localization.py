@@ -186,3 +186,37 @@ def test_covariance_stays_symmetric_positive_and_finite(steps) -> None:
         assert np.allclose(P, P.T, atol=1e-12)
         assert np.linalg.eigvalsh(0.5 * (P + P.T)).min() > -1e-12
         assert -math.pi <= filt.x[2] <= math.pi
+
+
+@pytest.mark.parametrize("radius, moves", [(0.05, False), (0.15, True)])
+def test_a_thin_landmarks_bearing_is_gated_but_does_not_steer_the_heading(radius: float,
+                                                                           moves: bool) -> None:
+    """The estimator's landmark update (vision.estimator.LoomEstimator._correct): a landmark
+    4 m ahead measured 0.03 rad left of where the pose predicts it. A trunk pulls the heading
+    toward the measurement (the vehicle must be turned right of where the filter thought:
+    θ falls); a landmark thinner than bearing_min_radius_m leaves the state as it was, and its
+    percept stays valid (the measurement passed the gate)."""
+    from contract.percept import LandmarkPercept
+    from test_vision_synthetic import Intr
+
+    from vision.estimator import LoomEstimator
+    from vision.landmarks import LandmarkVote
+
+    est = LoomEstimator(Intr(), "forward", landmarks={"lm": (4.0, 0.0, radius)})
+    assert radius < est.config.pose.bearing_min_radius_m or moves
+    filt = PoseFilter((0.0, 0.0, 0.0), est.config.pose)
+    for _ in range(30):  # a second of driving: the pose is less certain than at the start
+        filt.predict(1.0 / 30.0, 0.0, 1.0 / 30.0)
+    offset = est.view.offset_m[:2]
+    predicted, _ = filt._bearing_jacobian((4.0, 0.0), offset)
+    half = math.asin(radius / 3.0)
+    vote = LandmarkVote("lm", predicted, True, np.zeros(0, bool), None, predicted + 0.03,
+                        half, math.radians(1.5))
+    percept = LandmarkPercept("lm", predicted + 0.03, 3.0, 1 / 3.0, None, True, 12, "")
+    before = filt.x.copy()
+    out = est._correct(filt, {"lm": percept}, [vote], 1.0)
+    assert out["lm"].valid
+    if moves:
+        assert filt.x[2] < before[2] - 1e-4
+    else:
+        np.testing.assert_array_equal(filt.x, before)

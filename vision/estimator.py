@@ -402,7 +402,8 @@ class LoomEstimator:
         lo, hi = self.view.bearing_limits()
         for rng, lm, vote, p in sorted(order, key=lambda item: item[0]):
             inside = lo + pc.edge_margin_rad <= vote.predicted_bearing <= hi - pc.edge_margin_rad
-            near = rng <= pc.max_update_range_m and inside
+            near = (rng <= pc.max_update_range_m and inside
+                    and lm.radius >= pc.bearing_min_radius_m)
             std = pc.bearing_std_rad + pc.band_fraction * (vote.half_width + window)
             xy = (lm.x, lm.y)
             if not filt.update_bearing(xy, offset, vote.measured_bearing, std, apply=near):

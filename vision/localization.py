@@ -80,6 +80,11 @@ class PoseFilterConfig:
             loom is too small to resolve; it is still gated).
         tau_min_radius_m, tau_min_support: nor does the τ of a landmark thinner than this (m)
             or with fewer supporting tracks (the estimator applies both).
+        bearing_min_radius_m: nor does the bearing of a landmark thinner than this (m): a
+            thin vine's few features are easily outnumbered by the background's inside its
+            window, and a bearing biased by a few degrees, frame after frame, drags the
+            heading (measured: the 5 cm vine of the default corridor, docs/math.md). Such a
+            landmark is still gated and its percept still measured.
         min_speed: below this odometry speed (m/s), e.g. while starting from rest, τ is not
             checked and the compass does not update the filter (``τ = a / v`` is meaningless
             there, and the body's pitching while it accelerates moves the image).
@@ -105,6 +110,7 @@ class PoseFilterConfig:
     tau_range_s: tuple[float, float] = (0.3, 5.0)
     tau_min_radius_m: float = 0.1
     tau_min_support: int = 8
+    bearing_min_radius_m: float = 0.1
     edge_margin_rad: float = 0.05
     min_speed: float = 0.2
     gate_sigma: float = 3.0

@@ -32,11 +32,14 @@ from trials.recording.rosbag_replay import replay_bag
 from trials.sim.trial import Trial, TrialConfig
 
 CAMERA_HZ = 40.0
-#: JPEG (quality 90) frames replay with a median relative tau difference of 0.048 at 40 Hz and
-#: 0.031 at 30 Hz (0.027..0.039 at quality 95..100): the estimator's tracks react to a grey
-#: level of change. The issue's target, 1 %, holds for PNG CompressedImage frames (exact), not
-#: for JPEG; this bound keeps the measured figure from growing.
-JPEG_MEDIAN_TAU = 0.06
+#: JPEG (quality 90) frames replay with a median relative tau difference of 0.090 over these
+#: 2 s at 40 Hz (0.071 over 6 s; bench/rosbag_replay.py): the estimator's tracks react to a grey
+#: level of change (raw frames with +-1 grey level of seeded noise: 0.069 over 6 s). The figure
+#: depends on the camera noise's realisation: 0.048 with the float32 pixel noise, 0.068 with the
+#: integer-drawn noise, 0.090 with that and the vine's bearing out of the pose filter (docs/
+#: benchmarks.md, "The pixel noise as integers"). The issue's target, 1 %, holds for PNG
+#: CompressedImage frames (exact), not for JPEG; this bound keeps the figure from growing further.
+JPEG_MEDIAN_TAU = 0.1
 SECONDS = 2.0
 WORLD = "bamberger-corridor"
 

@@ -10,9 +10,13 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from test_vision_synthetic import Intr
 
+from contract.percept import LandmarkPercept
 from vision.errors import VisionConfigError
+from vision.estimator import LoomEstimator
 from vision.geometry import rotational_flow_forward, rotational_flow_forward_vertical
+from vision.landmarks import LandmarkVote
 from vision.localization import PoseFilter, PoseFilterConfig, compass_residual
 
 F_PX = 160.0
@@ -196,12 +200,6 @@ def test_a_thin_landmarks_bearing_is_gated_but_does_not_steer_the_heading(radius
     toward the measurement (the vehicle must be turned right of where the filter thought:
     θ falls); a landmark thinner than bearing_min_radius_m leaves the state as it was, and its
     percept stays valid (the measurement passed the gate)."""
-    from contract.percept import LandmarkPercept
-    from test_vision_synthetic import Intr
-
-    from vision.estimator import LoomEstimator
-    from vision.landmarks import LandmarkVote
-
     est = LoomEstimator(Intr(), "forward", landmarks={"lm": (4.0, 0.0, radius)})
     assert radius < est.config.pose.bearing_min_radius_m or moves
     filt = PoseFilter((0.0, 0.0, 0.0), est.config.pose)

@@ -155,15 +155,20 @@ def test_bad_input_is_one_error_line_before_any_trial(tmp_path, capsys, argv, me
     assert not (out / "trials").exists()
 
 
+def _default_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def test_ctrl_c_stops_the_batch_and_keeps_the_finished_trials(tmp_path) -> None:
     out = tmp_path / "b"
-    # Enough trials that the batch cannot finish between the first result and the Ctrl-C (a
-    # truth trial at scale 0.25 now takes well under a second: with 4 it sometimes did).
-    cmd = [sys.executable, "-m", "trials.cli.main", "batch", "--seeds", "2:42", "--set",
+    cmd = [sys.executable, "-m", "trials.cli.main", "batch", "--seeds", "2:6", "--set",
            "perception=truth", "--set", "scale=0.25", "--set", "speed=2", "--workers", "1",
            "--out", str(out)]
+    # preexec_fn: Ctrl-C as in a terminal even when this test runs in a background job, which
+    # starts with SIGINT ignored (and a child keeps that: Python would not raise
+    # KeyboardInterrupt).
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            start_new_session=True)
+                            start_new_session=True, preexec_fn=_default_sigint)
     deadline = time.monotonic() + 120
     while not list(out.glob("trials/*/result.json")) and time.monotonic() < deadline:
         time.sleep(0.1)
@@ -172,7 +177,7 @@ def test_ctrl_c_stops_the_batch_and_keeps_the_finished_trials(tmp_path) -> None:
     assert proc.returncode == 130, err
     assert b"interrupted" in err and b"Traceback" not in err
     done = sorted(p.parent.name for p in out.glob("trials/*/result.json"))
-    assert 1 <= len(done) < 40
+    assert 1 <= len(done) < 4
     assert sorted(r["id"] for r in _csv(out / "trials.csv")) == done
     assert not list(out.rglob(".*.tmp*"))  # no temporary file left
 

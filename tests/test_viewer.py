@@ -473,9 +473,12 @@ def test_view_cli_serves_the_animation_until_interrupted(tmp_path, stream):
 
     path = tmp_path / "trial.mcap"
     replay(stream, McapRecorder(path, frame_format="jpeg"))
+    # preexec_fn: SIGINT as in a terminal even when the tests run in a background job (which
+    # starts with SIGINT ignored, and the child would keep that).
     proc = subprocess.Popen([sys.executable, "-m", "trials.cli.main", "view", str(path),
                              "--paused"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         line = proc.stdout.readline()
         m = re.search(r"(http://127\.0\.0\.1:\d+/static/)", line)

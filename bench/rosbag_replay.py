@@ -6,7 +6,11 @@ odometry with ``rosbags`` (the test helpers in ``tests/rosbag_helpers.py``) as a
 ROS 2 bags in sqlite3 and MCAP storage, with raw ``rgb8``, PNG and JPEG (quality 90) frames,
 replays each with ``trials.recording.rosbag_replay.replay_bag`` and prints, per rate, bag kind and
 encoding, over the landmarks the images measured in both: the median relative and the largest
-absolute time-to-transit difference (s), and how many the trial and the replay measured. For
+absolute time-to-transit difference (s), and how many the trial and the replay measured; the
+median relative difference again over the landmarks whose exact τ lies in the window in which
+trials measure τ errors (``trials.sim.task.TAU_WINDOW_S``, 0.3-5 s: what the controller acts
+on), and there the median relative error against the exact τ of the trial's own percepts and of
+the replay's (``tau_err_trial``, ``tau_err_replay``: a replay as accurate as the trial). For
 scale, ``*_mcap_rgb8_noise1``: raw frames with a seeded grey level of noise (-1, 0 or +1 per
 pixel and channel) added, about what JPEG at quality 90 changes.
 
@@ -30,6 +34,7 @@ sys.path[:0] = [str(ROOT), str(ROOT / "tests")]
 from rosbag_helpers import KINDS, Collector, bag_path, write_run  # noqa: E402
 
 from trials.recording.rosbag_replay import replay_bag  # noqa: E402
+from trials.sim.task import TAU_WINDOW_S  # noqa: E402
 from trials.sim.trial import Trial, TrialConfig  # noqa: E402
 
 
@@ -46,9 +51,13 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         for hz in (40.0, 30.0):
             collector = Collector()
-            Trial(TrialConfig(timeout_s=args.seconds, render_frames=True, camera_hz=hz),
-                  sinks=[collector]).run()
+            result = Trial(TrialConfig(timeout_s=args.seconds, render_frames=True, camera_hz=hz),
+                           sinks=[collector]).run()
             trial = collector.run
+            exact = [{k: lm.time_to_transit for k, lm in q.landmarks.items()
+                      if TAU_WINDOW_S[0] < lm.time_to_transit < TAU_WINDOW_S[1]}
+                     for q in result.truth_percepts]
+            assert len(exact) == len(trial.frames)
             rng = np.random.default_rng(1)
             noisy = dataclasses.replace(trial, frames=[dataclasses.replace(
                 f, rgb=np.clip(f.rgb.astype(int) + rng.integers(-1, 2, f.rgb.shape), 0, 255
@@ -61,18 +70,28 @@ def main() -> None:
                 bag = write_run(kind, bag_path(kind, d, "run"), run, images)
                 res = replay_bag(bag, d / "p.csv", world="bamberger-corridor")
                 rel, absd, n_trial, n_replay = [], [], 0, 0
-                for f, p in zip(trial.frames, res.percepts, strict=True):
+                rel_w: list[float] = []
+                err_w: tuple[list[float], list[float]] = ([], [])
+                for f, p, q in zip(trial.frames, res.percepts, exact, strict=True):
                     a, b = measured(f.percept), measured(p)
                     n_trial += len(a)
                     n_replay += len(b)
                     for k in a.keys() & b.keys():
                         absd.append(abs(a[k] - b[k]))
                         rel.append(absd[-1] / abs(a[k]))
+                        if k in q:
+                            rel_w.append(rel[-1])
+                            err_w[0].append(abs(a[k] - q[k]) / q[k])
+                            err_w[1].append(abs(b[k] - q[k]) / q[k])
                 out[f"{hz:g}hz_{kind}_{name}"] = {
                     "median_rel_tau_diff": float(f"{np.median(rel):.3g}"),
                     "max_abs_tau_diff_s": float(f"{max(absd):.3g}"),
                     "measured_trial": n_trial, "measured_replay": n_replay,
-                    "measured_both": len(rel)}
+                    "measured_both": len(rel),
+                    "median_rel_tau_diff_in_window": float(f"{np.median(rel_w):.3g}"),
+                    "tau_err_trial": float(f"{np.median(err_w[0]):.3g}"),
+                    "tau_err_replay": float(f"{np.median(err_w[1]):.3g}"),
+                    "measured_both_in_window": len(rel_w)}
     print(json.dumps(out))
 
 

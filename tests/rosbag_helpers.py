@@ -36,6 +36,7 @@ class Run:
     frames: list[FrameSample] = field(default_factory=list)
     switches: list[Any] = field(default_factory=list)
     summary: Any = None
+    truth: list[Any] = field(default_factory=list)  # the exact percepts, one per frame
 
 
 class Collector:

@@ -12,6 +12,7 @@ finished.
 
 from __future__ import annotations
 
+import functools
 import multiprocessing as mp
 import os
 import signal
@@ -22,15 +23,14 @@ from typing import Any
 from trials.batch.task import failed_row, run_trial_task
 from trials.sim.config import TrialConfig
 
-_CONTEXT = None
 
-
+@functools.cache
 def _context() -> Any:
-    global _CONTEXT
-    if _CONTEXT is None:
-        _CONTEXT = mp.get_context("forkserver")
-        _CONTEXT.set_forkserver_preload(["trials.batch.task"])
-    return _CONTEXT
+    """The forkserver context, its server told once to preload the trial code
+    (``multiprocessing`` keeps one forkserver per process whatever is cached here)."""
+    context = mp.get_context("forkserver")
+    context.set_forkserver_preload(["trials.batch.task"])
+    return context
 
 
 def _worker(conn: Connection, config: TrialConfig) -> None:

@@ -377,6 +377,44 @@ def test_loomlab_ros2_bag_reads_back_with_rosbags(sim) -> None:
     assert summary["outcome"] == run.summary.outcome
 
 
+def test_loomlab_ros2_bag_decodes_with_its_own_schemas(sim) -> None:
+    """A second reader, independent of rosbags: mcap-ros2-support decodes every message from the
+    ``ros2msg`` schema text stored in the file (as Foxglove and rosbag2's MCAP plugin take it),
+    so the schemas loomlab writes must describe the CDR bytes it wrote; the values must equal
+    those rosbags decodes with its own ROS 2 Jazzy definitions."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    _, bag = sim
+    ours = _read(bag)
+    types = ours.pop("__types__")[0][1]
+    theirs: dict[str, list[tuple[int, object]]] = {}
+    with open(bag / f"{bag.name}.mcap", "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        for schema, channel, message, decoded in reader.iter_decoded_messages():
+            assert (schema.encoding, channel.message_encoding) == ("ros2msg", "cdr")
+            assert schema.name == types[channel.topic]
+            theirs.setdefault(channel.topic, []).append((message.log_time, decoded))
+    assert theirs.keys() == ours.keys()
+
+    def same(a: object, b: object) -> bool:
+        """Field by field, as both readers name the message fields."""
+        if isinstance(b, np.ndarray) or isinstance(a, (bytes, bytearray)):
+            return np.array_equal(np.frombuffer(bytes(a), np.uint8) if isinstance(
+                a, (bytes, bytearray)) else np.asarray(a), np.asarray(b).ravel())
+        if isinstance(a, (list, tuple)):
+            return len(a) == len(b) and all(same(x, y) for x, y in zip(a, b, strict=True))
+        if hasattr(b, "__dataclass_fields__"):
+            return all(same(getattr(a, k), getattr(b, k)) for k in b.__dataclass_fields__
+                       if k != "__msgtype__")
+        return a == b or (isinstance(a, float) and math.isnan(a) and math.isnan(b))
+
+    for topic, msgs in ours.items():
+        assert [ns for ns, _ in theirs[topic]] == [ns for ns, _ in msgs], topic
+        for (_, a), (_, b) in zip(theirs[topic], msgs, strict=True):
+            assert same(a, b), topic
+
+
 def test_loomlab_ros2_bag_replays_exactly(sim, tmp_path: Path) -> None:
     run, bag = sim
     res = replay_bag(bag, tmp_path / "p.csv", world=WORLD)

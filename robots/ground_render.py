@@ -200,12 +200,16 @@ class GroundRenderer:
             mask &= gx <= hi_x + off_x
             mask &= gy >= lo_y + off_y
             mask &= gy <= hi_y + off_y
-        sel = np.flatnonzero(mask)
-        if sel.size == 0:
+        drawn = int(np.count_nonzero(mask))
+        if drawn == 0:
             return 0
-        px, py = gx.reshape(-1)[sel], gy.reshape(-1)[sel]
-        tx = px.astype(np.int32)
-        texel = py.astype(np.int32)
+        # Nearly every pixel of the block is ground (99 % in a corridor), so the texel index
+        # is computed for all of them and only the masked ones are written (no gathering and
+        # scattering by index). An index is in range whatever its point, even a masked-off
+        # nan or infinite one (undefined as an integer, but bounded by the modulo).
+        with np.errstate(invalid="ignore"):
+            tx = gx.astype(np.int32)
+            texel = gy.astype(np.int32)
         if size & (size - 1) == 0:  # a power of two: the same values by bit operations
             tx &= size - 1
             texel &= size - 1
@@ -215,12 +219,15 @@ class GroundRenderer:
             texel %= size
             texel *= size
         texel += tx  # ty * S + tx
-        rgba[r0:r1].reshape(-1, 4).view(np.uint32).reshape(-1)[sel] = self._texels[texel]
-        depth[r0:r1].reshape(-1)[sel] = gbuf.reshape(-1)[sel]
+        block = rgba[r0:r1].reshape(-1, 4).view(np.uint32).reshape(r1 - r0, w)
+        np.copyto(block, np.take(self._texels, texel), where=mask)
+        np.copyto(depth[r0:r1], gbuf, casting="same_kind", where=mask)
         if seg is not None:
+            sel = np.flatnonzero(mask)
+            px, py = gx.reshape(-1)[sel], gy.reshape(-1)[sel]
             ix = np.searchsorted(np.asarray(p.x_edges) * s + off_x, px, side="right") - 1
             iy = np.searchsorted(np.asarray(p.y_edges) * s + off_y, py, side="right") - 1
             np.clip(ix, 0, p.tile_ids.shape[0] - 1, out=ix)
             np.clip(iy, 0, p.tile_ids.shape[1] - 1, out=iy)
             seg[r0:r1].reshape(-1)[sel] = p.tile_ids[ix, iy]
-        return int(sel.size)
+        return drawn

@@ -297,6 +297,13 @@ class CameraMount:
         if not -90.0 < pitch < 90.0:
             raise CameraConfigError(f"pitch_deg must be in (-90, 90), got {self.pitch_deg!r}")
         object.__setattr__(self, "pitch_deg", pitch)
+        # camera_pose's constants, made once (not fields: no part of eq, hash or repr).
+        rot = body_from_camera(self.yaw_deg, pitch)
+        rot.flags.writeable = False
+        offset = np.asarray(off)
+        offset.flags.writeable = False
+        object.__setattr__(self, "_rotation", rot)
+        object.__setattr__(self, "_offset", offset)
 
     @classmethod
     def forward(cls, pitch_deg: float = 0.0) -> CameraMount:
@@ -327,7 +334,7 @@ class CameraMount:
     def camera_pose(self, body_pose: RigidPose) -> tuple[FloatArray, FloatArray]:
         """World position (3,) and world-from-camera rotation (3, 3) for a body pose."""
         r_wb = body_pose.rotation
-        return body_pose.position + r_wb @ np.asarray(self.offset_m), r_wb @ self.rotation
+        return body_pose.position + r_wb @ self._offset, r_wb @ self._rotation
 
     def world_to_camera(self, body_pose: RigidPose, points_world: ArrayLike) -> FloatArray:
         """World points (N, 3) in this camera's OpenCV frame."""

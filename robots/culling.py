@@ -110,6 +110,8 @@ class FrustumCuller:
         if ground is not None and int(self._ground_shapes.sum()) != len(tiles):
             raise ValueError("FrustumCuller: every tile of the ground needs a bounding sphere")
         self.hidden_last = 0  # shapes hidden for the last render
+        self._plane_cache: dict[tuple[CameraIntrinsics, float, float], tuple[
+            list[NDArray[np.float64]], NDArray[np.float64], NDArray[np.float64]]] = {}
 
     def __len__(self) -> int:
         return len(self.spheres)
@@ -119,30 +121,44 @@ class FrustumCuller:
         """Which shapes may show in the image of a camera at ``(p_wc, r_wc)`` (no side
         effects)."""
         p, rot = np.asarray(p_wc, float), np.asarray(r_wc, float)
-        c = (self._centers - p) @ rot
+        rel = self._centers - p
+        c = rel @ rot
         z = c[:, 2]
         r = self._radii
-        k = intrinsics
         keep = (z + r >= near) & (z - r <= far)
-        # The view volume's planes in the camera frame, each as (normal, offset) with the
-        # inside where normal . X + offset >= 0: near, far, and the side planes through the
-        # camera centre and the outer pixel edges, X = a Z (a on the left, b on the right), Y
-        # likewise.
-        planes = [((0.0, 0.0, 1.0), -near), ((0.0, 0.0, -1.0), far)]
-        for axis, lo_px, hi_px, f, cc in ((0, -0.5, k.width - 0.5, k.fx, k.cx),
-                                          (1, -0.5, k.height - 0.5, k.fy, k.cy)):
-            a, b = (lo_px - cc) / f, (hi_px - cc) / f
-            for sign, slope in ((1.0, a), (-1.0, b)):
-                normal = [0.0, 0.0, -sign * slope]
-                normal[axis] = sign
-                n_c = np.asarray(normal) / math.hypot(1.0, slope)
-                keep &= c @ n_c >= -r  # the sphere
-                planes.append((tuple(n_c), 0.0))
+        side, normals, offsets = self._planes(intrinsics, near, far)
+        for n_c in side:
+            keep &= c @ n_c >= -r  # the sphere
         # The boxes: a box is outside when its corner farthest along a plane's normal is.
-        n_w = rot @ np.array([n for n, _ in planes]).T  # (3, planes): normals, world frame
-        reach = (self._centers - p) @ n_w + self._half @ np.abs(n_w)
-        keep &= np.all(reach + np.array([o for _, o in planes]) >= 0.0, axis=1)
+        n_w = rot @ normals  # (3, planes): normals, world frame
+        reach = rel @ n_w + self._half @ np.abs(n_w)
+        keep &= np.all(reach + offsets >= 0.0, axis=1)
         return keep
+
+    def _planes(self, k: CameraIntrinsics, near: float, far: float
+                ) -> tuple[list[NDArray[np.float64]], NDArray[np.float64], NDArray[np.float64]]:
+        """The view volume's planes in the camera frame (made once per camera model), each as
+        (normal, offset) with the inside where normal . X + offset >= 0: near, far, and the side
+        planes through the camera centre and the outer pixel edges, X = a Z (a on the left, b
+        on the right), Y likewise. Returns the side planes' unit normals, every normal as the
+        columns of a (3, planes) array, and the offsets."""
+        key = (k, float(near), float(far))
+        got = self._plane_cache.get(key)
+        if got is None:
+            planes = [((0.0, 0.0, 1.0), -near), ((0.0, 0.0, -1.0), far)]
+            side = []
+            for axis, lo_px, hi_px, f, cc in ((0, -0.5, k.width - 0.5, k.fx, k.cx),
+                                              (1, -0.5, k.height - 0.5, k.fy, k.cy)):
+                a, b = (lo_px - cc) / f, (hi_px - cc) / f
+                for sign, slope in ((1.0, a), (-1.0, b)):
+                    normal = [0.0, 0.0, -sign * slope]
+                    normal[axis] = sign
+                    n_c = np.asarray(normal) / math.hypot(1.0, slope)
+                    side.append(n_c)
+                    planes.append((tuple(n_c), 0.0))
+            got = (side, np.array([n for n, _ in planes]).T, np.array([o for _, o in planes]))
+            self._plane_cache[key] = got
+        return got
 
     @property
     def ground_renderer(self) -> GroundRenderer | None:

@@ -49,6 +49,10 @@ class BoundingSphere:
         radius: m, > 0.
         half_extents: half the sides of the shape's axis-aligned box (world frame) centred on
             ``center``, m, or None when only the sphere is known.
+        parts: boxes (world frame) of groups of the shape's triangles that together hold
+            every triangle, each as ``(cx, cy, cz, hx, hy, hz)`` (centre and half sides), m;
+            empty when unknown. A shape none of whose parts can show is hidden even when its
+            own box reaches into view (a tree's crown beside the image, its trunk below).
     """
 
     body: int
@@ -56,18 +60,28 @@ class BoundingSphere:
     center: tuple[float, float, float]
     radius: float
     half_extents: tuple[float, float, float] | None = None
+    parts: tuple[tuple[float, float, float, float, float, float], ...] = ()
 
     @classmethod
     def of_box(cls, body: int, link: int, low: ArrayLike, high: ArrayLike,
-               offset: ArrayLike = (0.0, 0.0, 0.0)) -> BoundingSphere:
+               offset: ArrayLike = (0.0, 0.0, 0.0),
+               parts: tuple[ArrayLike, ArrayLike] | None = None) -> BoundingSphere:
         """The sphere around an axis-aligned box ``[low, high]`` moved by ``offset``, with
-        that box."""
+        that box, and the boxes ``parts = (lows (P, 3), highs (P, 3))`` moved likewise."""
         lo, hi = np.asarray(low, float), np.asarray(high, float)
-        c = (lo + hi) / 2.0 + np.asarray(offset, float)
+        off = np.asarray(offset, float)
+        c = (lo + hi) / 2.0 + off
         h = (hi - lo) / 2.0
+        boxes: tuple[tuple[float, float, float, float, float, float], ...] = ()
+        if parts is not None:
+            p_lo = np.asarray(parts[0], float).reshape(-1, 3)
+            p_hi = np.asarray(parts[1], float).reshape(-1, 3)
+            rows = np.hstack(((p_lo + p_hi) / 2.0 + off, (p_hi - p_lo) / 2.0))
+            boxes = tuple((float(a), float(b), float(c_), float(d), float(e), float(f))
+                          for a, b, c_, d, e, f in rows)
         return cls(body, link, (float(c[0]), float(c[1]), float(c[2])),
                    float(np.linalg.norm(hi - lo)) / 2.0,
-                   (float(h[0]), float(h[1]), float(h[2])))
+                   (float(h[0]), float(h[1]), float(h[2])), boxes)
 
 
 class FrustumCuller:
@@ -96,6 +110,15 @@ class FrustumCuller:
         # that only its sphere decides.
         self._half = np.array([s.half_extents if s.half_extents is not None else (1e9,) * 3
                                for s in self.spheres], float).reshape(n, 3) + float(margin_m)
+        # The parts' boxes (with the margin) and the shape each belongs to.
+        self._part_of = np.array([i for i, s in enumerate(self.spheres) for _ in s.parts],
+                                 np.intp)
+        boxes = np.array([b for s in self.spheres for b in s.parts], float).reshape(-1, 6)
+        self._part_centers = boxes[:, :3]
+        self._part_radii = np.linalg.norm(boxes[:, 3:], axis=1) + float(margin_m)
+        self._part_half = boxes[:, 3:] + float(margin_m)
+        self._has_parts = np.zeros(n, bool)
+        self._has_parts[self._part_of] = True
         self._colours: list[tuple[float, ...]] = []
         for s in self.spheres:
             rows = [r for r in pb.getVisualShapeData(s.body, physicsClientId=client_id)
@@ -121,17 +144,35 @@ class FrustumCuller:
         """Which shapes may show in the image of a camera at ``(p_wc, r_wc)`` (no side
         effects)."""
         p, rot = np.asarray(p_wc, float), np.asarray(r_wc, float)
-        rel = self._centers - p
+        planes = self._planes(intrinsics, near, far)
+        keep = self._inside(self._centers - p, self._radii, self._half, rot, near, far, planes)
+        if self._part_of.size:  # a shape with parts shows only where one of them may
+            sel = np.flatnonzero(keep[self._part_of])
+            if sel.size:
+                seen = self._inside(self._part_centers[sel] - p, self._part_radii[sel],
+                                    self._part_half[sel], rot, near, far, planes)
+                shown = ~self._has_parts
+                shown[self._part_of[sel[seen]]] = True
+                keep &= shown
+        return keep
+
+    @staticmethod
+    def _inside(rel: NDArray[np.float64], r: NDArray[np.float64], half: NDArray[np.float64],
+                rot: NDArray[np.float64], near: float, far: float,
+                planes: tuple[list[NDArray[np.float64]], NDArray[np.float64],
+                              NDArray[np.float64]]) -> NDArray[np.bool_]:
+        """Which spheres (centres ``rel`` from the camera, world frame; radii ``r``) and
+        boxes (half sides ``half``) reach into the view volume of a camera turned by
+        ``rot``."""
         c = rel @ rot
         z = c[:, 2]
-        r = self._radii
         keep = (z + r >= near) & (z - r <= far)
-        side, normals, offsets = self._planes(intrinsics, near, far)
+        side, normals, offsets = planes
         for n_c in side:
             keep &= c @ n_c >= -r  # the sphere
         # The boxes: a box is outside when its corner farthest along a plane's normal is.
         n_w = rot @ normals  # (3, planes): normals, world frame
-        reach = rel @ n_w + self._half @ np.abs(n_w)
+        reach = rel @ n_w + half @ np.abs(n_w)
         keep &= np.all(reach + offsets >= 0.0, axis=1)
         return keep
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -12,6 +13,8 @@ from robots.camera import Camera, CameraConfig
 from robots.camera_model import CameraIntrinsics, CameraMount, RigidPose
 from robots.culling import BoundingSphere, FrustumCuller
 from trials.sim.simulation import Simulation
+from worlds import scene
+from worlds.assets import PART_LEVELS, obj_bounds, obj_part_boxes
 from worlds.loader import load_world
 
 
@@ -113,3 +116,76 @@ def test_culled_frames_equal_full_frames_along_the_corridor(world_name):
             hidden.append(culler.hidden_last / len(culler))
             assert np.array_equal(full, part), (x, th)
         assert np.mean(hidden) > 0.3, hidden
+
+
+def test_parts_hide_a_shape_whose_box_reaches_into_view_but_none_of_its_parts(client):
+    """The camera of the tests above (90 degrees, looking along +x; the side borders are the
+    planes y = x and y = -x). A shape's box 1 x 25 x 1 m at 10 m ahead spans the view; its two
+    parts, 1 m cubes centred at y = -12 and y = +12 (1.41 m beyond each border, worked out by
+    hand), are both outside: the shape is hidden. With one part moved onto the axis it shows;
+    without parts its box decides."""
+    k = CameraIntrinsics.from_fov(320, 240, 90.0)
+    r_wc = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+    body = _ball(client, (10.0, 0.0, 0.0), 0.1)
+    low, high = (9.5, -12.5, -0.5), (10.5, 12.5, 0.5)
+    apart = ((9.5, -12.5, -0.5), (9.5, 11.5, -0.5)), ((10.5, -11.5, 0.5), (10.5, 12.5, 0.5))
+    one_in = ((9.5, -12.5, -0.5), (9.5, -0.5, -0.5)), ((10.5, -11.5, 0.5), (10.5, 0.5, 0.5))
+    shapes = [BoundingSphere.of_box(body, -1, low, high),  # no parts: its box decides
+              BoundingSphere.of_box(body, -1, low, high, parts=(np.array(apart[0]),
+                                                                np.array(apart[1]))),
+              BoundingSphere.of_box(body, -1, low, high, parts=(np.array(one_in[0]),
+                                                                np.array(one_in[1])))]
+    assert shapes[1].parts[0] == (10.0, -12.0, 0.0, 0.5, 0.5, 0.5)
+    culler = FrustumCuller(client, shapes, margin_m=0.0)
+    vis = culler.visible(np.zeros(3), r_wc, k, near=0.05, far=100.0)
+    assert vis.tolist() == [True, False, True]
+
+
+def test_every_triangle_lies_in_the_box_of_a_part(tmp_path):
+    """obj_part_boxes on a generated tree's crown and trunk: each triangle's three vertices lie
+    in one part's box, and the parts lie in the shape's own box (to the 1e-5 m of the OBJ
+    file's coordinates)."""
+    world = load_world("bamberger-corridor")
+    tree = next(lm for lm in world.scenery if lm.kind == "tree")
+    for mesh in scene.landmark_meshes(tree, scene.landmark_viewer(world, tree)):
+        if mesh is None:
+            continue
+        path = mesh.write_obj(tmp_path / "m.obj")
+        lows, highs = obj_part_boxes(path)
+        assert 1 < len(lows) <= 2 ** PART_LEVELS
+        tri = mesh.vertices[mesh.faces]  # (T, 3, 3)
+        inside = np.all((tri[:, None] >= lows[None, :, None] - 1e-5)
+                        & (tri[:, None] <= highs[None, :, None] + 1e-5), axis=(2, 3))
+        assert inside.any(axis=1).all()
+        lo, hi = obj_bounds(path)
+        assert np.all(lows >= lo) and np.all(highs <= hi)
+
+
+@pytest.mark.parametrize("world_name", ["bamberger-corridor", "bamberger-corridor-both-sides"])
+def test_parts_hide_more_and_change_no_pixel(world_name):
+    """The trial camera (320 x 240, 90 degrees) on a sweep of poses: culling with the parts
+    gives the frames of the whole scene pixel for pixel and hides more shapes than the
+    shapes' boxes alone."""
+    world = load_world(world_name)
+    with Simulation(world, 240.0) as sim:
+        cfg = CameraConfig(intrinsics=CameraIntrinsics.from_fov(320, 240, 90.0),
+                           mount=CameraMount.forward())
+        assert any(s.parts for s in sim.scene.spheres)
+        boxes_only = [dataclasses.replace(s, parts=()) for s in sim.scene.spheres]
+        with_parts = FrustumCuller(sim.client, sim.scene.spheres)
+        without = FrustumCuller(sim.client, boxes_only)
+        plain, culled = Camera(cfg), Camera(cfg, culler=with_parts)
+        more = 0
+        for i, x in enumerate(np.linspace(-1.0, 13.0, 12)):
+            th = 2.0 * math.pi * i / 12 + 0.3
+            pose = RigidPose(np.array([x, 1.0, 0.0]),
+                             np.array([0.0, 0.0, math.sin(th / 2), math.cos(th / 2)]))
+            p_wc, r_wc = cfg.mount.camera_pose(pose)
+            a = with_parts.visible(p_wc, r_wc, cfg.intrinsics, cfg.near, cfg.far)
+            b = without.visible(p_wc, r_wc, cfg.intrinsics, cfg.near, cfg.far)
+            assert not np.any(a & ~b)  # parts only ever hide
+            more += int((b & ~a).sum())
+            with_parts.show_all()
+            full = plain.render(sim.client, pose).rgb
+            assert np.array_equal(full, culled.render(sim.client, pose).rgb), (x, th)
+        assert more > 0

@@ -13,6 +13,7 @@ import hashlib
 import json
 import logging
 import os
+import re
 import tempfile
 from collections.abc import Callable, Mapping
 from pathlib import Path
@@ -31,6 +32,9 @@ ASSET_VERSION = 5
 TEXTURE_SIZE = 256
 #: Scenery shares this many bark / foliage textures (fewer textures to load).
 SCENERY_TEXTURE_VARIANTS = 4
+#: A mesh's triangles are cut into up to ``2 ** PART_LEVELS`` groups for culling
+#: (:meth:`SceneAssets.parts`).
+PART_LEVELS = 4
 
 
 def default_cache_dir() -> Path:
@@ -78,6 +82,8 @@ class SceneAssets:
         self._visuals: dict[str, int] = {}
         self._collisions: dict[str, int] = {}
         self._bounds: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._paths: dict[int, Path] = {}
+        self._parts: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self.generated_files = 0  # files written by this instance (cache misses)
 
     def _file(self, key: str, suffix: str, write: Callable[[Path], object]) -> Path:
@@ -119,6 +125,7 @@ class SceneAssets:
                 raise RuntimeError(f"PyBullet could not load mesh {path}")
             self._visuals[key] = vid
             self._bounds[vid] = obj_bounds(path)
+            self._paths[vid] = path
         return self._visuals[key]
 
     def visual_file(self, params: Mapping[str, object]) -> Path:
@@ -150,6 +157,18 @@ class SceneAssets:
         :meth:`visual`, in its own frame (for view-frustum culling)."""
         return self._bounds[visual_id]
 
+    def parts(self, visual_id: int) -> tuple[np.ndarray, np.ndarray]:
+        """Axis-aligned boxes ``(low (P, 3), high (P, 3))`` of groups of the triangles of a
+        visual shape made by :meth:`visual`, in its own frame (:func:`obj_part_boxes`, cached
+        on disk beside the OBJ file)."""
+        if visual_id not in self._parts:
+            obj = self._paths[visual_id]
+            path = self._file(f"{obj.stem}.parts{PART_LEVELS}", ".npy",
+                              lambda f: np.save(f, np.stack(obj_part_boxes(obj))))
+            boxes = np.load(path)
+            self._parts[visual_id] = (boxes[0], boxes[1])
+        return self._parts[visual_id]
+
     def cylinder(self, radius: float, height: float, bottom: float = 0.0) -> int:
         """A collision cylinder standing on ``z = bottom`` (shared between bodies)."""
         key = f"{radius:.6f}/{height:.6f}/{bottom:.6f}"
@@ -179,3 +198,56 @@ def obj_bounds(path: Path) -> tuple[np.ndarray, np.ndarray]:
         raise ValueError(f"{path}: no vertices")
     verts = np.loadtxt(rows, dtype=np.float64, ndmin=2)[:, :3]
     return verts.min(axis=0), verts.max(axis=0)
+
+
+def obj_triangles(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """The vertices ``(V, 3)`` and triangles ``(T, 3)`` (0-based vertex indices; polygons
+    as fans) of an OBJ file."""
+    with open(path, "rb") as f:
+        lines = f.read().splitlines()
+    rows = [line[2:] for line in lines if line.startswith(b"v ")]
+    if not rows:
+        raise ValueError(f"{path}: no vertices")
+    verts = np.loadtxt(rows, dtype=np.float64, ndmin=2)[:, :3]
+    faces = re.sub(rb"/\S*", b"", b"\n".join(line[2:] for line in lines
+                                              if line.startswith(b"f "))).splitlines()
+    if not faces:
+        return verts, np.zeros((0, 3), np.intp)
+    try:
+        idx = np.loadtxt(faces, dtype=np.int64, ndmin=2)
+    except ValueError:  # polygons of different sizes
+        idx = np.zeros((0, 0), np.int64)
+    if idx.shape[1:] != (3,):
+        fans = []
+        for face in faces:
+            v = [int(t) for t in face.split()]
+            fans += [(v[0], v[k], v[k + 1]) for k in range(1, len(v) - 1)]
+        idx = np.array(fans, np.int64).reshape(-1, 3)
+    return verts, np.where(idx > 0, idx - 1, idx + len(verts)).astype(np.intp)
+
+
+def obj_part_boxes(path: Path, levels: int = PART_LEVELS) -> tuple[np.ndarray, np.ndarray]:
+    """Boxes ``(low (P, 3), high (P, 3))`` of up to ``2 ** levels`` groups of an OBJ file's
+    triangles: the triangles are halved by their centres along the centres' longest extent,
+    recursively, and each group's box holds every vertex of its triangles (so every triangle
+    lies in its group's box; vertices no face uses lie in none). ``P = 0`` without faces."""
+    verts, tris = obj_triangles(path)
+    lows: list[np.ndarray] = []
+    highs: list[np.ndarray] = []
+
+    def split(tri: np.ndarray, level: int) -> None:
+        if level == 0 or len(tri) < 8:
+            pts = tri.reshape(-1, 3)
+            lows.append(pts.min(axis=0))
+            highs.append(pts.max(axis=0))
+            return
+        centres = tri.mean(axis=1)
+        axis = int(np.argmax(np.ptp(centres, axis=0)))
+        order = np.argsort(centres[:, axis], kind="stable")
+        half = len(order) // 2
+        split(tri[order[:half]], level - 1)
+        split(tri[order[half:]], level - 1)
+
+    if len(tris):
+        split(verts[tris], levels)
+    return np.array(lows).reshape(-1, 3), np.array(highs).reshape(-1, 3)

@@ -242,9 +242,9 @@ def _add_obstacle(lm: Landmark, assets: SceneAssets,
             physicsClientId=cid,
         )  # fmt: skip
     base = (lm.position[0], lm.position[1], 0.0)
-    spheres = [BoundingSphere.of_box(body, -1, *assets.bounds(solid_vis), offset=base)]
-    if has_foliage:
-        spheres.append(BoundingSphere.of_box(body, 0, *assets.bounds(foliage_vis), offset=base))
+    shapes = [solid_vis, foliage_vis] if has_foliage else [solid_vis]  # links -1 and 0
+    spheres = [BoundingSphere.of_box(body, link, *assets.bounds(vis), base, assets.parts(vis))
+               for link, vis in enumerate(shapes, -1)]
     return body, spheres
 
 

@@ -147,7 +147,7 @@ def rounded_normal(shape: tuple[int, ...], std: float, rng: np.random.Generator
                                f"noise, got {std!r}")
     table, edges, k_max = _rounded_normal_table(float(std))
     top = rng.integers(0, 1 << 16, size=shape, dtype=np.uint16)
-    out = np.take(table, top)
+    out = np.take(table, top, mode="clip")  # uint16 indices are in range: no bounds checks
     flat = out.reshape(-1)
     split = np.flatnonzero(flat == _SPLIT)
     if split.size:

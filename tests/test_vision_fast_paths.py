@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
@@ -70,3 +71,120 @@ def test_shifted_is_roll_then_set(rows: int, cols: int, ndim: int, new: float) -
     got = shifted(a, new)
     np.testing.assert_array_equal(got, ref)
     assert got is not a
+
+
+def _ratio_reference(num: np.ndarray, den: np.ndarray, limit: float, den_min: float
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """``vision.geometry._safe_ratio`` without its fast path (every denominator usable)."""
+    num, den = np.broadcast_arrays(np.asarray(num, float), np.asarray(den, float))
+    ok = np.abs(den) >= den_min
+    ratio = np.divide(num, den, out=np.zeros(num.shape), where=ok)
+    sign = np.where(num * np.where(den == 0, 1.0, np.sign(den)) < 0, -1.0, 1.0)
+    ratio = np.where(ok, np.minimum(np.maximum(ratio, -limit), limit), sign * limit)
+    return ratio, ok & (np.abs(ratio) < limit)
+
+
+@given(st.integers(0, 2**32 - 1), st.integers(0, 30), st.booleans(), st.booleans())
+@settings(max_examples=60, deadline=None)
+def test_safe_ratio_fast_path_matches_the_general_one(seed: int, n: int, small: bool,
+                                                      column: bool) -> None:
+    """Where every denominator is usable ``_safe_ratio`` skips the placeholders: the same bits
+    (signed zeros included) as the general path, also broadcast, and with tiny or zero
+    denominators (then the general path runs)."""
+    from vision.geometry import _safe_ratio
+
+    rng = np.random.default_rng(seed)
+    num = rng.normal(0.0, 10.0, n) * rng.choice([1.0, 0.0, -0.0, 1e12], n)
+    den = rng.normal(0.0, 1.0, (n, 1) if column else n)
+    if small and n:
+        den.flat[rng.integers(0, den.size)] = rng.choice([0.0, -0.0, 1e-13])
+    got, got_ok = _safe_ratio(num, den, 1e6, 1e-12)
+    ref, ref_ok = _ratio_reference(num, den, 1e6, 1e-12)
+    assert got.shape == ref.shape
+    assert got.tobytes() == ref.tobytes()
+    np.testing.assert_array_equal(got_ok, ref_ok)
+
+
+@pytest.mark.parametrize("kind, pitch", [("forward", 0.0), ("forward", 0.2), ("left", 0.1),
+                                         ("right", 0.0)])
+def test_ray_components_and_offsets_of_match_rays_and_offsets(kind: str, pitch: float) -> None:
+    """``CameraView.ray_components`` and ``offsets_of`` (the tracks' line fits use them) give
+    the bits of ``rays`` and ``offsets``; the cached field-of-view limits are those of the
+    edge rays."""
+    from vision.view import CameraView
+
+    view = CameraView(160.0, 158.0, 159.5, 119.5, 320, 240, kind, (0.2, 0.05, 0.15), pitch)
+    rng = np.random.default_rng(7)
+    pix = rng.uniform(-20.0, 340.0, (40, 9, 2)).astype(np.float32)
+    pix[3, 4] = 0.0
+    rays = view.rays(pix)
+    comps = view.ray_components(pix[..., 0], pix[..., 1])
+    for k in range(3):
+        assert comps[k].tobytes() == np.ascontiguousarray(rays[..., k]).tobytes()
+    for got, ref in zip(view.offsets_of(*comps), view.offsets(rays), strict=True):
+        assert got.tobytes() == ref.tobytes()
+    edge = view.rays(np.array([[-0.5, view.cy], [view.width - 0.5, view.cy]]))
+    assert view.bearing_limits() == tuple(float(e) for e in np.sort(view.bearings(edge)))
+
+
+def _cluster_reference(bearing: np.ndarray, usable: np.ndarray, predicted: float, reach: float,
+                       band: float, sigma: float) -> float:
+    """The densest cluster as first written: every difference wrapped on its own."""
+    from contract.angles import wrap_angles
+    from vision.voting import fast_median
+
+    idx = np.nonzero(usable & (np.abs(wrap_angles(bearing - predicted)) <= reach))[0]
+    if len(idx) == 0:
+        return predicted
+    b = bearing[idx]
+    counts = (np.abs(wrap_angles(b[:, None] - b[None, :])) <= band).sum(axis=1)
+    d = wrap_angles(b - predicted)
+    score = counts * np.exp(-0.5 * (d / max(sigma, 1e-6)) ** 2)
+    best = b[int(np.argmax(score))]
+    near = b[np.abs(wrap_angles(b - best)) <= band]
+    return float(predicted + wrap_angles(fast_median(near) - predicted))
+
+
+@given(st.integers(0, 2**32 - 1), st.integers(0, 60), st.floats(-np.pi, np.pi))
+@settings(max_examples=60, deadline=None)
+def test_densest_cluster_matches_wrapping_each_difference(seed: int, n: int,
+                                                          predicted: float) -> None:
+    """``_densest_cluster`` reuses the wrapped offsets from the prediction and the wrapped
+    pairwise matrix's columns: the same bearing as wrapping every difference anew, also
+    across the ±π seam."""
+    from contract.angles import wrap_angles
+    from vision.landmarks import _densest_cluster
+
+    rng = np.random.default_rng(seed)
+    bearing = wrap_angles(predicted + rng.normal(0.0, 0.3, n) + rng.choice([0.0, 3.0], n))
+    usable = rng.random(n) < 0.8
+    reach, band, sigma = rng.uniform(0.05, 1.0), rng.uniform(0.01, 0.2), rng.uniform(0, 0.2)
+    got = _densest_cluster(bearing, wrap_angles(bearing - predicted), usable, predicted,
+                           reach, band, sigma)
+    assert got == _cluster_reference(bearing, usable, predicted, reach, band, sigma)
+
+
+@given(arrays(np.float64, st.integers(0, 40),
+              elements=st.one_of(st.floats(-3.0, 7.0), st.sampled_from([np.nan, np.inf]))))
+@settings(max_examples=60, deadline=None)
+def test_vote_bins_match_the_formula_with_non_finite_values(lam: np.ndarray) -> None:
+    """The voting bins skip the non-finite placeholder when every value is finite; with NaN or
+    infinite values they are what the placeholder gives."""
+    from vision.voting import VotingConfig, _bins
+
+    c = VotingConfig()
+    finite = np.isfinite(lam)
+    idx = np.floor((np.where(finite, lam, c.loom_min - 1.0) - c.loom_min) / c.bin_width)
+    inside = finite & (idx >= 0) & (idx < c.n_bins)
+    got_idx, got_inside = _bins(lam, c, c.n_bins)
+    np.testing.assert_array_equal(got_inside, inside)
+    np.testing.assert_array_equal(got_idx, np.where(inside, idx, -10).astype(np.int64))
+
+
+def test_forward_backward_distance_is_the_norm() -> None:
+    """The tracker's forward-backward error, ``sqrt`` of the summed squares, is
+    ``np.linalg.norm(d, axis=1)`` bit for bit (float32)."""
+    d = np.random.default_rng(5).normal(0.0, 2.0, (500, 2)).astype(np.float32)
+    d[:3] = [[0.0, -0.0], [1e-30, 3.0], [np.nan, 1.0]]
+    got = np.sqrt(np.add.reduce(d * d, axis=1))
+    assert got.tobytes() == np.linalg.norm(d, axis=1).tobytes()

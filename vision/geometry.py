@@ -56,9 +56,13 @@ def _safe_ratio(
     if num.shape != den.shape:
         num, den = np.broadcast_arrays(num, den)
     ok = np.abs(den) >= den_min
-    ratio = np.divide(num, den, out=np.zeros(num.shape), where=ok)
-    sign = np.where(num * np.where(den == 0, 1.0, np.sign(den)) < 0, -1.0, 1.0)
-    ratio = np.where(ok, np.minimum(np.maximum(ratio, -limit), limit), sign * limit)
+    if num.ndim and np.count_nonzero(ok) == ok.size:
+        # Every denominator is usable (the common case of arrays): no placeholders to sign.
+        ratio = np.minimum(np.maximum(num / den, -limit), limit)
+    else:
+        ratio = np.divide(num, den, out=np.zeros(num.shape), where=ok)
+        sign = np.where(num * np.where(den == 0, 1.0, np.sign(den)) < 0, -1.0, 1.0)
+        ratio = np.where(ok, np.minimum(np.maximum(ratio, -limit), limit), sign * limit)
     return ratio, ok & (np.abs(ratio) < limit)
 
 

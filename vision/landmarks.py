@@ -38,7 +38,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from contract.angles import wrap_angles
+from contract.angles import wrap_angle, wrap_angles
 from contract.checks import check_number
 from contract.percept import LandmarkPercept
 from vision.errors import VisionConfigError
@@ -232,16 +232,20 @@ class LandmarkAssociator:
         if config.ground_cut and view.kind == "forward" and d_z > 0.0 and ac > 0.0:
             q_ground = -view.f * d_z / ac
             usable = usable & (tracks.q >= q_ground - 2.0)
+        # The tracks' bearings from the predicted one, wrapped (wrap_angles works element by
+        # element: a subset of this is what wrapping the subset's differences gives).
+        d_cam = wrap_angles(tracks.bearing - eta_cam)
         centre = eta_cam
         if window > math.radians(config.window_deg):
-            centre = _densest_cluster(tracks.bearing, usable, eta_cam, half + window, band,
-                                      sigma)
-        d_eta = wrap_angles(tracks.bearing - centre)
-        cand = usable & (np.abs(d_eta) <= band)
-        claimed |= cand & (np.abs(d_eta) <= half)
-        inner = cand & (np.abs(d_eta) <= half)
+            centre = _densest_cluster(tracks.bearing, d_cam, usable, eta_cam, half + window,
+                                      band, sigma)
+        d_eta = np.abs(d_cam if centre == eta_cam else wrap_angles(tracks.bearing - centre))
+        cand = usable & (d_eta <= band)
+        inner = cand & (d_eta <= half)
+        claimed |= inner
         vote = None
-        if inner.sum() >= self.voting.min_support:  # the silhouette alone, if it can decide
+        # The silhouette alone, if it can decide.
+        if np.count_nonzero(inner) >= self.voting.min_support:
             vote = vote_loom(tracks.loom[inner], self.voting)
             if vote.valid:
                 cand = inner
@@ -263,13 +267,13 @@ class LandmarkAssociator:
         # Offsets from the surface points of the supporting tracks to the trunk centre.
         da, dc = 0.0, 0.0
         if config.surface_correction and lm.radius > 0.0:
-            de = wrap_angles(eta_t - eta_cam)
+            de = d_cam[members]
             perp = rho * np.sin(de)
             on = np.abs(perp) < lm.radius
             dist = rho * np.cos(de) - np.sqrt(np.maximum(lm.radius ** 2 - perp ** 2, 0.0))
-            off_a = np.where(on, ac - dist * np.cos(eta_t), 0.0)
-            off_c = np.where(on, cc - dist * np.sin(eta_t), 0.0)
-            da, dc = float(fast_median(off_a)), float(fast_median(off_c))
+            da = fast_median(np.where(on, ac - dist * np.cos(eta_t), 0.0))
+            if view.kind != "forward":  # (a forward camera's lateral is not measured)
+                dc = fast_median(np.where(on, cc - dist * np.sin(eta_t), 0.0))
         tau = min(max(tau_s + da / speed, -TAU_MAX), TAU_MAX)
         lam = 1.0 / tau if abs(tau) < TAU_MAX else 0.0
         eta_c = float(fast_median(eta_t))
@@ -294,19 +298,24 @@ class LandmarkAssociator:
                                reason), detail
 
 
-def _densest_cluster(bearing: NDArray[np.float64], usable: NDArray[np.bool_], predicted: float,
-                     reach: float, band: float, sigma: float) -> float:
+def _densest_cluster(bearing: NDArray[np.float64], offset: NDArray[np.float64],
+                     usable: NDArray[np.bool_], predicted: float, reach: float, band: float,
+                     sigma: float) -> float:
     """The bearing (rad) of the densest cluster of ``usable`` tracks within ``reach`` of
     ``predicted``: for each such track, the tracks within ``band`` of it are counted and the
     count weighted by ``exp(-d²/2σ²)`` (``d``: its distance from ``predicted``); the median
-    bearing of the best one's cluster is returned (``predicted`` when there is no track)."""
-    idx = np.nonzero(usable & (np.abs(wrap_angles(bearing - predicted)) <= reach))[0]
+    bearing of the best one's cluster is returned (``predicted`` when there is no track).
+    ``offset``: the bearings from ``predicted``, ``wrap_angles(bearing - predicted)``."""
+    idx = np.flatnonzero(usable & (np.abs(offset) <= reach))
     if len(idx) == 0:
         return predicted
     b = bearing[idx]
-    counts = (np.abs(wrap_angles(b[:, None] - b[None, :])) <= band).sum(axis=1)
-    d = wrap_angles(b - predicted)
+    # within[i, j]: tracks i and j are within band of each other; column j holds the tracks
+    # within band of track j (wrap_angles works element by element, so the wrapped matrix's
+    # column is what wrapping b - b[j] gives).
+    within = np.abs(wrap_angles(b[:, None] - b[None, :])) <= band
+    counts = np.count_nonzero(within, axis=1)
+    d = offset[idx]
     score = counts * np.exp(-0.5 * (d / max(sigma, 1e-6)) ** 2)
-    best = b[int(np.argmax(score))]
-    near = b[np.abs(wrap_angles(b - best)) <= band]
-    return float(predicted + wrap_angles(fast_median(near) - predicted))
+    near = b[within[:, int(np.argmax(score))]]
+    return float(predicted + wrap_angle(fast_median(near) - predicted))

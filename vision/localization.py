@@ -173,7 +173,7 @@ class PoseFilter:
         if not dt > 0.0:
             return
         c = self.config
-        x, y, th, b = self.x
+        x, y, th, b = self.x.tolist()
         ds = ds_odo
         dth = dtheta_odo - b * dt
         tm = th + 0.5 * dth
@@ -229,7 +229,7 @@ class PoseFilter:
                           ) -> tuple[float, float, float, float]:
         """Predicted ``(a, c, a_cam, c_cam)`` of a landmark at world ``xy``: body-frame
         coordinates and those from the camera at body ``offset (d_x, d_y)``."""
-        x, y, th = self.x[:3]
+        x, y, th = self.x[:3].tolist()  # (floats: the same arithmetic as numpy's scalars)
         dx, dy = xy[0] - x, xy[1] - y
         ct, st = math.cos(th), math.sin(th)
         a, c = dx * ct + dy * st, -dx * st + dy * ct
@@ -239,10 +239,12 @@ class PoseFilter:
                           ) -> tuple[float, FloatArray]:
         a, c, ac, cc = self.landmark_geometry(xy, offset)
         rho2 = max(ac * ac + cc * cc, 1e-12)
-        # η = atan2(cc, ac); (ac, cc) = Rᵀ(θ)(L - p) - d, so ∂(ac, cc)/∂θ = (c, -a).
-        da = np.array([-math.cos(self.x[_TH]), -math.sin(self.x[_TH]), c, 0.0])
-        dc = np.array([math.sin(self.x[_TH]), -math.cos(self.x[_TH]), -a, 0.0])
-        H = (ac * dc - cc * da) / rho2
+        # η = atan2(cc, ac); (ac, cc) = Rᵀ(θ)(L - p) - d, so ∂(ac, cc)/∂θ = (c, -a): the rows
+        # da = (-cos θ, -sin θ, c, 0) and dc = (sin θ, -cos θ, -a, 0) give
+        # H = (ac dc - cc da) / ρ², element by element in floats (as numpy would).
+        ct, st = math.cos(self.x[_TH]), math.sin(self.x[_TH])
+        H = np.array([(ac * st - cc * -ct) / rho2, (ac * -ct - cc * -st) / rho2,
+                      (ac * -a - cc * c) / rho2, (ac * 0.0 - cc * 0.0) / rho2])
         return math.atan2(cc, ac), H
 
     def bearing_std(self, xy: tuple[float, float], offset: tuple[float, float]) -> float:

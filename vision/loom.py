@@ -68,6 +68,14 @@ class TrackStatus(IntEnum):
     INCONSISTENT = 4
 
 
+# The codes as plain ints for array work: comparing an int8 array with an IntEnum member (or
+# filling one with it) takes several times as long as with an int.
+VALID = int(TrackStatus.VALID)
+TOO_SHORT = int(TrackStatus.TOO_SHORT)
+TOO_SLOW = int(TrackStatus.TOO_SLOW)
+BEHIND = int(TrackStatus.BEHIND)
+INCONSISTENT = int(TrackStatus.INCONSISTENT)
+
 STATUS_REASON: dict[int, str] = {
     TrackStatus.VALID: "",
     TrackStatus.TOO_SHORT: "too short",
@@ -169,7 +177,7 @@ class TrackLoom(NamedTuple):
     @property
     def voting(self) -> NDArray[np.bool_]:
         """Tracks whose loom may vote: VALID and BEHIND."""
-        return (self.status == TrackStatus.VALID) | (self.status == TrackStatus.BEHIND)
+        return (self.status == VALID) | (self.status == BEHIND)
 
 
 def empty_track_loom() -> TrackLoom:
@@ -232,13 +240,16 @@ def fit_tracks(view: CameraView, ids: NDArray[np.int64], history: NDArray[np.flo
         in_win = np.isfinite(times) & (t_now - times <= config.fit_window_s + 1e-9)
     cols = np.nonzero(in_win)[0]
     k0 = int(cols[0]) if len(cols) else history.shape[1] - 1
-    hist = history[:, k0:].astype(np.float64)
+    u = history[:, k0:, 0].astype(np.float64)
     t = times[k0:] - t_now
     t = np.where(np.isfinite(t), t, 0.0)
     w_col = in_win[k0:]
-    observed = np.isfinite(hist[..., 0]) & w_col[None, :]
-    rays = view.rays(np.where(observed[..., None], hist, 0.0))
-    s_all, q_all, ok_off = view.offsets(rays)
+    observed = np.isfinite(u) & w_col[None, :]
+    # The rays' components as (N, W) arrays (what view.rays and view.offsets give, without
+    # their (N, W, 3) intermediate).
+    a, c, h = view.ray_components(np.where(observed, u, 0.0),
+                                  np.where(observed, history[:, k0:, 1], 0.0))
+    s_all, q_all, ok_off = view.offsets_of(a, c, h)
     m = observed & ok_off
     mf = m.astype(np.float64)
     cnt = mf.sum(axis=1)
@@ -263,7 +274,9 @@ def fit_tracks(view: CameraView, ids: NDArray[np.int64], history: NDArray[np.flo
     a4 = (dt2 * dt2).sum(axis=1) / stt_safe
     cur = history[:, -1]
     cur_ok = np.isfinite(cur[:, 0])
-    bearing = view.bearings(view.rays(np.where(cur_ok[:, None], cur, 0.0)))
+    a, c, _ = view.ray_components(np.where(cur_ok, cur[:, 0], 0.0),
+                                  np.where(cur_ok, cur[:, 1], 0.0))
+    bearing = np.arctan2(c, a)  # view.bearings of those rays
     return TrackFit(ids, cur.astype(np.float32), bearing, k0, mf, cnt, safe, stt, a4,
                     s_mean, q_mean, s_dot, q_dot, rms, v_bar, v_now, -t_mean)
 
@@ -284,7 +297,7 @@ def derotate_fit(view: CameraView, fit: TrackFit, yaw_rates: FloatArray,
     moving = (va > config.min_speed) & (v_now > config.min_speed)
     va_safe = np.where(moving, va, 1.0)
 
-    status = np.full(n, TrackStatus.VALID, np.int8)
+    status = np.full(n, VALID, np.int8)
     lateral = np.zeros(n)
     has_lateral = np.zeros(n, bool)
     if view.kind == "forward":
@@ -340,20 +353,22 @@ def derotate_fit(view: CameraView, fit: TrackFit, yaw_rates: FloatArray,
     tau_v = np.minimum(np.maximum(tau_v, -TAU_MAX), TAU_MAX)
     lam = np.asarray(loom_from_tau(tau_v).value, float)
 
-    fit_ok = (cnt >= config.min_fit_frames) & (rms <= config.max_residual_px) & moving
+    long_enough = cnt >= config.min_fit_frames
+    fit_ok = long_enough & (rms <= config.max_residual_px) & moving
     if view.kind != "forward":
         fit_ok &= wide
-    flow_ok = ~inconsistent & (np.abs(lam) <= config.max_loom) & ~too_slow & moving & (
-        ~unbounded) & (cnt >= config.min_fit_frames) & (tau_v > 0.0)
-    inconsistent = inconsistent | (rms > config.max_residual_px) | (
-        np.abs(lam) > config.max_loom)
+    abs_lam = np.abs(lam)
+    flow_ok = ~inconsistent & (abs_lam <= config.max_loom) & ~too_slow & moving & (
+        ~unbounded) & long_enough & (tau_v > 0.0)
+    inconsistent = inconsistent | (rms > config.max_residual_px) | (abs_lam > config.max_loom)
     too_slow = too_slow | ~moving | unbounded
-    status[tau_v < 0.0] = TrackStatus.BEHIND
-    status[inconsistent] = TrackStatus.INCONSISTENT
-    status[too_slow] = TrackStatus.TOO_SLOW
-    status[cnt < config.min_fit_frames] = TrackStatus.TOO_SHORT
-    has_lateral &= status != TrackStatus.TOO_SHORT
-    lateral = np.where(has_lateral, lateral, 0.0)
+    status[tau_v < 0.0] = BEHIND
+    status[inconsistent] = INCONSISTENT
+    status[too_slow] = TOO_SLOW
+    status[~long_enough] = TOO_SHORT
+    if view.kind != "forward":  # a forward camera measures no lateral distance
+        has_lateral &= status != TOO_SHORT
+        lateral = np.where(has_lateral, lateral, 0.0)
 
     return TrackLoom(fit.ids, fit.points, fit.bearing, s_mean, q_mean, s_dot, rate, tau_v,
                      lam, lateral, has_lateral, status, cross_flow, fit_ok, rms, flow_ok)

@@ -27,7 +27,7 @@ from numpy.typing import NDArray
 from contract.checks import check_int, check_number
 from contract.percept import REGION_NAMES, RegionTau
 from vision.errors import VisionConfigError
-from vision.loom import TrackLoom, TrackStatus
+from vision.loom import VALID, TrackLoom
 
 
 @dataclass(frozen=True)
@@ -82,7 +82,7 @@ def region_members(tl: TrackLoom, width: int, config: RegionConfig) -> NDArray[n
     inside = (band >= 0) & (band < len(REGION_NAMES)) & (frac < edges[-1])
     band = np.minimum(np.maximum(band, 0), len(REGION_NAMES) - 1)
     inside &= frac >= edges[band]
-    motion = (tl.status == TrackStatus.VALID) | (tl.flow_ok & (tl.rms <= config.max_residual_px))
+    motion = (tl.status == VALID) | (tl.flow_ok & (tl.rms <= config.max_residual_px))
     usable = motion & (tl.tau > 0.0) & (tl.q >= config.min_q_px) & inside
     return np.where(usable, band, -1)
 

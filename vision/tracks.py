@@ -238,15 +238,14 @@ class Tracker:
             p1, st1, _ = self._cv2.calcOpticalFlowPyrLK(self._prev, gray, p0, None, **self._lk)
             p2, st2, _ = self._cv2.calcOpticalFlowPyrLK(gray, self._prev, p1, None, **self._lk)
             p1 = p1.reshape(-1, 2)
-            fb = np.linalg.norm(p2.reshape(-1, 2) - p0.reshape(-1, 2), axis=1)
-            ok = ((st1.ravel() == 1) & (st2.ravel() == 1) & (fb < c.fb_max_px)
-                  & (p1[:, 0] >= 0) & (p1[:, 0] <= w - 1) & (p1[:, 1] >= 0)
-                  & (p1[:, 1] <= h - 1))
+            d = p2.reshape(-1, 2) - p0.reshape(-1, 2)
+            fb = np.sqrt(np.add.reduce(d * d, axis=1))  # np.linalg.norm(d, axis=1)
+            inside = ((p1[:, 0] >= 0) & (p1[:, 0] <= w - 1) & (p1[:, 1] >= 0)
+                      & (p1[:, 1] <= h - 1))
+            ok = (st1.ravel() == 1) & (st2.ravel() == 1) & (fb < c.fb_max_px) & inside
             self._hist[ok, -1] = p1[ok]
             self._age[ok] += 1
             # Tracks that left the image will not come back: no re-association for them.
-            inside = ((p1[:, 0] >= 0) & (p1[:, 0] <= w - 1) & (p1[:, 1] >= 0)
-                      & (p1[:, 1] <= h - 1))
             self._lose(~ok, buffer=~ok & inside)
             old = self._age > c.max_age
             if old.any():
@@ -277,7 +276,8 @@ class Tracker:
         """Drop the ``lost`` tracks; those in ``buffer`` with a descriptor are kept for
         re-association."""
         cand = buffer & self._has_desc & (self._age >= self.config.reassoc_min_age)
-        if cand.any() and self.config.lost_frames > 0:
+        n_cand = int(np.count_nonzero(cand))
+        if n_cand and self.config.lost_frames > 0:
             prev = self._hist[cand, -2]
             prev2 = self._hist[cand, -3]
             vel = np.where(np.isnan(prev2), 0.0, prev - prev2).astype(np.float32)
@@ -285,8 +285,7 @@ class Tracker:
             self._lost_hist = np.concatenate([self._lost_hist, self._hist[cand]])
             self._lost_age = np.concatenate([self._lost_age, self._age[cand]])
             self._lost_desc = np.concatenate([self._lost_desc, self._desc[cand]])
-            self._lost_frame = np.concatenate(
-                [self._lost_frame, np.full(int(cand.sum()), self._frame - 1)])
+            self._lost_frame = np.concatenate([self._lost_frame, np.full(n_cand, self._frame - 1)])
             self._lost_vel = np.concatenate([self._lost_vel, vel])
         self._keep(~lost)
 

@@ -95,8 +95,15 @@ class CameraView:
         # ray_body = R @ K^-1 [u, v, 1]: fold K^-1 into one 3x3 matrix.
         kinv = np.array([[1.0 / self.fx, 0.0, -self.cx / self.fx],
                          [0.0, 1.0 / self.fy, -self.cy / self.fy], [0.0, 0.0, 1.0]])
-        object.__setattr__(self, "_ray_matrix", rot @ kinv)
+        ray_matrix = rot @ kinv
+        object.__setattr__(self, "_ray_matrix", ray_matrix)
         object.__setattr__(self, "_rotation", rot)
+        # The matrix's rows as floats, for ray_components.
+        object.__setattr__(self, "_ray_rows", tuple(tuple(float(v) for v in row)
+                                                    for row in ray_matrix))
+        edge = self.bearings(self.rays(np.array([[-0.5, self.cy], [self.width - 0.5, self.cy]])))
+        lo, hi = np.sort(edge)
+        object.__setattr__(self, "_bearing_limits", (float(lo), float(hi)))
 
     # --- construction -------------------------------------------------------------------------
 
@@ -152,6 +159,15 @@ class CameraView:
         m = self._ray_matrix  # type: ignore[attr-defined]
         return p[..., 0:1] * m[:, 0] + p[..., 1:2] * m[:, 1] + m[:, 2]
 
+    def ray_components(self, u: ArrayLike, v: ArrayLike
+                       ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """The components ``(a, c, h)`` of :meth:`rays` of the pixels ``(u, v)`` (equally
+        shaped arrays), each as an array of that shape: the same values, without the
+        ``(..., 3)`` array."""
+        u, v = np.asarray(u, dtype=np.float64), np.asarray(v, dtype=np.float64)
+        rows = self._ray_rows  # type: ignore[attr-defined]
+        return tuple(u * mu + v * mv + m1 for mu, mv, m1 in rows)  # type: ignore[return-value]
+
     def offsets(self, rays: ArrayLike) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
         """docs/math.md offsets ``(s, q, valid)`` (px, ``f = fx``) of body-frame rays ``(..., 3)``.
 
@@ -159,7 +175,11 @@ class CameraView:
         wrong side of a side camera); ``s`` and ``q`` are then finite placeholders.
         """
         r = np.asarray(rays, dtype=np.float64)
-        a, c, h = r[..., 0], r[..., 1], r[..., 2]
+        return self.offsets_of(r[..., 0], r[..., 1], r[..., 2])
+
+    def offsets_of(self, a: FloatArray, c: FloatArray, h: FloatArray
+                   ) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
+        """:meth:`offsets` of the rays with components ``a``, ``c``, ``h`` (float arrays)."""
         if self.kind == "forward":
             s, ok = image_offset_forward(a, c, self.f)
             depth = a
@@ -177,9 +197,7 @@ class CameraView:
     def bearing_limits(self) -> tuple[float, float]:
         """The horizontal field of view as a bearing interval ``(low, high)`` (rad) seen from the
         camera centre, measured at the principal row."""
-        edge = self.rays(np.array([[-0.5, self.cy], [self.width - 0.5, self.cy]]))
-        e = np.sort(self.bearings(edge))
-        return float(e[0]), float(e[1])
+        return self._bearing_limits  # type: ignore[attr-defined]
 
     def bearing_to_column(self, eta: ArrayLike) -> FloatArray:
         """Image column ``u`` where a horizontal direction of bearing ``eta`` lands at the

@@ -13,6 +13,7 @@ values is used instead if at least ``min_support_fallback`` values lie within
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, NamedTuple
@@ -55,7 +56,7 @@ class VotingConfig:
 
     @property
     def n_bins(self) -> int:
-        return int(np.ceil((self.loom_max - self.loom_min) / self.bin_width))
+        return math.ceil((self.loom_max - self.loom_min) / self.bin_width)
 
     @property
     def edges(self) -> NDArray[np.float64]:
@@ -92,20 +93,29 @@ def fast_median(x: NDArray[np.float64]) -> float:
     return float(0.5 * (xs[(n - 1) // 2] + xs[n // 2]))
 
 
-def _bins(lam: NDArray[np.float64], c: VotingConfig) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
+def _bins(lam: NDArray[np.float64], c: VotingConfig, nb: int
+          ) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
+    """Each value's bin (``-10`` outside the histogram) and whether it is inside (of ``nb``
+    bins)."""
     finite = np.isfinite(lam)
-    idx = np.floor((np.where(finite, lam, c.loom_min - 1.0) - c.loom_min) / c.bin_width)
-    inside = finite & (idx >= 0) & (idx < c.n_bins)
+    all_finite = np.count_nonzero(finite) == len(lam)
+    idx = np.floor(((lam if all_finite else np.where(finite, lam, c.loom_min - 1.0))
+                    - c.loom_min) / c.bin_width)
+    inside = (idx >= 0) & (idx < nb)
+    if not all_finite:
+        inside &= finite
     return np.where(inside, idx, -10).astype(np.int64), inside
 
 
-def _winners(counts: NDArray[np.int64]) -> NDArray[np.int64]:
+def _winners(counts: NDArray[np.int64], total: int | None = None) -> NDArray[np.int64]:
     """Winning bin per row of ``counts`` (..., n_bins): most votes in the bin and its two
-    neighbours; ties go to the larger own count, then to the lower loom."""
+    neighbours; ties go to the larger own count, then to the lower loom. ``total``:
+    ``counts.sum()``, when the caller knows it."""
     window = counts.copy()
     window[..., 1:] += counts[..., :-1]
     window[..., :-1] += counts[..., 1:]
-    big = int(counts.sum()) + 1  # own counts only break ties of the window sums
+    # own counts only break ties of the window sums
+    big = (int(counts.sum()) if total is None else total) + 1
     return np.argmax(window * big + counts, axis=-1)
 
 
@@ -115,19 +125,21 @@ def vote_loom(values: ArrayLike, config: VotingConfig | None = None) -> Vote:
     lam = np.asarray(values, dtype=np.float64).ravel()
     nb = c.n_bins
     members = np.zeros(len(lam), bool)
-    idx, inside = _bins(lam, c)
-    counts = np.bincount(idx[inside], minlength=nb)[:nb]
-    if not inside.any():
+    idx, inside = _bins(lam, c, nb)
+    voted = idx[inside]
+    counts = np.bincount(voted, minlength=nb)[:nb]
+    if not len(voted):
         return Vote(0.0, 0, False, False, -1, counts, members)
-    winner = int(_winners(counts))
+    winner = int(_winners(counts, len(voted)))
     sel = inside & (np.abs(idx - winner) <= 1)
-    support = int(sel.sum())
+    support = int(np.count_nonzero(sel))
     if support >= c.min_support:
         return Vote(fast_median(lam[sel]), support, True, False, winner, counts, sel)
     med = fast_median(lam[inside])
     near = inside & (np.abs(lam - med) <= c.fallback_spread)
-    if int(near.sum()) >= c.min_support_fallback:
-        return Vote(fast_median(lam[near]), int(near.sum()), True, True, winner, counts, near)
+    n_near = int(np.count_nonzero(near))
+    if n_near >= c.min_support_fallback:
+        return Vote(fast_median(lam[near]), n_near, True, True, winner, counts, near)
     return Vote(0.0, 0, False, True, winner, counts, members)
 
 
@@ -143,7 +155,7 @@ def vote_regions(columns: ArrayLike, values: ArrayLike, width: int, n_regions: i
     lam = np.asarray(values, dtype=np.float64).ravel()
     region = np.clip((u * n_regions / width).astype(np.int64), 0, n_regions - 1)
     nb = c.n_bins
-    idx, inside = _bins(lam, c)
+    idx, inside = _bins(lam, c, nb)
     counts = np.bincount(region[inside] * nb + idx[inside],
                          minlength=n_regions * nb).reshape(n_regions, nb)
     winners = _winners(counts)

@@ -23,7 +23,10 @@ def wrap_angles(angles: ArrayLike) -> NDArray[np.float64]:
     """Element-wise :func:`wrap_angle` of an array (rad), with the same result: shifting by one
     turn is exact for |a| <= 4π (Sterbenz), larger values go through :func:`wrap_angle`."""
     a = np.asarray(angles, dtype=float)
-    if a.size and -np.pi < a.min() and a.max() <= np.pi:  # already wrapped (NaN fails this)
+    # Already wrapped (NaN fails this); the reductions are a.min() and a.max() without their
+    # Python wrappers.
+    if (a.size and -np.pi < np.minimum.reduce(a, axis=None)
+            and np.maximum.reduce(a, axis=None) <= np.pi):
         return a.copy() if a is angles else a
     out = np.where(a > np.pi, a - 2.0 * np.pi, np.where(a <= -np.pi, a + 2.0 * np.pi, a))
     out = np.where(out > np.pi, out - 2.0 * np.pi, np.where(out <= -np.pi, out + 2.0 * np.pi, out))

@@ -159,9 +159,32 @@ def test_densest_cluster_matches_wrapping_each_difference(seed: int, n: int,
     bearing = wrap_angles(predicted + rng.normal(0.0, 0.3, n) + rng.choice([0.0, 3.0], n))
     usable = rng.random(n) < 0.8
     reach, band, sigma = rng.uniform(0.05, 1.0), rng.uniform(0.01, 0.2), rng.uniform(0, 0.2)
-    got = _densest_cluster(bearing, wrap_angles(bearing - predicted), usable, predicted,
-                           reach, band, sigma)
-    assert got == _cluster_reference(bearing, usable, predicted, reach, band, sigma)
+    ref = _cluster_reference(bearing, usable, predicted, reach, band, sigma)
+    offset = wrap_angles(bearing - predicted)
+    assert _densest_cluster(bearing, offset, usable, predicted, reach, band, sigma) == ref
+    if n:  # with the bearings' extent, the pairwise differences skip wrapping when they may
+        extent = (float(bearing.min()), float(bearing.max()))
+        assert _densest_cluster(bearing, offset, usable, predicted, reach, band, sigma,
+                                extent) == ref
+
+
+@given(st.integers(0, 2**32 - 1), st.integers(1, 60), st.floats(-np.pi, np.pi),
+       st.floats(0.0, 3.5))
+@settings(max_examples=100, deadline=None)
+def test_wrap_within_the_extent_is_wrap_angles(seed: int, n: int, centre: float,
+                                               spread: float) -> None:
+    """Differences bounded by the extent of their operands (rounded differences are
+    monotonic) come back as ``wrap_angles`` gives them, wrapped or not."""
+    from contract.angles import wrap_angles
+    from vision.landmarks import _wrap_within
+
+    rng = np.random.default_rng(seed)
+    b = wrap_angles(rng.uniform(-spread, spread, n) + rng.choice([0.0, np.pi], n))
+    lo, hi = float(b.min()), float(b.max())
+    got = _wrap_within(b - centre, lo - centre, hi - centre)
+    assert got.tobytes() == wrap_angles(b - centre).tobytes()
+    pair = b[:, None] - b[None, :]
+    assert _wrap_within(pair, lo - hi, hi - lo).tobytes() == wrap_angles(pair).tobytes()
 
 
 @given(arrays(np.float64, st.integers(0, 40),
@@ -188,3 +211,27 @@ def test_forward_backward_distance_is_the_norm() -> None:
     d[:3] = [[0.0, -0.0], [1e-30, 3.0], [np.nan, 1.0]]
     got = np.sqrt(np.add.reduce(d * d, axis=1))
     assert got.tobytes() == np.linalg.norm(d, axis=1).tobytes()
+
+
+_LOOM = st.one_of(st.floats(-2.5, 6.5), st.sampled_from([0.0, -0.0, -2.0, 5.95, 6.0, 0.05]),
+                  st.sampled_from([np.nan, np.inf, -np.inf, 1e308]))
+
+
+@given(st.lists(_LOOM, max_size=40), st.sampled_from([0.1, 0.25]), st.integers(1, 4))
+@settings(max_examples=200, deadline=None)
+def test_few_values_vote_like_the_numpy_vote(values: list[float], bin_width: float,
+                                             min_support: int) -> None:
+    """A landmark's vote over a few values, in floats, gives the numpy vote's result: loom
+    (signed zeros included), support, winner, counts and members, with non-finite values,
+    values on bin edges, ties and the fallback."""
+    from vision.voting import VotingConfig, _vote_few, _vote_many
+
+    c = VotingConfig(bin_width=bin_width, min_support=min_support)
+    lam = np.array(values, float)
+    with np.errstate(over="ignore"):  # (1e308 / bin_width)
+        got, ref = _vote_few(lam, c, c.n_bins), _vote_many(lam, c, c.n_bins)
+    assert np.float64(got.loom).tobytes() == np.float64(ref.loom).tobytes()
+    assert got[1:5] == ref[1:5]
+    for a, b in ((got.counts, ref.counts), (got.members, ref.members)):
+        assert a.dtype == b.dtype
+        np.testing.assert_array_equal(a, b)

@@ -219,7 +219,8 @@ class FeatureExtractor:
         # in order, positions unchanged: the survivors are the points whose position it
         # returned (a point's fate depends on its position alone, so equal points share it).
         out = self._cv2.KeyPoint_convert(out_kps).reshape(-1, 2)
-        ok = np.isin(_as_keys(pts), _as_keys(out))
+        kept = set(_as_keys(out).tolist())  # (np.isin, without its sorting)
+        ok = np.fromiter((k in kept for k in _as_keys(pts).tolist()), bool, m)
         if int(ok.sum()) != len(d):  # not so after all: number the keypoints to tell
             kps = [self._keypoint(float(x), float(y), 7.0, -1.0, 0.0, 0, i)
                    for i, (x, y) in enumerate(pts)]

@@ -192,6 +192,9 @@ class LandmarkAssociator:
                    & (eta_cam <= hi - margin))
         n = len(tracks.ids)
         voting_mask = tracks.voting
+        # The bearings' extent bounds every difference of them (_wrap_within); NaN when none.
+        extent = ((float(np.minimum.reduce(tracks.bearing)),
+                   float(np.maximum.reduce(tracks.bearing))) if n else (math.nan, math.nan))
         claimed = np.zeros(n, bool)
         no_members = np.zeros(n, bool)
         percepts: dict[str, LandmarkPercept] = {}
@@ -211,19 +214,18 @@ class LandmarkAssociator:
         for i in view_idx[np.argsort(rho[view_idx])]:
             lm = self.landmarks[i]
             percepts[lm.id], details[lm.id] = self._one(
-                lm, tracks, voting_mask, claimed, float(a[i]), float(c[i]), float(ac[i]),
-                float(cc[i]), float(rho[i]), float(eta_cam[i]), float(eta_body[i]), speed,
-                float(sigma[i]))
+                lm, tracks, voting_mask, claimed, extent, float(a[i]), float(c[i]),
+                float(ac[i]), float(cc[i]), float(rho[i]), float(eta_cam[i]),
+                float(eta_body[i]), speed, float(sigma[i]))
         ordered = {lm.id: percepts[lm.id] for lm in self.landmarks}
         return ordered, [details[lm.id] for lm in self.landmarks]
 
     def _one(self, lm: RememberedLandmark, tracks: TrackLoom, voting_mask: NDArray[np.bool_],
-             claimed: NDArray[np.bool_], a: float, c: float, ac: float, cc: float, rho: float,
-             eta_cam: float, eta_body: float, speed: float, sigma: float = 0.0
-             ) -> tuple[LandmarkPercept, LandmarkVote]:
+             claimed: NDArray[np.bool_], extent: tuple[float, float], a: float, c: float,
+             ac: float, cc: float, rho: float, eta_cam: float, eta_body: float, speed: float,
+             sigma: float = 0.0) -> tuple[LandmarkPercept, LandmarkVote]:
         view, config = self.view, self.config
         d_x, d_y, d_z = view.offset_m
-        n = len(tracks.ids)
         half = math.asin(min(lm.radius / rho, 1.0)) if rho > 0 else 0.0
         band = half + math.radians(config.window_deg)
         window = min(max(math.radians(config.window_deg), config.gate_sigma * sigma),
@@ -234,12 +236,14 @@ class LandmarkAssociator:
             usable = usable & (tracks.q >= q_ground - 2.0)
         # The tracks' bearings from the predicted one, wrapped (wrap_angles works element by
         # element: a subset of this is what wrapping the subset's differences gives).
-        d_cam = wrap_angles(tracks.bearing - eta_cam)
+        lo, hi = extent
+        d_cam = _wrap_within(tracks.bearing - eta_cam, lo - eta_cam, hi - eta_cam)
         centre = eta_cam
         if window > math.radians(config.window_deg):
             centre = _densest_cluster(tracks.bearing, d_cam, usable, eta_cam, half + window,
-                                      band, sigma)
-        d_eta = np.abs(d_cam if centre == eta_cam else wrap_angles(tracks.bearing - centre))
+                                      band, sigma, extent)
+        d_eta = np.abs(d_cam if centre == eta_cam else _wrap_within(
+            tracks.bearing - centre, lo - centre, hi - centre))
         cand = usable & (d_eta <= band)
         inner = cand & (d_eta <= half)
         claimed |= inner
@@ -251,8 +255,8 @@ class LandmarkAssociator:
                 cand = inner
         if vote is None or not vote.valid:
             vote = vote_loom(tracks.loom[cand], self.voting)
-        members = np.zeros(n, bool)
-        members[np.nonzero(cand)[0][vote.members]] = True
+        members = cand.copy()
+        members[cand] = vote.members
         detail = LandmarkVote(lm.id, eta_cam, True, members, vote, None, half, window)
         if not vote.valid:
             reason = "no tracks on the landmark" if not cand.any() else "too few agreeing tracks"
@@ -298,14 +302,25 @@ class LandmarkAssociator:
                                reason), detail
 
 
+def _wrap_within(d: NDArray[np.float64], low: float, high: float) -> NDArray[np.float64]:
+    """``wrap_angles(d)`` of angle differences ``d`` known to lie in ``[low, high]``: ``d``
+    itself when that interval lies in (-π, π] (then wrapping changes nothing). A rounded
+    difference ``x - y`` never decreases with ``x`` nor increases with ``y``, so the
+    differences of numbers in ``[lo, hi]`` from ``e`` lie in ``[lo - e, hi - e]`` (rounded)
+    and those among them in ``[lo - hi, hi - lo]``; NaN bounds fail the test."""
+    return d if -math.pi < low and high <= math.pi else wrap_angles(d)
+
+
 def _densest_cluster(bearing: NDArray[np.float64], offset: NDArray[np.float64],
                      usable: NDArray[np.bool_], predicted: float, reach: float, band: float,
-                     sigma: float) -> float:
+                     sigma: float, extent: tuple[float, float] = (math.nan, math.nan)
+                     ) -> float:
     """The bearing (rad) of the densest cluster of ``usable`` tracks within ``reach`` of
     ``predicted``: for each such track, the tracks within ``band`` of it are counted and the
     count weighted by ``exp(-d²/2σ²)`` (``d``: its distance from ``predicted``); the median
     bearing of the best one's cluster is returned (``predicted`` when there is no track).
-    ``offset``: the bearings from ``predicted``, ``wrap_angles(bearing - predicted)``."""
+    ``offset``: the bearings from ``predicted``, ``wrap_angles(bearing - predicted)``;
+    ``extent``: the least and the greatest bearing (NaN: unknown)."""
     idx = np.flatnonzero(usable & (np.abs(offset) <= reach))
     if len(idx) == 0:
         return predicted
@@ -313,8 +328,9 @@ def _densest_cluster(bearing: NDArray[np.float64], offset: NDArray[np.float64],
     # within[i, j]: tracks i and j are within band of each other; column j holds the tracks
     # within band of track j (wrap_angles works element by element, so the wrapped matrix's
     # column is what wrapping b - b[j] gives).
-    within = np.abs(wrap_angles(b[:, None] - b[None, :])) <= band
-    counts = np.count_nonzero(within, axis=1)
+    lo, hi = extent
+    within = np.abs(_wrap_within(b[:, None] - b[None, :], lo - hi, hi - lo)) <= band
+    counts = within.sum(axis=1)
     d = offset[idx]
     score = counts * np.exp(-0.5 * (d / max(sigma, 1e-6)) ** 2)
     near = b[within[:, int(np.argmax(score))]]

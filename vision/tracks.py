@@ -14,8 +14,8 @@ One :meth:`Tracker.update` per frame:
 3. When fewer than ``min_tracks`` remain, or a track was retired, or every ``redetect_every``
    frames while below ``max_tracks``, new keypoints are detected away from the live tracks,
    together with the keypoint nearest to each lost track's predicted position; FREAK describes
-   the points that lie within a lost track's search radius and, once the matches are known,
-   the fresh points kept. Revived tracks (step 4) come first, then fresh tracks up to
+   them all when one lies within a lost track's search radius, else the fresh points kept
+   (once the matches are known). Revived tracks (step 4) come first, then fresh tracks up to
    ``max_tracks`` (with ``reserve_for_lost`` they leave room for the lost tracks still
    waiting, unless that would keep the count below ``min_tracks``).
 4. With ``lost_frames > 0`` (8 by default; ``0`` turns it off: docs/benchmarks.md, "FREAK
@@ -349,14 +349,13 @@ class Tracker:
         described = np.zeros(len(pts), bool)
         rows = np.full(len(pts), -1, np.int64)
         if pending and c.lost_frames > 0:
-            # FREAK first for the points that could continue a lost track (those inside a
-            # search radius): FREAK describes each point on its own, so describing the others
-            # later, and only those kept, gives the same descriptors.
+            # FREAK first when a point could continue a lost track (lies inside a search
+            # radius): FREAK describes each point on its own, so describing all of them now
+            # (one call, two thirds of them gated) gives the descriptors of those kept later.
             in_gate = self._gated(pts, pred_all, gap_all)
-            gated = in_gate.any(axis=1)
-            if gated.any():
-                desc[gated], has[gated] = self._features.describe(gray, pts[gated])
-                described |= gated
+            if in_gate.any():
+                desc, has = self._features.describe(gray, pts)
+                described[:] = True
                 near = in_gate & has[:, None]
                 rows = match_lost(near, desc, self._lost_desc, c.max_hamming)
         matched = rows >= 0

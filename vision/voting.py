@@ -93,6 +93,17 @@ def fast_median(x: NDArray[np.float64]) -> float:
     return float(0.5 * (xs[(n - 1) // 2] + xs[n // 2]))
 
 
+def _median_of(values: list[float]) -> float:
+    """:func:`fast_median` of a non-empty list of floats without NaN, with the same result (a
+    zero in the middle goes through numpy: the order of ``-0.0`` and ``0.0`` is its sort's)."""
+    xs = sorted(values)
+    n = len(xs)
+    lo, hi = xs[(n - 1) // 2], xs[n // 2]
+    if lo == 0.0 or hi == 0.0:
+        return fast_median(np.array(values))
+    return 0.5 * (lo + hi)
+
+
 def _bins(lam: NDArray[np.float64], c: VotingConfig, nb: int
           ) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
     """Each value's bin (``-10`` outside the histogram) and whether it is inside (of ``nb``
@@ -119,11 +130,21 @@ def _winners(counts: NDArray[np.int64], total: int | None = None) -> NDArray[np.
     return np.argmax(window * big + counts, axis=-1)
 
 
+#: Up to this many values :func:`vote_loom` bins and counts them in floats (a landmark's
+#: votes, a handful of tracks each, cost fewer Python steps than numpy calls).
+FEW_VALUES = 32
+
+
 def vote_loom(values: ArrayLike, config: VotingConfig | None = None) -> Vote:
     """Vote over per-track loom ``values`` (1/s); non-finite values are ignored."""
     c = config if config is not None else VotingConfig()
     lam = np.asarray(values, dtype=np.float64).ravel()
     nb = c.n_bins
+    return (_vote_few if len(lam) <= FEW_VALUES else _vote_many)(lam, c, nb)
+
+
+def _vote_many(lam: NDArray[np.float64], c: VotingConfig, nb: int) -> Vote:
+    """:func:`vote_loom` of a 1-D float array in numpy (``nb`` bins)."""
     members = np.zeros(len(lam), bool)
     idx, inside = _bins(lam, c, nb)
     voted = idx[inside]
@@ -141,6 +162,55 @@ def vote_loom(values: ArrayLike, config: VotingConfig | None = None) -> Vote:
     if n_near >= c.min_support_fallback:
         return Vote(fast_median(lam[near]), n_near, True, True, winner, counts, near)
     return Vote(0.0, 0, False, True, winner, counts, members)
+
+
+def _vote_few(lam: NDArray[np.float64], c: VotingConfig, nb: int) -> Vote:
+    """:func:`vote_loom` of a few values, with the same result, in floats and ints: a value is
+    inside the histogram when ``q = (λ - loom_min) / bin_width`` lies in ``[0, nb)`` (exactly
+    when ``floor(q)`` does), the winner as :func:`_winners` picks it, the medians as
+    :func:`fast_median` gives them."""
+    n = len(lam)
+    vals = lam.tolist()
+    lo, bw = c.loom_min, c.bin_width
+    pos: list[int] = []  # the values inside the histogram, and their bins
+    bins: list[int] = []
+    for i, x in enumerate(vals):
+        q = (x - lo) / bw
+        if 0.0 <= q < nb:  # (False for NaN; infinite values give infinite q)
+            pos.append(i)
+            bins.append(math.floor(q))
+    if not pos:
+        return Vote(0.0, 0, False, False, -1, np.zeros(nb, np.int64), np.zeros(n, bool))
+    counts = np.bincount(bins, minlength=nb)
+    tally: dict[int, int] = {}
+    for k in bins:
+        tally[k] = tally.get(k, 0) + 1
+    # The window sum first, the own count breaks ties, then the lowest bin; only bins next to
+    # a voted one can win (the others score 0). Bins -1 and nb are never voted.
+    big = len(pos) + 1
+    winner, best = -1, -1
+    for j in sorted({j for k in tally for j in (k - 1, k, k + 1) if 0 <= j < nb}):
+        own = tally.get(j, 0)
+        score = (tally.get(j - 1, 0) + own + tally.get(j + 1, 0)) * big + own
+        if score > best:
+            winner, best = j, score
+    sel = [i for i, k in zip(pos, bins, strict=True) if -1 <= k - winner <= 1]
+    if len(sel) >= c.min_support:
+        return Vote(_median_of([vals[i] for i in sel]), len(sel), True, False, winner, counts,
+                    _mask(n, sel))
+    med = _median_of([vals[i] for i in pos])
+    near = [i for i in pos if abs(vals[i] - med) <= c.fallback_spread]
+    if len(near) >= c.min_support_fallback:
+        return Vote(_median_of([vals[i] for i in near]), len(near), True, True, winner, counts,
+                    _mask(n, near))
+    return Vote(0.0, 0, False, True, winner, counts, np.zeros(n, bool))
+
+
+def _mask(n: int, rows: list[int]) -> NDArray[np.bool_]:
+    """A boolean array of ``n`` entries, True at ``rows``."""
+    out = np.zeros(n, bool)
+    out[rows] = True
+    return out
 
 
 def vote_regions(columns: ArrayLike, values: ArrayLike, width: int, n_regions: int,

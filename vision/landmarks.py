@@ -296,8 +296,11 @@ class LandmarkAssociator:
         reason = "" if valid else "no image motion"
         # The centre's bearing for the pose filter: the middle of the supporting tracks' extent
         # (features gather on one side of a lit trunk, which moves their median off centre).
-        mid = 0.5 * (float(eta_t.min()) + float(eta_t.max())) if len(eta_t) else eta_c
-        detail = detail._replace(measured_bearing=mid if valid else None)
+        mid = eta_c
+        if len(eta_t):  # (the reductions are eta_t.min() and .max() without their wrappers)
+            mid = 0.5 * (float(np.minimum.reduce(eta_t)) + float(np.maximum.reduce(eta_t)))
+        detail = LandmarkVote(lm.id, eta_cam, True, members, vote, mid if valid else None, half,
+                              window)
         return LandmarkPercept(lm.id, bearing, tau, lam, lateral, valid, int(vote.support),
                                reason), detail
 

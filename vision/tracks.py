@@ -239,7 +239,7 @@ class Tracker:
             p2, st2, _ = self._cv2.calcOpticalFlowPyrLK(gray, self._prev, p1, None, **self._lk)
             p1 = p1.reshape(-1, 2)
             d = p2.reshape(-1, 2) - p0.reshape(-1, 2)
-            fb = np.sqrt(np.add.reduce(d * d, axis=1))  # np.linalg.norm(d, axis=1)
+            fb = np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1])  # np.linalg.norm(d, axis=1)
             inside = ((p1[:, 0] >= 0) & (p1[:, 0] <= w - 1) & (p1[:, 1] >= 0)
                       & (p1[:, 1] <= h - 1))
             ok = (st1.ravel() == 1) & (st2.ravel() == 1) & (fb < c.fb_max_px) & inside

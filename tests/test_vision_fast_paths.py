@@ -237,3 +237,30 @@ def test_few_values_vote_like_the_numpy_vote(values: list[float], bin_width: flo
     for a, b in ((got.counts, ref.counts), (got.members, ref.members)):
         assert a.dtype == b.dtype
         np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_forward_backward_matches_two_full_calls(seed: int) -> None:
+    """``vision.flow.forward_backward`` runs the backward pass only for the points that
+    landed inside the image: the positions and survivors of a backward pass over all of
+    them, for points that converge, fail, or leave the image."""
+    from vision.flow import forward_backward
+
+    prev = _textured(seed)
+    gray = np.roll(prev, (1, 2), axis=(0, 1))
+    gray[:, :40] = 128  # a blank band: points there fail
+    rng = np.random.default_rng(seed)
+    p0 = rng.uniform([-2.0, -2.0], [161.0, 121.0], (150, 2)).astype(np.float32)
+    lk = dict(winSize=(9, 9), maxLevel=3,
+              criteria=(cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 15, 0.03))
+    p1, ok, inside = forward_backward(cv2, prev, gray, p0, lk, 0.5)
+    q1, st1, _ = cv2.calcOpticalFlowPyrLK(prev, gray, p0.reshape(-1, 1, 2), None, **lk)
+    q2, st2, _ = cv2.calcOpticalFlowPyrLK(gray, prev, q1, None, **lk)
+    q1 = q1.reshape(-1, 2)
+    fb = np.linalg.norm(q2.reshape(-1, 2) - p0, axis=1)
+    ref_in = (q1[:, 0] >= 0) & (q1[:, 0] <= 159) & (q1[:, 1] >= 0) & (q1[:, 1] <= 119)
+    ref_ok = (st1.ravel() == 1) & (st2.ravel() == 1) & (fb < 0.5) & ref_in
+    assert 0 < ok.sum() < (st1.ravel() == 1).sum() < len(p0)
+    assert p1.tobytes() == q1.tobytes()
+    np.testing.assert_array_equal(inside, ref_in)
+    np.testing.assert_array_equal(ok, ref_ok)

@@ -8,8 +8,8 @@ not observed), the age and the FREAK descriptor taken when the feature was detec
 One :meth:`Tracker.update` per frame:
 
 1. Lucas-Kanade (``cv2.calcOpticalFlowPyrLK``) tracks every live point from the previous frame,
-   then back again; a track survives only if both passes converge, it stays inside the image, and
-   the forward-backward error is below ``fb_max_px``.
+   then back again (:mod:`vision.flow`); a track survives only if both passes converge, it
+   stays inside the image, and the forward-backward error is below ``fb_max_px``.
 2. Tracks older than ``max_age`` frames are retired (LK drift grows with age).
 3. When fewer than ``min_tracks`` remain, or a track was retired, or every ``redetect_every``
    frames while below ``max_tracks``, new keypoints are detected away from the live tracks,
@@ -40,6 +40,7 @@ from numpy.typing import NDArray
 from contract.checks import check_int
 from vision.errors import VisionConfigError
 from vision.features import DESCRIPTOR_BYTES, DetectorConfig, FeatureExtractor
+from vision.flow import forward_backward
 from vision.reassociation import gated, match_lost, nearest, verify
 
 logger = logging.getLogger(__name__)
@@ -225,7 +226,6 @@ class Tracker:
         """Track into a new grayscale frame taken at time ``t``; detect where ``exclude`` (an
         optional boolean image) is False. Returns the live tracks."""
         c = self.config
-        h, w = gray.shape
         if c.smooth_sigma_px > 0.0:
             gray = self._cv2.GaussianBlur(gray, (0, 0), c.smooth_sigma_px)
         self._times = shifted(self._times, t)
@@ -234,15 +234,8 @@ class Tracker:
         self._reassoc = np.zeros(len(self._ids), bool)
         retired = False
         if self._prev is not None and len(self._ids):
-            p0 = np.ascontiguousarray(self._hist[:, -2]).reshape(-1, 1, 2)
-            p1, st1, _ = self._cv2.calcOpticalFlowPyrLK(self._prev, gray, p0, None, **self._lk)
-            p2, st2, _ = self._cv2.calcOpticalFlowPyrLK(gray, self._prev, p1, None, **self._lk)
-            p1 = p1.reshape(-1, 2)
-            d = p2.reshape(-1, 2) - p0.reshape(-1, 2)
-            fb = np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1])  # np.linalg.norm(d, axis=1)
-            inside = ((p1[:, 0] >= 0) & (p1[:, 0] <= w - 1) & (p1[:, 1] >= 0)
-                      & (p1[:, 1] <= h - 1))
-            ok = (st1.ravel() == 1) & (st2.ravel() == 1) & (fb < c.fb_max_px) & inside
+            p1, ok, inside = forward_backward(self._cv2, self._prev, gray, self._hist[:, -2],
+                                              self._lk, c.fb_max_px)
             self._hist[ok, -1] = p1[ok]
             self._age[ok] += 1
             # Tracks that left the image will not come back: no re-association for them.

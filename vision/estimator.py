@@ -72,6 +72,7 @@ from vision.localization import (
     compass_residual,
 )
 from vision.loom import (
+    ForwardFlow,
     LoomConfig,
     TrackFit,
     TrackLoom,
@@ -79,6 +80,7 @@ from vision.loom import (
     derotate_fit,
     empty_track_loom,
     fit_tracks,
+    forward_flow,
 )
 from vision.regions import RegionConfig, region_taus
 from vision.tracks import Tracker, TrackerConfig, shifted
@@ -294,9 +296,10 @@ class LoomEstimator:
         filt = self._predict(odo)
         fit = fit_tracks(self.view, table.ids, table.history, table.times, self._speeds,
                          cfg.loom) if len(table) else None
-        tl = self._track_loom(fit, exclude, filt)
-        if filt is not None:
-            tl = self._compass(filt, tl, fit, exclude, odo)
+        if filt is None or fit is None:
+            tl = self._track_loom(fit, exclude, filt)
+        else:
+            tl = self._compass(filt, fit, exclude, odo)
         voting = tl.voting
         overall = vote_loom(tl.loom[voting], cfg.voting)
         regions = LazyRegionVotes(tl.points[voting, 0], tl.loom[voting], self.view.width,
@@ -347,13 +350,17 @@ class LoomEstimator:
         return self.filter
 
     def _track_loom(self, fit: TrackFit | None, exclude: NDArray[np.bool_] | None,
-                    filt: PoseFilter | None) -> TrackLoom:
+                    filt: PoseFilter | None, bias: float | None = None,
+                    flow: ForwardFlow | None = None) -> TrackLoom:
         """Per-track loom (:func:`vision.loom.track_loom` from the tracks' line fits ``fit``,
-        None for no tracks), derotated with the odometry yaw rates less the estimated bias."""
+        None for no tracks), derotated with the odometry yaw rates less the estimated bias
+        (``bias``, default the filter's); ``flow``: their :func:`vision.loom.forward_flow`."""
         if fit is None:
             return empty_track_loom()
-        yaw = self._yaw_rates if filt is None else self._yaw_rates - float(filt.x[3])
-        tl = derotate_fit(self.view, fit, yaw, self.config.loom)
+        if bias is None and filt is not None:
+            bias = float(filt.x[3])
+        yaw = self._yaw_rates if bias is None else self._yaw_rates - bias
+        tl = derotate_fit(self.view, fit, yaw, self.config.loom, flow)
         if exclude is not None and len(tl.ids):
             on = self._excluded(tl, exclude)
             status = tl.status.copy()
@@ -361,22 +368,34 @@ class LoomEstimator:
             tl = tl._replace(status=status, fit_ok=tl.fit_ok & ~on, flow_ok=tl.flow_ok & ~on)
         return tl
 
-    def _compass(self, filt: PoseFilter, tl: TrackLoom, fit: TrackFit | None,
-                 exclude: NDArray[np.bool_] | None, odo: OdometrySample) -> TrackLoom:
+    def _compass(self, filt: PoseFilter, fit: TrackFit, exclude: NDArray[np.bool_] | None,
+                 odo: OdometrySample) -> TrackLoom:
         """Update the filter's bias with the visual compass; the tracks derotated again when it
         moved by more than 0.003 rad/s. A side camera's compass reads only while driving
-        straight (``side_compass_max_turn``)."""
-        turning = abs(odo.omega - float(filt.x[3])) >= self.config.pose.side_compass_max_turn
-        if self.view.kind != "forward" and turning:
-            return tl
-        reading = compass_residual(tl.q, tl.cross_flow, self.view.f, tl.fit_ok)
+        straight (``side_compass_max_turn``). A forward camera's compass reads the flow
+        derotated with the filter's bias (:func:`vision.loom.forward_flow`), which is finished
+        only when the bias stays (the same result, without a derotation thrown away)."""
+        bias = float(filt.x[3])
+        tl, flow = None, None
+        if self.view.kind == "forward":
+            flow = forward_flow(self.view, fit, self._yaw_rates - bias, self.config.loom)
+            fit_ok = flow.fit_ok
+            if exclude is not None:
+                fit_ok = fit_ok & ~self._excluded(fit, exclude)
+            reading = compass_residual(fit.q_mean, flow.cross_flow, self.view.f, fit_ok)
+        else:
+            tl = self._track_loom(fit, exclude, filt)
+            if abs(odo.omega - bias) >= self.config.pose.side_compass_max_turn:  # turning
+                return tl
+            reading = compass_residual(tl.q, tl.cross_flow, self.view.f, tl.fit_ok)
         if reading.n and filt.update_compass(reading.residual, reading.std, odo.v) and abs(
                 reading.residual) > 0.003:
             return self._track_loom(fit, exclude, filt)
-        return tl
+        return tl if tl is not None else self._track_loom(fit, exclude, filt, bias, flow)
 
     @staticmethod
-    def _excluded(tl: TrackLoom, exclude: NDArray[np.bool_] | None) -> NDArray[np.bool_]:
+    def _excluded(tl: TrackLoom | TrackFit, exclude: NDArray[np.bool_] | None
+                  ) -> NDArray[np.bool_]:
         """Tracks inside the excluded (leader) pixels."""
         if exclude is None or not len(tl.ids):
             return np.zeros(len(tl.ids), bool)

@@ -188,8 +188,10 @@ class PoseFilter:
         G[_X, 1], G[_Y, 1] = -0.5 * ds * sm, 0.5 * ds * cm
         G[_TH, 1] = 1.0
         G[_B, 2] = 1.0
-        Q = np.diag([c.speed_noise ** 2 * dt + c.distance_noise ** 2 * abs(ds),
-                     c.turn_noise ** 2 * dt, c.bias_walk ** 2 * dt])
+        Q = np.zeros((3, 3))  # (np.diag of the three variances)
+        Q[0, 0] = c.speed_noise ** 2 * dt + c.distance_noise ** 2 * abs(ds)
+        Q[1, 1] = c.turn_noise ** 2 * dt
+        Q[2, 2] = c.bias_walk ** 2 * dt
         self.P = F @ self.P @ F.T + G @ Q @ G.T
 
     # -- measurements ----------------------------------------------------------------------
@@ -210,8 +212,9 @@ class PoseFilter:
         K = self.P @ H / (hph + r)
         self.x = self.x + K * nu
         self.x[_TH] = wrap_angle(self.x[_TH])
-        IKH = np.eye(4) - np.outer(K, H)
-        self.P = IKH @ self.P @ IKH.T + r * np.outer(K, K)
+        # (np.outer(K, H) is K[:, None] * H[None, :], without its Python wrapper)
+        IKH = np.eye(4) - K[:, None] * H[None, :]
+        self.P = IKH @ self.P @ IKH.T + r * (K[:, None] * K[None, :])
         return True
 
     def update_compass(self, residual: float, residual_std: float, v_odo: float) -> bool:
@@ -314,7 +317,7 @@ def compass_residual(q: FloatArray, cross_flow: FloatArray, f: float,
         usable: tracks to use.
     """
     m = usable & (np.abs(q) >= min_abs_q_px)
-    n = int(m.sum())
+    n = int(np.count_nonzero(m))
     if n < min_tracks:
         return CompassReading(0.0, 0.0, 0)
     delta = -cross_flow[m] / (q[m] * f)

@@ -281,35 +281,70 @@ def fit_tracks(view: CameraView, ids: NDArray[np.int64], history: NDArray[np.flo
                     s_mean, q_mean, s_dot, q_dot, rms, v_bar, v_now, -t_mean)
 
 
-def derotate_fit(view: CameraView, fit: TrackFit, yaw_rates: FloatArray,
-                 config: LoomConfig) -> TrackLoom:
-    """Steps 3 to 5 of the module docstring: :func:`track_loom` from its line fits and the
-    (H,) yaw rates (rad/s) of the history's frames."""
-    n = len(fit.ids)
-    mf, cnt, safe, stt = fit.mf, fit.cnt, fit.safe, fit.stt
-    s_mean, q_mean, s_dot, q_dot, rms = fit.s_mean, fit.q_mean, fit.s_dot, fit.q_dot, fit.rms
-    v_bar, v_now, lag = fit.v_bar, fit.v_now, fit.lag
+def _motion(view: CameraView, fit: TrackFit, yaw_rates: FloatArray, config: LoomConfig
+            ) -> tuple[FloatArray, NDArray[np.bool_], FloatArray]:
+    """The window-mean yaw rate ``ω̄`` of each track, whether the camera moves, and its speed
+    along ``x_f`` (1 where it does not move)."""
     w_win = np.where(np.isfinite(yaw_rates[fit.k0:]), yaw_rates[fit.k0:], 0.0)
-    w_bar = (mf * w_win).sum(axis=1) / safe
+    w_bar = (fit.mf * w_win).sum(axis=1) / fit.safe
+    va = fit.v_bar - w_bar * view.offset_m[1]  # camera speed along x_f
+    moving = (va > config.min_speed) & (fit.v_now > config.min_speed)
+    return w_bar, moving, np.where(moving, va, 1.0)
+
+
+class ForwardFlow(NamedTuple):
+    """A forward camera's tracks' flow derotated with one set of yaw rates (step 3): the
+    part of :func:`derotate_fit` the visual compass reads (``cross_flow``, ``fit_ok``: see
+    :class:`TrackLoom`), so that a derotation the compass changes need not be finished."""
+
+    w_bar: FloatArray
+    moving: NDArray[np.bool_]
+    va_safe: FloatArray
+    s_dot: FloatArray
+    q_dot: FloatArray
+    x: FloatArray
+    cross_flow: FloatArray
+    fit_ok: NDArray[np.bool_]
+
+
+def forward_flow(view: CameraView, fit: TrackFit, yaw_rates: FloatArray,
+                 config: LoomConfig) -> ForwardFlow:
+    """:class:`ForwardFlow` of a forward camera's line fits and the (H,) yaw rates."""
+    w_bar, moving, va_safe = _motion(view, fit, yaw_rates, config)
+    f, d_x = view.f, view.offset_m[0]
+    s_mean, q_mean, s_dot, q_dot = fit.s_mean, fit.q_mean, fit.s_dot, fit.q_dot
+    if config.derotate:
+        s_dot = s_dot - rotational_flow_forward(s_mean, f, w_bar)
+        q_dot = q_dot - rotational_flow_forward_vertical(s_mean, q_mean, f, w_bar)
+    s_foe = np.where(moving, f * (w_bar * d_x) / va_safe, 0.0) if config.derotate else 0.0
+    x = s_mean - s_foe
+    fit_ok = (fit.cnt >= config.min_fit_frames) & (fit.rms <= config.max_residual_px) & moving
+    return ForwardFlow(w_bar, moving, va_safe, s_dot, q_dot, x, x * q_dot - q_mean * s_dot,
+                       fit_ok)
+
+
+def derotate_fit(view: CameraView, fit: TrackFit, yaw_rates: FloatArray,
+                 config: LoomConfig, flow: ForwardFlow | None = None) -> TrackLoom:
+    """Steps 3 to 5 of the module docstring: :func:`track_loom` from its line fits and the
+    (H,) yaw rates (rad/s) of the history's frames; ``flow``: a forward camera's
+    :func:`forward_flow` of these yaw rates, when the caller has it."""
+    n = len(fit.ids)
+    cnt, safe, stt = fit.cnt, fit.safe, fit.stt
+    s_mean, q_mean, s_dot, q_dot, rms = fit.s_mean, fit.q_mean, fit.s_dot, fit.q_dot, fit.rms
+    v_now, lag = fit.v_now, fit.lag
     f = view.f
     d_x, d_y, _ = view.offset_m
-    va = v_bar - w_bar * d_y  # camera speed along x_f
-    moving = (va > config.min_speed) & (v_now > config.min_speed)
-    va_safe = np.where(moving, va, 1.0)
 
     status = np.full(n, VALID, np.int8)
     lateral = np.zeros(n)
     has_lateral = np.zeros(n, bool)
     if view.kind == "forward":
-        if config.derotate:
-            s_dot = s_dot - rotational_flow_forward(s_mean, f, w_bar)
-            q_dot = q_dot - rotational_flow_forward_vertical(s_mean, q_mean, f, w_bar)
-        s_foe = np.where(moving, f * (w_bar * d_x) / va_safe, 0.0) if config.derotate else 0.0
-        x = s_mean - s_foe
+        if flow is None:
+            flow = forward_flow(view, fit, yaw_rates, config)
+        w_bar, moving, va_safe, s_dot, q_dot, x, cross_flow, fit_ok = flow
         r = np.hypot(x, q_mean)
         r_safe = np.where(r > 0.0, r, 1.0)
         rate = (x * s_dot + q_mean * q_dot) / r_safe
-        cross_flow = x * q_dot - q_mean * s_dot
         tangential = cross_flow / r_safe
         lam_fit = rate / r_safe
         if config.bias_correction:
@@ -323,6 +358,7 @@ def derotate_fit(view: CameraView, fit: TrackFit, yaw_rates: FloatArray,
                                              + config.max_tangential_px_s)
     else:
         side = view.side
+        w_bar, moving, va_safe = _motion(view, fit, yaw_rates, config)
         if config.derotate:
             s_dot = s_dot - rotational_flow_side(s_mean, f, w_bar)
         rate = s_dot
@@ -354,9 +390,8 @@ def derotate_fit(view: CameraView, fit: TrackFit, yaw_rates: FloatArray,
     lam = np.asarray(loom_from_tau(tau_v).value, float)
 
     long_enough = cnt >= config.min_fit_frames
-    fit_ok = long_enough & (rms <= config.max_residual_px) & moving
     if view.kind != "forward":
-        fit_ok &= wide
+        fit_ok = long_enough & (rms <= config.max_residual_px) & moving & wide
     abs_lam = np.abs(lam)
     flow_ok = ~inconsistent & (abs_lam <= config.max_loom) & ~too_slow & moving & (
         ~unbounded) & long_enough & (tau_v > 0.0)

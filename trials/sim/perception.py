@@ -59,7 +59,14 @@ def dead_reckon_unmeasured(measured: Percept, odometry: Any,
     .v``): the estimator's :attr:`~vision.estimator.LoomEstimator.pose_estimate` (the odometry
     as the images corrected it) for vision, the raw odometry for the blind ablation. Those
     have ``support = 0``. The vision perception of trials and of replays both go through
-    here."""
+    here (:class:`VisionPerceiver` through its landmarks, :func:`_dead_reckoned`, stamping the
+    percept in the same step)."""
+    return replace(measured, landmarks=_dead_reckoned(measured, odometry, remembered))
+
+
+def _dead_reckoned(measured: Percept, odometry: Any, remembered: Mapping[str, ArrayLike]
+                   ) -> dict[str, Any]:
+    """The landmarks of :func:`dead_reckon_unmeasured`'s percept."""
     lms = dict(measured.landmarks)
     missing = [lid for lid in remembered if (seen := lms.get(lid)) is None or not seen.valid]
     if missing:
@@ -68,7 +75,7 @@ def dead_reckon_unmeasured(measured: Percept, odometry: Any,
         predicted = truth_landmark_percepts(missing, (odometry.x, odometry.y), heading,
                                             odometry.v, xy)
         lms.update(predicted)  # truth percepts: support 0
-    return replace(measured, landmarks=lms)
+    return lms
 
 
 class VisionPerceiver:
@@ -124,7 +131,9 @@ class VisionPerceiver:
         if not self.dead_reckon:
             return replace(measured, t=stamp)
         pose = self.estimator.pose_estimate  # the odometry pose as the images corrected it
-        return replace(dead_reckon_unmeasured(measured, pose, self._remembered), t=stamp)
+        # dead_reckon_unmeasured(measured, pose, ...) stamped, in one Percept
+        return replace(measured, landmarks=_dead_reckoned(measured, pose, self._remembered),
+                       t=stamp)
 
     def perceive(self, observation: Observation) -> Percept:
         """The :class:`~contract.protocols.Perceiver` form: the observation's frame and

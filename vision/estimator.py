@@ -308,8 +308,8 @@ class LoomEstimator:
         lm_percepts: dict[str, LandmarkPercept] = {}
         lm_votes: list[LandmarkVote] = []
         if self.landmarks:
-            std = None if filt is None else np.array(
-                [filt.bearing_std((lm.x, lm.y), self.view.offset_m[:2]) for lm in self.landmarks])
+            std = None if filt is None else (lambda i: filt.bearing_std(
+                (self.landmarks[i].x, self.landmarks[i].y), self.view.offset_m[:2]))
             lm_percepts, lm_votes = self._associator.percepts(tl, pose, odo.v, std)
             if filt is not None:
                 lm_percepts = self._correct(filt, lm_percepts, lm_votes, odo.v)

@@ -31,7 +31,7 @@ a :class:`LandmarkVote` with the measured camera bearing for the pose filter.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
@@ -168,12 +168,13 @@ class LandmarkAssociator:
         self._limits = view.bearing_limits()
 
     def percepts(self, tracks: TrackLoom, pose: tuple[float, float, float], speed: float,
-                 bearing_std: NDArray[np.float64] | None = None
+                 bearing_std: NDArray[np.float64] | Callable[[int], float] | None = None
                  ) -> tuple[dict[str, LandmarkPercept], list[LandmarkVote]]:
         """Percepts of every remembered landmark for the vehicle at ``pose`` ``(x, y, θ)``
         moving at ``speed``; invalid ones carry a reason. Also the association details.
         ``bearing_std``: per landmark, the standard deviation (rad) of its predicted camera
-        bearing that the pose's uncertainty causes (None: a certain pose)."""
+        bearing that the pose's uncertainty causes (None: a certain pose), or a function of the
+        landmark's index giving it (asked only for the landmarks measured)."""
         view, config = self.view, self.config
         x, y, theta = pose
         ct, st = math.cos(theta), math.sin(theta)
@@ -209,14 +210,15 @@ class LandmarkAssociator:
             details[lm.id] = LandmarkVote(lm.id, float(eta_cam[i]), bool(in_view[i]),
                                           no_members, None)
         view_idx = np.nonzero(in_view & ~far)[0]
-        sigma = np.zeros(len(self.landmarks)) if bearing_std is None else np.asarray(
-            bearing_std, float)
+        sigma: Callable[[int], float] = (
+            bearing_std if callable(bearing_std) else (lambda i: 0.0) if bearing_std is None
+            else np.asarray(bearing_std, float).item)
         for i in view_idx[np.argsort(rho[view_idx])]:
             lm = self.landmarks[i]
             percepts[lm.id], details[lm.id] = self._one(
                 lm, tracks, voting_mask, claimed, extent, float(a[i]), float(c[i]),
                 float(ac[i]), float(cc[i]), float(rho[i]), float(eta_cam[i]),
-                float(eta_body[i]), speed, float(sigma[i]))
+                float(eta_body[i]), speed, float(sigma(int(i))))
         ordered = {lm.id: percepts[lm.id] for lm in self.landmarks}
         return ordered, [details[lm.id] for lm in self.landmarks]
 

@@ -117,7 +117,8 @@ class FeatureExtractor:
         gw, gh = int(w // cell) + 2, int(h // cell) + 2
         occ = np.zeros((gh, gw), bool)
         if occupied is not None and len(occupied):
-            oc = np.clip((occupied / cell).astype(np.int64), 0, [gw - 1, gh - 1])
+            oc = np.minimum(np.maximum((occupied / cell).astype(np.int64), 0),
+                            [gw - 1, gh - 1])  # (np.clip)
             occ[oc[:, 1], oc[:, 0]] = True
             dil = occ.copy()
             dil[1:] |= occ[:-1]

@@ -308,8 +308,8 @@ class Tracker:
             # each prediction and its 8 neighbours.
             cell = float(feats.config.min_distance_px)
             pc = (pred_all / cell).astype(np.int64)
-            q = np.clip(pc[:, None, :] + _NEIGHBOURS[None], 0,
-                        [blocked.shape[1] - 1, blocked.shape[0] - 1])
+            q = np.minimum(np.maximum(pc[:, None, :] + _NEIGHBOURS[None], 0),
+                           [blocked.shape[1] - 1, blocked.shape[0] - 1])  # (np.clip)
             blocked[q[..., 1], q[..., 0]] = False
         mask = feats.mask(gray.shape, blocked)
         if exclude is not None:
@@ -324,7 +324,8 @@ class Tracker:
             pred, gap = pred_all, gap_all
             reach = c.reassoc_radius_px + float(gap.max())
             lo, hi = pred.min(axis=0) - reach, pred.max(axis=0) + reach
-            box = np.all((raw >= lo) & (raw <= hi), axis=1)
+            in_box = (raw >= lo) & (raw <= hi)
+            box = in_box[:, 0] & in_box[:, 1]
             sub = raw[box]
             if len(sub):
                 # Nearest raw keypoint to each prediction, the first of equally near ones (as

@@ -85,7 +85,7 @@ from vision.loom import (
 from vision.regions import RegionConfig, region_taus
 from vision.tracks import Tracker, TrackerConfig, shifted
 from vision.view import CameraView
-from vision.voting import LazyRegionVotes, Vote, VotingConfig, vote_loom
+from vision.voting import LazyRegionVotes, LazyVote, Vote, VotingConfig
 
 logger = logging.getLogger(__name__)
 
@@ -136,7 +136,8 @@ class VisionFrame(NamedTuple):
         odometry: the parsed odometry.
         tracks: per-track results (:class:`vision.loom.TrackLoom`).
         history: (N, H, 2) pixel history of the tracks.
-        overall: vote over every voting track.
+        overall_vote: the vote over every voting track, computed on first use (it feeds only
+            overlays and logs): :attr:`overall`.
         regions: one vote per vertical strip (a sequence computed on first use).
         landmarks: one :class:`vision.landmarks.LandmarkVote` per remembered landmark.
         leader_blob: the leader detection, or None.
@@ -147,11 +148,16 @@ class VisionFrame(NamedTuple):
     odometry: OdometrySample
     tracks: TrackLoom
     history: NDArray[np.float32]
-    overall: Vote
+    overall_vote: LazyVote
     regions: Sequence[Vote]
     landmarks: list[LandmarkVote]
     leader_blob: LeaderBlob | None
     percept: Percept
+
+    @property
+    def overall(self) -> Vote:
+        """The vote over every voting track."""
+        return self.overall_vote.vote
 
 
 def _field(obj: Any, names: tuple[str, ...], what: str, required: bool = True) -> float | None:
@@ -301,7 +307,7 @@ class LoomEstimator:
         else:
             tl = self._compass(filt, fit, exclude, odo)
         voting = tl.voting
-        overall = vote_loom(tl.loom[voting], cfg.voting)
+        overall = LazyVote(tl.loom[voting], cfg.voting)
         regions = LazyRegionVotes(tl.points[voting, 0], tl.loom[voting], self.view.width,
                                   cfg.n_regions, cfg.voting)
         pose = (odo.x, odo.y, odo.theta) if filt is None else tuple(float(v) for v in filt.x[:3])

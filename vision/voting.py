@@ -246,6 +246,21 @@ def vote_regions(columns: ArrayLike, values: ArrayLike, width: int, n_regions: i
     return out
 
 
+class LazyVote:
+    """:func:`vote_loom` of the given arguments, computed on first use (:attr:`vote`)."""
+
+    def __init__(self, *args: Any) -> None:
+        self._args = args
+        self._vote: Vote | None = None
+
+    @property
+    def vote(self) -> Vote:
+        """The vote."""
+        if self._vote is None:
+            self._vote = vote_loom(*self._args)
+        return self._vote
+
+
 class LazyRegionVotes(Sequence):
     """:func:`vote_regions` of the given arguments, computed on first use: a sequence of
     :class:`Vote` (the strips' votes feed only overlays and logs, not the percept)."""

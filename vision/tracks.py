@@ -261,15 +261,16 @@ class Tracker:
     # --- internals ----------------------------------------------------------------------------
 
     def _keep(self, mask: NDArray[np.bool_]) -> None:
-        self._ids, self._hist, self._age = self._ids[mask], self._hist[mask], self._age[mask]
-        self._desc, self._has_desc = self._desc[mask], self._has_desc[mask]
-        self._reassoc = self._reassoc[mask]
+        rows = np.flatnonzero(mask)  # (found once for the six arrays)
+        self._ids, self._hist, self._age = self._ids[rows], self._hist[rows], self._age[rows]
+        self._desc, self._has_desc = self._desc[rows], self._has_desc[rows]
+        self._reassoc = self._reassoc[rows]
 
     def _lose(self, lost: NDArray[np.bool_], buffer: NDArray[np.bool_]) -> None:
         """Drop the ``lost`` tracks; those in ``buffer`` with a descriptor are kept for
         re-association."""
-        cand = buffer & self._has_desc & (self._age >= self.config.reassoc_min_age)
-        n_cand = int(np.count_nonzero(cand))
+        cand = np.flatnonzero(buffer & self._has_desc & (self._age >= self.config.reassoc_min_age))
+        n_cand = len(cand)
         if n_cand and self.config.lost_frames > 0:
             prev = self._hist[cand, -2]
             prev2 = self._hist[cand, -3]
@@ -283,8 +284,8 @@ class Tracker:
         self._keep(~lost)
 
     def _expire_lost(self) -> None:
-        keep = self._frame - self._lost_frame <= self.config.lost_frames
-        if not keep.all():
+        keep = np.flatnonzero(self._frame - self._lost_frame <= self.config.lost_frames)
+        if len(keep) < len(self._lost_frame):
             self._lost_ids, self._lost_hist = self._lost_ids[keep], self._lost_hist[keep]
             self._lost_age, self._lost_desc = self._lost_age[keep], self._lost_desc[keep]
             self._lost_frame, self._lost_vel = self._lost_frame[keep], self._lost_vel[keep]

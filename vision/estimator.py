@@ -72,6 +72,7 @@ from vision.localization import (
     compass_residual,
 )
 from vision.loom import (
+    ForwardFlow,
     LoomConfig,
     TrackFit,
     TrackLoom,
@@ -79,11 +80,12 @@ from vision.loom import (
     derotate_fit,
     empty_track_loom,
     fit_tracks,
+    forward_flow,
 )
 from vision.regions import RegionConfig, region_taus
 from vision.tracks import Tracker, TrackerConfig, shifted
 from vision.view import CameraView
-from vision.voting import LazyRegionVotes, Vote, VotingConfig, vote_loom
+from vision.voting import LazyRegionVotes, LazyVote, Vote, VotingConfig
 
 logger = logging.getLogger(__name__)
 
@@ -134,7 +136,8 @@ class VisionFrame(NamedTuple):
         odometry: the parsed odometry.
         tracks: per-track results (:class:`vision.loom.TrackLoom`).
         history: (N, H, 2) pixel history of the tracks.
-        overall: vote over every voting track.
+        overall_vote: the vote over every voting track, computed on first use (it feeds only
+            overlays and logs): :attr:`overall`.
         regions: one vote per vertical strip (a sequence computed on first use).
         landmarks: one :class:`vision.landmarks.LandmarkVote` per remembered landmark.
         leader_blob: the leader detection, or None.
@@ -145,11 +148,16 @@ class VisionFrame(NamedTuple):
     odometry: OdometrySample
     tracks: TrackLoom
     history: NDArray[np.float32]
-    overall: Vote
+    overall_vote: LazyVote
     regions: Sequence[Vote]
     landmarks: list[LandmarkVote]
     leader_blob: LeaderBlob | None
     percept: Percept
+
+    @property
+    def overall(self) -> Vote:
+        """The vote over every voting track."""
+        return self.overall_vote.vote
 
 
 def _field(obj: Any, names: tuple[str, ...], what: str, required: bool = True) -> float | None:
@@ -294,19 +302,20 @@ class LoomEstimator:
         filt = self._predict(odo)
         fit = fit_tracks(self.view, table.ids, table.history, table.times, self._speeds,
                          cfg.loom) if len(table) else None
-        tl = self._track_loom(fit, exclude, filt)
-        if filt is not None:
-            tl = self._compass(filt, tl, fit, exclude, odo)
+        if filt is None or fit is None:
+            tl = self._track_loom(fit, exclude, filt)
+        else:
+            tl = self._compass(filt, fit, exclude, odo)
         voting = tl.voting
-        overall = vote_loom(tl.loom[voting], cfg.voting)
+        overall = LazyVote(tl.loom[voting], cfg.voting)
         regions = LazyRegionVotes(tl.points[voting, 0], tl.loom[voting], self.view.width,
                                   cfg.n_regions, cfg.voting)
         pose = (odo.x, odo.y, odo.theta) if filt is None else tuple(float(v) for v in filt.x[:3])
         lm_percepts: dict[str, LandmarkPercept] = {}
         lm_votes: list[LandmarkVote] = []
         if self.landmarks:
-            std = None if filt is None else np.array(
-                [filt.bearing_std((lm.x, lm.y), self.view.offset_m[:2]) for lm in self.landmarks])
+            std = None if filt is None else (lambda i: filt.bearing_std(
+                (self.landmarks[i].x, self.landmarks[i].y), self.view.offset_m[:2]))
             lm_percepts, lm_votes = self._associator.percepts(tl, pose, odo.v, std)
             if filt is not None:
                 lm_percepts = self._correct(filt, lm_percepts, lm_votes, odo.v)
@@ -347,13 +356,17 @@ class LoomEstimator:
         return self.filter
 
     def _track_loom(self, fit: TrackFit | None, exclude: NDArray[np.bool_] | None,
-                    filt: PoseFilter | None) -> TrackLoom:
+                    filt: PoseFilter | None, bias: float | None = None,
+                    flow: ForwardFlow | None = None) -> TrackLoom:
         """Per-track loom (:func:`vision.loom.track_loom` from the tracks' line fits ``fit``,
-        None for no tracks), derotated with the odometry yaw rates less the estimated bias."""
+        None for no tracks), derotated with the odometry yaw rates less the estimated bias
+        (``bias``, default the filter's); ``flow``: their :func:`vision.loom.forward_flow`."""
         if fit is None:
             return empty_track_loom()
-        yaw = self._yaw_rates if filt is None else self._yaw_rates - float(filt.x[3])
-        tl = derotate_fit(self.view, fit, yaw, self.config.loom)
+        if bias is None and filt is not None:
+            bias = float(filt.x[3])
+        yaw = self._yaw_rates if bias is None else self._yaw_rates - bias
+        tl = derotate_fit(self.view, fit, yaw, self.config.loom, flow)
         if exclude is not None and len(tl.ids):
             on = self._excluded(tl, exclude)
             status = tl.status.copy()
@@ -361,22 +374,34 @@ class LoomEstimator:
             tl = tl._replace(status=status, fit_ok=tl.fit_ok & ~on, flow_ok=tl.flow_ok & ~on)
         return tl
 
-    def _compass(self, filt: PoseFilter, tl: TrackLoom, fit: TrackFit | None,
-                 exclude: NDArray[np.bool_] | None, odo: OdometrySample) -> TrackLoom:
+    def _compass(self, filt: PoseFilter, fit: TrackFit, exclude: NDArray[np.bool_] | None,
+                 odo: OdometrySample) -> TrackLoom:
         """Update the filter's bias with the visual compass; the tracks derotated again when it
         moved by more than 0.003 rad/s. A side camera's compass reads only while driving
-        straight (``side_compass_max_turn``)."""
-        turning = abs(odo.omega - float(filt.x[3])) >= self.config.pose.side_compass_max_turn
-        if self.view.kind != "forward" and turning:
-            return tl
-        reading = compass_residual(tl.q, tl.cross_flow, self.view.f, tl.fit_ok)
+        straight (``side_compass_max_turn``). A forward camera's compass reads the flow
+        derotated with the filter's bias (:func:`vision.loom.forward_flow`), which is finished
+        only when the bias stays (the same result, without a derotation thrown away)."""
+        bias = float(filt.x[3])
+        tl, flow = None, None
+        if self.view.kind == "forward":
+            flow = forward_flow(self.view, fit, self._yaw_rates - bias, self.config.loom)
+            fit_ok = flow.fit_ok
+            if exclude is not None:
+                fit_ok = fit_ok & ~self._excluded(fit, exclude)
+            reading = compass_residual(fit.q_mean, flow.cross_flow, self.view.f, fit_ok)
+        else:
+            tl = self._track_loom(fit, exclude, filt)
+            if abs(odo.omega - bias) >= self.config.pose.side_compass_max_turn:  # turning
+                return tl
+            reading = compass_residual(tl.q, tl.cross_flow, self.view.f, tl.fit_ok)
         if reading.n and filt.update_compass(reading.residual, reading.std, odo.v) and abs(
                 reading.residual) > 0.003:
             return self._track_loom(fit, exclude, filt)
-        return tl
+        return tl if tl is not None else self._track_loom(fit, exclude, filt, bias, flow)
 
     @staticmethod
-    def _excluded(tl: TrackLoom, exclude: NDArray[np.bool_] | None) -> NDArray[np.bool_]:
+    def _excluded(tl: TrackLoom | TrackFit, exclude: NDArray[np.bool_] | None
+                  ) -> NDArray[np.bool_]:
         """Tracks inside the excluded (leader) pixels."""
         if exclude is None or not len(tl.ids):
             return np.zeros(len(tl.ids), bool)

@@ -117,7 +117,8 @@ class FeatureExtractor:
         gw, gh = int(w // cell) + 2, int(h // cell) + 2
         occ = np.zeros((gh, gw), bool)
         if occupied is not None and len(occupied):
-            oc = np.clip((occupied / cell).astype(np.int64), 0, [gw - 1, gh - 1])
+            oc = np.minimum(np.maximum((occupied / cell).astype(np.int64), 0),
+                            [gw - 1, gh - 1])  # (np.clip)
             occ[oc[:, 1], oc[:, 0]] = True
             dil = occ.copy()
             dil[1:] |= occ[:-1]
@@ -219,7 +220,8 @@ class FeatureExtractor:
         # in order, positions unchanged: the survivors are the points whose position it
         # returned (a point's fate depends on its position alone, so equal points share it).
         out = self._cv2.KeyPoint_convert(out_kps).reshape(-1, 2)
-        ok = np.isin(_as_keys(pts), _as_keys(out))
+        kept = set(_as_keys(out).tolist())  # (np.isin, without its sorting)
+        ok = np.fromiter((k in kept for k in _as_keys(pts).tolist()), bool, m)
         if int(ok.sum()) != len(d):  # not so after all: number the keypoints to tell
             kps = [self._keypoint(float(x), float(y), 7.0, -1.0, 0.0, 0, i)
                    for i, (x, y) in enumerate(pts)]

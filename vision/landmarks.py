@@ -31,14 +31,14 @@ a :class:`LandmarkVote` with the measured camera bearing for the pose filter.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
-from contract.angles import wrap_angles
+from contract.angles import wrap_angle, wrap_angles
 from contract.checks import check_number
 from contract.percept import LandmarkPercept
 from vision.errors import VisionConfigError
@@ -168,12 +168,13 @@ class LandmarkAssociator:
         self._limits = view.bearing_limits()
 
     def percepts(self, tracks: TrackLoom, pose: tuple[float, float, float], speed: float,
-                 bearing_std: NDArray[np.float64] | None = None
+                 bearing_std: NDArray[np.float64] | Callable[[int], float] | None = None
                  ) -> tuple[dict[str, LandmarkPercept], list[LandmarkVote]]:
         """Percepts of every remembered landmark for the vehicle at ``pose`` ``(x, y, θ)``
         moving at ``speed``; invalid ones carry a reason. Also the association details.
         ``bearing_std``: per landmark, the standard deviation (rad) of its predicted camera
-        bearing that the pose's uncertainty causes (None: a certain pose)."""
+        bearing that the pose's uncertainty causes (None: a certain pose), or a function of the
+        landmark's index giving it (asked only for the landmarks measured)."""
         view, config = self.view, self.config
         x, y, theta = pose
         ct, st = math.cos(theta), math.sin(theta)
@@ -192,6 +193,9 @@ class LandmarkAssociator:
                    & (eta_cam <= hi - margin))
         n = len(tracks.ids)
         voting_mask = tracks.voting
+        # The bearings' extent bounds every difference of them (_wrap_within); NaN when none.
+        extent = ((float(np.minimum.reduce(tracks.bearing)),
+                   float(np.maximum.reduce(tracks.bearing))) if n else (math.nan, math.nan))
         claimed = np.zeros(n, bool)
         no_members = np.zeros(n, bool)
         percepts: dict[str, LandmarkPercept] = {}
@@ -206,24 +210,24 @@ class LandmarkAssociator:
             details[lm.id] = LandmarkVote(lm.id, float(eta_cam[i]), bool(in_view[i]),
                                           no_members, None)
         view_idx = np.nonzero(in_view & ~far)[0]
-        sigma = np.zeros(len(self.landmarks)) if bearing_std is None else np.asarray(
-            bearing_std, float)
+        sigma: Callable[[int], float] = (
+            bearing_std if callable(bearing_std) else (lambda i: 0.0) if bearing_std is None
+            else np.asarray(bearing_std, float).item)
         for i in view_idx[np.argsort(rho[view_idx])]:
             lm = self.landmarks[i]
             percepts[lm.id], details[lm.id] = self._one(
-                lm, tracks, voting_mask, claimed, float(a[i]), float(c[i]), float(ac[i]),
-                float(cc[i]), float(rho[i]), float(eta_cam[i]), float(eta_body[i]), speed,
-                float(sigma[i]))
+                lm, tracks, voting_mask, claimed, extent, float(a[i]), float(c[i]),
+                float(ac[i]), float(cc[i]), float(rho[i]), float(eta_cam[i]),
+                float(eta_body[i]), speed, float(sigma(int(i))))
         ordered = {lm.id: percepts[lm.id] for lm in self.landmarks}
         return ordered, [details[lm.id] for lm in self.landmarks]
 
     def _one(self, lm: RememberedLandmark, tracks: TrackLoom, voting_mask: NDArray[np.bool_],
-             claimed: NDArray[np.bool_], a: float, c: float, ac: float, cc: float, rho: float,
-             eta_cam: float, eta_body: float, speed: float, sigma: float = 0.0
-             ) -> tuple[LandmarkPercept, LandmarkVote]:
+             claimed: NDArray[np.bool_], extent: tuple[float, float], a: float, c: float,
+             ac: float, cc: float, rho: float, eta_cam: float, eta_body: float, speed: float,
+             sigma: float = 0.0) -> tuple[LandmarkPercept, LandmarkVote]:
         view, config = self.view, self.config
         d_x, d_y, d_z = view.offset_m
-        n = len(tracks.ids)
         half = math.asin(min(lm.radius / rho, 1.0)) if rho > 0 else 0.0
         band = half + math.radians(config.window_deg)
         window = min(max(math.radians(config.window_deg), config.gate_sigma * sigma),
@@ -232,23 +236,29 @@ class LandmarkAssociator:
         if config.ground_cut and view.kind == "forward" and d_z > 0.0 and ac > 0.0:
             q_ground = -view.f * d_z / ac
             usable = usable & (tracks.q >= q_ground - 2.0)
+        # The tracks' bearings from the predicted one, wrapped (wrap_angles works element by
+        # element: a subset of this is what wrapping the subset's differences gives).
+        lo, hi = extent
+        d_cam = _wrap_within(tracks.bearing - eta_cam, lo - eta_cam, hi - eta_cam)
         centre = eta_cam
         if window > math.radians(config.window_deg):
-            centre = _densest_cluster(tracks.bearing, usable, eta_cam, half + window, band,
-                                      sigma)
-        d_eta = wrap_angles(tracks.bearing - centre)
-        cand = usable & (np.abs(d_eta) <= band)
-        claimed |= cand & (np.abs(d_eta) <= half)
-        inner = cand & (np.abs(d_eta) <= half)
+            centre = _densest_cluster(tracks.bearing, d_cam, usable, eta_cam, half + window,
+                                      band, sigma, extent)
+        d_eta = np.abs(d_cam if centre == eta_cam else _wrap_within(
+            tracks.bearing - centre, lo - centre, hi - centre))
+        cand = usable & (d_eta <= band)
+        inner = cand & (d_eta <= half)
+        claimed |= inner
         vote = None
-        if inner.sum() >= self.voting.min_support:  # the silhouette alone, if it can decide
+        # The silhouette alone, if it can decide.
+        if np.count_nonzero(inner) >= self.voting.min_support:
             vote = vote_loom(tracks.loom[inner], self.voting)
             if vote.valid:
                 cand = inner
         if vote is None or not vote.valid:
             vote = vote_loom(tracks.loom[cand], self.voting)
-        members = np.zeros(n, bool)
-        members[np.nonzero(cand)[0][vote.members]] = True
+        members = cand.copy()
+        members[cand] = vote.members
         detail = LandmarkVote(lm.id, eta_cam, True, members, vote, None, half, window)
         if not vote.valid:
             reason = "no tracks on the landmark" if not cand.any() else "too few agreeing tracks"
@@ -263,13 +273,13 @@ class LandmarkAssociator:
         # Offsets from the surface points of the supporting tracks to the trunk centre.
         da, dc = 0.0, 0.0
         if config.surface_correction and lm.radius > 0.0:
-            de = wrap_angles(eta_t - eta_cam)
+            de = d_cam[members]
             perp = rho * np.sin(de)
             on = np.abs(perp) < lm.radius
             dist = rho * np.cos(de) - np.sqrt(np.maximum(lm.radius ** 2 - perp ** 2, 0.0))
-            off_a = np.where(on, ac - dist * np.cos(eta_t), 0.0)
-            off_c = np.where(on, cc - dist * np.sin(eta_t), 0.0)
-            da, dc = float(fast_median(off_a)), float(fast_median(off_c))
+            da = fast_median(np.where(on, ac - dist * np.cos(eta_t), 0.0))
+            if view.kind != "forward":  # (a forward camera's lateral is not measured)
+                dc = fast_median(np.where(on, cc - dist * np.sin(eta_t), 0.0))
         tau = min(max(tau_s + da / speed, -TAU_MAX), TAU_MAX)
         lam = 1.0 / tau if abs(tau) < TAU_MAX else 0.0
         eta_c = float(fast_median(eta_t))
@@ -288,25 +298,45 @@ class LandmarkAssociator:
         reason = "" if valid else "no image motion"
         # The centre's bearing for the pose filter: the middle of the supporting tracks' extent
         # (features gather on one side of a lit trunk, which moves their median off centre).
-        mid = 0.5 * (float(eta_t.min()) + float(eta_t.max())) if len(eta_t) else eta_c
-        detail = detail._replace(measured_bearing=mid if valid else None)
+        mid = eta_c
+        if len(eta_t):  # (the reductions are eta_t.min() and .max() without their wrappers)
+            mid = 0.5 * (float(np.minimum.reduce(eta_t)) + float(np.maximum.reduce(eta_t)))
+        detail = LandmarkVote(lm.id, eta_cam, True, members, vote, mid if valid else None, half,
+                              window)
         return LandmarkPercept(lm.id, bearing, tau, lam, lateral, valid, int(vote.support),
                                reason), detail
 
 
-def _densest_cluster(bearing: NDArray[np.float64], usable: NDArray[np.bool_], predicted: float,
-                     reach: float, band: float, sigma: float) -> float:
+def _wrap_within(d: NDArray[np.float64], low: float, high: float) -> NDArray[np.float64]:
+    """``wrap_angles(d)`` of angle differences ``d`` known to lie in ``[low, high]``: ``d``
+    itself when that interval lies in (-π, π] (then wrapping changes nothing). A rounded
+    difference ``x - y`` never decreases with ``x`` nor increases with ``y``, so the
+    differences of numbers in ``[lo, hi]`` from ``e`` lie in ``[lo - e, hi - e]`` (rounded)
+    and those among them in ``[lo - hi, hi - lo]``; NaN bounds fail the test."""
+    return d if -math.pi < low and high <= math.pi else wrap_angles(d)
+
+
+def _densest_cluster(bearing: NDArray[np.float64], offset: NDArray[np.float64],
+                     usable: NDArray[np.bool_], predicted: float, reach: float, band: float,
+                     sigma: float, extent: tuple[float, float] = (math.nan, math.nan)
+                     ) -> float:
     """The bearing (rad) of the densest cluster of ``usable`` tracks within ``reach`` of
     ``predicted``: for each such track, the tracks within ``band`` of it are counted and the
     count weighted by ``exp(-d²/2σ²)`` (``d``: its distance from ``predicted``); the median
-    bearing of the best one's cluster is returned (``predicted`` when there is no track)."""
-    idx = np.nonzero(usable & (np.abs(wrap_angles(bearing - predicted)) <= reach))[0]
+    bearing of the best one's cluster is returned (``predicted`` when there is no track).
+    ``offset``: the bearings from ``predicted``, ``wrap_angles(bearing - predicted)``;
+    ``extent``: the least and the greatest bearing (NaN: unknown)."""
+    idx = np.flatnonzero(usable & (np.abs(offset) <= reach))
     if len(idx) == 0:
         return predicted
     b = bearing[idx]
-    counts = (np.abs(wrap_angles(b[:, None] - b[None, :])) <= band).sum(axis=1)
-    d = wrap_angles(b - predicted)
+    # within[i, j]: tracks i and j are within band of each other; column j holds the tracks
+    # within band of track j (wrap_angles works element by element, so the wrapped matrix's
+    # column is what wrapping b - b[j] gives).
+    lo, hi = extent
+    within = np.abs(_wrap_within(b[:, None] - b[None, :], lo - hi, hi - lo)) <= band
+    counts = within.sum(axis=1)
+    d = offset[idx]
     score = counts * np.exp(-0.5 * (d / max(sigma, 1e-6)) ** 2)
-    best = b[int(np.argmax(score))]
-    near = b[np.abs(wrap_angles(b - best)) <= band]
-    return float(predicted + wrap_angles(fast_median(near) - predicted))
+    near = b[within[:, int(np.argmax(score))]]
+    return float(predicted + wrap_angle(fast_median(near) - predicted))

@@ -173,7 +173,7 @@ class PoseFilter:
         if not dt > 0.0:
             return
         c = self.config
-        x, y, th, b = self.x
+        x, y, th, b = self.x.tolist()
         ds = ds_odo
         dth = dtheta_odo - b * dt
         tm = th + 0.5 * dth
@@ -188,8 +188,10 @@ class PoseFilter:
         G[_X, 1], G[_Y, 1] = -0.5 * ds * sm, 0.5 * ds * cm
         G[_TH, 1] = 1.0
         G[_B, 2] = 1.0
-        Q = np.diag([c.speed_noise ** 2 * dt + c.distance_noise ** 2 * abs(ds),
-                     c.turn_noise ** 2 * dt, c.bias_walk ** 2 * dt])
+        Q = np.zeros((3, 3))  # (np.diag of the three variances)
+        Q[0, 0] = c.speed_noise ** 2 * dt + c.distance_noise ** 2 * abs(ds)
+        Q[1, 1] = c.turn_noise ** 2 * dt
+        Q[2, 2] = c.bias_walk ** 2 * dt
         self.P = F @ self.P @ F.T + G @ Q @ G.T
 
     # -- measurements ----------------------------------------------------------------------
@@ -210,8 +212,9 @@ class PoseFilter:
         K = self.P @ H / (hph + r)
         self.x = self.x + K * nu
         self.x[_TH] = wrap_angle(self.x[_TH])
-        IKH = np.eye(4) - np.outer(K, H)
-        self.P = IKH @ self.P @ IKH.T + r * np.outer(K, K)
+        # (np.outer(K, H) is K[:, None] * H[None, :], without its Python wrapper)
+        IKH = np.eye(4) - K[:, None] * H[None, :]
+        self.P = IKH @ self.P @ IKH.T + r * (K[:, None] * K[None, :])
         return True
 
     def update_compass(self, residual: float, residual_std: float, v_odo: float) -> bool:
@@ -229,7 +232,7 @@ class PoseFilter:
                           ) -> tuple[float, float, float, float]:
         """Predicted ``(a, c, a_cam, c_cam)`` of a landmark at world ``xy``: body-frame
         coordinates and those from the camera at body ``offset (d_x, d_y)``."""
-        x, y, th = self.x[:3]
+        x, y, th = self.x[:3].tolist()  # (floats: the same arithmetic as numpy's scalars)
         dx, dy = xy[0] - x, xy[1] - y
         ct, st = math.cos(th), math.sin(th)
         a, c = dx * ct + dy * st, -dx * st + dy * ct
@@ -239,10 +242,12 @@ class PoseFilter:
                           ) -> tuple[float, FloatArray]:
         a, c, ac, cc = self.landmark_geometry(xy, offset)
         rho2 = max(ac * ac + cc * cc, 1e-12)
-        # η = atan2(cc, ac); (ac, cc) = Rᵀ(θ)(L - p) - d, so ∂(ac, cc)/∂θ = (c, -a).
-        da = np.array([-math.cos(self.x[_TH]), -math.sin(self.x[_TH]), c, 0.0])
-        dc = np.array([math.sin(self.x[_TH]), -math.cos(self.x[_TH]), -a, 0.0])
-        H = (ac * dc - cc * da) / rho2
+        # η = atan2(cc, ac); (ac, cc) = Rᵀ(θ)(L - p) - d, so ∂(ac, cc)/∂θ = (c, -a): the rows
+        # da = (-cos θ, -sin θ, c, 0) and dc = (sin θ, -cos θ, -a, 0) give
+        # H = (ac dc - cc da) / ρ², element by element in floats (as numpy would).
+        ct, st = math.cos(self.x[_TH]), math.sin(self.x[_TH])
+        H = np.array([(ac * st - cc * -ct) / rho2, (ac * -ct - cc * -st) / rho2,
+                      (ac * -a - cc * c) / rho2, (ac * 0.0 - cc * 0.0) / rho2])
         return math.atan2(cc, ac), H
 
     def bearing_std(self, xy: tuple[float, float], offset: tuple[float, float]) -> float:
@@ -312,7 +317,7 @@ def compass_residual(q: FloatArray, cross_flow: FloatArray, f: float,
         usable: tracks to use.
     """
     m = usable & (np.abs(q) >= min_abs_q_px)
-    n = int(m.sum())
+    n = int(np.count_nonzero(m))
     if n < min_tracks:
         return CompassReading(0.0, 0.0, 0)
     delta = -cross_flow[m] / (q[m] * f)

@@ -68,6 +68,14 @@ class TrackStatus(IntEnum):
     INCONSISTENT = 4
 
 
+# The codes as plain ints for array work: comparing an int8 array with an IntEnum member (or
+# filling one with it) takes several times as long as with an int.
+VALID = int(TrackStatus.VALID)
+TOO_SHORT = int(TrackStatus.TOO_SHORT)
+TOO_SLOW = int(TrackStatus.TOO_SLOW)
+BEHIND = int(TrackStatus.BEHIND)
+INCONSISTENT = int(TrackStatus.INCONSISTENT)
+
 STATUS_REASON: dict[int, str] = {
     TrackStatus.VALID: "",
     TrackStatus.TOO_SHORT: "too short",
@@ -169,7 +177,7 @@ class TrackLoom(NamedTuple):
     @property
     def voting(self) -> NDArray[np.bool_]:
         """Tracks whose loom may vote: VALID and BEHIND."""
-        return (self.status == TrackStatus.VALID) | (self.status == TrackStatus.BEHIND)
+        return (self.status == VALID) | (self.status == BEHIND)
 
 
 def empty_track_loom() -> TrackLoom:
@@ -232,13 +240,16 @@ def fit_tracks(view: CameraView, ids: NDArray[np.int64], history: NDArray[np.flo
         in_win = np.isfinite(times) & (t_now - times <= config.fit_window_s + 1e-9)
     cols = np.nonzero(in_win)[0]
     k0 = int(cols[0]) if len(cols) else history.shape[1] - 1
-    hist = history[:, k0:].astype(np.float64)
+    u = history[:, k0:, 0].astype(np.float64)
     t = times[k0:] - t_now
     t = np.where(np.isfinite(t), t, 0.0)
     w_col = in_win[k0:]
-    observed = np.isfinite(hist[..., 0]) & w_col[None, :]
-    rays = view.rays(np.where(observed[..., None], hist, 0.0))
-    s_all, q_all, ok_off = view.offsets(rays)
+    observed = np.isfinite(u) & w_col[None, :]
+    # The rays' components as (N, W) arrays (what view.rays and view.offsets give, without
+    # their (N, W, 3) intermediate).
+    a, c, h = view.ray_components(np.where(observed, u, 0.0),
+                                  np.where(observed, history[:, k0:, 1], 0.0))
+    s_all, q_all, ok_off = view.offsets_of(a, c, h)
     m = observed & ok_off
     mf = m.astype(np.float64)
     cnt = mf.sum(axis=1)
@@ -263,40 +274,77 @@ def fit_tracks(view: CameraView, ids: NDArray[np.int64], history: NDArray[np.flo
     a4 = (dt2 * dt2).sum(axis=1) / stt_safe
     cur = history[:, -1]
     cur_ok = np.isfinite(cur[:, 0])
-    bearing = view.bearings(view.rays(np.where(cur_ok[:, None], cur, 0.0)))
+    a, c, _ = view.ray_components(np.where(cur_ok, cur[:, 0], 0.0),
+                                  np.where(cur_ok, cur[:, 1], 0.0))
+    bearing = np.arctan2(c, a)  # view.bearings of those rays
     return TrackFit(ids, cur.astype(np.float32), bearing, k0, mf, cnt, safe, stt, a4,
                     s_mean, q_mean, s_dot, q_dot, rms, v_bar, v_now, -t_mean)
 
 
-def derotate_fit(view: CameraView, fit: TrackFit, yaw_rates: FloatArray,
-                 config: LoomConfig) -> TrackLoom:
-    """Steps 3 to 5 of the module docstring: :func:`track_loom` from its line fits and the
-    (H,) yaw rates (rad/s) of the history's frames."""
-    n = len(fit.ids)
-    mf, cnt, safe, stt = fit.mf, fit.cnt, fit.safe, fit.stt
-    s_mean, q_mean, s_dot, q_dot, rms = fit.s_mean, fit.q_mean, fit.s_dot, fit.q_dot, fit.rms
-    v_bar, v_now, lag = fit.v_bar, fit.v_now, fit.lag
+def _motion(view: CameraView, fit: TrackFit, yaw_rates: FloatArray, config: LoomConfig
+            ) -> tuple[FloatArray, NDArray[np.bool_], FloatArray]:
+    """The window-mean yaw rate ``ω̄`` of each track, whether the camera moves, and its speed
+    along ``x_f`` (1 where it does not move)."""
     w_win = np.where(np.isfinite(yaw_rates[fit.k0:]), yaw_rates[fit.k0:], 0.0)
-    w_bar = (mf * w_win).sum(axis=1) / safe
+    w_bar = (fit.mf * w_win).sum(axis=1) / fit.safe
+    va = fit.v_bar - w_bar * view.offset_m[1]  # camera speed along x_f
+    moving = (va > config.min_speed) & (fit.v_now > config.min_speed)
+    return w_bar, moving, np.where(moving, va, 1.0)
+
+
+class ForwardFlow(NamedTuple):
+    """A forward camera's tracks' flow derotated with one set of yaw rates (step 3): the
+    part of :func:`derotate_fit` the visual compass reads (``cross_flow``, ``fit_ok``: see
+    :class:`TrackLoom`), so that a derotation the compass changes need not be finished."""
+
+    w_bar: FloatArray
+    moving: NDArray[np.bool_]
+    va_safe: FloatArray
+    s_dot: FloatArray
+    q_dot: FloatArray
+    x: FloatArray
+    cross_flow: FloatArray
+    fit_ok: NDArray[np.bool_]
+
+
+def forward_flow(view: CameraView, fit: TrackFit, yaw_rates: FloatArray,
+                 config: LoomConfig) -> ForwardFlow:
+    """:class:`ForwardFlow` of a forward camera's line fits and the (H,) yaw rates."""
+    w_bar, moving, va_safe = _motion(view, fit, yaw_rates, config)
+    f, d_x = view.f, view.offset_m[0]
+    s_mean, q_mean, s_dot, q_dot = fit.s_mean, fit.q_mean, fit.s_dot, fit.q_dot
+    if config.derotate:
+        s_dot = s_dot - rotational_flow_forward(s_mean, f, w_bar)
+        q_dot = q_dot - rotational_flow_forward_vertical(s_mean, q_mean, f, w_bar)
+    s_foe = np.where(moving, f * (w_bar * d_x) / va_safe, 0.0) if config.derotate else 0.0
+    x = s_mean - s_foe
+    fit_ok = (fit.cnt >= config.min_fit_frames) & (fit.rms <= config.max_residual_px) & moving
+    return ForwardFlow(w_bar, moving, va_safe, s_dot, q_dot, x, x * q_dot - q_mean * s_dot,
+                       fit_ok)
+
+
+def derotate_fit(view: CameraView, fit: TrackFit, yaw_rates: FloatArray,
+                 config: LoomConfig, flow: ForwardFlow | None = None) -> TrackLoom:
+    """Steps 3 to 5 of the module docstring: :func:`track_loom` from its line fits and the
+    (H,) yaw rates (rad/s) of the history's frames; ``flow``: a forward camera's
+    :func:`forward_flow` of these yaw rates, when the caller has it."""
+    n = len(fit.ids)
+    cnt, safe, stt = fit.cnt, fit.safe, fit.stt
+    s_mean, q_mean, s_dot, q_dot, rms = fit.s_mean, fit.q_mean, fit.s_dot, fit.q_dot, fit.rms
+    v_now, lag = fit.v_now, fit.lag
     f = view.f
     d_x, d_y, _ = view.offset_m
-    va = v_bar - w_bar * d_y  # camera speed along x_f
-    moving = (va > config.min_speed) & (v_now > config.min_speed)
-    va_safe = np.where(moving, va, 1.0)
 
-    status = np.full(n, TrackStatus.VALID, np.int8)
+    status = np.full(n, VALID, np.int8)
     lateral = np.zeros(n)
     has_lateral = np.zeros(n, bool)
     if view.kind == "forward":
-        if config.derotate:
-            s_dot = s_dot - rotational_flow_forward(s_mean, f, w_bar)
-            q_dot = q_dot - rotational_flow_forward_vertical(s_mean, q_mean, f, w_bar)
-        s_foe = np.where(moving, f * (w_bar * d_x) / va_safe, 0.0) if config.derotate else 0.0
-        x = s_mean - s_foe
+        if flow is None:
+            flow = forward_flow(view, fit, yaw_rates, config)
+        w_bar, moving, va_safe, s_dot, q_dot, x, cross_flow, fit_ok = flow
         r = np.hypot(x, q_mean)
         r_safe = np.where(r > 0.0, r, 1.0)
         rate = (x * s_dot + q_mean * q_dot) / r_safe
-        cross_flow = x * q_dot - q_mean * s_dot
         tangential = cross_flow / r_safe
         lam_fit = rate / r_safe
         if config.bias_correction:
@@ -310,6 +358,7 @@ def derotate_fit(view: CameraView, fit: TrackFit, yaw_rates: FloatArray,
                                              + config.max_tangential_px_s)
     else:
         side = view.side
+        w_bar, moving, va_safe = _motion(view, fit, yaw_rates, config)
         if config.derotate:
             s_dot = s_dot - rotational_flow_side(s_mean, f, w_bar)
         rate = s_dot
@@ -340,20 +389,21 @@ def derotate_fit(view: CameraView, fit: TrackFit, yaw_rates: FloatArray,
     tau_v = np.minimum(np.maximum(tau_v, -TAU_MAX), TAU_MAX)
     lam = np.asarray(loom_from_tau(tau_v).value, float)
 
-    fit_ok = (cnt >= config.min_fit_frames) & (rms <= config.max_residual_px) & moving
+    long_enough = cnt >= config.min_fit_frames
     if view.kind != "forward":
-        fit_ok &= wide
-    flow_ok = ~inconsistent & (np.abs(lam) <= config.max_loom) & ~too_slow & moving & (
-        ~unbounded) & (cnt >= config.min_fit_frames) & (tau_v > 0.0)
-    inconsistent = inconsistent | (rms > config.max_residual_px) | (
-        np.abs(lam) > config.max_loom)
+        fit_ok = long_enough & (rms <= config.max_residual_px) & moving & wide
+    abs_lam = np.abs(lam)
+    flow_ok = ~inconsistent & (abs_lam <= config.max_loom) & ~too_slow & moving & (
+        ~unbounded) & long_enough & (tau_v > 0.0)
+    inconsistent = inconsistent | (rms > config.max_residual_px) | (abs_lam > config.max_loom)
     too_slow = too_slow | ~moving | unbounded
-    status[tau_v < 0.0] = TrackStatus.BEHIND
-    status[inconsistent] = TrackStatus.INCONSISTENT
-    status[too_slow] = TrackStatus.TOO_SLOW
-    status[cnt < config.min_fit_frames] = TrackStatus.TOO_SHORT
-    has_lateral &= status != TrackStatus.TOO_SHORT
-    lateral = np.where(has_lateral, lateral, 0.0)
+    status[tau_v < 0.0] = BEHIND
+    status[inconsistent] = INCONSISTENT
+    status[too_slow] = TOO_SLOW
+    status[~long_enough] = TOO_SHORT
+    if view.kind != "forward":  # a forward camera measures no lateral distance
+        has_lateral &= status != TOO_SHORT
+        lateral = np.where(has_lateral, lateral, 0.0)
 
     return TrackLoom(fit.ids, fit.points, fit.bearing, s_mean, q_mean, s_dot, rate, tau_v,
                      lam, lateral, has_lateral, status, cross_flow, fit_ok, rms, flow_ok)

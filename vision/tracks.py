@@ -8,14 +8,14 @@ not observed), the age and the FREAK descriptor taken when the feature was detec
 One :meth:`Tracker.update` per frame:
 
 1. Lucas-Kanade (``cv2.calcOpticalFlowPyrLK``) tracks every live point from the previous frame,
-   then back again; a track survives only if both passes converge, it stays inside the image, and
-   the forward-backward error is below ``fb_max_px``.
+   then back again (:mod:`vision.flow`); a track survives only if both passes converge, it
+   stays inside the image, and the forward-backward error is below ``fb_max_px``.
 2. Tracks older than ``max_age`` frames are retired (LK drift grows with age).
 3. When fewer than ``min_tracks`` remain, or a track was retired, or every ``redetect_every``
    frames while below ``max_tracks``, new keypoints are detected away from the live tracks,
    together with the keypoint nearest to each lost track's predicted position; FREAK describes
-   the points that lie within a lost track's search radius and, once the matches are known,
-   the fresh points kept. Revived tracks (step 4) come first, then fresh tracks up to
+   them all when one lies within a lost track's search radius, else the fresh points kept
+   (once the matches are known). Revived tracks (step 4) come first, then fresh tracks up to
    ``max_tracks`` (with ``reserve_for_lost`` they leave room for the lost tracks still
    waiting, unless that would keep the count below ``min_tracks``).
 4. With ``lost_frames > 0`` (8 by default; ``0`` turns it off: docs/benchmarks.md, "FREAK
@@ -40,6 +40,7 @@ from numpy.typing import NDArray
 from contract.checks import check_int
 from vision.errors import VisionConfigError
 from vision.features import DESCRIPTOR_BYTES, DetectorConfig, FeatureExtractor
+from vision.flow import forward_backward
 from vision.reassociation import gated, match_lost, nearest, verify
 
 logger = logging.getLogger(__name__)
@@ -225,7 +226,6 @@ class Tracker:
         """Track into a new grayscale frame taken at time ``t``; detect where ``exclude`` (an
         optional boolean image) is False. Returns the live tracks."""
         c = self.config
-        h, w = gray.shape
         if c.smooth_sigma_px > 0.0:
             gray = self._cv2.GaussianBlur(gray, (0, 0), c.smooth_sigma_px)
         self._times = shifted(self._times, t)
@@ -234,19 +234,11 @@ class Tracker:
         self._reassoc = np.zeros(len(self._ids), bool)
         retired = False
         if self._prev is not None and len(self._ids):
-            p0 = np.ascontiguousarray(self._hist[:, -2]).reshape(-1, 1, 2)
-            p1, st1, _ = self._cv2.calcOpticalFlowPyrLK(self._prev, gray, p0, None, **self._lk)
-            p2, st2, _ = self._cv2.calcOpticalFlowPyrLK(gray, self._prev, p1, None, **self._lk)
-            p1 = p1.reshape(-1, 2)
-            fb = np.linalg.norm(p2.reshape(-1, 2) - p0.reshape(-1, 2), axis=1)
-            ok = ((st1.ravel() == 1) & (st2.ravel() == 1) & (fb < c.fb_max_px)
-                  & (p1[:, 0] >= 0) & (p1[:, 0] <= w - 1) & (p1[:, 1] >= 0)
-                  & (p1[:, 1] <= h - 1))
+            p1, ok, inside = forward_backward(self._cv2, self._prev, gray, self._hist[:, -2],
+                                              self._lk, c.fb_max_px)
             self._hist[ok, -1] = p1[ok]
             self._age[ok] += 1
             # Tracks that left the image will not come back: no re-association for them.
-            inside = ((p1[:, 0] >= 0) & (p1[:, 0] <= w - 1) & (p1[:, 1] >= 0)
-                      & (p1[:, 1] <= h - 1))
             self._lose(~ok, buffer=~ok & inside)
             old = self._age > c.max_age
             if old.any():
@@ -269,15 +261,17 @@ class Tracker:
     # --- internals ----------------------------------------------------------------------------
 
     def _keep(self, mask: NDArray[np.bool_]) -> None:
-        self._ids, self._hist, self._age = self._ids[mask], self._hist[mask], self._age[mask]
-        self._desc, self._has_desc = self._desc[mask], self._has_desc[mask]
-        self._reassoc = self._reassoc[mask]
+        rows = np.flatnonzero(mask)  # (found once for the six arrays)
+        self._ids, self._hist, self._age = self._ids[rows], self._hist[rows], self._age[rows]
+        self._desc, self._has_desc = self._desc[rows], self._has_desc[rows]
+        self._reassoc = self._reassoc[rows]
 
     def _lose(self, lost: NDArray[np.bool_], buffer: NDArray[np.bool_]) -> None:
         """Drop the ``lost`` tracks; those in ``buffer`` with a descriptor are kept for
         re-association."""
-        cand = buffer & self._has_desc & (self._age >= self.config.reassoc_min_age)
-        if cand.any() and self.config.lost_frames > 0:
+        cand = np.flatnonzero(buffer & self._has_desc & (self._age >= self.config.reassoc_min_age))
+        n_cand = len(cand)
+        if n_cand and self.config.lost_frames > 0:
             prev = self._hist[cand, -2]
             prev2 = self._hist[cand, -3]
             vel = np.where(np.isnan(prev2), 0.0, prev - prev2).astype(np.float32)
@@ -285,14 +279,13 @@ class Tracker:
             self._lost_hist = np.concatenate([self._lost_hist, self._hist[cand]])
             self._lost_age = np.concatenate([self._lost_age, self._age[cand]])
             self._lost_desc = np.concatenate([self._lost_desc, self._desc[cand]])
-            self._lost_frame = np.concatenate(
-                [self._lost_frame, np.full(int(cand.sum()), self._frame - 1)])
+            self._lost_frame = np.concatenate([self._lost_frame, np.full(n_cand, self._frame - 1)])
             self._lost_vel = np.concatenate([self._lost_vel, vel])
         self._keep(~lost)
 
     def _expire_lost(self) -> None:
-        keep = self._frame - self._lost_frame <= self.config.lost_frames
-        if not keep.all():
+        keep = np.flatnonzero(self._frame - self._lost_frame <= self.config.lost_frames)
+        if len(keep) < len(self._lost_frame):
             self._lost_ids, self._lost_hist = self._lost_ids[keep], self._lost_hist[keep]
             self._lost_age, self._lost_desc = self._lost_age[keep], self._lost_desc[keep]
             self._lost_frame, self._lost_vel = self._lost_frame[keep], self._lost_vel[keep]
@@ -316,8 +309,8 @@ class Tracker:
             # each prediction and its 8 neighbours.
             cell = float(feats.config.min_distance_px)
             pc = (pred_all / cell).astype(np.int64)
-            q = np.clip(pc[:, None, :] + _NEIGHBOURS[None], 0,
-                        [blocked.shape[1] - 1, blocked.shape[0] - 1])
+            q = np.minimum(np.maximum(pc[:, None, :] + _NEIGHBOURS[None], 0),
+                           [blocked.shape[1] - 1, blocked.shape[0] - 1])  # (np.clip)
             blocked[q[..., 1], q[..., 0]] = False
         mask = feats.mask(gray.shape, blocked)
         if exclude is not None:
@@ -332,7 +325,8 @@ class Tracker:
             pred, gap = pred_all, gap_all
             reach = c.reassoc_radius_px + float(gap.max())
             lo, hi = pred.min(axis=0) - reach, pred.max(axis=0) + reach
-            box = np.all((raw >= lo) & (raw <= hi), axis=1)
+            in_box = (raw >= lo) & (raw <= hi)
+            box = in_box[:, 0] & in_box[:, 1]
             sub = raw[box]
             if len(sub):
                 # Nearest raw keypoint to each prediction, the first of equally near ones (as
@@ -350,14 +344,13 @@ class Tracker:
         described = np.zeros(len(pts), bool)
         rows = np.full(len(pts), -1, np.int64)
         if pending and c.lost_frames > 0:
-            # FREAK first for the points that could continue a lost track (those inside a
-            # search radius): FREAK describes each point on its own, so describing the others
-            # later, and only those kept, gives the same descriptors.
+            # FREAK first when a point could continue a lost track (lies inside a search
+            # radius): FREAK describes each point on its own, so describing all of them now
+            # (one call, two thirds of them gated) gives the descriptors of those kept later.
             in_gate = self._gated(pts, pred_all, gap_all)
-            gated = in_gate.any(axis=1)
-            if gated.any():
-                desc[gated], has[gated] = self._features.describe(gray, pts[gated])
-                described |= gated
+            if in_gate.any():
+                desc, has = self._features.describe(gray, pts)
+                described[:] = True
                 near = in_gate & has[:, None]
                 rows = match_lost(near, desc, self._lost_desc, c.max_hamming)
         matched = rows >= 0

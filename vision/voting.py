@@ -13,6 +13,7 @@ values is used instead if at least ``min_support_fallback`` values lie within
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, NamedTuple
@@ -55,7 +56,7 @@ class VotingConfig:
 
     @property
     def n_bins(self) -> int:
-        return int(np.ceil((self.loom_max - self.loom_min) / self.bin_width))
+        return math.ceil((self.loom_max - self.loom_min) / self.bin_width)
 
     @property
     def edges(self) -> NDArray[np.float64]:
@@ -92,21 +93,46 @@ def fast_median(x: NDArray[np.float64]) -> float:
     return float(0.5 * (xs[(n - 1) // 2] + xs[n // 2]))
 
 
-def _bins(lam: NDArray[np.float64], c: VotingConfig) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
+def _median_of(values: list[float]) -> float:
+    """:func:`fast_median` of a non-empty list of floats without NaN, with the same result (a
+    zero in the middle goes through numpy: the order of ``-0.0`` and ``0.0`` is its sort's)."""
+    xs = sorted(values)
+    n = len(xs)
+    lo, hi = xs[(n - 1) // 2], xs[n // 2]
+    if lo == 0.0 or hi == 0.0:
+        return fast_median(np.array(values))
+    return 0.5 * (lo + hi)
+
+
+def _bins(lam: NDArray[np.float64], c: VotingConfig, nb: int
+          ) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
+    """Each value's bin (``-10`` outside the histogram) and whether it is inside (of ``nb``
+    bins)."""
     finite = np.isfinite(lam)
-    idx = np.floor((np.where(finite, lam, c.loom_min - 1.0) - c.loom_min) / c.bin_width)
-    inside = finite & (idx >= 0) & (idx < c.n_bins)
+    all_finite = np.count_nonzero(finite) == len(lam)
+    idx = np.floor(((lam if all_finite else np.where(finite, lam, c.loom_min - 1.0))
+                    - c.loom_min) / c.bin_width)
+    inside = (idx >= 0) & (idx < nb)
+    if not all_finite:
+        inside &= finite
     return np.where(inside, idx, -10).astype(np.int64), inside
 
 
-def _winners(counts: NDArray[np.int64]) -> NDArray[np.int64]:
+def _winners(counts: NDArray[np.int64], total: int | None = None) -> NDArray[np.int64]:
     """Winning bin per row of ``counts`` (..., n_bins): most votes in the bin and its two
-    neighbours; ties go to the larger own count, then to the lower loom."""
+    neighbours; ties go to the larger own count, then to the lower loom. ``total``:
+    ``counts.sum()``, when the caller knows it."""
     window = counts.copy()
     window[..., 1:] += counts[..., :-1]
     window[..., :-1] += counts[..., 1:]
-    big = int(counts.sum()) + 1  # own counts only break ties of the window sums
+    # own counts only break ties of the window sums
+    big = (int(counts.sum()) if total is None else total) + 1
     return np.argmax(window * big + counts, axis=-1)
+
+
+#: Up to this many values :func:`vote_loom` bins and counts them in floats (a landmark's
+#: votes, a handful of tracks each, cost fewer Python steps than numpy calls).
+FEW_VALUES = 32
 
 
 def vote_loom(values: ArrayLike, config: VotingConfig | None = None) -> Vote:
@@ -114,21 +140,77 @@ def vote_loom(values: ArrayLike, config: VotingConfig | None = None) -> Vote:
     c = config if config is not None else VotingConfig()
     lam = np.asarray(values, dtype=np.float64).ravel()
     nb = c.n_bins
+    return (_vote_few if len(lam) <= FEW_VALUES else _vote_many)(lam, c, nb)
+
+
+def _vote_many(lam: NDArray[np.float64], c: VotingConfig, nb: int) -> Vote:
+    """:func:`vote_loom` of a 1-D float array in numpy (``nb`` bins)."""
     members = np.zeros(len(lam), bool)
-    idx, inside = _bins(lam, c)
-    counts = np.bincount(idx[inside], minlength=nb)[:nb]
-    if not inside.any():
+    idx, inside = _bins(lam, c, nb)
+    voted = idx[inside]
+    counts = np.bincount(voted, minlength=nb)[:nb]
+    if not len(voted):
         return Vote(0.0, 0, False, False, -1, counts, members)
-    winner = int(_winners(counts))
+    winner = int(_winners(counts, len(voted)))
     sel = inside & (np.abs(idx - winner) <= 1)
-    support = int(sel.sum())
+    support = int(np.count_nonzero(sel))
     if support >= c.min_support:
         return Vote(fast_median(lam[sel]), support, True, False, winner, counts, sel)
     med = fast_median(lam[inside])
     near = inside & (np.abs(lam - med) <= c.fallback_spread)
-    if int(near.sum()) >= c.min_support_fallback:
-        return Vote(fast_median(lam[near]), int(near.sum()), True, True, winner, counts, near)
+    n_near = int(np.count_nonzero(near))
+    if n_near >= c.min_support_fallback:
+        return Vote(fast_median(lam[near]), n_near, True, True, winner, counts, near)
     return Vote(0.0, 0, False, True, winner, counts, members)
+
+
+def _vote_few(lam: NDArray[np.float64], c: VotingConfig, nb: int) -> Vote:
+    """:func:`vote_loom` of a few values, with the same result, in floats and ints: a value is
+    inside the histogram when ``q = (λ - loom_min) / bin_width`` lies in ``[0, nb)`` (exactly
+    when ``floor(q)`` does), the winner as :func:`_winners` picks it, the medians as
+    :func:`fast_median` gives them."""
+    n = len(lam)
+    vals = lam.tolist()
+    lo, bw = c.loom_min, c.bin_width
+    pos: list[int] = []  # the values inside the histogram, and their bins
+    bins: list[int] = []
+    for i, x in enumerate(vals):
+        q = (x - lo) / bw
+        if 0.0 <= q < nb:  # (False for NaN; infinite values give infinite q)
+            pos.append(i)
+            bins.append(math.floor(q))
+    if not pos:
+        return Vote(0.0, 0, False, False, -1, np.zeros(nb, np.int64), np.zeros(n, bool))
+    counts = np.bincount(bins, minlength=nb)
+    tally: dict[int, int] = {}
+    for k in bins:
+        tally[k] = tally.get(k, 0) + 1
+    # The window sum first, the own count breaks ties, then the lowest bin; only bins next to
+    # a voted one can win (the others score 0). Bins -1 and nb are never voted.
+    big = len(pos) + 1
+    winner, best = -1, -1
+    for j in sorted({j for k in tally for j in (k - 1, k, k + 1) if 0 <= j < nb}):
+        own = tally.get(j, 0)
+        score = (tally.get(j - 1, 0) + own + tally.get(j + 1, 0)) * big + own
+        if score > best:
+            winner, best = j, score
+    sel = [i for i, k in zip(pos, bins, strict=True) if -1 <= k - winner <= 1]
+    if len(sel) >= c.min_support:
+        return Vote(_median_of([vals[i] for i in sel]), len(sel), True, False, winner, counts,
+                    _mask(n, sel))
+    med = _median_of([vals[i] for i in pos])
+    near = [i for i in pos if abs(vals[i] - med) <= c.fallback_spread]
+    if len(near) >= c.min_support_fallback:
+        return Vote(_median_of([vals[i] for i in near]), len(near), True, True, winner, counts,
+                    _mask(n, near))
+    return Vote(0.0, 0, False, True, winner, counts, np.zeros(n, bool))
+
+
+def _mask(n: int, rows: list[int]) -> NDArray[np.bool_]:
+    """A boolean array of ``n`` entries, True at ``rows``."""
+    out = np.zeros(n, bool)
+    out[rows] = True
+    return out
 
 
 def vote_regions(columns: ArrayLike, values: ArrayLike, width: int, n_regions: int,
@@ -143,7 +225,7 @@ def vote_regions(columns: ArrayLike, values: ArrayLike, width: int, n_regions: i
     lam = np.asarray(values, dtype=np.float64).ravel()
     region = np.clip((u * n_regions / width).astype(np.int64), 0, n_regions - 1)
     nb = c.n_bins
-    idx, inside = _bins(lam, c)
+    idx, inside = _bins(lam, c, nb)
     counts = np.bincount(region[inside] * nb + idx[inside],
                          minlength=n_regions * nb).reshape(n_regions, nb)
     winners = _winners(counts)
@@ -162,6 +244,21 @@ def vote_regions(columns: ArrayLike, values: ArrayLike, width: int, n_regions: i
             v = vote_loom(lam[mine], c)
             out.append(v._replace(counts=counts[k]))
     return out
+
+
+class LazyVote:
+    """:func:`vote_loom` of the given arguments, computed on first use (:attr:`vote`)."""
+
+    def __init__(self, *args: Any) -> None:
+        self._args = args
+        self._vote: Vote | None = None
+
+    @property
+    def vote(self) -> Vote:
+        """The vote."""
+        if self._vote is None:
+            self._vote = vote_loom(*self._args)
+        return self._vote
 
 
 class LazyRegionVotes(Sequence):

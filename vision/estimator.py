@@ -26,7 +26,8 @@ which the landmarks the images did not measure are dead-reckoned
 trusts the odometry instead (the pose filter off: what the images measure steers, but memory
 follows the odometry).
 
-Inputs (validated; a bad one raises :class:`~vision.errors.VisionInputError`):
+Inputs (validated in :mod:`vision.inputs`; a bad one raises
+:class:`~vision.errors.VisionInputError`):
 
 - ``frame``: an ``(height, width, 3)`` uint8 RGB array (or RGBA, or ``(height, width)`` gray),
   or an object with an ``rgb`` attribute such as ``robots.camera.Frame``. Its size must match the
@@ -54,9 +55,8 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from contract.angles import wrap_angle
 from contract.percept import LandmarkPercept, LeaderPercept, Percept
-from vision.errors import VisionInputError
+from vision.inputs import OdometrySample, read_image, read_odometry
 from vision.landmarks import (
     LandmarkAssociator,
     LandmarkConfig,
@@ -117,17 +117,6 @@ class EstimatorConfig:
     region_tau: RegionConfig | None = field(default_factory=RegionConfig)
 
 
-class OdometrySample(NamedTuple):
-    """The odometry fields the estimator uses (parsed from a duck-typed reading)."""
-
-    t: float
-    v: float
-    omega: float
-    x: float
-    y: float
-    theta: float
-
-
 class VisionFrame(NamedTuple):
     """Everything the estimator computed for one frame (for overlays, logs and tests).
 
@@ -160,22 +149,6 @@ class VisionFrame(NamedTuple):
         return self.overall_vote.vote
 
 
-def _field(obj: Any, names: tuple[str, ...], what: str, required: bool = True) -> float | None:
-    for n in names:
-        if hasattr(obj, n):
-            value = getattr(obj, n)
-            try:
-                out = float(value)
-            except (TypeError, ValueError) as exc:
-                raise VisionInputError(f"odometry {n} must be a number, got {value!r}") from exc
-            if not math.isfinite(out):
-                raise VisionInputError(f"odometry {n} must be finite, got {value!r}")
-            return out
-    if required:
-        raise VisionInputError(f"odometry has no {what} (looked for {', '.join(names)})")
-    return None
-
-
 class LoomEstimator:
     """Images in, percepts out (see the module docstring).
 
@@ -193,9 +166,6 @@ class LoomEstimator:
                  landmarks: Mapping[str, Any] | None = None,
                  leader: LeaderAppearance | None = None,
                  config: EstimatorConfig | None = None) -> None:
-        import cv2
-
-        self._cv2 = cv2
         self.view = mount if isinstance(mount, CameraView) else CameraView.from_camera(
             intrinsics, mount)
         self.config = config if config is not None else EstimatorConfig()
@@ -226,59 +196,10 @@ class LoomEstimator:
     # --- input --------------------------------------------------------------------------------
 
     def _image(self, frame: Any) -> tuple[NDArray[np.uint8], NDArray[np.uint8] | None]:
-        img = getattr(frame, "rgb", frame)
-        if not isinstance(img, np.ndarray):
-            raise VisionInputError(f"frame must be a numpy image, got {type(img).__name__}")
-        w, h = self.view.width, self.view.height
-        if img.shape[:2] != (h, w):
-            raise VisionInputError(
-                f"frame is {img.shape[1] if img.ndim > 1 else '?'}x{img.shape[0]} px, the "
-                f"intrinsics say {w}x{h}")
-        if img.dtype != np.uint8:
-            if np.issubdtype(img.dtype, np.floating):
-                if not np.all(np.isfinite(img)):
-                    raise VisionInputError("frame contains NaN or infinite pixel values")
-                scale = 255.0 if float(img.max(initial=0.0)) <= 1.0 else 1.0
-                img = np.clip(img * scale, 0, 255).astype(np.uint8)
-            else:
-                raise VisionInputError(f"frame dtype must be uint8 or float, got {img.dtype}")
-        cv2 = self._cv2
-        if img.ndim == 2:
-            return np.ascontiguousarray(img), None
-        if img.ndim != 3 or img.shape[2] not in (3, 4):
-            raise VisionInputError(f"frame must be HxW, HxWx3 or HxWx4, got shape {img.shape}")
-        rgb = np.ascontiguousarray(img[:, :, :3])
-        return cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY), rgb
+        return read_image(frame, self.view.width, self.view.height)
 
     def _odometry(self, odometry: Any) -> OdometrySample:
-        t = _field(odometry, ("t",), "time t")
-        v = _field(odometry, ("v", "speed"), "speed v")
-        w = _field(odometry, ("omega", "yaw_rate"), "yaw rate omega")
-        x = _field(odometry, ("x",), "x", required=False)
-        y = _field(odometry, ("y",), "y", required=False)
-        th = _field(odometry, ("theta",), "theta", required=False)
-        if self._t_last is not None and not t > self._t_last:
-            raise VisionInputError(
-                f"odometry t must increase from frame to frame, got {t} after {self._t_last}")
-        if x is None or y is None or th is None:
-            if self._pose is None or self._t_last is None:
-                x, y, th = 0.0, 0.0, 0.0
-            else:
-                from robots.odometry import Pose2D, advance_pose
-
-                dt = t - self._t_last
-                p = advance_pose(Pose2D(*self._pose), v * dt, w * dt)
-                x, y, th = p.x, p.y, p.theta
-        elif self._pose is not None and self._t_last is not None:
-            # The rates over the frame interval, from the pose increments: an encoder reading's
-            # instantaneous v and ω carry the white noise of one encoder step.
-            dt = t - self._t_last
-            x0, y0, th0 = self._pose
-            ds = math.hypot(x - x0, y - y0)
-            if (x - x0) * math.cos(th0) + (y - y0) * math.sin(th0) < 0.0:
-                ds = -ds
-            v, w = ds / dt, wrap_angle(th - th0) / dt
-        return OdometrySample(t, v, w, x, y, th)  # type: ignore[arg-type]
+        return read_odometry(odometry, self._pose, self._t_last)
 
     # --- the frame ----------------------------------------------------------------------------
 

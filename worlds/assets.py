@@ -13,7 +13,6 @@ import hashlib
 import json
 import logging
 import os
-import re
 import tempfile
 from collections.abc import Callable, Mapping
 from pathlib import Path
@@ -200,38 +199,15 @@ def obj_bounds(path: Path) -> tuple[np.ndarray, np.ndarray]:
     return verts.min(axis=0), verts.max(axis=0)
 
 
-def obj_triangles(path: Path) -> tuple[np.ndarray, np.ndarray]:
-    """The vertices ``(V, 3)`` and triangles ``(T, 3)`` (0-based vertex indices; polygons
-    as fans) of an OBJ file."""
-    with open(path, "rb") as f:
-        lines = f.read().splitlines()
-    rows = [line[2:] for line in lines if line.startswith(b"v ")]
-    if not rows:
-        raise ValueError(f"{path}: no vertices")
-    verts = np.loadtxt(rows, dtype=np.float64, ndmin=2)[:, :3]
-    faces = re.sub(rb"/\S*", b"", b"\n".join(line[2:] for line in lines
-                                              if line.startswith(b"f "))).splitlines()
-    if not faces:
-        return verts, np.zeros((0, 3), np.intp)
-    try:
-        idx = np.loadtxt(faces, dtype=np.int64, ndmin=2)
-    except ValueError:  # polygons of different sizes
-        idx = np.zeros((0, 0), np.int64)
-    if idx.shape[1:] != (3,):
-        fans = []
-        for face in faces:
-            v = [int(t) for t in face.split()]
-            fans += [(v[0], v[k], v[k + 1]) for k in range(1, len(v) - 1)]
-        idx = np.array(fans, np.int64).reshape(-1, 3)
-    return verts, np.where(idx > 0, idx - 1, idx + len(verts)).astype(np.intp)
-
-
 def obj_part_boxes(path: Path, levels: int = PART_LEVELS) -> tuple[np.ndarray, np.ndarray]:
     """Boxes ``(low (P, 3), high (P, 3))`` of up to ``2 ** levels`` groups of an OBJ file's
     triangles: the triangles are halved by their centres along the centres' longest extent,
     recursively, and each group's box holds every vertex of its triangles (so every triangle
     lies in its group's box; vertices no face uses lie in none). ``P = 0`` without faces."""
-    verts, tris = obj_triangles(path)
+    import trimesh  # the OBJ reader of the world files' meshes (worlds.solid_parse)
+
+    mesh = trimesh.load(str(path), force="mesh", process=False)  # polygons as fans
+    verts, tris = np.asarray(mesh.vertices, float), np.asarray(mesh.faces, np.intp)
     lows: list[np.ndarray] = []
     highs: list[np.ndarray] = []
 

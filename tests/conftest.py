@@ -11,6 +11,9 @@ import pytest
 from trials.analysis.gap import gap_report
 from trials.sim.trial import TrialConfig, TrialResult
 
+# the checks shared by the ROS bag tests report their failing values as the tests' own asserts
+pytest.register_assert_rewrite("rosbag_helpers")
+
 
 @cache
 def _seed_arms(seed: int) -> tuple[dict[str, Any], dict[str, TrialResult]]:
@@ -23,3 +26,13 @@ def _seed_arms(seed: int) -> tuple[dict[str, Any], dict[str, TrialResult]]:
 def seed_arms() -> Callable[[int], tuple[dict[str, Any], dict[str, TrialResult]]]:
     """The cached :func:`_seed_arms`: ``seed_arms(0)`` runs the three arms once per session."""
     return _seed_arms
+
+
+@pytest.fixture(scope="session")
+def sim(tmp_path_factory: pytest.TempPathFactory):
+    """A short vision trial, its stream, and the ROS 2 bag loomlab's recorder wrote of it
+    (``rosbag_helpers.simulate``): run once for tests/test_rosbag.py and
+    tests/test_rosbag_ros1.py."""
+    from rosbag_helpers import simulate
+
+    return simulate(tmp_path_factory.mktemp("sim") / "trial_bag")

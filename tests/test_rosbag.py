@@ -17,99 +17,29 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-from rosbag_helpers import KINDS, BagOut, Collector, Run, bag_path, ns_of, write_run
+from rosbag_helpers import (
+    CAMERA_HZ,
+    KINDS,
+    SECONDS,
+    WORLD,
+    BagOut,
+    Run,
+    assert_exact,
+    assert_jpeg_close,
+    bag_path,
+    ns_of,
+    write_run,
+)
 from rosbags.highlevel import AnyReader
 
-from contract.percept import Percept, percept_to_dict
+from contract.percept import percept_to_dict
 from trials.cli.main import main
-from trials.recording.diff import TOLERANCE
 from trials.recording.messages import to_jsonable
 from trials.recording.ros2_messages import topics_of
 from trials.recording.ros2_writer import Ros2BagRecorder
 from trials.recording.rosbag_info import describe_bag
 from trials.recording.rosbag_read import BagError, is_ros_bag
 from trials.recording.rosbag_replay import replay_bag
-from trials.sim.task import TAU_WINDOW_S
-from trials.sim.trial import Trial, TrialConfig
-
-CAMERA_HZ = 40.0
-#: JPEG (quality 90) frames replay with a median relative tau difference of 0.090 over these
-#: 2 s at 40 Hz (0.071 over 6 s; bench/rosbag_replay.py): the estimator's tracks react to a grey
-#: level of change (raw frames with +-1 grey level of seeded noise: 0.069 over 6 s), and most
-#: of the pairs compared are landmarks beyond 5 s, whose loom (below 0.2 1/s) is a few hundredths
-#: of 1/s. The figure depends on the camera noise's realisation: 0.048 with the float32 pixel
-#: noise, 0.068 with the integer-drawn noise, 0.090 with that and the vine's bearing out of the
-#: pose filter (docs/benchmarks.md, "The pixel noise as integers"). The issue's target, 1 %,
-#: holds for PNG CompressedImage frames (exact), not for JPEG; this bound keeps the figure from
-#: growing further.
-JPEG_MEDIAN_TAU = 0.1
-#: Where the controller acts (exact tau in trials.sim.task.TAU_WINDOW_S) the JPEG replay is as
-#: accurate as the trial itself: median relative error against the exact tau 0.051 for the
-#: replay, 0.069 for the trial's own percepts (JPEG takes out part of the pixel noise); the
-#: replay may be worse than the trial by at most this much.
-JPEG_ERROR_MARGIN = 0.01
-SECONDS = 2.0
-WORLD = "bamberger-corridor"
-
-
-@pytest.fixture(scope="module")
-def sim(tmp_path_factory: pytest.TempPathFactory) -> tuple[Run, Path]:
-    """A short vision trial, its stream, and the ROS 2 bag loomlab's recorder wrote of it."""
-    bag = tmp_path_factory.mktemp("sim") / "trial_bag"
-    collector = Collector()
-    result = Trial(TrialConfig(timeout_s=SECONDS, render_frames=True, camera_hz=CAMERA_HZ),
-                   sinks=[collector, Ros2BagRecorder(bag)]).run()
-    run = collector.run
-    assert len(run.frames) == len(run.samples) == int(SECONDS * CAMERA_HZ) + 1
-    run.truth = list(result.truth_percepts)
-    assert [ns_of(q.t) for q in run.truth] == [ns_of(f.t) for f in run.frames]
-    return run, bag
-
-
-def measured(p: Percept) -> dict[str, tuple[float, int]]:
-    """Landmarks the images measured: id -> (time-to-transit, support)."""
-    return {k: (lm.time_to_transit, lm.support) for k, lm in p.landmarks.items()
-            if lm.valid and lm.support > 0}
-
-
-def tau_differences(run: Run, percepts: list[Percept]) -> tuple[list[float], int, int]:
-    """Relative tau differences over landmarks measured in both, and the number measured by
-    the trial and by the replay."""
-    assert [ns_of(p.t) for p in percepts] == [ns_of(f.t) for f in run.frames]
-    rel, n_trial, n_replay = [], 0, 0
-    for f, p in zip(run.frames, percepts, strict=True):
-        a, b = measured(f.percept), measured(p)
-        n_trial += len(a)
-        n_replay += len(b)
-        rel += [abs(b[k][0] - a[k][0]) / abs(a[k][0]) for k in a.keys() & b.keys()]
-    return rel, n_trial, n_replay
-
-
-def errors_in_window(run: Run, percepts: list[Percept]) -> tuple[list[float], list[float]]:
-    """Relative errors against the exact tau, of the trial's percepts and of ``percepts``,
-    over the landmarks both measured whose exact tau lies in TAU_WINDOW_S."""
-    lo, hi = TAU_WINDOW_S
-    trial, replay = [], []
-    for f, p, q in zip(run.frames, percepts, run.truth, strict=True):
-        a, b = measured(f.percept), measured(p)
-        for k in a.keys() & b.keys():
-            tau = q.landmarks[k].time_to_transit
-            if lo < tau < hi:
-                trial.append(abs(a[k][0] - tau) / tau)
-                replay.append(abs(b[k][0] - tau) / tau)
-    return trial, replay
-
-
-def assert_exact(run: Run, percepts: list[Percept]) -> None:
-    n = 0
-    for f, p in zip(run.frames, percepts, strict=True):
-        a, b = measured(f.percept), measured(p)
-        assert a.keys() == b.keys(), f.t
-        for k in a:
-            assert a[k][1] == b[k][1]
-            assert abs(a[k][0] - b[k][0]) <= TOLERANCE, (f.t, k, a[k], b[k])
-            n += 1
-    assert n > 100  # the comparison covers many image measurements
 
 
 @pytest.mark.parametrize("kind", KINDS)
@@ -122,12 +52,7 @@ def test_bag_replays_to_the_trial_percepts(sim, tmp_path: Path, kind: str, image
     assert res.odometry_topic == "/odom" and res.camera_source == "/camera/camera_info"
     assert abs(res.fps - CAMERA_HZ) < 1e-6
     if images == "jpeg":
-        rel, n_trial, n_replay = tau_differences(run, res.percepts)
-        assert len(rel) >= 0.8 * n_trial and n_replay >= 0.8 * n_trial
-        assert float(np.median(rel)) <= JPEG_MEDIAN_TAU
-        err_trial, err_replay = errors_in_window(run, res.percepts)
-        assert len(err_trial) > 40
-        assert float(np.median(err_replay)) <= float(np.median(err_trial)) + JPEG_ERROR_MARGIN
+        assert_jpeg_close(run, res.percepts)
     else:
         assert_exact(run, res.percepts)
     rows = (tmp_path / "percepts.csv").read_text().splitlines()

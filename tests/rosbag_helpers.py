@@ -162,6 +162,17 @@ def assert_jpeg_close(run: Run, percepts: list[Percept]) -> None:
     assert float(np.median(err_replay)) <= float(np.median(err_trial)) + JPEG_ERROR_MARGIN
 
 
+def encode(rgb: np.ndarray, fmt: str = "jpeg", quality: int = 90) -> np.ndarray:
+    """The bytes of ``rgb`` as a JPEG at ``quality`` or as a PNG (``fmt``: ``jpeg``, ``png``),
+    encoded with OpenCV."""
+    bgr = cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)
+    ext, params = ((".jpg", [cv2.IMWRITE_JPEG_QUALITY, quality]) if fmt == "jpeg"
+                   else (".png", [cv2.IMWRITE_PNG_COMPRESSION, 1]))
+    ok, enc = cv2.imencode(ext, bgr, params)
+    assert ok
+    return enc.ravel()
+
+
 class BagOut:
     """A bag being written with rosbags: ``kind`` is ``ros1``, ``sqlite3`` or ``mcap``."""
 
@@ -221,11 +232,7 @@ class BagOut:
     def compressed(self, topic: str, ns: int, rgb: np.ndarray, fmt: str = "jpeg",
                    quality: int = 90, format_field: str | None = None) -> None:
         """A ``sensor_msgs/CompressedImage`` (``jpeg`` at ``quality``, or ``png``)."""
-        bgr = cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)
-        ext, params = ((".jpg", [cv2.IMWRITE_JPEG_QUALITY, quality]) if fmt == "jpeg"
-                       else (".png", [cv2.IMWRITE_PNG_COMPRESSION, 1]))
-        ok, enc = cv2.imencode(ext, bgr, params)
-        assert ok
+        enc = encode(rgb, fmt, quality)
         self.put(topic, "sensor_msgs/msg/CompressedImage", ns,
                  self.T["sensor_msgs/msg/CompressedImage"](
                      header=self.header(ns, "camera"),

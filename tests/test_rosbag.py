@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import math
 import shutil
+from contextlib import contextmanager
 from pathlib import Path
 
 import cv2
@@ -66,6 +67,35 @@ def test_other_encodings_replay_exactly(sim, tmp_path: Path, images: str) -> Non
     run, _ = sim
     bag = write_run("mcap", tmp_path / "run", run, images)
     assert_exact(run, replay_bag(bag, tmp_path / "p.csv", world=WORLD).percepts)
+
+
+def test_replay_reads_a_bag_twice(sim, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """One pass for the image stamps, the odometry and the calibration, one for the frames: a
+    compressed bag (chunks mix every topic) is decompressed twice, not once per topic."""
+    import trials.recording.rosbag_replay as rr
+
+    run, _ = sim
+    bag = write_run("ros1", tmp_path / "run.bag", run, "jpeg")
+    passes: list[set[str]] = []
+    open_bag = rr.open_bag
+
+    @contextmanager
+    def counting(path):  # type: ignore[no-untyped-def]
+        with open_bag(path) as reader:
+            read = reader.messages
+
+            def messages(connections=(), **kwargs):  # type: ignore[no-untyped-def]
+                passes.append({c.topic for c in connections})
+                return read(connections=connections, **kwargs)
+
+            reader.messages = messages
+            yield reader
+
+    monkeypatch.setattr(rr, "open_bag", counting)
+    res = replay_bag(bag, tmp_path / "p.csv", world=WORLD)
+    assert res.frames == len(run.frames)
+    image = "/camera/image_raw/compressed"
+    assert passes == [{image, "/odom", "/camera/camera_info"}, {image}]
 
 
 def test_padded_rows_and_odometry_from_tf(sim, tmp_path: Path) -> None:

@@ -11,11 +11,11 @@ here with OpenCV as tests/rosbag_helpers.py encodes them). Without those package
 skip, saying so; .ci/run installs them.
 
 The uncompressed and the lz4 bag carry every kind of frame (raw rgb8, JPEG, PNG), each on its
-own topic, and each kind is replayed. bz2 costs about 0.1 s per MB to read back (and the replay
-reads the bag three times: image stamps, odometry, frames), so the bz2 bag of the fast tests
-carries the JPEG frames only (2.4 MB), and the replays of a bz2 bag with every kind (33 MB) are
-``slow``; what the compressed bags read to is also checked message by message against the
-uncompressed one.
+own topic, and each kind is replayed. bz2 costs about 0.1 s per MB to read back (and a
+replay reads the bag twice: stamps, odometry and calibration, then the frames), so the bz2 bag
+of the fast tests carries the JPEG frames only (2.4 MB), and the replays of a bz2 bag with
+every kind (33 MB) are ``slow``; what the compressed bags read to is also checked message by
+message against the uncompressed one.
 """
 
 from __future__ import annotations

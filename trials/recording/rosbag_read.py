@@ -2,9 +2,11 @@
 ``metadata.yaml``, or one ``.mcap`` / ``.db3`` storage file), read with ``rosbags``.
 
 :func:`open_bag` opens a bag; :func:`choose_topic` finds a topic by message type;
-:func:`decode_image`, :func:`camera_from_info`, :func:`read_odometry` and
-:func:`read_tf_odometry` decode its messages. :func:`trials.recording.rosbag_replay.replay_bag`
-hands the camera stream, the calibration and the odometry to the one footage path, and
+:func:`decode_image` and :func:`camera_from_info` decode its messages, and
+:class:`OdometryReadings` and :class:`TfReadings` gather odometry message by message (so that a
+replay reads the odometry in the same pass as the image stamps).
+:func:`trials.recording.rosbag_replay.replay_bag` hands the camera stream, the calibration and
+the odometry to the one footage path, and
 :func:`trials.recording.rosbag_info.describe_bag` lists a bag's topics (``loomlab info``).
 
 Topics are found by message type (the option that names one instead in brackets):
@@ -300,53 +302,67 @@ def _odometry_table(times: list[float], v: list[float], w: list[float], x: list[
                          np.asarray(y, float), np.unwrap(np.asarray(th, float)), True)
 
 
-def read_odometry(reader: Any, bag: Any, topic: str) -> OdometryTable:
-    """The ``nav_msgs/Odometry`` readings of ``topic`` (pose x, y, yaw; twist linear x,
-    angular z) at their header stamps."""
-    con = [c for c in reader.connections if c.topic == topic]
-    cols: tuple[list[float], ...] = ([], [], [], [], [], [])
-    for _, ns, m in messages(reader, con, bag):
-        p, tw = m.pose.pose, m.twist.twist
-        for col, val in zip(cols, (stamp_s(m, ns), tw.linear.x, tw.angular.z, p.position.x,
-                                   p.position.y, yaw_of(p.orientation)), strict=True):
+class OdometryReadings:
+    """``nav_msgs/Odometry`` readings (pose x, y, yaw; twist linear x, angular z) at their
+    header stamps, gathered message by message (:meth:`add`) in one pass over a bag."""
+
+    def __init__(self) -> None:
+        self._cols: tuple[list[float], ...] = ([], [], [], [], [], [])
+
+    def add(self, msg: Any, ns: int) -> None:
+        p, tw = msg.pose.pose, msg.twist.twist
+        for col, val in zip(self._cols, (stamp_s(msg, ns), tw.linear.x, tw.angular.z,
+                                         p.position.x, p.position.y, yaw_of(p.orientation)),
+                            strict=True):
             col.append(float(val))
-    return _odometry_table(*cols, where=f"{bag}: {topic}")
+
+    def table(self, where: str) -> OdometryTable:
+        """The readings as a table (stamps must increase; ``where`` names the topic in
+        errors)."""
+        return _odometry_table(*self._cols, where=where)
 
 
-def read_tf_odometry(reader: Any, bag: Any, topic: str, base: str | None = None
-                     ) -> tuple[OdometryTable, str]:
-    """Odometry from the transforms of the base frame on ``topic`` (``/tf``): pose from the
-    transform, ``v`` and ``omega`` from differences. Returns the table and the child frame."""
-    con = [c for c in reader.connections if c.topic == topic]
-    series: dict[str, list[tuple[float, float, float, float]]] = {}
-    for _, ns, m in messages(reader, con, bag):
-        for tf in m.transforms:
+class TfReadings:
+    """Odometry from the transforms on ``/tf`` (``tf2_msgs/TFMessage``), gathered message by
+    message (:meth:`add`): the base frame's pose from its transform, ``v`` and ``omega`` from
+    differences."""
+
+    def __init__(self, base: str | None = None) -> None:
+        self.base = base
+        self._series: dict[str, list[tuple[float, float, float, float]]] = {}
+
+    def add(self, msg: Any, ns: int) -> None:
+        for tf in msg.transforms:
             tr = tf.transform
-            series.setdefault(str(tf.child_frame_id).lstrip("/"), []).append(
+            self._series.setdefault(str(tf.child_frame_id).lstrip("/"), []).append(
                 (stamp_s(tf, ns), float(tr.translation.x), float(tr.translation.y),
                  yaw_of(tr.rotation)))
-    moving = sorted(f for f, s in series.items() if len(s) >= 2)
-    frame = base
-    if frame is None:
-        named = [f for b in BASE_FRAMES for f in moving if f == b or f.endswith("/" + b)]
-        if named:
-            frame = named[0]
-        elif len(moving) == 1:
-            frame = moving[0]
-        else:
-            raise BagError(f"{bag}: {topic}: no base_link or base_footprint transform and "
-                           f"{len(moving)} moving frames ({', '.join(moving) or 'none'}); give "
-                           "--odom-topic with a nav_msgs/Odometry topic")
-    rows = series.get(frame, [])
-    t = [r[0] for r in rows]
-    x, y = np.array([r[1] for r in rows]), np.array([r[2] for r in rows])
-    th = np.unwrap(np.array([r[3] for r in rows]))
-    table = _odometry_table(t, [0.0] * len(t), [0.0] * len(t), list(x), list(y), list(th),
-                            where=f"{bag}: {topic} ({frame})")
-    dt = np.diff(table.t)
-    c, s = np.cos(th[:-1]), np.sin(th[:-1])
-    v = (np.diff(x) * c + np.diff(y) * s) / dt
-    w = np.diff(th) / dt
-    table = OdometryTable(table.t, np.append(v, v[-1]), np.append(w, w[-1]), table.x,
-                          table.y, table.theta, True)
-    return table, frame
+
+    def table(self, where: str) -> tuple[OdometryTable, str]:
+        """The base frame's odometry (``base_link``, ``base_footprint`` or the only moving
+        child frame, unless given) and that frame (``where`` names the topic in errors)."""
+        moving = sorted(f for f, s in self._series.items() if len(s) >= 2)
+        frame = self.base
+        if frame is None:
+            named = [f for b in BASE_FRAMES for f in moving if f == b or f.endswith("/" + b)]
+            if named:
+                frame = named[0]
+            elif len(moving) == 1:
+                frame = moving[0]
+            else:
+                raise BagError(f"{where}: no base_link or base_footprint transform and "
+                               f"{len(moving)} moving frames ({', '.join(moving) or 'none'}); "
+                               "give --odom-topic with a nav_msgs/Odometry topic")
+        rows = self._series.get(frame, [])
+        t = [r[0] for r in rows]
+        x, y = np.array([r[1] for r in rows]), np.array([r[2] for r in rows])
+        th = np.unwrap(np.array([r[3] for r in rows]))
+        table = _odometry_table(t, [0.0] * len(t), [0.0] * len(t), list(x), list(y), list(th),
+                                where=f"{where} ({frame})")
+        dt = np.diff(table.t)
+        c, s = np.cos(th[:-1]), np.sin(th[:-1])
+        v = (np.diff(x) * c + np.diff(y) * s) / dt
+        w = np.diff(th) / dt
+        table = OdometryTable(table.t, np.append(v, v[-1]), np.append(w, w[-1]), table.x,
+                              table.y, table.theta, True)
+        return table, frame

@@ -26,13 +26,13 @@ from trials.recording.rosbag_read import (
     ODOMETRY_TYPE,
     TF_TYPE,
     BagError,
+    OdometryReadings,
+    TfReadings,
     camera_from_info,
     choose_topic,
     decode_image,
     messages,
     open_bag,
-    read_odometry,
-    read_tf_odometry,
     short_type,
     sibling_info_topic,
     stamp_s,
@@ -96,9 +96,21 @@ def replay_bag(
         if odo_src is None and tf_src is None:
             raise BagError(f"{bag}: no odometry (nav_msgs/Odometry, or transforms on /tf); "
                            f"topics: {_listing(reader)}")
-        # the image stamps (and the first frame) come first, so that the rate and a bad
-        # encoding are known before anything is written
-        stamps = _image_stamps(reader, bag, img_con)
+        info_con: list[Any] = []
+        if camera_yaml is None:
+            info_topic = choose_topic(reader, bag, (CAMERA_INFO_TYPE,), camera_info_topic,
+                                      "camera info", "--camera-info-topic",
+                                      prefer=sibling_info_topic(img_topic))
+            if info_topic is None:
+                raise BagError(f"{bag}: no sensor_msgs/CameraInfo topic; give --camera "
+                               "CAMERA.yaml")
+            info_con = [c for c in reader.connections if c.topic == info_topic]
+        odo_topic = odo_src or tf_src or ""
+        readings = OdometryReadings() if odo_src is not None else TfReadings()
+        # one pass for the image stamps (the first frame decoded, so that a bad encoding is
+        # known before anything is written), the odometry and the calibration; the frames are
+        # the second (a compressed ROS 1 or MCAP bag is decompressed once per pass)
+        stamps, info = _survey(reader, bag, img_con, odo_topic, readings, info_con)
         if len(stamps) < 1:
             raise BagError(f"{bag}: {img_topic} has no messages")
         span = stamps[-1] - stamps[0]
@@ -107,26 +119,17 @@ def replay_bag(
             cam = read_camera_yaml(camera_yaml, rate_hz=rate)
             cam_src = str(camera_yaml)
         else:
-            info_topic = choose_topic(reader, bag, (CAMERA_INFO_TYPE,), camera_info_topic,
-                                      "camera info", "--camera-info-topic",
-                                      prefer=sibling_info_topic(img_topic))
-            if info_topic is None:
-                raise BagError(f"{bag}: no sensor_msgs/CameraInfo topic; give --camera "
-                               "CAMERA.yaml")
-            con = [c for c in reader.connections if c.topic == info_topic]
-            first = next(messages(reader, con, bag), None)
-            if first is None:
+            if info is None:
                 raise BagError(f"{bag}: {info_topic} has no messages; give --camera "
                                "CAMERA.yaml")
-            cam = camera_from_info(first[2], f"{bag}: {info_topic}", rate)
+            cam = camera_from_info(info, f"{bag}: {info_topic}", rate)
             cam_src = info_topic
-        if odo_src is not None:
-            table = read_odometry(reader, bag, odo_src)
-            odo_name = odo_src
+        if isinstance(readings, OdometryReadings):
+            table = readings.table(f"{bag}: {odo_topic}")
+            odo_name = odo_topic
         else:
-            assert tf_src is not None
-            table, frame = read_tf_odometry(reader, bag, tf_src)
-            odo_name = f"{tf_src} ({frame})"
+            table, frame = readings.table(f"{bag}: {odo_topic}")
+            odo_name = f"{odo_topic} ({frame})"
 
         def frames() -> Iterator[tuple[int, float, np.ndarray]]:
             last = -math.inf
@@ -148,13 +151,26 @@ def replay_bag(
                            img_topic, odo_name, cam_src)
 
 
-def _image_stamps(reader: Any, bag: Any, con: Sequence[Any]) -> list[float]:
-    stamps = []
-    for i, (_, ns, m) in enumerate(messages(reader, con, bag)):
-        if i == 0:
-            decode_image(m, f"{bag}: {con[0].topic}: message 0")
-        stamps.append(stamp_s(m, ns))
-    return stamps
+def _survey(reader: Any, bag: Any, img_con: Sequence[Any], odo_topic: str,
+            readings: OdometryReadings | TfReadings, info_con: Sequence[Any]
+            ) -> tuple[list[float], Any]:
+    """One pass over the image, odometry and camera-info connections in bag order: the image
+    stamps (the first image decoded), the odometry into ``readings``, and the first
+    ``CameraInfo`` message (None when there is none or no ``info_con``)."""
+    image_topic = img_con[0].topic
+    odo_con = [c for c in reader.connections if c.topic == odo_topic]
+    stamps: list[float] = []
+    info = None
+    for con, ns, m in messages(reader, [*img_con, *odo_con, *info_con], bag):
+        if con.topic == image_topic:
+            if not stamps:
+                decode_image(m, f"{bag}: {image_topic}: message 0")
+            stamps.append(stamp_s(m, ns))
+        elif con.topic == odo_topic:
+            readings.add(m, ns)
+        elif info is None:
+            info = m
+    return stamps, info
 
 
 def _listing(reader: Any) -> str:

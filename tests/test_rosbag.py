@@ -98,6 +98,32 @@ def test_replay_reads_a_bag_twice(sim, tmp_path: Path, monkeypatch: pytest.Monke
     assert passes == [{image, "/odom", "/camera/camera_info"}, {image}]
 
 
+def test_a_topic_of_several_publishers_replays_as_one(sim, tmp_path: Path) -> None:
+    """``rosbag record`` writes one connection per publisher of a topic (a camera driver that
+    was restarted, two odometry nodes in turn): the replay reads every connection of the chosen
+    topic, in bag order, as one stream."""
+    run, _ = sim
+    out = BagOut("ros1", tmp_path / "two_publishers.bag")
+    cam = run.meta.cameras["follower"]
+    cons = {(topic, k): out.w.add_connection(topic, msgtype, typestore=out.ts,
+                                             callerid=f"/driver_{k}")
+            for topic, msgtype in (("/camera/image_raw", "sensor_msgs/msg/Image"),
+                                   ("/odom", "nav_msgs/msg/Odometry"))
+            for k in (0, 1)}
+    for i, (s, f) in enumerate(zip(run.samples, run.frames, strict=True)):
+        ns, k = ns_of(s.t), int(i >= len(run.frames) // 2)  # the second half from a second node
+        out.cons["/odom"] = cons["/odom", k]
+        out.odometry("/odom", ns, s.odom_x, s.odom_y, s.odom_theta, s.odom_v, s.odom_omega)
+        out.cons["/camera/image_raw"] = cons["/camera/image_raw", 1 - k]
+        out.image("/camera/image_raw", ns, f.rgb, "rgb8")
+        out.camera_info("/camera/camera_info", ns, cam)
+    out.close()
+    assert_exact(run, replay_bag(out.path, tmp_path / "p.csv", world=WORLD).percepts)
+    topics = {t["topic"]: t for t in describe_bag(out.path)["topics"]}
+    assert topics["/camera/image_raw"]["messages"] == topics["/odom"]["messages"] == len(
+        run.frames)
+
+
 def test_padded_rows_and_odometry_from_tf(sim, tmp_path: Path) -> None:
     """Rows padded past width * channels are cut; /tf of base_link gives the pose (and v,
     omega by differences) when the bag has no nav_msgs/Odometry."""

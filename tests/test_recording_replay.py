@@ -97,6 +97,10 @@ def test_replay_out_writes_a_new_recording(tmp_path: Path, recordings) -> None:
     assert meta["recording"]["frame_format"] == "jpeg"
     assert rec.channels["/follower/percept"].count == int(SECONDS * 30)
     assert rec.summary is not None and rec.summary["metrics"]["replay"]["follower"]["identical"]
+    # modes are recorded on change only: the replay's are the source's, none blank between
+    modes = [m.data["mode"] for m in rec.messages(["/follower/mode"])]
+    source = open_recording(recordings["png"]).messages(["/follower/mode"])
+    assert modes == [m.data["mode"] for m in source] == ["u_c[pole]", "u_d[b,c]"]
     # replaying the replay against itself (same percept function) is identical too
     again = replay_recording(out, percept_fn=rs.pixel_percept,
                              controller_factory=yaw_rate_controller)

@@ -449,6 +449,10 @@ def test_export_ros2_of_a_recording(tmp_path: Path, capsys: pytest.CaptureFixtur
     counts = {t: c.count for t, c in rec.channels.items()}
     assert len(msgs["/follower/odom"]) == counts["/follower/odometry"]
     assert len(msgs["/follower/switch"]) == counts["/follower/switch"] == 2
+    # the mode on change only, as recorded (no blank mode on the ticks between changes)
+    modes = [json.loads(m.data)["mode"] for _, m in msgs["/follower/mode"]]
+    assert modes == [m.data["mode"] for m in rec.messages(["/follower/mode"])]
+    assert modes == ["u_c[pole]", "u_d[b,c]", "u_d[c,d]"]
     # a second export replaces the first bag, and nothing partial is left beside it
     assert main(["export", str(mcap), "--ros2", str(tmp_path / "bag")]) == 0
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bag", "rec.mcap"]

@@ -38,7 +38,7 @@ class _Tick:
     odometry: dict[str, Any] | None = None
     truth: dict[str, Any] | None = None
     command: dict[str, Any] | None = None
-    mode: str | None = None
+    mode: str | None = None  # the active mode: recorded at this tick or at an earlier one
     image: dict[str, Any] | None = None
     overlay: dict[str, Any] | None = None
     percept: dict[str, Any] | None = None
@@ -96,6 +96,7 @@ def iter_ticks(recording: Recording) -> Iterator[_Tick]:
     """The recording's control ticks, vehicle by vehicle, in time order (streamed: one tick
     per vehicle is held in memory)."""
     open_ticks: dict[str, _Tick] = {}
+    modes: dict[str, str | None] = {}  # mode messages come only on change: carry them on
     for msg in recording.messages():
         parts = msg.topic.strip("/").split("/")
         if len(parts) < 2 or parts[0] == "trial":
@@ -109,7 +110,7 @@ def iter_ticks(recording: Recording) -> Iterator[_Tick]:
         if tick is None or ns != tick.ns:
             if tick is not None:
                 yield tick
-            tick = open_ticks[vehicle] = _Tick(msg.t, vehicle, ns)
+            tick = open_ticks[vehicle] = _Tick(msg.t, vehicle, ns, mode=modes.get(vehicle))
         d = msg.data
         if isinstance(d, dict) and isinstance(d.get("t"), int | float):
             tick.t = float(d["t"])  # the exact time (the log time is rounded to 1 ns)
@@ -118,7 +119,7 @@ def iter_ticks(recording: Recording) -> Iterator[_Tick]:
         elif kind == "wheel_command":
             tick.command = d
         elif kind == "mode":
-            tick.mode = d.get("mode")
+            tick.mode = modes[vehicle] = d.get("mode")
         elif kind == "switch":
             tick.switches.append(d)
         elif kind == "camera/image":

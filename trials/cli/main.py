@@ -19,7 +19,7 @@ from trials.cli.errors import report
 # name -> (module, one-line help). Add a subcommand by adding a line here.
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "run": ("trials.cli.run", "the main job: a vision-in-the-loop trial in a corridor"),
-    "gap": ("trials.cli.gap", "sim-to-real gap: one seed with truth and with vision perception"),
+    "gap": ("trials.cli.gap", "sim-to-real gap: one seed with truth, vision and blind perception"),
     "demo": ("trials.cli.demo", "kinematic leader-follower demo with u_f, Fig. 6-style PNG"),
     "world": ("trials.cli.world", "list the bundled worlds, or draw one as a top-down map"),
     "info": ("trials.cli.info", "channels, message counts, duration and trial metadata of a .mcap"),

@@ -45,6 +45,21 @@ def test_env_checker_passes_without_warnings(env_id: str) -> None:
     env.close()
 
 
+def test_kinematic_dynamics_pass_the_checker_and_render_the_map() -> None:
+    """The checker makes the environment again with render_mode="rgb_array": without a camera
+    the kinematic corridor renders its map by default."""
+    env = gymnasium.make("loomlab/CorridorPercept-v0", dynamics="kinematic")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env.unwrapped)
+    env.close()
+    env = gymnasium.make("loomlab/CorridorPercept-v0", dynamics="kinematic",
+                         render_mode="rgb_array")
+    env.reset(seed=0)
+    assert env.unwrapped.settings.render_view == "map" and env.render().shape[1] == 480
+    env.close()
+
+
 def test_dict_observations_and_the_map_pass_the_checker() -> None:
     env = gymnasium.make("loomlab/Corridor-v0", observation="dict", render_mode="rgb_array",
                          render_view="map", resolution=(64, 48), perception="truth")

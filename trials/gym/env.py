@@ -67,7 +67,8 @@ class CorridorEnv(gym.Env):
     ``action``, ``u_max`` (1/m), ``speed`` (m/s), ``time_limit_s``, the reward weights
     ``progress_weight``, ``collision_penalty``, ``effort_weight`` (each >= 0),
     ``render_mode`` (``"rgb_array"``) and ``render_view`` (``"camera"``: the camera frame with
-    the vision overlay; ``"map"``: a top-down map).
+    the vision overlay; ``"map"``: a top-down map; default the camera, the map with
+    ``dynamics="kinematic"``).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 30}

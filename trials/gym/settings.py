@@ -96,7 +96,7 @@ def env_settings(observation: str = "percept", *, world: str = "bamberger-corrid
                  dynamics: str = "physics", action: str = "curvature", u_max: float = 2.0,
                  speed: float = 1.0, time_limit_s: float = 40.0, progress_weight: float = 1.0,
                  collision_penalty: float = 10.0, effort_weight: float = 0.01,
-                 render_mode: str | None = None, render_view: str = "camera",
+                 render_mode: str | None = None, render_view: str | None = None,
                  ) -> tuple[EnvSettings, TrialConfig, World]:
     """Check every argument; returns the settings, the episodes' trial config (its seed is
     replaced per episode) and the loaded world."""
@@ -111,6 +111,8 @@ def env_settings(observation: str = "percept", *, world: str = "bamberger-corrid
     _choice("dynamics", dynamics, DYNAMICS)
     if render_mode not in (None, "rgb_array"):
         raise fail(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+    if render_view is None:  # the camera's view, or the map where there is no camera
+        render_view = "map" if dynamics == "kinematic" else "camera"
     _choice("render_view", render_view, RENDER_VIEWS)
     if seed is not None:
         check_int("loomlab env: seed", seed, error=EnvSettingsError, ge=0)

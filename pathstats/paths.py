@@ -249,7 +249,9 @@ def mean_path(paths: Sequence[Path2D], *, step_m: float = STEP_M,
         vectors[ok] = v[:, :, ::-1]
     message = ""
     if not ok.any():
-        message = (f"ellipses skipped: at most {int(count.max())} trajectories at any step "
+        most = int(count.max())
+        message = (f"ellipses skipped: at most {most} "
+                   f"{'trajectory' if most == 1 else 'trajectories'} at any step "
                    f"(need {min_tracks})")
         log.warning(message)
     return MeanPath(np.arange(k_max) * step_m, mean, count, axes, vectors, min_tracks, message)

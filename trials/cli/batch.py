@@ -73,10 +73,12 @@ def run(args: argparse.Namespace) -> int:
     for key, values in sweeps:
         if all(isinstance(v, int | float) and not isinstance(v, bool) for v in values):
             value = first_below(result.summary, key)
-            print(f"{key}: success first below 90 % at "  # noqa: T201
-                  f"{value if value is not None else 'no swept value'}")
+            print(f"{key}: success first below 90 % at {value}" if value is not None  # noqa: T201
+                  else f"{key}: success at or above 90 % at every swept value")
     failed = sum(r["status"] != "ok" for r in result.rows)
-    print(f"\n{len(result.rows)} trials ({result.ran} run, {result.skipped} already done, "  # noqa: T201
+    n = len(result.rows)
+    print(f"\n{n} {'trial' if n == 1 else 'trials'} ({result.ran} run, "  # noqa: T201
+          f"{result.skipped} already done, "
           f"{failed} failed); outputs:\n" + "\n".join(f"  {p}" for p in result.files))
     return 0
 

@@ -437,6 +437,15 @@ def test_export_ros2_of_a_recording(tmp_path: Path, capsys: pytest.CaptureFixtur
     # a second export replaces the first bag, and nothing partial is left beside it
     assert main(["export", str(mcap), "--ros2", str(tmp_path / "bag")]) == 0
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bag", "rec.mcap"]
+    # an output that cannot be a bag is named by its option before anything is read
+    capsys.readouterr()
+    for out, says in ((mcap / "x", f"--ros2 {mcap / 'x'}: {mcap} is a file, not a folder"),
+                      (mcap, f"--ros2 {mcap}: exists and is not a ROS 2 bag; not overwriting it")):
+        with pytest.raises(SystemExit) as ended:
+            main(["export", str(mcap), "--ros2", str(out)])
+        assert ended.value.code == 1
+        assert capsys.readouterr().err.strip() == f"loomlab export: error: {says}"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bag", "rec.mcap"]
 
 
 def test_sqlite3_storage_and_bad_options(tmp_path: Path) -> None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from trials.cli.outputs import check_output_dir, check_output_file
+from trials.cli.outputs import check_output_bag, check_output_dir, check_output_file
 from trials.recording.export import export_csv, export_video
 from trials.recording.reader import open_recording
 
@@ -31,6 +31,8 @@ def run(args: argparse.Namespace) -> int:
         check_output_file(args.video, "--video", (".mp4",))
     if args.csv is not None:
         check_output_dir(args.csv, "--csv")
+    if args.ros2 is not None:
+        check_output_bag(args.ros2, "--ros2")
     rec = open_recording(args.path)
     out = sys.stdout
     if args.video is not None:

@@ -162,6 +162,20 @@ def assert_jpeg_close(run: Run, percepts: list[Percept]) -> None:
     assert float(np.median(err_replay)) <= float(np.median(err_trial)) + JPEG_ERROR_MARGIN
 
 
+def assert_replayed(run: Run, res: Any, images: str) -> None:
+    """A replay (:class:`~trials.recording.rosbag_replay.BagReplayResult`) of a bag of ``run``
+    with ``/odom`` and ``/camera/camera_info``: every frame at the trial's rate, raw and PNG
+    frames (``images``) to the trial's percepts (:func:`assert_exact`), JPEG within
+    :func:`assert_jpeg_close`'s bounds."""
+    assert res.frames == len(run.frames) and res.skipped == 0
+    assert res.odometry_topic == "/odom" and res.camera_source == "/camera/camera_info"
+    assert abs(res.fps - CAMERA_HZ) < 1e-6
+    if images == "jpeg":
+        assert_jpeg_close(run, res.percepts)
+    else:
+        assert_exact(run, res.percepts)
+
+
 def encode(rgb: np.ndarray, fmt: str = "jpeg", quality: int = 90) -> np.ndarray:
     """The bytes of ``rgb`` as a JPEG at ``quality`` or as a PNG (``fmt``: ``jpeg``, ``png``),
     encoded with OpenCV."""

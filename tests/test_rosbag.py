@@ -26,7 +26,7 @@ from rosbag_helpers import (
     BagOut,
     Run,
     assert_exact,
-    assert_jpeg_close,
+    assert_replayed,
     bag_path,
     ns_of,
     write_run,
@@ -48,14 +48,7 @@ from trials.recording.rosbag_replay import replay_bag
 def test_bag_replays_to_the_trial_percepts(sim, tmp_path: Path, kind: str, images: str) -> None:
     run, _ = sim
     bag = write_run(kind, bag_path(kind, tmp_path, "run"), run, images)
-    res = replay_bag(bag, tmp_path / "percepts.csv", world=WORLD)
-    assert res.frames == len(run.frames) and res.skipped == 0
-    assert res.odometry_topic == "/odom" and res.camera_source == "/camera/camera_info"
-    assert abs(res.fps - CAMERA_HZ) < 1e-6
-    if images == "jpeg":
-        assert_jpeg_close(run, res.percepts)
-    else:
-        assert_exact(run, res.percepts)
+    assert_replayed(run, replay_bag(bag, tmp_path / "percepts.csv", world=WORLD), images)
     rows = (tmp_path / "percepts.csv").read_text().splitlines()
     assert rows[0].startswith("t,frame,speed,yaw_rate,kind,id")
     assert not (tmp_path / "percepts.csv.partial").exists()

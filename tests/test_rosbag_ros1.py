@@ -30,11 +30,9 @@ from typing import Any
 import numpy as np
 import pytest
 from rosbag_helpers import (
-    CAMERA_HZ,
     WORLD,
     Run,
-    assert_exact,
-    assert_jpeg_close,
+    assert_replayed,
     encode,
     ns_of,
 )
@@ -194,14 +192,8 @@ def test_compressed_chunks_read_as_the_uncompressed_bag(genuine, name: str) -> N
 def _replay(run: Run, bag: Path, images: str, out: Path) -> None:
     """As tests/test_rosbag.py's replays of the bags rosbags writes: raw rgb8 and PNG frames
     give the trial's percepts, JPEG frames stay within the same bounds."""
-    res = replay_bag(bag, out, world=WORLD, image_topic=IMAGE_TOPICS[images])
-    assert res.frames == len(run.frames) and res.skipped == 0
-    assert res.odometry_topic == "/odom" and res.camera_source == "/camera/camera_info"
-    assert abs(res.fps - CAMERA_HZ) < 1e-6
-    if images == "jpeg":
-        assert_jpeg_close(run, res.percepts)
-    else:
-        assert_exact(run, res.percepts)
+    assert_replayed(run, replay_bag(bag, out, world=WORLD, image_topic=IMAGE_TOPICS[images]),
+                    images)
     assert out.read_text().startswith("t,frame,speed,yaw_rate,kind,id")
 
 

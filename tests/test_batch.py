@@ -155,6 +155,25 @@ def test_bad_input_is_one_error_line_before_any_trial(tmp_path, capsys, argv, me
     assert not (out / "trials").exists()
 
 
+def test_a_worker_whose_driver_has_gone_ends_without_a_traceback(monkeypatch) -> None:
+    """After a Ctrl-C the driver no longer reads: the worker's result (larger than a pipe's
+    buffer) meets a closed pipe, and the worker ends quietly instead of printing a
+    BrokenPipeError over the driver's one-line message."""
+    import multiprocessing
+
+    import trials.batch.local as local
+
+    monkeypatch.setattr(local, "run_trial_task", lambda config: {"id": "x", "log": "y" * 10**6})
+    recv, send = multiprocessing.Pipe(duplex=False)
+    recv.close()
+    previous = signal.getsignal(signal.SIGINT)
+    try:
+        local._worker(send, None)  # type: ignore[arg-type]
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    assert send.closed
+
+
 def _default_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 

@@ -6,8 +6,9 @@ each trial gets its own process from a ``forkserver`` that has imported the tria
 starting a trial costs a fork, not an interpreter start, and a worker that dies is exactly one
 failed trial. Results come back over a pipe as each trial finishes.
 
-Workers ignore SIGINT: on Ctrl-C the driver kills the running workers itself and keeps what
-finished.
+Workers ignore SIGINT: on Ctrl-C the driver kills the running workers itself (a worker whose
+result is still arriving included) and keeps what finished; a worker whose driver has gone
+drops its result without a traceback.
 """
 
 from __future__ import annotations
@@ -35,7 +36,11 @@ def _context() -> Any:
 
 def _worker(conn: Connection, config: TrialConfig) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    conn.send(run_trial_task(config))
+    row = run_trial_task(config)
+    try:
+        conn.send(row)
+    except BrokenPipeError:  # the driver is gone (Ctrl-C): nobody is left to tell
+        pass
     conn.close()
 
 
@@ -77,7 +82,9 @@ class LocalBackend:
                 ready = wait(list(conns) + list(running))
                 done = {conns[r] if r in conns else r for r in ready}
                 for sentinel in done:
-                    tid, proc, conn = running.pop(sentinel)
+                    # kept in ``running`` until joined: a Ctrl-C while its result is still
+                    # arriving kills it (below) rather than leaving it writing to a closed pipe
+                    tid, proc, conn = running[sentinel]
                     row = None
                     try:
                         if conn.poll():
@@ -85,6 +92,7 @@ class LocalBackend:
                     except (EOFError, OSError):
                         row = None
                     proc.join()
+                    del running[sentinel]
                     conn.close()
                     yield tid, row if row is not None else failed_row(death_reason(proc.exitcode))
         finally:  # Ctrl-C or the consumer stopped: no worker outlives the batch

@@ -76,9 +76,11 @@ def _max_unit_error(steps: int) -> float:
     return float(np.max(np.abs(np.linalg.norm(veh.heading, axis=1) - 1.0)))
 
 
-def test_heading_stays_unit_after_1e6_steps() -> None:
-    # No renormalisation anywhere: the exact rotation keeps |x| = 1 to rounding.
-    assert _max_unit_error(1_000_000) < 1e-9
+@pytest.mark.parametrize("steps", [50_000, pytest.param(1_000_000, marks=pytest.mark.slow)])
+def test_heading_stays_unit_after_many_steps(steps: int) -> None:
+    # No renormalisation anywhere: the exact rotation keeps |x| = 1 to rounding, which grows
+    # at most linearly with the steps (about 5e-17 per step measured): 1e-9 per million.
+    assert _max_unit_error(steps) < 1e-9 * steps / 1_000_000
 
 
 def test_bad_shapes_and_steps_are_rejected() -> None:

@@ -57,12 +57,14 @@ def test_following_is_eq6_and_not_ready_without_leader() -> None:
     assert not Following().ready(invalid) and Following()(invalid) == 0.0
 
 
-def test_theorem2_lyapunov_decreases_and_alpha_converges() -> None:
-    """200 random starts, r_x > 0, alpha in (-pi+0.1, pi-0.1), k in [0.1, 5], equal speeds."""
+@pytest.mark.parametrize("starts", [60, pytest.param(200, marks=pytest.mark.slow)])
+def test_theorem2_lyapunov_decreases_and_alpha_converges(starts: int) -> None:
+    """Random starts (60; 200 in the slow suite), r_x > 0, alpha in (-pi+0.1, pi-0.1), k in
+    [0.1, 5], equal speeds."""
     rng = np.random.default_rng(2014)
     v = 1.0
     worst_increase, worst_alpha, worst_loom = -np.inf, 0.0, 0.0
-    for _ in range(200):
+    for _ in range(starts):
         k = rng.uniform(0.1, 5.0)
         alpha0 = rng.uniform(-math.pi + 0.1, math.pi - 0.1)
         dist, bearing0 = rng.uniform(1.0, 20.0), rng.uniform(-1.4, 1.4)  # leader ahead: r_x > 0
@@ -106,13 +108,16 @@ PURSUIT_CASES = [
 ]
 
 
+@pytest.mark.parametrize("starts", [20, pytest.param(50, marks=pytest.mark.slow)])
 @pytest.mark.parametrize(("manifold", "factory", "leader_speed", "duration", "settle"),
                          PURSUIT_CASES, ids=[c[0] for c in PURSUIT_CASES])
 def test_pursuit_law_reaches_its_manifold_and_is_classified(
-        manifold: str, factory, leader_speed: float, duration: float, settle: float) -> None:
+        manifold: str, factory, leader_speed: float, duration: float, settle: float,
+        starts: int) -> None:
+    """Random chase starts (20; 50 in the slow suite)."""
     rng = np.random.default_rng({"CP": 1, "CB": 2, "MC": 3}[manifold])
     law = factory()
-    for _ in range(50):
+    for _ in range(starts):
         run = simulate_pair(law, _random_chase_start(rng), Pose2D(0.0, 0.0, 0.0),
                             follower_speed=1.0, leader_speed=leader_speed,
                             duration=duration, dt=0.02)

@@ -327,8 +327,7 @@ class TfReadings:
     message (:meth:`add`): the base frame's pose from its transform, ``v`` and ``omega`` from
     differences."""
 
-    def __init__(self, base: str | None = None) -> None:
-        self.base = base
+    def __init__(self) -> None:
         self._series: dict[str, list[tuple[float, float, float, float]]] = {}
 
     def add(self, msg: Any, ns: int) -> None:
@@ -340,19 +339,17 @@ class TfReadings:
 
     def table(self, where: str) -> tuple[OdometryTable, str]:
         """The base frame's odometry (``base_link``, ``base_footprint`` or the only moving
-        child frame, unless given) and that frame (``where`` names the topic in errors)."""
+        child frame) and that frame (``where`` names the topic in errors)."""
         moving = sorted(f for f, s in self._series.items() if len(s) >= 2)
-        frame = self.base
-        if frame is None:
-            named = [f for b in BASE_FRAMES for f in moving if f == b or f.endswith("/" + b)]
-            if named:
-                frame = named[0]
-            elif len(moving) == 1:
-                frame = moving[0]
-            else:
-                raise BagError(f"{where}: no base_link or base_footprint transform and "
-                               f"{len(moving)} moving frames ({', '.join(moving) or 'none'}); "
-                               "give --odom-topic with a nav_msgs/Odometry topic")
+        named = [f for b in BASE_FRAMES for f in moving if f == b or f.endswith("/" + b)]
+        if named:
+            frame = named[0]
+        elif len(moving) == 1:
+            frame = moving[0]
+        else:
+            raise BagError(f"{where}: no base_link or base_footprint transform and "
+                           f"{len(moving)} moving frames ({', '.join(moving) or 'none'}); "
+                           "give --odom-topic with a nav_msgs/Odometry topic")
         rows = self._series.get(frame, [])
         t = [r[0] for r in rows]
         x, y = np.array([r[1] for r in rows]), np.array([r[2] for r in rows])

@@ -18,7 +18,7 @@ run: $(STAMP)
 
 test: $(STAMP)
 	$(VENV)/bin/ruff check .
-	$(VENV)/bin/python -m pytest -q -m "not slow" --durations=10
+	$(VENV)/bin/python -m pytest -q -m "not slow" -n 2 --durations=10
 
 test-slow: $(STAMP)
 	$(VENV)/bin/python -m pytest -q -m slow

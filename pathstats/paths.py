@@ -253,5 +253,7 @@ def mean_path(paths: Sequence[Path2D], *, step_m: float = STEP_M,
         message = (f"ellipses skipped: at most {most} "
                    f"{'trajectory' if most == 1 else 'trajectories'} at any step "
                    f"(need {min_tracks})")
-        log.warning(message)
+        # reported once by whoever shows the result (MeanPath.message): a population's report
+        # makes one mean path per group, and a warning each would repeat the same news
+        log.info(message)
     return MeanPath(np.arange(k_max) * step_m, mean, count, axes, vectors, min_tracks, message)

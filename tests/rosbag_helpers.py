@@ -89,11 +89,13 @@ def ns_of(t: float) -> int:
     return int(round(t * 1e9))
 
 
-def simulate(bag: Path) -> tuple[Run, Path]:
-    """A short vision trial (SECONDS at CAMERA_HZ), its stream, and the ROS 2 bag loomlab's
-    recorder wrote of it at ``bag`` (the ``sim`` fixture of tests/conftest.py)."""
+def simulate(bag: Path, camera_mount: Any = None) -> tuple[Run, Path]:
+    """A short vision trial (SECONDS at CAMERA_HZ; the camera at ``camera_mount``, a
+    ``robots.camera.CameraMount``, default the trial's), its stream, and the ROS 2 bag
+    loomlab's recorder wrote of it at ``bag`` (the ``sim`` fixture of tests/conftest.py)."""
     collector = Collector()
-    result = Trial(TrialConfig(timeout_s=SECONDS, render_frames=True, camera_hz=CAMERA_HZ),
+    result = Trial(TrialConfig(timeout_s=SECONDS, render_frames=True, camera_hz=CAMERA_HZ,
+                               camera_mount=camera_mount),
                    sinks=[collector, Ros2BagRecorder(bag)]).run()
     run = collector.run
     assert len(run.frames) == len(run.samples) == int(SECONDS * CAMERA_HZ) + 1
@@ -225,8 +227,21 @@ class BagOut:
 
     # -- messages -------------------------------------------------------------------------------
 
+    def static(self, transforms: Sequence[tuple[str, str, Sequence[float], Sequence[float]]]
+               ) -> None:
+        """One ``/tf_static`` message at time 0: (parent, child, xyz, quaternion xyzw) each."""
+        T = self.T
+        self.put("/tf_static", "tf2_msgs/msg/TFMessage", 1, T["tf2_msgs/msg/TFMessage"](
+            transforms=[T["geometry_msgs/msg/TransformStamped"](
+                header=self.header(1, parent), child_frame_id=child,
+                transform=T["geometry_msgs/msg/Transform"](
+                    translation=T["geometry_msgs/msg/Vector3"](x=xyz[0], y=xyz[1], z=xyz[2]),
+                    rotation=T["geometry_msgs/msg/Quaternion"](x=q[0], y=q[1], z=q[2],
+                                                               w=q[3])))
+                for parent, child, xyz, q in transforms]))
+
     def image(self, topic: str, ns: int, rgb: np.ndarray, encoding: str = "rgb8",
-              pad: int = 0) -> None:
+              pad: int = 0, frame_id: str = "camera") -> None:
         """A raw ``sensor_msgs/Image`` of ``rgb`` in ``encoding`` (rows padded by ``pad``)."""
         if encoding == "bgr8":
             data = rgb[:, :, ::-1]
@@ -240,20 +255,22 @@ class BagOut:
         buf = np.zeros((h, step), np.uint8)
         buf[:, :rows.shape[1]] = rows
         self.put(topic, "sensor_msgs/msg/Image", ns, self.T["sensor_msgs/msg/Image"](
-            header=self.header(ns, "camera"), height=h, width=w, encoding=encoding,
+            header=self.header(ns, frame_id), height=h, width=w, encoding=encoding,
             is_bigendian=0, step=step, data=buf.ravel()))
 
     def compressed(self, topic: str, ns: int, rgb: np.ndarray, fmt: str = "jpeg",
-                   quality: int = 90, format_field: str | None = None) -> None:
+                   quality: int = 90, format_field: str | None = None,
+                   frame_id: str = "camera") -> None:
         """A ``sensor_msgs/CompressedImage`` (``jpeg`` at ``quality``, or ``png``)."""
         enc = encode(rgb, fmt, quality)
         self.put(topic, "sensor_msgs/msg/CompressedImage", ns,
                  self.T["sensor_msgs/msg/CompressedImage"](
-                     header=self.header(ns, "camera"),
+                     header=self.header(ns, frame_id),
                      format=format_field if format_field is not None else fmt,
                      data=enc.ravel()))
 
-    def camera_info(self, topic: str, ns: int, cam: CameraInfo) -> None:
+    def camera_info(self, topic: str, ns: int, cam: CameraInfo, frame_id: str = "camera"
+                    ) -> None:
         k = np.array([cam.fx, 0.0, cam.cx, 0.0, cam.fy, cam.cy, 0.0, 0.0, 1.0])
         p = np.array([cam.fx, 0.0, cam.cx, 0.0, 0.0, cam.fy, cam.cy, 0.0, 0.0, 0.0, 1.0, 0.0])
         names = ("D", "K", "R", "P") if self.kind == "ros1" else ("d", "k", "r", "p")
@@ -261,7 +278,7 @@ class BagOut:
         roi = self.T["sensor_msgs/msg/RegionOfInterest"](x_offset=0, y_offset=0, height=0,
                                                          width=0, do_rectify=False)
         self.put(topic, "sensor_msgs/msg/CameraInfo", ns, self.T["sensor_msgs/msg/CameraInfo"](
-            header=self.header(ns, "camera"), height=cam.height, width=cam.width,
+            header=self.header(ns, frame_id), height=cam.height, width=cam.width,
             distortion_model="plumb_bob", binning_x=0, binning_y=0, roi=roi, **arrays))
 
     def odometry(self, topic: str, ns: int, x: float, y: float, theta: float, v: float,
@@ -301,10 +318,15 @@ def bag_path(kind: str, directory: Path, name: str) -> Path:
 
 def write_run(kind: str, path: Path, run: Run, images: str = "rgb8", *,
               image_topics: Sequence[str] = ("/camera/image_raw",), odometry: bool = True,
-              camera_info: bool = True, quality: int = 90) -> Path:
+              camera_info: bool = True, quality: int = 90, frame_id: str = "camera",
+              static: Sequence[tuple[str, str, Sequence[float], Sequence[float]]] = ()
+              ) -> Path:
     """The run as a bag: frames on ``image_topics`` (``images``: a raw encoding, ``jpeg`` or
-    ``png``), ``/camera/camera_info`` with each frame, ``/odom`` every tick."""
+    ``png``) and ``/camera/camera_info`` with each frame, both in ``frame_id``, ``/odom``
+    every tick, and the ``static`` transforms (:meth:`BagOut.static`) on ``/tf_static``."""
     out = BagOut(kind, path)
+    if static:
+        out.static(static)
     cam = next(iter(run.meta.cameras.values()))
     frames = {ns_of(f.t): f for f in run.frames if f.vehicle == "follower"}
     for s in run.samples:
@@ -318,10 +340,11 @@ def write_run(kind: str, path: Path, run: Run, images: str = "rgb8", *,
             continue
         for topic in image_topics:
             if images in ("jpeg", "png"):
-                out.compressed(topic + "/compressed", ns, f.rgb, images, quality)
+                out.compressed(topic + "/compressed", ns, f.rgb, images, quality,
+                               frame_id=frame_id)
             else:
-                out.image(topic, ns, f.rgb, images)
+                out.image(topic, ns, f.rgb, images, frame_id=frame_id)
         if camera_info:
-            out.camera_info("/camera/camera_info", ns, cam)
+            out.camera_info("/camera/camera_info", ns, cam, frame_id)
     out.close()
     return path

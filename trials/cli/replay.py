@@ -117,6 +117,6 @@ def _replay_bag(args: argparse.Namespace, overrides: dict, out: Any) -> int:
                      camera_yaml=args.camera, world=args.world, overrides=overrides,
                      frame_format=args.frames or "jpeg", record_frames=not args.no_frames)
     out.write(f"replayed {res.frames} frames of {res.image_topic} at {res.fps:.3g} Hz with "
-              f"odometry {res.odometry_topic}, camera {res.camera_source} ({res.skipped} "
-              f"outside the odometry skipped) -> {res.out}\n")
+              f"odometry {res.odometry_topic}, camera {res.camera_source}, mount "
+              f"{res.camera_mount} ({res.skipped} outside the odometry skipped) -> {res.out}\n")
     return 0

@@ -24,7 +24,8 @@ that chooses. With several ``CameraInfo`` topics the one beside the image topic 
 seconds (a message with a zero stamp falls back to the bag's receive time); odometry stamps must
 increase. From ``/tf`` the odometry is the transform of ``base_link`` (or ``base_footprint``,
 or the only moving child frame), with ``v`` and ``omega`` differenced from it. A bag's camera
-mount is ``forward`` at the default offset unless a camera YAML (``--camera``) says otherwise.
+mount comes from its static transforms (:mod:`trials.recording.rosbag_mount`), else it is
+``forward`` at the default offset, unless a camera YAML (``--camera``) says otherwise.
 """
 
 from __future__ import annotations
@@ -265,9 +266,17 @@ def yaw_of(q: Any) -> float:
     return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
-def camera_from_info(msg: Any, where: str, rate_hz: float) -> CameraFile:
+#: the mount of a bag camera that ``/tf_static`` does not place: forward, level, at
+#: robots.camera_model.CameraMount's default offset
+DEFAULT_MOUNT = ("forward", (0.20, 0.0, 0.15), 0.0, 0.0)
+
+
+def camera_from_info(msg: Any, where: str, rate_hz: float,
+                     mount: tuple[str, tuple[float, float, float], float, float] = DEFAULT_MOUNT
+                     ) -> CameraFile:
     """A :class:`CameraFile` from a ``sensor_msgs/CameraInfo`` message (ROS 1 or 2 field
-    names), mounted ``forward`` at the default offset.
+    names) with ``mount`` = (kind, offset_m, yaw_deg, pitch_deg) (default
+    :data:`DEFAULT_MOUNT`; :mod:`trials.recording.rosbag_mount` reads it from ``/tf_static``).
 
     Raises:
         BagError: a zero size or focal length, or a distortion model other than plumb_bob or
@@ -283,8 +292,9 @@ def camera_from_info(msg: Any, where: str, rate_hz: float) -> CameraFile:
     if any(abs(v) > 0 for v in d) and model not in ("plumb_bob", "rational_polynomial"):
         raise BagError(f"{where}: distortion_model {model!r} is not supported (plumb_bob or "
                        "rational_polynomial)")
-    info = CameraInfo(w, h, k[0], k[4], k[2], k[5], "forward", float(rate_hz),
-                      (0.20, 0.0, 0.15), 0.0, 0.0)
+    kind, offset, yaw, pitch = mount
+    info = CameraInfo(w, h, k[0], k[4], k[2], k[5], kind, float(rate_hz),  # type: ignore[arg-type]
+                      tuple(offset), yaw, pitch)
     return CameraFile(info, str(msg.header.frame_id or "camera"), model, tuple(d))
 
 
@@ -308,9 +318,12 @@ class OdometryReadings:
 
     def __init__(self) -> None:
         self._cols: tuple[list[float], ...] = ([], [], [], [], [], [])
+        self.child_frame = ""  # the first message's child_frame_id: the frame it moves
 
     def add(self, msg: Any, ns: int) -> None:
         p, tw = msg.pose.pose, msg.twist.twist
+        if not self._cols[0]:
+            self.child_frame = str(msg.child_frame_id or "").lstrip("/")
         for col, val in zip(self._cols, (stamp_s(msg, ns), tw.linear.x, tw.angular.z,
                                          p.position.x, p.position.y, yaw_of(p.orientation)),
                             strict=True):

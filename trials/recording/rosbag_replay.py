@@ -3,7 +3,8 @@
 :func:`replay_bag` takes the camera stream, the camera calibration and the odometry out of a
 bag (topics found by message type, :mod:`trials.recording.rosbag_read`) and hands them to the
 one footage path, :func:`trials.recording.footage_replay.replay_frames` (the trial's own vision
-perception, percepts to CSV or MCAP).
+perception, percepts to CSV or MCAP). The camera's mount is read from the bag's ``/tf_static``
+(:mod:`trials.recording.rosbag_mount`) unless a camera YAML gives it.
 """
 
 from __future__ import annotations
@@ -20,8 +21,10 @@ import numpy as np
 
 from trials.recording.footage import read_camera_yaml
 from trials.recording.footage_replay import VideoReplayResult, check_out, replay_frames
+from trials.recording.rosbag_mount import STATIC_TOPIC, StaticTransforms
 from trials.recording.rosbag_read import (
     CAMERA_INFO_TYPE,
+    DEFAULT_MOUNT,
     IMAGE_TYPES,
     ODOMETRY_TYPE,
     TF_TYPE,
@@ -48,6 +51,7 @@ class BagReplayResult(VideoReplayResult):
     image_topic: str = ""
     odometry_topic: str = ""
     camera_source: str = ""
+    camera_mount: str = ""  # where the mount came from, and what it is
 
 
 def replay_bag(
@@ -66,12 +70,14 @@ def replay_bag(
 ) -> BagReplayResult:
     """Run a bag's camera stream with its odometry through the vision perception and write the
     percepts (``out``: ``.csv`` or ``.mcap``, as :func:`~trials.recording.footage_replay.
-    replay_frames`). Topics as in the module docstring; ``camera_yaml`` replaces the bag's
-    ``CameraInfo`` (and gives the mount).
+    replay_frames`). Topics as in the module docstring; the mount from ``/tf_static`` (the
+    chain from the body frame to the images' optical frame), else forward at the default
+    offset; ``camera_yaml`` replaces the bag's ``CameraInfo`` and gives the mount.
 
     Raises:
         BagError: no image or odometry topic, several and no choice, no calibration, an
-        unknown encoding, a damaged or truncated bag, stamps out of order; FileNotFoundError.
+        unknown encoding, a damaged or truncated bag, stamps out of order, a camera on
+        ``/tf_static`` that no loomlab mount describes; FileNotFoundError.
     """
     out = Path(out)
     check_out(out)
@@ -110,26 +116,46 @@ def replay_bag(
         # one pass for the image stamps (the first frame decoded, so that a bad encoding is
         # known before anything is written), the odometry and the calibration; the frames are
         # the second (a compressed ROS 1 or MCAP bag is decompressed once per pass)
-        stamps, info = _survey(reader, bag, img_con, odo_topic, readings, info_con)
+        static = StaticTransforms()
+        static_con = ([c for c in reader.connections
+                       if c.topic == STATIC_TOPIC and c.msgtype == TF_TYPE]
+                      if camera_yaml is None else [])
+        stamps, info, image_frame = _survey(reader, bag, img_con, odo_topic, readings, info_con,
+                                            static, static_con)
         if len(stamps) < 1:
             raise BagError(f"{bag}: {img_topic} has no messages")
         span = stamps[-1] - stamps[0]
         rate = (len(stamps) - 1) / span if len(stamps) > 1 and span > 0 else 30.0
+        if isinstance(readings, OdometryReadings):
+            table = readings.table(f"{bag}: {odo_topic}")
+            odo_name, odo_frame = odo_topic, readings.child_frame
+        else:
+            table, odo_frame = readings.table(f"{bag}: {odo_topic}")
+            odo_name = f"{odo_topic} ({odo_frame})"
         if camera_yaml is not None:
             cam = read_camera_yaml(camera_yaml, rate_hz=rate)
-            cam_src = str(camera_yaml)
+            cam_src = mount_src = str(camera_yaml)
         else:
             if info is None:
                 raise BagError(f"{bag}: {info_topic} has no messages; give --camera "
                                "CAMERA.yaml")
-            cam = camera_from_info(info, f"{bag}: {info_topic}", rate)
+            optical = image_frame or str(info.header.frame_id or "")
+            try:
+                found = static.mount(optical, odo_frame)
+            except BagError as exc:
+                raise BagError(f"{bag}: {exc}") from None
+            if found is None:
+                mount = DEFAULT_MOUNT
+                mount_src = (f"default: forward at (0.200, 0.000, 0.150) m, level (no "
+                             f"{STATIC_TOPIC} chain from base_footprint or base_link to "
+                             f"{optical or 'the camera frame'!r})")
+                log.warning("%s: mount %s; give --camera CAMERA.yaml with the mount if it "
+                            "differs", bag, mount_src)
+            else:
+                mount = (found.kind, found.offset_m, found.yaw_deg, found.pitch_deg)
+                mount_src = found.describe()
+            cam = camera_from_info(info, f"{bag}: {info_topic}", rate, mount)
             cam_src = info_topic
-        if isinstance(readings, OdometryReadings):
-            table = readings.table(f"{bag}: {odo_topic}")
-            odo_name = odo_topic
-        else:
-            table, frame = readings.table(f"{bag}: {odo_topic}")
-            odo_name = f"{odo_topic} ({frame})"
 
         def frames() -> Iterator[tuple[int, float, np.ndarray]]:
             last = -math.inf
@@ -146,31 +172,38 @@ def replay_bag(
             percept_fn=percept_fn, overrides=overrides, vehicle=vehicle,
             frame_format=frame_format, record_frames=record_frames, max_frames=max_frames,
             settings={"bag": str(bag), "image_topic": img_topic, "odometry": odo_name,
-                      "camera": cam_src, "fps": rate, "images": n_images})
+                      "camera": cam_src, "camera_mount": mount_src, "fps": rate,
+                      "images": n_images})
     return BagReplayResult(res.out, res.frames, res.skipped, res.fps, res.percepts,
-                           img_topic, odo_name, cam_src)
+                           img_topic, odo_name, cam_src, mount_src)
 
 
 def _survey(reader: Any, bag: Any, img_con: Sequence[Any], odo_topic: str,
-            readings: OdometryReadings | TfReadings, info_con: Sequence[Any]
-            ) -> tuple[list[float], Any]:
-    """One pass over the image, odometry and camera-info connections in bag order: the image
-    stamps (the first image decoded), the odometry into ``readings``, and the first
-    ``CameraInfo`` message (None when there is none or no ``info_con``)."""
+            readings: OdometryReadings | TfReadings, info_con: Sequence[Any],
+            static: StaticTransforms, static_con: Sequence[Any]
+            ) -> tuple[list[float], Any, str]:
+    """One pass over the image, odometry, camera-info and static-transform connections in bag
+    order: the image stamps (the first image decoded), the odometry into ``readings``, the
+    static transforms into ``static``, the first ``CameraInfo`` message (None when there is
+    none or no ``info_con``) and the first image's frame id."""
     image_topic = img_con[0].topic
     odo_con = [c for c in reader.connections if c.topic == odo_topic]
+    static_con = [c for c in static_con if c.topic != odo_topic]
     stamps: list[float] = []
-    info = None
-    for con, ns, m in messages(reader, [*img_con, *odo_con, *info_con], bag):
+    info, frame = None, ""
+    for con, ns, m in messages(reader, [*img_con, *odo_con, *info_con, *static_con], bag):
         if con.topic == image_topic:
             if not stamps:
                 decode_image(m, f"{bag}: {image_topic}: message 0")
+                frame = str(m.header.frame_id or "")
             stamps.append(stamp_s(m, ns))
         elif con.topic == odo_topic:
             readings.add(m, ns)
+        elif con.topic == STATIC_TOPIC:
+            static.add(m, ns)
         elif info is None:
             info = m
-    return stamps, info
+    return stamps, info, frame
 
 
 def _listing(reader: Any) -> str:

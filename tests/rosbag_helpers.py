@@ -178,6 +178,31 @@ def assert_replayed(run: Run, res: Any, images: str) -> None:
         assert_exact(run, res.percepts)
 
 
+def mosaic(rgb: np.ndarray, pattern: str) -> np.ndarray:
+    """The Bayer mosaic a colour sensor of ``pattern`` (``rggb``, ``bggr``, ``gbrg``, ``grbg``:
+    the colours of the 2x2 cell, row by row) records of ``rgb``."""
+    out = np.empty(rgb.shape[:2], np.uint8)
+    for k, colour in enumerate(pattern):
+        r, c = divmod(k, 2)
+        out[r::2, c::2] = rgb[r::2, c::2, "rgb".index(colour)]
+    return out
+
+
+def yuv422(rgb: np.ndarray, yuyv: bool = False) -> np.ndarray:
+    """``rgb`` as packed YUV 4:2:2 (ITU-R BT.601, video range; U and V averaged over pixel
+    pairs): UYVY (ROS ``yuv422``), or YUYV (``yuv422_yuy2``), two bytes per pixel."""
+    r, g, b = (rgb[:, :, i].astype(float) for i in range(3))
+    y = 16 + 0.257 * r + 0.504 * g + 0.098 * b
+    u = 128 - 0.148 * r - 0.291 * g + 0.439 * b
+    v = 128 + 0.439 * r - 0.368 * g - 0.071 * b
+    out = np.empty(rgb.shape[:2] + (2,))
+    luma, chroma = (0, 1) if yuyv else (1, 0)
+    out[:, :, luma] = y
+    out[:, 0::2, chroma] = (u[:, 0::2] + u[:, 1::2]) / 2
+    out[:, 1::2, chroma] = (v[:, 0::2] + v[:, 1::2]) / 2
+    return np.clip(np.round(out), 0, 255).astype(np.uint8)
+
+
 def encode(rgb: np.ndarray, fmt: str = "jpeg", quality: int = 90) -> np.ndarray:
     """The bytes of ``rgb`` as a JPEG at ``quality`` or as a PNG (``fmt``: ``jpeg``, ``png``),
     encoded with OpenCV."""
@@ -242,11 +267,16 @@ class BagOut:
 
     def image(self, topic: str, ns: int, rgb: np.ndarray, encoding: str = "rgb8",
               pad: int = 0, frame_id: str = "camera") -> None:
-        """A raw ``sensor_msgs/Image`` of ``rgb`` in ``encoding`` (rows padded by ``pad``)."""
-        if encoding == "bgr8":
+        """A raw ``sensor_msgs/Image`` of ``rgb`` in ``encoding`` (rows padded by ``pad``):
+        the Bayer mosaics and YUV 4:2:2 made here (:func:`mosaic`, :func:`yuv422`)."""
+        if encoding in ("bgr8", "8UC3"):
             data = rgb[:, :, ::-1]
         elif encoding == "mono8":
             data = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
+        elif encoding.startswith("bayer_"):
+            data = mosaic(rgb, encoding[6:10])
+        elif encoding.startswith("yuv422"):
+            data = yuv422(rgb, yuyv=encoding == "yuv422_yuy2")
         else:
             data = rgb
         h, w = rgb.shape[:2]

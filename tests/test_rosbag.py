@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 from rosbag_helpers import (
     CAMERA_HZ,
+    JPEG_ERROR_MARGIN,
     KINDS,
     SECONDS,
     WORLD,
@@ -28,8 +29,12 @@ from rosbag_helpers import (
     assert_exact,
     assert_replayed,
     bag_path,
+    errors_in_window,
+    mosaic,
     ns_of,
+    tau_differences,
     write_run,
+    yuv422,
 )
 from rosbags.highlevel import AnyReader
 
@@ -54,12 +59,28 @@ def test_bag_replays_to_the_trial_percepts(sim, tmp_path: Path, kind: str, image
     assert not (tmp_path / "percepts.csv.partial").exists()
 
 
-@pytest.mark.parametrize("images", ["bgr8", "mono8"])
+@pytest.mark.parametrize("images", ["bgr8", "8UC3", "mono8"])
 def test_other_encodings_replay_exactly(sim, tmp_path: Path, images: str) -> None:
-    """bgr8 carries the same pixels; mono8 the grey image the estimator makes itself."""
+    """bgr8 and 8UC3 carry the same pixels; mono8 the grey image the estimator makes itself."""
     run, _ = sim
     bag = write_run("mcap", tmp_path / "run", run, images)
     assert_exact(run, replay_bag(bag, tmp_path / "p.csv", world=WORLD).percepts)
+
+
+@pytest.mark.parametrize("images", ["bayer_rggb8", "yuv422", "yuv422_yuy2"])
+def test_sensor_encodings_replay_as_accurately(sim, tmp_path: Path, images: str) -> None:
+    """A colour sensor's Bayer mosaic (demosaiced) and YUV 4:2:2 (chroma halved) lose pixel
+    detail as JPEG does: most landmarks measured by both, and where the controller acts the
+    replay's error against the exact tau at most JPEG_ERROR_MARGIN above the trial's (the
+    2 s run: 0.058 for the mosaic, 0.044 for YUV, 0.069 for the trial)."""
+    run, _ = sim
+    bag = write_run("mcap", tmp_path / "run", run, images)
+    percepts = replay_bag(bag, tmp_path / "p.csv", world=WORLD).percepts
+    rel, n_trial, n_replay = tau_differences(run, percepts)
+    assert len(rel) >= 0.8 * n_trial and n_replay >= 0.8 * n_trial
+    err_trial, err_replay = errors_in_window(run, percepts)
+    assert len(err_trial) > 40
+    assert float(np.median(err_replay)) <= float(np.median(err_trial)) + JPEG_ERROR_MARGIN
 
 
 def test_replay_reads_a_bag_twice(sim, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
@@ -188,10 +209,10 @@ def _bad_bags(run: Run, d: Path) -> dict[str, tuple[Path, list[str], str]]:
     f, s = run.frames[0], run.samples[0]
     for k, (s, f) in enumerate(zip(run.samples[:10], run.frames[:10], strict=True)):
         out.odometry("/odom", ns_of(s.t), s.odom_x, s.odom_y, s.odom_theta, s.odom_v, 0.0)
-        out.image("/cam", ns_of(f.t), f.rgb, "yuv422" if k == 0 else "rgb8")
+        out.image("/cam", ns_of(f.t), f.rgb, "mono16" if k == 0 else "rgb8")
         out.camera_info("/camera_info", ns_of(f.t), run.meta.cameras["follower"])
     out.close()
-    cases["unknown encoding"] = (d / "yuv", [], "/cam: message 0: image encoding 'yuv422' is "
+    cases["unknown encoding"] = (d / "yuv", [], "/cam: message 0: image encoding 'mono16' is "
                                                 "not supported")
     out = BagOut("mcap", d / "late")  # a bad encoding after frames were already processed
     for k, (s, f) in enumerate(zip(run.samples, run.frames, strict=True)):
@@ -501,7 +522,31 @@ def test_image_decoding_and_stamps() -> None:
                       ("bgra8", np.concatenate([rgb[:, :, ::-1], alpha], 2))):
         msg = NS(encoding=enc, height=20, width=30, step=120, data=data.ravel())
         assert np.array_equal(decode_image(msg, "x"), rgb)
+    # the Bayer patterns and packed YUV, on colour patches (the interiors, away from the
+    # demosaicing's and the chroma pairs' edges, keep their colour)
+    patches = np.zeros((24, 32, 3), np.uint8)
+    patches[:12, :16], patches[:12, 16:] = (200, 30, 40), (30, 190, 50)
+    patches[12:, :16], patches[12:, 16:] = (40, 30, 210), (120, 120, 120)
+    inner = (slice(3, 9), slice(3, 13))
+    for pattern in ("rggb", "bggr", "gbrg", "grbg"):
+        msg = NS(encoding=f"bayer_{pattern}8", height=24, width=32, step=32,
+                 data=mosaic(patches, pattern).ravel())
+        out = decode_image(msg, "x").astype(int)
+        for rows in (slice(0, 12), slice(12, 24)):
+            for cols in (slice(0, 16), slice(16, 32)):
+                want, got = patches[rows, cols][inner], out[rows, cols][inner]
+                assert np.abs(got - want).max() <= 1, pattern
+    for enc, yuyv in (("yuv422", False), ("yuv422_yuy2", True)):
+        msg = NS(encoding=enc, height=24, width=32, step=64,
+                 data=yuv422(patches, yuyv).ravel())
+        out = decode_image(msg, "x").astype(int)
+        assert np.abs(out - patches.astype(int))[inner].max() <= 3, enc
+    odd = NS(encoding="yuv422", height=2, width=3, step=6, data=np.zeros(12, np.uint8))
+    with pytest.raises(BagError, match="odd width 3"):
+        decode_image(odd, "x")
     grey = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
+    assert np.array_equal(decode_image(NS(encoding="8UC1", height=20, width=30, step=30,
+                                          data=grey.ravel()), "x"), grey)
     png = NS(format="mono8; png compressed mono8", data=cv2.imencode(".png", grey)[1].ravel())
     assert np.array_equal(decode_image(png, "x"), grey)
     short = NS(encoding="rgb8", height=20, width=30, step=90, data=rgb.ravel()[:-1])

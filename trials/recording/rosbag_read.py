@@ -12,7 +12,9 @@ the odometry to the one footage path, and
 Topics are found by message type (the option that names one instead in brackets):
 
 - the camera stream: ``sensor_msgs/Image`` (raw ``rgb8``, ``bgr8``, ``mono8``, also
-  ``rgba8``/``bgra8``) or ``sensor_msgs/CompressedImage`` (JPEG, PNG) (``--image-topic``);
+  ``rgba8``/``bgra8``, ``8UC1``/``8UC3``/``8UC4``, the Bayer mosaics ``bayer_rggb8``,
+  ``bayer_bggr8``, ``bayer_gbrg8``, ``bayer_grbg8``, and YUV 4:2:2 ``yuv422`` (UYVY) and
+  ``yuv422_yuy2``) or ``sensor_msgs/CompressedImage`` (JPEG, PNG) (``--image-topic``);
 - the calibration: ``sensor_msgs/CameraInfo``, or a camera YAML (``--camera-info-topic``,
   ``--camera``);
 - the odometry: ``nav_msgs/Odometry``, else ``tf2_msgs/TFMessage`` on ``/tf``
@@ -50,8 +52,19 @@ IMAGE_TYPES = ("sensor_msgs/msg/Image", "sensor_msgs/msg/CompressedImage")
 CAMERA_INFO_TYPE = "sensor_msgs/msg/CameraInfo"
 ODOMETRY_TYPE = "nav_msgs/msg/Odometry"
 TF_TYPE = "tf2_msgs/msg/TFMessage"
-#: raw encodings read, with their channel count
-RAW_ENCODINGS = {"rgb8": 3, "bgr8": 3, "mono8": 1, "rgba8": 4, "bgra8": 4}
+#: raw encodings read, with their bytes per pixel: colour and grey ones (OpenCV's 8UC1,
+#: 8UC3, 8UC4 are grey, BGR and BGRA, as cv_bridge takes them), the four Bayer mosaics of
+#: colour cameras that publish their sensor's pixels, and packed YUV 4:2:2 (``yuv422`` is
+#: UYVY, ``yuv422_yuy2`` YUYV: what usb_cam publishes)
+RAW_ENCODINGS = {"rgb8": 3, "bgr8": 3, "mono8": 1, "rgba8": 4, "bgra8": 4,
+                 "8uc1": 1, "8uc3": 3, "8uc4": 4,
+                 "bayer_rggb8": 1, "bayer_bggr8": 1, "bayer_gbrg8": 1, "bayer_grbg8": 1,
+                 "yuv422": 2, "yuv422_yuy2": 2}
+#: OpenCV's conversion to RGB of the encodings that need one (OpenCV names a Bayer pattern by
+#: the second row's second and third pixels: ROS's rggb is its BayerBG)
+_TO_RGB = {"bayer_rggb8": cv2.COLOR_BayerBG2RGB, "bayer_bggr8": cv2.COLOR_BayerRG2RGB,
+           "bayer_gbrg8": cv2.COLOR_BayerGR2RGB, "bayer_grbg8": cv2.COLOR_BayerGB2RGB,
+           "yuv422": cv2.COLOR_YUV2RGB_UYVY, "yuv422_yuy2": cv2.COLOR_YUV2RGB_YUY2}
 #: base frames looked for on /tf, in this order
 BASE_FRAMES = ("base_link", "base_footprint")
 
@@ -235,10 +248,16 @@ def decode_image(msg: Any, where: str) -> np.ndarray:
             raise BagError(f"{where}: {enc} image of {w}x{h} px with step {step} needs "
                            f"{h * step} bytes, has {data.size}")
         rows = data[:h * step].reshape(h, step)[:, :w * ch]
+        code = _TO_RGB.get(enc)
+        if code is not None:
+            if enc.startswith("yuv") and w % 2:
+                raise BagError(f"{where}: {enc} image of odd width {w}: YUV 4:2:2 pairs pixels")
+            packed = np.ascontiguousarray(rows if ch == 1 else rows.reshape(h, w, ch))
+            return cv2.cvtColor(packed, code)
         if ch == 1:
             return np.ascontiguousarray(rows)
         img = rows.reshape(h, w, ch)
-        if enc.startswith("bgr"):
+        if enc.startswith(("bgr", "8uc")):
             img = img[:, :, 2::-1]
         return np.ascontiguousarray(img[:, :, :3])
     fmt = str(msg.format).lower()

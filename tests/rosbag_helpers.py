@@ -5,6 +5,7 @@ a ROS 1 ``.bag`` or a ROS 2 bag (sqlite3 or mcap storage) holding a simulated ru
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -203,6 +204,60 @@ def yuv422(rgb: np.ndarray, yuyv: bool = False) -> np.ndarray:
     return np.clip(np.round(out), 0, 255).astype(np.uint8)
 
 
+def distorted_point(x: np.ndarray, y: np.ndarray, model: str, d: Sequence[float]
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """Where a lens of ``model`` (``plumb_bob``: k1, k2, p1, p2, k3; ``equidistant``: k1..k4)
+    images the normalised pinhole point ``(x, y)``: the textbook forward models, written out
+    here so that OpenCV's inverse is checked against them."""
+    r2 = x * x + y * y
+    if model == "equidistant":
+        r = np.sqrt(r2)
+        th = np.arctan(r)
+        th_d = th * (1 + d[0] * th**2 + d[1] * th**4 + d[2] * th**6 + d[3] * th**8)
+        scale = np.where(r > 1e-12, th_d / np.maximum(r, 1e-12), 1.0)
+        return x * scale, y * scale
+    k1, k2, p1, p2, k3 = d
+    radial = 1 + k1 * r2 + k2 * r2**2 + k3 * r2**3
+    return (x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x),
+            y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y)
+
+
+def distort(rgb: np.ndarray, cam: CameraInfo, model: str, d: Sequence[float]) -> np.ndarray:
+    """The frame a camera with ``cam``'s matrix and this lens records of the pinhole frame
+    ``rgb``: each recorded pixel's pinhole point found by inverting :func:`distorted_point`
+    (Gauss-Newton with a numerical Jacobian), the pinhole frame sampled there bilinearly
+    (``scipy.ndimage.map_coordinates``), black where it sees outside the pinhole frame."""
+    from scipy.ndimage import map_coordinates
+
+    rows, cols, inside = _lens_map(cam, model, tuple(d))
+    out = np.stack([map_coordinates(rgb[:, :, c].astype(float), [rows, cols], order=1,
+                                    mode="constant", cval=0.0) for c in range(rgb.shape[2])], 2)
+    return np.where(inside[:, :, None], np.clip(np.round(out), 0, 255), 0).astype(np.uint8)
+
+
+@functools.lru_cache(maxsize=8)
+def _lens_map(cam: CameraInfo, model: str, d: tuple[float, ...]
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For each pixel a lens records, the pinhole pixel (row, column) it sees, and whether that
+    lies inside the pinhole frame (see :func:`distort`)."""
+    h, w = cam.height, cam.width
+    v, u = np.mgrid[0:h, 0:w].astype(float)
+    xd, yd = (u - cam.cx) / cam.fx, (v - cam.cy) / cam.fy
+    x, y = xd.copy(), yd.copy()
+    eps = 1e-7
+    for _ in range(30):
+        fx_, fy_ = distorted_point(x, y, model, d)
+        ex, ey = fx_ - xd, fy_ - yd
+        ax, ay = distorted_point(x + eps, y, model, d)
+        bx, by = distorted_point(x, y + eps, model, d)
+        j11, j21, j12, j22 = (ax - fx_) / eps, (ay - fy_) / eps, (bx - fx_) / eps, (by - fy_) / eps
+        det = j11 * j22 - j12 * j21
+        x -= (j22 * ex - j12 * ey) / det
+        y -= (-j21 * ex + j11 * ey) / det
+    rows, cols = y * cam.fy + cam.cy, x * cam.fx + cam.cx
+    return rows, cols, (rows >= 0) & (rows <= h - 1) & (cols >= 0) & (cols <= w - 1)
+
+
 def encode(rgb: np.ndarray, fmt: str = "jpeg", quality: int = 90) -> np.ndarray:
     """The bytes of ``rgb`` as a JPEG at ``quality`` or as a PNG (``fmt``: ``jpeg``, ``png``),
     encoded with OpenCV."""
@@ -299,17 +354,19 @@ class BagOut:
                      format=format_field if format_field is not None else fmt,
                      data=enc.ravel()))
 
-    def camera_info(self, topic: str, ns: int, cam: CameraInfo, frame_id: str = "camera"
+    def camera_info(self, topic: str, ns: int, cam: CameraInfo, frame_id: str = "camera",
+                    distortion: tuple[str, Sequence[float]] = ("plumb_bob", (0.0,) * 5)
                     ) -> None:
         k = np.array([cam.fx, 0.0, cam.cx, 0.0, cam.fy, cam.cy, 0.0, 0.0, 1.0])
         p = np.array([cam.fx, 0.0, cam.cx, 0.0, 0.0, cam.fy, cam.cy, 0.0, 0.0, 0.0, 1.0, 0.0])
         names = ("D", "K", "R", "P") if self.kind == "ros1" else ("d", "k", "r", "p")
-        arrays = dict(zip(names, (np.zeros(5), k, np.eye(3).ravel(), p), strict=True))
+        arrays = dict(zip(names, (np.array(distortion[1], float), k, np.eye(3).ravel(), p),
+                          strict=True))
         roi = self.T["sensor_msgs/msg/RegionOfInterest"](x_offset=0, y_offset=0, height=0,
                                                          width=0, do_rectify=False)
         self.put(topic, "sensor_msgs/msg/CameraInfo", ns, self.T["sensor_msgs/msg/CameraInfo"](
             header=self.header(ns, frame_id), height=cam.height, width=cam.width,
-            distortion_model="plumb_bob", binning_x=0, binning_y=0, roi=roi, **arrays))
+            distortion_model=distortion[0], binning_x=0, binning_y=0, roi=roi, **arrays))
 
     def odometry(self, topic: str, ns: int, x: float, y: float, theta: float, v: float,
                  omega: float, stamp_ns: int | None = None) -> None:
@@ -349,11 +406,14 @@ def bag_path(kind: str, directory: Path, name: str) -> Path:
 def write_run(kind: str, path: Path, run: Run, images: str = "rgb8", *,
               image_topics: Sequence[str] = ("/camera/image_raw",), odometry: bool = True,
               camera_info: bool = True, quality: int = 90, frame_id: str = "camera",
-              static: Sequence[tuple[str, str, Sequence[float], Sequence[float]]] = ()
-              ) -> Path:
+              static: Sequence[tuple[str, str, Sequence[float], Sequence[float]]] = (),
+              distortion: tuple[str, Sequence[float]] | None = None,
+              frames_through: Any = None) -> Path:
     """The run as a bag: frames on ``image_topics`` (``images``: a raw encoding, ``jpeg`` or
     ``png``) and ``/camera/camera_info`` with each frame, both in ``frame_id``, ``/odom``
-    every tick, and the ``static`` transforms (:meth:`BagOut.static`) on ``/tf_static``."""
+    every tick, and the ``static`` transforms (:meth:`BagOut.static`) on ``/tf_static``.
+    ``frames_through`` (a function of the RGB frame) changes each frame before it is written,
+    e.g. :func:`distort`; ``distortion`` (model, coefficients) goes into the CameraInfo."""
     out = BagOut(kind, path)
     if static:
         out.static(static)
@@ -368,13 +428,15 @@ def write_run(kind: str, path: Path, run: Run, images: str = "rgb8", *,
         f = frames.get(ns)
         if f is None:
             continue
+        rgb = f.rgb if frames_through is None else frames_through(f.rgb)
         for topic in image_topics:
             if images in ("jpeg", "png"):
-                out.compressed(topic + "/compressed", ns, f.rgb, images, quality,
+                out.compressed(topic + "/compressed", ns, rgb, images, quality,
                                frame_id=frame_id)
             else:
-                out.image(topic, ns, f.rgb, images, frame_id=frame_id)
+                out.image(topic, ns, rgb, images, frame_id=frame_id)
         if camera_info:
-            out.camera_info("/camera/camera_info", ns, cam, frame_id)
+            out.camera_info("/camera/camera_info", ns, cam, frame_id,
+                            *(() if distortion is None else (distortion,)))
     out.close()
     return path

@@ -29,6 +29,7 @@ from rosbag_helpers import (
     assert_exact,
     assert_replayed,
     bag_path,
+    distort,
     errors_in_window,
     mosaic,
     ns_of,
@@ -81,6 +82,29 @@ def test_sensor_encodings_replay_as_accurately(sim, tmp_path: Path, images: str)
     err_trial, err_replay = errors_in_window(run, percepts)
     assert len(err_trial) > 40
     assert float(np.median(err_replay)) <= float(np.median(err_trial)) + JPEG_ERROR_MARGIN
+
+
+@pytest.mark.parametrize(("model", "d"), [("plumb_bob", (-0.25, 0.08, 0.001, -0.001, 0.0)),
+                                          ("equidistant", (0.02, 0.005, 0.0, 0.0))])
+def test_distorted_frames_replay_through_their_calibration(sim, tmp_path: Path, model: str,
+                                                           d: tuple[float, ...]) -> None:
+    """The trial's frames as a lens would record them (rosbag_helpers.distort: a webcam's
+    barrel and a fisheye), with that lens in the CameraInfo: undistorted, they replay as
+    accurately as the trial where the controller acts (error against the exact tau 0.047 and
+    0.072 over the 2 s run, the trial's 0.069). The ablation: the same frames with the
+    distortion left out of the CameraInfo give 0.165 and 0.254."""
+    run, _ = sim
+    cam = run.meta.cameras["follower"]
+    errors = {}
+    for label, calib in (("with", (model, d)), ("without", ("plumb_bob", (0.0,) * 5))):
+        bag = write_run("mcap", tmp_path / label, run, "png", distortion=calib,
+                        frames_through=lambda rgb: distort(rgb, cam, model, d))
+        percepts = replay_bag(bag, tmp_path / f"{label}.csv", world=WORLD).percepts
+        err_trial, err_replay = errors_in_window(run, percepts)
+        assert len(err_trial) > 40
+        errors[label] = float(np.median(err_replay)) - float(np.median(err_trial))
+    assert errors["with"] <= JPEG_ERROR_MARGIN
+    assert errors["without"] > 0.05
 
 
 def test_replay_reads_a_bag_twice(sim, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:

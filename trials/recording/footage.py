@@ -7,15 +7,17 @@ Camera file (``CAMERA.yaml``): the ROS ``camera_info`` YAML that ``camera_calibr
     image_height: 240
     camera_name: front            # optional
     camera_matrix: {rows: 3, cols: 3, data: [277.1, 0, 160, 0, 277.1, 120, 0, 0, 1]}
-    distortion_model: plumb_bob    # optional (plumb_bob | rational_polynomial | none)
+    distortion_model: plumb_bob    # optional (plumb_bob | rational_polynomial | equidistant
+                                   #   | none)
     distortion_coefficients: {rows: 1, cols: 5, data: [0, 0, 0, 0, 0]}   # optional
     # loomlab additions, all optional:
     mount: forward                 # forward | left | right (default forward)
     offset_m: [0.20, 0.0, 0.15]    # camera centre in the body frame: ahead, left, up (m)
     pitch_deg: 0.0                 # optical axis tilted down by this much
 
-Non-zero distortion coefficients are removed before the estimator sees a frame
-(``cv2.undistort`` with the same camera matrix).
+Non-zero distortion coefficients are removed before the estimator sees a frame, with the same
+camera matrix (:class:`trials.recording.undistort.Undistorter`; ``equidistant`` is the fisheye
+model).
 
 Odometry file (``ODOMETRY.csv``): comma-separated with a header row; one row per odometry
 reading, times increasing:
@@ -51,6 +53,7 @@ from typing import Any
 import numpy as np
 
 from trials.recording.errors import OneLineError
+from trials.recording.undistort import DISTORTION_COUNTS
 from trials.sim.stream import CameraInfo
 
 log = logging.getLogger(__name__)
@@ -85,9 +88,6 @@ MAX_CAMERA_FILE_BYTES = 1_000_000
 MAX_YAML_DEPTH = 8
 MAX_IMAGE_SIDE = 8192
 MAX_IMAGE_PIXELS = 4096 * 4096
-#: Distortion coefficients each model takes (OpenCV reads 4, 5, 8, 12 or 14; ROS writes 5 for
-#: plumb_bob and 8 for rational_polynomial).
-DISTORTION_COUNTS = {"plumb_bob": (4, 5), "rational_polynomial": (8, 12, 14)}
 #: Limits of an odometry file: its size, and the magnitude of each column (``t`` up to about
 #: the year 2286 in Unix seconds, so any clock a robot keeps fits a recording's log time).
 MAX_ODOMETRY_FILE_BYTES = 200_000_000
@@ -238,8 +238,8 @@ def read_camera_yaml(path: str | os.PathLike, rate_hz: float = 30.0) -> CameraFi
     if model == "none":
         model, dist = "", []
     if model not in ("", *DISTORTION_COUNTS):
-        raise FootageError(f"{p}: distortion_model must be plumb_bob, rational_polynomial or "
-                           f"none, got {model!r}")
+        raise FootageError(f"{p}: distortion_model must be "
+                           f"{', '.join(DISTORTION_COUNTS)} or none, got {model!r}")
     if dist and any(d != 0.0 for d in dist):
         counts = DISTORTION_COUNTS.get(model or "plumb_bob", ())
         if len(dist) not in counts:

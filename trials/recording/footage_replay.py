@@ -18,7 +18,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import cv2
 import numpy as np
 
 from contract.percept import Percept
@@ -27,6 +26,7 @@ from trials.recording.footage import CameraFile, OdometryTable
 from trials.recording.overrides import apply_overrides, overrides_under
 from trials.recording.recorder import McapRecorder
 from trials.recording.replay import PerceptFn, camera_objects
+from trials.recording.undistort import Undistorter
 from trials.sim.perception import VisionPerceiver
 from trials.sim.stream import (
     FrameSample,
@@ -175,9 +175,7 @@ def replay_frames(
         percept_fn = VisionPerceiver(*camera_objects(cam.info), lms, config=config,
                                      dead_reckon=False)
     info = cam.info
-    undistort = cam.distorted
-    k = cam.camera_matrix
-    d = np.asarray(cam.distortion, float)
+    undistort = Undistorter(cam)
     out.parent.mkdir(parents=True, exist_ok=True)
     partial = out.with_name(out.name + ".partial")
     recorder = None
@@ -210,8 +208,7 @@ def replay_frames(
             if odo is None:
                 skipped += 1
                 continue
-            if undistort:
-                rgb = cv2.undistort(rgb, k, d)
+            rgb = undistort(rgb)
             reading = Odometry(**odo)
             percept = percept_fn(rgb, reading)
             percepts.append(percept)

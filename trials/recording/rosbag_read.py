@@ -44,6 +44,7 @@ import cv2
 import numpy as np
 
 from trials.recording.footage import CameraFile, OdometryTable
+from trials.recording.undistort import DISTORTION_COUNTS
 from trials.sim.stream import CameraInfo
 
 log = logging.getLogger(__name__)
@@ -298,8 +299,9 @@ def camera_from_info(msg: Any, where: str, rate_hz: float,
     :data:`DEFAULT_MOUNT`; :mod:`trials.recording.rosbag_mount` reads it from ``/tf_static``).
 
     Raises:
-        BagError: a zero size or focal length, or a distortion model other than plumb_bob or
-        rational_polynomial."""
+        BagError: a zero size or focal length, a distortion model other than those of
+        :data:`trials.recording.undistort.DISTORTION_COUNTS`, or a wrong number of
+        coefficients for it."""
     k = [float(v) for v in (msg.k if hasattr(msg, "k") else msg.K)]
     d = [float(v) for v in (msg.d if hasattr(msg, "d") else msg.D)]
     w, h = int(msg.width), int(msg.height)
@@ -308,9 +310,14 @@ def camera_from_info(msg: Any, where: str, rate_hz: float,
     if len(k) != 9 or not all(math.isfinite(v) for v in k) or not (k[0] > 0 and k[4] > 0):
         raise BagError(f"{where}: K must be 9 finite numbers with fx, fy > 0, got {k}")
     model = str(msg.distortion_model or "")
-    if any(abs(v) > 0 for v in d) and model not in ("plumb_bob", "rational_polynomial"):
-        raise BagError(f"{where}: distortion_model {model!r} is not supported (plumb_bob or "
-                       "rational_polynomial)")
+    if any(abs(v) > 0 for v in d):
+        if model not in DISTORTION_COUNTS:
+            raise BagError(f"{where}: distortion_model {model!r} is not supported "
+                           f"({', '.join(DISTORTION_COUNTS)})")
+        if len(d) not in DISTORTION_COUNTS[model]:
+            raise BagError(f"{where}: {model} takes "
+                           f"{' or '.join(map(str, DISTORTION_COUNTS[model]))} distortion "
+                           f"coefficients, got {len(d)}")
     kind, offset, yaw, pitch = mount
     info = CameraInfo(w, h, k[0], k[4], k[2], k[5], kind, float(rate_hz),  # type: ignore[arg-type]
                       tuple(offset), yaw, pitch)

@@ -22,6 +22,7 @@ from rosbag_helpers import assert_exact, bag_path, simulate, tau_differences, wr
 
 from robots.camera_model import CameraMount
 from trials.cli.main import main
+from trials.recording.rosbag_info import describe_bag
 from trials.recording.rosbag_mount import StaticTransforms
 from trials.recording.rosbag_read import BagError
 from trials.recording.rosbag_replay import replay_bag
@@ -124,9 +125,9 @@ def test_static_chain_gives_the_mount(mounted, tmp_path: Path, kind: str,
     run, _ = mounted
     with_chain = write_run(kind, bag_path(kind, tmp_path, "chain"), run, "png",
                            frame_id="camera_optical_frame", static=_chain())
-    res = replay_bag(with_chain, tmp_path / "a.csv", world="bamberger-corridor")
-    assert "(/tf_static: base_footprint -> camera_optical_frame)" in res.camera_mount
-    assert_exact(run, res.percepts)
+    res_chain = replay_bag(with_chain, tmp_path / "a.csv", world="bamberger-corridor")
+    assert "(/tf_static: base_footprint -> camera_optical_frame)" in res_chain.camera_mount
+    assert_exact(run, res_chain.percepts)
     # the cause: the same frames without the chain replay at the default mount, and differ
     bare = write_run(kind, bag_path(kind, tmp_path, "bare"), run, "png",
                      frame_id="camera_optical_frame")
@@ -134,10 +135,17 @@ def test_static_chain_gives_the_mount(mounted, tmp_path: Path, kind: str,
     assert res.camera_mount.startswith("default: forward at (0.200, 0.000, 0.150) m")
     rel, _, _ = tau_differences(run, res.percepts)
     assert float(np.median(rel)) > 0.05
-    # the command line says which mount it used
+    # the command line says which mount it used, and `info` which it would use
     assert main(["replay", "--bag", str(with_chain), "--out", str(tmp_path / "c.csv"),
                  "--world", "bamberger-corridor"]) == 0
     assert "mount forward at (0.120, 0.030, 0.220) m, pitch 6.00 deg" in capsys.readouterr().out
+    (cam,) = describe_bag(with_chain)["cameras"]
+    assert cam == {"topic": "/camera/camera_info", "frame_id": "camera_optical_frame",
+                   "width": 320, "height": 240, "fx": pytest.approx(160.0),
+                   "fy": pytest.approx(160.0), "distortion_model": "none",
+                   "mount": res_chain.camera_mount}
+    assert main(["info", str(bare)]) == 0
+    assert "mount:     default: forward at (0.200, 0.000, 0.150) m" in capsys.readouterr().out
 
 
 def test_unsupported_mount_is_one_line(mounted, tmp_path: Path,
@@ -155,3 +163,4 @@ def test_unsupported_mount_is_one_line(mounted, tmp_path: Path,
     assert err.count("\n") == 1 and err.startswith("loomlab replay: error: "), err
     assert "looks 30.0 deg from ahead" in err and str(bag) in err, err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["yawed"]  # nothing written
+    assert describe_bag(bag)["cameras"][0]["mount"].startswith("refused: /tf_static: ")

@@ -1,5 +1,7 @@
 """What a ROS bag holds (``loomlab info RUN.bag``): its topics, types, message counts, rates
-and duration."""
+and duration, and per ``CameraInfo`` topic the camera a replay would assume: image size, focal
+lengths, distortion model, and the mount its ``/tf_static`` gives
+(:mod:`trials.recording.rosbag_mount`)."""
 
 from __future__ import annotations
 
@@ -9,7 +11,15 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from trials.recording.rosbag_read import BagError, bag_path, open_bag, short_type
+from trials.recording.rosbag_mount import STATIC_TOPIC, StaticTransforms
+from trials.recording.rosbag_read import (
+    CAMERA_INFO_TYPE,
+    TF_TYPE,
+    BagError,
+    bag_path,
+    open_bag,
+    short_type,
+)
 
 log = logging.getLogger(__name__)
 
@@ -34,8 +44,9 @@ class TopicSummary:
 
 def describe_bag(path: str | os.PathLike) -> dict[str, Any]:
     """The facts ``loomlab info`` prints about a ROS bag, as JSON-ready data: its kind and
-    storage, duration, message count and per topic the type, count and rate (from the receive
-    times). Reads every message record (not the data) once.
+    storage, duration, message count, per topic the type, count and rate (from the receive
+    times), and the cameras (:func:`_cameras`). Reads every message record once, and decodes
+    only the first message of each ``CameraInfo`` topic and the ``/tf_static`` messages.
 
     Raises:
         BagError: the bag cannot be read."""
@@ -44,11 +55,17 @@ def describe_bag(path: str | os.PathLike) -> dict[str, Any]:
         first: dict[str, int] = {}
         last: dict[str, int] = {}
         count: dict[str, int] = {}
+        infos: dict[str, Any] = {}
+        static = StaticTransforms()
         try:
-            for con, ns, _raw in reader.messages():
+            for con, ns, raw in reader.messages():
                 first.setdefault(con.topic, ns)
                 last[con.topic] = ns
                 count[con.topic] = count.get(con.topic, 0) + 1
+                if con.msgtype == CAMERA_INFO_TYPE and con.topic not in infos:
+                    infos[con.topic] = reader.deserialize(raw, con.msgtype)
+                elif con.topic == STATIC_TOPIC and con.msgtype == TF_TYPE:
+                    static.add(reader.deserialize(raw, con.msgtype))
         except Exception as exc:  # noqa: BLE001 - rosbags' storages raise many types
             raise BagError(f"{path}: the bag is damaged or truncated after "
                            f"{sum(count.values())} messages ({type(exc).__name__}: {exc})"
@@ -69,7 +86,32 @@ def describe_bag(path: str | os.PathLike) -> dict[str, Any]:
         "duration_s": (end - start) / 1e9,
         "topics": [{"topic": t.topic, "type": short_type(t.msgtype), "messages": t.messages,
                     "rate_hz": round(t.rate_hz, 3)} for t in topics],
+        "cameras": _cameras(infos, static),
     }
+
+
+def _cameras(infos: Mapping[str, Any], static: StaticTransforms) -> list[dict[str, Any]]:
+    """Per ``CameraInfo`` topic (its first message): frame, size, fx, fy, the distortion model
+    (``none`` when every coefficient is zero) and the mount from ``/tf_static`` (its
+    description, the default one's, or why it is refused)."""
+    out = []
+    for topic, m in sorted(infos.items()):
+        k = [float(v) for v in (m.k if hasattr(m, "k") else m.K)]
+        d = [float(v) for v in (m.d if hasattr(m, "d") else m.D)]
+        frame = str(m.header.frame_id or "")
+        try:
+            found = static.mount(frame)
+            mount = (found.describe() if found is not None else
+                     "default: forward at (0.200, 0.000, 0.150) m, level (no "
+                     f"{STATIC_TOPIC} chain to {frame or 'the camera frame'!r})")
+        except BagError as exc:
+            mount = f"refused: {exc}"
+        out.append({"topic": topic, "frame_id": frame, "width": int(m.width),
+                    "height": int(m.height), "fx": k[0], "fy": k[4],
+                    "distortion_model": (str(m.distortion_model or "none")
+                                         if any(abs(v) > 0 for v in d) else "none"),
+                    "mount": mount})
+    return out
 
 
 def describe_text(d: Mapping[str, Any]) -> str:
@@ -80,4 +122,9 @@ def describe_text(d: Mapping[str, Any]) -> str:
              f"{'topic':40s} {'type':32s} {'messages':>8s} {'rate Hz':>8s}"]
     for t in d["topics"]:
         lines.append(f"{t['topic']:40s} {t['type']:32s} {t['messages']:8d} {t['rate_hz']:8.2f}")
+    for c in d.get("cameras", []):
+        lines += ["", f"camera:      {c['topic']} (frame {c['frame_id'] or 'none'}): "
+                      f"{c['width']}x{c['height']} px, fx {c['fx']:.2f}, fy {c['fy']:.2f}, "
+                      f"distortion {c['distortion_model']}",
+                  f"  mount:     {c['mount']}"]
     return "\n".join(lines)

@@ -355,9 +355,12 @@ class BagOut:
                      data=enc.ravel()))
 
     def camera_info(self, topic: str, ns: int, cam: CameraInfo, frame_id: str = "camera",
-                    distortion: tuple[str, Sequence[float]] = ("plumb_bob", (0.0,) * 5)
-                    ) -> None:
-        k = np.array([cam.fx, 0.0, cam.cx, 0.0, cam.fy, cam.cy, 0.0, 0.0, 1.0])
+                    distortion: tuple[str, Sequence[float]] = ("plumb_bob", (0.0,) * 5),
+                    raw: CameraInfo | None = None) -> None:
+        """A ``CameraInfo``: ``P`` from ``cam``, ``K`` from ``raw`` (default ``cam``), and the
+        ``distortion`` (model, coefficients)."""
+        kc = raw or cam
+        k = np.array([kc.fx, 0.0, kc.cx, 0.0, kc.fy, kc.cy, 0.0, 0.0, 1.0])
         p = np.array([cam.fx, 0.0, cam.cx, 0.0, 0.0, cam.fy, cam.cy, 0.0, 0.0, 0.0, 1.0, 0.0])
         names = ("D", "K", "R", "P") if self.kind == "ros1" else ("d", "k", "r", "p")
         arrays = dict(zip(names, (np.array(distortion[1], float), k, np.eye(3).ravel(), p),
@@ -408,12 +411,13 @@ def write_run(kind: str, path: Path, run: Run, images: str = "rgb8", *,
               camera_info: bool = True, quality: int = 90, frame_id: str = "camera",
               static: Sequence[tuple[str, str, Sequence[float], Sequence[float]]] = (),
               distortion: tuple[str, Sequence[float]] | None = None,
-              frames_through: Any = None) -> Path:
+              frames_through: Any = None, raw_camera: CameraInfo | None = None) -> Path:
     """The run as a bag: frames on ``image_topics`` (``images``: a raw encoding, ``jpeg`` or
     ``png``) and ``/camera/camera_info`` with each frame, both in ``frame_id``, ``/odom``
     every tick, and the ``static`` transforms (:meth:`BagOut.static`) on ``/tf_static``.
     ``frames_through`` (a function of the RGB frame) changes each frame before it is written,
-    e.g. :func:`distort`; ``distortion`` (model, coefficients) goes into the CameraInfo."""
+    e.g. :func:`distort`; ``distortion`` (model, coefficients) goes into the CameraInfo, and
+    ``raw_camera`` into its ``K`` (``P`` is the trial's camera)."""
     out = BagOut(kind, path)
     if static:
         out.static(static)
@@ -437,6 +441,6 @@ def write_run(kind: str, path: Path, run: Run, images: str = "rgb8", *,
                 out.image(topic, ns, rgb, images, frame_id=frame_id)
         if camera_info:
             out.camera_info("/camera/camera_info", ns, cam, frame_id,
-                            *(() if distortion is None else (distortion,)))
+                            *(() if distortion is None else (distortion,)), raw=raw_camera)
     out.close()
     return path

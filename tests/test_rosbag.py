@@ -9,6 +9,7 @@ time-to-transit in the 7th digit; see docs/recording.md).
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import shutil
@@ -105,6 +106,27 @@ def test_distorted_frames_replay_through_their_calibration(sim, tmp_path: Path, 
         errors[label] = float(np.median(err_replay)) - float(np.median(err_trial))
     assert errors["with"] <= JPEG_ERROR_MARGIN
     assert errors["without"] > 0.05
+
+
+def test_rectified_topics_take_the_projection_matrix(sim, tmp_path: Path) -> None:
+    """Frames on an image_rect topic are already undistorted: their camera is CameraInfo's P,
+    without the distortion, which describe the raw images (here K 8 % longer and a barrel
+    lens, P the trial's pinhole). The same frames on image_raw are undistorted with K and D,
+    which changes them."""
+    run, _ = sim
+    cam = run.meta.cameras["follower"]
+    raw = dataclasses.replace(cam, fx=cam.fx * 1.08, fy=cam.fy * 1.08)
+    lens = ("plumb_bob", (-0.25, 0.08, 0.001, -0.001, 0.0))
+    for topic in ("/camera/image_rect", "/camera/image_rect_color"):
+        bag = write_run("mcap", tmp_path / topic.rsplit("/", 1)[1], run, "png",
+                        image_topics=(topic,), distortion=lens, raw_camera=raw)
+        res = replay_bag(bag, tmp_path / "rect.csv", world=WORLD)
+        assert res.camera_source == "/camera/camera_info (P: rectified images)"
+        assert_exact(run, res.percepts)
+    bag = write_run("mcap", tmp_path / "raw", run, "png", distortion=lens, raw_camera=raw)
+    res = replay_bag(bag, tmp_path / "raw.csv", world=WORLD)
+    rel, _, _ = tau_differences(run, res.percepts)
+    assert float(np.median(rel)) > 0.05
 
 
 def test_replay_reads_a_bag_twice(sim, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:

@@ -291,12 +291,21 @@ def yaw_of(q: Any) -> float:
 DEFAULT_MOUNT = ("forward", (0.20, 0.0, 0.15), 0.0, 0.0)
 
 
+def is_rectified_topic(topic: str) -> bool:
+    """Whether an image topic carries rectified images by ROS naming (``image_proc``:
+    ``image_rect``, ``image_rect_color``, also under ``/compressed``)."""
+    return any(part.startswith("image_rect") for part in topic.split("/"))
+
+
 def camera_from_info(msg: Any, where: str, rate_hz: float,
-                     mount: tuple[str, tuple[float, float, float], float, float] = DEFAULT_MOUNT
-                     ) -> CameraFile:
+                     mount: tuple[str, tuple[float, float, float], float, float] = DEFAULT_MOUNT,
+                     rectified: bool = False) -> CameraFile:
     """A :class:`CameraFile` from a ``sensor_msgs/CameraInfo`` message (ROS 1 or 2 field
     names) with ``mount`` = (kind, offset_m, yaw_deg, pitch_deg) (default
     :data:`DEFAULT_MOUNT`; :mod:`trials.recording.rosbag_mount` reads it from ``/tf_static``).
+    For ``rectified`` images (already undistorted, :func:`is_rectified_topic`) the camera is
+    the projection matrix ``P``'s, without distortion, as ``sensor_msgs/CameraInfo`` defines
+    it; ``K`` when ``P`` is not set (all zero).
 
     Raises:
         BagError: a zero size or focal length, a distortion model other than those of
@@ -307,9 +316,19 @@ def camera_from_info(msg: Any, where: str, rate_hz: float,
     w, h = int(msg.width), int(msg.height)
     if not (16 <= w <= 8192 and 16 <= h <= 8192):
         raise BagError(f"{where}: image size {w}x{h} is out of range 16..8192")
+    if rectified:
+        p = [float(v) for v in (msg.p if hasattr(msg, "p") else msg.P)]
+        if len(p) != 12 or not all(math.isfinite(v) for v in p):
+            raise BagError(f"{where}: P must be 12 finite numbers, got {p}")
+        if p[0] > 0 and p[5] > 0:
+            k, d = [p[0], 0.0, p[2], 0.0, p[5], p[6], 0.0, 0.0, 1.0], []
+        else:
+            log.warning("%s: P is not set for rectified images; taking K without distortion",
+                        where)
+            d = []
     if len(k) != 9 or not all(math.isfinite(v) for v in k) or not (k[0] > 0 and k[4] > 0):
         raise BagError(f"{where}: K must be 9 finite numbers with fx, fy > 0, got {k}")
-    model = str(msg.distortion_model or "")
+    model = str(msg.distortion_model or "") if d else ""
     if any(abs(v) > 0 for v in d):
         if model not in DISTORTION_COUNTS:
             raise BagError(f"{where}: distortion_model {model!r} is not supported "

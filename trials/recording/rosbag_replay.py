@@ -34,6 +34,7 @@ from trials.recording.rosbag_read import (
     camera_from_info,
     choose_topic,
     decode_image,
+    is_rectified_topic,
     messages,
     open_bag,
     short_type,
@@ -154,8 +155,9 @@ def replay_bag(
             else:
                 mount = (found.kind, found.offset_m, found.yaw_deg, found.pitch_deg)
                 mount_src = found.describe()
-            cam = camera_from_info(info, f"{bag}: {info_topic}", rate, mount)
-            cam_src = info_topic
+            rectified = is_rectified_topic(img_topic)
+            cam = camera_from_info(info, f"{bag}: {info_topic}", rate, mount, rectified)
+            cam_src = f"{info_topic} (P: rectified images)" if rectified else info_topic
 
         def frames() -> Iterator[tuple[int, float, np.ndarray]]:
             last = -math.inf

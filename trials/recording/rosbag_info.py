@@ -11,7 +11,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from trials.recording.rosbag_mount import STATIC_TOPIC, StaticTransforms
+from trials.recording.rosbag_mount import STATIC_TOPIC, StaticTransforms, describe_default
 from trials.recording.rosbag_read import (
     CAMERA_INFO_TYPE,
     TF_TYPE,
@@ -101,9 +101,7 @@ def _cameras(infos: Mapping[str, Any], static: StaticTransforms) -> list[dict[st
         frame = str(m.header.frame_id or "")
         try:
             found = static.mount(frame)
-            mount = (found.describe() if found is not None else
-                     "default: forward at (0.200, 0.000, 0.150) m, level (no "
-                     f"{STATIC_TOPIC} chain to {frame or 'the camera frame'!r})")
+            mount = found.describe() if found is not None else describe_default(frame)
         except BagError as exc:
             mount = f"refused: {exc}"
         out.append({"topic": topic, "frame_id": frame, "width": int(m.width),

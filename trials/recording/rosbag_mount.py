@@ -35,7 +35,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from robots.camera_model import MOUNT_YAW_DEG
-from trials.recording.rosbag_read import BagError
+from trials.recording.rosbag_read import DEFAULT_MOUNT, BagError
 
 log = logging.getLogger(__name__)
 
@@ -67,6 +67,13 @@ class BagMount:
         x, y, z = self.offset_m
         return (f"{self.kind} at ({x:.3f}, {y:.3f}, {z:.3f}) m, pitch {self.pitch_deg:.2f} deg "
                 f"({STATIC_TOPIC}: {self.body_frame} -> {self.camera_frame})")
+
+
+def describe_default(camera_frame: str) -> str:
+    """What a replay says of a camera that no static chain places: the default mount."""
+    kind, (x, y, z), _, pitch = DEFAULT_MOUNT
+    return (f"default: {kind} at ({x:.3f}, {y:.3f}, {z:.3f}) m, pitch {pitch:.2f} deg (no "
+            f"{STATIC_TOPIC} chain from a body frame to {camera_frame or 'the camera frame'!r})")
 
 
 def frame_name(frame_id: Any) -> str:

@@ -21,7 +21,7 @@ import numpy as np
 
 from trials.recording.footage import read_camera_yaml
 from trials.recording.footage_replay import VideoReplayResult, check_out, replay_frames
-from trials.recording.rosbag_mount import STATIC_TOPIC, StaticTransforms
+from trials.recording.rosbag_mount import STATIC_TOPIC, StaticTransforms, describe_default
 from trials.recording.rosbag_read import (
     CAMERA_INFO_TYPE,
     DEFAULT_MOUNT,
@@ -146,10 +146,7 @@ def replay_bag(
             except BagError as exc:
                 raise BagError(f"{bag}: {exc}") from None
             if found is None:
-                mount = DEFAULT_MOUNT
-                mount_src = (f"default: forward at (0.200, 0.000, 0.150) m, level (no "
-                             f"{STATIC_TOPIC} chain from base_footprint or base_link to "
-                             f"{optical or 'the camera frame'!r})")
+                mount, mount_src = DEFAULT_MOUNT, describe_default(optical)
                 log.warning("%s: mount %s; give --camera CAMERA.yaml with the mount if it "
                             "differs", bag, mount_src)
             else:

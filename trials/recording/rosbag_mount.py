@@ -64,9 +64,10 @@ class BagMount:
     camera_frame: str
 
     def describe(self) -> str:
-        x, y, z = self.offset_m
-        return (f"{self.kind} at ({x:.3f}, {y:.3f}, {z:.3f}) m, pitch {self.pitch_deg:.2f} deg "
-                f"({STATIC_TOPIC}: {self.body_frame} -> {self.camera_frame})")
+        x, y, z = (_tidy(v, 3) for v in self.offset_m)
+        return (f"{self.kind} at ({x:.3f}, {y:.3f}, {z:.3f}) m, pitch "
+                f"{_tidy(self.pitch_deg, 2):.2f} deg ({STATIC_TOPIC}: {self.body_frame} -> "
+                f"{self.camera_frame})")
 
 
 def describe_default(camera_frame: str) -> str:
@@ -186,6 +187,11 @@ class StaticTransforms:
                         roll, kind)
         return BagMount(kind, (float(offset[0]), float(offset[1]), float(offset[2])),
                         MOUNT_YAW_DEG[kind], float(pitch), body, camera_frame)
+
+
+def _tidy(v: float, digits: int) -> float:
+    """``v`` rounded to ``digits``, without the sign of a rounded-away negative (no -0.00)."""
+    return round(v, digits) + 0.0
 
 
 def _wrap_deg(a: float) -> float:

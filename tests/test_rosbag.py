@@ -219,6 +219,15 @@ def test_replay_bag_to_mcap_and_the_command_line(sim, tmp_path: Path,
     counts = {c["topic"]: c["messages"] for c in d["channels"]}
     assert d["status"] == "complete" and counts["/rover/percept"] == len(run.frames)
     assert d["meta"]["settings"]["replay"]["image_topic"] == "/camera/image_raw"
+    # the replay's percepts back out as a ROS 2 bag, beside the frames, at the bag's stamps
+    assert main(["export", str(out), "--ros2", str(tmp_path / "back")]) == 0
+    capsys.readouterr()
+    back = _read(tmp_path / "back")
+    stamps = [ns_of(f.t) for f in run.frames]
+    for topic in ("/rover/percept", "/rover/camera/image_raw/compressed"):
+        assert [ns for ns, _ in back[topic]] == stamps, topic
+    first = json.loads(back["/rover/percept"][0][1].data)
+    assert first["vehicle"] == "rover" and first["t"] == pytest.approx(run.frames[0].t)
 
 
 def test_info_describes_a_ros_bag(sim, tmp_path: Path, capsys: pytest.CaptureFixture) -> None:

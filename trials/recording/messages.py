@@ -142,13 +142,21 @@ def calibration_message(ns: int, frame_id: str, info: CameraInfo,
             "R": [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0], "P": [float(v) for v in p]}
 
 
+#: the PNG row filter option, where this OpenCV has it (4.10 and later)
+_PNG_FILTER = ([cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FILTER_SUB]
+               if hasattr(cv2, "IMWRITE_PNG_FILTER") else [])
+
+
 def encode_frame(rgb: np.ndarray, frame_format: str, jpeg_quality: int = 90,
                  png_level: int = 1) -> bytes:
     """Encode an ``(H, W, 3)`` uint8 RGB (or ``(H, W)`` grey) image as PNG or JPEG bytes.
 
-    PNG is deflated with Huffman coding only: on the camera's noisy frames that is about 25 %
-    faster than the default strategy and 10 % smaller (the noise leaves little for string
-    matching to find), and still lossless."""
+    PNG rows are filtered with the ``Sub`` filter alone and deflated with Huffman coding only:
+    on the camera's noisy frames string matching finds little, and trying every filter on every
+    row (libpng's default) costs more than it saves. On a 3 s trial's frames (320x240): 1.87 ms
+    and 134 KB per frame, against 3.4-3.9 ms and 131 KB with every filter tried, 2.2-2.3 ms
+    and 135 KB with OpenCV's defaults; still lossless. (OpenCV before 4.10 has no filter
+    option and tries every filter.)"""
     image = np.asarray(rgb)
     if image.dtype != np.uint8 or image.ndim not in (2, 3) or (
             image.ndim == 3 and image.shape[2] != 3):
@@ -158,7 +166,8 @@ def encode_frame(rgb: np.ndarray, frame_format: str, jpeg_quality: int = 90,
     if frame_format == "png":
         ok, buf = cv2.imencode(".png", bgr, [cv2.IMWRITE_PNG_COMPRESSION, int(png_level),
                                              cv2.IMWRITE_PNG_STRATEGY,
-                                             cv2.IMWRITE_PNG_STRATEGY_HUFFMAN_ONLY])
+                                             cv2.IMWRITE_PNG_STRATEGY_HUFFMAN_ONLY,
+                                             *_PNG_FILTER])
     else:
         ok, buf = cv2.imencode(".jpg", bgr, [cv2.IMWRITE_JPEG_QUALITY, int(jpeg_quality)])
     if not ok:

@@ -411,13 +411,15 @@ def write_run(kind: str, path: Path, run: Run, images: str = "rgb8", *,
               camera_info: bool = True, quality: int = 90, frame_id: str = "camera",
               static: Sequence[tuple[str, str, Sequence[float], Sequence[float]]] = (),
               distortion: tuple[str, Sequence[float]] | None = None,
-              frames_through: Any = None, raw_camera: CameraInfo | None = None) -> Path:
+              frames_through: Any = None, raw_camera: CameraInfo | None = None,
+              image_delay_ns: int = 0) -> Path:
     """The run as a bag: frames on ``image_topics`` (``images``: a raw encoding, ``jpeg`` or
     ``png``) and ``/camera/camera_info`` with each frame, both in ``frame_id``, ``/odom``
     every tick, and the ``static`` transforms (:meth:`BagOut.static`) on ``/tf_static``.
     ``frames_through`` (a function of the RGB frame) changes each frame before it is written,
     e.g. :func:`distort`; ``distortion`` (model, coefficients) goes into the CameraInfo, and
-    ``raw_camera`` into its ``K`` (``P`` is the trial's camera)."""
+    ``raw_camera`` into its ``K`` (``P`` is the trial's camera). Frames and calibration are
+    stamped and received ``image_delay_ns`` after their time (a camera's latency)."""
     out = BagOut(kind, path)
     if static:
         out.static(static)
@@ -433,6 +435,7 @@ def write_run(kind: str, path: Path, run: Run, images: str = "rgb8", *,
         if f is None:
             continue
         rgb = f.rgb if frames_through is None else frames_through(f.rgb)
+        ns += image_delay_ns
         for topic in image_topics:
             if images in ("jpeg", "png"):
                 out.compressed(topic + "/compressed", ns, rgb, images, quality,

@@ -129,6 +129,42 @@ def test_rectified_topics_take_the_projection_matrix(sim, tmp_path: Path) -> Non
     assert float(np.median(rel)) > 0.05
 
 
+def test_image_latency_and_a_window(sim, tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    """A camera that stamps its frames 50 ms after the exposure: with --image-latency 0.05 the
+    frames are back at their times and replay exactly; without it the odometry is taken 50 ms
+    late. --start and --duration replay a part of the bag."""
+    run, _ = sim
+    bag = write_run("mcap", tmp_path / "late", run, "rgb8", image_delay_ns=50_000_000)
+    assert_exact(run, replay_bag(bag, tmp_path / "a.csv", world=WORLD,
+                                 image_latency_s=0.05).percepts)
+    late = replay_bag(bag, tmp_path / "b.csv", world=WORLD).percepts
+    assert late[0].t == pytest.approx(run.frames[0].t + 0.05, abs=1e-9)
+    # (the last frames, 50 ms past the odometry's end, are skipped)
+    assert len(late) < len(run.frames)
+    assert sum(abs(p.speed - f.percept.speed) > 1e-6
+               for p, f in zip(late, run.frames[:len(late)], strict=True)) > 10
+    # a window: frames 0.5 s to 1.0 s after the first, 40 Hz
+    assert main(["replay", "--bag", str(bag), "--world", WORLD, "--out",
+                 str(tmp_path / "w.csv"), "--start", "0.5", "--duration", "0.5",
+                 "--image-latency", "0.05"]) == 0
+    assert "replayed 21 frames" in capsys.readouterr().out
+    part = replay_bag(bag, tmp_path / "w2.csv", world=WORLD, start_s=0.5, duration_s=0.5,
+                      image_latency_s=0.05).percepts
+    assert [ns_of(p.t) for p in part] == [ns_of(f.t) for f in run.frames[20:41]]
+    for argv, message in (
+            (["--bag", str(bag), "--start", "5"], "no frame between 5 s and the end after the "
+                                                   "first (81 frames over 2.000 s)"),
+            (["--bag", str(bag), "--duration", "0"], "--duration must be > 0 s, got 0"),
+            (["--bag", str(bag), "--image-latency", "nan"], "--image-latency must be finite"),
+            (["--video", "v.mp4", "--start", "1"], "--start applies to --bag only")):
+        with pytest.raises(SystemExit) as exc:
+            main(["replay", *argv, "--world", WORLD, "--out", str(tmp_path / "x.csv")])
+        assert exc.value.code == 1
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and message in err, err
+    assert not (tmp_path / "x.csv").exists()
+
+
 def test_replay_reads_a_bag_twice(sim, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """One pass for the image stamps, the odometry and the calibration, one for the frames: a
     compressed bag (chunks mix every topic) is decompressed twice, not once per topic."""

@@ -55,6 +55,13 @@ def register(parser: argparse.ArgumentParser) -> None:
                                           "default: the only one)")
     bag.add_argument("--camera-info-topic", help="the sensor_msgs/CameraInfo topic (default: "
                                                  "the only one, or the image topic's)")
+    bag.add_argument("--start", type=float, default=0.0, metavar="S",
+                     help="replay from S seconds after the first frame (default 0)")
+    bag.add_argument("--duration", type=float, default=None, metavar="S",
+                     help="replay S seconds of frames (default: to the end)")
+    bag.add_argument("--image-latency", type=float, default=0.0, metavar="S",
+                     help="the camera stamps frames S seconds after their exposure: their "
+                          "time is the stamp minus S (default 0)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -65,6 +72,12 @@ def run(args: argparse.Namespace) -> int:
     out = sys.stdout
     if args.bag is not None:
         return _replay_bag(args, overrides, out)
+    given = [f"--{n.replace('_', '-')}" for n, default in
+             (("start", 0.0), ("duration", None), ("image_latency", 0.0))
+             if getattr(args, n) != default]
+    if given:
+        raise ValueError(f"{', '.join(given)} {'applies' if len(given) == 1 else 'apply'} to "
+                         "--bag only")
     if args.video is not None:
         missing = [n for n in ("odometry", "camera", "out") if getattr(args, n) is None]
         if missing:
@@ -115,7 +128,9 @@ def _replay_bag(args: argparse.Namespace, overrides: dict, out: Any) -> int:
     res = replay_bag(args.bag, args.out, image_topic=args.image_topic,
                      odom_topic=args.odom_topic, camera_info_topic=args.camera_info_topic,
                      camera_yaml=args.camera, world=args.world, overrides=overrides,
-                     frame_format=args.frames or "jpeg", record_frames=not args.no_frames)
+                     frame_format=args.frames or "jpeg", record_frames=not args.no_frames,
+                     start_s=args.start, duration_s=args.duration,
+                     image_latency_s=args.image_latency)
     out.write(f"replayed {res.frames} frames of {res.image_topic} at {res.fps:.3g} Hz with "
               f"odometry {res.odometry_topic}, camera {res.camera_source}, mount "
               f"{res.camera_mount} ({res.skipped} outside the odometry skipped) -> {res.out}\n")

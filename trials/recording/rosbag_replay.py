@@ -68,6 +68,9 @@ def replay_bag(
     frame_format: str = "jpeg",
     record_frames: bool = True,
     max_frames: int | None = None,
+    start_s: float = 0.0,
+    duration_s: float | None = None,
+    image_latency_s: float = 0.0,
 ) -> BagReplayResult:
     """Run a bag's camera stream with its odometry through the vision perception and write the
     percepts (``out``: ``.csv`` or ``.mcap``, as :func:`~trials.recording.footage_replay.
@@ -75,12 +78,18 @@ def replay_bag(
     chain from the body frame to the images' optical frame), else forward at the default
     offset; ``camera_yaml`` replaces the bag's ``CameraInfo`` and gives the mount.
 
+    A frame's time is its header stamp minus ``image_latency_s`` (a camera driver that stamps
+    frames on arrival stamps them that much after the exposure; the odometry is interpolated
+    at the corrected time). Only the frames from ``start_s`` after the first frame, for
+    ``duration_s`` (default: to the end), are replayed; the bag's later part is not read.
+
     Raises:
         BagError: no image or odometry topic, several and no choice, no calibration, an
         unknown encoding, a damaged or truncated bag, stamps out of order, a camera on
         ``/tf_static`` that no loomlab mount describes; FileNotFoundError.
     """
     out = Path(out)
+    start_s, duration_s, image_latency_s = _window(start_s, duration_s, image_latency_s)
     check_out(out)
     with open_bag(bag) as reader:
         img_topic = choose_topic(reader, bag, IMAGE_TYPES, image_topic, "image",
@@ -127,6 +136,13 @@ def replay_bag(
             raise BagError(f"{bag}: {img_topic} has no messages")
         span = stamps[-1] - stamps[0]
         rate = (len(stamps) - 1) / span if len(stamps) > 1 and span > 0 else 30.0
+        lo = stamps[0] - image_latency_s + start_s
+        hi = math.inf if duration_s is None else lo + duration_s
+        slack = 1e-9  # stamps are whole nanoseconds
+        if not any(lo - slack <= t - image_latency_s <= hi + slack for t in stamps):
+            raise BagError(f"{bag}: {img_topic}: no frame between {start_s:g} s and "
+                           f"{'the end' if duration_s is None else f'{start_s + duration_s:g} s'}"
+                           f" after the first ({len(stamps)} frames over {span:.3f} s)")
         if isinstance(readings, OdometryReadings):
             table = readings.table(f"{bag}: {odo_topic}")
             odo_name, odo_frame = odo_topic, readings.child_frame
@@ -164,6 +180,11 @@ def replay_bag(
                     raise BagError(f"{bag}: {img_topic}: header stamps must increase: message "
                                    f"{i} is at {t:.9f} s after {last:.9f} s")
                 last = t
+                t -= image_latency_s
+                if t < lo - slack:
+                    continue
+                if t > hi + slack:
+                    return
                 yield i, t, decode_image(m, f"{bag}: {img_topic}: message {i}")
 
         res = replay_frames(
@@ -172,9 +193,34 @@ def replay_bag(
             frame_format=frame_format, record_frames=record_frames, max_frames=max_frames,
             settings={"bag": str(bag), "image_topic": img_topic, "odometry": odo_name,
                       "camera": cam_src, "camera_mount": mount_src, "fps": rate,
-                      "images": n_images})
+                      "images": n_images, "start_s": start_s, "duration_s": duration_s,
+                      "image_latency_s": image_latency_s})
     return BagReplayResult(res.out, res.frames, res.skipped, res.fps, res.percepts,
                            img_topic, odo_name, cam_src, mount_src)
+
+
+def _window(start_s: Any, duration_s: Any, latency_s: Any) -> tuple[float, float | None, float]:
+    """The replay window and latency as floats, checked: ``start_s`` >= 0, ``duration_s`` > 0
+    (or None), ``latency_s`` within a second either way."""
+    def number(name: str, value: Any) -> float:
+        try:
+            v = float(value)
+        except (TypeError, ValueError):
+            raise BagError(f"{name} must be a number, got {value!r}") from None
+        if not math.isfinite(v):
+            raise BagError(f"{name} must be finite, got {value!r}")
+        return v
+
+    start = number("--start", start_s)
+    if start < 0:
+        raise BagError(f"--start must be >= 0 s, got {start:g}")
+    duration = None if duration_s is None else number("--duration", duration_s)
+    if duration is not None and duration <= 0:
+        raise BagError(f"--duration must be > 0 s, got {duration:g}")
+    latency = number("--image-latency", latency_s)
+    if abs(latency) > 1.0:
+        raise BagError(f"--image-latency must be within 1 s either way, got {latency:g}")
+    return start, duration, latency
 
 
 def _survey(reader: Any, bag: Any, img_con: Sequence[Any], odo_topic: str,

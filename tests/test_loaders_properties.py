@@ -39,6 +39,7 @@ except ModuleNotFoundError:  # pragma: no cover - Python 3.10
 from controllers.supervisor import SupervisorConfig
 from trials.cli.info import info_dict
 from trials.recording.footage import read_camera_yaml, read_odometry_csv
+from trials.recording.landmarks_file import read_landmarks_csv
 from trials.recording.overrides import apply_overrides, overrides_under, parse_overrides
 from trials.recording.reader import open_recording
 from trials.recording.ticks import meta_from_dict
@@ -251,6 +252,45 @@ def test_odometry_csv(text):
         table = clear_error_or(read_odometry_csv, path, name="odom.csv")
         if table is not None:
             assert all(math.isfinite(float(v)) for v in (*table.x, *table.y, *table.theta))
+
+
+# -- landmarks CSV --------------------------------------------------------------------------
+
+
+@st.composite
+def landmark_texts(draw) -> str:
+    header = draw(st.lists(st.sampled_from(["id", "x", "y", "radius", "junk", ""]),
+                           min_size=0, max_size=5))
+    if draw(st.booleans()):
+        header = ["id", "x", "y"] + header
+    ids = st.one_of(st.sampled_from(["pole", "b", "leader", "a b", "", "x" * 70]),
+                    st.text(max_size=8))
+    rows = draw(st.lists(st.lists(st.one_of(_cells, ids), max_size=len(header) + 1),
+                         max_size=6))
+    if draw(st.booleans()):  # a plausible table, now and then with an extreme value
+        header = ["id", "x", "y", "radius"]
+        good_ids = st.sampled_from(["pole", "b", "c", "vine_2", "tree-7"])
+        rows = [[draw(st.one_of(good_ids, good_ids, ids)),
+                 repr(draw(st.floats(-1e6, 1e6))),
+                 repr(draw(st.one_of(st.floats(-1e6, 1e6), st.floats(-1e7, 1e7)))),
+                 draw(st.one_of(st.sampled_from(["0", "0.15", "5"]), _cells))]
+                for _ in range(draw(st.integers(1, 4)))] + rows[:draw(st.integers(0, 1))]
+    buf = io.StringIO()
+    csv.writer(buf).writerows([header, *rows])
+    return buf.getvalue()
+
+
+@SETTINGS
+@given(landmark_texts())
+def test_landmarks_csv(text):
+    with tempfile.TemporaryDirectory() as d:
+        path = Path(d) / "landmarks.csv"
+        path.write_bytes(text.encode("utf-8", "surrogatepass"))
+        out = clear_error_or(read_landmarks_csv, path, name="landmarks.csv")
+        if out is not None:
+            assert out and "leader" not in out
+            assert all(math.isfinite(v) for xyz in out.values() for v in xyz)
+            assert all(0.0 <= r <= 5.0 for _, _, r in out.values())
 
 
 # -- recordings ---------------------------------------------------------------------------

@@ -41,6 +41,9 @@ def register(parser: argparse.ArgumentParser) -> None:
     foot.add_argument("--odometry", help="odometry CSV (columns t, v, omega[, x, y, theta])")
     foot.add_argument("--camera", help="camera calibration YAML (ROS camera_info format)")
     foot.add_argument("--world", help="world file whose landmarks the rover remembers")
+    foot.add_argument("--landmarks", metavar="CSV",
+                      help="instead of --world: the remembered landmarks as a CSV file "
+                           "(id,x,y[,radius], in the odometry's frame)")
     foot.add_argument("--fps", type=float, default=None, help="override the video's frame rate")
     foot.add_argument("--t0", type=float, default=None,
                       help="time of the first frame in the odometry's clock (default: the "
@@ -70,6 +73,10 @@ def run(args: argparse.Namespace) -> int:
         footage = args.video is not None or args.bag is not None
         check_output_file(args.out, "--out", (".mcap", ".csv") if footage else (".mcap",))
     out = sys.stdout
+    if args.world is not None and args.landmarks is not None:
+        raise ValueError("give either --world or --landmarks, not both")
+    if args.landmarks is not None and args.bag is None and args.video is None:
+        raise ValueError("--landmarks applies to --video and --bag only")
     if args.bag is not None:
         return _replay_bag(args, overrides, out)
     given = [f"--{n.replace('_', '-')}" for n, default in
@@ -85,6 +92,7 @@ def run(args: argparse.Namespace) -> int:
         if args.path is not None:
             raise ValueError("give either a recording PATH or --video, not both")
         res = replay_video(args.video, args.odometry, args.camera, args.out, world=args.world,
+                           landmarks=args.landmarks,
                            overrides=overrides, fps=args.fps, t0=args.t0,
                            frame_format=args.frames or "jpeg",
                            record_frames=not args.no_frames)
@@ -127,7 +135,8 @@ def _replay_bag(args: argparse.Namespace, overrides: dict, out: Any) -> int:
         raise ValueError("give either --camera or --camera-info-topic, not both")
     res = replay_bag(args.bag, args.out, image_topic=args.image_topic,
                      odom_topic=args.odom_topic, camera_info_topic=args.camera_info_topic,
-                     camera_yaml=args.camera, world=args.world, overrides=overrides,
+                     camera_yaml=args.camera, world=args.world, landmarks=args.landmarks,
+                     overrides=overrides,
                      frame_format=args.frames or "jpeg", record_frames=not args.no_frames,
                      start_s=args.start, duration_s=args.duration,
                      image_latency_s=args.image_latency)

@@ -81,6 +81,7 @@ def replay_video(
     video: str | os.PathLike, odometry_csv: str | os.PathLike, camera_yaml: str | os.PathLike,
     out: str | os.PathLike, *,
     world: str | os.PathLike | None = None,
+    landmarks: str | os.PathLike | None = None,
     percept_fn: PerceptFn | None = None,
     overrides: Mapping[str, Any] | None = None,
     fps: float | None = None,
@@ -101,6 +102,8 @@ def replay_video(
         out: ``.mcap`` (a recording with the frames, odometry and percepts, replayable and
             exportable) or ``.csv`` (one row per landmark/leader percept per frame).
         world: a world file whose landmarks the rover remembers (odometry in world frame).
+        landmarks: instead of ``world``, a CSV file of them
+            (:mod:`trials.recording.landmarks_file`).
         percept_fn: replaces the estimator (tests, other estimators).
         overrides: ``vision.*`` settings of the estimator.
         record_frames: include the frames in an ``.mcap`` output.
@@ -119,7 +122,8 @@ def replay_video(
     start = float(table.t[0]) if t0 is None else float(t0)
     timed = ((i, start + i / rate, rgb) for i, rgb in frames)
     return replay_frames(
-        timed, cam, table, out, source=str(video), world=world, percept_fn=percept_fn,
+        timed, cam, table, out, source=str(video), world=world, landmarks=landmarks,
+        percept_fn=percept_fn,
         overrides=overrides, vehicle=vehicle, frame_format=frame_format,
         record_frames=record_frames, max_frames=max_frames,
         settings={"video": str(video), "odometry": str(odometry_csv),
@@ -136,6 +140,7 @@ def replay_frames(
     frames: Iterable[tuple[int, float, np.ndarray]], cam: CameraFile, table: OdometryTable,
     out: str | os.PathLike, *, source: str,
     world: str | os.PathLike | None = None,
+    landmarks: str | os.PathLike | None = None,
     percept_fn: PerceptFn | None = None,
     overrides: Mapping[str, Any] | None = None,
     vehicle: str = "rover",
@@ -150,7 +155,8 @@ def replay_frames(
     ``(H, W)`` uint8, ``t`` in the odometry's clock); each frame gets the odometry of
     ``table`` interpolated at ``t`` (frames outside its span are skipped) and goes to
     ``percept_fn`` (default: :class:`~trials.sim.perception.VisionPerceiver` of the camera
-    ``cam`` and the landmarks of ``world``). ``out`` (``.mcap`` or ``.csv``) is written under a
+    ``cam`` and the landmarks of ``world``, or of the ``landmarks`` CSV file,
+    :mod:`trials.recording.landmarks_file`). ``out`` (``.mcap`` or ``.csv``) is written under a
     temporary name and renamed when complete; on an error nothing is left at ``out``.
     ``settings`` go into the recording's ``settings.replay`` (with the overrides);
     ``source`` names the input in messages.
@@ -160,19 +166,26 @@ def replay_frames(
     rate = float(cam.info.rate_hz)
     world_obj = None
     world_text = ""
+    remembered: dict[str, tuple[float, float, float]] = {}
+    if world is not None and landmarks is not None:
+        raise ValueError("give either a world file or a landmarks file, not both")
     if world is not None:
         from worlds.loader import load_world
 
         world_obj = load_world(world)
         world_text = world_obj.source.read_text() if world_obj.source else ""
+        remembered = {lm.id: (lm.position[0], lm.position[1], lm.radius)
+                      for lm in world_obj.landmarks}
+    elif landmarks is not None:
+        from trials.recording.landmarks_file import read_landmarks_csv
+
+        remembered = read_landmarks_csv(landmarks)
     if percept_fn is None:
         from vision.estimator import EstimatorConfig
 
         config = apply_overrides(EstimatorConfig(), overrides_under(overrides or {}, "vision"),
                                  "vision")
-        lms = ({lm.id: (lm.position[0], lm.position[1], lm.radius)
-                for lm in world_obj.landmarks} if world_obj is not None else {})
-        percept_fn = VisionPerceiver(*camera_objects(cam.info), lms, config=config,
+        percept_fn = VisionPerceiver(*camera_objects(cam.info), remembered, config=config,
                                      dead_reckon=False)
     info = cam.info
     undistort = Undistorter(cam)
@@ -188,7 +201,10 @@ def replay_frames(
             world_text=world_text, seed=0, perception="replay", physics_hz=rate,
             control_hz=rate, vehicles=[vehicle], cameras={vehicle: info},
             settings={"replay": {**dict(settings or {}),
-                                 "overrides": dict(overrides or {})}}))
+                                 "overrides": dict(overrides or {}),
+                                 **({"landmarks": {k: list(v) for k, v in remembered.items()},
+                                     "landmarks_file": str(landmarks)}
+                                    if landmarks is not None else {})}}))
     else:
         fh = open(partial, "w", newline="", encoding="utf-8")  # noqa: SIM115 - closed below
         writer = csv.DictWriter(fh, fieldnames=PERCEPT_CSV_COLUMNS)

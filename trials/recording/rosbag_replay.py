@@ -62,6 +62,7 @@ def replay_bag(
     camera_info_topic: str | None = None,
     camera_yaml: str | os.PathLike | None = None,
     world: str | os.PathLike | None = None,
+    landmarks: str | os.PathLike | None = None,
     overrides: Mapping[str, Any] | None = None,
     percept_fn: Any = None,
     vehicle: str = "rover",
@@ -189,6 +190,7 @@ def replay_bag(
 
         res = replay_frames(
             frames(), cam, table, out, source=f"{bag}: {img_topic}", world=world,
+            landmarks=landmarks,
             percept_fn=percept_fn, overrides=overrides, vehicle=vehicle,
             frame_format=frame_format, record_frames=record_frames, max_frames=max_frames,
             settings={"bag": str(bag), "image_topic": img_topic, "odometry": odo_name,

@@ -39,6 +39,13 @@ def test_landmarks_file_replays_as_the_world_file(sim, tmp_path: Path,
     capsys.readouterr()
     assert main(["info", str(tmp_path / "p.mcap"), "--json"]) == 0
     assert '"landmarks_file"' in capsys.readouterr().out
+    # a recording without a world cannot be drawn: one line that says so and what to do
+    with pytest.raises(SystemExit) as exc:
+        main(["view", str(tmp_path / "p.mcap"), "--html", str(tmp_path / "v.html")])
+    assert exc.value.code == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "names no world to draw" in err and "--world" in err
+    assert not (tmp_path / "v.html").exists()
     # without remembered landmarks nothing is measured
     bare = replay_bag(bag, tmp_path / "q.csv").percepts
     assert all(not p.landmarks for p in bare)

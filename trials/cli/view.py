@@ -56,8 +56,7 @@ def load_recording(path: str | os.PathLike, builder: AnimationBuilder | None = N
     Raises:
         FileNotFoundError: no such file.
         ValueError (``trials.recording.reader.RecordingError``): not a loomlab recording,
-            damaged, or
-            without vehicle poses.
+            damaged, without vehicle poses, or without a world to draw.
     """
     from trials.recording.reader import open_recording
     from trials.recording.ticks import meta_from_dict
@@ -67,6 +66,13 @@ def load_recording(path: str | os.PathLike, builder: AnimationBuilder | None = N
         raise FileNotFoundError(f"recording {str(path)!r} does not exist")
     rec = open_recording(path)
     meta = meta_from_dict(rec.require_meta())
+    if not meta.world_text and not meta.world_name:
+        from trials.recording.reader import RecordingError
+
+        raise RecordingError(f"{path}: the recording names no world to draw (a replay of real "
+                             "footage made without --world, e.g. with --landmarks); replay it "
+                             "with --world FILE to view it, or export it (export --csv, "
+                             "--video, --ros2)")
     b = builder or AnimationBuilder()
     b.start(meta)
     n = 0

@@ -97,3 +97,29 @@ def test_bad_landmarks_on_the_command_line(sim, tmp_path: Path,
         assert err.count("\n") == 1 and message in err, err
         assert not (tmp_path / "p.csv").exists()
         assert not list(tmp_path.glob("*.partial"))
+
+
+@pytest.mark.parametrize("remember", ["world", "landmarks"])
+def test_a_footage_recording_replays_to_itself(sim, tmp_path: Path, remember: str,
+                                               capsys: pytest.CaptureFixture) -> None:
+    """Tuning the estimator on real data: replay the bag once to an MCAP recording (PNG
+    frames), then replay that recording: with unchanged settings it reproduces itself (the
+    same landmarks, overrides and footage perception: no dead reckoning, no commands), and a
+    changed setting shows. Before, its unmeasured landmarks were dead-reckoned and its
+    missing commands compared, so it never did."""
+    run, _ = sim
+    bag = write_run("mcap", tmp_path / "run", run, "rgb8")
+    source = (["--world", WORLD] if remember == "world"
+              else ["--landmarks", str(corridor_csv(tmp_path / "lm.csv"))])
+    rec = tmp_path / "rec.mcap"
+    assert main(["replay", "--bag", str(bag), *source, "--frames", "png", "--out", str(rec),
+                 "--set", "vision.tracker.detector.threshold=22"]) == 0
+    assert main(["replay", str(rec), "--check"]) == 0
+    assert capsys.readouterr().out.rstrip().endswith("IDENTICAL: every field within 1e-09")
+    again = tmp_path / "again.mcap"
+    assert main(["replay", str(rec), "--out", str(again)]) == 0
+    assert main(["replay", str(again), "--check"]) == 0  # and a replay of the replay
+    capsys.readouterr()
+    assert main(["replay", str(rec), "--check", "--set",
+                 "vision.tracker.detector.threshold=30"]) == 3
+    assert "DIFFERENT" in capsys.readouterr().out

@@ -130,6 +130,11 @@ def replay_video(
                   "camera": str(camera_yaml), "t0": start, "fps": rate})
 
 
+#: the settings key of a footage replay's recording: the remembered landmarks and the vision
+#: overrides it used (read back by trials.recording.replay.footage_of)
+FOOTAGE_KEY = "footage"
+
+
 def check_out(out: Path) -> None:
     """Raise ValueError unless ``out`` ends in ``.mcap`` or ``.csv``."""
     if out.suffix.lower() not in (".mcap", ".csv"):
@@ -202,9 +207,12 @@ def replay_frames(
             control_hz=rate, vehicles=[vehicle], cameras={vehicle: info},
             settings={"replay": {**dict(settings or {}),
                                  "overrides": dict(overrides or {}),
-                                 **({"landmarks": {k: list(v) for k, v in remembered.items()},
-                                     "landmarks_file": str(landmarks)}
-                                    if landmarks is not None else {})}}))
+                                 **({"landmarks_file": str(landmarks)}
+                                    if landmarks is not None else {})},
+                      # what a replay of this recording needs to perceive as this replay did
+                      # (trials.recording.replay.footage_of)
+                      FOOTAGE_KEY: {"landmarks": {k: list(v) for k, v in remembered.items()},
+                                    "overrides": dict(overrides or {})}}))
     else:
         fh = open(partial, "w", newline="", encoding="utf-8")  # noqa: SIM115 - closed below
         writer = csv.DictWriter(fh, fieldnames=PERCEPT_CSV_COLUMNS)

@@ -76,16 +76,53 @@ def perceiver_from_meta(meta: Mapping[str, Any], vehicle: str,
     settings = meta.get("settings", {})
     camera = camera_info_from_dict(_camera_of(meta, vehicle))
     world = world_of(meta)
+    footage = footage_of(meta)
     landmarks = {lm.id: (lm.position[0], lm.position[1], lm.radius)
                  for lm in world.landmarks} if world is not None else {}
+    if footage is not None and world is None:
+        landmarks = footage["landmarks"]
     config = EstimatorConfig()
     if isinstance(settings.get("vision"), Mapping):
         config = apply_overrides(config, _flatten(settings["vision"]), "vision")
+    if footage is not None:  # the settings the footage was replayed with
+        config = apply_overrides(config, overrides_under(footage["overrides"], "vision"),
+                                 "vision")
     config = apply_overrides(config, overrides_under(overrides or {}, "vision"), "vision")
+    if footage is not None:  # as trials.recording.footage_replay perceives
+        return VisionPerceiver(*camera_objects(camera), landmarks, config=config,
+                               dead_reckon=False)
     from robots.urdf import RoverSpec
 
     leader_spec = RoverSpec.leader() if follows_of(meta, vehicle) is not None else None
     return VisionPerceiver.build(*camera_objects(camera), landmarks, leader_spec, config)
+
+
+def footage_of(meta: Mapping[str, Any]) -> dict[str, Any] | None:
+    """For a recording of real footage replayed through vision (a video or a ROS bag,
+    :mod:`trials.recording.footage_replay`), or a replay of one: the remembered landmarks (id
+    -> (x, y, radius)) and the dotted vision overrides it was replayed with; None for a trial's
+    recording. Recordings written before the ``footage`` settings existed are recognised by
+    their ``replay`` settings naming a video or a bag (their landmarks are the world's)."""
+    settings = meta.get("settings", {})
+    if not isinstance(settings, Mapping):
+        return None
+    f = settings.get("footage")
+    if isinstance(f, Mapping):
+        lms = f.get("landmarks") if isinstance(f.get("landmarks"), Mapping) else {}
+        ov = f.get("overrides") if isinstance(f.get("overrides"), Mapping) else {}
+        try:
+            landmarks = {str(k): (float(v[0]), float(v[1]), float(v[2]))
+                         for k, v in lms.items()}
+        except (TypeError, ValueError, IndexError):
+            raise RecordingError("the recording's settings.footage.landmarks are not "
+                                 "id -> [x, y, radius]") from None
+        return {"landmarks": landmarks, "overrides": dict(ov)}
+    r = settings.get("replay")
+    if meta.get("perception") == "replay" and isinstance(r, Mapping) and (
+            "video" in r or "bag" in r):
+        ov = r.get("overrides") if isinstance(r.get("overrides"), Mapping) else {}
+        return {"landmarks": {}, "overrides": dict(ov)}
+    return None
 
 
 def camera_objects(info: CameraInfo) -> tuple[Any, Any]:
@@ -232,9 +269,10 @@ def replay_recording(
             fns[v] = percept_fn  # type: ignore[assignment]
         if controller_factory is not None:
             ctrls[v] = controller_factory(v)
-        elif world_of(meta) is not None:
+        elif world_of(meta) is not None and footage_of(meta) is None:
             ctrls[v] = supervisor_of(meta, v, overrides)
-        # else: real footage without a world has no plan; only percepts are compared
+        # else: real footage has no recorded commands (and without a world no plan); only
+        # percepts are compared
     reports = {v: ReplayReport(v, str(meta.get("perception", "")), tolerance=tolerance)
                for v in targets}
     recorder = None

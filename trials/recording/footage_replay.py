@@ -25,7 +25,7 @@ from robots.odometry import Odometry
 from trials.recording.footage import CameraFile, OdometryTable
 from trials.recording.overrides import apply_overrides, overrides_under
 from trials.recording.recorder import McapRecorder
-from trials.recording.replay import PerceptFn, camera_objects
+from trials.recording.replay import FOOTAGE_KEY, PerceptFn, camera_objects
 from trials.recording.undistort import Undistorter
 from trials.sim.perception import VisionPerceiver
 from trials.sim.stream import (
@@ -128,11 +128,6 @@ def replay_video(
         record_frames=record_frames, max_frames=max_frames,
         settings={"video": str(video), "odometry": str(odometry_csv),
                   "camera": str(camera_yaml), "t0": start, "fps": rate})
-
-
-#: the settings key of a footage replay's recording: the remembered landmarks and the vision
-#: overrides it used (read back by trials.recording.replay.footage_of)
-FOOTAGE_KEY = "footage"
 
 
 def check_out(out: Path) -> None:

@@ -63,6 +63,9 @@ log = logging.getLogger(__name__)
 
 
 PerceptFn = Callable[[np.ndarray, Odometry], Percept]
+#: the settings key of a footage replay's recording (trials.recording.footage_replay): the
+#: remembered landmarks and the vision overrides it was made with (read by :func:`footage_of`)
+FOOTAGE_KEY = "footage"
 
 
 # -- the trial's vision perception -------------------------------------------------------------
@@ -106,7 +109,7 @@ def footage_of(meta: Mapping[str, Any]) -> dict[str, Any] | None:
     settings = meta.get("settings", {})
     if not isinstance(settings, Mapping):
         return None
-    f = settings.get("footage")
+    f = settings.get(FOOTAGE_KEY)
     if isinstance(f, Mapping):
         lms = f.get("landmarks") if isinstance(f.get("landmarks"), Mapping) else {}
         ov = f.get("overrides") if isinstance(f.get("overrides"), Mapping) else {}

@@ -43,11 +43,13 @@ from typing import Any
 import cv2
 import numpy as np
 
+from robots.camera_model import CameraMount
 from trials.recording.footage import CameraFile, OdometryTable
 from trials.recording.undistort import DISTORTION_COUNTS
 from trials.sim.stream import CameraInfo
 
 log = logging.getLogger(__name__)
+_DEFAULT = CameraMount()
 
 IMAGE_TYPES = ("sensor_msgs/msg/Image", "sensor_msgs/msg/CompressedImage")
 CAMERA_INFO_TYPE = "sensor_msgs/msg/CameraInfo"
@@ -286,9 +288,10 @@ def yaw_of(q: Any) -> float:
     return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
-#: the mount of a bag camera that ``/tf_static`` does not place: forward, level, at
-#: robots.camera_model.CameraMount's default offset
-DEFAULT_MOUNT = ("forward", (0.20, 0.0, 0.15), 0.0, 0.0)
+#: the mount of a bag camera that ``/tf_static`` does not place, (kind, offset_m, yaw_deg,
+#: pitch_deg): robots.camera_model.CameraMount's default (forward, level, 0.20 m ahead and
+#: 0.15 m up)
+DEFAULT_MOUNT = (_DEFAULT.kind, _DEFAULT.offset_m, 0.0, _DEFAULT.pitch_deg)
 
 
 def is_rectified_topic(topic: str) -> bool:

@@ -20,8 +20,9 @@ loomlab's camera model has no roll and only those three headings, so a camera mo
 :data:`MAX_DEVIATION_DEG` off a supported heading, or rolled by more than that about its axis,
 is refused (:class:`~trials.recording.rosbag_read.BagError`, naming the frames and the angle),
 as is an optical axis within that of vertical (usually images stamped in ``camera_link``, not
-the optical frame); a smaller deviation is logged as a warning and left out. Frame names are compared without a
-leading ``/`` (ROS 1). A later transform of the same child frame replaces an earlier one.
+the optical frame); a smaller deviation is logged as a warning and left out. Frame names are
+compared without a leading ``/`` (ROS 1). A later transform of the same child frame replaces an
+earlier one.
 """
 
 from __future__ import annotations

@@ -12,7 +12,11 @@ trials measure τ errors (``trials.sim.task.TAU_WINDOW_S``, 0.3-5 s: what the co
 on), and there the median relative error against the exact τ of the trial's own percepts and of
 the replay's (``tau_err_trial``, ``tau_err_replay``: a replay as accurate as the trial). For
 scale, ``*_mcap_rgb8_noise1``: raw frames with a seeded grey level of noise (-1, 0 or +1 per
-pixel and channel) added, about what JPEG at quality 90 changes.
+pixel and channel) added, about what JPEG at quality 90 changes. The sensor formats a real
+camera publishes, in MCAP bags: a Bayer mosaic (``bayer_rggb8``, ``bayer_gbrg8``) and packed
+YUV 4:2:2 (``yuv422``); and PNG frames through a lens (``png_plumb_bob``, ``png_equidistant``:
+``rosbag_helpers.distort``), with the lens in the ``CameraInfo`` and, as the ablation, without
+it (``*_uncalibrated``).
 
     .venv/bin/python bench/rosbag_replay.py [--seconds 2]
 """
@@ -21,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import json
 import sys
 import tempfile
@@ -31,11 +36,15 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(ROOT), str(ROOT / "tests")]
 
-from rosbag_helpers import KINDS, Collector, bag_path, write_run  # noqa: E402
+from rosbag_helpers import KINDS, Collector, bag_path, distort, write_run  # noqa: E402
 
 from trials.recording.rosbag_replay import replay_bag  # noqa: E402
 from trials.sim.task import TAU_WINDOW_S  # noqa: E402
 from trials.sim.trial import Trial, TrialConfig  # noqa: E402
+
+#: the lenses of tests/test_rosbag.py: a webcam's barrel (plumb_bob k1, k2, p1, p2, k3) and a
+#: fisheye (equidistant k1..k4)
+LENSES = {"plumb_bob": (-0.25, 0.08, 0.001, -0.001, 0.0), "equidistant": (0.02, 0.005, 0.0, 0.0)}
 
 
 def measured(p: object) -> dict[str, float]:
@@ -62,12 +71,25 @@ def main() -> None:
             noisy = dataclasses.replace(trial, frames=[dataclasses.replace(
                 f, rgb=np.clip(f.rgb.astype(int) + rng.integers(-1, 2, f.rgb.shape), 0, 255
                                ).astype(np.uint8)) for f in trial.frames])
-            cases = [(kind, images, images, trial) for kind in KINDS
-                     for images in ("rgb8", "png", "jpeg")]
-            for kind, images, name, run in [*cases, ("mcap", "rgb8", "rgb8_noise1", noisy)]:
+            cases: list[tuple[str, str, str, object, dict]] = [
+                (kind, images, images, trial, {}) for kind in KINDS
+                for images in ("rgb8", "png", "jpeg")]
+            cases.append(("mcap", "rgb8", "rgb8_noise1", noisy, {}))
+            # a colour sensor's mosaic, packed YUV, and frames through a lens
+            cases += [("mcap", enc, enc, trial, {})
+                      for enc in ("bayer_rggb8", "bayer_gbrg8", "yuv422")]
+            cam = trial.meta.cameras["follower"]  # type: ignore[attr-defined]
+            for model, lens in LENSES.items():
+                through = functools.partial(distort, cam=cam, model=model, d=lens)
+                cases += [("mcap", "png", f"png_{model}", trial,
+                           {"distortion": (model, lens), "frames_through": through}),
+                          ("mcap", "png", f"png_{model}_uncalibrated", trial,
+                           {"distortion": ("plumb_bob", (0.0,) * 5),
+                            "frames_through": through})]
+            for kind, images, name, run, extra in cases:
                 d = Path(tmp) / f"{hz:g}_{kind}_{name}"
                 d.mkdir()
-                bag = write_run(kind, bag_path(kind, d, "run"), run, images)
+                bag = write_run(kind, bag_path(kind, d, "run"), run, images, **extra)
                 res = replay_bag(bag, d / "p.csv", world="bamberger-corridor")
                 rel, absd, n_trial, n_replay = [], [], 0, 0
                 rel_w: list[float] = []

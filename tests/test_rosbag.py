@@ -280,9 +280,18 @@ def test_info_describes_a_ros_bag(sim, tmp_path: Path, capsys: pytest.CaptureFix
     assert topics["/camera/image_raw/compressed"]["type"] == "sensor_msgs/CompressedImage"
     assert topics["/odom"] == {"topic": "/odom", "type": "nav_msgs/Odometry", "messages": n,
                                "rate_hz": CAMERA_HZ}
+    assert d["replay"] == {"image_topic": "/camera/image_raw/compressed",
+                           "odometry_topic": "/odom", "camera_info_topic": "/camera/camera_info"}
     assert main(["info", str(bag)]) == 0
     text = capsys.readouterr().out
     assert "ROS 2 bag (sqlite3 storage)" in text and "sensor_msgs/CameraInfo" in text
+    # two cameras and no odometry: what replay would need chosen, and what it lacks
+    two = write_run("mcap", tmp_path / "two", run, "rgb8", odometry=False,
+                    image_topics=("/left/image_raw", "/right/image_raw"))
+    r = describe_bag(two)["replay"]
+    assert r["image_topic"].startswith("2 image topics, choose one with --image-topic: "
+                                       "/left/image_raw (sensor_msgs/Image, 81 messages)")
+    assert r["odometry_topic"] == "none" and r["camera_info_topic"] == "/camera/camera_info"
 
 
 # -- bad input: one line, exit 1, nothing left at --out ----------------------------------------

@@ -14,11 +14,15 @@ from typing import Any
 from trials.recording.rosbag_mount import STATIC_TOPIC, StaticTransforms, describe_default
 from trials.recording.rosbag_read import (
     CAMERA_INFO_TYPE,
+    IMAGE_TYPES,
+    ODOMETRY_TYPE,
     TF_TYPE,
     BagError,
     bag_path,
+    choose_topic,
     open_bag,
     short_type,
+    sibling_info_topic,
 )
 
 log = logging.getLogger(__name__)
@@ -80,6 +84,7 @@ def describe_bag(path: str | os.PathLike) -> dict[str, Any]:
                    else "sqlite3")
         start = min(first.values()) if first else 0
         end = max(last.values()) if last else 0
+        replay = _replay_choice(reader, p)
     return {
         "path": str(path), "kind": f"ROS {ros} bag", "storage": storage,
         "messages": sum(count.values()), "start_s": start / 1e9,
@@ -87,7 +92,27 @@ def describe_bag(path: str | os.PathLike) -> dict[str, Any]:
         "topics": [{"topic": t.topic, "type": short_type(t.msgtype), "messages": t.messages,
                     "rate_hz": round(t.rate_hz, 3)} for t in topics],
         "cameras": _cameras(infos, static),
+        "replay": replay,
     }
+
+
+def _replay_choice(reader: Any, path: Any) -> dict[str, str]:
+    """The topics ``replay --bag`` would take without options (the choice of
+    :func:`~trials.recording.rosbag_read.choose_topic`), or why it needs one."""
+    def pick(types: tuple[str, ...], what: str, option: str, prefer: str | None = None) -> str:
+        try:
+            topic = choose_topic(reader, path, types, None, what, option, prefer=prefer)
+        except BagError as exc:  # several candidates: the message lists them
+            return str(exc).split(": ", 1)[1]
+        return topic or "none"
+
+    image = pick(IMAGE_TYPES, "image", "--image-topic")
+    odometry = pick((ODOMETRY_TYPE,), "odometry", "--odom-topic")
+    if odometry == "none":
+        odometry = pick((TF_TYPE,), "tf", "--odom-topic", prefer="/tf")
+    info = pick((CAMERA_INFO_TYPE,), "camera info", "--camera-info-topic",
+                prefer=sibling_info_topic(image) if image.startswith("/") else None)
+    return {"image_topic": image, "odometry_topic": odometry, "camera_info_topic": info}
 
 
 def _cameras(infos: Mapping[str, Any], static: StaticTransforms) -> list[dict[str, Any]]:
@@ -120,6 +145,10 @@ def describe_text(d: Mapping[str, Any]) -> str:
              f"{'topic':40s} {'type':32s} {'messages':>8s} {'rate Hz':>8s}"]
     for t in d["topics"]:
         lines.append(f"{t['topic']:40s} {t['type']:32s} {t['messages']:8d} {t['rate_hz']:8.2f}")
+    r = d.get("replay")
+    if r:
+        lines += ["", f"replay --bag would read: images {r['image_topic']}; odometry "
+                      f"{r['odometry_topic']}; calibration {r['camera_info_topic']}"]
     for c in d.get("cameras", []):
         lines += ["", f"camera:      {c['topic']} (frame {c['frame_id'] or 'none'}): "
                       f"{c['width']}x{c['height']} px, fx {c['fx']:.2f}, fy {c['fy']:.2f}, "

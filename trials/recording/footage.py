@@ -289,6 +289,39 @@ class OdometryTable:
                 "theta": float(np.interp(t, self.t, self.theta))}
 
 
+def read_csv_rows(path: str | os.PathLike, what: str, max_bytes: int
+                  ) -> list[tuple[int, list[str]]]:
+    """The rows of the CSV file ``path`` (a ``what`` file: "odometry", "landmarks"), each with
+    the line it ends on, blank rows left out.
+
+    Raises:
+        FootageError: a directory, a file over ``max_bytes``, not UTF-8, not CSV, unreadable.
+        FileNotFoundError: no such file.
+    """
+    p = Path(path)
+    a_what = f"{'an' if what[:1] in 'aeiou' else 'a'} {what}"
+    try:
+        if p.is_dir():
+            raise FootageError(f"{p}: is a directory, not {a_what} file")
+        size = p.stat().st_size
+        if size > max_bytes:
+            raise FootageError(f"{p}: is {size} bytes; {a_what} file may have at most "
+                               f"{max_bytes}")
+        with open(p, newline="", encoding="utf-8") as fh:
+            reader = csv.reader(fh)
+            try:
+                rows = [(reader.line_num, r) for r in reader]
+            except csv.Error as exc:
+                raise FootageError(f"{p}: row {reader.line_num}: not CSV ({exc})") from None
+    except FileNotFoundError:
+        raise FileNotFoundError(f"no such {what} file: {p}") from None
+    except UnicodeDecodeError:
+        raise FootageError(f"{p}: not UTF-8 text") from None
+    except OSError as exc:
+        raise FootageError(f"{p}: cannot be read ({exc.strerror or exc})") from None
+    return [(n, r) for n, r in rows if r and any(c.strip() for c in r)]
+
+
 def read_odometry_csv(path: str | os.PathLike) -> OdometryTable:
     """Read an odometry file (see the module docstring).
 
@@ -296,26 +329,7 @@ def read_odometry_csv(path: str | os.PathLike) -> OdometryTable:
         FootageError: naming the file, the row and the column of a bad value.
     """
     p = Path(path)
-    try:
-        if p.is_dir():
-            raise FootageError(f"{p}: is a directory, not an odometry file")
-        size = p.stat().st_size
-        if size > MAX_ODOMETRY_FILE_BYTES:
-            raise FootageError(f"{p}: is {size} bytes; an odometry file may have at most "
-                               f"{MAX_ODOMETRY_FILE_BYTES}")
-        with open(p, newline="", encoding="utf-8") as fh:
-            reader = csv.reader(fh)
-            try:
-                rows = list(reader)
-            except csv.Error as exc:
-                raise FootageError(f"{p}: row {reader.line_num}: not CSV ({exc})") from None
-    except FileNotFoundError:
-        raise FileNotFoundError(f"no such odometry file: {p}") from None
-    except UnicodeDecodeError:
-        raise FootageError(f"{p}: not UTF-8 text") from None
-    except OSError as exc:
-        raise FootageError(f"{p}: cannot be read ({exc.strerror or exc})") from None
-    rows = [r for r in rows if r and any(c.strip() for c in r)]
+    rows = [r for _, r in read_csv_rows(p, "odometry", MAX_ODOMETRY_FILE_BYTES)]
     if len(rows) < 3:
         raise FootageError(f"{p}: need a header row and at least 2 readings, got {len(rows)} rows")
     header = [c.strip() for c in rows[0]]

@@ -17,13 +17,12 @@ are skipped. A bad file gives one line naming the file, the row and the column
 
 from __future__ import annotations
 
-import csv
 import math
 import os
 import re
 from pathlib import Path
 
-from trials.recording.footage import FootageError
+from trials.recording.footage import FootageError, read_csv_rows
 
 #: limits of a landmarks file: its size in bytes and its number of landmarks
 MAX_LANDMARKS_FILE_BYTES = 1_000_000
@@ -42,27 +41,8 @@ def read_landmarks_csv(path: str | os.PathLike) -> dict[str, tuple[float, float,
         FileNotFoundError: no such file.
     """
     p = Path(path)
-    try:
-        if p.is_dir():
-            raise FootageError(f"{p}: is a directory, not a landmarks file")
-        size = p.stat().st_size
-        if size > MAX_LANDMARKS_FILE_BYTES:
-            raise FootageError(f"{p}: is {size} bytes; a landmarks file may have at most "
-                               f"{MAX_LANDMARKS_FILE_BYTES}")
-        with open(p, newline="", encoding="utf-8") as fh:
-            reader = csv.reader(fh)
-            try:
-                rows = [(reader.line_num, r) for r in reader]
-            except csv.Error as exc:
-                raise FootageError(f"{p}: row {reader.line_num}: not CSV ({exc})") from None
-    except FileNotFoundError:
-        raise FileNotFoundError(f"no such landmarks file: {p}") from None
-    except UnicodeDecodeError:
-        raise FootageError(f"{p}: not UTF-8 text") from None
-    except OSError as exc:
-        raise FootageError(f"{p}: cannot be read ({exc.strerror or exc})") from None
-    rows = [(n, r) for n, r in rows
-            if r and any(c.strip() for c in r) and not r[0].lstrip().startswith("#")]
+    rows = [(n, r) for n, r in read_csv_rows(p, "landmarks", MAX_LANDMARKS_FILE_BYTES)
+            if not r[0].lstrip().startswith("#")]
     if not rows:
         raise FootageError(f"{p}: empty; need a header row (id,x,y[,radius]) and a landmark")
     header = [c.strip() for c in rows[0][1]]

@@ -66,6 +66,15 @@ def clear_error_or(fn, *args: Any, name: str = "") -> Any:
     return out
 
 
+def load_text(fn, text: str, name: str) -> Any:
+    """:func:`clear_error_or` of ``fn`` on a file ``name`` holding ``text`` (surrogates kept
+    as their bytes, so invalid UTF-8 reaches the loader)."""
+    with tempfile.TemporaryDirectory() as d:
+        path = Path(d) / name
+        path.write_bytes(text.encode("utf-8", "surrogatepass"))
+        return clear_error_or(fn, path, name=name)
+
+
 # -- JSON/TOML/YAML-like values ---------------------------------------------------------------
 
 _scalars = st.one_of(
@@ -203,12 +212,9 @@ def camera_texts(draw) -> str:
 @SETTINGS
 @given(camera_texts())
 def test_camera_yaml(text):
-    with tempfile.TemporaryDirectory() as d:
-        path = Path(d) / "camera.yaml"
-        path.write_bytes(text.encode("utf-8", "surrogatepass"))
-        cam = clear_error_or(read_camera_yaml, path, name="camera.yaml")
-        if cam is not None:
-            assert cam.info.width * cam.info.height > 0 and math.isfinite(cam.info.pitch_deg)
+    cam = load_text(read_camera_yaml, text, "camera.yaml")
+    if cam is not None:
+        assert cam.info.width * cam.info.height > 0 and math.isfinite(cam.info.pitch_deg)
 
 
 # -- odometry CSV -------------------------------------------------------------------------
@@ -246,12 +252,9 @@ def odometry_texts(draw) -> str:
 @SETTINGS
 @given(odometry_texts())
 def test_odometry_csv(text):
-    with tempfile.TemporaryDirectory() as d:
-        path = Path(d) / "odom.csv"
-        path.write_bytes(text.encode("utf-8", "surrogatepass"))
-        table = clear_error_or(read_odometry_csv, path, name="odom.csv")
-        if table is not None:
-            assert all(math.isfinite(float(v)) for v in (*table.x, *table.y, *table.theta))
+    table = load_text(read_odometry_csv, text, "odom.csv")
+    if table is not None:
+        assert all(math.isfinite(float(v)) for v in (*table.x, *table.y, *table.theta))
 
 
 # -- landmarks CSV --------------------------------------------------------------------------
@@ -283,14 +286,11 @@ def landmark_texts(draw) -> str:
 @SETTINGS
 @given(landmark_texts())
 def test_landmarks_csv(text):
-    with tempfile.TemporaryDirectory() as d:
-        path = Path(d) / "landmarks.csv"
-        path.write_bytes(text.encode("utf-8", "surrogatepass"))
-        out = clear_error_or(read_landmarks_csv, path, name="landmarks.csv")
-        if out is not None:
-            assert out and "leader" not in out
-            assert all(math.isfinite(v) for xyz in out.values() for v in xyz)
-            assert all(0.0 <= r <= 5.0 for _, _, r in out.values())
+    out = load_text(read_landmarks_csv, text, "landmarks.csv")
+    if out is not None:
+        assert out and "leader" not in out
+        assert all(math.isfinite(v) for xyz in out.values() for v in xyz)
+        assert all(0.0 <= r <= 5.0 for _, _, r in out.values())
 
 
 # -- recordings ---------------------------------------------------------------------------

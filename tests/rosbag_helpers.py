@@ -412,14 +412,15 @@ def write_run(kind: str, path: Path, run: Run, images: str = "rgb8", *,
               static: Sequence[tuple[str, str, Sequence[float], Sequence[float]]] = (),
               distortion: tuple[str, Sequence[float]] | None = None,
               frames_through: Any = None, raw_camera: CameraInfo | None = None,
-              image_delay_ns: int = 0) -> Path:
+              image_delay_ns: int = 0, epoch_ns: int = 0) -> Path:
     """The run as a bag: frames on ``image_topics`` (``images``: a raw encoding, ``jpeg`` or
     ``png``) and ``/camera/camera_info`` with each frame, both in ``frame_id``, ``/odom``
     every tick, and the ``static`` transforms (:meth:`BagOut.static`) on ``/tf_static``.
     ``frames_through`` (a function of the RGB frame) changes each frame before it is written,
     e.g. :func:`distort`; ``distortion`` (model, coefficients) goes into the CameraInfo, and
     ``raw_camera`` into its ``K`` (``P`` is the trial's camera). Frames and calibration are
-    stamped and received ``image_delay_ns`` after their time (a camera's latency)."""
+    stamped and received ``image_delay_ns`` after their time (a camera's latency). Every stamp
+    is ``epoch_ns`` after the trial's time (a real bag's clock: Unix time)."""
     out = BagOut(kind, path)
     if static:
         out.static(static)
@@ -428,10 +429,10 @@ def write_run(kind: str, path: Path, run: Run, images: str = "rgb8", *,
     for s in run.samples:
         if s.vehicle != "follower":
             continue
-        ns = ns_of(s.t)
+        ns = ns_of(s.t) + epoch_ns
         if odometry:
             out.odometry("/odom", ns, s.odom_x, s.odom_y, s.odom_theta, s.odom_v, s.odom_omega)
-        f = frames.get(ns)
+        f = frames.get(ns - epoch_ns)
         if f is None:
             continue
         rgb = f.rgb if frames_through is None else frames_through(f.rgb)

@@ -32,6 +32,7 @@ from rosbag_helpers import (
     bag_path,
     distort,
     errors_in_window,
+    measured,
     mosaic,
     ns_of,
     tau_differences,
@@ -127,6 +128,23 @@ def test_rectified_topics_take_the_projection_matrix(sim, tmp_path: Path) -> Non
     res = replay_bag(bag, tmp_path / "raw.csv", world=WORLD)
     rel, _, _ = tau_differences(run, res.percepts)
     assert float(np.median(rel)) > 0.05
+
+
+@pytest.mark.parametrize("kind", ["ros1", "mcap"])
+def test_bag_on_a_unix_clock(sim, tmp_path: Path, kind: str) -> None:
+    """A real bag's stamps are Unix times (here 2025-12-23): the replay keeps them, and a
+    float64 second holds them to about 2e-7 s, so the percepts match the trial's to within
+    1e-4 relative (measured: median 4e-6, largest 1.3e-5), the same landmarks measured."""
+    run, _ = sim
+    epoch = 1_766_500_000 * 10**9 + 123_456_789
+    bag = write_run(kind, bag_path(kind, tmp_path, "unix"), run, "rgb8", epoch_ns=epoch)
+    res = replay_bag(bag, tmp_path / "p.mcap", world=WORLD)
+    assert res.frames == len(run.frames)
+    for f, p in zip(run.frames, res.percepts, strict=True):
+        assert abs(p.t - (f.t + epoch / 1e9)) < 1e-6
+        a, b = measured(f.percept), measured(p)
+        assert a.keys() == b.keys()
+        assert all(abs(b[k][0] - a[k][0]) <= 1e-4 * abs(a[k][0]) for k in a)
 
 
 def test_image_latency_and_a_window(sim, tmp_path: Path, capsys: pytest.CaptureFixture) -> None:

@@ -130,6 +130,30 @@ def test_rectified_topics_take_the_projection_matrix(sim, tmp_path: Path) -> Non
     assert float(np.median(rel)) > 0.05
 
 
+def test_repeated_odometry_stamps_are_left_out(sim, tmp_path: Path,
+                                               caplog: pytest.LogCaptureFixture) -> None:
+    """Every tenth odometry reading published twice with the same stamp (the second received
+    1 us later): the repeats are left out with a warning and the replay is exact; a stamp
+    that goes back stays an error (test_bad_bag_one_line_exit_1_nothing_written)."""
+    run, _ = sim
+    out = BagOut("mcap", tmp_path / "twice")
+    cam = run.meta.cameras["follower"]
+    frames = {ns_of(f.t): f for f in run.frames}
+    for k, smp in enumerate(run.samples):
+        ns = ns_of(smp.t)
+        for extra in (0, 1000) if k % 10 == 0 else (0,):
+            out.odometry("/odom", ns + extra, smp.odom_x, smp.odom_y, smp.odom_theta,
+                         smp.odom_v, smp.odom_omega, stamp_ns=ns)
+        out.image("/camera/image_raw", ns, frames[ns].rgb)
+        out.camera_info("/camera/camera_info", ns, cam)
+    out.close()
+    with caplog.at_level("WARNING"):
+        res = replay_bag(out.path, tmp_path / "p.csv", world=WORLD)
+    assert_exact(run, res.percepts)
+    # 8 of the 9: the first pair is stamped 0, which falls back to the receive times
+    assert "8 odometry readings repeat the stamp before them; left out" in caplog.text
+
+
 @pytest.mark.parametrize("kind", ["ros1", "mcap"])
 def test_bag_on_a_unix_clock(sim, tmp_path: Path, kind: str) -> None:
     """A real bag's stamps are Unix times (here 2025-12-23): the replay keeps them, and a

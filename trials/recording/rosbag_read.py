@@ -348,16 +348,25 @@ def camera_from_info(msg: Any, where: str, rate_hz: float,
 
 def _odometry_table(times: list[float], v: list[float], w: list[float], x: list[float],
                     y: list[float], th: list[float], where: str) -> OdometryTable:
-    if len(times) < 2:
-        raise BagError(f"{where}: need at least 2 odometry readings, got {len(times)}")
+    """The readings as a table. A stamp before the one before it is refused; a reading that
+    repeats the stamp before it (a driver or a tf broadcaster publishing twice) is left out,
+    with a warning, keeping the first."""
     t = np.asarray(times, float)
-    bad = np.nonzero(np.diff(t) <= 0)[0]
-    if bad.size:
-        i = int(bad[0]) + 1
+    d = np.diff(t)
+    back = np.nonzero(d < 0)[0]
+    if back.size:
+        i = int(back[0]) + 1
         raise BagError(f"{where}: header stamps must increase: message {i} is at "
                        f"{t[i]:.9f} s after {t[i - 1]:.9f} s")
-    return OdometryTable(t, np.asarray(v, float), np.asarray(w, float), np.asarray(x, float),
-                         np.asarray(y, float), np.unwrap(np.asarray(th, float)), True)
+    keep = np.concatenate([[True], d > 0]) if t.size else np.zeros(0, bool)
+    if not keep.all():
+        log.warning("%s: %d odometry readings repeat the stamp before them; left out", where,
+                    int((~keep).sum()))
+    if int(keep.sum()) < 2:
+        raise BagError(f"{where}: need at least 2 odometry readings at distinct stamps, got "
+                       f"{int(keep.sum())}")
+    cols = [np.asarray(c, float)[keep] for c in (v, w, x, y, th)]
+    return OdometryTable(t[keep], cols[0], cols[1], cols[2], cols[3], np.unwrap(cols[4]), True)
 
 
 class OdometryReadings:
@@ -417,6 +426,7 @@ class TfReadings:
         th = np.unwrap(np.array([r[3] for r in rows]))
         table = _odometry_table(t, [0.0] * len(t), [0.0] * len(t), list(x), list(y), list(th),
                                 where=f"{where} ({frame})")
+        x, y, th = table.x, table.y, table.theta
         dt = np.diff(table.t)
         c, s = np.cos(th[:-1]), np.sin(th[:-1])
         v = (np.diff(x) * c + np.diff(y) * s) / dt

@@ -334,6 +334,13 @@ def test_info_describes_a_ros_bag(sim, tmp_path: Path, capsys: pytest.CaptureFix
     assert r["image_topic"].startswith("2 image topics, choose one with --image-topic: "
                                        "/left/image_raw (sensor_msgs/Image, 81 messages)")
     assert r["odometry_topic"] == "none" and r["camera_info_topic"] == "/camera/camera_info"
+    # a calibration a replay would refuse is shown as refused, with the reason
+    bad = BagOut("mcap", tmp_path / "badcal")
+    bad.camera_info("/camera/camera_info", 1, dataclasses.replace(
+        run.meta.cameras["follower"], fx=0.0))
+    bad.close()
+    (cam,) = describe_bag(bad.path)["cameras"]
+    assert cam["calibration"].startswith("refused: /camera/camera_info: K must be 9 finite")
 
 
 # -- bad input: one line, exit 1, nothing left at --out ----------------------------------------

@@ -19,6 +19,7 @@ from trials.recording.rosbag_read import (
     TF_TYPE,
     BagError,
     bag_path,
+    camera_from_info,
     choose_topic,
     open_bag,
     short_type,
@@ -103,7 +104,7 @@ def _replay_choice(reader: Any, path: Any) -> dict[str, str]:
         try:
             topic = choose_topic(reader, path, types, None, what, option, prefer=prefer)
         except BagError as exc:  # several candidates: the message lists them
-            return str(exc).split(": ", 1)[1]
+            return str(exc).removeprefix(f"{path}: ")
         return topic or "none"
 
     image = pick(IMAGE_TYPES, "image", "--image-topic")
@@ -116,24 +117,28 @@ def _replay_choice(reader: Any, path: Any) -> dict[str, str]:
 
 
 def _cameras(infos: Mapping[str, Any], static: StaticTransforms) -> list[dict[str, Any]]:
-    """Per ``CameraInfo`` topic (its first message): frame, size, fx, fy, the distortion model
-    (``none`` when every coefficient is zero) and the mount from ``/tf_static`` (its
-    description, the default one's, or why it is refused)."""
+    """Per ``CameraInfo`` topic (its first message): frame, size, fx, fy and the distortion
+    model (``none`` when every coefficient is zero) as a replay reads them
+    (:func:`~trials.recording.rosbag_read.camera_from_info`; ``calibration`` says why it is
+    refused instead), and the mount from ``/tf_static`` (its description, the default one's, or
+    why it is refused)."""
     out = []
     for topic, m in sorted(infos.items()):
-        k = [float(v) for v in (m.k if hasattr(m, "k") else m.K)]
-        d = [float(v) for v in (m.d if hasattr(m, "d") else m.D)]
         frame = str(m.header.frame_id or "")
+        entry: dict[str, Any] = {"topic": topic, "frame_id": frame}
+        try:  # read as a replay reads it
+            cam = camera_from_info(m, topic, 0.0)
+            entry.update(width=cam.info.width, height=cam.info.height, fx=cam.info.fx,
+                         fy=cam.info.fy,
+                         distortion_model=cam.distortion_model if cam.distorted else "none")
+        except BagError as exc:
+            entry["calibration"] = f"refused: {exc}"
         try:
             found = static.mount(frame)
-            mount = found.describe() if found is not None else describe_default(frame)
+            entry["mount"] = found.describe() if found is not None else describe_default(frame)
         except BagError as exc:
-            mount = f"refused: {exc}"
-        out.append({"topic": topic, "frame_id": frame, "width": int(m.width),
-                    "height": int(m.height), "fx": k[0], "fy": k[4],
-                    "distortion_model": (str(m.distortion_model or "none")
-                                         if any(abs(v) > 0 for v in d) else "none"),
-                    "mount": mount})
+            entry["mount"] = f"refused: {exc}"
+        out.append(entry)
     return out
 
 
@@ -150,8 +155,9 @@ def describe_text(d: Mapping[str, Any]) -> str:
         lines += ["", f"replay --bag would read: images {r['image_topic']}; odometry "
                       f"{r['odometry_topic']}; calibration {r['camera_info_topic']}"]
     for c in d.get("cameras", []):
-        lines += ["", f"camera:      {c['topic']} (frame {c['frame_id'] or 'none'}): "
-                      f"{c['width']}x{c['height']} px, fx {c['fx']:.2f}, fy {c['fy']:.2f}, "
-                      f"distortion {c['distortion_model']}",
+        calib = c.get("calibration") or (
+            f"{c['width']}x{c['height']} px, fx {c['fx']:.2f}, fy {c['fy']:.2f}, "
+            f"distortion {c['distortion_model']}")
+        lines += ["", f"camera:      {c['topic']} (frame {c['frame_id'] or 'none'}): {calib}",
                   f"  mount:     {c['mount']}"]
     return "\n".join(lines)

@@ -356,20 +356,23 @@ class BagOut:
 
     def camera_info(self, topic: str, ns: int, cam: CameraInfo, frame_id: str = "camera",
                     distortion: tuple[str, Sequence[float]] = ("plumb_bob", (0.0,) * 5),
-                    raw: CameraInfo | None = None) -> None:
-        """A ``CameraInfo``: ``P`` from ``cam``, ``K`` from ``raw`` (default ``cam``), and the
-        ``distortion`` (model, coefficients)."""
+                    raw: CameraInfo | None = None, binning: tuple[int, int] = (0, 0),
+                    roi: tuple[int, int, int, int] = (0, 0, 0, 0)) -> None:
+        """A ``CameraInfo``: ``P`` from ``cam``, ``K`` and the image size from ``raw`` (default
+        ``cam``), the ``distortion`` (model, coefficients), ``binning`` (x, y) and ``roi``
+        (x_offset, y_offset, width, height)."""
         kc = raw or cam
         k = np.array([kc.fx, 0.0, kc.cx, 0.0, kc.fy, kc.cy, 0.0, 0.0, 1.0])
         p = np.array([cam.fx, 0.0, cam.cx, 0.0, 0.0, cam.fy, cam.cy, 0.0, 0.0, 0.0, 1.0, 0.0])
         names = ("D", "K", "R", "P") if self.kind == "ros1" else ("d", "k", "r", "p")
         arrays = dict(zip(names, (np.array(distortion[1], float), k, np.eye(3).ravel(), p),
                           strict=True))
-        roi = self.T["sensor_msgs/msg/RegionOfInterest"](x_offset=0, y_offset=0, height=0,
-                                                         width=0, do_rectify=False)
+        region = self.T["sensor_msgs/msg/RegionOfInterest"](
+            x_offset=roi[0], y_offset=roi[1], width=roi[2], height=roi[3], do_rectify=False)
         self.put(topic, "sensor_msgs/msg/CameraInfo", ns, self.T["sensor_msgs/msg/CameraInfo"](
-            header=self.header(ns, frame_id), height=cam.height, width=cam.width,
-            distortion_model=distortion[0], binning_x=0, binning_y=0, roi=roi, **arrays))
+            header=self.header(ns, frame_id), height=kc.height, width=kc.width,
+            distortion_model=distortion[0], binning_x=binning[0], binning_y=binning[1],
+            roi=region, **arrays))
 
     def odometry(self, topic: str, ns: int, x: float, y: float, theta: float, v: float,
                  omega: float, stamp_ns: int | None = None) -> None:

@@ -207,6 +207,44 @@ def test_image_latency_and_a_window(sim, tmp_path: Path, capsys: pytest.CaptureF
     assert not (tmp_path / "x.csv").exists()
 
 
+@pytest.mark.parametrize(("full", "binning", "roi"), [
+    ((640, 480, 2.0, 0.0, 0.0), (2, 2), (0, 0, 0, 0)),  # calibrated at VGA, published binned
+    ((400, 300, 1.0, 40.0, 30.0), (0, 0), (40, 30, 320, 240)),  # a 320x240 region of it
+    ((800, 600, 2.0, 80.0, 60.0), (2, 2), (80, 60, 640, 480)),  # both
+])
+def test_binning_and_region_of_interest(sim, tmp_path: Path, full: tuple,
+                                        binning: tuple[int, int],
+                                        roi: tuple[int, int, int, int]) -> None:
+    """A CameraInfo calibrated at full resolution, for images cut to a region of interest
+    and binned (REP 104): the trial's 320x240 frames are what such a camera publishes when
+    its full-resolution K is the trial's scaled by the binning and moved by the offset
+    (ROS's image_geometry: cx = (cx_full - x_offset) / binning), so they replay exactly."""
+    run, _ = sim
+    cam = run.meta.cameras["follower"]
+    w, h, b, x0, y0 = full
+    calib = dataclasses.replace(cam, width=w, height=h, fx=cam.fx * b, fy=cam.fy * b,
+                                cx=cam.cx * b + x0, cy=cam.cy * b + y0)
+    out = BagOut("mcap", tmp_path / "binned")
+    frames = {ns_of(f.t): f for f in run.frames}
+    for smp in run.samples:
+        ns = ns_of(smp.t)
+        out.odometry("/odom", ns, smp.odom_x, smp.odom_y, smp.odom_theta, smp.odom_v,
+                     smp.odom_omega)
+        out.image("/camera/image_raw", ns, frames[ns].rgb)
+        out.camera_info("/camera/camera_info", ns, cam, raw=calib, binning=binning, roi=roi)
+    out.close()
+    assert_exact(run, replay_bag(out.path, tmp_path / "p.csv", world=WORLD).percepts)
+    bad = BagOut("mcap", tmp_path / "outside")
+    bad.image("/camera/image_raw", 1, run.frames[0].rgb)
+    bad.camera_info("/camera/camera_info", 1, cam, raw=calib, roi=(w - 10, 0, 320, 240))
+    bad.odometry("/odom", 1, 0.0, 0.0, 0.0, 0.0, 0.0)
+    bad.odometry("/odom", 2, 0.0, 0.0, 0.0, 0.0, 0.0)
+    bad.close()
+    with pytest.raises(BagError, match=f"region of interest 320x240 at \\({w - 10}, 0\\) is "
+                                       f"not inside the {w}x{h} calibration"):
+        replay_bag(bad.path, tmp_path / "q.csv", world=WORLD)
+
+
 def test_replay_reads_a_bag_twice(sim, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """One pass for the image stamps, the odometry and the calibration, one for the frames: a
     compressed bag (chunks mix every topic) is decompressed twice, not once per topic."""

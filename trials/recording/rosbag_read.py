@@ -308,7 +308,8 @@ def camera_from_info(msg: Any, where: str, rate_hz: float,
     :data:`DEFAULT_MOUNT`; :mod:`trials.recording.rosbag_mount` reads it from ``/tf_static``).
     For ``rectified`` images (already undistorted, :func:`is_rectified_topic`) the camera is
     the projection matrix ``P``'s, without distortion, as ``sensor_msgs/CameraInfo`` defines
-    it; ``K`` when ``P`` is not set (all zero).
+    it; ``K`` when ``P`` is not set (all zero). A region of interest and binning give the
+    published images' size and focal lengths (:func:`_reduced`).
 
     Raises:
         BagError: a zero size or focal length, a distortion model other than those of
@@ -340,10 +341,39 @@ def camera_from_info(msg: Any, where: str, rate_hz: float,
             raise BagError(f"{where}: {model} takes "
                            f"{' or '.join(map(str, DISTORTION_COUNTS[model]))} distortion "
                            f"coefficients, got {len(d)}")
+    (w, h), (fx, fy, cx, cy) = _reduced(msg, w, h, (k[0], k[4], k[2], k[5]), where)
     kind, offset, yaw, pitch = mount
-    info = CameraInfo(w, h, k[0], k[4], k[2], k[5], kind, float(rate_hz),  # type: ignore[arg-type]
+    info = CameraInfo(w, h, fx, fy, cx, cy, kind, float(rate_hz),  # type: ignore[arg-type]
                       tuple(offset), yaw, pitch)
     return CameraFile(info, str(msg.header.frame_id or "camera"), model, tuple(d))
+
+
+def _reduced(msg: Any, w: int, h: int, focal: tuple[float, float, float, float], where: str
+             ) -> tuple[tuple[int, int], tuple[float, float, float, float]]:
+    """The image size and (fx, fy, cx, cy) of the images a camera publishes when its
+    ``CameraInfo`` sets a region of interest and binning (REP 104; calibration at full
+    resolution ``w`` x ``h``): the ROI cut first, then the binning, as ROS's image_geometry
+    does (``cx = (cx_full - x_offset) / binning_x``, size ``roi.width / binning_x``). A zero
+    ROI is the whole image, a binning of 0 is 1."""
+    bx, by = int(getattr(msg, "binning_x", 0) or 1), int(getattr(msg, "binning_y", 0) or 1)
+    roi = getattr(msg, "roi", None)
+    x0, y0, rw, rh = ((int(roi.x_offset), int(roi.y_offset), int(roi.width), int(roi.height))
+                      if roi is not None else (0, 0, 0, 0))
+    if (x0, y0, rw, rh) == (0, 0, 0, 0):
+        rw, rh = w, h
+    if not (1 <= bx <= 16 and 1 <= by <= 16):
+        raise BagError(f"{where}: binning {bx}x{by} is out of range 1..16")
+    if rw < 1 or rh < 1 or x0 + rw > w or y0 + rh > h:
+        raise BagError(f"{where}: region of interest {rw}x{rh} at ({x0}, {y0}) is not inside "
+                       f"the {w}x{h} calibration")
+    if (bx, by, x0, y0, rw, rh) == (1, 1, 0, 0, w, h):
+        return (w, h), focal
+    fx, fy, cx, cy = focal
+    size = (rw // bx, rh // by)
+    if not (16 <= size[0] and 16 <= size[1]):
+        raise BagError(f"{where}: the published images would be {size[0]}x{size[1]} px "
+                       "(region of interest and binning), under 16")
+    return size, (fx / bx, fy / by, (cx - x0) / bx, (cy - y0) / by)
 
 
 def _odometry_table(times: list[float], v: list[float], w: list[float], x: list[float],

@@ -294,6 +294,23 @@ def test_real_footage_to_csv_and_mcap(footage) -> None:
     assert odo[0]["truth"] is None and odo[0]["t"] == 100.0
 
 
+def test_real_footage_with_a_landmarks_file(footage, tmp_path: Path) -> None:
+    """A video replayed with the corridor's landmarks as a landmarks file gives the percepts
+    its world file gives."""
+    from contract.percept import percept_to_dict
+    from worlds.loader import load_world
+
+    lms = tmp_path / "lm.csv"
+    lms.write_text("id,x,y,radius\n" + "".join(
+        f"{lm.id},{lm.position[0]!r},{lm.position[1]!r},{lm.radius!r}\n"
+        for lm in load_world("bamberger-corridor").landmarks))
+    args = (footage["video"], footage["odometry"], footage["camera"])
+    a = replay_video(*args, tmp_path / "a.csv", world="bamberger-corridor")
+    b = replay_video(*args, tmp_path / "b.csv", landmarks=lms)
+    assert a.frames == b.frames == 30 and a.percepts[0].landmarks
+    assert [percept_to_dict(p) for p in a.percepts] == [percept_to_dict(p) for p in b.percepts]
+
+
 def test_real_footage_cli(footage, capsys: pytest.CaptureFixture) -> None:
     out = footage["dir"] / "cli.csv"
     assert main(["replay", "--video", str(footage["video"]), "--odometry",

@@ -137,10 +137,11 @@ def replay_bag(
             raise BagError(f"{bag}: {img_topic} has no messages")
         span = stamps[-1] - stamps[0]
         rate = (len(stamps) - 1) / span if len(stamps) > 1 and span > 0 else 30.0
-        lo = stamps[0] - image_latency_s + start_s
+        # the window in stamps (the latency moves every frame alike)
+        lo = stamps[0] + start_s
         hi = math.inf if duration_s is None else lo + duration_s
         slack = 1e-9  # stamps are whole nanoseconds
-        if not any(lo - slack <= t - image_latency_s <= hi + slack for t in stamps):
+        if not any(lo - slack <= t <= hi + slack for t in stamps):
             raise BagError(f"{bag}: {img_topic}: no frame between {start_s:g} s and "
                            f"{'the end' if duration_s is None else f'{start_s + duration_s:g} s'}"
                            f" after the first ({len(stamps)} frames over {span:.3f} s)")
@@ -157,21 +158,8 @@ def replay_bag(
             if info is None:
                 raise BagError(f"{bag}: {info_topic} has no messages; give --camera "
                                "CAMERA.yaml")
-            optical = image_frame or str(info.header.frame_id or "")
-            try:
-                found = static.mount(optical, odo_frame)
-            except BagError as exc:
-                raise BagError(f"{bag}: {exc}") from None
-            if found is None:
-                mount, mount_src = DEFAULT_MOUNT, describe_default(optical)
-                log.warning("%s: mount %s; give --camera CAMERA.yaml with the mount if it "
-                            "differs", bag, mount_src)
-            else:
-                mount = (found.kind, found.offset_m, found.yaw_deg, found.pitch_deg)
-                mount_src = found.describe()
-            rectified = is_rectified_topic(img_topic)
-            cam = camera_from_info(info, f"{bag}: {info_topic}", rate, mount, rectified)
-            cam_src = f"{info_topic} (P: rectified images)" if rectified else info_topic
+            cam, cam_src, mount_src = _bag_camera(bag, info, info_topic, img_topic,
+                                                  image_frame, static, odo_frame, rate)
 
         def frames() -> Iterator[tuple[int, float, np.ndarray]]:
             last = -math.inf
@@ -181,12 +169,11 @@ def replay_bag(
                     raise BagError(f"{bag}: {img_topic}: header stamps must increase: message "
                                    f"{i} is at {t:.9f} s after {last:.9f} s")
                 last = t
-                t -= image_latency_s
                 if t < lo - slack:
                     continue
                 if t > hi + slack:
                     return
-                yield i, t, decode_image(m, f"{bag}: {img_topic}: message {i}")
+                yield i, t - image_latency_s, decode_image(m, f"{bag}: {img_topic}: message {i}")
 
         res = replay_frames(
             frames(), cam, table, out, source=f"{bag}: {img_topic}", world=world,
@@ -199,6 +186,30 @@ def replay_bag(
                       "image_latency_s": image_latency_s})
     return BagReplayResult(res.out, res.frames, res.skipped, res.fps, res.percepts,
                            img_topic, odo_name, cam_src, mount_src)
+
+
+def _bag_camera(bag: Any, info: Any, info_topic: str, img_topic: str, image_frame: str,
+                static: StaticTransforms, odo_frame: str, rate: float
+                ) -> tuple[Any, str, str]:
+    """The camera of the bag's ``CameraInfo`` message ``info`` at its mount on ``/tf_static``
+    (the images' optical frame, else the calibration's), the default mount when no chain
+    reaches it; ``P`` for a rectified image topic. Returns the camera, its source and the
+    mount's description."""
+    optical = image_frame or str(info.header.frame_id or "")
+    try:
+        found = static.mount(optical, odo_frame)
+    except BagError as exc:
+        raise BagError(f"{bag}: {exc}") from None
+    if found is None:
+        mount, mount_src = DEFAULT_MOUNT, describe_default(optical)
+        log.warning("%s: mount %s; give --camera CAMERA.yaml with the mount if it differs",
+                    bag, mount_src)
+    else:
+        mount = (found.kind, found.offset_m, found.yaw_deg, found.pitch_deg)
+        mount_src = found.describe()
+    rectified = is_rectified_topic(img_topic)
+    cam = camera_from_info(info, f"{bag}: {info_topic}", rate, mount, rectified)
+    return cam, f"{info_topic} (P: rectified images)" if rectified else info_topic, mount_src
 
 
 def _window(start_s: Any, duration_s: Any, latency_s: Any) -> tuple[float, float | None, float]:

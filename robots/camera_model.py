@@ -23,20 +23,30 @@ Renderer = Literal["tiny", "egl"]
 
 MOUNT_YAW_DEG: dict[str, float] = {"forward": 0.0, "left": 90.0, "right": -90.0}
 _MOUNT_YAW_DEG = MOUNT_YAW_DEG
+#: largest heading away from a mount kind's axis, and largest roll, of a camera (deg, exclusive)
+MAX_MOUNT_DEVIATION_DEG = 45.0
 # Window position of pixel (u, v) is (u + ax, height - v - ay) for each renderer (measured; see
 # CameraIntrinsics.projection_matrix and tests/test_camera_projection.py).
 _PIXEL_SHIFT: dict[str, tuple[float, float]] = {"tiny": (0.0, 1.0), "egl": (0.5, 0.5)}
 
 
-def body_from_camera(yaw_deg: float, pitch_deg: float) -> FloatArray:
+def body_from_camera(yaw_deg: float, pitch_deg: float, roll_deg: float = 0.0) -> FloatArray:
     """3x3 body-from-camera rotation: its columns are the OpenCV camera axes (``X`` image right,
     ``Y`` image down, ``Z`` optical axis) in the body frame, for an optical axis yawed by
-    ``yaw_deg`` from ``x_f`` (left positive) and pitched down by ``pitch_deg``."""
+    ``yaw_deg`` from ``x_f`` (left positive), pitched down by ``pitch_deg`` and rolled about
+    itself by ``roll_deg``: the URDF roll, pitch and yaw of the camera link (ROS REP 103: ``x``
+    the optical axis, ``y`` the image's left, ``z`` its up), so a positive roll lifts the
+    camera's left side and turns the image ``X`` axis toward ``Y``."""
     psi, phi = math.radians(yaw_deg), math.radians(pitch_deg)
     z_c = np.array([math.cos(phi) * math.cos(psi), math.cos(phi) * math.sin(psi),
                     -math.sin(phi)])
     x_c = np.array([math.sin(psi), -math.cos(psi), 0.0])
     m = np.column_stack((x_c, np.cross(z_c, x_c), z_c))
+    if roll_deg:
+        rho = math.radians(roll_deg)
+        c, s = math.cos(rho), math.sin(rho)
+        # About the optical axis Z: X turns toward Y (the link's left, -X, toward its up, -Y).
+        m = m @ np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
     m[np.abs(m) < 1e-15] = 0.0
     return m
 
@@ -278,11 +288,18 @@ class CameraMount:
         offset_m: camera centre in the body frame (m): ``(ahead, left, up)`` from the footprint
             origin on the ground under the axle midpoint.
         pitch_deg: tilt of the optical axis below the horizontal (positive looks down).
+        yaw_offset_deg: heading of the optical axis away from the kind's axis (left positive;
+            a real camera is seldom mounted square), less than
+            :data:`MAX_MOUNT_DEVIATION_DEG` either way.
+        roll_deg: rotation of the camera about its optical axis (positive lifts its left side:
+            :func:`body_from_camera`), less than :data:`MAX_MOUNT_DEVIATION_DEG` either way.
     """
 
     kind: MountKind = "forward"
     offset_m: tuple[float, float, float] = (0.20, 0.0, 0.15)
     pitch_deg: float = 0.0
+    yaw_offset_deg: float = 0.0
+    roll_deg: float = 0.0
 
     def __post_init__(self) -> None:
         if self.kind not in _MOUNT_YAW_DEG:
@@ -297,8 +314,15 @@ class CameraMount:
         if not -90.0 < pitch < 90.0:
             raise CameraConfigError(f"pitch_deg must be in (-90, 90), got {self.pitch_deg!r}")
         object.__setattr__(self, "pitch_deg", pitch)
+        for name in ("yaw_offset_deg", "roll_deg"):
+            value = _finite(name, getattr(self, name))
+            if not abs(value) < MAX_MOUNT_DEVIATION_DEG:
+                raise CameraConfigError(
+                    f"{name} must be in (-{MAX_MOUNT_DEVIATION_DEG:g}, "
+                    f"{MAX_MOUNT_DEVIATION_DEG:g}), got {getattr(self, name)!r}")
+            object.__setattr__(self, name, value)
         # camera_pose's constants, made once (not fields: no part of eq, hash or repr).
-        rot = body_from_camera(self.yaw_deg, pitch)
+        rot = body_from_camera(self.yaw_deg, pitch, self.roll_deg)
         rot.flags.writeable = False
         offset = np.asarray(off)
         offset.flags.writeable = False
@@ -322,14 +346,15 @@ class CameraMount:
 
     @property
     def yaw_deg(self) -> float:
-        """Yaw of the optical axis from ``x_f`` (0, +90 or -90 degrees)."""
-        return _MOUNT_YAW_DEG[self.kind]
+        """Yaw of the optical axis from ``x_f`` (left positive): the kind's (0, +90 or -90
+        degrees) plus :attr:`yaw_offset_deg`."""
+        return _MOUNT_YAW_DEG[self.kind] + self.yaw_offset_deg
 
     @property
     def rotation(self) -> FloatArray:
         """3x3 body-from-camera rotation: its columns are the camera's X, Y, Z axes in the body
         frame."""
-        return body_from_camera(self.yaw_deg, self.pitch_deg)
+        return body_from_camera(self.yaw_deg, self.pitch_deg, self.roll_deg)
 
     def camera_pose(self, body_pose: RigidPose) -> tuple[FloatArray, FloatArray]:
         """World position (3,) and world-from-camera rotation (3, 3) for a body pose."""
@@ -344,7 +369,8 @@ class CameraMount:
     def rpy(self) -> tuple[float, float, float]:
         """Roll, pitch, yaw (rad, URDF fixed-axis convention) of a link whose ``x`` axis is the
         optical axis, ``y`` the image left and ``z`` the image up (the ROS camera-link frame)."""
-        return (0.0, math.radians(self.pitch_deg), math.radians(self.yaw_deg))
+        return (math.radians(self.roll_deg), math.radians(self.pitch_deg),
+                math.radians(self.yaw_deg))
 
 
 def view_matrix(position: ArrayLike, rotation_wc: ArrayLike) -> list[float]:

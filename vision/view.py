@@ -3,7 +3,8 @@
 A :class:`CameraView` combines pinhole intrinsics (any object with ``fx, fy, cx, cy, width,
 height``, e.g. ``robots.camera.CameraIntrinsics`` or values read from a calibration YAML) with
 a mount (``"forward"``, ``"left"``, ``"right"`` or any object with ``kind``, ``offset_m``,
-``pitch_deg``, e.g. ``robots.camera.CameraMount``). It converts pixels to ray directions in the
+``pitch_deg`` and optionally ``yaw_offset_deg`` and ``roll_deg``, e.g.
+``robots.camera.CameraMount``). It converts pixels to ray directions in the
 body frame (``a`` ahead, ``c`` left, ``h`` up, docs/math.md) and those rays to the image offsets of
 docs/math.md with ``f = fx``:
 
@@ -12,8 +13,9 @@ docs/math.md with ``f = fx``:
 - side camera (optical axis ``±y_f``): ``s = f a / c`` (``s = u - cx`` for a level camera) and
   ``q = f h / |c|``.
 
-Working from rays makes a pitched mount behave like a level one (the offsets are those of a
-virtual level camera at the same place), so the docs/math.md relations hold unchanged.
+Working from rays makes a pitched, rolled or slightly turned mount behave like a level one
+looking square along its kind's axis (the offsets are those of that virtual camera at the same
+place), so the docs/math.md relations hold unchanged.
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from contract.checks import check_number
-from robots.camera_model import MOUNT_YAW_DEG
+from robots.camera_model import MAX_MOUNT_DEVIATION_DEG, MOUNT_YAW_DEG
 from robots.camera_model import body_from_camera as camera_rotation
 from vision.errors import VisionConfigError
 from vision.geometry import image_offset_forward, image_offset_side
@@ -43,11 +45,14 @@ def _number(name: str, value: Any, positive: bool = False) -> float:
     return check_number(name, value, error=VisionConfigError, gt=0 if positive else None)
 
 
-def body_from_camera(kind: str, pitch_rad: float) -> FloatArray:
+def body_from_camera(kind: str, pitch_rad: float, yaw_offset_rad: float = 0.0,
+                     roll_rad: float = 0.0) -> FloatArray:
     """3x3 body-from-camera rotation (columns: OpenCV ``X`` right, ``Y`` down, ``Z`` optical axis
-    in the body frame) of a camera of ``kind`` tilted down by ``pitch_rad``: the camera model's
+    in the body frame) of a camera of ``kind`` tilted down by ``pitch_rad``, turned left of the
+    kind's axis by ``yaw_offset_rad`` and rolled by ``roll_rad``: the camera model's
     :func:`robots.camera_model.body_from_camera`."""
-    return camera_rotation(MOUNT_YAW_DEG[kind], math.degrees(pitch_rad))
+    return camera_rotation(MOUNT_YAW_DEG[kind] + math.degrees(yaw_offset_rad),
+                           math.degrees(pitch_rad), math.degrees(roll_rad))
 
 
 @dataclass(frozen=True, eq=False)
@@ -60,6 +65,8 @@ class CameraView:
         kind: ``"forward"``, ``"left"`` or ``"right"``.
         offset_m: camera centre in the body frame (ahead, left, up), m.
         pitch_rad: tilt of the optical axis below the horizontal.
+        yaw_offset_rad: heading of the optical axis left of the kind's axis.
+        roll_rad: rotation about the optical axis (positive lifts the camera's left side).
     """
 
     fx: float
@@ -71,11 +78,13 @@ class CameraView:
     kind: ViewKind = "forward"
     offset_m: tuple[float, float, float] = (0.20, 0.0, 0.15)
     pitch_rad: float = 0.0
+    yaw_offset_rad: float = 0.0
+    roll_rad: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("fx", "fy"):
             object.__setattr__(self, name, _number(name, getattr(self, name), positive=True))
-        for name in ("cx", "cy", "pitch_rad"):
+        for name in ("cx", "cy", "pitch_rad", "yaw_offset_rad", "roll_rad"):
             object.__setattr__(self, name, _number(name, getattr(self, name)))
         for name in ("width", "height"):
             value = getattr(self, name)
@@ -91,7 +100,11 @@ class CameraView:
         object.__setattr__(self, "offset_m", off)
         if not abs(self.pitch_rad) < 0.5 * math.pi - 1e-3:
             raise VisionConfigError(f"pitch_rad must be in (-pi/2, pi/2), got {self.pitch_rad!r}")
-        rot = body_from_camera(self.kind, self.pitch_rad)
+        for name in ("yaw_offset_rad", "roll_rad"):
+            if not abs(getattr(self, name)) < math.radians(MAX_MOUNT_DEVIATION_DEG):
+                raise VisionConfigError(f"{name} must be within ±{MAX_MOUNT_DEVIATION_DEG:g} deg, "
+                                        f"got {getattr(self, name)!r} rad")
+        rot = body_from_camera(self.kind, self.pitch_rad, self.yaw_offset_rad, self.roll_rad)
         # ray_body = R @ K^-1 [u, v, 1]: fold K^-1 into one 3x3 matrix.
         kinv = np.array([[1.0 / self.fx, 0.0, -self.cx / self.fx],
                          [0.0, 1.0 / self.fy, -self.cy / self.fy], [0.0, 0.0, 1.0]])
@@ -111,7 +124,8 @@ class CameraView:
     def from_camera(cls, intrinsics: Any, mount: Any = "forward") -> CameraView:
         """A view from an intrinsics object (``fx, fy, cx, cy, width, height``) and a mount: a kind
         string (default offsets of ``robots.camera.CameraMount``), or an object with ``kind``,
-        ``offset_m`` and ``pitch_deg`` (``robots.camera.CameraMount``)."""
+        ``offset_m``, ``pitch_deg`` and optionally ``yaw_offset_deg`` and ``roll_deg``
+        (``robots.camera.CameraMount``)."""
         missing = [n for n in ("fx", "fy", "cx", "cy", "width", "height")
                    if not hasattr(intrinsics, n)]
         if missing:
@@ -119,6 +133,7 @@ class CameraView:
                 f"intrinsics {intrinsics!r} lacks the attribute(s) {', '.join(missing)}")
         if isinstance(mount, CameraView):
             mount = mount.kind
+        yaw = roll = 0.0
         if isinstance(mount, str):
             if mount not in _DEFAULT_OFFSETS:
                 raise VisionConfigError(
@@ -133,8 +148,11 @@ class CameraView:
                 raise VisionConfigError(
                     f"mount must be a kind string or have kind, offset_m and pitch_deg, got "
                     f"{mount!r}") from exc
+            yaw = math.radians(_number("mount.yaw_offset_deg",
+                                       getattr(mount, "yaw_offset_deg", 0.0)))
+            roll = math.radians(_number("mount.roll_deg", getattr(mount, "roll_deg", 0.0)))
         return cls(intrinsics.fx, intrinsics.fy, intrinsics.cx, intrinsics.cy,
-                   intrinsics.width, intrinsics.height, kind, offset, pitch)
+                   intrinsics.width, intrinsics.height, kind, offset, pitch, yaw, roll)
 
     # --- geometry -----------------------------------------------------------------------------
 

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -91,10 +91,11 @@ def remembered_landmarks(world: Any) -> dict[str, tuple[float, float, float]]:
 
 
 class CorridorRig:
-    """A PyBullet client with a world's scene and the rover's cameras (``kinds``)."""
+    """A PyBullet client with a world's scene and the rover's cameras (``kinds``), each at its
+    default mount unless ``mounts`` (kind -> ``robots.camera.CameraMount``) gives it."""
 
     def __init__(self, world: str = "test-corridor", kinds: Sequence[str] = ("forward",),
-                 hfov_deg: float = 60.0) -> None:
+                 hfov_deg: float = 60.0, mounts: Mapping[str, Any] | None = None) -> None:
         import pybullet as pb
 
         from robots.camera import Camera, CameraConfig, CameraIntrinsics, CameraMount
@@ -109,7 +110,9 @@ class CorridorRig:
         # As a trial renders: culled scenery, the ground drawn in numpy (robots.ground_render).
         culler = FrustumCuller(self.client, self.scene.spheres, ground=self.scene.ground)
         intr = CameraIntrinsics.from_fov(320, 240, hfov_deg)
-        self.cameras = {k: Camera(CameraConfig(intrinsics=intr, mount=getattr(CameraMount, k)()),
+        mounts = dict(mounts or {})
+        self.cameras = {k: Camera(CameraConfig(intrinsics=intr,
+                                               mount=mounts.get(k) or getattr(CameraMount, k)()),
                                   culler=culler)
                         for k in kinds}
         self.landmarks = remembered_landmarks(self.world)

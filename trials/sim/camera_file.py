@@ -1,6 +1,7 @@
 """A simulated camera from a ROS ``camera_info``-style YAML, the format replay reads for real
 footage (:func:`trials.recording.footage.read_camera_yaml`), so a trial renders what the
-user's real camera sees: its size, focal lengths, principal point and forward mount.
+user's real camera sees: its size, focal lengths, principal point and forward mount (with its
+pitch, yaw offset and roll).
 
 The renderer draws an ideal pinhole image; distortion coefficients in the file are ignored,
 which matches real footage after replay has undistorted it with the same camera matrix.
@@ -31,4 +32,5 @@ def camera_file_settings(path: str | os.PathLike) -> dict[str, Any]:
     intr = CameraIntrinsics(info.width, info.height, info.fx, info.fy, info.cx, info.cy)
     return {"width": info.width, "height": info.height, "hfov_deg": intr.hfov_deg,
             "camera_intrinsics": intr,
-            "camera_mount": CameraMount("forward", tuple(info.offset_m), info.pitch_deg)}
+            "camera_mount": CameraMount("forward", tuple(info.offset_m), info.pitch_deg,
+                                        info.yaw_deg, info.roll_deg)}

@@ -35,10 +35,13 @@ class CameraInfo:
     cy: float
     mount: str = "forward"  # forward | left | right
     rate_hz: float = 30.0
-    #: camera pose in the vehicle body frame: (x ahead, y left, z up) in m, and yaw/pitch deg
+    #: camera pose in the vehicle body frame: (x ahead, y left, z up) in m, and the yaw of the
+    #: optical axis from x (left positive), its pitch (down positive) and the roll about it
+    #: (robots.camera_model.body_from_camera), deg
     offset_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
     yaw_deg: float = 0.0
     pitch_deg: float = 0.0
+    roll_deg: float = 0.0
 
 
 @dataclass(frozen=True)

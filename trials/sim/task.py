@@ -41,15 +41,17 @@ OUTCOMES = ("goal", "collision", "out_of_bounds", "timeout")
 
 
 def in_view(ref: LandmarkPercept, speed: float, half_fov: float,
-            camera_offset: tuple[float, float] = (0.0, 0.0)) -> bool:
+            camera_offset: tuple[float, float] = (0.0, 0.0), camera_yaw: float = 0.0) -> bool:
     """A landmark whose exact percept ``ref`` (vehicle at ``speed``) is ahead (τ in
     :data:`TAU_WINDOW_S`) and inside the horizontal field of view of a forward camera at body
-    ``camera_offset`` ``(d_x, d_y)`` (its bearing from the camera within ``half_fov``)."""
+    ``camera_offset`` ``(d_x, d_y)`` whose axis is turned ``camera_yaw`` (rad, left positive)
+    from ``x_f`` (its bearing from the camera within ``half_fov`` of that axis)."""
     if not TAU_WINDOW_S[0] < ref.time_to_transit < TAU_WINDOW_S[1]:
         return False
     a = speed * ref.time_to_transit
     c = ref.lateral if ref.lateral is not None else a * math.tan(ref.bearing)
-    return abs(math.atan2(c - camera_offset[1], a - camera_offset[0])) < half_fov
+    eta = math.atan2(c - camera_offset[1], a - camera_offset[0]) - camera_yaw
+    return abs(math.remainder(eta, math.tau)) < half_fov
 
 
 def _measured(lm: LandmarkPercept | None) -> bool:
@@ -57,7 +59,8 @@ def _measured(lm: LandmarkPercept | None) -> bool:
 
 
 def tau_errors(percepts: Sequence[Percept], truths: Sequence[Percept],
-               half_fov: float, camera_offset: tuple[float, float]) -> dict[str, Any]:
+               half_fov: float, camera_offset: tuple[float, float], camera_yaw: float = 0.0
+               ) -> dict[str, Any]:
     """Relative τ errors of measured (support > 0) landmark percepts against truth, and the
     fraction of landmark sightings (:func:`in_view`) that the images measured."""
     errs: list[float] = []
@@ -65,7 +68,7 @@ def tau_errors(percepts: Sequence[Percept], truths: Sequence[Percept],
     lo, hi = TAU_WINDOW_S
     for p, q in zip(percepts, truths, strict=True):
         for lid, ref in q.landmarks.items():
-            if in_view(ref, q.speed, half_fov, camera_offset):
+            if in_view(ref, q.speed, half_fov, camera_offset, camera_yaw):
                 seen += 1
                 measured += _measured(p.landmarks.get(lid))
         for lid, lm in p.landmarks.items():
@@ -89,8 +92,8 @@ def primitive_landmarks(label: str) -> tuple[str, ...]:
 
 
 def vision_share(modes: Sequence[str], percepts: Sequence[Percept], truths: Sequence[Percept],
-                 half_fov: float, camera_offset: tuple[float, float] = (0.0, 0.0)
-                 ) -> dict[str, Any]:
+                 half_fov: float, camera_offset: tuple[float, float] = (0.0, 0.0),
+                 camera_yaw: float = 0.0) -> dict[str, Any]:
     """How much the images steered: over the control ticks at which a landmark of the active
     primitive is in view (:func:`in_view`), the fraction at which every such landmark's
     percept came from image measurements (valid, ``support > 0``) rather than from dead
@@ -99,7 +102,7 @@ def vision_share(modes: Sequence[str], percepts: Sequence[Percept], truths: Sequ
     for mode, p, q in zip(modes, percepts, truths, strict=True):
         ids = [i for i in primitive_landmarks(mode)
                if (ref := q.landmarks.get(i)) is not None
-               and in_view(ref, q.speed, half_fov, camera_offset)]
+               and in_view(ref, q.speed, half_fov, camera_offset, camera_yaw)]
         if ids:
             ticks += 1
             vision += all(_measured(p.landmarks.get(i)) for i in ids)
@@ -208,9 +211,11 @@ class CorridorTask:
         camera = vehicle.camera
         half_fov = math.radians(hfov_deg) / 2.0
         offset = tuple(camera.mount.offset_m[:2]) if camera is not None else (0.0, 0.0)
+        yaw = math.radians(camera.mount.yaw_deg) if camera is not None else 0.0
         if perception not in ("truth", "blind"):
-            out.update(tau_errors(vehicle.percepts, vehicle.truth_percepts, half_fov, offset))
+            out.update(tau_errors(vehicle.percepts, vehicle.truth_percepts, half_fov, offset,
+                                  yaw))
         if perception != "truth":
             out.update(vision_share(log.mode, vehicle.percepts, vehicle.truth_percepts,
-                                    half_fov, offset))
+                                    half_fov, offset, yaw))
         return out

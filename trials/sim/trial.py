@@ -205,7 +205,8 @@ class Trial:
             intr, mount = v.camera.intrinsics, v.camera.mount
             cameras[v.name] = CameraInfo(intr.width, intr.height, intr.fx, intr.fy, intr.cx,
                                          intr.cy, "forward", c.camera_hz,
-                                         tuple(mount.offset_m), mount.yaw_deg, mount.pitch_deg)
+                                         tuple(mount.offset_m), mount.yaw_deg, mount.pitch_deg,
+                                         mount.roll_deg)
         return TrialMeta(
             world_name=self.world.name,
             world_text=self.world.source.read_text() if self.world.source else "",

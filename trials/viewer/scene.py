@@ -168,11 +168,11 @@ FRUSTUM_RGB = (0.95, 0.80, 0.10)
 
 def camera_rotation(info: CameraInfo) -> np.ndarray:
     """Body-from-camera rotation (columns: the OpenCV camera axes X right, Y down, Z optical in
-    the body frame) for ``info``'s yaw and pitch (``pitch_deg > 0`` looks down), as
+    the body frame) for ``info``'s yaw, pitch (``pitch_deg > 0`` looks down) and roll, as
     :attr:`robots.camera.CameraMount.rotation`."""
     from robots.camera_model import body_from_camera
 
-    return body_from_camera(info.yaw_deg, info.pitch_deg)
+    return body_from_camera(info.yaw_deg, info.pitch_deg, info.roll_deg)
 
 
 def frustum_points(info: CameraInfo, depth_m: float) -> np.ndarray:

@@ -75,12 +75,23 @@ def test_ros1_slashes_namespaces_and_side_cameras() -> None:
     assert left.body_frame == "rover/base_footprint" and left.pitch_deg == pytest.approx(0.0)
     right = robot(q_about("z", -90.0)).mount("camera_optical_frame")
     assert right is not None and right.kind == "right"
-    # 4 deg off ahead is taken as forward (logged), 45 deg and a 20 deg roll are refused
-    assert robot(q_about("z", 4.0)).mount("camera_optical_frame").kind == "forward"
+    # turned 4 deg left and rolled 20 deg (left side up): a forward camera, both kept; 30 deg
+    # right of the left camera's axis is a left camera; 45 deg off every axis, or a 50 deg
+    # roll, is refused
+    turned = robot(q_about("z", 4.0)).mount("camera_optical_frame")
+    assert (turned.kind, turned.roll_deg) == ("forward", 0.0)
+    assert turned.yaw_deg == pytest.approx(4.0, abs=1e-9)
+    assert "yaw offset 4.00 deg" in turned.describe()
+    rolled = robot(q_about("x", 20.0)).mount("camera_optical_frame")
+    assert (rolled.kind, rolled.yaw_deg) == ("forward", 0.0)
+    assert rolled.roll_deg == pytest.approx(20.0, abs=1e-9)
+    assert rolled.pitch_deg == pytest.approx(0.0, abs=1e-9)
+    left60 = robot(q_about("z", 60.0)).mount("camera_optical_frame")
+    assert left60.kind == "left" and left60.yaw_offset_deg == pytest.approx(-30.0, abs=1e-9)
     with pytest.raises(BagError, match=r"looks 45\.0 deg from ahead"):
         robot(q_about("z", 45.0)).mount("camera_optical_frame")
-    with pytest.raises(BagError, match=r"rolled 20\.0 deg"):
-        robot(q_about("x", 20.0)).mount("camera_optical_frame")
+    with pytest.raises(BagError, match=r"rolled 50\.0 deg"):
+        robot(q_about("x", 50.0)).mount("camera_optical_frame")
     # images stamped in camera_link (x ahead, not an optical frame) look straight up
     with pytest.raises(BagError, match="optical frame"):
         robot(LEVEL).mount("camera_link")
@@ -152,7 +163,7 @@ def test_unsupported_mount_is_one_line(mounted, tmp_path: Path,
                                        capsys: pytest.CaptureFixture) -> None:
     run, _ = mounted
     chain = _chain()
-    chain[1] = ("base_link", "camera_link", (0.12, 0.03, 0.17), q_about("z", 30.0))
+    chain[1] = ("base_link", "camera_link", (0.12, 0.03, 0.17), q_about("z", 135.0))
     bag = write_run("mcap", tmp_path / "yawed", run, "png", frame_id="camera_optical_frame",
                     static=chain)
     out = tmp_path / "p.csv"
@@ -161,6 +172,51 @@ def test_unsupported_mount_is_one_line(mounted, tmp_path: Path,
     assert exc.value.code == 1
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("loomlab replay: error: "), err
-    assert "looks 30.0 deg from ahead" in err and str(bag) in err, err
+    assert "looks 135.0 deg from ahead" in err and str(bag) in err, err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["yawed"]  # nothing written
     assert describe_bag(bag)["cameras"][0]["mount"].startswith("refused: /tf_static: ")
+
+
+#: a camera as real robots carry one: off the default place, pitched, turned 8 deg left of
+#: ahead and rolled 4 deg (left side up)
+TURNED = CameraMount("forward", (0.12, 0.03, 0.22), 6.0, yaw_offset_deg=8.0, roll_deg=4.0)
+
+
+@pytest.fixture(scope="module")
+def turned(tmp_path_factory: pytest.TempPathFactory):
+    return simulate(tmp_path_factory.mktemp("turned") / "trial_bag", TURNED)
+
+
+def _turned_chain(rpy_deg: tuple[float, float, float]
+                  ) -> list[tuple[str, str, tuple[float, ...], tuple[float, ...]]]:
+    """TURNED as a robot description writes it, the camera link turned by the URDF roll,
+    pitch and yaw ``rpy_deg`` (scipy's fixed-axis ``xyz`` Euler angles)."""
+    from scipy.spatial.transform import Rotation
+
+    q = tuple(Rotation.from_euler("xyz", rpy_deg, degrees=True).as_quat())
+    return [("base_footprint", "base_link", (0.0, 0.0, 0.05), LEVEL),
+            ("base_link", "camera_link", (0.12, 0.03, 0.17), q),
+            ("camera_link", "camera_optical_frame", (0.0, 0.0, 0.0), OPTICAL_Q)]
+
+
+def test_a_turned_and_rolled_camera_replays_exactly(turned, tmp_path: Path) -> None:
+    run, own = turned
+    # loomlab's own bag of the trial: its /tf_static carries the turn and the roll
+    res = replay_bag(own, tmp_path / "own.csv", world="bamberger-corridor")
+    assert "pitch 6.00 deg, yaw offset 8.00 deg, roll 4.00 deg" in res.camera_mount
+    assert_exact(run, res.percepts)
+    # a robot description's chain of the same camera, built with scipy's Euler angles
+    bag = write_run("mcap", tmp_path / "chain", run, "png", frame_id="camera_optical_frame",
+                    static=_turned_chain((4.0, 6.0, 8.0)))
+    res = replay_bag(bag, tmp_path / "chain.csv", world="bamberger-corridor")
+    assert res.camera_mount.startswith(
+        "forward at (0.120, 0.030, 0.220) m, pitch 6.00 deg, yaw offset 8.00 deg, roll 4.00 deg")
+    assert_exact(run, res.percepts)
+    # the cause: the same frames replayed as a square camera (the turn and the roll left out,
+    # as loomlab did before it modelled them) measure the landmarks differently
+    square = write_run("mcap", tmp_path / "square", run, "png",
+                       frame_id="camera_optical_frame", static=_turned_chain((0.0, 6.0, 0.0)))
+    res = replay_bag(square, tmp_path / "square.csv", world="bamberger-corridor")
+    assert res.camera_mount.startswith("forward at (0.120, 0.030, 0.220) m, pitch 6.00 deg (")
+    rel, n_trial, n_replay = tau_differences(run, res.percepts)
+    assert n_replay < 0.8 * n_trial or float(np.median(rel)) > 0.05, (n_trial, n_replay)

@@ -14,6 +14,8 @@ Camera file (``CAMERA.yaml``): the ROS ``camera_info`` YAML that ``camera_calibr
     mount: forward                 # forward | left | right (default forward)
     offset_m: [0.20, 0.0, 0.15]    # camera centre in the body frame: ahead, left, up (m)
     pitch_deg: 0.0                 # optical axis tilted down by this much
+    yaw_offset_deg: 0.0            # optical axis turned left of the mount's axis (|.| < 45)
+    roll_deg: 0.0                  # camera turned about its axis, + lifts its left (|.| < 45)
 
 Non-zero distortion coefficients are removed before the estimator sees a frame, with the same
 camera matrix (:class:`trials.recording.undistort.Undistorter`; ``equidistant`` is the fisheye
@@ -52,6 +54,7 @@ from typing import Any
 
 import numpy as np
 
+from robots.camera_model import MAX_MOUNT_DEVIATION_DEG, MOUNT_YAW_DEG
 from trials.recording.errors import OneLineError
 from trials.recording.undistort import DISTORTION_COUNTS
 from trials.sim.stream import CameraInfo
@@ -258,11 +261,18 @@ def read_camera_yaml(path: str | os.PathLike, rate_hz: float = 30.0) -> CameraFi
     if pitch is None or not -90.0 <= pitch <= 90.0:
         raise FootageError(f"{p}: pitch_deg must be a number in [-90, 90], got "
                            f"{_short(data.get('pitch_deg'))}")
+    turns = []
+    for key in ("yaw_offset_deg", "roll_deg"):
+        value = _number(data.get(key, 0.0))
+        if value is None or not abs(value) < MAX_MOUNT_DEVIATION_DEG:
+            raise FootageError(f"{p}: {key} must be a number in (-{MAX_MOUNT_DEVIATION_DEG:g}, "
+                               f"{MAX_MOUNT_DEVIATION_DEG:g}), got {_short(data.get(key))}")
+        turns.append(value)
     name = data.get("camera_name", "camera")
     if not isinstance(name, str | int | float) or isinstance(name, bool):
         raise FootageError(f"{p}: camera_name must be a string, got {_short(name)}")
     info = CameraInfo(width, height, fx, fy, cx, cy, mount, float(rate_hz), offset,  # type: ignore[arg-type]
-                      {"forward": 0.0, "left": 90.0, "right": -90.0}[mount], pitch)
+                      MOUNT_YAW_DEG[mount] + turns[0], pitch, turns[1])
     return CameraFile(info, str(name)[:200], model, tuple(dist))
 
 

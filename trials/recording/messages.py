@@ -87,12 +87,14 @@ def yaw_quaternion(theta: float) -> dict[str, float]:
     return {"x": 0.0, "y": 0.0, "z": math.sin(0.5 * theta), "w": math.cos(0.5 * theta)}
 
 
-def camera_quaternion(yaw_deg: float, pitch_deg: float) -> dict[str, float]:
+def camera_quaternion(yaw_deg: float, pitch_deg: float, roll_deg: float = 0.0
+                      ) -> dict[str, float]:
     """Rotation body -> optical camera frame (x right, y down, z forward) of a camera yawed by
-    ``yaw_deg`` (left positive) and pitched down by ``pitch_deg``."""
+    ``yaw_deg`` (left positive), pitched down by ``pitch_deg`` and rolled by ``roll_deg``
+    (:func:`robots.camera_model.body_from_camera`)."""
     from robots.camera_model import body_from_camera
 
-    r = body_from_camera(yaw_deg, pitch_deg)
+    r = body_from_camera(yaw_deg, pitch_deg, roll_deg)
     w = math.sqrt(max(0.0, 1.0 + r[0, 0] + r[1, 1] + r[2, 2])) / 2.0
     if w > 1e-6:
         x = (r[2, 1] - r[1, 2]) / (4 * w)
@@ -117,7 +119,9 @@ def camera_info_dict(info: CameraInfo) -> dict[str, Any]:
             "fy": float(info.fy), "cx": float(info.cx), "cy": float(info.cy),
             "mount": str(info.mount), "rate_hz": float(info.rate_hz),
             "offset_m": [float(v) for v in info.offset_m], "yaw_deg": float(info.yaw_deg),
-            "pitch_deg": float(info.pitch_deg)}
+            "pitch_deg": float(info.pitch_deg),
+            # only when rolled: recordings of square cameras stay what earlier versions read
+            **({"roll_deg": float(info.roll_deg)} if info.roll_deg else {})}
 
 
 def camera_info_from_dict(data: Mapping[str, Any]) -> CameraInfo:
@@ -128,7 +132,8 @@ def camera_info_from_dict(data: Mapping[str, Any]) -> CameraInfo:
                       rate_hz=float(data.get("rate_hz", 30.0)),
                       offset_m=tuple(float(v) for v in data.get("offset_m", (0, 0, 0))),
                       yaw_deg=float(data.get("yaw_deg", 0.0)),
-                      pitch_deg=float(data.get("pitch_deg", 0.0)))
+                      pitch_deg=float(data.get("pitch_deg", 0.0)),
+                      roll_deg=float(data.get("roll_deg", 0.0)))
 
 
 def calibration_message(ns: int, frame_id: str, info: CameraInfo,

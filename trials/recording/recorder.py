@@ -192,7 +192,7 @@ class McapRecorder:
                 "timestamp": foxglove_time(0), "parent_frame_id": str(key),
                 "child_frame_id": frame_id,
                 "translation": dict(zip("xyz", (float(v) for v in info.offset_m), strict=True)),
-                "rotation": camera_quaternion(info.yaw_deg, info.pitch_deg)})
+                "rotation": camera_quaternion(info.yaw_deg, info.pitch_deg, info.roll_deg)})
         # the start of the trial is always on disk at once
         self.flush()
         self.busy_s += time.perf_counter() - t0

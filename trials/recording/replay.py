@@ -23,6 +23,7 @@ A percept function is any ``percept_fn(frame_rgb, odometry) -> Percept``; ``odom
 from __future__ import annotations
 
 import logging
+import math
 import os
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
@@ -129,11 +130,14 @@ def footage_of(meta: Mapping[str, Any]) -> dict[str, Any] | None:
 
 
 def camera_objects(info: CameraInfo) -> tuple[Any, Any]:
-    """The ``robots.camera`` intrinsics and mount of a recorded or calibrated camera."""
-    from robots.camera import CameraIntrinsics, CameraMount
+    """The ``robots.camera`` intrinsics and mount of a recorded or calibrated camera (its
+    ``yaw_deg`` is the optical axis's heading, near its mount kind's)."""
+    from robots.camera import MOUNT_YAW_DEG, CameraIntrinsics, CameraMount
 
+    yaw_offset = math.remainder(float(info.yaw_deg) - MOUNT_YAW_DEG[info.mount], 360.0)
     return (CameraIntrinsics(info.width, info.height, info.fx, info.fy, info.cx, info.cy),
-            CameraMount(info.mount, tuple(info.offset_m), info.pitch_deg))
+            CameraMount(info.mount, tuple(info.offset_m), info.pitch_deg, yaw_offset,
+                        info.roll_deg))
 
 
 def _flatten(data: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:

@@ -181,7 +181,8 @@ class Ros2BagRecorder:
             "recording": {"format": "ros2", "storage": self.storage,
                           "frame_format": self.frame_format}})
         transforms = [self._transform(0, f"{v}/base_link", f"{v}/camera", info.offset_m,
-                                      camera_quaternion(info.yaw_deg, info.pitch_deg))
+                                      camera_quaternion(info.yaw_deg, info.pitch_deg,
+                                                        info.roll_deg))
                       for v, info in self._cameras.items()]
         if transforms:
             self._put("/tf_static", TYPES["tf"], 0, self._types["tf2_msgs/msg/TFMessage"](

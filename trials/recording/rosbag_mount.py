@@ -14,15 +14,16 @@ gathers those transforms message by message, in the same pass over the bag as th
   bags put ``base_link`` on the ground; logged at info level);
 - ``offset_m`` is the optical frame's origin in the body frame (ahead, left, up);
 - the kind is the supported mount nearest the optical axis's heading: ``forward`` (0°),
-  ``left`` (+90°) or ``right`` (-90°); ``pitch_deg`` is the axis's tilt below the horizontal.
+  ``left`` (+90°) or ``right`` (-90°); ``yaw_deg`` is the axis's heading itself (left
+  positive), ``pitch_deg`` its tilt below the horizontal and ``roll_deg`` the camera's turn
+  about it (:func:`robots.camera_model.body_from_camera`), all three replayed as they are.
 
-loomlab's camera model has no roll and only those three headings, so a camera more than
-:data:`MAX_DEVIATION_DEG` off a supported heading, or rolled by more than that about its axis,
-is refused (:class:`~trials.recording.rosbag_read.BagError`, naming the frames and the angle),
-as is an optical axis within that of vertical (usually images stamped in ``camera_link``, not
-the optical frame); a smaller deviation is logged as a warning and left out. Frame names are
-compared without a leading ``/`` (ROS 1). A later transform of the same child frame replaces an
-earlier one.
+A camera :data:`MAX_DEVIATION_DEG` or more off every supported heading (looking backward), or
+rolled by that much, is refused (:class:`~trials.recording.rosbag_read.BagError`, naming the
+frames and the angle), as is an optical axis within :data:`VERTICAL_MARGIN_DEG` of vertical
+(usually images stamped in ``camera_link``, not the optical frame). Frame names are compared
+without a leading ``/`` (ROS 1). A later transform of the same child frame replaces an earlier
+one.
 """
 
 from __future__ import annotations
@@ -36,16 +37,18 @@ from typing import Any
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from robots.camera_model import MOUNT_YAW_DEG
+from robots.camera_model import MAX_MOUNT_DEVIATION_DEG, MOUNT_YAW_DEG
 from trials.recording.rosbag_read import DEFAULT_MOUNT, BagError
 
 log = logging.getLogger(__name__)
 
 STATIC_TOPIC = "/tf_static"
-#: largest heading or roll (deg) away from a supported mount that is still replayed as it
-MAX_DEVIATION_DEG = 10.0
-#: deviations above this (deg) are logged as a warning
-WARN_DEVIATION_DEG = 1.0
+#: heading away from every supported mount, or roll, (deg) from which a camera is refused
+MAX_DEVIATION_DEG = MAX_MOUNT_DEVIATION_DEG
+#: an optical axis this close (deg) to vertical is refused
+VERTICAL_MARGIN_DEG = 10.0
+#: angles smaller than this (deg) are rounding: a camera square to its kind stays square
+SQUARE_DEG = 1e-9
 #: body frames looked for in the camera's tree, in this order (the odometry's child frame
 #: goes between the first and the second)
 GROUND_FRAME = "base_footprint"
@@ -55,8 +58,9 @@ BASE_FRAME = "base_link"
 @dataclass(frozen=True)
 class BagMount:
     """A camera mount read from ``/tf_static``: loomlab's ``kind``, ``offset_m`` (ahead, left,
-    up of ``body_frame``, m), ``yaw_deg`` of the kind and ``pitch_deg`` (down positive), and
-    the frames it was composed between."""
+    up of ``body_frame``, m), the optical axis's ``yaw_deg`` (left positive, within
+    :data:`MAX_DEVIATION_DEG` of the kind's), ``pitch_deg`` (down positive) and the camera's
+    ``roll_deg``, and the frames it was composed between."""
 
     kind: str
     offset_m: tuple[float, float, float]
@@ -64,17 +68,25 @@ class BagMount:
     pitch_deg: float
     body_frame: str
     camera_frame: str
+    roll_deg: float = 0.0
+
+    @property
+    def yaw_offset_deg(self) -> float:
+        """The heading left of the kind's axis (deg)."""
+        return self.yaw_deg - MOUNT_YAW_DEG[self.kind]
 
     def describe(self) -> str:
         x, y, z = (_tidy(v, 3) for v in self.offset_m)
+        turned = "".join(f", {name} {_tidy(v, 2):.2f} deg" for name, v in
+                         (("yaw offset", self.yaw_offset_deg), ("roll", self.roll_deg)) if v)
         return (f"{self.kind} at ({x:.3f}, {y:.3f}, {z:.3f}) m, pitch "
-                f"{_tidy(self.pitch_deg, 2):.2f} deg ({STATIC_TOPIC}: {self.body_frame} -> "
-                f"{self.camera_frame})")
+                f"{_tidy(self.pitch_deg, 2):.2f} deg{turned} ({STATIC_TOPIC}: "
+                f"{self.body_frame} -> {self.camera_frame})")
 
 
 def describe_default(camera_frame: str) -> str:
     """What a replay says of a camera that no static chain places: the default mount."""
-    kind, (x, y, z), _, pitch = DEFAULT_MOUNT
+    kind, (x, y, z), _, pitch, _ = DEFAULT_MOUNT
     return (f"default: {kind} at ({x:.3f}, {y:.3f}, {z:.3f}) m, pitch {pitch:.2f} deg (no "
             f"{STATIC_TOPIC} chain from a body frame to {camera_frame or 'the camera frame'!r})")
 
@@ -139,8 +151,9 @@ class StaticTransforms:
         transform chain joins it to a body frame (see the module docstring).
 
         Raises:
-            BagError: the optical axis is more than MAX_DEVIATION_DEG off every supported
-            heading, or the camera is rolled by more than that.
+            BagError: the optical axis is MAX_DEVIATION_DEG or more off every supported
+            heading or within VERTICAL_MARGIN_DEG of vertical, or the camera is rolled by
+            MAX_DEVIATION_DEG or more.
         """
         camera_frame = frame_name(camera_frame)
         if not camera_frame:
@@ -173,22 +186,22 @@ class StaticTransforms:
                                         float(np.dot(level_right / norm, right))))
                 if norm > 1e-9 else 0.0)
         where = f"{STATIC_TOPIC}: {body} -> {camera_frame}"
-        if abs(pitch) >= 90.0 - MAX_DEVIATION_DEG:
+        if abs(pitch) >= 90.0 - VERTICAL_MARGIN_DEG:
             raise BagError(f"{where}: the optical axis points {'down' if pitch > 0 else 'up'} "
                            f"({pitch:.1f} deg below the horizontal; is {camera_frame} the "
                            "optical frame, z along the axis?); loomlab's cameras look forward "
                            "or sideways: give --camera CAMERA.yaml to override")
-        if off_heading > MAX_DEVIATION_DEG or abs(roll) > MAX_DEVIATION_DEG:
+        if off_heading >= MAX_DEVIATION_DEG or abs(roll) >= MAX_DEVIATION_DEG:
             raise BagError(f"{where}: the camera looks {yaw:.1f} deg from ahead, rolled "
-                           f"{roll:.1f} deg; loomlab's mounts look ahead, left or right "
-                           f"(within {MAX_DEVIATION_DEG:g} deg) without roll: give --camera "
-                           "CAMERA.yaml to override")
-        if max(off_heading, abs(roll)) > WARN_DEVIATION_DEG:
-            log.warning("%s: the camera is %.1f deg off the %s heading and rolled %.1f deg; "
-                        "replayed as %s without roll", where, yaw - MOUNT_YAW_DEG[kind], kind,
-                        roll, kind)
+                           f"{roll:.1f} deg; loomlab's mounts look ahead, left or right, "
+                           f"within {MAX_DEVIATION_DEG:g} deg and rolled less than that: give "
+                           "--camera CAMERA.yaml to override")
+        yaw_offset = _wrap_deg(yaw - MOUNT_YAW_DEG[kind])
+        yaw_offset = yaw_offset if abs(yaw_offset) >= SQUARE_DEG else 0.0
+        roll = roll if abs(roll) >= SQUARE_DEG else 0.0
         return BagMount(kind, (float(offset[0]), float(offset[1]), float(offset[2])),
-                        MOUNT_YAW_DEG[kind], float(pitch), body, camera_frame)
+                        MOUNT_YAW_DEG[kind] + yaw_offset, float(pitch), body, camera_frame,
+                        float(roll))
 
 
 def _tidy(v: float, digits: int) -> float:

@@ -289,9 +289,10 @@ def yaw_of(q: Any) -> float:
 
 
 #: the mount of a bag camera that ``/tf_static`` does not place, (kind, offset_m, yaw_deg,
-#: pitch_deg): robots.camera_model.CameraMount's default (forward, level, 0.20 m ahead and
-#: 0.15 m up)
-DEFAULT_MOUNT = (_DEFAULT.kind, _DEFAULT.offset_m, 0.0, _DEFAULT.pitch_deg)
+#: pitch_deg, roll_deg): robots.camera_model.CameraMount's default (forward, level, 0.20 m
+#: ahead and 0.15 m up)
+DEFAULT_MOUNT = (_DEFAULT.kind, _DEFAULT.offset_m, _DEFAULT.yaw_deg, _DEFAULT.pitch_deg,
+                 _DEFAULT.roll_deg)
 
 
 def is_rectified_topic(topic: str) -> bool:
@@ -301,10 +302,11 @@ def is_rectified_topic(topic: str) -> bool:
 
 
 def camera_from_info(msg: Any, where: str, rate_hz: float,
-                     mount: tuple[str, tuple[float, float, float], float, float] = DEFAULT_MOUNT,
+                     mount: tuple[str, tuple[float, float, float], float, float, float]
+                     = DEFAULT_MOUNT,
                      rectified: bool = False) -> CameraFile:
     """A :class:`CameraFile` from a ``sensor_msgs/CameraInfo`` message (ROS 1 or 2 field
-    names) with ``mount`` = (kind, offset_m, yaw_deg, pitch_deg) (default
+    names) with ``mount`` = (kind, offset_m, yaw_deg, pitch_deg, roll_deg) (default
     :data:`DEFAULT_MOUNT`; :mod:`trials.recording.rosbag_mount` reads it from ``/tf_static``).
     For ``rectified`` images (already undistorted, :func:`is_rectified_topic`) the camera is
     the projection matrix ``P``'s, without distortion, as ``sensor_msgs/CameraInfo`` defines
@@ -342,9 +344,9 @@ def camera_from_info(msg: Any, where: str, rate_hz: float,
                            f"{' or '.join(map(str, DISTORTION_COUNTS[model]))} distortion "
                            f"coefficients, got {len(d)}")
     (w, h), (fx, fy, cx, cy) = _reduced(msg, w, h, (k[0], k[4], k[2], k[5]), where)
-    kind, offset, yaw, pitch = mount
+    kind, offset, yaw, pitch, roll = mount
     info = CameraInfo(w, h, fx, fy, cx, cy, kind, float(rate_hz),  # type: ignore[arg-type]
-                      tuple(offset), yaw, pitch)
+                      tuple(offset), yaw, pitch, roll)
     return CameraFile(info, str(msg.header.frame_id or "camera"), model, tuple(d))
 
 

@@ -205,7 +205,7 @@ def _bag_camera(bag: Any, info: Any, info_topic: str, img_topic: str, image_fram
         log.warning("%s: mount %s; give --camera CAMERA.yaml with the mount if it differs",
                     bag, mount_src)
     else:
-        mount = (found.kind, found.offset_m, found.yaw_deg, found.pitch_deg)
+        mount = (found.kind, found.offset_m, found.yaw_deg, found.pitch_deg, found.roll_deg)
         mount_src = found.describe()
     rectified = is_rectified_topic(img_topic)
     cam = camera_from_info(info, f"{bag}: {info_topic}", rate, mount, rectified)

@@ -1,0 +1,136 @@
+"""Cameras turned off their mount's axis and rolled about it (robots.camera_model, vision.view).
+
+The rotation is checked against scipy's Euler angles of the camera link (URDF roll, pitch,
+yaw) and ROS's fixed optical rotation, the geometry of a turned camera against points placed
+by hand, and the estimator against the straight test corridor's exact time-to-transit: a turned
+camera measures the trunks when the estimator knows its mount, and the same frames told the
+mount is square (what loomlab assumed before it modelled the turn) do not.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.spatial.transform import Rotation
+
+from robots.camera_model import (
+    MAX_MOUNT_DEVIATION_DEG,
+    CameraConfigError,
+    CameraIntrinsics,
+    CameraMount,
+    body_from_camera,
+)
+from trials.recording.footage import FootageError, read_camera_yaml
+from trials.recording.messages import camera_info_dict, camera_info_from_dict
+from trials.recording.replay import camera_objects
+from vision.errors import VisionConfigError
+from vision.view import CameraView
+
+#: ROS's camera_link (x ahead, y left, z up) -> optical frame (x right, y down, z ahead)
+LINK_FROM_OPTICAL = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+ANGLE = st.floats(-44.9, 44.9)
+
+
+@settings(max_examples=60, deadline=None)
+@given(kind_yaw=st.sampled_from([0.0, 90.0, -90.0]), yaw=ANGLE, pitch=st.floats(-80.0, 80.0),
+       roll=ANGLE)
+def test_rotation_is_the_camera_links_euler_angles(kind_yaw: float, yaw: float, pitch: float,
+                                                   roll: float) -> None:
+    ref = Rotation.from_euler("xyz", [roll, pitch, kind_yaw + yaw], degrees=True).as_matrix()
+    np.testing.assert_allclose(body_from_camera(kind_yaw + yaw, pitch, roll),
+                               ref @ LINK_FROM_OPTICAL, atol=1e-12)
+
+
+def test_a_mount_turns_and_rolls_its_camera() -> None:
+    m = CameraMount("left", (0.05, 0.12, 0.15), 3.0, yaw_offset_deg=-12.0, roll_deg=7.0)
+    assert m.yaw_deg == 78.0
+    assert m.rpy() == pytest.approx(tuple(math.radians(v) for v in (7.0, 3.0, 78.0)))
+    r = m.rotation
+    axis, right = r[:, 2], r[:, 0]
+    assert math.degrees(math.atan2(axis[1], axis[0])) == pytest.approx(78.0)
+    assert math.degrees(-math.asin(axis[2])) == pytest.approx(3.0)
+    # a positive roll lifts the camera's left side: the image's right axis dips by the roll
+    level_right = np.cross(axis, (0.0, 0.0, 1.0))
+    level_right /= np.linalg.norm(level_right)
+    assert math.degrees(math.acos(np.dot(level_right, right))) == pytest.approx(7.0)
+    assert right[2] < 0.0
+    # the square mount is unchanged bit for bit by the new fields' defaults
+    assert np.array_equal(CameraMount("forward", pitch_deg=4.0).rotation,
+                          body_from_camera(0.0, 4.0))
+    for bad in ({"yaw_offset_deg": 45.0}, {"roll_deg": -50.0}, {"roll_deg": math.nan}):
+        with pytest.raises(CameraConfigError, match=next(iter(bad))):
+            CameraMount("forward", **bad)
+
+
+def test_a_turned_views_rays_and_pixels() -> None:
+    intr = CameraIntrinsics.from_fov(320, 240, 90.0)
+    m = CameraMount("forward", (0.2, 0.05, 0.3), 5.0, yaw_offset_deg=10.0, roll_deg=-6.0)
+    view = CameraView.from_camera(intr, m)
+    assert view.yaw_offset_rad == pytest.approx(math.radians(10.0))
+    np.testing.assert_allclose(view.rotation, m.rotation, atol=1e-15)
+    # a point on the optical axis lands on the principal point whatever the roll
+    axis_point = np.asarray(m.offset_m) + 4.0 * m.rotation[:, 2]
+    np.testing.assert_allclose(view.project_body(axis_point), (intr.cx, intr.cy), atol=1e-9)
+    # rays of pixels point back at the body points that project there
+    rng = np.random.default_rng(0)
+    pts = np.column_stack([rng.uniform(2, 8, 50), rng.uniform(-2, 3, 50), rng.uniform(0, 1, 50)])
+    px = view.project_body(pts)
+    rays = view.rays(px)
+    rel = pts - np.asarray(m.offset_m)
+    cos = np.sum(rays * rel, axis=1) / np.linalg.norm(rays, axis=1) / np.linalg.norm(rel, axis=1)
+    np.testing.assert_allclose(cos, 1.0, atol=1e-12)
+    # the bearing limits follow the turn: 45 deg either side of the axis, 10 deg to the left
+    lo, hi = view.bearing_limits()
+    assert (math.degrees(lo), math.degrees(hi)) == pytest.approx((-35.0, 55.0), abs=1.5)
+    with pytest.raises(VisionConfigError, match="roll_rad"):
+        CameraView(160.0, 160.0, 160.0, 120.0, 320, 240, "forward", roll_rad=1.0)
+
+
+def test_the_turn_and_roll_travel_through_files(tmp_path) -> None:
+    path = tmp_path / "cam.yaml"
+    base = ("image_width: 320\nimage_height: 240\n"
+            "camera_matrix: {rows: 3, cols: 3, data: [160, 0, 160, 0, 160, 120, 0, 0, 1]}\n"
+            "mount: right\n")
+    path.write_text(base + "yaw_offset_deg: 5.5\nroll_deg: -3\n")
+    info = read_camera_yaml(path).info
+    assert (info.yaw_deg, info.roll_deg) == (-84.5, -3.0)
+    # a recording's camera keeps them, and replay builds the same mount from it
+    again = camera_info_from_dict(camera_info_dict(info))
+    assert again == info
+    _, mount = camera_objects(again)
+    assert (mount.kind, mount.yaw_offset_deg, mount.roll_deg) == ("right", 5.5, -3.0)
+    assert "roll_deg" not in camera_info_dict(read_camera_yaml_text(tmp_path, base))
+    for key, value in (("yaw_offset_deg", "60"), ("roll_deg", "sideways")):
+        path.write_text(base + f"{key}: {value}\n")
+        with pytest.raises(FootageError, match=f"cam.yaml: {key} must be a number in "
+                                               f"\\(-{MAX_MOUNT_DEVIATION_DEG:g}, "):
+            read_camera_yaml(path)
+
+
+def read_camera_yaml_text(tmp_path, text: str):
+    path = tmp_path / "square.yaml"
+    path.write_text(text)
+    return read_camera_yaml(path).info
+
+
+def test_a_turned_camera_measures_the_trunks_when_its_mount_is_known() -> None:
+    from trials.analysis.evaluate import CorridorRig, arc_path, landmark_run, tau_figures
+    from vision.estimator import LoomEstimator
+
+    turned = CameraMount("forward", (0.20, 0.0, 0.15), 0.0, yaw_offset_deg=-10.0)
+    square = CameraMount("forward", turned.offset_m)
+    with CorridorRig(kinds=("forward",), mounts={"forward": turned}) as rig:
+        intr = rig.cameras["forward"].intrinsics
+        ests = {"forward": LoomEstimator(intr, turned, rig.landmarks),
+                "forward:square": LoomEstimator(intr, square, rig.landmarks)}
+        res = landmark_run(rig, arc_path(240, 1.0, 0.0), ests)
+    known = tau_figures(s for s in res.samples if s.camera == "forward")
+    told_square = tau_figures(s for s in res.samples if s.camera == "forward:square")
+    assert known["n_in_view"] > 50
+    assert known["tau_median_rel_err"] < 0.05 and known["valid_fraction"] > 0.9, known
+    # the same frames with the turn left out: the trunks are not where memory puts them
+    assert told_square["valid_fraction"] < 0.2, told_square

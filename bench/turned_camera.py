@@ -1,0 +1,116 @@
+"""A camera turned off its mount's axis and rolled: the estimator told its mount, and told the
+camera is square (the ablation).
+
+    .venv/bin/python bench/turned_camera.py [--seeds 4] [--yaw 8]
+
+Two parts, each with the mount known and the same images told the mount is square (the turn
+and roll left out):
+
+- the straight test corridor (``trials.analysis.evaluate.CorridorRig``, 60° forward camera,
+  330 frames at 1 m/s, exact odometry) with the camera turned 10° left, 10° right, rolled 5°,
+  and turned 10° left and rolled 5°: ``tau_median_rel_err`` and ``valid_fraction`` against the
+  exact time-to-transit, per case (``rig_<case>_known``, ``rig_<case>_square``);
+- vision trials on the default corridor (seeds 2 …, default odometry and pixel noise) with the
+  camera turned ``--yaw`` degrees left and right: goals, the trials' median τ errors and their
+  nearest pass to an obstacle (``trial_<case>_known``, ``trial_<case>_square``).
+
+Prints a line per trial and ends with one JSON line.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+# bench/trials.py would shadow the `trials` package: drop this folder from the import path.
+sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import logging  # noqa: E402
+import math  # noqa: E402
+import time  # noqa: E402
+from typing import Any  # noqa: E402
+
+from robots.camera_model import CameraMount  # noqa: E402
+from trials.analysis.evaluate import CorridorRig, arc_path, landmark_run, tau_figures  # noqa: E402
+from trials.sim.perception import VisionPerceiver  # noqa: E402
+from trials.sim.trial import Trial, TrialConfig  # noqa: E402
+from vision.estimator import LoomEstimator  # noqa: E402
+
+log = logging.getLogger("bench.turned_camera")
+
+#: the straight corridor's cases: name -> (yaw offset, roll), degrees
+RIG_CASES = {"left10": (10.0, 0.0), "right10": (-10.0, 0.0), "roll5": (0.0, 5.0),
+             "left10_roll5": (10.0, 5.0)}
+
+
+def figure(x: float, digits: int = 4) -> float | None:
+    """``x`` rounded, None for NaN (nothing measured; JSON has no NaN)."""
+    return None if math.isnan(x) else round(x, digits)
+
+
+def square(mount: CameraMount) -> CameraMount:
+    """``mount`` without its turn and roll."""
+    return CameraMount(mount.kind, mount.offset_m, mount.pitch_deg)
+
+
+def rig_case(yaw: float, roll: float, frames: int) -> dict[str, dict[str, float]]:
+    mount = CameraMount("forward", (0.20, 0.0, 0.15), 0.0, yaw, roll)
+    with CorridorRig(kinds=("forward",), mounts={"forward": mount}) as rig:
+        intr = rig.cameras["forward"].intrinsics
+        ests = {"forward": LoomEstimator(intr, mount, rig.landmarks),
+                "forward:square": LoomEstimator(intr, square(mount), rig.landmarks)}
+        res = landmark_run(rig, arc_path(frames, 1.0, 0.0), ests)
+    out = {}
+    for name, key in (("forward", "known"), ("forward:square", "square")):
+        fig = tau_figures(s for s in res.samples if s.camera == name)
+        out[key] = {k: figure(fig[k]) for k in ("tau_median_rel_err", "valid_fraction",
+                                                 "n_in_view")}
+    return out
+
+
+def trial_case(yaw: float, seeds: list[int]) -> dict[str, dict[str, Any]]:
+    mount = CameraMount("forward", (0.20, 0.0, 0.15), 0.0, yaw)
+
+    def told_square(ctx: Any) -> VisionPerceiver:
+        return VisionPerceiver.build(ctx.camera.intrinsics, square(ctx.camera.mount),
+                                     dict(ctx.landmarks), ctx.leader_spec)
+
+    out = {}
+    for key, perception in (("known", "vision"), ("square", told_square)):
+        goals, errs, clear = 0, [], []
+        for seed in seeds:
+            r = Trial(TrialConfig(seed=seed, camera_mount=mount, perception=perception)).run()
+            goals += r.outcome == "goal"
+            errs.append(figure(r.metrics.get("tau_median_rel_err", math.nan), 3))
+            clear.append(round(r.metrics["min_clearance_m"], 3))
+            print(f"yaw {yaw:+g} {key} seed {seed}: {r.outcome}, tau error {errs[-1]}, "
+                  f"nearest {clear[-1]} m", flush=True)
+        out[key] = {"goals": goals, "seeds": len(seeds), "tau_median_rel_err": errs,
+                    "min_clearance_m": clear}
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, default=4)
+    ap.add_argument("--yaw", type=float, default=8.0, help="the trials' turn, degrees")
+    ap.add_argument("--frames", type=int, default=330, help="frames of the corridor run")
+    args = ap.parse_args()
+    logging.basicConfig(level=logging.WARNING)
+    t0 = time.perf_counter()
+    out: dict[str, Any] = {}
+    for name, (yaw, roll) in RIG_CASES.items():
+        for key, fig in rig_case(yaw, roll, args.frames).items():
+            out[f"rig_{name}_{key}"] = fig
+    seeds = list(range(2, 2 + args.seeds))
+    for name, yaw in (("left", args.yaw), ("right", -args.yaw)):
+        for key, fig in trial_case(yaw, seeds).items():
+            out[f"trial_{name}{args.yaw:g}_{key}"] = fig
+    out["bench_s"] = round(time.perf_counter() - t0, 1)
+    print(json.dumps(out))  # noqa: T201
+
+
+if __name__ == "__main__":
+    main()

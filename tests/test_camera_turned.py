@@ -134,3 +134,46 @@ def test_a_turned_camera_measures_the_trunks_when_its_mount_is_known() -> None:
     assert known["tau_median_rel_err"] < 0.05 and known["valid_fraction"] > 0.9, known
     # the same frames with the turn left out: the trunks are not where memory puts them
     assert told_square["valid_fraction"] < 0.2, told_square
+
+
+@pytest.mark.parametrize(("yaw_deg", "roll_deg", "u"), [(10.0, 0.0, 0.0), (-10.0, 0.0, 0.0),
+                                                        (0.0, 6.0, 0.0), (12.0, -5.0, 0.3),
+                                                        (-12.0, 5.0, 0.3)])
+def test_per_track_tau_of_a_turned_camera_is_exact(yaw_deg: float, roll_deg: float,
+                                                   u: float) -> None:
+    """World points projected through a turned, rolled camera along an exact arc: the
+    per-track τ is the points' exact time-to-transit, as for a square camera (the tolerance of
+    tests/test_vision_synthetic.py's square case: a window-mean yaw rate is exact only when
+    driving straight)."""
+    from trials.analysis.evaluate import arc_path
+    from vision.geometry import truth_landmark_percept
+    from vision.loom import LoomConfig, TrackStatus, track_loom
+
+    view = CameraView(277.0, 277.0, 159.5, 119.5, 320, 240, "forward", (0.2, 0.05, 0.3),
+                      math.radians(4.0), math.radians(yaw_deg), math.radians(roll_deg))
+    path = arc_path(9, 1.0, u)
+    pts = [(3.0, 0.8, 1.0), (4.0, -0.6, 0.1), (2.5, 0.4, 0.6), (6.0, 1.2, 1.5)]
+    hist = np.empty((len(pts), len(path), 2), np.float32)
+    for j, o in enumerate(path):
+        ct, st = math.cos(o.theta), math.sin(o.theta)
+        body = np.array([[ct * (x - o.x) + st * (y - o.y), -st * (x - o.x) + ct * (y - o.y), h]
+                         for x, y, h in pts])
+        hist[:, j] = view.project_body(body)
+    inside = ((hist[..., 0] >= 0) & (hist[..., 0] <= 319) & (hist[..., 1] >= 0)
+              & (hist[..., 1] <= 239))
+    assert inside.all()  # every point is in the image all along
+    tl = track_loom(view, np.arange(len(pts)), hist, np.array([o.t for o in path]),
+                    np.ones(len(path)), np.full(len(path), u), LoomConfig())
+    o = path[-1]
+    tol = 0.003 if u == 0.0 else 0.02
+    for k, (x, y, _) in enumerate(pts):
+        truth = truth_landmark_percept("p", (o.x, o.y), (math.cos(o.theta), math.sin(o.theta)),
+                                       1.0, (x, y))
+        assert tl.status[k] == TrackStatus.VALID
+        assert abs(tl.tau[k] - truth.time_to_transit) / truth.time_to_transit < tol
+        # the track's bearing is the point's, from the camera centre
+        d_x, d_y, _ = view.offset_m
+        ct, st = math.cos(o.theta), math.sin(o.theta)
+        a = ct * (x - o.x) + st * (y - o.y) - d_x
+        c = -st * (x - o.x) + ct * (y - o.y) - d_y
+        assert tl.bearing[k] == pytest.approx(math.atan2(c, a), abs=1e-5)

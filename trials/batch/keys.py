@@ -7,8 +7,10 @@ Keys (values are parsed by the type of the setting they change):
   ``seed`` (the batch's ``--seeds``);
 - ``camera.pixel_std``, ``camera.blur_exposure_s``, ``camera.blur_samples``,
   ``camera.brightness_jitter``, ``camera.latency_frames`` (the camera noise model),
-  ``camera.width``, ``camera.height``, ``camera.hfov_deg``, ``camera.rate_hz``, and
-  ``camera.file`` (a ROS ``camera_info`` YAML, :mod:`trials.sim.camera_file`);
+  ``camera.width``, ``camera.height``, ``camera.hfov_deg``, ``camera.rate_hz``, the mount's
+  calibration error ``camera.yaw_error_deg``, ``camera.pitch_error_deg``,
+  ``camera.roll_error_deg`` (``TrialConfig.mount_*_error_deg``), and ``camera.file`` (a ROS
+  ``camera_info`` YAML, :mod:`trials.sim.camera_file`);
 - ``odometry`` (``none`` or ``default``) and ``odometry.FIELD`` for each field of
   :class:`robots.odometry.OdometryNoiseModel`;
 - ``supervisor.FIELD`` for each field of :class:`controllers.supervisor.SupervisorConfig`,
@@ -41,7 +43,9 @@ _NOT_SWEPT = {"seed", "supervisor", "odometry_noise", "vehicles", "camera_intrin
 _CAMERA = {"pixel_std": "pixel_std", "blur_exposure_s": "blur_exposure_s",
            "blur_samples": "blur_samples", "brightness_jitter": "brightness_jitter",
            "latency_frames": "latency_frames", "width": "width", "height": "height",
-           "hfov_deg": "hfov_deg", "rate_hz": "camera_hz"}
+           "hfov_deg": "hfov_deg", "rate_hz": "camera_hz",
+           "yaw_error_deg": "mount_yaw_error_deg", "pitch_error_deg": "mount_pitch_error_deg",
+           "roll_error_deg": "mount_roll_error_deg"}
 _DEFAULT = TrialConfig()
 _TYPES: dict[str, type] = {f.name: type(getattr(_DEFAULT, f.name)) for f in fields(TrialConfig)
                            if f.name not in _NOT_SWEPT}

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import math
 from pathlib import Path
 from typing import Any
 
@@ -23,6 +24,7 @@ from trials.cli.progress import ProgressBar
 from trials.cli.view import add_view_arguments, view_sinks
 from trials.recording.video import VideoSink
 from trials.sim.background import BackgroundSink
+from trials.sim.config import MOUNT_ERRORS
 from trials.sim.stream import GuardedSink, TrialSink
 from trials.sim.trial import (
     FOLLOWER,
@@ -44,6 +46,18 @@ def _resolution(text: str) -> tuple[int, int]:
         raise argparse.ArgumentTypeError(
             f"resolution must look like 320x240, got {text!r}") from None
     return w, h
+
+
+def _mount_error(text: str) -> tuple[float, float, float]:
+    """``--mount-error YAW,PITCH,ROLL`` (degrees)."""
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        values = ()
+    if len(values) != 3 or not all(math.isfinite(v) for v in values):
+        raise argparse.ArgumentTypeError(
+            f"mount error must be three numbers YAW,PITCH,ROLL in degrees, got {text!r}")
+    return values  # type: ignore[return-value]
 
 
 def odometry_noise_arg(text: str) -> OdometryNoiseModel:
@@ -79,7 +93,13 @@ def add_noise_arguments(parser: argparse.ArgumentParser) -> None:
                         help="camera latency: each frame is the one captured N frames ago (0)")
     parser.add_argument("--camera-file", type=Path, default=None, metavar="CAMERA.yaml",
                         help="the simulated camera from a ROS camera_info YAML (size, focal "
-                             "lengths, principal point, forward mount); replaces --resolution")
+                             "lengths, principal point, forward mount with its pitch, yaw "
+                             "offset and roll); replaces --resolution")
+    parser.add_argument("--mount-error", type=_mount_error, default=(0.0, 0.0, 0.0),
+                        metavar="YAW,PITCH,ROLL",
+                        help="camera calibration error, degrees: the camera as mounted is "
+                             "turned left, pitched down and rolled (left side up) by this much "
+                             "from the mount perception is told (0,0,0)")
 
 
 def noise_settings(args: argparse.Namespace) -> dict[str, Any]:
@@ -87,7 +107,8 @@ def noise_settings(args: argparse.Namespace) -> dict[str, Any]:
     out: dict[str, Any] = {
         "odometry_noise": args.odometry_noise, "pixel_std": args.pixel_noise,
         "blur_exposure_s": args.blur_exposure, "blur_samples": args.blur_samples,
-        "brightness_jitter": args.brightness_jitter, "latency_frames": args.latency_frames}
+        "brightness_jitter": args.brightness_jitter, "latency_frames": args.latency_frames,
+        **dict(zip(MOUNT_ERRORS, args.mount_error, strict=True))}
     if getattr(args, "camera_file", None) is not None:
         from trials.sim.camera_file import camera_file_settings
 

@@ -14,7 +14,7 @@ import numpy as np
 from contract.checks import check_int, check_number
 from contract.percept import Percept
 from controllers.supervisor import SupervisorConfig
-from robots.camera import CameraIntrinsics, CameraMount
+from robots.camera import CameraConfigError, CameraIntrinsics, CameraMount
 from robots.camera_noise import CameraNoise, CameraNoiseError
 from robots.odometry import OdometryNoiseModel
 from trials.sim.stream import SwitchEvent
@@ -29,6 +29,8 @@ from worlds.types import World
 
 FOLLOWER, LEADER = "follower", "leader"
 CAMERA_MOUNT = CameraMount.forward()  # every vehicle's camera (rendering and the metrics)
+#: TrialConfig's calibration errors of the cameras' mount, deg
+MOUNT_ERRORS = ("mount_yaw_error_deg", "mount_pitch_error_deg", "mount_roll_error_deg")
 
 
 @dataclass(frozen=True)
@@ -74,6 +76,11 @@ class TrialConfig:
             camera_file_settings`); its size must equal ``width`` x ``height``.
         camera_mount: the cameras' mount (``None``: forward, the default offset, level); only
             forward mounts, as the corridor metrics measure the field of view ahead.
+        mount_yaw_error_deg, mount_pitch_error_deg, mount_roll_error_deg: a calibration error
+            (deg, 0 by default): the cameras as mounted are turned left, pitched down and
+            rolled (left side up) by this much from ``camera_mount``, which is what
+            perception, the recordings and their ``/tf_static`` are told
+            (:meth:`calibrated_mount`); the images are rendered at :meth:`mounted`.
     """
 
     world: str = "bamberger-corridor"
@@ -103,6 +110,9 @@ class TrialConfig:
     latency_frames: int = 0
     camera_intrinsics: CameraIntrinsics | None = None
     camera_mount: CameraMount | None = None
+    mount_yaw_error_deg: float = 0.0
+    mount_pitch_error_deg: float = 0.0
+    mount_roll_error_deg: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("scale", "timeout_s", "speed", "physics_hz", "camera_hz", "hfov_deg",
@@ -139,6 +149,28 @@ class TrialConfig:
         if mount is not None and (not isinstance(mount, CameraMount)
                                   or mount.kind != "forward"):
             raise TrialConfigError(f"camera_mount must be a forward CameraMount, got {mount!r}")
+        for name in MOUNT_ERRORS:
+            check_number(name, getattr(self, name), error=TrialConfigError)
+        try:
+            self.mounted()
+        except CameraConfigError as exc:
+            raise TrialConfigError(f"the camera as mounted (camera_mount turned by "
+                                   f"{', '.join(MOUNT_ERRORS)}): {exc}") from None
+
+    def calibrated_mount(self) -> CameraMount:
+        """The cameras' mount as perception is told it: ``camera_mount`` or the default."""
+        return self.camera_mount or CAMERA_MOUNT
+
+    def mounted(self) -> CameraMount:
+        """The cameras' mount as they sit on the rover: :meth:`calibrated_mount` turned by the
+        mount errors (the mount itself when they are 0)."""
+        m = self.calibrated_mount()
+        if not (self.mount_yaw_error_deg or self.mount_pitch_error_deg
+                or self.mount_roll_error_deg):
+            return m
+        return CameraMount(m.kind, m.offset_m, m.pitch_deg + self.mount_pitch_error_deg,
+                           m.yaw_offset_deg + self.mount_yaw_error_deg,
+                           m.roll_deg + self.mount_roll_error_deg)
 
     def camera_noise_model(self) -> CameraNoise:
         """The cameras' noise model from :attr:`pixel_std` and the other noise fields."""

@@ -46,7 +46,6 @@ from robots.odometry import Pose2D
 from robots.rover import Rover
 from robots.urdf import RoverSpec
 from trials.sim.config import (
-    CAMERA_MOUNT,
     FOLLOWER,
     LEADER,
     TrialConfig,
@@ -152,7 +151,7 @@ class Trial:
 
     def _camera(self, seed_seq: list[int], sim: Simulation) -> Camera:
         c = self.config
-        return Camera(CameraConfig(intrinsics=c.intrinsics(), mount=c.camera_mount or CAMERA_MOUNT,
+        return Camera(CameraConfig(intrinsics=c.intrinsics(), mount=c.mounted(),
                                    rate_hz=c.camera_hz, noise=c.camera_noise_model()),
                       rng=np.random.default_rng(seed_seq), culler=sim.culler)
 
@@ -185,7 +184,8 @@ class Trial:
             ctx = VehicleContext(vc.name, vc.follows, self.world, self.supervisor_config,
                                  landmarks, camera,
                                  specs[vc.follows] if vc.follows is not None else None,
-                                 c.seed, c.speed, (c.intrinsics(), c.camera_mount or CAMERA_MOUNT))
+                                 c.seed, c.speed, (c.intrinsics(), c.mounted()),
+                                 (c.intrinsics(), c.calibrated_mount()))
             perceiver = build_perceiver(vc.perception, ctx)
             if not (frames_wanted or getattr(perceiver, "uses_camera", False)):
                 camera = None  # a custom perceiver that turned out not to use it
@@ -202,7 +202,8 @@ class Trial:
         for v in vehicles:
             if v.camera is None:
                 continue
-            intr, mount = v.camera.intrinsics, v.camera.mount
+            # what the robot is told of its camera (a real robot's calibration and /tf_static)
+            intr, mount = v.camera.intrinsics, c.calibrated_mount()
             cameras[v.name] = CameraInfo(intr.width, intr.height, intr.fx, intr.fy, intr.cx,
                                          intr.cy, "forward", c.camera_hz,
                                          tuple(mount.offset_m), mount.yaw_deg, mount.pitch_deg,

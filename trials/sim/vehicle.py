@@ -136,8 +136,14 @@ class VehicleContext:
         leader_spec: the followed vehicle's ``RoverSpec`` (its size and colours), or ``None``.
         seed: the trial's seed (derive generators from it, e.g. ``default_rng([seed, 7])``).
         speed: the trial's forward speed (m/s).
-        optics: the vehicle camera's ``(intrinsics, mount)``, also when no camera is built
-            (the truth perceiver's region time-to-transit uses its image bands), or ``None``.
+        optics: the vehicle camera's ``(intrinsics, mount)`` as it sits on the rover, also
+            when no camera is built (the truth perceiver's region time-to-transit uses its
+            image bands), or ``None``.
+        calibration: the ``(intrinsics, mount)`` perception is told, the robot's calibration:
+            ``optics`` unless the trial sets a mount error
+            (``TrialConfig.mount_yaw_error_deg`` ...); ``None``: ``optics``. The built-in
+            vision perceiver uses it, and so should a perceiver that works from the image
+            geometry.
     """
 
     name: str
@@ -150,6 +156,7 @@ class VehicleContext:
     seed: int
     speed: float
     optics: tuple[Any, Any] | None = None
+    calibration: tuple[Any, Any] | None = None
 
     @property
     def remembered(self) -> dict[str, tuple[float, float]]:
@@ -241,8 +248,8 @@ def build_perceiver(perception: Any, ctx: VehicleContext) -> Perceiver:
     if perception == "vision":
         if ctx.camera is None:
             raise TrialConfigError(f"vehicle {ctx.name!r}: vision perception needs a camera")
-        return VisionPerceiver.build(ctx.camera.intrinsics, ctx.camera.mount,
-                                     dict(ctx.landmarks), ctx.leader_spec)
+        intr, mount = ctx.calibration or (ctx.camera.intrinsics, ctx.camera.mount)
+        return VisionPerceiver.build(intr, mount, dict(ctx.landmarks), ctx.leader_spec)
     what = f"vehicle {ctx.name!r} perception {spec_name(perception)}"
     obj = _built(_factory(perception, f"vehicle {ctx.name!r} perception"), ctx, what)
     if not (callable(getattr(obj, "perceive", None))):

@@ -12,7 +12,11 @@ and roll left out):
   exact time-to-transit, per case (``rig_<case>_known``, ``rig_<case>_square``);
 - vision trials on the default corridor (seeds 2 …, default odometry and pixel noise) with the
   camera turned ``--yaw`` degrees left and right: goals, the trials' median τ errors and their
-  nearest pass to an obstacle (``trial_<case>_known``, ``trial_<case>_square``).
+  nearest pass to an obstacle (``trial_<case>_known``, ``trial_<case>_square``; told square is
+  ``TrialConfig.mount_yaw_error_deg``'s calibration error), and told square with the visual
+  compass switched off (``trial_<case>_square_no_compass``: its measurements' standard
+  deviation floor at 1e6 rad/s), which shows what still steers a rover whose landmarks the
+  pose filter rejects.
 
 Prints a line per trial and ends with one JSON line.
 """
@@ -36,7 +40,8 @@ from robots.camera_model import CameraMount  # noqa: E402
 from trials.analysis.evaluate import CorridorRig, arc_path, landmark_run, tau_figures  # noqa: E402
 from trials.sim.perception import VisionPerceiver  # noqa: E402
 from trials.sim.trial import Trial, TrialConfig  # noqa: E402
-from vision.estimator import LoomEstimator  # noqa: E402
+from vision.estimator import EstimatorConfig, LoomEstimator  # noqa: E402
+from vision.localization import PoseFilterConfig  # noqa: E402
 
 log = logging.getLogger("bench.turned_camera")
 
@@ -73,12 +78,16 @@ def rig_case(yaw: float, roll: float, frames: int) -> dict[str, dict[str, float]
 def trial_case(yaw: float, seeds: list[int]) -> dict[str, dict[str, Any]]:
     mount = CameraMount("forward", (0.20, 0.0, 0.15), 0.0, yaw)
 
-    def told_square(ctx: Any) -> VisionPerceiver:
+    def told_square(ctx: Any, config: EstimatorConfig | None = None) -> VisionPerceiver:
         return VisionPerceiver.build(ctx.camera.intrinsics, square(ctx.camera.mount),
-                                     dict(ctx.landmarks), ctx.leader_spec)
+                                     dict(ctx.landmarks), ctx.leader_spec, config)
+
+    def no_compass(ctx: Any) -> VisionPerceiver:
+        return told_square(ctx, EstimatorConfig(pose=PoseFilterConfig(compass_std_floor=1e6)))
 
     out = {}
-    for key, perception in (("known", "vision"), ("square", told_square)):
+    for key, perception in (("known", "vision"), ("square", told_square),
+                            ("square_no_compass", no_compass)):
         goals, errs, clear = 0, [], []
         for seed in seeds:
             r = Trial(TrialConfig(seed=seed, camera_mount=mount, perception=perception)).run()

@@ -18,6 +18,8 @@ from types import SimpleNamespace as NS
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from rosbag_helpers import assert_exact, bag_path, simulate, tau_differences, write_run
 
 from robots.camera_model import CameraMount
@@ -220,3 +222,27 @@ def test_a_turned_and_rolled_camera_replays_exactly(turned, tmp_path: Path) -> N
     assert res.camera_mount.startswith("forward at (0.120, 0.030, 0.220) m, pitch 6.00 deg (")
     rel, n_trial, n_replay = tau_differences(run, res.percepts)
     assert n_replay < 0.8 * n_trial or float(np.median(rel)) > 0.05, (n_trial, n_replay)
+
+
+@settings(max_examples=80, deadline=None)
+@given(kind_yaw=st.sampled_from([0.0, 90.0, -90.0]), yaw=st.floats(-44.0, 44.0),
+       pitch=st.floats(-70.0, 70.0), roll=st.floats(-44.0, 44.0))
+def test_any_chain_within_the_limits_gives_its_angles(kind_yaw: float, yaw: float, pitch: float,
+                                                      roll: float) -> None:
+    """A camera link turned by URDF roll, pitch and yaw (scipy's fixed-axis Euler angles) on
+    a robot description's chain: the mount gives those angles back, and its rotation is the
+    chain's."""
+    from scipy.spatial.transform import Rotation
+
+    from robots.camera_model import MOUNT_YAW_DEG, body_from_camera
+
+    link = Rotation.from_euler("xyz", [roll, pitch, kind_yaw + yaw], degrees=True)
+    m = robot(tuple(link.as_quat())).mount("camera_optical_frame")
+    assert m is not None
+    assert MOUNT_YAW_DEG[m.kind] == kind_yaw
+    assert m.yaw_offset_deg == pytest.approx(yaw, abs=1e-7)
+    assert m.pitch_deg == pytest.approx(pitch, abs=1e-7)
+    assert m.roll_deg == pytest.approx(roll, abs=1e-7)
+    optical = link * Rotation.from_quat(OPTICAL_Q)
+    np.testing.assert_allclose(body_from_camera(m.yaw_deg, m.pitch_deg, m.roll_deg),
+                               optical.as_matrix(), atol=1e-9)

@@ -16,7 +16,12 @@ pixel and channel) added, about what JPEG at quality 90 changes. The sensor form
 camera publishes, in MCAP bags: a Bayer mosaic (``bayer_rggb8``, ``bayer_gbrg8``) and packed
 YUV 4:2:2 (``yuv422``); and PNG frames through a lens (``png_plumb_bob``, ``png_equidistant``:
 ``rosbag_helpers.distort``), with the lens in the ``CameraInfo`` and, as the ablation, without
-it (``*_uncalibrated``).
+it (``*_uncalibrated``). Larger cameras (30 Hz): a VGA trial (640x480) whose PNG bag is
+replayed as it is and with ``downscale=2`` (``vga_png``, ``vga_png_downscale2``), and an HD
+trial (1280x720, raw ``rgb8`` frames) replayed as it is and downscaled by 2 and 4
+(``hd_rgb8``, ``hd_rgb8_downscale2``, ``hd_rgb8_downscale4``): the median relative τ error
+against the exact τ in the controller's window, of the trial and of the replay, the landmark
+sightings measured, and the replay's wall-clock seconds per frame.
 
     .venv/bin/python bench/rosbag_replay.py [--seconds 2]
 """
@@ -29,6 +34,7 @@ import functools
 import json
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
@@ -114,7 +120,41 @@ def main() -> None:
                     "tau_err_trial": float(f"{np.median(err_w[0]):.3g}"),
                     "tau_err_replay": float(f"{np.median(err_w[1]):.3g}"),
                     "measured_both_in_window": len(rel_w)}
+        out.update(larger(Path(tmp), args.seconds, (640, 480), "png", "vga", (1, 2)))
+        out.update(larger(Path(tmp), args.seconds, (1280, 720), "rgb8", "hd", (1, 2, 4)))
     print(json.dumps(out))
+
+
+def tau_error(percepts: list, exact: list[dict[str, float]]) -> tuple[float, int]:
+    """Median relative τ error of the measured landmarks against ``exact``, and their count."""
+    errs = [abs(tau - q[k]) / q[k] for p, q in zip(percepts, exact, strict=True)
+            for k, tau in measured(p).items() if k in q]
+    return (float(f"{np.median(errs):.3g}") if errs else float("nan")), len(errs)
+
+
+def larger(tmp: Path, seconds: float, size: tuple[int, int], images: str, name: str,
+           factors: tuple[int, ...]) -> dict[str, dict[str, float | int]]:
+    """A trial at ``size``; its bag of ``images`` replayed downscaled by each of ``factors``."""
+    collector = Collector()
+    result = Trial(TrialConfig(timeout_s=seconds, width=size[0], height=size[1],
+                               render_frames=True), sinks=[collector]).run()
+    run = collector.run
+    exact = [{k: lm.time_to_transit for k, lm in q.landmarks.items()
+              if TAU_WINDOW_S[0] < lm.time_to_transit < TAU_WINDOW_S[1]}
+             for q in result.truth_percepts]
+    trial_err, trial_n = tau_error([f.percept for f in run.frames], exact)
+    bag = write_run("mcap", tmp / name, run, images)
+    out = {}
+    for n in factors:
+        t0 = time.perf_counter()
+        res = replay_bag(bag, tmp / f"{name}_{n}.csv", world="bamberger-corridor", downscale=n)
+        wall = time.perf_counter() - t0
+        err, count = tau_error(res.percepts, exact)
+        key = f"{name}_{images}" + (f"_downscale{n}" if n > 1 else "")
+        out[key] = {"tau_err_trial": trial_err, "measured_trial": trial_n,
+                    "tau_err_replay": err, "measured_replay": count,
+                    "replay_s_per_frame": float(f"{wall / max(res.frames, 1):.3g}")}
+    return out
 
 
 if __name__ == "__main__":

@@ -13,6 +13,7 @@ import sys
 from typing import Any
 
 from trials.cli.outputs import check_output_file
+from trials.recording.downscale import MAX_DOWNSCALE
 from trials.recording.footage_replay import replay_video
 from trials.recording.overrides import parse_overrides
 from trials.recording.replay import replay_recording
@@ -50,6 +51,10 @@ def register(parser: argparse.ArgumentParser) -> None:
                            "first odometry time)")
     foot.add_argument("--no-frames", action="store_true",
                       help="do not store the frames in an .mcap --out")
+    foot.add_argument("--downscale", type=int, default=1, metavar="N",
+                      help="--video and --bag: average each N x N block of pixels into one "
+                           "before the estimator, whose settings suit 320x240 (a VGA camera: "
+                           "2); the camera's focal lengths and principal point follow")
     bag = parser.add_argument_group("ROS bags (trials.recording.rosbag_read)")
     bag.add_argument("--bag", help="a ROS 1 .bag, a ROS 2 bag directory, or a ROS 2 .mcap/.db3")
     bag.add_argument("--image-topic", help="the camera topic (sensor_msgs/Image or "
@@ -77,6 +82,8 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError("give either --world or --landmarks, not both")
     if args.landmarks is not None and args.bag is None and args.video is None:
         raise ValueError("--landmarks applies to --video and --bag only")
+    if not 1 <= args.downscale <= MAX_DOWNSCALE:
+        raise ValueError(f"--downscale must be from 1 to {MAX_DOWNSCALE}, got {args.downscale}")
     if args.bag is not None:
         return _replay_bag(args, overrides, out)
     given = [f"--{n.replace('_', '-')}" for n, default in
@@ -85,6 +92,8 @@ def run(args: argparse.Namespace) -> int:
     if given:
         raise ValueError(f"{', '.join(given)} {'applies' if len(given) == 1 else 'apply'} to "
                          "--bag only")
+    if args.downscale != 1 and args.video is None:
+        raise ValueError("--downscale applies to --video and --bag only")
     if args.video is not None:
         missing = [n for n in ("odometry", "camera", "out") if getattr(args, n) is None]
         if missing:
@@ -95,7 +104,7 @@ def run(args: argparse.Namespace) -> int:
                            landmarks=args.landmarks,
                            overrides=overrides, fps=args.fps, t0=args.t0,
                            frame_format=args.frames or "jpeg",
-                           record_frames=not args.no_frames)
+                           record_frames=not args.no_frames, downscale=args.downscale)
         out.write(f"replayed {res.frames} frames at {res.fps:g} fps "
                   f"({res.skipped} outside the odometry skipped) -> {res.out}\n")
         return 0
@@ -139,7 +148,7 @@ def _replay_bag(args: argparse.Namespace, overrides: dict, out: Any) -> int:
                      overrides=overrides,
                      frame_format=args.frames or "jpeg", record_frames=not args.no_frames,
                      start_s=args.start, duration_s=args.duration,
-                     image_latency_s=args.image_latency)
+                     image_latency_s=args.image_latency, downscale=args.downscale)
     out.write(f"replayed {res.frames} frames of {res.image_topic} at {res.fps:.3g} Hz with "
               f"odometry {res.odometry_topic}, camera {res.camera_source}, mount "
               f"{res.camera_mount} ({res.skipped} outside the odometry skipped) -> {res.out}\n")

@@ -22,6 +22,7 @@ import numpy as np
 
 from contract.percept import Percept
 from robots.odometry import Odometry
+from trials.recording.downscale import average_blocks, check_downscale, downscaled_camera
 from trials.recording.footage import CameraFile, OdometryTable
 from trials.recording.overrides import apply_overrides, overrides_under
 from trials.recording.recorder import McapRecorder
@@ -90,6 +91,7 @@ def replay_video(
     frame_format: str = "jpeg",
     record_frames: bool = True,
     max_frames: int | None = None,
+    downscale: int = 1,
 ) -> VideoReplayResult:
     """Run the estimator on a real rover's video and write its percepts.
 
@@ -108,6 +110,8 @@ def replay_video(
         overrides: ``vision.*`` settings of the estimator.
         record_frames: include the frames in an ``.mcap`` output.
         max_frames: stop after this many frames.
+        downscale: average the frames over blocks of this many pixels a side first
+            (:mod:`trials.recording.downscale`).
 
     Raises:
         FootageError: a bad input file; ValueError: a bad option.
@@ -125,7 +129,7 @@ def replay_video(
         timed, cam, table, out, source=str(video), world=world, landmarks=landmarks,
         percept_fn=percept_fn,
         overrides=overrides, vehicle=vehicle, frame_format=frame_format,
-        record_frames=record_frames, max_frames=max_frames,
+        record_frames=record_frames, max_frames=max_frames, downscale=downscale,
         settings={"video": str(video), "odometry": str(odometry_csv),
                   "camera": str(camera_yaml), "t0": start, "fps": rate})
 
@@ -148,6 +152,7 @@ def replay_frames(
     record_frames: bool = True,
     max_frames: int | None = None,
     settings: Mapping[str, Any] | None = None,
+    downscale: int = 1,
 ) -> VideoReplayResult:
     """The one path of real footage (a video file, a ROS bag) through the vision perception.
 
@@ -159,10 +164,14 @@ def replay_frames(
     :mod:`trials.recording.landmarks_file`). ``out`` (``.mcap`` or ``.csv``) is written under a
     temporary name and renamed when complete; on an error nothing is left at ``out``.
     ``settings`` go into the recording's ``settings.replay`` (with the overrides);
-    ``source`` names the input in messages.
+    ``source`` names the input in messages. ``downscale`` > 1 averages the undistorted
+    frames over blocks of that many pixels a side, and the estimator and the recording get
+    the smaller camera (:mod:`trials.recording.downscale`).
     """
     out = Path(out)
     check_out(out)
+    n = check_downscale(downscale, cam.info.width, cam.info.height, source)
+    seen = downscaled_camera(cam, n) if n > 1 else cam  # the camera of the frames perceived
     rate = float(cam.info.rate_hz)
     world_obj = None
     world_text = ""
@@ -185,7 +194,7 @@ def replay_frames(
 
         config = apply_overrides(EstimatorConfig(), overrides_under(overrides or {}, "vision"),
                                  "vision")
-        percept_fn = VisionPerceiver(*camera_objects(cam.info), remembered, config=config,
+        percept_fn = VisionPerceiver(*camera_objects(seen.info), remembered, config=config,
                                      dead_reckon=False)
     info = cam.info
     undistort = Undistorter(cam)
@@ -199,8 +208,9 @@ def replay_frames(
         recorder.start(TrialMeta(
             world_name=world_obj.name if world_obj is not None else "",
             world_text=world_text, seed=0, perception="replay", physics_hz=rate,
-            control_hz=rate, vehicles=[vehicle], cameras={vehicle: info},
+            control_hz=rate, vehicles=[vehicle], cameras={vehicle: seen.info},
             settings={"replay": {**dict(settings or {}),
+                                 **({"downscale": n} if n > 1 else {}),
                                  "overrides": dict(overrides or {}),
                                  **({"landmarks_file": str(landmarks)}
                                     if landmarks is not None else {})},
@@ -228,6 +238,8 @@ def replay_frames(
                 skipped += 1
                 continue
             rgb = undistort(rgb)
+            if n > 1:
+                rgb = average_blocks(rgb, n)
             reading = Odometry(**odo)
             percept = percept_fn(rgb, reading)
             percepts.append(percept)

@@ -72,6 +72,7 @@ def replay_bag(
     start_s: float = 0.0,
     duration_s: float | None = None,
     image_latency_s: float = 0.0,
+    downscale: int = 1,
 ) -> BagReplayResult:
     """Run a bag's camera stream with its odometry through the vision perception and write the
     percepts (``out``: ``.csv`` or ``.mcap``, as :func:`~trials.recording.footage_replay.
@@ -83,6 +84,8 @@ def replay_bag(
     frames on arrival stamps them that much after the exposure; the odometry is interpolated
     at the corrected time). Only the frames from ``start_s`` after the first frame, for
     ``duration_s`` (default: to the end), are replayed; the bag's later part is not read.
+    ``downscale`` > 1 averages the frames over blocks of that many pixels a side before the
+    estimator (:mod:`trials.recording.downscale`).
 
     Raises:
         BagError: no image or odometry topic, several and no choice, no calibration, an
@@ -180,6 +183,7 @@ def replay_bag(
             landmarks=landmarks,
             percept_fn=percept_fn, overrides=overrides, vehicle=vehicle,
             frame_format=frame_format, record_frames=record_frames, max_frames=max_frames,
+            downscale=downscale,
             settings={"bag": str(bag), "image_topic": img_topic, "odometry": odo_name,
                       "camera": cam_src, "camera_mount": mount_src, "fps": rate,
                       "images": n_images, "start_s": start_s, "duration_s": duration_s,

@@ -1,7 +1,8 @@
-"""A calibration error of the camera's mount (TrialConfig.mount_*_error_deg, run --mount-error,
-batch camera.*_error_deg): the images are rendered at the turned mount, and perception, the
-recordings and their /tf_static are told the calibrated one, as on a robot whose camera was
-knocked off its calibration.
+"""Calibration errors of the camera: its mount (TrialConfig.mount_*_error_deg, run
+--mount-error, batch camera.*_error_deg) and its intrinsics (focal_error_frac,
+principal_*_error_px, run --focal-error / --principal-error). The images are rendered with the
+camera as it is, and perception, the recordings and their /tf_static are told the calibration,
+as on a robot whose camera was knocked off it or calibrated badly.
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from robots.camera_model import CameraMount
+from robots.camera_model import CameraIntrinsics, CameraMount
 from trials.batch.keys import SweepKeyError, apply, parse_set
 from trials.cli.main import main
 from trials.recording.reader import open_recording
@@ -108,3 +109,52 @@ def test_run_and_batch_take_the_error(tmp_path: Path, capsys: pytest.CaptureFixt
     assert apply(TrialConfig(), {key: values[1]}).mounted().yaw_offset_deg == 4.0
     with pytest.raises(SweepKeyError, match="yaw_offset_deg must be in"):
         apply(TrialConfig(), {"camera.yaw_error_deg": 60.0})
+
+
+def test_the_intrinsics_as_they_are_and_as_told() -> None:
+    c = TrialConfig(focal_error_frac=0.05, principal_x_error_px=6.0, principal_y_error_px=-3.0)
+    told, real = c.intrinsics(), c.rendered_intrinsics()
+    assert (real.fx, real.fy) == pytest.approx((1.05 * told.fx, 1.05 * told.fy))
+    assert (real.cx - told.cx, real.cy - told.cy) == pytest.approx((6.0, -3.0))
+    assert TrialConfig().rendered_intrinsics() == TrialConfig().intrinsics()
+    with pytest.raises(TrialConfigError, match="focal_error_frac"):
+        TrialConfig(focal_error_frac=-0.6)
+    with pytest.raises(TrialConfigError, match="within a quarter of the image"):
+        TrialConfig(principal_x_error_px=100.0)
+
+
+def test_an_intrinsics_error_renders_the_true_camera_and_tells_the_calibration() -> None:
+    c = TrialConfig(seed=3, timeout_s=SECONDS, render_frames=True, focal_error_frac=0.08,
+                    principal_x_error_px=10.0)
+    err, _ = _run(c)
+    true_k = c.rendered_intrinsics()
+    known, _ = _run(TrialConfig(seed=3, timeout_s=SECONDS, render_frames=True,
+                                camera_intrinsics=true_k))
+
+    def told_calibration(ctx):  # the true camera, its perceiver told the calibration
+        return VisionPerceiver.build(c.intrinsics(), ctx.camera.mount, dict(ctx.landmarks),
+                                     ctx.leader_spec)
+
+    told, _ = _run(TrialConfig(seed=3, timeout_s=SECONDS, render_frames=True,
+                               camera_intrinsics=true_k, perception=told_calibration))
+    assert np.array_equal(err.rgb[0], known.rgb[0])
+    assert err.percepts == told.percepts and err.percepts != known.percepts
+    cam = err.meta.cameras["follower"]
+    assert (cam.fx, cam.cx) == (c.intrinsics().fx, c.intrinsics().cx)
+    assert isinstance(true_k, CameraIntrinsics)
+
+
+def test_run_takes_the_intrinsics_error(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    out = tmp_path / "run"
+    assert main(["run", "--perception", "truth", "--duration", "0.2", "--no-video",
+                 "--focal-error", "0.03", "--principal-error", "2,-1", "--out", str(out)]) == 0
+    config = json.loads((out / "results.json").read_text())["config"]
+    assert (config["focal_error_frac"], config["principal_x_error_px"],
+            config["principal_y_error_px"]) == (0.03, 2.0, -1.0)
+    with pytest.raises(SystemExit) as exc:
+        main(["run", "--principal-error", "2", "--out", str(tmp_path / "bad")])
+    assert exc.value.code == 2
+    assert "two numbers DX,DY" in capsys.readouterr().err
+    key, values = parse_set("camera.focal_error_frac=0,0.05")
+    assert apply(TrialConfig(), {key: values[1]}).rendered_intrinsics().fx == pytest.approx(
+        1.05 * TrialConfig().intrinsics().fx)

@@ -9,7 +9,9 @@ Keys (values are parsed by the type of the setting they change):
   ``camera.brightness_jitter``, ``camera.latency_frames`` (the camera noise model),
   ``camera.width``, ``camera.height``, ``camera.hfov_deg``, ``camera.rate_hz``, the mount's
   calibration error ``camera.yaw_error_deg``, ``camera.pitch_error_deg``,
-  ``camera.roll_error_deg`` (``TrialConfig.mount_*_error_deg``), and ``camera.file`` (a ROS
+  ``camera.roll_error_deg`` (``TrialConfig.mount_*_error_deg``), the intrinsics' calibration
+  error ``camera.focal_error_frac``, ``camera.principal_x_error_px``,
+  ``camera.principal_y_error_px``, and ``camera.file`` (a ROS
   ``camera_info`` YAML, :mod:`trials.sim.camera_file`);
 - ``odometry`` (``none`` or ``default``) and ``odometry.FIELD`` for each field of
   :class:`robots.odometry.OdometryNoiseModel`;
@@ -45,7 +47,9 @@ _CAMERA = {"pixel_std": "pixel_std", "blur_exposure_s": "blur_exposure_s",
            "latency_frames": "latency_frames", "width": "width", "height": "height",
            "hfov_deg": "hfov_deg", "rate_hz": "camera_hz",
            "yaw_error_deg": "mount_yaw_error_deg", "pitch_error_deg": "mount_pitch_error_deg",
-           "roll_error_deg": "mount_roll_error_deg"}
+           "roll_error_deg": "mount_roll_error_deg", "focal_error_frac": "focal_error_frac",
+           "principal_x_error_px": "principal_x_error_px",
+           "principal_y_error_px": "principal_y_error_px"}
 _DEFAULT = TrialConfig()
 _TYPES: dict[str, type] = {f.name: type(getattr(_DEFAULT, f.name)) for f in fields(TrialConfig)
                            if f.name not in _NOT_SWEPT}

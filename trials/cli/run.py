@@ -24,7 +24,7 @@ from trials.cli.progress import ProgressBar
 from trials.cli.view import add_view_arguments, view_sinks
 from trials.recording.video import VideoSink
 from trials.sim.background import BackgroundSink
-from trials.sim.config import MOUNT_ERRORS
+from trials.sim.config import INTRINSICS_ERRORS, MOUNT_ERRORS
 from trials.sim.stream import GuardedSink, TrialSink
 from trials.sim.trial import (
     FOLLOWER,
@@ -57,6 +57,18 @@ def _mount_error(text: str) -> tuple[float, float, float]:
     if len(values) != 3 or not all(math.isfinite(v) for v in values):
         raise argparse.ArgumentTypeError(
             f"mount error must be three numbers YAW,PITCH,ROLL in degrees, got {text!r}")
+    return values  # type: ignore[return-value]
+
+
+def _principal_error(text: str) -> tuple[float, float]:
+    """``--principal-error DX,DY`` (px)."""
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        values = ()
+    if len(values) != 2 or not all(math.isfinite(v) for v in values):
+        raise argparse.ArgumentTypeError(
+            f"principal point error must be two numbers DX,DY in px, got {text!r}")
     return values  # type: ignore[return-value]
 
 
@@ -100,6 +112,13 @@ def add_noise_arguments(parser: argparse.ArgumentParser) -> None:
                         help="camera calibration error, degrees: the camera as mounted is "
                              "turned left, pitched down and rolled (left side up) by this much "
                              "from the mount perception is told (0,0,0)")
+    parser.add_argument("--focal-error", type=float, default=0.0, metavar="FRAC",
+                        help="camera calibration error: the focal lengths are 1 + FRAC times "
+                             "those perception is told (0)")
+    parser.add_argument("--principal-error", type=_principal_error, default=(0.0, 0.0),
+                        metavar="DX,DY",
+                        help="camera calibration error: the principal point is DX px right "
+                             "and DY px down of the one perception is told (0,0)")
 
 
 def noise_settings(args: argparse.Namespace) -> dict[str, Any]:
@@ -108,7 +127,8 @@ def noise_settings(args: argparse.Namespace) -> dict[str, Any]:
         "odometry_noise": args.odometry_noise, "pixel_std": args.pixel_noise,
         "blur_exposure_s": args.blur_exposure, "blur_samples": args.blur_samples,
         "brightness_jitter": args.brightness_jitter, "latency_frames": args.latency_frames,
-        **dict(zip(MOUNT_ERRORS, args.mount_error, strict=True))}
+        **dict(zip(MOUNT_ERRORS, args.mount_error, strict=True)),
+        **dict(zip(INTRINSICS_ERRORS, (args.focal_error, *args.principal_error), strict=True))}
     if getattr(args, "camera_file", None) is not None:
         from trials.sim.camera_file import camera_file_settings
 

@@ -31,6 +31,9 @@ FOLLOWER, LEADER = "follower", "leader"
 CAMERA_MOUNT = CameraMount.forward()  # every vehicle's camera (rendering and the metrics)
 #: TrialConfig's calibration errors of the cameras' mount, deg
 MOUNT_ERRORS = ("mount_yaw_error_deg", "mount_pitch_error_deg", "mount_roll_error_deg")
+#: TrialConfig's calibration errors of the cameras' intrinsics: focal length (fraction) and
+#: principal point (px)
+INTRINSICS_ERRORS = ("focal_error_frac", "principal_x_error_px", "principal_y_error_px")
 
 
 @dataclass(frozen=True)
@@ -81,6 +84,11 @@ class TrialConfig:
             rolled (left side up) by this much from ``camera_mount``, which is what
             perception, the recordings and their ``/tf_static`` are told
             (:meth:`calibrated_mount`); the images are rendered at :meth:`mounted`.
+        focal_error_frac, principal_x_error_px, principal_y_error_px: a calibration error of
+            the intrinsics (0 by default): the cameras' focal lengths are ``1 +
+            focal_error_frac`` times those of :meth:`intrinsics` (the calibration perception
+            and the recordings are told) and their principal point is that many pixels right
+            and down of it; the images are rendered with :meth:`rendered_intrinsics`.
     """
 
     world: str = "bamberger-corridor"
@@ -113,6 +121,9 @@ class TrialConfig:
     mount_yaw_error_deg: float = 0.0
     mount_pitch_error_deg: float = 0.0
     mount_roll_error_deg: float = 0.0
+    focal_error_frac: float = 0.0
+    principal_x_error_px: float = 0.0
+    principal_y_error_px: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("scale", "timeout_s", "speed", "physics_hz", "camera_hz", "hfov_deg",
@@ -156,6 +167,29 @@ class TrialConfig:
         except CameraConfigError as exc:
             raise TrialConfigError(f"the camera as mounted (camera_mount turned by "
                                    f"{', '.join(MOUNT_ERRORS)}): {exc}") from None
+        check_number("focal_error_frac", self.focal_error_frac, error=TrialConfigError,
+                     gt=-0.5, lt=1.0)
+        for name in INTRINSICS_ERRORS[1:]:
+            check_number(name, getattr(self, name), error=TrialConfigError)
+        k = self.intrinsics()
+        if not (abs(self.principal_x_error_px) <= k.width / 4
+                and abs(self.principal_y_error_px) <= k.height / 4):
+            raise TrialConfigError(
+                f"principal_x_error_px and principal_y_error_px must be within a quarter of the "
+                f"image ({k.width / 4:g}, {k.height / 4:g} px), got "
+                f"{self.principal_x_error_px!r}, {self.principal_y_error_px!r}")
+
+    def rendered_intrinsics(self) -> CameraIntrinsics:
+        """The cameras' intrinsics as they are: :meth:`intrinsics` with the calibration errors
+        (the same object when they are 0)."""
+        k = self.intrinsics()
+        if not (self.focal_error_frac or self.principal_x_error_px
+                or self.principal_y_error_px):
+            return k
+        f = 1.0 + self.focal_error_frac
+        return CameraIntrinsics(k.width, k.height, k.fx * f, k.fy * f,
+                                k.cx + self.principal_x_error_px,
+                                k.cy + self.principal_y_error_px)
 
     def calibrated_mount(self) -> CameraMount:
         """The cameras' mount as perception is told it: ``camera_mount`` or the default."""

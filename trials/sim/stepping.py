@@ -20,6 +20,7 @@ summary) and the simulation before it propagates.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from typing import Any
@@ -283,6 +284,9 @@ class TrialRun:
         t = self.t
         per_vehicle = {}
         hfov = c.hfov_deg if c.camera_intrinsics is None else c.camera_intrinsics.hfov_deg
+        if c.focal_error_frac:  # the field of view the cameras have, not the calibration's
+            hfov = math.degrees(2.0 * math.atan(math.tan(math.radians(hfov) / 2.0)
+                                                / (1.0 + c.focal_error_frac)))
         for v in self.vehicles:
             m = trial.task.metrics(outcome, t, v, spec_name(v.config.perception), hfov,
                                    self.switches)

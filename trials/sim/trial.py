@@ -151,7 +151,7 @@ class Trial:
 
     def _camera(self, seed_seq: list[int], sim: Simulation) -> Camera:
         c = self.config
-        return Camera(CameraConfig(intrinsics=c.intrinsics(), mount=c.mounted(),
+        return Camera(CameraConfig(intrinsics=c.rendered_intrinsics(), mount=c.mounted(),
                                    rate_hz=c.camera_hz, noise=c.camera_noise_model()),
                       rng=np.random.default_rng(seed_seq), culler=sim.culler)
 
@@ -184,7 +184,7 @@ class Trial:
             ctx = VehicleContext(vc.name, vc.follows, self.world, self.supervisor_config,
                                  landmarks, camera,
                                  specs[vc.follows] if vc.follows is not None else None,
-                                 c.seed, c.speed, (c.intrinsics(), c.mounted()),
+                                 c.seed, c.speed, (c.rendered_intrinsics(), c.mounted()),
                                  (c.intrinsics(), c.calibrated_mount()))
             perceiver = build_perceiver(vc.perception, ctx)
             if not (frames_wanted or getattr(perceiver, "uses_camera", False)):
@@ -203,7 +203,7 @@ class Trial:
             if v.camera is None:
                 continue
             # what the robot is told of its camera (a real robot's calibration and /tf_static)
-            intr, mount = v.camera.intrinsics, c.calibrated_mount()
+            intr, mount = c.intrinsics(), c.calibrated_mount()
             cameras[v.name] = CameraInfo(intr.width, intr.height, intr.fx, intr.fy, intr.cx,
                                          intr.cy, "forward", c.camera_hz,
                                          tuple(mount.offset_m), mount.yaw_deg, mount.pitch_deg,

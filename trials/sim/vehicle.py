@@ -140,8 +140,9 @@ class VehicleContext:
             when no camera is built (the truth perceiver's region time-to-transit uses its
             image bands), or ``None``.
         calibration: the ``(intrinsics, mount)`` perception is told, the robot's calibration:
-            ``optics`` unless the trial sets a mount error
-            (``TrialConfig.mount_yaw_error_deg`` ...); ``None``: ``optics``. The built-in
+            ``optics`` unless the trial sets a calibration error
+            (``TrialConfig.mount_yaw_error_deg``, ``focal_error_frac`` ...); ``None``:
+            ``optics``. The built-in
             vision perceiver uses it, and so should a perceiver that works from the image
             geometry.
     """

@@ -6,6 +6,7 @@ import argparse
 import json
 import logging
 import math
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -48,28 +49,19 @@ def _resolution(text: str) -> tuple[int, int]:
     return w, h
 
 
-def _mount_error(text: str) -> tuple[float, float, float]:
-    """``--mount-error YAW,PITCH,ROLL`` (degrees)."""
-    try:
-        values = tuple(float(v) for v in text.split(","))
-    except ValueError:
-        values = ()
-    if len(values) != 3 or not all(math.isfinite(v) for v in values):
-        raise argparse.ArgumentTypeError(
-            f"mount error must be three numbers YAW,PITCH,ROLL in degrees, got {text!r}")
-    return values  # type: ignore[return-value]
+def _numbers(count: int, what: str) -> Callable[[str], tuple[float, ...]]:
+    """An argparse type: ``count`` finite numbers separated by commas; ``what`` says which."""
 
+    def parse(text: str) -> tuple[float, ...]:
+        try:
+            values = tuple(float(v) for v in text.split(","))
+        except ValueError:
+            values = ()
+        if len(values) != count or not all(math.isfinite(v) for v in values):
+            raise argparse.ArgumentTypeError(f"{what}, got {text!r}")
+        return values
 
-def _principal_error(text: str) -> tuple[float, float]:
-    """``--principal-error DX,DY`` (px)."""
-    try:
-        values = tuple(float(v) for v in text.split(","))
-    except ValueError:
-        values = ()
-    if len(values) != 2 or not all(math.isfinite(v) for v in values):
-        raise argparse.ArgumentTypeError(
-            f"principal point error must be two numbers DX,DY in px, got {text!r}")
-    return values  # type: ignore[return-value]
+    return parse
 
 
 def odometry_noise_arg(text: str) -> OdometryNoiseModel:
@@ -107,7 +99,9 @@ def add_noise_arguments(parser: argparse.ArgumentParser) -> None:
                         help="the simulated camera from a ROS camera_info YAML (size, focal "
                              "lengths, principal point, forward mount with its pitch, yaw "
                              "offset and roll); replaces --resolution")
-    parser.add_argument("--mount-error", type=_mount_error, default=(0.0, 0.0, 0.0),
+    parser.add_argument("--mount-error", default=(0.0, 0.0, 0.0),
+                        type=_numbers(3, "mount error must be three numbers YAW,PITCH,ROLL in "
+                                         "degrees"),
                         metavar="YAW,PITCH,ROLL",
                         help="camera calibration error, degrees: the camera as mounted is "
                              "turned left, pitched down and rolled (left side up) by this much "
@@ -115,7 +109,9 @@ def add_noise_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--focal-error", type=float, default=0.0, metavar="FRAC",
                         help="camera calibration error: the focal lengths are 1 + FRAC times "
                              "those perception is told (0)")
-    parser.add_argument("--principal-error", type=_principal_error, default=(0.0, 0.0),
+    parser.add_argument("--principal-error", default=(0.0, 0.0),
+                        type=_numbers(2, "principal point error must be two numbers DX,DY in "
+                                         "px"),
                         metavar="DX,DY",
                         help="camera calibration error: the principal point is DX px right "
                              "and DY px down of the one perception is told (0,0)")

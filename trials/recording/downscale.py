@@ -1,9 +1,11 @@
 """Real footage replayed at a lower resolution: each N x N block of pixels averaged into one.
 
 The estimator's settings (the Lucas-Kanade window, the detector's grid and thresholds) are
-those of the 320x240 cameras it is tested with, and its cost grows with the pixels; a VGA or
-HD camera's frames replayed through it as they are run several times slower and with windows a
-fraction of the size they were tuned for. ``replay --video/--bag --downscale N`` averages the
+those of the 320x240 cameras it is tested with; a VGA or HD camera's frames replayed through it
+as they are meet windows a fraction of the size they were tuned for, and detection costs more
+with more pixels (the measured figures are in docs/recording.md: in HD a replay downscaled by 2
+or 4 runs 1.4-1.5 times faster and measures more landmarks; at VGA it changes little).
+``replay --video/--bag --downscale N`` averages the
 undistorted frames over ``N x N`` blocks (``cv2.resize`` with ``INTER_AREA``, exact block means
 for a whole factor; a remainder of fewer than ``N`` columns or rows at the right or bottom is
 cut), and the estimator is given the camera of the smaller image: ``fx / N``, ``fy / N`` and,

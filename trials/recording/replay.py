@@ -134,7 +134,8 @@ def camera_objects(info: CameraInfo) -> tuple[Any, Any]:
     ``yaw_deg`` is the optical axis's heading, near its mount kind's)."""
     from robots.camera import MOUNT_YAW_DEG, CameraIntrinsics, CameraMount
 
-    yaw_offset = math.remainder(float(info.yaw_deg) - MOUNT_YAW_DEG[info.mount], 360.0)
+    # (an unknown mount kind is refused by CameraMount, naming it)
+    yaw_offset = math.remainder(float(info.yaw_deg) - MOUNT_YAW_DEG.get(info.mount, 0.0), 360.0)
     return (CameraIntrinsics(info.width, info.height, info.fx, info.fy, info.cx, info.cy),
             CameraMount(info.mount, tuple(info.offset_m), info.pitch_deg, yaw_offset,
                         info.roll_deg))

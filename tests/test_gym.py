@@ -306,3 +306,38 @@ def test_camera_noise_settings_reach_the_camera() -> None:
     jitter = {"pixel_std": 0.0, "brightness_jitter": 0.2}
     assert np.array_equal(frame(jitter), frame(jitter))
     assert np.abs(frame(jitter) - clean).mean() > 1.0
+
+
+def test_calibration_errors_are_drawn_per_episode_from_its_seed() -> None:
+    """Domain randomisation of the camera's calibration: ranges drawn per episode (the draw in
+    ``info``, the same for the same seed), rendered as a trial with those errors renders."""
+    ranges = {"mount_yaw_error_deg": (-3.0, 3.0), "focal_error_frac": (-0.05, 0.05)}
+    kw = {"resolution": (160, 120), "perception": "truth",
+          "calibration_error": {**ranges, "mount_roll_error_deg": 1.5}}
+    env = gymnasium.make("loomlab/Corridor-v0", **kw)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env.unwrapped)
+    draws = {}
+    for seed in (4, 5, 4):
+        obs, info = env.reset(seed=seed)
+        drawn = info["calibration_error"]
+        assert set(drawn) == set(ranges)
+        assert all(lo <= drawn[k] <= hi for k, (lo, hi) in ranges.items())
+        assert draws.setdefault(seed, drawn) == drawn  # the seed decides the draw
+        trial = Trial(TrialConfig(seed=seed, perception="truth", width=160, height=120,
+                                  render_frames=True, mount_roll_error_deg=1.5, **drawn))
+        run = trial.start()
+        np.testing.assert_array_equal(obs, run.frame.rgb)
+        run.close()
+        square = Trial(TrialConfig(seed=seed, perception="truth", width=160, height=120,
+                                   render_frames=True)).start()
+        assert not np.array_equal(obs, square.frame.rgb)  # the draw is what renders
+        square.close()
+    assert draws[4] != draws[5]
+    env.close()
+    for bad, why in (({"yaw": 1.0}, "unknown"), ({"focal_error_frac": (0.1, -0.1)}, "low must"),
+                     ({"mount_yaw_error_deg": (0.0, 60.0)}, "yaw_offset_deg must be in"),
+                     ({"principal_x_error_px": "2"}, "a number or a \\(low, high\\) pair")):
+        with pytest.raises(EnvSettingsError, match=why):
+            gymnasium.make("loomlab/Corridor-v0", calibration_error=bad)

@@ -61,7 +61,10 @@ class CorridorEnv(gym.Env):
     ``perception`` (``"truth"``, ``"vision"`` or ``"blind"``; default truth for percept
     observations, vision otherwise), ``resolution`` (width, height), ``camera_hz``,
     ``hfov_deg``, ``leader`` (a leader rover ahead), ``pixel_std`` or in full
-    ``camera_noise`` (a ``CameraNoise`` or a dict of its fields), ``odometry_noise``,
+    ``camera_noise`` (a ``CameraNoise`` or a dict of its fields), ``calibration_error`` (a
+    dict of the camera's calibration errors, ``TrialConfig.mount_yaw_error_deg`` ...
+    ``principal_y_error_px``: each a number, or a ``(low, high)`` pair drawn uniformly per
+    episode from its seed, domain randomisation; the draw is in ``info``), ``odometry_noise``,
     ``entry_noise``, ``dynamics`` (``"physics"``: the PyBullet rover; ``"kinematic"``: the
     exact-arc unicycle without PyBullet, percepts only),
     ``action``, ``u_max`` (1/m), ``speed`` (m/s), ``time_limit_s``, the reward weights
@@ -99,6 +102,7 @@ class CorridorEnv(gym.Env):
         self._obs: Any = None
         self._first = True
         self.episode_seed: int | None = None
+        self.episode_calibration: dict[str, float] = {}
 
     # -- the Gymnasium API --------------------------------------------------------------------
 
@@ -113,7 +117,9 @@ class CorridorEnv(gym.Env):
         self._close_run()
         self.episode_seed = (int(seed) if seed is not None
                              else int(self.np_random.integers(0, 2**31 - 1)))
-        self._run = Trial(replace(self.config, seed=self.episode_seed)).start(self._simulation)
+        self.episode_calibration = self.settings.calibration(self.episode_seed)
+        self._run = Trial(replace(self.config, seed=self.episode_seed,
+                                  **self.episode_calibration)).start(self._simulation)
         self._obs = self._observe()
         return self._copy(self._obs), self._info()
 
@@ -229,5 +235,7 @@ class CorridorEnv(gym.Env):
                 "mode": controller_mode(v.controller),
                 "supervisor_action": self.supervisor_action(run.suggested),
                 "clearance_m": float(run.trial.task.clearance(v.rover, pose.position)),
-                "progress_m": self._progress(pose), "seed": self.episode_seed}
+                "progress_m": self._progress(pose), "seed": self.episode_seed,
+                **({"calibration_error": dict(self.episode_calibration)}
+                   if self.settings.calibration_ranges else {})}
 

@@ -8,13 +8,16 @@ a PyBullet client.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field, replace
 from typing import Any
+
+import numpy as np
 
 from contract.checks import check_int, check_number
 from robots.camera_noise import CameraNoise, CameraNoiseError
 from robots.odometry import OdometryError, OdometryNoiseModel
-from trials.sim.config import TrialConfig
+from trials.sim.config import INTRINSICS_ERRORS, MOUNT_ERRORS, TrialConfig
 from trials.sim.vehicle import PERCEPTIONS, TrialConfigError
 from worlds.loader import load_world
 from worlds.types import World
@@ -23,6 +26,8 @@ OBSERVATIONS = ("percept", "image", "dict")
 ACTIONS = ("curvature", "wheels")
 DYNAMICS = ("physics", "kinematic")
 RENDER_VIEWS = ("camera", "map")
+#: the TrialConfig fields a ``calibration_error`` sets, fixed or drawn per episode
+CALIBRATION_ERRORS = MOUNT_ERRORS + INTRINSICS_ERRORS
 
 
 class EnvSettingsError(ValueError):
@@ -45,6 +50,17 @@ class EnvSettings:
     render_mode: str | None
     render_view: str
     seed: int | None
+    #: calibration errors drawn per episode: field -> (low, high), uniform
+    calibration_ranges: dict[str, tuple[float, float]] = field(default_factory=dict)
+
+    def calibration(self, seed: int) -> dict[str, float]:
+        """The calibration errors drawn for the episode of ``seed`` (its own stream,
+        ``default_rng([seed, 5])``), field by field in :data:`CALIBRATION_ERRORS` order."""
+        if not self.calibration_ranges:
+            return {}
+        rng = np.random.default_rng([seed, 5])
+        return {k: float(rng.uniform(*self.calibration_ranges[k])) for k in CALIBRATION_ERRORS
+                if k in self.calibration_ranges}
 
 
 def _choice(name: str, value: Any, choices: tuple[str, ...]) -> str:
@@ -87,11 +103,40 @@ def _camera_noise(value: Any) -> CameraNoise | None:
         raise EnvSettingsError(f"loomlab env: camera_noise: {exc}") from None
 
 
+def _calibration(value: Any) -> tuple[dict[str, float], dict[str, tuple[float, float]]]:
+    """A ``calibration_error`` dict split into fixed values and ranges drawn per episode."""
+    if value is None:
+        return {}, {}
+    if not isinstance(value, dict):
+        raise EnvSettingsError(f"loomlab env: calibration_error must be None or a dict of "
+                               f"{', '.join(CALIBRATION_ERRORS)}, got {value!r}")
+    fixed: dict[str, float] = {}
+    ranges: dict[str, tuple[float, float]] = {}
+    for key, v in value.items():
+        what = f"loomlab env: calibration_error[{key!r}]"
+        if key not in CALIBRATION_ERRORS:
+            raise EnvSettingsError(f"{what}: unknown; known: {', '.join(CALIBRATION_ERRORS)}")
+        is_range = isinstance(v, tuple | list)
+        nums = list(v) if is_range else [v]
+        if len(nums) != (2 if is_range else 1) or not all(
+                isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x)
+                for x in nums):
+            raise EnvSettingsError(f"{what} must be a number or a (low, high) pair of "
+                                   f"numbers, got {v!r}")
+        if not is_range:
+            fixed[key] = float(v)
+        elif nums[0] > nums[1]:
+            raise EnvSettingsError(f"{what}: low must not exceed high, got {v!r}")
+        else:
+            ranges[key] = (float(nums[0]), float(nums[1]))
+    return fixed, ranges
+
+
 def env_settings(observation: str = "percept", *, world: str = "bamberger-corridor",
                  scale: float = 1.0, seed: int | None = None, perception: str | None = None,
                  resolution: tuple[int, int] = (320, 240), camera_hz: float = 30.0,
                  hfov_deg: float = 90.0, leader: bool = False, pixel_std: float = 2.0,
-                 camera_noise: Any = None,
+                 camera_noise: Any = None, calibration_error: Any = None,
                  odometry_noise: Any = "default", entry_noise: bool = True,
                  dynamics: str = "physics", action: str = "curvature", u_max: float = 2.0,
                  speed: float = 1.0, time_limit_s: float = 40.0, progress_weight: float = 1.0,
@@ -139,16 +184,20 @@ def env_settings(observation: str = "percept", *, world: str = "bamberger-corrid
         loaded = load_world(world, scale=scale)
     except (ValueError, FileNotFoundError) as exc:
         raise fail(f"world {world!r}: {exc}") from None
+    fixed, ranges = _calibration(calibration_error)
     try:
         config = TrialConfig(world=world, scale=scale, perception=perception, leader=leader,
                              timeout_s=time_limit_s, speed=speed, camera_hz=camera_hz,
                              width=int(resolution[0]), height=int(resolution[1]),
                              hfov_deg=hfov_deg, entry_noise=entry_noise, render_frames=camera,
                              odometry_noise=_odometry(odometry_noise),
-                             **_camera_noise_fields(_camera_noise(camera_noise), pixel_std))
+                             **_camera_noise_fields(_camera_noise(camera_noise), pixel_std),
+                             **fixed)
+        for end in (0, 1):  # every draw lies between the ranges' ends: both must be valid
+            replace(config, **{k: r[end] for k, r in ranges.items()})
     except TrialConfigError as exc:
-        raise fail(str(exc)) from None
+        raise fail(f"calibration_error: {exc}" if ranges or fixed else str(exc)) from None
     settings = EnvSettings(observation, perception, action, dynamics, float(u_max),
                            float(progress_weight), float(collision_penalty),
-                           float(effort_weight), render_mode, render_view, seed)
+                           float(effort_weight), render_mode, render_view, seed, ranges)
     return settings, config, loaded

@@ -177,3 +177,30 @@ def test_per_track_tau_of_a_turned_camera_is_exact(yaw_deg: float, roll_deg: flo
         a = ct * (x - o.x) + st * (y - o.y) - d_x
         c = -st * (x - o.x) + ct * (y - o.y) - d_y
         assert tl.bearing[k] == pytest.approx(math.atan2(c, a), abs=1e-5)
+
+
+def test_the_leader_is_placed_through_the_mounts_rotation() -> None:
+    """The leader rover ahead, seen by a camera turned 20 deg and pitched 8 deg down: its
+    distance ahead and heading as accurate as a square camera's (the range reads the depth
+    along the optical axis; taken as the distance ahead it would be short by 1 - cos 20 deg,
+    6 %)."""
+    from robots.urdf import RoverSpec
+    from trials.analysis.evaluate import CorridorRig, arc_path, leader_figures, leader_run
+    from vision.estimator import LoomEstimator
+    from vision.leader import LeaderAppearance
+
+    figures = {}
+    for name, mount in (("square", CameraMount.forward()),
+                        ("turned", CameraMount("forward", (0.2, 0.0, 0.15), 8.0, 20.0, 3.0))):
+        with CorridorRig(kinds=("forward",), hfov_deg=90.0, mounts={"forward": mount}) as rig:
+            rig.add_leader()
+            est = LoomEstimator(rig.cameras["forward"].intrinsics, mount, rig.landmarks,
+                                leader=LeaderAppearance.from_rover_spec(RoverSpec.leader()))
+            follower = arc_path(90, 1.0, 0.0)
+            lead = [(3.0 + 1.0 * math.cos(-0.14) * o.t, 0.35 + math.sin(-0.14) * o.t, -0.14, 1.0)
+                    for o in follower]
+            figures[name] = leader_figures(leader_run(rig, est, follower, lead))
+    for fig in figures.values():
+        assert fig["leader_valid_fraction"] > 0.9, figures
+        assert fig["leader_rx_median_rel_err"] < 0.04, figures
+        assert fig["leader_alpha_median_err_deg"] < 2.0, figures

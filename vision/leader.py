@@ -219,20 +219,16 @@ class LeaderTracker:
         if blob is None:
             self._hist.clear()
             return None
-        u, _ = blob.centroid
-        ray = view.rays(np.array([u, view.cy]))
-        eta_cam = float(view.bearings(ray))
+        u, v = blob.centroid
         usable = blob.height_px >= app.min_height_px and not blob.touches_border
-        # Depth along the optical axis (a forward camera's a, a side camera's |c|).
-        a_cam = view.fy * app.height_m / blob.height_px if blob.height_px > 0 else 0.0
-        d_x, d_y, _ = view.offset_m
-        if view.kind == "forward":
-            c_cam_now = a_cam * math.tan(eta_cam)
-            a_now = a_cam
-        else:
-            c_cam_now = view.side * a_cam
-            a_now = c_cam_now / math.tan(eta_cam) if abs(math.tan(eta_cam)) > 1e-6 else 0.0
-        r_x0, r_y0 = a_now + d_x, c_cam_now + d_y
+        # The centroid at its depth along the optical axis, z = f_y H / h, in the camera frame,
+        # and through the mount's rotation in the body frame: any mount, turned, pitched or
+        # rolled (a level, square camera gives a forward camera's a = z, c = z tan(eta)).
+        z = view.fy * app.height_m / blob.height_px if blob.height_px > 0 else 0.0
+        rot, (d_x, d_y, _) = view.rotation, view.offset_m
+        p_cam = (z * (u - view.cx) / view.fx, z * (v - view.cy) / view.fy, z)
+        r_x0 = d_x + rot[0, 0] * p_cam[0] + rot[0, 1] * p_cam[1] + rot[0, 2] * p_cam[2]
+        r_y0 = d_y + rot[1, 0] * p_cam[0] + rot[1, 1] * p_cam[1] + rot[1, 2] * p_cam[2]
         x, y, theta = pose
         ct, st = math.cos(theta), math.sin(theta)
         if usable:

@@ -76,21 +76,22 @@ def rig_case(yaw: float, roll: float, frames: int) -> dict[str, dict[str, float]
 
 
 def trial_case(yaw: float, seeds: list[int]) -> dict[str, dict[str, Any]]:
-    mount = CameraMount("forward", (0.20, 0.0, 0.15), 0.0, yaw)
-
-    def told_square(ctx: Any, config: EstimatorConfig | None = None) -> VisionPerceiver:
-        return VisionPerceiver.build(ctx.camera.intrinsics, square(ctx.camera.mount),
-                                     dict(ctx.landmarks), ctx.leader_spec, config)
+    """Trials with the camera turned ``yaw`` degrees: known (``camera_mount`` turned), told
+    square (the calibration error ``mount_yaw_error_deg``), and told square without the
+    visual compass."""
+    known = {"camera_mount": CameraMount("forward", (0.20, 0.0, 0.15), 0.0, yaw)}
+    square = {"mount_yaw_error_deg": yaw}
 
     def no_compass(ctx: Any) -> VisionPerceiver:
-        return told_square(ctx, EstimatorConfig(pose=PoseFilterConfig(compass_std_floor=1e6)))
+        return VisionPerceiver.build(*ctx.calibration, dict(ctx.landmarks), ctx.leader_spec,
+                                     EstimatorConfig(pose=PoseFilterConfig(compass_std_floor=1e6)))
 
     out = {}
-    for key, perception in (("known", "vision"), ("square", told_square),
-                            ("square_no_compass", no_compass)):
+    for key, settings in (("known", known), ("square", square),
+                          ("square_no_compass", {**square, "perception": no_compass})):
         goals, errs, clear = 0, [], []
         for seed in seeds:
-            r = Trial(TrialConfig(seed=seed, camera_mount=mount, perception=perception)).run()
+            r = Trial(TrialConfig(seed=seed, **settings)).run()
             goals += r.outcome == "goal"
             errs.append(figure(r.metrics.get("tau_median_rel_err", math.nan), 3))
             clear.append(round(r.metrics["min_clearance_m"], 3))

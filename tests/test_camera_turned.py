@@ -103,18 +103,14 @@ def test_the_turn_and_roll_travel_through_files(tmp_path) -> None:
     assert again == info
     _, mount = camera_objects(again)
     assert (mount.kind, mount.yaw_offset_deg, mount.roll_deg) == ("right", 5.5, -3.0)
-    assert "roll_deg" not in camera_info_dict(read_camera_yaml_text(tmp_path, base))
+    square = tmp_path / "square.yaml"
+    square.write_text(base)
+    assert "roll_deg" not in camera_info_dict(read_camera_yaml(square).info)
     for key, value in (("yaw_offset_deg", "60"), ("roll_deg", "sideways")):
         path.write_text(base + f"{key}: {value}\n")
         with pytest.raises(FootageError, match=f"cam.yaml: {key} must be a number in "
                                                f"\\(-{MAX_MOUNT_DEVIATION_DEG:g}, "):
             read_camera_yaml(path)
-
-
-def read_camera_yaml_text(tmp_path, text: str):
-    path = tmp_path / "square.yaml"
-    path.write_text(text)
-    return read_camera_yaml(path).info
 
 
 def test_a_turned_camera_measures_the_trunks_when_its_mount_is_known() -> None:

@@ -224,6 +224,13 @@ _cells = st.one_of(st.floats(allow_nan=True, allow_infinity=True).map(repr),
                    st.sampled_from(["", "1e308", "-1e400", "nan", "0x10", "1_0"]))
 
 
+def _csv_text(header: list, rows: list) -> str:
+    """A header and rows as CSV text, as the loaders read it."""
+    buf = io.StringIO()
+    csv.writer(buf).writerows([header, *rows])
+    return buf.getvalue()
+
+
 @st.composite
 def odometry_texts(draw) -> str:
     if draw(st.integers(0, 3)) == 0:  # a well-formed table with extreme values
@@ -244,9 +251,7 @@ def odometry_texts(draw) -> str:
     if draw(st.booleans()):  # a plausible body: increasing t
         rows = [[f"{k * draw(st.sampled_from([0.1, 1e-9, 1e150])):g}", "0.5", "0.1"]
                 for k in range(draw(st.integers(2, 6)))] + rows[:1]
-    buf = io.StringIO()
-    csv.writer(buf).writerows([header, *rows])
-    return buf.getvalue()
+    return _csv_text(header, rows)
 
 
 @SETTINGS
@@ -278,9 +283,7 @@ def landmark_texts(draw) -> str:
                  repr(draw(st.one_of(st.floats(-1e6, 1e6), st.floats(-1e7, 1e7)))),
                  draw(st.one_of(st.sampled_from(["0", "0.15", "5"]), _cells))]
                 for _ in range(draw(st.integers(1, 4)))] + rows[:draw(st.integers(0, 1))]
-    buf = io.StringIO()
-    csv.writer(buf).writerows([header, *rows])
-    return buf.getvalue()
+    return _csv_text(header, rows)
 
 
 @SETTINGS

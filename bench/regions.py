@@ -61,7 +61,7 @@ def band_errors(world: str, seed: int = 0) -> tuple[list[float], list[float], st
                 pose = run.pose
                 speed, yaw = run.subject.rover.true_twist()
                 tl = frame.tracks
-                band = region_members(tl, vision.estimator.view.width, cfg)
+                band = region_members(tl, vision.estimator.view, cfg)
                 truth = feature_truth_tau(geometry, vision.estimator.view, tl.points,
                                           pose.position, pose.heading, speed)
                 ok = np.isfinite(truth)

@@ -200,3 +200,62 @@ def test_the_leader_is_placed_through_the_mounts_rotation() -> None:
         assert fig["leader_valid_fraction"] > 0.9, figures
         assert fig["leader_rx_median_rel_err"] < 0.04, figures
         assert fig["leader_alpha_median_err_deg"] < 2.0, figures
+
+
+def _scipy_pixel(point: np.ndarray, yaw: float, pitch: float, roll: float,
+                 intr: CameraIntrinsics, offset: tuple[float, float, float]) -> np.ndarray:
+    """The pixel of a body-frame point in a forward camera, through scipy's Euler angles."""
+    link = Rotation.from_euler("xyz", [roll, pitch, yaw], degrees=True).as_matrix()
+    cam = (link @ LINK_FROM_OPTICAL).T @ (point - np.asarray(offset))
+    return np.array([intr.cx + intr.fx * cam[0] / cam[2], intr.cy + intr.fy * cam[1] / cam[2]])
+
+
+@settings(max_examples=80, deadline=None)
+@given(yaw=st.floats(-30.0, 30.0), pitch=st.floats(-15.0, 15.0), roll=st.floats(-30.0, 30.0),
+       bearing=st.floats(-20.0, 20.0), elevation=st.floats(-10.0, 10.0),
+       dist=st.floats(0.5, 20.0))
+def test_square_columns_are_where_the_square_camera_sees_a_point(
+        yaw: float, pitch: float, roll: float, bearing: float, elevation: float,
+        dist: float) -> None:
+    """A body-frame point seen by a turned, rolled camera: square_columns gives the column
+    the same camera mounted square (same pitch, no turn or roll) sees it at, both pixels
+    from scipy's rotations; a square camera's columns are its own."""
+    intr = CameraIntrinsics.from_fov(320, 240, 90.0)
+    offset = (0.2, 0.0, 0.15)
+    b, e = math.radians(bearing), math.radians(elevation)
+    point = np.asarray(offset) + dist * np.array([math.cos(e) * math.cos(b),
+                                                  math.cos(e) * math.sin(b), math.sin(e)])
+    turned = CameraView.from_camera(intr, CameraMount("forward", offset, pitch, yaw, roll))
+    seen = _scipy_pixel(point, yaw, pitch, roll, intr, offset)
+    expected = _scipy_pixel(point, 0.0, pitch, 0.0, intr, offset)[0]
+    assert turned.square_columns(seen) == pytest.approx(expected, abs=1e-6)
+    square = CameraView.from_camera(intr, CameraMount("forward", offset, pitch))
+    pixels = np.array([[12.25, 7.5], [300.125, 200.0]], np.float32)
+    assert np.array_equal(square.square_columns(pixels), pixels[:, 0].astype(np.float64))
+
+
+def test_tau_balancing_with_a_turned_camera_keeps_to_the_centre() -> None:
+    """Tau balancing in the wall corridor with the camera known to be turned 12° left: bands
+    cut in the square camera's columns look where a square camera's do, and the rover drives
+    to the goal clear of the walls; cut in the turned image's own columns (the ablation) they
+    look 12° left of the heading, and the balance holds the rover half a metre right of the
+    centre line (docs/math.md, "Tau balancing"), into the wall."""
+    from trials.sim.perception import VisionPerceiver
+    from trials.sim.trial import Trial, TrialConfig
+    from vision.estimator import EstimatorConfig
+    from vision.regions import RegionConfig
+
+    mount = CameraMount("forward", (0.2, 0.0, 0.15), 0.0, 12.0)
+    outcome = {}
+    for square_bands in (True, False):
+        cfg = EstimatorConfig(region_tau=RegionConfig(square_bands=square_bands))
+
+        def perceiver(ctx, cfg=cfg):
+            return VisionPerceiver.build(*ctx.calibration, dict(ctx.landmarks),
+                                         ctx.leader_spec, cfg)
+
+        r = Trial(TrialConfig(world="wall-corridor", seed=0, camera_mount=mount,
+                              perception=perceiver)).run()
+        outcome[square_bands] = (r.outcome, r.metrics["min_clearance_m"])
+    assert outcome[True][0] == "goal" and outcome[True][1] > 0.1, outcome
+    assert outcome[False][0] == "collision", outcome

@@ -35,7 +35,7 @@ def _run(odo: list[Odo], scene: WallCorridor, derotate: bool = True, skip: int =
         if k < skip:
             continue
         tl = est.last.tracks
-        band = region_members(tl, intr.width, cfg.region_tau)
+        band = region_members(tl, view, cfg.region_tau)
         truth = scene.pixel_tau(tl.points, (o.x, o.y, o.theta), o.v, intr, CAM)
         truth = np.clip(truth, -cfg.region_tau.tau_clip_s, cfg.region_tau.tau_clip_s)
         valid.append([p.regions[name].valid for name in REGION_NAMES])

@@ -251,8 +251,7 @@ class LoomEstimator:
         leader: LeaderPercept | None = None
         if self._leader is not None:
             leader = self._leader.update(blob, odo.t, odo.v, omega, pose)
-        bands = {} if cfg.region_tau is None else region_taus(tl, self.view.width,
-                                                               cfg.region_tau)
+        bands = {} if cfg.region_tau is None else region_taus(tl, self.view, cfg.region_tau)
         percept = Percept(t=odo.t, speed=odo.v, yaw_rate=omega, landmarks=lm_percepts,
                           leader=leader, regions=bands)
         self.last = VisionFrame(self._index, odo, tl, table.history, overall, regions, lm_votes,

@@ -2,12 +2,15 @@
 time-to-transit"), vectorised over tracks.
 
 The image is cut into five vertical bands (:data:`contract.percept.REGION_NAMES`: extreme
-left, left, centre, right, extreme right) at the column fractions ``RegionConfig.edges``.
-A track belongs to a band by its current column, when its image motion is usable (status
-``VALID``, or everything but the line fit's residual passing with a residual of at most
-``max_residual_px``: a near wall feature's hyperbolic image motion leaves a residual a line
-cannot fit, :attr:`vision.loom.TrackLoom.flow_ok`) with ``τ > 0`` (no feature ahead of a
-forward camera has transited; a negative ``τ`` is noise), and it lies above the horizon
+left, left, centre, right, extreme right) at the column fractions ``RegionConfig.edges`` of
+the camera mounted square (:meth:`vision.view.CameraView.square_columns`: the mount's yaw
+offset and roll taken out), so a camera known to be turned or rolled measures the bands a
+square one would, around the vehicle's heading; for a square camera these are the image's own
+columns. A track belongs to a band by its current column, when its image motion is usable
+(status ``VALID``, or everything but the line fit's residual passing with a residual of at
+most ``max_residual_px``: a near wall feature's hyperbolic image motion leaves a residual a
+line cannot fit, :attr:`vision.loom.TrackLoom.flow_ok`) with ``τ > 0`` (no feature ahead of
+a forward camera has transited; a negative ``τ`` is noise), and it lies above the horizon
 (``q ≥ min_q_px``: no ground point can be there, so a band sees walls and obstacles, not the
 floor in front of the vehicle). A band's ``τ`` is the trimmed mean of those tracks'
 derotated per-feature ``τ`` (:func:`vision.loom.track_loom`: the image motion of the yaw rate
@@ -28,6 +31,7 @@ from contract.checks import check_int, check_number
 from contract.percept import REGION_NAMES, RegionTau
 from vision.errors import VisionConfigError
 from vision.loom import VALID, TrackLoom
+from vision.view import CameraView
 
 
 @dataclass(frozen=True)
@@ -45,6 +49,10 @@ class RegionConfig:
         min_q_px: lowest vertical offset ``q`` (px, positive up) of a track that counts.
         tau_clip_s: per-feature ``τ`` clipped to ``±tau_clip_s`` before the mean (a far
             feature's ``τ = 1/λ`` is unbounded as ``λ → 0``).
+        square_bands: cut the bands in the columns of the camera mounted square (module
+            docstring); False: in the image's own columns, which a turned camera's turn
+            moves off the heading (tau balancing then holds the vehicle off the centre line,
+            docs/math.md).
     """
 
     edges: tuple[float, ...] = (0.0, 3 / 12, 5 / 12, 7 / 12, 9 / 12, 1.0)
@@ -53,6 +61,7 @@ class RegionConfig:
     max_residual_px: float = 2.0
     min_q_px: float = 0.0
     tau_clip_s: float = 30.0
+    square_bands: bool = True
 
     def __post_init__(self) -> None:
         if len(self.edges) != len(REGION_NAMES) + 1:
@@ -69,14 +78,21 @@ class RegionConfig:
         check_number("region max_residual_px", self.max_residual_px, error=VisionConfigError,
                      gt=0.0)
         check_number("region tau_clip_s", self.tau_clip_s, error=VisionConfigError, gt=0.0)
+        if not isinstance(self.square_bands, bool):
+            raise VisionConfigError(f"region square_bands must be true or false, got "
+                                    f"{self.square_bands!r}")
 
 
-def region_members(tl: TrackLoom, width: int, config: RegionConfig) -> NDArray[np.int64]:
-    """Each track's band index (0 … 4, left to right), ``-1`` for a track that counts in
-    none (unusable motion, below ``min_q_px``, or between bands)."""
+def region_members(tl: TrackLoom, view: CameraView, config: RegionConfig
+                   ) -> NDArray[np.int64]:
+    """Each track's band index (0 … 4, left to right) in the image of ``view``, ``-1`` for
+    a track that counts in none (unusable motion, below ``min_q_px``, outside the square
+    camera's image or between bands)."""
     if not len(tl.ids):
         return np.empty(0, np.int64)
-    frac = tl.points[:, 0].astype(np.float64) / float(width)
+    u = (view.square_columns(tl.points) if config.square_bands
+         else tl.points[:, 0].astype(np.float64))
+    frac = u / float(view.width)
     edges = np.asarray(config.edges)
     band = np.searchsorted(edges, frac, side="right") - 1
     inside = (band >= 0) & (band < len(REGION_NAMES)) & (frac < edges[-1])
@@ -105,9 +121,11 @@ def trimmed_means(band: NDArray[np.int64], values: NDArray[np.float64], n_bands:
     return means, counts
 
 
-def region_taus(tl: TrackLoom, width: int, config: RegionConfig) -> dict[str, RegionTau]:
-    """The five bands' :class:`~contract.percept.RegionTau` of one frame's tracks."""
-    band = region_members(tl, width, config)
+def region_taus(tl: TrackLoom, view: CameraView, config: RegionConfig
+                ) -> dict[str, RegionTau]:
+    """The five bands' :class:`~contract.percept.RegionTau` of one frame's tracks in the
+    image of ``view``."""
+    band = region_members(tl, view, config)
     tau = np.minimum(np.maximum(tl.tau, -config.tau_clip_s), config.tau_clip_s)
     means, counts = trimmed_means(band, tau, len(REGION_NAMES), config.trim_fraction)
     out: dict[str, RegionTau] = {}

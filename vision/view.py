@@ -114,6 +114,10 @@ class CameraView:
         # The matrix's rows as floats, for ray_components.
         object.__setattr__(self, "_ray_rows", tuple(tuple(float(v) for v in row)
                                                     for row in ray_matrix))
+        # The same camera mounted square (no yaw offset, no roll): for square_columns.
+        object.__setattr__(self, "_square_rotation",
+                           None if self.yaw_offset_rad == 0.0 and self.roll_rad == 0.0
+                           else body_from_camera(self.kind, self.pitch_rad))
         edge = self.bearings(self.rays(np.array([[-0.5, self.cy], [self.width - 0.5, self.cy]])))
         lo, hi = np.sort(edge)
         object.__setattr__(self, "_bearing_limits", (float(lo), float(hi)))
@@ -227,6 +231,21 @@ class CameraView:
         with np.errstate(divide="ignore", invalid="ignore"):
             u = np.where(z > 1e-9, self.cx + self.fx * cam[..., 0] / z, np.nan)
         return u
+
+    def square_columns(self, pixels: ArrayLike) -> FloatArray:
+        """The columns ``u`` that pixels ``(..., 2)`` of this camera would have in the same
+        camera mounted square: same kind, place, pitch and intrinsics, without the yaw offset
+        and the roll. A square camera's own columns (the same floats); NaN for a direction
+        behind the square camera. Image bands cut by these columns look where a square
+        camera's do, wherever the camera is turned (:mod:`vision.regions`)."""
+        p = np.asarray(pixels, dtype=np.float64)
+        square = self._square_rotation  # type: ignore[attr-defined]
+        if square is None:
+            return p[..., 0].copy()
+        cam = self.rays(p) @ square  # the square camera's frame
+        z = cam[..., 2]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(z > 1e-9, self.cx + self.fx * cam[..., 0] / z, np.nan)
 
     def project_body(self, points: ArrayLike) -> FloatArray:
         """Pixels ``(..., 2)`` of body-frame points ``(..., 3)``; NaN behind the camera."""

@@ -13,7 +13,13 @@ Rules, checked in this order every tick:
    leader plan (``u_f``) is active, else the head of the default plan.
 2. **Collision course** (while following): if the straight-line prediction passes a
    remembered feature closer than ``safety_radius`` within ``horizon_s``, the supervisor
-   switches to environment-cue control, the next primitive of the leader plan.
+   switches to environment-cue control. Which primitive is a reading of the paper's "it
+   switches to ``u_d`` or ``u_c`` when it is on a collision course" (``collision_target``):
+   ``"next"`` (the default) takes the next primitive of the leader plan; ``"feature"`` takes
+   the default plan's primitive of the feature on the collision course (the first one whose
+   first feature it is, e.g. ``u_c[pole]``; the next of the leader plan when there is none)
+   and goes on with the default plan after it, without going back to the leader while that
+   primitive lasts.
 3. **Nearest feature along x_f**: the next primitive becomes active when one of its new
    features is closer along ``x_f`` than the current primitive's reference (the leader's
    ``r_x`` for ``u_f``, the first feature for ``u_d``), comparing ``v |τ|``. This is the
@@ -60,6 +66,10 @@ class PrimitiveLike(Protocol):
     side: int
 
 
+#: rule 2's readings: the leader plan's next primitive, or the feature's own primitive
+COLLISION_TARGETS = ("next", "feature")
+
+
 @dataclass(frozen=True)
 class SupervisorConfig:
     """Parameters of the strategy and of the laws it builds (lengths in m at the world's scale).
@@ -72,6 +82,7 @@ class SupervisorConfig:
         safety_radius: collision course when a feature's predicted pass is closer (m).
         horizon_s: look-ahead of the collision check (s).
         exit_angle_deg: alignment that ends a circling primitive (degrees, see rule 3).
+        collision_target: rule 2's primitive, ``"next"`` or ``"feature"`` (module docstring).
     """
 
     following_gain: float = 1.0
@@ -81,12 +92,17 @@ class SupervisorConfig:
     safety_radius: float = 0.5
     horizon_s: float = 1.5
     exit_angle_deg: float = 20.0
+    collision_target: str = "next"
 
     def __post_init__(self) -> None:
         for name in ("following_gain", "circling_radius", "distance_offset",
                      "intersubjective_distance", "safety_radius", "horizon_s",
                      "exit_angle_deg"):
             check_number(f"SupervisorConfig.{name}", getattr(self, name), gt=0)
+        if self.collision_target not in COLLISION_TARGETS:
+            raise ValueError(f"SupervisorConfig.collision_target must be one of "
+                             f"{', '.join(map(repr, COLLISION_TARGETS))}, got "
+                             f"{self.collision_target!r}")
 
 
 @dataclass(frozen=True)
@@ -140,6 +156,9 @@ class Supervisor:
         self._stage = _Stage("default", 0)
         self._last_u = 0.0
         self._started = False
+        # the default-plan primitive a collision course led to (rule 2, "feature"): rule 1
+        # does not hand it back to the leader
+        self._avoiding: _Stage | None = None
 
     # -- public -----------------------------------------------------------------------------
 
@@ -178,6 +197,7 @@ class Supervisor:
     def _switch(self, t: float, stage: _Stage, reason: str) -> None:
         before = self.active
         self._stage = stage
+        self._avoiding = None
         event = Switch(t, before, self.active, reason)
         self.switches.append(event)
         log.info("t=%.3f s: %s -> %s (%s)", t, event.from_primitive, event.to_primitive, reason)
@@ -217,7 +237,7 @@ class Supervisor:
         stage = self._stage
         has_leader_plan = bool(self._plans["leader"])
         # 1. leader present, at the head of a plan
-        if stage.index == 0 and has_leader_plan:
+        if stage.index == 0 and has_leader_plan and self._avoiding != stage:
             present = self.leader_present(percept)
             if present and stage.plan == "default":
                 self._switch(t, _Stage("leader", 0), "leader ahead within "
@@ -232,8 +252,10 @@ class Supervisor:
         if current.law == "u_f" and stage.index + 1 < len(plan):
             hit = self.collision_course(percept)
             if hit is not None:
-                self._switch(t, _Stage(stage.plan, stage.index + 1),
+                target = self._feature_stage(hit)
+                self._switch(t, target or _Stage(stage.plan, stage.index + 1),
                              f"collision course with {hit}")
+                self._avoiding = target
                 return
         # 3. nearest feature along x_f (or alignment, to leave a circle)
         if stage.index + 1 < len(plan):
@@ -242,6 +264,16 @@ class Supervisor:
                       if current.law == "u_c" else self._nearer(percept, current, nxt))
             if reason is not None:
                 self._switch(t, _Stage(stage.plan, stage.index + 1), reason)
+
+    def _feature_stage(self, feature: str) -> _Stage | None:
+        """Rule 2's ``"feature"`` target: the default plan's first primitive whose first
+        feature is ``feature`` (None with ``"next"``, or when the plan has none)."""
+        if self.config.collision_target != "feature":
+            return None
+        for i, p in enumerate(self._plans["default"]):
+            if p.landmarks[0] == feature:
+                return _Stage("default", i)
+        return None
 
     def _nearer(self, percept: Percept, current: PrimitiveLike, nxt: PrimitiveLike
                 ) -> str | None:

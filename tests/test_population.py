@@ -4,6 +4,8 @@ batched side by side give the result of one global run; bad settings are one cle
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -30,15 +32,16 @@ def world():
     return load_world("bamberger-corridor")
 
 
-@pytest.mark.parametrize("which", ["plan", "all"])
-def test_vector_strategy_matches_one_supervisor_per_vehicle(world, which):
+@pytest.mark.parametrize(("which", "target"), [("plan", "next"), ("all", "next"),
+                                             ("plan", "feature"), ("all", "feature")])
+def test_vector_strategy_matches_one_supervisor_per_vehicle(world, which, target):
     rng = np.random.default_rng(11)
     n = 12
     pos, theta, speed = entry_states(world, n, rng, 0.5)
     pos[:, 0] -= np.sort(rng.uniform(0.0, 9.0, n))  # staggered: leaders ahead of followers
     head = heading_from_angle(theta)
     lms = percept_landmarks(world, which)
-    cfg = default_supervisor_config(world)
+    cfg = replace(default_supervisor_config(world), collision_target=target)
     vec = VectorStrategy(lms, world.plan, world.leader_plan, cfg)
     sups = [Supervisor(world.plan, world.leader_plan, cfg) for _ in range(n)]
     truth_p = TruthPerception(lms)
@@ -56,8 +59,12 @@ def test_vector_strategy_matches_one_supervisor_per_vehicle(world, which):
             assert sups[i].active == vec.labels[stage[i]], (k, i)
             seen.add(vec.labels[stage[i]])
         pos, head = step_arc(pos, head, speed, res.u, dt)
-    # the comparison covered following, circling and distance maintenance
+    # the comparison covered following, circling and distance maintenance, and collision
+    # courses with the target's switch
     assert {"u_f[leader]", "u_c[pole]", "u_d[b,c]"} <= seen
+    courses = {(s.from_primitive, s.to_primitive) for sup in sups for s in sup.switches
+               if "collision course" in s.reason}
+    assert ("u_f[leader]", "u_c[pole]" if target == "feature" else "u_d[b,c]") in courses
 
 
 def test_grouped_leader_search_equals_one_search_per_group(world):
@@ -152,3 +159,16 @@ def test_emergence_times_from_a_file(tmp_path):
     f.write_text("0.5\nabc\n")
     with pytest.raises(ValueError, match=r"times.csv: line 2: emergence time"):
         read_times(f)
+
+
+def test_the_features_own_primitive_on_a_collision_course_spares_the_followers(world):
+    """The collision-course rule read as "the feature's own primitive" (u_c[pole]) instead of
+    the leader plan's next (u_d[b,c], which climbs toward the woods from the entry): over
+    seeds 0-2 the share of vehicles that crash falls from over a tenth to under 3 %
+    (docs/populations.md: 296 and 26 of 1,955 over seeds 0-9)."""
+    crashed = {}
+    for target in ("next", "feature"):
+        outcomes = [o for s in range(3) for o in run_truth_population(
+            world, PopulationConfig(seed=s, collision_target=target)).outcomes.values()]
+        crashed[target] = outcomes.count("collision") / len(outcomes)
+    assert crashed["next"] > 0.1 and crashed["feature"] < 0.03, crashed

@@ -54,6 +54,21 @@ def test_population_writes_paths_stats_and_figures(population: Path) -> None:
     assert {s["vehicle"] for s in switches} <= {t.id for t in tracks}
 
 
+def test_population_takes_the_collision_courses_target(tmp_path: Path) -> None:
+    """``--collision-target``: recorded in stats.json, and with ``feature`` fewer vehicles
+    crash than with the default reading (seed 0 over 200 s: 198 vehicles, 31 and 4)."""
+    runs = {}
+    for target in ("next", "feature"):
+        res = _run("population", "--seed", "0", "--collision-target", target, "--no-figures",
+                   "--out", str(tmp_path / target))
+        assert res.returncode == 0, res.stderr
+        runs[target] = json.loads((tmp_path / target / "stats.json").read_text())["population"]
+        assert runs[target]["config"]["collision_target"] == target
+    assert runs["feature"]["vehicles"] == runs["next"]["vehicles"]
+    crashes = {k: r["outcomes"].get("collision", 0) for k, r in runs.items()}
+    assert crashes["feature"] < 0.5 * crashes["next"], crashes
+
+
 def test_stats_on_the_populations_csv_agree_with_the_population(population: Path,
                                                               tmp_path: Path) -> None:
     res = _run("stats", str(population / "paths.csv"), "--window", "0", "40", "--rate",

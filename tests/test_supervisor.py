@@ -129,3 +129,32 @@ def test_bad_plans_are_rejected() -> None:
         SupervisorConfig(safety_radius=-1.0)
     with pytest.raises(ValueError, match="SupervisorConfig.horizon_s"):
         SupervisorConfig(horizon_s=float("nan"))
+
+
+@pytest.mark.parametrize(("target", "after"), [("next", "u_d[b,c]"), ("feature", "u_c[pole]")])
+def test_the_collision_courses_target(target: str, after: str) -> None:
+    """A follower whose leader flies straight at the pole (0.2 m off its line): on the
+    collision course, "next" takes the leader plan's next primitive, "feature" the pole's own
+    (the default plan's u_c[pole]), kept while the leader is still ahead, and the default
+    plan after it; either way the follower passes the pole outside the safety radius."""
+    sup = Supervisor(PLAN, LEADER_PLAN, SupervisorConfig(
+        circling_radius=2.0, distance_offset=2.0, intersubjective_distance=10.0,
+        following_gain=1.0, safety_radius=0.6, horizon_s=1.5, collision_target=target))
+
+    def leader(t: float):  # straight along y = -0.8, 3 m ahead
+        return np.array([3.0 + t, -0.8]), heading_from_angle(0.0)
+
+    path, modes = _run(sup, (0.0, -0.8, 0.0), leader=leader, duration=25.0)
+    hit = next(s for s in sup.switches if "collision course" in s.reason)
+    assert (hit.from_primitive, hit.to_primitive) == ("u_f[leader]", after)
+    assert "collision course with pole" in hit.reason
+    later = [s.to_primitive for s in sup.switches if s.t > hit.t]
+    assert "u_f[leader]" not in later  # the leader is ahead all along: no going back
+    assert later[-1] == "u_d[c,d]"
+    pole = np.array(LANDMARKS["pole"])
+    assert np.linalg.norm(path - pole, axis=1).min() > CONFIG.safety_radius
+
+
+def test_collision_target_must_be_known() -> None:
+    with pytest.raises(ValueError, match="collision_target must be one of 'next', 'feature'"):
+        SupervisorConfig(collision_target="pole")

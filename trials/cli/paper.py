@@ -18,6 +18,10 @@ def register(parser: argparse.ArgumentParser) -> None:
                                             "to skip)")
     parser.add_argument("--noise-seeds", type=int, default=3,
                         help="seeds per noise level (3)")
+    parser.add_argument("--collision-target", choices=("next", "feature"), default="next",
+                        help="the collision-course rule's reading: the leader plan's next "
+                             "primitive (next, the default) or the feature's own, e.g. "
+                             "u_c[pole] (feature); docs/populations.md")
     parser.add_argument("--out", type=Path, default=Path("out/paper"), help="output folder")
 
 
@@ -35,9 +39,11 @@ def run(args: argparse.Namespace) -> int:
 
     world = load_world(args.world)
     check_output_dir(args.out, "--out")
-    runs = run_seeds(world, range(args.seeds))
+    target = {"collision_target": args.collision_target}
+    runs = run_seeds(world, range(args.seeds), **target)
     rows = paper_rows(runs)
-    noise = noise_rows(world, args.noise, range(args.noise_seeds)) if args.noise else []
+    noise = (noise_rows(world, args.noise, range(args.noise_seeds), **target) if args.noise
+             else [])
     md = to_markdown(rows, noise, args.seeds)
     out = Path(args.out)
     atomic_write_text(out / "paper.json", json.dumps({"rows": rows, "noise": noise,

@@ -30,6 +30,10 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--select", choices=("goal", "all"), default="goal",
                         help="vehicles in the statistics: those that reached the goal (default) "
                              "or all")
+    parser.add_argument("--collision-target", choices=("next", "feature"), default="next",
+                        help="the collision-course rule's reading: the leader plan's next "
+                             "primitive (next, the default) or the feature's own, e.g. "
+                             "u_c[pole] (feature); docs/populations.md")
     parser.add_argument("--no-figures", action="store_true", help="skip the figures")
     parser.add_argument("--out", type=Path, default=Path("out/population"), help="output folder")
 
@@ -53,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
     from worlds.loader import load_world
 
     config = PopulationConfig(rate=args.rate, window=tuple(args.window), seed=args.seed,
-                              times=times)
+                              times=times, collision_target=args.collision_target)
     world = load_world(args.world)
     result = run_truth_population(world, config)
     s = write_population(args.out, result, select=args.select, figures=not args.no_figures)
@@ -92,8 +96,16 @@ def _vision(args: argparse.Namespace) -> int:
     from trials.cli.outputs import check_output_dir
 
     check_output_dir(args.out, "--out")
+    trial = {}
+    if args.collision_target != "next":
+        from dataclasses import replace
+
+        from trials.sim.config import default_supervisor_config
+
+        trial["supervisor"] = replace(default_supervisor_config(world),
+                                      collision_target=args.collision_target)
     result, tracks = run_vision_population(args.vehicles, world=args.world, seed=args.seed,
-                                           rate=args.rate)
+                                           rate=args.rate, **trial)
     out = Path(args.out)
     write_tracks(out / "paths.csv", tracks)
     s = write_stats(out, tracks, world=world, figures=not args.no_figures)

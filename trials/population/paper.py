@@ -154,13 +154,15 @@ def paper_rows(runs: list[dict]) -> list[dict]:
     return rows
 
 
-def noise_rows(world: World, levels: Sequence[float], seeds: Sequence[int]) -> list[dict]:
+def noise_rows(world: World, levels: Sequence[float], seeds: Sequence[int], **config
+               ) -> list[dict]:
     """Ellipse width against noise on the truth percepts' heading (beyond the paper): white
-    noise every tick, and a constant error per vehicle, each at the given standard deviations."""
+    noise every tick, and a constant error per vehicle, each at the given standard deviations
+    (``config``: further :class:`~trials.population.truth.PopulationConfig` fields)."""
     rows = []
     for kind, sd in [("white", v) for v in levels] + [("bias", v) for v in levels if v > 0]:
         key = "heading_noise_std" if kind == "white" else "heading_bias_std"
-        runs = run_seeds(world, seeds, **{key: sd})
+        runs = run_seeds(world, seeds, **config, **{key: sd})
         m, s = _ms([r["mean_path"]["major_mean_m"] for r in runs])
         goal = sum(r["outcomes"].get("goal", 0) for r in runs)
         total = sum(sum(r["outcomes"].values()) for r in runs)

@@ -10,7 +10,9 @@ test runs both on the same percepts and compares every command and switch):
 - the leader of a vehicle is the nearest other vehicle ahead of it (``r_x > 0``) within the
   intersubjective distance (rule 1, ``u_f`` at the head of the leader plan, and back to the
   memory plan when it is gone);
-- a collision course while following moves to the next primitive (rule 2);
+- a collision course while following moves to the next primitive (rule 2), or with
+  ``collision_target="feature"`` to the default plan's primitive of that feature: a copy of
+  that stage, which rule 1 does not see as the head of a plan, continuing in the default plan;
 - the nearest feature along ``x_f`` moves on (rule 3), ``u_c`` ends once its feature is abeam and
   the circle has turned the vehicle onto the next primitive.
 
@@ -73,9 +75,14 @@ class VectorStrategy:
         self.xy = np.array([landmarks[k][:2] for k in self.ids], float).reshape(-1, 2)
         self.config = config
         index = {k: i for i, k in enumerate(self.ids)}
-        stages = list(plan) + list(leader_plan)
         if not plan:
             raise ValueError("VectorStrategy: the plan is empty")
+        # with collision_target "feature", a copy of the default plan after both plans: the
+        # stages a collision course leads to (rule 1 leaves them alone; each goes on to the
+        # default plan's next)
+        avoid = list(plan) if config.collision_target == "feature" else []
+        stages = list(plan) + list(leader_plan) + avoid
+        n_plans = len(plan) + len(leader_plan)
         self.labels = [_label(p) for p in stages]
         n_def = len(plan)
         self.default_head, self.leader_head = 0, (n_def if leader_plan else -1)
@@ -85,9 +92,17 @@ class VectorStrategy:
         self.lm1 = np.array([index[p.landmarks[0]] if p.law != "u_f" else 0 for p in stages], int)
         self.lm2 = np.array([index[p.landmarks[1]] if p.law == "u_d" else 0 for p in stages], int)
         self.next = np.full(s, -1, int)
-        for k in range(s):
-            if k + 1 < s and (k + 1 != n_def):
+        for k in range(n_plans):
+            if k + 1 < n_plans and (k + 1 != n_def):
                 self.next[k] = k + 1
+        for j in range(len(avoid)):
+            self.next[n_plans + j] = j + 1 if j + 1 < n_def else -1
+        # per landmark, the stage a collision course with it leads to (-1: the next one)
+        self.avoid_stage = np.full(len(self.ids), -1, int)
+        for j, p in enumerate(avoid):
+            k = index.get(p.landmarks[0], -1)
+            if k >= 0 and self.avoid_stage[k] < 0:
+                self.avoid_stage[k] = n_plans + j
         # landmarks of the next primitive that the current one does not use (rule 3)
         self.new_mask = np.zeros((s, len(self.ids)), bool)
         for k in range(s):
@@ -218,9 +233,11 @@ class VectorStrategy:
         law = self.law[stage]
         # rule 2: collision course while following
         reach = speed * self.config.horizon_s
-        hit = ((a > 0.0) & (a <= reach[:, None])
-               & (np.abs(c) < self.config.safety_radius)).any(axis=1)
-        coll = (law == U_F) & (nxt >= 0) & hit
+        hits = (a > 0.0) & (a <= reach[:, None]) & (np.abs(c) < self.config.safety_radius)
+        coll = (law == U_F) & (nxt >= 0) & hits.any(axis=1)
+        if coll.any() and (self.avoid_stage >= 0).any():  # the first feature hit, as a
+            target = self.avoid_stage[np.argmax(hits, axis=1)]  # Supervisor looks for it
+            nxt = np.where(coll & (target >= 0), target, nxt)
         # rule 3: nearest feature along x_f, or the end of a circle
         ref = np.where(law == U_F, np.where(has, r_x, np.nan), np.abs(a[rows, self.lm1[stage]]))
         new = self.new_mask[stage]

@@ -11,11 +11,12 @@ Ticks with no vehicle in the corridor are skipped.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
 from contract.checks import check_number
+from controllers.supervisor import COLLISION_TARGETS
 from pathstats.tracks import Track
 from robots.kinematics import heading_from_angle, step_arc
 from trials.population.emergence import PAPER_RATE, PAPER_WINDOW, check_window, poisson_times
@@ -48,6 +49,9 @@ class PopulationConfig:
             pass feature 'a'"; with ``"all"`` the collision rule fires on ``a`` near the entry
             and the early ``u_d[b,c]`` steers about one vehicle in six into the woods
             (docs/populations.md).
+        collision_target: the supervisor's reading of the collision-course rule,
+            ``"next"`` (the leader plan's next primitive) or ``"feature"`` (the primitive of
+            the feature on the collision course; :class:`controllers.supervisor.SupervisorConfig`).
     """
 
     rate: float = PAPER_RATE
@@ -61,10 +65,14 @@ class PopulationConfig:
     heading_noise_std: float = 0.0
     heading_bias_std: float = 0.0
     landmarks: str = "plan"
+    collision_target: str = "next"
 
     def __post_init__(self) -> None:
         if self.landmarks not in ("plan", "all"):
             raise ValueError(f"landmarks must be 'plan' or 'all', got {self.landmarks!r}")
+        if self.collision_target not in COLLISION_TARGETS:
+            raise ValueError(f"collision_target must be 'next' or 'feature', got "
+                             f"{self.collision_target!r}")
         check_number("rate (1/s)", self.rate, gt=0)
         check_window(self.window)
         for name in ("rate_hz", "max_time_s"):
@@ -186,7 +194,8 @@ def _simulate(world: World, cfg: PopulationConfig, times: np.ndarray, pos0: np.n
     noise_rng = np.random.default_rng([cfg.seed, 1])
     remembered = percept_landmarks(world, cfg.landmarks)
     strategy = VectorStrategy(remembered, world.plan, world.leader_plan,
-                              default_supervisor_config(world))
+                              replace(default_supervisor_config(world),
+                                      collision_target=cfg.collision_target))
     obstacles = _Obstacles(world, cfg.body_radius)
     g0, g1 = np.asarray(world.goal.line[0], float), np.asarray(world.goal.line[1], float)
     gdir = g1 - g0

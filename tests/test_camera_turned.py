@@ -259,3 +259,29 @@ def test_tau_balancing_with_a_turned_camera_keeps_to_the_centre() -> None:
         outcome[square_bands] = (r.outcome, r.metrics["min_clearance_m"])
     assert outcome[True][0] == "goal" and outcome[True][1] > 0.1, outcome
     assert outcome[False][0] == "collision", outcome
+
+
+def test_region_truth_of_a_turned_camera_is_the_square_cameras() -> None:
+    """The truth arm's bands (trials.sim.region_truth) are cut like the vision's: a camera
+    turned 12° and rolled 5° reports the square camera's exact band τ; cut in its own
+    columns, the bands look left of the heading, nearer the left wall: every band from the
+    extreme left to the centre more than a tenth shorter."""
+    from trials.sim.region_truth import RegionTruth
+    from vision.regions import RegionConfig
+    from worlds.geometry import WorldGeometry
+    from worlds.loader import load_world
+
+    geometry = WorldGeometry(load_world("wall-corridor"))
+    intr = CameraIntrinsics.from_fov(320, 240, 90.0)
+    square = CameraMount("forward", (0.2, 0.0, 0.15))
+    turned = CameraMount("forward", (0.2, 0.0, 0.15), 0.0, 12.0, 5.0)
+    start = geometry.world.start
+    ahead = np.array([math.cos(start.heading), math.sin(start.heading)])
+    pose = (np.asarray(start.mean) + 2.0 * ahead, ahead, 1.0)
+    reference = RegionTruth(geometry, intr, square).regions(*pose)
+    assert all(r.valid for r in reference.values())
+    assert RegionTruth(geometry, intr, turned).regions(*pose) == reference
+    own = RegionTruth(geometry, intr, turned, RegionConfig(square_bands=False)).regions(*pose)
+    for name in ("extreme_left", "left", "centre"):  # 12° left: all shorter (1.22 -> 0.87 s)
+        assert own[name].valid
+        assert own[name].time_to_transit < 0.9 * reference[name].time_to_transit, name

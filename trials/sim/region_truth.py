@@ -7,7 +7,9 @@ direction ``(â, ĉ)`` (unit), the point is ``a = d â + d_x`` ahead of the body
 time-to-transit is ``τ = a / v``. :func:`feature_truth_tau` gives that per image point
 (the benchmark's reference for the vision's bands); :class:`RegionTruth` gives the five bands
 an ideal sensor would report, from rays through columns spread evenly over each band at the
-principal row (every point of a vertical surface in one column has the same ``a``).
+principal row (every point of a vertical surface in one column has the same ``a``), the
+columns of the camera mounted square as the vision's bands are (``RegionConfig.square_bands``:
+a turned or rolled camera's bands look where a square one's do).
 """
 
 from __future__ import annotations
@@ -80,8 +82,12 @@ class RegionTruth:
                  config: RegionConfig | None = None, columns_per_band: int = 16) -> None:
         self.geometry = geometry
         self.extents = obstacle_extents(geometry.world)
-        self.view = CameraView.from_camera(intrinsics, mount)
         self.config = config if config is not None else RegionConfig()
+        view = CameraView.from_camera(intrinsics, mount)
+        if self.config.square_bands:  # the same camera without its turn and roll
+            view = CameraView(view.fx, view.fy, view.cx, view.cy, view.width, view.height,
+                              view.kind, view.offset_m, view.pitch_rad)
+        self.view = view
         edges = np.asarray(self.config.edges) * self.view.width
         cols, band = [], []
         for k in range(len(REGION_NAMES)):

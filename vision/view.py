@@ -226,11 +226,13 @@ class CameraView:
         principal row (for overlays and association); NaN outside the camera's half-space."""
         eta = np.asarray(eta, dtype=np.float64)
         d = np.stack([np.cos(eta), np.sin(eta), np.zeros_like(eta)], axis=-1)
-        cam = d @ self.rotation  # camera-frame coordinates
+        return self._columns(d @ self.rotation)  # camera-frame coordinates
+
+    def _columns(self, cam: FloatArray) -> FloatArray:
+        """Image columns of camera-frame directions ``(..., 3)``; NaN behind the camera."""
         z = cam[..., 2]
         with np.errstate(divide="ignore", invalid="ignore"):
-            u = np.where(z > 1e-9, self.cx + self.fx * cam[..., 0] / z, np.nan)
-        return u
+            return np.where(z > 1e-9, self.cx + self.fx * cam[..., 0] / z, np.nan)
 
     def square_columns(self, pixels: ArrayLike) -> FloatArray:
         """The columns ``u`` that pixels ``(..., 2)`` of this camera would have in the same
@@ -242,10 +244,15 @@ class CameraView:
         square = self._square_rotation  # type: ignore[attr-defined]
         if square is None:
             return p[..., 0].copy()
-        cam = self.rays(p) @ square  # the square camera's frame
-        z = cam[..., 2]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            return np.where(z > 1e-9, self.cx + self.fx * cam[..., 0] / z, np.nan)
+        return self._columns(self.rays(p) @ square)  # in the square camera's frame
+
+    def square_view(self) -> CameraView:
+        """This camera mounted square: the same kind, place, pitch and intrinsics, without
+        the yaw offset and the roll (itself when it is square)."""
+        if self._square_rotation is None:  # type: ignore[attr-defined]
+            return self
+        return CameraView(self.fx, self.fy, self.cx, self.cy, self.width, self.height,
+                          self.kind, self.offset_m, self.pitch_rad)
 
     def project_body(self, points: ArrayLike) -> FloatArray:
         """Pixels ``(..., 2)`` of body-frame points ``(..., 3)``; NaN behind the camera."""

@@ -84,10 +84,7 @@ class RegionTruth:
         self.extents = obstacle_extents(geometry.world)
         self.config = config if config is not None else RegionConfig()
         view = CameraView.from_camera(intrinsics, mount)
-        if self.config.square_bands:  # the same camera without its turn and roll
-            view = CameraView(view.fx, view.fy, view.cx, view.cy, view.width, view.height,
-                              view.kind, view.offset_m, view.pitch_rad)
-        self.view = view
+        self.view = view.square_view() if self.config.square_bands else view
         edges = np.asarray(self.config.edges) * self.view.width
         cols, band = [], []
         for k in range(len(REGION_NAMES)):

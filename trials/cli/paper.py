@@ -7,6 +7,8 @@ import argparse
 import json
 from pathlib import Path
 
+from trials.cli.population import add_collision_target
+
 
 def register(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``loomlab paper``."""
@@ -18,10 +20,7 @@ def register(parser: argparse.ArgumentParser) -> None:
                                             "to skip)")
     parser.add_argument("--noise-seeds", type=int, default=3,
                         help="seeds per noise level (3)")
-    parser.add_argument("--collision-target", choices=("next", "feature"), default="next",
-                        help="the collision-course rule's reading: the leader plan's next "
-                             "primitive (next, the default) or the feature's own, e.g. "
-                             "u_c[pole] (feature); docs/populations.md")
+    add_collision_target(parser)
     parser.add_argument("--out", type=Path, default=Path("out/paper"), help="output folder")
 
 

@@ -30,12 +30,17 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--select", choices=("goal", "all"), default="goal",
                         help="vehicles in the statistics: those that reached the goal (default) "
                              "or all")
+    add_collision_target(parser)
+    parser.add_argument("--no-figures", action="store_true", help="skip the figures")
+    parser.add_argument("--out", type=Path, default=Path("out/population"), help="output folder")
+
+
+def add_collision_target(parser: argparse.ArgumentParser) -> None:
+    """``--collision-target`` (``loomlab population`` and ``loomlab paper``)."""
     parser.add_argument("--collision-target", choices=("next", "feature"), default="next",
                         help="the collision-course rule's reading: the leader plan's next "
                              "primitive (next, the default) or the feature's own, e.g. "
                              "u_c[pole] (feature); docs/populations.md")
-    parser.add_argument("--no-figures", action="store_true", help="skip the figures")
-    parser.add_argument("--out", type=Path, default=Path("out/population"), help="output folder")
 
 
 def run(args: argparse.Namespace) -> int:

@@ -91,18 +91,26 @@ def test_hidden_shapes_are_not_drawn_and_come_back(client):
     assert np.array_equal(cam.render(client, pose).rgb, seen)
 
 
-@pytest.mark.parametrize("world_name", ["bamberger-corridor", "bamberger-corridor-both-sides",
-                                        "wall-corridor-L"])
-def test_culled_frames_equal_full_frames_along_the_corridor(world_name):
+TURNED = CameraMount("forward", (0.2, 0.0, 0.15), 5.0, 12.0, 8.0)  # pitched, turned, rolled
+
+
+@pytest.mark.parametrize(("world_name", "mount"), [
+    ("bamberger-corridor", CameraMount.forward()),
+    ("bamberger-corridor-both-sides", CameraMount.forward()),
+    ("wall-corridor-L", CameraMount.forward()),
+    ("bamberger-corridor", TURNED),
+    ("wall-corridor-L", CameraMount("forward", (0.2, 0.0, 0.15), -3.0, -20.0, -10.0)),
+])
+def test_culled_frames_equal_full_frames_along_the_corridor(world_name, mount):
     """Frames rendered with culling equal frames of the whole scene pixel for pixel, on a sweep
     of poses along and across the corridor (headings all round), while culling hides a good
-    part of the scene. (The culler is given no ground, so TinyRenderer draws the ground's
-    tiles as well: culling alone is compared; tests/test_ground_render.py compares the ground
-    drawn in numpy.)"""
+    part of the scene; for a square camera and for cameras pitched, turned and rolled. (The
+    culler is given no ground, so TinyRenderer draws the ground's tiles as well: culling
+    alone is compared; tests/test_ground_render.py compares the ground drawn in numpy.)"""
     world = load_world(world_name)
     with Simulation(world, 240.0) as sim:
         k = CameraIntrinsics.from_fov(160, 120, 90.0)
-        cfg = CameraConfig(intrinsics=k, mount=CameraMount.forward())
+        cfg = CameraConfig(intrinsics=k, mount=mount)
         culler = FrustumCuller(sim.client, sim.scene.spheres)
         plain, culled = Camera(cfg), Camera(cfg, culler=culler)
         hidden = []

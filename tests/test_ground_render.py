@@ -137,6 +137,28 @@ def test_ground_frames_match_tinyrenderer_along_trial_paths():
     assert np.mean(fractions) < 5e-4, np.mean(fractions)
 
 
+@pytest.mark.parametrize("mount", [CameraMount("forward", (0.2, 0.0, 0.15), 5.0, 12.0, 8.0),
+                                   CameraMount("forward", (0.2, 0.0, 0.15), -3.0, -20.0, -10.0)])
+def test_ground_frames_of_a_turned_and_rolled_camera_match_tinyrenderer(mount):
+    """A camera pitched, turned off the heading and rolled: along the default corridor's trial
+    path (every fourth of its poses, headings in eighths), the ground drawn in numpy differs
+    from TinyRenderer's on < 0.5 % of a frame."""
+    path = _trial_paths()["bamberger-corridor"][::4]
+    fractions = []
+    with Simulation(load_world("bamberger-corridor"), 240.0) as sim:
+        cfg = CameraConfig(intrinsics=TrialConfig().intrinsics(), mount=mount)
+        plain, fast = Camera(cfg), Camera(cfg, culler=sim.culler)
+        assert fast.ground_renderer(sim.client) is not None
+        for i, (x, y, th) in enumerate(path):
+            pose = _pose(x, y, th + 2.0 * math.pi * (i % 8) / 8)
+            sim.culler.show_all()
+            ref = plain.render(sim.client, pose).rgb
+            got = fast.render(sim.client, pose).rgb
+            fractions.append(np.any(ref != got, axis=-1).mean())
+    assert len(fractions) >= 10
+    assert max(fractions) < 5e-3, max(fractions)
+
+
 def test_used_only_with_tinyrenderer_without_shadows_and_a_known_ground():
     world = load_world("bamberger-corridor")
     with Simulation(world, 240.0) as sim:

@@ -166,6 +166,39 @@ def test_supervisor_policy_drives_the_path_of_loomlab_run() -> None:
                                                              abs=0.01)
 
 
+def test_in_a_wall_corridor_the_policy_balances_on_the_observed_bands() -> None:
+    """``wall-corridor``, whose plan steers by tau balancing: the percept vector ends with
+    the five bands' τ and validity, the env checker passes, and the policy (tau balancing on
+    the decoded bands) drives the path of ``loomlab run --world wall-corridor --perception
+    truth``. The same policy with the bands zeroed out of its observations (the ablation) has
+    nothing to balance, holds its course and hits a wall."""
+    env = gymnasium.make("loomlab/CorridorPercept-v0", world="wall-corridor")
+    layout = env.unwrapped.layout
+    assert layout.size == 6 * len(layout.landmark_ids) + 18
+    assert layout.names[-2:] == ["region.extreme_right.tau_s", "region.extreme_right.valid"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env.unwrapped, skip_render_check=True)
+    policy = SupervisorPolicy(env)
+    info = episode(env, policy, seed=3)
+    got = env.unwrapped.trial_run.result
+    want = Trial(TrialConfig(world="wall-corridor", seed=3, perception="truth")).run()
+    assert info["outcome"] == want.outcome == "goal"
+    assert np.max(np.linalg.norm(got.path() - want.path(), axis=1)) < 0.01
+
+    class Blindfolded:
+        """The policy without the bands' entries."""
+
+        def reset(self) -> None:
+            policy.reset()
+
+        def __call__(self, obs: np.ndarray) -> np.ndarray:
+            return policy(np.where(np.arange(layout.size) >= layout.size - 10, 0.0, obs))
+
+    assert episode(env, Blindfolded(), seed=3)["outcome"] == "collision"
+    env.close()
+
+
 @pytest.mark.slow
 def test_supervisor_policy_reaches_the_goal_for_10_of_10_seeds() -> None:
     env = gymnasium.make("loomlab/CorridorPercept-v0")

@@ -46,6 +46,7 @@ from trials.sim.config import default_supervisor_config
 from trials.sim.simulation import Simulation
 from trials.sim.stepping import TrialRun
 from trials.sim.trial import Trial
+from trials.sim.vehicle import plan_controller
 
 log = logging.getLogger(__name__)
 
@@ -82,7 +83,8 @@ class CorridorEnv(gym.Env):
         self.render_mode = s.render_mode
         self.metadata = {**self.metadata, "render_fps": c.camera_hz}
         self.supervisor_config = default_supervisor_config(self.world)
-        self.layout = PerceptLayout([lm.id for lm in self.world.landmarks])
+        self.layout = PerceptLayout([lm.id for lm in self.world.landmarks],
+                                    regions=plan_controller(self.world) == "tau-balancing")
         image = spaces.Box(0, 255, (c.height, c.width, 3), np.uint8)
         self.observation_space = {"percept": self.layout.space(), "image": image,
                                   "dict": spaces.Dict({"image": image,

@@ -1,11 +1,13 @@
-"""The project's own strategy as a policy: the switching supervisor on percept observations.
+"""The project's own strategy as a policy: the world's plan's controller on percept observations.
 
 :class:`SupervisorPolicy` reads the percept vector back into a
 :class:`~contract.percept.Percept` (:meth:`trials.gym.observation.PerceptLayout.decode`) and
-runs a :class:`controllers.supervisor.Supervisor` with the world's plans and the environment's
-strategy parameters on it, as the trial's own follower does: an episode it drives on
-``loomlab/CorridorPercept-v0`` follows the path of ``loomlab run --perception truth`` for the
-same seed. Usage::
+runs the controller the world's plan names on it, as the trial's own follower does: a
+:class:`controllers.supervisor.Supervisor` with the world's plans and the environment's
+strategy parameters, or in a world whose plan steers by tau balancing (the wall corridors)
+:class:`controllers.tau_balancing.TauBalancing` on the bands' ``τ`` the observation then
+carries. An episode it drives on ``loomlab/CorridorPercept-v0`` follows the path of ``loomlab
+run --perception truth`` for the same seed. Usage::
 
     env = gymnasium.make("loomlab/CorridorPercept-v0")
     policy = SupervisorPolicy(env)
@@ -24,10 +26,13 @@ from typing import Any
 import numpy as np
 
 from controllers.supervisor import Supervisor
+from controllers.tau_balancing import TauBalancing, TauBalancingConfig
+from trials.sim.vehicle import plan_controller
 
 
 class SupervisorPolicy:
-    """The switching supervisor on a corridor environment's percept observations.
+    """The world's plan's controller (the switching supervisor, or tau balancing) on a corridor
+    environment's percept observations.
 
     Args:
         env: a corridor environment (``percept`` or ``dict`` observations), wrapped or not.
@@ -44,15 +49,19 @@ class SupervisorPolicy:
         self.reset()
 
     def reset(self) -> None:
-        """A new supervisor at the head of its plan (call at each episode's start)."""
+        """A new controller at the head of its plan (call at each episode's start)."""
         world, leader = self.env.world, self.env.config.leader
-        self.supervisor = Supervisor(world.plan, world.leader_plan if leader else (),
-                                     self.env.supervisor_config)
+        if plan_controller(world) == "tau-balancing":
+            self.supervisor: Supervisor | TauBalancing = TauBalancing(
+                TauBalancingConfig().at_scale(world.scale))
+        else:
+            self.supervisor = Supervisor(world.plan, world.leader_plan if leader else (),
+                                         self.env.supervisor_config)
         self.ticks = 0
 
     @property
     def mode(self) -> str:
-        """The active primitive, e.g. ``"u_d[b,c]"``."""
+        """The active primitive, e.g. ``"u_d[b,c]"``, or tau balancing's mode."""
         return self.supervisor.active
 
     def __call__(self, observation: Any) -> np.ndarray:

@@ -260,10 +260,16 @@ def build_perceiver(perception: Any, ctx: VehicleContext) -> Perceiver:
     return UserPerceiver(obj, what)
 
 
+def plan_controller(world: Any) -> str:
+    """The controller a world's plan names: ``"supervisor"`` unless its ``[plan]`` says
+    ``controller = "tau-balancing"``."""
+    return getattr(world, "controller", "supervisor")
+
+
 def build_controller(controller: Any, ctx: VehicleContext) -> Controller:
     """The controller a vehicle's ``controller`` setting names."""
     if controller == "plan":
-        controller = getattr(ctx.world, "controller", "supervisor")
+        controller = plan_controller(ctx.world)
     if controller == "tau-balancing":
         return TauBalancing(TauBalancingConfig().at_scale(ctx.world.scale))
     if controller == "supervisor":

@@ -25,9 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from controllers.supervisor import Supervisor
-from controllers.tau_balancing import TauBalancing, TauBalancingConfig
-from trials.sim.vehicle import plan_controller
+from trials.sim.vehicle import builtin_controller
 
 
 class SupervisorPolicy:
@@ -50,13 +48,8 @@ class SupervisorPolicy:
 
     def reset(self) -> None:
         """A new controller at the head of its plan (call at each episode's start)."""
-        world, leader = self.env.world, self.env.config.leader
-        if plan_controller(world) == "tau-balancing":
-            self.supervisor: Supervisor | TauBalancing = TauBalancing(
-                TauBalancingConfig().at_scale(world.scale))
-        else:
-            self.supervisor = Supervisor(world.plan, world.leader_plan if leader else (),
-                                         self.env.supervisor_config)
+        self.supervisor = builtin_controller("plan", self.env.world,
+                                             self.env.supervisor_config, self.env.config.leader)
         self.ticks = 0
 
     @property

@@ -266,16 +266,23 @@ def plan_controller(world: Any) -> str:
     return getattr(world, "controller", "supervisor")
 
 
+def builtin_controller(name: str, world: Any, supervisor_config: Any, follows: bool
+                       ) -> Controller:
+    """A built-in controller: ``"tau-balancing"`` at the world's scale, or ``"supervisor"``
+    with the world's plans (the leader plan when the vehicle ``follows`` one); ``"plan"``: the
+    one the world's plan names."""
+    if name == "plan":
+        name = plan_controller(world)
+    if name == "tau-balancing":
+        return TauBalancing(TauBalancingConfig().at_scale(world.scale))
+    return Supervisor(world.plan, world.leader_plan if follows else (), supervisor_config)
+
+
 def build_controller(controller: Any, ctx: VehicleContext) -> Controller:
     """The controller a vehicle's ``controller`` setting names."""
-    if controller == "plan":
-        controller = plan_controller(ctx.world)
-    if controller == "tau-balancing":
-        return TauBalancing(TauBalancingConfig().at_scale(ctx.world.scale))
-    if controller == "supervisor":
-        plan = ctx.world.plan
-        leader_plan = ctx.world.leader_plan if ctx.follows is not None else ()
-        return Supervisor(plan, leader_plan, ctx.supervisor_config)
+    if controller in CONTROLLERS:
+        return builtin_controller(controller, ctx.world, ctx.supervisor_config,
+                                  ctx.follows is not None)
     what = f"vehicle {ctx.name!r} controller {spec_name(controller)}"
     obj = _built(_factory(controller, f"vehicle {ctx.name!r} controller"), ctx, what)
     if not callable(obj):

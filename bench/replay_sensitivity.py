@@ -8,11 +8,21 @@ against the trial's own percepts over the landmarks the images measured in both
 grey level or two: this is the dose-response behind JPEG's replay difference
 (docs/recording.md, "ROS bags").
 
-    .venv/bin/python bench/replay_sensitivity.py
+``--stages``: instead, which of the estimator's discrete choices makes the difference. For each
+setting in ``STAGES`` (one gate or stage switched off, or all of them), the same run's frames
+as a JPEG bag (quality 90) and as a raw bag are replayed with that setting, and the median
+relative time-to-transit difference between the two replays is printed
+(``jpeg_median_rel_tau_diff_<setting>``, with ``pairs_<setting>``, the landmark measurements
+both made). The raw replay is the reference because with the default settings it gives the
+trial's percepts exactly (tests/test_rosbag.py); ``default`` is then the JPEG figure of
+docs/recording.md.
+
+    .venv/bin/python bench/replay_sensitivity.py [--stages]
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import logging
 import sys
@@ -24,18 +34,62 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(ROOT), str(ROOT / "tests")]
 
-from rosbag_helpers import simulate, tau_differences, write_run  # noqa: E402
+from rosbag_helpers import measured, simulate, tau_differences, write_run  # noqa: E402
 
 from trials.recording.rosbag_replay import replay_bag  # noqa: E402
 
 FRACTIONS = (1e-4, 1e-3, 1e-2, 1e-1, 1.0)
 
+#: ``--stages``: the estimator's discrete choices, each switched off (``vision.*`` settings)
+STAGES: dict[str, dict[str, float | bool]] = {
+    "default": {},
+    "no_forward_backward_check": {"vision.tracker.fb_max_px": 1e3},
+    "no_reassociation": {"vision.tracker.lost_frames": 0},
+    "no_residual_gate": {"vision.loom.max_residual_px": 1e3},
+    "no_tangential_gate": {"vision.loom.max_tangential_ratio": 1e3,
+                           "vision.loom.max_tangential_px_s": 1e3},
+    "no_min_rate_gate": {"vision.loom.min_rate_px_s": 1e-3},
+    "coarse_voting_bins": {"vision.voting.bin_width": 1.0},
+    "no_pose_correction": {"vision.correct_pose": False},
+    "longer_fit_window": {"vision.loom.fit_window_s": 0.6},
+}
+STAGES["all_gates_off"] = {k: v for name in ("no_forward_backward_check", "no_reassociation",
+                                             "no_residual_gate", "no_tangential_gate",
+                                             "no_min_rate_gate", "coarse_voting_bins")
+                           for k, v in STAGES[name].items()}
+
+
+def stage_differences(tmp: Path, run: object) -> dict[str, float | int]:
+    """The ``--stages`` figures (see the module docstring)."""
+    out: dict[str, float | int] = {}
+    raw = write_run("mcap", tmp / "raw", run, "rgb8")
+    jpeg = write_run("mcap", tmp / "jpeg", run, "jpeg", quality=90)
+    for name, overrides in STAGES.items():
+        a = replay_bag(raw, tmp / f"raw_{name}.csv", world="bamberger-corridor",
+                       overrides=overrides).percepts
+        b = replay_bag(jpeg, tmp / f"jpeg_{name}.csv", world="bamberger-corridor",
+                       overrides=overrides).percepts
+        rel = []
+        for pa, pb in zip(a, b, strict=True):
+            ma, mb = measured(pa), measured(pb)
+            rel += [abs(mb[k][0] - ma[k][0]) / abs(ma[k][0]) for k in ma.keys() & mb.keys()]
+        out[f"jpeg_median_rel_tau_diff_{name}"] = float(f"{np.median(rel):.3g}")
+        out[f"pairs_{name}"] = len(rel)
+    return out
+
 
 def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--stages", action="store_true",
+                        help="the JPEG difference with each discrete stage switched off")
+    args = parser.parse_args()
     logging.disable(logging.WARNING)  # the default-mount warning of every replay
     out: dict[str, float | int] = {}
     with tempfile.TemporaryDirectory() as tmp:
         run, _ = simulate(Path(tmp) / "trial_bag")
+        if args.stages:
+            print(json.dumps(stage_differences(Path(tmp), run)))
+            return
         for frac in FRACTIONS:
             rng = np.random.default_rng(1)
 

@@ -134,6 +134,17 @@ def test_sweep_keys_reach_the_config() -> None:
     assert c1.odometry_noise.omega_std == TrialConfig().odometry_noise.omega_std
 
 
+def test_a_text_supervisor_key_parses_as_text() -> None:
+    """``--set supervisor.collision_target=feature`` (docs/populations.md): the value is
+    parsed by the field's type, text here, not as a number."""
+    key, values = keys.parse_set("supervisor.collision_target=next,feature")
+    assert (key, values) == ("supervisor.collision_target", ["next", "feature"])
+    [c], _ = keys.product(TrialConfig(), [(key, ["feature"])], [0])
+    assert c.supervisor.collision_target == "feature"
+    with pytest.raises(keys.SweepKeyError, match="collision_target"):
+        keys.product(TrialConfig(), [(key, ["sonar"])], [0])
+
+
 @pytest.mark.parametrize("argv, message", [
     (["--set", "camera.nothing=1"], "--set camera.nothing: unknown key"),
     (["--set", "camera.pixel_std=a"], "--set camera.pixel_std: 'a' is not a number"),

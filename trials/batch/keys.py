@@ -75,7 +75,7 @@ def _kind(key: str) -> type:
     if head == "odometry" and tail in {f.name for f in fields(OdometryNoiseModel)}:
         return type(getattr(OdometryNoiseModel(), tail))
     if head == "supervisor" and tail in {f.name for f in fields(SupervisorConfig)}:
-        return float
+        return type(getattr(SupervisorConfig(), tail))
     if key == "seed":
         raise SweepKeyError("--set seed: seeds are given by --seeds START:STOP")
     raise SweepKeyError(f"--set {key}: unknown key; known keys: {', '.join(sweep_keys())}")

@@ -16,8 +16,8 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--world", default="bamberger-corridor", help="world (bamberger-corridor)")
     parser.add_argument("--noise", type=float, nargs="*", default=[0.0, 0.03, 0.1],
                         metavar="RAD", help="heading-error std of the ellipse-width study, white "
-                                            "and per vehicle (rad; default 0 0.03 0.1; none "
-                                            "to skip)")
+                                            "and per vehicle (rad; default 0 0.03 0.1; --noise "
+                                            "with no value skips the study)")
     parser.add_argument("--noise-seeds", type=int, default=3,
                         help="seeds per noise level (3)")
     add_collision_target(parser)

@@ -471,6 +471,37 @@ def test_two_candidates_and_a_choice(bad_bags, tmp_path: Path) -> None:
     assert res.image_topic == "/right" and res.frames == 5
 
 
+def test_info_shows_the_trial_of_a_bag_loomlab_wrote(sim, tmp_path: Path,
+                                                     capsys: pytest.CaptureFixture) -> None:
+    """``loomlab info`` on loomlab's own ROS 2 bag shows the trial's metadata from
+    ``/trial/meta`` (and the world file's text with ``--world``), as it does for an MCAP
+    recording; a bag without that metadata refuses ``--world`` in one line."""
+    run, bag = sim
+    assert main(["info", str(bag), "--json"]) == 0
+    trial = json.loads(capsys.readouterr().out)["trial"]
+    assert trial["world_name"] == run.meta.world_name
+    assert trial["seed"] == run.meta.seed and trial["perception"] == run.meta.perception
+    assert trial["vehicles"] == list(run.meta.vehicles)
+    assert trial["world_text_chars"] == len(run.meta.world_text) > 0
+    assert "world_text" not in trial
+    assert main(["info", str(bag), "--world"]) == 0
+    text = capsys.readouterr().out
+    assert "trial:       (written by loomlab, /trial/meta)" in text
+    assert f"world_name:  {run.meta.world_name}" in text
+    assert text.rstrip("\n").endswith(run.meta.world_text.rstrip("\n"))
+    other = write_run("mcap", tmp_path / "other", run, "rgb8")
+    assert describe_bag(other)["trial"] is None
+    assert main(["info", str(other)]) == 0
+    assert "trial:" not in capsys.readouterr().out
+    with pytest.raises(SystemExit) as stop:
+        main(["info", str(other), "--world"])
+    assert stop.value.code == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1
+    assert err.endswith("--world: this bag holds no loomlab trial metadata (/trial/meta), "
+                        "so no world file")
+
+
 def test_truncated_bag_info_is_one_line(bad_bags, capsys: pytest.CaptureFixture) -> None:
     with pytest.raises(SystemExit) as exc:
         main(["info", str(bad_bags["truncated ros1"][0])])

@@ -17,7 +17,9 @@ from trials.recording.reader import Recording, open_recording
 def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("path", help="an .mcap recording, or a ROS bag (.bag, ROS 2 directory)")
     parser.add_argument("--json", action="store_true", help="print the facts as one JSON object")
-    parser.add_argument("--world", action="store_true", help="also print the world file's text")
+    parser.add_argument("--world", action="store_true",
+                        help="also print the world file's text (a loomlab recording, or a "
+                             "ROS 2 bag loomlab wrote)")
 
 
 def info_dict(rec: Recording) -> dict[str, Any]:
@@ -49,7 +51,10 @@ def run(args: argparse.Namespace) -> int:
     from trials.recording.rosbag_read import is_ros_bag
 
     if is_ros_bag(args.path):  # a ROS 1 or ROS 2 bag: topics, types, counts, rates
-        bag = describe_bag(args.path)
+        bag = describe_bag(args.path, world_text=args.world and not args.json)
+        if args.world and bag["trial"] is None:
+            raise ValueError(f"{args.path}: --world: this bag holds no loomlab trial metadata "
+                           "(/trial/meta), so no world file")
         sys.stdout.write((json.dumps(bag) if args.json else describe_text(bag)) + "\n")
         return 0
     rec = open_recording(args.path)

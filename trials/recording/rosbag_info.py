@@ -1,10 +1,13 @@
 """What a ROS bag holds (``loomlab info RUN.bag``): its topics, types, message counts, rates
 and duration, and per ``CameraInfo`` topic the camera a replay would assume: image size, focal
 lengths, distortion model, and the mount its ``/tf_static`` gives
-(:mod:`trials.recording.rosbag_mount`)."""
+(:mod:`trials.recording.rosbag_mount`). A bag loomlab wrote (``run --record-format ros2``,
+``export --ros2``) also holds the trial's metadata on ``/trial/meta``: its world, seed,
+perception and vehicles are shown, and the world file's text with ``--world``."""
 
 from __future__ import annotations
 
+import json
 import logging
 import os
 from collections.abc import Mapping
@@ -28,6 +31,12 @@ from trials.recording.rosbag_read import (
 
 log = logging.getLogger(__name__)
 
+#: where loomlab's ROS 2 bags keep the trial's metadata (``std_msgs/String``, JSON)
+META_TOPIC = "/trial/meta"
+STRING_TYPE = "std_msgs/msg/String"
+#: the metadata fields ``loomlab info`` shows
+META_FIELDS = ("world_name", "seed", "perception", "physics_hz", "control_hz", "vehicles")
+
 
 @dataclass(frozen=True)
 class TopicSummary:
@@ -47,11 +56,14 @@ class TopicSummary:
         return (self.messages - 1) / span if span > 0 else 0.0
 
 
-def describe_bag(path: str | os.PathLike) -> dict[str, Any]:
+def describe_bag(path: str | os.PathLike, *, world_text: bool = False) -> dict[str, Any]:
     """The facts ``loomlab info`` prints about a ROS bag, as JSON-ready data: its kind and
     storage, duration, message count, per topic the type, count and rate (from the receive
-    times), and the cameras (:func:`_cameras`). Reads every message record once, and decodes
-    only the first message of each ``CameraInfo`` topic and the ``/tf_static`` messages.
+    times), the cameras (:func:`_cameras`), and ``trial``: the loomlab trial metadata of
+    :data:`META_FIELDS` with ``world_text_chars`` (and ``world_text`` when ``world_text``), or
+    None for a bag without them. Reads every message record once, and decodes only the first
+    message of each ``CameraInfo`` topic, the ``/tf_static`` messages and the first
+    ``/trial/meta``.
 
     Raises:
         BagError: the bag cannot be read."""
@@ -62,6 +74,7 @@ def describe_bag(path: str | os.PathLike) -> dict[str, Any]:
         count: dict[str, int] = {}
         infos: dict[str, Any] = {}
         static = StaticTransforms()
+        meta: Any = None
         try:
             for con, ns, raw in reader.messages():
                 first.setdefault(con.topic, ns)
@@ -71,6 +84,8 @@ def describe_bag(path: str | os.PathLike) -> dict[str, Any]:
                     infos[con.topic] = reader.deserialize(raw, con.msgtype)
                 elif con.topic == STATIC_TOPIC and con.msgtype == TF_TYPE:
                     static.add(reader.deserialize(raw, con.msgtype))
+                elif con.topic == META_TOPIC and con.msgtype == STRING_TYPE and meta is None:
+                    meta = reader.deserialize(raw, con.msgtype).data
         except Exception as exc:  # noqa: BLE001 - rosbags' storages raise many types
             raise BagError(f"{path}: the bag is damaged or truncated after "
                            f"{sum(count.values())} messages ({type(exc).__name__}: {exc})"
@@ -94,7 +109,32 @@ def describe_bag(path: str | os.PathLike) -> dict[str, Any]:
                     "rate_hz": round(t.rate_hz, 3)} for t in topics],
         "cameras": _cameras(infos, static),
         "replay": replay,
+        "trial": _trial(path, meta, world_text),
     }
+
+
+def _trial(path: Any, text: str | None, world_text: bool) -> dict[str, Any] | None:
+    """The trial metadata of a ``/trial/meta`` message's JSON ``text`` (None: none in the
+    bag; a text that is not a JSON object is reported with a warning and left out)."""
+    if text is None:
+        return None
+    try:
+        meta = json.loads(text)
+    except ValueError as exc:
+        log.warning("%s: %s is not JSON (%s); its trial metadata is not shown", path,
+                    META_TOPIC, exc)
+        return None
+    if not isinstance(meta, dict):
+        log.warning("%s: %s is not a JSON object; its trial metadata is not shown", path,
+                    META_TOPIC)
+        return None
+    out = {k: meta[k] for k in META_FIELDS if k in meta}
+    world = meta.get("world_text")
+    world = world if isinstance(world, str) else ""
+    out["world_text_chars"] = len(world)
+    if world_text:
+        out["world_text"] = world
+    return out
 
 
 def _replay_choice(reader: Any, path: Any) -> dict[str, str]:
@@ -160,4 +200,11 @@ def describe_text(d: Mapping[str, Any]) -> str:
             f"distortion {c['distortion_model']}")
         lines += ["", f"camera:      {c['topic']} (frame {c['frame_id'] or 'none'}): {calib}",
                   f"  mount:     {c['mount']}"]
+    trial = d.get("trial")
+    if trial is not None:
+        lines += ["", "trial:       (written by loomlab, /trial/meta)"]
+        lines += [f"  {k + ':':12s} {trial[k]}" for k in META_FIELDS if k in trial]
+        lines.append(f"  {'world file:':12s} {trial['world_text_chars']} characters recorded")
+        if "world_text" in trial:
+            lines += ["", "world file:", trial["world_text"]]
     return "\n".join(lines)

@@ -43,6 +43,34 @@ def test_bad_argument_gives_a_one_line_error(tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize("command", sorted(SUBCOMMANDS))
+def test_an_unknown_option_is_named_by_its_subcommand(command: str,
+                                                      capsys: pytest.CaptureFixture[str]) -> None:
+    """An unknown option after a subcommand ends as that subcommand's usage error (exit 2,
+    its usage, ``loomlab COMMAND: error: ...``), not the top-level parser's; nothing runs.
+    (Where the subcommand misses a required argument or takes the stray value as its
+    positional, argparse names that first: still the subcommand's error.)"""
+    with pytest.raises(SystemExit) as exc:
+        main([command, "--bogus-option", "7"])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.rstrip().splitlines()
+    assert any(line.startswith(f"usage: loomlab {command}") for line in err)
+    assert err[-1].startswith(f"loomlab {command}: error: ")
+
+
+@pytest.mark.parametrize("argv", [["run"], ["world", "list"], ["info", "x.mcap"],
+                                  ["replay", "x.mcap"], ["stats", "paths.csv"]])
+def test_an_unknown_option_is_reported_as_unrecognized(argv: list[str],
+                                                       capsys: pytest.CaptureFixture[str]
+                                                       ) -> None:
+    """With the subcommand's arguments complete, the stray option itself is named."""
+    with pytest.raises(SystemExit) as exc:
+        main([*argv, "--bogus-option", "7"])
+    assert exc.value.code == 2
+    assert capsys.readouterr().err.rstrip().endswith(
+        f"loomlab {argv[0]}: error: unrecognized arguments: --bogus-option 7")
+
+
+@pytest.mark.parametrize("command", sorted(SUBCOMMANDS))
 def test_every_subcommand_prints_its_help(command: str, capsys: pytest.CaptureFixture[str]
                                           ) -> None:
     """argparse formats help strings with %: a bare % in one (e.g. '±5%') crashes --help."""

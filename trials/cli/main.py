@@ -70,7 +70,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         module.register(commands[name])
     else:
         module = None
-    args = parser.parse_args(argv)
+    args, extra = parser.parse_known_args(argv)
+    if extra:  # named by the subcommand, with its usage: `loomlab run: error: ...`
+        (commands[name] if module is not None else parser).error(
+            f"unrecognized arguments: {' '.join(extra)}")
     logging.basicConfig(
         level=logging.WARNING - 10 * min(args.verbose, 2),
         format="%(levelname)s %(name)s: %(message)s",

@@ -12,7 +12,10 @@ second of each run, which other users of a loaded machine do not depress. Also:
   process pins itself to one core;
 - ``render_cpu_ms`` / ``render_cpu_ms_p95``: the render stage of the reported run in this
   thread's CPU time (``Camera.render``, pixel noise included), which other users of the
-  machine inflate less than the wall-clock ``render_ms``.
+  machine inflate less than the wall-clock ``render_ms``;
+- ``overhead_over_render_truth``: ``overhead_over_render`` of the same loop without the vision
+  (seed 0, exact percepts, the camera's frames still rendered, one core): physics, control,
+  sinks and the loop alone, the part of the 0.25 target that vision cannot have.
 
 Run: .venv/bin/python bench/loop.py [--ticks N]   (prints one JSON line; ``--ticks``: the
 stage figures over the first N ticks, to compare with older trials that ended sooner)
@@ -110,6 +113,9 @@ def main() -> None:
     render = sum(part.tick_timing["render"])
     vga = Trial(TrialConfig(seed=0, perception="vision", width=640, height=480,
                             timeout_s=6.0)).run()
+    truth = first_ticks(Trial(TrialConfig(seed=0, perception="truth", render_frames=True)).run(),
+                        args.ticks)
+    truth_render = sum(truth.tick_timing["render"])
     print(json.dumps({
         "resolution": "320x240",
         "camera_hz": 30,
@@ -130,6 +136,7 @@ def main() -> None:
         "render_cpu_ms": round(float(np.median(best_render_cpu)), 2),
         "render_cpu_ms_p95": round(float(np.percentile(best_render_cpu, 95)), 2),
         "overhead_over_render": round((part.wall_s - render) / render, 3),
+        "overhead_over_render_truth": round((truth.wall_s - truth_render) / truth_render, 3),
         "rtf_640x480": round(vga.metrics["rtf"], 3),
         "rtf_main_job": round(rtf_main, 3),
         "main_job_cores": cores,

@@ -74,3 +74,18 @@ def test_loomlab_run_record(tmp_path: Path, capsys: pytest.CaptureFixture) -> No
     assert d["status"] == "complete" and d["meta"]["perception"] == "truth"
     assert topics["/follower/camera/image"] == topics["/follower/percept"] == 16  # 0.5 s, 30 Hz
     assert d["meta"]["recording"]["frame_format"] == "jpeg"
+
+
+@pytest.mark.parametrize("world, controller", [("wall-corridor", "plan"),
+                                               ("bamberger-corridor", "tau-balancing")])
+def test_replay_drives_the_recorded_controller(tmp_path: Path, world: str,
+                                               controller: str) -> None:
+    """A trial that tau balancing steered (the wall corridor's plan names it, or
+    ``--controller tau-balancing``) replays through tau balancing, not the supervisor."""
+    path = tmp_path / "tau.mcap"
+    Trial(TrialConfig(world=world, controller=controller, timeout_s=0.5, perception="vision"),
+          sinks=[McapRecorder(path)]).run()
+    r = replay_recording(path).reports["follower"]
+    assert r.identical, r.table()
+    assert r.fields["command.cmd_u"].compared == r.frames > 0
+    assert r.fields["command.mode"].differ == 0

@@ -5,8 +5,9 @@
 every recorded frame with the odometry of its tick (decoded by :mod:`trials.recording.ticks`)
 to a percept function (by default :class:`trials.sim.perception.VisionPerceiver`, the trial's
 own vision perception: :class:`vision.estimator.LoomEstimator` plus dead reckoning of the
-landmarks it did not measure) and the resulting percepts to a fresh
-:class:`controllers.supervisor.Supervisor` built from the recorded world and settings. It
+landmarks it did not measure) and the resulting percepts to a fresh controller built from the
+recorded world and settings (:func:`controller_of`: the
+:class:`controllers.supervisor.Supervisor`, or tau balancing where the trial drove with it). It
 compares, field by field, the replayed percepts and commands with the recorded ones
 (:class:`trials.recording.diff.ReplayReport`). With unchanged settings and PNG frames
 (lossless) the replay reproduces the recording; with a changed setting (``overrides``, e.g.
@@ -191,6 +192,50 @@ def supervisor_of(meta: Mapping[str, Any], vehicle: str,
     return Supervisor(world.plan, leader_plan, config)
 
 
+def controller_name_of(meta: Mapping[str, Any], vehicle: str) -> str:
+    """The controller setting the recorded trial gave ``vehicle`` (``"plan"``, ``"supervisor"``,
+    ``"tau-balancing"`` or a factory's name): from the settings' vehicle list, else the
+    trial's ``controller`` for its subject (the follower) and ``"plan"`` for a leader."""
+    settings = meta.get("settings", {})
+    if not isinstance(settings, Mapping):
+        return "plan"
+    listed = settings.get("vehicles")
+    if isinstance(listed, list):
+        for entry in listed:
+            if isinstance(entry, Mapping) and entry.get("name") == vehicle:
+                name = entry.get("controller", "plan")
+                return name if isinstance(name, str) else "plan"
+        return "plan"
+    name = settings.get("controller", "plan") if vehicle == "follower" else "plan"
+    return name if isinstance(name, str) else "plan"
+
+
+def controller_of(meta: Mapping[str, Any], vehicle: str,
+                  overrides: Mapping[str, Any] | None = None
+                  ) -> Callable[[Percept], float] | None:
+    """A fresh controller as the recorded trial built it for ``vehicle``: the supervisor
+    (:func:`supervisor_of`, with ``supervisor.*`` overrides) or tau balancing, as its
+    ``controller`` setting and the world's plan name it; ``None`` for a user's controller
+    (a factory is not rebuilt: only the percepts are compared)."""
+    from trials.sim.vehicle import CONTROLLERS, plan_controller
+
+    name = controller_name_of(meta, vehicle)
+    if name not in CONTROLLERS:
+        log.info("vehicle %s drove with controller %s: only its percepts are replayed",
+                 vehicle, name)
+        return None
+    world = world_of(meta)
+    if world is None:
+        raise RecordingError("the recording has no world file text: no plan to replay")
+    if name == "plan":
+        name = plan_controller(world)
+    if name == "tau-balancing":
+        from controllers.tau_balancing import TauBalancing, TauBalancingConfig
+
+        return TauBalancing(TauBalancingConfig().at_scale(world.scale))
+    return supervisor_of(meta, vehicle, overrides)
+
+
 def follows_of(meta: Mapping[str, Any], vehicle: str) -> str | None:
     """The vehicle ``vehicle`` followed in the recorded trial (``None``: none): from the
     settings' vehicle list, or, in recordings without one, the follower of a ``leader`` trial."""
@@ -240,8 +285,9 @@ def replay_recording(
         percept_fn: a percept function for all vehicles, or a factory ``vehicle -> percept
             function``; ``None``: :func:`perceiver_from_meta` with ``overrides``.
         controller_factory: ``vehicle -> controller(percept) -> curvature``; ``None``:
-            :func:`supervisor_of` with ``overrides``. A controller with an ``active``
-            attribute (the supervisor) is compared on the mode too.
+            :func:`controller_of` with ``overrides`` (the recorded trial's supervisor or
+            tau balancing). A controller with an ``active`` attribute is compared on the mode
+            too.
         overrides: dotted settings, ``vision.*`` (estimator) and ``supervisor.*``.
         out: write the replayed stream to this new recording.
         frame_format: frame encoding of ``out`` (default: the recording's).
@@ -278,7 +324,7 @@ def replay_recording(
         if controller_factory is not None:
             ctrls[v] = controller_factory(v)
         elif world_of(meta) is not None and footage_of(meta) is None:
-            ctrls[v] = supervisor_of(meta, v, overrides)
+            ctrls[v] = controller_of(meta, v, overrides)
         # else: real footage has no recorded commands (and without a world no plan); only
         # percepts are compared
     reports = {v: ReplayReport(v, str(meta.get("perception", "")), tolerance=tolerance)

@@ -172,3 +172,21 @@ def test_the_features_own_primitive_on_a_collision_course_spares_the_followers(w
             world, PopulationConfig(seed=s, collision_target=target)).outcomes.values()]
         crashed[target] = outcomes.count("collision") / len(outcomes)
     assert crashed["next"] > 0.1 and crashed["feature"] < 0.03, crashed
+
+
+def test_the_woods_on_the_right_of_travel_collide_where_they_are():
+    """Every wooded region counts, on its own side of travel: the mirrored corridor's woods
+    are below its edge (vehicles entering on its axis are not in them), and the both-sides
+    corridor's second region is woods too."""
+    mirrored = load_world("bamberger-corridor-mirrored")
+    hits = truth._Obstacles(mirrored, 0.15)
+    assert hits.hit(np.array([[0.0, -1.5], [5.0, 0.0]])).tolist() == [False, False]
+    assert hits.hit(np.array([[0.0, -3.5], [8.0, -5.8]])).tolist() == [True, True]
+    result = run_truth_population(mirrored, PopulationConfig(seed=0, window=(0.0, 8.0)))
+    assert result.outcome_counts().get("goal", 0) > 0
+    both = load_world("bamberger-corridor-both-sides")
+    edge = both.woods[0]
+    x = 9.0
+    inside = np.array([[x, float(edge.y_at(x)) - 0.5]])
+    assert truth._Obstacles(both, 0.15).hit(inside).tolist() == [True]
+    assert not truth._Obstacles(load_world("bamberger-corridor"), 0.15).hit(inside)[0]

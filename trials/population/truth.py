@@ -107,23 +107,38 @@ class PopulationResult:
 
 
 class _Obstacles:
-    """Fast collision test of points against the footprints and the woods."""
+    """Fast collision test of points against the footprints, the solids and the woods (every
+    wooded region: an edge on its own side of travel, or a polygon)."""
 
     def __init__(self, world: World, body_radius: float) -> None:
         items = list(world.landmarks) + list(world.scenery)
         self.centres = np.array([lm.position for lm in items], float).reshape(-1, 2)
         self.radii = np.array([lm.radius for lm in items], float) + body_radius
-        self.edge = (None if world.wood_edge is None
-                     else np.asarray(world.wood_edge.points, float))
+        self.edges = [(np.asarray(r.points, float), 1 if r.side >= 0 else -1)
+                      for r in world.wooded_regions if not r.closed]
+        self.woods = None
+        if any(r.closed for r in world.wooded_regions) or world.solids:
+            from worlds.geometry import WorldGeometry
+
+            self.woods = WorldGeometry(world, include_scenery=False)
+        self.polygons = any(r.closed for r in world.wooded_regions)
         self.body = body_radius
 
     def hit(self, p: np.ndarray) -> np.ndarray:
         d2 = ((p[:, None, :] - self.centres[None]) ** 2).sum(axis=2)
         out = (d2 < self.radii[None] ** 2).any(axis=1)
-        if self.edge is not None:
-            e = self.edge
+        for e, side in self.edges:
             inside_x = (p[:, 0] >= e[0, 0]) & (p[:, 0] <= e[-1, 0])
-            out |= inside_x & (p[:, 1] > np.interp(p[:, 0], e[:, 0], e[:, 1]) - self.body)
+            y_edge = np.interp(p[:, 0], e[:, 0], e[:, 1])
+            out |= inside_x & ((p[:, 1] > y_edge - self.body) if side > 0
+                               else (p[:, 1] < y_edge + self.body))
+        if self.woods is not None and len(p):
+            if self.polygons:
+                closed = self.woods.in_woods(p) | (
+                    self.woods.distance_to_wood_edge(p) < self.body)
+                out |= closed
+            if len(self.woods.solids):
+                out |= self.woods.solids.nearest(p)[1] < self.body
         return out
 
 

@@ -89,3 +89,5 @@ def test_replay_drives_the_recorded_controller(tmp_path: Path, world: str,
     assert r.identical, r.table()
     assert r.fields["command.cmd_u"].compared == r.frames > 0
     assert r.fields["command.mode"].differ == 0
+    with pytest.raises(ValueError, match="drove with tau balancing, not the supervisor"):
+        replay_recording(path, overrides={"supervisor.safety_radius": 0.3})

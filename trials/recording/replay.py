@@ -232,6 +232,11 @@ def controller_of(meta: Mapping[str, Any], vehicle: str,
     if name == "tau-balancing":
         from controllers.tau_balancing import TauBalancing, TauBalancingConfig
 
+        changed = overrides_under(overrides or {}, "supervisor")
+        if changed:
+            raise SettingError(f"setting supervisor.{next(iter(changed))}: vehicle {vehicle} "
+                               "drove with tau balancing, not the supervisor")
+
         return TauBalancing(TauBalancingConfig().at_scale(world.scale))
     return supervisor_of(meta, vehicle, overrides)
 

@@ -139,6 +139,23 @@ def test_paper_rows_from_populations() -> None:
     assert md.count("\n|") == len(rows) + 2
 
 
+def test_paper_rows_measure_y_toward_the_woods_of_a_mirrored_world() -> None:
+    """In the mirrored corridor the woods are at -y: the claims about curving toward the
+    woods and the mean-y correlations read y toward them, so the mirror image of the default
+    corridor agrees with the paper where the default corridor does."""
+    runs = run_seeds(load_world("bamberger-corridor-mirrored"), [0, 1], window=(0.0, 40.0))
+    assert {r["woods_side"] for r in runs} == {-1}
+    rows = {r["claim"]: r for r in paper_rows(runs)}
+    g2 = next(r for c, r in rows.items() if c.startswith("the follower group G2"))
+    assert all(r["groups"]["G2_minus_G1_mean_y_m"] < 0 for r in runs)  # G2 nearer -y ...
+    assert g2["sign"] == "yes" and "toward the woods is -y" in g2["note"]  # ... the woods
+    mean_y = next(r for c, r in rows.items() if c.endswith("mean y against initial distance"))
+    assert float(mean_y["simulation"].split()[0]) == pytest.approx(
+        -np.mean([r["correlations"]["mean_y"]["r"] for r in runs]), abs=1e-3)
+    route = next(r for c, r in rows.items() if c.endswith("route against initial distance"))
+    assert "toward the woods" not in route["note"]
+
+
 @pytest.mark.slow
 def test_paper_command_over_ten_seeds(tmp_path: Path) -> None:
     res = _run("paper", "--out", str(tmp_path), "--noise")

@@ -68,6 +68,8 @@ def run_seeds(world: World, seeds: Sequence[int], **config) -> list[dict]:
         dl = [by_id[p.follower].length_m - by_id[p.leader].length_m for p in an.pairs
               if by_id[p.follower].complete and by_id[p.leader].complete]
         d["pair_route_diff_m"] = float(np.mean(dl)) if dl else None
+        # the paper's y is toward the woods: +y unless the world's woods are on the right
+        d["woods_side"] = -1 if world.wood_edge is not None and world.wood_edge.side < 0 else 1
         out.append(d)
     return out
 
@@ -76,6 +78,8 @@ def paper_rows(runs: list[dict]) -> list[dict]:
     """The table's rows from :func:`run_seeds` output."""
     rows = []
     n = len(runs)
+    side = runs[0].get("woods_side", 1) if runs else 1  # -1: toward the woods is -y
+    toward = "" if side > 0 else "; y toward the woods is -y in this world"
     bins = sum(r["emergence"]["counts"]["bins"] for r in runs)
     for key, paper in PAPER_P.items():
         vals = [r["emergence"]["counts"]["probabilities"][key] for r in runs]
@@ -101,13 +105,14 @@ def paper_rows(runs: list[dict]) -> list[dict]:
              "G2_minus_G1_mean_y_m", "G2 above G1"),
             ("the follower takes the longer route: G2 − G1 route in x ∈ [0, 12] m",
              "G2_minus_G1_route_m", "G2 longer")):
-        vals = [r["groups"][key] for r in runs]
+        flip = side if key.endswith("mean_y_m") else 1
+        vals = [None if r["groups"][key] is None else flip * r["groups"][key] for r in runs]
         m, sd = _ms(vals)
         pos = sum(v is not None and v > 0 for v in vals)
         rows.append({"claim": label, "paper": paper_text,
                      "simulation": f"{m:+.3f} ± {sd:.3f} m ({pos} of {n} seeds > 0)",
                      "sign": _yes(m > 0 and pos >= 0.8 * n), "magnitude": "n/a",
-                     "note": "the paper prints no value"})
+                     "note": "the paper prints no value" + (toward if flip < 0 else "")})
     vals = [r["pair_route_diff_m"] for r in runs]
     m, sd = _ms(vals)
     pos = sum(v is not None and v > 0 for v in vals)
@@ -119,7 +124,9 @@ def paper_rows(runs: list[dict]) -> list[dict]:
              "mean_y": "R: follower − leader mean y against initial distance",
              "route": "R: follower − leader route against initial distance"}
     for key, paper in PAPER_R.items():
-        vals = [r["correlations"][key]["r"] for r in runs]
+        flip = side if key in ("window", "mean_y") else 1
+        vals = [None if r["correlations"][key]["r"] is None
+                else flip * r["correlations"][key]["r"] for r in runs]
         m, sd = _ms(vals)
         same = sum(v is not None and np.sign(v) == np.sign(paper) for v in vals)
         rows.append({"claim": names[key], "paper": f"{paper:+.4f}",
@@ -127,7 +134,7 @@ def paper_rows(runs: list[dict]) -> list[dict]:
                      "sign": _yes(np.sign(m) == np.sign(paper) and same >= 0.8 * n),
                      "magnitude": _yes(abs(m - paper) <= 2 * max(sd, 0.05)),
                      "note": f"n = {int(np.mean([r['correlations'][key]['n'] for r in runs]))}"
-                             " points per seed"})
+                             " points per seed" + (toward if flip < 0 else "")})
     total = sum(PAPER_CLASSES.values())
     sim = {c: _ms([r["classes"][c] / max(1, sum(r["classes"].values())) for r in runs])[0]
            for c in PAPER_CLASSES}

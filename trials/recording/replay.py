@@ -59,6 +59,7 @@ from trials.sim.stream import (
     SwitchEvent,
     TrialSummary,
 )
+from trials.sim.vehicle import CONTROLLERS, builtin_controller, plan_controller
 
 log = logging.getLogger(__name__)
 
@@ -176,6 +177,16 @@ def world_of(meta: Mapping[str, Any]) -> Any:
                        scale=scale)
 
 
+def supervisor_config_of(meta: Mapping[str, Any],
+                         overrides: Mapping[str, Any] | None = None) -> SupervisorConfig:
+    """The recorded trial's supervisor settings, with ``supervisor.*`` overrides applied."""
+    settings = meta.get("settings", {})
+    config = SupervisorConfig()
+    if isinstance(settings, Mapping) and isinstance(settings.get("supervisor"), Mapping):
+        config = apply_overrides(config, dict(settings["supervisor"]), "supervisor")
+    return apply_overrides(config, overrides_under(overrides or {}, "supervisor"), "supervisor")
+
+
 def supervisor_of(meta: Mapping[str, Any], vehicle: str,
                   overrides: Mapping[str, Any] | None = None) -> Supervisor:
     """A fresh supervisor as the recorded trial built it for ``vehicle``, with
@@ -183,13 +194,8 @@ def supervisor_of(meta: Mapping[str, Any], vehicle: str,
     world = world_of(meta)
     if world is None:
         raise RecordingError("the recording has no world file text: no plan to replay")
-    settings = meta.get("settings", {})
-    config = SupervisorConfig()
-    if isinstance(settings.get("supervisor"), Mapping):
-        config = apply_overrides(config, dict(settings["supervisor"]), "supervisor")
-    config = apply_overrides(config, overrides_under(overrides or {}, "supervisor"), "supervisor")
-    leader_plan = world.leader_plan if follows_of(meta, vehicle) is not None else ()
-    return Supervisor(world.plan, leader_plan, config)
+    return builtin_controller("supervisor", world, supervisor_config_of(meta, overrides),
+                              follows_of(meta, vehicle) is not None)
 
 
 def controller_name_of(meta: Mapping[str, Any], vehicle: str) -> str:
@@ -213,12 +219,11 @@ def controller_name_of(meta: Mapping[str, Any], vehicle: str) -> str:
 def controller_of(meta: Mapping[str, Any], vehicle: str,
                   overrides: Mapping[str, Any] | None = None
                   ) -> Callable[[Percept], float] | None:
-    """A fresh controller as the recorded trial built it for ``vehicle``: the supervisor
-    (:func:`supervisor_of`, with ``supervisor.*`` overrides) or tau balancing, as its
-    ``controller`` setting and the world's plan name it; ``None`` for a user's controller
-    (a factory is not rebuilt: only the percepts are compared)."""
-    from trials.sim.vehicle import CONTROLLERS, plan_controller
-
+    """A fresh controller as the recorded trial built it for ``vehicle``
+    (:func:`trials.sim.vehicle.builtin_controller`, as a trial builds it): the supervisor,
+    with ``supervisor.*`` overrides, or tau balancing, as its ``controller`` setting and the
+    world's plan name it; ``None`` for a user's controller (a factory is not rebuilt: only the
+    percepts are compared)."""
     name = controller_name_of(meta, vehicle)
     if name not in CONTROLLERS:
         log.info("vehicle %s drove with controller %s: only its percepts are replayed",
@@ -229,16 +234,12 @@ def controller_of(meta: Mapping[str, Any], vehicle: str,
         raise RecordingError("the recording has no world file text: no plan to replay")
     if name == "plan":
         name = plan_controller(world)
-    if name == "tau-balancing":
-        from controllers.tau_balancing import TauBalancing, TauBalancingConfig
-
-        changed = overrides_under(overrides or {}, "supervisor")
-        if changed:
-            raise SettingError(f"setting supervisor.{next(iter(changed))}: vehicle {vehicle} "
-                               "drove with tau balancing, not the supervisor")
-
-        return TauBalancing(TauBalancingConfig().at_scale(world.scale))
-    return supervisor_of(meta, vehicle, overrides)
+    changed = overrides_under(overrides or {}, "supervisor")
+    if name == "tau-balancing" and changed:
+        raise SettingError(f"setting supervisor.{next(iter(changed))}: vehicle {vehicle} "
+                           "drove with tau balancing, not the supervisor")
+    return builtin_controller(name, world, supervisor_config_of(meta, overrides),
+                              follows_of(meta, vehicle) is not None)
 
 
 def follows_of(meta: Mapping[str, Any], vehicle: str) -> str | None:

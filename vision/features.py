@@ -56,6 +56,12 @@ class DetectorConfig:
         min_distance_px: new keypoints keep at least about this distance from existing tracks.
         border_px: no keypoints closer than this to the image border.
         freak_pattern_scale: FREAK ``patternScale`` (smaller keeps points nearer the border).
+        fill_cells_to: when the tracker has room for fewer new points than there are
+            candidates, the grid cells holding fewer than this many points (live tracks and
+            the candidates chosen before) are served first, the emptiest first; the rest of
+            the room goes to the strongest corners anywhere. 0 serves the strongest corners
+            alone, which lets one textured part of the scene take every track while another
+            keeps none.
     """
 
     detector: DetectorName = "fast"
@@ -65,6 +71,7 @@ class DetectorConfig:
     min_distance_px: float = 6.0
     border_px: int = 6
     freak_pattern_scale: float = 11.0
+    fill_cells_to: int = 2
 
     def __post_init__(self) -> None:
         if self.detector not in ("fast", "agast", "orb"):
@@ -76,6 +83,9 @@ class DetectorConfig:
             raise VisionConfigError(f"grid must be two integers >= 1, got {self.grid!r}")
         if self.per_cell < 1:
             raise VisionConfigError(f"per_cell must be >= 1, got {self.per_cell!r}")
+        if not (isinstance(self.fill_cells_to, int) and self.fill_cells_to >= 0):
+            raise VisionConfigError(
+                f"fill_cells_to must be an integer >= 0, got {self.fill_cells_to!r}")
         if not self.min_distance_px >= 1.0:
             raise VisionConfigError(
                 f"min_distance_px must be >= 1, got {self.min_distance_px!r}")
@@ -178,29 +188,48 @@ class FeatureExtractor:
         first = np.sort(first)
         return pts[first], resp[first]
 
-    def spread(self, pts: NDArray[np.float32], resp: NDArray[np.float32], shape: tuple[int, int],
-               max_points: int) -> NDArray[np.int64]:
-        """Indices of up to ``max_points`` of the candidates, at most ``per_cell`` per cell of
-        the spreading grid, strongest first."""
-        if max_points <= 0 or not len(pts):
-            return np.empty(0, np.int64)
+    def _cells(self, pts: NDArray[np.float32], shape: tuple[int, int]) -> NDArray[np.int64]:
+        """The spreading grid's cell of each point ``(M, 2)``."""
         h, w = shape
         gx, gy = self.config.grid
-        cid = (np.minimum((pts[:, 1] * gy / h).astype(np.int64), gy - 1) * gx
-               + np.minimum((pts[:, 0] * gx / w).astype(np.int64), gx - 1))
+        return (np.minimum(np.maximum((pts[:, 1] * gy / h).astype(np.int64), 0), gy - 1) * gx
+                + np.minimum(np.maximum((pts[:, 0] * gx / w).astype(np.int64), 0), gx - 1))
+
+    def spread(self, pts: NDArray[np.float32], resp: NDArray[np.float32], shape: tuple[int, int],
+               max_points: int, live: NDArray[np.float32] | None = None) -> NDArray[np.int64]:
+        """Indices of up to ``max_points`` of the candidates, at most ``per_cell`` per cell of
+        the spreading grid: first, in the cells that hold fewer than ``fill_cells_to`` points
+        (the ``live`` track positions ``(K, 2)`` and the candidates chosen before), the
+        emptiest cells first and the strongest candidate first among equals; then the
+        strongest candidates anywhere."""
+        if max_points <= 0 or not len(pts):
+            return np.empty(0, np.int64)
+        gx, gy = self.config.grid
+        cid = self._cells(pts, shape)
         order = np.lexsort((-resp, cid))
         cid_s = cid[order]
         starts = np.searchsorted(cid_s, cid_s, side="left")
         rank = np.arange(len(cid_s)) - starts
-        chosen = order[rank < self.config.per_cell]
-        return chosen[np.argsort(-resp[chosen], kind="stable")][:max_points]
+        keep = rank < self.config.per_cell
+        chosen = order[keep]
+        to = self.config.fill_cells_to
+        if to == 0:
+            return chosen[np.argsort(-resp[chosen], kind="stable")][:max_points]
+        held = np.zeros(gx * gy, np.int64)
+        if live is not None and len(live):
+            held = np.bincount(self._cells(np.asarray(live, np.float32), shape),
+                               minlength=gx * gy)
+        # a candidate's place in the queue: the points its cell holds before it, counted up
+        # to fill_cells_to (all candidates of the cells that are full enough queue as equals)
+        fill = np.minimum(held[cid_s[keep]] + rank[keep], to)
+        return chosen[np.lexsort((-resp[chosen], fill))][:max_points]
 
     def detect(self, gray: NDArray[np.uint8], occupied: NDArray[np.float32] | None,
                max_points: int) -> NDArray[np.float32]:
         """Up to ``max_points`` new keypoints ``(M, 2)``: :meth:`candidates` thinned by
         :meth:`spread`."""
         pts, resp = self.candidates(gray, occupied)
-        return pts[self.spread(pts, resp, gray.shape, max_points)]
+        return pts[self.spread(pts, resp, gray.shape, max_points, occupied)]
 
     def describe(self, gray: NDArray[np.uint8], pts: NDArray[np.float32]
                  ) -> tuple[NDArray[np.uint8], NDArray[np.bool_]]:

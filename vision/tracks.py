@@ -319,7 +319,7 @@ class Tracker:
         cand, resp = feats.candidates(gray, live, (raw, raw_resp), occ)
         # Fresh candidates spread over the grid, plus every raw keypoint near a lost track's
         # predicted position (the spreading and spacing rules would hide some of those).
-        fresh_pts = cand[feats.spread(cand, resp, gray.shape, room)]
+        fresh_pts = cand[feats.spread(cand, resp, gray.shape, room, live)]
         if pending and len(raw):
             # The raw keypoint nearest to each lost track's predicted position, if close.
             pred, gap = pred_all, gap_all

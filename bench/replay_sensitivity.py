@@ -17,7 +17,12 @@ both made). The raw replay is the reference because with the default settings it
 trial's percepts exactly (tests/test_rosbag.py); ``default`` is then the JPEG figure of
 docs/recording.md.
 
-    .venv/bin/python bench/replay_sensitivity.py [--stages]
+``--set vision.KEY=VALUE`` (repeatable): every replay of either kind with these estimator
+settings, and the reference then the raw frames' replay with them (not the trial's own
+percepts), e.g. ``--set vision.tracker.detector.fill_cells_to=0`` for the strongest-first
+tracker on the same frames (docs/recording.md).
+
+    .venv/bin/python bench/replay_sensitivity.py [--stages] [--set vision.KEY=VALUE ...]
 """
 
 from __future__ import annotations
@@ -59,22 +64,54 @@ STAGES["all_gates_off"] = {k: v for name in ("no_forward_backward_check", "no_re
                            for k, v in STAGES[name].items()}
 
 
-def stage_differences(tmp: Path, run: object) -> dict[str, float | int]:
-    """The ``--stages`` figures (see the module docstring)."""
+def differences(a: list, b: list) -> list[float]:
+    """Relative time-to-transit differences of two replays' percepts, over the landmarks
+    both measured."""
+    rel = []
+    for pa, pb in zip(a, b, strict=True):
+        ma, mb = measured(pa), measured(pb)
+        rel += [abs(mb[k][0] - ma[k][0]) / abs(ma[k][0]) for k in ma.keys() & mb.keys()]
+    return rel
+
+
+def replay(bag: Path, out: Path, overrides: dict) -> list:
+    """The percepts of a bag's replay with the estimator ``overrides``."""
+    return replay_bag(bag, out, world="bamberger-corridor", overrides=overrides).percepts
+
+
+def stage_differences(tmp: Path, run: object, base: dict) -> dict[str, float | int]:
+    """The ``--stages`` figures (see the module docstring), on top of the ``base`` settings."""
     out: dict[str, float | int] = {}
     raw = write_run("mcap", tmp / "raw", run, "rgb8")
     jpeg = write_run("mcap", tmp / "jpeg", run, "jpeg", quality=90)
     for name, overrides in STAGES.items():
-        a = replay_bag(raw, tmp / f"raw_{name}.csv", world="bamberger-corridor",
-                       overrides=overrides).percepts
-        b = replay_bag(jpeg, tmp / f"jpeg_{name}.csv", world="bamberger-corridor",
-                       overrides=overrides).percepts
-        rel = []
-        for pa, pb in zip(a, b, strict=True):
-            ma, mb = measured(pa), measured(pb)
-            rel += [abs(mb[k][0] - ma[k][0]) / abs(ma[k][0]) for k in ma.keys() & mb.keys()]
+        settings = {**base, **overrides}
+        rel = differences(replay(raw, tmp / f"raw_{name}.csv", settings),
+                          replay(jpeg, tmp / f"jpeg_{name}.csv", settings))
         out[f"jpeg_median_rel_tau_diff_{name}"] = float(f"{np.median(rel):.3g}")
         out[f"pairs_{name}"] = len(rel)
+    return out
+
+
+def parse_sets(items: list[str]) -> dict[str, float | int | bool | str]:
+    """``--set vision.KEY=VALUE`` items as replay overrides (numbers and true/false parsed)."""
+    out: dict[str, float | int | bool | str] = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        if not sep or not key.startswith("vision."):
+            raise SystemExit(f"replay_sensitivity: --set {item!r}: expected vision.KEY=VALUE")
+        low = text.strip().lower()
+        value: float | int | bool | str = text.strip()
+        if low in ("true", "false"):
+            value = low == "true"
+        else:
+            for kind in (int, float):
+                try:
+                    value = kind(text)
+                    break
+                except ValueError:
+                    continue
+        out[key] = value
     return out
 
 
@@ -82,14 +119,21 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--stages", action="store_true",
                         help="the JPEG difference with each discrete stage switched off")
+    parser.add_argument("--set", action="append", default=[], metavar="vision.KEY=VALUE",
+                        help="estimator settings for every replay (repeatable)")
     args = parser.parse_args()
+    base = parse_sets(args.set)
     logging.disable(logging.WARNING)  # the default-mount warning of every replay
     out: dict[str, float | int] = {}
     with tempfile.TemporaryDirectory() as tmp:
         run, _ = simulate(Path(tmp) / "trial_bag")
         if args.stages:
-            print(json.dumps(stage_differences(Path(tmp), run)))
+            print(json.dumps(stage_differences(Path(tmp), run, base)))
             return
+        reference = None
+        if base:  # the raw frames' replay with the same settings
+            raw = write_run("mcap", Path(tmp) / "raw", run, "rgb8")
+            reference = replay(raw, Path(tmp) / "raw.csv", base)
         for frac in FRACTIONS:
             rng = np.random.default_rng(1)
 
@@ -101,8 +145,12 @@ def main() -> None:
 
             bag = write_run("mcap", Path(tmp) / f"p{frac:g}", run, "rgb8",
                             frames_through=perturb)
-            res = replay_bag(bag, Path(tmp) / f"p{frac:g}.csv", world="bamberger-corridor")
-            rel, n_trial, _ = tau_differences(run, res.percepts)
+            percepts = replay(bag, Path(tmp) / f"p{frac:g}.csv", base)
+            if reference is None:
+                rel, n_trial, _ = tau_differences(run, percepts)
+            else:
+                rel = differences(reference, percepts)
+                n_trial = sum(len(measured(p)) for p in reference)
             out[f"median_rel_tau_diff_{frac:g}"] = float(f"{np.median(rel):.3g}")
             out[f"measured_both_{frac:g}"] = len(rel)
         out["measured_trial"] = n_trial

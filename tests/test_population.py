@@ -100,6 +100,12 @@ def test_tree_leader_search_equals_comparing_every_pair(world, grouped):
     assert (tree[0] >= 0).mean() > 0.5
 
 
+def test_a_population_in_a_world_without_a_supervisor_plan_says_why():
+    with pytest.raises(ValueError, match="a population flies the supervisor's plan, and world "
+                                         "'wall-corridor' has no"):
+        run_truth_population(load_world("wall-corridor"))
+
+
 def test_poisson_emergence_passes_the_papers_tests_over_20_seeds():
     counts, passed, bins = {"P0": 0.0, "P1": 0.0, "P2+": 0.0}, 0, 0
     for seed in range(20):

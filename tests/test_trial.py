@@ -132,6 +132,19 @@ def test_timeout_and_bad_settings() -> None:
         TrialConfig(camera_hz=500.0)
     with pytest.raises(ValueError, match="width must be an integer"):
         TrialConfig(width=8)
+    for seed in (-1, 1.5, True):  # a seed numpy would refuse with a message naming nothing
+        with pytest.raises(ValueError, match="seed must be an integer >= 0"):
+            TrialConfig(seed=seed)
+
+
+def test_the_supervisor_in_a_world_without_its_plan_says_why() -> None:
+    """The wall corridors' plans steer by tau balancing and list no primitives: asking for the
+    supervisor there names the world and the way out, not the supervisor's 'plan is empty'."""
+    with pytest.raises(ValueError, match="world 'wall-corridor' has no \\[plan\\] primitives "
+                                         "for the supervisor \\(its plan steers with "
+                                         "tau-balancing\\); use --controller plan"):
+        Trial(TrialConfig(world="wall-corridor", perception="truth", controller="supervisor",
+                          timeout_s=0.2)).run()
 
 
 class _Recorder:

@@ -350,6 +350,16 @@ class World:
         """Every wooded region: ``wood_edge`` (when given), then ``woods``."""
         return ((self.wood_edge,) if self.wood_edge is not None else ()) + self.woods
 
+    def no_supervisor_plan(self) -> str | None:
+        """Why the supervisor cannot fly this world (its ``[plan]`` has no primitives), or
+        None when it can."""
+        if self.plan:
+            return None
+        why = f"world {self.name!r} has no [plan] primitives for the supervisor"
+        if self.controller != "supervisor":
+            why += f" (its plan steers with {self.controller})"
+        return why
+
     def landmark(self, landmark_id: str) -> Landmark:
         """The landmark (or scenery item) with this id; ``KeyError`` naming the known ids."""
         for lm in self.obstacles():

@@ -182,6 +182,9 @@ def run_truth_population(world: World, config: PopulationConfig | None = None
     first vehicle appeared; lanes that overlapped are merged and the whole run repeated, so the
     result is that of one global simulation."""
     cfg = config or PopulationConfig()
+    why = world.no_supervisor_plan()
+    if why is not None:  # a population flies the supervisor's plan
+        raise ValueError(f"a population flies the supervisor's plan, and {why}")
     rng = np.random.default_rng(cfg.seed)
     times = (np.sort(np.asarray(cfg.times, float)) if cfg.times is not None
              else poisson_times(cfg.rate, cfg.window, rng))

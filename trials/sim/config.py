@@ -126,6 +126,7 @@ class TrialConfig:
     principal_y_error_px: float = 0.0
 
     def __post_init__(self) -> None:
+        check_int("seed", self.seed, error=TrialConfigError, ge=0)
         for name in ("scale", "timeout_s", "speed", "physics_hz", "camera_hz", "hfov_deg",
                      "leader_ahead"):
             check_number(name, getattr(self, name), error=TrialConfigError, gt=0)

@@ -275,6 +275,10 @@ def builtin_controller(name: str, world: Any, supervisor_config: Any, follows: b
         name = plan_controller(world)
     if name == "tau-balancing":
         return TauBalancing(TauBalancingConfig().at_scale(world.scale))
+    why = world.no_supervisor_plan()
+    if why is not None:
+        raise TrialConfigError(f"controller 'supervisor': {why}; use --controller plan or "
+                               "tau-balancing")
     return Supervisor(world.plan, world.leader_plan if follows else (), supervisor_config)
 
 

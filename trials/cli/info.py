@@ -12,6 +12,7 @@ import sys
 from typing import Any
 
 from trials.recording.reader import Recording, open_recording
+from trials.recording.rosbag_info import META_FIELDS
 
 
 def register(parser: argparse.ArgumentParser) -> None:
@@ -75,7 +76,7 @@ def run(args: argparse.Namespace) -> int:
     meta = rec.meta
     if meta:
         lines += ["", "trial:"]
-        for key in ("world_name", "seed", "perception", "physics_hz", "control_hz", "vehicles"):
+        for key in META_FIELDS:
             lines.append(f"  {key + ':':12s} {meta.get(key)}")
         lines.append(f"  {'world file:':12s} {d['world_text_chars']} characters recorded")
         cams = meta.get("cameras", {})

@@ -116,12 +116,12 @@ class _Obstacles:
         self.radii = np.array([lm.radius for lm in items], float) + body_radius
         self.edges = [(np.asarray(r.points, float), 1 if r.side >= 0 else -1)
                       for r in world.wooded_regions if not r.closed]
-        self.woods = None
-        if any(r.closed for r in world.wooded_regions) or world.solids:
+        self.polygons = any(r.closed for r in world.wooded_regions)
+        self.geometry = None  # for wooded polygons and solids
+        if self.polygons or world.solids:
             from worlds.geometry import WorldGeometry
 
-            self.woods = WorldGeometry(world, include_scenery=False)
-        self.polygons = any(r.closed for r in world.wooded_regions)
+            self.geometry = WorldGeometry(world, include_scenery=False)
         self.body = body_radius
 
     def hit(self, p: np.ndarray) -> np.ndarray:
@@ -132,13 +132,12 @@ class _Obstacles:
             y_edge = np.interp(p[:, 0], e[:, 0], e[:, 1])
             out |= inside_x & ((p[:, 1] > y_edge - self.body) if side > 0
                                else (p[:, 1] < y_edge + self.body))
-        if self.woods is not None and len(p):
+        g = self.geometry
+        if g is not None and len(p):
             if self.polygons:
-                closed = self.woods.in_woods(p) | (
-                    self.woods.distance_to_wood_edge(p) < self.body)
-                out |= closed
-            if len(self.woods.solids):
-                out |= self.woods.solids.nearest(p)[1] < self.body
+                out |= g.in_woods(p) | (g.distance_to_wood_edge(p) < self.body)
+            if len(g.solids):
+                out |= g.solids.nearest(p)[1] < self.body
         return out
 
 

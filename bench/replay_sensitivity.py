@@ -41,6 +41,7 @@ sys.path[:0] = [str(ROOT), str(ROOT / "tests")]
 
 from rosbag_helpers import measured, simulate, tau_differences, write_run  # noqa: E402
 
+from trials.recording.overrides import parse_overrides  # noqa: E402
 from trials.recording.rosbag_replay import replay_bag  # noqa: E402
 
 FRACTIONS = (1e-4, 1e-3, 1e-2, 1e-1, 1.0)
@@ -93,28 +94,6 @@ def stage_differences(tmp: Path, run: object, base: dict) -> dict[str, float | i
     return out
 
 
-def parse_sets(items: list[str]) -> dict[str, float | int | bool | str]:
-    """``--set vision.KEY=VALUE`` items as replay overrides (numbers and true/false parsed)."""
-    out: dict[str, float | int | bool | str] = {}
-    for item in items:
-        key, sep, text = item.partition("=")
-        if not sep or not key.startswith("vision."):
-            raise SystemExit(f"replay_sensitivity: --set {item!r}: expected vision.KEY=VALUE")
-        low = text.strip().lower()
-        value: float | int | bool | str = text.strip()
-        if low in ("true", "false"):
-            value = low == "true"
-        else:
-            for kind in (int, float):
-                try:
-                    value = kind(text)
-                    break
-                except ValueError:
-                    continue
-        out[key] = value
-    return out
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--stages", action="store_true",
@@ -122,7 +101,10 @@ def main() -> None:
     parser.add_argument("--set", action="append", default=[], metavar="vision.KEY=VALUE",
                         help="estimator settings for every replay (repeatable)")
     args = parser.parse_args()
-    base = parse_sets(args.set)
+    try:
+        base = parse_overrides(args.set)
+    except ValueError as exc:
+        parser.error(str(exc))
     logging.disable(logging.WARNING)  # the default-mount warning of every replay
     out: dict[str, float | int] = {}
     with tempfile.TemporaryDirectory() as tmp:

@@ -53,6 +53,14 @@ def pixel_batch(tmp_path_factory):
     return out, stamps, second.getvalue()
 
 
+def test_the_threshold_line_is_printed_for_swept_keys_only(pixel_batch) -> None:
+    """``camera.pixel_std=0,4`` is swept and gets its line; ``scale`` and ``speed``, given one
+    value each, are fixed settings and get none."""
+    *_, printed = pixel_batch
+    lines = [line for line in printed.splitlines() if "success" in line and ":" in line]
+    assert [line.split(":")[0] for line in lines] == ["camera.pixel_std"]
+
+
 def test_two_seeds_by_two_pixel_noise_levels_give_four_results_and_a_consistent_summary(
         pixel_batch, capsys) -> None:
     out, stamps, _ = pixel_batch

@@ -70,8 +70,9 @@ def run(args: argparse.Namespace) -> int:
         signal.signal(signal.SIGTERM, previous)
     bar.close()
     print(result.table())  # noqa: T201 - command output
-    for key, values in sweeps:
-        if all(isinstance(v, int | float) and not isinstance(v, bool) for v in values):
+    for key, values in sweeps:  # the swept numeric keys (a key given one value is fixed)
+        if len(set(values)) > 1 and all(isinstance(v, int | float) and not isinstance(v, bool)
+                                        for v in values):
             value = first_below(result.summary, key)
             print(f"{key}: success first below 90 % at {value}" if value is not None  # noqa: T201
                   else f"{key}: success at or above 90 % at every swept value")

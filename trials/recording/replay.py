@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 
 from contract.percept import Percept, percept_from_dict
-from controllers.supervisor import Supervisor, SupervisorConfig
+from controllers.supervisor import SupervisorConfig
 from robots.odometry import Odometry
 from trials.recording.diff import TOLERANCE, ReplayReport
 from trials.recording.messages import camera_info_from_dict
@@ -187,32 +187,29 @@ def supervisor_config_of(meta: Mapping[str, Any],
     return apply_overrides(config, overrides_under(overrides or {}, "supervisor"), "supervisor")
 
 
-def supervisor_of(meta: Mapping[str, Any], vehicle: str,
-                  overrides: Mapping[str, Any] | None = None) -> Supervisor:
-    """A fresh supervisor as the recorded trial built it for ``vehicle``, with
-    ``supervisor.*`` overrides applied."""
-    world = world_of(meta)
-    if world is None:
-        raise RecordingError("the recording has no world file text: no plan to replay")
-    return builtin_controller("supervisor", world, supervisor_config_of(meta, overrides),
-                              follows_of(meta, vehicle) is not None)
+def _vehicle_entry(meta: Mapping[str, Any], vehicle: str
+                   ) -> tuple[Mapping[str, Any], Mapping[str, Any] | None]:
+    """The recording's settings, and ``vehicle``'s entry in their vehicle list (``{}`` when
+    it is not listed; ``None`` when the settings have no vehicle list)."""
+    settings = meta.get("settings", {})
+    if not isinstance(settings, Mapping):
+        return {}, None
+    listed = settings.get("vehicles")
+    if not isinstance(listed, list):
+        return settings, None
+    return settings, next((e for e in listed
+                           if isinstance(e, Mapping) and e.get("name") == vehicle), {})
 
 
 def controller_name_of(meta: Mapping[str, Any], vehicle: str) -> str:
     """The controller setting the recorded trial gave ``vehicle`` (``"plan"``, ``"supervisor"``,
     ``"tau-balancing"`` or a factory's name): from the settings' vehicle list, else the
     trial's ``controller`` for its subject (the follower) and ``"plan"`` for a leader."""
-    settings = meta.get("settings", {})
-    if not isinstance(settings, Mapping):
-        return "plan"
-    listed = settings.get("vehicles")
-    if isinstance(listed, list):
-        for entry in listed:
-            if isinstance(entry, Mapping) and entry.get("name") == vehicle:
-                name = entry.get("controller", "plan")
-                return name if isinstance(name, str) else "plan"
-        return "plan"
-    name = settings.get("controller", "plan") if vehicle == "follower" else "plan"
+    settings, entry = _vehicle_entry(meta, vehicle)
+    if entry is not None:
+        name = entry.get("controller", "plan")
+    else:
+        name = settings.get("controller", "plan") if vehicle == "follower" else "plan"
     return name if isinstance(name, str) else "plan"
 
 
@@ -245,15 +242,11 @@ def controller_of(meta: Mapping[str, Any], vehicle: str,
 def follows_of(meta: Mapping[str, Any], vehicle: str) -> str | None:
     """The vehicle ``vehicle`` followed in the recorded trial (``None``: none): from the
     settings' vehicle list, or, in recordings without one, the follower of a ``leader`` trial."""
-    settings = meta.get("settings", {})
-    listed = settings.get("vehicles") if isinstance(settings, Mapping) else None
-    if isinstance(listed, list):
-        for entry in listed:
-            if isinstance(entry, Mapping) and entry.get("name") == vehicle:
-                follows = entry.get("follows")
-                return follows if isinstance(follows, str) else None
-        return None
-    if isinstance(settings, Mapping) and settings.get("leader") and vehicle == "follower":
+    settings, entry = _vehicle_entry(meta, vehicle)
+    if entry is not None:
+        follows = entry.get("follows")
+        return follows if isinstance(follows, str) else None
+    if settings.get("leader") and vehicle == "follower":
         return "leader"
     return None
 

@@ -279,9 +279,17 @@ def test_info_cli_reports_channels_and_metadata(png_recording,
     topics = {c["topic"]: c for c in d["channels"]}
     assert topics["/follower/camera/image"]["messages"] == TICKS
     assert abs(topics["/follower/odometry"]["rate_hz"] - 30.0) < 1e-6
+    # each channel's first and last log time: the stream's ticks run k / 30 s, k < TICKS
+    odometry_times = [0.0, (TICKS - 1) / 30.0]
+    assert topics["/follower/odometry"]["first_s"] == pytest.approx(odometry_times[0], abs=1e-9)
+    assert topics["/follower/odometry"]["last_s"] == pytest.approx(odometry_times[-1], abs=1e-9)
+    assert topics["/trial/meta"]["first_s"] == topics["/trial/meta"]["last_s"] == 0.0
     assert d["meta"]["world_name"] == "bamberger-corridor" and d["meta"]["seed"] == 0
     assert d["world_text_chars"] == len(rs.meta().world_text)
     assert main(["info", str(path)]) == 0
     text = capsys.readouterr().out
     assert "status:      complete" in text and "/follower/camera/image" in text
     assert "foxglove.CompressedImage" in text and "world_name:  bamberger-corridor" in text
+    row = next(line.split() for line in text.splitlines()
+               if line.startswith("/follower/odometry "))
+    assert row[-2:] == [f"{odometry_times[0]:.3f}", f"{odometry_times[-1]:.3f}"]

@@ -36,7 +36,9 @@ def info_dict(rec: Recording) -> dict[str, Any]:
         "messages": rec.message_count,
         "duration_s": rec.duration_s,
         "channels": [{"topic": c.topic, "schema": c.schema, "encoding": c.message_encoding,
-                      "messages": c.count, "rate_hz": round(c.rate_hz, 3)}
+                      "messages": c.count, "rate_hz": round(c.rate_hz, 3),
+                      "first_s": None if c.first_ns is None else c.first_ns / 1e9,
+                      "last_s": None if c.last_ns is None else c.last_ns / 1e9}
                      for c in rec.channels.values()],
         "meta": {k: v for k, v in meta.items() if k not in ("world_text", "timestamp")},
         "world_text_chars": len(meta.get("world_text", "")),
@@ -69,10 +71,12 @@ def run(args: argparse.Namespace) -> int:
              f"duration:    {d['duration_s']:.3f} s", f"messages:    {d['messages']}",
              f"chunks:      {d['chunks']} ({', '.join(d['compression'])})",
              f"written by:  {d['library']}", "", f"{'topic':32s} {'schema':28s} "
-             f"{'messages':>8s} {'rate Hz':>8s}"]
+             f"{'messages':>8s} {'rate Hz':>8s} {'from s':>8s} {'to s':>8s}"]
     for c in d["channels"]:
+        span = ("" if c["first_s"] is None
+                else f" {c['first_s']:8.3f} {c['last_s']:8.3f}")
         lines.append(f"{c['topic']:32s} {c['schema']:28s} {c['messages']:8d} "
-                     f"{c['rate_hz']:8.2f}")
+                     f"{c['rate_hz']:8.2f}{span}")
     meta = rec.meta
     if meta:
         lines += ["", "trial:"]

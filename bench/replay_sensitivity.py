@@ -17,21 +17,31 @@ both made). The raw replay is the reference because with the default settings it
 trial's percepts exactly (tests/test_rosbag.py); ``default`` is then the JPEG figure of
 docs/recording.md.
 
+``--detect-on-raw``: instead, how much of the JPEG difference is the detector's. The same
+run's frames are replayed as raw frames, as JPEG, and as JPEG with every keypoint detection
+(FAST, FREAK and the choice of new tracks, ``vision.tracks.Tracker._detect``) run on the raw
+frame of the same index, so that only tracking sees the JPEG frames; prints
+``jpeg_median_rel_tau_diff_default`` and ``_detect_on_raw`` against the raw replay. (A
+diagnostic: it swaps the frame inside the tracker, in this process only.)
+
 ``--set vision.KEY=VALUE`` (repeatable): every replay of either kind with these estimator
 settings, and the reference then the raw frames' replay with them (not the trial's own
 percepts), e.g. ``--set vision.tracker.detector.fill_cells_to=0`` for the strongest-first
 tracker on the same frames (docs/recording.md).
 
-    .venv/bin/python bench/replay_sensitivity.py [--stages] [--set vision.KEY=VALUE ...]
+    .venv/bin/python bench/replay_sensitivity.py [--stages | --detect-on-raw]
+                                                 [--set vision.KEY=VALUE ...]
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import logging
 import sys
 import tempfile
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -94,10 +104,59 @@ def stage_differences(tmp: Path, run: object, base: dict) -> dict[str, float | i
     return out
 
 
+@contextlib.contextmanager
+def detection_frames(mode: str, raw_frames: list[np.ndarray]) -> Iterator[None]:
+    """Within the block, every ``Tracker`` of this process ``"capture"``s its grey frames into
+    ``raw_frames`` (in order), or ``"swap"``s each detection's frame for the captured frame of
+    the same index (the replays of one run have the same frames in the same order)."""
+    from vision.tracks import Tracker
+
+    update, detect = Tracker.update, Tracker._detect
+    index = [-1]
+
+    def counted_update(self: Tracker, gray: np.ndarray, *args: object, **kw: object) -> object:
+        index[0] += 1
+        if mode == "capture":
+            raw_frames.append(gray.copy())
+        return update(self, gray, *args, **kw)
+
+    def swapped_detect(self: Tracker, gray: np.ndarray, *args: object, **kw: object) -> object:
+        if mode == "swap":
+            if raw_frames[index[0]].shape != gray.shape:
+                raise RuntimeError("--detect-on-raw: the replays' frames do not line up")
+            gray = raw_frames[index[0]]
+        return detect(self, gray, *args, **kw)
+
+    Tracker.update, Tracker._detect = counted_update, swapped_detect
+    try:
+        yield
+    finally:
+        Tracker.update, Tracker._detect = update, detect
+
+
+def detector_share(tmp: Path, run: object, base: dict) -> dict[str, float | int]:
+    """The ``--detect-on-raw`` figures (see the module docstring)."""
+    raw = write_run("mcap", tmp / "raw", run, "rgb8")
+    jpeg = write_run("mcap", tmp / "jpeg", run, "jpeg", quality=90)
+    frames: list[np.ndarray] = []
+    with detection_frames("capture", frames):
+        reference = replay(raw, tmp / "raw.csv", base)
+    out: dict[str, float | int] = {}
+    for name, mode in (("default", "off"), ("detect_on_raw", "swap")):
+        with detection_frames(mode, frames):
+            rel = differences(reference, replay(jpeg, tmp / f"jpeg_{name}.csv", base))
+        out[f"jpeg_median_rel_tau_diff_{name}"] = float(f"{np.median(rel):.3g}")
+        out[f"pairs_{name}"] = len(rel)
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--stages", action="store_true",
+    what = parser.add_mutually_exclusive_group()
+    what.add_argument("--stages", action="store_true",
                         help="the JPEG difference with each discrete stage switched off")
+    what.add_argument("--detect-on-raw", action="store_true",
+                        help="the JPEG difference with the keypoints detected on the raw frames")
     parser.add_argument("--set", action="append", default=[], metavar="vision.KEY=VALUE",
                         help="estimator settings for every replay (repeatable)")
     args = parser.parse_args()
@@ -111,6 +170,9 @@ def main() -> None:
         run, _ = simulate(Path(tmp) / "trial_bag")
         if args.stages:
             print(json.dumps(stage_differences(Path(tmp), run, base)))
+            return
+        if args.detect_on_raw:
+            print(json.dumps(detector_share(Path(tmp), run, base)))
             return
         reference = None
         if base:  # the raw frames' replay with the same settings

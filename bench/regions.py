@@ -7,7 +7,7 @@
    the truth of the same band: the trimmed mean (docs/math.md, "Region time-to-transit") of
    the exact ``τ`` of the wall (or box) points behind the band's member tracks, ray-cast in
    the world's geometry from the true pose with the true speed
-   (``trials.sim.region_truth.feature_truth_tau``). Split into ``_straight`` and
+   (``trials.analysis.band_tau.BandErrors``). Split into ``_straight`` and
    ``_turning`` ticks (true yaw rate below / above 0.15 rad/s).
 2. ``tau_balancing_successes`` (``wall-corridor``) and ``tau_balancing_successes_L``: seeds
    0 … N-1 with the world's entry noise, vision perception, the world's plan (tau balancing);
@@ -34,11 +34,9 @@ import time
 
 import numpy as np
 
-from contract.percept import REGION_NAMES
+from trials.analysis.band_tau import BandErrors
 from trials.analysis.corridor import centre_offsets
-from trials.sim.region_truth import feature_truth_tau
 from trials.sim.trial import Trial, TrialConfig
-from vision.regions import region_members, trimmed_means
 from worlds.geometry import WorldGeometry
 
 WORLDS = ("wall-corridor", "wall-corridor-L")
@@ -47,35 +45,17 @@ TURNING_RAD_S = 0.15
 
 def band_errors(world: str, seed: int = 0) -> tuple[list[float], list[float], str]:
     """Relative errors of the valid bands on straight and on turning ticks, and the outcome."""
-    run = Trial(TrialConfig(world=world, seed=seed, perception="vision",
-                            render_frames=False)).start()
-    geometry = WorldGeometry(run.trial.world)
-    straight, turning = [], []
+    trial = Trial(TrialConfig(world=world, seed=seed, perception="vision", render_frames=False))
+    run = trial.start()
+    bands = BandErrors(trial.geometry)
     try:
         while not run.done:
-            vision = run.subject.perceiver
-            frame = vision.last
-            percept = run.percept
-            if frame is not None and percept.regions:
-                cfg = vision.estimator.config.region_tau
-                pose = run.pose
-                speed, yaw = run.subject.rover.true_twist()
-                tl = frame.tracks
-                band = region_members(tl, vision.estimator.view, cfg)
-                truth = feature_truth_tau(geometry, vision.estimator.view, tl.points,
-                                          pose.position, pose.heading, speed)
-                ok = np.isfinite(truth)
-                truth = np.clip(np.where(ok, truth, 0.0), -cfg.tau_clip_s, cfg.tau_clip_s)
-                means, counts = trimmed_means(np.where(ok, band, -1), truth, len(REGION_NAMES),
-                                              cfg.trim_fraction)
-                for k, name in enumerate(REGION_NAMES):
-                    region = percept.regions[name]
-                    if region.valid and counts[k] >= 3 and abs(means[k]) > 1e-6:
-                        err = abs(region.time_to_transit - means[k]) / abs(means[k])
-                        (turning if abs(yaw) > TURNING_RAD_S else straight).append(err)
+            bands.measure(run)
             run.act()
     finally:
         run.close()
+    straight = [e.rel_err for e in bands.errors if abs(e.yaw_rate) <= TURNING_RAD_S]
+    turning = [e.rel_err for e in bands.errors if abs(e.yaw_rate) > TURNING_RAD_S]
     return straight, turning, run.result.outcome if run.result else "error"
 
 

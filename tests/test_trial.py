@@ -306,3 +306,77 @@ def test_loomlab_run_blind_with_fixed_odometry_noise(tmp_path: Path) -> None:
     bad = subprocess.run([str(LOOMLAB), "run", "--odometry-noise", "bias=3"],
                          capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2 and "KEY one of" in bad.stderr
+
+
+# -- the gap report in a wall corridor: the bands' τ errors -----------------------------------
+
+
+def test_band_errors_measure_the_vision_against_an_independent_wall_truth() -> None:
+    """``loomlab gap``'s band errors (trials.analysis.band_tau) in ``wall-corridor``: the
+    truth of the extreme bands, which see only the side walls in the first metres, equals the
+    trimmed mean of the exact τ of the same tracks' wall points from tests/wall_helpers.py's
+    ray caster (written independently of vision.view and worlds.geometry), and the vision's
+    bands lie close to it."""
+    from scipy.stats import trim_mean
+    from wall_helpers import WallCorridor
+
+    from contract.percept import REGION_NAMES
+    from trials.analysis.band_tau import BandErrors
+    from vision.regions import region_members
+
+    walls = WallCorridor(half_width=0.75, height=2.5)  # the world file's inner faces
+    trial = Trial(TrialConfig(world="wall-corridor", seed=0, timeout_s=3.0, render_frames=False))
+    run = trial.start()
+    bands = BandErrors(trial.geometry)
+    checked, errs = 0, []
+    try:
+        while not run.done:
+            measured = {e.band: e for e in bands.measure(run)}
+            est = run.subject.perceiver.estimator
+            cam = run.subject.camera
+            cfg = est.config.region_tau
+            pose = run.pose
+            speed = run.subject.rover.true_twist()[0]
+            tracks = est.last.tracks if est.last is not None else None
+            for k in (0, len(REGION_NAMES) - 1):  # the extreme bands
+                name = REGION_NAMES[k]
+                if name not in measured or tracks is None:
+                    continue
+                sel = region_members(tracks, est.view, cfg) == k
+                truth = walls.pixel_tau(tracks.points[sel], (pose.x, pose.y, pose.theta), speed,
+                                        cam.intrinsics, cam.mount.offset_m)
+                truth = np.clip(truth[np.isfinite(truth)], -cfg.tau_clip_s, cfg.tau_clip_s)
+                ref = float(trim_mean(truth, cfg.trim_fraction))
+                assert measured[name].truth_tau_s == pytest.approx(ref, rel=1e-6)
+                errs.append(abs(measured[name].tau_s - ref) / ref)
+                checked += 1
+            run.act()
+    finally:
+        run.close()
+    assert checked > 100
+    assert float(np.median(errs)) < 0.1
+
+
+def test_gap_in_a_wall_corridor_reports_the_bands_tau_errors(capsys) -> None:
+    """A wall corridor has no landmarks and its vision arm steers on the bands (tau balancing):
+    the report gives the bands' τ errors (truth in the τ window) and says so; the command's
+    table has rows, never a header followed by nothing."""
+    from trials.cli.gap import tau_error_lines
+    from trials.sim.task import TAU_WINDOW_S
+
+    report, _ = gap_report(TrialConfig(world="wall-corridor", seed=0, timeout_s=4.0),
+                           arms=("truth", "vision"))
+    assert report["tau_errors_measured_on"] == "bands"
+    bands = report["region_tau_errors_by_band"]
+    assert bands["extreme_left"]["n"] > 50 and bands["extreme_right"]["n"] > 50
+    assert sum(e["n"] for k, e in bands.items() if k != "all") == bands["all"]["n"]
+    assert bands["all"]["median_rel_err"] < 0.1
+    lines = tau_error_lines(report)
+    assert "by region band" in lines[0] and f"{TAU_WINDOW_S[1]:g} s" in lines[0]
+    assert len(lines) == 1 + len(bands) and lines[-1].split()[0] == "all"
+    # nothing to report: one explicit line
+    empty = {"tau_errors_measured_on": "bands", "tau_errors_by_primitive": {},
+             "region_tau_errors_by_band": {}}
+    assert len(tau_error_lines(empty)) == 1 and "none" in tau_error_lines(empty)[0]
+    assert "none" in tau_error_lines({"tau_errors_measured_on": "landmarks",
+                                      "tau_errors_by_primitive": {}})[0]

@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from trials.analysis.band_tau import BandErrors, steers_on_bands, summarise
 from trials.sim.task import TAU_WINDOW_S
 from trials.sim.trial import Trial, TrialConfig, TrialResult
 
@@ -78,11 +79,20 @@ def gap_report(config: TrialConfig, arms: tuple[str, ...] = ARMS
     maximum lateral deviation of each arm's path from the truth path in m over the analysed
     range (:func:`analysed_path`), e.g. ``mean_dev_m`` for vision and ``mean_dev_m_blind``,
     and over the whole run to the plan's finish, ``mean_dev_m_whole`` and ``max_dev_m_whole``
-    (``_whole_blind``); the odometry noise drawn; the vision arm's τ errors per primitive) and
-    the results by arm.
+    (``_whole_blind``); the odometry noise drawn; the vision arm's τ errors: of the measured
+    landmarks per primitive, ``tau_errors_by_primitive``, and when the vision arm's controller
+    steers on the region bands (tau balancing, the wall corridors) of the valid bands per band
+    against the bands' truth (:mod:`trials.analysis.band_tau`; true τ in the same window),
+    ``region_tau_errors_by_band``; ``tau_errors_measured_on`` says which: ``"landmarks"`` or
+    ``"bands"``) and the results by arm.
     """
     names = ("truth",) + tuple(a for a in arms if a != "truth")
-    results = {a: Trial(replace(config, perception=a)).run() for a in names}
+    results, bands = {}, None
+    for arm in names:
+        if arm == "vision":
+            results[arm], bands = _vision_arm(replace(config, perception=arm))
+        else:
+            results[arm] = Trial(replace(config, perception=arm)).run()
     truth = results["truth"]
     report: dict[str, Any] = {"seed": config.seed, "world": config.world,
                               "odometry_noise": truth.metrics.get("odometry_noise")}
@@ -100,5 +110,26 @@ def gap_report(config: TrialConfig, arms: tuple[str, ...] = ARMS
         report[f"max_dev_m_whole{suffix}"] = float(whole.max())
         report[f"vision_share_{arm}"] = res.metrics.get("vision_share")
     if "vision" in results:
+        report["tau_errors_measured_on"] = "landmarks" if bands is None else "bands"
         report["tau_errors_by_primitive"] = tau_errors_by_primitive(results["vision"])
+        if bands is not None:
+            report["region_tau_errors_by_band"] = summarise(bands.errors)
     return report, results
+
+
+def _vision_arm(config: TrialConfig) -> tuple[TrialResult, BandErrors | None]:
+    """The vision arm's trial, and when its controller steers on the region bands (tau
+    balancing) the bands' τ errors against their truth at every tick, truth in
+    :data:`trials.sim.task.TAU_WINDOW_S` (:class:`trials.analysis.band_tau.BandErrors`)."""
+    trial = Trial(config)
+    run = trial.start()
+    bands = BandErrors(trial.geometry, TAU_WINDOW_S) if steers_on_bands(run.subject) else None
+    try:
+        while not run.done:
+            if bands is not None:
+                bands.measure(run)
+            run.act()
+    finally:
+        run.close()
+    assert run.result is not None
+    return run.result, bands

@@ -5,11 +5,13 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
+from typing import Any
 
 from trials.analysis.figures import plot_arms
 from trials.analysis.gap import gap_report
 from trials.cli.outputs import atomic_path, atomic_write_text, check_output_dir
 from trials.cli.run import add_noise_arguments, noise_settings
+from trials.sim.task import TAU_WINDOW_S
 from trials.sim.trial import TrialConfig
 
 
@@ -22,6 +24,30 @@ def register(parser: argparse.ArgumentParser) -> None:
                         help="with a leader rover ahead")
     add_noise_arguments(parser)
     parser.add_argument("--out", type=Path, default=Path("out/gap"), help="output folder")
+
+
+def tau_error_lines(report: dict[str, Any]) -> list[str]:
+    """The report's τ errors of the vision arm as lines: the bands' per band when its
+    controller steers on them, else the measured landmarks' per primitive; one line saying
+    there is nothing to report when there is none (no vision arm, no measurement)."""
+    lo, hi = TAU_WINDOW_S
+    window = f"{lo:g} s < tau < {hi:g} s"
+    if "tau_errors_measured_on" not in report:
+        return ["time-to-transit errors: none (no vision arm)"]
+    if report["tau_errors_measured_on"] == "bands":
+        rows = report.get("region_tau_errors_by_band") or {}
+        head = (f"time-to-transit errors of the vision arm by region band (valid bands against "
+                f"the truth of their member tracks, {window}):")
+        what = "no valid band with a truth in the window"
+    else:
+        rows = report.get("tau_errors_by_primitive") or {}
+        head = (f"time-to-transit errors of the vision arm by primitive (measured landmarks, "
+                f"{window}):")
+        what = "no measured landmark with a true tau in the window"
+    if not rows:
+        return [f"{head.removesuffix(':')}: none ({what})"]
+    return [head] + [f"  {name:<14} n={e['n']:<5} median {e['median_rel_err']:.3f}  "
+                     f"p90 {e['p90_rel_err']:.3f}" for name, e in rows.items()]
 
 
 def run(args: argparse.Namespace) -> int:
@@ -50,11 +76,7 @@ def run(args: argparse.Namespace) -> int:
                      f"{report[f'max_dev_m_whole{suffix}']:.3f} m), vision_share "
                      f"{'-' if share is None else f'{share:.2f}'}")
         lines.append(line)
-    lines.append("time-to-transit errors of the vision arm by primitive (measured landmarks, "
-                 "0.3 s < tau < 5 s):")
-    for prim, e in report.get("tau_errors_by_primitive", {}).items():
-        lines.append(f"  {prim:<14} n={e['n']:<5} median {e['median_rel_err']:.3f}  "
-                     f"p90 {e['p90_rel_err']:.3f}")
+    lines += tau_error_lines(report)
     lines.append(f"wrote {out / 'gap.json'} and {png}")
     print("\n".join(lines))  # noqa: T201 - command output
     return 0

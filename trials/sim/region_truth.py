@@ -4,8 +4,10 @@ time-to-transit", truth).
 A point an obstacle's surface shows along a camera ray lies at horizontal distance ``d`` from
 the camera (``worlds.geometry.WorldGeometry.cast_rays``); with the ray's horizontal body
 direction ``(â, ĉ)`` (unit), the point is ``a = d â + d_x`` ahead of the body origin and its
-time-to-transit is ``τ = a / v``. :func:`feature_truth_tau` gives that per image point
-(the benchmark's reference for the vision's bands); :class:`RegionTruth` gives the five bands
+time-to-transit is ``τ = a / v``. :func:`feature_truth_tau` gives that per image point;
+:func:`member_truth_tau` the truth of the vision's bands, the trimmed mean of that ``τ`` over
+each band's member tracks (the reference of ``bench/regions.py`` and of ``loomlab gap``'s band
+errors, :mod:`trials.analysis.band_tau`); :class:`RegionTruth` gives the five bands
 an ideal sensor would report, from rays through columns spread evenly over each band at the
 principal row (every point of a vertical surface in one column has the same ``a``), the
 columns of the camera mounted square as the vision's bands are (``RegionConfig.square_bands``:
@@ -21,7 +23,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.stats import trim_mean
 
 from contract.percept import REGION_NAMES, RegionTau
-from vision.regions import RegionConfig
+from vision.regions import RegionConfig, region_members, trimmed_means
 from vision.view import CameraView
 
 
@@ -66,6 +68,30 @@ def feature_truth_tau(geometry: Any, view: CameraView, points: ArrayLike, positi
     hit &= (z >= np.maximum(span[:, 0], 0.0)) & (z <= span[:, 1])
     a = np.where(hit, dist, 0.0) * unit[:, 0] + d_x
     return np.where(hit, a / speed, np.nan)
+
+
+def member_truth_tau(geometry: Any, tracks: Any, members_view: CameraView,
+                     truth_view: CameraView, config: RegionConfig, position: ArrayLike,
+                     heading: ArrayLike, speed: float,
+                     extents: dict[str, tuple[float, float]] | None = None
+                     ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """The truth of each band the vision measured (docs/math.md, "Region time-to-transit",
+    truth): the trimmed mean (``config.trim_fraction``, values clipped to
+    ``±config.tau_clip_s``) of the exact ``τ`` (:func:`feature_truth_tau`) of the surface points
+    behind the band's member tracks, and how many members have one (a band's mean is 0 with
+    none).
+
+    ``tracks``: the frame's tracks (``vision.loom.TrackLoom``); ``members_view``: the view the
+    vision cut its bands with (its calibration, ``vision.regions.region_members``);
+    ``truth_view``: the camera as mounted, whose rays find the points.
+    """
+    band = region_members(tracks, members_view, config)
+    truth = feature_truth_tau(geometry, truth_view, tracks.points, position, heading, speed,
+                              extents)
+    ok = np.isfinite(truth)
+    truth = np.clip(np.where(ok, truth, 0.0), -config.tau_clip_s, config.tau_clip_s)
+    return trimmed_means(np.where(ok, band, -1), truth, len(REGION_NAMES),
+                         config.trim_fraction)
 
 
 class RegionTruth:

@@ -1,5 +1,6 @@
-"""`loomlab run --leader`'s follower.png is drawn over the corridor map (the world's bounds, its
-landmarks), not as a 1 m strip at equal aspect."""
+"""Trial figures drawn over the corridor map: `loomlab run --leader`'s follower.png (the world's
+bounds, its landmarks, not a 1 m strip at equal aspect) and `loomlab gap`'s gap.png (a legend
+that covers nothing drawn, an axis label that fits the world)."""
 
 from __future__ import annotations
 
@@ -7,6 +8,7 @@ import numpy as np
 
 from trials.analysis import figures
 from trials.sim.trial import LEADER, Trial, TrialConfig
+from worlds.geometry import WorldGeometry
 
 
 def test_follower_figure_is_the_corridor_map_with_both_paths(tmp_path, monkeypatch):
@@ -35,3 +37,76 @@ def test_follower_figure_is_the_corridor_map_with_both_paths(tmp_path, monkeypat
     joins = [xy for xy in seen["lines"] if len(xy) == 2 and any(
         np.allclose(xy, [leader[i], follower[i]]) for i in range(n))]
     assert len(joins) >= 3  # lines joining simultaneous positions (every 0.5 s of 2 s)
+
+
+def _drawn_points(ax, polylines, step_m=0.05):
+    """Display coordinates of points every ``step_m`` along each polyline (data coordinates)."""
+    out = []
+    for line in polylines:
+        xy = np.asarray(line, float)
+        for a, b in zip(xy[:-1], xy[1:], strict=True):
+            n = max(2, int(np.hypot(*(b - a)) / step_m) + 1)
+            out.append(a + np.linspace(0.0, 1.0, n)[:, None] * (b - a))
+    return ax.transData.transform(np.vstack(out)) if out else np.empty((0, 2))
+
+
+def _gap_figure(world, monkeypatch, tmp_path):
+    """plot_arms of a short truth-and-blind gap report in ``world``: the results and, as the
+    figure is saved, its legend's box, the figure's box, the y label and the axes."""
+    from trials.analysis.gap import gap_report
+
+    _, results = gap_report(TrialConfig(world=world, seed=0, timeout_s=3.0),
+                            arms=("truth", "blind"))
+    seen = {}
+    original = figures.save_figure
+
+    def spy(fig, out, **kw):
+        fig.tight_layout()
+        fig.canvas.draw()
+        ax = fig.axes[0]
+        seen.update(legend=ax.get_legend().get_window_extent().frozen(),
+                    figure=fig.bbox.frozen(),
+                    ylabel=ax.get_ylabel(), axes=ax.get_window_extent().frozen())
+        seen["walls"] = _drawn_points(ax, [np.vstack([p, p[:1]]) for fp in
+                                           WorldGeometry(results["truth"].world).solid_footprints
+                                           for p in fp.polygons])
+        seen["paths"] = _drawn_points(ax, [r.path() for r in results.values()])
+        world = results["truth"].world
+        seen["marks"] = ax.transData.transform(np.reshape([lm.position for lm in world.landmarks],
+                                                          (-1, 2)))
+        seen["goal"] = _drawn_points(ax, [world.goal.line])
+        return original(fig, out, **kw)
+
+    monkeypatch.setattr(figures, "save_figure", spy)
+    figures.plot_arms(results, tmp_path / "gap.png")
+    return results, seen
+
+
+def _inside(box, pts):
+    x, y = pts[:, 0], pts[:, 1]
+    return (x >= box.x0) & (x <= box.x1) & (y >= box.y0) & (y <= box.y1)
+
+
+def test_gap_figure_of_a_wall_corridor_keeps_its_legend_off_the_walls_and_paths(
+        tmp_path, monkeypatch):
+    """The walls run the whole corridor, so no corner of the axes is free: the legend goes
+    below them, whole inside the figure; the y axis says what a world without woods has."""
+    _, seen = _gap_figure("wall-corridor", monkeypatch, tmp_path)
+    legend = seen["legend"]
+    assert not _inside(legend, seen["walls"]).any()
+    assert not _inside(legend, seen["paths"]).any()
+    assert not _inside(legend, seen["goal"]).any()
+    assert legend.x0 >= 0 and legend.y0 >= 0 and legend.x1 <= seen["figure"].x1
+    assert legend.y1 <= seen["figure"].y1
+    assert "woods" not in seen["ylabel"] and "left of travel" in seen["ylabel"]
+
+
+def test_gap_figure_of_the_default_corridor_keeps_the_woods_label_and_a_free_legend(
+        tmp_path, monkeypatch):
+    _, seen = _gap_figure("bamberger-corridor", monkeypatch, tmp_path)
+    legend = seen["legend"]
+    assert seen["ylabel"] == "y (m), toward the woods"
+    assert seen["axes"].contains(*legend.p0) and seen["axes"].contains(*legend.p1)  # inside
+    assert not _inside(legend, seen["paths"]).any()
+    assert len(seen["marks"]) and not _inside(legend, seen["marks"]).any()  # the landmarks
+    assert not _inside(legend, seen["goal"]).any()  # the goal line spans the map: not under it

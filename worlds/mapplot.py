@@ -5,7 +5,11 @@ features (trees, branches) as triangles, the wood edge as a dotted line with the
 shaded, scenery as small grey discs, solid obstacles (walls, boxes, cylinders, spheres, meshes) as
 their dark grey footprints; the start region (entry line, mean and one-standard-
 deviation spread) and the goal line are marked, and the default plan is labelled in order
-(``1 u_c[pole]``, ``2 u_d[b,c]``, ...), each ``u_d`` with its chord.
+(``1 u_c[pole]``, ``2 u_d[b,c]``, ...), each ``u_d`` with its chord. The ``y`` axis is "toward
+the woods" in a world with woods and "left of travel" in one without (walls only).
+
+:func:`place_legend` puts a figure's legend where it covers nothing drawn: inside the axes
+when a corner or side is free, else below the axes.
 """
 
 from __future__ import annotations
@@ -17,13 +21,95 @@ import numpy as np
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.legend import Legend  # noqa: E402
 from matplotlib.patches import Circle, Polygon  # noqa: E402
+from matplotlib.path import Path as MplPath  # noqa: E402
+from matplotlib.transforms import offset_copy  # noqa: E402
 
 from contract.files import atomic_path  # noqa: E402
 from worlds.geometry import WorldGeometry  # noqa: E402
 from worlds.types import World  # noqa: E402
 
 _CIRCLE_KINDS = ("pole", "vine")
+
+#: Where :func:`place_legend` tries a legend inside the axes, in order.
+LEGEND_INSIDE = ("lower right", "upper right", "lower left", "upper left", "center right",
+                 "center left", "lower center", "upper center")
+
+
+def y_label(world: World) -> str:
+    """The ``y`` axis label: toward the woods where the world has woods, else left of
+    travel (``worlds.types``: ``x`` along the corridor, ``y`` to its left)."""
+    return "y (m), toward the woods" if world.wooded_regions else "y (m), left of travel"
+
+
+def legend_covers(ax: plt.Axes, legend: Legend, pad_px: float = 2.0) -> list[str]:
+    """What ``legend`` covers in ``ax``: the labels (or ``_kind`` names) of the lines, patches
+    and texts drawn there whose shapes meet the legend's box (grown by ``pad_px``)."""
+    renderer = ax.figure.canvas.get_renderer()
+    box = legend.get_window_extent(renderer).padded(pad_px)
+    out = []
+    for line in ax.lines:
+        pts = line.get_transform().transform(np.asarray(line.get_xydata(), float))
+        pts = pts[np.isfinite(pts).all(axis=1)]
+        if not len(pts):
+            continue
+        hit = bool(box.padded(line.get_markersize() / 2).contains(pts[:, 0], pts[:, 1]).any()
+                   if line.get_marker() not in (None, "None", "", " ") else False)
+        if not hit and len(pts) > 1 and line.get_linestyle() not in ("None", "", " "):
+            hit = MplPath(pts).intersects_bbox(box, filled=False)
+        if hit:
+            out.append(line.get_label())
+    for patch in ax.patches:
+        path = patch.get_transform().transform_path(patch.get_path())
+        if path.intersects_bbox(box, filled=patch.get_fill()):
+            out.append(patch.get_label() or type(patch).__name__)
+    for text in ax.texts:
+        if text.get_text() and text.get_window_extent(renderer).overlaps(box):
+            out.append(text.get_text())
+    return out
+
+
+def place_legend(ax: plt.Axes, **kwargs: object) -> Legend:
+    """The legend of ``ax`` (``kwargs`` as for ``Axes.legend``) where it covers nothing drawn
+    (:func:`legend_covers`): at the first of :data:`LEGEND_INSIDE` that is free, with the
+    figure laid out as :func:`save_figure` lays it out; else centred below the axes, under
+    the ``x`` axis's label, in as many columns as fit the figure's width."""
+    fig = ax.figure
+    if ax.get_legend() is not None:
+        ax.get_legend().remove()
+    _lay_out(fig)
+    for loc in LEGEND_INSIDE:
+        legend = ax.legend(loc=loc, **kwargs)
+        if not legend_covers(ax, legend):
+            return legend
+        legend.remove()
+    ax.set_anchor("N")  # the axes at the top of their box, the room below for the legend
+    _lay_out(fig)
+    renderer = fig.canvas.get_renderer()
+    below_px = ax.get_window_extent(renderer).y0 - ax.xaxis.get_tightbbox(renderer).y0 + 4.0
+    anchor = offset_copy(ax.transAxes, fig=fig, y=-below_px * 72.0 / fig.dpi, units="points")
+    ncol = min(3, max(len(ax.get_legend_handles_labels()[0]), 1))
+    while True:
+        legend = ax.legend(loc="upper center", bbox_to_anchor=(0.5, 0.0),
+                           bbox_transform=anchor, ncol=ncol, **kwargs)
+        if ncol == 1 or legend.get_window_extent(renderer).width <= fig.bbox.width:
+            break
+        legend.remove()
+        ncol -= 1
+    for _ in range(4):  # a taller figure until the legend is inside it (aspect-equal axes)
+        short_px = 6.0 - legend.get_window_extent(renderer).y0
+        if short_px <= 0.5:
+            break
+        fig.set_figheight(fig.get_figheight() + short_px / fig.dpi)
+        _lay_out(fig)
+    return legend
+
+
+def _lay_out(fig: plt.Figure) -> None:
+    """Lay ``fig`` out as :func:`save_figure` does, with the axes' aspect applied."""
+    fig.tight_layout()
+    fig.draw_without_rendering()
 
 
 def map_figure(world: World, *, fig_w: float = 9.0) -> tuple[plt.Figure, plt.Axes]:
@@ -60,7 +146,7 @@ def draw_world(ax: plt.Axes, world: World) -> None:
     ax.set_ylim(b.y_min, b.y_max)
     ax.set_aspect("equal")
     ax.set_xlabel("x (m), direction of travel")
-    ax.set_ylabel("y (m), toward the woods")
+    ax.set_ylabel(y_label(world))
     ax.set_title(f"{world.name} (scale {world.scale:g})")
 
     for k, (polygon, edge) in enumerate(zip(geo.woods_polygons, geo.wood_edges, strict=True)):

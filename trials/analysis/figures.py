@@ -8,7 +8,7 @@ import numpy as np
 
 from trials.analysis.pairs import PairTrajectory
 from trials.sim.trial import FOLLOWER, LEADER, TrialResult
-from worlds.mapplot import map_figure, save_figure
+from worlds.mapplot import map_figure, place_legend, save_figure
 
 _COLOURS = {FOLLOWER: "tab:blue", LEADER: "tab:orange"}
 
@@ -38,7 +38,7 @@ def plot_trajectory(result: TrialResult, out: str | Path,
                     fontsize=8, color="tab:red", zorder=9)
     ax.set_title(f"{result.world.name}: {result.config.subject_perception} perception, seed "
                  f"{result.config.seed}, {result.outcome} at t = {result.t_end:.1f} s")
-    ax.legend(loc="lower right", fontsize=8, framealpha=0.9)
+    place_legend(ax, fontsize=8, framealpha=0.9)
     return save_figure(fig, out)
 
 
@@ -67,7 +67,7 @@ def plot_arms(results: dict[str, TrialResult], out: str | Path) -> Path:
     ax.set_title(f"{first.world.name}, seed {first.config.seed}: odometry heading bias "
                  f"{noise.get('omega_bias', 0.0):+.3f} rad/s, speed scale "
                  f"{noise.get('v_scale', 0.0):+.1%}")
-    ax.legend(loc="lower right", fontsize=8, framealpha=0.9)
+    place_legend(ax, fontsize=8, framealpha=0.9)
     return save_figure(fig, out)
 
 
@@ -106,5 +106,5 @@ def plot_pair_on_map(result: TrialResult, out: str | Path, *, every_s: float = 0
     ax.plot([], [], "-", color="k", lw=0.6, label=f"simultaneous positions every {every_s:g} s")
     ax.set_title(f"{result.world.name}: follower and leader, seed {result.config.seed} "
                  f"(lines join simultaneous positions)")
-    ax.legend(loc="lower right", fontsize=8, framealpha=0.9)
+    place_legend(ax, fontsize=8, framealpha=0.9)
     return save_figure(fig, out)

@@ -91,3 +91,50 @@ def test_replay_drives_the_recorded_controller(tmp_path: Path, world: str,
     assert r.fields["command.mode"].differ == 0
     with pytest.raises(ValueError, match="drove with tau balancing, not the supervisor"):
         replay_recording(path, overrides={"supervisor.safety_radius": 0.3})
+
+
+def _percept_csv(path: Path, out: Path) -> tuple[list[str], list[dict[str, str]]]:
+    import csv
+
+    from trials.recording.export import export_csv
+
+    with open(export_csv(path, out).percepts, newline="") as fh:
+        reader = csv.DictReader(fh)
+        return list(reader.fieldnames or []), list(reader)
+
+
+def test_export_csv_of_a_wall_corridor_run_has_the_region_bands(tmp_path: Path,
+                                                                trial_recording) -> None:
+    """A wall corridor has no landmarks: its percept table is one row per frame, and the bands
+    the rover steered on (region.<band>.tau_s, .valid) are there, equal to the trial's own
+    percepts. The default corridor's table keeps its columns, in order: a truth run's exactly,
+    a vision run's (which measures bands too) followed by the band columns."""
+    from contract.percept import REGION_NAMES
+    from trials.recording.footage_replay import PERCEPT_CSV_COLUMNS
+
+    path = tmp_path / "wall.mcap"
+    result = Trial(TrialConfig(world="wall-corridor", timeout_s=2.0, perception="vision"),
+                   sinks=[McapRecorder(path)]).run()
+    header, rows = _percept_csv(path, tmp_path / "wall")
+    bands = [f"region.{n}.{f}" for n in REGION_NAMES for f in ("tau_s", "valid")]
+    assert header == ["vehicle", *PERCEPT_CSV_COLUMNS, *bands]
+    assert "region.centre.tau_s" in header and "region.extreme_right.valid" in header
+    assert len(rows) == len(result.percepts) and {r["kind"] for r in rows} == {"none"}
+    valid = 0
+    for row, percept in zip(rows, result.percepts, strict=True):
+        for name in REGION_NAMES:
+            region = percept.regions[name]
+            assert float(row[f"region.{name}.tau_s"]) == region.time_to_transit
+            assert row[f"region.{name}.valid"] == str(int(region.valid))
+            valid += region.valid
+    assert valid > len(rows)  # the bands were measured, not only invalid
+
+    vision_path, vision_result, _ = trial_recording  # the default corridor, vision
+    header, rows = _percept_csv(vision_path, tmp_path / "default-vision")
+    assert header == ["vehicle", *PERCEPT_CSV_COLUMNS, *bands]
+    assert {r["kind"] for r in rows} == {"landmark"}
+    truth_path = tmp_path / "truth.mcap"
+    Trial(TrialConfig(timeout_s=0.5, perception="truth", render_frames=True),
+          sinks=[McapRecorder(truth_path)]).run()
+    header, rows = _percept_csv(truth_path, tmp_path / "default-truth")
+    assert header == ["vehicle", *PERCEPT_CSV_COLUMNS] and rows

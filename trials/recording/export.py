@@ -14,7 +14,11 @@ used instead when present.
   odom_omega``, ``cmd_v, cmd_u, wheel_left, wheel_right, saturated, mode``;
 - ``percepts.csv``: ``vehicle`` plus :data:`trials.recording.footage_replay.PERCEPT_CSV_COLUMNS`:
   one row per
-  landmark percept (``kind=landmark``) and per leader percept (``kind=leader``) per frame;
+  landmark percept (``kind=landmark``) and per leader percept (``kind=leader``) per frame (one
+  ``kind=none`` row for a frame with neither); when the recording's percepts have region bands
+  (vision, or truth in a world with walls), followed by
+  :data:`trials.recording.footage_replay.REGION_CSV_COLUMNS` (``region.<band>.tau_s``,
+  ``region.<band>.valid``), the frame's bands on each of its rows;
 - ``switches.csv``: ``t, vehicle, from_primitive, to_primitive, reason``.
 """
 
@@ -33,7 +37,11 @@ import numpy as np
 
 from contract.angles import wrap_angle
 from contract.percept import Percept, percept_from_dict
-from trials.recording.footage_replay import PERCEPT_CSV_COLUMNS, percept_rows
+from trials.recording.footage_replay import (
+    PERCEPT_CSV_COLUMNS,
+    REGION_CSV_COLUMNS,
+    percept_rows,
+)
 from trials.recording.messages import camera_info_from_dict
 from trials.recording.reader import Recording, RecordingError, open_recording
 from trials.recording.ticks import decode_image, iter_ticks
@@ -181,10 +189,21 @@ class CsvExport:
     rows: dict[str, int]
 
 
+def has_regions(rec: Recording) -> bool:
+    """Whether any recorded percept has region bands (read up to the first that has)."""
+    topics = [t for t in rec.topics() if t.endswith("/percept")]
+    for msg in rec.messages(topics):
+        percept = msg.data.get("percept") if isinstance(msg.data, dict) else None
+        if isinstance(percept, dict) and percept.get("regions"):
+            return True
+    return False
+
+
 def export_csv(recording: str | os.PathLike | Recording, out_dir: str | os.PathLike
                ) -> CsvExport:
     """Write ``trajectory.csv``, ``percepts.csv`` and ``switches.csv`` into ``out_dir``."""
     rec = recording if isinstance(recording, Recording) else open_recording(recording)
+    regions = has_regions(rec)
     d = Path(out_dir)
     if d.exists() and not d.is_dir():
         raise ValueError(f"--csv {d}: exists and is not a directory")
@@ -196,7 +215,8 @@ def export_csv(recording: str | os.PathLike | Recording, out_dir: str | os.PathL
           open(paths["percepts"], "w", newline="", encoding="utf-8") as fp,
           open(paths["switches"], "w", newline="", encoding="utf-8") as fs):
         wt = csv.DictWriter(ft, fieldnames=TRAJECTORY_COLUMNS)
-        wp = csv.DictWriter(fp, fieldnames=("vehicle", *PERCEPT_CSV_COLUMNS))
+        wp = csv.DictWriter(fp, fieldnames=("vehicle", *PERCEPT_CSV_COLUMNS,
+                                            *(REGION_CSV_COLUMNS if regions else ())))
         ws = csv.DictWriter(fs, fieldnames=SWITCH_COLUMNS)
         for w in (wt, wp, ws):
             w.writeheader()
@@ -222,7 +242,7 @@ def export_csv(recording: str | os.PathLike | Recording, out_dir: str | os.PathL
             if tick.percept is not None:
                 n = frame_no.get(v, 0)
                 frame_no[v] = n + 1
-                for row in percept_rows(percept_from_dict(tick.percept), n):
+                for row in percept_rows(percept_from_dict(tick.percept), n, regions):
                     wp.writerow({"vehicle": v, **row})
                     rows["percepts"] += 1
     return CsvExport(paths["trajectory"], paths["percepts"], paths["switches"], rows)

@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from contract.percept import Percept
+from contract.percept import REGION_NAMES, Percept
 from robots.odometry import Odometry
 from trials.recording.downscale import average_blocks, check_downscale, downscaled_camera
 from trials.recording.footage import CameraFile, OdometryTable
@@ -45,11 +45,31 @@ PERCEPT_CSV_COLUMNS = (
 )
 
 
-def percept_rows(percept: Percept, frame: int | str = "") -> list[dict[str, Any]]:
+#: The region bands' columns (docs/math.md, "Region time-to-transit"), named as the Gymnasium
+#: observation's entries (``trials.gym.observation``): ``region.<band>.tau_s`` (s) and
+#: ``region.<band>.valid`` (0 or 1) per band of :data:`contract.percept.REGION_NAMES`.
+REGION_CSV_COLUMNS = tuple(f"region.{name}.{field}" for name in REGION_NAMES
+                           for field in ("tau_s", "valid"))
+
+
+def region_values(percept: Percept) -> dict[str, Any]:
+    """The :data:`REGION_CSV_COLUMNS` of ``percept`` (empty for a band it does not have)."""
+    out: dict[str, Any] = {}
+    for name in REGION_NAMES:
+        region = percept.regions.get(name)
+        out[f"region.{name}.tau_s"] = "" if region is None else region.time_to_transit
+        out[f"region.{name}.valid"] = "" if region is None else int(region.valid)
+    return out
+
+
+def percept_rows(percept: Percept, frame: int | str = "", regions: bool = False
+                 ) -> list[dict[str, Any]]:
     """One CSV row per landmark and one for the leader (columns
-    :data:`PERCEPT_CSV_COLUMNS`); a percept with neither gives one ``kind="none"`` row."""
+    :data:`PERCEPT_CSV_COLUMNS`); a percept with neither gives one ``kind="none"`` row. With
+    ``regions`` every row also holds the frame's region bands (:data:`REGION_CSV_COLUMNS`), as
+    it holds the frame's ``speed`` and ``yaw_rate``."""
     base = {"t": percept.t, "frame": frame, "speed": percept.speed,
-            "yaw_rate": percept.yaw_rate}
+            "yaw_rate": percept.yaw_rate, **(region_values(percept) if regions else {})}
     rows = [{**base, "kind": "landmark", "id": lm.id, "bearing": lm.bearing,
              "time_to_transit": lm.time_to_transit, "loom": lm.loom,
              "lateral": "" if lm.lateral is None else lm.lateral, "valid": int(lm.valid),

@@ -5,6 +5,7 @@ that covers nothing drawn, an axis label that fits the world)."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from trials.analysis import figures
 from trials.sim.trial import LEADER, Trial, TrialConfig
@@ -110,3 +111,30 @@ def test_gap_figure_of_the_default_corridor_keeps_the_woods_label_and_a_free_leg
     assert not _inside(legend, seen["paths"]).any()
     assert len(seen["marks"]) and not _inside(legend, seen["marks"]).any()  # the landmarks
     assert not _inside(legend, seen["goal"]).any()  # the goal line spans the map: not under it
+
+
+@pytest.mark.parametrize("name", ["bamberger-corridor", "bamberger-corridor-mirrored",
+                                  "bamberger-corridor-both-sides", "test-corridor",
+                                  "wall-corridor"])
+def test_map_y_label_names_the_woods_only_where_they_lie_toward_plus_y(name):
+    """The label follows where the woods are (WorldGeometry.in_woods probed 2 m either side of
+    the corridor's wood edges, not the regions' side fields)."""
+    from worlds.loader import load_world
+    from worlds.mapplot import y_label
+
+    world = load_world(name)
+    geometry = WorldGeometry(world)
+    above = below = False
+    for region in world.wooded_regions:
+        pts = np.asarray(region.points, float)
+        mid = pts[len(pts) // 2]
+        probe = np.array([[mid[0], mid[1] + 2.0], [mid[0], mid[1] - 2.0]])
+        hit = geometry.in_woods(probe)
+        above, below = above or bool(hit[0]), below or bool(hit[1])
+    label = y_label(world)
+    if above and not below:
+        assert label == "y (m), toward the woods"
+    elif below and not above:
+        assert label == "y (m), left of travel (woods on the right)"
+    else:
+        assert label == "y (m), left of travel" and "woods" not in label

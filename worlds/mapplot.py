@@ -38,9 +38,15 @@ LEGEND_INSIDE = ("lower right", "upper right", "lower left", "upper left", "cent
 
 
 def y_label(world: World) -> str:
-    """The ``y`` axis label: toward the woods where the world has woods, else left of
-    travel (``worlds.types``: ``x`` along the corridor, ``y`` to its left)."""
-    return "y (m), toward the woods" if world.wooded_regions else "y (m), left of travel"
+    """The ``y`` axis label (``worlds.types``: ``x`` along the corridor, ``y`` to its left):
+    toward the woods where every wooded region is an edge with its woods on the left, else
+    left of travel, saying where the woods are when they are all on the right."""
+    sides = {-2 if r.closed else r.side for r in world.wooded_regions}
+    if sides == {1}:
+        return "y (m), toward the woods"
+    if sides == {-1}:
+        return "y (m), left of travel (woods on the right)"
+    return "y (m), left of travel"
 
 
 def legend_covers(ax: plt.Axes, legend: Legend, pad_px: float = 2.0) -> list[str]:

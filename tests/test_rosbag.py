@@ -9,6 +9,7 @@ time-to-transit in the 7th digit; see docs/recording.md).
 
 from __future__ import annotations
 
+import csv
 import dataclasses
 import json
 import math
@@ -41,7 +42,7 @@ from rosbag_helpers import (
 )
 from rosbags.highlevel import AnyReader
 
-from contract.percept import percept_to_dict
+from contract.percept import REGION_NAMES, percept_to_dict
 from trials.cli.main import main
 from trials.recording.messages import to_jsonable
 from trials.recording.ros2_messages import topics_of
@@ -56,10 +57,23 @@ from trials.recording.rosbag_replay import replay_bag
 def test_bag_replays_to_the_trial_percepts(sim, tmp_path: Path, kind: str, images: str) -> None:
     run, _ = sim
     bag = write_run(kind, bag_path(kind, tmp_path, "run"), run, images)
-    assert_replayed(run, replay_bag(bag, tmp_path / "percepts.csv", world=WORLD), images)
+    res = replay_bag(bag, tmp_path / "percepts.csv", world=WORLD)
+    assert_replayed(run, res, images)
     rows = (tmp_path / "percepts.csv").read_text().splitlines()
     assert rows[0].startswith("t,frame,speed,yaw_rate,kind,id")
     assert not (tmp_path / "percepts.csv.partial").exists()
+    # the region bands' columns: each frame's five bands, as the replay measured them (and
+    # so, for raw and PNG frames, as the trial did: assert_replayed)
+    with open(tmp_path / "percepts.csv", newline="") as fh:
+        first_row = {float(r["t"]): r for r in reversed(list(csv.DictReader(fh)))}
+    assert len(first_row) == len(res.percepts) == len(run.frames)
+    for p in res.percepts:
+        row = first_row[p.t]
+        assert set(p.regions) == set(REGION_NAMES)
+        for name, band in p.regions.items():
+            assert float(row[f"region.{name}.tau_s"]) == band.time_to_transit
+            assert row[f"region.{name}.valid"] == str(int(band.valid))
+    assert any(band.valid for p in res.percepts for band in p.regions.values())
 
 
 @pytest.mark.parametrize("images", ["bgr8", "8UC3", "mono8"])

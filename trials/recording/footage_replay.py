@@ -4,8 +4,8 @@ percepts out.
 :func:`replay_video` runs the trial's own vision perception
 (:class:`trials.sim.perception.VisionPerceiver`) on each frame of a video (formats in
 :mod:`trials.recording.footage`) and writes the percepts to MCAP (``.mcap``) or CSV
-(``.csv``, columns :data:`PERCEPT_CSV_COLUMNS`, one row per landmark and per leader percept per
-frame).
+(``.csv``, columns :data:`PERCEPT_CSV_COLUMNS` and the region bands' :data:`REGION_CSV_COLUMNS`,
+one row per landmark and per leader percept per frame).
 """
 
 from __future__ import annotations
@@ -240,7 +240,7 @@ def replay_frames(
                                     "overrides": dict(overrides or {})}}))
     else:
         fh = open(partial, "w", newline="", encoding="utf-8")  # noqa: SIM115 - closed below
-        writer = csv.DictWriter(fh, fieldnames=PERCEPT_CSV_COLUMNS)
+        writer = csv.DictWriter(fh, fieldnames=(*PERCEPT_CSV_COLUMNS, *REGION_CSV_COLUMNS))
         writer.writeheader()
     percepts: list[Percept] = []
     skipped = 0
@@ -273,7 +273,7 @@ def replay_frames(
                     recorder.percept(t, vehicle, percept)
             else:
                 assert writer is not None
-                writer.writerows(percept_rows(percept, i))
+                writer.writerows(percept_rows(percept, i, regions=True))
         done = True
     finally:
         if recorder is not None:

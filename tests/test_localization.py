@@ -218,3 +218,45 @@ def test_a_thin_landmarks_bearing_is_gated_but_does_not_steer_the_heading(radius
         assert filt.x[2] < before[2] - 1e-4
     else:
         np.testing.assert_array_equal(filt.x, before)
+
+
+@pytest.mark.parametrize("d", [0.5, 1.0, 2.2, 3.0])
+def test_the_tau_gate_is_centred_on_the_prediction(d: float) -> None:
+    """The τ noise is scaled by the predicted τ̂, so a τ too large by d is gated as one too
+    small by d: a loom measured on the background behind a trunk (too small, τ too large)
+    does not widen its own gate."""
+    filt = PoseFilter((0.0, 0.0, 0.0))
+    lm = (4.0, 0.5)  # a = 4 m ahead at 1 m/s: τ̂ = 4 s
+    high = filt.update_tau(lm, 4.0 + d, 1.0, apply=False)
+    low = filt.update_tau(lm, 4.0 - d, 1.0, apply=False)
+    assert high == low
+    assert high == (d < 1.95)  # 3 σ_τ = 3 (0.15 · 4 + 0.05) = 1.95 s, with the pose's own
+    # uncertainty (0.05 m at the start) adding a little
+
+
+def test_a_sighting_whose_tau_fails_the_gate_does_not_move_the_pose() -> None:
+    """A trunk 4 m ahead whose tracks measured the woods behind it (τ 7 s where the pose
+    predicts 4 s, and a bearing dragged 0.03 rad toward them): neither its τ nor its bearing
+    updates the filter, and the percept is invalid. The same bearing with a τ that agrees
+    moves the heading (the control)."""
+    est = LoomEstimator(Intr(), "forward", landmarks={"lm": (4.0, 0.0, 0.25)})
+    offset = est.view.offset_m[:2]
+
+    def sighting(tau: float) -> tuple[np.ndarray, np.ndarray, LandmarkPercept]:
+        filt = PoseFilter((0.0, 0.0, 0.0), est.config.pose)
+        for _ in range(30):  # a second of driving: the pose is less certain than at the start
+            filt.predict(1.0 / 30.0, 0.0, 1.0 / 30.0)
+        predicted, _ = filt._bearing_jacobian((4.0, 0.0), offset)
+        vote = LandmarkVote("lm", predicted, True, np.zeros(0, bool), None, predicted + 0.03,
+                            math.asin(0.25 / 3.0), math.radians(1.5))
+        percept = LandmarkPercept("lm", predicted + 0.03, tau, 1 / tau, None, True, 12, "")
+        before = filt.x.copy()
+        out = est._correct(filt, {"lm": percept}, [vote], 1.0)
+        return before, filt.x.copy(), out["lm"]
+
+    a = 4.0 - 1.0  # the pose predicts the trunk 3 m ahead after a second at 1 m/s
+    before, after, p = sighting(2.0 * a + 1.0)
+    np.testing.assert_array_equal(after, before)
+    assert not p.valid and p.reason == "tau inconsistent with memory"
+    before, after, p = sighting(a)
+    assert p.valid and after[2] < before[2] - 1e-4

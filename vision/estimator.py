@@ -351,7 +351,9 @@ class LoomEstimator:
                     and lm.radius >= pc.bearing_min_radius_m)
             std = pc.bearing_std_rad + pc.band_fraction * (vote.half_width + window)
             xy = (lm.x, lm.y)
-            if not filt.update_bearing(xy, offset, vote.measured_bearing, std, apply=near):
+            if not filt.update_tau(xy, p.time_to_transit, v_odo, apply=False):
+                out[lm.id] = replace(p, valid=False, reason="tau inconsistent with memory")
+            elif not filt.update_bearing(xy, offset, vote.measured_bearing, std, apply=near):
                 out[lm.id] = replace(p, valid=False, reason="bearing inconsistent with memory")
             elif not filt.update_tau(xy, p.time_to_transit, v_odo, apply=near and (
                     lm.radius >= pc.tau_min_radius_m and p.support >= pc.tau_min_support)):

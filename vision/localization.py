@@ -276,7 +276,9 @@ class PoseFilter:
         a, c_lat, _, _ = self.landmark_geometry(xy, (0.0, 0.0))
         th = self.x[_TH]
         H = np.array([-math.cos(th), -math.sin(th), c_lat, 0.0]) / v_odo
-        std = c.tau_rel_std * abs(tau) + c.tau_abs_std_s
+        # (scaled by the predicted τ̂, not the measured τ: a τ measured on the background
+        # behind a trunk, too large, would otherwise widen its own gate)
+        std = c.tau_rel_std * abs(a / v_odo) + c.tau_abs_std_s
         apply = apply and c.tau_range_s[0] < tau < c.tau_range_s[1]
         return self._update(tau - a / v_odo, H, std * std, apply=apply)
 

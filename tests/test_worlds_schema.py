@@ -311,3 +311,24 @@ def test_parse_world_from_text_scales_and_names_string_source():
     w = parse_world(CORRIDOR.read_text(), scale=2.0)
     assert w.source is None and w.landmark("pole").position == (18.0, 0.0)
     assert math.isclose(w.landmark("pole").radius, 0.3)
+
+
+def test_entry_mean_beyond_the_segment_reports_its_distance_to_the_segment(tmp_path):
+    """The entry runs (0, -1) to (0, 3.2): a mean at (0, 4.8) lies on the segment's line but
+    1.6 m past its end, which the message says (the distance to the line would be 0)."""
+    path, _ = _write_variant(tmp_path, "mean = [0.0, 1.5]", "mean = [0.0, 4.8]")
+    err = _load_error(path)
+    assert err.key == "start.mean" and "1.6 m off it" in err.reason, str(err)
+    path, _ = _write_variant(tmp_path, "mean = [0.0, 1.5]", "mean = [0.3, -1.4]")
+    assert "0.5 m off it" in _load_error(path).reason  # (0.3, -0.4) from the end (0, -1)
+
+
+def test_a_misspelt_plan_key_lists_every_plan_key():
+    """[plan] keys read only in some files (leader, default) are listed as allowed too: the
+    test corridor has no leader plan, and the wall corridor neither plan."""
+    text = world_path("test-corridor").read_text().replace("[plan]\n",
+                                                           '[plan]\ncontroler = "x"\n', 1)
+    with pytest.raises(WorldFileError) as e:
+        parse_world(text)
+    assert e.value.key == "plan.controler"
+    assert "allowed here: controller, default, leader" in e.value.reason

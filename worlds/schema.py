@@ -215,7 +215,7 @@ def parse_world(text: str, path: str | Path = "<string>", scale: float | None = 
     lm_map = {lm.id: lm for lm in landmarks}
     plan = _plan(p, "default", lm_map) if supervised or "default" in p.data else ()
     leader_plan = _plan(p, "leader", lm_map) if "leader" in p.data else ()
-    p.finish()
+    p.finish(optional=("default", "leader"))
     top.finish()
 
     world = World(
@@ -294,9 +294,11 @@ def _parse_start(t: _Table, bounds: Bounds) -> StartRegion:
     p0, p1 = np.asarray(entry[0]), np.asarray(entry[1])
     d = (p1 - p0) / np.linalg.norm(p1 - p0)
     rel = np.asarray(mean) - p0
+    length = float(np.linalg.norm(p1 - p0))
     along = float(rel @ d)
-    off = float(abs(rel[0] * d[1] - rel[1] * d[0]))
-    if off > 0.01 or along < -0.01 or along > float(np.linalg.norm(p1 - p0)) + 0.01:
+    # the distance to the segment (to its nearer end beyond either end), not to its line
+    off = float(np.linalg.norm(rel - min(max(along, 0.0), length) * d))
+    if off > 0.01:
         raise t.err("mean", f"must lie on the entry line segment, {off:.3g} m off it")
     if not bounds.contains(mean):
         raise t.err("mean", "is outside the world's bounds")

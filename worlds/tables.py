@@ -282,10 +282,12 @@ class _Table:
         v = self.raw(name, _MISSING if required else {})
         return _Table(self.ctx, v, self.key + (name,))
 
-    def finish(self) -> None:
+    def finish(self, optional: tuple[str, ...] = ()) -> None:
+        """Refuse a key that was not read, listing the keys allowed here: those read, and
+        ``optional``, the ones read only in some files (e.g. ``[plan] leader``)."""
         unknown = [k for k in self.data if k not in self.used]
         if unknown:
-            allowed = ", ".join(sorted(self.used))
+            allowed = ", ".join(sorted(set(self.used) | set(optional)))
             raise self.err(unknown[0], f"unknown key (allowed here: {allowed})")
 
 

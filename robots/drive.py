@@ -109,6 +109,13 @@ class DifferentialDrive:
         if not isinstance(self.limits, DriveLimits):
             raise DriveError(f"limits must be DriveLimits, got {self.limits!r}")
 
+    @property
+    def top_speed(self) -> float:
+        """The fastest the rover drives (m/s): straight ahead, both wheels at
+        ``max_wheel_speed_rad_s`` (``wheel_radius * max_wheel_speed_rad_s``); any turn is
+        slower, as the outer wheel reaches the limit first."""
+        return self.wheel_radius * self.limits.max_wheel_speed_rad_s
+
     def wheel_speeds(self, v: ArrayLike, u: ArrayLike) -> tuple[FloatArray, FloatArray]:
         """Unlimited (left, right) wheel angular velocities (rad/s) for speed ``v`` and curvature
         ``u``; vectorised over arrays of equal shape."""

@@ -1,8 +1,9 @@
 """Batch trials: the Cartesian product, per-trial files, the summary, resume, faults, Ctrl-C.
 
-The trials are short truth trials in the default corridor at a quarter of its size and twice
-the speed: seed 2 reaches the goal (about 6 simulated seconds) and seed 3 enters on a collision
-course (it ends at its first tick), so each configuration has one success and one failure.
+The trials are short truth trials in the default corridor at a quarter of its size and at the
+rovers' top speed (1.5 m/s): seed 2 reaches the goal (about 6 simulated seconds) and seed 3
+enters on a collision course (it ends at its first tick), so each configuration has one success
+and one failure.
 """
 
 from __future__ import annotations
@@ -43,7 +44,7 @@ def pixel_batch(tmp_path_factory):
     """2 seeds x 2 values of camera.pixel_std through the command line, run twice."""
     out = tmp_path_factory.mktemp("batch") / "b"
     argv = ["batch", "--seeds", "2:4", "--set", "camera.pixel_std=0,4", "--set",
-            "perception=truth", "--set", "scale=0.25", "--set", "speed=2", "--workers", "2",
+            "perception=truth", "--set", "scale=0.25", "--set", "speed=1.5", "--workers", "2",
             "--out", str(out)]
     assert main(argv) == 0
     stamps = {p: p.stat().st_mtime_ns for p in out.glob("trials/*/result.json")}
@@ -200,7 +201,7 @@ def _default_sigint() -> None:
 def test_ctrl_c_stops_the_batch_and_keeps_the_finished_trials(tmp_path) -> None:
     out = tmp_path / "b"
     cmd = [sys.executable, "-m", "trials.cli.main", "batch", "--seeds", "2:6", "--set",
-           "perception=truth", "--set", "scale=0.25", "--set", "speed=2", "--workers", "1",
+           "perception=truth", "--set", "scale=0.25", "--set", "speed=1.5", "--workers", "1",
            "--out", str(out)]
     # preexec_fn: Ctrl-C as in a terminal even when this test runs in a background job, which
     # starts with SIGINT ignored (and a child keeps that: Python would not raise

@@ -157,7 +157,10 @@ def register(parser: argparse.ArgumentParser) -> None:
                         help=f"timeout in simulated seconds ({d.timeout_s:g})")
     parser.add_argument("--resolution", type=_resolution, default=(d.width, d.height),
                         help="camera resolution WxH (320x240)")
-    parser.add_argument("--speed", type=float, default=d.speed, help="rover speed, m/s (1)")
+    parser.add_argument("--speed", type=float, default=d.speed,
+                        help="rover speed, m/s (1); at most the rovers' top speed, 1.5 m/s "
+                        "(wheel radius 0.05 m x wheel speed limit 30 rad/s): a faster one is "
+                        "refused")
     parser.add_argument("--scale", type=float, default=d.scale, help="world scale (1)")
     parser.add_argument("--no-entry-noise", action="store_true",
                         help="start at the mean entry pose instead of a random one")

@@ -17,6 +17,7 @@ from controllers.supervisor import SupervisorConfig
 from robots.camera import CameraConfigError, CameraIntrinsics, CameraMount
 from robots.camera_noise import CameraNoise, CameraNoiseError
 from robots.odometry import OdometryNoiseModel
+from robots.urdf import RoverSpec
 from trials.sim.stream import SwitchEvent
 from trials.sim.vehicle import (
     TrialConfigError,
@@ -34,6 +35,13 @@ MOUNT_ERRORS = ("mount_yaw_error_deg", "mount_pitch_error_deg", "mount_roll_erro
 #: TrialConfig's calibration errors of the cameras' intrinsics: focal length (fraction) and
 #: principal point (px)
 INTRINSICS_ERRORS = ("focal_error_frac", "principal_x_error_px", "principal_y_error_px")
+
+
+def top_speed() -> float:
+    """The fastest the trial's rovers drive (m/s): the follower's and the leader's
+    :class:`~robots.urdf.RoverSpec` with the default :class:`~robots.drive.DriveLimits`, straight
+    ahead with both wheels at their speed limit (1.5 m/s: 0.05 m x 30 rad/s)."""
+    return min(spec.drive().top_speed for spec in (RoverSpec(), RoverSpec.leader()))
 
 
 @dataclass(frozen=True)
@@ -55,7 +63,8 @@ class TrialConfig:
             follower (``perception``, ``controller``) and, with ``leader``, the leader
             ``leader_ahead`` ahead of it.
         timeout_s: simulated seconds before the trial ends as a timeout.
-        speed: forward speed of the rovers (m/s).
+        speed: forward speed of the rovers (m/s), at most their top speed (:func:`top_speed`,
+            1.5 m/s); a turn may lower the speed the wheels reach (the curvature is kept).
         physics_hz, camera_hz: fixed rates; control runs at the camera rate.
         width, height, hfov_deg: the forward camera.
         entry_noise: draw the start pose from the world's Gaussian entry model (else its mean).
@@ -130,6 +139,7 @@ class TrialConfig:
         for name in ("scale", "timeout_s", "speed", "physics_hz", "camera_hz", "hfov_deg",
                      "leader_ahead"):
             check_number(name, getattr(self, name), error=TrialConfigError, gt=0)
+        self._check_speed()
         if not isinstance(self.odometry_noise, OdometryNoiseModel):
             raise TrialConfigError(f"odometry_noise must be an OdometryNoiseModel, got "
                                    f"{self.odometry_noise!r}")
@@ -147,6 +157,15 @@ class TrialConfig:
         if self.vehicles is not None:
             object.__setattr__(self, "vehicles", tuple(self.vehicles))
         check_vehicles(self.vehicle_configs())
+
+    def _check_speed(self) -> None:
+        top = top_speed()
+        if self.speed > top:
+            drive = RoverSpec().drive()
+            raise TrialConfigError(
+                f"speed {self.speed:g} m/s is above the rovers' top speed {top:g} m/s (wheel "
+                f"radius {drive.wheel_radius:g} m x wheel speed limit "
+                f"{drive.limits.max_wheel_speed_rad_s:g} rad/s)")
 
     def _check_camera(self) -> None:
         intr, mount = self.camera_intrinsics, self.camera_mount

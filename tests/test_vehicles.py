@@ -127,6 +127,107 @@ def test_bad_plugins_are_one_clear_error(tmp_path: Path, monkeypatch: pytest.Mon
         assert code == 1 and err.count("\n") == 0 and reason in err, (spec, err)
 
 
+# A user's plug-ins that break the protocols where they enter the trial (docs/trials.md,
+# "Vehicles"): each is one error line naming the vehicle and the plug-in, not a loomlab bug.
+BAD_PLUGINS = '''
+class Perceiver:
+    uses_camera = False
+
+    def __init__(self, result=None, exc=None):
+        self.result, self.exc = result, exc
+
+    def perceive(self, observation):
+        if self.exc is not None:
+            raise self.exc
+        return self.result
+
+
+class Controller:
+    def __init__(self, switches=(), exc=None):
+        self.switches, self.exc = switches, exc
+
+    def __call__(self, percept):
+        if self.exc is not None:
+            raise self.exc
+        return 0.0
+
+
+class BadMode(Controller):
+    @property
+    def active(self):
+        raise RuntimeError("no mode yet")
+
+
+class Switch:
+    t, from_primitive, to_primitive, reason = 0.0, "a", "b", 7
+
+
+def dict_percept(ctx):
+    return Perceiver(result={"t": 0.0})
+
+
+def perceiver_attribute_error(ctx):
+    return Perceiver(exc=AttributeError("'Frame' object has no attribute 'rgba'"))
+
+
+def dict_switches(ctx):
+    return Controller(switches=[{"t": 0.0, "to": "u_c"}])
+
+
+def string_switches(ctx):
+    return Controller(switches="u_c -> u_d")
+
+
+def reason_not_text(ctx):
+    return Controller(switches=[Switch()])
+
+
+def mode_raises(ctx):
+    return BadMode()
+
+
+def mode_not_text(ctx):
+    c = Controller()
+    c.active = {"mode": 1}
+    return c
+
+
+def controller_attribute_error(ctx):
+    return Controller(exc=AttributeError("'Percept' object has no attribute 'tau'"))
+'''
+
+
+@pytest.mark.parametrize("option, factory, words", [
+    ("--perceiver", "dict_percept", ["perceive() returned dict", "not a contract.percept.Percept"]),
+    ("--perceiver", "perceiver_attribute_error",
+     ["raised AttributeError: 'Frame' object has no attribute 'rgba'"]),
+    ("--controller", "dict_switches", ["switches[0] (dict", "has no attribute 't'"]),
+    ("--controller", "string_switches",
+     ["'switches' must be a sequence of switch events, got str 'u_c -> u_d'"]),
+    ("--controller", "reason_not_text", ["switches[0]", ".reason must be a string, got 7"]),
+    ("--controller", "mode_raises", ["reading its 'active' raised RuntimeError: no mode yet"]),
+    ("--controller", "mode_not_text", ["mode label 'active' must be a string, got dict"]),
+    ("--controller", "controller_attribute_error",
+     ["raised AttributeError: 'Percept' object has no attribute 'tau'"]),
+])
+def test_a_plugin_that_breaks_its_protocol_is_named_in_one_line(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str],
+        option: str, factory: str, words: list[str]) -> None:
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "bad_plugins.py").write_text(BAD_PLUGINS)
+    kind = "perception" if option == "--perceiver" else "controller"
+    with pytest.raises(SystemExit) as exc:
+        main(["run", "--perception", "truth", option, f"bad_plugins:{factory}", "--duration",
+              "0.5", "--no-video", "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err.strip()
+    assert exc.value.code == 1 and err.count("\n") == 0, err
+    assert "internal error" not in err, err
+    assert err.startswith(f"loomlab run: error: vehicle 'follower' {kind} "
+                          f"bad_plugins:{factory}"), err
+    for w in words:
+        assert w in err, err
+
+
 def test_vehicle_lists_are_checked() -> None:
     with pytest.raises(TrialConfigError, match="unique"):
         TrialConfig(vehicles=(VehicleConfig("a"), VehicleConfig("a")))

@@ -13,11 +13,12 @@ return a :class:`contract.protocols.Perceiver` or :class:`contract.protocols.Con
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 from contract.checks import check_number
+from contract.percept import Percept
 from contract.protocols import Controller, Perceiver
 from controllers.supervisor import Supervisor, SupervisorConfig
 from controllers.tau_balancing import TauBalancing, TauBalancingConfig
@@ -174,17 +175,39 @@ def _factory(value: Any, what: str) -> Callable[[VehicleContext], Any]:
         raise TrialConfigError(f"{what}: {exc}") from None
 
 
+#: what a controller's switch event holds (``controllers.supervisor.Switch`` and the like)
+SWITCH_FIELDS = ("t", "from_primitive", "to_primitive", "reason")
+
+
 class _UserObject:
-    """A user's perceiver or controller: an exception raised in its code becomes a
-    :class:`~trials.sim.plugins.PluginError` naming the vehicle and the object (one error line
-    on the command line, not a loomlab bug); every attribute passes through."""
+    """A user's perceiver or controller, guarded where it enters the trial.
+
+    An exception raised in its code (a call, or reading an attribute such as a property)
+    becomes a :class:`~trials.sim.plugins.PluginError` naming the vehicle and the object with
+    the exception's message (one error line on the command line, not a loomlab bug); a
+    callable attribute (``overlay`` ...) is guarded the same way when called. What it returns
+    is checked by the subclasses.
+    """
 
     def __init__(self, obj: Any, what: str) -> None:
         self._obj = obj
         self._what = what
 
     def __getattr__(self, name: str) -> Any:
-        return getattr(self._obj, name)
+        if name in ("_obj", "_what"):  # not set yet (a copy or an unpickling in progress)
+            raise AttributeError(name)
+        try:
+            value = getattr(self._obj, name)
+        except AttributeError:
+            raise  # it has no such attribute: getattr(obj, name, default) falls back
+        except Exception as exc:
+            raise PluginError(f"{self._what}: reading its {name!r} raised "
+                              f"{type(exc).__name__}: {exc}") from exc
+        if callable(value):
+            def guarded(*args: Any, _fn: Callable[..., Any] = value, **kwargs: Any) -> Any:
+                return self._call(lambda: _fn(*args, **kwargs))
+            return guarded
+        return value
 
     def _call(self, fn: Callable[..., Any], *args: Any) -> Any:
         try:
@@ -192,23 +215,90 @@ class _UserObject:
         except Exception as exc:
             raise PluginError(f"{self._what} raised {type(exc).__name__}: {exc}") from exc
 
+    def _optional(self, name: str, default: Any) -> Any:
+        """Attribute ``name`` of the user's object (``default`` when it has none), guarded."""
+        try:
+            return getattr(self._obj, name, default)
+        except Exception as exc:
+            raise PluginError(f"{self._what}: reading its {name!r} raised "
+                              f"{type(exc).__name__}: {exc}") from exc
+
+    def _wrong(self, what: str) -> PluginError:
+        return PluginError(f"{self._what}: {what}")
+
+
+def _shown(value: Any) -> str:
+    """A short ``repr`` of a wrong value for an error line."""
+    text = repr(value)
+    return text if len(text) <= 80 else text[:77] + "..."
+
 
 class UserPerceiver(_UserObject):
-    """A user's :class:`~contract.protocols.Perceiver`, guarded (see :class:`_UserObject`)."""
+    """A user's :class:`~contract.protocols.Perceiver`, guarded (see :class:`_UserObject`):
+    ``perceive`` must return a :class:`~contract.percept.Percept`."""
 
     @property
     def uses_camera(self) -> bool:
-        return bool(getattr(self._obj, "uses_camera", False))
+        return bool(self._optional("uses_camera", False))
 
     def perceive(self, observation: Any) -> Any:
-        return self._call(self._obj.perceive, observation)
+        percept = self._call(self._obj.perceive, observation)
+        if not isinstance(percept, Percept):
+            raise self._wrong(f"perceive() returned {type(percept).__name__} "
+                              f"{_shown(percept)}, not a contract.percept.Percept")
+        return percept
 
 
 class UserController(_UserObject):
-    """A user's :class:`~contract.protocols.Controller`, guarded (see :class:`_UserObject`)."""
+    """A user's :class:`~contract.protocols.Controller`, guarded (see :class:`_UserObject`):
+    the curvature must be a finite number, ``active`` (when present) a string and
+    ``switches`` (when present) a sequence of events with ``t`` (a finite number),
+    ``from_primitive``, ``to_primitive`` and ``reason`` (strings); each event is checked
+    once, when it first appears."""
+
+    def __init__(self, obj: Any, what: str) -> None:
+        super().__init__(obj, what)
+        self._checked = 0  # switch events checked so far
 
     def __call__(self, percept: Any) -> Any:
-        return self._call(self._obj, percept)
+        u = self._call(self._obj, percept)
+        return check_number(f"{self._what}: controller output (curvature, 1/m)", u,
+                            error=PluginError)
+
+    @property
+    def active(self) -> str:
+        mode = self._optional("active", "custom")
+        if not isinstance(mode, str):
+            raise self._wrong(f"its mode label 'active' must be a string, got "
+                              f"{type(mode).__name__} {_shown(mode)}")
+        return mode
+
+    @property
+    def switches(self) -> Sequence[Any]:
+        events = self._optional("switches", ())
+        if isinstance(events, str | bytes) or not isinstance(events, Sequence):
+            raise self._wrong(f"its 'switches' must be a sequence of switch events, got "
+                              f"{type(events).__name__} {_shown(events)}")
+        for i in range(min(self._checked, len(events)), len(events)):
+            self._check_switch(i, events[i])
+        self._checked = len(events)
+        return events
+
+    def _check_switch(self, i: int, event: Any) -> None:
+        where = f"switches[{i}] ({type(event).__name__} {_shown(event)})"
+        for name in SWITCH_FIELDS:
+            try:
+                value = getattr(event, name)
+            except AttributeError:
+                raise self._wrong(f"{where} has no attribute {name!r}; a switch event has "
+                                  f"{', '.join(SWITCH_FIELDS)}") from None
+            except Exception as exc:
+                raise self._wrong(f"{where}: reading {name!r} raised {type(exc).__name__}: "
+                                  f"{exc}") from exc
+            if name == "t":
+                check_number(f"{self._what}: {where}.t", value, error=PluginError)
+            elif not isinstance(value, str):
+                raise self._wrong(f"{where}.{name} must be a string, got {_shown(value)}")
 
 
 def _built(factory: Callable[[VehicleContext], Any], ctx: VehicleContext, what: str) -> Any:

@@ -11,6 +11,7 @@ import argparse
 import importlib
 import logging
 import os
+import re
 import sys
 from collections.abc import Sequence
 
@@ -33,6 +34,27 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
 }
 
 
+#: a value that starts with a minus sign and a digit: a negative number or a list of numbers
+#: (``-8,0,0``, ``-16,0``, ``-3:2``, ``-1e-3``); no loomlab option looks like one
+NEGATIVE_VALUE = re.compile(r"^-\.?\d[\d.,:eE+-]*$")
+
+
+class Parser(argparse.ArgumentParser):
+    """An ``ArgumentParser`` that takes a negative comma or colon list as an option's value.
+
+    argparse reads ``--mount-error -8,0,0`` as the option ``-8,0,0`` ("expected one
+    argument"), since only a plain negative number (``-8``, ``-0.5``) counts as a value: this
+    parser, and each subcommand's (argparse gives subparsers the parent's class), counts
+    every :data:`NEGATIVE_VALUE` as one, so ``--mount-error -8,0,0``, ``--principal-error
+    -16,0``, ``world import --start -2,0,0`` and ``batch --seeds -3:2`` reach their option's
+    own check (``--opt=-8,0,0`` works as well).
+    """
+
+    def __init__(self, *args: object, **kwargs: object) -> None:
+        super().__init__(*args, **kwargs)  # type: ignore[arg-type]
+        self._negative_number_matcher = NEGATIVE_VALUE
+
+
 def _formatter(prog: str) -> argparse.HelpFormatter:
     # Wide enough that every subcommand's help stays on one line in any terminal.
     return argparse.HelpFormatter(prog, max_help_position=20, width=110)
@@ -40,7 +62,7 @@ def _formatter(prog: str) -> argparse.HelpFormatter:
 
 def build_parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParser]]:
     """The top-level parser and the (still empty) parser of each subcommand."""
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="loomlab",
         description="Vision-in-the-loop steering testbed (Kong et al., paired bat flight).",
         formatter_class=_formatter,

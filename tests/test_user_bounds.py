@@ -1,6 +1,7 @@
 """Limits of a user's settings and plug-ins, each refused at its boundary in one line.
 
 - a rover speed above what the wheels can drive (``TrialConfig.speed``: run, batch, gym);
+- a ``demo --k`` gain the demo's fixed-step integration cannot follow;
 """
 
 from __future__ import annotations
@@ -10,9 +11,12 @@ import re
 
 import pytest
 
+from controllers.laws import Following
 from robots.drive import DriveLimits
 from robots.kinematic_rover import KinematicRover
+from robots.odometry import Pose2D
 from robots.urdf import RoverSpec
+from trials.analysis.pairs import simulate_pair
 from trials.cli.main import main
 from trials.gym.settings import EnvSettingsError, env_settings
 from trials.sim.config import TrialConfig, top_speed
@@ -68,3 +72,40 @@ def test_run_and_batch_refuse_a_speed_above_the_top_speed(tmp_path, capsys) -> N
     fail(capsys, ["batch", "--seeds", "0:1", "--set", "perception=truth", "--set",
                   "speed=1,2", "--out", str(tmp_path / "b")], "speed 2 m/s", "1.5 m/s")
     assert not (tmp_path / "b" / "trials").exists()
+
+
+# -- demo --k -------------------------------------------------------------------------------
+
+DEMO_DT_S = 0.01  # the demo's integration step (docs/cli.md)
+
+
+def _demo(tmp_path, capsys, *args: str) -> float:
+    capsys.readouterr()
+    assert main(["demo", "--out", str(tmp_path), *args]) == 0
+    out = capsys.readouterr().out
+    return float(re.search(r"final alpha\s+=\s+(\S+) deg", out).group(1))
+
+
+@pytest.mark.parametrize("speed", [1.0, 3.0, 0.7])
+def test_demo_gain_at_the_bound_converges_and_above_it_is_refused(tmp_path, capsys,
+                                                                  speed: float) -> None:
+    """The bound k v dt <= 1 from the step's heading update alpha <- alpha - k v dt sin alpha."""
+    top = 1.0 / (speed * DEMO_DT_S)
+    assert abs(_demo(tmp_path, capsys, "--k", repr(top), "--speed", repr(speed))) < 0.1
+    line = fail(capsys, ["demo", "--out", str(tmp_path), "--k", repr(top * 1.001), "--speed",
+                         repr(speed)], "--k", f"{top:.10g} 1/m", f"{speed:g} m/s")
+    assert "diverges" in line
+    fail(capsys, ["demo", "--out", str(tmp_path), "--k", "1000"], "--k 1000", "100 1/m")
+
+
+def test_the_fixed_step_diverges_beyond_twice_the_bound() -> None:
+    """What the bound guards against: at k v dt = 2.5 the relative heading grows from 45 deg
+    instead of vanishing (``loomlab demo --k 1000`` printed 'final alpha = +109.9195 deg')."""
+    def final_alpha(k: float) -> float:
+        run = simulate_pair(Following(k=k), Pose2D(-3.0, 2.5, math.radians(-45.0)),
+                            Pose2D(0.0, 0.0, 0.0), follower_speed=1.0, leader_speed=1.0,
+                            duration=14.0, dt=DEMO_DT_S)
+        h = run.follower_heading[-1]
+        return abs(math.degrees(math.atan2(h[1], h[0])))
+
+    assert final_alpha(100.0) < 0.1 and final_alpha(250.0) > 10.0

@@ -2,8 +2,16 @@
 
 The follower starts behind and to the side of the leader with a different heading and steers
 with the virtual-loom law ``u_f = -k sin α`` (eq. 6). Writes a figure in the style of the paper's
-Fig. 6 (both paths, dots at the starts, thin lines joining simultaneous positions) and prints
-the final relative heading ``α`` and virtual loom ``λ``.
+Fig. 8 (the synthesized pair with a straight leader: both paths, dots at the starts, thin lines
+joining simultaneous positions) and prints the final relative heading ``α`` and virtual loom
+``λ``.
+
+The pair is integrated in fixed steps of :data:`DT_S` with the follower's curvature held over
+each step (exact arcs), so each step turns the relative heading by ``-k v dt sin α``: near
+``α = 0`` that is ``α ← (1 - k v dt) α``. The step follows the law (``α`` shrinks without
+changing sign, as in the continuous law) while ``k v dt ≤ 1``; between 1 and 2 ``α`` flips sign
+every step, and beyond 2 it grows (the step is unstable). :func:`max_gain` is the bound
+``k ≤ 1 / (v dt)``: 100 1/m at 1 m/s.
 """
 
 from __future__ import annotations
@@ -15,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from contract.checks import check_number
 from contract.files import atomic_path
 from controllers.laws import Following
 from robots.odometry import Pose2D
@@ -23,20 +32,45 @@ from vision.geometry import pair_geometry, virtual_loom
 
 log = logging.getLogger(__name__)
 
+#: the demo's integration step, s
+DT_S = 0.01
+
+
+def max_gain(speed: float, dt: float = DT_S) -> float:
+    """The largest gain ``k`` (1/m) the fixed-step integration follows at ``speed`` (m/s):
+    ``k v dt ≤ 1`` (see the module docstring)."""
+    return 1.0 / (speed * dt)
+
 
 def register(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``loomlab demo``."""
     parser.add_argument("--out", type=Path, default=Path("out/demo"),
                         help="output folder (default: out/demo)")
     parser.add_argument("--k", type=float, default=0.6,
-                        help="gain k of u_f in 1/m (default 0.6)")
+                        help="gain k of u_f in 1/m (default 0.6); at most 1/(speed x 0.01 s), "
+                             "100 at 1 m/s: the demo's fixed 0.01 s step turns the heading by "
+                             "k v dt sin(alpha), which overshoots alpha = 0 beyond that and "
+                             "diverges beyond twice it")
     parser.add_argument("--duration", type=float, default=14.0, help="seconds (default 14)")
     parser.add_argument("--speed", type=float, default=1.0, help="common speed in m/s")
 
 
+def check_gain(k: float, speed: float) -> float:
+    """``k`` when it is a positive gain the integration follows at ``speed`` (:func:`max_gain`),
+    else a ``ValueError`` naming ``--k``, the bound and why."""
+    check_number("--k", k, gt=0)
+    top = max_gain(speed)
+    if k > top:
+        raise ValueError(
+            f"--k {k:.10g} 1/m is above {top:.10g} 1/m, the largest gain the demo's "
+            f"{DT_S:g} s step follows at {speed:g} m/s (k v dt <= 1; beyond it the heading "
+            f"overshoots, beyond twice it the integration diverges)")
+    return float(k)
+
+
 def plot_pair(run: PairTrajectory, path: Path, *, every_s: float = 1.0,
               title: str = "") -> Path:
-    """Draw a Fig. 6-style figure of a pair and save it as PNG at ``path``."""
+    """Draw a Fig. 8-style figure of a pair and save it as PNG at ``path``."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -69,10 +103,11 @@ def run(args: argparse.Namespace) -> int:
     """Simulate, write ``following.png`` into ``args.out`` and print the final ``α`` and ``λ``."""
     if not (args.speed > 0 and args.duration > 0):
         raise ValueError("--speed and --duration must be > 0")
+    check_gain(args.k, args.speed)
     law = Following(k=args.k)
     traj = simulate_pair(law, Pose2D(-3.0, 2.5, math.radians(-45.0)), Pose2D(0.0, 0.0, 0.0),
                          follower_speed=args.speed, leader_speed=args.speed,
-                         duration=args.duration, dt=0.01)
+                         duration=args.duration, dt=DT_S)
     g = pair_geometry(traj.follower_position[-1], traj.follower_heading[-1],
                       traj.leader_position[-1], traj.leader_heading[-1])
     lam = virtual_loom(g.r_x, g.alpha, args.speed)

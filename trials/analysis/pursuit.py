@@ -1,4 +1,4 @@
-"""Pair analysis as in the paper's Fig. 8, and pursuit-manifold classification.
+"""Pair analysis as in the paper's Fig. 7, and pursuit-manifold classification.
 
 For a follower and a leader sampled at the same times, the baseline is ``r = r_l - r_f``.
 :func:`baseline_analysis` gives the baseline direction ``β`` (world angle of ``r/|r|``), the
@@ -29,7 +29,7 @@ from contract.angles import wrap_angles
 
 @dataclass(frozen=True)
 class BaselineAnalysis:
-    """Fig. 8 quantities over time (all arrays of shape (T,))."""
+    """Fig. 7 quantities over time (all arrays of shape (T,))."""
 
     t: NDArray[np.float64]
     baseline_angle: NDArray[np.float64]  # β, unwrapped (rad)

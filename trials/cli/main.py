@@ -21,7 +21,7 @@ from trials.cli.errors import report
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "run": ("trials.cli.run", "the main job: a vision-in-the-loop trial in a corridor"),
     "gap": ("trials.cli.gap", "sim-to-real gap: one seed with truth, vision and blind perception"),
-    "demo": ("trials.cli.demo", "kinematic leader-follower demo with u_f, Fig. 6-style PNG"),
+    "demo": ("trials.cli.demo", "kinematic leader-follower demo with u_f, Fig. 8-style PNG"),
     "world": ("trials.cli.world", "list, draw (top-down map) or import (SDF) worlds"),
     "info": ("trials.cli.info", "what a .mcap or a ROS bag holds: topics, counts, duration"),
     "replay": ("trials.cli.replay", "replay a recording, real footage or a ROS bag through vision"),

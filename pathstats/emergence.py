@@ -13,6 +13,12 @@
   (over 2,000 simulated windows of θ = 0.961 and 200 s it passes 94 % at the 5 % level, the
   uniform test 95 %). With no θ given the rate is estimated as ``n / T``;
 - :func:`sampled_rate`: θ̄(t), the number in ``[t, t + T]`` over ``T`` (the paper's Fig. 3).
+
+**Limits.** The counts and θ̄(t) are computed on grids over the window: at most
+:data:`MAX_BINS` bins or samples (1,000,000), so a window of emergence times spans at most
+:data:`MAX_SPAN_S` (10^6 s, 11.6 days, at the default 1 s bins); a longer one is refused by
+:func:`check_span` (one line naming the input, the span and the limit; times in ns, as ROS
+stamps are, exceed it at once) instead of exhausting memory.
 """
 
 from __future__ import annotations
@@ -23,11 +29,34 @@ from collections.abc import Sequence
 import numpy as np
 from scipy import stats
 
+#: the most bins (window_counts) or samples (sampled_rate) of one window's grid
+MAX_BINS = 1_000_000
+#: the longest span (s) of emergence times or of a window: MAX_BINS bins of 1 s
+MAX_SPAN_S = 1e6
+
+
+def check_span(t0: float, t1: float, what: str = "window") -> None:
+    """Raise ``ValueError`` naming ``what`` when ``[t0, t1]`` spans more than
+    :data:`MAX_SPAN_S`."""
+    if t1 - t0 > MAX_SPAN_S:
+        raise ValueError(f"{what}: the span {t1 - t0:g} s ({t0:g} to {t1:g} s) is longer than "
+                         f"the {MAX_SPAN_S:g} s limit of the emergence statistics ({MAX_BINS:,} "
+                         f"bins of 1 s); times must be in seconds")
+
+
+def _grid_size(span: float, step: float, what: str) -> None:
+    """Refuse a grid of more than :data:`MAX_BINS` steps of ``step`` over ``span``."""
+    n = span / step
+    if not n <= MAX_BINS:
+        raise ValueError(f"{what}: {span:g} s in steps of {step:g} s is {n:.3g} steps, more "
+                         f"than the limit of {MAX_BINS:,}")
+
 
 def _window(window: tuple[float, float]) -> tuple[float, float]:
     t0, t1 = float(window[0]), float(window[1])
     if not (math.isfinite(t0) and math.isfinite(t1)) or t1 <= t0:
         raise ValueError(f"window [{t0:g}, {t1:g}] s is empty: the end must be after the start")
+    check_span(t0, t1)
     return t0, t1
 
 
@@ -43,6 +72,7 @@ def window_counts(times: Sequence[float], window: tuple[float, float],
                   bin_s: float = 1.0) -> dict:
     """Counts per bin of the window and the empirical probabilities with standard errors."""
     t0, t1 = _window(window)
+    _grid_size(t1 - t0, bin_s, f"window [{t0:g}, {t1:g}] s")
     n_bins = int(math.floor((t1 - t0) / bin_s + 1e-9))
     if n_bins < 1:
         raise ValueError(f"window [{t0:g}, {t1:g}] s is shorter than one {bin_s:g} s bin")
@@ -81,6 +111,7 @@ def sampled_rate(times: Sequence[float], window_s: float = 120.0, step_s: float 
     if len(t) == 0:
         return np.zeros(0), np.zeros(0)
     lo, hi = span if span is not None else (t[0], max(t[0], t[-1] - window_s))
+    _grid_size(hi - lo, step_s, f"sampled rate over [{lo:g}, {hi:g}] s")
     starts = np.arange(lo, hi + 1e-9, step_s)
     counts = (np.searchsorted(t, starts + window_s, side="right")
               - np.searchsorted(t, starts, side="left"))

@@ -116,18 +116,33 @@ def correlate(name: str, x: Sequence[float], y: Sequence[float]) -> Correlation:
 
 def window_correlation(paths: Sequence[Path2D], *, window_s: float = 40.0,
                        window_step_s: float = 10.0) -> Correlation:
-    """Correlation 1: mean ``y`` of the trajectories emerging in a window against their number."""
-    em = np.array([p.emergence for p in paths])
-    my = np.array([p.mean_y for p in paths])
+    """Correlation 1: mean ``y`` of the trajectories emerging in a window against their number.
+
+    The windows ``[s0 + j step, s0 + j step + window_s)`` start at the first emergence ``s0``
+    and step while they start no later than the last emergence minus the window plus one
+    step; only those that hold an emergence count, and only those are visited (at most
+    ``ceil(window_s / step) + 2`` per emergence), so the work follows the data, not the span
+    of time it covers.
+    """
+    em = np.array([p.emergence for p in paths], float)
+    my = np.array([p.mean_y for p in paths], float)
     xs, ys = [], []
     if len(em):
-        start = em.min()
-        while start + window_s <= em.max() + window_step_s:
-            inside = (em >= start) & (em < start + window_s)
-            if inside.any():
-                xs.append(int(inside.sum()))
-                ys.append(float(my[inside].mean()))
-            start += window_step_s
+        s0, last = float(em.min()), float(em.max())
+        j_max = math.floor((last + window_step_s - window_s - s0) / window_step_s + 1e-9)
+        if j_max >= 0:
+            # the windows each emergence can fall in (one more either side for rounding)
+            lo = np.floor((em - s0 - window_s) / window_step_s).astype(np.int64)
+            hi = np.floor((em - s0) / window_step_s).astype(np.int64) + 1
+            lo, hi = np.clip(lo, 0, j_max), np.clip(hi, 0, j_max)
+            js = np.unique(np.concatenate([np.arange(a, b + 1) for a, b in zip(lo, hi,
+                                                                              strict=True)]))
+            for j in js.tolist():
+                start = s0 + j * window_step_s
+                inside = (em >= start) & (em < start + window_s)
+                if inside.any():
+                    xs.append(int(inside.sum()))
+                    ys.append(float(my[inside].mean()))
     return correlate("window", xs, ys)
 
 

@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pathstats.emergence import ks_poisson, poisson_probabilities, window_counts
+from pathstats.emergence import check_span, ks_poisson, poisson_probabilities, window_counts
 from pathstats.pairs import (
     CLASSES,
     GROUPS,
@@ -30,7 +30,7 @@ from pathstats.paths import (
     mean_path,
     process_all,
 )
-from pathstats.tracks import Track, TrackError
+from pathstats.tracks import Track, TrackError, check_duration
 
 
 @dataclass
@@ -88,6 +88,12 @@ def analyse(tracks: Sequence[Track], *, window: tuple[float, float] | None = Non
             min_tracks: int = MIN_TRACKS) -> Analysis:
     """Smooth and analyse ``tracks``. ``window`` (default: first to last emergence) and ``rate``
     (default: estimated) are those of the emergence tests."""
+    for tr in tracks:
+        check_duration(tr)
+    times = [tr.emergence for tr in tracks]
+    if window is None and times:
+        check_span(min(times), max(times), "the tracks' emergence times (first to last; a "
+                   "window picks part)")
     paths = process_all(tracks, f=f, x_range=x_range, step_m=step_m)
     if not paths:
         raise TrackError(f"no trajectory reaches the analysed x range [{x_range[0]:g}, "
@@ -101,7 +107,6 @@ def analyse(tracks: Sequence[Track], *, window: tuple[float, float] | None = Non
         groups[g] = mean_path(members, step_m=step_m, min_tracks=min_tracks) if members else None
     c_mean, c_route = pair_correlations(paths, pairs)
     corr = {"window": window_correlation(paths), "mean_y": c_mean, "route": c_route}
-    times = [tr.emergence for tr in tracks]
     win = window if window is not None else (min(times), max(times))
     emergence: dict = {"window_s": list(win), "n": len(times)}
     if win[1] > win[0]:

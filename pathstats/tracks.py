@@ -4,6 +4,11 @@
 (the paper's frame: ``x`` along the corridor in the direction of flight, ``y`` toward the woods).
 Rows of one id must have strictly increasing ``t``; ids may interleave. Extra columns are
 ignored. Errors name the file, the row (1-based, the header is row 1) and the field.
+
+A track lasts at most :data:`MAX_TRACK_S` (3600 s): pairs are compared on a 131.5 Hz grid over
+the time two tracks share (:func:`pathstats.pairs.find_pairs`), so a longer one, or times in
+ns (ROS stamps), is refused naming the file, the id and its rows (:func:`check_duration`)
+instead of exhausting memory.
 """
 
 from __future__ import annotations
@@ -19,6 +24,8 @@ import numpy as np
 from contract.files import atomic_write_text
 
 COLUMNS = ("id", "t", "x", "y")
+#: the longest track (s): 473,400 frames of the 131.5 Hz pair grid
+MAX_TRACK_S = 3600.0
 
 
 class TrackError(ValueError):
@@ -58,12 +65,23 @@ class Track:
         return len(self.t)
 
 
+def check_duration(track: Track, where: str = "") -> None:
+    """Raise :class:`TrackError` when ``track`` lasts longer than :data:`MAX_TRACK_S`
+    (``where``: the file and rows, for the message)."""
+    span = float(track.t[-1] - track.t[0])
+    if span > MAX_TRACK_S:
+        raise TrackError(f"{where}track {track.id!r} lasts {span:g} s (t {track.t[0]:g} to "
+                         f"{track.t[-1]:g}), longer than the {MAX_TRACK_S:g} s limit of a "
+                         "trajectory; t must be in seconds (ROS stamps in ns: divide by 1e9)")
+
+
 def read_tracks(path: str | Path) -> list[Track]:
     """The trajectories of a CSV file, in order of first appearance of their ids.
 
     Raises:
         TrackError: naming the file, row and field (missing column, empty or non-numeric or
-            NaN value, time not increasing within an id).
+            NaN value, time not increasing within an id), or the file, id and rows of a track
+            longer than :data:`MAX_TRACK_S`.
     """
     path = Path(path)
     try:
@@ -72,6 +90,7 @@ def read_tracks(path: str | Path) -> list[Track]:
         raise FileNotFoundError(f"{path}: no such trajectory file") from None
     rows: dict[str, list[tuple[float, float, float]]] = {}
     last_t: dict[str, tuple[float, int]] = {}
+    first_row: dict[str, int] = {}
     with handle:
         reader = csv.DictReader(handle)
         header = [h.strip() for h in (reader.fieldnames or [])]
@@ -102,13 +121,16 @@ def read_tracks(path: str | Path) -> list[Track]:
                                  f"after row {last_t[tid][1]} (t = {last_t[tid][0]:g}); "
                                  "time must increase within an id")
             last_t[tid] = (t, row_no)
+            first_row.setdefault(tid, row_no)
             rows.setdefault(tid, []).append((t, values[1], values[2]))
     if not rows:
         raise TrackError(f"{path}: no data rows")
     out = []
     for tid, samples in rows.items():
         a = np.asarray(samples, float)
-        out.append(Track(tid, a[:, 0], a[:, 1:3]))
+        track = Track(tid, a[:, 0], a[:, 1:3])
+        check_duration(track, f"{path}: rows {first_row[tid]}-{last_t[tid][1]}: ")
+        out.append(track)
     return out
 
 

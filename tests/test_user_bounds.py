@@ -2,16 +2,25 @@
 
 - a rover speed above what the wheels can drive (``TrialConfig.speed``: run, batch, gym);
 - a ``demo --k`` gain the demo's fixed-step integration cannot follow;
+- time spans whose windows or grids would exhaust memory or hang (``stats``, ``population``).
 """
 
 from __future__ import annotations
 
+import contextlib
 import math
 import re
+import signal
+import types
 
+import numpy as np
 import pytest
 
 from controllers.laws import Following
+from pathstats.emergence import MAX_SPAN_S, sampled_rate, window_counts
+from pathstats.pairs import correlate, window_correlation
+from pathstats.report import analyse
+from pathstats.tracks import MAX_TRACK_S, Track, TrackError, write_tracks
 from robots.drive import DriveLimits
 from robots.kinematic_rover import KinematicRover
 from robots.odometry import Pose2D
@@ -19,6 +28,8 @@ from robots.urdf import RoverSpec
 from trials.analysis.pairs import simulate_pair
 from trials.cli.main import main
 from trials.gym.settings import EnvSettingsError, env_settings
+from trials.population.emergence import check_window
+from trials.population.truth import PopulationConfig
 from trials.sim.config import TrialConfig, top_speed
 from trials.sim.vehicle import TrialConfigError
 
@@ -109,3 +120,104 @@ def test_the_fixed_step_diverges_beyond_twice_the_bound() -> None:
         return abs(math.degrees(math.atan2(h[1], h[0])))
 
     assert final_alpha(100.0) < 0.1 and final_alpha(250.0) > 10.0
+
+
+# -- huge time spans ------------------------------------------------------------------------
+
+
+@contextlib.contextmanager
+def within(seconds: float):
+    """Fail (instead of hanging) when the block takes longer than ``seconds``."""
+    def expired(*_):
+        raise TimeoutError(f"took longer than {seconds} s")
+    old = signal.signal(signal.SIGALRM, expired)
+    signal.setitimer(signal.ITIMER_REAL, seconds)
+    try:
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, old)
+
+
+def straight(tid: str, t0: float, y: float = 1.0, duration: float = 1.6, unit: float = 1.0
+             ) -> Track:
+    """A 10 m/s straight track across the analysed x range; ``unit`` scales its times (1e9:
+    nanoseconds)."""
+    t = np.arange(0.0, duration, 1 / 131.5)
+    return Track(tid, (t0 + t) * unit, np.column_stack([-1.0 + 10.0 * t, np.full(t.size, y)]))
+
+
+def test_stats_window_longer_than_the_limit(tmp_path, capsys) -> None:
+    csv = write_tracks(tmp_path / "paths_ok.csv", [straight("a", 0.0), straight("b", 3.0)])
+    with within(30):
+        fail(capsys, ["stats", str(csv), "--window", "0", "1e12", "--no-figures", "--out",
+                      str(tmp_path / "o")], "--window", "1e+12 s", f"{MAX_SPAN_S:g} s limit")
+
+
+def test_stats_of_a_csv_in_nanoseconds(tmp_path, capsys) -> None:
+    csv = write_tracks(tmp_path / "ros.csv", [straight("a", 1.0, unit=1e9),
+                                              straight("b", 39.5, unit=1e9)])
+    with within(30):
+        fail(capsys, ["stats", str(csv), "--no-figures", "--out", str(tmp_path / "o")],
+             "ros.csv", "track 'a'", f"{MAX_TRACK_S:g} s limit", "ns")
+
+
+def test_stats_of_emergences_further_apart_than_the_limit(tmp_path, capsys) -> None:
+    csv = write_tracks(tmp_path / "far.csv", [straight("a", 0.0), straight("b", 2e6)])
+    with within(30):
+        fail(capsys, ["stats", str(csv), "--no-figures", "--out", str(tmp_path / "o")],
+             "far.csv", "emergence times", "2e+06 s", f"{MAX_SPAN_S:g} s limit", "--window")
+        # a window picks part of them: the windows of correlation 1 follow the data
+        capsys.readouterr()
+        assert main(["stats", str(csv), "--window", "0", "100", "--no-figures", "--out",
+                     str(tmp_path / "o")]) == 0
+
+
+def test_population_times_further_apart_than_the_limit(tmp_path, capsys) -> None:
+    times = tmp_path / "times.txt"
+    times.write_text("0\n1e9\n")
+    with within(30):
+        fail(capsys, ["population", "--times", str(times), "--no-figures", "--out",
+                      str(tmp_path / "o")], "times.txt", "1e+09 s", f"{MAX_SPAN_S:g} s limit")
+    with pytest.raises(ValueError, match="limit"):
+        PopulationConfig(times=(0.0, 1e9))
+    fail(capsys, ["population", "--window", "0", "2e6", "--out", str(tmp_path / "o")],
+         "--window", "2e+06 s")
+
+
+def test_the_span_limit_itself_is_accepted() -> None:
+    assert check_window((0.0, MAX_SPAN_S)) == (0.0, MAX_SPAN_S)
+    assert window_counts([0.5], (0.0, MAX_SPAN_S))["bins"] == MAX_SPAN_S
+    assert len(sampled_rate([0.5], 1.0, 1.0, span=(0.0, MAX_SPAN_S))[0]) == MAX_SPAN_S + 1
+    with pytest.raises(ValueError, match="limit"):
+        window_counts([0.5], (0.0, 10.0), bin_s=1e-6)  # 10 s of microsecond bins
+    with pytest.raises(TrackError, match="limit"):
+        analyse([straight("a", 0.0), straight("b", 0.0, duration=MAX_TRACK_S + 1)])
+
+
+def _windows_by_stepping(em, my, window_s=40.0, step_s=10.0):
+    """Correlation 1's windows as the paper steps them: every window from the first emergence."""
+    xs, ys, start = [], [], em.min()
+    while start + window_s <= em.max() + step_s:
+        inside = (em >= start) & (em < start + window_s)
+        if inside.any():
+            xs.append(int(inside.sum()))
+            ys.append(float(my[inside].mean()))
+        start += step_s
+    return correlate("window", xs, ys)
+
+
+def test_window_correlation_visits_only_windows_with_data() -> None:
+    rng = np.random.default_rng(3)
+    for n in (1, 5, 60):
+        em = np.concatenate([rng.integers(0, 300, n // 2).astype(float),
+                             rng.uniform(0, 300, n - n // 2)])
+        my = rng.normal(size=n)
+        paths = [types.SimpleNamespace(emergence=e, mean_y=y) for e, y in zip(em, my,
+                                                                             strict=True)]
+        ours, stepped = window_correlation(paths), _windows_by_stepping(em, my)
+        assert ours.x.tolist() == stepped.x.tolist() and ours.y.tolist() == stepped.y.tolist()
+    far = [types.SimpleNamespace(emergence=e, mean_y=1.0) for e in (0.0, 1e9, 1e18)]
+    with within(5):  # stepping 10 s from 0 to 1e18 would never end (1e18 + 10 == 1e18)
+        counts = window_correlation(far).x.tolist()
+    assert set(counts) == {1} and 3 <= len(counts) <= 3 * 6  # each in at most 6 windows

@@ -50,7 +50,7 @@ def run(args: argparse.Namespace) -> int:
 
     # settings checked before the simulator is imported (its import prints a banner)
     check_number("rate (1/s)", args.rate, gt=0)
-    check_window(tuple(args.window))
+    check_window(tuple(args.window), "--window")
     if args.perception == "vision":
         return _vision(args)
     times = tuple(read_times(args.times).tolist()) if args.times is not None else None

@@ -23,12 +23,17 @@ def register(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from contract.checks import check_number
+    from pathstats.emergence import check_span
     from pathstats.tracks import read_tracks
     from trials.population.emergence import check_window
     from trials.population.pipeline import write_stats
 
     tracks = read_tracks(args.paths)
-    window = check_window(tuple(args.window)) if args.window is not None else None
+    window = check_window(tuple(args.window), "--window") if args.window is not None else None
+    if window is None:  # the emergence statistics' window: first to last track
+        first = [tr.emergence for tr in tracks]
+        check_span(min(first), max(first), f"{args.paths}: emergence times (first to last "
+                   "track; --window picks part)")
     if args.rate is not None:
         check_number("--rate (1/s)", args.rate, gt=0)
     from trials.cli.outputs import check_output_dir

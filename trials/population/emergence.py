@@ -8,18 +8,21 @@ from pathlib import Path
 import numpy as np
 
 from contract.checks import check_number
+from pathstats.emergence import check_span
 
 #: The paper's rate (1/s) and window (s) of Sec. 3.2.
 PAPER_RATE = 0.961
 PAPER_WINDOW = (0.0, 200.0)
 
 
-def check_window(window: tuple[float, float]) -> tuple[float, float]:
-    """``window`` as floats; raises ``ValueError`` naming it when empty or not finite."""
-    t0 = check_number("window start (s)", window[0])
-    t1 = check_number("window end (s)", window[1])
+def check_window(window: tuple[float, float], name: str = "window") -> tuple[float, float]:
+    """``window`` as floats; raises ``ValueError`` naming it (``name``) when empty, not
+    finite or longer than :data:`pathstats.emergence.MAX_SPAN_S`."""
+    t0 = check_number(f"{name} start (s)", window[0])
+    t1 = check_number(f"{name} end (s)", window[1])
     if t1 <= t0:
-        raise ValueError(f"window [{t0:g}, {t1:g}] s is empty: the end must be after the start")
+        raise ValueError(f"{name} [{t0:g}, {t1:g}] s is empty: the end must be after the start")
+    check_span(t0, t1, f"{name} [{t0:g}, {t1:g}] s")
     return t0, t1
 
 
@@ -61,6 +64,7 @@ def read_times(path: str | Path) -> np.ndarray:
         times.append(v)
     if not times:
         raise ValueError(f"{path}: no emergence times")
+    check_span(min(times), max(times), f"{path}: emergence times")
     return np.sort(np.asarray(times, float))
 
 

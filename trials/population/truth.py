@@ -17,6 +17,7 @@ import numpy as np
 
 from contract.checks import check_number
 from controllers.supervisor import COLLISION_TARGETS
+from pathstats.emergence import check_span
 from pathstats.tracks import Track
 from robots.kinematics import heading_from_angle, step_arc
 from trials.population.emergence import PAPER_RATE, PAPER_WINDOW, check_window, poisson_times
@@ -75,6 +76,8 @@ class PopulationConfig:
                              f"{self.collision_target!r}")
         check_number("rate (1/s)", self.rate, gt=0)
         check_window(self.window)
+        if self.times is not None and len(self.times):
+            check_span(min(self.times), max(self.times), "times (emergence)")
         for name in ("rate_hz", "max_time_s"):
             check_number(name, getattr(self, name), gt=0)
         for name in ("speed_std", "body_radius", "heading_noise_std", "heading_bias_std"):

@@ -49,7 +49,7 @@ def strategy_rate(world, n: int, group_size: int | None, ticks: int = 200, repea
     best = float("inf")
     for r in range(repeats):
         rng = np.random.default_rng(r)
-        pos, theta, speed = entry_states(world, n, rng, 0.5)
+        pos, theta, speed = entry_states(world, n, rng, 0.5, body_radius=0.15)
         pos[:, 0] = rng.uniform(0.0, 8.0, n)
         head = heading_from_angle(theta)
         vec = VectorStrategy(percept_landmarks(world), world.plan, world.leader_plan,

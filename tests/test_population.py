@@ -37,7 +37,7 @@ def world():
 def test_vector_strategy_matches_one_supervisor_per_vehicle(world, which, target):
     rng = np.random.default_rng(11)
     n = 12
-    pos, theta, speed = entry_states(world, n, rng, 0.5)
+    pos, theta, speed = entry_states(world, n, rng, 0.5, body_radius=0.15)
     pos[:, 0] -= np.sort(rng.uniform(0.0, 9.0, n))  # staggered: leaders ahead of followers
     head = heading_from_angle(theta)
     lms = percept_landmarks(world, which)

@@ -33,6 +33,9 @@ from worlds.types import Bounds, World
 #: The id reported for the wooded area in ray hits and nearest-obstacle queries.
 WOODS = "woods"
 _MEMO_SIZE = 32  # single-point query answers a WorldGeometry keeps (then it starts afresh)
+#: :meth:`WorldGeometry.entry_span` ends lie at most this far (m) inside the exact clear ends.
+ENTRY_SPAN_TOL_M = 1e-6
+_ENTRY_SPAN_STEPS = 10_000  # sphere-tracing steps per end (then it stops where it is: clear)
 
 
 @dataclass(frozen=True)
@@ -245,6 +248,53 @@ class WorldGeometry:
             best_id = [self.solids.ids[w] if c else i
                        for c, w, i in zip(closer, who, best_id, strict=True)]
         return best_id, best
+
+    # -- the entry line ---------------------------------------------------------------------
+
+    def entry_span(self, margin: float) -> tuple[float, float]:
+        """The clear part of the world's entry line around its mean entry point.
+
+        Returns ``(lo, hi)``, arc lengths (m) along ``world.start.entry`` from ``entry[0]``:
+        the longest stretch containing ``start.mean`` on which every point's clearance is at
+        least ``margin`` (a vehicle's footprint radius), to within :data:`ENTRY_SPAN_TOL_M`
+        inside the exact ends. :meth:`worlds.types.StartRegion.sample` clips its draws to it.
+
+        Found by sphere tracing from the mean toward each end: clearance is 1-Lipschitz, so a
+        step of ``clearance - margin`` never passes a point closer than ``margin`` to an
+        obstacle or the woods; every point visited has its clearance measured.
+
+        Raises:
+            WorldFileError: ``start.mean`` itself is closer than ``margin`` to an obstacle or
+                the woods (no vehicle of that size can enter there).
+        """
+        st = self.world.start
+        p0, u, length = np.asarray(st.entry[0], float), st.direction, st.length
+        s0 = min(max(st.mean_along, 0.0), length)
+
+        def gap(s: float) -> float:
+            return float(self.clearance((p0 + s * u)[None])[0]) - margin
+
+        if gap(s0) < 0:
+            from worlds.tables import WorldFileError
+
+            raise WorldFileError(
+                self.world.source or self.world.name, "start.mean",
+                f"the mean entry point has clearance {gap(s0) + margin:.3g} m, less than the "
+                f"vehicle's footprint radius {margin:.3g} m: no vehicle can enter there")
+        ends = []
+        for sign, limit in ((-1.0, 0.0), (1.0, length)):
+            s, g = s0, gap(s0)
+            for _ in range(_ENTRY_SPAN_STEPS):
+                if g < ENTRY_SPAN_TOL_M or s == limit:
+                    break
+                step = g - ENTRY_SPAN_TOL_M / 2  # lands at least TOL/2 clear of the margin
+                nxt = max(s - step, limit) if sign < 0 else min(s + step, limit)
+                g_next = gap(nxt)
+                if g_next < 0:  # only where clearance is not Lipschitz (an edge's open end)
+                    break
+                s, g = nxt, g_next
+            ends.append(s)
+        return ends[0], ends[1]
 
     # -- segments and rays ------------------------------------------------------------------
 

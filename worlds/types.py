@@ -124,16 +124,31 @@ class StartRegion:
         """The mean start pose ``(x, y, heading)``."""
         return (self.mean[0], self.mean[1], self.heading)
 
-    def sample(self, rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndarray]:
+    @property
+    def length(self) -> float:
+        """Length of the entry segment (m)."""
+        return float(np.linalg.norm(np.subtract(self.entry[1], self.entry[0])))
+
+    @property
+    def mean_along(self) -> float:
+        """Arc length (m) of the mean entry point along the entry line from ``entry[0]``."""
+        return float(np.dot(np.subtract(self.mean, self.entry[0]), self.direction))
+
+    def sample(self, rng: np.random.Generator, n: int,
+               span: tuple[float, float] | None = None) -> tuple[np.ndarray, np.ndarray]:
         """``n`` entry positions ``(n, 2)`` and headings ``(n,)`` from the Gaussian model.
 
-        Positions are ``mean + s * direction`` with ``s ~ N(0, position_std)``, clipped to the
-        entry segment; headings are ``N(heading, heading_std)``.
+        Positions are ``entry[0] + s * direction`` with ``s ~ N(mean_along, position_std)``,
+        clipped to ``span`` (arc lengths ``(lo, hi)`` along the entry line from ``entry[0]``;
+        default the whole segment, ``(0, length)``). A caller passes the clear part of the
+        segment (:meth:`worlds.geometry.WorldGeometry.entry_span`) so that no vehicle starts
+        touching the woods or an obstacle; a draw inside ``span`` is never moved, and the draws
+        taken from ``rng`` are the same whatever ``span`` is. Headings are
+        ``N(heading, heading_std)``.
         """
-        p0, p1 = np.asarray(self.entry[0]), np.asarray(self.entry[1])
-        length = float(np.linalg.norm(p1 - p0))
-        s0 = float(np.dot(np.subtract(self.mean, p0), self.direction))
-        s = np.clip(s0 + rng.normal(0.0, self.position_std, n), 0.0, length)
+        p0 = np.asarray(self.entry[0])
+        lo, hi = (0.0, self.length) if span is None else span
+        s = np.clip(self.mean_along + rng.normal(0.0, self.position_std, n), lo, hi)
         pos = p0[None, :] + s[:, None] * self.direction[None, :]
         head = rng.normal(self.heading, self.heading_std, n)
         return pos, head

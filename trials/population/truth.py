@@ -149,10 +149,15 @@ def percept_landmarks(world: World, which: str = "plan") -> dict[str, tuple[floa
             if lm.remembered and (which == "all" or lm.id in used)}
 
 
-def entry_states(world: World, n: int, rng: np.random.Generator, speed_std: float
-                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Entry positions (n, 2), headings (n,) and speeds (n,) from the world's Gaussian model."""
-    pos, head = world.start.sample(rng, n)
+def entry_states(world: World, n: int, rng: np.random.Generator, speed_std: float, *,
+                 body_radius: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Entry positions (n, 2), headings (n,) and speeds (n,) from the world's Gaussian model,
+    the positions clipped to the part of the entry line where a body of ``body_radius`` touches
+    nothing (:meth:`worlds.geometry.WorldGeometry.entry_span`; draws inside it are kept)."""
+    from worlds.geometry import WorldGeometry
+
+    span = WorldGeometry(world).entry_span(body_radius)
+    pos, head = world.start.sample(rng, n, span=span)
     v = world.vehicle.speed
     speed = np.clip(rng.normal(v, speed_std, n), 0.2 * v, None)
     return pos, head, speed
@@ -187,7 +192,8 @@ def run_truth_population(world: World, config: PopulationConfig | None = None
     rng = np.random.default_rng(cfg.seed)
     times = (np.sort(np.asarray(cfg.times, float)) if cfg.times is not None
              else poisson_times(cfg.rate, cfg.window, rng))
-    pos0, theta0, speed0 = entry_states(world, len(times), rng, cfg.speed_std)
+    pos0, theta0, speed0 = entry_states(world, len(times), rng, cfg.speed_std,
+                                        body_radius=cfg.body_radius)
     bias = np.random.default_rng([cfg.seed, 2]).normal(0.0, cfg.heading_bias_std, len(times))
     dt = 1.0 / cfg.rate_hz
     spawn = np.ceil(times / dt - 1e-9).astype(int)

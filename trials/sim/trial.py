@@ -125,10 +125,13 @@ class Trial:
 
     # -- set-up -------------------------------------------------------------------------------
 
-    def _entry_pose(self, rng: np.random.Generator) -> Pose2D:
+    def _entry_pose(self, rng: np.random.Generator, footprint_m: float) -> Pose2D:
+        """The mean entry pose, or with ``entry_noise`` a draw from the world's entry model
+        clipped to the part of the entry line where a footprint of radius ``footprint_m``
+        touches nothing (:meth:`~worlds.geometry.WorldGeometry.entry_span`)."""
         start = self.world.start
         if self.config.entry_noise:
-            pos, head = start.sample(rng, 1)
+            pos, head = start.sample(rng, 1, span=self.geometry.entry_span(footprint_m))
             return Pose2D(float(pos[0, 0]), float(pos[0, 1]), float(head[0]))
         x, y, th = start.pose()
         return Pose2D(x, y, th)
@@ -163,7 +166,8 @@ class Trial:
         followed = {v.follows for v in configs if v.follows is not None}
         specs = {v.name: RoverSpec.leader() if v.name in followed else RoverSpec()
                  for v in configs}
-        entry = self._entry_pose(np.random.default_rng(c.seed))
+        entry = self._entry_pose(np.random.default_rng(c.seed),
+                                 max(spec.footprint_radius for spec in specs.values()))
         landmarks = {lm.id: (lm.position[0], lm.position[1], lm.radius)
                      for lm in self.world.landmarks}
         vehicles: list[Vehicle] = []

@@ -18,10 +18,14 @@ with ``t`` in seconds would cut off near 0.07 Hz and flatten the paths into near
 
 **Paths.** Each smoothed path is cut to the analysed range ``x ∈ [x_min, x_max]`` (default
 [0, 12] m, the paper's Sec. 3.3), reparameterised by arc length ``s`` from where it crosses
-``x_min``, and sampled every ``step_m`` (0.1 m). The mean path at step ``k`` is the mean of the
-points of every path at least ``k·step_m`` long; the ellipse there is the 2×2 sample covariance
-with its eigenvectors (axis directions) and the square roots of its eigenvalues (one-standard-
-deviation semi-axes), computed only where at least ``min_tracks`` (20) paths contribute.
+``x_min``, and sampled every ``step_m`` (0.1 m). A path that never reaches ``x_min`` and one that
+starts past it (its first sample further past ``x_min`` than the distance in ``x`` to its next
+sample, so it did not cross ``x_min`` just before it was first seen) are left out of every
+statistic and counted (:class:`Processed`): arc length from a first point at, say, ``x = 6`` m
+would put that point at step 0 with the others' ``x = 0``. The mean path at step ``k`` is the
+mean of the points of every path at least ``k·step_m`` long; the ellipse there is the 2×2 sample
+covariance with its eigenvectors (axis directions) and the square roots of its eigenvalues (one-
+standard-deviation semi-axes), computed only where at least ``min_tracks`` (20) paths contribute.
 """
 
 from __future__ import annotations
@@ -70,10 +74,24 @@ def smooth(track: Track, f: float = SMOOTHING_F, rate_hz: float = FRAME_RATE_HZ,
     return spline((t_eval - track.t[0]) * rate_hz)
 
 
+def starts_past(xy: np.ndarray, x_min: float, step: int = 1) -> bool:
+    """Whether the path ``xy`` (its samples every ``step`` rows) starts past ``x_min``: its
+    first sample lies further beyond ``x_min`` than the distance in ``x`` to its next sample.
+    A path first seen within one sample's travel of ``x_min`` crossed it as it appeared (a
+    simulated vehicle's first sample is the pose one tick after it emerged on the entry line,
+    up to 0.08 m past ``x = 0``) and counts from its first point."""
+    x = xy[:, 0]
+    if len(x) == 0 or x[0] <= x_min:
+        return False
+    nxt = x[min(step, len(x) - 1)]
+    return bool(x[0] - x_min > max(nxt - x[0], 0.0))
+
+
 def clip_x(xy: np.ndarray, x_range: tuple[float, float] = X_RANGE) -> np.ndarray | None:
     """The part of a path from where it first reaches ``x_min`` to where it first reaches
     ``x_max`` after that (crossings interpolated), or ``None`` when it never reaches ``x_min``.
-    A path that stops before ``x_max`` is kept to its end."""
+    A path that stops before ``x_max`` is kept to its end. A path that starts past ``x_min`` is
+    cut from its first point (:func:`starts_past` tells; :func:`process` leaves it out)."""
     x0, x1 = x_range
     x = xy[:, 0]
     k0 = np.flatnonzero(x >= x0)
@@ -137,11 +155,31 @@ def _dense_times(t: np.ndarray) -> np.ndarray:
     return np.interp(np.linspace(0, n - 1, (n - 1) * _OVERSAMPLE + 1), np.arange(n), t)
 
 
+#: Why :func:`process_tracks` leaves a track out (the keys of :attr:`Processed.left_out`).
+NEVER_REACHES = "never_reach_x_min"
+STARTS_PAST = "start_past_x_min"
+_WHY = {NEVER_REACHES: "never reaches the analysed x range",
+        STARTS_PAST: "starts past the analysed x range's start (never crosses x_min)"}
+
+
+@dataclass(frozen=True)
+class Processed:
+    """The paths of :func:`process_tracks`, and the ids of the tracks left out, by reason
+    (:data:`NEVER_REACHES`, :data:`STARTS_PAST`; every key present)."""
+
+    paths: list[Path2D]
+    left_out: dict[str, list[str]]
+
+
 def _finish(track: Track, dense: np.ndarray, x_range: tuple[float, float], step_m: float
-            ) -> Path2D | None:
+            ) -> Path2D | str:
+    """The path of ``track`` (``dense``: its smoothed positions, :data:`_OVERSAMPLE` per
+    sample interval), or why it is left out."""
     clipped = clip_x(dense, x_range)
     if clipped is None:
-        return None
+        return NEVER_REACHES
+    if starts_past(dense, x_range[0], _OVERSAMPLE):
+        return STARTS_PAST
     points, length = resample_arc(clipped, step_m)
     complete = bool(clipped[-1, 0] >= x_range[1] - 1e-9)
     return Path2D(track.id, track.emergence, track.t, dense[::_OVERSAMPLE], points, length,
@@ -150,14 +188,24 @@ def _finish(track: Track, dense: np.ndarray, x_range: tuple[float, float], step_
 
 def process(track: Track, *, f: float = SMOOTHING_F, rate_hz: float = FRAME_RATE_HZ,
             x_range: tuple[float, float] = X_RANGE, step_m: float = STEP_M) -> Path2D | None:
-    """Smooth, cut and resample one track; ``None`` when it never enters the x range."""
-    return _finish(track, smooth(track, f, rate_hz, _dense_times(track.t)), x_range, step_m)
+    """Smooth, cut and resample one track; ``None`` when it never enters the x range or starts
+    past its start (:func:`starts_past`)."""
+    p = _finish(track, smooth(track, f, rate_hz, _dense_times(track.t)), x_range, step_m)
+    return None if isinstance(p, str) else p
 
 
 def process_all(tracks: Sequence[Track], *, f: float = SMOOTHING_F,
                 rate_hz: float = FRAME_RATE_HZ, x_range: tuple[float, float] = X_RANGE,
                 step_m: float = STEP_M) -> list[Path2D]:
-    """:func:`process` every track, dropping (with a log line) those outside the x range.
+    """The paths of :func:`process_tracks` (without the tally of those left out)."""
+    return process_tracks(tracks, f=f, rate_hz=rate_hz, x_range=x_range, step_m=step_m).paths
+
+
+def process_tracks(tracks: Sequence[Track], *, f: float = SMOOTHING_F,
+                   rate_hz: float = FRAME_RATE_HZ, x_range: tuple[float, float] = X_RANGE,
+                   step_m: float = STEP_M) -> Processed:
+    """:func:`process` every track, leaving out (with a log line each, and counted by reason)
+    those that never reach ``x_min`` and those that start past it.
 
     Tracks sampled at the same times relative to their start (every simulated track of one
     length) share one smoothing problem: they are smoothed together in one spline call, which
@@ -179,14 +227,16 @@ def process_all(tracks: Sequence[Track], *, f: float = SMOOTHING_F,
         out = spline((_dense_times(first.t) - first.t[0]) * rate_hz)  # (dense, g, 2)
         for j, i in enumerate(members):
             dense[i] = out[:, j, :]
-    result = []
+    result: list[Path2D] = []
+    left_out: dict[str, list[str]] = {NEVER_REACHES: [], STARTS_PAST: []}
     for tr, d in zip(tracks, dense, strict=True):
         p = _finish(tr, d, x_range, step_m)
-        if p is None:
-            log.info("track %r never reaches the analysed x range: skipped", tr.id)
+        if isinstance(p, str):
+            log.info("track %r %s: left out", tr.id, _WHY[p])
+            left_out[p].append(tr.id)
         else:
             result.append(p)
-    return result
+    return Processed(result, left_out)
 
 
 @dataclass(frozen=True)

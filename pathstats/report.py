@@ -22,13 +22,15 @@ from pathstats.pairs import (
 )
 from pathstats.paths import (
     MIN_TRACKS,
+    NEVER_REACHES,
     SMOOTHING_F,
+    STARTS_PAST,
     STEP_M,
     X_RANGE,
     MeanPath,
     Path2D,
     mean_path,
-    process_all,
+    process_tracks,
 )
 from pathstats.tracks import Track, TrackError
 
@@ -45,6 +47,9 @@ class Analysis:
     correlations: dict[str, Correlation]
     emergence: dict
     settings: dict = field(default_factory=dict)
+    #: ids of the tracks left out of every statistic, by reason (``never_reach_x_min``,
+    #: ``start_past_x_min``; :func:`pathstats.paths.process_tracks`)
+    left_out: dict[str, list[str]] = field(default_factory=dict)
 
     def group_paths(self, group: str) -> list[Path2D]:
         return [p for p in self.paths if group_of(self.classes[p.id]) == group]
@@ -70,6 +75,7 @@ class Analysis:
         return {
             "settings": self.settings,
             "trajectories": len(self.paths),
+            "left_out": {k: len(v) for k, v in self.left_out.items()},
             "mean_path": {"steps": len(self.mean.s), "message": self.mean.message,
                           **self.mean.width_summary()},
             "pairs": len(self.pairs),
@@ -82,16 +88,35 @@ class Analysis:
         }
 
 
+def left_out_text(counts: dict[str, int], x_min: float) -> str:
+    """The report's words for ``Analysis.to_dict()["left_out"]``: e.g. "8 start past x = 0 m
+    and are left out" ("" when none is)."""
+    past, never = counts.get(STARTS_PAST, 0), counts.get(NEVER_REACHES, 0)
+    parts = []
+    if past:
+        parts.append(f"{past} start{'s' if past == 1 else ''} past x = {x_min:g} m")
+    if never:
+        parts.append(f"{never} never reach{'es' if never == 1 else ''} x = {x_min:g} m")
+    if not parts:
+        return ""
+    return " and ".join(parts) + (" and is left out" if past + never == 1
+                                  else " and are left out")
+
+
 def analyse(tracks: Sequence[Track], *, window: tuple[float, float] | None = None,
             rate: float | None = None, f: float = SMOOTHING_F,
             x_range: tuple[float, float] = X_RANGE, step_m: float = STEP_M,
             min_tracks: int = MIN_TRACKS) -> Analysis:
     """Smooth and analyse ``tracks``. ``window`` (default: first to last emergence) and ``rate``
     (default: estimated) are those of the emergence tests."""
-    paths = process_all(tracks, f=f, x_range=x_range, step_m=step_m)
+    processed = process_tracks(tracks, f=f, x_range=x_range, step_m=step_m)
+    paths = processed.paths
     if not paths:
+        past = len(processed.left_out[STARTS_PAST])
         raise TrackError(f"no trajectory reaches the analysed x range [{x_range[0]:g}, "
-                         f"{x_range[1]:g}] m")
+                         f"{x_range[1]:g}] m from its start ({past} of {len(tracks)} start "
+                         f"past x = {x_range[0]:g} m, "
+                         f"{len(processed.left_out[NEVER_REACHES])} never reach it)")
     mp = mean_path(paths, step_m=step_m, min_tracks=min_tracks)
     pairs = find_pairs(paths)
     classes = classify([p.id for p in paths], pairs)
@@ -110,4 +135,5 @@ def analyse(tracks: Sequence[Track], *, window: tuple[float, float] | None = Non
         theta = emergence["ks"]["rate"]
         emergence["poisson"] = poisson_probabilities(theta) if theta else None
     settings = {"F": f, "x_range_m": list(x_range), "step_m": step_m, "min_tracks": min_tracks}
-    return Analysis(paths, mp, pairs, classes, groups, corr, emergence, settings)
+    return Analysis(paths, mp, pairs, classes, groups, corr, emergence, settings,
+                    processed.left_out)

@@ -256,3 +256,51 @@ def test_written_files_get_the_usual_permissions(tmp_path):
     finally:
         os.umask(mask)
     assert path.stat().st_mode & 0o777 == 0o644
+
+
+def _lines_and_late_starters() -> tuple[list[Track], np.ndarray, float]:
+    """22 lines y = 0.1 x + b_i from x = -1 (b_i = 0.10 ... 0.31 m) and 8 identical lines
+    y = 0.1 x that start at x = 6 m (tracks first seen inside the analysed range)."""
+    angle = math.degrees(math.atan(0.1))
+    b = 0.1 + 0.01 * np.arange(22)
+    tracks = [line(f"l{i}", 3.0 * i, (-1.0, -0.1 + bi), angle) for i, bi in enumerate(b)]
+    tracks += [line(f"late{j}", 100.0 + 3.0 * j, (6.0, 0.6), angle, duration=0.8)
+               for j in range(8)]
+    return tracks, b, angle
+
+
+def test_tracks_that_start_past_x_min_are_left_out_of_the_mean_path():
+    """Arc length counts from x = 0; a track first seen at x = 6 m never crosses x = 0, and
+    counting its arc from its first point put x = 6 at step 0 (mean path there (1.60, 0.31),
+    major semi-axis 2.7 m). It is left out and counted, as one that never reaches x = 0 is."""
+    tracks, b, angle = _lines_and_late_starters()
+    an = analyse(tracks)
+    assert [p.id for p in an.paths] == [f"l{i}" for i in range(22)]
+    assert an.left_out == {"start_past_x_min": [f"late{j}" for j in range(8)],
+                           "never_reach_x_min": []}
+    assert an.to_dict()["left_out"] == {"start_past_x_min": 8, "never_reach_x_min": 0}
+    # by hand from the 22 lines: the point at arc length s from x = 0 of line i is
+    # (s cos a, b_i + s sin a), so the mean is (s cos a, mean(b) + s sin a) and the points of
+    # one step differ only by b_i, along y: major semi-axis std(b), minor 0
+    mp = an.mean
+    ok = mp.has_ellipses
+    assert ok.sum() == 121 and np.all(mp.count[ok] == 22)
+    a = math.radians(angle)
+    s = mp.s[ok]
+    np.testing.assert_allclose(mp.mean[ok, 0], s * math.cos(a), atol=1e-6)
+    np.testing.assert_allclose(mp.mean[ok, 1], b.mean() + s * math.sin(a), atol=1e-6)
+    np.testing.assert_allclose(mp.mean[0], [0.0, b.mean()], atol=1e-6)  # (0, 0.205)
+    np.testing.assert_allclose(mp.axes[ok, 0], np.std(b, ddof=1), rtol=1e-6)  # 0.0649 m
+    assert np.all(mp.axes[ok, 1] < 1e-6)
+    assert process(tracks[-1]) is None  # one late starter alone
+    assert process(tracks[0]) is not None
+
+
+def test_a_track_first_seen_one_sample_past_x_min_still_counts_from_its_start():
+    # a simulated vehicle's first sample is one tick after it emerged on x = 0
+    t = np.arange(0.0, 1.4, 1.0 / RATE)
+    first = Track("tick", t, np.column_stack([0.07 + 10.17 * t, np.full(len(t), 1.0)]))
+    p = process(first)
+    assert p is not None and p.points[0, 0] == pytest.approx(0.07, abs=1e-6)
+    beyond = Track("late", t, np.column_stack([0.2 + 10.17 * t, np.full(len(t), 1.0)]))
+    assert process(beyond) is None  # 0.2 m past, more than its 0.077 m to the next sample

@@ -12,7 +12,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from pathstats.tracks import read_tracks
+from pathstats.tracks import read_tracks, write_tracks
 from trials.cli.main import main
 from trials.population.paper import paper_rows, run_seeds, to_markdown
 from worlds.loader import load_world
@@ -163,3 +163,19 @@ def test_paper_command_over_ten_seeds(tmp_path: Path) -> None:
     data = json.loads((tmp_path / "paper.json").read_text())
     assert len(data["runs"]) == 10
     assert "| R: follower − leader route" in (tmp_path / "paper.md").read_text()
+
+
+def test_stats_say_how_many_tracks_start_past_x_0(tmp_path: Path) -> None:
+    from tests.test_pathstats import _lines_and_late_starters
+
+    tracks, b, _ = _lines_and_late_starters()
+    csv = tmp_path / "late.csv"
+    write_tracks(csv, tracks)
+    res = _run("stats", str(csv), "--no-figures", "--out", str(tmp_path / "out"))
+    assert res.returncode == 0, res.stderr
+    assert (f"30 trajectories in {csv}, 22 reach the analysed x range (8 start past x = 0 m "
+            "and are left out);") in res.stdout
+    stats = json.loads((tmp_path / "out" / "stats.json").read_text())
+    assert stats["trajectories"] == 22
+    assert stats["left_out"] == {"start_past_x_min": 8, "never_reach_x_min": 0}
+    assert stats["mean_path"]["major_mean_m"] == pytest.approx(np.std(b, ddof=1), rel=1e-6)

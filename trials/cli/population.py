@@ -57,6 +57,7 @@ def run(args: argparse.Namespace) -> int:
     from trials.cli.outputs import check_output_dir
 
     check_output_dir(args.out, "--out")
+    from pathstats.report import left_out_text
     from trials.population.pipeline import write_population
     from trials.population.truth import PopulationConfig, run_truth_population
     from worlds.loader import load_world
@@ -72,7 +73,9 @@ def run(args: argparse.Namespace) -> int:
     lines = [
         f"{s['population']['vehicles']} vehicles in {world.name} "
         f"({', '.join(f'{k} {v}' for k, v in sorted(s['population']['outcomes'].items()))}); "
-        f"{s['trajectories']} in the statistics ({args.select})",
+        f"{s['trajectories']} in the statistics ({args.select})"
+        + (f"; {left}" if (left := left_out_text(s["left_out"],
+                                                 s["settings"]["x_range_m"][0])) else ""),
         f"emergence: P(0) {fmt(counts.get('P0'), '.3f')}, P(1) {fmt(counts.get('P1'), '.3f')}, "
         f"P(>=2) {fmt(counts.get('P2+'), '.3f')}; KS p = {fmt(e['ks']['p'], '.3f')}",
         f"pairs {s['pairs']}, classes " + ", ".join(f"{k} {v}" for k, v in s["classes"].items()),
@@ -90,6 +93,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _vision(args: argparse.Namespace) -> int:
+    from pathstats.report import left_out_text
     from pathstats.tracks import write_tracks
     from trials.analysis.figures import plot_trajectory
     from trials.population.pipeline import write_stats
@@ -124,6 +128,7 @@ def _vision(args: argparse.Namespace) -> int:
                          for n in sorted(outcomes)),
              f"pairs {s['pairs']}, classes " + ", ".join(f"{k} {v}"
                                                        for k, v in s["classes"].items()),
+             left_out_text(s["left_out"], s["settings"]["x_range_m"][0]),
              s["mean_path"]["message"],
              f"wrote {out}/paths.csv, stats.json" + ("" if args.no_figures else
                                                      ", trajectory.png and the figures")]

@@ -23,6 +23,7 @@ def register(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from contract.checks import check_number
+    from pathstats.report import left_out_text
     from pathstats.tracks import read_tracks
     from trials.population.emergence import check_window
     from trials.population.pipeline import write_stats
@@ -42,9 +43,10 @@ def run(args: argparse.Namespace) -> int:
                     figures=not args.no_figures)
     r = {k: ("n/a" if v["r"] is None else f"{v['r']:+.3f}") for k, v in s["correlations"].items()}
     g = s["groups"]
+    left = left_out_text(s["left_out"], s["settings"]["x_range_m"][0])
     lines = [f"{len(tracks)} trajectories in {args.paths}, {s['trajectories']} reach the "
-             f"analysed x range; pairs {s['pairs']}, classes "
-             + ", ".join(f"{k} {v}" for k, v in s["classes"].items()),
+             f"analysed x range" + (f" ({left})" if left else "") + f"; pairs {s['pairs']}, "
+             "classes " + ", ".join(f"{k} {v}" for k, v in s["classes"].items()),
              s["mean_path"]["message"] or (f"ellipses at {s['mean_path']['steps']} steps, mean "
                                            f"major semi-axis {s['mean_path']['major_mean_m']:.3f}"
                                            " m"),

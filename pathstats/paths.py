@@ -19,8 +19,8 @@ with ``t`` in seconds would cut off near 0.07 Hz and flatten the paths into near
 **Paths.** Each smoothed path is cut to the analysed range ``x ∈ [x_min, x_max]`` (default
 [0, 12] m, the paper's Sec. 3.3), reparameterised by arc length ``s`` from where it crosses
 ``x_min``, and sampled every ``step_m`` (0.1 m). A path that never reaches ``x_min`` and one that
-starts past it (its first sample further past ``x_min`` than the distance in ``x`` to its next
-sample, so it did not cross ``x_min`` just before it was first seen) are left out of every
+starts past it (its first sample further past ``x_min`` than 1.5 times its first step, so it did
+not cross ``x_min`` just before it was first seen; :func:`starts_past`) are left out of every
 statistic and counted (:class:`Processed`): arc length from a first point at, say, ``x = 6`` m
 would put that point at step 0 with the others' ``x = 0``. The mean path at step ``k`` is the
 mean of the points of every path at least ``k·step_m`` long; the ellipse there is the 2×2 sample
@@ -74,17 +74,24 @@ def smooth(track: Track, f: float = SMOOTHING_F, rate_hz: float = FRAME_RATE_HZ,
     return spline((t_eval - track.t[0]) * rate_hz)
 
 
+#: A path starts past ``x_min`` when its first sample lies further beyond it than this many
+#: sample intervals' travel (:func:`starts_past`).
+START_SLACK_STEPS = 1.5
+
+
 def starts_past(xy: np.ndarray, x_min: float, step: int = 1) -> bool:
     """Whether the path ``xy`` (its samples every ``step`` rows) starts past ``x_min``: its
-    first sample lies further beyond ``x_min`` than the distance in ``x`` to its next sample.
-    A path first seen within one sample's travel of ``x_min`` crossed it as it appeared (a
-    simulated vehicle's first sample is the pose one tick after it emerged on the entry line,
-    up to 0.08 m past ``x = 0``) and counts from its first point."""
+    first sample lies further beyond ``x_min`` (in ``x``) than :data:`START_SLACK_STEPS` times
+    the length of its first sample step. A path first seen up to one sample interval after it
+    crossed ``x_min`` counts from its first point: a simulated vehicle's first sample is its
+    pose up to one tick after it emerged on the entry line (up to 0.09 m past ``x = 0``, as
+    long as its first step); the half interval more absorbs a change of speed or heading in
+    that step and the smoothing."""
     x = xy[:, 0]
-    if len(x) == 0 or x[0] <= x_min:
+    if len(x) < 2 or x[0] <= x_min:
         return False
-    nxt = x[min(step, len(x) - 1)]
-    return bool(x[0] - x_min > max(nxt - x[0], 0.0))
+    first_step = float(np.hypot(*(xy[min(step, len(x) - 1)] - xy[0])))
+    return bool(x[0] - x_min > START_SLACK_STEPS * first_step)
 
 
 def clip_x(xy: np.ndarray, x_range: tuple[float, float] = X_RANGE) -> np.ndarray | None:

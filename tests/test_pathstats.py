@@ -303,4 +303,4 @@ def test_a_track_first_seen_one_sample_past_x_min_still_counts_from_its_start():
     p = process(first)
     assert p is not None and p.points[0, 0] == pytest.approx(0.07, abs=1e-6)
     beyond = Track("late", t, np.column_stack([0.2 + 10.17 * t, np.full(len(t), 1.0)]))
-    assert process(beyond) is None  # 0.2 m past, more than its 0.077 m to the next sample
+    assert process(beyond) is None  # 0.2 m past, more than 1.5 times its 0.077 m first step

@@ -154,7 +154,7 @@ def write_figures(out_dir: str | Path, an, new_axes, *, rate: float | None = Non
     written["paths"] = save(fig, out / "paths.png")
 
     fig, axes = grid(1, 8.0, 3.5)
-    times = [p.emergence for p in an.paths]
+    times = list(an.emergence_times) or [p.emergence for p in an.paths]  # every emergence
     w0, w1 = an.emergence.get("window_s", (min(times), max(times)))
     win = min(rate_window_s, max((w1 - w0) / 2, 1.0))
     starts, theta = sampled_rate(times, win, 1.0, span=(w0, max(w0, w1 - win)))

@@ -50,6 +50,9 @@ class Analysis:
     #: ids of the tracks left out of every statistic, by reason (``never_reach_x_min``,
     #: ``start_past_x_min``; :func:`pathstats.paths.process_tracks`)
     left_out: dict[str, list[str]] = field(default_factory=dict)
+    #: every emergence time of the emergence tests and the rate figure (s): every track's,
+    #: those left out included (a population sets every vehicle's)
+    emergence_times: list[float] = field(default_factory=list)
 
     def group_paths(self, group: str) -> list[Path2D]:
         return [p for p in self.paths if group_of(self.classes[p.id]) == group]
@@ -136,4 +139,4 @@ def analyse(tracks: Sequence[Track], *, window: tuple[float, float] | None = Non
         emergence["poisson"] = poisson_probabilities(theta) if theta else None
     settings = {"F": f, "x_range_m": list(x_range), "step_m": step_m, "min_tracks": min_tracks}
     return Analysis(paths, mp, pairs, classes, groups, corr, emergence, settings,
-                    processed.left_out)
+                    processed.left_out, times)

@@ -99,6 +99,20 @@ def test_stats_with_fewer_than_20_paths_skips_the_ellipses(tmp_path: Path) -> No
     (("population", "--window", "5", "5"), "window [5, 5] s is empty"),
     (("population", "--perception", "vision", "--vehicles", "0"),
      "vehicles must be an integer >= 1, got 0"),
+    # options the mode would ignore
+    (("population", "--times", "t.txt", "--rate", "1"), "--rate: not with --times"),
+    (("population", "--times", "t.txt", "--window", "0", "10"), "--window: not with --times"),
+    (("population", "--times", "t.txt", "--rate", "1", "--window", "0", "10"),
+     "--rate and --window: not with --times"),
+    (("population", "--perception", "vision", "--times", "t.txt"),
+     "--times: applies to --perception truth only"),
+    (("population", "--perception", "vision", "--window", "0", "10"),
+     "--window: applies to --perception truth only"),
+    (("population", "--perception", "vision", "--select", "all"),
+     "--select: applies to --perception truth only"),
+    (("population", "--perception", "vision", "--select", "goal", "--window", "0", "9"),
+     "--window, --select: apply to --perception truth only"),
+    (("population", "--vehicles", "3"), "--vehicles applies to --perception vision only"),
 ])
 def test_bad_population_input_is_one_line_and_writes_nothing(tmp_path: Path, args, message):
     out = tmp_path / "o"
@@ -179,3 +193,45 @@ def test_stats_say_how_many_tracks_start_past_x_0(tmp_path: Path) -> None:
     assert stats["trajectories"] == 22
     assert stats["left_out"] == {"start_past_x_min": 8, "never_reach_x_min": 0}
     assert stats["mean_path"]["major_mean_m"] == pytest.approx(np.std(b, ddof=1), rel=1e-6)
+
+
+def test_population_times_test_the_gaps_at_the_rate_of_every_emergence(tmp_path: Path) -> None:
+    """With ``--times`` the emergence tests use every vehicle's time and estimate the rate as
+    n / T from them (it was the rate of the vehicles that reached the goal, marked given)."""
+    # a population's own first sample times (131.5 Hz ticks, 6 decimals): about half fall just
+    # after a tick, so the vehicle enters a tick later, its first sample a whole tick's travel
+    # past x = 0 (about its first step): it stays in the path statistics
+    ticks = np.sort(np.random.default_rng(5).choice(40 * 131, 38, replace=False))
+    path = tmp_path / "t38.txt"
+    path.write_text("".join(f"{k / 131.5:.6f}\n" for k in ticks))  # as paths.csv writes t
+    back = np.loadtxt(path)
+    out = tmp_path / "out"
+    res = _run("population", "--times", str(path), "--no-figures", "--out", str(out))
+    assert res.returncode == 0, res.stderr
+    stats = json.loads((out / "stats.json").read_text())
+    outcomes = stats["population"]["outcomes"]
+    assert outcomes.get("collision", 0) > 0  # fewer reach the goal than emerge: the two differ
+    ks = stats["emergence"]["ks"]
+    assert ks["n"] == stats["emergence"]["n"] == len(back) == 38
+    assert ks["rate"] == pytest.approx(len(back) / (back.max() - back.min()), rel=1e-9)
+    assert ks["estimated_rate"] is True
+    assert stats["emergence"]["window_s"] == pytest.approx([back.min(), back.max()])
+    assert stats["left_out"] == {"start_past_x_min": 0, "never_reach_x_min": 0}
+    assert stats["trajectories"] == outcomes["goal"]
+
+
+def test_population_with_its_rate_says_the_rate_was_given(population: Path) -> None:
+    ks = json.loads((population / "stats.json").read_text())["emergence"]["ks"]
+    assert ks["rate"] == 0.961 and ks["estimated_rate"] is False
+
+
+def test_the_rate_figure_and_the_tests_see_every_emergence() -> None:
+    from trials.population.pipeline import analyse_population
+    from trials.population.truth import PopulationConfig, run_truth_population
+
+    result = run_truth_population(load_world("bamberger-corridor"),
+                                  PopulationConfig(seed=1, window=(0.0, 40.0)))
+    an = analyse_population(result)
+    assert len(an.paths) < len(result.tracks)  # some did not reach the goal
+    assert an.emergence_times == result.emergence.tolist()  # rate.png's θ̄(t) and the tests
+    assert an.emergence["n"] == len(result.tracks)

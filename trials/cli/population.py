@@ -13,23 +13,26 @@ def register(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``loomlab population``."""
     parser.add_argument("--world", default="bamberger-corridor",
                         help="world name or file (bamberger-corridor)")
-    parser.add_argument("--rate", type=float, default=PAPER_RATE,
-                        help=f"Poisson emergence rate in 1/s ({PAPER_RATE})")
-    parser.add_argument("--window", type=float, nargs=2, metavar=("T0", "T1"),
-                        default=list(PAPER_WINDOW),
-                        help=f"emergence window in s ({PAPER_WINDOW[0]:g} {PAPER_WINDOW[1]:g})")
+    # --rate, --window, --vehicles and --select default to None so that run() can tell an
+    # option given with a mode that does not use it (a one-line error) from one left out
+    parser.add_argument("--rate", type=float, default=None,
+                        help=f"Poisson emergence rate in 1/s ({PAPER_RATE}; not with --times)")
+    parser.add_argument("--window", type=float, nargs=2, metavar=("T0", "T1"), default=None,
+                        help=f"emergence window in s ({PAPER_WINDOW[0]:g} {PAPER_WINDOW[1]:g}; "
+                             "truth mode without --times only)")
     parser.add_argument("--times", type=Path, default=None,
                         help="emergence times from a file (one per line, or a CSV column t) "
-                             "instead of a Poisson draw")
+                             "instead of a Poisson draw (truth mode only)")
     parser.add_argument("--seed", type=int, default=0, help="seed of every random draw (0)")
     parser.add_argument("--perception", choices=("truth", "vision"), default="truth",
                         help="truth: kinematic vehicles with exact percepts (default); vision: "
                              "PyBullet rovers with cameras, --vehicles entering at Poisson times")
-    parser.add_argument("--vehicles", type=int, default=4,
-                        help="rovers of a vision population (4)")
-    parser.add_argument("--select", choices=("goal", "all"), default="goal",
+    parser.add_argument("--vehicles", type=int, default=None,
+                        help="rovers of a vision population (4; vision only)")
+    parser.add_argument("--select", choices=("goal", "all"), default=None,
                         help="vehicles in the statistics: those that reached the goal (default) "
-                             "or all")
+                             "or all (truth mode only: a vision population's statistics keep "
+                             "every rover)")
     add_collision_target(parser)
     parser.add_argument("--no-figures", action="store_true", help="skip the figures")
     parser.add_argument("--out", type=Path, default=Path("out/population"), help="output folder")
@@ -49,10 +52,14 @@ def run(args: argparse.Namespace) -> int:
     from trials.population.emergence import check_window
 
     # settings checked before the simulator is imported (its import prints a banner)
-    check_number("rate (1/s)", args.rate, gt=0)
-    check_window(tuple(args.window))
+    _check_combination(args)
+    if args.rate is not None:
+        check_number("rate (1/s)", args.rate, gt=0)
+    if args.window is not None:
+        check_window(tuple(args.window))
     if args.perception == "vision":
         return _vision(args)
+    args.select = args.select or "goal"
     times = tuple(read_times(args.times).tolist()) if args.times is not None else None
     from trials.cli.outputs import check_output_dir
 
@@ -62,8 +69,10 @@ def run(args: argparse.Namespace) -> int:
     from trials.population.truth import PopulationConfig, run_truth_population
     from worlds.loader import load_world
 
-    config = PopulationConfig(rate=args.rate, window=tuple(args.window), seed=args.seed,
-                              times=times, collision_target=args.collision_target)
+    config = PopulationConfig(rate=PAPER_RATE if args.rate is None else args.rate,
+                              window=PAPER_WINDOW if args.window is None else tuple(args.window),
+                              seed=args.seed, times=times,
+                              collision_target=args.collision_target)
     world = load_world(args.world)
     result = run_truth_population(world, config)
     s = write_population(args.out, result, select=args.select, figures=not args.no_figures)
@@ -92,6 +101,33 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _check_combination(args: argparse.Namespace) -> None:
+    """A one-line error for an option the chosen mode would ignore: with ``--times`` the times
+    are the emergences (no ``--rate``, no ``--window``); a vision population takes ``--vehicles``
+    rovers at Poisson times of ``--rate`` and keeps every one in its statistics (no ``--times``,
+    ``--window``, ``--select``); a truth population's count comes from the rate and window or
+    the times (no ``--vehicles``)."""
+    if args.perception == "vision":
+        ignored = [name for name in ("times", "window", "select")
+                   if getattr(args, name) is not None]
+        if ignored:
+            raise ValueError(f"{', '.join('--' + n for n in ignored)}: "
+                             f"{'applies' if len(ignored) == 1 else 'apply'} to "
+                             "--perception truth only (a vision population takes --vehicles "
+                             "rovers at Poisson times of --rate and keeps every one)")
+        return
+    if args.vehicles is not None:
+        raise ValueError("--vehicles applies to --perception vision only (a truth "
+                         "population's vehicles are its emergences: --rate and --window, or "
+                         "--times)")
+    if args.times is not None:
+        ignored = [name for name in ("rate", "window") if getattr(args, name) is not None]
+        if ignored:
+            raise ValueError(f"{' and '.join('--' + n for n in ignored)}: not with --times "
+                             "(the file's times are the emergences, their window from the "
+                             "first to the last)")
+
+
 def _vision(args: argparse.Namespace) -> int:
     from pathstats.report import left_out_text
     from pathstats.tracks import write_tracks
@@ -101,6 +137,8 @@ def _vision(args: argparse.Namespace) -> int:
     from worlds.loader import load_world
 
     world = load_world(args.world)
+    args.vehicles = 4 if args.vehicles is None else args.vehicles
+    args.rate = PAPER_RATE if args.rate is None else args.rate
     entry_times(args.vehicles, args.rate, args.seed)  # checks before the long run
     from trials.cli.outputs import check_output_dir
 

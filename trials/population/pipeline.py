@@ -38,14 +38,16 @@ def analyse_population(result: PopulationResult, select: str = "goal") -> Analys
     cfg = result.config
     window = cfg.window if cfg.times is None else (float(result.emergence.min()),
                                                    float(result.emergence.max()))
-    an = analyse(selected_tracks(result, select), window=window,
-                 rate=cfg.rate if cfg.times is None else None)
+    # the rate of the Poisson draw, or None with given times: estimated from every emergence
+    rate = cfg.rate if cfg.times is None else None
+    an = analyse(selected_tracks(result, select), window=window, rate=rate)
     # the emergence process is that of every vehicle, not only those that reached the goal
     times = result.emergence.tolist()
+    an.emergence_times = times
     an.emergence = {"window_s": list(window), "n": len(times),
                     "counts": window_counts(times, window) if window[1] - window[0] >= 1
                     else None,
-                    "ks": ks_poisson(times, window, an.emergence.get("ks", {}).get("rate"))}
+                    "ks": ks_poisson(times, window, rate)}
     rate = an.emergence["ks"]["rate"]
     an.emergence["poisson"] = poisson_probabilities(rate) if rate else None
     return an
@@ -82,7 +84,8 @@ def write_population(out_dir: str | Path, result: PopulationResult, *, select: s
     write_tracks(out / "paths.csv", result.tracks)
     atomic_write_text(out / "switches.json", json.dumps(result.switches, indent=1))
     if figures:
-        write_figures(out, an, map_axes(result.world), rate=result.config.rate)
+        write_figures(out, an, map_axes(result.world),
+                      rate=result.config.rate if result.config.times is None else None)
     atomic_write_text(out / "stats.json", json.dumps(summary, indent=1))
     return summary
 

@@ -22,13 +22,15 @@ from pathstats.pairs import (
 )
 from pathstats.paths import (
     MIN_TRACKS,
+    NEVER_REACHES,
     SMOOTHING_F,
+    STARTS_PAST,
     STEP_M,
     X_RANGE,
     MeanPath,
     Path2D,
     mean_path,
-    process_all,
+    process_tracks,
 )
 from pathstats.tracks import Track, TrackError, check_duration
 
@@ -45,6 +47,12 @@ class Analysis:
     correlations: dict[str, Correlation]
     emergence: dict
     settings: dict = field(default_factory=dict)
+    #: ids of the tracks left out of every statistic, by reason (``never_reach_x_min``,
+    #: ``start_past_x_min``; :func:`pathstats.paths.process_tracks`)
+    left_out: dict[str, list[str]] = field(default_factory=dict)
+    #: every emergence time of the emergence tests and the rate figure (s): every track's,
+    #: those left out included (a population sets every vehicle's)
+    emergence_times: list[float] = field(default_factory=list)
 
     def group_paths(self, group: str) -> list[Path2D]:
         return [p for p in self.paths if group_of(self.classes[p.id]) == group]
@@ -70,6 +78,7 @@ class Analysis:
         return {
             "settings": self.settings,
             "trajectories": len(self.paths),
+            "left_out": {k: len(v) for k, v in self.left_out.items()},
             "mean_path": {"steps": len(self.mean.s), "message": self.mean.message,
                           **self.mean.width_summary()},
             "pairs": len(self.pairs),
@@ -80,6 +89,21 @@ class Analysis:
             "correlations": {k: c.to_dict() for k, c in self.correlations.items()},
             "emergence": self.emergence,
         }
+
+
+def left_out_text(counts: dict[str, int], x_min: float) -> str:
+    """The report's words for ``Analysis.to_dict()["left_out"]``: e.g. "8 start past x = 0 m
+    and are left out" ("" when none is)."""
+    past, never = counts.get(STARTS_PAST, 0), counts.get(NEVER_REACHES, 0)
+    parts = []
+    if past:
+        parts.append(f"{past} start{'s' if past == 1 else ''} past x = {x_min:g} m")
+    if never:
+        parts.append(f"{never} never reach{'es' if never == 1 else ''} x = {x_min:g} m")
+    if not parts:
+        return ""
+    return " and ".join(parts) + (" and is left out" if past + never == 1
+                                  else " and are left out")
 
 
 def analyse(tracks: Sequence[Track], *, window: tuple[float, float] | None = None,
@@ -94,10 +118,14 @@ def analyse(tracks: Sequence[Track], *, window: tuple[float, float] | None = Non
     if window is None and times:
         check_span(min(times), max(times), "the tracks' emergence times (first to last; a "
                    "window picks part)")
-    paths = process_all(tracks, f=f, x_range=x_range, step_m=step_m)
+    processed = process_tracks(tracks, f=f, x_range=x_range, step_m=step_m)
+    paths = processed.paths
     if not paths:
+        past = len(processed.left_out[STARTS_PAST])
         raise TrackError(f"no trajectory reaches the analysed x range [{x_range[0]:g}, "
-                         f"{x_range[1]:g}] m")
+                         f"{x_range[1]:g}] m from its start ({past} of {len(tracks)} start "
+                         f"past x = {x_range[0]:g} m, "
+                         f"{len(processed.left_out[NEVER_REACHES])} never reach it)")
     mp = mean_path(paths, step_m=step_m, min_tracks=min_tracks)
     pairs = find_pairs(paths)
     classes = classify([p.id for p in paths], pairs)
@@ -115,4 +143,5 @@ def analyse(tracks: Sequence[Track], *, window: tuple[float, float] | None = Non
         theta = emergence["ks"]["rate"]
         emergence["poisson"] = poisson_probabilities(theta) if theta else None
     settings = {"F": f, "x_range_m": list(x_range), "step_m": step_m, "min_tracks": min_tracks}
-    return Analysis(paths, mp, pairs, classes, groups, corr, emergence, settings)
+    return Analysis(paths, mp, pairs, classes, groups, corr, emergence, settings,
+                    processed.left_out, times)

@@ -83,6 +83,10 @@ class SupervisorConfig:
         horizon_s: look-ahead of the collision check (s).
         exit_angle_deg: alignment that ends a circling primitive (degrees, see rule 3).
         collision_target: rule 2's primitive, ``"next"`` or ``"feature"`` (module docstring).
+        length_scale: the world's scale ``s``: the laws' own gains, their scale-1 defaults
+            (``u_c``'s ``k_eta`` in 1/m, ``u_d``'s ``k_psi`` in 1/m and ``k_e`` in 1/m²),
+            are divided by ``s`` (``k_e`` by ``s²``), so a world at scale ``s`` is steered
+            as the scale-1 world is (the fields above are given at the world's scale).
     """
 
     following_gain: float = 1.0
@@ -93,11 +97,12 @@ class SupervisorConfig:
     horizon_s: float = 1.5
     exit_angle_deg: float = 20.0
     collision_target: str = "next"
+    length_scale: float = 1.0
 
     def __post_init__(self) -> None:
         for name in ("following_gain", "circling_radius", "distance_offset",
                      "intersubjective_distance", "safety_radius", "horizon_s",
-                     "exit_angle_deg"):
+                     "exit_angle_deg", "length_scale"):
             check_number(f"SupervisorConfig.{name}", getattr(self, name), gt=0)
         if self.collision_target not in COLLISION_TARGETS:
             raise ValueError(f"SupervisorConfig.collision_target must be one of "
@@ -186,10 +191,12 @@ class Supervisor:
         c = self.config
         if p.law == "u_f":
             return Following(k=c.following_gain)
+        s = c.length_scale
         if p.law == "u_c":
-            return Circling(p.landmarks[0], side=p.side, radius=c.circling_radius)
+            return Circling(p.landmarks[0], side=p.side, radius=c.circling_radius,
+                            k_eta=1.0 / s)
         return DistanceMaintenance(p.landmarks[0], p.landmarks[1], side=p.side,
-                                   offset=c.distance_offset)
+                                   offset=c.distance_offset, k_psi=1.5 / s, k_e=0.5 / s**2)
 
     def _current(self) -> PrimitiveLike:
         return self._plans[self._stage.plan][self._stage.index]

@@ -43,7 +43,7 @@ def pixel_batch(tmp_path_factory):
     """2 seeds x 2 values of camera.pixel_std through the command line, run twice."""
     out = tmp_path_factory.mktemp("batch") / "b"
     argv = ["batch", "--seeds", "2:4", "--set", "camera.pixel_std=0,4", "--set",
-            "perception=truth", "--set", "scale=0.25", "--set", "speed=2", "--workers", "2",
+            "perception=truth", "--set", "scale=0.3", "--set", "speed=2", "--workers", "2",
             "--out", str(out)]
     assert main(argv) == 0
     stamps = {p: p.stat().st_mtime_ns for p in out.glob("trials/*/result.json")}
@@ -120,7 +120,7 @@ def test_a_raising_trial_and_a_killed_worker_are_one_failed_row_each(tmp_path) -
 
 
 def test_a_leftover_partial_file_is_not_a_finished_trial(tmp_path) -> None:
-    config = TrialConfig(scale=0.25, perception="truth", seed=3, render_frames=False)
+    config = TrialConfig(scale=0.3, perception="truth", seed=3, render_frames=False)
     from trials.batch.task import trial_id
 
     folder = tmp_path / "trials" / trial_id(config)
@@ -200,7 +200,7 @@ def _default_sigint() -> None:
 def test_ctrl_c_stops_the_batch_and_keeps_the_finished_trials(tmp_path) -> None:
     out = tmp_path / "b"
     cmd = [sys.executable, "-m", "trials.cli.main", "batch", "--seeds", "2:6", "--set",
-           "perception=truth", "--set", "scale=0.25", "--set", "speed=2", "--workers", "1",
+           "perception=truth", "--set", "scale=0.3", "--set", "speed=2", "--workers", "1",
            "--out", str(out)]
     # preexec_fn: Ctrl-C as in a terminal even when this test runs in a background job, which
     # starts with SIGINT ignored (and a child keeps that: Python would not raise

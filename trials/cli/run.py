@@ -157,7 +157,8 @@ def register(parser: argparse.ArgumentParser) -> None:
                         help=f"timeout in simulated seconds ({d.timeout_s:g})")
     parser.add_argument("--resolution", type=_resolution, default=(d.width, d.height),
                         help="camera resolution WxH (320x240)")
-    parser.add_argument("--speed", type=float, default=d.speed, help="rover speed, m/s (1)")
+    parser.add_argument("--speed", type=float, default=d.speed,
+                        help="rover speed at scale 1, m/s (1); a trial drives at speed x scale")
     parser.add_argument("--scale", type=float, default=d.scale, help="world scale (1)")
     parser.add_argument("--no-entry-noise", action="store_true",
                         help="start at the mean entry pose instead of a random one")

@@ -223,7 +223,7 @@ class CorridorEnv(gym.Env):
     def supervisor_action(self, u: float) -> np.ndarray:
         """Curvature ``u`` (1/m) as an action (normalised, clipped to [-1, 1])."""
         if self.settings.action == "wheels":
-            command = np.asarray(self._drive.command(self.config.speed, u).wheel_target)
+            command = np.asarray(self._drive.command(self.config.drive_speed, u).wheel_target)
         else:
             command = np.array([u])
         return np.clip(command / self.action_scale, -1.0, 1.0).astype(np.float32)

@@ -54,8 +54,11 @@ class TrialConfig:
             subject, whose percepts, frames and metrics are the trial's. ``None``: the
             follower (``perception``, ``controller``) and, with ``leader``, the leader
             ``leader_ahead`` ahead of it.
-        timeout_s: simulated seconds before the trial ends as a timeout.
-        speed: forward speed of the rovers (m/s).
+        timeout_s: simulated seconds before the trial ends as a timeout (a time: the same
+            at every scale).
+        speed: forward speed of the rovers (m/s) at scale 1; they drive at
+            :attr:`drive_speed`, ``speed * scale``, so times-to-transit, loom and the
+            trial's timings are the same at every scale (docs/worlds.md, "Scale").
         physics_hz, camera_hz: fixed rates; control runs at the camera rate.
         width, height, hfov_deg: the forward camera.
         entry_noise: draw the start pose from the world's Gaussian entry model (else its mean).
@@ -233,6 +236,11 @@ class TrialConfig:
         return (follower, VehicleConfig(LEADER, "truth"))
 
     @property
+    def drive_speed(self) -> float:
+        """The rovers' forward speed (m/s) in the scaled world: ``speed * scale``."""
+        return self.speed * self.scale
+
+    @property
     def subject_perception(self) -> str:
         """The subject's perception setting, as a name (a spec or a factory's name)."""
         return spec_name(self.vehicle_configs()[0].perception)
@@ -248,6 +256,7 @@ def default_supervisor_config(world: World) -> SupervisorConfig:
         intersubjective_distance=world.vehicle.intersubjective_distance,
         safety_radius=0.45 * s,
         horizon_s=1.5,
+        length_scale=s,
     )
 
 

@@ -193,7 +193,7 @@ class TrialRun:
                 continue
             pose, me, percept, frame, v.u, exact = self._tick[v.name]
             tc = time.perf_counter()
-            speed = c.speed
+            speed = c.drive_speed
             if v.index == 0 and wheels is not None:
                 report = v.rover.command_wheels(*wheels)
                 speed, v.u = report.v_requested, report.u_requested

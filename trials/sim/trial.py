@@ -53,6 +53,7 @@ from trials.sim.config import (
     default_supervisor_config,
     trial_settings,
 )
+from trials.sim.fit import rover_fit_problem
 from trials.sim.perception import TruthPerception
 from trials.sim.simulation import Simulation
 from trials.sim.stepping import TrialRun
@@ -72,6 +73,7 @@ from trials.sim.vehicle import (
     VehicleLog,
     build_controller,
     build_perceiver,
+    plan_controller,
     uses_camera,
 )
 from worlds.geometry import WorldGeometry
@@ -120,10 +122,23 @@ class Trial:
         self.sinks = [s if isinstance(s, GuardedSink) else GuardedSink(s) for s in sinks]
         self.progress = progress
         self.supervisor_config = self.config.supervisor or default_supervisor_config(self.world)
+        self._check_fit()
         self.remembered = {lm.id: lm.position for lm in self.world.landmarks}
         self.truth = TruthPerception(self.remembered)
 
     # -- set-up -------------------------------------------------------------------------------
+
+    def _check_fit(self) -> None:
+        """Refuse a world scale at which the rovers do not fit (:mod:`trials.sim.fit`)."""
+        configs = self.config.vehicle_configs()
+        supervised = any(vc.controller == "supervisor" or (
+            vc.controller == "plan" and plan_controller(self.world) == "supervisor")
+            for vc in configs)
+        radius = max(RoverSpec().footprint_radius, RoverSpec.leader().footprint_radius)
+        why = rover_fit_problem(self.world, self.geometry, radius,
+                                self.supervisor_config if supervised else None)
+        if why is not None:
+            raise TrialConfigError(why)
 
     def _entry_pose(self, rng: np.random.Generator) -> Pose2D:
         start = self.world.start
@@ -184,7 +199,7 @@ class Trial:
             ctx = VehicleContext(vc.name, vc.follows, self.world, self.supervisor_config,
                                  landmarks, camera,
                                  specs[vc.follows] if vc.follows is not None else None,
-                                 c.seed, c.speed, (c.rendered_intrinsics(), c.mounted()),
+                                 c.seed, c.drive_speed, (c.rendered_intrinsics(), c.mounted()),
                                  (c.intrinsics(), c.calibrated_mount()))
             perceiver = build_perceiver(vc.perception, ctx)
             if not (frames_wanted or getattr(perceiver, "uses_camera", False)):

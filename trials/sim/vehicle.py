@@ -135,7 +135,7 @@ class VehicleContext:
             built when the perceiver uses one (else ``None``).
         leader_spec: the followed vehicle's ``RoverSpec`` (its size and colours), or ``None``.
         seed: the trial's seed (derive generators from it, e.g. ``default_rng([seed, 7])``).
-        speed: the trial's forward speed (m/s).
+        speed: the rovers' forward speed (m/s) in the scaled world (``TrialConfig.drive_speed``).
         optics: the vehicle camera's ``(intrinsics, mount)`` as it sits on the rover, also
             when no camera is built (the truth perceiver's region time-to-transit uses its
             image bands), or ``None``.

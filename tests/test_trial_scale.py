@@ -1,0 +1,59 @@
+"""Trials at another world scale (docs/worlds.md, "Scale"): the rover's speed and the
+strategy's gains scale with the world, so with exact percepts a trial at scale ``s`` is the
+scale-1 trial shrunk or grown; a scale at which the rover does not fit is refused in one line."""
+
+from __future__ import annotations
+
+import pytest
+
+from trials.cli.main import main
+from trials.sim.config import TrialConfig, default_supervisor_config
+from trials.sim.trial import Trial, TrialConfigError
+from worlds.loader import load_world
+
+
+@pytest.mark.parametrize("scale", [0.5, 2.0])
+def test_truth_trials_at_another_scale_reach_the_goal_in_the_scale_1_time(scale: float) -> None:
+    result = Trial(TrialConfig(scale=scale, perception="truth", seed=0)).run()
+    assert (result.outcome, result.collided_with) == ("goal", None)
+    assert result.metrics["min_clearance_m"] > 0.4
+    assert [s.to_primitive for s in result.switches] == ["u_d[b,c]", "u_d[c,d]", "u_d[d,e]"]
+    if scale <= 1.5:  # at scale 1 the same seed takes 16.83 s; at 2 the wheels saturate
+        assert result.t_end == pytest.approx(16.83, abs=0.2)
+    else:
+        assert result.t_end < 30.0
+
+
+def test_the_rover_drives_at_speed_times_scale_and_the_gains_scale() -> None:
+    config = TrialConfig(scale=0.5, speed=0.8)
+    assert config.drive_speed == pytest.approx(0.4)
+    sup = default_supervisor_config(load_world(config.world, scale=0.5))
+    assert sup.length_scale == 0.5 and sup.circling_radius == pytest.approx(0.75)
+
+
+@pytest.mark.parametrize("scale", [0.05, 0.1, 0.2])
+def test_a_scale_the_rover_does_not_fit_is_refused_before_any_physics(scale: float) -> None:
+    with pytest.raises(TrialConfigError) as info:
+        Trial(TrialConfig(scale=scale, perception="truth"))
+    msg = str(info.value)
+    assert "\n" not in msg
+    assert msg.startswith(f"scale {scale:g}: the rover (0.39 m wide) does not fit world "
+                          f"'bamberger-corridor': u_c[pole]'s circling radius")
+    assert msg.endswith("the smallest scale it fits is 0.288")
+
+
+def test_the_smallest_scale_is_accepted_and_the_wall_corridor_refused_below_its_own() -> None:
+    Trial(TrialConfig(scale=0.288, perception="truth"))  # builds; no error
+    with pytest.raises(TrialConfigError, match=r"the clearance of the entry .*'wall-"):
+        Trial(TrialConfig(world="wall-corridor", scale=0.5, perception="truth"))
+
+
+def test_loomlab_run_refuses_the_scale_in_one_line(tmp_path, capsys) -> None:
+    with pytest.raises(SystemExit) as info:
+        main(["run", "--scale", "0.05", "--perception", "truth", "--no-video", "--out",
+              str(tmp_path / "run")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert info.value.code == 1
+    assert err[-1].startswith("loomlab run: error: scale 0.05: the rover (0.39 m wide) does "
+                              "not fit world 'bamberger-corridor'")
+    assert not (tmp_path / "run" / "results.json").exists()

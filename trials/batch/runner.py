@@ -23,7 +23,7 @@ import os
 import pickle
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -77,6 +77,33 @@ def derive_labels(configs: Sequence[TrialConfig]) -> list[dict[str, Any]]:
             for f, c in zip(flats, configs, strict=True)]
 
 
+def check_configs(configs: Sequence[TrialConfig], labels: Sequence[dict[str, Any]]) -> None:
+    """Check each distinct configuration (seeds aside) as its trials would before their physics
+    (:func:`trials.sim.trial.check_config`: the world, the rover's fit at the scale, the
+    perceptions and controllers), so a bad setting stops the batch before any trial starts.
+
+    Raises:
+        BatchError: naming the configuration by its labels (``world=nope: unknown world ...``).
+    """
+    from trials.sim.trial import check_config
+
+    seen: set[str] = set()
+    for config, lb in zip(configs, labels, strict=True):
+        key = json.dumps(trial_settings(replace(config, seed=0), config.supervisor),
+                         sort_keys=True, default=str)
+        if key in seen:
+            continue
+        seen.add(key)
+        try:
+            check_config(config)
+        except (ValueError, OSError) as exc:
+            shown = ", ".join(f"{k}={v}" for k, v in lb.items() if k != "seed")
+            msg = str(exc)
+            if isinstance(exc, OSError) and exc.filename is not None and exc.strerror:
+                msg = f"{exc.filename}: {exc.strerror}"
+            raise BatchError(f"{shown or 'the batch settings'}: {msg}") from None
+
+
 def _write_json(path: Path, data: dict[str, Any]) -> None:
     atomic_write_text(path, json.dumps(data, indent=1, default=str))
 
@@ -117,7 +144,8 @@ def run_batch(configs: Sequence[TrialConfig], backend: str | Any = "local", *,
             and after each trial (``total``: trials to run; ``skipped``: already done).
 
     Raises:
-        BatchError: no configs, unpicklable or duplicate configs, a bad backend or workers.
+        BatchError: no configs, unpicklable or duplicate configs, a configuration a trial
+            would refuse (:func:`check_configs`), a bad backend or workers.
         KeyboardInterrupt: after writing every finished result and the tables.
     """
     configs = list(configs)
@@ -135,6 +163,7 @@ def run_batch(configs: Sequence[TrialConfig], backend: str | Any = "local", *,
                          f"'module:factory' specs): {exc}") from None
     if len(set(ids)) != len(ids):
         raise BatchError("two trials of the batch have identical settings")
+    check_configs(configs, labels)
     runner = _backend(backend, workers, address) if isinstance(backend, str) else backend
     root = Path(out) if out is not None else None
     rows: dict[str, dict[str, Any]] = {}

@@ -55,6 +55,7 @@ from trials.sim.config import (
 )
 from trials.sim.fit import rover_fit_problem
 from trials.sim.perception import TruthPerception
+from trials.sim.plugins import PluginError, load_factory
 from trials.sim.simulation import Simulation
 from trials.sim.stepping import TrialRun
 from trials.sim.stream import (
@@ -65,6 +66,7 @@ from trials.sim.stream import (
 )
 from trials.sim.task import TAU_WINDOW_S, CorridorTask, in_view, primitive_landmarks, vision_share
 from trials.sim.vehicle import (
+    CONTROLLERS,
     PERCEPTIONS,
     TrialConfigError,
     Vehicle,
@@ -73,6 +75,7 @@ from trials.sim.vehicle import (
     VehicleLog,
     build_controller,
     build_perceiver,
+    builtin_controller,
     plan_controller,
     uses_camera,
 )
@@ -83,8 +86,21 @@ log = logging.getLogger(__name__)
 
 __all__ = ["FOLLOWER", "LEADER", "PERCEPTIONS", "TAU_WINDOW_S", "Trial", "TrialConfig",
            "TrialConfigError", "TrialResult", "TrialRun", "VehicleConfig", "VehicleLog",
-           "default_supervisor_config", "in_view", "primitive_landmarks", "trial_settings",
-           "vision_share"]
+           "check_config", "default_supervisor_config", "in_view", "primitive_landmarks",
+           "trial_settings", "vision_share"]
+
+def check_config(config: TrialConfig) -> None:
+    """Every check a trial makes before its physics runs, without running any: the world (name
+    or file, at the scale), whether the rovers fit it (:mod:`trials.sim.fit`), and the
+    vehicles' perceptions and controllers (:meth:`Trial.check`). ``TrialConfig`` checked its
+    own fields when it was made.
+
+    Raises:
+        ValueError: (``TrialConfigError``, ``WorldFileError``, ...) naming the setting.
+        OSError: a world file that cannot be read.
+    """
+    Trial(config).check()
+
 
 def _versions() -> dict[str, str]:
     out = {}
@@ -229,6 +245,30 @@ class Trial:
             seed=c.seed, perception=c.subject_perception, physics_hz=c.physics_hz,
             control_hz=c.camera_hz, vehicles=[v.name for v in vehicles], cameras=cameras,
             versions=_versions(), settings=trial_settings(c, self.supervisor_config))
+
+    def check(self) -> None:
+        """Check what building the vehicles would, without physics: each vehicle's perception
+        and controller names or ``module:factory`` specs (a spec's module is imported, its
+        factory not called) and the built-in controllers against the world (the supervisor
+        needs ``[plan]`` primitives).
+
+        Raises:
+            TrialConfigError: naming the vehicle and the setting (a ``ValueError``).
+        """
+        for vc in self.config.vehicle_configs():
+            specs = []
+            if isinstance(vc.perception, str) and vc.perception not in PERCEPTIONS:
+                specs.append(("perception", vc.perception))
+            if vc.controller in CONTROLLERS:
+                builtin_controller(vc.controller, self.world, self.supervisor_config,
+                                   vc.follows is not None)
+            elif isinstance(vc.controller, str):
+                specs.append(("controller", vc.controller))
+            for what, spec in specs:
+                try:
+                    load_factory(spec)
+                except PluginError as exc:
+                    raise TrialConfigError(f"vehicle {vc.name!r} {what}: {exc}") from None
 
     # -- the loop -----------------------------------------------------------------------------
 

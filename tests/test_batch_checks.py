@@ -1,17 +1,20 @@
 """``loomlab batch`` bad input (docs/batch.md, "Bad input"): a setting value a trial would
 refuse (an unknown world, a missing world file, a scale out of range or too small for the
 rover, a controller the world cannot use) is one error line and exit 1 before any trial
-starts."""
+starts; and a resumed batch reruns a trial whose world file changed (docs/batch.md, "Resume")."""
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
 
 from trials.batch.runner import BatchError, run_batch
+from trials.batch.task import input_files, trial_id
 from trials.cli.main import main
 from trials.sim.config import TrialConfig
+from worlds.loader import load_world
 
 
 def _batch(out: Path, *sets: str) -> list[str]:
@@ -53,3 +56,31 @@ def test_run_batch_checks_every_configuration_before_running(tmp_path) -> None:
         run_batch([good, bad], labels=[{"world": "bamberger-corridor", "seed": 0},
                                        {"world": "nope", "seed": 0}], out=tmp_path)
     assert not list(tmp_path.glob("trials/*"))
+
+
+def test_an_edited_world_file_reruns_its_trial(tmp_path, capsys) -> None:
+    world = tmp_path / "w.toml"
+    text = load_world("bamberger-corridor").source.read_text()
+    world.write_text(text)
+    out = tmp_path / "b"
+    argv = ["batch", "--seeds", "0", "--workers", "1", "--no-plots", "--out", str(out),
+            "--set", f"world={world}", "--set", "perception=truth", "--set", "timeout_s=1"]
+    assert main(argv) == 0
+    assert "1 trial (1 run, 0 already done, 0 failed)" in capsys.readouterr().out
+    assert main(argv) == 0  # unchanged: resumed
+    assert "1 trial (0 run, 1 already done, 0 failed)" in capsys.readouterr().out
+    world.write_text(text.replace('description = "', 'description = "edited: ', 1))
+    assert main(argv) == 0  # edited: its trial runs again
+    assert "1 trial (1 run, 0 already done, 0 failed)" in capsys.readouterr().out
+
+
+def test_the_trial_id_follows_the_plugin_file_and_not_its_mtime_alone(tmp_path) -> None:
+    plugin = tmp_path / "my_ctrl.py"
+    plugin.write_text("def make(ctx):\n    return lambda percept: 0.0\n")
+    config = TrialConfig(controller=f"{plugin}:make", perception="truth")
+    first = trial_id(config)
+    assert plugin in input_files(config)
+    os.utime(plugin, ns=(1, 1))  # touched, same bytes: the same id
+    assert trial_id(config) == first
+    plugin.write_text("def make(ctx):\n    return lambda percept: 0.1\n")
+    assert trial_id(config) != first

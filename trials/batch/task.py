@@ -10,19 +10,23 @@ the same config and seed (same entry pose and odometry noise): the row's ``mean_
 
 from __future__ import annotations
 
+import functools
 import hashlib
+import importlib.util
 import json
 import math
 import socket
 import time
 import traceback
 from dataclasses import replace
+from pathlib import Path
 from typing import Any
 
 from trials.analysis.gap import analysed_path, lateral_deviation
 from trials.sim.config import TrialConfig, trial_settings
 from trials.sim.trial import Trial
 from trials.sim.vehicle import spec_name
+from worlds.loader import load_world, world_path
 
 # Columns of trials.csv after the labels, in order.
 ROW_FIELDS = ("status", "error", "outcome", "success", "collisions", "time_s",
@@ -31,9 +35,87 @@ ROW_FIELDS = ("status", "error", "outcome", "success", "collisions", "time_s",
 
 
 def trial_id(config: TrialConfig) -> str:
-    """A stable id of a trial's settings: ``s<seed>-<hash>`` (same settings, same id)."""
-    text = json.dumps(trial_settings(config, config.supervisor), sort_keys=True, default=str)
+    """A stable id of a trial's settings and of the files they name: ``s<seed>-<hash>`` (same
+    settings and same file contents, same id; :func:`input_files`)."""
+    text = json.dumps({"settings": trial_settings(config, config.supervisor),
+                       "files": [_digest(p) for p in input_files(config)]},
+                      sort_keys=True, default=str)
     return f"s{config.seed:04d}-{hashlib.sha1(text.encode()).hexdigest()[:10]}"
+
+
+def input_files(config: TrialConfig) -> list[Path]:
+    """The files a trial's settings name, whose contents its result depends on: the world
+    file (a bundled world's too), the mesh and image files it names, and each vehicle's
+    perception and controller plug-in module given as ``file.py:factory`` or
+    ``module:factory`` (the module's own file, not what it imports). A file that cannot be
+    found is left out (the trial's own checks report it)."""
+    out = list(_world_files(str(config.world)))
+    for vc in config.vehicle_configs():
+        for spec in (vc.perception, vc.controller):
+            path = _plugin_file(spec)
+            if path is not None:
+                out.append(path)
+    return out
+
+
+def _stamp(path: Path) -> tuple[str, int, int] | None:
+    try:
+        st = path.stat()
+    except OSError:
+        return None
+    return str(path.resolve()), st.st_mtime_ns, st.st_size
+
+
+def _world_files(world: str) -> tuple[Path, ...]:
+    try:
+        path = world_path(world)
+    except (ValueError, OSError):
+        return ()
+    stamp = _stamp(path)
+    return () if stamp is None else _world_files_at(stamp)
+
+
+@functools.lru_cache(maxsize=64)
+def _world_files_at(stamp: tuple[str, int, int]) -> tuple[Path, ...]:
+    """The world file of ``stamp`` (path, mtime, size) and the files it names (cached by the
+    stamp, so an edited file is read again)."""
+    path = Path(stamp[0])
+    try:
+        world = load_world(path)
+    except (ValueError, OSError):
+        return (path,)
+    named = [f for solid in world.solids for f in (solid.mesh, solid.texture.image)
+             if f is not None]
+    return (path, *named)
+
+
+def _plugin_file(spec: object) -> Path | None:
+    if not isinstance(spec, str) or ":" not in spec:
+        return None
+    module = spec.rpartition(":")[0]
+    if module.endswith(".py") or "/" in module or "\\" in module:
+        return Path(module)
+    try:
+        found = importlib.util.find_spec(module)
+    except (ImportError, ValueError):
+        found = None
+    if found is not None and found.origin and Path(found.origin).is_file():
+        return Path(found.origin)
+    local = Path.cwd() / (module.replace(".", "/") + ".py")
+    return local if local.is_file() else None
+
+
+def _digest(path: Path) -> str | None:
+    stamp = _stamp(path)
+    return None if stamp is None else _digest_at(stamp)
+
+
+@functools.lru_cache(maxsize=256)
+def _digest_at(stamp: tuple[str, int, int]) -> str | None:
+    try:
+        return hashlib.sha1(Path(stamp[0]).read_bytes()).hexdigest()
+    except OSError:
+        return None
 
 
 def _reference(config: TrialConfig) -> TrialConfig | None:

@@ -62,9 +62,13 @@ class TrialConfig:
             subject, whose percepts, frames and metrics are the trial's. ``None``: the
             follower (``perception``, ``controller``) and, with ``leader``, the leader
             ``leader_ahead`` ahead of it.
-        timeout_s: simulated seconds before the trial ends as a timeout.
-        speed: forward speed of the rovers (m/s), at most their top speed (:func:`top_speed`,
-            1.5 m/s); a turn may lower the speed the wheels reach (the curvature is kept).
+        timeout_s: simulated seconds before the trial ends as a timeout (a time: the same
+            at every scale).
+        speed: forward speed of the rovers (m/s) at scale 1; they drive at
+            :attr:`drive_speed`, ``speed * scale``, so times-to-transit, loom and the
+            trial's timings are the same at every scale (docs/worlds.md, "Scale"), at most
+            their top speed (:func:`top_speed`, 1.5 m/s); a turn may lower the speed the
+            wheels reach (the curvature is kept).
         physics_hz, camera_hz: fixed rates; control runs at the camera rate.
         width, height, hfov_deg: the forward camera.
         entry_noise: draw the start pose from the world's Gaussian entry model (else its mean).
@@ -159,11 +163,15 @@ class TrialConfig:
         check_vehicles(self.vehicle_configs())
 
     def _check_speed(self) -> None:
+        """The rovers drive at ``speed * scale`` (:attr:`drive_speed`): at most their top
+        speed, else the wheels would cap it without a word."""
         top = top_speed()
-        if self.speed > top:
+        drive_speed = self.speed * self.scale
+        if drive_speed > top:
             drive = RoverSpec().drive()
+            at = "" if self.scale == 1.0 else f" (x scale {self.scale:g}: {drive_speed:g} m/s)"
             raise TrialConfigError(
-                f"speed {self.speed:g} m/s is above the rovers' top speed {top:g} m/s (wheel "
+                f"speed {self.speed:g} m/s{at} is above the rovers' top speed {top:g} m/s (wheel "
                 f"radius {drive.wheel_radius:g} m x wheel speed limit "
                 f"{drive.limits.max_wheel_speed_rad_s:g} rad/s)")
 
@@ -252,6 +260,11 @@ class TrialConfig:
         return (follower, VehicleConfig(LEADER, "truth"))
 
     @property
+    def drive_speed(self) -> float:
+        """The rovers' forward speed (m/s) in the scaled world: ``speed * scale``."""
+        return self.speed * self.scale
+
+    @property
     def subject_perception(self) -> str:
         """The subject's perception setting, as a name (a spec or a factory's name)."""
         return spec_name(self.vehicle_configs()[0].perception)
@@ -267,6 +280,7 @@ def default_supervisor_config(world: World) -> SupervisorConfig:
         intersubjective_distance=world.vehicle.intersubjective_distance,
         safety_radius=0.45 * s,
         horizon_s=1.5,
+        length_scale=s,
     )
 
 

@@ -235,3 +235,15 @@ def test_the_rate_figure_and_the_tests_see_every_emergence() -> None:
     assert len(an.paths) < len(result.tracks)  # some did not reach the goal
     assert an.emergence_times == result.emergence.tolist()  # rate.png's θ̄(t) and the tests
     assert an.emergence["n"] == len(result.tracks)
+
+
+def test_a_population_where_no_vehicle_reaches_the_goal_says_so(tmp_path: Path) -> None:
+    """open-field-pole's vehicles circle the pole until the window ends: the error names the
+    outcomes and --select all, not an x range no trajectory reaches."""
+    out = tmp_path / "o"
+    res = _run("population", "--world", "open-field-pole", "--window", "0", "5",
+               "--no-figures", "--out", str(out))
+    assert res.returncode == 1 and "Traceback" not in res.stderr
+    assert "no vehicle reached the goal (" in res.stderr and "timeout" in res.stderr
+    assert "--select all analyses every vehicle" in res.stderr
+    assert not out.exists() or not any(out.iterdir())  # (the folder is made before the run)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import logging
+from collections import Counter
 from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -18,7 +19,7 @@ from contract.files import atomic_write_text
 from pathstats.emergence import ks_poisson, poisson_probabilities, window_counts
 from pathstats.figures import plain_axes, write_figures
 from pathstats.report import Analysis, analyse
-from pathstats.tracks import Track, write_tracks
+from pathstats.tracks import Track, TrackError, write_tracks
 from worlds.types import World
 
 if TYPE_CHECKING:  # the simulator stays unimported for `loomlab stats`
@@ -40,7 +41,13 @@ def analyse_population(result: PopulationResult, select: str = "goal") -> Analys
                                                    float(result.emergence.max()))
     # the rate of the Poisson draw, or None with given times: estimated from every emergence
     rate = cfg.rate if cfg.times is None else None
-    an = analyse(selected_tracks(result, select), window=window, rate=rate)
+    tracks = selected_tracks(result, select)
+    if not tracks and result.tracks:
+        outcomes = Counter(result.outcomes[t.id] for t in result.tracks)
+        counts = ", ".join(f"{n} {o}" for o, n in sorted(outcomes.items()))
+        raise TrackError(f"no vehicle reached the goal ({counts}); --select all analyses "
+                         "every vehicle")
+    an = analyse(tracks, window=window, rate=rate)
     # the emergence process is that of every vehicle, not only those that reached the goal
     times = result.emergence.tolist()
     an.emergence_times = times

@@ -11,7 +11,7 @@ FAULTS = Path(__file__).parent / "data" / "batch_faults.py"
 
 
 def fault_configs() -> tuple[list[TrialConfig], list[dict]]:
-    configs = [TrialConfig(scale=0.3, perception="truth", seed=3, render_frames=False),
+    configs = [TrialConfig(scale=0.3, perception="truth", seed=8, render_frames=False),
                TrialConfig(scale=0.3, perception="truth", seed=2, timeout_s=1.0,
                            controller=f"{FAULTS}:raises", render_frames=False),
                TrialConfig(scale=0.3, perception="truth", seed=2, timeout_s=2.0,

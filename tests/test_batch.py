@@ -43,7 +43,7 @@ def _csv(path: Path) -> list[dict[str, str]]:
 def pixel_batch(tmp_path_factory):
     """2 seeds x 2 values of camera.pixel_std through the command line, run twice."""
     out = tmp_path_factory.mktemp("batch") / "b"
-    argv = ["batch", "--seeds", "2:4", "--set", "camera.pixel_std=0,4", "--set",
+    argv = ["batch", "--seeds", "7:9", "--set", "camera.pixel_std=0,4", "--set",
             "perception=truth", "--set", "scale=0.3", "--set", "speed=2", "--workers", "2",
             "--out", str(out)]
     assert main(argv) == 0
@@ -68,13 +68,13 @@ def test_two_seeds_by_two_pixel_noise_levels_give_four_results_and_a_consistent_
     rows = _csv(out / "trials.csv")
     assert len(rows) == 4 and len(stamps) == 4
     assert sorted((r["camera.pixel_std"], r["seed"]) for r in rows) == [
-        ("0", "2"), ("0", "3"), ("4", "2"), ("4", "3")]
+        ("0", "7"), ("0", "8"), ("4", "7"), ("4", "8")]
     for r in rows:  # each row is its trial's result.json
         saved = json.loads((out / "trials" / r["id"] / "result.json").read_text())
         assert saved["row"]["outcome"] == r["outcome"]
         assert saved["settings"]["pixel_std"] == float(r["camera.pixel_std"])
-    assert {r["outcome"] for r in rows if r["seed"] == "2"} == {"goal"}
-    assert {r["outcome"] for r in rows if r["seed"] == "3"} == {"collision"}
+    assert {r["outcome"] for r in rows if r["seed"] == "7"} == {"goal"}
+    assert {r["outcome"] for r in rows if r["seed"] == "8"} == {"collision"}  # the vine
     summary = _csv(out / "summary.csv")
     assert len(summary) == 2
     for s in summary:  # the summary's rate is recounted from the trial rows
@@ -121,13 +121,13 @@ def test_a_raising_trial_and_a_killed_worker_are_one_failed_row_each(tmp_path) -
 
 
 def test_a_leftover_partial_file_is_not_a_finished_trial(tmp_path) -> None:
-    config = TrialConfig(scale=0.3, perception="truth", seed=3, render_frames=False)
+    config = TrialConfig(scale=0.3, perception="truth", seed=8, render_frames=False)
     from trials.batch.task import trial_id
 
     folder = tmp_path / "trials" / trial_id(config)
     folder.mkdir(parents=True)
     (folder / ".result.json.99.partial").write_text('{"row": {"status": "ok"')
-    result = run_batch([config], out=tmp_path, labels=[{"seed": 3}], plots=False)
+    result = run_batch([config], out=tmp_path, labels=[{"seed": 8}], plots=False)
     assert result.ran == 1 and result.rows[0]["outcome"] == "collision"
 
 

@@ -28,7 +28,7 @@ def _batch(out: Path, *sets: str) -> list[str]:
     (("world=nope",), "world=nope: unknown world 'nope'"),
     (("world=bamberger-corridor,nope",), "world=nope: unknown world 'nope'"),
     (("world=/nonexistent.toml",), "world=/nonexistent.toml: "),
-    (("scale=1e6",), "scale=1000000.0: "),
+    (("scale=1e-6",), "scale=1e-06: scale must be in [0.001, 1000]"),
     (("scale=1,0.05",), "scale=0.05: scale 0.05: the rover (0.39 m wide) does not fit world"),
     (("world=wall-corridor", "controller=supervisor"),
      "world=wall-corridor, controller=supervisor: controller 'supervisor': world "

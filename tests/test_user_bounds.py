@@ -15,6 +15,7 @@ import types
 
 import numpy as np
 import pytest
+from cli_helpers import fail
 
 from controllers.laws import Following
 from pathstats.emergence import MAX_SPAN_S, sampled_rate, window_counts
@@ -35,22 +36,6 @@ from trials.sim.vehicle import TrialConfigError
 
 #: the rovers' top speed from the spec: straight ahead, both wheels at their speed limit
 TOP = RoverSpec().wheel_radius * DriveLimits().max_wheel_speed_rad_s
-
-
-def fail(capsys: pytest.CaptureFixture, argv: list[str], *words: str) -> str:
-    """Run the command; it must exit 1 with exactly one line on stderr naming ``words``."""
-    capsys.readouterr()
-    with pytest.raises(SystemExit) as info:
-        main(argv)
-    err = capsys.readouterr().err
-    assert info.value.code == 1, err
-    lines = [ln for ln in err.splitlines()
-             if not ln.startswith("WARNING") and not re.match(r"loomlab \w+: \d+% ", ln)]
-    assert len(lines) == 1, err
-    assert "Traceback" not in err and "internal error" not in err, err
-    for w in words:
-        assert w in lines[0], lines[0]
-    return lines[0]
 
 
 # -- speed ----------------------------------------------------------------------------------

@@ -1,0 +1,25 @@
+"""A command-line check shared by the tests of bad input."""
+
+from __future__ import annotations
+
+import re
+
+import pytest
+
+from trials.cli.main import main
+
+
+def fail(capsys: pytest.CaptureFixture, argv: list[str], *words: str) -> str:
+    """Run the command; it must exit 1 with exactly one line on stderr naming ``words``."""
+    capsys.readouterr()
+    with pytest.raises(SystemExit) as info:
+        main(argv)
+    err = capsys.readouterr().err
+    assert info.value.code == 1, err
+    lines = [ln for ln in err.splitlines()  # warnings and progress lines are not the error
+             if not ln.startswith("WARNING") and not re.match(r"loomlab \w+: \d+% ", ln)]
+    assert len(lines) == 1, err
+    assert "Traceback" not in err and "internal error" not in err, err
+    for w in words:
+        assert w in lines[0], lines[0]
+    return lines[0]

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import functools
 import hashlib
-import importlib.util
 import json
 import math
 import socket
@@ -24,6 +23,7 @@ from typing import Any
 
 from trials.analysis.gap import analysed_path, lateral_deviation
 from trials.sim.config import TrialConfig, trial_settings
+from trials.sim.plugins import plugin_file
 from trials.sim.trial import Trial
 from trials.sim.vehicle import spec_name
 from worlds.loader import load_world, world_path
@@ -52,7 +52,7 @@ def input_files(config: TrialConfig) -> list[Path]:
     out = list(_world_files(str(config.world)))
     for vc in config.vehicle_configs():
         for spec in (vc.perception, vc.controller):
-            path = _plugin_file(spec)
+            path = plugin_file(spec)
             if path is not None:
                 out.append(path)
     return out
@@ -87,22 +87,6 @@ def _world_files_at(stamp: tuple[str, int, int]) -> tuple[Path, ...]:
     named = [f for solid in world.solids for f in (solid.mesh, solid.texture.image)
              if f is not None]
     return (path, *named)
-
-
-def _plugin_file(spec: object) -> Path | None:
-    if not isinstance(spec, str) or ":" not in spec:
-        return None
-    module = spec.rpartition(":")[0]
-    if module.endswith(".py") or "/" in module or "\\" in module:
-        return Path(module)
-    try:
-        found = importlib.util.find_spec(module)
-    except (ImportError, ValueError):
-        found = None
-    if found is not None and found.origin and Path(found.origin).is_file():
-        return Path(found.origin)
-    local = Path.cwd() / (module.replace(".", "/") + ".py")
-    return local if local.is_file() else None
 
 
 def _digest(path: Path) -> str | None:

@@ -39,13 +39,43 @@ def _module_from_file(path: Path, spec_text: str) -> ModuleType:
     return module
 
 
+def _is_file_name(name: str) -> bool:
+    """Whether a spec's module part names a file (``file.py``, ``path/to/x``)."""
+    return name.endswith(".py") or "/" in name or "\\" in name
+
+
+def _local_file(name: str) -> Path:
+    """Where a module ``name`` not on the path is looked for: ``name.py`` in the working
+    directory."""
+    return Path.cwd() / (name.replace(".", "/") + ".py")
+
+
+def plugin_file(spec_text: str) -> Path | None:
+    """The file of the module a ``MODULE:FACTORY`` spec names, found as :func:`load_factory`
+    finds it but without importing it (its own file, not what it imports); ``None`` for a
+    spec that is not such a string or a module that cannot be found."""
+    if not isinstance(spec_text, str) or ":" not in spec_text:
+        return None
+    name = spec_text.rpartition(":")[0]
+    if _is_file_name(name):
+        return Path(name)
+    try:
+        found = importlib.util.find_spec(name)
+    except (ImportError, ValueError):
+        found = None
+    if found is not None and found.origin and Path(found.origin).is_file():
+        return Path(found.origin)
+    local = _local_file(name)
+    return local if local.is_file() else None
+
+
 def _module(name: str, spec_text: str) -> ModuleType:
-    if name.endswith(".py") or "/" in name or "\\" in name:
+    if _is_file_name(name):
         return _module_from_file(Path(name), spec_text)
     try:
         return importlib.import_module(name)
     except ModuleNotFoundError as exc:
-        local = Path.cwd() / (name.replace(".", "/") + ".py")
+        local = _local_file(name)
         if exc.name == name.split(".")[0] and local.is_file():
             return _module_from_file(local, spec_text)
         raise PluginError(f"{spec_text}: no module named {exc.name!r}") from exc

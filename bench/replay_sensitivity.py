@@ -24,12 +24,18 @@ frame of the same index, so that only tracking sees the JPEG frames; prints
 ``jpeg_median_rel_tau_diff_default`` and ``_detect_on_raw`` against the raw replay. (A
 diagnostic: it swaps the frame inside the tracker, in this process only.)
 
+``--qualities Q1,Q2,...``: instead, the JPEG difference by JPEG quality. The same run's frames
+as JPEG bags at each quality (OpenCV's encoder, 4:2:0 chroma) are replayed, and the median
+relative time-to-transit difference against the raw frames' replay is printed
+(``jpeg_median_rel_tau_diff_q<Q>``, with ``pairs_q<Q>``): how far from the trial even a
+nearly lossless JPEG replays.
+
 ``--set vision.KEY=VALUE`` (repeatable): every replay of either kind with these estimator
 settings, and the reference then the raw frames' replay with them (not the trial's own
 percepts), e.g. ``--set vision.tracker.detector.fill_cells_to=0`` for the strongest-first
 tracker on the same frames (docs/recording.md).
 
-    .venv/bin/python bench/replay_sensitivity.py [--stages | --detect-on-raw]
+    .venv/bin/python bench/replay_sensitivity.py [--stages | --detect-on-raw | --qualities Q,...]
                                                  [--set vision.KEY=VALUE ...]
 """
 
@@ -150,6 +156,32 @@ def detector_share(tmp: Path, run: object, base: dict) -> dict[str, float | int]
     return out
 
 
+def quality_differences(tmp: Path, run: object, base: dict, qualities: list[int]
+                        ) -> dict[str, float | int]:
+    """The ``--qualities`` figures (see the module docstring)."""
+    raw = write_run("mcap", tmp / "raw", run, "rgb8")
+    reference = replay(raw, tmp / "raw.csv", base)
+    out: dict[str, float | int] = {}
+    for q in qualities:
+        jpeg = write_run("mcap", tmp / f"jpeg{q}", run, "jpeg", quality=q)
+        rel = differences(reference, replay(jpeg, tmp / f"jpeg{q}.csv", base))
+        out[f"jpeg_median_rel_tau_diff_q{q}"] = float(f"{np.median(rel):.3g}")
+        out[f"pairs_q{q}"] = len(rel)
+    return out
+
+
+def qualities_arg(text: str) -> list[int]:
+    """``--qualities``: comma-separated JPEG qualities, each 1..100."""
+    try:
+        values = [int(v) for v in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a comma-separated list of integers: {text!r}"
+                                         ) from None
+    if not values or any(not 1 <= v <= 100 for v in values):
+        raise argparse.ArgumentTypeError(f"JPEG qualities lie in 1..100: {text!r}")
+    return values
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     what = parser.add_mutually_exclusive_group()
@@ -157,6 +189,8 @@ def main() -> None:
                         help="the JPEG difference with each discrete stage switched off")
     what.add_argument("--detect-on-raw", action="store_true",
                         help="the JPEG difference with the keypoints detected on the raw frames")
+    what.add_argument("--qualities", type=qualities_arg, metavar="Q1,Q2,...",
+                      help="the JPEG difference at each of these JPEG qualities")
     parser.add_argument("--set", action="append", default=[], metavar="vision.KEY=VALUE",
                         help="estimator settings for every replay (repeatable)")
     args = parser.parse_args()
@@ -173,6 +207,9 @@ def main() -> None:
             return
         if args.detect_on_raw:
             print(json.dumps(detector_share(Path(tmp), run, base)))
+            return
+        if args.qualities:
+            print(json.dumps(quality_differences(Path(tmp), run, base, args.qualities)))
             return
         reference = None
         if base:  # the raw frames' replay with the same settings

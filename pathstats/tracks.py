@@ -85,44 +85,50 @@ def read_tracks(path: str | Path) -> list[Track]:
     """
     path = Path(path)
     try:
-        handle = path.open(newline="", encoding="utf-8")
+        # utf-8-sig: a spreadsheet's byte-order mark is not part of the first column's name
+        handle = path.open(newline="", encoding="utf-8-sig")
     except FileNotFoundError:
         raise FileNotFoundError(f"{path}: no such trajectory file") from None
     rows: dict[str, list[tuple[float, float, float]]] = {}
     last_t: dict[str, tuple[float, int]] = {}
     first_row: dict[str, int] = {}
-    with handle:
-        reader = csv.DictReader(handle)
-        header = [h.strip() for h in (reader.fieldnames or [])]
-        missing = [c for c in COLUMNS if c not in header]
-        if missing:
-            raise TrackError(f"{path}: row 1: missing column(s) {', '.join(missing)} "
-                             f"(need {', '.join(COLUMNS)})")
-        reader.fieldnames = header
-        for row_no, row in enumerate(reader, start=2):
-            tid = (row.get("id") or "").strip()
-            if not tid:
-                raise TrackError(f"{path}: row {row_no}: field 'id' is empty")
-            values = []
-            for name in ("t", "x", "y"):
-                raw = (row.get(name) or "").strip()
-                try:
-                    v = float(raw)
-                except ValueError:
-                    raise TrackError(f"{path}: row {row_no}: field {name!r} is not a number "
-                                     f"({raw!r})") from None
-                if not math.isfinite(v):
-                    raise TrackError(f"{path}: row {row_no}: field {name!r} is {raw} "
-                                     "(must be finite)")
-                values.append(v)
-            t = values[0]
-            if tid in last_t and t <= last_t[tid][0]:
-                raise TrackError(f"{path}: row {row_no}: field 't' = {t:g} of id {tid!r} is not "
-                                 f"after row {last_t[tid][1]} (t = {last_t[tid][0]:g}); "
-                                 "time must increase within an id")
-            last_t[tid] = (t, row_no)
-            first_row.setdefault(tid, row_no)
-            rows.setdefault(tid, []).append((t, values[1], values[2]))
+    try:
+        with handle:
+            reader = csv.DictReader(handle)
+            header = [h.strip() for h in (reader.fieldnames or [])]
+            missing = [c for c in COLUMNS if c not in header]
+            if missing:
+                raise TrackError(f"{path}: row 1: missing column(s) {', '.join(missing)} "
+                                 f"(need {', '.join(COLUMNS)})")
+            reader.fieldnames = header
+            for row_no, row in enumerate(reader, start=2):
+                tid = (row.get("id") or "").strip()
+                if not tid:
+                    raise TrackError(f"{path}: row {row_no}: field 'id' is empty")
+                values = []
+                for name in ("t", "x", "y"):
+                    raw = (row.get(name) or "").strip()
+                    try:
+                        v = float(raw)
+                    except ValueError:
+                        raise TrackError(f"{path}: row {row_no}: field {name!r} is not a number "
+                                         f"({raw!r})") from None
+                    if not math.isfinite(v):
+                        raise TrackError(f"{path}: row {row_no}: field {name!r} is {raw} "
+                                         "(must be finite)")
+                    values.append(v)
+                t = values[0]
+                if tid in last_t and t <= last_t[tid][0]:
+                    raise TrackError(f"{path}: row {row_no}: field 't' = {t:g} of id {tid!r} "
+                                     f"is not after row {last_t[tid][1]} (t = {last_t[tid][0]:g}); "
+                                     "time must increase within an id")
+                last_t[tid] = (t, row_no)
+                first_row.setdefault(tid, row_no)
+                rows.setdefault(tid, []).append((t, values[1], values[2]))
+    except UnicodeDecodeError:
+        raise TrackError(f"{path}: not UTF-8 text") from None
+    except csv.Error as exc:
+        raise TrackError(f"{path}: row {reader.line_num}: not CSV ({exc})") from None
     if not rows:
         raise TrackError(f"{path}: no data rows")
     out = []

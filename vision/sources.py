@@ -80,52 +80,59 @@ def read_odometry_csv(path: str | Path) -> tuple[list[Odometry], list[str] | Non
     p = Path(path)
     if not p.is_file():
         raise VisionInputError(f"odometry CSV {str(p)!r} does not exist")
-    with p.open(newline="") as fh:
-        reader = csv.DictReader(fh)
-        cols = [c.strip() for c in (reader.fieldnames or [])]
-        reader.fieldnames = cols
-        missing = [c for c in ("t", "v", "omega") if c not in cols]
-        if missing:
-            raise VisionInputError(
-                f"odometry CSV {str(p)!r}: missing column(s) {', '.join(missing)} "
-                f"(have {', '.join(cols) or 'none'})")
-        pose_cols = [c for c in ("x", "y", "theta") if c in cols]
-        if pose_cols and len(pose_cols) != 3:
-            raise VisionInputError(
-                f"odometry CSV {str(p)!r}: give all of x, y, theta or none (have "
-                f"{', '.join(pose_cols)})")
-        has_image = "image" in cols
-        out: list[Odometry] = []
-        images: list[str] = []
-        pose = Pose2D(0.0, 0.0, 0.0)
-        t_prev: float | None = None
-        for line, row in enumerate(reader, start=2):
-            vals: dict[str, float] = {}
-            for c in ("t", "v", "omega", *pose_cols):
-                raw = (row.get(c) or "").strip()
-                try:
-                    vals[c] = float(raw)
-                except ValueError:
-                    raise VisionInputError(
-                        f"odometry CSV {str(p)!r} line {line}, column {c!r}: not a number: "
-                        f"{raw!r}") from None
-                if not math.isfinite(vals[c]):
-                    raise VisionInputError(
-                        f"odometry CSV {str(p)!r} line {line}, column {c!r}: not finite: {raw!r}")
-            t = vals["t"]
-            if t_prev is not None and not t > t_prev:
+    # utf-8-sig: a spreadsheet's byte-order mark is not part of the first column's name
+    try:
+        with p.open(newline="", encoding="utf-8-sig") as fh:
+            reader = csv.DictReader(fh)
+            cols = [c.strip() for c in (reader.fieldnames or [])]
+            reader.fieldnames = cols
+            missing = [c for c in ("t", "v", "omega") if c not in cols]
+            if missing:
                 raise VisionInputError(
-                    f"odometry CSV {str(p)!r} line {line}, column 't': times must increase "
-                    f"({t} after {t_prev})")
-            if pose_cols:
-                pose = Pose2D(vals["x"], vals["y"], vals["theta"])
-            elif t_prev is not None:
-                dt = t - t_prev
-                pose = advance_pose(pose, vals["v"] * dt, vals["omega"] * dt)
-            out.append(Odometry(t, vals["v"], vals["omega"], pose.x, pose.y, pose.theta))
-            if has_image:
-                images.append((row.get("image") or "").strip())
-            t_prev = t
+                    f"odometry CSV {str(p)!r}: missing column(s) {', '.join(missing)} "
+                    f"(have {', '.join(cols) or 'none'})")
+            pose_cols = [c for c in ("x", "y", "theta") if c in cols]
+            if pose_cols and len(pose_cols) != 3:
+                raise VisionInputError(
+                    f"odometry CSV {str(p)!r}: give all of x, y, theta or none (have "
+                    f"{', '.join(pose_cols)})")
+            has_image = "image" in cols
+            out: list[Odometry] = []
+            images: list[str] = []
+            pose = Pose2D(0.0, 0.0, 0.0)
+            t_prev: float | None = None
+            for line, row in enumerate(reader, start=2):
+                vals: dict[str, float] = {}
+                for c in ("t", "v", "omega", *pose_cols):
+                    raw = (row.get(c) or "").strip()
+                    try:
+                        vals[c] = float(raw)
+                    except ValueError:
+                        raise VisionInputError(
+                            f"odometry CSV {str(p)!r} line {line}, column {c!r}: not a number: "
+                            f"{raw!r}") from None
+                    if not math.isfinite(vals[c]):
+                        raise VisionInputError(
+                            f"odometry CSV {str(p)!r} line {line}, column {c!r}: not finite: "
+                            f"{raw!r}")
+                t = vals["t"]
+                if t_prev is not None and not t > t_prev:
+                    raise VisionInputError(
+                        f"odometry CSV {str(p)!r} line {line}, column 't': times must increase "
+                        f"({t} after {t_prev})")
+                if pose_cols:
+                    pose = Pose2D(vals["x"], vals["y"], vals["theta"])
+                elif t_prev is not None:
+                    dt = t - t_prev
+                    pose = advance_pose(pose, vals["v"] * dt, vals["omega"] * dt)
+                out.append(Odometry(t, vals["v"], vals["omega"], pose.x, pose.y, pose.theta))
+                if has_image:
+                    images.append((row.get("image") or "").strip())
+                t_prev = t
+    except UnicodeDecodeError:
+        raise VisionInputError(f"odometry CSV {str(p)!r}: not UTF-8 text") from None
+    except csv.Error as exc:
+        raise VisionInputError(f"odometry CSV {str(p)!r}: not CSV ({exc})") from None
     if not out:
         raise VisionInputError(f"odometry CSV {str(p)!r} has no rows")
     return out, (images if has_image else None)
@@ -136,7 +143,7 @@ def write_odometry_csv(path: str | Path, odometry: Sequence[Any],
     """Write odometry readings (objects with ``t, v, omega, x, y, theta``) as a CSV that
     :func:`read_odometry_csv` reads back, optionally with an ``image`` column."""
     p = Path(path)
-    with p.open("w", newline="") as fh:
+    with p.open("w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh)
         w.writerow(["t", "v", "omega", "x", "y", "theta"] + (["image"] if images else []))
         for k, o in enumerate(odometry):

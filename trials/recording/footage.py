@@ -317,7 +317,8 @@ def read_csv_rows(path: str | os.PathLike, what: str, max_bytes: int
         if size > max_bytes:
             raise FootageError(f"{p}: is {size} bytes; {a_what} file may have at most "
                                f"{max_bytes}")
-        with open(p, newline="", encoding="utf-8") as fh:
+        # utf-8-sig: a spreadsheet's byte-order mark is not part of the first column's name
+        with open(p, newline="", encoding="utf-8-sig") as fh:
             reader = csv.reader(fh)
             try:
                 rows = [(reader.line_num, r) for r in reader]

@@ -28,18 +28,70 @@ def plot_trajectory(result: TrialResult, out: str | Path,
     for label, path in (extra or {}).items():
         ax.plot(*np.asarray(path).T, "--", lw=1.5, color="tab:gray", label=label, zorder=6)
     times = {name: np.asarray(log.t) for name, log in result.logs.items()}
+    # one label per place: a vehicle's switches within a few points of each other on the map
+    # (e.g. "hold" at t = 0 and the next primitive a tick later) read "hold → tau_balancing"
+    marks: list[tuple[str, np.ndarray, list[str]]] = []
     for sw in result.switches:
         log = result.logs[sw.vehicle]
         i = int(np.searchsorted(times[sw.vehicle], sw.t))
         i = min(i, len(log.pose) - 1)
-        x, y = log.pose[i][:2]
-        ax.plot(x, y, "s", color="tab:red", ms=6, zorder=9)
-        ax.annotate(sw.to_primitive, (x, y), xytext=(4, -12), textcoords="offset points",
-                    fontsize=8, color="tab:red", zorder=9)
+        xy = np.asarray(log.pose[i][:2], float)
+        if marks and marks[-1][0] == sw.vehicle and _points_apart(ax, marks[-1][1], xy) < 6.0:
+            marks[-1][2].append(sw.to_primitive)
+        else:
+            marks.append((sw.vehicle, xy, [sw.to_primitive]))
+    placed = _text_boxes(ax)
+    for _, xy, names in marks:
+        text = " → ".join(names)
+        ax.plot(*xy, "s", color="tab:red", ms=6, zorder=9)
+        dy = _free_label_offset(ax, (float(xy[0]), float(xy[1])), text, placed)
+        ax.annotate(text, xy, xytext=(4, dy), textcoords="offset points", fontsize=8,
+                    color="tab:red", zorder=9,
+                    bbox={"boxstyle": "round,pad=0.1", "fc": "white", "ec": "none",
+                          "alpha": 0.7})
     ax.set_title(f"{result.world.name}: {result.config.subject_perception} perception, seed "
                  f"{result.config.seed}, {result.outcome} at t = {result.t_end:.1f} s")
     place_legend(ax, fontsize=8, framealpha=0.9)
     return save_figure(fig, out)
+
+
+def _text_boxes(ax: object) -> list[tuple[float, float, float, float]]:
+    """The boxes (points: x0, y0, x1, y1) of the texts already on the map (feature names,
+    the plan's labels), which switch labels keep clear of."""
+    fig = ax.figure  # type: ignore[attr-defined]
+    renderer = fig.canvas.get_renderer()
+    boxes = []
+    for text in ax.texts:  # type: ignore[attr-defined]
+        b = text.get_window_extent(renderer)
+        boxes.append(tuple(float(v) * 72.0 / fig.dpi for v in (b.x0, b.y0, b.x1, b.y1)))
+    return boxes  # type: ignore[return-value]
+
+
+def _points_apart(ax: object, a: np.ndarray, b: np.ndarray) -> float:
+    """How far apart two map positions are drawn, in points."""
+    tr = ax.transData  # type: ignore[attr-defined]
+    d = (tr.transform(a) - tr.transform(b)) * 72.0 / ax.figure.dpi  # type: ignore[attr-defined]
+    return float(np.hypot(*d))
+
+
+def _free_label_offset(ax: object, xy: tuple[float, float], text: str,
+                       placed: list[tuple[float, float, float, float]],
+                       fontsize: float = 8.0) -> float:
+    """The vertical offset (points) of a switch label at ``xy`` that keeps it clear of the
+    texts already ``placed`` (their boxes in points: x0, y0, x1, y1), which it joins: just
+    below the point, else just above it, else a line further down or up in turn (at most
+    four lines each way; the last try when none is free). Labels close together otherwise
+    print over one another."""
+    px, py = ax.transData.transform(xy) * 72.0 / ax.figure.dpi  # type: ignore[attr-defined]
+    width, line = 0.6 * fontsize * len(text), 1.25 * fontsize
+    tries = [dy for k in range(4) for dy in (-12.0 - k * line, 4.0 + k * line)]
+    for dy in tries:
+        box = (px + 4.0, py + dy, px + 4.0 + width, py + dy + line)
+        if not any(box[0] < b[2] and b[0] < box[2] and box[1] < b[3] and b[1] < box[3]
+                   for b in placed):
+            break
+    placed.append(box)
+    return dy
 
 
 _ARM_COLOURS = {"truth": "tab:green", "vision": "tab:blue", "blind": "tab:red"}

@@ -7,7 +7,11 @@ of each landmark; :meth:`Scene.remove` takes them out again.
 Shapes:
 - *collision*: the ground is a plane at ``z = 0``; every pole, vine, trunk, branch and bush is a
   vertical cylinder of the landmark's ``radius`` and ``height`` on its 2-D footprint, so ray casts
-  and contact agree with :mod:`worlds.geometry` exactly;
+  and contact agree with :mod:`worlds.geometry` exactly. Bodies without links (the ground, and
+  every landmark and scenery body but a tree with a foliage link) are built in maximal
+  coordinates, as static Bullet rigid bodies, which the physics step does not update: a
+  static multibody costs the step as much as a moving one (the default corridor's 0.064 ms
+  per idle step falls to 0.042 ms, a flat ground alone 0.034 ms), and contact is the same;
 - *visual*: procedural meshes (:mod:`worlds.meshes`) with seeded textures
   (:mod:`worlds.textures`): a capped pole, a hanging, slightly curved vine strand on an
   overhanging limb, tree trunks with limbs and a foliage crown (a separate link with its own
@@ -228,6 +232,7 @@ def _add_obstacle(lm: Landmark, assets: SceneAssets,
         baseCollisionShapeIndex=collision,
         baseVisualShapeIndex=solid_vis,
         basePosition=[lm.position[0], lm.position[1], 0.0],
+        useMaximalCoordinates=not has_foliage,
         physicsClientId=cid,
         **kwargs,
     )
@@ -257,7 +262,8 @@ def _add_ground_plane(assets: SceneAssets) -> int:
     """The ground's collision plane at ``z = 0`` (drawn by the tiles, not by itself)."""
     cid = assets.client_id
     body = p.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=assets.plane(),
-                             baseVisualShapeIndex=-1, physicsClientId=cid)
+                             baseVisualShapeIndex=-1, useMaximalCoordinates=True,
+                             physicsClientId=cid)
     # PyBullet draws a body without a visual shape as its collision shape: hide the plane.
     p.changeVisualShape(body, -1, rgbaColor=[1, 1, 1, 0], physicsClientId=cid)
     return body
@@ -296,7 +302,8 @@ def _add_ground_tiles(world: World, assets: SceneAssets
                 lambda tx=tx, ty=ty: meshes.ground_cells(tx, ty, tile_m=g.tile),
             )
             tile = p.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=-1,
-                                     baseVisualShapeIndex=vis, physicsClientId=cid)
+                                     baseVisualShapeIndex=vis, useMaximalCoordinates=True,
+                                     physicsClientId=cid)
             p.changeVisualShape(tile, -1, textureUniqueId=texture, physicsClientId=cid)
             tiles.append(tile)
             spheres.append(BoundingSphere.of_box(tile, -1, *assets.bounds(vis)))

@@ -184,7 +184,8 @@ def add_solid(solid: Solid, assets: SceneAssets, scale: float) -> tuple[int, Bou
         raise ValueError(f"solid {solid.id!r}: unknown kind {solid.kind!r}")
     body = p.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=col,
                              baseVisualShapeIndex=vis, basePosition=pos,
-                             baseOrientation=orn, physicsClientId=cid)
+                             baseOrientation=orn, useMaximalCoordinates=True,
+                             physicsClientId=cid)
     p.changeVisualShape(body, -1, textureUniqueId=_texture(assets, solid), physicsClientId=cid)
     low, high = assets.bounds(vis)  # in the body frame: turn its centre by the body's yaw
     c, s = math.cos(solid.yaw if solid.kind != "wall" else 0.0), math.sin(

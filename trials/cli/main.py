@@ -79,6 +79,10 @@ def build_parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.Argument
     return parser, commands
 
 
+#: the options that name an output folder or file (``--out``; ``export --csv``)
+OUTPUT_OPTIONS = ("out", "csv")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``loomlab`` console command."""
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -103,8 +107,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     if module is None:
         parser.print_help()
         return 2
+    from trials.cli.outputs import missing_folders, remove_empty_folders
+
+    # the output folders this command may create: taken back if it fails and leaves them empty
+    made = [f for option in OUTPUT_OPTIONS
+            if isinstance(getattr(args, option, None), (str, os.PathLike))
+            for f in missing_folders(getattr(args, option))]
+    succeeded = False
     try:
-        return int(module.run(args) or 0)
+        status = int(module.run(args) or 0)
+        succeeded = status == 0
+        return status
     except BrokenPipeError:  # output piped into `head` and the like: stop quietly
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
@@ -115,6 +128,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         if debug:
             raise
         raise SystemExit(report(str(name), exc)) from None
+    finally:
+        if not succeeded:
+            remove_empty_folders(made)
 
 
 if __name__ == "__main__":  # pragma: no cover

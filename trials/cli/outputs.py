@@ -9,6 +9,10 @@ reason, which the command line prints as one line with exit status 1.
 ``contract.files.atomic_path`` and ``atomic_write_text`` (re-exported here) write a file under
 a temporary name in the same folder and rename it into place only when it is complete, so a
 crash never leaves a complete-looking, half-written ``results.json``, PNG or HTML file.
+
+:func:`missing_folders` and :func:`remove_empty_folders` let the command line take back the
+folders a failed command created and left empty (``loomlab population --out NEW`` that stops
+on a world without a plan leaves no ``NEW``); a folder with anything in it is kept.
 """
 
 from __future__ import annotations
@@ -20,11 +24,37 @@ from pathlib import Path
 from contract.files import atomic_path, atomic_write_text
 
 __all__ = ["OutputError", "atomic_path", "atomic_write_text", "check_output_dir",
-           "check_output_file"]
+           "check_output_file", "missing_folders", "remove_empty_folders"]
 
 
 class OutputError(ValueError):
     """An output path that cannot be written; names the option, the path and why."""
+
+
+def missing_folders(path: str | os.PathLike) -> list[Path]:
+    """The folders on the way to ``path`` (``path`` included) that do not exist yet,
+    outermost first; empty when ``path`` exists or is not a usable name."""
+    try:
+        p = Path(path).absolute()
+        missing = []
+        while not p.exists() and p != p.parent:
+            missing.append(p)
+            p = p.parent
+    except (OSError, ValueError):
+        return []
+    return missing[::-1]
+
+
+def remove_empty_folders(folders: list[Path]) -> None:
+    """Remove ``folders`` (as :func:`missing_folders` gave them) that are empty folders,
+    innermost first, stopping at the first that is not."""
+    for folder in reversed(folders):
+        try:
+            folder.rmdir()
+        except FileNotFoundError:
+            continue
+        except OSError:  # not empty, not a folder, or not ours to remove: keep it and above
+            return
 
 
 def _name_max(folder: Path) -> int:

@@ -329,3 +329,19 @@ def test_info_json_of_footage(footage, capsys: pytest.CaptureFixture) -> None:
     assert main(["info", str(path), "--json"]) == 0
     d = json.loads(capsys.readouterr().out)
     assert d["meta"]["perception"] == "replay" and d["meta"]["vehicles"] == ["rover"]
+
+
+@pytest.mark.parametrize("recorded, noted", [("truth", True), ("blind", True), ("vision", False),
+                                             ("mymodule:factory", False)])
+def test_a_difference_from_percepts_not_made_from_the_frames_is_called_expected(
+        recorded: str, noted: bool) -> None:
+    from trials.recording.diff import ReplayReport
+
+    report = ReplayReport("follower", recorded_perception=recorded)
+    report.compare_percepts(Percept(0.0, 1.0, 0.0, {}), Percept(0.0, 0.9, 0.0, {}))
+    table = report.table()
+    assert "DIFFERENT" in table
+    assert ("(expected: this recording's percepts came from" in table) is noted
+    same = ReplayReport("follower", recorded_perception=recorded)
+    same.compare_percepts(Percept(0.0, 1.0, 0.0, {}), Percept(0.0, 1.0, 0.0, {}))
+    assert "IDENTICAL" in same.table() and "expected" not in same.table()

@@ -166,4 +166,15 @@ class ReplayReport:
             verdict += "; landmarks: " + ", ".join(differing[:12])
             if len(differing) > 12:
                 verdict += f", ... ({len(differing)} in all)"
-        return "\n".join(lines + [verdict])
+        note = self.expectation_note()
+        return "\n".join(lines + [verdict] + ([note] if note else []))
+
+    def expectation_note(self) -> str:
+        """Why a difference is expected, when the recorded percepts were not the vision
+        estimator's (a ``truth`` or ``blind`` trial): empty otherwise."""
+        rec = self.recorded_perception
+        if self.identical or rec not in ("truth", "blind"):
+            return ""
+        return (f"(expected: this recording's percepts came from {rec!r} perception, not from "
+                "its frames, so the vision estimator differs from them by its own error; a "
+                "recording made with --perception vision replays identically)")

@@ -4,11 +4,13 @@ scale-1 trial shrunk or grown; a scale at which the rover does not fit is refuse
 
 from __future__ import annotations
 
+import math
+
 import pytest
 
 from trials.cli.main import main
 from trials.sim.config import TrialConfig, default_supervisor_config
-from trials.sim.trial import Trial, TrialConfigError
+from trials.sim.trial import Trial, TrialConfigError, VehicleConfig
 from worlds.loader import load_world
 
 
@@ -65,3 +67,38 @@ def test_loomlab_run_refuses_the_scale_in_one_line(tmp_path, capsys) -> None:
     assert err[-1].startswith("loomlab run: error: scale 0.05: the rover (0.39 m wide) does "
                               "not fit world 'bamberger-corridor'")
     assert not (tmp_path / "run" / "results.json").exists()
+
+
+def _start_gap(result) -> float:
+    """The leader's lead over the follower (m) at the trial's first tick, from the logged poses."""
+    (fx, fy, _), (lx, ly, _) = (result.logs[n].pose[0] for n in ("follower", "leader"))
+    return math.hypot(lx - fx, ly - fy)
+
+
+def test_the_leaders_lead_scales_with_the_world() -> None:
+    """``leader_ahead`` is given at scale 1 (as ``D``, 2.5 m, is): at scale 0.5 the leader
+    starts half as far ahead, and the leader trial is the scale-1 one shrunk (it used to be
+    refused: 2.5 m behind the entry lies outside the half-size world's bounds)."""
+    gaps, results = {}, {}
+    for scale in (1.0, 0.5):
+        results[scale] = Trial(TrialConfig(scale=scale, leader=True, perception="truth",
+                                           seed=0)).run()
+        gaps[scale] = _start_gap(results[scale])
+    assert gaps[1.0] == pytest.approx(TrialConfig().leader_ahead, abs=1e-3)
+    assert gaps[0.5] == pytest.approx(0.5 * gaps[1.0], rel=1e-3)
+    plans = {scale: [s.to_primitive for s in r.switches if s.vehicle == "follower"]
+             for scale, r in results.items()}
+    assert results[0.5].outcome == results[1.0].outcome == "goal"
+    assert plans[0.5] == plans[1.0] == ["u_f[leader]", "u_d[b,c]", "u_d[c,d]", "u_d[d,e]"]
+    assert results[0.5].t_end == pytest.approx(results[1.0].t_end, rel=0.02)
+
+
+def test_a_vehicles_behind_m_is_given_at_scale_1() -> None:
+    """Explicit vehicles follow the same rule as ``leader_ahead``; the refusal says both."""
+    vehicles = (VehicleConfig("a", "truth", behind_m=2.0), VehicleConfig("b", "truth"))
+    result = Trial(TrialConfig(scale=0.5, vehicles=vehicles, timeout_s=0.05)).run()
+    (ax, _, _), (bx, _, _) = (result.logs[n].pose[0] for n in ("a", "b"))
+    assert bx - ax == pytest.approx(1.0, abs=1e-3)
+    with pytest.raises(TrialConfigError, match=r"starting 8 m \(x scale 0.5: 4 m\) behind"):
+        Trial(TrialConfig(scale=0.5, vehicles=(VehicleConfig("a", "truth", behind_m=8.0),)
+                          )).run()

@@ -46,7 +46,9 @@ def top_speed() -> float:
 
 @dataclass(frozen=True)
 class TrialConfig:
-    """Settings of one trial (lengths in m at the world's ``scale``).
+    """Settings of one trial. Its lengths and speeds (``leader_ahead``, each vehicle's
+    ``behind_m``, ``speed``) are given at scale 1, as a world file's are, and scale with the
+    world's ``scale``; times do not, nor do the rover's body and its camera mount.
 
     Attributes:
         world: bundled world name or path of a world file.
@@ -72,9 +74,11 @@ class TrialConfig:
         physics_hz, camera_hz: fixed rates; control runs at the camera rate.
         width, height, hfov_deg: the forward camera.
         entry_noise: draw the start pose from the world's Gaussian entry model (else its mean).
-        leader_ahead: distance (m) the follower starts behind the leader along the corridor
-            (the entry model's mean heading); the leader enters at the drawn entry pose as any
-            vehicle does, the follower with the same heading.
+        leader_ahead: distance (m) at scale 1 the follower starts behind the leader along the
+            corridor (the entry model's mean heading): ``leader_ahead * scale`` in the trial's
+            world, as the distance offset ``D`` scales (:func:`default_supervisor_config`,
+            2.5 m at scale 1 like ``leader_ahead``); the leader enters at the drawn entry pose
+            as any vehicle does, the follower with the same heading.
         render_frames: render the subject's camera frames whatever its perception (for video
             or recording sinks).
         overlay: draw the vision debug overlay into each of the subject's frame samples.

@@ -168,18 +168,22 @@ class Trial:
         return Pose2D(x, y, th)
 
     def _start_pose(self, entry: Pose2D, vc: VehicleConfig) -> Pose2D:
-        """``vc.behind_m`` behind the entry pose along the entry model's mean heading."""
+        """``vc.behind_m`` (given at scale 1, so ``behind_m * scale`` in the world) behind the
+        entry pose along the entry model's mean heading."""
         if vc.behind_m == 0.0:
             return entry
+        s = self.world.scale
+        behind = vc.behind_m * s
         mean_heading = self.world.start.pose()[2]
-        start = Pose2D(entry.x - vc.behind_m * math.cos(mean_heading),
-                       entry.y - vc.behind_m * math.sin(mean_heading), entry.theta)
+        start = Pose2D(entry.x - behind * math.cos(mean_heading),
+                       entry.y - behind * math.sin(mean_heading), entry.theta)
         xy = np.array([[start.x, start.y]])
         if not self.world.bounds.contains((start.x, start.y)) or (
                 self.geometry.wood_edge is not None and self.geometry.in_woods(xy)[0]):
+            at = "" if s == 1.0 else f" (x scale {s:g}: {behind:g} m)"
             raise TrialConfigError(
-                f"vehicle {vc.name!r}: starting {vc.behind_m:g} m behind the entry puts it at "
-                f"({start.x:.2f}, {start.y:.2f}), outside the world's bounds or in the woods "
+                f"vehicle {vc.name!r}: starting {vc.behind_m:g} m{at} behind the entry puts it "
+                f"at ({start.x:.2f}, {start.y:.2f}), outside the world's bounds or in the woods "
                 f"(leader_ahead / behind_m)")
         return start
 

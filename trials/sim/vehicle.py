@@ -66,7 +66,9 @@ class VehicleConfig:
         follows: name of the vehicle it follows (its leader plan, and the leader percept, are
             about that vehicle), ``None`` for none.
         behind_m: start distance (m) behind the drawn entry pose, along the corridor (the entry
-            model's mean heading); every vehicle has the drawn heading.
+            model's mean heading), given at scale 1 as the world file's lengths are: at the
+            trial's scale ``s`` the vehicle starts ``behind_m * s`` behind, the same time
+            headway at the scaled speed; every vehicle has the drawn heading.
         enter_s: the time (s) the vehicle enters the world at its start pose, at the first
             control tick at or after it (default 0). Before it enters it is not in the world:
             it has no body, no camera sees it, and it is not stepped, perceived, steered or

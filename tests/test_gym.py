@@ -13,6 +13,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import trials.gym  # noqa: F401  (registers the environments)
+from controllers.tau_balancing import TauBalancingConfig
 from trials.gym import ENVIRONMENTS, EnvSettingsError, SupervisorPolicy
 from trials.gym.observation import PerceptLayout
 from trials.sim.trial import Trial, TrialConfig
@@ -164,6 +165,49 @@ def test_supervisor_policy_drives_the_path_of_loomlab_run() -> None:
     assert [s.to_primitive for s in got.switches] == [s.to_primitive for s in want.switches]
     assert info["metrics"]["path_length_m"] == pytest.approx(want.metrics["path_length_m"],
                                                              abs=0.01)
+
+
+def test_the_curvature_bound_scales_as_the_strategys_curvatures() -> None:
+    """``u_max`` is given at scale 1: at scale ``s`` the bound is ``u_max / s``, as tau
+    balancing's own bound (``TauBalancingConfig.at_scale``) and the supervisor's curvatures
+    scale; the wheel-speed bound is the rover's and does not."""
+    bounds = {}
+    for scale in (1.0, 0.5, 0.3):
+        for action in ("curvature", "wheels"):
+            env = gymnasium.make("loomlab/CorridorPercept-v0", scale=scale, action=action,
+                                 dynamics="kinematic")
+            bounds[scale, action] = env.unwrapped.action_scale.tolist()
+            env.close()
+    tau = TauBalancingConfig()
+    for scale in (0.5, 0.3):
+        assert bounds[scale, "curvature"][0] == pytest.approx(2.0 / scale)
+        assert bounds[scale, "curvature"][0] / bounds[1.0, "curvature"][0] == pytest.approx(
+            tau.at_scale(scale).max_curvature / tau.max_curvature)
+        assert bounds[scale, "wheels"] == bounds[1.0, "wheels"] == [30.0, 30.0]
+
+
+def test_at_scale_0_3_the_policy_drives_the_scaled_trials_path_unclipped() -> None:
+    """At scale 0.3 the supervisor circles the pole at ``1 / (1.5 · 0.3)`` = 2.2 1/m, above a
+    bound of 2 1/m that does not scale: its actions were clipped on 11 ticks and the path
+    left the trial's by 6 mm. With the scaled bound no action saturates and the path is the
+    trial's within 1 cm x 0.3."""
+    env = gymnasium.make("loomlab/CorridorPercept-v0", scale=0.3)
+    policy = SupervisorPolicy(env)
+    obs, info = env.reset(seed=0)
+    policy.reset()
+    actions = []
+    while True:
+        actions.append(float(policy(obs)[0]))
+        obs, _, terminated, truncated, info = env.step(actions[-1])
+        if terminated or truncated:
+            break
+    got = env.unwrapped.trial_run.result
+    env.close()
+    want = Trial(TrialConfig(seed=0, perception="truth", scale=0.3)).run()
+    assert info["outcome"] == want.outcome == "goal"
+    assert max(abs(a) for a in actions) < 1.0
+    assert got.path().shape == want.path().shape
+    assert np.max(np.linalg.norm(got.path() - want.path(), axis=1)) < 0.01 * 0.3
 
 
 def test_in_a_wall_corridor_the_policy_balances_on_the_observed_bands() -> None:

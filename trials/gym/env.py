@@ -11,7 +11,8 @@ the reward and the seeding.
   ``uint8``), ``"dict"`` both (``{"image", "percept"}``).
 - **Action** (``action=``), normalised to ``Box(-1, 1)`` as the env checker advises and
   scaled by :attr:`CorridorEnv.action_scale`: ``"curvature"`` (one entry) the curvature
-  ``a · u_max`` in 1/m at the trial's constant speed, or ``"wheels"`` (two) the (left, right)
+  ``a · u_max / scale`` in 1/m at the trial's constant speed (``u_max`` is given at scale 1,
+  as ``speed`` is), or ``"wheels"`` (two) the (left, right)
   wheel speeds ``a · ω_max`` in rad/s, ``ω_max`` the rover's wheel-speed limit.
 - **Reward**: ``progress_weight · Δs − collision_penalty · [collision] − effort_weight ·
   mean(a²)``, with ``s`` the rover's position along the straight line from the mean entry
@@ -68,8 +69,8 @@ class CorridorEnv(gym.Env):
     episode from its seed, domain randomisation; the draw is in ``info``), ``odometry_noise``,
     ``entry_noise``, ``dynamics`` (``"physics"``: the PyBullet rover; ``"kinematic"``: the
     exact-arc unicycle without PyBullet, percepts only),
-    ``action``, ``u_max`` (1/m), ``speed`` (m/s), ``time_limit_s``, the reward weights
-    ``progress_weight``, ``collision_penalty``, ``effort_weight`` (each >= 0),
+    ``action``, ``u_max`` (1/m at scale 1), ``speed`` (m/s at scale 1), ``time_limit_s``, the
+    reward weights ``progress_weight``, ``collision_penalty``, ``effort_weight`` (each >= 0),
     ``render_mode`` (``"rgb_array"``) and ``render_view`` (``"camera"``: the camera frame with
     the vision overlay; ``"map"``: a top-down map; default the camera, the map with
     ``dynamics="kinematic"``).
@@ -92,9 +93,12 @@ class CorridorEnv(gym.Env):
                                   }[s.observation]
         spec = RoverSpec()
         self._drive = spec.drive(DriveLimits())
-        # normalised (the env checker's advice): the action times ``action_scale``
+        # normalised (the env checker's advice): the action times ``action_scale``; ``u_max``
+        # is given at scale 1 and, a curvature, divides by the world's scale as the strategy's
+        # curvatures do (the wheel-speed limit is the rover's own and does not scale)
         w = self._drive.limits.max_wheel_speed_rad_s
-        self.action_scale = np.array([w, w] if s.action == "wheels" else [s.u_max], float)
+        self.action_scale = np.array([w, w] if s.action == "wheels"
+                                     else [s.u_max / self.world.scale], float)
         self.action_space = spaces.Box(-1.0, 1.0, self.action_scale.shape, np.float32)
         start, goal = np.asarray(self.world.start.mean, float), np.asarray(self.world.goal.line)
         axis = goal.mean(axis=0) - start

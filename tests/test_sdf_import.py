@@ -233,3 +233,74 @@ def test_shapes_poses_and_listing_of_other_geometry(tmp_path, capsys):
     assert slab.z == pytest.approx(0.0) and slab.top == pytest.approx(2.0)
     assert "model 'tilted' link 'l' collision 'c': box tilted" in stdout
     assert "<polyline> geometry is not converted" in stdout
+
+
+def _static_model(name: str, pose: str, geometry: str) -> str:
+    return (f'<model name="{name}"><static>1</static><pose>{pose}</pose><link name="l">'
+            f'<collision name="c"><geometry>{geometry}</geometry></collision></link></model>')
+
+
+def _with(models: str) -> str:
+    """The straight corridor with ``models`` added."""
+    return straight()[0].replace('<model name="rover">', models + '<model name="rover">')
+
+
+@pytest.mark.parametrize(("name", "pose", "geometry", "fields"), [
+    ("vault", "5 0 -2 0 0 0", "<box><size>1 1 1</size></box>",
+     "top is at z = -1.5 m (its centre at z = -2 m from its composed <pose>s, its vertical "
+     "<size> 1 m)"),
+    ("pipe", "5 0 -3 0 0 0", "<cylinder><radius>0.2</radius><length>1</length></cylinder>",
+     "top is at z = -2.5 m (its centre at z = -3 m from its composed <pose>s, <length> 1 m)"),
+    ("rock", "5 0 -1 0 0 0", "<sphere><radius>0.3</radius></sphere>",
+     "top is at z = -0.7 m (its centre at z = -1 m from its composed <pose>s, twice its "
+     "<radius> 0.6 m)"),
+    ("slab", "5 0 -0.5 0 0 0", "<box><size>1 1 1</size></box>", "top is at z = 0 m"),
+])
+def test_a_shape_wholly_below_the_ground_names_the_sdf_file_and_the_shape(
+        tmp_path, capsys, name, pose, geometry, fields):
+    """The error names the input file, the shape and the fields that put it underground; it
+    used to be the loader's error on a line of the world file that was never written
+    (``out/corridor.toml:167: obstacles[14].size: ...``), and a buried sphere was written
+    resting on the ground."""
+    with pytest.raises(SystemExit) as info:
+        _import(tmp_path, _with(_static_model(name, pose, geometry)))
+    err = capsys.readouterr().err.strip()
+    assert info.value.code == 1 and not (tmp_path / "out" / "corridor.toml").exists()
+    assert len(err.splitlines()) == 1 and ".toml" not in err
+    assert err.startswith(f"loomlab world: error: {tmp_path / 'corridor.world'}: model "
+                          f"{name!r} link 'l' collision 'c': the ")
+    assert "lies wholly below the ground" in err and fields in err
+
+
+def test_a_sphere_reaching_below_the_ground_is_lifted_onto_it_and_listed(tmp_path, capsys):
+    rc, out = _import(tmp_path, _with(_static_model("rock", "5 0 0.1 0 0 0",
+                                                    "<sphere><radius>0.3</radius></sphere>")))
+    assert rc == 0
+    rock = next(o for o in load_world(out).solids if o.id == "rock")
+    assert rock.z == 0.0 and rock.radius == pytest.approx(0.3)
+    assert "model 'rock' link 'l' collision 'c': reaches below the ground (z < 0): lifted by " \
+           "0.2 m to rest on it" in capsys.readouterr().out
+
+
+def test_a_converted_world_the_loader_refuses_names_the_sdf_file_not_the_unwritten_one(
+        tmp_path, capsys):
+    posts = "".join(_static_model(f"post{i}", f"{30 + 0.5 * i} 5 0.5 0 0 0",
+                                  "<cylinder><radius>0.1</radius><length>1</length></cylinder>")
+                    for i in range(500))
+    with pytest.raises(SystemExit):
+        _import(tmp_path, _with(posts), "--start", "1,0", "--goal", "20,-1,20,1")
+    err = capsys.readouterr().err.strip()
+    assert err == (f"loomlab world: error: {tmp_path / 'corridor.world'}: the converted world "
+                   f"fails the loader's checks and is not written to "
+                   f"{tmp_path / 'out' / 'corridor.toml'}: obstacles: at most 500 obstacles, "
+                   f"got 514")
+
+
+def test_a_loader_key_of_an_imported_world_names_its_shape():
+    from worlds.cli import _imported_key
+    from worlds.solids import Solid, Texture
+
+    solids = (Solid("vault", "box", Texture("binary", 1, 3.0), (0.0, 0.0), size=(1, 1, 1)),)
+    assert _imported_key("obstacles[0].size", solids) == "obstacles[0].size (shape 'vault')"
+    assert _imported_key("obstacles[3].size", solids) == "obstacles[3].size"
+    assert _imported_key("bounds.x", solids) == "bounds.x"

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import re
 import sys
 from pathlib import Path
 
@@ -83,7 +84,8 @@ def import_world(args: argparse.Namespace) -> tuple[Path, str, str]:
     """Run the import of ``args`` (see :func:`register`): ``(output path, world-file text,
     report)``, the world-file text checked by the loader before anything is written."""
     from worlds.schema import parse_world
-    from worlds.sdf import import_sdf
+    from worlds.sdf import SdfImportError, import_sdf
+    from worlds.tables import WorldFileError
 
     start = _floats(args.start, (2, 3), "--start")
     goal = _floats(args.goal, (4,), "--goal")
@@ -93,12 +95,27 @@ def import_world(args: argparse.Namespace) -> tuple[Path, str, str]:
                                                           start[2] if len(start) > 2 else 0.0),
                         goal=None if goal is None else ((goal[0], goal[1]), (goal[2], goal[3])),
                         name=args.name)
-    parse_world(result.text, out)  # the loader's checks, meshes resolved next to ``out``
+    try:  # the loader's checks, meshes resolved next to ``out``
+        parse_world(result.text, out)
+    except WorldFileError as exc:
+        # ``out`` does not exist yet: name the SDF file and the shape, not a line of ``out``
+        raise SdfImportError(args.file, f"the converted world fails the loader's checks and "
+                             f"is not written to {out}: {_imported_key(exc.key, result.solids)}"
+                             f": {exc.reason}") from None
     lines = [f"converted {len(result.converted)}:"] + [f"  {c}" for c in result.converted]
     lines.append(f"ground: {result.ground or 'none in the file (the default ground)'}")
     lines.append(f"not converted {len(result.skipped)}:")
     lines += [f"  {s}" for s in result.skipped]
     return out, result.text, "\n".join(lines) + "\n"
+
+
+def _imported_key(key: str, solids: tuple[Solid, ...]) -> str:
+    """A loader key of an imported world, ``obstacles[3].size``, with the shape it was
+    converted from (the obstacles are written in the order of ``solids``)."""
+    m = re.match(r"obstacles\[(\d+)\]", key)
+    if m is None or int(m.group(1)) >= len(solids):
+        return key
+    return f"{key} (shape {solids[int(m.group(1))].id!r})"
 
 
 def run(args: argparse.Namespace) -> int:

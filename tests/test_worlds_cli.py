@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import cv2
+import numpy as np
 import pytest
 
 from trials.cli.main import main
@@ -42,6 +45,51 @@ def test_world_show_renders_the_start_view(tmp_path, monkeypatch, capsys):
     # The pole is 10 m ahead and 1.5 m to the right: a non-sky column right of centre.
     sky = (img[:60] > 245).all(axis=2)
     assert (~sky[:, 160:230]).any() and sky[:, :100].all()
+
+
+def _view(tmp_path, name: str, *args: str):
+    out_png = tmp_path / f"{Path(name).stem}{'-'.join(args)}.png"
+    assert main(["world", "show", name, "--view", str(out_png), *args]) == 0
+    return cv2.imread(str(out_png)).astype(int)
+
+
+def _ground_rows(img) -> int:
+    """How many of the image's bottom rows show something in every pixel (no white sky)."""
+    sky = (img > 240).all(axis=2)
+    n = 0
+    while n < img.shape[0] and not sky[-1 - n].any():
+        n += 1
+    return n
+
+
+def test_the_start_view_of_a_small_world_shows_the_near_ground(tmp_path, monkeypatch,
+                                                               capsys):
+    """``wall-corridor`` at scale 0.02 (bounds.x [-0.04, 0.44] m, eye height 5 mm) is the
+    scale-1 view: the near ground shows down to the bottom row. With the near plane fixed at
+    0.05 m, 4 cm of ground in front of the eye was clipped and the bottom 92 rows were sky."""
+    monkeypatch.setenv("LOOMLAB_CACHE_DIR", str(tmp_path / "cache"))
+    full, small = _view(tmp_path, "wall-corridor"), _view(tmp_path, "wall-corridor",
+                                                         "--scale", "0.02")
+    assert _ground_rows(full) >= 100 and _ground_rows(small) >= 100
+    assert (np.abs(full - small).max(axis=2) > 30).mean() < 0.02
+
+
+def test_a_miniature_world_files_start_view_shows_the_near_ground(tmp_path, monkeypatch,
+                                                                 capsys):
+    """A world file (scale 1) with a short bounds.x and a 1 cm eye height: the ground in front
+    of the eye, at 2.4 cm and beyond, shows (the bounds' length never mattered; the eye
+    height below the fixed 0.05 m near plane did: the bottom rows were sky)."""
+    monkeypatch.setenv("LOOMLAB_CACHE_DIR", str(tmp_path / "cache"))
+    world = tmp_path / "tabletop.toml"
+    world.write_text(
+        'name = "tabletop"\ndescription = "a miniature world"\n\n[bounds]\nx = [-0.1, 0.5]\n'
+        'y = [-0.2, 0.2]\n\n[start]\nentry = [[0.0, -0.05], [0.0, 0.05]]\nmean = [0.0, 0.0]\n'
+        'position_std = 0.01\nheading_deg = 0.0\nheading_std_deg = 1.0\neye_height = 0.01\n'
+        '\n[goal]\nline = [[0.4, -0.2], [0.4, 0.2]]\n\n[[obstacles]]\nid = "block"\n'
+        'kind = "box"\nposition = [0.3, 0.1]\nsize = [0.05, 0.05, 0.05]\n\n'
+        '[plan]\ncontroller = "tau-balancing"\n')
+    img = _view(tmp_path, str(world))
+    assert _ground_rows(img) >= 110
 
 
 @pytest.mark.parametrize(

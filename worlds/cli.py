@@ -153,15 +153,16 @@ def write_start_view(world: World, out: str | Path, width: int = 320, height: in
     import cv2
     import pybullet as p
 
-    from worlds.scene import build_scene, render_view
+    from worlds.scene import build_scene, render_view, view_clip
 
     client = p.connect(p.DIRECT)
     try:
         build_scene(world, client)
         x, y, heading = world.start.pose()
-        rgb, _ = render_view(
-            client, (x, y, world.start.eye_height), heading, width=width, height=height
-        )
+        eye = (x, y, world.start.eye_height)
+        near, far = view_clip(world, eye)
+        rgb, _ = render_view(client, eye, heading, width=width, height=height, near=near,
+                             far=far)
     finally:
         p.disconnect(physicsClientId=client)
     out = Path(out)

@@ -272,14 +272,23 @@ def _ground_texture(kind: str, seed: int, colour: tuple[float, float, float] | N
     return tex
 
 
+#: How far (m at scale 1) the ground's grid reaches beyond the world's bounds.
+GROUND_MARGIN_M = 15.0
+
+
+def ground_extent(world: World) -> tuple[tuple[float, float], tuple[float, float]]:
+    """The ``(x, y)`` ranges of the ground's grid: the bounds and :data:`GROUND_MARGIN_M`
+    (scaled) around them."""
+    b, margin = world.bounds, GROUND_MARGIN_M * world.scale
+    return (b.x_min - margin, b.x_max + margin), (b.y_min - margin, b.y_max + margin)
+
+
 def _add_ground_tiles(world: World, assets: SceneAssets
                       ) -> tuple[list[int], list[BoundingSphere], GroundPlane]:
     """The ground's look: visual-only tiles of one textured grid (the same triangles and
     texture coordinates as one mesh of the whole grid), and its :class:`GroundPlane`."""
-    b, s = world.bounds, world.scale
-    margin = 15.0 * s
-    xr = (b.x_min - margin, b.x_max + margin)
-    yr = (b.y_min - margin, b.y_max + margin)
+    s = world.scale
+    xr, yr = ground_extent(world)
     g = world.ground
     cid = assets.client_id
     texture = assets.texture(g.texture, g.seed, g.colour)
@@ -385,6 +394,17 @@ def camera_matrices(
     return view, proj
 
 
+def view_clip(world: World, eye: tuple[float, float, float]) -> tuple[float, float]:
+    """Near and far planes (m) for :func:`render_view` from ``eye`` in ``world``: the near
+    plane at most a tenth of the eye height (and at most 0.05 m), so the nearest ground in
+    view (at depth ``eye_z / tan(fov / 2)``, 2.4 eye heights at 45 deg) is never clipped
+    however low the eye (a world at a small scale, a miniature world file); the far plane at
+    least 100 m and beyond the ground's farthest corner."""
+    (x0, x1), (y0, y1) = ground_extent(world)
+    reach = max(math.hypot(x - eye[0], y - eye[1]) for x in (x0, x1) for y in (y0, y1))
+    return min(0.05, eye[2] / 10.0), max(100.0, math.hypot(reach, eye[2]) * 1.01)
+
+
 def render_view(
     client_id: int,
     eye: tuple[float, float, float],
@@ -394,14 +414,18 @@ def render_view(
     height: int = 240,
     fov_deg: float = 45.0,
     pitch: float = 0.0,
+    near: float = 0.05,
+    far: float = 100.0,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Render with TinyRenderer: ``(rgb (H, W, 3) uint8, segmentation (H, W) int body ids)``.
 
     A test and documentation helper (the rover's camera lives in ``robots``); near and far
-    planes are 0.05 m and 100 m.
+    planes 0.05 m and 100 m by default (:func:`view_clip` fits them to a world's eye height
+    and ground).
     """
     view, proj = camera_matrices(
-        eye, heading, width=width, height=height, fov_deg=fov_deg, pitch=pitch
+        eye, heading, width=width, height=height, fov_deg=fov_deg, pitch=pitch, near=near,
+        far=far,
     )
     _, _, rgba, _, seg = p.getCameraImage(
         width,

@@ -256,20 +256,21 @@ def _with(models: str) -> str:
      "<radius> 0.6 m)"),
     ("slab", "5 0 -0.5 0 0 0", "<box><size>1 1 1</size></box>", "top is at z = 0 m"),
 ])
-def test_a_shape_wholly_below_the_ground_names_the_sdf_file_and_the_shape(
+def test_a_shape_wholly_below_the_ground_is_listed_naming_the_shape_and_not_converted(
         tmp_path, capsys, name, pose, geometry, fields):
-    """The error names the input file, the shape and the fields that put it underground; it
-    used to be the loader's error on a line of the world file that was never written
+    """A buried shape (a foundation, a pipe) is nothing a rover meets: it is listed, with the
+    fields that put it underground, and the rest of the world is imported. It used to reach
+    the loader, whose error named a line of the world file that was never written
     (``out/corridor.toml:167: obstacles[14].size: ...``), and a buried sphere was written
     resting on the ground."""
-    with pytest.raises(SystemExit) as info:
-        _import(tmp_path, _with(_static_model(name, pose, geometry)))
-    err = capsys.readouterr().err.strip()
-    assert info.value.code == 1 and not (tmp_path / "out" / "corridor.toml").exists()
-    assert len(err.splitlines()) == 1 and ".toml" not in err
-    assert err.startswith(f"loomlab world: error: {tmp_path / 'corridor.world'}: model "
-                          f"{name!r} link 'l' collision 'c': the ")
-    assert "lies wholly below the ground" in err and fields in err
+    rc, out = _import(tmp_path, _with(_static_model(name, pose, geometry)))
+    stdout = capsys.readouterr().out
+    assert rc == 0
+    ids = [o.id for o in load_world(out).solids]
+    assert name not in ids and len(ids) == 14  # the straight corridor's walls, all of them
+    assert (f"model {name!r} link 'l' collision 'c': the " in stdout
+            and "lies wholly below the ground, not converted" in stdout and fields in stdout)
+    assert "lies wholly below the ground, not converted" in out.read_text()  # its comments
 
 
 def test_a_sphere_reaching_below_the_ground_is_lifted_onto_it_and_listed(tmp_path, capsys):

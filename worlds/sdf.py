@@ -14,7 +14,7 @@ seeded binary-noise texture, or the diffuse colour's), ...
 Start and goal: ``start=(x, y, heading_deg)`` and ``goal=((x0, y0), (x1, y1))``, or defaults
 derived for a corridor along +x (:func:`default_start_goal`). The world's controller is tau
 balancing. Bad input raises :class:`SdfImportError` (one line naming the SDF file): not XML,
-not SDF, no models, a missing mesh file, a shape wholly below the ground, nothing convertible.
+not SDF, no models, a missing mesh file, nothing convertible.
 """
 
 from __future__ import annotations
@@ -215,7 +215,10 @@ class _Converter:
             k = up[0]
             i, j = (k + 1) % 3, (k + 2) % 3
             yaw = math.atan2(rot[1, i], rot[0, i])
-            z, h = self._vertical(c[2], sizes[k], what, "box", "its vertical <size>")
+            zh = self._vertical(c[2], sizes[k], what, "box", "its vertical <size>")
+            if zh is None:
+                return
+            z, h = zh
             self.add(Solid(self.unique(base), "box", self.texture(link, base), (c[0], c[1]),
                            yaw, z, (sizes[i], sizes[j], h)), what)
         elif shape.tag in ("cylinder", "sphere"):
@@ -227,8 +230,11 @@ class _Converter:
             if shape.tag == "cylinder" and abs(abs(rot[2, 2]) - 1.0) >= VERTICAL_TOL:
                 self.skipped.append(f"{what}: cylinder not upright")
                 return
-            z, h = self._vertical(c[2], height, what, shape.tag,
-                                  "twice its <radius>" if shape.tag == "sphere" else "<length>")
+            zh = self._vertical(c[2], height, what, shape.tag,
+                                "twice its <radius>" if shape.tag == "sphere" else "<length>")
+            if zh is None:
+                return
+            z, h = zh
             solid = Solid(self.unique(base), shape.tag, self.texture(link, base), (c[0], c[1]),
                           z=z, radius=radius, height=h if shape.tag == "cylinder" else 0.0)
             self.add(solid, what)
@@ -238,18 +244,19 @@ class _Converter:
             self.skipped.append(f"{what}: <{shape.tag}> geometry is not converted")
 
     def _vertical(self, centre_z: float, height: float, what: str, kind: str,
-                  height_field: str) -> tuple[float, float]:
+                  height_field: str) -> tuple[float, float] | None:
         """The ``(z, height)`` above the ground of a shape centred at ``centre_z``: a box or
         cylinder reaching below ``z = 0`` is cut there, a sphere (whose world-file ``z`` is its
         lowest point, at least 0) is lifted onto the ground; each is listed. A shape with
-        nothing above the ground raises ``ValueError`` naming it and the SDF fields that put
-        it there (:func:`import_sdf` adds the file)."""
+        nothing above the ground (a foundation, a buried pipe) is nothing a rover can meet:
+        ``None``, and it is listed as not converted, naming the SDF fields that put it there."""
         bottom, top = centre_z - height / 2, centre_z + height / 2
         if top <= 1e-9:
-            raise ValueError(
-                f"{what}: the {kind} lies wholly below the ground: its top is at z = {top:g} m "
-                f"(its centre at z = {centre_z:g} m from its composed <pose>s, {height_field} "
-                f"{height:g} m); move it above z = 0 or remove it")
+            self.skipped.append(
+                f"{what}: the {kind} lies wholly below the ground, not converted: its top is at "
+                f"z = {top:g} m (its centre at z = {centre_z:g} m from its composed <pose>s, "
+                f"{height_field} {height:g} m)")
+            return None
         if bottom < -1e-9:
             if kind == "sphere":
                 self.skipped.append(f"{what}: reaches below the ground (z < 0): lifted by "

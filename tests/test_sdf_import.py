@@ -305,3 +305,29 @@ def test_a_loader_key_of_an_imported_world_names_its_shape():
     assert _imported_key("obstacles[0].size", solids) == "obstacles[0].size (shape 'vault')"
     assert _imported_key("obstacles[3].size", solids) == "obstacles[3].size"
     assert _imported_key("bounds.x", solids) == "bounds.x"
+
+
+@pytest.mark.parametrize(("mesh", "pose", "listed"), [
+    # a foundation slab, its top 0.5 m under the ground
+    ("box", "5 0 -1 0 0 0", "lies wholly below the ground, not converted: its top is at "
+                            "z = -0.5 m"),
+    # a vertical sheet: one triangle standing upright, no area seen from above
+    ("sheet", "5 0 0 0 0 0", "its footprint has no area (a vertical sheet or a line), not "
+                             "converted"),
+])
+def test_a_mesh_a_rover_cannot_meet_or_without_a_footprint_is_listed(tmp_path, capsys, mesh,
+                                                                     pose, listed):
+    import trimesh
+
+    (tmp_path / "meshes").mkdir()
+    shape = (trimesh.creation.box(extents=(1.0, 1.0, 1.0)) if mesh == "box" else
+             trimesh.Trimesh([[0, 0, 0], [1, 0, 0], [0.5, 0, 1]], [[0, 1, 2]]))
+    shape.export(tmp_path / "meshes" / f"{mesh}.stl")
+    rc, out = _import(tmp_path, _with(_static_model(
+        mesh, pose, f"<mesh><uri>meshes/{mesh}.stl</uri></mesh>")))
+    stdout = capsys.readouterr().out
+    assert rc == 0
+    ids = [o.id for o in load_world(out).solids]
+    assert mesh not in ids and len(ids) == 14
+    assert f"model {mesh!r} link 'l' collision 'c': mesh 'meshes/{mesh}.stl'" in stdout
+    assert listed in stdout and "Traceback" not in stdout

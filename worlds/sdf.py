@@ -285,10 +285,24 @@ class _Converter:
 
             vertices = np.asarray(trimesh.load(str(file), force="mesh", process=False).vertices,
                                   float).reshape(-1, 3) * np.asarray(scale)
-            hull = convex_hull_ccw(vertices[:, :2])
         except Exception as exc:  # noqa: BLE001 - an unreadable mesh is one line
             raise SdfImportError(self.path, f"{what}: mesh {uri!r} cannot be read ({exc})"
                                  ) from None
+        if len(vertices) == 0:
+            raise SdfImportError(self.path, f"{what}: mesh {uri!r} has no vertices")
+        top = float(pose[2, 3] + vertices[:, 2].max())
+        if top <= 1e-9:
+            self.skipped.append(f"{what}: mesh {uri!r} lies wholly below the ground, not "
+                                f"converted: its top is at z = {top:g} m")
+            return
+        from scipy.spatial import QhullError
+
+        try:
+            hull = convex_hull_ccw(vertices[:, :2])
+        except QhullError:
+            self.skipped.append(f"{what}: mesh {uri!r}: its footprint has no area (a vertical "
+                                "sheet or a line), not converted")
+            return
         sid = self.unique(base)
         self.solids.append(Solid(sid, "mesh", self.texture(link, base),
                                  (pose[0, 3], pose[1, 3]), yaw, float(pose[2, 3]),

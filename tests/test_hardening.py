@@ -267,6 +267,13 @@ def test_demo_tiny_duration(tmp_path, capsys):
     fail(capsys, ["demo", "--duration", "1e-9", "--out", str(tmp_path)], "--duration")
 
 
+@pytest.mark.parametrize("value", ["0", "-1", "nan", "inf"])
+def test_run_duration_is_named_as_typed(tmp_path, capsys, value):
+    line = fail(capsys, ["run", "--duration", value, "--no-video", "--out", str(tmp_path)],
+                "--duration", "> 0")
+    assert "timeout_s" not in line
+
+
 # -- the one line of a bug ----------------------------------------------------------------
 
 

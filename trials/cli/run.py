@@ -183,6 +183,9 @@ def register(parser: argparse.ArgumentParser) -> None:
 
 def config_from_args(args: argparse.Namespace) -> TrialConfig:
     """The :class:`TrialConfig` the arguments describe."""
+    from contract.checks import check_number
+
+    check_number("--duration (s)", args.duration, gt=0)  # named as typed, not as timeout_s
     w, h = args.resolution
     settings = {"width": w, "height": h, **noise_settings(args)}
     return TrialConfig(world=args.world, seed=args.seed,

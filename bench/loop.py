@@ -13,9 +13,15 @@ second of each run, which other users of a loaded machine do not depress. Also:
 - ``render_cpu_ms`` / ``render_cpu_ms_p95``: the render stage of the reported run in this
   thread's CPU time (``Camera.render``, pixel noise included), which other users of the
   machine inflate less than the wall-clock ``render_ms``;
+- ``overhead_over_render``: what the loop spends beside its two measured stages, over the
+  render stage, in the reported run: ``(wall - render - vision) / render``, so physics,
+  control, sinks and the loop's own work (the issue's per-frame budget: render 10 ms, vision
+  3 ms, this overhead 0.25 of the render stage; docs/benchmarks.md);
+- ``nonrender_over_render``: ``(wall - render) / render`` of the same run, vision counted in
+  (the figure printed as ``overhead_over_render`` until 2026-12-25);
 - ``overhead_over_render_truth``: ``overhead_over_render`` of the same loop without the vision
-  (seed 0, exact percepts, the camera's frames still rendered, one core): physics, control,
-  sinks and the loop alone, the part of the 0.25 target that vision cannot have.
+  (seed 0, exact percepts, the camera's frames still rendered, one core): a check on the
+  figure above from a loop with no vision stage to subtract.
 
 Run: .venv/bin/python bench/loop.py [--ticks N]   (prints one JSON line; ``--ticks``: the
 stage figures over the first N ticks, to compare with older trials that ended sooner)
@@ -44,7 +50,7 @@ import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
 from robots.camera import Camera  # noqa: E402
-from trials.analysis.profile import stage_stats  # noqa: E402
+from trials.analysis.profile import overhead_ms, stage_stats  # noqa: E402
 from trials.recording.video import VideoSink  # noqa: E402
 from trials.sim.background import BackgroundSink  # noqa: E402
 from trials.sim.trial import Trial, TrialConfig  # noqa: E402
@@ -115,7 +121,6 @@ def main() -> None:
                             timeout_s=6.0)).run()
     truth = first_ticks(Trial(TrialConfig(seed=0, perception="truth", render_frames=True)).run(),
                         args.ticks)
-    truth_render = sum(truth.tick_timing["render"])
     print(json.dumps({
         "resolution": "320x240",
         "camera_hz": 30,
@@ -135,8 +140,9 @@ def main() -> None:
         **{f"{k}_ms_p95": round(v["p95_ms"], 2) for k, v in stats.items() if k != "other"},
         "render_cpu_ms": round(float(np.median(best_render_cpu)), 2),
         "render_cpu_ms_p95": round(float(np.percentile(best_render_cpu, 95)), 2),
-        "overhead_over_render": round((part.wall_s - render) / render, 3),
-        "overhead_over_render_truth": round((truth.wall_s - truth_render) / truth_render, 3),
+        "overhead_over_render": round(overhead_ms(part)[1], 3),
+        "nonrender_over_render": round((part.wall_s - render) / render, 3),
+        "overhead_over_render_truth": round(overhead_ms(truth)[1], 3),
         "rtf_640x480": round(vga.metrics["rtf"], 3),
         "rtf_main_job": round(rtf_main, 3),
         "main_job_cores": cores,

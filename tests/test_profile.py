@@ -2,12 +2,24 @@
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
-from trials.analysis.profile import stage_stats
+from trials.analysis.profile import overhead_ms, stage_stats
 from trials.cli.main import main
 from trials.sim.stepping import STAGES
+from trials.sim.stream import TrialSink
 from trials.sim.trial import Trial, TrialConfig
+
+SLEEP_S = 0.005
+
+
+class _Slow(TrialSink):
+    """A sink that takes SLEEP_S on every frame (a stand-in for a slow recorder)."""
+
+    def frame(self, sample) -> None:
+        time.sleep(SLEEP_S)
 
 
 def test_tick_times_add_up_to_the_stage_totals():
@@ -23,8 +35,25 @@ def test_tick_times_add_up_to_the_stage_totals():
     assert stats["render"]["p95_ms"] >= stats["render"]["median_ms"]
 
 
+def test_overhead_counts_what_is_neither_render_nor_vision():
+    """A sink's time lands in the overhead beside render and vision, one sleep per tick more
+    (sleeps never return early; the bounds allow the host's noise, which the plain run's
+    overhead carries too), and not in the render or vision stage."""
+    config = TrialConfig(seed=0, perception="truth", render_frames=True, timeout_s=1.0)
+    plain = Trial(config).run()
+    slow = Trial(config, sinks=[_Slow()]).run()
+    assert len(slow.percepts) == len(plain.percepts) > 20
+    added = overhead_ms(slow)[0] - overhead_ms(plain)[0]
+    assert 1e3 * SLEEP_S - 1.0 <= added <= 1e3 * SLEEP_S + 3.0
+    for stage in ("render", "vision"):
+        assert np.median(slow.tick_timing[stage]) < np.median(plain.tick_timing[stage]) + 2e-3
+    ms, ratio = overhead_ms(slow)
+    render_ms = 1e3 * np.sum(slow.tick_timing["render"]) / len(slow.percepts)
+    assert np.isclose(ratio, ms / render_ms)
+
+
 def test_run_profile_prints_every_stage(tmp_path, capsys):
-    assert main(["run", "--duration", "0.5", "--perception", "truth", "--no-video",
+    assert main(["run", "--duration", "0.5", "--perception", "vision", "--no-video",
                  "--profile", "--out", str(tmp_path / "out")]) == 0
     out = capsys.readouterr().out
     table = out[out.index("time per control tick"):]
@@ -32,3 +61,6 @@ def test_run_profile_prints_every_stage(tmp_path, capsys):
             and not line.startswith(("outputs", " "))}
     assert set(STAGES) | {"other"} <= set(rows)
     assert all(float(rows[s][0]) >= 0.0 for s in STAGES)
+    beside = next(line for line in table.splitlines() if line.startswith("beside render"))
+    ms, ratio = (float(w) for w in beside.replace(",", "").split()[4:9:4])
+    assert ms > 0.0 and ratio > 0.0

@@ -35,6 +35,19 @@ def stage_stats(result: Any) -> dict[str, dict[str, float]]:
     return out
 
 
+def overhead_ms(result: Any) -> tuple[float, float]:
+    """What the loop spends beside rendering and vision, per control tick: ``(ms, ratio)``,
+    ``ratio`` being that time over the render stage's (physics, control, sinks and the loop's
+    own work; ``bench/loop.py``'s ``overhead_over_render``, whose target is 0.25). The ratio
+    is NaN when nothing was rendered."""
+    ticks = result.tick_timing
+    n = max((len(v) for v in ticks.values()), default=0)
+    render = float(np.sum(ticks.get("render", ())))
+    vision = float(np.sum(ticks.get("vision", ())))
+    rest = float(result.wall_s) - render - vision
+    return (1e3 * rest / n if n else 0.0), (rest / render if render > 0 else float("nan"))
+
+
 def profile_table(result: Any) -> str:
     """The stage table ``loomlab run --profile`` prints."""
     stats = stage_stats(result)
@@ -45,4 +58,8 @@ def profile_table(result: Any) -> str:
     for stage, s in stats.items():
         p95 = "" if stage == "other" else f"{s['p95_ms']:.2f}"
         lines.append(f"{stage:<10}{s['median_ms']:>11.2f}{p95:>9}{s['share']:>8.1%}")
+    ms, ratio = overhead_ms(result)
+    if ratio == ratio:  # (not NaN: something was rendered)
+        lines.append(f"beside render and vision: {ms:.2f} ms per tick, {ratio:.2f} of the "
+                     f"render stage")
     return "\n".join(lines)

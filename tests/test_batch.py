@@ -221,6 +221,23 @@ def test_ctrl_c_stops_the_batch_and_keeps_the_finished_trials(tmp_path) -> None:
     assert not list(out.rglob(".*.tmp*"))  # no temporary file left
 
 
+def test_a_local_worker_ignores_ctrl_c_from_its_first_instruction() -> None:
+    """A worker forked by the local backend's forkserver ignores SIGINT before any of its own
+    code runs (a Ctrl-C that reached a starting worker printed a traceback in CI). The target
+    raises SIGINT in itself: with Python's default handler it ends in KeyboardInterrupt, exit
+    code 1, as the reference, a plain fork of the same driver, shows. It runs in a fresh
+    interpreter with SIGINT at its default (a background job's ignored SIGINT would reach the
+    forkserver and hide the defect) and a forkserver of its own."""
+    code = ("import multiprocessing as mp, signal\n"
+            "from trials.batch.local import _context\n"
+            "for ctx in (_context(), mp.get_context('fork')):\n"
+            "    p = ctx.Process(target=signal.raise_signal, args=(signal.SIGINT,))\n"
+            "    p.start(); p.join(30); print(p.exitcode)\n")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=60, preexec_fn=_default_sigint)
+    assert done.stdout.split() == ["0", "1"], done.stderr
+
+
 @settings(max_examples=200, deadline=None)
 @given(st.text(max_size=40))
 def test_any_set_text_parses_or_is_one_sweep_key_error(text: str) -> None:

@@ -6,9 +6,9 @@ each trial gets its own process from a ``forkserver`` that has imported the tria
 starting a trial costs a fork, not an interpreter start, and a worker that dies is exactly one
 failed trial. Results come back over a pipe as each trial finishes.
 
-Workers ignore SIGINT: on Ctrl-C the driver kills the running workers itself (a worker whose
-result is still arriving included) and keeps what finished; a worker whose driver has gone
-drops its result without a traceback.
+Workers ignore SIGINT (and hold it while they start): on Ctrl-C the driver kills the running
+workers itself (a worker whose result is still arriving included) and keeps what finished; a
+worker whose driver has gone drops its result without a traceback.
 """
 
 from __future__ import annotations
@@ -27,10 +27,11 @@ from trials.sim.config import TrialConfig
 
 @functools.cache
 def _context() -> Any:
-    """The forkserver context, its server told once to preload the trial code
-    (``multiprocessing`` keeps one forkserver per process whatever is cached here)."""
+    """The forkserver context, its server told once to preload the trial code and to ignore
+    SIGINT (``trials.batch.forkserver_preload``; ``multiprocessing`` keeps one forkserver per
+    process whatever is cached here)."""
     context = mp.get_context("forkserver")
-    context.set_forkserver_preload(["trials.batch.task"])
+    context.set_forkserver_preload(["trials.batch.forkserver_preload"])
     return context
 
 
@@ -72,12 +73,20 @@ class LocalBackend:
             while queue or running:
                 while queue and len(running) < self.workers:
                     tid, config = queue.pop()
-                    recv, send = ctx.Pipe(duplex=False)
-                    proc = ctx.Process(target=_worker, args=(send, config), daemon=True,
-                                       name=f"loomlab-trial-{tid}")
-                    proc.start()
-                    send.close()
-                    running[proc.sentinel] = (tid, proc, recv)
+                    # SIGINT held while a worker starts: a Ctrl-C then lands once the worker
+                    # is in ``running`` (and killed below), never half-way through its start,
+                    # which left an unkilled child printing EOFError for its missing start-up
+                    # data.
+                    held = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+                    try:
+                        recv, send = ctx.Pipe(duplex=False)
+                        proc = ctx.Process(target=_worker, args=(send, config), daemon=True,
+                                           name=f"loomlab-trial-{tid}")
+                        proc.start()
+                        send.close()
+                        running[proc.sentinel] = (tid, proc, recv)
+                    finally:
+                        signal.pthread_sigmask(signal.SIG_SETMASK, held)
                 conns = {c: s for s, (_, _, c) in running.items()}
                 ready = wait(list(conns) + list(running))
                 done = {conns[r] if r in conns else r for r in ready}

@@ -1,0 +1,15 @@
+"""What the local backend's forkserver imports before it forks any worker (its preload;
+``trials.batch.local``); nothing else imports this module.
+
+It imports the trial code once for every worker, and ignores SIGINT in the forkserver before
+``multiprocessing`` records the forkserver's signal handlers, which each forked worker gets
+back: a worker then ignores Ctrl-C from its first instruction, not only once ``_worker``
+runs. (A Ctrl-C that reached a worker while it was still starting raised KeyboardInterrupt
+in it and printed a traceback; the driver kills its workers itself on Ctrl-C.)
+"""
+
+import signal
+
+import trials.batch.task  # noqa: F401  (imported here so that every fork has it)
+
+signal.signal(signal.SIGINT, signal.SIG_IGN)

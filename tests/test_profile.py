@@ -12,7 +12,7 @@ from trials.sim.stepping import STAGES
 from trials.sim.stream import TrialSink
 from trials.sim.trial import Trial, TrialConfig
 
-SLEEP_S = 0.005
+SLEEP_S = 0.02
 
 
 class _Slow(TrialSink):
@@ -36,17 +36,21 @@ def test_tick_times_add_up_to_the_stage_totals():
 
 
 def test_overhead_counts_what_is_neither_render_nor_vision():
-    """A sink's time lands in the overhead beside render and vision, one sleep per tick more
-    (sleeps never return early; the bounds allow the host's noise, which the plain run's
-    overhead carries too), and not in the render or vision stage."""
+    """A sink's time lands in the overhead beside render and vision, once per tick, and not
+    in the render or vision stage. Sleeps never return early, so the slow run's overhead is at
+    least one sleep per tick; the other bounds allow the noise of a loaded host (a sleep
+    counted in a measured stage would move its median by the whole 20 ms, counted twice the
+    overhead by 40 ms)."""
     config = TrialConfig(seed=0, perception="truth", render_frames=True, timeout_s=1.0)
     plain = Trial(config).run()
     slow = Trial(config, sinks=[_Slow()]).run()
     assert len(slow.percepts) == len(plain.percepts) > 20
+    assert overhead_ms(slow)[0] >= 1e3 * SLEEP_S
     added = overhead_ms(slow)[0] - overhead_ms(plain)[0]
-    assert 1e3 * SLEEP_S - 1.0 <= added <= 1e3 * SLEEP_S + 3.0
+    assert 0.5e3 * SLEEP_S <= added <= 1.5e3 * SLEEP_S
     for stage in ("render", "vision"):
-        assert np.median(slow.tick_timing[stage]) < np.median(plain.tick_timing[stage]) + 2e-3
+        before = np.median(plain.tick_timing[stage])
+        assert np.median(slow.tick_timing[stage]) < before + 0.5 * SLEEP_S
     ms, ratio = overhead_ms(slow)
     render_ms = 1e3 * np.sum(slow.tick_timing["render"]) / len(slow.percepts)
     assert np.isclose(ratio, ms / render_ms)

@@ -59,7 +59,7 @@ def profile_table(result: Any) -> str:
         p95 = "" if stage == "other" else f"{s['p95_ms']:.2f}"
         lines.append(f"{stage:<10}{s['median_ms']:>11.2f}{p95:>9}{s['share']:>8.1%}")
     ms, ratio = overhead_ms(result)
-    if ratio == ratio:  # (not NaN: something was rendered)
+    if np.isfinite(ratio):  # something was rendered
         lines.append(f"beside render and vision: {ms:.2f} ms per tick, {ratio:.2f} of the "
                      f"render stage")
     return "\n".join(lines)

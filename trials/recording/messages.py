@@ -162,11 +162,25 @@ def encode_frame(rgb: np.ndarray, frame_format: str, jpeg_quality: int = 90,
     and 134 KB per frame, against 3.4-3.9 ms and 131 KB with every filter tried, 2.2-2.3 ms
     and 135 KB with OpenCV's defaults; still lossless. (OpenCV before 4.10 has no filter
     option and tries every filter.)"""
+    return encode_checked_frame(check_frame(rgb), frame_format, jpeg_quality, png_level)
+
+
+def check_frame(rgb: np.ndarray) -> np.ndarray:
+    """``rgb`` as an array :func:`encode_checked_frame` takes; a
+    :class:`RecorderError` unless it is an ``(H, W, 3)`` uint8 RGB or ``(H, W)`` grey image."""
     image = np.asarray(rgb)
     if image.dtype != np.uint8 or image.ndim not in (2, 3) or (
             image.ndim == 3 and image.shape[2] != 3):
         raise RecorderError(f"frame must be an (H, W, 3) uint8 RGB image, got dtype "
                             f"{image.dtype} shape {image.shape}")
+    return image
+
+
+def encode_checked_frame(image: np.ndarray, frame_format: str, jpeg_quality: int = 90,
+                         png_level: int = 1) -> bytes:
+    """:func:`encode_frame` of an image :func:`check_frame` passed: OpenCV calls alone, which
+    release the GIL, so a worker thread can run it beside the loop
+    (:mod:`trials.recording.frame_queue`)."""
     bgr = image if image.ndim == 2 else cv2.cvtColor(image, cv2.COLOR_RGB2BGR)
     if frame_format == "png":
         ok, buf = cv2.imencode(".png", bgr, [cv2.IMWRITE_PNG_COMPRESSION, int(png_level),

@@ -42,6 +42,7 @@ import json
 import logging
 import os
 import time
+from concurrent.futures import Future
 from pathlib import Path
 from typing import IO, Any
 
@@ -49,13 +50,15 @@ from mcap.writer import CompressionType, Writer
 
 from contract.checks import check_number
 from contract.percept import Percept, percept_to_dict
+from trials.recording.frame_queue import FrameQueue
 from trials.recording.messages import (
     RecorderError,
     SampleSchedule,
     calibration_message,
     camera_info_dict,
     camera_quaternion,
-    encode_frame,
+    check_frame,
+    encode_checked_frame,
     foxglove_time,
     schema_text,
     time_ns,
@@ -97,6 +100,9 @@ class McapRecorder:
         flush_interval_s: wall time after which a chunk in progress is closed and flushed.
         tf_rate_hz: rate of the ``world -> V`` transforms on ``/tf`` (0: every tick).
         record_overlay: also record :attr:`FrameSample.overlay` images when present.
+        encode_thread: encode the frames on a worker thread beside the caller
+            (:mod:`trials.recording.frame_queue`; the messages keep their order); False
+            encodes each in :meth:`frame`.
 
     Use it as a sink, or as a context manager around the calls. The file is complete (has a
     summary and footer) after :meth:`close`; before that, every flushed chunk is readable.
@@ -105,7 +111,8 @@ class McapRecorder:
     def __init__(self, path: str | os.PathLike, *, frame_format: str = "png",
                  jpeg_quality: int = 90, png_level: int = 1, compression: str = "zstd",
                  chunk_size: int = 512 * 1024, flush_interval_s: float = 1.0,
-                 tf_rate_hz: float = 30.0, record_overlay: bool = False) -> None:
+                 tf_rate_hz: float = 30.0, record_overlay: bool = False,
+                 encode_thread: bool = True) -> None:
         if frame_format not in FRAME_FORMATS:
             raise RecorderError(f"frame_format must be one of {FRAME_FORMATS}, got "
                                 f"{frame_format!r}")
@@ -143,6 +150,7 @@ class McapRecorder:
         self._pending_bytes = 0
         self._last_flush = time.monotonic()
         self._schedule = SampleSchedule(self.tf_period_s)
+        self._frames = FrameQueue(threaded=encode_thread)
         self._closed = False
 
     # -- context manager ------------------------------------------------------------------------
@@ -239,18 +247,31 @@ class McapRecorder:
         ns = time_ns(sample.t)
         ts = foxglove_time(ns)
         name = str(sample.vehicle)
-        data = encode_frame(sample.rgb, self.frame_format, self.jpeg_quality, self.png_level)
-        self._write(f"/{name}/camera/image", "foxglove.CompressedImage", ns, {
-            "timestamp": ts, "frame_id": f"{name}/camera",
-            "data": base64.b64encode(data).decode("ascii"), "format": self.frame_format})
+        image = check_frame(sample.rgb).copy()  # encoded beside the caller
+        self._write_image(f"/{name}/camera/image", ns, ts, name, self.frame_format,
+                          self._frames.encode(encode_checked_frame, image, self.frame_format,
+                                              self.jpeg_quality, self.png_level))
         if self.record_overlay and sample.overlay is not None:
-            over = encode_frame(sample.overlay, "jpeg", self.jpeg_quality)
-            self._write(f"/{name}/camera/overlay", "foxglove.CompressedImage", ns, {
-                "timestamp": ts, "frame_id": f"{name}/camera",
-                "data": base64.b64encode(over).decode("ascii"), "format": "jpeg"})
+            over = check_frame(sample.overlay).copy()
+            self._write_image(f"/{name}/camera/overlay", ns, ts, name, "jpeg",
+                              self._frames.encode(encode_checked_frame, over, "jpeg",
+                                                  self.jpeg_quality))
         self._write_percept(sample.t, name, sample.percept)
         self._maybe_flush()
         self.busy_s += time.perf_counter() - t0
+
+    def _write_image(self, topic: str, ns: int, ts: dict[str, int], vehicle: str,
+                     frame_format: str, encoded: Future[bytes]) -> None:
+        """Write a ``foxglove.CompressedImage`` once its frame is encoded (in order)."""
+        channel = self._channel(topic, "foxglove.CompressedImage")
+
+        def write(data: bytes) -> None:
+            self._add(channel, ns, json.dumps({
+                "timestamp": ts, "frame_id": f"{vehicle}/camera",
+                "data": base64.b64encode(data).decode("ascii"), "format": frame_format},
+                separators=(",", ":")).encode())
+
+        self._frames.write(write, encoded=encoded)
 
     def percept(self, t: float, vehicle: str, percept: Percept) -> None:
         """Write a percept without a frame (e.g. percepts of real footage without images)."""
@@ -304,10 +325,12 @@ class McapRecorder:
                     "timestamp": foxglove_time(ns), "t": float(summary.t),
                     "outcome": str(summary.outcome),
                     "metrics": to_jsonable(dict(summary.metrics))})
+            self._frames.drain()
             self._writer.finish()
             self.messages_flushed = self.messages_written
         finally:
             self._closed = True
+            self._frames.discard()  # nothing is left after drain(), unless it failed
             if self._file is not None:
                 self._file.close()
             self.busy_s += time.perf_counter() - t0
@@ -353,6 +376,10 @@ class McapRecorder:
         except ValueError as exc:
             raise RecorderError(f"{self.path}: message on {topic} at t={ns / 1e9:.6f} s is not "
                                 f"finite JSON ({exc})") from None
+        self._frames.write(self._add, channel, ns, data)
+
+    def _add(self, channel: int, ns: int, data: bytes) -> None:
+        assert self._writer is not None
         self._writer.add_message(channel, log_time=ns, data=data, publish_time=ns)
         self.messages_written += 1
         self._pending_bytes += len(data) + 31  # message record overhead

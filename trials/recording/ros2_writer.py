@@ -52,24 +52,28 @@ already at ``path`` (a directory with ``metadata.yaml``) is replaced then.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import math
 import os
 import shutil
 import time
+from concurrent.futures import Future
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from contract.percept import Percept, percept_to_dict
+from trials.recording.frame_queue import FrameQueue
 from trials.recording.messages import (
     RecorderError,
     SampleSchedule,
     camera_info_dict,
     camera_quaternion,
-    encode_frame,
+    check_frame,
+    encode_checked_frame,
     time_ns,
     to_jsonable,
     wheel_command_dict,
@@ -107,11 +111,14 @@ class Ros2BagRecorder:
         storage: ``"mcap"`` (default) or ``"sqlite3"``.
         tf_rate_hz: rate of the ``world -> V/base_link`` transforms on ``/tf`` (0, the
             default: every control tick).
+        encode_thread: encode the frames on a worker thread beside the caller
+            (:mod:`trials.recording.frame_queue`; the messages keep their order); False
+            encodes each in :meth:`frame`.
     """
 
     def __init__(self, path: str | os.PathLike, *, frame_format: str = "png",
                  jpeg_quality: int = 90, png_level: int = 1, storage: str = "mcap",
-                 tf_rate_hz: float = 0.0) -> None:
+                 tf_rate_hz: float = 0.0, encode_thread: bool = True) -> None:
         if frame_format not in FRAME_FORMATS:
             raise RecorderError(f"frame_format must be one of {FRAME_FORMATS}, got "
                                 f"{frame_format!r}")
@@ -139,6 +146,7 @@ class Ros2BagRecorder:
         self._connections: dict[str, Any] = {}
         self._cameras: dict[str, CameraInfo] = {}
         self._schedule = SampleSchedule(self.tf_period_s)
+        self._frames = FrameQueue(threaded=encode_thread)
         self._closed = False
 
     def __enter__(self) -> Ros2BagRecorder:
@@ -221,28 +229,40 @@ class Ros2BagRecorder:
     def frame(self, sample: FrameSample) -> None:
         """Write the camera image, its calibration and the percept computed from it."""
         t0 = time.perf_counter()
-        data = encode_frame(sample.rgb, self.frame_format, self.jpeg_quality, self.png_level)
-        self.encoded_frame(sample.t, str(sample.vehicle), data, self.frame_format,
-                           sample.percept)
+        image = check_frame(sample.rgb).copy()  # encoded beside the caller
+        self._frame(sample.t, str(sample.vehicle), self._frames.encode(
+            encode_checked_frame, image, self.frame_format, self.jpeg_quality, self.png_level),
+            self.frame_format, sample.percept)
         self.busy_s += time.perf_counter() - t0
 
     def encoded_frame(self, t: float, vehicle: str, data: bytes, frame_format: str,
                       percept: Percept | None) -> None:
         """Write an already encoded (``png`` or ``jpeg``) frame, its calibration and percept
         (``loomlab export --ros2`` passes a recording's frames through unchanged)."""
+        self._frame(t, vehicle, data, frame_format, percept)
+
+    def _frame(self, t: float, vehicle: str, data: bytes | Future[bytes], frame_format: str,
+               percept: Percept | None) -> None:
         ns = time_ns(t)
         tp = topics_of(vehicle)
-        T = self._types
-        self._put(*tp["image"], ns, T["sensor_msgs/msg/CompressedImage"](
-            header=self._header(ns, f"{vehicle}/camera"),
-            format=f"rgb8; {frame_format} compressed bgr8",
-            data=np.frombuffer(data, np.uint8)))
+        con = self._connection(*tp["image"])
+        if isinstance(data, Future):  # written once encoded, in order
+            self._frames.write(self._write_image, con, ns, vehicle, frame_format, encoded=data)
+        else:
+            self._write_image(data, con, ns, vehicle, frame_format)
         info = self._cameras.get(vehicle)
         if info is not None:
             self._put(*tp["camera_info"], ns, self._camera_info(ns, vehicle, info))
         if percept is not None:
             self._string(tp["percept"][0], ns, {"t": t, "vehicle": vehicle,
                                                 "percept": percept_to_dict(percept)})
+
+    def _write_image(self, data: bytes, con: Any, ns: int, vehicle: str,
+                     frame_format: str) -> None:
+        message = self._types[TYPES["image"]](
+            header=self._header(ns, f"{vehicle}/camera"),
+            format=f"rgb8; {frame_format} compressed bgr8", data=np.frombuffer(data, np.uint8))
+        self._write(con, ns, self._typestore.serialize_cdr(message, TYPES["image"]))
 
     def switch(self, event: SwitchEvent) -> None:
         """Write one change of primitive."""
@@ -266,10 +286,15 @@ class Ros2BagRecorder:
                 self._string("/trial/summary", time_ns(summary.t), {
                     "t": float(summary.t), "outcome": str(summary.outcome),
                     "metrics": to_jsonable(dict(summary.metrics))})
+            self._frames.drain()
+            self._frames.shutdown()
             self._closed = True
             self._writer.close()
         except BaseException:
             self._closed = True
+            self._frames.discard()
+            with contextlib.suppress(Exception):  # the bag is dropped either way
+                self._writer.abort()
             shutil.rmtree(self._partial, ignore_errors=True)
             raise
         if self.path.exists():
@@ -282,6 +307,7 @@ class Ros2BagRecorder:
     def abort(self) -> None:
         """Drop the bag in progress (nothing is left at :attr:`path` or beside it)."""
         self._closed = True
+        self._frames.discard()
         if self._writer is not None:
             try:
                 self._writer.abort()
@@ -358,8 +384,9 @@ class Ros2BagRecorder:
                                 f"finite JSON ({exc})") from None
         self._put(topic, STRING, ns, self._types[STRING](data=text))
 
-    def _put(self, topic: str, msgtype: str, ns: int, message: Any,
-             latched: bool = False) -> None:
+    def _connection(self, topic: str, msgtype: str, latched: bool = False) -> Any:
+        """The bag's connection of ``topic``, added on its first message (so the topics are
+        in the order of the calls that brought them)."""
         if self._writer is None or self._closed:
             raise RecorderError(f"{self.path}: the recorder is not started or already closed")
         con = self._connections.get(topic)
@@ -367,5 +394,14 @@ class Ros2BagRecorder:
             con = self._writer.add_connection(topic, msgtype, typestore=self._typestore,
                                               offered_qos_profiles=[qos(latched)])
             self._connections[topic] = con
-        self._writer.write(con, ns, self._typestore.serialize_cdr(message, msgtype))
+        return con
+
+    def _put(self, topic: str, msgtype: str, ns: int, message: Any,
+             latched: bool = False) -> None:
+        """Serialize ``message`` now; write it after any frame still being encoded."""
+        con = self._connection(topic, msgtype, latched)
+        self._frames.write(self._write, con, ns, self._typestore.serialize_cdr(message, msgtype))
+
+    def _write(self, con: Any, ns: int, data: bytes) -> None:
+        self._writer.write(con, ns, data)
         self.messages_written += 1

@@ -123,10 +123,16 @@ def _mcap_messages(path: Path) -> list[tuple[str, int, bytes]]:
 
 
 def _bag_messages(path: Path) -> list[tuple[str, int, bytes]]:
+    """A ROS 2 bag's messages as ``rosbags`` reads them, which must be its file's messages in
+    the order they were written (read with ``mcap``: ``rosbags`` sorts by time)."""
     from rosbags.rosbag2 import Reader
 
     with Reader(path) as reader:
-        return [(con.topic, ns, bytes(raw)) for con, ns, raw in reader.messages()]
+        by_rosbags = [(con.topic, ns, bytes(raw)) for con, ns, raw in reader.messages()]
+    (storage,) = path.glob("*.mcap")
+    in_file = _mcap_messages(storage)
+    assert sorted(in_file, key=lambda m: m[1]) == sorted(by_rosbags, key=lambda m: m[1])
+    return in_file
 
 
 @pytest.mark.parametrize("kind", ["mcap", "ros2"])
@@ -146,3 +152,25 @@ def test_a_recorder_writes_the_same_messages_with_the_encoder_thread(kind: str,
         got[threaded] = _mcap_messages(path) if kind == "mcap" else _bag_messages(path)
     assert len(got[True]) > 90 * 3
     assert got[True] == got[False]
+
+
+def test_an_encoded_frame_waits_behind_a_frame_still_encoding(tmp_path: Path,
+                                                                monkeypatch: pytest.MonkeyPatch
+                                                                ) -> None:
+    """``encoded_frame`` (export's path, bytes already encoded) right after a ``frame`` whose
+    encoding takes 0.2 s: the bag holds the two images in the order of the calls."""
+    import trials.recording.ros2_writer as ros2_writer
+    from trials.sim.stream import FrameSample
+
+    real = ros2_writer.encode_checked_frame
+    monkeypatch.setattr(ros2_writer, "encode_checked_frame",
+                        lambda *a: _slow(0.2, real(*a)))
+    rec = Ros2BagRecorder(tmp_path / "bag")
+    rec.start(meta())
+    first = next(s for s in stream(0.1) if isinstance(s, FrameSample))
+    rec.frame(first)
+    rec.encoded_frame(1.0, "follower", real(first.rgb, "png"), "png", None)
+    rec.close(None)
+    stamps = [ns for topic, ns, _ in _bag_messages(tmp_path / "bag")
+              if topic.endswith("image_raw/compressed")]
+    assert stamps == [0, 1_000_000_000]

@@ -248,8 +248,8 @@ class Ros2BagRecorder:
         con = self._connection(*tp["image"])
         if isinstance(data, Future):  # written once encoded, in order
             self._frames.write(self._write_image, con, ns, vehicle, frame_format, encoded=data)
-        else:
-            self._write_image(data, con, ns, vehicle, frame_format)
+        else:  # behind any frame still being encoded
+            self._frames.write(self._write_image, data, con, ns, vehicle, frame_format)
         info = self._cameras.get(vehicle)
         if info is not None:
             self._put(*tp["camera_info"], ns, self._camera_info(ns, vehicle, info))

@@ -81,27 +81,27 @@ class FrameQueue:
         """Carry out the queued writes whose frames are encoded, in order; wait for the oldest
         frame while more than ``max_pending`` are still encoding."""
         while self._queue:
-            write, args, encoded = self._queue[0]
+            encoded = self._queue[0][2]
             if encoded is not None and not encoded.done():
                 if self._encoding <= self.max_pending:
                     return
                 self.waits += 1
-            self._queue.popleft()
-            if encoded is None:
-                write(*args)
-                continue
-            self._encoding -= 1
-            write(encoded.result(), *args)  # an encoder's error is raised here
+            self._write_oldest()
 
     def drain(self) -> None:
         """Wait for every frame and carry out every queued write."""
         while self._queue:
-            write, args, encoded = self._queue.popleft()
-            if encoded is None:
-                write(*args)
-            else:
-                self._encoding -= 1
-                write(encoded.result(), *args)
+            self._write_oldest()
+
+    def _write_oldest(self) -> None:
+        """Carry out the oldest queued write (waiting for its frame); an encoder's error is
+        raised here, with the write dropped and the rest left queued."""
+        write, args, encoded = self._queue.popleft()
+        if encoded is None:
+            write(*args)
+            return
+        self._encoding -= 1
+        write(encoded.result(), *args)
 
     def discard(self) -> None:
         """Drop the queued writes (an aborted recording) and stop the worker."""

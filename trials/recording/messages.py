@@ -152,19 +152,6 @@ _PNG_FILTER = ([cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FILTER_SUB]
                if hasattr(cv2, "IMWRITE_PNG_FILTER") else [])
 
 
-def encode_frame(rgb: np.ndarray, frame_format: str, jpeg_quality: int = 90,
-                 png_level: int = 1) -> bytes:
-    """Encode an ``(H, W, 3)`` uint8 RGB (or ``(H, W)`` grey) image as PNG or JPEG bytes.
-
-    PNG rows are filtered with the ``Sub`` filter alone and deflated with Huffman coding only:
-    on the camera's noisy frames string matching finds little, and trying every filter on every
-    row (libpng's default) costs more than it saves. On a 3 s trial's frames (320x240): 1.87 ms
-    and 134 KB per frame, against 3.4-3.9 ms and 131 KB with every filter tried, 2.2-2.3 ms
-    and 135 KB with OpenCV's defaults; still lossless. (OpenCV before 4.10 has no filter
-    option and tries every filter.)"""
-    return encode_checked_frame(check_frame(rgb), frame_format, jpeg_quality, png_level)
-
-
 def check_frame(rgb: np.ndarray) -> np.ndarray:
     """``rgb`` as an array :func:`encode_checked_frame` takes; a
     :class:`RecorderError` unless it is an ``(H, W, 3)`` uint8 RGB or ``(H, W)`` grey image."""
@@ -178,9 +165,16 @@ def check_frame(rgb: np.ndarray) -> np.ndarray:
 
 def encode_checked_frame(image: np.ndarray, frame_format: str, jpeg_quality: int = 90,
                          png_level: int = 1) -> bytes:
-    """:func:`encode_frame` of an image :func:`check_frame` passed: OpenCV calls alone, which
-    release the GIL, so a worker thread can run it beside the loop
-    (:mod:`trials.recording.frame_queue`)."""
+    """Encode an image :func:`check_frame` passed as PNG or JPEG bytes: OpenCV calls alone,
+    which release the GIL, so a worker thread can run it beside the loop
+    (:mod:`trials.recording.frame_queue`).
+
+    PNG rows are filtered with the ``Sub`` filter alone and deflated with Huffman coding only:
+    on the camera's noisy frames string matching finds little, and trying every filter on every
+    row (libpng's default) costs more than it saves. On a 3 s trial's frames (320x240): 1.87 ms
+    and 134 KB per frame, against 3.4-3.9 ms and 131 KB with every filter tried, 2.2-2.3 ms
+    and 135 KB with OpenCV's defaults; still lossless. (OpenCV before 4.10 has no filter
+    option and tries every filter.)"""
     bgr = image if image.ndim == 2 else cv2.cvtColor(image, cv2.COLOR_RGB2BGR)
     if frame_format == "png":
         ok, buf = cv2.imencode(".png", bgr, [cv2.IMWRITE_PNG_COMPRESSION, int(png_level),

@@ -30,13 +30,22 @@ relative time-to-transit difference against the raw frames' replay is printed
 (``jpeg_median_rel_tau_diff_q<Q>``, with ``pairs_q<Q>``): how far from the trial even a
 nearly lossless JPEG replays.
 
+``--smooth W1,W2,...``: instead, whether the JPEG difference is frame-to-frame jitter that a
+filter over time would average away. Each landmark's time-to-transit in the raw frames' replay
+and in the JPEG replay (quality 90) is carried to the current frame along ``τ̇ = -1`` and the
+median taken over the frames of the last ``W`` seconds (causal, per landmark; ``W = 0`` is the
+percept itself); prints the median relative difference of the two smoothed series
+(``jpeg_median_rel_tau_diff_w<W>``) and, over the landmarks whose exact τ lies in the
+controller's window (``trials.sim.task.TAU_WINDOW_S``), the smoothed raw replay's median relative
+error against the exact τ (``raw_tau_err_in_window_w<W>``).
+
 ``--set vision.KEY=VALUE`` (repeatable): every replay of either kind with these estimator
 settings, and the reference then the raw frames' replay with them (not the trial's own
 percepts), e.g. ``--set vision.tracker.detector.fill_cells_to=0`` for the strongest-first
 tracker on the same frames (docs/recording.md).
 
-    .venv/bin/python bench/replay_sensitivity.py [--stages | --detect-on-raw | --qualities Q,...]
-                                                 [--set vision.KEY=VALUE ...]
+    .venv/bin/python bench/replay_sensitivity.py [--stages | --detect-on-raw | --qualities Q,...
+                                                  | --smooth W,...] [--set vision.KEY=VALUE ...]
 """
 
 from __future__ import annotations
@@ -59,6 +68,7 @@ from rosbag_helpers import measured, simulate, tau_differences, write_run  # noq
 
 from trials.recording.overrides import parse_overrides  # noqa: E402
 from trials.recording.rosbag_replay import replay_bag  # noqa: E402
+from trials.sim.task import TAU_WINDOW_S  # noqa: E402
 
 FRACTIONS = (1e-4, 1e-3, 1e-2, 1e-1, 1.0)
 
@@ -170,6 +180,53 @@ def quality_differences(tmp: Path, run: object, base: dict, qualities: list[int]
     return out
 
 
+def smoothed(percepts: list, window_s: float) -> list[dict[str, float]]:
+    """Per frame, each measured landmark's time-to-transit as the median over the frames of the
+    last ``window_s`` seconds of ``τ_j - (t - t_j)`` (its value carried along ``τ̇ = -1``)."""
+    t = np.array([p.t for p in percepts])
+    taus = [{k: v[0] for k, v in measured(p).items()} for p in percepts]
+    out = []
+    for i in range(len(percepts)):
+        first = int(np.searchsorted(t, t[i] - window_s - 1e-9))
+        out.append({k: float(np.median([taus[j][k] - (t[i] - t[j])
+                                        for j in range(first, i + 1) if k in taus[j]]))
+                    for k in taus[i]})
+    return out
+
+
+def smoothing_differences(tmp: Path, run: object, base: dict, windows: list[float]
+                          ) -> dict[str, float | int]:
+    """The ``--smooth`` figures (see the module docstring)."""
+    raw = replay(write_run("mcap", tmp / "raw", run, "rgb8"), tmp / "raw.csv", base)
+    jpeg = replay(write_run("mcap", tmp / "jpeg", run, "jpeg", quality=90), tmp / "jpeg.csv",
+                  base)
+    lo, hi = TAU_WINDOW_S
+    exact = [{k: lm.time_to_transit for k, lm in q.landmarks.items()
+              if lo < lm.time_to_transit < hi} for q in run.truth]  # type: ignore[attr-defined]
+    out: dict[str, float | int] = {}
+    for w in windows:
+        rel, err = [], []
+        for a, b, q in zip(smoothed(raw, w), smoothed(jpeg, w), exact, strict=True):
+            rel += [abs(b[k] - a[k]) / abs(a[k]) for k in a.keys() & b.keys()]
+            err += [abs(a[k] - q[k]) / q[k] for k in a.keys() & q.keys()]
+        out[f"jpeg_median_rel_tau_diff_w{w:g}"] = float(f"{np.median(rel):.3g}")
+        out[f"raw_tau_err_in_window_w{w:g}"] = float(f"{np.median(err):.3g}")
+        out[f"pairs_w{w:g}"] = len(rel)
+    return out
+
+
+def windows_arg(text: str) -> list[float]:
+    """``--smooth``: comma-separated windows in seconds, each >= 0."""
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a comma-separated list of numbers: {text!r}"
+                                         ) from None
+    if not values or any(not 0.0 <= v < 60.0 for v in values):
+        raise argparse.ArgumentTypeError(f"windows lie in 0..60 s: {text!r}")
+    return values
+
+
 def qualities_arg(text: str) -> list[int]:
     """``--qualities``: comma-separated JPEG qualities, each 1..100."""
     try:
@@ -191,6 +248,8 @@ def main() -> None:
                         help="the JPEG difference with the keypoints detected on the raw frames")
     what.add_argument("--qualities", type=qualities_arg, metavar="Q1,Q2,...",
                       help="the JPEG difference at each of these JPEG qualities")
+    what.add_argument("--smooth", type=windows_arg, metavar="W1,W2,...",
+                      help="the JPEG difference with each landmark's tau smoothed over W s")
     parser.add_argument("--set", action="append", default=[], metavar="vision.KEY=VALUE",
                         help="estimator settings for every replay (repeatable)")
     args = parser.parse_args()
@@ -210,6 +269,9 @@ def main() -> None:
             return
         if args.qualities:
             print(json.dumps(quality_differences(Path(tmp), run, base, args.qualities)))
+            return
+        if args.smooth:
+            print(json.dumps(smoothing_differences(Path(tmp), run, base, args.smooth)))
             return
         reference = None
         if base:  # the raw frames' replay with the same settings

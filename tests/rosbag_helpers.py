@@ -33,19 +33,18 @@ TS2 = get_typestore(Stores.ROS2_JAZZY)
 KINDS = ("ros1", "sqlite3", "mcap")
 
 CAMERA_HZ = 40.0
-#: JPEG (quality 90) frames replay with a median relative tau difference of 0.090 over these
-#: 2 s at 40 Hz (0.071 over 6 s; bench/rosbag_replay.py): the estimator's tracks react to a grey
-#: level of change (raw frames with +-1 grey level of seeded noise: 0.069 over 6 s), and most
-#: of the pairs compared are landmarks beyond 5 s, whose loom (below 0.2 1/s) is a few hundredths
-#: of 1/s. The figure depends on the camera noise's realisation: 0.048 with the float32 pixel
-#: noise, 0.068 with the integer-drawn noise, 0.090 with that and the vine's bearing out of the
-#: pose filter (docs/benchmarks.md, "The pixel noise as integers"). The issue's target, 1 %,
-#: holds for PNG CompressedImage frames (exact), not for JPEG; this bound keeps the figure from
-#: growing further.
-JPEG_MEDIAN_TAU = 0.1
+#: JPEG (quality 90) frames replay with a median relative tau difference of 0.047 over these
+#: 2 s at 40 Hz (0.037 at 30 Hz, 0.063 over 6 s; bench/rosbag_replay.py, 2026-12-25): the
+#: estimator's tracks react to a grey level of change (raw frames with +-1 grey level of seeded
+#: noise: 0.028), and most of the pairs compared are landmarks beyond 5 s, whose loom (below
+#: 0.2 1/s) is a few hundredths of 1/s. The figure has moved with the camera noise's
+#: realisation and the estimator (0.048 to 0.090 in earlier versions; docs/recording.md). The
+#: issue's target, 1 %, holds for PNG CompressedImage frames (exact), not for JPEG; this bound
+#: keeps the figure from growing past the 6 s run's.
+JPEG_MEDIAN_TAU = 0.07
 #: Where the controller acts (exact tau in trials.sim.task.TAU_WINDOW_S) the JPEG replay is as
-#: accurate as the trial itself: median relative error against the exact tau 0.051 for the
-#: replay, 0.069 for the trial's own percepts (JPEG takes out part of the pixel noise); the
+#: accurate as the trial itself: median relative error against the exact tau 0.058 for the
+#: replay, 0.064 for the trial's own percepts (JPEG takes out part of the pixel noise); the
 #: replay may be worse than the trial by at most this much.
 JPEG_ERROR_MARGIN = 0.01
 SECONDS = 2.0

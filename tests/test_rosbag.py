@@ -604,6 +604,73 @@ def test_loomlab_ros2_bag_reads_back_with_rosbags(sim) -> None:
     assert summary["outcome"] == run.summary.outcome
 
 
+#: the fields rosbag2's reader decodes from metadata.yaml, by the version that introduced them
+#: (rosbag2_storage's yaml.hpp: compression 3, QoS 4, files 5, custom_data 6, type hash 7,
+#: ros_distro 8)
+METADATA_FIELDS = {"version": int, "storage_identifier": str, "duration": dict,
+                   "starting_time": dict, "message_count": int,
+                   "topics_with_message_count": list, "relative_file_paths": list,
+                   "compression_format": str, "compression_mode": str, "files": list,
+                   "custom_data": dict, "ros_distro": str}
+#: rmw's QoS policy enums as rosbag2 up to version 8 (Humble's 0.15 too) parses them: numbers
+QOS_NUMBERS = {"history": {1, 2}, "reliability": {1, 2}, "durability": {1, 2},
+               "liveliness": {1, 3}}
+
+
+def test_loomlab_ros2_bag_metadata_reads_in_humble_and_jazzy(sim) -> None:
+    """metadata.yaml as ``ros2 bag play`` reads it, field by field (rosbag2 decodes it by its
+    version, ignoring fields newer than it knows). Version 8 writes each topic's offered QoS as
+    a YAML string with numeric policies, which Humble's rosbag2 (0.15) parses as Jazzy's does;
+    version 9, which Jazzy itself writes, names them (``keep_last``), and Humble's reader
+    cannot convert that. The counts and times are checked against what rosbags reads, the
+    MCAP channels against the ROS 2 profile that rosbag2's MCAP plugin reads."""
+    import yaml
+    from mcap.reader import make_reader
+
+    _, bag = sim
+    info = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    for name, kind in METADATA_FIELDS.items():
+        assert isinstance(info[name], kind), name
+    assert info["version"] <= 8 and info["storage_identifier"] == "mcap"
+    assert info["relative_file_paths"] == [f"{bag.name}.mcap"]
+    assert all(isinstance(v, str) for v in info["custom_data"].values())
+    msgs = _read(bag)
+    types = msgs.pop("__types__")[0][1]
+    stamps = sorted(ns for got in msgs.values() for ns, _ in got)
+    assert info["message_count"] == len(stamps)
+    assert info["starting_time"]["nanoseconds_since_epoch"] == stamps[0]
+    assert info["duration"]["nanoseconds"] == stamps[-1] - stamps[0]
+    [file] = info["files"]
+    assert (file["path"], file["message_count"]) == (f"{bag.name}.mcap", len(stamps))
+    topics = {t["topic_metadata"]["name"]: t for t in info["topics_with_message_count"]}
+    assert set(topics) == set(types)
+    for name, entry in topics.items():
+        meta = entry["topic_metadata"]
+        assert entry["message_count"] == len(msgs[name])
+        assert (meta["type"], meta["serialization_format"]) == (types[name], "cdr")
+        assert meta["type_description_hash"].startswith("RIHS01_")
+        assert isinstance(meta["offered_qos_profiles"], str), name
+        profiles = yaml.safe_load(meta["offered_qos_profiles"])
+        assert isinstance(profiles, list) and profiles, name
+        for qos in profiles:
+            for policy, allowed in QOS_NUMBERS.items():
+                assert type(qos[policy]) is int and qos[policy] in allowed, (name, policy)
+            assert type(qos["depth"]) is int
+            for duration in ("deadline", "lifespan", "liveliness_lease_duration"):
+                assert set(qos[duration]) == {"sec", "nsec"}, (name, duration)
+    with (bag / f"{bag.name}.mcap").open("rb") as f:
+        reader = make_reader(f)
+        assert reader.get_header().profile == "ros2"
+        summary = reader.get_summary()
+    assert summary is not None
+    for channel in summary.channels.values():
+        schema = summary.schemas[channel.schema_id]
+        assert (channel.message_encoding, schema.encoding) == ("cdr", "ros2msg")
+        assert schema.name == types[channel.topic]
+        assert channel.metadata["offered_qos_profiles"] == (
+            topics[channel.topic]["topic_metadata"]["offered_qos_profiles"])
+
+
 def test_loomlab_ros2_bag_decodes_with_its_own_schemas(sim) -> None:
     """A second reader, independent of rosbags: mcap-ros2-support decodes every message from the
     ``ros2msg`` schema text stored in the file (as Foxglove and rosbag2's MCAP plugin take it),

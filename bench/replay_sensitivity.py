@@ -28,7 +28,9 @@ diagnostic: it swaps the frame inside the tracker, in this process only.)
 as JPEG bags at each quality (OpenCV's encoder, 4:2:0 chroma) are replayed, and the median
 relative time-to-transit difference against the raw frames' replay is printed
 (``jpeg_median_rel_tau_diff_q<Q>``, with ``pairs_q<Q>``): how far from the trial even a
-nearly lossless JPEG replays.
+nearly lossless JPEG replays. With it, the raw replay's median relative error against the
+exact τ over the landmarks in the controller's window (``raw_tau_err_in_window``): with
+``--set``, how accurate the estimator is with those settings.
 
 ``--smooth W1,W2,...``: instead, whether the JPEG difference is frame-to-frame jitter that a
 filter over time would average away. Each landmark's time-to-transit in the raw frames' replay
@@ -171,7 +173,7 @@ def quality_differences(tmp: Path, run: object, base: dict, qualities: list[int]
     """The ``--qualities`` figures (see the module docstring)."""
     raw = write_run("mcap", tmp / "raw", run, "rgb8")
     reference = replay(raw, tmp / "raw.csv", base)
-    out: dict[str, float | int] = {}
+    out: dict[str, float | int] = {"raw_tau_err_in_window": error_in_window(run, reference)}
     for q in qualities:
         jpeg = write_run("mcap", tmp / f"jpeg{q}", run, "jpeg", quality=q)
         rel = differences(reference, replay(jpeg, tmp / f"jpeg{q}.csv", base))
@@ -194,15 +196,31 @@ def smoothed(percepts: list, window_s: float) -> list[dict[str, float]]:
     return out
 
 
+def exact_in_window(run: object) -> list[dict[str, float]]:
+    """Per frame, the exact time-to-transit of the landmarks whose exact τ lies in the
+    controller's window (``trials.sim.task.TAU_WINDOW_S``)."""
+    lo, hi = TAU_WINDOW_S
+    return [{k: lm.time_to_transit for k, lm in q.landmarks.items()
+             if lo < lm.time_to_transit < hi} for q in run.truth]  # type: ignore[attr-defined]
+
+
+def error_in_window(run: object, percepts: list) -> float:
+    """The median relative error of ``percepts``' time-to-transit against the exact τ, over
+    the landmarks measured whose exact τ lies in the controller's window."""
+    err = []
+    for p, q in zip(percepts, exact_in_window(run), strict=True):
+        m = measured(p)
+        err += [abs(m[k][0] - q[k]) / q[k] for k in m.keys() & q.keys()]
+    return float(f"{np.median(err):.3g}")
+
+
 def smoothing_differences(tmp: Path, run: object, base: dict, windows: list[float]
                           ) -> dict[str, float | int]:
     """The ``--smooth`` figures (see the module docstring)."""
     raw = replay(write_run("mcap", tmp / "raw", run, "rgb8"), tmp / "raw.csv", base)
     jpeg = replay(write_run("mcap", tmp / "jpeg", run, "jpeg", quality=90), tmp / "jpeg.csv",
                   base)
-    lo, hi = TAU_WINDOW_S
-    exact = [{k: lm.time_to_transit for k, lm in q.landmarks.items()
-              if lo < lm.time_to_transit < hi} for q in run.truth]  # type: ignore[attr-defined]
+    exact = exact_in_window(run)
     out: dict[str, float | int] = {}
     for w in windows:
         rel, err = [], []

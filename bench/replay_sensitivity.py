@@ -233,28 +233,23 @@ def smoothing_differences(tmp: Path, run: object, base: dict, windows: list[floa
     return out
 
 
-def windows_arg(text: str) -> list[float]:
-    """``--smooth``: comma-separated windows in seconds, each >= 0."""
-    try:
-        values = [float(v) for v in text.split(",")]
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a comma-separated list of numbers: {text!r}"
-                                         ) from None
-    if not values or any(not 0.0 <= v < 60.0 for v in values):
-        raise argparse.ArgumentTypeError(f"windows lie in 0..60 s: {text!r}")
-    return values
+def listed(kind: type, lo: float, hi: float, what: str):
+    """An argparse type: a comma-separated list of ``kind`` values in ``[lo, hi]``."""
+    def parse(text: str) -> list:
+        try:
+            values = [kind(v) for v in text.split(",")]
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"not a comma-separated list of {kind.__name__}s: {text!r}") from None
+        if not values or any(not lo <= v <= hi for v in values):
+            raise argparse.ArgumentTypeError(f"{what} lie in {lo:g}..{hi:g}: {text!r}")
+        return values
+    return parse
 
 
-def qualities_arg(text: str) -> list[int]:
-    """``--qualities``: comma-separated JPEG qualities, each 1..100."""
-    try:
-        values = [int(v) for v in text.split(",")]
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a comma-separated list of integers: {text!r}"
-                                         ) from None
-    if not values or any(not 1 <= v <= 100 for v in values):
-        raise argparse.ArgumentTypeError(f"JPEG qualities lie in 1..100: {text!r}")
-    return values
+#: ``--qualities``: JPEG qualities, each 1..100; ``--smooth``: windows in seconds, 0..60
+qualities_arg = listed(int, 1, 100, "JPEG qualities")
+windows_arg = listed(float, 0.0, 60.0, "windows (s)")
 
 
 def main() -> None:

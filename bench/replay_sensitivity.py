@@ -41,13 +41,25 @@ percept itself); prints the median relative difference of the two smoothed serie
 controller's window (``trials.sim.task.TAU_WINDOW_S``), the smoothed raw replay's median relative
 error against the exact τ (``raw_tau_err_in_window_w<W>``).
 
+``--noise-floor``: instead, how closely two cameras agree that see the same scene through
+different sensor noise. Two trials steered by exact percepts (so that the images cannot change
+the path), from the mean entry pose, with perfect odometry, differ only in their seed and so
+in the draw of their camera noise (Gaussian, ``pixel_std`` grey levels; seeds 0 and 1, and 2
+and 3 for the ranges). Their raw frames are replayed through the vision and compared
+(``camera_noise_median_rel_tau_diff``: the estimator's repeatability), and the first trial's
+frames as JPEG against its raw frames (``jpeg_median_rel_tau_diff``, the JPEG difference of
+this setting). Each also over the landmarks whose exact τ lies in the controller's window
+(``*_in_window``), and the first replay's error against the exact τ there
+(``tau_err_in_window``).
+
 ``--set vision.KEY=VALUE`` (repeatable): every replay of either kind with these estimator
 settings, and the reference then the raw frames' replay with them (not the trial's own
 percepts), e.g. ``--set vision.tracker.detector.fill_cells_to=0`` for the strongest-first
 tracker on the same frames (docs/recording.md).
 
     .venv/bin/python bench/replay_sensitivity.py [--stages | --detect-on-raw | --qualities Q,...
-                                                  | --smooth W,...] [--set vision.KEY=VALUE ...]
+                                                  | --smooth W,... | --noise-floor]
+                                                 [--set vision.KEY=VALUE ...]
 """
 
 from __future__ import annotations
@@ -66,11 +78,21 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(ROOT), str(ROOT / "tests")]
 
-from rosbag_helpers import measured, simulate, tau_differences, write_run  # noqa: E402
+from rosbag_helpers import (  # noqa: E402
+    CAMERA_HZ,
+    SECONDS,
+    Collector,
+    measured,
+    simulate,
+    tau_differences,
+    write_run,
+)
 
+from robots.odometry import OdometryNoiseModel  # noqa: E402
 from trials.recording.overrides import parse_overrides  # noqa: E402
 from trials.recording.rosbag_replay import replay_bag  # noqa: E402
 from trials.sim.task import TAU_WINDOW_S  # noqa: E402
+from trials.sim.trial import Trial, TrialConfig  # noqa: E402
 
 FRACTIONS = (1e-4, 1e-3, 1e-2, 1e-1, 1.0)
 
@@ -93,13 +115,14 @@ STAGES["all_gates_off"] = {k: v for name in ("no_forward_backward_check", "no_re
                            for k, v in STAGES[name].items()}
 
 
-def differences(a: list, b: list) -> list[float]:
+def differences(a: list, b: list, only: list[dict] | None = None) -> list[float]:
     """Relative time-to-transit differences of two replays' percepts, over the landmarks
-    both measured."""
+    both measured (and, with ``only``, in that frame's ``only`` too)."""
     rel = []
-    for pa, pb in zip(a, b, strict=True):
+    for i, (pa, pb) in enumerate(zip(a, b, strict=True)):
         ma, mb = measured(pa), measured(pb)
-        rel += [abs(mb[k][0] - ma[k][0]) / abs(ma[k][0]) for k in ma.keys() & mb.keys()]
+        keys = ma.keys() & mb.keys() if only is None else ma.keys() & mb.keys() & only[i].keys()
+        rel += [abs(mb[k][0] - ma[k][0]) / abs(ma[k][0]) for k in keys]
     return rel
 
 
@@ -233,6 +256,57 @@ def smoothing_differences(tmp: Path, run: object, base: dict, windows: list[floa
     return out
 
 
+#: ``--noise-floor``: the seed pairs (each pair one scene, two camera-noise draws)
+NOISE_SEEDS = ((0, 1), (2, 3))
+
+
+def noise_pair(tmp: Path, base: dict, seeds: tuple[int, int]) -> dict[str, float | int]:
+    """The ``--noise-floor`` figures of one pair of seeds (see the module docstring)."""
+    runs = []
+    for seed in seeds:
+        collector = Collector()
+        result = Trial(TrialConfig(seed=seed, perception="truth", entry_noise=False,
+                                   odometry_noise=OdometryNoiseModel.none(), timeout_s=SECONDS,
+                                   render_frames=True, camera_hz=CAMERA_HZ),
+                       sinks=[collector]).run()
+        collector.run.truth = list(result.truth_percepts)
+        runs.append(collector.run)
+    a, b = runs
+    poses = [[(s.x, s.y, s.theta, s.odom_x, s.odom_y, s.odom_theta) for s in r.samples]
+             for r in runs]
+    if poses[0] != poses[1]:
+        raise RuntimeError(f"--noise-floor: seeds {seeds} did not drive the same path")
+    if all(np.array_equal(fa.rgb, fb.rgb) for fa, fb in zip(a.frames, b.frames, strict=True)):
+        raise RuntimeError(f"--noise-floor: seeds {seeds} rendered the same frames")
+    tag = f"{seeds[0]}_{seeds[1]}"
+    raw = [replay(write_run("mcap", tmp / f"raw{tag}_{k}", r, "rgb8"), tmp / f"raw{tag}_{k}.csv",
+                  base) for k, r in enumerate(runs)]
+    jpeg = replay(write_run("mcap", tmp / f"jpeg{tag}", a, "jpeg", quality=90),
+                  tmp / f"jpeg{tag}.csv", base)
+    window = exact_in_window(a)
+    out: dict[str, float | int] = {}
+    for name, other in (("camera_noise", raw[1]), ("jpeg", jpeg)):
+        for suffix, only in (("", None), ("_in_window", window)):
+            rel = differences(raw[0], other, only)
+            out[f"{name}_median_rel_tau_diff{suffix}"] = float(f"{np.median(rel):.3g}")
+            out[f"{name}_pairs{suffix}"] = len(rel)
+    out["tau_err_in_window"] = error_in_window(a, raw[0])
+    return out
+
+
+def noise_floor(tmp: Path, base: dict) -> dict[str, float | int | list]:
+    """The ``--noise-floor`` figures: the first pair's, and each figure's range over the
+    pairs (``*_range``)."""
+    pairs = [noise_pair(tmp, base, seeds) for seeds in NOISE_SEEDS]
+    out: dict[str, float | int | list] = dict(pairs[0])
+    for key in pairs[0]:
+        if "pairs" not in key:
+            out[f"{key}_range"] = [min(p[key] for p in pairs), max(p[key] for p in pairs)]
+    out["seed_pairs"] = [list(s) for s in NOISE_SEEDS]
+    out["pixel_std"] = TrialConfig().pixel_std
+    return out
+
+
 def listed(kind: type, lo: float, hi: float, what: str):
     """An argparse type: a comma-separated list of ``kind`` values in ``[lo, hi]``."""
     def parse(text: str) -> list:
@@ -263,6 +337,8 @@ def main() -> None:
                       help="the JPEG difference at each of these JPEG qualities")
     what.add_argument("--smooth", type=windows_arg, metavar="W1,W2,...",
                       help="the JPEG difference with each landmark's tau smoothed over W s")
+    what.add_argument("--noise-floor", action="store_true",
+                      help="two camera-noise draws of one scene against each other")
     parser.add_argument("--set", action="append", default=[], metavar="vision.KEY=VALUE",
                         help="estimator settings for every replay (repeatable)")
     args = parser.parse_args()
@@ -273,6 +349,9 @@ def main() -> None:
     logging.disable(logging.WARNING)  # the default-mount warning of every replay
     out: dict[str, float | int] = {}
     with tempfile.TemporaryDirectory() as tmp:
+        if args.noise_floor:
+            print(json.dumps(noise_floor(Path(tmp), base)))
+            return
         run, _ = simulate(Path(tmp) / "trial_bag")
         if args.stages:
             print(json.dumps(stage_differences(Path(tmp), run, base)))

@@ -115,15 +115,26 @@ STAGES["all_gates_off"] = {k: v for name in ("no_forward_backward_check", "no_re
                            for k, v in STAGES[name].items()}
 
 
+def taus_of(percepts: list) -> list[dict[str, float]]:
+    """Per frame, the time-to-transit of each landmark the images measured."""
+    return [{k: v[0] for k, v in measured(p).items()} for p in percepts]
+
+
+def relative(a: list[dict[str, float]], b: list[dict[str, float]],
+             only: list[dict] | None = None) -> list[float]:
+    """``|b - a| / |a|`` per frame over the landmarks in both (and, with ``only``, in that
+    frame's ``only`` too): ``b`` a replay against ``a``, or against the exact τ."""
+    rel = []
+    for i, (ta, tb) in enumerate(zip(a, b, strict=True)):
+        keys = ta.keys() & tb.keys() if only is None else ta.keys() & tb.keys() & only[i].keys()
+        rel += [abs(tb[k] - ta[k]) / abs(ta[k]) for k in keys]
+    return rel
+
+
 def differences(a: list, b: list, only: list[dict] | None = None) -> list[float]:
     """Relative time-to-transit differences of two replays' percepts, over the landmarks
     both measured (and, with ``only``, in that frame's ``only`` too)."""
-    rel = []
-    for i, (pa, pb) in enumerate(zip(a, b, strict=True)):
-        ma, mb = measured(pa), measured(pb)
-        keys = ma.keys() & mb.keys() if only is None else ma.keys() & mb.keys() & only[i].keys()
-        rel += [abs(mb[k][0] - ma[k][0]) / abs(ma[k][0]) for k in keys]
-    return rel
+    return relative(taus_of(a), taus_of(b), only)
 
 
 def replay(bag: Path, out: Path, overrides: dict) -> list:
@@ -209,7 +220,7 @@ def smoothed(percepts: list, window_s: float) -> list[dict[str, float]]:
     """Per frame, each measured landmark's time-to-transit as the median over the frames of the
     last ``window_s`` seconds of ``τ_j - (t - t_j)`` (its value carried along ``τ̇ = -1``)."""
     t = np.array([p.t for p in percepts])
-    taus = [{k: v[0] for k, v in measured(p).items()} for p in percepts]
+    taus = taus_of(percepts)
     out = []
     for i in range(len(percepts)):
         first = int(np.searchsorted(t, t[i] - window_s - 1e-9))
@@ -230,11 +241,7 @@ def exact_in_window(run: object) -> list[dict[str, float]]:
 def error_in_window(run: object, percepts: list) -> float:
     """The median relative error of ``percepts``' time-to-transit against the exact τ, over
     the landmarks measured whose exact τ lies in the controller's window."""
-    err = []
-    for p, q in zip(percepts, exact_in_window(run), strict=True):
-        m = measured(p)
-        err += [abs(m[k][0] - q[k]) / q[k] for k in m.keys() & q.keys()]
-    return float(f"{np.median(err):.3g}")
+    return float(f"{np.median(relative(exact_in_window(run), taus_of(percepts))):.3g}")
 
 
 def smoothing_differences(tmp: Path, run: object, base: dict, windows: list[float]
@@ -246,10 +253,8 @@ def smoothing_differences(tmp: Path, run: object, base: dict, windows: list[floa
     exact = exact_in_window(run)
     out: dict[str, float | int] = {}
     for w in windows:
-        rel, err = [], []
-        for a, b, q in zip(smoothed(raw, w), smoothed(jpeg, w), exact, strict=True):
-            rel += [abs(b[k] - a[k]) / abs(a[k]) for k in a.keys() & b.keys()]
-            err += [abs(a[k] - q[k]) / q[k] for k in a.keys() & q.keys()]
+        a = smoothed(raw, w)
+        rel, err = relative(a, smoothed(jpeg, w)), relative(exact, a)
         out[f"jpeg_median_rel_tau_diff_w{w:g}"] = float(f"{np.median(rel):.3g}")
         out[f"raw_tau_err_in_window_w{w:g}"] = float(f"{np.median(err):.3g}")
         out[f"pairs_w{w:g}"] = len(rel)

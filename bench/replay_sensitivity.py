@@ -107,7 +107,7 @@ STAGES: dict[str, dict[str, float | bool]] = {
     "no_min_rate_gate": {"vision.loom.min_rate_px_s": 1e-3},
     "coarse_voting_bins": {"vision.voting.bin_width": 1.0},
     "no_pose_correction": {"vision.correct_pose": False},
-    "longer_fit_window": {"vision.loom.fit_window_s": 0.6},
+    "longer_fit_window": {"vision.loom.fit_window_s": 0.6, "vision.tracker.history": 25},
 }
 STAGES["all_gates_off"] = {k: v for name in ("no_forward_backward_check", "no_reassociation",
                                              "no_residual_gate", "no_tangential_gate",

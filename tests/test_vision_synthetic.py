@@ -8,6 +8,7 @@ loom, derotation, voting and the estimator against the exact geometry of the cyl
 
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import dataclass, field
 
@@ -666,3 +667,57 @@ def test_every_detector_option_tracks(detector) -> None:
         tab = tr.update(_shift(base, 0.5 * k, 0.2 * k), k / 30)
     assert len(tab) >= 60
     assert (tab.age >= 4).sum() >= 40  # tracked through all four frames
+
+
+# --- the tracker's history against the loom fit window ------------------------------------------
+
+def _percept_taus(scene, n: int, rate_hz: float, fit_window_s: float, history: int) -> list:
+    from vision.estimator import EstimatorConfig, LoomEstimator
+    from vision.loom import LoomConfig
+    from vision.tracks import TrackerConfig
+
+    intr = Intr()
+    cfg = EstimatorConfig(tracker=TrackerConfig(history=history),
+                          loom=LoomConfig(fit_window_s=fit_window_s))
+    lms = {f"t{i}": tuple(r[:3]) for i, r in enumerate(scene.cylinders)}
+    est = LoomEstimator(intr, "forward", lms, config=cfg)
+    taus = []
+    for o in drive(n, 1.0, 0.0, rate_hz):
+        p = est.update(scene.render(o.x, o.y, o.theta, intr, "forward", (0.0, 0.0, 0.3)), o)
+        taus.append(sorted((k, round(lp.time_to_transit, 9)) for k, lp in p.landmarks.items()
+                           if lp.valid))
+    return taus
+
+
+def test_a_history_shorter_than_the_fit_window_is_reported_once(corridor_scene, caplog) -> None:
+    """The history is counted in frames and the fit window in seconds, so which is longer
+    depends on the camera's rate. A 1 s window at 40 Hz needs 41 frames: with fewer, the fits
+    are cut short (the percepts differ from those of a history that spans the window) and the
+    estimator says so once, naming the setting that fixes it; once the history spans the
+    window, more history changes nothing."""
+    with caplog.at_level(logging.WARNING, logger="vision.estimator"):
+        short = _percept_taus(corridor_scene, 60, 40.0, 1.0, 16)
+    warned = [r.getMessage() for r in caplog.records if r.levelno == logging.WARNING]
+    assert len(warned) == 1 and "vision.tracker.history to at least 41" in warned[0]
+    assert "0.375 s" in warned[0]  # 15 frame intervals of 25 ms
+    caplog.clear()
+    with caplog.at_level(logging.WARNING, logger="vision.estimator"):
+        spanning = _percept_taus(corridor_scene, 60, 40.0, 1.0, 41)
+        longer = _percept_taus(corridor_scene, 60, 40.0, 1.0, 64)
+    assert not caplog.records
+    assert spanning == longer
+    assert spanning[-1] and short[-1] != spanning[-1]
+
+
+@pytest.mark.parametrize("rate_hz, warns", [(30.0, False), (60.0, False), (85.0, False),
+                                            (90.0, True)])
+def test_the_default_history_spans_the_default_window_up_to_85_hz(rate_hz, warns, caplog) -> None:
+    """Cameras log at 30 or 60 Hz: the default settings must not cut their fits short."""
+    from vision.estimator import LoomEstimator
+
+    est = LoomEstimator(Intr(), "forward")
+    img = _shift(_texture_image(3), 0.0, 0.0)
+    with caplog.at_level(logging.WARNING, logger="vision.estimator"):
+        for k in range(40):
+            est.update(img, Odo(k / rate_hz, 1.0, 0.0))
+    assert bool(caplog.records) == warns

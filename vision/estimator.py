@@ -176,6 +176,7 @@ class LoomEstimator:
         self.leader_appearance = leader
         self._detector = LeaderDetector(leader, self.config.leader) if leader else None
         self._leader = LeaderTracker(self.view, leader, self.config.leader) if leader else None
+        self._window_checked = False
         self.reset()
 
     def reset(self) -> None:
@@ -198,6 +199,22 @@ class LoomEstimator:
     def _image(self, frame: Any) -> tuple[NDArray[np.uint8], NDArray[np.uint8] | None]:
         return read_image(frame, self.view.width, self.view.height)
 
+    def _check_fit_window(self, times: NDArray[np.float64]) -> None:
+        """Once the tracker's history is full: warn if it spans less than the loom fit window,
+        which would then be cut short without a word (the history is a number of frames, the
+        window a time, and which is longer depends on the frame rate)."""
+        self._window_checked = True
+        frames = len(times)
+        step = float(np.median(np.diff(times)))
+        window = self.config.loom.fit_window_s
+        if times[-1] - times[0] + 0.5 * step < window:
+            logger.warning(
+                "vision.loom.fit_window_s is %.3g s but vision.tracker.history keeps %d frames, "
+                "%.3g s at this camera's %.3g Hz: the loom fits use %.3g s; set "
+                "vision.tracker.history to at least %d", window, frames,
+                times[-1] - times[0], 1.0 / step, times[-1] - times[0],
+                math.ceil(window / step - 1e-9) + 1)
+
     def _odometry(self, odometry: Any) -> OdometrySample:
         return read_odometry(odometry, self._pose, self._t_last)
 
@@ -218,6 +235,8 @@ class LoomEstimator:
                 m = cfg.leader_margin_px
                 exclude[max(0, y - m):y + h + m, max(0, x - m):x + w + m] = True
         table = self.tracker.update(gray, odo.t, exclude)
+        if not self._window_checked and np.isfinite(table.times[0]):
+            self._check_fit_window(table.times)
         self._speeds = shifted(self._speeds, odo.v)
         self._yaw_rates = shifted(self._yaw_rates, odo.omega)
         filt = self._predict(odo)

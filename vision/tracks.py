@@ -71,7 +71,9 @@ class TrackerConfig:
         max_tracks: cap on live tracks.
         min_tracks: re-detect whenever fewer are alive.
         redetect_every: also top up every this many frames while below ``max_tracks``.
-        history: frames of pixel history kept per track (>= the loom fit window).
+        history: frames of pixel history kept per track. It must span the loom fit window
+            (``vision.loom.LoomConfig.fit_window_s``), else the fits are cut to the history
+            and the estimator warns once: 24 frames span the default 0.27 s up to 85 Hz.
         max_age: tracks observed in more frames than this are retired.
         win_px: Lucas-Kanade window (odd, px).
         levels: pyramid levels above the base image.
@@ -103,7 +105,7 @@ class TrackerConfig:
     max_tracks: int = 180
     min_tracks: int = 120
     redetect_every: int = 3
-    history: int = 16
+    history: int = 24
     max_age: int = 240
     win_px: int = 9
     levels: int = 3

@@ -89,10 +89,15 @@ from rosbag_helpers import (  # noqa: E402
 )
 
 from robots.odometry import OdometryNoiseModel  # noqa: E402
-from trials.recording.overrides import parse_overrides  # noqa: E402
+from trials.recording.overrides import (  # noqa: E402
+    apply_overrides,
+    overrides_under,
+    parse_overrides,
+)
 from trials.recording.rosbag_replay import replay_bag  # noqa: E402
 from trials.sim.task import TAU_WINDOW_S  # noqa: E402
 from trials.sim.trial import Trial, TrialConfig  # noqa: E402
+from vision.estimator import EstimatorConfig  # noqa: E402
 
 FRACTIONS = (1e-4, 1e-3, 1e-2, 1e-1, 1.0)
 
@@ -349,6 +354,9 @@ def main() -> None:
     args = parser.parse_args()
     try:
         base = parse_overrides(args.set)
+        # applied once here so that an unknown field or a refused value is one line, not a
+        # traceback from inside the first replay
+        apply_overrides(EstimatorConfig(), overrides_under(base, "vision"), "vision")
     except ValueError as exc:
         parser.error(str(exc))
     logging.disable(logging.WARNING)  # the default-mount warning of every replay

@@ -359,7 +359,10 @@ def main() -> None:
         apply_overrides(EstimatorConfig(), overrides_under(base, "vision"), "vision")
     except ValueError as exc:
         parser.error(str(exc))
-    logging.disable(logging.WARNING)  # the default-mount warning of every replay
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    # every replay says that the bag has no mount and the default is taken; other warnings
+    # (a fit window longer than the tracker's history, say) are shown
+    logging.getLogger("trials.recording.rosbag_replay").setLevel(logging.ERROR)
     out: dict[str, float | int] = {}
     with tempfile.TemporaryDirectory() as tmp:
         if args.noise_floor:

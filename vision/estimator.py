@@ -204,16 +204,15 @@ class LoomEstimator:
         which would then be cut short without a word (the history is a number of frames, the
         window a time, and which is longer depends on the frame rate)."""
         self._window_checked = True
-        frames = len(times)
+        span = float(times[-1] - times[0])
         step = float(np.median(np.diff(times)))
         window = self.config.loom.fit_window_s
-        if times[-1] - times[0] + 0.5 * step < window:
+        if span + 0.5 * step < window:
             logger.warning(
                 "vision.loom.fit_window_s is %.3g s but vision.tracker.history keeps %d frames, "
                 "%.3g s at this camera's %.3g Hz: the loom fits use %.3g s; set "
-                "vision.tracker.history to at least %d", window, frames,
-                times[-1] - times[0], 1.0 / step, times[-1] - times[0],
-                math.ceil(window / step - 1e-9) + 1)
+                "vision.tracker.history to at least %d", window, len(times), span, 1.0 / step,
+                span, math.ceil(window / step - 1e-9) + 1)
 
     def _odometry(self, odometry: Any) -> OdometrySample:
         return read_odometry(odometry, self._pose, self._t_last)

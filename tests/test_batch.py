@@ -18,6 +18,7 @@ import signal
 import subprocess
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -143,6 +144,33 @@ def test_sweep_keys_reach_the_config() -> None:
     assert c1.odometry_noise.omega_std == TrialConfig().odometry_noise.omega_std
 
 
+def test_vision_keys_sweep_the_estimators_settings_as_typed_values() -> None:
+    """``--set vision.GROUP.FIELD=...`` reaches ``TrialConfig.vision`` with the value typed
+    by the estimator's field (a JSON array for a tuple, split at the commas outside brackets),
+    each value its own trial id, and a bad key or value is refused naming it."""
+    from trials.batch.task import trial_id
+    from vision.estimator import EstimatorConfig
+
+    key, values = keys.parse_set("vision.loom.fit_window_s=0.27,1")
+    assert (key, values) == ("vision.loom.fit_window_s", [0.27, 1.0])
+    assert keys.parse_set("vision.tracker.detector.grid=[8,6],[4, 3]")[1] == [(8, 6), (4, 3)]
+    configs, labels = keys.product(TrialConfig(), [(key, values),
+                                                   ("supervisor.safety_radius", [0.3])], [4])
+    assert [c.vision.loom.fit_window_s for c in configs] == [0.27, 1.0]
+    default = EstimatorConfig()
+    assert configs[1].vision.tracker == default.tracker  # the other settings stay the defaults
+    assert configs[1].supervisor.safety_radius == 0.3
+    assert labels[1] == {key: 1.0, "supervisor.safety_radius": 0.3, "seed": 4}
+    assert len({trial_id(c) for c in configs} | {trial_id(replace(configs[0], vision=None))}) == 3
+    for text, message in [("vision.loom.fit_window=1", "unknown field 'fit_window' of LoomConfig"),
+                          ("vision.loom.fit_window_s=abc", "must be a number, got 'abc'"),
+                          ("vision.loom.fit_window_s=-1", "fit_window_s must be > 0"),
+                          ("vision.loom=1", "is a group of settings"),
+                          ("vision.tracker.detector.grid=[8]", "an array of 2")]:
+        with pytest.raises(keys.SweepKeyError, match=message):
+            keys.parse_set(text)
+
+
 def test_a_text_supervisor_key_parses_as_text() -> None:
     """``--set supervisor.collision_target=feature`` (docs/populations.md): the value is
     parsed by the field's type, text here, not as a number."""
@@ -155,7 +183,10 @@ def test_a_text_supervisor_key_parses_as_text() -> None:
 
 
 @pytest.mark.parametrize("argv, message", [
-    (["--set", "camera.nothing=1"], "--set camera.nothing: unknown key"),
+    (["--set", "camera.nothing=1"], "--set camera.nothing: unknown camera setting; known: "
+                                  "camera.pixel_std"),
+    (["--set", "vision.loom.fit_window_s=0"], "--set vision.loom.fit_window_s=0 rejected: loom "
+                                                   "fit_window_s must be > 0"),
     (["--set", "camera.pixel_std=a"], "--set camera.pixel_std: 'a' is not a number"),
     (["--set", "latency_frames=1.5"], "--set latency_frames: '1.5' is not an integer"),
     (["--set", "perception=sonar"], "perception"),
@@ -246,7 +277,23 @@ def test_any_set_text_parses_or_is_one_sweep_key_error(text: str) -> None:
     except keys.SweepKeyError as exc:
         assert "\n" not in str(exc) or "\n" in text
     else:
-        assert key in keys.sweep_keys() and values
+        assert (key in keys.sweep_keys() or key.startswith("vision.")) and values
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.text(max_size=40))
+def test_any_vision_set_text_parses_or_is_one_sweep_key_error(text: str) -> None:
+    """``vision.*`` values are JSON checked against the estimator's settings: whatever the
+    text, a typed value of an existing setting or one SweepKeyError line."""
+    from vision.estimator import EstimatorConfig
+
+    try:
+        key, values = keys.parse_set("vision." + text)
+    except keys.SweepKeyError as exc:
+        assert "\n" not in str(exc) or "\n" in text
+    else:
+        [config], _ = keys.product(TrialConfig(), [(key, values[:1])], [0])
+        assert isinstance(config.vision, EstimatorConfig)
 
 
 @settings(max_examples=100, deadline=None)

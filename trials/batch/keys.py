@@ -16,20 +16,28 @@ Keys (values are parsed by the type of the setting they change):
 - ``odometry`` (``none`` or ``default``) and ``odometry.FIELD`` for each field of
   :class:`robots.odometry.OdometryNoiseModel`;
 - ``supervisor.FIELD`` for each field of :class:`controllers.supervisor.SupervisorConfig`,
-  starting from the world's default strategy parameters.
+  starting from the world's default strategy parameters;
+- ``vision.GROUP.FIELD``, any setting of the vision estimator
+  (:class:`vision.estimator.EstimatorConfig`, e.g. ``vision.loom.fit_window_s``), the dotted
+  paths ``loomlab replay --set`` takes (docs/vision.md, "Settings"); its values are JSON
+  (``0.27``, ``true``, ``[8, 6]``, or a bare word for a string).
 
-Supervisor keys are applied after every other key, so they start from the swept world.
+Supervisor keys are applied after every other key, so they start from the swept world. Values
+are separated by commas outside brackets, so ``vision.tracker.detector.grid=[8,6],[4,3]`` is
+two values.
 """
 
 from __future__ import annotations
 
 import itertools
+import json
 from collections.abc import Iterable, Sequence
 from dataclasses import fields, replace
 from typing import Any
 
 from controllers.supervisor import SupervisorConfig
 from robots.odometry import OdometryNoiseModel
+from trials.recording.overrides import SettingError, apply_overrides
 from trials.sim.camera_file import camera_file_settings
 from trials.sim.config import TrialConfig, default_supervisor_config
 from worlds.loader import load_world
@@ -40,7 +48,7 @@ class SweepKeyError(ValueError):
 
 
 # TrialConfig fields that cannot be swept (set by the batch or not scalar).
-_NOT_SWEPT = {"seed", "supervisor", "odometry_noise", "vehicles", "camera_intrinsics",
+_NOT_SWEPT = {"seed", "supervisor", "vision", "odometry_noise", "vehicles", "camera_intrinsics",
               "camera_mount", "render_frames", "overlay"}
 _CAMERA = {"pixel_std": "pixel_std", "blur_exposure_s": "blur_exposure_s",
            "blur_samples": "blur_samples", "brightness_jitter": "brightness_jitter",
@@ -60,7 +68,27 @@ def sweep_keys() -> list[str]:
     """Every accepted key, for help texts and error messages."""
     return (sorted(_TYPES) + [f"camera.{k}" for k in _CAMERA] + ["camera.file", "odometry"]
             + [f"odometry.{f.name}" for f in fields(OdometryNoiseModel)]
-            + [f"supervisor.{f.name}" for f in fields(SupervisorConfig)])
+            + [f"supervisor.{f.name}" for f in fields(SupervisorConfig)]
+            + ["vision.GROUP.FIELD (docs/vision.md)"])
+
+
+class _Vision:
+    """The kind of a ``vision.*`` key: JSON values, checked against the estimator's settings."""
+
+
+def _estimator_config(base: Any = None) -> Any:
+    from vision.estimator import EstimatorConfig  # the estimator's settings, when swept
+
+    return base if base is not None else EstimatorConfig()
+
+
+def _vision_settings(base: Any, settings: dict[str, Any]) -> Any:
+    """``base`` (``None``: the defaults) with the ``vision.`` keys of ``settings`` (without
+    that prefix) applied; raises SweepKeyError naming the key and why."""
+    try:
+        return apply_overrides(_estimator_config(base), settings, "vision")
+    except SettingError as exc:
+        raise SweepKeyError(f"--set {exc}".replace("--set setting ", "--set ", 1)) from None
 
 
 def _kind(key: str) -> type:
@@ -76,14 +104,26 @@ def _kind(key: str) -> type:
         return type(getattr(OdometryNoiseModel(), tail))
     if head == "supervisor" and tail in {f.name for f in fields(SupervisorConfig)}:
         return type(getattr(SupervisorConfig(), tail))
+    if head == "vision" and tail:
+        return _Vision
     if key == "seed":
         raise SweepKeyError("--set seed: seeds are given by --seeds START:STOP")
+    under = [k for k in sweep_keys() if k.startswith(head + ".")] if tail else []
+    if under:  # a group's key misspelt: name that group's keys
+        raise SweepKeyError(f"--set {key}: unknown {head} setting; known: {', '.join(under)}")
     raise SweepKeyError(f"--set {key}: unknown key; known keys: {', '.join(sweep_keys())}")
 
 
 def parse_value(key: str, text: str) -> Any:
     """One value of ``key`` from its text (bool: true/false/yes/no/1/0)."""
     kind, raw = _kind(key), text.strip()
+    if kind is _Vision:
+        try:
+            value = json.loads(raw)
+        except (json.JSONDecodeError, RecursionError):
+            value = raw
+        checked = _vision_settings(None, {key.partition(".")[2]: value})
+        return _get_path(checked, key.split(".")[1:])
     if kind is bool:
         low = raw.lower()
         if low in ("true", "yes", "1", "on"):
@@ -108,10 +148,30 @@ def parse_set(text: str) -> tuple[str, list[Any]]:
     key = key.strip()
     if not sep or not key:
         raise SweepKeyError(f"--set {text!r}: expected KEY=V1,V2,...")
-    parsed = [parse_value(key, v) for v in values.split(",")]
+    parsed = [parse_value(key, v) for v in _split_values(values)]
     if len(set(map(repr, parsed))) != len(parsed):
         raise SweepKeyError(f"--set {key}: a value is given twice ({values})")
     return key, parsed
+
+
+def _split_values(text: str) -> list[str]:
+    """``text`` split at the commas outside ``[...]`` and ``{...}``."""
+    parts, depth, start = [], 0, 0
+    for i, ch in enumerate(text):
+        if ch in "[{":
+            depth += 1
+        elif ch in "]}":
+            depth = max(depth - 1, 0)
+        elif ch == "," and depth == 0:
+            parts.append(text[start:i])
+            start = i + 1
+    return [*parts, text[start:]]
+
+
+def _get_path(obj: Any, path: list[str]) -> Any:
+    for name in path:
+        obj = getattr(obj, name)
+    return obj
 
 
 def apply(config: TrialConfig, settings: dict[str, Any]) -> TrialConfig:
@@ -123,6 +183,7 @@ def apply(config: TrialConfig, settings: dict[str, Any]) -> TrialConfig:
     changes: dict[str, Any] = {}
     odometry: dict[str, Any] = {}
     supervisor: dict[str, Any] = {}
+    vision: dict[str, Any] = {}
     odo_base = config.odometry_noise
     for key, value in settings.items():
         _kind(key)
@@ -143,6 +204,8 @@ def apply(config: TrialConfig, settings: dict[str, Any]) -> TrialConfig:
             odometry[tail] = value
         elif head == "supervisor":
             supervisor[tail] = value
+        elif head == "vision":
+            vision[tail] = value
         else:
             changes[key] = value
     try:
@@ -155,6 +218,8 @@ def apply(config: TrialConfig, settings: dict[str, Any]) -> TrialConfig:
             base = out.supervisor or default_supervisor_config(load_world(out.world,
                                                                           scale=out.scale))
             out = replace(out, supervisor=replace(base, **supervisor))
+        if vision:
+            out = replace(out, vision=_vision_settings(out.vision, vision))
     except (ValueError, FileNotFoundError) as exc:
         shown = ", ".join(f"{k}={v}" for k, v in settings.items())
         raise SweepKeyError(f"--set {shown}: {exc}") from None

@@ -179,6 +179,36 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--record-format", choices=("mcap", "ros2"), default="mcap",
                         help="--record as loomlab MCAP (default) or as a ROS 2 bag directory "
                              "(MCAP storage, standard messages, for ros2 bag play)")
+    parser.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
+                        help="change a setting of the vision estimator (vision.GROUP.FIELD, "
+                             "e.g. vision.loom.fit_window_s=0.6, the keys of loomlab replay "
+                             "--set) or of the strategy (supervisor.FIELD, e.g. "
+                             "supervisor.safety_radius=0.4); repeatable (docs/trials.md)")
+
+
+#: The settings ``loomlab run --set`` changes (the rest have options of their own).
+SET_ROOTS = ("vision", "supervisor")
+
+
+def parse_run_sets(items: list[str]) -> dict[str, Any]:
+    """``--set KEY=VALUE`` items -> ``{key: value}``, each value checked against its setting
+    (:mod:`trials.batch.keys`); raises ``SweepKeyError`` naming a malformed item."""
+    from trials.batch.keys import SweepKeyError, parse_value
+
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise SweepKeyError(f"--set {item!r}: expected KEY=VALUE, e.g. "
+                                f"vision.loom.fit_window_s=0.6")
+        if key.partition(".")[0] not in SET_ROOTS or "." not in key:
+            raise SweepKeyError(f"--set {key}: loomlab run sets vision.* and supervisor.* "
+                                f"settings (the others have options of their own)")
+        if key in out:
+            raise SweepKeyError(f"--set {key}: given twice")
+        out[key] = parse_value(key, text)
+    return out
 
 
 def config_from_args(args: argparse.Namespace) -> TrialConfig:
@@ -186,14 +216,20 @@ def config_from_args(args: argparse.Namespace) -> TrialConfig:
     from contract.checks import check_number
 
     check_number("--duration (s)", args.duration, gt=0)  # named as typed, not as timeout_s
+    sets = parse_run_sets(getattr(args, "sets", []))
     w, h = args.resolution
     settings = {"width": w, "height": h, **noise_settings(args)}
-    return TrialConfig(world=args.world, seed=args.seed,
+    config = TrialConfig(world=args.world, seed=args.seed,
                        perception=getattr(args, "perceiver", None) or args.perception,
                        controller=getattr(args, "controller", None) or "plan",
                        leader=args.leader, timeout_s=args.duration, speed=args.speed,
                        scale=args.scale, entry_noise=not args.no_entry_noise,
                        render_frames=not args.no_video, overlay=not args.no_video, **settings)
+    if not sets:
+        return config
+    from trials.batch.keys import apply
+
+    return apply(config, sets)
 
 
 def summary_table(result: TrialResult) -> str:

@@ -7,7 +7,7 @@ The strategy parameters scale with the world (:func:`default_supervisor_config`)
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -27,6 +27,9 @@ from trials.sim.vehicle import (
     spec_name,
 )
 from worlds.types import World
+
+if TYPE_CHECKING:
+    from vision.estimator import EstimatorConfig
 
 FOLLOWER, LEADER = "follower", "leader"
 CAMERA_MOUNT = CameraMount.forward()  # every vehicle's camera (rendering and the metrics)
@@ -83,6 +86,9 @@ class TrialConfig:
             or recording sinks).
         overlay: draw the vision debug overlay into each of the subject's frame samples.
         supervisor: strategy parameters (``None``: :func:`default_supervisor_config`).
+        vision: the settings of every ``"vision"`` perceiver's estimator
+            (:class:`vision.estimator.EstimatorConfig`; ``None``: its defaults). They go into
+            the trial's recording, so a replay of it measures with them.
         odometry_noise: the distributions each rover's odometry noise is drawn from
             (:class:`robots.odometry.OdometryNoiseModel`; its default is realistic wheel
             odometry, ``OdometryNoiseModel.none()`` is perfect odometry).
@@ -125,6 +131,7 @@ class TrialConfig:
     render_frames: bool = False
     overlay: bool = False
     supervisor: SupervisorConfig | None = None
+    vision: EstimatorConfig | None = None
     odometry_noise: OdometryNoiseModel = OdometryNoiseModel()
     pixel_std: float = 2.0
     controller: Any = "plan"
@@ -152,6 +159,9 @@ class TrialConfig:
             raise TrialConfigError(f"odometry_noise must be an OdometryNoiseModel, got "
                                    f"{self.odometry_noise!r}")
         check_number("pixel_std", self.pixel_std, error=TrialConfigError, ge=0)
+        if self.vision is not None and not _is_estimator_config(self.vision):
+            raise TrialConfigError(f"vision must be a vision.estimator.EstimatorConfig or None, "
+                                   f"got {self.vision!r}")
         try:
             self.camera_noise_model()
         except CameraNoiseError as exc:
@@ -339,12 +349,19 @@ class TrialResult:
         return np.asarray(self.logs[vehicle or self.subject].pose, float)[:, :2]
 
 
+def _is_estimator_config(value: Any) -> bool:
+    from vision.estimator import EstimatorConfig  # imported when a trial sets one
+
+    return isinstance(value, EstimatorConfig)
+
+
 def trial_settings(config: TrialConfig, supervisor: SupervisorConfig | None) -> dict[str, Any]:
-    """The JSON-ready settings of a trial for its metadata (factories by name)."""
+    """The JSON-ready settings of a trial for its metadata (factories by name); ``vision``
+    only when the trial sets it (a replay of the recording measures with it)."""
     out: dict[str, Any] = {}
     for k, v in vars(config).items():
-        if k == "supervisor":
-            continue
+        if k == "supervisor" or (k == "vision" and v is None):
+            continue  # the supervisor's is below; default vision settings are not written
         if k in ("perception", "controller"):
             out[k] = spec_name(v)
         elif k == "vehicles":

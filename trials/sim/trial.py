@@ -224,7 +224,7 @@ class Trial:
                                  landmarks, camera,
                                  specs[vc.follows] if vc.follows is not None else None,
                                  c.seed, c.drive_speed, (c.rendered_intrinsics(), c.mounted()),
-                                 (c.intrinsics(), c.calibrated_mount()))
+                                 (c.intrinsics(), c.calibrated_mount()), c.vision)
             perceiver = build_perceiver(vc.perception, ctx)
             if not (frames_wanted or getattr(perceiver, "uses_camera", False)):
                 camera = None  # a custom perceiver that turned out not to use it

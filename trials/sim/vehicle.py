@@ -148,6 +148,8 @@ class VehicleContext:
             ``optics``. The built-in
             vision perceiver uses it, and so should a perceiver that works from the image
             geometry.
+        vision_config: the built-in vision perceiver's estimator settings
+            (``TrialConfig.vision``; ``None``: the defaults).
     """
 
     name: str
@@ -161,6 +163,7 @@ class VehicleContext:
     speed: float
     optics: tuple[Any, Any] | None = None
     calibration: tuple[Any, Any] | None = None
+    vision_config: Any = None
 
     @property
     def remembered(self) -> dict[str, tuple[float, float]]:
@@ -342,7 +345,8 @@ def build_perceiver(perception: Any, ctx: VehicleContext) -> Perceiver:
         if ctx.camera is None:
             raise TrialConfigError(f"vehicle {ctx.name!r}: vision perception needs a camera")
         intr, mount = ctx.calibration or (ctx.camera.intrinsics, ctx.camera.mount)
-        return VisionPerceiver.build(intr, mount, dict(ctx.landmarks), ctx.leader_spec)
+        return VisionPerceiver.build(intr, mount, dict(ctx.landmarks), ctx.leader_spec,
+                                     ctx.vision_config)
     what = f"vehicle {ctx.name!r} perception {spec_name(perception)}"
     obj = _built(_factory(perception, f"vehicle {ctx.name!r} perception"), ctx, what)
     if not (callable(getattr(obj, "perceive", None))):

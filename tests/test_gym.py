@@ -130,6 +130,9 @@ def test_200_resets_grow_rss_by_less_than_5_percent() -> None:
     ({"dynamics": "kinematic", "perception": "vision"}, "kinematic"),
     ({"observation": "pixels"}, "observation"),
     ({"camera_noise": {"blur_samples": 0}}, "blur_samples"),
+    ({"vision": {"loom.window": 1.0}}, "unknown field 'window' of LoomConfig"),
+    ({"vision": {"loom.fit_window_s": -1.0}}, "fit_window_s must be > 0"),
+    ({"vision": 3}, "vision must be an EstimatorConfig or a dict"),
 ])
 def test_bad_kwargs_raise_one_clear_error_at_make(kwargs, name) -> None:
     before = free_client_id()
@@ -383,6 +386,25 @@ def test_camera_noise_settings_reach_the_camera() -> None:
     jitter = {"pixel_std": 0.0, "brightness_jitter": 0.2}
     assert np.array_equal(frame(jitter), frame(jitter))
     assert np.abs(frame(jitter) - clean).mean() > 1.0
+
+
+def test_vision_settings_reach_the_estimator() -> None:
+    """``vision={...}``: the estimator's settings (here a 1 s loom fit window): the same
+    straight drive's percepts agree over the first frames, when both windows hold the same
+    history, and differ after 1 s."""
+    def observations(vision):
+        env = gymnasium.make("loomlab/CorridorPercept-v0", perception="vision", vision=vision)
+        obs, _ = env.reset(seed=0)
+        out = [obs]
+        for _ in range(45):
+            out.append(env.step(np.zeros(1, np.float32))[0])
+        env.close()
+        return np.array(out)
+
+    default = observations(None)
+    long = observations({"loom.fit_window_s": 1.0, "tracker.history": 31})
+    assert np.array_equal(default[:5], long[:5])
+    assert (np.abs(default[35:] - long[35:]) > 1e-6).any(axis=1).all()
 
 
 def test_calibration_errors_are_drawn_per_episode_from_its_seed() -> None:

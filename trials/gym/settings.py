@@ -9,6 +9,7 @@ a PyBullet client.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -132,6 +133,26 @@ def _calibration(value: Any) -> tuple[dict[str, float], dict[str, tuple[float, f
     return fixed, ranges
 
 
+def _vision(vision: Any) -> Any:
+    """The ``vision`` kwarg: ``None``, an ``EstimatorConfig``, or a dict of its dotted settings
+    (``{"loom.fit_window_s": 0.6}``, the keys of ``loomlab replay --set vision.*``)."""
+    if vision is None:
+        return None
+    from trials.recording.overrides import SettingError, apply_overrides
+    from vision.estimator import EstimatorConfig
+
+    if isinstance(vision, EstimatorConfig):
+        return vision
+    if not isinstance(vision, Mapping) or not all(isinstance(k, str) for k in vision):
+        raise EnvSettingsError(f"loomlab env: vision must be an EstimatorConfig or a dict of its "
+                               f"dotted settings, e.g. {{'loom.fit_window_s': 0.6}}, got "
+                               f"{vision!r}")
+    try:
+        return apply_overrides(EstimatorConfig(), dict(vision), "vision")
+    except SettingError as exc:
+        raise EnvSettingsError(f"loomlab env: {exc}") from None
+
+
 def env_settings(observation: str = "percept", *, world: str = "bamberger-corridor",
                  scale: float = 1.0, seed: int | None = None, perception: str | None = None,
                  resolution: tuple[int, int] = (320, 240), camera_hz: float = 30.0,
@@ -142,7 +163,7 @@ def env_settings(observation: str = "percept", *, world: str = "bamberger-corrid
                  speed: float = 1.0, time_limit_s: float = 40.0, progress_weight: float = 1.0,
                  collision_penalty: float = 10.0, effort_weight: float = 0.01,
                  render_mode: str | None = None, render_view: str | None = None,
-                 ) -> tuple[EnvSettings, TrialConfig, World]:
+                 vision: Any = None) -> tuple[EnvSettings, TrialConfig, World]:
     """Check every argument; returns the settings, the episodes' trial config (its seed is
     replaced per episode) and the loaded world."""
     def fail(msg: str) -> EnvSettingsError:
@@ -185,6 +206,7 @@ def env_settings(observation: str = "percept", *, world: str = "bamberger-corrid
     except (ValueError, FileNotFoundError) as exc:
         raise fail(f"world {world!r}: {exc}") from None
     fixed, ranges = _calibration(calibration_error)
+    estimator = _vision(vision)
     try:
         config = TrialConfig(world=world, scale=scale, perception=perception, leader=leader,
                              timeout_s=time_limit_s, speed=speed, camera_hz=camera_hz,
@@ -192,7 +214,7 @@ def env_settings(observation: str = "percept", *, world: str = "bamberger-corrid
                              hfov_deg=hfov_deg, entry_noise=entry_noise, render_frames=camera,
                              odometry_noise=_odometry(odometry_noise),
                              **_camera_noise_fields(_camera_noise(camera_noise), pixel_std),
-                             **fixed)
+                             vision=estimator, **fixed)
         for end in (0, 1):  # every draw lies between the ranges' ends: both must be valid
             replace(config, **{k: r[end] for k, r in ranges.items()})
     except TrialConfigError as exc:

@@ -220,11 +220,12 @@ def config_from_args(args: argparse.Namespace) -> TrialConfig:
     w, h = args.resolution
     settings = {"width": w, "height": h, **noise_settings(args)}
     config = TrialConfig(world=args.world, seed=args.seed,
-                       perception=getattr(args, "perceiver", None) or args.perception,
-                       controller=getattr(args, "controller", None) or "plan",
-                       leader=args.leader, timeout_s=args.duration, speed=args.speed,
-                       scale=args.scale, entry_noise=not args.no_entry_noise,
-                       render_frames=not args.no_video, overlay=not args.no_video, **settings)
+                         perception=getattr(args, "perceiver", None) or args.perception,
+                         controller=getattr(args, "controller", None) or "plan",
+                         leader=args.leader, timeout_s=args.duration, speed=args.speed,
+                         scale=args.scale, entry_noise=not args.no_entry_noise,
+                         render_frames=not args.no_video, overlay=not args.no_video,
+                         **settings)
     if not sets:
         return config
     from trials.batch.keys import apply

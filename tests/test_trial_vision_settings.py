@@ -98,3 +98,19 @@ def test_loomlab_run_refuses_a_bad_set_in_one_line(tmp_path: Path, capsys: pytes
     assert exc.value.code == 1 and len(err.splitlines()) == 1, err
     assert err.startswith("loomlab run: error:") and message in err, err
     assert not out.exists()
+
+
+def test_loomlab_gap_takes_the_same_sets(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    """``loomlab gap --set``: a bad item ends in one line before any arm runs; the report of a
+    gap with vision settings names them (``gap.json``)."""
+    from trials.analysis.gap import gap_report
+
+    out = tmp_path / "gap"
+    with pytest.raises(SystemExit) as exc:
+        main(["gap", "--set", "vision.loom.window=1", "--out", str(out)])
+    err = capsys.readouterr().err.strip()
+    assert exc.value.code == 1 and len(err.splitlines()) == 1, err
+    assert err.startswith("loomlab gap: error:") and "unknown field 'window'" in err
+    assert not out.exists()
+    report, _ = gap_report(apply(TrialConfig(timeout_s=0.5), LONG), arms=("truth", "vision"))
+    assert report["vision"]["loom"]["fit_window_s"] == 1.0 and "supervisor" not in report

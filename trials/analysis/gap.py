@@ -4,7 +4,7 @@ compared."""
 from __future__ import annotations
 
 from collections import defaultdict
-from dataclasses import replace
+from dataclasses import asdict, replace
 from typing import Any
 
 import numpy as np
@@ -96,6 +96,10 @@ def gap_report(config: TrialConfig, arms: tuple[str, ...] = ARMS
     truth = results["truth"]
     report: dict[str, Any] = {"seed": config.seed, "world": config.world,
                               "odometry_noise": truth.metrics.get("odometry_noise")}
+    if config.vision is not None:  # the vision arm's estimator settings, when not the defaults
+        report["vision"] = asdict(config.vision)
+    if config.supervisor is not None:
+        report["supervisor"] = asdict(config.supervisor)
     for arm, res in results.items():
         report[f"outcome_{arm}"] = res.outcome
         report[f"min_clearance_m_{arm}"] = res.metrics["min_clearance_m"]

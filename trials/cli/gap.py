@@ -10,7 +10,7 @@ from typing import Any
 from trials.analysis.figures import plot_arms
 from trials.analysis.gap import gap_report
 from trials.cli.outputs import atomic_path, atomic_write_text, check_output_dir
-from trials.cli.run import add_noise_arguments, noise_settings
+from trials.cli.run import add_noise_arguments, add_set_argument, noise_settings, with_sets
 from trials.sim.task import TAU_WINDOW_S
 from trials.sim.trial import TrialConfig
 
@@ -23,6 +23,7 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--leader", action=argparse.BooleanOptionalAction, default=False,
                         help="with a leader rover ahead")
     add_noise_arguments(parser)
+    add_set_argument(parser)
     parser.add_argument("--out", type=Path, default=Path("out/gap"), help="output folder")
 
 
@@ -52,9 +53,10 @@ def tau_error_lines(report: dict[str, Any]) -> list[str]:
 
 def run(args: argparse.Namespace) -> int:
     """Run the three arms, print the report, write gap.json and gap.png."""
+    config = with_sets(TrialConfig(world=args.world, seed=args.seed, leader=args.leader,
+                                   **noise_settings(args)), args.sets)
     out = check_output_dir(args.out, "--out")
-    report, results = gap_report(TrialConfig(world=args.world, seed=args.seed,
-                                             leader=args.leader, **noise_settings(args)))
+    report, results = gap_report(config)
     atomic_write_text(out / "gap.json", json.dumps(report, indent=1))
     png = out / "gap.png"
     with atomic_path(png) as tmp:

@@ -179,6 +179,15 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--record-format", choices=("mcap", "ros2"), default="mcap",
                         help="--record as loomlab MCAP (default) or as a ROS 2 bag directory "
                              "(MCAP storage, standard messages, for ros2 bag play)")
+    add_set_argument(parser)
+
+
+#: The settings ``loomlab run --set`` changes (the rest have options of their own).
+SET_ROOTS = ("vision", "supervisor")
+
+
+def add_set_argument(parser: argparse.ArgumentParser) -> None:
+    """``--set KEY=VALUE`` (``loomlab run`` and ``loomlab gap``; :func:`with_sets`)."""
     parser.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
                         help="change a setting of the vision estimator (vision.GROUP.FIELD, "
                              "e.g. vision.loom.fit_window_s=0.6, the keys of loomlab replay "
@@ -186,8 +195,14 @@ def register(parser: argparse.ArgumentParser) -> None:
                              "supervisor.safety_radius=0.4); repeatable (docs/trials.md)")
 
 
-#: The settings ``loomlab run --set`` changes (the rest have options of their own).
-SET_ROOTS = ("vision", "supervisor")
+def with_sets(config: TrialConfig, items: list[str]) -> TrialConfig:
+    """``config`` with the ``--set`` items applied (:func:`parse_run_sets`)."""
+    sets = parse_run_sets(items)
+    if not sets:
+        return config
+    from trials.batch.keys import apply
+
+    return apply(config, sets)
 
 
 def parse_run_sets(items: list[str]) -> dict[str, Any]:
@@ -216,7 +231,6 @@ def config_from_args(args: argparse.Namespace) -> TrialConfig:
     from contract.checks import check_number
 
     check_number("--duration (s)", args.duration, gt=0)  # named as typed, not as timeout_s
-    sets = parse_run_sets(getattr(args, "sets", []))
     w, h = args.resolution
     settings = {"width": w, "height": h, **noise_settings(args)}
     config = TrialConfig(world=args.world, seed=args.seed,
@@ -226,11 +240,7 @@ def config_from_args(args: argparse.Namespace) -> TrialConfig:
                          scale=args.scale, entry_noise=not args.no_entry_noise,
                          render_frames=not args.no_video, overlay=not args.no_video,
                          **settings)
-    if not sets:
-        return config
-    from trials.batch.keys import apply
-
-    return apply(config, sets)
+    return with_sets(config, getattr(args, "sets", []))
 
 
 def summary_table(result: TrialResult) -> str:

@@ -185,6 +185,41 @@ def test_bag_on_a_unix_clock(sim, tmp_path: Path, kind: str) -> None:
         assert all(abs(b[k][0] - a[k][0]) <= 1e-4 * abs(a[k][0]) for k in a)
 
 
+@pytest.mark.parametrize("start_s, duration_s", [(0.0, None), (0.5, 0.5)])
+def test_a_unix_clock_replay_recording_spans_its_frames(sim, tmp_path: Path, start_s: float,
+                                                        duration_s: float | None) -> None:
+    """The replay's recording of a bag on a Unix clock starts at its first frame, not at 1970:
+    its metadata, calibration and transform are stamped there (MCAP's own summary, read with
+    the mcap library, spans the frames), and that holds through a replay of the recording
+    and its ROS 2 export."""
+    from mcap.reader import make_reader
+
+    from trials.recording.replay import replay_recording
+
+    run, _ = sim
+    epoch = 1_766_500_000 * 10**9 + 123_456_789
+    bag = write_run("mcap", bag_path("mcap", tmp_path, "unix"), run, "rgb8", epoch_ns=epoch)
+    res = replay_bag(bag, tmp_path / "p.mcap", world=WORLD, start_s=start_s,
+                     duration_s=duration_s, frame_format="png")  # lossless: replays exactly
+    first, last = ns_of(res.percepts[0].t), ns_of(res.percepts[-1].t)
+    # (a float64 second holds a Unix time to about 2e-7 s)
+    assert abs(first - (epoch + ns_of(run.frames[0].t + start_s))) <= 1000
+    again = tmp_path / "again.mcap"
+    assert replay_recording(tmp_path / "p.mcap", out=again).identical
+    for path in (tmp_path / "p.mcap", again):
+        with path.open("rb") as fh:
+            reader = make_reader(fh)
+            stats = reader.get_summary().statistics
+            starts = {}
+            for _, channel, message in reader.iter_messages():
+                starts.setdefault(channel.topic, message.log_time)
+        assert (stats.message_start_time, stats.message_end_time) == (first, last)
+        assert starts["/trial/meta"] == starts["/rover/camera/calibration"] == first
+    assert main(["export", str(again), "--ros2", str(tmp_path / "ros2")]) == 0
+    with AnyReader([tmp_path / "ros2"]) as reader:
+        assert min(ns for _, ns, _ in reader.messages()) == first
+
+
 def test_image_latency_and_a_window(sim, tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     """A camera that stamps its frames 50 ms after the exposure: with --image-latency 0.05 the
     frames are back at their times and replay exactly; without it the odometry is taken 50 ms

@@ -14,7 +14,7 @@ import csv
 import logging
 import os
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -223,9 +223,10 @@ def replay_frames(
     recorder = None
     writer = None
     fh = None
+    meta = None
     if out.suffix.lower() == ".mcap":
         recorder = McapRecorder(partial, frame_format=frame_format)
-        recorder.start(TrialMeta(
+        meta = TrialMeta(
             world_name=world_obj.name if world_obj is not None else "",
             world_text=world_text, seed=0, perception="replay", physics_hz=rate,
             control_hz=rate, vehicles=[vehicle], cameras={vehicle: seen.info},
@@ -237,7 +238,7 @@ def replay_frames(
                       # what a replay of this recording needs to perceive as this replay did
                       # (trials.recording.replay.footage_of)
                       FOOTAGE_KEY: {"landmarks": {k: list(v) for k, v in remembered.items()},
-                                    "overrides": dict(overrides or {})}}))
+                                    "overrides": dict(overrides or {})}})
     else:
         fh = open(partial, "w", newline="", encoding="utf-8")  # noqa: SIM115 - closed below
         writer = csv.DictWriter(fh, fieldnames=(*PERCEPT_CSV_COLUMNS, *REGION_CSV_COLUMNS))
@@ -265,6 +266,9 @@ def replay_frames(
             percepts.append(percept)
             t_last = t
             if recorder is not None:
+                if meta is not None:  # the recording starts at the first frame (TrialMeta.t0)
+                    recorder.start(replace(meta, t0=t))
+                    meta = None
                 recorder.odometry(t, vehicle, odo["x"], odo["y"], odo["theta"], odo["v"],
                                   odo["omega"])
                 if record_frames:
@@ -276,6 +280,8 @@ def replay_frames(
                 writer.writerows(percept_rows(percept, i, regions=True))
         done = True
     finally:
+        if recorder is not None and meta is not None and done:  # no frame was perceived
+            recorder.start(meta)
         if recorder is not None:
             recorder.close(TrialSummary(t_last, "replay", {"frames": len(percepts),
                                                            "skipped": skipped})

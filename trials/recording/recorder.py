@@ -175,9 +175,10 @@ class McapRecorder:
                               compression=COMPRESSIONS[self.compression])
         self._writer.start(profile=PROFILE, library=LIBRARY)
         self._meta = meta
+        ns0 = time_ns(meta.t0)
         cameras = {str(k): camera_info_dict(v) for k, v in meta.cameras.items()}
-        self._write("/trial/meta", "loomlab.TrialMeta", 0, {
-            "timestamp": foxglove_time(0), "format_version": FORMAT_VERSION,
+        self._write("/trial/meta", "loomlab.TrialMeta", ns0, {
+            "timestamp": foxglove_time(ns0), "format_version": FORMAT_VERSION,
             "world_name": str(meta.world_name), "world_text": str(meta.world_text),
             "seed": int(meta.seed), "perception": str(meta.perception),
             "physics_hz": float(meta.physics_hz), "control_hz": float(meta.control_hz),
@@ -194,10 +195,10 @@ class McapRecorder:
             **{f"version.{k}": str(v) for k, v in meta.versions.items()}})
         for key, info in meta.cameras.items():
             frame_id = f"{key}/camera"
-            self._write(f"/{key}/camera/calibration", "foxglove.CameraCalibration", 0,
-                        calibration_message(0, frame_id, info))
-            self._write("/tf", "foxglove.FrameTransform", 0, {
-                "timestamp": foxglove_time(0), "parent_frame_id": str(key),
+            self._write(f"/{key}/camera/calibration", "foxglove.CameraCalibration", ns0,
+                        calibration_message(ns0, frame_id, info))
+            self._write("/tf", "foxglove.FrameTransform", ns0, {
+                "timestamp": foxglove_time(ns0), "parent_frame_id": str(key),
                 "child_frame_id": frame_id,
                 "translation": dict(zip("xyz", (float(v) for v in info.offset_m), strict=True)),
                 "rotation": camera_quaternion(info.yaw_deg, info.pitch_deg, info.roll_deg)})

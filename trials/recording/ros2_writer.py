@@ -178,7 +178,8 @@ class Ros2BagRecorder:
         self._writer.open()
         self._writer.set_custom_data("loomlab.format_version", str(FORMAT_VERSION))
         self._cameras = {str(k): v for k, v in meta.cameras.items()}
-        self._string("/trial/meta", 0, {
+        ns0 = time_ns(meta.t0)
+        self._string("/trial/meta", ns0, {
             "format_version": FORMAT_VERSION, "world_name": str(meta.world_name),
             "world_text": str(meta.world_text), "seed": int(meta.seed),
             "perception": str(meta.perception), "physics_hz": float(meta.physics_hz),
@@ -188,12 +189,12 @@ class Ros2BagRecorder:
             "settings": to_jsonable(dict(meta.settings)),
             "recording": {"format": "ros2", "storage": self.storage,
                           "frame_format": self.frame_format}})
-        transforms = [self._transform(0, f"{v}/base_link", f"{v}/camera", info.offset_m,
+        transforms = [self._transform(ns0, f"{v}/base_link", f"{v}/camera", info.offset_m,
                                       camera_quaternion(info.yaw_deg, info.pitch_deg,
                                                         info.roll_deg))
                       for v, info in self._cameras.items()]
         if transforms:
-            self._put("/tf_static", TYPES["tf"], 0, self._types["tf2_msgs/msg/TFMessage"](
+            self._put("/tf_static", TYPES["tf"], ns0, self._types["tf2_msgs/msg/TFMessage"](
                 transforms=transforms), latched=True)
         self.busy_s += time.perf_counter() - t0
 

@@ -143,6 +143,17 @@ def sample_from_tick(tick: _Tick, cmd_u: float | None = None, mode: str | None =
         bool(c["saturated"]), mode or tick.mode or "")
 
 
+def _meta_time(stamp: Any) -> float:
+    """The start time (s) of a ``/trial/meta`` message's Foxglove ``timestamp`` (0 without one,
+    as recordings made before it was the start's)."""
+    if stamp is None:
+        return 0.0
+    sec, nsec = int(stamp["sec"]), int(stamp["nsec"])
+    if sec < 0 or not 0 <= nsec < 1_000_000_000:
+        raise ValueError(f"timestamp {stamp!r} is not a time >= 0")
+    return sec + nsec / 1e9
+
+
 def meta_from_dict(meta: Mapping[str, Any], **changes: Any) -> TrialMeta:
     """The :class:`TrialMeta` of a recording's ``/trial/meta`` message, with ``changes`` (field
     values) applied.
@@ -160,7 +171,8 @@ def meta_from_dict(meta: Mapping[str, Any], **changes: Any) -> TrialMeta:
             vehicles=[str(v) for v in meta.get("vehicles", [])],
             cameras={str(k): camera_info_from_dict(v)
                      for k, v in (meta.get("cameras") or {}).items()},
-            versions=dict(meta.get("versions") or {}), settings=dict(meta.get("settings") or {}))
+            versions=dict(meta.get("versions") or {}), settings=dict(meta.get("settings") or {}),
+            t0=_meta_time(meta.get("timestamp")))
     except (KeyError, TypeError, ValueError, OverflowError) as exc:
         raise ValueError(f"the recording's /trial/meta message is malformed ({exc})") from None
     return replace(base, **changes)

@@ -46,7 +46,12 @@ class CameraInfo:
 
 @dataclass(frozen=True)
 class TrialMeta:
-    """Everything needed to reproduce a trial: world file text, seed, settings, versions."""
+    """Everything needed to reproduce a trial: world file text, seed, settings, versions.
+
+    ``t0`` (s) is when the recording starts: its metadata, calibrations and static transforms
+    are stamped with it. A trial starts at 0; a replay of real footage at its first frame,
+    whose time is the robot's clock (a real bag's Unix time), so that the recording spans the
+    footage and not the years since 1970."""
 
     world_name: str
     world_text: str
@@ -58,6 +63,7 @@ class TrialMeta:
     cameras: Mapping[str, CameraInfo]
     versions: Mapping[str, str] = field(default_factory=dict)
     settings: Mapping[str, Any] = field(default_factory=dict)
+    t0: float = 0.0
 
 
 @dataclass(frozen=True)

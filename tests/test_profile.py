@@ -12,7 +12,9 @@ from trials.sim.stepping import STAGES
 from trials.sim.stream import TrialSink
 from trials.sim.trial import Trial, TrialConfig
 
-SLEEP_S = 0.02
+# 50 ms: a sleep counted in a measured stage moves its median by far more than a loaded host
+# does (with 20 ms, two test processes beside a CI run moved the render median by 15 ms)
+SLEEP_S = 0.05
 
 
 class _Slow(TrialSink):
@@ -39,8 +41,8 @@ def test_overhead_counts_what_is_neither_render_nor_vision():
     """A sink's time lands in the overhead beside render and vision, once per tick, and not
     in the render or vision stage. Sleeps never return early, so the slow run's overhead is at
     least one sleep per tick; the other bounds allow the noise of a loaded host (a sleep
-    counted in a measured stage would move its median by the whole 20 ms, counted twice the
-    overhead by 40 ms)."""
+    counted in a measured stage would move its median by the whole sleep, counted twice the
+    overhead by two)."""
     config = TrialConfig(seed=0, perception="truth", render_frames=True, timeout_s=1.0)
     plain = Trial(config).run()
     slow = Trial(config, sinks=[_Slow()]).run()

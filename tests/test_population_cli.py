@@ -113,6 +113,10 @@ def test_stats_with_fewer_than_20_paths_skips_the_ellipses(tmp_path: Path) -> No
     (("population", "--perception", "vision", "--select", "goal", "--window", "0", "9"),
      "--window, --select: apply to --perception truth only"),
     (("population", "--vehicles", "3"), "--vehicles applies to --perception vision only"),
+    (("population", "--set", "vision.loom.fit_window_s=1"),
+     "--set applies to --perception vision only"),
+    (("population", "--perception", "vision", "--set", "vision.loom.window=1"),
+     "--set vision.loom.window: unknown field 'window' of LoomConfig"),
 ])
 def test_bad_population_input_is_one_line_and_writes_nothing(tmp_path: Path, args, message):
     out = tmp_path / "o"
@@ -121,6 +125,25 @@ def test_bad_population_input_is_one_line_and_writes_nothing(tmp_path: Path, arg
     assert message in res.stderr and "Traceback" not in res.stderr
     assert len(res.stderr.strip().splitlines()) == 1
     assert not out.exists()
+
+
+def test_a_vision_populations_sets_and_collision_target_reach_its_trial() -> None:
+    """``--set vision.* supervisor.*`` and ``--collision-target`` together: the population's
+    trial gets the estimator's setting and one strategy with both changes."""
+    import argparse
+
+    from trials.cli.population import vision_population_settings
+    from trials.population.vision import vision_population_config
+
+    args = argparse.Namespace(world="bamberger-corridor", collision_target="feature",
+                              sets=["vision.loom.fit_window_s=0.6",
+                                    "supervisor.safety_radius=0.4"])
+    config = vision_population_config(2, **vision_population_settings(args))
+    assert config.vision.loom.fit_window_s == 0.6
+    assert (config.supervisor.safety_radius, config.supervisor.collision_target) == (0.4,
+                                                                                     "feature")
+    args.sets = []
+    assert "vision" not in vision_population_settings(args)
 
 
 @pytest.mark.parametrize(("text", "message"), [

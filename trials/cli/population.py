@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import Any
 
 from trials.population.emergence import PAPER_RATE, PAPER_WINDOW, read_times
 
@@ -34,6 +35,10 @@ def register(parser: argparse.ArgumentParser) -> None:
                              "or all (truth mode only: a vision population's statistics keep "
                              "every rover)")
     add_collision_target(parser)
+    parser.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
+                        help="vision only: change a setting of the rovers' vision estimator "
+                             "(vision.GROUP.FIELD, e.g. vision.loom.fit_window_s=0.6) or of "
+                             "their strategy (supervisor.FIELD), as loomlab run --set")
     parser.add_argument("--no-figures", action="store_true", help="skip the figures")
     parser.add_argument("--out", type=Path, default=Path("out/population"), help="output folder")
 
@@ -107,6 +112,9 @@ def _check_combination(args: argparse.Namespace) -> None:
     rovers at Poisson times of ``--rate`` and keeps every one in its statistics (no ``--times``,
     ``--window``, ``--select``); a truth population's count comes from the rate and window or
     the times (no ``--vehicles``)."""
+    if args.perception != "vision" and getattr(args, "sets", []):
+        raise ValueError("--set applies to --perception vision only (a truth population's "
+                         "vehicles have exact percepts)")
     if args.perception == "vision":
         ignored = [name for name in ("times", "window", "select")
                    if getattr(args, name) is not None]
@@ -128,6 +136,28 @@ def _check_combination(args: argparse.Namespace) -> None:
                              "first to the last)")
 
 
+def vision_population_settings(args: argparse.Namespace) -> dict[str, Any]:
+    """The ``TrialConfig`` fields a vision population's options set: the strategy's
+    ``--collision-target`` and the ``--set`` items (``loomlab run``'s)."""
+    from dataclasses import replace
+
+    from trials.cli.run import with_sets
+    from trials.sim.config import TrialConfig, default_supervisor_config
+    from worlds.loader import load_world
+
+    base = with_sets(TrialConfig(world=args.world), getattr(args, "sets", []))
+    trial: dict[str, Any] = {}
+    if base.vision is not None:
+        trial["vision"] = base.vision
+    supervisor = base.supervisor
+    if args.collision_target != "next":
+        supervisor = replace(supervisor or default_supervisor_config(load_world(args.world)),
+                             collision_target=args.collision_target)
+    if supervisor is not None:
+        trial["supervisor"] = supervisor
+    return trial
+
+
 def _vision(args: argparse.Namespace) -> int:
     from pathstats.report import left_out_text
     from pathstats.tracks import write_tracks
@@ -142,15 +172,8 @@ def _vision(args: argparse.Namespace) -> int:
     entry_times(args.vehicles, args.rate, args.seed)  # checks before the long run
     from trials.cli.outputs import check_output_dir
 
+    trial = vision_population_settings(args)
     check_output_dir(args.out, "--out")
-    trial = {}
-    if args.collision_target != "next":
-        from dataclasses import replace
-
-        from trials.sim.config import default_supervisor_config
-
-        trial["supervisor"] = replace(default_supervisor_config(world),
-                                      collision_target=args.collision_target)
     result, tracks = run_vision_population(args.vehicles, world=args.world, seed=args.seed,
                                            rate=args.rate, **trial)
     out = Path(args.out)

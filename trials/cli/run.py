@@ -182,10 +182,6 @@ def register(parser: argparse.ArgumentParser) -> None:
     add_set_argument(parser)
 
 
-#: The settings ``loomlab run --set`` changes (the rest have options of their own).
-SET_ROOTS = ("vision", "supervisor")
-
-
 def add_set_argument(parser: argparse.ArgumentParser) -> None:
     """``--set KEY=VALUE`` (``loomlab run`` and ``loomlab gap``; :func:`with_sets`)."""
     parser.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
@@ -209,6 +205,7 @@ def parse_run_sets(items: list[str]) -> dict[str, Any]:
     """``--set KEY=VALUE`` items -> ``{key: value}``, each value checked against its setting
     (:mod:`trials.batch.keys`); raises ``SweepKeyError`` naming a malformed item."""
     from trials.batch.keys import SweepKeyError, parse_value
+    from trials.recording.overrides import SETTING_ROOTS  # those of loomlab replay --set
 
     out: dict[str, Any] = {}
     for item in items:
@@ -217,7 +214,7 @@ def parse_run_sets(items: list[str]) -> dict[str, Any]:
         if not sep or not key:
             raise SweepKeyError(f"--set {item!r}: expected KEY=VALUE, e.g. "
                                 f"vision.loom.fit_window_s=0.6")
-        if key.partition(".")[0] not in SET_ROOTS or "." not in key:
+        if key.partition(".")[0] not in SETTING_ROOTS or "." not in key:
             raise SweepKeyError(f"--set {key}: loomlab run sets vision.* and supervisor.* "
                                 f"settings (the others have options of their own)")
         if key in out:

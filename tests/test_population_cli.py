@@ -134,16 +134,18 @@ def test_a_vision_populations_sets_and_collision_target_reach_its_trial() -> Non
 
     from trials.cli.population import vision_population_settings
     from trials.population.vision import vision_population_config
+    from worlds.loader import load_world
 
     args = argparse.Namespace(world="bamberger-corridor", collision_target="feature",
                               sets=["vision.loom.fit_window_s=0.6",
                                     "supervisor.safety_radius=0.4"])
-    config = vision_population_config(2, **vision_population_settings(args))
+    world = load_world(args.world)
+    config = vision_population_config(2, **vision_population_settings(args, world))
     assert config.vision.loom.fit_window_s == 0.6
     assert (config.supervisor.safety_radius, config.supervisor.collision_target) == (0.4,
                                                                                      "feature")
     args.sets = []
-    assert "vision" not in vision_population_settings(args)
+    assert "vision" not in vision_population_settings(args, world)
 
 
 @pytest.mark.parametrize(("text", "message"), [

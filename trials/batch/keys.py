@@ -76,17 +76,14 @@ class _Vision:
     """The kind of a ``vision.*`` key: JSON values, checked against the estimator's settings."""
 
 
-def _estimator_config(base: Any = None) -> Any:
-    from vision.estimator import EstimatorConfig  # the estimator's settings, when swept
-
-    return base if base is not None else EstimatorConfig()
-
-
 def _vision_settings(base: Any, settings: dict[str, Any]) -> Any:
     """``base`` (``None``: the defaults) with the ``vision.`` keys of ``settings`` (without
     that prefix) applied; raises SweepKeyError naming the key and why."""
+    from vision.estimator import EstimatorConfig  # the estimator's settings, when swept
+
     try:
-        return apply_overrides(_estimator_config(base), settings, "vision")
+        return apply_overrides(base if base is not None else EstimatorConfig(), settings,
+                               "vision")
     except SettingError as exc:
         raise SweepKeyError(f"--set {exc}".replace("--set setting ", "--set ", 1)) from None
 

@@ -136,14 +136,14 @@ def _check_combination(args: argparse.Namespace) -> None:
                              "first to the last)")
 
 
-def vision_population_settings(args: argparse.Namespace) -> dict[str, Any]:
-    """The ``TrialConfig`` fields a vision population's options set: the strategy's
-    ``--collision-target`` and the ``--set`` items (``loomlab run``'s)."""
+def vision_population_settings(args: argparse.Namespace, world: Any) -> dict[str, Any]:
+    """The ``TrialConfig`` fields a vision population's options set in ``world`` (the loaded
+    ``--world``): the strategy's ``--collision-target`` and the ``--set`` items (``loomlab
+    run``'s)."""
     from dataclasses import replace
 
     from trials.cli.run import with_sets
     from trials.sim.config import TrialConfig, default_supervisor_config
-    from worlds.loader import load_world
 
     base = with_sets(TrialConfig(world=args.world), getattr(args, "sets", []))
     trial: dict[str, Any] = {}
@@ -151,7 +151,7 @@ def vision_population_settings(args: argparse.Namespace) -> dict[str, Any]:
         trial["vision"] = base.vision
     supervisor = base.supervisor
     if args.collision_target != "next":
-        supervisor = replace(supervisor or default_supervisor_config(load_world(args.world)),
+        supervisor = replace(supervisor or default_supervisor_config(world),
                              collision_target=args.collision_target)
     if supervisor is not None:
         trial["supervisor"] = supervisor
@@ -172,7 +172,7 @@ def _vision(args: argparse.Namespace) -> int:
     entry_times(args.vehicles, args.rate, args.seed)  # checks before the long run
     from trials.cli.outputs import check_output_dir
 
-    trial = vision_population_settings(args)
+    trial = vision_population_settings(args, world)
     check_output_dir(args.out, "--out")
     result, tracks = run_vision_population(args.vehicles, world=args.world, seed=args.seed,
                                            rate=args.rate, **trial)

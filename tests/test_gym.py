@@ -133,6 +133,17 @@ def test_200_resets_grow_rss_by_less_than_5_percent() -> None:
     ({"vision": {"loom.window": 1.0}}, "unknown field 'window' of LoomConfig"),
     ({"vision": {"loom.fit_window_s": -1.0}}, "fit_window_s must be > 0"),
     ({"vision": 3}, "vision must be an EstimatorConfig or a dict"),
+    ({"vision": {"n_regions": 0}}, "n_regions must be an integer >= 1"),
+    ({"vision": {"loom.fit_window_s": 0.6}}, "perception='truth' runs none"),
+    ({"foo": 1, "worlds": "x"}, "unknown arguments foo, worlds; known: observation, world,"),
+    ({"hfov_deg": 180}, "hfov_deg must be a finite number > 0 and < 180"),
+    ({"world": None}, "world must be a world's name or a world file"),
+    ({"world": ""}, "world must be a world's name or a world file"),
+    ({"scale": 0.05}, "the rover .* does not fit world 'bamberger-corridor'"),
+    ({"world": "wall-corridor", "scale": 0.3}, "does not fit world 'wall-corridor'"),
+    ({"entry_noise": "yes"}, "^loomlab env: entry_noise must be True or False, got 'yes'$"),
+    ({"dynamics": "kinematic", "camera_noise": {"pixel_std": 3.0}},
+     "camera_noise is a camera's, and dynamics='kinematic' has no camera"),
 ])
 def test_bad_kwargs_raise_one_clear_error_at_make(kwargs, name) -> None:
     before = free_client_id()

@@ -369,6 +369,49 @@ def test_run_record_that_fails_mid_trial_exits_1(tmp_path, capsys, monkeypatch):
     assert str(record) in line
 
 
+def test_run_video_that_fails_mid_trial_exits_1_and_leaves_no_mp4(tmp_path, capsys,
+                                                                   monkeypatch):
+    from trials.recording.video import Mp4Writer
+
+    write, calls = Mp4Writer.write, []
+
+    def disk_full_at_frame_10(self, rgb):
+        calls.append(1)
+        if len(calls) == 10:
+            raise OSError(28, "No space left on device")
+        write(self, rgb)
+
+    monkeypatch.setattr(Mp4Writer, "write", disk_full_at_frame_10)
+    out = tmp_path / "out"
+    (out).mkdir()
+    (out / "camera.mp4").write_bytes(b"an older run's video")
+    line = fail(capsys, ["run", "--perception", "truth", "--duration", "1", "--out", str(out)],
+                "camera.mp4", "not written", "No space left on device")
+    assert len(calls) == 10
+    assert sorted(p.name for p in out.iterdir()) == ["camera.mp4", "results.json",
+                                                     "trajectory.png"], line
+    assert (out / "camera.mp4").read_bytes() == b"an older run's video"  # left as it was
+
+
+def test_export_video_that_fails_part_way_leaves_no_mp4(recording, tmp_path, capsys,
+                                                        monkeypatch):
+    import trials.recording.export as export
+
+    decode, calls = export.decode_image, []
+
+    def damaged_at_frame_5(data, where):
+        calls.append(1)
+        if len(calls) == 5:
+            raise RecordingError(f"{where}: damaged image")
+        return decode(data, where)
+
+    monkeypatch.setattr(export, "decode_image", damaged_at_frame_5)
+    mp4 = tmp_path / "v" / "camera.mp4"
+    fail(capsys, ["export", str(recording), "--video", str(mp4), "--no-overlay"],
+         "damaged image")
+    assert len(calls) == 5 and list(mp4.parent.iterdir()) == []
+
+
 def test_run_record_ros2_bag_path_checked_at_start(tmp_path, capsys):
     not_a_bag = tmp_path / "photos"
     not_a_bag.mkdir()

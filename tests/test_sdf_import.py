@@ -191,6 +191,12 @@ def test_mesh_reference_is_converted_when_the_file_exists(tmp_path, capsys):
     (_sdf("""<model name="m"><static>true</static><link name="l"><collision name="c">
      <geometry><mesh><uri>meshes/missing.stl</uri></mesh></geometry></collision></link>
      </model>"""), "mesh file 'meshes/missing.stl' not found"),
+    (_sdf("""<model name="m"><static>true</static><link name="l"><collision name="c">
+     <geometry><box><size>1e300 0.2 0.2</size></box></geometry></collision></link>
+     </model>"""), "box <size> '1e300 0.2 0.2' must hold numbers within ±100000"),
+    (_sdf("""<model name="m"><static>true</static><pose>0 1e200 0 0 0 0</pose><link name="l">
+     <collision name="c"><geometry><box><size>1 1 1</size></box></geometry></collision></link>
+     </model>"""), "<pose> '0 1e200 0 0 0 0' must hold numbers within ±100000"),
 ])
 def test_bad_sdf_gives_one_line_and_exit_1(tmp_path, capsys, text, reason):
     with pytest.raises(SystemExit) as info:

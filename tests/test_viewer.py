@@ -422,7 +422,7 @@ def test_view_cli_bad_files_give_one_line_errors(tmp_path, capsys):
     with pytest.raises(SystemExit) as exc:
         main(["view", str(tmp_path / "missing.mcap")])
     assert exc.value.code == 1
-    assert "does not exist" in capsys.readouterr().err
+    assert "no such recording" in capsys.readouterr().err
     junk = tmp_path / "junk.mcap"
     junk.write_bytes(b"not an mcap file at all")
     with pytest.raises(SystemExit) as exc:
@@ -430,6 +430,19 @@ def test_view_cli_bad_files_give_one_line_errors(tmp_path, capsys):
     assert exc.value.code == 1
     err = capsys.readouterr().err
     assert "junk.mcap" in err and "Traceback" not in err
+    # a folder, and a ROS 2 bag loomlab wrote (a folder, and its MCAP file), are named as such
+    bag = tmp_path / "bag"
+    assert main(["run", "--perception", "truth", "--no-video", "--duration", "0.3", "--out",
+                 str(tmp_path / "out"), "--record", str(bag), "--record-format", "ros2"]) == 0
+    for path, words in ((tmp_path / "out", "is a directory, not an MCAP file"),
+                        (bag, "a ROS bag, not a loomlab recording"),
+                        (bag / "bag.mcap", "a ROS 2 bag, not a loomlab recording")):
+        capsys.readouterr()
+        with pytest.raises(SystemExit) as exc:
+            main(["view", str(path), "--html", str(tmp_path / "x.html")])
+        err = capsys.readouterr().err
+        assert exc.value.code == 1 and words in err and len(err.strip().splitlines()) == 1, err
+    assert not (tmp_path / "x.html").exists()
 
 
 def _running(pid: int) -> bool:

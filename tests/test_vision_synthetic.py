@@ -574,7 +574,7 @@ def test_blank_wall_and_black_frames_give_invalid_percepts() -> None:
 
 def test_bad_input_raises_clear_errors() -> None:
     from vision.errors import VisionConfigError, VisionInputError
-    from vision.estimator import LoomEstimator
+    from vision.estimator import EstimatorConfig, LoomEstimator
 
     est = LoomEstimator(Intr(), "forward")
     with pytest.raises(VisionInputError, match="320x240"):
@@ -594,6 +594,32 @@ def test_bad_input_raises_clear_errors() -> None:
         LoomEstimator(Intr(), "forward", {"p": (1.0, "two")})
     with pytest.raises(VisionConfigError, match="lacks"):
         LoomEstimator(object(), "forward")
+    with pytest.raises(VisionConfigError, match="config must be an EstimatorConfig"):
+        LoomEstimator(Intr(), "forward", config={"loom.fit_window_s": 0.5})
+    for bad, words in (({"n_regions": 0}, "n_regions must be an integer >= 1"),
+                       ({"n_regions": 2.5}, "n_regions must be an integer"),
+                       ({"leader_margin_px": -5}, "leader_margin_px must be an integer >= 0"),
+                       ({"correct_pose": "no"}, "correct_pose must be True or False"),
+                       ({"loom": {"fit_window_s": 0.5}}, "loom must be a LoomConfig"),
+                       ({"region_tau": 5}, "region_tau must be a RegionConfig or None")):
+        with pytest.raises(VisionConfigError, match=words):
+            EstimatorConfig(**bad)
+
+
+def test_odometry_may_be_a_dict() -> None:
+    from vision.errors import VisionInputError
+    from vision.estimator import LoomEstimator
+
+    a, b = LoomEstimator(Intr(), "forward"), LoomEstimator(Intr(), "forward")
+    rng = np.random.default_rng(0)
+    for k in range(3):
+        img = rng.integers(0, 255, (240, 320, 3), dtype=np.uint8)
+        pa = a.update(img, Odo(0.1 * k, 1.0, 0.2))
+        pb = b.update(img, {"t": 0.1 * k, "v": 1.0, "omega": 0.2, "x": 0.0, "y": 0.0,
+                            "theta": 0.0})
+        assert a.last.odometry == b.last.odometry and pa == pb
+    with pytest.raises(VisionInputError, match="odometry v must be a number"):
+        b.update(img, {"t": 1.0, "v": "fast", "omega": 0.0})
 
 
 # --- per-track loom on exact projections ---------------------------------------------------------

@@ -69,6 +69,13 @@ def test_ray_casts_hit_circles_at_their_radius(geo):
     assert miss.id is None and np.isinf(miss.distance)
     with pytest.raises(ValueError, match="non-zero"):
         geo.cast_ray((0.0, 0.0), (0.0, 0.0))
+    # NaN in is refused, not answered with a hit at infinite distance
+    for origin, direction in (((np.nan, 0.0), (1.0, 0.0)), ((0.0, 0.0), (np.inf, 1.0)),
+                              ((0.0, 0.0, 0.0), (1.0, 0.0))):
+        with pytest.raises(ValueError, match="finite"):
+            geo.cast_ray(origin, direction)
+    with pytest.raises(ValueError, match="finite"):
+        geo.cast_rays((np.nan, 0.0), [(1.0, 0.0), (0.0, 1.0)])
 
 
 def test_segment_checks(geo):

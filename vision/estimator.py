@@ -55,7 +55,9 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
+from contract.checks import check_int
 from contract.percept import LandmarkPercept, LeaderPercept, Percept
+from vision.errors import VisionConfigError
 from vision.inputs import OdometrySample, read_image, read_odometry
 from vision.landmarks import (
     LandmarkAssociator,
@@ -116,6 +118,22 @@ class EstimatorConfig:
     correct_pose: bool = True
     region_tau: RegionConfig | None = field(default_factory=RegionConfig)
 
+    def __post_init__(self) -> None:
+        for name, kind in (("tracker", TrackerConfig), ("loom", LoomConfig),
+                           ("voting", VotingConfig), ("landmarks", LandmarkConfig),
+                           ("leader", LeaderConfig), ("pose", PoseFilterConfig)):
+            if not isinstance(getattr(self, name), kind):
+                raise VisionConfigError(f"{name} must be a {kind.__name__}, got "
+                                        f"{getattr(self, name)!r}")
+        if not (self.region_tau is None or isinstance(self.region_tau, RegionConfig)):
+            raise VisionConfigError(f"region_tau must be a RegionConfig or None, got "
+                                    f"{self.region_tau!r}")
+        check_int("n_regions", self.n_regions, error=VisionConfigError, ge=1, le=4096)
+        check_int("leader_margin_px", self.leader_margin_px, error=VisionConfigError, ge=0)
+        if not isinstance(self.correct_pose, bool):
+            raise VisionConfigError(f"correct_pose must be True or False, got "
+                                    f"{self.correct_pose!r}")
+
 
 class VisionFrame(NamedTuple):
     """Everything the estimator computed for one frame (for overlays, logs and tests).
@@ -168,6 +186,8 @@ class LoomEstimator:
                  config: EstimatorConfig | None = None) -> None:
         self.view = mount if isinstance(mount, CameraView) else CameraView.from_camera(
             intrinsics, mount)
+        if not (config is None or isinstance(config, EstimatorConfig)):
+            raise VisionConfigError(f"config must be an EstimatorConfig or None, got {config!r}")
         self.config = config if config is not None else EstimatorConfig()
         self.landmarks: tuple[RememberedLandmark, ...] = parse_landmarks(landmarks)
         self.tracker = Tracker(self.config.tracker)

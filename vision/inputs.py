@@ -5,6 +5,7 @@ accepted). A bad input raises :class:`~vision.errors.VisionInputError` naming th
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -27,11 +28,12 @@ class OdometrySample(NamedTuple):
 
 def read_field(obj: Any, names: tuple[str, ...], what: str, required: bool = True
                ) -> float | None:
-    """The first of ``names`` that ``obj`` has, as a finite float (``None`` when it has none
-    and the field is not ``required``)."""
+    """The first of ``names`` that ``obj`` has (an attribute, or a key of a mapping), as a
+    finite float (``None`` when it has none and the field is not ``required``)."""
+    mapping = isinstance(obj, Mapping)
     for n in names:
-        if hasattr(obj, n):
-            value = getattr(obj, n)
+        if (n in obj) if mapping else hasattr(obj, n):
+            value = obj[n] if mapping else getattr(obj, n)
             try:
                 out = float(value)
             except (TypeError, ValueError) as exc:

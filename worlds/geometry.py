@@ -339,6 +339,10 @@ class WorldGeometry:
         """
         o = np.asarray(origin, float)
         u = np.asarray(direction, float)
+        if o.shape != (2,) or u.shape != (2,) or not (np.isfinite(o).all()
+                                                      and np.isfinite(u).all()):
+            raise ValueError(f"cast_ray: origin and direction must be two finite numbers each, "
+                             f"got {origin!r}, {direction!r}")
         norm = float(np.hypot(*u))
         if norm == 0.0:
             raise ValueError("cast_ray: direction must be non-zero")
@@ -398,6 +402,9 @@ class WorldGeometry:
         inflated by ``margin`` except the wood edge) and its id, ``inf`` and ``None`` where
         nothing is met within ``max_range``. Vectorised; agrees with :meth:`cast_ray`."""
         u = np.atleast_2d(np.asarray(directions, float))
+        if u.ndim != 2 or u.shape[1] != 2 or not (np.isfinite(u).all()
+                                                  and np.isfinite(origin).all()):
+            raise ValueError("cast_rays: origin and directions must be finite (x, y) pairs")
         norm = np.hypot(u[:, 0], u[:, 1])
         if np.any(norm == 0.0):
             raise ValueError("cast_rays: directions must be non-zero")

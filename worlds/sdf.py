@@ -34,6 +34,7 @@ from scipy.spatial.transform import Rotation
 
 from worlds.sdf_toml import default_start_goal, world_toml
 from worlds.solids import Solid, Texture, convex_hull_ccw
+from worlds.tables import MAX_MAGNITUDE
 
 #: Tolerance (rad, as |cos|) for "this axis is vertical".
 VERTICAL_TOL = 1e-6
@@ -79,6 +80,9 @@ def _pose(el: Element | None, what: str, skipped: list[str]) -> np.ndarray:
         raise ValueError(f"{what}: <pose> {pose.text.strip()!r} is not 6 numbers") from None
     if len(v) != 6 or not all(math.isfinite(x) for x in v):
         raise ValueError(f"{what}: <pose> {pose.text.strip()!r} is not 6 finite numbers")
+    if any(abs(x) > MAX_MAGNITUDE for x in v):
+        raise ValueError(f"{what}: <pose> {pose.text.strip()!r} must hold numbers within "
+                         f"±{MAX_MAGNITUDE:g}")
     angles = np.radians(v[3:]) if pose.get("degrees", "").lower() == "true" else v[3:]
     t[:3, :3] = Rotation.from_euler("xyz", angles).as_matrix()  # SDF: extrinsic r, p, y
     t[:3, 3] = v[:3]
@@ -94,6 +98,9 @@ def _numbers(el: Element | None, n: int, what: str) -> list[float]:
         raise ValueError(f"{what} {el.text.strip()!r} is not {n} number(s)") from None
     if len(v) != n or not all(math.isfinite(x) for x in v):
         raise ValueError(f"{what} {el.text.strip()!r} is not {n} finite number(s)")
+    if any(abs(x) > MAX_MAGNITUDE for x in v):
+        raise ValueError(f"{what} {el.text.strip()!r} must hold numbers within "
+                         f"±{MAX_MAGNITUDE:g}")
     return v
 
 

@@ -237,7 +237,14 @@ def config_from_args(args: argparse.Namespace) -> TrialConfig:
                          scale=args.scale, entry_noise=not args.no_entry_noise,
                          render_frames=not args.no_video, overlay=not args.no_video,
                          **settings)
-    return with_sets(config, getattr(args, "sets", []))
+    config = with_sets(config, getattr(args, "sets", []))
+    if config.vision is not None and config.perception != "vision":
+        from trials.batch.keys import SweepKeyError
+
+        raise SweepKeyError(f"--set vision.*: the settings of the vision estimator, and "
+                            f"perception {config.perception!r} runs none (give --perception "
+                            f"vision)")
+    return config
 
 
 def summary_table(result: TrialResult) -> str:
@@ -286,8 +293,9 @@ def run(args: argparse.Namespace, extra_sinks: list[TrialSink] | None = None) ->
     recorder = None
     video = out / "camera.mp4"
     heavy: list[TrialSink] = []  # encoders: run beside the loop (trials.sim.background)
-    if config.render_frames:
-        heavy.append(VideoSink(video, FOLLOWER))
+    video_sink = VideoSink(video, FOLLOWER) if config.render_frames else None
+    if video_sink is not None:
+        heavy.append(video_sink)
     if getattr(args, "record", None) is not None:  # the MCAP recorder (trials.recording.recorder)
         from dataclasses import replace
 
@@ -303,12 +311,17 @@ def run(args: argparse.Namespace, extra_sinks: list[TrialSink] | None = None) ->
             recorder = _Watched(McapRecorder(args.record, frame_format=args.record_frames))
             name = "McapRecorder"
         heavy.append(GuardedSink(recorder, name))  # type: ignore[arg-type]
-    if heavy:
-        sinks.append(BackgroundSink(heavy))
+    background = GuardedSink(BackgroundSink(heavy), "BackgroundSink") if heavy else None
+    if background is not None:
+        sinks.append(background)
     bar = ProgressBar("loomlab run")
     result = Trial(config, sinks=sinks, progress=bar).run()
     bar.close()
-    files = write_outputs(result, out, video if config.render_frames else None)
+    # a sink the trial dropped was never closed: its video is discarded, not left half-written
+    video_ok = video_sink is None or video_sink.written
+    if video_sink is not None and not video_ok:
+        video_sink.abort()
+    files = write_outputs(result, out, video if video_sink is not None and video_ok else None)
     record_ok = recorder is None or (recorder.failed is None and Path(args.record).exists())
     if recorder is not None and record_ok:
         files.append(Path(args.record))
@@ -316,10 +329,17 @@ def run(args: argparse.Namespace, extra_sinks: list[TrialSink] | None = None) ->
     if getattr(args, "profile", False):
         print("\n" + profile_table(result))  # noqa: T201
     print("\noutputs:\n" + "\n".join(f"  {p}" for p in files))  # noqa: T201
+    problems = []
+    if not video_ok:
+        failed = background.failed if background is not None else None
+        why = "" if failed is None else f" ({type(failed).__name__}: {failed})"
+        problems.append(f"{video}: not written, the camera sinks failed{why}")
     if not record_ok:
         why = "" if recorder.failed is None else (
             f": the recorder failed ({type(recorder.failed).__name__}: {recorder.failed})")
-        raise OutputError(f"--record {args.record}: not written completely{why}")
+        problems.append(f"--record {args.record}: not written completely{why}")
+    if problems:
+        raise OutputError("; ".join(problems))
     return 0
 
 

@@ -62,9 +62,7 @@ def load_recording(path: str | os.PathLike, builder: AnimationBuilder | None = N
     from trials.recording.ticks import meta_from_dict
 
     path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"recording {str(path)!r} does not exist")
-    rec = open_recording(path)
+    rec = open_recording(path)  # names a missing file, a folder or a ROS bag as such
     meta = meta_from_dict(rec.require_meta())
     if not meta.world_text and not meta.world_name:
         from trials.recording.reader import RecordingError

@@ -8,7 +8,9 @@ a PyBullet client.
 
 from __future__ import annotations
 
+import inspect
 import math
+import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -18,8 +20,15 @@ import numpy as np
 from contract.checks import check_int, check_number
 from robots.camera_noise import CameraNoise, CameraNoiseError
 from robots.odometry import OdometryError, OdometryNoiseModel
-from trials.sim.config import INTRINSICS_ERRORS, MOUNT_ERRORS, TrialConfig
+from trials.sim.config import (
+    INTRINSICS_ERRORS,
+    MOUNT_ERRORS,
+    TrialConfig,
+    default_supervisor_config,
+)
+from trials.sim.fit import trial_fit_problem
 from trials.sim.vehicle import PERCEPTIONS, TrialConfigError
+from worlds.geometry import WorldGeometry
 from worlds.loader import load_world
 from worlds.types import World
 
@@ -163,12 +172,16 @@ def env_settings(observation: str = "percept", *, world: str = "bamberger-corrid
                  speed: float = 1.0, time_limit_s: float = 40.0, progress_weight: float = 1.0,
                  collision_penalty: float = 10.0, effort_weight: float = 0.01,
                  render_mode: str | None = None, render_view: str | None = None,
-                 vision: Any = None) -> tuple[EnvSettings, TrialConfig, World]:
+                 vision: Any = None, **unknown: Any) -> tuple[EnvSettings, TrialConfig, World]:
     """Check every argument; returns the settings, the episodes' trial config (its seed is
     replaced per episode) and the loaded world."""
     def fail(msg: str) -> EnvSettingsError:
         return EnvSettingsError(f"loomlab env: {msg}")
 
+    if unknown:
+        known = [n for n in inspect.signature(env_settings).parameters if n != "unknown"]
+        raise fail(f"unknown argument{'s' if len(unknown) > 1 else ''} "
+                   f"{', '.join(sorted(unknown))}; known: {', '.join(known)}")
     _choice("observation", observation, OBSERVATIONS)
     if perception is None:
         perception = "truth" if observation == "percept" else "vision"
@@ -194,19 +207,29 @@ def env_settings(observation: str = "percept", *, world: str = "bamberger-corrid
                         ("collision_penalty", collision_penalty),
                         ("effort_weight", effort_weight)):
         check_number(f"loomlab env: {name} (a weight)", value, error=EnvSettingsError, ge=0)
-    if not isinstance(leader, bool) or not isinstance(entry_noise, bool):
-        raise fail(f"leader and entry_noise must be True or False, got {leader!r}, "
-                   f"{entry_noise!r}")
+    for name, value in (("leader", leader), ("entry_noise", entry_noise)):
+        if not isinstance(value, bool):
+            raise fail(f"{name} must be True or False, got {value!r}")
     camera = observation != "percept" or (render_mode is not None and render_view == "camera")
     if dynamics == "kinematic" and (camera or perception == "vision"):
         raise fail("dynamics='kinematic' has no scene to render: it takes "
                    "observation='percept', perception 'truth' or 'blind', and render_view='map'")
+    if dynamics == "kinematic":
+        for name, value in (("camera_noise", camera_noise),
+                            ("calibration_error", calibration_error)):
+            if value is not None:
+                raise fail(f"{name} is a camera's, and dynamics='kinematic' has no camera")
+    if not isinstance(world, str | os.PathLike) or not str(world):
+        raise fail(f"world must be a world's name or a world file, got {world!r}")
     try:
         loaded = load_world(world, scale=scale)
     except (ValueError, FileNotFoundError) as exc:
         raise fail(f"world {world!r}: {exc}") from None
     fixed, ranges = _calibration(calibration_error)
     estimator = _vision(vision)
+    if estimator is not None and perception != "vision":
+        raise fail(f"vision settings are the estimator's, and perception={perception!r} runs "
+                   "none: give perception='vision'")
     try:
         config = TrialConfig(world=world, scale=scale, perception=perception, leader=leader,
                              timeout_s=time_limit_s, speed=speed, camera_hz=camera_hz,
@@ -219,6 +242,11 @@ def env_settings(observation: str = "percept", *, world: str = "bamberger-corrid
             replace(config, **{k: r[end] for k, r in ranges.items()})
     except TrialConfigError as exc:
         raise fail(f"calibration_error: {exc}" if ranges or fixed else str(exc)) from None
+    # the check each episode's trial makes, made once here (trials.sim.fit)
+    why = trial_fit_problem(config, loaded, WorldGeometry(loaded),
+                            default_supervisor_config(loaded))
+    if why is not None:
+        raise fail(why)
     settings = EnvSettings(observation, perception, action, dynamics, float(u_max),
                            float(progress_weight), float(collision_penalty),
                            float(effort_weight), render_mode, render_view, seed, ranges)

@@ -165,9 +165,12 @@ def export_video(recording: str | os.PathLike | Recording, out: str | os.PathLik
                 writer = Mp4Writer(out, rate)
             writer.write(img)
             frames += 1
-    finally:
-        if writer is not None:
-            writer.close()
+    except BaseException:
+        if writer is not None:  # a recording that fails part-way leaves no video
+            writer.abort()
+        raise
+    if writer is not None:
+        writer.close()
     if frames == 0:
         raise RecordingError(f"{rec.path}: no complete frame of {name} to export")
     return VideoExport(Path(out), frames, rate, name)

@@ -198,8 +198,10 @@ def _decode(path: Path, channel: ChannelInfo, message: Message) -> Any:
     """The message's JSON, checked against loomlab's schema of its channel
     (:mod:`trials.recording.validate`)."""
     if channel.message_encoding != "json":
+        bag = (" (a ROS 2 bag, not a loomlab recording: loomlab info and loomlab replay --bag "
+               "read it)" if channel.message_encoding == "cdr" else "")
         raise RecordingError(f"{path}: channel {channel.topic} has message encoding "
-                             f"{channel.message_encoding!r}; loomlab reads only 'json'")
+                             f"{channel.message_encoding!r}; loomlab reads only 'json'{bag}")
     try:
         data = json.loads(message.data, parse_int=_parse_int)
     except (UnicodeDecodeError, json.JSONDecodeError, RecursionError, _IntegerTooLong) as exc:
@@ -356,6 +358,12 @@ def open_recording(path: str | os.PathLike, *, on_corrupt: str = "raise") -> Rec
     p = Path(path)
     if not p.exists():
         raise FileNotFoundError(f"no such recording: {p}")
+    if p.is_dir() or p.suffix.lower() in (".bag", ".db3"):
+        from trials.recording.rosbag_read import is_ros_bag
+
+        if is_ros_bag(p):
+            raise RecordingError(f"{p}: a ROS bag, not a loomlab recording (loomlab info and "
+                                 f"loomlab replay --bag read it)")
     if p.is_dir():
         raise RecordingError(f"{p}: is a directory, not an MCAP file")
     scan = _Scan(p, None, on_corrupt)

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from contract.files import atomic_path
 from trials.sim.stream import FrameSample, TrialMeta, TrialSummary
 
 log = logging.getLogger(__name__)
@@ -37,11 +38,20 @@ class Mp4Writer:
             if not (isinstance(threads, int) and threads >= 1):
                 raise ValueError(f"threads must be an integer >= 1, got {threads!r}")
             params += ["-threads", str(threads)]
-        self._writer = imageio.get_writer(
-            str(self.path), fps=float(fps), codec="libx264", pixelformat="yuv420p",
-            macro_block_size=2, ffmpeg_log_level="error", quality=7, ffmpeg_params=params,
-        )
+        # written beside the path (contract.files.atomic_path) and moved there by close(), so
+        # that an interrupted or failed video never looks complete
+        self._file = atomic_path(self.path)
+        tmp = self._file.__enter__()
+        try:
+            self._writer = imageio.get_writer(
+                str(tmp), fps=float(fps), codec="libx264", pixelformat="yuv420p",
+                macro_block_size=2, ffmpeg_log_level="error", quality=7, ffmpeg_params=params,
+            )
+        except BaseException as exc:
+            self._file.__exit__(type(exc), exc, exc.__traceback__)
+            raise
         self.frames = 0
+        self._done = False
 
     def write(self, rgb: np.ndarray) -> None:
         """Append one (H, W, 3) uint8 frame."""
@@ -52,8 +62,28 @@ class Mp4Writer:
         self.frames += 1
 
     def close(self) -> None:
-        """Finish the file."""
-        self._writer.close()
+        """Finish the file and move it to its path."""
+        if self._done:
+            return
+        self._done = True
+        try:
+            self._writer.close()
+        except BaseException as exc:
+            self._file.__exit__(type(exc), exc, exc.__traceback__)
+            raise
+        self._file.__exit__(None, None, None)
+
+    def abort(self) -> None:
+        """Stop the encoder and remove the unfinished file (the path is left as it was)."""
+        if self._done:
+            return
+        self._done = True
+        try:
+            self._writer.close()
+        except Exception:  # noqa: BLE001 - the file is discarded anyway
+            log.debug("closing the encoder of %s failed", self.path, exc_info=True)
+        stop = RuntimeError(f"{self.path}: aborted")
+        self._file.__exit__(RuntimeError, stop, None)
 
 
 class VideoSink:
@@ -64,6 +94,7 @@ class VideoSink:
         self.vehicle_name = vehicle
         self._writer: Mp4Writer | None = None
         self._fps = 30.0
+        self.written = False  # the video is complete at its path
 
     def start(self, meta: TrialMeta) -> None:
         self._fps = meta.control_hz
@@ -82,6 +113,13 @@ class VideoSink:
         pass
 
     def close(self, summary: TrialSummary | None) -> None:
+        """Finish the video, also of a trial that failed (its frames up to the failure)."""
         if self._writer is not None:
             self._writer.close()
+            self.written = True
             log.info("wrote %s (%d frames)", self.path, self._writer.frames)
+
+    def abort(self) -> None:
+        """Discard the video (a sink that was dropped before its end is never closed)."""
+        if self._writer is not None:
+            self._writer.abort()

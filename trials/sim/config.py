@@ -151,9 +151,9 @@ class TrialConfig:
 
     def __post_init__(self) -> None:
         check_int("seed", self.seed, error=TrialConfigError, ge=0)
-        for name in ("scale", "timeout_s", "speed", "physics_hz", "camera_hz", "hfov_deg",
-                     "leader_ahead"):
+        for name in ("scale", "timeout_s", "speed", "physics_hz", "camera_hz", "leader_ahead"):
             check_number(name, getattr(self, name), error=TrialConfigError, gt=0)
+        check_number("hfov_deg", self.hfov_deg, error=TrialConfigError, gt=0, lt=180)
         self._check_speed()
         if not isinstance(self.odometry_noise, OdometryNoiseModel):
             raise TrialConfigError(f"odometry_noise must be an OdometryNoiseModel, got "

@@ -21,8 +21,11 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from dataclasses import dataclass
+from typing import Any
 
 from controllers.supervisor import SupervisorConfig
+from robots.urdf import RoverSpec
+from trials.sim.vehicle import plan_controller
 from worlds.geometry import WorldGeometry
 from worlds.types import World
 
@@ -96,3 +99,15 @@ def rover_fit_problem(world: World, geometry: WorldGeometry, footprint_radius: f
     return (f"scale {world.scale:g}: the rover ({fit.width:.2f} m wide) does not fit world "
             f"{world.name!r}: {fit.where} is {fit.shortest:.3f} m, less than its width; the "
             f"smallest scale it fits is {fit.min_scale:.3g}")
+
+
+def trial_fit_problem(config: Any, world: World, geometry: WorldGeometry,
+                      supervisor: SupervisorConfig) -> str | None:
+    """:func:`rover_fit_problem` for the rovers of a trial ``config``
+    (:class:`trials.sim.config.TrialConfig`) in its loaded ``world``: the widest rover's
+    footprint, and the strategy's clearances when a vehicle follows ``supervisor``."""
+    supervised = any(vc.controller == "supervisor" or (
+        vc.controller == "plan" and plan_controller(world) == "supervisor")
+        for vc in config.vehicle_configs())
+    radius = max(RoverSpec().footprint_radius, RoverSpec.leader().footprint_radius)
+    return rover_fit_problem(world, geometry, radius, supervisor if supervised else None)

@@ -53,7 +53,7 @@ from trials.sim.config import (
     default_supervisor_config,
     trial_settings,
 )
-from trials.sim.fit import rover_fit_problem
+from trials.sim.fit import trial_fit_problem
 from trials.sim.perception import TruthPerception
 from trials.sim.plugins import PluginError, load_factory
 from trials.sim.simulation import Simulation
@@ -76,7 +76,6 @@ from trials.sim.vehicle import (
     build_controller,
     build_perceiver,
     builtin_controller,
-    plan_controller,
     uses_camera,
 )
 from worlds.geometry import WorldGeometry
@@ -146,13 +145,7 @@ class Trial:
 
     def _check_fit(self) -> None:
         """Refuse a world scale at which the rovers do not fit (:mod:`trials.sim.fit`)."""
-        configs = self.config.vehicle_configs()
-        supervised = any(vc.controller == "supervisor" or (
-            vc.controller == "plan" and plan_controller(self.world) == "supervisor")
-            for vc in configs)
-        radius = max(RoverSpec().footprint_radius, RoverSpec.leader().footprint_radius)
-        why = rover_fit_problem(self.world, self.geometry, radius,
-                                self.supervisor_config if supervised else None)
+        why = trial_fit_problem(self.config, self.world, self.geometry, self.supervisor_config)
         if why is not None:
             raise TrialConfigError(why)
 

@@ -428,6 +428,20 @@ def test_info_describes_a_ros_bag(sim, tmp_path: Path, capsys: pytest.CaptureFix
     bad.close()
     (cam,) = describe_bag(bad.path)["cameras"]
     assert cam["calibration"].startswith("refused: /camera/camera_info: K must be 9 finite")
+    # NaN in the distortion, and a principal point off the image, are refused as well (NaN
+    # was read as no distortion, or blanked every frame)
+    follower = run.meta.cameras["follower"]
+    for name, cam_info, dist, words in (
+            ("nan0", follower, (float("nan"), 0.0, 0.0, 0.0, 0.0), "D must be finite numbers"),
+            ("nan1", follower, (0.1, float("nan"), 0.0, 0.0, 0.0), "D must be finite numbers"),
+            ("far", dataclasses.replace(follower, cx=1e6, cy=-5e5), (0.0,) * 5,
+             "the principal point (1e+06, -500000) is outside the 320x240 image")):
+        bad = BagOut("mcap", tmp_path / name)
+        bad.camera_info("/camera/camera_info", 1, cam_info, distortion=("plumb_bob", dist))
+        bad.close()
+        (cam,) = describe_bag(bad.path)["cameras"]
+        assert cam["calibration"] == f"refused: /camera/camera_info: {words}" or (
+            cam["calibration"].startswith("refused: /camera/camera_info: " + words)), cam
 
 
 # -- bad input: one line, exit 1, nothing left at --out ----------------------------------------
@@ -487,6 +501,24 @@ def _bad_bags(run: Run, d: Path) -> dict[str, tuple[Path, list[str], str]]:
     cases["no camera info"] = (p, [], "no sensor_msgs/CameraInfo topic; give --camera")
     p = write_run("mcap", d / "no_odom", run, "rgb8", odometry=False)
     cases["no odometry"] = (p, [], "no odometry (nav_msgs/Odometry, or transforms on /tf)")
+    out = BagOut("ros1", d / "nan_odom.bag")  # one speed reading that is NaN
+    for k, (s, f) in enumerate(zip(run.samples, run.frames, strict=True)):
+        out.odometry("/odom", ns_of(s.t), s.odom_x, s.odom_y, s.odom_theta,
+                     float("nan") if k == 7 else s.odom_v, 0.0)
+        out.image("/cam", ns_of(f.t), f.rgb)
+        out.camera_info("/camera_info", ns_of(f.t), run.meta.cameras["follower"])
+    out.close()
+    cases["odometry not finite"] = (d / "nan_odom.bag", [], "/odom: message 7: twist linear.x "
+                                                            "(v) is nan, not a finite number")
+    out = BagOut("mcap", d / "disjoint")  # the odometry's clock an hour after the camera's
+    for s, f in zip(run.samples, run.frames, strict=True):
+        out.odometry("/odom", ns_of(s.t + 3600.0), s.odom_x, s.odom_y, s.odom_theta, s.odom_v,
+                     0.0)
+        out.image("/cam", ns_of(f.t), f.rgb)
+        out.camera_info("/camera_info", ns_of(f.t), run.meta.cameras["follower"])
+    out.close()
+    cases["frames outside the odometry"] = (d / "disjoint", [], "/cam: no frame lies within "
+                                                                "the odometry's time span")
     return cases
 
 
@@ -498,7 +530,8 @@ def bad_bags(sim, tmp_path_factory: pytest.TempPathFactory):
 @pytest.mark.parametrize("case", [
     "no image topics", "two candidates", "unknown topic", "unknown encoding",
     "unknown encoding later", "truncated ros1", "truncated mcap", "truncated sqlite3",
-    "odometry out of order", "no camera info", "no odometry"])
+    "odometry out of order", "no camera info", "no odometry", "odometry not finite",
+    "frames outside the odometry"])
 @pytest.mark.parametrize("suffix", [".csv", ".mcap"])
 def test_bad_bag_one_line_exit_1_nothing_written(bad_bags, tmp_path: Path,
                                                  capsys: pytest.CaptureFixture, case: str,

@@ -5,8 +5,13 @@ from __future__ import annotations
 import argparse
 import sys
 
-from trials.cli.outputs import check_output_bag, check_output_dir, check_output_file
-from trials.recording.export import export_csv, export_video
+from trials.cli.outputs import (
+    check_not_input,
+    check_output_bag,
+    check_output_dir,
+    check_output_file,
+)
+from trials.recording.export import MAX_VIDEO_FPS, MIN_VIDEO_FPS, export_csv, export_video
 from trials.recording.reader import open_recording
 
 
@@ -25,14 +30,28 @@ def register(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from contract.checks import check_number
+
     if args.video is None and args.csv is None and args.ros2 is None:
         raise ValueError("nothing to do: give --video OUT.mp4, --csv DIR and/or --ros2 DIR")
+    if args.video is None:
+        given = [o for o, v in (("--vehicle", args.vehicle), ("--fps", args.fps),
+                                ("--no-overlay", args.no_overlay or None)) if v is not None]
+        if given:
+            raise ValueError(f"{', '.join(given)} {'applies' if len(given) == 1 else 'apply'} "
+                             "to --video only (--csv and --ros2 write every vehicle)")
+    if args.fps is not None:
+        check_number("--fps", args.fps, ge=MIN_VIDEO_FPS, le=MAX_VIDEO_FPS)
+    inputs = {"recording": args.path}
     if args.video is not None:
         check_output_file(args.video, "--video", (".mp4",))
+        check_not_input(args.video, "--video", inputs)
     if args.csv is not None:
         check_output_dir(args.csv, "--csv")
+        check_not_input(args.csv, "--csv", inputs)
     if args.ros2 is not None:
         check_output_bag(args.ros2, "--ros2")
+        check_not_input(args.ros2, "--ros2", inputs, replaces_folder=True)
     rec = open_recording(args.path)
     out = sys.stdout
     if args.video is not None:

@@ -23,8 +23,9 @@ from pathlib import Path
 
 from contract.files import atomic_path, atomic_write_text
 
-__all__ = ["OutputError", "atomic_path", "atomic_write_text", "check_output_dir",
-           "check_output_file", "missing_folders", "remove_empty_folders"]
+__all__ = ["OutputError", "atomic_path", "atomic_write_text", "check_not_input",
+           "check_output_bag", "check_output_dir", "check_output_file", "missing_folders",
+           "remove_empty_folders"]
 
 
 class OutputError(ValueError):
@@ -146,17 +147,49 @@ def check_output_file(path: str | os.PathLike, option: str,
 
 def check_output_bag(path: str | os.PathLike, option: str) -> Path:
     """Make sure a ROS 2 bag (a folder) can be written at ``path``: its parent folder is
-    writable (created when missing), and ``path`` is new or already a bag (``metadata.yaml``).
+    writable (created when missing), and ``path`` is new or a bag that holds nothing else
+    (:func:`trials.recording.ros2_writer.replace_problem`).
 
     Raises:
         OutputError: naming ``option``, the path and the reason.
     """
+    from trials.recording.ros2_writer import replace_problem
+
     p = Path(path)
     if str(path) == "" or p.name in ("", ".", ".."):
         raise OutputError(f"{option} {str(path)!r}: is not a folder name")
     _check_names(option, p)
-    if p.exists() and not (p.is_dir() and (p / "metadata.yaml").is_file()):
-        raise OutputError(f"{option} {p}: exists and is not a ROS 2 bag; not overwriting it")
+    why = replace_problem(p)
+    if why is not None:
+        raise OutputError(f"{option} {p}: {why}")
+    if p.suffix.lower() in (".mcap", ".db3") and not p.is_dir():
+        raise OutputError(f"{option} {p}: a ROS 2 bag is a folder (holding {p.stem}.mcap); give "
+                          f"the folder's name, e.g. {p.with_suffix('')}")
     _make_folder(option, p.parent, p)
     _probe(option, p.parent, p)
     return p
+
+
+def check_not_input(path: str | os.PathLike, option: str,
+                    inputs: dict[str, str | os.PathLike | None], *,
+                    folder_inputs: tuple[str, ...] = (), replaces_folder: bool = False) -> None:
+    """Refuse an output ``path`` that is one of the command's ``inputs`` (``{option: path}``;
+    ``None`` for one not given) or the same file under another name; one inside an input of
+    ``folder_inputs`` (a ROS 2 bag); and with ``replaces_folder`` (the output is a folder that
+    replaces what is there) one that holds an input.
+
+    Raises:
+        OutputError: naming ``option``, the path and the input.
+    """
+    out = Path(path).absolute().resolve()
+    for name, given in inputs.items():
+        if given is None:
+            continue
+        q = Path(given).absolute().resolve()
+        same = out == q or (out.exists() and q.exists() and os.path.samefile(out, q))
+        inside = name in folder_inputs and q in out.parents
+        holds = replaces_folder and out in q.parents
+        if same or inside or holds:
+            where = "is" if same else "lies inside" if inside else "holds"
+            raise OutputError(f"{option} {path}: {where} the input {name} {given}; write the "
+                              "output elsewhere")

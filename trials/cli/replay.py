@@ -14,7 +14,7 @@ from typing import Any
 
 from trials.cli.outputs import check_output_file
 from trials.recording.downscale import MAX_DOWNSCALE
-from trials.recording.footage_replay import replay_video
+from trials.recording.footage_replay import MAX_FPS, replay_video
 from trials.recording.overrides import parse_overrides
 from trials.recording.replay import replay_recording
 
@@ -72,34 +72,79 @@ def register(parser: argparse.ArgumentParser) -> None:
                           "time is the stamp minus S (default 0)")
 
 
-def run(args: argparse.Namespace) -> int:
-    overrides = parse_overrides(args.settings)
-    if args.out is not None:
-        footage = args.video is not None or args.bag is not None
-        check_output_file(args.out, "--out", (".mcap", ".csv") if footage else (".mcap",))
-    out = sys.stdout
+#: each option the modes do not all take -> (its default, the modes that take it)
+_APPLIES = {
+    "tolerance": (1e-9, ("recording",)), "vehicle": (None, ("recording",)),
+    "json": (False, ("recording",)), "check": (False, ("recording",)),
+    "odometry": (None, ("video",)), "fps": (None, ("video",)), "t0": (None, ("video",)),
+    "camera": (None, ("video", "bag")), "world": (None, ("video", "bag")),
+    "landmarks": (None, ("video", "bag")), "no_frames": (False, ("video", "bag")),
+    "downscale": (1, ("video", "bag")),
+    "image_topic": (None, ("bag",)), "odom_topic": (None, ("bag",)),
+    "camera_info_topic": (None, ("bag",)), "start": (0.0, ("bag",)),
+    "duration": (None, ("bag",)), "image_latency": (0.0, ("bag",)),
+}
+_MODES = {"recording": "a recording PATH", "video": "--video", "bag": "--bag"}
+
+
+def _check_options(args: argparse.Namespace) -> str:
+    """The mode (``recording``, ``video`` or ``bag``) after refusing, in one line, the options
+    given that it does not take and the inputs it is given twice; ``--out`` is checked to be
+    writable and none of the inputs."""
+    from contract.checks import check_number
+
+    from trials.cli.outputs import check_not_input
+
+    given = [m for m, n in (("bag", args.bag), ("video", args.video), ("recording", args.path))
+             if n is not None]
+    if len(given) > 1:
+        raise ValueError(f"give one of {', '.join(_MODES[m] for m in given)}, not several")
+    mode = given[0] if given else "recording"
+    wrong: dict[tuple[str, ...], list[str]] = {}
+    for name, (default, modes) in _APPLIES.items():
+        if mode not in modes and getattr(args, name) != default:
+            wrong.setdefault(modes, []).append(f"--{name.replace('_', '-')}")
+    for modes, names in wrong.items():
+        raise ValueError(f"{', '.join(names)} {'applies' if len(names) == 1 else 'apply'} to "
+                         f"{' and '.join(_MODES[m] for m in modes)} only")
     if args.world is not None and args.landmarks is not None:
         raise ValueError("give either --world or --landmarks, not both")
-    if args.landmarks is not None and args.bag is None and args.video is None:
-        raise ValueError("--landmarks applies to --video and --bag only")
+    if args.camera is not None and args.camera_info_topic is not None:
+        raise ValueError("give either --camera or --camera-info-topic, not both")
     if not 1 <= args.downscale <= MAX_DOWNSCALE:
         raise ValueError(f"--downscale must be from 1 to {MAX_DOWNSCALE}, got {args.downscale}")
-    if args.bag is not None:
+    check_number("--tolerance", args.tolerance, ge=0)
+    if args.fps is not None:
+        check_number("--fps", args.fps, gt=0, le=MAX_FPS)
+    if args.t0 is not None:
+        check_number("--t0 (s)", args.t0)
+    if mode == "bag" and args.out is None:
+        raise ValueError("--bag needs --out PERCEPTS.csv or PERCEPTS.mcap")
+    if args.out is not None:
+        check_output_file(args.out, "--out",
+                          (".mcap",) if mode == "recording" else (".mcap", ".csv"))
+        if args.out.lower().endswith(".csv") and (args.frames is not None or args.no_frames):
+            raise ValueError(f"--{'frames' if args.frames is not None else 'no-frames'} "
+                             f"applies to an .mcap --out only")
+        check_not_input(args.out, "--out", {
+            "recording": args.path, "--video": args.video, "--bag": args.bag,
+            "--odometry": args.odometry, "--camera": args.camera, "--world": args.world,
+            "--landmarks": args.landmarks}, folder_inputs=("--bag",))
+    elif args.frames is not None:
+        raise ValueError("--frames applies to --out only")
+    return mode
+
+
+def run(args: argparse.Namespace) -> int:
+    overrides = parse_overrides(args.settings)
+    mode = _check_options(args)
+    out = sys.stdout
+    if mode == "bag":
         return _replay_bag(args, overrides, out)
-    given = [f"--{n.replace('_', '-')}" for n, default in
-             (("start", 0.0), ("duration", None), ("image_latency", 0.0))
-             if getattr(args, n) != default]
-    if given:
-        raise ValueError(f"{', '.join(given)} {'applies' if len(given) == 1 else 'apply'} to "
-                         "--bag only")
-    if args.downscale != 1 and args.video is None:
-        raise ValueError("--downscale applies to --video and --bag only")
-    if args.video is not None:
+    if mode == "video":
         missing = [n for n in ("odometry", "camera", "out") if getattr(args, n) is None]
         if missing:
             raise ValueError("--video needs " + ", ".join(f"--{m}" for m in missing))
-        if args.path is not None:
-            raise ValueError("give either a recording PATH or --video, not both")
         res = replay_video(args.video, args.odometry, args.camera, args.out, world=args.world,
                            landmarks=args.landmarks,
                            overrides=overrides, fps=args.fps, t0=args.t0,
@@ -134,14 +179,6 @@ def run(args: argparse.Namespace) -> int:
 def _replay_bag(args: argparse.Namespace, overrides: dict, out: Any) -> int:
     from trials.recording.rosbag_replay import replay_bag
 
-    if args.out is None:
-        raise ValueError("--bag needs --out PERCEPTS.csv or PERCEPTS.mcap")
-    for other, what in (("path", "a recording PATH"), ("video", "--video"),
-                        ("odometry", "--odometry")):
-        if getattr(args, other) is not None:
-            raise ValueError(f"give either --bag or {what}, not both")
-    if args.camera is not None and args.camera_info_topic is not None:
-        raise ValueError("give either --camera or --camera-info-topic, not both")
     res = replay_bag(args.bag, args.out, image_topic=args.image_topic,
                      odom_topic=args.odom_topic, camera_info_topic=args.camera_info_topic,
                      camera_yaml=args.camera, world=args.world, landmarks=args.landmarks,

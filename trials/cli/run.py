@@ -171,8 +171,9 @@ def register(parser: argparse.ArgumentParser) -> None:
     add_view_arguments(parser)
     parser.add_argument("--record", type=Path, default=None, metavar="PATH.mcap",
                         help="record the trial to MCAP (see loomlab info/replay/export)")
-    parser.add_argument("--record-frames", choices=("png", "jpeg"), default="png",
-                        help="frame encoding of --record: png (lossless, exact replay) or jpeg")
+    parser.add_argument("--record-frames", choices=("png", "jpeg"), default=None,
+                        help="frame encoding of --record: png (lossless, exact replay; the "
+                             "default) or jpeg")
     parser.add_argument("--profile", action="store_true",
                         help="print the time per stage (render, vision, control, physics, "
                              "sinks) per control tick, median and p95")
@@ -283,6 +284,14 @@ def run(args: argparse.Namespace, extra_sinks: list[TrialSink] | None = None) ->
     """Run the trial, write its outputs into ``args.out`` and print the summary."""
     config = config_from_args(args)
     out = check_output_dir(args.out, "--out")  # every output is checked before the trial
+    if getattr(args, "record", None) is None:
+        given = [o for o, v in (("--record-frames", getattr(args, "record_frames", None)),
+                                ("--record-format", getattr(args, "record_format", "mcap")
+                                 if getattr(args, "record_format", "mcap") != "mcap" else None))
+                 if v is not None]
+        if given:
+            raise ValueError(f"{', '.join(given)} {'applies' if len(given) == 1 else 'apply'} "
+                             "to --record only")
     if getattr(args, "record", None) is not None:
         if getattr(args, "record_format", "mcap") == "ros2":
             check_output_bag(args.record, "--record")
@@ -302,13 +311,14 @@ def run(args: argparse.Namespace, extra_sinks: list[TrialSink] | None = None) ->
         from trials.recording.recorder import McapRecorder
 
         config = replace(config, render_frames=True)  # a recording needs the camera frames
+        frames = args.record_frames or "png"
         if getattr(args, "record_format", "mcap") == "ros2":
             from trials.recording.ros2_writer import Ros2BagRecorder
 
-            recorder = _Watched(Ros2BagRecorder(args.record, frame_format=args.record_frames))
+            recorder = _Watched(Ros2BagRecorder(args.record, frame_format=frames))
             name = "Ros2BagRecorder"
         else:
-            recorder = _Watched(McapRecorder(args.record, frame_format=args.record_frames))
+            recorder = _Watched(McapRecorder(args.record, frame_format=frames))
             name = "McapRecorder"
         heavy.append(GuardedSink(recorder, name))  # type: ignore[arg-type]
     background = GuardedSink(BackgroundSink(heavy), "BackgroundSink") if heavy else None

@@ -24,6 +24,7 @@ used instead when present.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import logging
 import math
@@ -36,6 +37,8 @@ import cv2
 import numpy as np
 
 from contract.angles import wrap_angle
+from contract.checks import check_number
+from contract.files import atomic_path
 from contract.percept import Percept, percept_from_dict
 from trials.recording.footage_replay import (
     PERCEPT_CSV_COLUMNS,
@@ -48,6 +51,9 @@ from trials.recording.ticks import decode_image, iter_ticks
 from trials.sim.stream import CameraInfo
 
 log = logging.getLogger(__name__)
+
+#: the frame rates an exported video may be given (Hz): what players show as motion
+MIN_VIDEO_FPS, MAX_VIDEO_FPS = 1.0, 1000.0
 
 TRAJECTORY_COLUMNS = (
     "t", "vehicle", "x", "y", "theta", "v", "omega", "odom_x", "odom_y", "odom_theta",
@@ -134,6 +140,8 @@ def export_video(recording: str | os.PathLike | Recording, out: str | os.PathLik
     """
     from trials.recording.video import Mp4Writer
 
+    if fps is not None:
+        check_number("fps", fps, ge=MIN_VIDEO_FPS, le=MAX_VIDEO_FPS)
     rec = recording if isinstance(recording, Recording) else open_recording(recording)
     meta = rec.meta or {}
     name = _pick_vehicle(rec, vehicle)
@@ -214,9 +222,12 @@ def export_csv(recording: str | os.PathLike | Recording, out_dir: str | os.PathL
     paths = {k: d / f"{k}.csv" for k in ("trajectory", "percepts", "switches")}
     rows = dict.fromkeys(paths, 0)
     modes: dict[str, str] = {}
-    with (open(paths["trajectory"], "w", newline="", encoding="utf-8") as ft,
-          open(paths["percepts"], "w", newline="", encoding="utf-8") as fp,
-          open(paths["switches"], "w", newline="", encoding="utf-8") as fs):
+    # each table under a temporary name, renamed into place only when every one is complete
+    # (a recording that fails part-way leaves the folder as it was)
+    with contextlib.ExitStack() as files:
+        tmp = {k: files.enter_context(atomic_path(p)) for k, p in paths.items()}
+        ft, fp, fs = (files.enter_context(open(tmp[k], "w", newline="", encoding="utf-8"))
+                      for k in ("trajectory", "percepts", "switches"))
         wt = csv.DictWriter(ft, fieldnames=TRAJECTORY_COLUMNS)
         wp = csv.DictWriter(fp, fieldnames=("vehicle", *PERCEPT_CSV_COLUMNS,
                                             *(REGION_CSV_COLUMNS if regions else ())))

@@ -20,10 +20,11 @@ from typing import Any
 
 import numpy as np
 
+from contract.checks import check_number
 from contract.percept import REGION_NAMES, Percept
 from robots.odometry import Odometry
 from trials.recording.downscale import average_blocks, check_downscale, downscaled_camera
-from trials.recording.footage import CameraFile, OdometryTable
+from trials.recording.footage import CameraFile, FootageError, OdometryTable
 from trials.recording.overrides import apply_overrides, overrides_under
 from trials.recording.recorder import McapRecorder
 from trials.recording.replay import FOOTAGE_KEY, PerceptFn, camera_objects
@@ -36,6 +37,9 @@ from trials.sim.stream import (
 )
 
 log = logging.getLogger(__name__)
+
+#: the highest frame rate a video may be given (Hz): above, ``i / fps`` is no clock
+MAX_FPS = 10000.0
 
 
 PERCEPT_CSV_COLUMNS = (
@@ -140,6 +144,10 @@ def replay_video(
 
     out = Path(out)
     check_out(out)
+    if fps is not None:
+        check_number("fps", fps, gt=0, le=MAX_FPS)
+    if t0 is not None:
+        check_number("t0 (s)", t0)
     rate, frames = video_frames(video, fps)
     cam = read_camera_yaml(camera_yaml, rate_hz=rate)
     table = read_odometry_csv(odometry_csv)
@@ -266,6 +274,12 @@ def replay_frames(
             percepts.append(percept)
             t_last = t
             if recorder is not None:
+                if t < 0:
+                    raise FootageError(
+                        f"{source}: frame {i} is at {t:g} s, before 0 on the odometry's clock; "
+                        f"an .mcap output keeps times >= 0 (MCAP's log times have no sign): "
+                        f"write a .csv" + (", or start later with --t0" if "t0" in (
+                            settings or {}) else ""))
                 if meta is not None:  # the recording starts at the first frame (TrialMeta.t0)
                     recorder.start(replace(meta, t0=t))
                     meta = None
@@ -278,6 +292,11 @@ def replay_frames(
             else:
                 assert writer is not None
                 writer.writerows(percept_rows(percept, i, regions=True))
+        if not percepts:
+            raise FootageError(
+                f"{source}: no frame lies within the odometry's time span "
+                f"{table.t[0]:.3f}-{table.t[-1]:.3f} s ({skipped} frames outside it); are the "
+                f"clocks the same?" + (" (see --t0)" if "t0" in (settings or {}) else ""))
         done = True
     finally:
         if recorder is not None and meta is not None and done:  # no frame was perceived

@@ -140,10 +140,13 @@ def _set_path(obj: Any, path: list[str], value: Any, full: str) -> Any:
     current = getattr(obj, head)
     if len(path) > 1:
         new = _set_path(current, path[1:], value, full)
+    elif dataclasses.is_dataclass(current) and value is None and _optional(obj, head):
+        new = None  # an optional group switched off (vision.region_tau=null)
     elif dataclasses.is_dataclass(current):
         if not isinstance(value, Mapping):
             raise SettingError(f"setting {full}: is a group of settings; set one of its fields "
-                             f"({full}.NAME=VALUE) or give a JSON object")
+                               f"({full}.NAME=VALUE) or give a JSON object"
+                               + (" (or null)" if _optional(obj, head) else ""))
         new = apply_overrides(current, {str(k): v for k, v in value.items()}, full)
     else:
         try:
@@ -155,6 +158,16 @@ def _set_path(obj: Any, path: list[str], value: Any, full: str) -> Any:
         return replace(obj, **{head: new})
     except (TypeError, ValueError) as exc:
         raise SettingError(f"setting {full}={_shown(value)} rejected: {exc}") from None
+
+
+def _optional(obj: Any, name: str) -> bool:
+    """Whether the dataclass field ``name`` of ``obj`` may be None (``X | None``)."""
+    try:
+        hint = typing.get_type_hints(type(obj))[name]
+    except Exception:  # noqa: BLE001 - an unresolvable annotation: not known to be optional
+        return False
+    return (typing.get_origin(hint) in (typing.Union, types.UnionType)
+            and type(None) in typing.get_args(hint))
 
 
 def _shown(value: Any) -> str:

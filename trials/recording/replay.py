@@ -23,6 +23,7 @@ A percept function is any ``percept_fn(frame_rgb, odometry) -> Percept``; ``odom
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
 import os
@@ -306,6 +307,10 @@ def replay_recording(
     meta = rec.require_meta()
     framed = [t.split("/")[1] for t in rec.topics("foxglove.CompressedImage")
               if t.endswith("/camera/image")]
+    unknown = sorted(set(vehicles or ()) - set(meta.get("vehicles") or framed))
+    if unknown:
+        raise RecordingError(f"{rec.path}: no vehicle {', '.join(map(repr, unknown))} "
+                             f"(vehicles: {', '.join(meta.get('vehicles') or framed) or 'none'})")
     targets = [v for v in framed if vehicles is None or v in vehicles]
     if not targets:
         raise RecordingError(f"{rec.path}: no camera frames to replay"
@@ -331,69 +336,83 @@ def replay_recording(
     recorder = None
     if out is not None:
         rec_opts = meta.get("recording", {})
-        recorder = McapRecorder(out, frame_format=frame_format or rec_opts.get("frame_format",
-                                                                               "png"))
+        # written beside ``out`` and renamed there when complete: a replay that fails part-way
+        # leaves ``out`` as it was
+        partial = Path(out).with_name(Path(out).name + ".partial")
+        recorder = McapRecorder(partial, frame_format=frame_format or rec_opts.get(
+            "frame_format", "png"))
         settings = dict(meta.get("settings", {}))
         settings["replay"] = {"source": str(rec.path), "overrides": overrides,
                               "recorded_perception": meta.get("perception", "")}
-        recorder.start(meta_from_dict(meta, perception="replay", settings=settings))
-    simulated = meta.get("perception") in ("vision", "truth")
-    clocks = {v: OdometryClock(float(meta.get("physics_hz") or 0.0) if simulated else 0.0)
-              for v in targets}
-    n_switch = {v: 0 for v in targets}
-    modes: dict[str, str | None] = {}
-    t_end = 0.0
-    for tick in iter_ticks(rec):
-        t_end = max(t_end, tick.t)
-        if tick.mode is not None:
-            modes[tick.vehicle] = tick.mode
-        v = tick.vehicle
-        if v not in reports or tick.image is None:
-            if recorder is not None:
-                for sw in tick.switches:
-                    recorder.switch(SwitchEvent(sw["t"], v, sw["from_primitive"],
-                                                sw["to_primitive"], sw["reason"]))
-                sample = sample_from_tick(tick)
-                if sample is not None:
-                    recorder.vehicle(sample)
-            continue
-        if tick.odometry is None:
-            log.warning("%s: frame of %s at t=%.3f s has no odometry; skipped", rec.path, v,
-                        tick.t)
-            continue
-        rgb = decode_image(tick.image, f"of {v} at t={tick.t:.3f} s")
-        o = tick.odometry
-        odo_t = o["t"] if "t" in o else clocks[v](tick.t)
-        odo = Odometry(odo_t, o["v"], o["omega"], o["x"], o["y"], o["theta"])
-        percept = fns[v](rgb, odo)
-        if percept.t != tick.t:
-            percept = replace(percept, t=tick.t)  # the trial stamps percepts with the tick
-        report = reports[v]
-        if tick.percept is not None:
-            report.compare_percepts(percept_from_dict(tick.percept), percept)
-        ctrl = ctrls.get(v)
-        u, mode = None, None
-        if ctrl is not None:
-            u = float(ctrl(percept))
-            mode = getattr(ctrl, "active", None)
-            report.compare_command(None if tick.command is None else tick.command["cmd_u"], u,
-                                   modes.get(v), mode if mode is not None else modes.get(v))
+        replay_meta = meta_from_dict(meta, perception="replay", settings=settings)
+    try:
         if recorder is not None:
-            switches = getattr(ctrl, "switches", [])
-            for sw in switches[n_switch[v]:]:
-                recorder.switch(SwitchEvent(sw.t, v, sw.from_primitive, sw.to_primitive,
-                                            sw.reason))
-            n_switch[v] = len(switches)
-            sample = sample_from_tick(tick, cmd_u=u, mode=mode)
-            if sample is not None:
-                recorder.vehicle(sample, odom_t=odo_t)
-            else:
-                o = tick.odometry
-                recorder.odometry(tick.t, v, o["x"], o["y"], o["theta"], o["v"], o["omega"])
-            recorder.frame(FrameSample(tick.t, v, rgb, percept))
+            recorder.start(replay_meta)
+        simulated = meta.get("perception") in ("vision", "truth")
+        clocks = {v: OdometryClock(float(meta.get("physics_hz") or 0.0) if simulated else 0.0)
+                  for v in targets}
+        n_switch = {v: 0 for v in targets}
+        modes: dict[str, str | None] = {}
+        t_end = 0.0
+        for tick in iter_ticks(rec):
+            t_end = max(t_end, tick.t)
+            if tick.mode is not None:
+                modes[tick.vehicle] = tick.mode
+            v = tick.vehicle
+            if v not in reports or tick.image is None:
+                if recorder is not None:
+                    for sw in tick.switches:
+                        recorder.switch(SwitchEvent(sw["t"], v, sw["from_primitive"],
+                                                    sw["to_primitive"], sw["reason"]))
+                    sample = sample_from_tick(tick)
+                    if sample is not None:
+                        recorder.vehicle(sample)
+                continue
+            if tick.odometry is None:
+                log.warning("%s: frame of %s at t=%.3f s has no odometry; skipped", rec.path, v,
+                            tick.t)
+                continue
+            rgb = decode_image(tick.image, f"of {v} at t={tick.t:.3f} s")
+            o = tick.odometry
+            odo_t = o["t"] if "t" in o else clocks[v](tick.t)
+            odo = Odometry(odo_t, o["v"], o["omega"], o["x"], o["y"], o["theta"])
+            percept = fns[v](rgb, odo)
+            if percept.t != tick.t:
+                percept = replace(percept, t=tick.t)  # the trial stamps percepts with the tick
+            report = reports[v]
+            if tick.percept is not None:
+                report.compare_percepts(percept_from_dict(tick.percept), percept)
+            ctrl = ctrls.get(v)
+            u, mode = None, None
+            if ctrl is not None:
+                u = float(ctrl(percept))
+                mode = getattr(ctrl, "active", None)
+                report.compare_command(None if tick.command is None else tick.command["cmd_u"], u,
+                                       modes.get(v), mode if mode is not None else modes.get(v))
+            if recorder is not None:
+                switches = getattr(ctrl, "switches", [])
+                for sw in switches[n_switch[v]:]:
+                    recorder.switch(SwitchEvent(sw.t, v, sw.from_primitive, sw.to_primitive,
+                                                sw.reason))
+                n_switch[v] = len(switches)
+                sample = sample_from_tick(tick, cmd_u=u, mode=mode)
+                if sample is not None:
+                    recorder.vehicle(sample, odom_t=odo_t)
+                else:
+                    o = tick.odometry
+                    recorder.odometry(tick.t, v, o["x"], o["y"], o["theta"], o["v"], o["omega"])
+                recorder.frame(FrameSample(tick.t, v, rgb, percept))
+        if recorder is not None:
+            metrics = {"replay": {v: r.to_dict() for v, r in reports.items()}}
+            recorder.close(TrialSummary(t_end, "replay", metrics))
+    except BaseException:
+        if recorder is not None:
+            with contextlib.suppress(Exception):  # the partial file is dropped either way
+                recorder.close(None)
+            partial.unlink(missing_ok=True)
+        raise
     if recorder is not None:
-        metrics = {"replay": {v: r.to_dict() for v, r in reports.items()}}
-        recorder.close(TrialSummary(t_end, "replay", metrics))
+        os.replace(partial, out)
     return ReplayResult(rec.path, reports, None if out is None else Path(out), rec.truncated)
 
 

@@ -47,7 +47,8 @@ starting at 0; play with ``ros2 bag play --clock`` for nodes with ``use_sim_time
 strings are the loomlab MCAP messages of the same name (schemas in
 ``trials/recording/schemas/``). The bag is written into a hidden ``.NAME.partial`` folder beside
 ``path`` and moved to ``path`` by :meth:`close`, so a bag at ``path`` is always complete; a bag
-already at ``path`` (a directory with ``metadata.yaml``) is replaced then.
+already at ``path`` (a directory with ``metadata.yaml`` and nothing but the bag's own files) is
+replaced then; a folder that holds anything else is refused.
 """
 
 from __future__ import annotations
@@ -99,6 +100,57 @@ from trials.sim.stream import (
 )
 
 log = logging.getLogger(__name__)
+
+#: the largest ``metadata.yaml`` read when deciding whether a folder is a bag (bytes)
+_MAX_METADATA_BYTES = 1 << 20
+
+
+def _bag_files(path: Path) -> set[str] | None:
+    """The names of a ROS 2 bag's own files in the folder ``path`` (``metadata.yaml``, the
+    storage files it lists and SQLite's ``-wal``/``-shm`` beside them); None when ``path``
+    is no bag."""
+    import yaml
+
+    meta = path / "metadata.yaml"
+    try:
+        if not meta.is_file() or meta.stat().st_size > _MAX_METADATA_BYTES:
+            return None
+        info = yaml.safe_load(meta.read_text(encoding="utf-8"))["rosbag2_bagfile_information"]
+        listed = [str(f) for f in info.get("relative_file_paths") or []]
+    except (OSError, UnicodeDecodeError, yaml.YAMLError, KeyError, TypeError, AttributeError):
+        return None
+    return {"metadata.yaml", *listed, *(f + "-wal" for f in listed),
+            *(f + "-shm" for f in listed)}
+
+
+def replace_problem(path: str | os.PathLike) -> str | None:
+    """Why a new bag may not replace what is at ``path``: it is not a ROS 2 bag, or the
+    folder holds more than the bag's own files (which alone are replaced); None when nothing
+    is there or it may be replaced."""
+    p = Path(path)
+    if not p.exists():
+        return None
+    own = _bag_files(p) if p.is_dir() else None
+    if own is None:
+        return "exists and is not a ROS 2 bag; not overwriting it"
+    other = sorted(e.name for e in p.iterdir() if e.name not in own or not e.is_file())
+    if other:
+        shown = ", ".join(other[:4]) + (f" and {len(other) - 4} more" if len(other) > 4 else "")
+        return (f"is a ROS 2 bag's folder that also holds {shown}; not replacing it (move "
+                "those, or write the bag elsewhere)")
+    return None
+
+
+def _remove_bag(path: Path) -> None:
+    """Remove the bag at ``path``: its own files, then the folder, which must then be empty."""
+    for name in _bag_files(path) or ():
+        (path / name).unlink(missing_ok=True)
+    try:
+        path.rmdir()
+    except OSError:
+        raise RecorderError(f"{path}: the old bag's folder holds other files now; not "
+                            "replacing it") from None
+
 
 class Ros2BagRecorder:
     """A trial sink that writes the stream as a ROS 2 bag (see the module docstring).
@@ -166,8 +218,9 @@ class Ros2BagRecorder:
         t0 = time.perf_counter()
         if self._writer is not None:
             raise RecorderError(f"{self.path}: start() called twice")
-        if self.path.exists() and not (self.path / "metadata.yaml").exists():
-            raise RecorderError(f"{self.path}: exists and is not a ROS 2 bag; not overwriting")
+        why = replace_problem(self.path)
+        if why is not None:
+            raise RecorderError(f"{self.path}: {why}")
         if self._partial.exists():  # left by a recorder that was killed
             shutil.rmtree(self._partial)
         self._partial.mkdir(parents=True)
@@ -299,7 +352,10 @@ class Ros2BagRecorder:
             shutil.rmtree(self._partial, ignore_errors=True)
             raise
         if self.path.exists():
-            shutil.rmtree(self.path)
+            why = replace_problem(self.path)  # checked at the start: files may have come since
+            if why is not None:
+                raise RecorderError(f"{self.path}: {why}; the new bag is in {self._partial}")
+            _remove_bag(self.path)
         os.replace(self._partial / self.path.name, self.path)
         self._partial.rmdir()
         self.busy_s += time.perf_counter() - t0

@@ -334,6 +334,11 @@ def camera_from_info(msg: Any, where: str, rate_hz: float,
             d = []
     if len(k) != 9 or not all(math.isfinite(v) for v in k) or not (k[0] > 0 and k[4] > 0):
         raise BagError(f"{where}: K must be 9 finite numbers with fx, fy > 0, got {k}")
+    if not (0 <= k[2] <= w and 0 <= k[5] <= h):
+        raise BagError(f"{where}: the principal point ({k[2]:g}, {k[5]:g}) is outside the "
+                       f"{w}x{h} image")
+    if not all(math.isfinite(v) for v in d):
+        raise BagError(f"{where}: D must be finite numbers, got {d}")
     model = str(msg.distortion_model or "") if d else ""
     if any(abs(v) > 0 for v in d):
         if model not in DISTORTION_COUNTS:
@@ -382,7 +387,14 @@ def _odometry_table(times: list[float], v: list[float], w: list[float], x: list[
                     y: list[float], th: list[float], where: str) -> OdometryTable:
     """The readings as a table. A stamp before the one before it is refused; a reading that
     repeats the stamp before it (a driver or a tf broadcaster publishing twice) is left out,
-    with a warning, keeping the first."""
+    with a warning, keeping the first. A reading with a value that is not finite is refused,
+    naming it."""
+    for name, col in (("stamp", times), ("twist linear.x (v)", v), ("twist angular.z (omega)", w),
+                      ("position.x", x), ("position.y", y), ("yaw", th)):
+        bad = np.nonzero(~np.isfinite(np.asarray(col, float)))[0]
+        if bad.size:
+            raise BagError(f"{where}: message {int(bad[0])}: {name} is {col[int(bad[0])]}, not "
+                           "a finite number")
     t = np.asarray(times, float)
     d = np.diff(t)
     back = np.nonzero(d < 0)[0]

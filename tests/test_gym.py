@@ -451,3 +451,16 @@ def test_calibration_errors_are_drawn_per_episode_from_its_seed() -> None:
                      ({"principal_x_error_px": "2"}, "a number or a \\(low, high\\) pair")):
         with pytest.raises(EnvSettingsError, match=why):
             gymnasium.make("loomlab/Corridor-v0", calibration_error=bad)
+
+
+def test_supervisor_policy_refuses_what_is_not_its_env_or_observation() -> None:
+    env = gymnasium.make("loomlab/CorridorPercept-v0")
+    policy = SupervisorPolicy(env)
+    obs, _ = env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"has shape \(3,\), the environment's is"):
+        policy(obs[:3])
+    assert np.isfinite(policy(obs)).all()  # the refused call did not advance the policy
+    assert policy.ticks == 1
+    with pytest.raises(TypeError, match="needs a loomlab corridor environment, got 'x'"):
+        SupervisorPolicy("x")
+    env.close()

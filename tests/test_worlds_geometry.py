@@ -76,6 +76,11 @@ def test_ray_casts_hit_circles_at_their_radius(geo):
             geo.cast_ray(origin, direction)
     with pytest.raises(ValueError, match="finite"):
         geo.cast_rays((np.nan, 0.0), [(1.0, 0.0), (0.0, 1.0)])
+    for margin in (-1.0, np.nan, np.inf, "0.2"):
+        with pytest.raises(ValueError, match="margin must be a finite number >= 0"):
+            geo.entry_span(margin)
+    with pytest.raises(ValueError, match="lo <= hi"):
+        geo.world.start.sample(np.random.default_rng(0), 3, (3.0, 1.0))
 
 
 def test_segment_checks(geo):

@@ -19,6 +19,7 @@ Importing this module does not import PyBullet.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -267,6 +268,9 @@ class WorldGeometry:
             WorldFileError: ``start.mean`` itself is closer than ``margin`` to an obstacle or
                 the woods (no vehicle of that size can enter there).
         """
+        if not (isinstance(margin, int | float) and 0.0 <= margin < math.inf):
+            raise ValueError(f"entry_span: margin must be a finite number >= 0 (m), got "
+                             f"{margin!r}")
         st = self.world.start
         p0, u, length = np.asarray(st.entry[0], float), st.direction, st.length
         s0 = min(max(st.mean_along, 0.0), length)

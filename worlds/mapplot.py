@@ -138,7 +138,7 @@ def save_figure(fig: plt.Figure, out: str | Path, *, dpi: int = 130) -> Path:
     out = Path(out)
     fig.tight_layout()
     with atomic_path(out) as tmp:
-        fig.savefig(tmp, dpi=dpi, format="png")
+        fig.savefig(tmp, dpi=dpi, format="png", bbox_inches="tight", pad_inches=0.08)
     plt.close(fig)
     return out
 

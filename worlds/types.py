@@ -148,6 +148,8 @@ class StartRegion:
         """
         p0 = np.asarray(self.entry[0])
         lo, hi = (0.0, self.length) if span is None else span
+        if not lo <= hi:  # also NaN
+            raise ValueError(f"sample: span must be (lo, hi) with lo <= hi, got {span!r}")
         s = np.clip(self.mean_along + rng.normal(0.0, self.position_std, n), lo, hi)
         pos = p0[None, :] + s[:, None] * self.direction[None, :]
         head = rng.normal(self.heading, self.heading_std, n)

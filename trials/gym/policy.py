@@ -37,7 +37,10 @@ class SupervisorPolicy:
     """
 
     def __init__(self, env: Any) -> None:
-        base = env.unwrapped
+        base = getattr(env, "unwrapped", None)
+        if not hasattr(base, "layout") or not hasattr(base, "settings"):
+            raise TypeError(f"SupervisorPolicy needs a loomlab corridor environment, got "
+                            f"{env!r}")
         if base.settings.observation == "image":
             raise ValueError("SupervisorPolicy needs percept observations (observation="
                              "'percept' or 'dict'), the environment gives images")
@@ -60,6 +63,10 @@ class SupervisorPolicy:
     def __call__(self, observation: Any) -> np.ndarray:
         """The action for one observation (the curvature, or the wheel speeds it needs)."""
         vector = observation["percept"] if isinstance(observation, dict) else observation
+        shape = np.shape(vector)
+        if shape != (self.layout.size,):
+            raise ValueError(f"SupervisorPolicy: the percept observation has shape {shape}, "
+                             f"the environment's is {(self.layout.size,)}")
         percept = self.layout.decode(vector, t=self.ticks * self.dt)
         self.ticks += 1
         return self.env.supervisor_action(self.supervisor(percept))

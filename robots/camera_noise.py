@@ -28,6 +28,11 @@ class CameraNoiseError(ValueError):
     """A camera-noise parameter is invalid; the message names it and the reason."""
 
 
+#: the most sub-frame renders a blurred frame may average (each is a full render)
+MAX_BLUR_SAMPLES = 64
+#: the longest camera latency (frames)
+MAX_LATENCY_FRAMES = 1000
+
 @dataclass(frozen=True)
 class CameraNoise:
     """Image noise settings (all off by default).
@@ -51,13 +56,21 @@ class CameraNoise:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        for name in ("pixel_std", "blur_exposure_s", "brightness_jitter"):
-            value = check_number(name, getattr(self, name), error=CameraNoiseError, ge=0)
+        # the upper bounds: a grey level's range, a second's exposure, a few dozen renders per
+        # frame, a thousand frames of delay (beyond, a value is a typo, not a camera)
+        for name, high in (("pixel_std", 255.0), ("blur_exposure_s", 1.0),
+                           ("brightness_jitter", 1.0)):
+            value = check_number(name, getattr(self, name), error=CameraNoiseError, ge=0,
+                                 le=high)
             object.__setattr__(self, name, value)
-        for name, low in (("blur_samples", 1), ("latency_frames", 0), ("seed", 0)):
+        for name, low, high in (("blur_samples", 1, MAX_BLUR_SAMPLES),
+                                ("latency_frames", 0, MAX_LATENCY_FRAMES), ("seed", 0, None)):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
-                raise CameraNoiseError(f"{name} must be an integer >= {low}, got {value!r}")
+            if (isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low
+                    or (high is not None and value > high)):
+                raise CameraNoiseError(f"{name} must be an integer >= {low}"
+                                       + ("" if high is None else f" and <= {high}")
+                                       + f", got {value!r}")
 
     @property
     def enabled(self) -> bool:

@@ -164,7 +164,10 @@ def test_vision_keys_sweep_the_estimators_settings_as_typed_values() -> None:
     assert len({trial_id(c) for c in configs} | {trial_id(replace(configs[0], vision=None))}) == 3
     for text, message in [("vision.loom.fit_window=1", "unknown field 'fit_window' of LoomConfig"),
                           ("vision.loom.fit_window_s=abc", "must be a number, got 'abc'"),
-                          ("vision.loom.fit_window_s=-1", "fit_window_s must be > 0"),
+                          ("vision.loom.fit_window_s=-1",
+                           "fit_window_s must be a finite number > 0"),
+                          ("vision.loom.fit_window_s=1e308",
+                           "fit_window_s must be a finite number <= 60"),
                           ("vision.loom=1", "is a group of settings"),
                           ("vision.tracker.detector.grid=[8]", "an array of 2")]:
         with pytest.raises(keys.SweepKeyError, match=message):
@@ -186,7 +189,7 @@ def test_a_text_supervisor_key_parses_as_text() -> None:
     (["--set", "camera.nothing=1"], "--set camera.nothing: unknown camera setting; known: "
                                   "camera.pixel_std"),
     (["--set", "vision.loom.fit_window_s=0"], "--set vision.loom.fit_window_s=0 rejected: loom "
-                                                   "fit_window_s must be > 0"),
+                                                   "fit_window_s must be a finite number > 0"),
     (["--set", "camera.pixel_std=a"], "--set camera.pixel_std: 'a' is not a number"),
     (["--set", "latency_frames=1.5"], "--set latency_frames: '1.5' is not an integer"),
     (["--set", "perception=sonar"], "perception"),

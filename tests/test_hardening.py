@@ -393,6 +393,35 @@ def test_run_video_that_fails_mid_trial_exits_1_and_leaves_no_mp4(tmp_path, caps
     assert (out / "camera.mp4").read_bytes() == b"an older run's video"  # left as it was
 
 
+FAILING_CONTROLLER = """
+def make(ctx):
+    ticks = []
+
+    def steer(percept):
+        ticks.append(1)
+        if len(ticks) == 21:
+            raise RuntimeError("the controller broke on tick 21")
+        return 0.0
+    return steer
+"""
+
+
+@pytest.mark.parametrize("error", ["RuntimeError", "KeyboardInterrupt"])
+def test_a_trial_that_fails_or_is_interrupted_leaves_no_camera_mp4(tmp_path, capsys,
+                                                                   monkeypatch, error):
+    (tmp_path / "breaks.py").write_text(FAILING_CONTROLLER.replace("RuntimeError", error))
+    monkeypatch.chdir(tmp_path)
+    out = tmp_path / "out"
+    try:
+        code = main(["run", "--perception", "truth", "--controller", "breaks:make",
+                     "--duration", "2", "--out", str(out)])
+    except SystemExit as exc:
+        code = exc.code
+    assert code == (1 if error == "RuntimeError" else 130)
+    assert not (out / "camera.mp4").exists()
+    assert not [p for p in out.rglob("*") if ".tmp" in p.name]
+
+
 def test_export_video_that_fails_part_way_leaves_no_mp4(recording, tmp_path, capsys,
                                                         monkeypatch):
     import trials.recording.export as export
@@ -420,3 +449,24 @@ def test_run_record_ros2_bag_path_checked_at_start(tmp_path, capsys):
                   "--record-format", "ros2", "--record", str(not_a_bag)], "--record",
          "not a ROS 2 bag")
     assert time.perf_counter() - t0 < 5.0 and list(not_a_bag.iterdir()) == []
+
+
+@pytest.mark.parametrize(("argv", "words"), [
+    (["--duration", "1e308"], "--duration (s) must be a finite number > 0 and <= 3600"),
+    (["--set", "vision.loom.fit_window_s=1e308"], "fit_window_s must be a finite number <= 60"),
+    (["--blur-samples", "100000", "--blur-exposure", "0.01"],
+     "blur_samples must be an integer >= 1 and <= 64"),
+    (["--blur-exposure", "0.1"], "blur_exposure_s (0.1 s) must not exceed the frame period"),
+    (["--latency-frames", "1000000000"], "latency_frames must be an integer >= 0 and <= 1000"),
+])
+def test_huge_but_finite_settings_are_refused_before_the_trial(tmp_path, capsys, argv, words):
+    """They ended in an OverflowError mid-trial ("internal error"), or ran for hours."""
+    t0 = time.perf_counter()
+    fail(capsys, ["run", "--perception", "vision", "--out", str(tmp_path / "o"), *argv], words)
+    assert time.perf_counter() - t0 < 5.0 and not (tmp_path / "o" / "camera.mp4").exists()
+
+
+def test_a_batch_of_huge_durations_is_refused_before_any_trial(tmp_path, capsys):
+    fail(capsys, ["batch", "--seeds", "0:2", "--set", "timeout_s=1e308", "--out",
+                  str(tmp_path / "b")], "--set timeout_s=1e+308", "<= 3600")
+    assert not (tmp_path / "b").exists()

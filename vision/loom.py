@@ -42,6 +42,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
+from contract.checks import check_number
 from vision.errors import VisionConfigError
 from vision.geometry import (
     TAU_MAX,
@@ -118,8 +119,9 @@ class LoomConfig:
     def __post_init__(self) -> None:
         for name in ("fit_window_s", "min_offset_px", "min_rate_px_s", "max_residual_px",
                      "max_loom", "min_speed"):
-            if not getattr(self, name) > 0.0:
-                raise VisionConfigError(f"loom {name} must be > 0, got {getattr(self, name)!r}")
+            check_number(f"loom {name}", getattr(self, name), error=VisionConfigError, gt=0.0)
+        # a window longer than a minute is no loom fit (and its frame count overflows)
+        check_number("loom fit_window_s", self.fit_window_s, error=VisionConfigError, le=60.0)
         if self.min_fit_frames < 3:
             raise VisionConfigError(f"min_fit_frames must be >= 3, got {self.min_fit_frames!r}")
         if self.max_tangential_ratio < 0 or self.max_tangential_px_s < 0:

@@ -12,7 +12,8 @@ import json
 import sys
 from typing import Any
 
-from trials.cli.outputs import check_output_file
+from contract.checks import check_number
+from trials.cli.outputs import check_not_input, check_output_file
 from trials.recording.downscale import MAX_DOWNSCALE
 from trials.recording.footage_replay import MAX_FPS, replay_video
 from trials.recording.overrides import parse_overrides
@@ -91,10 +92,6 @@ def _check_options(args: argparse.Namespace) -> str:
     """The mode (``recording``, ``video`` or ``bag``) after refusing, in one line, the options
     given that it does not take and the inputs it is given twice; ``--out`` is checked to be
     writable and none of the inputs."""
-    from contract.checks import check_number
-
-    from trials.cli.outputs import check_not_input
-
     given = [m for m, n in (("bag", args.bag), ("video", args.video), ("recording", args.path))
              if n is not None]
     if len(given) > 1:

@@ -25,7 +25,7 @@ from trials.cli.progress import ProgressBar
 from trials.cli.view import add_view_arguments, view_sinks
 from trials.recording.video import VideoSink
 from trials.sim.background import BackgroundSink
-from trials.sim.config import INTRINSICS_ERRORS, MOUNT_ERRORS
+from trials.sim.config import INTRINSICS_ERRORS, MAX_TIMEOUT_S, MOUNT_ERRORS
 from trials.sim.stream import GuardedSink, TrialSink
 from trials.sim.trial import (
     FOLLOWER,
@@ -228,7 +228,8 @@ def config_from_args(args: argparse.Namespace) -> TrialConfig:
     """The :class:`TrialConfig` the arguments describe."""
     from contract.checks import check_number
 
-    check_number("--duration (s)", args.duration, gt=0)  # named as typed, not as timeout_s
+    check_number("--duration (s)", args.duration, gt=0,  # named as typed, not as timeout_s
+                 le=MAX_TIMEOUT_S)
     w, h = args.resolution
     settings = {"width": w, "height": h, **noise_settings(args)}
     config = TrialConfig(world=args.world, seed=args.seed,

@@ -113,7 +113,11 @@ class VideoSink:
         pass
 
     def close(self, summary: TrialSummary | None) -> None:
-        """Finish the video, also of a trial that failed (its frames up to the failure)."""
+        """Finish the video; without a summary (the trial failed or was interrupted) discard
+        it, so that a video at the path is always a whole trial's."""
+        if summary is None:
+            self.abort()
+            return
         if self._writer is not None:
             self._writer.close()
             self.written = True

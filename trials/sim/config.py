@@ -33,6 +33,10 @@ if TYPE_CHECKING:
 
 FOLLOWER, LEADER = "follower", "leader"
 CAMERA_MOUNT = CameraMount.forward()  # every vehicle's camera (rendering and the metrics)
+#: the longest trial (simulated s): an hour, 90 times the paper's 40 s runs
+MAX_TIMEOUT_S = 3600.0
+#: the highest physics rate (Hz)
+MAX_PHYSICS_HZ = 10000.0
 #: TrialConfig's calibration errors of the cameras' mount, deg
 MOUNT_ERRORS = ("mount_yaw_error_deg", "mount_pitch_error_deg", "mount_roll_error_deg")
 #: TrialConfig's calibration errors of the cameras' intrinsics: focal length (fraction) and
@@ -153,6 +157,8 @@ class TrialConfig:
         check_int("seed", self.seed, error=TrialConfigError, ge=0)
         for name in ("scale", "timeout_s", "speed", "physics_hz", "camera_hz", "leader_ahead"):
             check_number(name, getattr(self, name), error=TrialConfigError, gt=0)
+        check_number("timeout_s", self.timeout_s, error=TrialConfigError, le=MAX_TIMEOUT_S)
+        check_number("physics_hz", self.physics_hz, error=TrialConfigError, le=MAX_PHYSICS_HZ)
         check_number("hfov_deg", self.hfov_deg, error=TrialConfigError, gt=0, lt=180)
         self._check_speed()
         if not isinstance(self.odometry_noise, OdometryNoiseModel):
@@ -170,6 +176,10 @@ class TrialConfig:
         if self.camera_hz > self.physics_hz:
             raise TrialConfigError(f"camera_hz ({self.camera_hz}) must not exceed physics_hz "
                                    f"({self.physics_hz})")
+        if self.blur_exposure_s > 1.0 / self.camera_hz:
+            raise TrialConfigError(f"blur_exposure_s ({self.blur_exposure_s:g} s) must not "
+                                   f"exceed the frame period 1/camera_hz "
+                                   f"({1.0 / self.camera_hz:.4g} s)")
         for name in ("width", "height"):
             check_int(name, getattr(self, name), error=TrialConfigError, ge=16, le=4096)
         if self.vehicles is not None:

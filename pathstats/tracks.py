@@ -26,6 +26,8 @@ from contract.files import atomic_write_text
 COLUMNS = ("id", "t", "x", "y")
 #: the longest track (s): 473,400 frames of the 131.5 Hz pair grid
 MAX_TRACK_S = 3600.0
+#: the largest coordinate of a track (m), the limit of a world file's numbers
+MAX_COORD_M = 1e5
 
 
 class TrackError(ValueError):
@@ -100,6 +102,9 @@ def read_tracks(path: str | Path) -> list[Track]:
             if missing:
                 raise TrackError(f"{path}: row 1: missing column(s) {', '.join(missing)} "
                                  f"(need {', '.join(COLUMNS)})")
+            twice = sorted({c for c in COLUMNS if header.count(c) > 1})
+            if twice:
+                raise TrackError(f"{path}: row 1: column(s) {', '.join(twice)} given twice")
             reader.fieldnames = header
             for row_no, row in enumerate(reader, start=2):
                 tid = (row.get("id") or "").strip()
@@ -116,6 +121,9 @@ def read_tracks(path: str | Path) -> list[Track]:
                     if not math.isfinite(v):
                         raise TrackError(f"{path}: row {row_no}: field {name!r} is {raw} "
                                          "(must be finite)")
+                    if name != "t" and abs(v) > MAX_COORD_M:
+                        raise TrackError(f"{path}: row {row_no}: field {name!r} is {raw} "
+                                         f"(must be within ±{MAX_COORD_M:g} m)")
                     values.append(v)
                 t = values[0]
                 if tid in last_t and t <= last_t[tid][0]:

@@ -28,7 +28,7 @@ from hypothesis import strategies as st
 
 from trials.batch import keys
 from trials.batch.progress import BatchProgress
-from trials.batch.runner import run_batch
+from trials.batch.runner import BatchError, run_batch
 from trials.batch.summary import wilson_interval
 from trials.cli.main import main
 from trials.sim.config import TrialConfig, default_supervisor_config
@@ -132,6 +132,35 @@ def test_a_leftover_partial_file_is_not_a_finished_trial(tmp_path) -> None:
     assert result.ran == 1 and result.rows[0]["outcome"] == "collision"
 
 
+@pytest.mark.parametrize("damage", ['{"row": {"status": "ok"', "", '{"row": 5}', "[]",
+                                    '{"row": {"status": 1}, "labels": {}}', "\udcff"])
+def test_a_damaged_result_json_is_run_again(tmp_path, caplog, damage) -> None:
+    """A resumed batch read a damaged result.json as an unnamed JSON error or an internal
+    error; now the trial runs again and its result replaces the file."""
+    config = TrialConfig(scale=0.3, perception="truth", seed=8, render_frames=False)
+    from trials.batch.task import trial_id
+
+    f = tmp_path / "trials" / trial_id(config) / "result.json"
+    f.parent.mkdir(parents=True)
+    f.write_text(damage, encoding="utf-8", errors="surrogateescape")
+    with caplog.at_level("WARNING", logger="trials.batch.runner"):
+        result = run_batch([config], out=tmp_path, labels=[{"seed": 8}], plots=False)
+    assert result.ran == 1 and result.rows[0]["outcome"] == "collision"
+    assert f"{f}: not a trial's result" in caplog.text
+    assert json.loads(f.read_text())["row"]["outcome"] == "collision"
+
+
+def test_a_folder_in_place_of_result_json_is_refused(tmp_path) -> None:
+    config = TrialConfig(scale=0.3, perception="truth", seed=8, render_frames=False)
+    from trials.batch.task import trial_id
+
+    f = tmp_path / "trials" / trial_id(config) / "result.json"
+    f.mkdir(parents=True)
+    with pytest.raises(BatchError, match="result.json: is not a file"):
+        run_batch([config], out=tmp_path, labels=[{"seed": 8}], plots=False)
+    assert not (tmp_path / "trials.csv").exists()
+
+
 def test_sweep_keys_reach_the_config() -> None:
     [c1, c2], _ = keys.product(TrialConfig(), [("camera.latency_frames", [2]),
                                                ("supervisor.safety_radius", [0.3]),
@@ -186,6 +215,11 @@ def test_a_text_supervisor_key_parses_as_text() -> None:
 
 
 @pytest.mark.parametrize("argv, message", [
+    (["--seeds", "0:99999999999999999999"], "--seeds 0:99999999999999999999: seeds must be <= "
+                                            "4294967295"),
+    (["--seeds", "0:10000000"], "10000000 seeds, more than a batch's 100000 trials"),
+    (["--seeds", "0:50000", "--set", "camera.pixel_std=0,1,2"],
+     "the batch has 150000 trials (50000 seeds x 3 camera.pixel_std), more than 100000"),
     (["--set", "camera.nothing=1"], "--set camera.nothing: unknown camera setting; known: "
                                   "camera.pixel_std"),
     (["--set", "vision.loom.fit_window_s=0"], "--set vision.loom.fit_window_s=0 rejected: loom "
@@ -315,3 +349,19 @@ def test_the_progress_line_counts_done_and_failed_and_estimates_the_rest() -> No
     line = stream.getvalue().strip()
     assert "2/6 done, 1 failed, 3 skipped, 0m10s elapsed, ETA 0m20s" in line
     assert "ETA ?" in bar.line(0, 0, 6)
+
+
+def test_a_batch_in_which_every_trial_failed_exits_1(tmp_path, capsys) -> None:
+    """It exited 0, as if the steering had been measured."""
+    from batch_helpers import FAULTS
+
+    out = tmp_path / "b"
+    with pytest.raises(SystemExit) as exc:
+        main(["batch", "--seeds", "0:2", "--set", "perception=truth", "--set", "scale=0.3",
+              "--set", "timeout_s=1", "--set", f"controller={FAULTS}:raises", "--workers", "2",
+              "--no-plots", "--out", str(out)])
+    err = capsys.readouterr().err
+    assert exc.value.code == 1
+    assert "loomlab batch: error: every trial failed; the first (s0000-" in err
+    assert "controller failed on purpose" in err
+    assert len(_csv(out / "trials.csv")) == 2  # the failures are kept, as for any batch

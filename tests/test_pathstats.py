@@ -234,6 +234,10 @@ def test_csv_round_trip(tmp_path):
     ("id,t,x,y\na,0,1,2\nb,0,1,2\na,0,1,2\n", r"row 4: field 't' = 0 of id 'a' is not after row 2"),
     ("id,t,x,y\na,zero,1,2\n", r"row 2: field 't' is not a number"),
     ("id,t,x,y\n", r"no data rows"),
+    # stats drew these into matplotlib errors ("'box_aspect' and 'fig_aspect' must be positive")
+    ("id,t,x,y\na,0,1e308,2\na,1,1,2\n", r"row 2: field 'x' is 1e308 \(must be within ±100000 m\)"),
+    ("id,t,x,y\na,0,1,2\na,1,1,-1e200\n", r"row 3: field 'y' is -1e200"),
+    ("id,t,x,y,t\na,0,1,2,5\n", r"row 1: column\(s\) t given twice"),
 ])
 def test_bad_csv_names_file_row_and_field(tmp_path, text, match):
     path = tmp_path / "bad.csv"

@@ -98,7 +98,7 @@ def test_stats_with_fewer_than_20_paths_skips_the_ellipses(tmp_path: Path) -> No
     (("population", "--rate", "-2"), "rate (1/s) must be a finite number > 0, got -2.0"),
     (("population", "--window", "5", "5"), "window [5, 5] s is empty"),
     (("population", "--perception", "vision", "--vehicles", "0"),
-     "vehicles must be an integer >= 1, got 0"),
+     "vehicles must be an integer >= 1 and <= 32, got 0"),
     # options the mode would ignore
     (("population", "--times", "t.txt", "--rate", "1"), "--rate: not with --times"),
     (("population", "--times", "t.txt", "--window", "0", "10"), "--window: not with --times"),
@@ -117,9 +117,30 @@ def test_stats_with_fewer_than_20_paths_skips_the_ellipses(tmp_path: Path) -> No
      "--set applies to --perception vision only"),
     (("population", "--perception", "vision", "--set", "vision.loom.window=1"),
      "--set vision.loom.window: unknown field 'window' of LoomConfig"),
+    (("population", "--perception", "vision", "--set", "camera.pixel_std=3"),
+     "--set camera.pixel_std: loomlab population sets vision.* and supervisor.*"),
+    # sizes: they ran out of memory, ran for minutes without a word, or crashed after them
+    (("population", "--rate", "1e9"), "rate 1e+09 1/s over the window [0, 200] s is 2e+11 "
+                                      "vehicles expected, more than a population's 20000"),
+    (("population", "--perception", "vision", "--vehicles", "100000"),
+     "vehicles must be an integer >= 1 and <= 32, got 100000"),
+    (("population", "--perception", "vision", "--rate", "1e-6", "--vehicles", "2"),
+     "the last of 2 rovers enters at 1353622 s at rate 1e-06 1/s, and a trial lasts at most "
+     "3600 s"),
+    (("population", "--seed", "-1"), "--seed must be an integer >= 0, got -1"),
+    # emergence-times files ({d}: the test's folder)
+    (("population", "--times", "{d}"), "is a folder, not an emergence-times file"),
+    (("population", "--times", "{d}/one.csv"), "one.csv: one emergence time at 3 s: need two "
+                                               "distinct times at least"),
+    (("population", "--times", "{d}/same.csv"), "same.csv: 3 emergence times, all at 1 s"),
+    (("population", "--times", "{d}/word.csv"), "word.csv: line 2: emergence time 'abc' is not "
+                                                "a number"),
 ])
 def test_bad_population_input_is_one_line_and_writes_nothing(tmp_path: Path, args, message):
     out = tmp_path / "o"
+    for name, text in (("one.csv", "3\n"), ("same.csv", "1\n1\n1\n"), ("word.csv", "t\nabc\n")):
+        (tmp_path / name).write_text(text)
+    args = tuple(a.replace("{d}", str(tmp_path)) for a in args)
     res = _run(*args, "--out", str(out))
     assert res.returncode == 1
     assert message in res.stderr and "Traceback" not in res.stderr

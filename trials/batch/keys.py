@@ -243,6 +243,11 @@ def product(base: TrialConfig, sweeps: Sequence[tuple[str, Sequence[Any]]],
     return configs, labels
 
 
+#: the largest seed (numpy's generators take any, but a seed is a 32-bit number in the logs)
+MAX_SEED = 2**32 - 1
+#: the most trials in one batch (a million trial folders is no batch's)
+MAX_BATCH_TRIALS = 100_000
+
 def parse_seeds(text: str) -> range:
     """``START:STOP`` (STOP excluded, as Python's range) or one seed ``N``."""
     start, sep, stop = text.partition(":")
@@ -250,8 +255,26 @@ def parse_seeds(text: str) -> range:
         seeds = range(int(start), int(stop)) if sep else range(int(start), int(start) + 1)
     except ValueError:
         raise SweepKeyError(f"--seeds {text!r}: expected START:STOP (integers)") from None
-    if len(seeds) == 0:
-        raise SweepKeyError(f"--seeds {text}: the seed range is empty")
     if seeds.start < 0:
         raise SweepKeyError(f"--seeds {text}: seeds must be >= 0")
+    if max(seeds.start, seeds.stop - 1) > MAX_SEED:
+        raise SweepKeyError(f"--seeds {text}: seeds must be <= {MAX_SEED}")
+    if len(seeds) == 0:
+        raise SweepKeyError(f"--seeds {text}: the seed range is empty")
+    if len(seeds) > MAX_BATCH_TRIALS:
+        raise SweepKeyError(f"--seeds {text}: {len(seeds)} seeds, more than a batch's "
+                            f"{MAX_BATCH_TRIALS} trials")
     return seeds
+
+
+def check_batch_size(n_seeds: int, sweeps: Sequence[tuple[str, Sequence[Any]]]) -> int:
+    """The number of trials of ``n_seeds`` seeds times the swept values; raises
+    :class:`SweepKeyError` above :data:`MAX_BATCH_TRIALS`."""
+    n = n_seeds
+    for _, values in sweeps:
+        n *= len(values)
+    if n > MAX_BATCH_TRIALS:
+        raise SweepKeyError(f"the batch has {n} trials ({n_seeds} seeds x "
+                            + " x ".join(f"{len(v)} {k}" for k, v in sweeps)
+                            + f"), more than {MAX_BATCH_TRIALS}: split it into batches")
+    return n

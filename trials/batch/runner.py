@@ -104,6 +104,33 @@ def check_configs(configs: Sequence[TrialConfig], labels: Sequence[dict[str, Any
             raise BatchError(f"{shown or 'the batch settings'}: {msg}") from None
 
 
+#: the largest result.json read back when a batch resumes (bytes); a larger one is damage
+MAX_RESULT_BYTES = 16 << 20
+
+
+def _stored_row(f: Path) -> dict[str, Any] | None:
+    """The row of a finished trial's ``result.json`` (without its labels), or None when there
+    is none. A file that cannot be read as one (cut short, edited, not JSON) is logged and
+    its trial runs again, replacing it; a folder in its place is refused."""
+    if not f.exists() and not f.is_symlink():
+        return None
+    if not f.is_file():
+        raise BatchError(f"{f}: is not a file (a finished trial's result); remove it to run "
+                         "the trial again")
+    try:
+        if f.stat().st_size > MAX_RESULT_BYTES:
+            raise ValueError(f"over {MAX_RESULT_BYTES} bytes")
+        saved = json.loads(f.read_text(encoding="utf-8"))
+        row, labels = saved["row"], saved["labels"]
+        if not (isinstance(row, dict) and isinstance(labels, dict)
+                and row.get("status") in ("ok", "failed")):
+            raise ValueError("no row with a status")
+    except (OSError, UnicodeDecodeError, ValueError, KeyError, TypeError, RecursionError) as exc:
+        log.warning("%s: not a trial's result (%s); the trial runs again", f, exc)
+        return None
+    return {k: v for k, v in row.items() if k not in labels}
+
+
 def _write_json(path: Path, data: dict[str, Any]) -> None:
     atomic_write_text(path, json.dumps(data, indent=1, default=str))
 
@@ -169,12 +196,9 @@ def run_batch(configs: Sequence[TrialConfig], backend: str | Any = "local", *,
     rows: dict[str, dict[str, Any]] = {}
     if root is not None:
         for tid, lb in zip(ids, labels, strict=True):
-            f = root / "trials" / tid / "result.json"
-            if f.is_file():
-                saved = json.loads(f.read_text(encoding="utf-8"))
-                row = {k: v for k, v in saved["row"].items() if k not in saved["labels"]}
-                if row["status"] == "ok" or not retry_failed:
-                    rows[tid] = {"id": tid, **lb, **row}  # labelled as in this batch
+            row = _stored_row(root / "trials" / tid / "result.json")
+            if row is not None and (row["status"] == "ok" or not retry_failed):
+                rows[tid] = {"id": tid, **lb, **row}  # labelled as in this batch
     todo = [(tid, c) for tid, c in zip(ids, configs, strict=True) if tid not in rows]
     by_id = {tid: (lb, c) for tid, lb, c in zip(ids, labels, configs, strict=True)}
     skipped, failed = len(rows), 0

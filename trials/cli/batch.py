@@ -8,10 +8,10 @@ import signal
 import sys
 from pathlib import Path
 
-from trials.batch.keys import parse_seeds, parse_set, product, sweep_keys
+from trials.batch.keys import check_batch_size, parse_seeds, parse_set, product, sweep_keys
 from trials.batch.plots import first_below
 from trials.batch.progress import BatchProgress
-from trials.batch.runner import run_batch
+from trials.batch.runner import BatchError, run_batch
 from trials.cli.outputs import check_output_dir
 from trials.sim.config import TrialConfig
 
@@ -53,6 +53,7 @@ def run(args: argparse.Namespace) -> int:
     sweeps = [parse_set(text) for text in args.sets]
     if args.workers is not None and args.workers < 1:
         raise ValueError(f"--workers must be >= 1, got {args.workers}")
+    check_batch_size(len(seeds), sweeps)
     configs, labels = product(TrialConfig(render_frames=False), sweeps, seeds)
     check_output_dir(args.out, "--out")  # a folder we can write, before any trial
     bar = BatchProgress()
@@ -81,6 +82,9 @@ def run(args: argparse.Namespace) -> int:
     print(f"\n{n} {'trial' if n == 1 else 'trials'} ({result.ran} run, "  # noqa: T201
           f"{result.skipped} already done, "
           f"{failed} failed); outputs:\n" + "\n".join(f"  {p}" for p in result.files))
+    if n and failed == n:  # not one trial ran to an outcome: the settings, not the steering
+        first = next(r for r in result.rows if r["status"] != "ok")
+        raise BatchError(f"every trial failed; the first ({first['id']}): {first['error']}")
     return 0
 
 

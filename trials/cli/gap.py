@@ -54,7 +54,7 @@ def tau_error_lines(report: dict[str, Any]) -> list[str]:
 def run(args: argparse.Namespace) -> int:
     """Run the three arms, print the report, write gap.json and gap.png."""
     config = with_sets(TrialConfig(world=args.world, seed=args.seed, leader=args.leader,
-                                   **noise_settings(args)), args.sets)
+                                   **noise_settings(args)), args.sets, "loomlab gap")
     out = check_output_dir(args.out, "--out")
     report, results = gap_report(config)
     atomic_write_text(out / "gap.json", json.dumps(report, indent=1))

@@ -53,15 +53,19 @@ def add_collision_target(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the population, write its files and print a summary."""
-    from contract.checks import check_number
-    from trials.population.emergence import check_window
+    from contract.checks import check_int, check_number
+    from trials.population.emergence import check_expected_count, check_window
 
     # settings checked before the simulator is imported (its import prints a banner)
     _check_combination(args)
+    check_int("--seed", args.seed, ge=0)
     if args.rate is not None:
         check_number("rate (1/s)", args.rate, gt=0)
     if args.window is not None:
         check_window(tuple(args.window), "--window")
+    if args.perception == "truth" and args.times is None:
+        check_expected_count(PAPER_RATE if args.rate is None else args.rate,
+                             PAPER_WINDOW if args.window is None else tuple(args.window))
     if args.perception == "vision":
         return _vision(args)
     args.select = args.select or "goal"
@@ -145,7 +149,8 @@ def vision_population_settings(args: argparse.Namespace, world: Any) -> dict[str
     from trials.cli.run import with_sets
     from trials.sim.config import TrialConfig, default_supervisor_config
 
-    base = with_sets(TrialConfig(world=args.world), getattr(args, "sets", []))
+    base = with_sets(TrialConfig(world=args.world), getattr(args, "sets", []),
+                     "loomlab population")
     trial: dict[str, Any] = {}
     if base.vision is not None:
         trial["vision"] = base.vision
@@ -163,16 +168,19 @@ def _vision(args: argparse.Namespace) -> int:
     from pathstats.tracks import write_tracks
     from trials.analysis.figures import plot_trajectory
     from trials.population.pipeline import write_stats
-    from trials.population.vision import entry_times, run_vision_population
+    from trials.population.vision import run_vision_population
     from worlds.loader import load_world
 
     world = load_world(args.world)
     args.vehicles = 4 if args.vehicles is None else args.vehicles
     args.rate = PAPER_RATE if args.rate is None else args.rate
-    entry_times(args.vehicles, args.rate, args.seed)  # checks before the long run
     from trials.cli.outputs import check_output_dir
+    from trials.population.vision import vision_population_config
 
     trial = vision_population_settings(args, world)
+    # every check before the long run: the rovers, their entries and the trial's settings
+    vision_population_config(args.vehicles, world=args.world, seed=args.seed, rate=args.rate,
+                             **trial)
     check_output_dir(args.out, "--out")
     result, tracks = run_vision_population(args.vehicles, world=args.world, seed=args.seed,
                                            rate=args.rate, **trial)

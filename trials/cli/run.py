@@ -192,9 +192,10 @@ def add_set_argument(parser: argparse.ArgumentParser) -> None:
                              "supervisor.safety_radius=0.4); repeatable (docs/trials.md)")
 
 
-def with_sets(config: TrialConfig, items: list[str]) -> TrialConfig:
+def with_sets(config: TrialConfig, items: list[str], command: str = "loomlab run"
+              ) -> TrialConfig:
     """``config`` with the ``--set`` items applied (:func:`parse_run_sets`)."""
-    sets = parse_run_sets(items)
+    sets = parse_run_sets(items, command)
     if not sets:
         return config
     from trials.batch.keys import apply
@@ -202,7 +203,7 @@ def with_sets(config: TrialConfig, items: list[str]) -> TrialConfig:
     return apply(config, sets)
 
 
-def parse_run_sets(items: list[str]) -> dict[str, Any]:
+def parse_run_sets(items: list[str], command: str = "loomlab run") -> dict[str, Any]:
     """``--set KEY=VALUE`` items -> ``{key: value}``, each value checked against its setting
     (:mod:`trials.batch.keys`); raises ``SweepKeyError`` naming a malformed item."""
     from trials.batch.keys import SweepKeyError, parse_value
@@ -216,7 +217,7 @@ def parse_run_sets(items: list[str]) -> dict[str, Any]:
             raise SweepKeyError(f"--set {item!r}: expected KEY=VALUE, e.g. "
                                 f"vision.loom.fit_window_s=0.6")
         if key.partition(".")[0] not in SETTING_ROOTS or "." not in key:
-            raise SweepKeyError(f"--set {key}: loomlab run sets vision.* and supervisor.* "
+            raise SweepKeyError(f"--set {key}: {command} sets vision.* and supervisor.* "
                                 f"settings (the others have options of their own)")
         if key in out:
             raise SweepKeyError(f"--set {key}: given twice")

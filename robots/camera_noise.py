@@ -56,10 +56,10 @@ class CameraNoise:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        # the upper bounds: a grey level's range, a second's exposure, a few dozen renders per
+        # upper bounds where a value costs time: a second's exposure, a few dozen renders per
         # frame, a thousand frames of delay (beyond, a value is a typo, not a camera)
-        for name, high in (("pixel_std", 255.0), ("blur_exposure_s", 1.0),
-                           ("brightness_jitter", 1.0)):
+        for name, high in (("pixel_std", None), ("blur_exposure_s", 1.0),
+                           ("brightness_jitter", None)):
             value = check_number(name, getattr(self, name), error=CameraNoiseError, ge=0,
                                  le=high)
             object.__setattr__(self, name, value)

@@ -64,8 +64,10 @@ def run(args: argparse.Namespace) -> int:
                            retry_failed=args.retry_failed, plots=not args.no_plots)
     except KeyboardInterrupt:
         bar.close()
-        sys.stderr.write(f"loomlab batch: interrupted; finished trials are kept in {args.out} "
-                         f"(rerun the same command to resume)\n")
+        kept = Path(args.out).is_dir() and any(Path(args.out).glob("trials/*/result.json"))
+        sys.stderr.write("loomlab batch: interrupted; " + (
+            f"finished trials are kept in {args.out} (rerun the same command to resume)\n"
+            if kept else "no trial had finished\n"))
         return 130
     finally:
         signal.signal(signal.SIGTERM, previous)

@@ -24,7 +24,8 @@ def register(parser: argparse.ArgumentParser) -> None:
                         help="with a leader rover ahead")
     add_noise_arguments(parser)
     add_set_argument(parser)
-    parser.add_argument("--out", type=Path, default=Path("out/gap"), help="output folder")
+    parser.add_argument("--out", type=Path, default=Path("out/gap"),
+                        help="output folder (out/gap)")
 
 
 def tau_error_lines(report: dict[str, Any]) -> list[str]:

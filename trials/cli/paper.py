@@ -21,7 +21,8 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--noise-seeds", type=int, default=3,
                         help="seeds per noise level (3)")
     add_collision_target(parser)
-    parser.add_argument("--out", type=Path, default=Path("out/paper"), help="output folder")
+    parser.add_argument("--out", type=Path, default=Path("out/paper"),
+                        help="output folder (out/paper)")
 
 
 def run(args: argparse.Namespace) -> int:

@@ -40,7 +40,8 @@ def register(parser: argparse.ArgumentParser) -> None:
                              "(vision.GROUP.FIELD, e.g. vision.loom.fit_window_s=0.6) or of "
                              "their strategy (supervisor.FIELD), as loomlab run --set")
     parser.add_argument("--no-figures", action="store_true", help="skip the figures")
-    parser.add_argument("--out", type=Path, default=Path("out/population"), help="output folder")
+    parser.add_argument("--out", type=Path, default=Path("out/population"),
+                        help="output folder (out/population)")
 
 
 def add_collision_target(parser: argparse.ArgumentParser) -> None:

@@ -46,6 +46,9 @@ def _resolution(text: str) -> tuple[int, int]:
     except ValueError:
         raise argparse.ArgumentTypeError(
             f"resolution must look like 320x240, got {text!r}") from None
+    if not (16 <= w <= 4096 and 16 <= h <= 4096):  # TrialConfig's range, said as typed
+        raise argparse.ArgumentTypeError(
+            f"resolution must be 16x16 to 4096x4096 pixels, got {text!r}")
     return w, h
 
 
@@ -100,8 +103,8 @@ def add_noise_arguments(parser: argparse.ArgumentParser) -> None:
                              "lengths, principal point, forward mount with its pitch, yaw "
                              "offset and roll); replaces --resolution")
     parser.add_argument("--mount-error", default=(0.0, 0.0, 0.0),
-                        type=_numbers(3, "mount error must be three numbers YAW,PITCH,ROLL in "
-                                         "degrees"),
+                        type=_numbers(3, "mount error must be three finite numbers "
+                                         "YAW,PITCH,ROLL in degrees"),
                         metavar="YAW,PITCH,ROLL",
                         help="camera calibration error, degrees: the camera as mounted is "
                              "turned left, pitched down and rolled (left side up) by this much "
@@ -136,7 +139,8 @@ def register(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``loomlab run``."""
     d = TrialConfig()
     parser.add_argument("--world", default=d.world, help=f"world name or file ({d.world})")
-    parser.add_argument("--seed", type=int, default=d.seed, help="seed of everything random")
+    parser.add_argument("--seed", type=int, default=d.seed,
+                        help=f"seed of everything random ({d.seed})")
     parser.add_argument("--perception", choices=PERCEPTIONS, default=d.perception,
                         help="percepts from camera frames (vision), from geometry (truth), or "
                              "from memory and odometry alone (blind, the ablation)")

@@ -18,7 +18,8 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--rate", type=float, default=None,
                         help="Poisson rate to test in 1/s (default: estimated)")
     parser.add_argument("--no-figures", action="store_true", help="skip the figures")
-    parser.add_argument("--out", type=Path, default=Path("out/stats"), help="output folder")
+    parser.add_argument("--out", type=Path, default=Path("out/stats"),
+                        help="output folder (out/stats)")
 
 
 def run(args: argparse.Namespace) -> int:

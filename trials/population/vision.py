@@ -42,7 +42,7 @@ def entry_times(n: int, rate: float, seed: int) -> list[float]:
     """Entry times (s) of ``n`` rovers: arrivals of a Poisson process of rate ``rate`` (1/s),
     the first at 0 (independent exponential gaps, from ``default_rng([seed, 3])``), through a
     queue at the entry that lets one rover in every :data:`MIN_HEADWAY_S` at most."""
-    check_int("vehicles", n, ge=1, le=MAX_VISION_VEHICLES)
+    check_int("vehicles", n, ge=1)
     check_number("rate (1/s)", rate, gt=0)
     arrivals = np.concatenate([[0.0], np.cumsum(
         np.random.default_rng([seed, 3]).exponential(1.0 / rate, n - 1))])
@@ -56,6 +56,7 @@ def vision_population_config(n: int = 4, *, world: str = "bamberger-corridor", s
                              rate: float = 0.961, **trial) -> TrialConfig:
     """The trial of a vision population of ``n`` rovers (see the module docstring); the
     subject is the first rover, ``r0``."""
+    check_int("vehicles", n, ge=1, le=MAX_VISION_VEHICLES)
     times = entry_times(n, rate, seed)
     if "timeout_s" not in trial and times[-1] + AFTER_LAST_ENTRY_S > MAX_TIMEOUT_S:
         raise ValueError(f"the last of {n} rovers enters at {times[-1]:.0f} s at rate "

@@ -409,6 +409,8 @@ def video_frames(path: str | os.PathLike, fps: float | None = None
     p = Path(path)
     if not p.exists():
         raise FileNotFoundError(f"no such video: {p}")
+    if p.is_dir():
+        raise FootageError(f"{p}: is a folder, not a video file")
     try:
         reader = imageio.get_reader(str(p), format="FFMPEG")
         meta: dict[str, Any] = reader.get_meta_data()

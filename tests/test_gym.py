@@ -138,6 +138,7 @@ def test_200_resets_grow_rss_by_less_than_5_percent() -> None:
     ({"vision": {"loom.fit_window_s": 0.6}}, "perception='truth' runs none"),
     ({"foo": 1, "worlds": "x"}, "unknown arguments foo, worlds; known: observation, world,"),
     ({"hfov_deg": 180}, "hfov_deg must be a finite number > 0 and < 180"),
+    ({"time_limit_s": 1e308}, "time_limit_s must be a finite number <= 3600"),
     ({"world": None}, "world must be a world's name or a world file"),
     ({"world": ""}, "world must be a world's name or a world file"),
     ({"scale": 0.05}, "the rover .* does not fit world 'bamberger-corridor'"),

@@ -22,6 +22,7 @@ from robots.camera_noise import CameraNoise, CameraNoiseError
 from robots.odometry import OdometryError, OdometryNoiseModel
 from trials.sim.config import (
     INTRINSICS_ERRORS,
+    MAX_TIMEOUT_S,
     MOUNT_ERRORS,
     TrialConfig,
     default_supervisor_config,
@@ -203,6 +204,8 @@ def env_settings(observation: str = "percept", *, world: str = "bamberger-corrid
     for name, value in (("u_max", u_max), ("time_limit_s", time_limit_s),
                         ("camera_hz", camera_hz), ("speed", speed), ("scale", scale)):
         check_number(f"loomlab env: {name}", value, error=EnvSettingsError, gt=0)
+    check_number("loomlab env: time_limit_s", time_limit_s, error=EnvSettingsError,
+                 le=MAX_TIMEOUT_S)
     for name, value in (("progress_weight", progress_weight),
                         ("collision_penalty", collision_penalty),
                         ("effort_weight", effort_weight)):

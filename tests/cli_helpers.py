@@ -1,4 +1,4 @@
-"""A command-line check shared by the tests of bad input."""
+"""Command-line checks shared by the tests of bad input."""
 
 from __future__ import annotations
 
@@ -23,3 +23,20 @@ def fail(capsys: pytest.CaptureFixture, argv: list[str], *words: str) -> str:
     for w in words:
         assert w in lines[0], lines[0]
     return lines[0]
+
+
+def damage_images_at(monkeypatch: pytest.MonkeyPatch, module: object, frame: int) -> list[int]:
+    """Make ``module.decode_image`` raise ``RecordingError`` at its ``frame``-th call (a
+    recording damaged part-way); returns the list the calls are counted in."""
+    from trials.recording.reader import RecordingError
+
+    decode, calls = module.decode_image, []  # type: ignore[attr-defined]
+
+    def damaged(data: object, where: str) -> object:
+        calls.append(1)
+        if len(calls) == frame:
+            raise RecordingError(f"{where}: damaged image")
+        return decode(data, where)
+
+    monkeypatch.setattr(module, "decode_image", damaged)
+    return calls

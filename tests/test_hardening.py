@@ -17,7 +17,7 @@ import hostile
 import numpy as np
 import pytest
 import recording_stream as rs
-from cli_helpers import fail
+from cli_helpers import damage_images_at, fail
 
 from trials.cli.main import main
 from trials.recording.reader import RecordingError, open_recording
@@ -426,15 +426,7 @@ def test_export_video_that_fails_part_way_leaves_no_mp4(recording, tmp_path, cap
                                                         monkeypatch):
     import trials.recording.export as export
 
-    decode, calls = export.decode_image, []
-
-    def damaged_at_frame_5(data, where):
-        calls.append(1)
-        if len(calls) == 5:
-            raise RecordingError(f"{where}: damaged image")
-        return decode(data, where)
-
-    monkeypatch.setattr(export, "decode_image", damaged_at_frame_5)
+    calls = damage_images_at(monkeypatch, export, 5)
     mp4 = tmp_path / "v" / "camera.mp4"
     fail(capsys, ["export", str(recording), "--video", str(mp4), "--no-overlay"],
          "damaged image")

@@ -16,7 +16,7 @@ from pathlib import Path
 import hostile
 import pytest
 import recording_stream as rs
-from cli_helpers import fail
+from cli_helpers import damage_images_at, fail
 
 from trials.cli.main import main
 from trials.recording.reader import RecordingError
@@ -135,15 +135,7 @@ def test_a_replay_that_fails_part_way_keeps_the_old_output(rec, tmp_path, capsys
     out = tmp_path / "old.mcap"
     shutil.copy(rec, out)
     before = digest(out)
-    decode, calls = replay.decode_image, []
-
-    def damaged_at_frame_5(data, where):
-        calls.append(1)
-        if len(calls) == 5:
-            raise RecordingError(f"{where}: damaged image")
-        return decode(data, where)
-
-    monkeypatch.setattr(replay, "decode_image", damaged_at_frame_5)
+    calls = damage_images_at(monkeypatch, replay, 5)
     fail(capsys, ["replay", str(rec), "--out", str(out)], "damaged image")
     assert len(calls) == 5 and digest(out) == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["old.mcap", "run.mcap"]

@@ -104,7 +104,7 @@ def test_run_and_batch_take_the_error(tmp_path: Path, capsys: pytest.CaptureFixt
     with pytest.raises(SystemExit) as exc:
         main(["run", "--mount-error", "2,1", "--out", str(tmp_path / "bad")])
     assert exc.value.code == 2
-    assert "three numbers YAW,PITCH,ROLL" in capsys.readouterr().err
+    assert "three finite numbers YAW,PITCH,ROLL" in capsys.readouterr().err
     key, values = parse_set("camera.yaw_error_deg=0,4")
     assert apply(TrialConfig(), {key: values[1]}).mounted().yaw_offset_deg == 4.0
     with pytest.raises(SweepKeyError, match="yaw_offset_deg must be in"):

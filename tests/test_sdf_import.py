@@ -197,6 +197,8 @@ def test_mesh_reference_is_converted_when_the_file_exists(tmp_path, capsys):
     (_sdf("""<model name="m"><static>true</static><pose>0 1e200 0 0 0 0</pose><link name="l">
      <collision name="c"><geometry><box><size>1 1 1</size></box></geometry></collision></link>
      </model>"""), "<pose> '0 1e200 0 0 0 0' must hold numbers within ±100000"),
+    (_sdf('<model name="m">' * 3000 + "</model>" * 3000),
+     "models nested more than 50 deep"),  # was a RecursionError, an "internal error"
 ])
 def test_bad_sdf_gives_one_line_and_exit_1(tmp_path, capsys, text, reason):
     with pytest.raises(SystemExit) as info:

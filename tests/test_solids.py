@@ -320,3 +320,33 @@ def test_mutated_obstacle_worlds_load_or_fail_in_one_line():
         clear_error_or(parse_world, text, "w.toml", name="w.toml")
 
     check()
+
+
+def test_a_recording_of_a_mesh_world_views_and_replays_from_any_folder(tmp_path, monkeypatch,
+                                                                        capsys):
+    """The recording holds the world file's text; its mesh and image files were looked up in
+    the working folder, so `loomlab view` and `replay` failed anywhere but the world's own
+    folder ("file 'prism.obj' not found next to the world file")."""
+    from trials.cli.main import main
+
+    worlds = tmp_path / "worlds"
+    worlds.mkdir()
+    world = _mixed(worlds).source
+    rec = tmp_path / "rec" / "trial.mcap"
+    assert main(["run", "--world", str(world), "--perception", "truth", "--no-video",
+                 "--duration", "0.5", "--out", str(tmp_path / "run"), "--record",
+                 str(rec)]) == 0
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    assert main(["view", str(rec), "--html", "v.html"]) == 0
+    assert main(["replay", str(rec), "--out", "again.mcap"]) == 0
+    assert (elsewhere / "v.html").stat().st_size > 0 and (elsewhere / "again.mcap").exists()
+    # moved away from its files, the error says where they were looked for
+    (worlds / "prism.obj").rename(worlds / "moved.obj")
+    capsys.readouterr()
+    with pytest.raises(SystemExit):
+        main(["view", str(rec), "--html", "w.html"])
+    err = capsys.readouterr().err
+    assert f"file 'prism.obj' not found in {worlds}, the recorded world file's folder" in err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err

@@ -119,17 +119,20 @@ def parse_plan(
 
 
 
-def parse_world(text: str, path: str | Path = "<string>", scale: float | None = None) -> World:
+def parse_world(text: str, path: str | Path = "<string>", scale: float | None = None,
+                files_dir: str | Path | None = None) -> World:
     """Validate world-file TOML ``text`` and return its :class:`World`.
 
     The world is built at ``scale`` (``None``: the file's ``scale`` key, default 1), with its
     scenery generated along the wood edge (:func:`worlds.woods.generate_scenery`, at scale 1,
-    then scaled). ``path`` names the file in error messages.
+    then scaled). ``path`` names the file in error messages; the mesh and image files it names
+    are looked up in ``files_dir`` (default: ``path``'s folder, the working folder when ``path``
+    is a ``<label>``).
 
     Raises:
         WorldFileError: on any syntax or schema problem (file, key, reason, line).
     """
-    ctx = _Context(path, text)
+    ctx = _Context(path, text, files_dir)
     if len(text) > MAX_FILE_BYTES:
         raise WorldFileError(ctx.path, "<file>", f"is {len(text)} characters long; a world "
                              f"file may have at most {MAX_FILE_BYTES}")

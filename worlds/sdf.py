@@ -36,6 +36,9 @@ from worlds.sdf_toml import default_start_goal, world_toml
 from worlds.solids import Solid, Texture, convex_hull_ccw
 from worlds.tables import MAX_MAGNITUDE
 
+#: the deepest nesting of <model> elements imported (Gazebo worlds nest a few levels)
+MAX_MODEL_DEPTH = 50
+
 #: Tolerance (rad, as |cos|) for "this axis is vertical".
 VERTICAL_TOL = 1e-6
 MESH_SUFFIXES = (".obj", ".stl")
@@ -141,8 +144,12 @@ class _Converter:
         self._ids.add(sid)
         return sid
 
-    def model(self, model: Element, parent: np.ndarray, static: bool, prefix: str) -> None:
+    def model(self, model: Element, parent: np.ndarray, static: bool, prefix: str,
+              depth: int = 1) -> None:
         name = prefix + model.get("name", "model")
+        if depth > MAX_MODEL_DEPTH:
+            raise ValueError(f"model {name[:60]!r}...: models nested more than "
+                             f"{MAX_MODEL_DEPTH} deep")
         pose = parent @ _pose(model, f"model {name!r}", self.skipped)
         static = _static(model, static)
         shapes = [(link, col) for link in model.findall("link")
@@ -168,7 +175,7 @@ class _Converter:
                 self.collision(col, link, cpose, base, f"model {name!r} link "
                                f"{link.get('name', '')!r} collision {col.get('name', '')!r}")
         for sub in model.findall("model"):
-            self.model(sub, pose, static, f"{name}-")
+            self.model(sub, pose, static, f"{name}-", depth + 1)
         for inc in model.findall("include"):
             self.include(inc)
 

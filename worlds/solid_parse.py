@@ -36,8 +36,11 @@ IMAGE_MAGIC = {".png": b"\x89PNG\r\n\x1a\n", ".jpg": b"\xff\xd8", ".jpeg": b"\xf
 
 
 def base_dir(ctx: _Context) -> Path:
-    """The folder files of the world are looked up in: the world file's (cwd for text)."""
-    return Path.cwd() if ctx.path == "<string>" else Path(ctx.path).parent
+    """The folder files of the world are looked up in: the one given with the text (a
+    recording's world file's), else the world file's (the working folder for text)."""
+    if ctx.files_dir is not None:
+        return ctx.files_dir
+    return Path.cwd() if ctx.path.startswith("<") else Path(ctx.path).parent
 
 
 def parse_solids(ctx: _Context, raw: Any, bounds: Bounds,
@@ -113,7 +116,11 @@ def _file(t: _Table, key: str, name: str, suffixes: tuple[str, ...]) -> Path:
     except (OSError, ValueError):  # e.g. a name too long for the file system, a NUL byte
         found = False
     if not found:
-        raise t.err(key, f"file {name!r} not found next to the world file")
+        where = (f"in {t.ctx.files_dir}, the recorded world file's folder" if t.ctx.files_dir
+                 else "next to the world file" if not t.ctx.path.startswith("<")
+                 else f"in {base_dir(t.ctx)} (a text world's files are looked up in the working "
+                      "folder)")
+        raise t.err(key, f"file {name!r} not found {where}")
     return full
 
 

@@ -146,9 +146,10 @@ def locate_key(text: str, key: KeyPath) -> int | None:
 class _Context:
     """The file being parsed: builds located :class:`WorldFileError` s."""
 
-    def __init__(self, path: str | Path, text: str):
+    def __init__(self, path: str | Path, text: str, files_dir: str | Path | None = None):
         self.path = str(path)
         self.text = text
+        self.files_dir = None if files_dir is None else Path(files_dir)
 
     def error(self, key: KeyPath, reason: str) -> WorldFileError:
         return WorldFileError(self.path, format_key(key), reason, locate_key(self.text, key))

@@ -173,9 +173,16 @@ def world_of(meta: Mapping[str, Any]) -> Any:
         return None
     from worlds.schema import parse_world
 
-    scale = meta.get("settings", {}).get("scale")
+    settings = meta.get("settings", {})
     return parse_world(text, path=f"<world {meta.get('world_name', '?')} in recording>",
-                       scale=scale)
+                       scale=settings.get("scale"), files_dir=world_folder(settings))
+
+
+def world_folder(settings: Any) -> Path | None:
+    """The folder of the recorded trial's world file (``settings.world_folder``), where its
+    mesh and image files are, when it exists here; else None (the working folder)."""
+    folder = settings.get("world_folder") if isinstance(settings, Mapping) else None
+    return Path(folder) if isinstance(folder, str) and Path(folder).is_dir() else None
 
 
 def supervisor_config_of(meta: Mapping[str, Any],

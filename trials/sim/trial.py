@@ -245,7 +245,12 @@ class Trial:
             world_text=self.world.source.read_text() if self.world.source else "",
             seed=c.seed, perception=c.subject_perception, physics_hz=c.physics_hz,
             control_hz=c.camera_hz, vehicles=[v.name for v in vehicles], cameras=cameras,
-            versions=_versions(), settings=trial_settings(c, self.supervisor_config))
+            versions=_versions(), settings={
+                **trial_settings(c, self.supervisor_config),
+                # where the world text's mesh and image files are (its file's folder), so
+                # that a recording is viewed and replayed from any working folder
+                **({"world_folder": str(self.world.source.resolve().parent)}
+                   if self.world.source else {})})
 
     def check(self) -> None:
         """Check what building the vehicles would, without physics: each vehicle's perception

@@ -59,7 +59,10 @@ def _world_from_meta(meta: TrialMeta) -> Any:
     scale = meta.settings.get("scale") if isinstance(meta.settings, Mapping) else None
     scale = float(scale) if isinstance(scale, int | float) and scale > 0 else None
     if meta.world_text:
-        return parse_world(meta.world_text, f"<world {meta.world_name} of the trial>", scale)
+        from trials.recording.replay import world_folder
+
+        return parse_world(meta.world_text, f"<world {meta.world_name} of the trial>", scale,
+                           files_dir=world_folder(meta.settings))
     return load_world(meta.world_name, scale=scale)
 
 

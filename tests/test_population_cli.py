@@ -128,6 +128,10 @@ def test_stats_with_fewer_than_20_paths_skips_the_ellipses(tmp_path: Path) -> No
      "the last of 2 rovers enters at 1353622 s at rate 1e-06 1/s, and a trial lasts at most "
      "3600 s"),
     (("population", "--seed", "-1"), "--seed must be an integer >= 0, got -1"),
+    (("paper", "--seeds", "1000000"), "--seeds must be an integer >= 2 and <= 1000"),
+    (("paper", "--world", "open-field-pole", "--seeds", "2"),
+     "world 'open-field-pole': no vehicle of a population reached the goal (198 timeout); the "
+     "paper's path statistics are those of the vehicles that do"),
     # emergence-times files ({d}: the test's folder)
     (("population", "--times", "{d}"), "is a folder, not an emergence-times file"),
     (("population", "--times", "{d}/one.csv"), "one.csv: one emergence time at 3 s: need two "

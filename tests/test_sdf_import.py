@@ -339,3 +339,13 @@ def test_a_mesh_a_rover_cannot_meet_or_without_a_footprint_is_listed(tmp_path, c
     assert mesh not in ids and len(ids) == 14
     assert f"model {mesh!r} link 'l' collision 'c': mesh 'meshes/{mesh}.stl'" in stdout
     assert listed in stdout and "Traceback" not in stdout
+
+
+def test_a_model_named_leader_is_imported_under_another_id(tmp_path, capsys):
+    """``leader`` is the leader rover's id in a world file: the import failed on the loader's
+    "'leader' is reserved"; the importer renames it as it renames duplicates."""
+    rc, out = _import(tmp_path, _with(_static_model("leader", "6 -2 0.5 0 0 0",
+                                                    "<box><size>1 1 1</size></box>")))
+    assert rc == 0
+    ids = {o.id for o in load_world(out).solids}
+    assert "leader-2" in ids and "leader" not in ids

@@ -35,6 +35,7 @@ from scipy.spatial.transform import Rotation
 from worlds.sdf_toml import default_start_goal, world_toml
 from worlds.solids import Solid, Texture, convex_hull_ccw
 from worlds.tables import MAX_MAGNITUDE
+from worlds.types import LEADER
 
 #: the deepest nesting of <model> elements imported (Gazebo worlds nest a few levels)
 MAX_MODEL_DEPTH = 50
@@ -138,8 +139,10 @@ class _Converter:
         return out
 
     def unique(self, base: str) -> str:
+        """A new obstacle id for ``base``: cleaned, numbered when taken, and never the id the
+        loader reserves for the leader rover (``leader`` becomes ``leader-2``)."""
         sid, k = _safe_id(base), 2
-        while sid in self._ids:
+        while sid in self._ids or sid == LEADER:
             sid, k = f"{_safe_id(base)}-{k}", k + 1
         self._ids.add(sid)
         return sid

@@ -12,14 +12,15 @@ from trials.cli.population import add_collision_target
 
 def register(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``loomlab paper``."""
-    parser.add_argument("--seeds", type=int, default=10, help="populations to run (10)")
+    parser.add_argument("--seeds", type=int, default=10,
+                        help="populations to run, 2 to 1000 (10)")
     parser.add_argument("--world", default="bamberger-corridor", help="world (bamberger-corridor)")
     parser.add_argument("--noise", type=float, nargs="*", default=[0.0, 0.03, 0.1],
                         metavar="RAD", help="heading-error std of the ellipse-width study, white "
                                             "and per vehicle (rad; default 0 0.03 0.1; --noise "
                                             "with no value skips the study)")
     parser.add_argument("--noise-seeds", type=int, default=3,
-                        help="seeds per noise level (3)")
+                        help="seeds per noise level, 2 to 1000 (3)")
     add_collision_target(parser)
     parser.add_argument("--out", type=Path, default=Path("out/paper"),
                         help="output folder (out/paper)")
@@ -29,10 +30,11 @@ def run(args: argparse.Namespace) -> int:
     from contract.checks import check_int, check_number
     from contract.files import atomic_write_text
     from trials.population.paper import noise_rows, paper_rows, run_seeds, to_markdown
+    from trials.population.pipeline import NoVehicleAtGoal
     from worlds.loader import load_world
 
-    check_int("--seeds", args.seeds, ge=2)
-    check_int("--noise-seeds", args.noise_seeds, ge=2)
+    check_int("--seeds", args.seeds, ge=2, le=1000)  # a population takes about a second
+    check_int("--noise-seeds", args.noise_seeds, ge=2, le=1000)
     for v in args.noise:
         check_number("--noise (rad)", v, ge=0)
     from trials.cli.outputs import check_output_dir
@@ -40,7 +42,12 @@ def run(args: argparse.Namespace) -> int:
     world = load_world(args.world)
     check_output_dir(args.out, "--out")
     target = {"collision_target": args.collision_target}
-    runs = run_seeds(world, range(args.seeds), **target)
+    try:
+        runs = run_seeds(world, range(args.seeds), **target)
+    except NoVehicleAtGoal as exc:  # paper analyses the vehicles at the goal (no --select)
+        raise ValueError(f"world {world.name!r}: no vehicle of a population reached the goal "
+                         f"({exc.counts}); the paper's path statistics are those of the "
+                         "vehicles that do") from None
     rows = paper_rows(runs)
     noise = (noise_rows(world, args.noise, range(args.noise_seeds), **target) if args.noise
              else [])

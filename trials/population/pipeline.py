@@ -28,6 +28,16 @@ if TYPE_CHECKING:  # the simulator stays unimported for `loomlab stats`
 log = logging.getLogger(__name__)
 
 
+class NoVehicleAtGoal(TrackError):
+    """No vehicle of a population reached the goal (``counts``: its outcomes, ``"198
+    timeout"``); the statistics of ``select="goal"`` have nothing to work on."""
+
+    def __init__(self, counts: str) -> None:
+        self.counts = counts
+        super().__init__(f"no vehicle reached the goal ({counts}); --select all analyses "
+                         "every vehicle")
+
+
 def selected_tracks(result: PopulationResult, select: str = "goal") -> list[Track]:
     if select not in ("goal", "all"):
         raise ValueError(f"select must be 'goal' or 'all', got {select!r}")
@@ -45,8 +55,7 @@ def analyse_population(result: PopulationResult, select: str = "goal") -> Analys
     if not tracks and result.tracks:
         outcomes = Counter(result.outcomes[t.id] for t in result.tracks)
         counts = ", ".join(f"{n} {o}" for o, n in sorted(outcomes.items()))
-        raise TrackError(f"no vehicle reached the goal ({counts}); --select all analyses "
-                         "every vehicle")
+        raise NoVehicleAtGoal(counts)
     an = analyse(tracks, window=window, rate=rate)
     # the emergence process is that of every vehicle, not only those that reached the goal
     times = result.emergence.tolist()

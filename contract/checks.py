@@ -17,16 +17,20 @@ import numbers
 from typing import Any
 
 
+def _bound(v: float) -> str:
+    return str(v) if isinstance(v, int) else f"{v:g}"  # an integer bound in full
+
+
 def _bounds_text(gt: float | None, ge: float | None, lt: float | None, le: float | None) -> str:
     parts = []
     if gt is not None:
-        parts.append(f"> {gt:g}")
+        parts.append(f"> {_bound(gt)}")
     if ge is not None:
-        parts.append(f">= {ge:g}")
+        parts.append(f">= {_bound(ge)}")
     if lt is not None:
-        parts.append(f"< {lt:g}")
+        parts.append(f"< {_bound(lt)}")
     if le is not None:
-        parts.append(f"<= {le:g}")
+        parts.append(f"<= {_bound(le)}")
     return (" " + " and ".join(parts)) if parts else ""
 
 

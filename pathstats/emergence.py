@@ -39,7 +39,7 @@ def check_span(t0: float, t1: float, what: str = "window") -> None:
     """Raise ``ValueError`` naming ``what`` when ``[t0, t1]`` spans more than
     :data:`MAX_SPAN_S`."""
     if t1 - t0 > MAX_SPAN_S:
-        raise ValueError(f"{what}: the span {t1 - t0:g} s ({t0:g} to {t1:g} s) is longer than "
+        raise ValueError(f"{what}: the span {t1 - t0:.10g} s ({t0:g} to {t1:g} s) is longer than "
                          f"the {MAX_SPAN_S:g} s limit of the emergence statistics ({MAX_BINS:,} "
                          f"bins of 1 s); times must be in seconds")
 

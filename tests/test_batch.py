@@ -133,7 +133,9 @@ def test_a_leftover_partial_file_is_not_a_finished_trial(tmp_path) -> None:
 
 
 @pytest.mark.parametrize("damage", ['{"row": {"status": "ok"', "", '{"row": 5}', "[]",
-                                    '{"row": {"status": 1}, "labels": {}}', "\udcff"])
+                                    '{"row": {"status": 1}, "labels": {}}', "\udcff",
+                                    "edited: no success", "edited: success null",
+                                    "edited: time_s text"])
 def test_a_damaged_result_json_is_run_again(tmp_path, caplog, damage) -> None:
     """A resumed batch read a damaged result.json as an unnamed JSON error or an internal
     error; now the trial runs again and its result replaces the file."""
@@ -142,6 +144,16 @@ def test_a_damaged_result_json_is_run_again(tmp_path, caplog, damage) -> None:
 
     f = tmp_path / "trials" / trial_id(config) / "result.json"
     f.parent.mkdir(parents=True)
+    if damage.startswith("edited"):  # a real result with one field removed or retyped
+        good = run_batch([config], out=tmp_path / "good", labels=[{"seed": 8}], plots=False)
+        saved = json.loads((tmp_path / "good" / "trials" / good.rows[0]["id"] /
+                            "result.json").read_text())
+        field = damage.split()[-2] if damage.split()[1] != "no" else damage.split()[-1]
+        if damage.split()[1] == "no":
+            del saved["row"][field]
+        else:
+            saved["row"][field] = None if damage.endswith("null") else "NaN-ish"
+        damage = json.dumps(saved)
     f.write_text(damage, encoding="utf-8", errors="surrogateescape")
     with caplog.at_level("WARNING", logger="trials.batch.runner"):
         result = run_batch([config], out=tmp_path, labels=[{"seed": 8}], plots=False)
@@ -216,7 +228,7 @@ def test_a_text_supervisor_key_parses_as_text() -> None:
 
 @pytest.mark.parametrize("argv, message", [
     (["--seeds", "0:99999999999999999999"], "--seeds 0:99999999999999999999: seeds must be <= "
-                                            "4294967295"),
+                                            "9223372036854775807"),
     (["--seeds", "0:10000000"], "10000000 seeds, more than a batch's 100000 trials"),
     (["--seeds", "0:50000", "--set", "camera.pixel_std=0,1,2"],
      "the batch has 150000 trials (50000 seeds x 3 camera.pixel_std), more than 100000"),

@@ -219,3 +219,59 @@ def test_export_options(rec, tmp_path, capsys, extra, words):
 def test_run_record_options_without_record(tmp_path, capsys, extra, words):
     fail(capsys, ["run", "--perception", "truth", "--no-video", "--duration", "0.3", "--out",
                   str(tmp_path / "o"), *extra], words)
+
+
+def test_a_replay_without_the_region_bands_is_not_identical(tmp_path, capsys):
+    """The replay report did not compare region time-to-transit: ``--set
+    vision.region_tau=null`` replayed as IDENTICAL (and passed ``--check``)."""
+    rec = tmp_path / "t.mcap"
+    assert main(["run", "--perception", "vision", "--no-video", "--duration", "0.7", "--out",
+                 str(tmp_path / "run"), "--record", str(rec)]) == 0
+    assert main(["replay", str(rec), "--check"]) == 0
+    capsys.readouterr()
+    assert main(["replay", str(rec), "--check", "--set", "vision.region_tau=null"]) == 3
+    out = capsys.readouterr().out
+    assert "regions.presence" in out and "DIFFERENT" in out
+    assert main(["replay", str(rec), "--check", "--set",
+                 "vision.region_tau.trim_fraction=0.4"]) == 3
+
+
+def test_a_bag_is_never_replaced_through_a_link_or_outside_its_folder(rec, bag, tmp_path,
+                                                                      capsys):
+    """Through a symbolic link the old bag was deleted and the new one left hidden; a
+    metadata.yaml listing ``../victim.txt`` had that file deleted."""
+    link = tmp_path / "link"
+    link.symlink_to(bag)
+    files = {p.name: digest(p) for p in bag.iterdir()}
+    fail(capsys, ["export", str(rec), "--ros2", str(link)], "--ros2", "is a symbolic link")
+    assert {p.name: digest(p) for p in bag.iterdir()} == files
+    evil = tmp_path / "evil"
+    evil.mkdir()
+    victim = tmp_path / "victim.txt"
+    victim.write_text("keep me")
+    (evil / "metadata.yaml").write_text(
+        "rosbag2_bagfile_information:\n  relative_file_paths: [evil.mcap, ../victim.txt, "
+        f"{victim}]\n")
+    fail(capsys, ["export", str(rec), "--ros2", str(evil)], "--ros2",
+         "exists and is not a ROS 2 bag")
+    assert victim.read_text() == "keep me"
+    assert not list(tmp_path.glob(".*partial*"))
+
+
+@pytest.mark.parametrize("argv", [
+    ["export", "{rec}", "--ros2", "{d}/b", "--csv", "{d}/b"],
+    ["export", "{rec}", "--ros2", "{d}/b", "--video", "{d}/b/v.mp4"],
+    ["run", "--perception", "truth", "--no-video", "--duration", "0.3", "--out", "{d}/b",
+     "--record", "{d}/b", "--record-format", "ros2"],
+])
+def test_outputs_inside_a_bag_folder_are_refused_before_anything_is_written(rec, tmp_path,
+                                                                            capsys, argv):
+    argv = [a.replace("{rec}", str(rec)).replace("{d}", str(tmp_path)) for a in argv]
+    fail(capsys, argv, "the --", "bag folder", "which holds the bag alone")
+    assert not (tmp_path / "b").exists()
+
+
+def test_a_replay_into_the_folder_of_a_bag_given_as_its_storage_file_is_refused(bag, capsys):
+    fail(capsys, ["replay", "--bag", str(bag / "bag.mcap"), "--world", "bamberger-corridor",
+                  "--out", str(bag / "p.csv")], "lies inside the input --bag's folder")
+    assert sorted(p.name for p in bag.iterdir()) == ["bag.mcap", "metadata.yaml"]

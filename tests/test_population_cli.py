@@ -98,7 +98,7 @@ def test_stats_with_fewer_than_20_paths_skips_the_ellipses(tmp_path: Path) -> No
     (("population", "--rate", "-2"), "rate (1/s) must be a finite number > 0, got -2.0"),
     (("population", "--window", "5", "5"), "window [5, 5] s is empty"),
     (("population", "--perception", "vision", "--vehicles", "0"),
-     "vehicles must be an integer >= 1 and <= 32, got 0"),
+     "--vehicles must be an integer >= 1 and <= 32, got 0"),
     # options the mode would ignore
     (("population", "--times", "t.txt", "--rate", "1"), "--rate: not with --times"),
     (("population", "--times", "t.txt", "--window", "0", "10"), "--window: not with --times"),
@@ -123,11 +123,12 @@ def test_stats_with_fewer_than_20_paths_skips_the_ellipses(tmp_path: Path) -> No
     (("population", "--rate", "1e9"), "rate 1e+09 1/s over the window [0, 200] s is 2e+11 "
                                       "vehicles expected, more than a population's 20000"),
     (("population", "--perception", "vision", "--vehicles", "100000"),
-     "vehicles must be an integer >= 1 and <= 32, got 100000"),
+     "--vehicles must be an integer >= 1 and <= 32, got 100000"),
     (("population", "--perception", "vision", "--rate", "1e-6", "--vehicles", "2"),
      "the last of 2 rovers enters at 1353622 s at rate 1e-06 1/s, and a trial lasts at most "
      "3600 s"),
-    (("population", "--seed", "-1"), "--seed must be an integer >= 0, got -1"),
+    (("population", "--seed", "-1"), "--seed must be an integer >= 0 and <= 9223372036854775807, "
+                                     "got -1"),
     (("paper", "--seeds", "1000000"), "--seeds must be an integer >= 2 and <= 1000"),
     (("paper", "--world", "open-field-pole", "--seeds", "2"),
      "world 'open-field-pole': no vehicle of a population reached the goal (198 timeout); the "

@@ -510,6 +510,15 @@ def _bad_bags(run: Run, d: Path) -> dict[str, tuple[Path, list[str], str]]:
     out.close()
     cases["odometry not finite"] = (d / "nan_odom.bag", [], "/odom: message 7: twist linear.x "
                                                             "(v) is nan, not a finite number")
+    out = BagOut("mcap", d / "far_odom")  # a pose beyond any corridor (it gave NaN percepts)
+    for k, (s, f) in enumerate(zip(run.samples, run.frames, strict=True)):
+        out.odometry("/odom", ns_of(s.t), 1e300 if k == 9 else s.odom_x, s.odom_y,
+                     s.odom_theta, s.odom_v, 0.0)
+        out.image("/cam", ns_of(f.t), f.rgb)
+        out.camera_info("/camera_info", ns_of(f.t), run.meta.cameras["follower"])
+    out.close()
+    cases["odometry far"] = (d / "far_odom", [], "/odom: message 9: position.x is 1e+300, "
+                                                 "beyond ±1e+06")
     out = BagOut("mcap", d / "disjoint")  # the odometry's clock an hour after the camera's
     for s, f in zip(run.samples, run.frames, strict=True):
         out.odometry("/odom", ns_of(s.t + 3600.0), s.odom_x, s.odom_y, s.odom_theta, s.odom_v,
@@ -531,7 +540,7 @@ def bad_bags(sim, tmp_path_factory: pytest.TempPathFactory):
     "no image topics", "two candidates", "unknown topic", "unknown encoding",
     "unknown encoding later", "truncated ros1", "truncated mcap", "truncated sqlite3",
     "odometry out of order", "no camera info", "no odometry", "odometry not finite",
-    "frames outside the odometry"])
+    "odometry far", "frames outside the odometry"])
 @pytest.mark.parametrize("suffix", [".csv", ".mcap"])
 def test_bad_bag_one_line_exit_1_nothing_written(bad_bags, tmp_path: Path,
                                                  capsys: pytest.CaptureFixture, case: str,

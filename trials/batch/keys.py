@@ -39,7 +39,7 @@ from controllers.supervisor import SupervisorConfig
 from robots.odometry import OdometryNoiseModel
 from trials.recording.overrides import SettingError, apply_overrides
 from trials.sim.camera_file import camera_file_settings
-from trials.sim.config import TrialConfig, default_supervisor_config
+from trials.sim.config import MAX_SEED, TrialConfig, default_supervisor_config
 from worlds.loader import load_world
 
 
@@ -243,8 +243,6 @@ def product(base: TrialConfig, sweeps: Sequence[tuple[str, Sequence[Any]]],
     return configs, labels
 
 
-#: the largest seed (numpy's generators take any, but a seed is a 32-bit number in the logs)
-MAX_SEED = 2**32 - 1
 #: the most trials in one batch (a million trial folders is no batch's)
 MAX_BATCH_TRIALS = 100_000
 
@@ -259,10 +257,11 @@ def parse_seeds(text: str) -> range:
         raise SweepKeyError(f"--seeds {text}: seeds must be >= 0")
     if max(seeds.start, seeds.stop - 1) > MAX_SEED:
         raise SweepKeyError(f"--seeds {text}: seeds must be <= {MAX_SEED}")
-    if len(seeds) == 0:
+    count = max(seeds.stop - seeds.start, 0)  # len() of a range over 2**63 overflows
+    if count == 0:
         raise SweepKeyError(f"--seeds {text}: the seed range is empty")
-    if len(seeds) > MAX_BATCH_TRIALS:
-        raise SweepKeyError(f"--seeds {text}: {len(seeds)} seeds, more than a batch's "
+    if count > MAX_BATCH_TRIALS:
+        raise SweepKeyError(f"--seeds {text}: {count} seeds, more than a batch's "
                             f"{MAX_BATCH_TRIALS} trials")
     return seeds
 

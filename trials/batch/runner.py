@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import json
 import logging
+import math
 import os
 import pickle
 import time
@@ -29,7 +30,7 @@ from typing import Any
 
 from contract.files import atomic_write_text
 from trials.batch import summary as tables
-from trials.batch.task import trial_id
+from trials.batch.task import ROW_FIELDS, trial_id
 from trials.sim.config import TrialConfig, trial_settings
 
 log = logging.getLogger(__name__)
@@ -122,13 +123,40 @@ def _stored_row(f: Path) -> dict[str, Any] | None:
             raise ValueError(f"over {MAX_RESULT_BYTES} bytes")
         saved = json.loads(f.read_text(encoding="utf-8"))
         row, labels = saved["row"], saved["labels"]
-        if not (isinstance(row, dict) and isinstance(labels, dict)
-                and row.get("status") in ("ok", "failed")):
-            raise ValueError("no row with a status")
+        if not (isinstance(row, dict) and isinstance(labels, dict)):
+            raise ValueError("no row and labels")
+        problem = _row_problem(row)
+        if problem:
+            raise ValueError(problem)
     except (OSError, UnicodeDecodeError, ValueError, KeyError, TypeError, RecursionError) as exc:
         log.warning("%s: not a trial's result (%s); the trial runs again", f, exc)
         return None
     return {k: v for k, v in row.items() if k not in labels}
+
+
+def _row_problem(row: dict[str, Any]) -> str | None:
+    """What makes ``row`` no trial's row (:func:`trials.batch.task.run_trial`'s fields and
+    types), or None."""
+    def number(v: Any) -> bool:
+        return isinstance(v, int | float) and not isinstance(v, bool)
+
+    missing = [k for k in ROW_FIELDS if k not in row]
+    if missing:
+        return f"no field {', '.join(missing)}"
+    if row["status"] not in ("ok", "failed") or not isinstance(row["error"], str):
+        return f"status {row['status']!r}, error {row['error']!r}"
+    if row["status"] == "failed":
+        return None
+    checks = {"outcome": isinstance(row["outcome"], str),
+              "success": isinstance(row["success"], bool),
+              "collisions": isinstance(row["collisions"], int)
+              and not isinstance(row["collisions"], bool),
+              **{k: number(row[k]) and math.isfinite(row[k])
+                 for k in ("time_s", "mean_dev_m", "max_dev_m", "rtf", "wall_s")},
+              **{k: row[k] is None or number(row[k])
+                 for k in ("min_clearance_m", "tau_median_rel_err", "vision_share")}}
+    bad = [k for k, ok in checks.items() if not ok]
+    return f"field {bad[0]} is {row[bad[0]]!r}" if bad else None
 
 
 def _write_json(path: Path, data: dict[str, Any]) -> None:

@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 from trials.cli.outputs import (
+    check_bag_apart,
     check_not_input,
     check_output_bag,
     check_output_dir,
@@ -39,16 +41,20 @@ def run(args: argparse.Namespace) -> int:
                                 ("--no-overlay", args.no_overlay or None)) if v is not None]
         if given:
             raise ValueError(f"{', '.join(given)} {'applies' if len(given) == 1 else 'apply'} "
-                             "to --video only (--csv and --ros2 write every vehicle)")
+                             "to --video only" + (" (--csv and --ros2 write every vehicle)"
+                                                  if "--vehicle" in given else ""))
     if args.fps is not None:
         check_number("--fps", args.fps, ge=MIN_VIDEO_FPS, le=MAX_VIDEO_FPS)
     inputs = {"recording": args.path}
+    if args.ros2 is not None:
+        check_bag_apart(args.ros2, "--ros2", {"--csv": args.csv, "--video": args.video})
     if args.video is not None:
         check_output_file(args.video, "--video", (".mp4",))
         check_not_input(args.video, "--video", inputs)
     if args.csv is not None:
         check_output_dir(args.csv, "--csv")
-        check_not_input(args.csv, "--csv", inputs)
+        for table in ("trajectory", "percepts", "switches"):  # the files it writes
+            check_not_input(Path(args.csv) / f"{table}.csv", "--csv", inputs)
     if args.ros2 is not None:
         check_output_bag(args.ros2, "--ros2")
         check_not_input(args.ros2, "--ros2", inputs, replaces_folder=True)

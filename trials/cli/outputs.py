@@ -23,7 +23,8 @@ from pathlib import Path
 
 from contract.files import atomic_path, atomic_write_text
 
-__all__ = ["OutputError", "atomic_path", "atomic_write_text", "check_not_input",
+__all__ = ["OutputError", "atomic_path", "atomic_write_text", "check_bag_apart",
+           "check_not_input",
            "check_output_bag", "check_output_dir", "check_output_file", "missing_folders",
            "remove_empty_folders"]
 
@@ -193,3 +194,22 @@ def check_not_input(path: str | os.PathLike, option: str,
             where = "is" if same else "lies inside" if inside else "holds"
             raise OutputError(f"{option} {path}: {where} the input {name} {given}; write the "
                               "output elsewhere")
+
+
+def check_bag_apart(bag: str | os.PathLike, option: str,
+                    others: dict[str, str | os.PathLike | None]) -> None:
+    """Refuse outputs ``others`` (``{option: path}``, None for one not given) that are the ROS
+    2 bag folder ``bag`` or lie inside it: a bag's folder holds the bag alone (and a bag is
+    replaced only when it does, :func:`check_output_bag`). Checked before any folder is made.
+
+    Raises:
+        OutputError: naming both options and paths.
+    """
+    b = Path(bag).absolute().resolve()
+    for name, given in others.items():
+        if given is None:
+            continue
+        o = Path(given).absolute().resolve()
+        if o == b or b in o.parents:
+            raise OutputError(f"{name} {given}: {'is' if o == b else 'lies inside'} the {option} "
+                              f"bag folder {bag}, which holds the bag alone; write it elsewhere")

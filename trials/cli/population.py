@@ -56,10 +56,11 @@ def run(args: argparse.Namespace) -> int:
     """Run the population, write its files and print a summary."""
     from contract.checks import check_int, check_number
     from trials.population.emergence import check_expected_count, check_window
+    from trials.sim.config import MAX_SEED
 
     # settings checked before the simulator is imported (its import prints a banner)
     _check_combination(args)
-    check_int("--seed", args.seed, ge=0)
+    check_int("--seed", args.seed, ge=0, le=MAX_SEED)
     if args.rate is not None:
         check_number("rate (1/s)", args.rate, gt=0)
     if args.window is not None:
@@ -165,15 +166,17 @@ def vision_population_settings(args: argparse.Namespace, world: Any) -> dict[str
 
 
 def _vision(args: argparse.Namespace) -> int:
+    from contract.checks import check_int
     from pathstats.report import left_out_text
     from pathstats.tracks import write_tracks
     from trials.analysis.figures import plot_trajectory
     from trials.population.pipeline import write_stats
-    from trials.population.vision import run_vision_population
+    from trials.population.vision import MAX_VISION_VEHICLES, run_vision_population
     from worlds.loader import load_world
 
     world = load_world(args.world)
     args.vehicles = 4 if args.vehicles is None else args.vehicles
+    check_int("--vehicles", args.vehicles, ge=1, le=MAX_VISION_VEHICLES)
     args.rate = PAPER_RATE if args.rate is None else args.rate
     from trials.cli.outputs import check_output_dir
     from trials.population.vision import vision_population_config

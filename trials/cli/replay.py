@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from pathlib import Path
 from typing import Any
 
 from contract.checks import check_number
@@ -123,10 +124,14 @@ def _check_options(args: argparse.Namespace) -> str:
         if args.out.lower().endswith(".csv") and (args.frames is not None or args.no_frames):
             raise ValueError(f"--{'frames' if args.frames is not None else 'no-frames'} "
                              f"applies to an .mcap --out only")
+        bag = None if args.bag is None else Path(args.bag)
+        folder = (None if bag is None else bag if bag.is_dir()  # a ROS 2 bag's storage file
+                  else bag.parent if (bag.parent / "metadata.yaml").is_file() else None)
         check_not_input(args.out, "--out", {
             "recording": args.path, "--video": args.video, "--bag": args.bag,
-            "--odometry": args.odometry, "--camera": args.camera, "--world": args.world,
-            "--landmarks": args.landmarks}, folder_inputs=("--bag",))
+            "--bag's folder": folder, "--odometry": args.odometry, "--camera": args.camera,
+            "--world": args.world, "--landmarks": args.landmarks},
+            folder_inputs=("--bag", "--bag's folder"))
     elif args.frames is not None:
         raise ValueError("--frames applies to --out only")
     return mode

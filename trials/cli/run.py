@@ -17,6 +17,7 @@ from trials.cli.outputs import (
     OutputError,
     atomic_path,
     atomic_write_text,
+    check_bag_apart,
     check_output_bag,
     check_output_dir,
     check_output_file,
@@ -289,6 +290,9 @@ def summary_table(result: TrialResult) -> str:
 def run(args: argparse.Namespace, extra_sinks: list[TrialSink] | None = None) -> int:
     """Run the trial, write its outputs into ``args.out`` and print the summary."""
     config = config_from_args(args)
+    if getattr(args, "record", None) is not None and getattr(args, "record_format",
+                                                             "mcap") == "ros2":
+        check_bag_apart(args.record, "--record", {"--out": args.out})
     out = check_output_dir(args.out, "--out")  # every output is checked before the trial
     if getattr(args, "record", None) is None:
         given = [o for o, v in (("--record-frames", getattr(args, "record_frames", None)),

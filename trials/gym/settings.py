@@ -22,6 +22,7 @@ from robots.camera_noise import CameraNoise, CameraNoiseError
 from robots.odometry import OdometryError, OdometryNoiseModel
 from trials.sim.config import (
     INTRINSICS_ERRORS,
+    MAX_SEED,
     MAX_TIMEOUT_S,
     MOUNT_ERRORS,
     TrialConfig,
@@ -195,7 +196,7 @@ def env_settings(observation: str = "percept", *, world: str = "bamberger-corrid
         render_view = "map" if dynamics == "kinematic" else "camera"
     _choice("render_view", render_view, RENDER_VIEWS)
     if seed is not None:
-        check_int("loomlab env: seed", seed, error=EnvSettingsError, ge=0)
+        check_int("loomlab env: seed", seed, error=EnvSettingsError, ge=0, le=MAX_SEED)
     if not (isinstance(resolution, tuple | list) and len(resolution) == 2):
         raise fail(f"resolution must be (width, height), got {resolution!r}")
     for value in resolution:

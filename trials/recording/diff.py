@@ -112,6 +112,15 @@ class ReplayReport:
                 for fd in (self._f(f"landmarks.{name}"),
                            per.setdefault(name, FieldDiff(f"{lid}.{name}"))):
                     fd.add_exact(getattr(a, name), getattr(b, name))
+        for name in sorted(set(recorded.regions) | set(replayed.regions)):
+            ra, rb = recorded.regions.get(name), replayed.regions.get(name)
+            self._f("regions.presence").add_exact(ra is None, rb is None)
+            if ra is None or rb is None:
+                continue
+            self._f("regions.time_to_transit").add_number(
+                ra.time_to_transit, rb.time_to_transit, tol, ra.valid and rb.valid)
+            self._f("regions.support").add_number(ra.support, rb.support, tol)
+            self._f("regions.valid").add_exact(ra.valid, rb.valid)
         la, lb = recorded.leader, replayed.leader
         self._f("leader.presence").add_exact(la is None, lb is None)
         if la is not None and lb is not None:

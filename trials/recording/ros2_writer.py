@@ -119,6 +119,9 @@ def _bag_files(path: Path) -> set[str] | None:
         listed = [str(f) for f in info.get("relative_file_paths") or []]
     except (OSError, UnicodeDecodeError, yaml.YAMLError, KeyError, TypeError, AttributeError):
         return None
+    if not all(f and f not in (".", "..") and Path(f).name == f and "\\" not in f
+               for f in listed):
+        return None  # a storage file outside the folder is no bag loomlab replaces
     return {"metadata.yaml", *listed, *(f + "-wal" for f in listed),
             *(f + "-shm" for f in listed)}
 
@@ -128,6 +131,8 @@ def replace_problem(path: str | os.PathLike) -> str | None:
     folder holds more than the bag's own files (which alone are replaced); None when nothing
     is there or it may be replaced."""
     p = Path(path)
+    if p.is_symlink():
+        return "is a symbolic link; give the bag's folder itself"
     if not p.exists():
         return None
     own = _bag_files(p) if p.is_dir() else None

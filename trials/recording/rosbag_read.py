@@ -44,7 +44,7 @@ import cv2
 import numpy as np
 
 from robots.camera_model import CameraMount
-from trials.recording.footage import CameraFile, OdometryTable
+from trials.recording.footage import ODOMETRY_LIMITS, CameraFile, OdometryTable
 from trials.recording.undistort import DISTORTION_COUNTS
 from trials.sim.stream import CameraInfo
 
@@ -389,12 +389,19 @@ def _odometry_table(times: list[float], v: list[float], w: list[float], x: list[
     repeats the stamp before it (a driver or a tf broadcaster publishing twice) is left out,
     with a warning, keeping the first. A reading with a value that is not finite is refused,
     naming it."""
-    for name, col in (("stamp", times), ("twist linear.x (v)", v), ("twist angular.z (omega)", w),
-                      ("position.x", x), ("position.y", y), ("yaw", th)):
-        bad = np.nonzero(~np.isfinite(np.asarray(col, float)))[0]
+    for name, key, col in (("stamp", "t", times), ("twist linear.x (v)", "v", v),
+                           ("twist angular.z (omega)", "omega", w), ("position.x", "x", x),
+                           ("position.y", "y", y), ("yaw", "theta", th)):
+        a = np.asarray(col, float)
+        bad = np.nonzero(~np.isfinite(a))[0]
         if bad.size:
             raise BagError(f"{where}: message {int(bad[0])}: {name} is {col[int(bad[0])]}, not "
                            "a finite number")
+        limit = ODOMETRY_LIMITS[key]  # an odometry CSV's bounds
+        far = np.nonzero(np.abs(a) > limit)[0]
+        if far.size:
+            raise BagError(f"{where}: message {int(far[0])}: {name} is {col[int(far[0])]:g}, "
+                           f"beyond ±{limit:g}")
     t = np.asarray(times, float)
     d = np.diff(t)
     back = np.nonzero(d < 0)[0]

@@ -35,6 +35,8 @@ FOLLOWER, LEADER = "follower", "leader"
 CAMERA_MOUNT = CameraMount.forward()  # every vehicle's camera (rendering and the metrics)
 #: the longest trial (simulated s): an hour, 90 times the paper's 40 s runs
 MAX_TIMEOUT_S = 3600.0
+#: the largest seed (numpy's generators take any; a seed is a signed 64-bit number beyond)
+MAX_SEED = 2**63 - 1
 #: the highest physics rate (Hz)
 MAX_PHYSICS_HZ = 10000.0
 #: TrialConfig's calibration errors of the cameras' mount, deg
@@ -154,7 +156,7 @@ class TrialConfig:
     principal_y_error_px: float = 0.0
 
     def __post_init__(self) -> None:
-        check_int("seed", self.seed, error=TrialConfigError, ge=0)
+        check_int("seed", self.seed, error=TrialConfigError, ge=0, le=MAX_SEED)
         for name in ("scale", "timeout_s", "speed", "physics_hz", "camera_hz", "leader_ahead"):
             check_number(name, getattr(self, name), error=TrialConfigError, gt=0)
         check_number("timeout_s", self.timeout_s, error=TrialConfigError, le=MAX_TIMEOUT_S)

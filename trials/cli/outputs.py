@@ -24,9 +24,8 @@ from pathlib import Path
 from contract.files import atomic_path, atomic_write_text
 
 __all__ = ["OutputError", "atomic_path", "atomic_write_text", "check_bag_apart",
-           "check_not_input",
-           "check_output_bag", "check_output_dir", "check_output_file", "missing_folders",
-           "remove_empty_folders"]
+           "check_not_input", "check_output_bag", "check_output_dir", "check_output_file",
+           "missing_folders", "remove_empty_folders"]
 
 
 class OutputError(ValueError):

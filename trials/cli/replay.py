@@ -98,11 +98,12 @@ def _check_options(args: argparse.Namespace) -> str:
     if len(given) > 1:
         raise ValueError(f"give one of {', '.join(_MODES[m] for m in given)}, not several")
     mode = given[0] if given else "recording"
-    wrong: dict[tuple[str, ...], list[str]] = {}
+    wrong: dict[tuple[str, ...], list[str]] = {}  # the modes that take them -> the options
     for name, (default, modes) in _APPLIES.items():
         if mode not in modes and getattr(args, name) != default:
             wrong.setdefault(modes, []).append(f"--{name.replace('_', '-')}")
-    for modes, names in wrong.items():
+    if wrong:  # the first group in one line
+        modes, names = next(iter(wrong.items()))
         raise ValueError(f"{', '.join(names)} {'applies' if len(names) == 1 else 'apply'} to "
                          f"{' and '.join(_MODES[m] for m in modes)} only")
     if args.world is not None and args.landmarks is not None:

@@ -290,19 +290,18 @@ def summary_table(result: TrialResult) -> str:
 def run(args: argparse.Namespace, extra_sinks: list[TrialSink] | None = None) -> int:
     """Run the trial, write its outputs into ``args.out`` and print the summary."""
     config = config_from_args(args)
-    if getattr(args, "record", None) is not None and getattr(args, "record_format",
-                                                             "mcap") == "ros2":
-        check_bag_apart(args.record, "--record", {"--out": args.out})
-    out = check_output_dir(args.out, "--out")  # every output is checked before the trial
-    if getattr(args, "record", None) is None:
+    record, record_format = getattr(args, "record", None), getattr(args, "record_format", "mcap")
+    if record is None:
         given = [o for o, v in (("--record-frames", getattr(args, "record_frames", None)),
-                                ("--record-format", getattr(args, "record_format", "mcap")
-                                 if getattr(args, "record_format", "mcap") != "mcap" else None))
-                 if v is not None]
+                                ("--record-format", None if record_format == "mcap"
+                                 else record_format)) if v is not None]
         if given:
             raise ValueError(f"{', '.join(given)} {'applies' if len(given) == 1 else 'apply'} "
                              "to --record only")
-    if getattr(args, "record", None) is not None:
+    elif record_format == "ros2":
+        check_bag_apart(record, "--record", {"--out": args.out})
+    out = check_output_dir(args.out, "--out")  # every output is checked before the trial
+    if record is not None:
         if getattr(args, "record_format", "mcap") == "ros2":
             check_output_bag(args.record, "--record")
         else:

@@ -299,8 +299,6 @@ def replay_frames(
                 f"clocks the same?" + (" (see --t0)" if "t0" in (settings or {}) else ""))
         done = True
     finally:
-        if recorder is not None and meta is not None and done:  # no frame was perceived
-            recorder.start(meta)
         if recorder is not None:
             recorder.close(TrialSummary(t_last, "replay", {"frames": len(percepts),
                                                            "skipped": skipped})

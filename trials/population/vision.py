@@ -77,8 +77,8 @@ def run_vision_population(n: int = 4, **kw) -> tuple[TrialResult, list[Track]]:
     tracks = []
     for name, log in sorted(result.logs.items()):
         if len(log.t) < 2:  # entered too late to move (the trial ended first)
-            logger.warning("population: rover %s has %d samples; left out of the tracks", name,
-                         len(log.t))
+            logger.warning("population: rover %s has %d samples; left out of the tracks",
+                           name, len(log.t))
             continue
         pose = np.asarray(log.pose, float)
         tracks.append(Track(name, np.asarray(log.t, float), pose[:, :2]))

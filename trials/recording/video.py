@@ -63,27 +63,30 @@ class Mp4Writer:
 
     def close(self) -> None:
         """Finish the file and move it to its path."""
+        self._finish(keep=True)
+
+    def abort(self) -> None:
+        """Stop the encoder and remove the unfinished file (the path is left as it was)."""
+        self._finish(keep=False)
+
+    def _finish(self, keep: bool) -> None:
+        """Close the encoder once; move the file to its path (``keep``) or remove it."""
         if self._done:
             return
         self._done = True
         try:
             self._writer.close()
         except BaseException as exc:
-            self._file.__exit__(type(exc), exc, exc.__traceback__)
-            raise
-        self._file.__exit__(None, None, None)
-
-    def abort(self) -> None:
-        """Stop the encoder and remove the unfinished file (the path is left as it was)."""
-        if self._done:
-            return
-        self._done = True
-        try:
-            self._writer.close()
-        except Exception:  # noqa: BLE001 - the file is discarded anyway
+            self._file.__exit__(type(exc), exc, exc.__traceback__)  # the file is removed
+            if keep or not isinstance(exc, Exception):
+                raise
             log.debug("closing the encoder of %s failed", self.path, exc_info=True)
-        stop = RuntimeError(f"{self.path}: aborted")
-        self._file.__exit__(RuntimeError, stop, None)
+            return
+        if keep:
+            self._file.__exit__(None, None, None)
+        else:
+            stop = RuntimeError(f"{self.path}: aborted")
+            self._file.__exit__(RuntimeError, stop, None)
 
 
 class VideoSink:

@@ -39,6 +39,11 @@ def test_landmarks_file_replays_as_the_world_file(sim, tmp_path: Path,
     capsys.readouterr()
     assert main(["info", str(tmp_path / "p.mcap"), "--json"]) == 0
     assert '"landmarks_file"' in capsys.readouterr().out
+    # nor can its world file be printed
+    with pytest.raises(SystemExit) as exc:
+        main(["info", str(tmp_path / "p.mcap"), "--world"])
+    assert exc.value.code == 1
+    assert "--world: this recording holds no trial metadata" in capsys.readouterr().err
     # a recording without a world cannot be drawn: one line that says so and what to do
     with pytest.raises(SystemExit) as exc:
         main(["view", str(tmp_path / "p.mcap"), "--html", str(tmp_path / "v.html")])

@@ -286,6 +286,9 @@ def test_info_cli_reports_channels_and_metadata(png_recording,
     assert topics["/trial/meta"]["first_s"] == topics["/trial/meta"]["last_s"] == 0.0
     assert d["meta"]["world_name"] == "bamberger-corridor" and d["meta"]["seed"] == 0
     assert d["world_text_chars"] == len(rs.meta().world_text)
+    assert "world_text" not in d
+    assert main(["info", str(path), "--json", "--world"]) == 0
+    assert json.loads(capsys.readouterr().out)["world_text"] == rs.meta().world_text
     assert main(["info", str(path)]) == 0
     text = capsys.readouterr().out
     assert "status:      complete" in text and "/follower/camera/image" in text

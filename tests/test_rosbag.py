@@ -575,6 +575,8 @@ def test_info_shows_the_trial_of_a_bag_loomlab_wrote(sim, tmp_path: Path,
     assert trial["vehicles"] == list(run.meta.vehicles)
     assert trial["world_text_chars"] == len(run.meta.world_text) > 0
     assert "world_text" not in trial
+    assert main(["info", str(bag), "--json", "--world"]) == 0
+    assert json.loads(capsys.readouterr().out)["trial"]["world_text"] == run.meta.world_text
     assert main(["info", str(bag), "--world"]) == 0
     text = capsys.readouterr().out
     assert "trial:       (written by loomlab, /trial/meta)" in text

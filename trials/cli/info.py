@@ -54,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
     from trials.recording.rosbag_read import is_ros_bag
 
     if is_ros_bag(args.path):  # a ROS 1 or ROS 2 bag: topics, types, counts, rates
-        bag = describe_bag(args.path, world_text=args.world and not args.json)
+        bag = describe_bag(args.path, world_text=args.world)
         if args.world and bag["trial"] is None:
             raise ValueError(f"{args.path}: --world: this bag holds no loomlab trial metadata "
                            "(/trial/meta), so no world file")
@@ -62,8 +62,14 @@ def run(args: argparse.Namespace) -> int:
         return 0
     rec = open_recording(args.path)
     d = info_dict(rec)
+    world = (rec.meta or {}).get("world_text")
+    if args.world and not (isinstance(world, str) and world):
+        raise ValueError(f"{args.path}: --world: this recording holds no trial metadata "
+                         "(/trial/meta) with a world file")
     out = sys.stdout
     if args.json:
+        if args.world:
+            d["world_text"] = world
         out.write(json.dumps(d) + "\n")
         return 0
     status = d["status"] + (f" ({d['problem']})" if d["problem"] else "")
@@ -105,7 +111,7 @@ def run(args: argparse.Namespace) -> int:
             lines.append(f"  {k}: {v}")
     elif meta:
         lines += ["", "summary:     none (the trial did not end normally)"]
-    if args.world and meta:
-        lines += ["", "world file:", meta.get("world_text", "")]
+    if args.world:
+        lines += ["", "world file:", world]
     out.write("\n".join(lines) + "\n")
     return 0

@@ -94,6 +94,14 @@ def test_demo_gain_at_the_bound_converges_and_above_it_is_refused(tmp_path, caps
     fail(capsys, ["demo", "--out", str(tmp_path), "--k", "1000"], "--k 1000", "100 1/m")
 
 
+def test_demo_prints_a_vanished_alpha_without_a_minus_sign(tmp_path, capsys) -> None:
+    """At k = 3 the relative heading decays to about -1e-9 deg, which printed as '-0.0000'."""
+    capsys.readouterr()
+    assert main(["demo", "--out", str(tmp_path), "--k", "3"]) == 0
+    assert "final alpha  = +0.0000 deg" in capsys.readouterr().out
+    assert _demo(tmp_path, capsys) < -0.001  # the default's -0.0104 keeps its sign
+
+
 def test_the_fixed_step_diverges_beyond_twice_the_bound() -> None:
     """What the bound guards against: at k v dt = 2.5 the relative heading grows from 45 deg
     instead of vanishing (``loomlab demo --k 1000`` printed 'final alpha = +109.9195 deg')."""

@@ -99,6 +99,11 @@ def plot_pair(run: PairTrajectory, path: Path, *, every_s: float = 1.0,
     return path
 
 
+def _signed(value: float, places: int) -> str:
+    """``value`` with its sign to ``places`` decimals; one that rounds to zero prints ``+0``."""
+    return f"{round(value, places) + 0.0:+.{places}f}"
+
+
 def run(args: argparse.Namespace) -> int:
     """Simulate, write ``following.png`` into ``args.out`` and print the final ``α`` and ``λ``."""
     if not (args.speed > 0 and args.duration > 0):
@@ -114,7 +119,7 @@ def run(args: argparse.Namespace) -> int:
     png = plot_pair(traj, Path(args.out) / "following.png",
                     title=f"Following with $u_f=-k\\sin\\alpha$, k = {args.k:g} 1/m")
     lines = [
-        f"final alpha  = {math.degrees(g.alpha):+.4f} deg",
+        f"final alpha  = {_signed(math.degrees(g.alpha), 4)} deg",
         f"final lambda = {float(lam.value):+.3e} 1/s" + ("" if lam.valid else " (invalid)"),
         f"final r_x    = {g.r_x:.3f} m, r_y = {g.r_y:.3f} m",
         f"wrote {png}",

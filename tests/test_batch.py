@@ -255,6 +255,20 @@ def test_bad_input_is_one_error_line_before_any_trial(tmp_path, capsys, argv, me
     assert not (out / "trials").exists()
 
 
+@pytest.mark.parametrize("seeds, announced", [("0:5000", True), ("0:4999", False)])
+def test_a_large_batch_says_it_is_preparing_before_its_checks(tmp_path, capsys, seeds,
+                                                              announced) -> None:
+    """Preparing 100,000 trials takes about a minute; that minute is not silent. The line
+    comes before the checks, so a bad setting's error follows it."""
+    with pytest.raises(SystemExit) as exc:
+        main(["batch", "--seeds", seeds, "--set", "world=nope", "--out", str(tmp_path / "b")])
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert exc.value.code == 1 and "world=nope" in lines[-1]
+    n = int(seeds.split(":")[1])
+    assert lines[:-1] == ([f"loomlab batch: preparing {n} trials (their settings, ids and "
+                           "stored results) ..."] if announced else [])
+
+
 def test_a_worker_whose_driver_has_gone_ends_without_a_traceback(monkeypatch) -> None:
     """After a Ctrl-C the driver no longer reads: the worker's result (larger than a pipe's
     buffer) meets a closed pipe, and the worker ends quietly instead of printing a

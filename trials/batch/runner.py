@@ -24,7 +24,7 @@ import os
 import pickle
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -90,8 +90,8 @@ def check_configs(configs: Sequence[TrialConfig], labels: Sequence[dict[str, Any
 
     seen: set[str] = set()
     for config, lb in zip(configs, labels, strict=True):
-        key = json.dumps(trial_settings(replace(config, seed=0), config.supervisor),
-                         sort_keys=True, default=str)
+        key = json.dumps({**trial_settings(config, config.supervisor), "seed": None},
+                         sort_keys=True, default=str)  # the settings but the seed
         if key in seen:
             continue
         seen.add(key)

@@ -43,6 +43,10 @@ def register(parser: argparse.ArgumentParser) -> None:
                              "robustness_<key>.png)")
 
 
+#: a batch of this many trials or more says it is preparing them (about 1 s per 2000 trials)
+ANNOUNCE_TRIALS = 5000
+
+
 def _interrupt(signum: int, frame: object) -> None:
     raise KeyboardInterrupt
 
@@ -53,7 +57,11 @@ def run(args: argparse.Namespace) -> int:
     sweeps = [parse_set(text) for text in args.sets]
     if args.workers is not None and args.workers < 1:
         raise ValueError(f"--workers must be >= 1, got {args.workers}")
-    check_batch_size(len(seeds), sweeps)
+    n_trials = check_batch_size(len(seeds), sweeps)
+    if n_trials >= ANNOUNCE_TRIALS:  # building and checking them takes a while: say so
+        sys.stderr.write(f"loomlab batch: preparing {n_trials} trials (their settings, ids and "
+                         "stored results) ...\n")
+        sys.stderr.flush()
     configs, labels = product(TrialConfig(render_frames=False), sweeps, seeds)
     check_output_dir(args.out, "--out")  # a folder we can write, before any trial
     bar = BatchProgress()

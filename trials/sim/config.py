@@ -6,6 +6,7 @@ The strategy parameters scale with the world (:func:`default_supervisor_config`)
 
 from __future__ import annotations
 
+import functools
 from dataclasses import asdict, dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -46,6 +47,7 @@ MOUNT_ERRORS = ("mount_yaw_error_deg", "mount_pitch_error_deg", "mount_roll_erro
 INTRINSICS_ERRORS = ("focal_error_frac", "principal_x_error_px", "principal_y_error_px")
 
 
+@functools.cache  # a function of the default specs alone; each TrialConfig checks against it
 def top_speed() -> float:
     """The fastest the trial's rovers drive (m/s): the follower's and the leader's
     :class:`~robots.urdf.RoverSpec` with the default :class:`~robots.drive.DriveLimits`, straight

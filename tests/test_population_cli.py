@@ -190,7 +190,10 @@ def test_bad_trajectory_csv_is_one_line_naming_file_row_field(tmp_path: Path, te
 
 
 def test_paper_rows_from_populations() -> None:
-    runs = run_seeds(load_world("bamberger-corridor"), [0, 1], window=(0.0, 40.0))
+    calls = []
+    runs = run_seeds(load_world("bamberger-corridor"), [0, 1], window=(0.0, 40.0),
+                     done=lambda: calls.append(len(calls)))
+    assert calls == [0, 1] and len(runs) == 2
     rows = paper_rows(runs)
     claims = " ".join(r["claim"] for r in rows)
     for needle in ("P(0)", "P(1)", "P(>=2)", "KS test", "Theorem 2", "G2 curves more",
@@ -228,6 +231,21 @@ def test_paper_command_over_ten_seeds(tmp_path: Path) -> None:
     data = json.loads((tmp_path / "paper.json").read_text())
     assert len(data["runs"]) == 10
     assert "| R: follower − leader route" in (tmp_path / "paper.md").read_text()
+    assert "10/10 populations" in res.stderr  # the progress counts every population
+
+
+def test_paper_counts_its_populations_as_it_goes(tmp_path: Path,
+                                                 capsys: pytest.CaptureFixture) -> None:
+    """``paper`` runs 2 to 1000 populations and more with ``--noise``; its progress line
+    counts them all: 2 seeds plus 2 noise seeds x (2 white + 1 constant noise levels)."""
+    assert main(["paper", "--seeds", "2", "--noise", "0", "0.05", "--noise-seeds", "2",
+                 "--out", str(tmp_path)]) == 0
+    err = capsys.readouterr().err
+    counts = [line.split("] ")[1].split(" populations")[0]
+              for line in err.splitlines() if line.startswith("loomlab paper [")]
+    assert counts == [f"{k}/8" for k in range(1, 9)], err
+    assert "failed" not in err
+    assert len(json.loads((tmp_path / "paper.json").read_text())["noise"]) == 3
 
 
 def test_stats_say_how_many_tracks_start_past_x_0(tmp_path: Path) -> None:

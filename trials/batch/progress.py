@@ -17,8 +17,11 @@ class BatchProgress:
     CI) one line per finished trial. The ETA extrapolates this run's mean time per trial."""
 
     def __init__(self, label: str = "loomlab batch", stream: TextIO | None = None,
-                 width: int = 24) -> None:
+                 width: int = 24, *, unit: str = "done", failures: bool = True) -> None:
+        """``unit`` follows the counts (``3/10 done``); ``failures=False`` leaves out the
+        failed count (a run whose steps do not fail one by one)."""
         self.label, self.width, self.skipped = label, width, 0
+        self.unit, self.failures = unit, failures
         self.stream = stream if stream is not None else sys.stderr
         self._tty = bool(getattr(self.stream, "isatty", lambda: False)())
         self._t0 = time.monotonic()
@@ -31,8 +34,9 @@ class BatchProgress:
         filled = int(round(frac * self.width))
         eta = _duration(elapsed / done * (total - done)) if done else "?"
         skip = f", {self.skipped} skipped" if self.skipped else ""
+        fail = f", {failed} failed" if self.failures else ""
         return (f"{self.label} [{'#' * filled}{'-' * (self.width - filled)}] {done}/{total} "
-                f"done, {failed} failed{skip}, {_duration(elapsed)} elapsed, ETA {eta}")
+                f"{self.unit}{fail}{skip}, {_duration(elapsed)} elapsed, ETA {eta}")
 
     def __call__(self, done: int, failed: int, total: int, skipped: int = 0) -> None:
         self.skipped = skipped

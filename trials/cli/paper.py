@@ -29,7 +29,8 @@ def register(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from contract.checks import check_int, check_number
     from contract.files import atomic_write_text
-    from trials.population.paper import noise_rows, paper_rows, run_seeds, to_markdown
+    from trials.batch.progress import BatchProgress
+    from trials.population.paper import noise_levels, noise_rows, paper_rows, run_seeds, to_markdown
     from trials.population.pipeline import NoVehicleAtGoal
     from worlds.loader import load_world
 
@@ -42,15 +43,24 @@ def run(args: argparse.Namespace) -> int:
     world = load_world(args.world)
     check_output_dir(args.out, "--out")
     target = {"collision_target": args.collision_target}
+    total = args.seeds + len(noise_levels(args.noise)) * args.noise_seeds
+    bar = BatchProgress("loomlab paper", unit="populations", failures=False)
+    count = [0]
+
+    def done() -> None:
+        count[0] += 1
+        bar(count[0], 0, total)
+
     try:
-        runs = run_seeds(world, range(args.seeds), **target)
+        runs = run_seeds(world, range(args.seeds), done=done, **target)
     except NoVehicleAtGoal as exc:  # paper analyses the vehicles at the goal (no --select)
         raise ValueError(f"world {world.name!r}: no vehicle of a population reached the goal "
                          f"({exc.counts}); the paper's path statistics are those of the "
                          "vehicles that do") from None
     rows = paper_rows(runs)
-    noise = (noise_rows(world, args.noise, range(args.noise_seeds), **target) if args.noise
-             else [])
+    noise = (noise_rows(world, args.noise, range(args.noise_seeds), done=done, **target)
+             if args.noise else [])
+    bar.close()
     md = to_markdown(rows, noise, args.seeds)
     out = Path(args.out)
     atomic_write_text(out / "paper.json", json.dumps({"rows": rows, "noise": noise,

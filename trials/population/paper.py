@@ -16,7 +16,7 @@ seeds. Agreement rules (docs/populations.md):
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -56,8 +56,9 @@ def theorem2(k: float = 2.0, speed: float = 10.17) -> float:
     return abs(math.degrees(float(g.alpha)))
 
 
-def run_seeds(world: World, seeds: Sequence[int], **config) -> list[dict]:
-    """The statistics summary of one population per seed."""
+def run_seeds(world: World, seeds: Sequence[int], *, done: Callable[[], None] | None = None,
+              **config) -> list[dict]:
+    """The statistics summary of one population per seed; ``done()`` is called after each."""
     out = []
     for s in seeds:
         res = run_truth_population(world, PopulationConfig(seed=s, **config))
@@ -71,6 +72,8 @@ def run_seeds(world: World, seeds: Sequence[int], **config) -> list[dict]:
         # the paper's y is toward the woods: +y unless the world's woods are on the right
         d["woods_side"] = -1 if world.wood_edge is not None and world.wood_edge.side < 0 else 1
         out.append(d)
+        if done is not None:
+            done()
     return out
 
 
@@ -161,15 +164,22 @@ def paper_rows(runs: list[dict]) -> list[dict]:
     return rows
 
 
-def noise_rows(world: World, levels: Sequence[float], seeds: Sequence[int], **config
-               ) -> list[dict]:
+def noise_levels(levels: Sequence[float]) -> list[tuple[str, float]]:
+    """The populations' noise of :func:`noise_rows`: white noise at each level, and a constant
+    error per vehicle at each level above 0."""
+    return [("white", v) for v in levels] + [("bias", v) for v in levels if v > 0]
+
+
+def noise_rows(world: World, levels: Sequence[float], seeds: Sequence[int], *,
+               done: Callable[[], None] | None = None, **config) -> list[dict]:
     """Ellipse width against noise on the truth percepts' heading (beyond the paper): white
     noise every tick, and a constant error per vehicle, each at the given standard deviations
-    (``config``: further :class:`~trials.population.truth.PopulationConfig` fields)."""
+    (``config``: further :class:`~trials.population.truth.PopulationConfig` fields);
+    ``done()`` is called after each population."""
     rows = []
-    for kind, sd in [("white", v) for v in levels] + [("bias", v) for v in levels if v > 0]:
+    for kind, sd in noise_levels(levels):
         key = "heading_noise_std" if kind == "white" else "heading_bias_std"
-        runs = run_seeds(world, seeds, **config, **{key: sd})
+        runs = run_seeds(world, seeds, done=done, **config, **{key: sd})
         m, s = _ms([r["mean_path"]["major_mean_m"] for r in runs])
         goal = sum(r["outcomes"].get("goal", 0) for r in runs)
         total = sum(sum(r["outcomes"].values()) for r in runs)

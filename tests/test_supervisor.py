@@ -97,6 +97,14 @@ def test_leader_too_far_or_behind_is_ignored() -> None:
     _, modes = _run(sup, (0.0, 0.0, 0.0), leader=far, duration=1.0)
     assert set(modes) == {"u_c[pole]"}
 
+    def behind(t: float):  # 3 m behind: within the distance, but not ahead (r_x < 0)
+        return np.array([-3.0 + t, 0.0]), heading_from_angle(0.0)
+
+    assert 3.0 < CONFIG.intersubjective_distance
+    sup = Supervisor(PLAN, LEADER_PLAN, CONFIG)
+    _, modes = _run(sup, (0.0, 0.0, 0.0), leader=behind, duration=1.0)
+    assert set(modes) == {"u_c[pole]"}
+
 
 def test_collision_course_switches_to_environment_cues() -> None:
     sup = Supervisor(PLAN, LEADER_PLAN, CONFIG)

@@ -119,6 +119,15 @@ def test_a_raising_trial_and_a_killed_worker_are_one_failed_row_each(tmp_path) -
     assert len(list(tmp_path.glob("trials/*/result.json"))) == 4  # failures recorded too
     again = run_batch(configs, labels=labels, out=tmp_path, plots=False)
     assert again.ran == 0 and again.skipped == 4
+    # --retry-failed runs the two failed trials again and leaves the finished ones alone
+    results = {r["case"]: tmp_path / "trials" / r["id"] / "result.json" for r in result.rows}
+    stamps = {case: f.stat().st_mtime_ns for case, f in results.items()}
+    retried = run_batch(configs, labels=labels, workers=2, out=tmp_path, plots=False,
+                        retry_failed=True)
+    assert retried.ran == 2 and retried.skipped == 2
+    assert [r["status"] for r in retried.rows] == ["ok", "failed", "failed", "ok"]
+    changed = {case for case, f in results.items() if f.stat().st_mtime_ns != stamps[case]}
+    assert changed == {"raises", "sigkill"}
 
 
 def test_a_leftover_partial_file_is_not_a_finished_trial(tmp_path) -> None:

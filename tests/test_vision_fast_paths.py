@@ -204,17 +204,6 @@ def test_vote_bins_match_the_formula_with_non_finite_values(lam: np.ndarray) -> 
     np.testing.assert_array_equal(got_idx, np.where(inside, idx, -10).astype(np.int64))
 
 
-def test_forward_backward_distance_is_the_norm() -> None:
-    """The tracker's forward-backward error, ``sqrt(du² + dv²)``, is
-    ``np.linalg.norm(d, axis=1)`` bit for bit (float32)."""
-    d = np.random.default_rng(5).normal(0.0, 2.0, (500, 2)).astype(np.float32)
-    d[:4] = [[0.0, -0.0], [1e-30, 3.0], [np.nan, 1.0], [3e19, 3e19]]
-    with np.errstate(over="ignore"):
-        got = np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1])
-        ref = np.linalg.norm(d, axis=1)
-    assert got.tobytes() == ref.tobytes()
-
-
 _LOOM = st.one_of(st.floats(-2.5, 6.5), st.sampled_from([0.0, -0.0, -2.0, 5.95, 6.0, 0.05]),
                   st.sampled_from([np.nan, np.inf, -np.inf, 1e308]))
 

@@ -33,7 +33,7 @@ def forward_backward(cv2: Any, prev: NDArray[np.uint8], gray: NDArray[np.uint8],
     if len(back):
         p2, st2, _ = cv2.calcOpticalFlowPyrLK(gray, prev, p1[back].reshape(-1, 1, 2), None, **lk)
         d = p2.reshape(-1, 2) - p0[back]
-        # np.linalg.norm(d, axis=1), bit for bit (tests/test_vision_fast_paths.py)
+        # np.linalg.norm(d, axis=1) (test_forward_backward_matches_two_full_calls)
         fb = np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1])
         ok[back] = (st2.ravel() == 1) & (fb < fb_max_px)
     return p1, ok, inside

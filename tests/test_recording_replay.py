@@ -268,7 +268,7 @@ def test_camera_and_odometry_files_are_read_and_validated(footage, tmp_path: Pat
     assert arc.theta[-1] == pytest.approx(0.5, abs=1e-12)
 
 
-def test_real_footage_to_csv_and_mcap(footage) -> None:
+def test_real_footage_to_csv_and_mcap(footage, capsys: pytest.CaptureFixture) -> None:
     seen: list[tuple[float, float]] = []
 
     def fn(rgb: np.ndarray, odo: object) -> Percept:
@@ -292,6 +292,10 @@ def test_real_footage_to_csv_and_mcap(footage) -> None:
     assert rec.channels["/rover/camera/image"].count == 30
     odo = [m.data for m in rec.messages(["/rover/odometry"])]
     assert odo[0]["truth"] is None and odo[0]["t"] == 100.0
+    # info describes it as a replay of one rover
+    assert main(["info", str(out_mcap), "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["meta"]["perception"] == "replay" and d["meta"]["vehicles"] == ["rover"]
 
 
 def test_real_footage_with_a_landmarks_file(footage, tmp_path: Path) -> None:
@@ -320,15 +324,6 @@ def test_real_footage_cli(footage, capsys: pytest.CaptureFixture) -> None:
     with pytest.raises(SystemExit):
         main(["replay", "--video", str(footage["video"]), "--out", str(out)])
     assert "--video needs --odometry, --camera" in capsys.readouterr().err
-
-
-def test_info_json_of_footage(footage, capsys: pytest.CaptureFixture) -> None:
-    path = footage["dir"] / "percepts.mcap"
-    if not path.exists():
-        pytest.skip("needs test_real_footage_to_csv_and_mcap")
-    assert main(["info", str(path), "--json"]) == 0
-    d = json.loads(capsys.readouterr().out)
-    assert d["meta"]["perception"] == "replay" and d["meta"]["vehicles"] == ["rover"]
 
 
 @pytest.mark.parametrize("recorded, noted", [("truth", True), ("blind", True), ("vision", False),

@@ -374,18 +374,13 @@ def test_leader_colour_is_segmentable_and_absent_from_worlds() -> None:
     c = pb.connect(pb.DIRECT)
     try:
         pb.setGravity(0.0, 0.0, -9.81, physicsClientId=c)
-        scene = "flat ground"
-        try:
-            from worlds.loader import load_world
-            from worlds.scene import build_scene
+        from worlds.loader import load_world
+        from worlds.scene import build_scene
 
-            world = load_world("bamberger-corridor")
-            build_scene(world, c)
-            x, y, heading = world.start.pose()
-            scene = world.name
-        except ImportError:
-            add_flat_ground(c)
-            x, y, heading = 0.0, 0.0, 0.0
+        world = load_world("bamberger-corridor")
+        build_scene(world, c)
+        x, y, heading = world.start.pose()
+        scene = world.name
         start = Pose2D(x, y, heading)
         follower = Rover(c, start)
         cam = Camera(CameraConfig(segmentation=True))

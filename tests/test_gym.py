@@ -109,7 +109,7 @@ def test_close_twice_and_resets_leave_no_client_open() -> None:
 
 @pytest.mark.slow
 def test_200_resets_grow_rss_by_less_than_5_percent() -> None:
-    psutil = pytest.importorskip("psutil")
+    import psutil  # a test extra: the leak test must not skip for want of it
     proc = psutil.Process()
     env = gymnasium.make("loomlab/CorridorPercept-v0")
     for seed in range(20):  # warm caches (textures, imports) before the baseline

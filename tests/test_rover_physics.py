@@ -170,13 +170,14 @@ def test_bad_arguments_raise(client: int) -> None:
 
 
 def test_drives_in_test_corridor_world() -> None:
-    loader = pytest.importorskip("worlds.loader", reason="worlds package not available yet")
-    scene_mod = pytest.importorskip("worlds.scene", reason="worlds package not available yet")
-    world = loader.load_world("test-corridor")
+    from worlds.loader import load_world
+    from worlds.scene import build_scene
+
+    world = load_world("test-corridor")
     c = pb.connect(pb.DIRECT)
     try:
         pb.setGravity(0.0, 0.0, -9.81, physicsClientId=c)
-        scene_mod.build_scene(world, c, scenery=False)
+        build_scene(world, c, scenery=False)
         rover = Rover(c, Pose2D(0.0, 0.0, 0.0))
         pos_err, _, lateral = drive_straight(rover, 5.0)
         assert pos_err < 0.02

@@ -10,21 +10,32 @@ import pytest
 
 from trials.cli.main import main
 from trials.sim.config import TrialConfig, default_supervisor_config
-from trials.sim.trial import Trial, TrialConfigError, VehicleConfig
+from trials.sim.trial import Trial, TrialConfigError, TrialResult, VehicleConfig
 from worlds.loader import load_world
 
 
+@pytest.fixture(scope="module")
+def scale_1() -> TrialResult:
+    """The scale-1 truth trial of seed 0 at 1 m/s, which the scaled trials are measured
+    against."""
+    return Trial(TrialConfig(perception="truth", seed=0)).run()
+
+
 @pytest.mark.parametrize("scale, speed", [(0.5, 1.0), (2.0, 0.75)])
-def test_truth_trials_at_another_scale_reach_the_goal_in_the_scale_1_time(scale: float,
-                                                                          speed: float) -> None:
-    """The scale-1 trial of seed 0 takes 16.83 s at 1 m/s; at scale 2 the default speed would
-    drive 2 m/s, above the wheels' 1.5 m/s, so that trial runs at 0.75 (1.5 m/s driven) and
-    takes 16.83 / 0.75 s."""
+def test_truth_trials_at_another_scale_reach_the_goal_in_the_scale_1_time(
+        scale_1: TrialResult, scale: float, speed: float) -> None:
+    """A trial at scale ``s`` drives ``s`` times as far at ``s`` times the speed: it takes the
+    scale-1 time at speed 1, and the scale-1 time / speed otherwise. At scale 2 the default
+    speed would drive 2 m/s, above the wheels' 1.5 m/s, so that trial runs at 0.75 (1.5 m/s
+    driven)."""
     result = Trial(TrialConfig(scale=scale, speed=speed, perception="truth", seed=0)).run()
     assert (result.outcome, result.collided_with) == ("goal", None)
     assert result.metrics["min_clearance_m"] > 0.4
-    assert [s.to_primitive for s in result.switches] == ["u_d[b,c]", "u_d[c,d]", "u_d[d,e]"]
-    assert result.t_end == pytest.approx(16.83 / speed, rel=0.02)
+    assert ([s.to_primitive for s in result.switches]
+            == [s.to_primitive for s in scale_1.switches] == ["u_d[b,c]", "u_d[c,d]",
+                                                              "u_d[d,e]"])
+    assert scale_1.outcome == "goal"
+    assert result.t_end == pytest.approx(scale_1.t_end / speed, rel=0.02)
 
 
 def test_a_scale_that_drives_faster_than_the_wheels_can_is_refused() -> None:

@@ -896,10 +896,15 @@ def test_image_decoding_and_stamps() -> None:
     rng = np.random.default_rng(0)
     rgb = rng.integers(0, 256, (20, 30, 3), dtype=np.uint8)
     alpha = np.full((20, 30, 1), 7, np.uint8)
-    for enc, data in (("rgba8", np.concatenate([rgb, alpha], 2)),
-                      ("bgra8", np.concatenate([rgb[:, :, ::-1], alpha], 2))):
-        msg = NS(encoding=enc, height=20, width=30, step=120, data=data.ravel())
-        assert np.array_equal(decode_image(msg, "x"), rgb)
+    bgr = rgb[:, :, ::-1]
+    # 8UC3 and 8UC4 are BGR(A), as cv_bridge reads them
+    for enc, data in (("rgb8", rgb), ("bgr8", bgr), ("8UC3", bgr),
+                      ("rgba8", np.concatenate([rgb, alpha], 2)),
+                      ("bgra8", np.concatenate([bgr, alpha], 2)),
+                      ("8UC4", np.concatenate([bgr, alpha], 2))):
+        channels = data.shape[2]
+        msg = NS(encoding=enc, height=20, width=30, step=30 * channels, data=data.ravel())
+        assert np.array_equal(decode_image(msg, "x"), rgb), enc
     # the Bayer patterns and packed YUV, on colour patches (the interiors, away from the
     # demosaicing's and the chroma pairs' edges, keep their colour)
     patches = np.zeros((24, 32, 3), np.uint8)

@@ -264,6 +264,37 @@ def test_stats_say_how_many_tracks_start_past_x_0(tmp_path: Path) -> None:
     assert stats["mean_path"]["major_mean_m"] == pytest.approx(np.std(b, ddof=1), rel=1e-6)
 
 
+def test_stats_window_beyond_the_emergences_is_refused_or_warned(tmp_path: Path, capsys, caplog
+                                                                ) -> None:
+    """30 tracks emerge at 0-63 s and 100-121 s. A window holding none of them is refused; one
+    running 879 s past the last, which a Poisson process at its rate 30/1000 s leaves empty
+    with probability exp(-0.03 x 879) = 3.5e-12, is warned of; one ending 4 s after (0.38)
+    is not."""
+    from tests.test_pathstats import _lines_and_late_starters
+
+    tracks, _, _ = _lines_and_late_starters()
+    assert sorted(tr.emergence for tr in tracks)[-1] == 121.0
+    csv = tmp_path / "t.csv"
+    write_tracks(csv, tracks)
+    argv = ["stats", str(csv), "--no-figures", "--out", str(tmp_path / "o"), "--window"]
+    with pytest.raises(SystemExit) as exc:
+        main([*argv, "500", "600"])
+    assert exc.value.code == 1
+    assert capsys.readouterr().err.strip().endswith(
+        f"--window [500, 600] s holds none of the 30 emergence times of {csv} (0 to 121 s)")
+    assert not (tmp_path / "o").exists()
+    with caplog.at_level("WARNING", logger="trials.cli.stats"):
+        assert main([*argv, "0", "1000"]) == 0
+    [warning] = [r.getMessage() for r in caplog.records]
+    assert warning.startswith("--window [0, 1000] s: its end holds no emergence for 879 s, "
+                              "which a Poisson process at the window's rate 0.03/s leaves "
+                              "with probability 3.5e-12")
+    caplog.clear()
+    with caplog.at_level("WARNING", logger="trials.cli.stats"):
+        assert main([*argv, "0", "125"]) == 0
+    assert not caplog.records
+
+
 def test_population_times_test_the_gaps_at_the_rate_of_every_emergence(tmp_path: Path) -> None:
     """With ``--times`` the emergence tests use every vehicle's time and estimate the rate as
     n / T from them (it was the rate of the vehicles that reached the goal, marked given)."""

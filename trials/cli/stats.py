@@ -4,7 +4,11 @@
 from __future__ import annotations
 
 import argparse
+import logging
+import math
 from pathlib import Path
+
+log = logging.getLogger(__name__)
 
 
 def register(parser: argparse.ArgumentParser) -> None:
@@ -22,6 +26,25 @@ def register(parser: argparse.ArgumentParser) -> None:
                         help="output folder (out/stats)")
 
 
+def _check_window_holds(window: tuple[float, float], times: list[float], paths: str) -> None:
+    """Refuse a ``--window`` that holds none of the tracks' emergence times; warn when it
+    reaches so far past them that a Poisson process at the rate inside would almost never
+    leave such an empty end (probability below 1e-3): a window longer than the observations."""
+    t0, t1 = window
+    inside = sorted(t for t in times if t0 <= t <= t1)
+    shown = f"--window [{t0:g}, {t1:g}] s"
+    if not inside:
+        raise ValueError(f"{shown} holds none of the {len(times)} emergence times of {paths} "
+                         f"({min(times):g} to {max(times):g} s)")
+    rate = len(inside) / (t1 - t0)
+    for end, gap in (("start", inside[0] - t0), ("end", t1 - inside[-1])):
+        if math.exp(-rate * gap) < 1e-3:
+            log.warning("%s: its %s holds no emergence for %.4g s, which a Poisson process at "
+                        "the window's rate %.4g/s leaves with probability %.1e; the tests take "
+                        "the whole window as observed", shown, end, gap, rate,
+                        math.exp(-rate * gap))
+
+
 def run(args: argparse.Namespace) -> int:
     from contract.checks import check_number
     from pathstats.emergence import check_span
@@ -32,10 +55,12 @@ def run(args: argparse.Namespace) -> int:
 
     tracks = read_tracks(args.paths)
     window = check_window(tuple(args.window), "--window") if args.window is not None else None
+    first = [tr.emergence for tr in tracks]
     if window is None:  # the emergence statistics' window: first to last track
-        first = [tr.emergence for tr in tracks]
         check_span(min(first), max(first), f"{args.paths}: emergence times (first to last "
                    "track; --window picks part)")
+    else:
+        _check_window_holds(window, first, args.paths)
     if args.rate is not None:
         check_number("--rate (1/s)", args.rate, gt=0)
     from trials.cli.outputs import check_output_dir

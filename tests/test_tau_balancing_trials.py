@@ -103,3 +103,32 @@ def test_the_rover_completes_the_imported_straight_sdf_corridor(tmp_path) -> Non
     r = _run(str(out), 0, "vision")
     assert (r.outcome, r.collided_with) == ("goal", None)
     assert _centre_distance(r) <= 0.15
+
+
+def test_supervisor_settings_that_no_vehicle_uses_are_refused(tmp_path, capsys) -> None:
+    """``--set supervisor.*`` where every vehicle drives tau balancing was accepted and
+    ignored; it is refused in one line before any output. With the supervisor, or a plug-in
+    controller (which may read them from its context), the settings stand."""
+    from pathlib import Path
+
+    from controllers.supervisor import SupervisorConfig
+    from trials.cli.main import main
+    from trials.sim.trial import TrialConfigError
+
+    sup = SupervisorConfig(safety_radius=0.4)
+    for kw in ({"world": "wall-corridor"}, {"controller": "tau-balancing"}):
+        with pytest.raises(TrialConfigError, match="no vehicle runs the switching supervisor"):
+            Trial(TrialConfig(supervisor=sup, **kw))
+    Trial(TrialConfig(supervisor=sup))  # the default corridor's plan is the supervisor's
+    plugin = Path(__file__).parent / "data" / "batch_faults.py"
+    Trial(TrialConfig(world="wall-corridor", supervisor=sup, controller=f"{plugin}:raises"))
+    Trial(TrialConfig(world="wall-corridor"))  # no settings given: nothing to refuse
+    out = tmp_path / "run"
+    with pytest.raises(SystemExit) as exc:
+        main(["run", "--world", "wall-corridor", "--set", "supervisor.safety_radius=0.4",
+              "--no-video", "--out", str(out)])
+    err = capsys.readouterr().err.strip()
+    assert exc.value.code == 1 and len(err.splitlines()) == 1
+    assert err.endswith("(each drives tau-balancing in world 'wall-corridor'), so they would "
+                        "be ignored")
+    assert not out.exists()

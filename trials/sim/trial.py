@@ -76,6 +76,7 @@ from trials.sim.vehicle import (
     build_controller,
     build_perceiver,
     builtin_controller,
+    plan_controller,
     uses_camera,
 )
 from worlds.geometry import WorldGeometry
@@ -138,6 +139,7 @@ class Trial:
         self.progress = progress
         self.supervisor_config = self.config.supervisor or default_supervisor_config(self.world)
         self._check_fit()
+        self._check_supervisor_used()
         self.remembered = {lm.id: lm.position for lm in self.world.landmarks}
         self.truth = TruthPerception(self.remembered)
 
@@ -148,6 +150,23 @@ class Trial:
         why = trial_fit_problem(self.config, self.world, self.geometry, self.supervisor_config)
         if why is not None:
             raise TrialConfigError(why)
+
+    def _check_supervisor_used(self) -> None:
+        """Refuse strategy settings (``supervisor``) that no vehicle would use: every vehicle
+        runs tau balancing (``--set supervisor.*`` in a wall corridor was silently ignored).
+        A plug-in controller may read them from its context, so with one they stand."""
+        if self.config.supervisor is None:
+            return
+        runs = []
+        for vc in self.config.vehicle_configs():
+            if not (isinstance(vc.controller, str) and vc.controller in CONTROLLERS):
+                return
+            runs.append(plan_controller(self.world) if vc.controller == "plan"
+                        else vc.controller)
+        if "supervisor" not in runs:
+            raise TrialConfigError(
+                f"supervisor settings: no vehicle runs the switching supervisor (each drives "
+                f"tau-balancing in world {self.world.name!r}), so they would be ignored")
 
     def _entry_pose(self, rng: np.random.Generator, footprint_m: float) -> Pose2D:
         """The mean entry pose, or with ``entry_noise`` a draw from the world's entry model

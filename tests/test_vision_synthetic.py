@@ -659,7 +659,9 @@ def test_track_loom_is_exact_on_projected_tracks_and_flags_bad_ones(u) -> None:
         truth = truth_landmark_percept("p", (o.x, o.y), (math.cos(o.theta), math.sin(o.theta)),
                                        1.0, (x, y))
         assert tl.status[k] == TrackStatus.VALID
-        tol = 0.003 if u == 0.0 else 0.02  # a window-mean yaw rate is exact only when straight
+        # measured: straight <= 7.6e-7 (1.2e-3 without the bias correction), turning <= 2.6e-3;
+        # a window-mean yaw rate is exact only when straight
+        tol = 1e-5 if u == 0.0 else 0.006
         assert abs(tl.tau[k] - truth.time_to_transit) / truth.time_to_transit < tol
         # derotated with the right yaw rate: no rotational flow left for the compass
         assert abs(tl.cross_flow[k] / (tl.q[k] * view.f)) < 2e-3
@@ -680,6 +682,37 @@ def test_track_loom_is_exact_on_projected_tracks_and_flags_bad_ones(u) -> None:
     # Standing still: nothing is valid, everything stays finite.
     tl = track_loom(view, ids, hist, times, speeds * 0.0, yaw * 0.0, LoomConfig())
     assert np.all(tl.status == TrackStatus.TOO_SLOW) and np.all(np.isfinite(tl.tau))
+
+
+def test_bias_correction_removes_the_hyperbola_bias_of_near_tracks() -> None:
+    """Near features (τ ≈ 1 s) trace a hyperbola the line fit over-reads (docs/math.md step 5):
+    without the correction τ is off by ~0.6 %, with it by a few 1e-6 of the truth percept."""
+    from vision.geometry import truth_landmark_percept
+    from vision.loom import LoomConfig, TrackStatus, track_loom
+    from vision.view import CameraView
+
+    intr = Intr()
+    view = CameraView(intr.fx, intr.fy, intr.cx, intr.cy, 320, 240, "forward", (0.2, 0.0, 0.3))
+    path = drive(9, 1.0, 0.0)
+    # about 1 m ahead at the last frame, close enough to the centre for a line fit's residual
+    pts = [(1.27, 0.1, 0.3), (1.27, -0.08, 0.38), (1.25, 0.0, 0.2), (1.3, 0.06, 0.24)]
+    hist = _project_track(pts, path, view)
+    times = np.array([o.t for o in path])
+    speeds, yaw = np.ones(len(path)), np.zeros(len(path))
+    ids = np.arange(len(pts))
+    o = path[-1]
+    truth = np.array([truth_landmark_percept("p", (o.x, o.y), (1.0, 0.0), 1.0, (x, y))
+                      .time_to_transit for x, y, _ in pts])
+    assert np.all(np.abs(truth - 1.0) < 0.05)
+    errors = {}
+    for on in (True, False):
+        tl = track_loom(view, ids, hist, times, speeds, yaw, LoomConfig(bias_correction=on))
+        assert np.all(tl.status == TrackStatus.VALID)
+        errors[on] = (tl.tau - truth) / truth
+    # measured: corrected +3.4e-6 to +4.0e-6, uncorrected -5.7e-3 to -6.4e-3
+    assert np.abs(errors[True]).max() < 1e-4
+    # the uncorrected fit over-reads the loom, so τ comes out short
+    assert errors[False].max() < -2e-3
 
 
 @pytest.mark.parametrize("detector", ["fast", "agast", "orb"])

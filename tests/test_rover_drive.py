@@ -131,9 +131,9 @@ def test_turn_on_the_spot() -> None:
 
 
 def test_odometry_noise_bias_and_seed() -> None:
-    def run(seed: int, **kw: float) -> np.ndarray:
+    def run(seed: int, d_left: float = 0.1, d_right: float = 0.1, **kw: float) -> np.ndarray:
         odo = WheelOdometry(0.05, 0.3, noise=OdometryNoise(seed=seed, **kw))
-        out = [odo.update(0.1, 0.1, 0.01) for _ in range(2000)]
+        out = [odo.update(d_left, d_right, 0.01) for _ in range(2000)]
         return np.array([[o.v, o.omega, o.x, o.y] for o in out])
 
     clean = run(0)
@@ -145,8 +145,21 @@ def test_odometry_noise_bias_and_seed() -> None:
     assert not np.array_equal(a, c)
     assert np.std(a[:, 0] - 0.5) == pytest.approx(0.05, rel=0.1)
     assert np.std(a[:, 1]) == pytest.approx(0.02, rel=0.1)
+    # v and ω draw independent noise (measured corrcoef -0.012 over these 2000 updates;
+    # sampling spread of an uncorrelated pair ~ 1/sqrt(2000) = 0.022)
+    assert abs(np.corrcoef(a[:, 0] - 0.5, a[:, 1])[0, 1]) < 0.1
     biased = run(0, v_bias=0.1, omega_bias=0.01)
     assert np.allclose(biased[:, 0], 0.6) and np.allclose(biased[:, 1], 0.01)
+    # scale and bias together, turning (OdometryNoise's docstring, docs/rover.md):
+    # v_meas = (1 + v_scale) v + v_bias, ω_meas = ω + omega_bias (the scale is v's only)
+    r, b, dt = 0.05, 0.3, 0.01
+    v_true, omega_true = r * (0.1 + 0.2) / 2 / dt, r * (0.2 - 0.1) / b / dt  # 0.75, 1.667
+    both = run(0, 0.1, 0.2, v_scale=0.05, v_bias=0.1, omega_bias=0.01)
+    np.testing.assert_allclose(both[:, 0], 1.05 * v_true + 0.1, rtol=1e-12)
+    np.testing.assert_allclose(both[:, 1], omega_true + 0.01, rtol=1e-12)
+    # the pose integrates the measured twist: an arc of radius v_meas / ω_meas about (0, R)
+    radius = both[0, 0] / both[0, 1]
+    assert np.hypot(both[:, 2], both[:, 3] - radius) == pytest.approx(radius, rel=1e-9)
     with pytest.raises(OdometryError, match="v_std"):
         OdometryNoise(v_std=-1.0)
 

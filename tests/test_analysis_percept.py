@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import re
 
 import numpy as np
 import pytest
 
-from contract.percept import LandmarkPercept, LeaderPercept, Percept
+from contract.percept import LandmarkPercept, LeaderPercept, Percept, RegionTau
 from trials.analysis.pursuit import baseline_analysis, classify_pursuit
 
 
@@ -39,14 +41,47 @@ def test_analysis_rejects_bad_input() -> None:
         baseline_analysis(t, bad, xy + 1)
 
 
-def test_percept_rejects_nan_and_mismatched_ids() -> None:
-    with pytest.raises(ValueError, match="time_to_transit"):
-        LandmarkPercept("a", bearing=0.0, time_to_transit=float("nan"), loom=0.0)
-    with pytest.raises(ValueError, match="virtual_loom"):
-        LeaderPercept(alpha=0.0, r_x=1.0, r_y=0.0, virtual_loom=float("inf"), bearing=0.0)
+# Every float field of the percept types, with a valid value for each of the others; the
+# contract (contract/percept.py) allows no NaN or infinity anywhere (``lateral`` may be None).
+_VALID = {
+    LandmarkPercept: {"id": "a", "bearing": 0.1, "time_to_transit": 2.0, "loom": 0.5,
+                      "lateral": 1.0},
+    LeaderPercept: {"alpha": 0.1, "r_x": 2.0, "r_y": 0.5, "virtual_loom": 0.3, "bearing": 0.2,
+                    "bearing_rate": 0.01},
+    RegionTau: {"name": "centre", "time_to_transit": 2.0},
+    Percept: {"t": 0.0, "speed": 1.0, "yaw_rate": 0.1},
+}
+_FLOAT_FIELDS = [(cls, name) for cls, kw in _VALID.items() for name, value in kw.items()
+                 if isinstance(value, float)]
+
+
+def test_the_float_field_list_is_complete() -> None:
+    """Every float-annotated dataclass field is in ``_VALID`` (a new field must be added)."""
+    for cls in _VALID:
+        floats = {f.name for f in dataclasses.fields(cls) if "float" in str(f.type)}
+        assert floats == {name for c, name in _FLOAT_FIELDS if c is cls}, cls.__name__
+        cls(**_VALID[cls])  # the valid values are accepted
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf, np.float64("nan")],
+                         ids=["nan", "inf", "-inf", "np-nan"])
+@pytest.mark.parametrize(("cls", "name"), _FLOAT_FIELDS,
+                         ids=[f"{c.__name__}.{n}" for c, n in _FLOAT_FIELDS])
+def test_percept_rejects_non_finite_fields(cls, name, bad) -> None:
+    label = "region time_to_transit" if cls is RegionTau else name
+    with pytest.raises(ValueError,
+                       match=re.escape(f"Percept field {label!r} must be a finite number")):
+        cls(**{**_VALID[cls], name: bad})
+
+
+def test_percept_lateral_may_be_none_and_ids_must_match() -> None:
+    assert LandmarkPercept("a", bearing=0.0, time_to_transit=2.0, loom=0.5).lateral is None
     lm = LandmarkPercept("a", bearing=0.1, time_to_transit=2.0, loom=0.5)
     with pytest.raises(ValueError, match="differs from its id"):
         Percept(t=0.0, speed=1.0, landmarks={"b": lm})
+    region = RegionTau("left", 2.0)
+    with pytest.raises(ValueError, match="differs from its name"):
+        Percept(t=0.0, speed=1.0, regions={"centre": region})
     p = Percept(t=0.0, speed=1.0, landmarks={"a": lm})
     assert p.landmark("a") is lm and p.landmark("zz") is None
     with pytest.raises(TypeError):

@@ -220,18 +220,30 @@ def test_a_thin_landmarks_bearing_is_gated_but_does_not_steer_the_heading(radius
         np.testing.assert_array_equal(filt.x, before)
 
 
-@pytest.mark.parametrize("d", [0.5, 1.0, 2.2, 3.0])
-def test_the_tau_gate_is_centred_on_the_prediction(d: float) -> None:
+@pytest.mark.parametrize("fraction", [0.25, 0.5, 0.999, 1.001, 1.5])
+@pytest.mark.parametrize("config", [PoseFilterConfig(),
+                                    PoseFilterConfig(tau_rel_std=0.05, tau_abs_std_s=0.2,
+                                                     position_std0_m=0.4, heading_std0_rad=0.1,
+                                                     gate_sigma=2.0)],
+                         ids=["default", "changed"])
+def test_the_tau_gate_is_centred_on_the_prediction(config, fraction: float) -> None:
     """The τ noise is scaled by the predicted τ̂, so a τ too large by d is gated as one too
     small by d: a loom measured on the background behind a trunk (too small, τ too large)
-    does not widen its own gate."""
-    filt = PoseFilter((0.0, 0.0, 0.0))
-    lm = (4.0, 0.5)  # a = 4 m ahead at 1 m/s: τ̂ = 4 s
-    high = filt.update_tau(lm, 4.0 + d, 1.0, apply=False)
-    low = filt.update_tau(lm, 4.0 - d, 1.0, apply=False)
+    does not widen its own gate. The gate's half-width, from the config: gate_sigma times the
+    standard deviation of τ̂ - τ, the measurement's (tau_rel_std τ̂ + tau_abs_std_s) and the
+    start pose's through τ = a / v, a = (L - p)·(cos θ, sin θ): ∂τ/∂(x, y, θ) = (-cos θ,
+    -sin θ, c) / v."""
+    filt = PoseFilter((0.0, 0.0, 0.0), config)
+    lm, v = (4.0, 0.5), 1.0  # a = 4 m ahead, c = 0.5 m left, at 1 m/s: τ̂ = 4 s
+    tau_hat, c = 4.0 / v, 0.5
+    pose_var = (config.position_std0_m ** 2 + (c * config.heading_std0_rad) ** 2) / v ** 2
+    meas_std = config.tau_rel_std * tau_hat + config.tau_abs_std_s
+    bound = config.gate_sigma * math.sqrt(pose_var + meas_std ** 2)  # 1.956 s by default
+    d = fraction * bound
+    high = filt.update_tau(lm, tau_hat + d, v, apply=False)
+    low = filt.update_tau(lm, tau_hat - d, v, apply=False)
     assert high == low
-    assert high == (d < 1.95)  # 3 σ_τ = 3 (0.15 · 4 + 0.05) = 1.95 s, with the pose's own
-    # uncertainty (0.05 m at the start) adding a little
+    assert high == (fraction < 1.0)
 
 
 def test_a_sighting_whose_tau_fails_the_gate_does_not_move_the_pose() -> None:

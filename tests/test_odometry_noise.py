@@ -10,16 +10,32 @@ import pytest
 from robots.odometry import OdometryError, OdometryNoise, OdometryNoiseModel, WheelOdometry
 
 
-def test_draws_cover_the_stated_distributions() -> None:
-    model = OdometryNoiseModel()
+@pytest.mark.parametrize("model", [
+    OdometryNoiseModel(),
+    OdometryNoiseModel(omega_bias_min=0.01, omega_bias_max=0.02, omega_bias_sign=-1,
+                       v_scale_max=0.2, v_std=0.03, omega_std=0.07),
+], ids=["default", "changed"])
+def test_draws_cover_the_stated_distributions(model: OdometryNoiseModel) -> None:
+    """Per the class docstring, against the model's own fields: |omega_bias| uniform in
+    [omega_bias_min, omega_bias_max] with the stated sign (either, equally likely, for 0),
+    v_scale uniform in ±v_scale_max, the white noise passed on as it is."""
+    from scipy.stats import kstest
+
     rng = np.random.default_rng(0)
     draws = [model.draw(rng) for _ in range(400)]
     bias = np.array([d.omega_bias for d in draws])
     scale = np.array([d.v_scale for d in draws])
-    assert np.all((np.abs(bias) >= 0.03) & (np.abs(bias) <= 0.06))
-    assert 0.4 < np.mean(bias > 0) < 0.6  # either sign, equally likely
-    assert np.all(np.abs(scale) <= 0.05) and scale.min() < -0.04 and scale.max() > 0.04
-    assert all(d.v_std == 0.02 and d.omega_std == 0.05 for d in draws)
+    lo, hi = model.omega_bias_min, model.omega_bias_max
+    assert np.all((np.abs(bias) >= lo) & (np.abs(bias) <= hi))
+    assert kstest(np.abs(bias), "uniform", args=(lo, hi - lo)).pvalue > 1e-3
+    if model.omega_bias_sign == 0:
+        assert 0.4 < np.mean(bias > 0) < 0.6
+    else:
+        assert np.all(np.sign(bias) == model.omega_bias_sign)
+    m = model.v_scale_max
+    assert np.all(np.abs(scale) <= m)
+    assert kstest(scale, "uniform", args=(-m, 2 * m)).pvalue > 1e-3
+    assert all(d.v_std == model.v_std and d.omega_std == model.omega_std for d in draws)
 
 
 def test_the_same_generator_state_gives_the_same_draw() -> None:

@@ -506,17 +506,23 @@ def _leader_run(alpha_deg: float, gap0: float, v_l: float, n: int = 75):
     return out
 
 
-@pytest.mark.parametrize(("alpha_deg", "gap0", "v_l"), [(0.0, 2.0, 1.5), (8.0, 3.0, 1.0)])
-def test_leader_alpha_and_rx_from_colour_size_and_motion(alpha_deg, gap0, v_l) -> None:
+# the virtual loom's bars (1/s, median and largest |λ - λ_truth| over the valid frames) from
+# measurements: 2.7e-6 / 1.2e-4 (truth 0), 4.1e-4 / 1.0e-3 (truth 3.2e-3), 3.8e-4 / 2.3e-3
+# (truth 4.4e-3 to 6.0e-3; a leader faster than the follower, so v_l in place of v_f is seen)
+@pytest.mark.parametrize(("alpha_deg", "gap0", "v_l", "lam_median", "lam_max"),
+                         [(0.0, 2.0, 1.5, 3e-5, 5e-4), (8.0, 3.0, 1.0, 8e-4, 2.5e-3),
+                          (-10.0, 2.5, 1.4, 8e-4, 4e-3)])
+def test_leader_alpha_and_rx_from_colour_size_and_motion(alpha_deg, gap0, v_l, lam_median,
+                                                         lam_max) -> None:
     run = _leader_run(alpha_deg, gap0, v_l)
     valid = [(p, t) for p, t in run if p is not None and p.valid]
     assert len(valid) >= 0.85 * len(run)
     a_err = np.median([abs(math.degrees(p.alpha - t.alpha)) for p, t in valid])
     rx_err = np.median([abs(p.r_x - t.r_x) / t.r_x for p, t in valid])
     assert a_err <= 3.0 and rx_err <= 0.10
-    for p, _t in valid:
-        assert p.virtual_loom_valid
-        assert abs(p.virtual_loom - (1 - math.cos(p.alpha)) * 1.0 / p.r_x) < 1e-9
+    assert all(p.virtual_loom_valid == t.virtual_loom_valid for p, t in valid)
+    lam_err = np.abs([p.virtual_loom - t.virtual_loom for p, t in valid])
+    assert np.median(lam_err) <= lam_median and lam_err.max() <= lam_max
     assert all(2.0 <= t.r_x <= 6.5 for _, t in run)
 
 

@@ -39,19 +39,28 @@ def _old_rule(world, seed: int) -> tuple[np.ndarray, float, bool]:
 def test_trial_entries_of_seeds_0_to_1999_clear_the_footprint(name: str) -> None:
     trial = Trial(TrialConfig(world=name))
     ref = WorldGeometry(load_world(name))
-    kept, changed = 0, []
+    kept, changed, too_close = 0, [], []
     for seed in range(2000):
         pose = trial._entry_pose(np.random.default_rng(seed), FOOTPRINT)
         xy = np.array([[pose.x, pose.y]])
         assert ref.clearance(xy)[0] >= FOOTPRINT, (seed, pose)
         old, _, clipped = _old_rule(trial.world, seed)
-        if not clipped and ref.clearance(old[None])[0] >= FOOTPRINT:
+        old_clear = ref.clearance(old[None])[0] >= FOOTPRINT
+        if not old_clear:
+            too_close.append(seed)
+        if not clipped and old_clear:
             assert (pose.x, pose.y) == (old[0], old[1]), seed  # not clipped: unchanged
             kept += 1
         if (pose.x, pose.y) != (old[0], old[1]):
             changed.append(seed)
-    # the draws closer than the footprint to the wood edge (108, 235, 374 and 430 were inside
-    # the woods, clipped to its edge); the other 1989 are kept (and one clipped to the open end)
+    # exactly the draws the old rule left closer than the footprint move (by the independent
+    # clearance), the one clipped to the open end stays where it was
+    assert changed == too_close
+    # Regression list, not a derived value: the seeds this loop found moving when the entry span
+    # was introduced (commit a142698, run over seeds 0-1999 of the three corridors): the draws
+    # closer than the footprint to the wood edge (108, 235, 374 and 430 were inside the woods,
+    # clipped to its edge); the other 1989 are kept (and one clipped to the open end). It
+    # changes whenever the entry draw's random numbers or the corridor worlds change.
     assert changed == [108, 235, 374, 430, 481, 534, 684, 988, 1839, 1950]
     assert kept == 1989
 

@@ -56,7 +56,13 @@ def check_number(name: str, value: Any, *, error: type[Exception] = ValueError,
     if (type(value) is float and gt is None and ge is None and lt is None and le is None
             and math.isfinite(value)):
         return value  # the common case (a finite Python float, no bounds), checked at once
-    ok = (_real(value) and math.isfinite(value) and _in_bounds(float(value), gt, ge, lt, le))
+    ok = False
+    if _real(value):
+        try:
+            x = float(value)
+        except OverflowError:  # an int beyond a float's range (10**400)
+            x = math.inf
+        ok = math.isfinite(x) and _in_bounds(x, gt, ge, lt, le)
     if not ok:
         raise error(f"{name} must be a finite number{_bounds_text(gt, ge, lt, le)}, "
                     f"got {value!r}")

@@ -161,8 +161,6 @@ def test_the_error_class_is_the_callers_and_the_message_names_the_field() -> Non
         check_number("speed", 0.0, gt=0)
 
 
-@pytest.mark.xfail(strict=True, raises=OverflowError,
-                   reason="check_number lets math.isfinite's OverflowError out for an int too "
-                          "large for a float instead of raising the caller's error")
 def test_an_int_too_large_for_a_float_is_refused_with_the_callers_error() -> None:
+    """``math.isfinite(10**400)`` raises OverflowError; the check refuses it as any other."""
     _refused(check_number, 10**400)

@@ -190,9 +190,9 @@ def _vision(args: argparse.Namespace) -> int:
                                            rate=args.rate, **trial)
     out = Path(args.out)
     write_tracks(out / "paths.csv", tracks)
-    s = write_stats(out, tracks, world=world, figures=not args.no_figures)
     if not args.no_figures:
         plot_trajectory(result, out / "trajectory.png")
+    s = write_stats(out, tracks, world=world, figures=not args.no_figures)  # stats.json last
     outcomes = {n: m["outcome"] for n, m in result.vehicle_metrics.items()}
     follow = {n: sum(m == "u_f[leader]" for m in log.mode) / max(len(log.mode), 1)
               for n, log in result.logs.items()}

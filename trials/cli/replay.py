@@ -28,7 +28,8 @@ def register(parser: argparse.ArgumentParser) -> None:
                         help="change a setting: vision.* (estimator) or supervisor.*, e.g. "
                              "vision.tracker.detector.threshold=30 (repeatable)")
     parser.add_argument("--out", help="write the replay to this recording (.mcap); with "
-                                      "--video: .mcap or .csv")
+                                      "--video or --bag (where it is required): the "
+                                      "percepts, .mcap or .csv")
     parser.add_argument("--frames", choices=("png", "jpeg"), default=None,
                         help="frame encoding of --out (default: the recording's; jpeg for "
                              "--video)")

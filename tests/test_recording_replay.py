@@ -139,6 +139,45 @@ def test_report_counts_presence_and_none() -> None:
     assert r.fields["landmarks.bearing"].compared == 1 and not r.identical
 
 
+def test_report_tolerance_counts_only_what_lies_beyond_it() -> None:
+    """``differ`` counts values that differ by *more* than the tolerance: a difference of
+    exactly the tolerance (0.25, exact in binary) is identical, one a step beyond it is not.
+    A report of no frame compared nothing and is not called identical."""
+    empty = ReplayReport("follower", tolerance=0.25)
+    assert not empty.identical and "DIFFERENT" in empty.table()
+    at = ReplayReport("follower", tolerance=0.25)
+    at.compare_percepts(Percept(0.0, 1.0), Percept(0.0, 1.25))
+    assert at.fields["speed"].max_abs == 0.25 and at.fields["speed"].differ == 0
+    assert at.identical and at.table().splitlines()[-1] == "IDENTICAL: every field within 0.25"
+    beyond = ReplayReport("follower", tolerance=0.25)
+    beyond.compare_percepts(Percept(0.0, 1.0), Percept(0.0, math.nextafter(1.25, 2.0)))
+    assert beyond.fields["speed"].differ == 1 and not beyond.identical
+    assert "DIFFERENT: 1 field(s) differ" in beyond.table()
+
+
+def test_report_both_valid_column_leaves_out_invalid_placeholders() -> None:
+    """``max_abs_valid`` is the largest difference where both percepts are valid: frames where
+    either side is invalid (its τ a placeholder) count in ``max_abs`` only."""
+    from contract.percept import LandmarkPercept
+
+    def frame(tau_a: float, tau_b: float, valid_a: bool, valid_b: bool) -> tuple[Percept, ...]:
+        return tuple(Percept(0.0, 1.0, 0.0, {"b": LandmarkPercept("b", 0.1, tau, 1.0 / tau,
+                                                                   valid=ok)})
+                     for tau, ok in ((tau_a, valid_a), (tau_b, valid_b)))
+
+    r = ReplayReport("follower")
+    r.compare_percepts(*frame(2.0, 2.5, True, True))    # both valid: 0.5
+    r.compare_percepts(*frame(3.0, 10.0, False, False))  # both invalid: 7
+    r.compare_percepts(*frame(3.0, 6.0, True, False))    # one invalid: 3
+    tau = r.fields["landmarks.time_to_transit"]
+    assert (tau.max_abs, tau.max_abs_valid, tau.differ, tau.compared) == (7.0, 0.5, 3, 3)
+    per = r.per_landmark["b"]["time_to_transit"]
+    assert (per.max_abs, per.max_abs_valid) == (7.0, 0.5)
+    row = next(line for line in r.table().splitlines()
+               if line.startswith("landmarks.time_to_transit"))
+    assert row.split()[1:3] == ["7", "0.5"]
+
+
 def test_replay_cli_and_errors(recordings, tmp_path: Path,
                                capsys: pytest.CaptureFixture) -> None:
     with pytest.raises(SystemExit) as exc:

@@ -942,6 +942,67 @@ def test_image_decoding_and_stamps() -> None:
     assert stamp_s(NS(header=header), 1_500_000_000) == 1.5  # zero stamp: the receive time
     header = NS(stamp=NS(sec=3, nanosec=250_000_000))
     assert stamp_s(NS(header=header), 0) == 3.25
+    header = NS(stamp=NS(sec=5, nanosec=0))  # a whole second is a stamp, not a zero one
+    assert stamp_s(NS(header=header), 7_000_000_000) == 5.0
     for theta in (-3.0, -0.5, 0.0, 1.0, 3.1):
         q = NS(x=0.0, y=0.0, z=math.sin(theta / 2), w=math.cos(theta / 2))
         assert abs(yaw_of(q) - theta) < 1e-12
+
+
+def test_yaw_of_a_tilted_orientation_is_its_heading() -> None:
+    """A base on a slope (or an odometry fused with an IMU) has roll and pitch: the yaw is the
+    first of scipy's intrinsic z-y'-x'' angles (REP 103's yaw, pitch, roll), for any
+    orientation away from gimbal lock."""
+    from types import SimpleNamespace as NS
+
+    from scipy.spatial.transform import Rotation
+
+    from trials.recording.rosbag_read import yaw_of
+
+    rng = np.random.default_rng(7)
+    angles = np.column_stack([rng.uniform(-math.pi, math.pi, 200),
+                              rng.uniform(-1.2, 1.2, 200), rng.uniform(-math.pi, math.pi, 200)])
+    for yaw, pitch, roll in angles:
+        x, y, z, w = Rotation.from_euler("ZYX", [yaw, pitch, roll]).as_quat()
+        got = yaw_of(NS(x=x, y=y, z=z, w=w))
+        assert abs(math.remainder(got - yaw, 2 * math.pi)) < 1e-9, (yaw, pitch, roll)
+
+
+def _tf_message(store, t: float, x: float, y: float, theta: float):
+    """A tf2_msgs/TFMessage of odom -> base_link, made with rosbags' own ROS 2 types."""
+    T = store.types
+    sec, ns = divmod(round(t * 1e9), 10**9)
+    return T["tf2_msgs/msg/TFMessage"](transforms=[T["geometry_msgs/msg/TransformStamped"](
+        header=T["std_msgs/msg/Header"](stamp=T["builtin_interfaces/msg/Time"](
+            sec=sec, nanosec=ns), frame_id="odom"),
+        child_frame_id="base_link",
+        transform=T["geometry_msgs/msg/Transform"](
+            translation=T["geometry_msgs/msg/Vector3"](x=x, y=y, z=0.0),
+            rotation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=math.sin(theta / 2),
+                                                       w=math.cos(theta / 2))))])
+
+
+@pytest.mark.parametrize(("v", "omega", "theta0"), [(0.8, 0.0, 2.0), (0.0, -1.5, 0.3),
+                                                    (0.5, 0.0, -2.5)])
+def test_odometry_from_tf_is_the_speed_along_the_heading_and_the_turn_rate(
+        v: float, omega: float, theta0: float) -> None:
+    """The transforms of a rover driving straight along a heading away from the x axis (both
+    position differences matter) or turning on the spot to the right: ``v`` is the speed along
+    the heading, ``omega`` the yaw rate with its sign, as driven (closed forms)."""
+    from rosbags.typesys import Stores, get_typestore
+
+    from trials.recording.rosbag_read import TfReadings
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    readings = TfReadings()
+    times = np.arange(12) * 0.1 + 50.0
+    for t in times:
+        s = t - times[0]
+        theta = theta0 + omega * s
+        readings.add(_tf_message(store, t, 1.0 + v * s * math.cos(theta0),
+                                 -2.0 + v * s * math.sin(theta0), theta), 0)
+    table, frame = readings.table("/tf")
+    assert frame == "base_link"
+    np.testing.assert_allclose(table.t, times, atol=1e-9)
+    np.testing.assert_allclose(table.v, v, atol=1e-9)
+    np.testing.assert_allclose(table.omega, omega, atol=1e-6)

@@ -1006,3 +1006,40 @@ def test_odometry_from_tf_is_the_speed_along_the_heading_and_the_turn_rate(
     np.testing.assert_allclose(table.t, times, atol=1e-9)
     np.testing.assert_allclose(table.v, v, atol=1e-9)
     np.testing.assert_allclose(table.omega, omega, atol=1e-6)
+
+
+def test_loomlab_ros2_camera_info_and_cmd_vel_follow_ros_conventions(tmp_path: Path) -> None:
+    """Read back with rosbags: the CameraInfo's projection matrix P projects camera-frame
+    points where OpenCV's pinhole projection with the camera's intrinsics does (no
+    rectification: R the identity, D zero, a monocular P without Tx, Ty), and cmd_vel's
+    angular.z is the yaw rate v * u of the commanded speed and curvature (here a speed other
+    than 1 m/s, so that the two differ)."""
+    from recording_stream import meta
+
+    from contract.percept import Percept
+    from trials.sim.stream import CameraInfo, FrameSample, TrialSummary, VehicleSample
+
+    cam = CameraInfo(320, 240, 171.0, 165.5, 150.25, 110.75, "forward", 10.0, (0.2, 0.0, 0.15))
+    rec = Ros2BagRecorder(tmp_path / "b", encode_thread=False)
+    rec.start(dataclasses.replace(meta(), cameras={"follower": cam}))
+    rgb = np.zeros((240, 320, 3), np.uint8)
+    for k in range(3):
+        t = 0.1 * k
+        rec.vehicle(VehicleSample(t, "follower", t, 0.0, 0.0, 0.5, 0.2, t, 0.0, 0.0, 0.5, 0.2,
+                                  0.5, 0.4, 9.0, 11.0, False, "u_c[pole]"))
+        rec.frame(FrameSample(t, "follower", rgb, Percept(t, 0.5)))
+    rec.close(TrialSummary(0.2, "timeout", {}))
+    msgs = _read(tmp_path / "b")
+    assert [m.angular.z for _, m in msgs["/follower/cmd_vel"]] == [pytest.approx(0.2)] * 3
+    assert [m.linear.x for _, m in msgs["/follower/cmd_vel"]] == [0.5] * 3
+    points = np.array([[0.0, 0.0, 1.0], [0.4, -0.3, 2.0], [-1.1, 0.7, 3.5], [2.0, 1.5, 9.0]])
+    k_cv = np.array([[cam.fx, 0.0, cam.cx], [0.0, cam.fy, cam.cy], [0.0, 0.0, 1.0]])
+    want, _ = cv2.projectPoints(points, np.zeros(3), np.zeros(3), k_cv, None)
+    for _, info in msgs["/follower/camera/camera_info"]:
+        p = np.asarray(info.p, float).reshape(3, 4)
+        uvw = (p @ np.column_stack([points, np.ones(len(points))]).T).T
+        np.testing.assert_allclose(uvw[:, :2] / uvw[:, 2:], want.reshape(-1, 2), atol=1e-9)
+        np.testing.assert_allclose(np.asarray(info.k, float).reshape(3, 3), k_cv)
+        np.testing.assert_array_equal(np.asarray(info.r, float).reshape(3, 3), np.eye(3))
+        assert info.distortion_model == "plumb_bob" and not np.any(np.asarray(info.d))
+        assert (info.width, info.height) == (320, 240)

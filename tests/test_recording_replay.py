@@ -227,7 +227,67 @@ def test_export_video_and_csv(recordings, tmp_path: Path) -> None:
         assert len(list(csv.DictReader(fh))) == c.rows["switches"] == 1
 
 
+def test_trajectory_csv_columns_are_the_recorded_samples(recordings, tmp_path: Path) -> None:
+    """Every column of trajectory.csv is the field of the stream's vehicle sample it names:
+    the true state, the odometry (``odom_*``, which the stream keeps 1 mm off the truth), the
+    command and the saturation flag as 0/1."""
+    c = export_csv(recordings["png"], tmp_path / "tables")
+    samples = [i for i in rs.stream(SECONDS) if type(i).__name__ == "VehicleSample"]
+    with open(c.trajectory, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == len(samples)
+    fields = {"t": "t", "x": "x", "y": "y", "theta": "theta", "v": "v", "omega": "omega",
+              "odom_x": "odom_x", "odom_y": "odom_y", "odom_theta": "odom_theta",
+              "odom_v": "odom_v", "odom_omega": "odom_omega", "cmd_v": "cmd_v",
+              "cmd_u": "cmd_u", "wheel_left": "wheel_left", "wheel_right": "wheel_right"}
+    for row, s in zip(rows, samples, strict=True):
+        assert {k: float(row[k]) for k in fields} == {k: getattr(s, a) for k, a in
+                                                       fields.items()}
+        assert (row["vehicle"], row["saturated"], row["mode"]) == (s.vehicle,
+                                                                   str(int(s.saturated)),
+                                                                   s.mode)
+    assert any(s.saturated for s in samples) and not all(s.saturated for s in samples)
+    assert all(float(r["odom_x"]) != float(r["x"]) for r in rows)
+
+
+@pytest.mark.parametrize(("mount", "yaw_deg", "bearings"), [
+    ("forward", 0.0, (0.3, -0.55)), ("left", 90.0, (math.pi / 2 + 0.2, math.pi / 2 - 0.45))])
+def test_overlay_lines_stand_where_the_camera_sees_the_landmarks(mount: str, yaw_deg: float,
+                                                                 bearings: tuple) -> None:
+    """The exported video's line of a landmark stands in the image column where OpenCV's
+    pinhole projection puts a point at that bearing (left positive) for the camera's heading;
+    a landmark behind a side camera's view (straight ahead of the rover) gets no line."""
+    import cv2
+
+    from contract.percept import LandmarkPercept
+    from trials.recording.export import draw_percept_overlay
+    from trials.sim.stream import CameraInfo
+
+    cam = CameraInfo(320, 240, 160.0, 150.0, 161.5, 119.5, mount, 30.0, (0.2, 0.0, 0.15),
+                     yaw_deg)
+    lms = {f"l{k}": LandmarkPercept(f"l{k}", b, 2.0 + k, 1 / (2.0 + k), support=3)
+           for k, b in enumerate(bearings)}
+    if mount != "forward":
+        lms["ahead"] = LandmarkPercept("ahead", 0.0, 2.0, 0.5, support=3)
+    img = draw_percept_overlay(np.zeros((240, 320, 3), np.uint8), Percept(1.0, 1.0, 0.0, lms),
+                               cam)
+    # a point 4 m away at each bearing, in the optical frame (x right, y down, z along the
+    # axis) of a level camera looking along yaw_deg
+    psi = math.radians(yaw_deg)
+    ahead, left = np.array([math.cos(psi), math.sin(psi)]), np.array([-math.sin(psi),
+                                                                       math.cos(psi)])
+    points = np.array([[-(p @ left), 0.0, p @ ahead] for p in
+                       (4.0 * np.array([math.cos(b), math.sin(b)]) for b in bearings)])
+    k = np.array([[cam.fx, 0.0, cam.cx], [0.0, cam.fy, cam.cy], [0.0, 0.0, 1.0]])
+    uv, _ = cv2.projectPoints(points, np.zeros(3), np.zeros(3), k, None)
+    bottom = img[-1, :, 1].astype(int)  # the green lines of measured landmarks
+    peaks = [i for i in range(1, 319) if bottom[i] > 60 and bottom[i] >= bottom[i - 1]
+             and bottom[i] >= bottom[i + 1]]
+    assert peaks == sorted(int(round(u)) for u in uv[:, 0, 0])
+
+
 def test_export_cli(recordings, tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+
     assert main(["export", str(recordings["jpeg"]), "--csv", str(tmp_path / "t")]) == 0
     assert "trajectory.csv" in capsys.readouterr().out
     with pytest.raises(SystemExit):

@@ -60,6 +60,9 @@ def test_radius_is_optional(tmp_path: Path) -> None:
     p = tmp_path / "lm.csv"
     p.write_text("x,id,y\n1.5,pole,-2\n3,b_2,0\n")
     assert read_landmarks_csv(p) == {"pole": (1.5, -2.0, 0.0), "b_2": (3.0, 0.0, 0.0)}
+    # the ends of [0, 5] m are radii too: 0 (a point, as when the column is left out) and 5
+    p.write_text("id,x,y,radius\npole,1.5,-2,0\nbig,3,0,5\n")
+    assert read_landmarks_csv(p) == {"pole": (1.5, -2.0, 0.0), "big": (3.0, 0.0, 5.0)}
 
 
 @pytest.mark.parametrize(("text", "message"), [

@@ -367,6 +367,20 @@ def test_camera_and_odometry_files_are_read_and_validated(footage, tmp_path: Pat
     assert arc.theta[-1] == pytest.approx(0.5, abs=1e-12)
 
 
+def test_odometry_without_a_pose_holds_each_reading_until_the_next(tmp_path: Path) -> None:
+    """Readings that change: each row's v and omega drive the exact arc to the next row's time
+    (2 m straight, then a quarter circle of radius 2/pi m to the left); the last row's rates
+    move nothing (closed forms)."""
+    path = tmp_path / "steps.csv"
+    path.write_text(f"t,v,omega\n10,2.0,0.0\n11,1.0,{math.pi / 2!r}\n12,3.0,-1.0\n")
+    table = read_odometry_csv(path)
+    r = 2 / math.pi
+    np.testing.assert_allclose(table.x, [0.0, 2.0, 2.0 + r], atol=1e-12)
+    np.testing.assert_allclose(table.y, [0.0, 0.0, r], atol=1e-12)
+    np.testing.assert_allclose(table.theta, [0.0, 0.0, math.pi / 2], atol=1e-12)
+    assert table.at(10.5)["x"] == pytest.approx(1.0, abs=1e-12)  # interpolated between rows
+
+
 def test_real_footage_to_csv_and_mcap(footage, capsys: pytest.CaptureFixture) -> None:
     seen: list[tuple[float, float]] = []
 

@@ -312,6 +312,74 @@ def test_reward_is_progress_minus_effort_and_a_collision_is_penalised() -> None:
     assert total == pytest.approx(progress - effort * steps - 7.0, abs=1e-9)
 
 
+def _drive(env, action: float):
+    """Reset (seed 0) and step ``action`` until the episode ends: (first pose, total reward,
+    steps, last info, terminated, truncated)."""
+    _, info = env.reset(seed=0)
+    p0, total, steps = info["pose"].copy(), 0.0, 0
+    while True:
+        _, r, term, trunc, info = env.step(np.array([action], np.float32))
+        total, steps = total + r, steps + 1
+        if term or trunc:
+            return p0, total, steps, info, term, trunc
+
+
+def test_leaving_the_bounds_terminates_without_the_collision_penalty() -> None:
+    """The open field (bounds |y| <= 12 m, the pole far away): a constant left turn of
+    curvature 0.1 1/m from (0, 1.5) heading along x runs on the circle of radius 10 m about
+    (0, 11.5) and leaves the bounds where that circle crosses y = 12 (at the turn
+    acos(-0.05), closed form). The episode terminates (not truncated), and its reward is the
+    progress minus the effort, without the collision penalty."""
+    env = gymnasium.make("loomlab/CorridorPercept-v0", world="open-field-pole",
+                         dynamics="kinematic", entry_noise=False, effort_weight=0.5,
+                         collision_penalty=7.0)
+    a = 0.1 / 2.0  # curvature / u_max
+    p0, total, steps, info, term, trunc = _drive(env, a)
+    world = env.unwrapped.world
+    env.close()
+    assert info["outcome"] == "out_of_bounds" and term and not trunc
+    assert tuple(p0) == (0.0, 1.5, 0.0)
+    phi = math.acos(-0.05)
+    x, y, theta = info["pose"]
+    assert 12.0 < y <= 12.0 + 1.0 / 30 and theta == pytest.approx(phi, abs=0.01)
+    assert x == pytest.approx(10.0 * math.sin(phi), abs=0.01)
+    goal = np.mean(np.asarray(world.goal.line, float), axis=0)
+    axis = (goal - world.start.mean) / np.linalg.norm(goal - world.start.mean)
+    progress = float(np.dot(info["pose"][:2] - p0[:2], axis))
+    effort = 0.5 * float(np.float32(a)) ** 2
+    assert total == pytest.approx(progress - effort * steps, abs=1e-9)
+
+
+def test_a_kinematic_rover_collides_when_its_footprint_reaches_the_pole() -> None:
+    """The kinematic corridor's contact: a right turn whose circle runs through the pole's
+    centre (radius 34.08 m from (0, 1.5) heading along x to (10, 0), closed form) ends in a
+    collision once the footprint circle reaches the pole's surface, within one control tick's
+    travel (1/30 m at 1 m/s), not before and not when the rover's centre is at the pole."""
+    from robots.urdf import RoverSpec
+
+    env = gymnasium.make("loomlab/CorridorPercept-v0", world="open-field-pole",
+                         dynamics="kinematic", entry_noise=False)
+    radius = (10.0 ** 2 + 1.5 ** 2) / (2 * 1.5)
+    _, _, _, info, term, trunc = _drive(env, -1.0 / radius / 2.0)
+    env.close()
+    assert info["outcome"] == "collision" and term and not trunc
+    reach = RoverSpec().footprint_radius + 0.15  # the pole's radius
+    d = math.hypot(info["pose"][0] - 10.0, info["pose"][1])
+    assert reach - 1.0 / 30 < d <= reach
+
+
+def test_the_action_spaces_bounds_are_valid_actions() -> None:
+    """Box(-1, 1) is closed: its low and high (gymnasium's ``contains``) step like any other
+    action, for curvature and wheel-speed actions."""
+    for action in ("curvature", "wheels"):
+        env = gymnasium.make("loomlab/CorridorPercept-v0", dynamics="kinematic", action=action)
+        env.reset(seed=0)
+        for a in (env.action_space.high, env.action_space.low):
+            assert env.action_space.contains(a)
+            env.step(a)
+        env.close()
+
+
 def test_percept_layout_round_trips_a_truth_percept() -> None:
     trial = Trial(TrialConfig(seed=4, perception="truth", leader=True))
     run = trial.start()

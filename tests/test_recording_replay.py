@@ -287,7 +287,6 @@ def test_overlay_lines_stand_where_the_camera_sees_the_landmarks(mount: str, yaw
 
 
 def test_export_cli(recordings, tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
-
     assert main(["export", str(recordings["jpeg"]), "--csv", str(tmp_path / "t")]) == 0
     assert "trajectory.csv" in capsys.readouterr().out
     with pytest.raises(SystemExit):
@@ -405,6 +404,28 @@ def test_real_footage_to_csv_and_mcap(footage, capsys: pytest.CaptureFixture) ->
     assert rec.channels["/rover/camera/image"].count == 30
     odo = [m.data for m in rec.messages(["/rover/odometry"])]
     assert odo[0]["truth"] is None and odo[0]["t"] == 100.0
+    # each frame's odometry is the CSV's at its time (written as x = k / 30 m, y = 0,
+    # theta = 0.1 k / 30 rad, v = 1 m/s, omega = 0.1 rad/s), in the recording, in its CSV
+    # export and in its ROS 2 export (read with rosbags)
+    want = [{"x": i / 30, "y": 0.0, "theta": 0.1 * i / 30, "v": 1.0, "omega": 0.1}
+            for i in range(30)]
+    assert [{k: pytest.approx(v, abs=1e-9) for k, v in o["odometry"].items()}
+            for o in odo] == want
+    tables = export_csv(out_mcap, footage["dir"] / "tables")
+    with open(tables.trajectory, newline="") as fh:
+        got = [{k: float(r[f"odom_{k}"]) for k in want[0]} for r in csv.DictReader(fh)]
+    assert [{k: pytest.approx(v, abs=1e-9) for k, v in g.items()} for g in got] == want
+    from rosbags.highlevel import AnyReader
+
+    from trials.recording.ros2_export import export_ros2
+
+    bag = export_ros2(open_recording(out_mcap), footage["dir"] / "bag")
+    with AnyReader([bag]) as reader:
+        cons = [c for c in reader.connections if c.topic == "/rover/odom"]
+        msgs = [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages(cons)]
+    assert [(m.pose.pose.position.x, m.twist.twist.linear.x, m.twist.twist.angular.z)
+            for m in msgs] == [(pytest.approx(w["x"], abs=1e-9), 1.0, pytest.approx(0.1))
+                               for w in want]
     # info describes it as a replay of one rover
     assert main(["info", str(out_mcap), "--json"]) == 0
     d = json.loads(capsys.readouterr().out)

@@ -523,6 +523,18 @@ def test_calibration_errors_are_drawn_per_episode_from_its_seed() -> None:
             gymnasium.make("loomlab/Corridor-v0", calibration_error=bad)
 
 
+def test_default_perception_and_a_range_whose_ends_meet() -> None:
+    """docs/gym.md's defaults: truth perception for percept observations, vision for image and
+    dict ones; and a calibration range whose low equals its high (not above it) draws that
+    value in every episode."""
+    from trials.gym.settings import env_settings
+
+    assert {obs: env_settings(obs)[0].perception for obs in ("percept", "image", "dict")} == {
+        "percept": "truth", "image": "vision", "dict": "vision"}
+    settings, _, _ = env_settings("image", calibration_error={"mount_yaw_error_deg": (2.0, 2.0)})
+    assert [settings.calibration(seed) for seed in (0, 9)] == [{"mount_yaw_error_deg": 2.0}] * 2
+
+
 def test_supervisor_policy_refuses_what_is_not_its_env_or_observation() -> None:
     env = gymnasium.make("loomlab/CorridorPercept-v0")
     policy = SupervisorPolicy(env)

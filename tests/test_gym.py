@@ -535,6 +535,26 @@ def test_default_perception_and_a_range_whose_ends_meet() -> None:
     assert [settings.calibration(seed) for seed in (0, 9)] == [{"mount_yaw_error_deg": 2.0}] * 2
 
 
+def test_supervisor_policy_reads_the_percept_of_dict_observations() -> None:
+    """On ``observation="dict"`` the policy reads the ``percept`` entry: its action is the
+    one the trial's own supervisor takes on that tick (``info["supervisor_action"]``); image
+    observations alone it refuses."""
+    env = gymnasium.make("loomlab/Corridor-v0", observation="dict", perception="truth",
+                         resolution=(64, 48))
+    policy = SupervisorPolicy(env)
+    obs, info = env.reset(seed=1)
+    for _ in range(20):
+        action = policy(obs)
+        np.testing.assert_array_equal(action, info["supervisor_action"])
+        obs, _, term, trunc, info = env.step(action)
+        assert not (term or trunc)
+    env.close()
+    images = gymnasium.make("loomlab/Corridor-v0", perception="truth", resolution=(64, 48))
+    with pytest.raises(ValueError, match="needs percept observations"):
+        SupervisorPolicy(images)
+    images.close()
+
+
 def test_supervisor_policy_refuses_what_is_not_its_env_or_observation() -> None:
     env = gymnasium.make("loomlab/CorridorPercept-v0")
     policy = SupervisorPolicy(env)

@@ -178,6 +178,26 @@ def test_report_both_valid_column_leaves_out_invalid_placeholders() -> None:
     assert row.split()[1:3] == ["7", "0.5"]
 
 
+def test_odometry_clock_is_the_simulated_wheel_odometrys_clock() -> None:
+    """A recording without the odometry's own time gets it back at each 30 Hz tick: the clock
+    of robots.odometry.WheelOdometry after the tick's 240 Hz physics steps (a float sum that
+    differs from k / 30 in the last bits), also when the ticks start again from 0."""
+    from robots.odometry import WheelOdometry
+    from trials.recording.ticks import OdometryClock
+
+    clock, odometry = OdometryClock(240.0), WheelOdometry(0.05, 0.3)
+    got, want = [], []
+    for k in range(1, 301):
+        odometry.update_many(0.1, 0.12, 1 / 240, 8)
+        got.append(clock(k / 30))
+        want.append(odometry.reading.t)
+    assert got == want and any(t != k / 30 for k, t in enumerate(want, 1))
+    again = WheelOdometry(0.05, 0.3)
+    again.update_many(0.1, 0.12, 1 / 240, 40)
+    assert clock(5 / 30) == again.reading.t
+    assert OdometryClock(0.0)(1.2345) == 1.2345  # real footage: the tick time itself
+
+
 def test_replay_cli_and_errors(recordings, tmp_path: Path,
                                capsys: pytest.CaptureFixture) -> None:
     with pytest.raises(SystemExit) as exc:

@@ -104,4 +104,8 @@ def test_bad_factors_are_one_line(tmp_path: Path, capsys: pytest.CaptureFixture)
 
     with pytest.raises(ValueError, match="makes the 64x48 frames 8x6"):
         check_downscale(8, 64, 48, "cam")
+    # the limits themselves are allowed: a factor of 8, and sides of 16 px after it
+    assert check_downscale(8, 128, 131, "cam") == 8 and check_downscale(2, 33, 32, "cam") == 2
+    with pytest.raises(ValueError, match="makes the 31x64 frames 15x32, smaller than 16 px"):
+        check_downscale(2, 31, 64, "cam")
     assert dataclasses.is_dataclass(CameraInfo)

@@ -219,6 +219,47 @@ def test_ks_rejects_regular_emergences_and_accepts_poisson():
         window_counts(times, (5.0, 5.0))
 
 
+def test_window_counts_and_standard_errors_of_a_hand_counted_window():
+    """[0, 4.5] s in 1 s bins is 4 whole bins (the last half second is no bin) and only times
+    in [0, 4) s count: [0, 1) holds 0.2, 0.5 (2); [1, 2) none; [2, 3) 2.5 (1); [3, 4) 3.1, 3.9,
+    3.95 (3). So P(0) = P(1) = 1/4 and P(>= 2) = 2/4, each with the standard error of a
+    proportion over 4 bins, sqrt(p (1 - p) / 4): sqrt(3/64) and 1/4."""
+    w = window_counts([0.2, 0.5, 2.5, 3.1, 3.9, 3.95, 4.2, -1.0, 7.0], (0.0, 4.5))
+    assert w["bins"] == 4
+    assert w["probabilities"] == pytest.approx({"P0": 0.25, "P1": 0.25, "P2+": 0.5})
+    assert w["standard_errors"] == pytest.approx({"P0": math.sqrt(3 / 64),
+                                                  "P1": math.sqrt(3 / 64), "P2+": 0.25})
+
+
+def test_ks_poisson_of_a_window_not_starting_at_zero_against_scipy():
+    """Window [100, 110] s: 99 and 111 s are outside it and not tested. The uniform test is
+    scipy's of (t - 100) / 10 against U(0, 1); the gap test is of the gaps counted from the
+    window's start (0.5, 1.5, 2, 3, 1.5 s) against the exponential of mean 1 / rate; the rate
+    estimated without one is n / T = 5 / 10 s."""
+    times = [99.0, 100.5, 102.0, 104.0, 107.0, 108.5, 111.0]
+    inside = np.array([100.5, 102.0, 104.0, 107.0, 108.5])
+    uniform = stats.kstest((inside - 100.0) / 10.0, "uniform")
+    gaps = stats.kstest([0.5, 1.5, 2.0, 3.0, 1.5], stats.expon(scale=1 / 0.3).cdf)
+    ks = ks_poisson(times, (100.0, 110.0), rate=0.3)
+    assert ks["n"] == 5 and ks["rate"] == 0.3 and ks["estimated_rate"] is False
+    assert ks["statistic"] == pytest.approx(uniform.statistic, rel=1e-12)
+    assert ks["p"] == pytest.approx(uniform.pvalue, rel=1e-9)
+    assert ks["p_gaps"] == pytest.approx(gaps.pvalue, rel=1e-9)
+    est = ks_poisson(times, (100.0, 110.0))
+    assert est["rate"] == pytest.approx(0.5) and est["estimated_rate"] is True
+    assert est["p_gaps"] == pytest.approx(
+        stats.kstest([0.5, 1.5, 2.0, 3.0, 1.5], stats.expon(scale=2.0).cdf).pvalue, rel=1e-9)
+
+
+def test_sampled_rate_counts_both_ends_of_each_window():
+    """θ̄(t) = #times in [t, t + 2 s] / 2 s, for t every 1 s from the first time to the last
+    minus the window (0 to 3 s): [0, 2] holds 0, 1, 2; [1, 3] 1, 2, 3; [2, 4] 2, 3; [3, 5]
+    3, 5."""
+    starts, theta = sampled_rate([3.0, 0.0, 5.0, 1.0, 2.0], 2.0, 1.0)
+    np.testing.assert_allclose(starts, [0.0, 1.0, 2.0, 3.0])
+    np.testing.assert_allclose(theta, [1.5, 1.5, 1.0, 1.0])
+
+
 def test_csv_round_trip(tmp_path):
     tracks = [line("a", 0.0, (0.0, 1.0)), line("b", 0.5, (0.0, 2.0))]
     path = write_tracks(tmp_path / "p.csv", tracks)

@@ -12,8 +12,15 @@ import pytest
 from scipy import stats
 
 from pathstats.emergence import ks_poisson, poisson_probabilities, sampled_rate, window_counts
-from pathstats.pairs import classify, find_pairs
-from pathstats.paths import mean_path, process, process_all, smooth
+from pathstats.pairs import (
+    Pair,
+    classify,
+    correlate,
+    find_pairs,
+    pair_correlations,
+    window_correlation,
+)
+from pathstats.paths import Path2D, mean_path, process, process_all, smooth
 from pathstats.report import analyse
 from pathstats.tracks import Track, TrackError, read_tracks, write_tracks
 
@@ -122,6 +129,34 @@ def test_frames_and_distance_thresholds():
     assert [(p.leader, p.follower, p.frames) for p in find_pairs(paths)] == [("a", "c", 21)]
 
 
+def _stub(pid, t, xy=None, *, mean_y=0.0, length_m=12.0, complete=True):
+    """A Path2D built by hand (no smoothing): ``xy`` the positions at times ``t``."""
+    t = np.atleast_1d(np.asarray(t, float))
+    xy = np.zeros((len(t), 2)) if xy is None else np.asarray(xy, float)
+    return Path2D(pid, float(t[0]), t, xy, xy, length_m, mean_y, complete)
+
+
+def test_a_pair_must_be_closer_than_10_m_not_at_10_m():
+    """Side by side on parallel lines, 10 m apart exactly: never closer than 10 m, so no pair;
+    9.99 m apart: a pair over all 59 shared frames."""
+    t = np.arange(60) / RATE
+    lead = _stub("a", t, np.column_stack([10.0 * t, np.zeros(60)]))
+    for dy, want in ((10.0, []), (9.99, [("a", "b", 59)])):
+        fol = _stub("b", t[1:], np.column_stack([10.0 * t[1:], np.full(59, dy)]))
+        assert [(p.leader, p.follower, p.frames) for p in find_pairs([fol, lead])] == want
+
+
+def test_the_initial_distance_is_at_the_first_shared_frame():
+    """A leader along y = 0 from x = -1 and a follower 0.3 s later from (-1, 4) heading 20°
+    toward it: at t = 0.3 s the leader is at x = -1 + 0.3 · 10.17, so the initial distance is
+    hypot(3.051, 4) = 5.031 m (they are 3.9 m apart when the leader's track ends)."""
+    paths = process_all([line("lead", 0.0, (-1.0, 0.0)), line("fol", 0.3, (-1.0, 4.0), -20.0)],
+                        x_range=(-1.0, 30.0))
+    [pair] = find_pairs(paths)
+    assert (pair.leader, pair.follower) == ("lead", "fol")
+    assert pair.initial_distance_m == pytest.approx(math.hypot(0.3 * 10.17, 4.0), abs=1e-6)
+
+
 def test_groups_with_a_known_difference_in_mean_y():
     tracks, k = [], 0
     for i in range(30):  # singles at y = 1, 10 s apart
@@ -192,6 +227,44 @@ def test_window_correlation_of_crowded_windows():
     c = an.correlations["window"]
     assert c.r > 0.9 and c.slope == pytest.approx(0.1, rel=0.2)
     del rng, t
+
+
+def test_window_correlation_of_hand_counted_windows():
+    """Windows of 2 s stepping 1 s from the first emergence (0 s), [start, start + 2): the
+    emergences 0, 1, 2, 3 and 9 s (mean y equal to the time) fall as [0, 2): 0, 1; [1, 3): 1, 2;
+    [2, 4): 2, 3; [3, 5): 3; [4, 6): none; ... [8, 10): 9, the last window (it starts no later
+    than 9 - 2 + 1 s). The empty windows are not points."""
+    paths = [_stub(f"p{e}", float(e), mean_y=float(e)) for e in (0, 1, 2, 3, 9)]
+    c = window_correlation(paths, window_s=2.0, window_step_s=1.0)
+    np.testing.assert_array_equal(c.x, [2, 2, 2, 1, 1])
+    np.testing.assert_allclose(c.y, [0.5, 1.5, 2.5, 3.0, 9.0])
+    assert c.r == pytest.approx(stats.pearsonr(c.x, c.y).statistic)
+
+
+def test_pair_correlations_use_follower_minus_leader_and_complete_pairs_for_routes():
+    """Four pairs with initial distances 1-4 m; each follower flies 0.1 m per metre of
+    distance further toward +y than its leader; the follower of the pair at 4 m stops before
+    x = 12 m (its route 5 m shorter), so the route correlation has the other three pairs only:
+    followers longer by 3, 2, 1 m, R = -1."""
+    paths, pairs = [], []
+    for d, extra in ((1.0, 3.0), (2.0, 2.0), (3.0, 1.0), (4.0, -5.0)):
+        paths += [_stub(f"l{d:g}", 0.0, mean_y=1.0, length_m=12.0),
+                  _stub(f"f{d:g}", 0.1, mean_y=1.0 + 0.1 * d, length_m=12.0 + extra,
+                        complete=d < 4)]
+        pairs.append(Pair(f"l{d:g}", f"f{d:g}", 30, d))
+    c_mean, c_route = pair_correlations(paths, pairs)
+    np.testing.assert_allclose(c_mean.x, [1, 2, 3, 4])
+    np.testing.assert_allclose(c_mean.y, [0.1, 0.2, 0.3, 0.4])
+    assert c_mean.r == pytest.approx(1.0) and c_mean.slope == pytest.approx(0.1)
+    np.testing.assert_allclose(c_route.x, [1, 2, 3])
+    np.testing.assert_allclose(c_route.y, [3, 2, 1])
+    assert c_route.r == pytest.approx(-1.0) and c_route.slope == pytest.approx(-1.0)
+
+
+def test_a_correlation_needs_three_points():
+    assert correlate("two", [1.0, 2.0], [1.0, 3.0]).r is None
+    three = correlate("three", [1.0, 2.0, 3.0], [1.0, 3.0, 2.0])
+    assert three.r == pytest.approx(0.5) and three.to_dict()["n"] == 3
 
 
 def test_poisson_probabilities_against_scipy():

@@ -95,6 +95,16 @@ def test_smoothing_removes_jitter_and_keeps_the_arc():
     np.testing.assert_allclose(smooth(tr, f=1.0), noisy, atol=1e-9)  # F = 1 interpolates
 
 
+def test_twenty_tracks_are_enough_for_the_ellipses():
+    """At least 20 paths per step give an ellipse: 20 horizontal lines at y = 0.1 i
+    (i = 0..19) have one at every step, major semi-axis the sample standard deviation of
+    0.1 i, 0.1 sqrt(20 · 21 / 12) = 0.1 sqrt(35) m, along y."""
+    mp = mean_path(process_all([line(str(i), 0.0, (-1.0, 0.1 * i)) for i in range(20)]))
+    assert mp.has_ellipses.all() and len(mp.s) == 121 and mp.message == ""
+    np.testing.assert_allclose(mp.axes[:, 0], 0.1 * math.sqrt(35.0), rtol=1e-6)
+    np.testing.assert_allclose(mp.axes[:, 1], 0.0, atol=1e-6)
+
+
 def test_hand_built_pairs_get_every_class():
     tracks = [
         line("single", 0.0, (-1.0, 1.0)),          # alone: C1
@@ -422,3 +432,47 @@ def test_a_track_first_seen_one_sample_past_x_min_still_counts_from_its_start():
     assert p is not None and p.points[0, 0] == pytest.approx(0.07, abs=1e-6)
     beyond = Track("late", t, np.column_stack([0.2 + 10.17 * t, np.full(len(t), 1.0)]))
     assert process(beyond) is None  # 0.2 m past, more than 1.5 times its 0.077 m first step
+
+
+def test_a_path_first_seen_just_past_a_nonzero_x_min_counts_from_its_start():
+    """x range [2, 12] m: first seen 0.05 m past x = 2 m (less than 1.5 first steps of
+    0.077 m) the path counts from its first point; 0.3 m past it is left out; one from x = 1 m
+    is cut where it crosses x = 2 m."""
+    t = np.arange(0.0, 1.4, 1.0 / RATE)
+    def at(x0):
+        return Track(f"x{x0:g}", t, np.column_stack([x0 + 10.17 * t, np.full(len(t), 1.0)]))
+    p = process(at(2.05), x_range=(2.0, 12.0))
+    assert p is not None and p.points[0, 0] == pytest.approx(2.05, abs=1e-6)
+    assert process(at(2.3), x_range=(2.0, 12.0)) is None
+    p = process(at(1.0), x_range=(2.0, 12.0))
+    np.testing.assert_allclose(p.points[0], [2.0, 1.0], atol=1e-6)
+    assert p.length_m == pytest.approx(10.0, abs=1e-6)
+
+
+def test_a_path_stopping_before_x_max_is_incomplete_and_out_of_the_route_means():
+    """A line from x = -1 m that ends 0.8 s later (at x = 7.1 m) is kept, 7.1 m long, but it
+    does not span [0, 12] m: it is not complete and its group's mean route is the other
+    path's, 12 m."""
+    an = analyse([line("full", 0.0, (-1.0, 1.0)), line("short", 10.0, (-1.0, 1.0),
+                                                          duration=0.8)])
+    by_id = {p.id: p for p in an.paths}
+    assert by_id["full"].complete and not by_id["short"].complete
+    assert by_id["full"].length_m == pytest.approx(12.0, abs=1e-6)
+    last = -1.0 + 10.17 * (np.arange(0.0, 0.8, 1.0 / RATE)[-1])
+    assert by_id["short"].length_m == pytest.approx(last, abs=1e-6)
+    g1 = an.group_summary()["G1"]
+    assert g1["n"] == 2 and g1["route_m"] == pytest.approx(12.0, abs=1e-6)
+
+
+def test_mean_y_is_over_equal_steps_of_arc_length_not_of_time():
+    """A track on the line y = 0.1 x that slows from 25 m/s at x = -1 m to 1 m/s at x = 12 m
+    (x = -1 + 25 t - 12 t²) spends most of its samples near x = 12; its mean y is that of the
+    arc-length samples s_k = 0.1 k m from x = 0, 0.1 mean(s_k cos a) with tan a = 0.1, as
+    for any speed."""
+    t = np.arange(0.0, 1.02, 1.0 / RATE)
+    x = -1.0 + 25.0 * t - 12.0 * t ** 2
+    p = process(Track("slowing", t, np.column_stack([x, 0.1 * x])))
+    a = math.atan(0.1)
+    s = 0.1 * np.arange(int(12.0 / math.cos(a) / 0.1) + 1)
+    assert len(p.points) == len(s)
+    assert p.mean_y == pytest.approx(0.1 * np.mean(s * math.cos(a)), abs=1e-6)

@@ -8,17 +8,19 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from scipy import stats
 
 from contract.protocols import VehicleState
 from controllers.supervisor import Supervisor
 from pathstats.emergence import ks_poisson, poisson_probabilities, window_counts
 from robots.kinematics import heading_from_angle, step_arc
 from trials.population import truth
-from trials.population.emergence import poisson_times, read_times
+from trials.population.emergence import check_expected_count, poisson_times, read_times
 from trials.population.strategy import VectorStrategy
 from trials.population.truth import (
     PopulationConfig,
     entry_states,
+    lanes_of,
     percept_landmarks,
     run_truth_population,
 )
@@ -121,6 +123,33 @@ def test_poisson_emergence_passes_the_papers_tests_over_20_seeds():
         se = np.sqrt(expected[k] * (1 - expected[k]) / bins)
         assert abs(p - expected[k]) < 3 * se, (k, p, expected[k])
     assert passed >= 18
+
+
+def test_poisson_times_lie_uniformly_in_a_window_not_starting_at_zero():
+    """Window [100, 300] s: every time inside it, sorted, uniform on it (scipy's KS test
+    against U(100, 300)); the test above uses windows from 0 only."""
+    times = poisson_times(0.961, (100.0, 300.0), np.random.default_rng(0))
+    assert 100.0 <= times.min() and times.max() <= 300.0
+    assert np.all(np.diff(times) >= 0)
+    assert stats.kstest(times, stats.uniform(100.0, 200.0).cdf).pvalue > 0.01
+    # the count is Poisson(0.961 · 200): within 4 standard deviations of its mean
+    assert abs(len(times) - 192.2) < 4 * np.sqrt(192.2)
+
+
+def test_the_expected_count_is_the_rate_times_the_windows_length():
+    """10/s over 1,000 s late in the day is 10,000 vehicles (not 10/s times the end time);
+    25/s is 25,000, over the limit."""
+    assert check_expected_count(10.0, (9e5, 9e5 + 1000.0)) == pytest.approx(10_000)
+    with pytest.raises(ValueError, match="2.5e\\+04 vehicles expected, more than a "
+                                         "population's 20000"):
+        check_expected_count(25.0, (9e5, 9e5 + 1000.0))
+
+
+def test_a_new_lane_starts_more_than_the_gap_after_the_previous_spawn():
+    """Gap 5 ticks: spawns 5 ticks apart share a lane, 6 apart do not."""
+    np.testing.assert_array_equal(lanes_of(np.array([0, 5, 10, 16, 17, 30]), 5),
+                                  [0, 0, 0, 1, 1, 2])
+    assert lanes_of(np.array([], int), 5).tolist() == []
 
 
 def test_lanes_side_by_side_equal_one_global_run(world, monkeypatch):

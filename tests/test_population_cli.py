@@ -6,6 +6,8 @@ from __future__ import annotations
 import contextlib
 import io
 import json
+import math
+import statistics
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -14,6 +16,7 @@ import pytest
 
 from pathstats.tracks import read_tracks, write_tracks
 from trials.cli.main import main
+from trials.population import paper
 from trials.population.paper import paper_rows, run_seeds, to_markdown
 from worlds.loader import load_world
 
@@ -222,6 +225,88 @@ def test_paper_rows_measure_y_toward_the_woods_of_a_mirrored_world() -> None:
         -np.mean([r["correlations"]["mean_y"]["r"] for r in runs]), abs=1e-3)
     route = next(r for c, r in rows.items() if c.endswith("route against initial distance"))
     assert "toward the woods" not in route["note"]
+
+
+#: the paper's R (Sec. 3.3, Fig. 5): a seed with these agrees in sign and magnitude
+_PAPER_R = {"window": 0.8894, "mean_y": -0.5104, "route": -0.4589}
+
+
+def _summary(*, p0=0.3825, bins=200, ks_p=0.5, g2_y=0.1, g2_route=0.1, pair_route=0.1,
+             r=None, side=1):
+    """One seed's :func:`run_seeds` summary, with only what :func:`paper_rows` reads."""
+    return {"emergence": {"counts": {"bins": bins,
+                                     "probabilities": {"P0": p0, "P1": 0.3676, "P2+": 0.2499}},
+                          "ks": {"p": ks_p}},
+            "groups": {"G2_minus_G1_mean_y_m": g2_y, "G2_minus_G1_route_m": g2_route},
+            "pair_route_diff_m": pair_route,
+            "correlations": {k: {"r": v, "n": 12} for k, v in (r or _PAPER_R).items()},
+            "classes": {"C1": 7, "C2": 14, "C3": 4, "C4": 14},
+            "mean_path": {"major_mean_m": 0.5}, "outcomes": {"goal": 39}, "woods_side": side}
+
+
+def _rows(runs, monkeypatch):
+    monkeypatch.setattr(paper, "theorem2", lambda: 0.0)  # its own test runs it
+    return paper_rows(runs)
+
+
+def _row(rows, start):
+    [row] = [r for r in rows if r["claim"].startswith(start)]
+    return row
+
+
+def test_a_probability_agrees_within_three_pooled_standard_errors(monkeypatch):
+    """5 seeds of 200 bins pool 1,000 bins: the standard error of the paper's P(0) = 0.3825
+    is sqrt(0.3825 · 0.6175 / 1000) = 0.01537; 2.5 of them off agrees, 3.5 do not."""
+    se = math.sqrt(0.3825 * 0.6175 / 1000)
+    for k, agrees in ((2.5, "yes"), (-2.5, "yes"), (3.5, "**no**"), (-3.5, "**no**")):
+        row = _row(_rows([_summary(p0=0.3825 + k * se)] * 5, monkeypatch), "P(0)")
+        assert row["magnitude"] == agrees, k
+        assert "pooled over 1000 windows" in row["note"]
+
+
+def test_a_directional_claim_needs_80_percent_of_the_seeds(monkeypatch):
+    """G2 - G1 mean y over 5 seeds: 4 of them positive (80 %) with a positive mean agrees,
+    3 do not; the spread shown is the sample standard deviation."""
+    four = [0.1, 0.2, 0.3, 0.4, -0.2]
+    row = _row(_rows([_summary(g2_y=v) for v in four], monkeypatch), "the follower group G2")
+    assert row["sign"] == "yes"
+    assert row["simulation"] == (f"{statistics.mean(four):+.3f} ± "
+                                 f"{statistics.stdev(four):.3f} m (4 of 5 seeds > 0)")
+    three = [0.1, 0.2, 0.5, -0.05, -0.05]
+    assert _row(_rows([_summary(g2_y=v) for v in three], monkeypatch),
+                "the follower group G2")["sign"] == "**no**"
+
+
+def test_a_correlation_agrees_in_magnitude_within_two_sd_of_at_least_0_05(monkeypatch):
+    """Every seed with the same R (standard deviation 0, taken as 0.05): 0.08 from the paper's
+    agrees, 0.12 does not."""
+    for off, agrees in ((0.08, "yes"), (0.12, "**no**")):
+        r = {**_PAPER_R, "route": _PAPER_R["route"] + off}
+        row = _row(_rows([_summary(r=r)] * 4, monkeypatch),
+                   "R: follower − leader route")
+        assert row["magnitude"] == agrees and row["sign"] == "yes", off
+
+
+def test_the_ks_claim_needs_p_above_5_percent_in_90_percent_of_the_seeds(monkeypatch):
+    """10 seeds: 9 with p = 0.5 and one with p = 0.01 pass (9 of 10); 8 do not."""
+    for passing, agrees in ((9, "yes"), (8, "**no**")):
+        ps = [0.5] * passing + [0.01] * (10 - passing)
+        row = _row(_rows([_summary(ks_p=p) for p in ps], monkeypatch), "KS test")
+        assert row["simulation"] == f"passes in {passing} of 10 seeds"
+        assert row["magnitude"] == agrees
+
+
+def test_a_mirrored_world_reads_the_window_and_mean_y_correlations_toward_the_woods(
+        monkeypatch):
+    """Woods at -y: a seed whose R are the paper's with y flipped (window and mean y) agrees
+    in sign and magnitude; the route correlation has no y and is read as it is."""
+    r = {"window": -0.8894, "mean_y": 0.5104, "route": -0.4589}
+    rows = _rows([_summary(r=r, side=-1)] * 3, monkeypatch)
+    for start, shown in (("R: mean y against", "+0.889"), ("R: follower − leader mean y", "-0.510"),
+                         ("R: follower − leader route", "-0.459")):
+        row = _row(rows, start)
+        assert (row["sign"], row["magnitude"]) == ("yes", "yes"), start
+        assert row["simulation"].startswith(shown), row["simulation"]
 
 
 @pytest.mark.slow

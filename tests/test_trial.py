@@ -5,16 +5,21 @@ from __future__ import annotations
 import json
 import logging
 import math
+import statistics
 import subprocess
 import sys
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
-from trials.analysis.gap import gap_report, lateral_deviation
+from contract.percept import REGION_NAMES
+from trials.analysis.band_tau import BandError, summarise
+from trials.analysis.gap import analysed_path, gap_report, lateral_deviation
 from trials.sim.stream import FrameSample, TrialMeta, TrialSummary, VehicleSample
 from trials.sim.trial import LEADER, Trial, TrialConfig
+from worlds.types import GoalLine
 
 LOOMLAB = Path(sys.executable).with_name("loomlab")
 
@@ -195,6 +200,47 @@ def test_lateral_deviation() -> None:
     ref = np.array([[0.0, 0.0], [10.0, 0.0]])
     path = np.array([[1.0, 0.5], [5.0, -0.2], [12.0, 0.0]])
     assert lateral_deviation(path, ref) == pytest.approx([0.5, 0.2, 2.0])
+
+
+def test_analysed_path_ends_at_its_first_tick_past_the_goal_line() -> None:
+    """Up to and including the first sample past the goal line x = 12 m; the whole path when
+    it never crosses it."""
+    path = np.column_stack([0.5 + np.arange(16.0), np.zeros(16)])  # x = 0.5 ... 15.5 m
+    goal = GoalLine(((12.0, -5.0), (12.0, 5.0)))
+
+    def result(p: np.ndarray) -> SimpleNamespace:  # what analysed_path reads of a TrialResult
+        return SimpleNamespace(path=lambda vehicle=None: p, world=SimpleNamespace(goal=goal))
+
+    cut = analysed_path(result(path))
+    assert cut[-1, 0] == 12.5 and len(cut) == 13  # x = 11.5 -> 12.5 crosses x = 12
+    short = path[:10]  # never reaches x = 12: the whole path
+    np.testing.assert_array_equal(analysed_path(result(short)), short)
+
+
+def test_lateral_deviation_from_a_single_point_and_a_bent_reference() -> None:
+    """A one-point reference: the distance to it. An L-shaped one: to the nearest leg, or its
+    corner (6, -2) -> (4, 0)."""
+    assert lateral_deviation([[4.0, 5.0], [1.0, 1.0]], [[1.0, 1.0]]) == pytest.approx([5.0, 0.0])
+    ref = [[0.0, 0.0], [4.0, 0.0], [4.0, 4.0]]  # an L: the nearest of its two legs
+    path = [[2.0, 1.0], [5.0, 3.0], [6.0, -2.0], [1.0, 3.0]]
+    assert lateral_deviation(path, ref) == pytest.approx([1.0, 1.0, math.hypot(2, 2), 3.0])
+
+
+def test_summarise_band_errors_per_band_and_over_all() -> None:
+    """Per band in REGION_NAMES order and over all: n, median and the 90th percentile
+    (statistics.quantiles, inclusive: numpy's linear rule); [0.5, 0.9] gives 0.7 and
+    0.5 + 0.9 · 0.4 = 0.86."""
+    errs = [BandError(REGION_NAMES[-1], 1.0, 1.0, e, 0.0) for e in (0.1, 0.2, 0.3, 0.4)]
+    errs += [BandError(REGION_NAMES[0], 1.0, 1.0, e, 0.0) for e in (0.5, 0.9)]
+    out = summarise(errs)
+    assert list(out) == [REGION_NAMES[0], REGION_NAMES[-1], "all"]
+    every = [0.1, 0.2, 0.3, 0.4, 0.5, 0.9]
+    assert out["all"]["n"] == 6
+    assert out["all"]["median_rel_err"] == pytest.approx(statistics.median(every))
+    assert out["all"]["p90_rel_err"] == pytest.approx(
+        statistics.quantiles(every, n=10, method="inclusive")[-1])
+    assert out[REGION_NAMES[0]] == pytest.approx({"n": 2, "median_rel_err": 0.7,
+                                                  "p90_rel_err": 0.86})
 
 
 def test_loomlab_run_writes_its_outputs(tmp_path: Path) -> None:

@@ -10,6 +10,9 @@ import numpy as np
 import pytest
 
 from contract.percept import LandmarkPercept, LeaderPercept, Percept, RegionTau
+from controllers.laws import Following
+from robots.odometry import Pose2D
+from trials.analysis.pairs import simulate_pair
 from trials.analysis.pursuit import baseline_analysis, classify_pursuit
 
 
@@ -24,6 +27,43 @@ def test_baseline_analysis_matches_closed_form() -> None:
     assert np.allclose(b.los_rate, 0.0, atol=1e-12) and np.allclose(b.distance, 5.0)
     fit = classify_pursuit(t, follower, leader)  # parallel flight: the baseline is constant
     assert fit.manifold == "MC" and fit.phi == pytest.approx(math.atan2(4, 3))
+
+
+def test_constant_bearing_behind_wraps_around_pi() -> None:
+    """A leader 3 m behind the follower, its bearing η swinging 0.005 rad either side of π
+    (wrapped, half the samples near +π, half near -π): the circular mean φ is π, η stays
+    within 0.005 rad of it (CB); β' reaches 0.01 rad/s (not MC) and |η| is near π (not CP)."""
+    t = np.linspace(0.0, 10.0, 1001)
+    beta = math.pi + 0.005 * np.sin(2.0 * t)
+    follower = np.column_stack([t, np.zeros_like(t)])
+    leader = follower + 3.0 * np.column_stack([np.cos(beta), np.sin(beta)])
+    fit = classify_pursuit(t, follower, leader, np.tile([1.0, 0.0], (len(t), 1)))
+    assert fit.manifold == "CB", fit.residuals
+    assert abs(abs(fit.phi) - math.pi) < 1e-3
+    assert fit.residuals["CB"] < 0.0051
+
+
+def test_a_tail_chase_is_reported_as_motion_camouflage() -> None:
+    """Straight behind a straight leader: η = 0 and β' = 0, both CP and MC; MC is checked
+    first."""
+    t = np.linspace(0.0, 5.0, 51)
+    follower = np.column_stack([t, np.zeros_like(t)])
+    fit = classify_pursuit(t, follower, follower + [3.0, 0.0])
+    assert fit.manifold == "MC"
+    assert fit.residuals["CP"] < fit.tolerances["CP"]
+
+
+def test_a_leader_turning_on_a_schedule_follows_the_exact_arcs() -> None:
+    """The leader goes straight for 1 s at 1 m/s, then turns at 0.5 1/m (radius 2 m): after 2 s
+    it is at (1 + 2 sin 0.5, 2 (1 - cos 0.5)), heading 0.5 rad."""
+    run = simulate_pair(Following(k=1.0), Pose2D(-2.0, 1.0, 0.0), Pose2D(0.0, 0.0, 0.0),
+                        duration=2.0, dt=0.01,
+                        leader_curvature=lambda t: 0.5 if t > 0.995 else 0.0)
+    np.testing.assert_allclose(run.leader_position[100], [1.0, 0.0], atol=1e-9)
+    np.testing.assert_allclose(run.leader_position[-1],
+                               [1 + 2 * math.sin(0.5), 2 * (1 - math.cos(0.5))], atol=1e-9)
+    np.testing.assert_allclose(run.leader_heading[-1], [math.cos(0.5), math.sin(0.5)],
+                               atol=1e-9)
 
 
 def test_analysis_rejects_bad_input() -> None:

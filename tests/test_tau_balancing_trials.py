@@ -7,6 +7,8 @@ The fast tests run one short trial each; the 10-seed acceptance runs are slow
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -26,6 +28,31 @@ def _centre_distance(result) -> float:
     xy = np.array([p[:2] for p in result.logs["follower"].pose])
     off, straight = centre_offsets(geometry, xy, world.start.heading)
     return float(np.mean(np.abs(off[straight])))
+
+
+class _Corridor:
+    """Walls at y = ±0.75 m along x; a box filling y >= 0.25 m over 3 <= x <= 4 m and one
+    filling y <= -0.25 m over 5 <= x <= 6 m; no left wall past x = 8 m (an opening). Rays
+    along ±y, cast exactly."""
+
+    def cast_rays(self, xy, dirs):
+        d = []
+        for (x, y), (_, dy) in zip(xy, dirs, strict=True):
+            if dy > 0:
+                d.append(math.inf if x > 8 else (0.25 if 3 <= x <= 4 else 0.75) - y)
+            else:
+                d.append(y + (0.25 if 5 <= x <= 6 else 0.75))
+        return np.array(d), None
+
+
+def test_centre_offsets_in_a_corridor_narrowed_on_either_side() -> None:
+    """Width 1.5 m (measured at the first point). Balanced: the offset is y (positive left of
+    the axis). Narrowed by a box on the left: the right ray meets the wall, the offset is
+    d_R - 0.75 = y; by one on the right: 0.75 - d_L = y. In the opening: not straight."""
+    xy = [[0.0, 0.1], [2.0, -0.3], [3.5, -0.2], [5.5, 0.1], [9.0, 0.0]]
+    off, straight = centre_offsets(_Corridor(), xy, 0.0)
+    np.testing.assert_allclose(off, [0.1, -0.3, -0.2, 0.1, 0.0], atol=1e-12)
+    assert straight.tolist() == [True, True, True, True, False]
 
 
 def test_truth_bands_steer_the_rover_down_the_straight_corridor() -> None:

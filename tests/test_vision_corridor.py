@@ -10,12 +10,14 @@ the issue's (looser) bounds: τ median relative error <= 0.10, valid fraction >=
 from __future__ import annotations
 
 import math
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
 from trials.analysis.evaluate import (
     CorridorRig,
+    LandmarkSample,
     arc_path,
     landmark_run,
     leader_figures,
@@ -30,6 +32,38 @@ def _estimators(rig: CorridorRig, derotate: bool = True, suffix: str = "") -> di
     cfg = EstimatorConfig(loom=LoomConfig(derotate=derotate))
     return {k + suffix: LoomEstimator(c.intrinsics, c.mount, rig.landmarks, config=cfg)
             for k, c in rig.cameras.items()}
+
+
+def _sample(tau_true, tau, in_view=True, valid=True):
+    return LandmarkSample("forward", 0, "a", tau_true, in_view, valid, tau, 5, 1.0, 1.0)
+
+
+def test_tau_figures_of_hand_made_samples() -> None:
+    """In view with 0.3 < τ < 5 s: errors 0.1, 0.2, 0.1 and one invalid sample. Out of the
+    count: τ = 0.2 s and τ = 5 s (the window is open) and one out of view."""
+    samples = [_sample(1.0, 1.1), _sample(2.0, 1.6), _sample(3.0, 0.0, valid=False),
+               _sample(4.0, 4.4), _sample(0.2, 5.0), _sample(5.0, 9.0),
+               _sample(1.0, 9.0, in_view=False)]
+    fig = tau_figures(samples)
+    assert fig["n_in_view"] == 4 and fig["valid_fraction"] == pytest.approx(0.75)
+    assert fig["tau_median_rel_err"] == pytest.approx(0.1)
+    # numpy's linear percentile of [0.1, 0.1, 0.2] at 90 %: 0.1 + 0.8 * 0.1
+    assert fig["tau_p90_rel_err"] == pytest.approx(0.18)
+
+
+def test_leader_figures_of_hand_made_percepts() -> None:
+    """α errors wrap: π - 0.01 against -π + 0.01 is 0.02 rad; r_x errors are relative to the
+    truth, |2.2 - 2| / 2 = 0.1; 2 valid percepts of 4 frames."""
+    lp = SimpleNamespace
+    pairs = [(lp(valid=True, alpha=math.pi - 0.01, r_x=2.2), lp(alpha=-math.pi + 0.01, r_x=2.0)),
+             (lp(valid=True, alpha=0.1, r_x=4.4), lp(alpha=0.1 + math.radians(3.0), r_x=4.0)),
+             (lp(valid=False, alpha=3.0, r_x=9.0), lp(alpha=0.0, r_x=1.0)),
+             (None, lp(alpha=0.0, r_x=1.0))]
+    fig = leader_figures(pairs)
+    assert fig["leader_valid_fraction"] == 0.5
+    assert fig["leader_rx_median_rel_err"] == pytest.approx(0.1)
+    assert fig["leader_alpha_median_err_deg"] == pytest.approx(
+        (math.degrees(0.02) + 3.0) / 2)
 
 
 def test_left_camera_passing_trees_tau_and_lateral() -> None:

@@ -21,7 +21,7 @@ from pathstats.pairs import (
     window_correlation,
 )
 from pathstats.paths import Path2D, mean_path, process, process_all, smooth
-from pathstats.report import analyse
+from pathstats.report import analyse, left_out_text
 from pathstats.tracks import Track, TrackError, read_tracks, write_tracks
 
 RATE = 131.5
@@ -103,6 +103,20 @@ def test_twenty_tracks_are_enough_for_the_ellipses():
     assert mp.has_ellipses.all() and len(mp.s) == 121 and mp.message == ""
     np.testing.assert_allclose(mp.axes[:, 0], 0.1 * math.sqrt(35.0), rtol=1e-6)
     np.testing.assert_allclose(mp.axes[:, 1], 0.0, atol=1e-6)
+
+
+def test_the_smoothing_is_a_low_pass_of_the_papers_cut_off():
+    """csaps' F = 0.85 is scipy's λ = (1 - F) / F = 0.176 with t in frames; a smoothing spline
+    then passes a sinusoid of ω rad/frame with gain about 1 / (1 + λ ω⁴), a low-pass of
+    cut-off λ^(-1/4) = 1.54 rad/frame (32 Hz at 131.5 Hz): 10 Hz kept, 60 Hz mostly gone."""
+    t = np.arange(0.0, 3.0, 1.0 / RATE)
+    lam = (1 - 0.85) / 0.85
+    for hz in (10.0, 20.0, 31.0, 45.0, 60.0):
+        y = 0.1 * np.sin(2 * np.pi * hz * t)
+        out = smooth(Track("s", t, np.column_stack([10.17 * t, y])))[:, 1]
+        gain = np.std(out[100:-100]) / np.std(y[100:-100])  # away from the ends
+        omega = 2 * np.pi * hz / RATE
+        assert gain == pytest.approx(1 / (1 + lam * omega ** 4), abs=0.04), hz
 
 
 def test_hand_built_pairs_get_every_class():
@@ -476,3 +490,13 @@ def test_mean_y_is_over_equal_steps_of_arc_length_not_of_time():
     s = 0.1 * np.arange(int(12.0 / math.cos(a) / 0.1) + 1)
     assert len(p.points) == len(s)
     assert p.mean_y == pytest.approx(0.1 * np.mean(s * math.cos(a)), abs=1e-6)
+
+
+def test_the_left_out_wording_agrees_with_the_counts():
+    assert left_out_text({"start_past_x_min": 0, "never_reach_x_min": 0}, 0.0) == ""
+    assert left_out_text({"start_past_x_min": 1, "never_reach_x_min": 0}, 0.0) == (
+        "1 starts past x = 0 m and is left out")
+    assert left_out_text({"start_past_x_min": 0, "never_reach_x_min": 3}, 2.5) == (
+        "3 never reach x = 2.5 m and are left out")
+    assert left_out_text({"start_past_x_min": 1, "never_reach_x_min": 1}, 0.0) == (
+        "1 starts past x = 0 m and 1 never reaches x = 0 m and are left out")

@@ -176,6 +176,41 @@ def test_a_population_flies_at_bat_speed_and_samples_at_the_camera_rate(world):
     assert sum(res.leader_ticks.values()) > 0  # someone followed someone
 
 
+def test_entry_speeds_have_the_configured_spread(world):
+    """Speeds are Gaussian about the world's speed with standard deviation ``speed_std``: over
+    4,000 draws the sample standard deviation is within 5 % of 0.5 m/s (its standard error
+    is 0.5 / sqrt(2 · 3999) m/s, 1.1 %)."""
+    _, _, speed = entry_states(world, 4000, np.random.default_rng(0), 0.5, body_radius=0.15)
+    assert np.std(speed, ddof=1) == pytest.approx(0.5, rel=0.05)
+    assert np.mean(speed) == pytest.approx(world.vehicle.speed, abs=4 * 0.5 / np.sqrt(4000))
+
+
+def test_a_vehicle_is_first_seen_past_the_entry_line_by_its_flight_since_emerging(world):
+    """A vehicle emerges at its time on the entry line x = 0 and is first sampled at the next
+    tick, as far past the line as it flew in between: lag / dt of one tick's travel (its
+    heading is within a few degrees of +x)."""
+    res = run_truth_population(world, PopulationConfig(window=(0.0, 10.0), seed=2))
+    dt = 1 / 131.5
+    assert len(res.tracks) > 3
+    for tr in res.tracks:
+        lag = tr.t[0] - res.emergence[int(tr.id[1:])]
+        assert 0.0 <= lag < dt
+        flown = np.hypot(*(tr.xy[1] - tr.xy[0])) * lag / dt
+        assert 0.9 * flown - 1e-9 <= tr.xy[0, 0] <= flown + 1e-9, (tr.id, lag, tr.xy[0])
+
+
+def test_a_vehicle_times_out_at_its_first_sample_past_max_time():
+    """open-field-pole's vehicles circle the pole until they time out: each at its first
+    sample more than ``max_time_s`` = 2 s after its first, so its track lasts 2 s and one
+    tick."""
+    res = run_truth_population(load_world("open-field-pole"),
+                               PopulationConfig(window=(0.0, 3.0), seed=0, max_time_s=2.0))
+    dt = 1 / 131.5
+    assert res.tracks and set(res.outcomes.values()) == {"timeout"}
+    for tr in res.tracks:
+        assert 2.0 + 0.5 * dt < tr.t[-1] - tr.t[0] < 2.0 + 1.5 * dt, tr.id
+
+
 @pytest.mark.parametrize(("kw", "match"), [
     ({"rate": 0.0}, r"rate \(1/s\) must be a finite number > 0, got 0.0"),
     ({"rate": -1.0}, r"rate \(1/s\) must be"),

@@ -231,6 +231,18 @@ def test_emergence_times_from_a_file(tmp_path):
         read_times(f)
 
 
+def test_an_emergence_times_header_after_comments_and_blank_lines_is_a_header(tmp_path):
+    """Comments and blank lines are skipped, so the header is the first line left: here line 3
+    (it was read as a time, "line 3: emergence time 'id' is not a number"); a word after it
+    is still an error."""
+    f = tmp_path / "times.csv"
+    f.write_text("# emergences of one night\n\nid,t\nb1,0.5\nb2,2\n")
+    assert read_times(f).tolist() == [0.5, 2.0]
+    f.write_text("# times\nt\n1.5\nlate\n")
+    with pytest.raises(ValueError, match=r"times.csv: line 4: emergence time 'late'"):
+        read_times(f)
+
+
 def test_the_features_own_primitive_on_a_collision_course_spares_the_followers(world):
     """The collision-course rule read as "the feature's own primitive" (u_c[pole]) instead of
     the leader plan's next (u_d[b,c], which climbs toward the woods from the entry): over

@@ -62,12 +62,14 @@ def read_times(path: str | Path) -> np.ndarray:
         raise FileNotFoundError(f"{path}: no such emergence-times file")
     times: list[float] = []
     col = 0
+    first = True  # the first line that is not blank or a comment may be a header
     for line_no, raw in enumerate(path.read_text(encoding="utf-8").splitlines(), start=1):
         line = raw.split("#", 1)[0].strip()
         if not line:
             continue
         fields = [f.strip() for f in line.split(",")]
-        if not times and line_no == 1 and fields and not _is_number(fields[0]):
+        header, first = first and not _is_number(fields[0]), False
+        if header:
             if "t" in fields:
                 col = fields.index("t")
             continue  # a header row

@@ -84,6 +84,30 @@ def test_grouped_leader_search_equals_one_search_per_group(world):
         np.testing.assert_allclose(rx[idx], ref_rx)
 
 
+def test_the_leader_is_the_nearest_vehicle_ahead_within_the_intersubjective_distance(world):
+    """Vehicles heading +x, by hand: v0 at (0, 0) has v2 (2.5 m away) and v3 (3 m) ahead and
+    v1 behind: its leader is v2, r_x = 2; v1's is v0 (1 m), v2's is v3 (1.8 m), v3 has none.
+    Far off (y = 100, 200 m): one vehicle 0.01 m beyond the intersubjective distance ahead is
+    no leader, one 0.01 m within it is. The same with 130 copies (the k-d tree search)."""
+    cfg = default_supervisor_config(world)
+    lim = cfg.intersubjective_distance
+    vec = VectorStrategy(percept_landmarks(world), world.plan, world.leader_plan, cfg)
+    pos = np.array([[0.0, 0.0], [-1.0, 0.0], [2.0, 1.5], [3.0, 0.0],
+                    [0.0, 100.0], [lim + 0.01, 100.0], [0.0, 200.0], [lim - 0.01, 200.0]])
+    want_leader = [2, 0, 3, -1, -1, -1, 7, -1]
+    want_rx = [2.0, 1.0, 1.0, 0.0, 0.0, 0.0, lim - 0.01, 0.0]
+    for copies in (1, 130):
+        shift = np.repeat(np.arange(copies) * 1000.0, len(pos))
+        p = np.tile(pos, (copies, 1)) + np.column_stack([np.zeros_like(shift), shift])
+        head = np.tile([1.0, 0.0], (len(p), 1))
+        leader, r_x = vec.leaders(p, head)
+        base = np.repeat(np.arange(copies) * len(pos), len(pos))
+        expect = np.where(np.tile(want_leader, copies) >= 0, np.tile(want_leader, copies) + base,
+                          -1)
+        np.testing.assert_array_equal(leader, expect)
+        np.testing.assert_allclose(r_x, np.tile(want_rx, copies), atol=1e-12)
+
+
 @pytest.mark.parametrize("grouped", [False, True])
 def test_tree_leader_search_equals_comparing_every_pair(world, grouped):
     rng = np.random.default_rng(4)

@@ -8,17 +8,19 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from scipy import stats
 
 from contract.protocols import VehicleState
 from controllers.supervisor import Supervisor
 from pathstats.emergence import ks_poisson, poisson_probabilities, window_counts
 from robots.kinematics import heading_from_angle, step_arc
 from trials.population import truth
-from trials.population.emergence import poisson_times, read_times
+from trials.population.emergence import check_expected_count, poisson_times, read_times
 from trials.population.strategy import VectorStrategy
 from trials.population.truth import (
     PopulationConfig,
     entry_states,
+    lanes_of,
     percept_landmarks,
     run_truth_population,
 )
@@ -82,6 +84,30 @@ def test_grouped_leader_search_equals_one_search_per_group(world):
         np.testing.assert_allclose(rx[idx], ref_rx)
 
 
+def test_the_leader_is_the_nearest_vehicle_ahead_within_the_intersubjective_distance(world):
+    """Vehicles heading +x, by hand: v0 at (0, 0) has v2 (2.5 m away) and v3 (3 m) ahead and
+    v1 behind: its leader is v2, r_x = 2; v1's is v0 (1 m), v2's is v3 (1.8 m), v3 has none.
+    Far off (y = 100, 200 m): one vehicle 0.01 m beyond the intersubjective distance ahead is
+    no leader, one 0.01 m within it is. The same with 130 copies (the k-d tree search)."""
+    cfg = default_supervisor_config(world)
+    lim = cfg.intersubjective_distance
+    vec = VectorStrategy(percept_landmarks(world), world.plan, world.leader_plan, cfg)
+    pos = np.array([[0.0, 0.0], [-1.0, 0.0], [2.0, 1.5], [3.0, 0.0],
+                    [0.0, 100.0], [lim + 0.01, 100.0], [0.0, 200.0], [lim - 0.01, 200.0]])
+    want_leader = [2, 0, 3, -1, -1, -1, 7, -1]
+    want_rx = [2.0, 1.0, 1.0, 0.0, 0.0, 0.0, lim - 0.01, 0.0]
+    for copies in (1, 130):
+        shift = np.repeat(np.arange(copies) * 1000.0, len(pos))
+        p = np.tile(pos, (copies, 1)) + np.column_stack([np.zeros_like(shift), shift])
+        head = np.tile([1.0, 0.0], (len(p), 1))
+        leader, r_x = vec.leaders(p, head)
+        base = np.repeat(np.arange(copies) * len(pos), len(pos))
+        expect = np.where(np.tile(want_leader, copies) >= 0, np.tile(want_leader, copies) + base,
+                          -1)
+        np.testing.assert_array_equal(leader, expect)
+        np.testing.assert_allclose(r_x, np.tile(want_rx, copies), atol=1e-12)
+
+
 @pytest.mark.parametrize("grouped", [False, True])
 def test_tree_leader_search_equals_comparing_every_pair(world, grouped):
     rng = np.random.default_rng(4)
@@ -123,6 +149,33 @@ def test_poisson_emergence_passes_the_papers_tests_over_20_seeds():
     assert passed >= 18
 
 
+def test_poisson_times_lie_uniformly_in_a_window_not_starting_at_zero():
+    """Window [100, 300] s: every time inside it, sorted, uniform on it (scipy's KS test
+    against U(100, 300)); the test above uses windows from 0 only."""
+    times = poisson_times(0.961, (100.0, 300.0), np.random.default_rng(0))
+    assert 100.0 <= times.min() and times.max() <= 300.0
+    assert np.all(np.diff(times) >= 0)
+    assert stats.kstest(times, stats.uniform(100.0, 200.0).cdf).pvalue > 0.01
+    # the count is Poisson(0.961 · 200): within 4 standard deviations of its mean
+    assert abs(len(times) - 192.2) < 4 * np.sqrt(192.2)
+
+
+def test_the_expected_count_is_the_rate_times_the_windows_length():
+    """10/s over 1,000 s late in the day is 10,000 vehicles (not 10/s times the end time);
+    25/s is 25,000, over the limit."""
+    assert check_expected_count(10.0, (9e5, 9e5 + 1000.0)) == pytest.approx(10_000)
+    with pytest.raises(ValueError, match="2.5e\\+04 vehicles expected, more than a "
+                                         "population's 20000"):
+        check_expected_count(25.0, (9e5, 9e5 + 1000.0))
+
+
+def test_a_new_lane_starts_more_than_the_gap_after_the_previous_spawn():
+    """Gap 5 ticks: spawns 5 ticks apart share a lane, 6 apart do not."""
+    np.testing.assert_array_equal(lanes_of(np.array([0, 5, 10, 16, 17, 30]), 5),
+                                  [0, 0, 0, 1, 1, 2])
+    assert lanes_of(np.array([], int), 5).tolist() == []
+
+
 def test_lanes_side_by_side_equal_one_global_run(world, monkeypatch):
     cfg = PopulationConfig(window=(0.0, 30.0), seed=5)
     lanes = run_truth_population(world, cfg)
@@ -147,6 +200,41 @@ def test_a_population_flies_at_bat_speed_and_samples_at_the_camera_rate(world):
     assert sum(res.leader_ticks.values()) > 0  # someone followed someone
 
 
+def test_entry_speeds_have_the_configured_spread(world):
+    """Speeds are Gaussian about the world's speed with standard deviation ``speed_std``: over
+    4,000 draws the sample standard deviation is within 5 % of 0.5 m/s (its standard error
+    is 0.5 / sqrt(2 · 3999) m/s, 1.1 %)."""
+    _, _, speed = entry_states(world, 4000, np.random.default_rng(0), 0.5, body_radius=0.15)
+    assert np.std(speed, ddof=1) == pytest.approx(0.5, rel=0.05)
+    assert np.mean(speed) == pytest.approx(world.vehicle.speed, abs=4 * 0.5 / np.sqrt(4000))
+
+
+def test_a_vehicle_is_first_seen_past_the_entry_line_by_its_flight_since_emerging(world):
+    """A vehicle emerges at its time on the entry line x = 0 and is first sampled at the next
+    tick, as far past the line as it flew in between: lag / dt of one tick's travel (its
+    heading is within a few degrees of +x)."""
+    res = run_truth_population(world, PopulationConfig(window=(0.0, 10.0), seed=2))
+    dt = 1 / 131.5
+    assert len(res.tracks) > 3
+    for tr in res.tracks:
+        lag = tr.t[0] - res.emergence[int(tr.id[1:])]
+        assert 0.0 <= lag < dt
+        flown = np.hypot(*(tr.xy[1] - tr.xy[0])) * lag / dt
+        assert 0.9 * flown - 1e-9 <= tr.xy[0, 0] <= flown + 1e-9, (tr.id, lag, tr.xy[0])
+
+
+def test_a_vehicle_times_out_at_its_first_sample_past_max_time():
+    """open-field-pole's vehicles circle the pole until they time out: each at its first
+    sample more than ``max_time_s`` = 2 s after its first, so its track lasts 2 s and one
+    tick."""
+    res = run_truth_population(load_world("open-field-pole"),
+                               PopulationConfig(window=(0.0, 3.0), seed=0, max_time_s=2.0))
+    dt = 1 / 131.5
+    assert res.tracks and set(res.outcomes.values()) == {"timeout"}
+    for tr in res.tracks:
+        assert 2.0 + 0.5 * dt < tr.t[-1] - tr.t[0] < 2.0 + 1.5 * dt, tr.id
+
+
 @pytest.mark.parametrize(("kw", "match"), [
     ({"rate": 0.0}, r"rate \(1/s\) must be a finite number > 0, got 0.0"),
     ({"rate": -1.0}, r"rate \(1/s\) must be"),
@@ -164,6 +252,18 @@ def test_emergence_times_from_a_file(tmp_path):
     assert read_times(f).tolist() == [0.25, 0.5, 3.0]
     f.write_text("0.5\nabc\n")
     with pytest.raises(ValueError, match=r"times.csv: line 2: emergence time"):
+        read_times(f)
+
+
+def test_an_emergence_times_header_after_comments_and_blank_lines_is_a_header(tmp_path):
+    """Comments and blank lines are skipped, so the header is the first line left: here line 3
+    (it was read as a time, "line 3: emergence time 'id' is not a number"); a word after it
+    is still an error."""
+    f = tmp_path / "times.csv"
+    f.write_text("# emergences of one night\n\nid,t\nb1,0.5\nb2,2\n")
+    assert read_times(f).tolist() == [0.5, 2.0]
+    f.write_text("# times\nt\n1.5\nlate\n")
+    with pytest.raises(ValueError, match=r"times.csv: line 4: emergence time 'late'"):
         read_times(f)
 
 

@@ -187,7 +187,9 @@ def run_truth_population(world: World, config: PopulationConfig | None = None
     long gaps are simulated side by side as independent lanes, each on its own clock (one
     vectorised batch). Afterwards every lane is checked to have emptied before the next one's
     first vehicle appeared; lanes that overlapped are merged and the whole run repeated, so the
-    result is that of one global simulation."""
+    result is that of one global simulation (without ``heading_noise_std``: white heading noise
+    is drawn per tick over the lanes side by side, so its draws differ from a global run's,
+    each vehicle's still independent Gaussian noise)."""
     cfg = config or PopulationConfig()
     why = world.no_supervisor_plan()
     if why is not None:  # a population flies the supervisor's plan

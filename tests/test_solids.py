@@ -85,6 +85,15 @@ def test_segments_and_inflated_rays_meet_walls_and_the_box():
     assert ids == ["box"] and t[0] == pytest.approx(9.7 - math.sqrt(0.1**2 - 0.05**2) - 5.0)
     t, _ = geo.cast_rays((5.0, -0.5), [[1.0, 0.0]], margin=0.1)
     assert t[0] == pytest.approx(9.7 - 0.1 - 5.0)  # the face, moved out by the margin
+    # a ray starting 5 cm from the left wall's face (y = 0.75), outside the wall but inside
+    # its inflation by 0.1 m, hits it at once, also when it points away from the wall (it
+    # would otherwise report where it leaves the inflation, 5 cm on)
+    for direction in ((0.0, -1.0), (1.0, 0.0), (0.0, 1.0)):
+        hit = geo.cast_ray((5.0, 0.7), direction, margin=0.1)
+        assert (hit.distance, hit.id) == (0.0, "wall-left"), direction
+        t, ids = geo.cast_rays((5.0, 0.7), [direction], margin=0.1)
+        assert (t[0], ids) == (0.0, ["wall-left"])
+    assert geo.segment_hit((5.0, 0.7), (5.0, 0.0), margin=0.1) == (0.0, "wall-left")
 
 
 MIXED = """

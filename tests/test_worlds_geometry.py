@@ -64,6 +64,14 @@ def test_ray_casts_hit_circles_at_their_radius(geo):
     hit = geo.cast_ray((8.0, 0.5), (0.0, 1.0))
     assert hit.id == WOODS and hit.distance == pytest.approx(5.0, abs=1e-12)
     assert geo.cast_ray((8.0, 7.0), (0.0, -1.0)).distance == 0.0
+    # ... whatever its range, even none: a ray of range 0 from inside the woods (5 cm behind
+    # the edge, clear of every trunk) is a hit at 0, as the fan of rays reports it, not a miss
+    inside = (7.3, float(geo.world.wood_edge.y_at(7.3)) + 0.05)
+    assert geo.clearance(np.array([inside]), include_woods=False)[0] > 0
+    hit = geo.cast_ray(inside, (0.0, -1.0), max_range=0.0)
+    assert (hit.distance, hit.id) == (0.0, WOODS)
+    d, ids = geo.cast_rays(inside, [(0.0, -1.0)], max_range=0.0)
+    assert ids == [WOODS] and d[0] == 0.0
     # Nothing within range.
     miss = geo.cast_ray((0.0, -2.0), (0.0, -1.0), max_range=2.0)
     assert miss.id is None and np.isinf(miss.distance)
@@ -93,6 +101,10 @@ def test_segment_checks(geo):
     assert geo.segment_hit((3.0, 2.0), (5.0, 2.0), margin=1.46)[1] == "vine"
     # A zero-length segment is a point test.
     assert geo.segment_hit((9.0, 0.1), (9.0, 0.1)) == (0.0, "pole")
+    # ... with the margin too: (9, 0.65) is 0.65 - 0.15 = 0.5 m from the pole's surface, so a
+    # vehicle of radius 0.6 there touches it and one of radius 0.4 does not
+    assert geo.segment_hit((9.0, 0.65), (9.0, 0.65), margin=0.6) == (0.0, "pole")
+    assert geo.segment_hit((9.0, 0.65), (9.0, 0.65), margin=0.4) is None
 
 
 def test_random_rays_agree_with_brute_force_sampling(geo):

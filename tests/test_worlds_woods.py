@@ -105,6 +105,29 @@ seed = 5
     assert all(geo.in_woods(np.array([s.position]))[0] for s in cw.scenery)
 
 
+def test_polygon_region_is_closed_by_its_last_side():
+    """The side from the polygon's last point back to its first is an edge like the others:
+    the square's left side x = 2 (from (2, 7) to (2, 3)) is 2 m from (0, 5) and a ray from
+    there along +x meets it after 2 m (hand geometry: the other sides are sqrt(2^2 + 2^2) m
+    from (0, 5) or more, and that ray would meet the right side x = 8 next)."""
+    world = parse_world(MINIMAL + """
+[[woods]]
+polygon = [[2.0, 3.0], [8.0, 3.0], [8.0, 7.0], [2.0, 7.0]]
+tree_density = 0.0
+foliage_density = 0.0
+""")
+    geo = WorldGeometry(world)
+    p = np.array([[0.0, 5.0]])
+    assert geo.distance_to_wood_edge(p)[0] == pytest.approx(2.0, abs=1e-12)
+    assert geo.clearance(p)[0] == pytest.approx(2.0, abs=1e-12)  # (the pole is 10 m away)
+    hit = geo.cast_ray((0.0, 5.0), (1.0, 0.0))
+    assert hit.id == WOODS and hit.distance == pytest.approx(2.0, abs=1e-12)
+    d, ids = geo.cast_rays((0.0, 5.0), [(1.0, 0.0)])
+    assert ids == [WOODS] and d[0] == pytest.approx(2.0, abs=1e-12)
+    # (2.5, 5) is inside, 0.5 m from the closing side and 2 m or more from the others
+    assert geo.clearance(np.array([[2.5, 5.0]]))[0] == pytest.approx(-0.5, abs=1e-12)
+
+
 def test_edge_on_the_right_is_the_region_below_it():
     world = parse_world(MINIMAL + """
 [[woods]]

@@ -349,3 +349,57 @@ def test_a_model_named_leader_is_imported_under_another_id(tmp_path, capsys):
     assert rc == 0
     ids = {o.id for o in load_world(out).solids}
     assert "leader-2" in ids and "leader" not in ids
+
+
+def _import_solids(tmp_path: Path, models: str) -> dict:
+    """The solids :func:`worlds.sdf.import_sdf` makes of the straight corridor with
+    ``models`` added, by id."""
+    from worlds.sdf import import_sdf
+
+    src = tmp_path / "extra.world"
+    src.write_text(_with(models))
+    return {s.id: s for s in import_sdf(src).solids}
+
+
+def _box_corners(solid) -> np.ndarray:
+    from worlds.solids import footprint
+
+    return footprint(solid).polygons[0]
+
+
+def test_a_pose_in_degrees_turns_a_box(tmp_path):
+    """``<pose degrees="true">``: yaw 90 (degrees) turns a 2 x 0.5 m box's long side along
+    world y, so its corners are (4 +- 0.25, 2 +- 1); read as 90 rad it would lie at another
+    angle."""
+    solids = _import_solids(tmp_path, (
+        '<model name="crate"><static>1</static><pose degrees="true">4 2 0.5 0 0 90</pose>'
+        '<link name="l"><collision name="c"><geometry><box><size>2 0.5 1</size></box>'
+        "</geometry></collision></link></model>"))
+    ref = np.array([[4.25, 3.0], [3.75, 3.0], [3.75, 1.0], [4.25, 1.0]])
+    assert hausdorff(_box_corners(solids["crate"]), ref) < 1e-9
+
+
+def test_a_collision_pose_is_taken_in_its_link_frame(tmp_path):
+    """Poses compose parent first: the link stands at (11, 3), yawed 90 deg, and its
+    collision 1 m along the link's own x, i.e. along world +y: the box's centre is (11, 4),
+    its 1 m length along world y (corners (11 +- 0.2, 4 +- 0.5)). Composed the other way
+    round the box would stand at (12, 3)."""
+    solids = _import_solids(tmp_path, (
+        '<model name="cabinet"><static>1</static><pose>10 3 0 0 0 0</pose>'
+        f'<link name="l"><pose>1 0 0 0 0 {math.pi / 2}</pose><collision name="c">'
+        "<pose>1 0 0.5 0 0 0</pose><geometry><box><size>1 0.4 1</size></box></geometry>"
+        "</collision></link></model>"))
+    box = solids["cabinet"]
+    assert box.position == pytest.approx((11.0, 4.0), abs=1e-12)
+    ref = np.array([[11.2, 4.5], [10.8, 4.5], [10.8, 3.5], [11.2, 3.5]])
+    assert hausdorff(_box_corners(box), ref) < 1e-9
+    assert box.z == pytest.approx(0.0) and box.top == pytest.approx(1.0)
+
+
+def test_a_box_reaching_below_the_ground_keeps_only_its_part_above_it(tmp_path):
+    """A 1 m cube centred at z = 0.25 spans z = -0.25 ... 0.75: imported, it stands on the
+    ground (z = 0) and reaches up to 0.75 m, not 1 m."""
+    solids = _import_solids(tmp_path, _static_model("plinth", "14 3 0.25 0 0 0",
+                                                    "<box><size>1 1 1</size></box>"))
+    plinth = solids["plinth"]
+    assert plinth.z == 0.0 and plinth.top == pytest.approx(0.75, abs=1e-12)

@@ -13,7 +13,7 @@ import pytest
 from worlds.geometry import WorldGeometry
 from worlds.loader import DEFAULT_WORLD, list_worlds, load_world, world_path
 from worlds.schema import WorldFileError, parse_plan, parse_world
-from worlds.tables import locate_key
+from worlds.tables import SCALE_RANGE, locate_key
 from worlds.types import Primitive
 
 CORRIDOR = world_path("bamberger-corridor")
@@ -109,6 +109,13 @@ def test_scale_multiplies_every_length_and_keeps_time_to_transit():
         assert lm.position == pytest.approx(l1.position) and lm.radius == pytest.approx(l1.radius)
     with pytest.raises(ValueError, match="scale"):
         load_world("bamberger-corridor", scale=-1.0)
+    # the documented range of scales, both ends included, and nothing beyond either
+    lo, hi = SCALE_RANGE
+    assert load_world("bamberger-corridor", scale=hi).scale == hi
+    assert load_world("bamberger-corridor", scale=lo).scale == lo
+    for bad in (hi * 1.01, lo / 1.01):
+        with pytest.raises(ValueError, match=r"scale must be in \["):
+            load_world("bamberger-corridor", scale=bad)
 
 
 def test_start_sampling_matches_the_gaussian_entry_model():
@@ -262,6 +269,13 @@ def test_more_malformed_cases(tmp_path):
         ("position = [4.0, 0.5]", "position = [4.0]", "landmarks[1].position", "[x, y]"),
         ("mean = [0.0, 1.5]", "mean = [0.5, 1.5]", "start.mean", "entry line"),
         ("[2.0, 3.7], [4.0, 4.5]", "[2.0, 3.7], [1.0, 4.5]", "wood_edge.points[3]", "increase"),
+        # a vertical step (two points at one x) is no edge y(x) either
+        ("[2.0, 3.7], [4.0, 4.5]", "[2.0, 3.7], [2.0, 4.5]", "wood_edge.points[3]",
+         "increase strictly"),
+        # the pole (r = 0.15) 0.18 m from the vine (r = 0.05): they overlap by 0.02 m, which
+        # only both radii together show
+        ("position = [9.0, 0.0]", "position = [4.0, 0.68]", "landmarks[2].position",
+         "'pole' overlaps landmark 'vine' (landmarks[1]) by 0.02 m"),
         ("visual = { seed = 102, sway", "visual = { seed = 102, twigs = 2, sway",
          "landmarks[1].visual.twigs", "unknown key"),
         ("height = 6.0\n", "height = true\n", "landmarks[2].height", "a boolean"),

@@ -15,8 +15,8 @@ from wall_helpers import WallCorridor
 from contract.percept import REGION_NAMES, Percept, RegionTau, percept_from_dict, percept_to_dict
 from vision.errors import VisionConfigError
 from vision.estimator import EstimatorConfig, LoomEstimator
-from vision.loom import LoomConfig
-from vision.regions import RegionConfig, region_members, trimmed_means
+from vision.loom import INCONSISTENT, VALID, LoomConfig, TrackLoom
+from vision.regions import RegionConfig, region_members, region_taus, trimmed_means
 from vision.view import CameraView
 
 CAM = (0.2, 0.0, 0.3)
@@ -127,3 +127,59 @@ def test_trimmed_means_agree_with_scipy_per_band(members, fraction) -> None:
         assert counts[k] == len(vals)
         if len(vals) and len(vals) - 2 * int(fraction * len(vals)) > 0:
             assert means[k] == pytest.approx(trim_mean(vals, fraction), abs=1e-9)
+
+
+# ---------------------------------------------------------------- band membership, by hand
+
+#: A square 320 x 240 forward camera: the default edges (0, 3, 5, 7, 9, 12 twelfths) cut it at
+#: the columns 80, 133.3, 186.7 and 240.
+SQUARE = CameraView(160.0, 160.0, 160.0, 120.0, 320, 240, "forward", CAM)
+
+
+def _tracks(u, q=10.0, tau=2.0, status=VALID, flow_ok=True, rms=0.5) -> TrackLoom:
+    """Tracks at columns ``u`` (row 100), every other per-track field given or broadcast."""
+    u = np.asarray(u, float)
+    n = len(u)
+
+    def full(x, dtype=float):
+        return np.broadcast_to(np.asarray(x, dtype), (n,)).copy()
+
+    z = np.zeros(n)
+    tau = full(tau)
+    return TrackLoom(np.arange(n), np.column_stack([u, np.full(n, 100.0)]).astype(np.float32),
+                     z, z, full(q), z, z, tau, 1.0 / tau, z, np.zeros(n, bool),
+                     full(status, np.int8), z, np.ones(n, bool), full(rms), full(flow_ok, bool))
+
+
+def test_a_track_on_a_band_edge_belongs_to_the_band_it_starts() -> None:
+    """Band k spans [edges[k] w, edges[k+1] w): column 80 (= 3/12 of 320) is the left band's
+    first column, 79.5 the extreme left's last; 240 (= 9/12) starts the extreme right."""
+    band = region_members(_tracks([0.0, 79.5, 80.0, 240.0, 319.5]), SQUARE, RegionConfig())
+    assert band.tolist() == [0, 0, 1, 4, 4]
+    assert region_members(_tracks([80.0, 240.0]), SQUARE,
+                          RegionConfig(square_bands=False)).tolist() == [1, 4]
+
+
+def test_a_track_counts_up_to_the_residual_limit_and_from_the_horizon() -> None:
+    """Not VALID (its line fit's residual too large) but flow_ok: it counts with a residual of
+    at most max_residual_px (equal counts); and a track exactly at q = min_q_px counts."""
+    cfg = RegionConfig(max_residual_px=2.0, min_q_px=5.0)
+    tl = _tracks([10.0, 10.0, 10.0, 10.0, 10.0], q=[10.0, 10.0, 10.0, 5.0, 4.9],
+                 status=[INCONSISTENT, INCONSISTENT, VALID, VALID, VALID],
+                 rms=[2.0, 2.01, 9.0, 0.5, 0.5])
+    assert region_members(tl, SQUARE, cfg).tolist() == [0, -1, 0, 0, -1]
+    # and a track whose flow itself fails counts nowhere, whatever its residual
+    assert region_members(_tracks([10.0], status=INCONSISTENT, flow_ok=False, rms=0.1),
+                          SQUARE, cfg).tolist() == [-1]
+
+
+def test_band_tau_clips_each_feature_and_is_valid_from_min_support() -> None:
+    """Four centre tracks at τ = 1, 1, 1 and 1000 s with τ clipped to 10 s and nothing
+    trimmed: (1 + 1 + 1 + 10) / 4 = 3.25 s, valid with exactly min_support = 4 tracks; three
+    tracks are too few."""
+    cfg = RegionConfig(trim_fraction=0.0, tau_clip_s=10.0, min_support=4)
+    out = region_taus(_tracks([160.0] * 4, tau=[1.0, 1.0, 1.0, 1000.0]), SQUARE, cfg)
+    assert out["centre"].valid and out["centre"].support == 4
+    assert out["centre"].time_to_transit == pytest.approx(3.25, abs=1e-12)
+    three = region_taus(_tracks([160.0] * 3), SQUARE, cfg)["centre"]
+    assert not three.valid and three.support == 3 and three.reason == "too few features"

@@ -479,6 +479,12 @@ def test_region_votes_follow_the_image_columns() -> None:
     assert abs(left.loom - 0.4) < 0.03 and abs(right.loom - 1.5) < 0.06
     assert left.support >= 35 and right.support >= 35
     assert len(vote_regions(u, lam, 320, 8)) == 8
+    # columns on or past the image's border (a point tracked to u = 320 of a 320 px image)
+    # count in the strip at that border: three votes each, enough for a regular vote
+    left, right = vote_regions([-5.0, 0.0, 1.0, 319.9, 320.0, 330.0],
+                               [0.4, 0.4, 0.4, 1.5, 1.5, 1.5], 320, 2)
+    assert (left.valid, left.fallback, left.support, left.loom) == (True, False, 3, 0.4)
+    assert (right.valid, right.fallback, right.support, right.loom) == (True, False, 3, 1.5)
 
 
 # --- leader -----------------------------------------------------------------------------------

@@ -89,6 +89,12 @@ def test_centre_tau_below_the_threshold_turns_toward_the_open_side_and_holds_it(
         assert ctrl.active == BALANCING
     u = ctrl(percept(0.09, near))
     assert ctrl.active == TURN_LEFT and u == cfg.turn_curvature
+    # the ticks must be consecutive: near, near, one far frame, near does not turn
+    broken = TauBalancing(cfg)
+    for k, centre in enumerate([near["centre"]] * (cfg.turn_ticks - 1)
+                               + [cfg.release_tau_s + 1.0, near["centre"]]):
+        broken(percept(k * 0.03, dict(near, centre=centre)))
+    assert broken.active == BALANCING and not broken.switches
     # the sides swap but the centre is still near: the turn keeps its side
     swapped = dict(near, extreme_left=1.0, left=2.0, right=3.0, extreme_right=4.0,
                    centre=cfg.release_tau_s - 0.1)
@@ -128,6 +134,7 @@ def test_a_turn_soon_after_another_keeps_its_side() -> None:
 
     assert TauBalancing(cfg)(percept(0.0, near, invalid=lost_right)) < 0  # alone: right
     assert corner(cfg.turn_memory_s - 0.05) == TURN_LEFT
+    assert corner(cfg.turn_memory_s) == TURN_LEFT  # "within" the memory: its end included
     assert corner(cfg.turn_memory_s + 0.05) == TURN_RIGHT
     # Balancing in between does not change that; the memory counts from the turn's last tick.
     ctrl = TauBalancing(cfg)
@@ -181,3 +188,32 @@ def test_built_by_name_and_by_the_worlds_plan() -> None:
     assert isinstance(build_controller("plan", ctx), TauBalancing)
     assert VehicleConfig("f").controller == "plan"
     VehicleConfig("f", controller="tau-balancing")  # a built-in name passes the check
+
+
+def test_a_negative_band_tau_counts_as_zero() -> None:
+    """τ of a band is clipped to [0, tau_cap_s] before balancing: a left band at -2 s (noise)
+    against a right band at 1 s gives k_m (0 - 1), not k_m (-2 - 1)."""
+    cfg = TauBalancingConfig()
+    taus = {"extreme_left": 0.0, "left": -2.0, "centre": 6.0, "right": 1.0, "extreme_right": 0.0}
+    u = TauBalancing(cfg)(percept(0.0, taus, invalid=("extreme_left", "extreme_right")))
+    assert u == pytest.approx(-cfg.k_m, abs=1e-12)
+
+
+def test_the_law_at_scale_s_steers_s_times_wider_corridors_alike() -> None:
+    """A corridor twice as wide driven twice as fast shows the same band τ (tests' own ray
+    cast), so the law at scale 2 must command half the curvature, for balancing on either
+    pair alone, in a turn and when clipped; the paths are then the same, scaled by 2."""
+    cfg = TauBalancingConfig(turn_ticks=1)
+    narrow, wide = band_taus(0.3, 0.1), band_taus(0.6, 0.1, v=2.0, half_width=1.5)
+    assert wide == pytest.approx(narrow, rel=1e-12)
+    for invalid in ((), ("left", "right"), ("extreme_left", "extreme_right")):
+        u1 = TauBalancing(cfg)(percept(0.0, narrow, invalid=invalid))
+        u2 = TauBalancing(cfg.at_scale(2.0))(percept(0.0, wide, invalid=invalid))
+        assert u1 != 0.0 and u2 == pytest.approx(u1 / 2, rel=1e-12), invalid
+    near = dict(narrow, centre=cfg.turn_tau_s / 2)
+    assert TauBalancing(cfg.at_scale(2.0))(percept(0.0, near)) == pytest.approx(
+        TauBalancing(cfg)(percept(0.0, near)) / 2, rel=1e-12)
+    tight = TauBalancingConfig(max_curvature=0.05)  # the balancing command is clipped
+    u1 = TauBalancing(tight)(percept(0.0, narrow))
+    assert abs(u1) == tight.max_curvature
+    assert TauBalancing(tight.at_scale(2.0))(percept(0.0, narrow)) == pytest.approx(u1 / 2)

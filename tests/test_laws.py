@@ -198,3 +198,33 @@ def test_laws_use_perceived_quantities_only() -> None:
     # without c it is not ready: "c" missing
     assert not law.ready(Percept(t=0.0, speed=v, landmarks={"b": lm_b}))
     assert law(Percept(t=0.0, speed=v, landmarks={"b": lm_b})) == 0.0
+
+
+def test_perceived_geometry_of_a_landmark_ahead_by_hand() -> None:
+    """A forward camera (no lateral measurement) sees a landmark at body (4, 3) m from a
+    vehicle at 2 m/s: τ = 2 s, η = atan2(3, 4). Its range is the 3-4-5 triangle's hypotenuse,
+    5 m, and its position (4, 3); a non-positive τ at a bearing ahead (noise, or an
+    unbounded placeholder) gives neither."""
+    v = 2.0
+    ahead = LandmarkPercept("b", bearing=math.atan2(3.0, 4.0), time_to_transit=4.0 / v,
+                            loom=v / 4.0)
+    assert Circling("b", side=1).perceived_range(
+        Percept(t=0.0, speed=v, landmarks={"b": ahead})) == pytest.approx(5.0, abs=1e-12)
+    for tau in (-2.0, 0.0):
+        odd = LandmarkPercept("b", bearing=0.3, time_to_transit=tau, loom=0.0)
+        assert perceived_position(odd, v) is None
+        assert Circling("b", side=1).perceived_range(
+            Percept(t=0.0, speed=v, landmarks={"b": odd})) is None
+
+
+@pytest.mark.parametrize("law", [ClassicalPursuit(), ConstantBearing(), MotionCamouflage()])
+def test_pursuit_laws_divided_by_the_speed_wait_for_a_moving_vehicle(law) -> None:
+    """The pursuit baselines' curvature is a rate over the speed: at rest they are not ready
+    (and steer straight) instead of dividing by zero; Following (u_f = -k sin α) needs no
+    speed."""
+    leader = LeaderPercept(alpha=0.3, r_x=3.0, r_y=0.5, virtual_loom=0.0, bearing=0.16,
+                           bearing_rate=0.05)
+    still = Percept(t=0.0, speed=0.0, leader=leader)
+    assert not law.ready(still) and law(still) == 0.0
+    assert law.ready(Percept(t=0.0, speed=1.0, leader=leader))
+    assert Following().ready(still) and Following()(still) == pytest.approx(-math.sin(0.3))

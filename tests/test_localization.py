@@ -160,9 +160,11 @@ def test_tau_is_gated_and_updates_only_inside_its_range() -> None:
     filt = PoseFilter((0.0, 0.0, 0.0))
     x0 = filt.x.copy()
     assert not filt.update_tau((4.0, 0.5), 12.0, 1.0)  # a = 4 m at 1 m/s: 12 s is 3x off
-    assert filt.update_tau((14.0, 0.5), 14.0, 1.0)  # agrees, but beyond 5 s: gated only
-    assert filt.update_tau((4.0, 0.5), 4.0, 1.0, apply=False)
-    assert np.array_equal(filt.x, x0)
+    P0 = filt.P.copy()
+    # 0.5 s off the 14 s predicted, well inside the gate, but beyond 5 s: gated only
+    assert filt.update_tau((14.0, 0.5), 14.5, 1.0)
+    assert filt.update_tau((4.0, 0.5), 4.3, 1.0, apply=False)
+    assert np.array_equal(filt.x, x0) and np.array_equal(filt.P, P0)
     assert filt.update_tau((4.0, 0.5), 4.3, 1.0)  # 0.3 m farther than predicted
     assert filt.x[0] < x0[0]  # the vehicle is moved back along its heading
 
@@ -272,3 +274,69 @@ def test_a_sighting_whose_tau_fails_the_gate_does_not_move_the_pose() -> None:
     assert not p.valid and p.reason == "tau inconsistent with memory"
     before, after, p = sighting(a)
     assert p.valid and after[2] < before[2] - 1e-4
+
+
+def test_dead_reckoning_covariance_is_the_closed_form_of_the_motion_model() -> None:
+    """n steps of dt along +x at speed v with no turn reported: x_n = x_0 + n v dt (noise
+    speed_noise² dt + distance_noise² v dt per step, the documented model), θ_n = θ_0 - b t
+    and y_n = Σ v dt sin(θ_k - b dt / 2) ≈ y_0 - b v dt² n² / 2 (the step's midpoint heading),
+    so with a negligible bias walk Cov(θ, b) / Var(b) = -t and Cov(y, b) / Var(b) = -v t² / 2
+    exactly, and Var(x) grows by n times the per-step variance."""
+    cfg = PoseFilterConfig(bias_walk=1e-12)
+    filt = PoseFilter((0.0, 0.0, 0.0), cfg)
+    n, dt, v = 30, 1.0 / 30.0, 1.5
+    for _ in range(n):
+        filt.predict(v * dt, 0.0, dt)
+    t = n * dt
+    P = filt.P
+    assert P[2, 3] / P[3, 3] == pytest.approx(-t, rel=1e-9)
+    assert P[1, 3] / P[3, 3] == pytest.approx(-v * t * t / 2, rel=1e-9)
+    step_var = cfg.speed_noise ** 2 * dt + cfg.distance_noise ** 2 * v * dt
+    assert P[0, 0] == pytest.approx(cfg.position_std0_m ** 2 + n * step_var, rel=1e-12)
+    # backwards: the distance noise grows with |ds| as well
+    back = PoseFilter((0.0, 0.0, 0.0), cfg)
+    for _ in range(n):
+        back.predict(-v * dt, 0.0, dt)
+    assert back.P[0, 0] == pytest.approx(P[0, 0], rel=1e-12)
+
+
+def test_a_bias_learnt_from_the_compass_corrects_the_heading_it_turned() -> None:
+    """Standing still for a second, the odometry reports no turn; the compass then says the
+    yaw-rate bias b is positive, i.e. the vehicle truly turned by -b t: the heading estimate
+    must fall by t times the bias learnt (the correlation built while dead reckoning)."""
+    filt = PoseFilter((0.0, 0.0, 0.0), PoseFilterConfig(bias_walk=1e-12))
+    for _ in range(30):
+        filt.predict(0.0, 0.0, 1.0 / 30.0)
+    assert filt.update_compass(0.01, 0.002, 1.0)
+    b, th = filt.x[3], filt.x[2]
+    assert b > 0.0 and th == pytest.approx(-1.0 * b, rel=1e-6)
+
+
+def test_a_scalar_update_shrinks_the_variance_as_the_kalman_formula_says() -> None:
+    """The compass measures b directly (H = e_b): the posterior variance is P r / (P + r),
+    with r the measurement's variance times correlation_frames (documented: each frame counts
+    as 1 / correlation_frames of an independent measurement), and the standard deviation
+    raised to compass_std_floor when smaller (0 here)."""
+    for std, cfg in ((0.004, PoseFilterConfig()), (0.0, PoseFilterConfig()),
+                     (0.004, PoseFilterConfig(correlation_frames=1.0, compass_std_floor=0.01))):
+        filt = PoseFilter((0.0, 0.0, 0.0), cfg)
+        p = filt.P[3, 3]
+        assert filt.update_compass(0.0, std, 1.0)
+        r = max(std, cfg.compass_std_floor) ** 2 * cfg.correlation_frames
+        assert filt.P[3, 3] == pytest.approx(p * r / (p + r), rel=1e-12), (std, cfg)
+        assert filt.P[0, 0] == cfg.position_std0_m ** 2  # nothing else was measured
+
+
+def test_compass_reading_is_the_median_and_its_scaled_mad_over_tracks_off_the_horizon() -> None:
+    """Nine tracks 20 px above the horizon with δ = -0.04 ... 0.04 rad/s (cross flow
+    -δ q f): the median is 0, the MAD 0.02, the standard deviation 1.4826 · 0.02 / √9; two
+    tracks nearer the horizon than min_abs_q_px, however wild, are left out."""
+    delta = np.linspace(-0.04, 0.04, 9)
+    q = np.concatenate([np.full(9, 20.0), [3.0, -4.0]])
+    d_all = np.concatenate([delta, [5.0, 5.0]])
+    cross = -d_all * q * F_PX
+    reading = compass_residual(q, cross, F_PX, np.ones(11, bool), min_abs_q_px=15.0,
+                               min_tracks=8)
+    assert reading.n == 9
+    assert reading.residual == pytest.approx(0.0, abs=1e-15)
+    assert reading.std == pytest.approx(1.4826 * 0.02 / 3.0, rel=1e-12)

@@ -8,7 +8,8 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from vision.reassociation import nearest, verify
+from vision.features import DESCRIPTOR_BYTES
+from vision.reassociation import gated, match_lost, nearest, verify
 from vision.tracks import Tracker, TrackerConfig
 from vision.voting import LazyRegionVotes, vote_regions
 
@@ -117,3 +118,72 @@ def test_new_tracker_settings_are_checked() -> None:
                        (dict(reserve_for_lost="yes"), "reserve_for_lost")):
         with pytest.raises(VisionConfigError, match=field):
             TrackerConfig(**bad)
+
+
+def test_nearest_and_gated_include_their_reach() -> None:
+    """A point exactly ``reach`` away (either side in u, or 3-4-5 off) is within reach; the
+    gate of radius 5 holds the point (3, 4) from the origin and that of 4.99 does not."""
+    pts = np.array([[5.0, 0.0], [-1.0, 10.0]], np.float32)
+    best, d2 = nearest(pts, np.array([[2.0, 0.0], [2.0, 10.0]], np.float32), 3.0)
+    assert best.tolist() == [0, 1] and d2.tolist() == [9.0, 9.0]
+    best, d2 = nearest(np.array([[3.0, 4.0]], np.float32), np.zeros((1, 2), np.float32), 5.0)
+    assert best.tolist() == [0] and d2.tolist() == [25.0]
+    assert gated(np.array([[3.0, 4.0]], np.float32), np.zeros((1, 2), np.float32),
+                 np.array([5.0], np.float32)).tolist() == [[True]]
+    assert gated(np.array([[3.0, 4.0]], np.float32), np.zeros((1, 2), np.float32),
+                 np.array([4.99], np.float32)).tolist() == [[False]]
+
+
+def _descriptor(bits: range) -> np.ndarray:
+    """A FREAK-sized descriptor with exactly ``bits`` set."""
+    d = np.zeros(8 * DESCRIPTOR_BYTES, np.uint8)
+    d[list(bits)] = 1
+    return np.packbits(d)
+
+
+def test_match_lost_keeps_mutual_best_pairs_up_to_max_hamming() -> None:
+    """Hamming distances by construction: new0-lost0 10, new1-lost0 5, new0-lost1 50,
+    new1-lost1 45. new0's best is lost0, but lost0's best is new1: only new1 -> lost0 is
+    mutual, and new0 continues nothing (lost1's best is new1, taken). A single pair at
+    exactly max_hamming matches; one bit more does not."""
+    lost = np.stack([_descriptor(range(0)), _descriptor(range(100, 140))])
+    new = np.stack([_descriptor(range(10)), _descriptor(range(5))])
+    near = np.ones((2, 2), bool)
+    assert match_lost(near, new, lost, 80).tolist() == [-1, 0]
+    one_new, one_lost = new[:1], lost[:1]  # distance 10
+    assert match_lost(np.ones((1, 1), bool), one_new, one_lost, 10).tolist() == [0]
+    assert match_lost(np.ones((1, 1), bool), one_new, one_lost, 9).tolist() == [-1]
+    # a pair outside the gate is never compared
+    assert match_lost(np.zeros((1, 1), bool), one_new, one_lost, 80).tolist() == [-1]
+
+
+class _FakeLK:
+    """A stand-in for cv2 whose Lucas-Kanade lands forward exactly on the keypoint given as
+    the initial guess and returns backward ``back_off`` px beside the old position."""
+
+    OPTFLOW_USE_INITIAL_FLOW = 4
+
+    def __init__(self, back_off: np.ndarray, p_old: np.ndarray) -> None:
+        self.back_off, self.p_old = back_off, p_old
+
+    def calcOpticalFlowPyrLK(self, prev, nxt, pts, guess, **kw):  # noqa: N802 - cv2's name
+        n = len(pts)
+        if guess is not None:  # forward, from the old frame, started at the keypoint
+            out = guess.reshape(-1, 2)
+        else:  # backward, from the current frame, to near the old position
+            out = self.p_old + self.back_off
+        return out.reshape(-1, 1, 2).astype(np.float32), np.ones((n, 1), np.uint8), None
+
+
+def test_verify_rejects_a_match_whose_backward_pass_misses_by_fb_max() -> None:
+    """With the forward pass landing, the confirmation is the forward-backward check: tracking
+    back must come within fb_max_px (0.5) of where the track was: 0.3 px off passes, 0.7 px
+    off does not (a cv2 stand-in sets the errors; whole frames, margin 0)."""
+    p_old = np.array([[50.0, 60.0], [80.0, 90.0]], np.float32)
+    start = p_old + np.float32(2.0)
+    fake = _FakeLK(np.array([[0.3, 0.0], [0.0, 0.7]], np.float32), p_old)
+    frame = np.zeros((120, 160), np.uint8)
+    ok, p1 = verify(fake, {0: frame}, frame, np.zeros(2, np.int64), p_old, start,
+                    np.full(2, 2.0, np.float32), {}, {}, 0.5, 0)
+    assert ok.tolist() == [True, False]
+    np.testing.assert_array_equal(p1, start)

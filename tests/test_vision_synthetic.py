@@ -792,3 +792,141 @@ def test_the_default_history_spans_the_default_window_up_to_85_hz(rate_hz, warns
         for k in range(40):
             est.update(img, Odo(k / rate_hz, 1.0, 0.0))
     assert bool(caplog.records) == warns
+
+
+# --- leader: detection and the tracker on blobs made by hand -----------------------------------
+
+def _hsv_frame(blobs, shape=(120, 160)) -> np.ndarray:
+    """An RGB frame of dark grey with rectangles ``(x, y, w, h, (hue, sat, val))`` painted in
+    OpenCV HSV."""
+    import cv2
+
+    hsv = np.zeros((*shape, 3), np.uint8)
+    hsv[..., 2] = 60
+    for x, y, w, h, colour in blobs:
+        hsv[y:y + h, x:x + w] = colour
+    return cv2.cvtColor(hsv, cv2.COLOR_HSV2RGB)
+
+
+def test_leader_detector_thresholds_pick_the_largest_leader_coloured_blob() -> None:
+    """Hue 0-14 with saturation >= 170 and value >= 90: a saturated but darker orange
+    (S 200, V 120) is the leader; a larger pale one (S 120, V 255) and a larger yellow one
+    (hue 30) are not; of two leader-coloured blobs the larger wins."""
+    from vision.leader import LeaderAppearance, LeaderDetector
+
+    det = LeaderDetector(LeaderAppearance(hue_ranges=((0, 14),), min_saturation=170,
+                                          min_value=90, min_area_px=12))
+    frame = _hsv_frame([(10, 10, 20, 20, (5, 200, 120)), (60, 20, 40, 40, (5, 120, 255)),
+                        (110, 60, 40, 40, (30, 255, 255))])
+    blob = det.detect(frame)
+    assert blob is not None and blob.bbox == (10, 10, 20, 20) and blob.area == 400
+    two = det.detect(_hsv_frame([(10, 10, 10, 10, (8, 255, 200)),
+                                 (60, 40, 20, 30, (8, 255, 200))]))
+    assert two.bbox == (60, 40, 20, 30) and two.centroid == pytest.approx((69.5, 54.5))
+    assert det.detect(_hsv_frame([(60, 20, 40, 40, (5, 120, 255))])) is None
+
+
+def test_leader_height_is_a_high_percentile_of_the_column_heights_not_the_tallest() -> None:
+    """A face 20 columns wide and 10 px tall with one 30 px column (an antenna, a reflection)
+    beside it: the 80th percentile of the 21 column heights is 10 px; the tallest would be 30."""
+    from vision.leader import LeaderAppearance, LeaderConfig, LeaderDetector
+
+    det = LeaderDetector(LeaderAppearance(), LeaderConfig(height_percentile=80.0))
+    blob = det.detect(_hsv_frame([(40, 50, 20, 10, (5, 255, 255)),
+                                  (60, 30, 1, 30, (5, 255, 255))]))
+    assert blob.bbox == (40, 30, 21, 30) and blob.height_px == 10.0
+
+
+@pytest.mark.parametrize(("x", "y", "border"), [(0, 50, True), (140, 50, True), (70, 0, True),
+                                                (70, 100, True), (1, 1, False),
+                                                (139, 99, False)])
+def test_leader_blob_touching_any_image_border_is_flagged(x, y, border) -> None:
+    """A 20 x 20 blob in a 160 x 120 frame touches the border at x = 0, x + w = 160, y = 0 or
+    y + h = 120; one pixel in from each it does not."""
+    from vision.leader import LeaderAppearance, LeaderDetector
+
+    blob = LeaderDetector(LeaderAppearance()).detect(_hsv_frame([(x, y, 20, 20,
+                                                                  (5, 255, 255))]))
+    assert blob.bbox == (x, y, 20, 20) and blob.touches_border is border
+
+
+def _leader_track(view, app, config, leader_at, n: int = 15, v_f: float = 1.0,
+                  omega: float = 0.2, rate_hz: float = 30.0):
+    """Feed a LeaderTracker the blob a pinhole camera (worked here: u = cx - fx c / z,
+    h = fy H / z with z the depth along the level forward axis) sees of the leader's face,
+    for a follower on an exact arc (v_f, omega) from the origin; ``leader_at(t)`` gives the
+    leader's body origin and heading. Returns the last percept and the truth there."""
+    from vision.geometry import truth_leader_percept
+    from vision.leader import LeaderBlob, LeaderTracker
+
+    tracker = LeaderTracker(view, app, config)
+    d_x, d_y, _ = view.offset_m
+    for k in range(n):
+        t = k / rate_hz
+        th = omega * t
+        r_f = np.array([v_f / omega * math.sin(th), v_f / omega * (1.0 - math.cos(th))])
+        x_f = np.array([math.cos(th), math.sin(th)])
+        y_f = np.array([-x_f[1], x_f[0]])
+        r_l, th_l, v_l = leader_at(t)
+        x_l = np.array([math.cos(th_l), math.sin(th_l)])
+        face = r_l - app.face_to_origin_m * x_l
+        a, c = float((face - r_f) @ x_f), float((face - r_f) @ y_f)
+        z = a - d_x
+        blob = LeaderBlob((100, 100, 10, 10), (view.cx - view.fx * (c - d_y) / z, view.cy),
+                          view.fy * app.height_m / z, 100, False)
+        p = tracker.update(blob, t, v_f, omega, (float(r_f[0]), float(r_f[1]), th))
+    return p, truth_leader_percept(r_f, x_f, v_f, r_l, x_l, v_l, yaw_rate_f=omega)
+
+
+def _leader_view():
+    from vision.leader import LeaderAppearance, LeaderConfig
+    from vision.view import CameraView
+
+    # fx != fy: the range comes from the face's height, so from fy (and the bearing from fx)
+    view = CameraView(300.0, 250.0, 160.0, 120.0, 320, 240, "forward", (0.2, 0.05, 0.15))
+    return view, LeaderAppearance(height_m=0.24, face_to_origin_m=0.12), LeaderConfig(
+        window_s=0.4, min_frames=5, min_leader_speed=0.05)
+
+
+def test_leader_percept_from_exact_blobs_is_the_true_geometry() -> None:
+    """Exact blobs of a leader driving straight at 1.2 m/s, heading 0.15 rad, while the
+    follower turns at 0.2 rad/s: α, r_x, r_y (the body origin, face_to_origin_m ahead of the
+    face along x_l), bearing, body-frame bearing rate and virtual loom are the truth's."""
+    view, app, cfg = _leader_view()
+    th_l, v_l = 0.15, 1.2
+
+    def leader_at(t):
+        return np.array([2.5, 0.3]) + v_l * t * np.array([math.cos(th_l), math.sin(th_l)]), \
+            th_l, v_l
+
+    p, truth = _leader_track(view, app, cfg, leader_at)
+    assert p.valid and p.reason == ""
+    for name in ("alpha", "r_x", "r_y", "bearing", "bearing_rate", "virtual_loom"):
+        assert getattr(p, name) == pytest.approx(getattr(truth, name), abs=1e-6), name
+    assert p.virtual_loom_valid == truth.virtual_loom_valid
+
+
+def test_leader_heading_needs_min_leader_speed_and_forgets_beyond_the_window() -> None:
+    """A leader creeping at 0.03 m/s (below min_leader_speed 0.05) has no heading; at
+    0.08 m/s it has. One that turned from 0.15 to -0.2 rad at t = 0.3 s is seen with its new
+    heading exactly once the window (0.4 s) holds only frames after the turn."""
+    view, app, cfg = _leader_view()
+    for v_l, valid in ((0.03, False), (0.08, True)):
+        p, truth = _leader_track(view, app, cfg, lambda t, v=v_l: (
+            np.array([2.5, 0.3]) + v * t * np.array([1.0, 0.0]), 0.0, v))
+        assert p.valid is valid and (valid or "not moving" in p.reason)
+    turn_t, v_l = 0.3, 1.0
+    corner = np.array([2.5, 0.3]) + v_l * turn_t * np.array([math.cos(0.15), math.sin(0.15)])
+
+    def turning(t):
+        if t < turn_t:
+            return np.array([2.5, 0.3]) + v_l * t * np.array([math.cos(0.15),
+                                                              math.sin(0.15)]), 0.15, v_l
+        return corner + v_l * (t - turn_t) * np.array([math.cos(-0.2), math.sin(-0.2)]), \
+            -0.2, v_l
+
+    n = 24  # the last frame at 23/30 s: the window from 0.367 s holds only frames after 0.3 s
+    p, truth = _leader_track(view, app, cfg, turning, n=n)
+    assert (n - 1) / 30 - cfg.window_s > turn_t
+    assert p.valid and p.alpha == pytest.approx(truth.alpha, abs=1e-6)
+    assert p.r_x == pytest.approx(truth.r_x, abs=1e-6)

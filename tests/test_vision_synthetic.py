@@ -930,3 +930,102 @@ def test_leader_heading_needs_min_leader_speed_and_forgets_beyond_the_window() -
     assert (n - 1) / 30 - cfg.window_s > turn_t
     assert p.valid and p.alpha == pytest.approx(truth.alpha, abs=1e-6)
     assert p.r_x == pytest.approx(truth.r_x, abs=1e-6)
+
+
+# --- landmark association on tracks placed by hand ------------------------------------------
+
+LM_FX, LM_CAM = 277.0, (0.2, 0.0, 0.3)
+
+
+def _lm_view():
+    from vision.view import CameraView
+
+    return CameraView(LM_FX, LM_FX, 159.5, 119.5, 320, 240, "forward", LM_CAM)
+
+
+def _bearing_tracks(bearing_deg, q=0.0, loom=1.0 / 3.0):
+    """Voting tracks at camera bearings ``bearing_deg`` (positive left) and vertical offsets
+    ``q`` (px, positive up), every one with loom ``loom``."""
+    from vision.loom import VALID, TrackLoom
+
+    eta = np.radians(np.asarray(bearing_deg, float))
+    n = len(eta)
+    z = np.zeros(n)
+    u = 159.5 - LM_FX * np.tan(eta)
+    return TrackLoom(np.arange(n), np.column_stack([u, np.full(n, 119.5)]).astype(np.float32),
+                     eta, z, np.broadcast_to(np.asarray(q, float), (n,)).copy(), z, z,
+                     np.full(n, 1.0 / loom), np.full(n, loom), z, np.zeros(n, bool),
+                     np.full(n, VALID, np.int8), z, np.ones(n, bool), z, np.ones(n, bool))
+
+
+def _associate(landmarks, tracks, bearing_std=None, **config):
+    from vision.landmarks import LandmarkAssociator, LandmarkConfig, parse_landmarks
+    from vision.voting import VotingConfig
+
+    assoc = LandmarkAssociator(_lm_view(), parse_landmarks(landmarks),
+                               VotingConfig(min_support=3), LandmarkConfig(**config))
+    return assoc.percepts(tracks, (0.0, 0.0, 0.0), 1.0, bearing_std)
+
+
+def test_a_trunk_collects_the_tracks_on_its_whole_silhouette() -> None:
+    """A trunk of radius 0.3 m 3 m ahead of the camera spans asin(0.1) = 5.74 deg either
+    side: tracks at +-4 and +-5 deg lie on it, though beyond the 1.5 deg window."""
+    p, votes = _associate({"t": (3.2, 0.0, 0.3)}, _bearing_tracks([-5.0, -4.0, 4.0, 5.0]),
+                          window_deg=1.5)
+    assert p["t"].valid and p["t"].support == 4
+    assert votes[0].half_width == pytest.approx(math.asin(0.1), abs=1e-12)
+
+
+def test_a_nearer_trunk_claims_the_tracks_and_hides_the_one_behind() -> None:
+    """Two trunks on one bearing, 3 m and 6 m ahead of the camera: the tracks at +-1, +-2 and
+    +-4 deg lie on the near one's silhouette (5.74 deg), so it takes all six and the far one,
+    hidden behind it, gets none."""
+    p, _ = _associate({"far": (6.2, 0.0, 0.3), "near": (3.2, 0.0, 0.3)},
+                      _bearing_tracks([-4.0, -2.0, -1.0, 1.0, 2.0, 4.0]))
+    assert p["near"].valid and p["near"].support == 6
+    assert not p["far"].valid and p["far"].reason == "no tracks on the landmark"
+
+
+def test_tracks_on_the_ground_in_front_of_a_landmark_are_left_out() -> None:
+    """The camera 0.3 m above the ground sees the ground 3 m ahead at q = -f 0.3 / 3 =
+    -27.7 px (pinhole): tracks there (the foot of a pole 3 m ahead) count; tracks 5 px lower
+    are ground nearer than the pole and do not."""
+    q_foot = -LM_FX * LM_CAM[2] / 3.0
+    foot, _ = _associate({"pole": (3.2, 0.0)}, _bearing_tracks([-0.5, 0.0, 0.5], q=q_foot))
+    assert foot["pole"].valid and foot["pole"].support == 3
+    ground, _ = _associate({"pole": (3.2, 0.0)}, _bearing_tracks([-0.5, 0.0, 0.5],
+                                                                q=q_foot - 5.0))
+    assert not ground["pole"].valid and ground["pole"].reason == "no tracks on the landmark"
+    off, _ = _associate({"pole": (3.2, 0.0)}, _bearing_tracks([-0.5, 0.0, 0.5],
+                                                             q=q_foot - 5.0), ground_cut=False)
+    assert off["pole"].valid
+
+
+def test_an_uncertain_pose_widens_the_search_to_gate_sigma_deviations() -> None:
+    """A pole predicted straight ahead with a bearing uncertainty of 2 deg: the search reaches
+    gate_sigma (3) x 2 = 6 deg, where the image shows three tracks at 5 - 5.4 deg; the
+    landmark is measured there (the middle of their extent, 5.2 deg). Certain, it is not."""
+    tracks = _bearing_tracks([5.0, 5.2, 5.4])
+    p, votes = _associate({"pole": (3.2, 0.0)}, tracks, bearing_std=[math.radians(2.0)],
+                          gate_sigma=3.0, window_deg=1.5)
+    assert p["pole"].valid and p["pole"].support == 3
+    assert votes[0].measured_bearing == pytest.approx(math.radians(5.2), abs=1e-9)
+    certain, _ = _associate({"pole": (3.2, 0.0)}, tracks, gate_sigma=3.0, window_deg=1.5)
+    assert not certain["pole"].valid
+
+
+def test_landmarks_near_the_image_edge_or_too_far_are_not_measured() -> None:
+    """The 320 px camera with f = 277 px sees atan(160 / 277) = 30 deg either side: with an
+    edge margin of 10 deg a landmark 25 deg right is out of view, one 15 deg right in view;
+    beyond max_range_m (15 m) one 20 m ahead is out of range, one 10 m ahead is not."""
+    def at(bearing_deg: float, rho: float = 3.0) -> tuple[float, float]:
+        e = math.radians(bearing_deg)
+        return (LM_CAM[0] + rho * math.cos(e), rho * math.sin(e))
+
+    p, votes = _associate({"edge": at(-25.0), "inside": at(-15.0), "far": at(0.0, 20.0),
+                           "near": at(0.0, 10.0)}, _bearing_tracks([]), edge_margin_deg=10.0,
+                          max_range_m=15.0)
+    assert (p["edge"].reason, votes[0].in_view) == ("out of view", False)
+    assert votes[1].in_view and p["inside"].reason == "no tracks on the landmark"
+    assert p["far"].reason == "out of range" and not p["far"].valid
+    assert p["near"].reason == "no tracks on the landmark"

@@ -781,9 +781,11 @@ def test_a_history_shorter_than_the_fit_window_is_reported_once(corridor_scene, 
 
 
 @pytest.mark.parametrize("rate_hz, warns", [(30.0, False), (60.0, False), (85.0, False),
-                                            (90.0, True)])
+                                            (88.0, False), (90.0, True)])
 def test_the_default_history_spans_the_default_window_up_to_85_hz(rate_hz, warns, caplog) -> None:
-    """Cameras log at 30 or 60 Hz: the default settings must not cut their fits short."""
+    """Cameras log at 30 or 60 Hz: the default settings must not cut their fits short. The 24
+    frames hold every frame of the 0.27 s window while the 25th back, 24 intervals old, is
+    outside it: at 88 Hz 24/88 = 0.273 s (no warning), at 90 Hz 24/90 = 0.267 s (warned)."""
     from vision.estimator import LoomEstimator
 
     est = LoomEstimator(Intr(), "forward")
@@ -792,6 +794,20 @@ def test_the_default_history_spans_the_default_window_up_to_85_hz(rate_hz, warns
         for k in range(40):
             est.update(img, Odo(k / rate_hz, 1.0, 0.0))
     assert bool(caplog.records) == warns
+    if warns:  # frames 0 ... 24 intervals back lie inside the window: 25 of them
+        assert caplog.records[0].getMessage().endswith("vision.tracker.history to at least 25")
+
+
+def test_a_history_holding_the_whole_window_is_not_reported(corridor_scene, caplog) -> None:
+    """At 88 Hz the default 24 frames span 0.261 s, less than the 0.27 s window, but the next
+    frame back would be 0.273 s old: the fits are not cut (the percepts equal those of a
+    history twice as long), so nothing is reported. The estimator used to warn and ask for
+    25 frames, half a frame interval being its margin."""
+    with caplog.at_level(logging.WARNING, logger="vision.estimator"):
+        default = _percept_taus(corridor_scene, 36, 88.0, 0.27, 24)
+        longer = _percept_taus(corridor_scene, 36, 88.0, 0.27, 48)
+    assert not caplog.records
+    assert default == longer and default[-1]
 
 
 # --- leader: detection and the tracker on blobs made by hand -----------------------------------

@@ -220,19 +220,22 @@ class LoomEstimator:
         return read_image(frame, self.view.width, self.view.height)
 
     def _check_fit_window(self, times: NDArray[np.float64]) -> None:
-        """Once the tracker's history is full: warn if it spans less than the loom fit window,
-        which would then be cut short without a word (the history is a number of frames, the
-        window a time, and which is longer depends on the frame rate)."""
+        """Once the tracker's history is full: warn if it holds fewer frames than the loom fit
+        window would use, which would then be cut short without a word (the history is a
+        number of frames, the window a time, and which is longer depends on the frame rate).
+        The window holds the frames up to ``fit_window_s`` old (``vision.loom``'s test), so
+        ``floor(fit_window_s / step) + 1`` of them at a steady rate."""
         self._window_checked = True
         span = float(times[-1] - times[0])
         step = float(np.median(np.diff(times)))
         window = self.config.loom.fit_window_s
-        if span + 0.5 * step < window:
+        needed = math.floor((window + 1e-9) / step) + 1
+        if len(times) < needed:
             logger.warning(
                 "vision.loom.fit_window_s is %.3g s but vision.tracker.history keeps %d frames, "
                 "%.3g s at this camera's %.3g Hz: the loom fits use %.3g s; set "
                 "vision.tracker.history to at least %d", window, len(times), span, 1.0 / step,
-                span, math.ceil(window / step - 1e-9) + 1)
+                span, needed)
 
     def _odometry(self, odometry: Any) -> OdometrySample:
         return read_odometry(odometry, self._pose, self._t_last)

@@ -1045,3 +1045,104 @@ def test_landmarks_near_the_image_edge_or_too_far_are_not_measured() -> None:
     assert votes[1].in_view and p["inside"].reason == "no tracks on the landmark"
     assert p["far"].reason == "out of range" and not p["far"].valid
     assert p["near"].reason == "no tracks on the landmark"
+
+
+# --- the tracker's bookkeeping: ages, lost tracks, re-detection -----------------------------
+
+def _occlusion_run(occluded, reveal: int, step_px: float = 0.3, lost_frames: int = 3,
+                   extra_px: float = 0.0, **config):
+    """Frames of one texture moving ``step_px`` per frame along +x (plus ``extra_px`` more at
+    frame ``reveal``, the last), a dark pole over columns 100-220 in the frames ``occluded``.
+    Returns the tracks seen just before the first occluded frame, the ids it lost, and the
+    last frame's table."""
+    from vision.tracks import Tracker, TrackerConfig
+
+    base = _texture_image(6)
+    tr = Tracker(TrackerConfig(lost_frames=lost_frames, **config))
+    first = min(occluded)
+    for k in range(reveal + 1):
+        img = _shift(base, step_px * k + (extra_px if k == reveal else 0.0), 0)
+        if k in occluded:
+            img = img.copy()
+            img[:, 100:220] = 0
+        tab = tr.update(img, k / 30)
+        if k == first - 1:
+            before = {int(i): (p.copy(), int(a)) for i, p, a in zip(tab.ids, tab.points,
+                                                                    tab.age, strict=True)}
+        if k == first:
+            lost = set(before) - set(tab.ids.tolist())
+    return before, lost, tab
+
+
+def _revived(lost, tab) -> list[int]:
+    return [i for i in tab.ids[tab.reassociated].tolist() if i in lost]
+
+
+def test_a_lost_track_waits_lost_frames_and_keeps_counting_its_age() -> None:
+    """Tracks last seen in frame 2 and hidden in frames 3 and 4 come back in frame 5, 3
+    frames later: within lost_frames = 3, so they are re-associated, their age the frames in
+    which they were observed (frames 0-2, then 5); hidden one frame longer they are not."""
+    before, lost, tab = _occlusion_run({3, 4}, 5, lost_frames=3)
+    back = _revived(lost, tab)
+    assert len(lost) >= 20 and len(back) >= 0.2 * len(lost)
+    age = dict(zip(tab.ids.tolist(), tab.age.tolist(), strict=True))
+    assert all(age[i] == before[i][1] + 1 for i in back)
+    _, lost, tab = _occlusion_run({3, 4, 5}, 6, lost_frames=3)
+    assert len(lost) >= 20 and not _revived(lost, tab)
+
+
+def test_a_track_lost_right_after_its_detection_is_not_kept_for_reassociation() -> None:
+    """reassoc_min_age = 2: tracks detected in frame 0 and lost in frame 1 (observed once)
+    are not re-associated when they reappear; lost in frame 2 (observed twice) they are."""
+    _, lost, tab = _occlusion_run({1}, 2, reassoc_min_age=2)
+    assert len(lost) >= 20 and not _revived(lost, tab)
+    _, lost, tab = _occlusion_run({2}, 3, reassoc_min_age=2)
+    assert len(lost) >= 20 and _revived(lost, tab)
+
+
+def test_a_lost_track_is_looked_for_where_its_motion_takes_it_meanwhile() -> None:
+    """At 4 px per frame, tracks last seen in frame 2 are 12 px further in frame 5 (not the
+    4 px of one frame's motion, beyond the search radius of 3 px + 1 px per frame lost); and
+    when the scene also jumps 4.5 px more, the radius grown to 6 px still finds them."""
+    for extra in (0.0, 4.5):
+        before, lost, tab = _occlusion_run({3, 4}, 5, step_px=4.0, extra_px=extra)
+        back = _revived(lost, tab)
+        assert len(lost) >= 20 and len(back) >= 0.2 * len(lost), extra
+        pos = dict(zip(tab.ids.tolist(), tab.points.tolist(), strict=True))
+        err = [np.hypot(*(np.asarray(pos[i]) - before[i][0] - (12.0 + extra, 0.0)))
+               for i in back]
+        assert max(err) < 0.3, extra
+
+
+def test_tracks_are_retired_after_max_age_frames() -> None:
+    """max_age = 5: no track is ever older than 5 frames, so the first frame's tracks, which
+    the smooth motion would keep, are all gone by the seventh frame."""
+    from vision.tracks import Tracker, TrackerConfig
+
+    base = _texture_image(3)
+    tr = Tracker(TrackerConfig(max_age=5))
+    first = set(tr.update(_shift(base, 0, 0), 0.0).ids.tolist())
+    for k in range(1, 9):
+        tab = tr.update(_shift(base, 0.3 * k, 0.0), k / 30)
+        assert tab.age.max() <= 5
+    assert not first & set(tab.ids.tolist())
+
+
+def test_detection_tops_up_every_redetect_every_frames() -> None:
+    """With more tracks than min_tracks and room left under max_tracks, new keypoints are
+    looked for every redetect_every (3) frames: in frames 0, 3, 6 and 9."""
+    from vision.tracks import Tracker, TrackerConfig
+
+    base = _texture_image(3)
+    tr = Tracker(TrackerConfig(max_tracks=1000, min_tracks=1, redetect_every=3))
+    frames = []
+    detect = tr._detect
+
+    def recording(*args, **kwargs):
+        frames.append(tr._frame)
+        return detect(*args, **kwargs)
+
+    tr._detect = recording
+    for k in range(11):
+        tr.update(_shift(base, 0.3 * k, 0.0), k / 30)
+    assert frames == [0, 3, 6, 9]

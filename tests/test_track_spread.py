@@ -117,3 +117,59 @@ def test_a_vga_camera_keeps_tracks_on_both_walls() -> None:
     half of the image; without the rule (``fill_cells_to=0``) under a twentieth (0.011)."""
     assert left_share(DetectorConfig().fill_cells_to) > 0.2
     assert left_share(0) < 0.05
+
+
+# --- detection rules by hand ------------------------------------------------------------------
+
+def _texture(seed: int = 3) -> np.ndarray:
+    import cv2
+
+    rng = np.random.default_rng(seed)
+    img = cv2.resize(rng.integers(0, 256, (SHAPE[0] // 4, SHAPE[1] // 4), np.uint8),
+                     SHAPE[::-1], interpolation=cv2.INTER_LINEAR)
+    return cv2.GaussianBlur(img, (3, 3), 0)
+
+
+def test_occupancy_marks_the_cell_of_a_track_and_its_eight_neighbours() -> None:
+    """Cells of min_distance_px = 6: a track at (30, 30) px is in cell (row 5, column 5);
+    the cells within one of it (rows and columns 4-6) are occupied, no others."""
+    fx = FeatureExtractor(DetectorConfig(min_distance_px=6.0))
+    occ = fx.occupancy(SHAPE, np.array([[30.0, 30.0]], np.float32))
+    expect = np.zeros_like(occ)
+    expect[4:7, 4:7] = True
+    np.testing.assert_array_equal(occ, expect)
+
+
+def test_raw_keypoints_keep_border_px_from_every_image_border() -> None:
+    """FAST finds corners up to the image's edges; raw() keeps only those at least
+    border_px (6) from each of the four borders."""
+    import cv2
+
+    gray = _texture()
+    h, w = gray.shape
+    b = 6
+    every = cv2.KeyPoint_convert(cv2.FastFeatureDetector_create(12, True).detect(gray))
+    near = [(every[:, 0] < b).any(), (every[:, 0] > w - 1 - b).any(),
+            (every[:, 1] < b).any(), (every[:, 1] > h - 1 - b).any()]
+    assert all(near)  # the check below has something to remove on every side
+    pts, _ = FeatureExtractor(DetectorConfig(border_px=b)).raw(gray)
+    assert len(pts) and pts[:, 0].min() >= b and pts[:, 0].max() <= w - 1 - b
+    assert pts[:, 1].min() >= b and pts[:, 1].max() <= h - 1 - b
+
+
+def test_candidates_keep_the_strongest_corner_of_each_cell() -> None:
+    """Non-maximum suppression at the min_distance_px cell size: of the raw keypoints in each
+    6 px cell exactly one is a candidate, one with the cell's largest response (a plain loop
+    over the raw keypoints is the reference)."""
+    fx = FeatureExtractor(DetectorConfig(min_distance_px=6.0))
+    gray = _texture()
+    raw, resp = fx.raw(gray)
+    best: dict[tuple[int, int], float] = {}
+    for (u, v), r in zip(raw.tolist(), resp.tolist(), strict=True):
+        key = (int(u // 6), int(v // 6))
+        best[key] = max(best.get(key, -np.inf), r)
+    pts, got = fx.candidates(gray, None)
+    cells = [(int(u // 6), int(v // 6)) for u, v in pts.tolist()]
+    assert sorted(cells) == sorted(best)  # one per cell that has any
+    assert all(r == best[c] for c, r in zip(cells, got.tolist(), strict=True))
+    assert np.all(np.diff(got) <= 0)  # strongest first

@@ -340,3 +340,52 @@ def test_compass_reading_is_the_median_and_its_scaled_mad_over_tracks_off_the_ho
     assert reading.n == 9
     assert reading.residual == pytest.approx(0.0, abs=1e-15)
     assert reading.std == pytest.approx(1.4826 * 0.02 / 3.0, rel=1e-12)
+
+
+def _correct_once(xy: tuple[float, float], d_bearing: float, d_tau: float, support: int = 12,
+                  radius: float = 0.25):
+    """One landmark update of the estimator (LoomEstimator._correct) after a second of dead
+    reckoning at 1 m/s: the landmark measured ``d_bearing`` (rad) left of and ``d_tau`` (s)
+    later than the filter predicts it. Returns the percept after the update, and the filter
+    state before and after."""
+    est = LoomEstimator(Intr(), "forward", landmarks={"lm": (*xy, radius)})
+    filt = PoseFilter((0.0, 0.0, 0.0), est.config.pose)
+    for _ in range(30):
+        filt.predict(1.0 / 30.0, 0.0, 1.0 / 30.0)
+    offset = est.view.offset_m[:2]
+    predicted, _ = filt._bearing_jacobian(xy, offset)
+    a, _, ac, cc = filt.landmark_geometry(xy, offset)
+    vote = LandmarkVote("lm", predicted, True, np.zeros(0, bool), None, predicted + d_bearing,
+                        math.asin(radius / math.hypot(ac, cc)), math.radians(1.5))
+    percept = LandmarkPercept("lm", predicted + d_bearing, a + d_tau, 1.0 / (a + d_tau), None,
+                              True, support, "")
+    before = filt.x.copy()
+    out = est._correct(filt, {"lm": percept}, [vote], 1.0)
+    return out["lm"], before, filt.x.copy(), est
+
+
+def test_only_near_landmarks_well_inside_the_view_with_enough_support_update_the_pose() -> None:
+    """The vehicle is at (1, 0) after a second. A trunk 3 m ahead seen 0.02 rad left of its
+    prediction pulls the heading (the control); the same sighting 10.5 m ahead (beyond
+    max_update_range_m, 8 m) or 0.02 rad inside the field of view's edge (within
+    edge_margin_rad, 0.05) passes the gate but leaves the state alone. A τ 0.3 s late with
+    the bearing exact moves the pose only with tau_min_support (8) tracks, not with 5."""
+    _, before, after, est = _correct_once((4.0, 0.0), 0.02, 0.0)
+    assert after[2] < before[2] - 1e-4  # the control: the heading moves
+    pc = est.config.pose
+    far = (1.0 + 0.2 + 10.5, 0.0)
+    assert math.hypot(far[0] - 1.0, far[1]) > pc.max_update_range_m
+    lo, hi = est.view.bearing_limits()
+    e = hi - 0.02
+    assert 0.02 < pc.edge_margin_rad
+    edge = (1.0 + 0.2 + 3.0 * math.cos(e), 3.0 * math.sin(e))
+    for xy in (far, edge):
+        p, before, after, _ = _correct_once(xy, 0.02, 0.0)
+        assert p.valid, xy
+        np.testing.assert_array_equal(after, before)
+    assert 5 < pc.tau_min_support <= 12
+    p, before, after, _ = _correct_once((4.0, 0.0), 0.0, 0.3, support=5)
+    assert p.valid
+    np.testing.assert_array_equal(after, before)
+    _, before, after, _ = _correct_once((4.0, 0.0), 0.0, 0.3, support=12)
+    assert after[0] < before[0] - 1e-4  # τ later than predicted: the vehicle is further back

@@ -1146,3 +1146,32 @@ def test_detection_tops_up_every_redetect_every_frames() -> None:
     for k in range(11):
         tr.update(_shift(base, 0.3 * k, 0.0), k / 30)
     assert frames == [0, 3, 6, 9]
+
+
+def test_no_track_starts_on_the_leader_or_within_its_margin() -> None:
+    """The leader's box (an orange 60 x 50 px rectangle on a texture) grown by
+    leader_margin_px (10) on every side is kept free of new tracks: its edges' strong corners
+    just outside it are left alone too."""
+    import cv2
+
+    from vision.estimator import EstimatorConfig, LoomEstimator
+    from vision.leader import LeaderAppearance
+
+    gray = _shift(_texture_image(3), 0, 0)
+    rgb = cv2.cvtColor(gray, cv2.COLOR_GRAY2RGB)
+    x, y, w, h, m = 120, 80, 60, 50, 10
+    rgb[y:y + h, x:x + w] = (255, 80, 0)
+    est = LoomEstimator(Intr(), "forward", leader=LeaderAppearance(),
+                        config=EstimatorConfig(leader_margin_px=m))
+    est.update(rgb, Odo(0.0, 1.0, 0.0))
+    assert est.last.leader_blob is not None and est.last.leader_blob.bbox == (x, y, w, h)
+    u, v = est.tracker.table.points.T
+    assert len(u) >= 100
+    inside = (u >= x - m) & (u < x + w + m) & (v >= y - m) & (v < y + h + m)
+    assert not inside.any()
+    # (without the margin, corners do start in that band: the check has something to catch)
+    bare = LoomEstimator(Intr(), "forward", leader=LeaderAppearance(),
+                         config=EstimatorConfig(leader_margin_px=0))
+    bare.update(rgb, Odo(0.0, 1.0, 0.0))
+    u, v = bare.tracker.table.points.T
+    assert ((u >= x - m) & (u < x + w + m) & (v >= y - m) & (v < y + h + m)).any()

@@ -479,6 +479,12 @@ def test_region_votes_follow_the_image_columns() -> None:
     assert abs(left.loom - 0.4) < 0.03 and abs(right.loom - 1.5) < 0.06
     assert left.support >= 35 and right.support >= 35
     assert len(vote_regions(u, lam, 320, 8)) == 8
+    # columns on or past the image's border (a point tracked to u = 320 of a 320 px image)
+    # count in the strip at that border: three votes each, enough for a regular vote
+    left, right = vote_regions([-5.0, 0.0, 1.0, 319.9, 320.0, 330.0],
+                               [0.4, 0.4, 0.4, 1.5, 1.5, 1.5], 320, 2)
+    assert (left.valid, left.fallback, left.support, left.loom) == (True, False, 3, 0.4)
+    assert (right.valid, right.fallback, right.support, right.loom) == (True, False, 3, 1.5)
 
 
 # --- leader -----------------------------------------------------------------------------------
@@ -775,9 +781,11 @@ def test_a_history_shorter_than_the_fit_window_is_reported_once(corridor_scene, 
 
 
 @pytest.mark.parametrize("rate_hz, warns", [(30.0, False), (60.0, False), (85.0, False),
-                                            (90.0, True)])
+                                            (88.0, False), (90.0, True)])
 def test_the_default_history_spans_the_default_window_up_to_85_hz(rate_hz, warns, caplog) -> None:
-    """Cameras log at 30 or 60 Hz: the default settings must not cut their fits short."""
+    """Cameras log at 30 or 60 Hz: the default settings must not cut their fits short. The 24
+    frames hold every frame of the 0.27 s window while the 25th back, 24 intervals old, is
+    outside it: at 88 Hz 24/88 = 0.273 s (no warning), at 90 Hz 24/90 = 0.267 s (warned)."""
     from vision.estimator import LoomEstimator
 
     est = LoomEstimator(Intr(), "forward")
@@ -786,3 +794,384 @@ def test_the_default_history_spans_the_default_window_up_to_85_hz(rate_hz, warns
         for k in range(40):
             est.update(img, Odo(k / rate_hz, 1.0, 0.0))
     assert bool(caplog.records) == warns
+    if warns:  # frames 0 ... 24 intervals back lie inside the window: 25 of them
+        assert caplog.records[0].getMessage().endswith("vision.tracker.history to at least 25")
+
+
+def test_a_history_holding_the_whole_window_is_not_reported(corridor_scene, caplog) -> None:
+    """At 88 Hz the default 24 frames span 0.261 s, less than the 0.27 s window, but the next
+    frame back would be 0.273 s old: the fits are not cut (the percepts equal those of a
+    history twice as long), so nothing is reported. The estimator used to warn and ask for
+    25 frames, half a frame interval being its margin."""
+    with caplog.at_level(logging.WARNING, logger="vision.estimator"):
+        default = _percept_taus(corridor_scene, 36, 88.0, 0.27, 24)
+        longer = _percept_taus(corridor_scene, 36, 88.0, 0.27, 48)
+    assert not caplog.records
+    assert default == longer and default[-1]
+
+
+# --- leader: detection and the tracker on blobs made by hand -----------------------------------
+
+def _hsv_frame(blobs, shape=(120, 160)) -> np.ndarray:
+    """An RGB frame of dark grey with rectangles ``(x, y, w, h, (hue, sat, val))`` painted in
+    OpenCV HSV."""
+    import cv2
+
+    hsv = np.zeros((*shape, 3), np.uint8)
+    hsv[..., 2] = 60
+    for x, y, w, h, colour in blobs:
+        hsv[y:y + h, x:x + w] = colour
+    return cv2.cvtColor(hsv, cv2.COLOR_HSV2RGB)
+
+
+def test_leader_detector_thresholds_pick_the_largest_leader_coloured_blob() -> None:
+    """Hue 0-14 with saturation >= 170 and value >= 90: a saturated but darker orange
+    (S 200, V 120) is the leader; a larger pale one (S 120, V 255) and a larger yellow one
+    (hue 30) are not; of two leader-coloured blobs the larger wins."""
+    from vision.leader import LeaderAppearance, LeaderDetector
+
+    det = LeaderDetector(LeaderAppearance(hue_ranges=((0, 14),), min_saturation=170,
+                                          min_value=90, min_area_px=12))
+    frame = _hsv_frame([(10, 10, 20, 20, (5, 200, 120)), (60, 20, 40, 40, (5, 120, 255)),
+                        (110, 60, 40, 40, (30, 255, 255))])
+    blob = det.detect(frame)
+    assert blob is not None and blob.bbox == (10, 10, 20, 20) and blob.area == 400
+    two = det.detect(_hsv_frame([(10, 10, 10, 10, (8, 255, 200)),
+                                 (60, 40, 20, 30, (8, 255, 200))]))
+    assert two.bbox == (60, 40, 20, 30) and two.centroid == pytest.approx((69.5, 54.5))
+    assert det.detect(_hsv_frame([(60, 20, 40, 40, (5, 120, 255))])) is None
+
+
+def test_leader_height_is_a_high_percentile_of_the_column_heights_not_the_tallest() -> None:
+    """A face 20 columns wide and 10 px tall with one 30 px column (an antenna, a reflection)
+    beside it: the 80th percentile of the 21 column heights is 10 px; the tallest would be 30."""
+    from vision.leader import LeaderAppearance, LeaderConfig, LeaderDetector
+
+    det = LeaderDetector(LeaderAppearance(), LeaderConfig(height_percentile=80.0))
+    blob = det.detect(_hsv_frame([(40, 50, 20, 10, (5, 255, 255)),
+                                  (60, 30, 1, 30, (5, 255, 255))]))
+    assert blob.bbox == (40, 30, 21, 30) and blob.height_px == 10.0
+
+
+@pytest.mark.parametrize(("x", "y", "border"), [(0, 50, True), (140, 50, True), (70, 0, True),
+                                                (70, 100, True), (1, 1, False),
+                                                (139, 99, False)])
+def test_leader_blob_touching_any_image_border_is_flagged(x, y, border) -> None:
+    """A 20 x 20 blob in a 160 x 120 frame touches the border at x = 0, x + w = 160, y = 0 or
+    y + h = 120; one pixel in from each it does not."""
+    from vision.leader import LeaderAppearance, LeaderDetector
+
+    blob = LeaderDetector(LeaderAppearance()).detect(_hsv_frame([(x, y, 20, 20,
+                                                                  (5, 255, 255))]))
+    assert blob.bbox == (x, y, 20, 20) and blob.touches_border is border
+
+
+def _leader_track(view, app, config, leader_at, n: int = 15, v_f: float = 1.0,
+                  omega: float = 0.2, rate_hz: float = 30.0):
+    """Feed a LeaderTracker the blob a pinhole camera (worked here: u = cx - fx c / z,
+    h = fy H / z with z the depth along the level forward axis) sees of the leader's face,
+    for a follower on an exact arc (v_f, omega) from the origin; ``leader_at(t)`` gives the
+    leader's body origin and heading. Returns the last percept and the truth there."""
+    from vision.geometry import truth_leader_percept
+    from vision.leader import LeaderBlob, LeaderTracker
+
+    tracker = LeaderTracker(view, app, config)
+    d_x, d_y, _ = view.offset_m
+    for k in range(n):
+        t = k / rate_hz
+        th = omega * t
+        r_f = np.array([v_f / omega * math.sin(th), v_f / omega * (1.0 - math.cos(th))])
+        x_f = np.array([math.cos(th), math.sin(th)])
+        y_f = np.array([-x_f[1], x_f[0]])
+        r_l, th_l, v_l = leader_at(t)
+        x_l = np.array([math.cos(th_l), math.sin(th_l)])
+        face = r_l - app.face_to_origin_m * x_l
+        a, c = float((face - r_f) @ x_f), float((face - r_f) @ y_f)
+        z = a - d_x
+        blob = LeaderBlob((100, 100, 10, 10), (view.cx - view.fx * (c - d_y) / z, view.cy),
+                          view.fy * app.height_m / z, 100, False)
+        p = tracker.update(blob, t, v_f, omega, (float(r_f[0]), float(r_f[1]), th))
+    return p, truth_leader_percept(r_f, x_f, v_f, r_l, x_l, v_l, yaw_rate_f=omega)
+
+
+def _leader_view():
+    from vision.leader import LeaderAppearance, LeaderConfig
+    from vision.view import CameraView
+
+    # fx != fy: the range comes from the face's height, so from fy (and the bearing from fx)
+    view = CameraView(300.0, 250.0, 160.0, 120.0, 320, 240, "forward", (0.2, 0.05, 0.15))
+    return view, LeaderAppearance(height_m=0.24, face_to_origin_m=0.12), LeaderConfig(
+        window_s=0.4, min_frames=5, min_leader_speed=0.05)
+
+
+def test_leader_percept_from_exact_blobs_is_the_true_geometry() -> None:
+    """Exact blobs of a leader driving straight at 1.2 m/s, heading 0.15 rad, while the
+    follower turns at 0.2 rad/s: α, r_x, r_y (the body origin, face_to_origin_m ahead of the
+    face along x_l), bearing, body-frame bearing rate and virtual loom are the truth's."""
+    view, app, cfg = _leader_view()
+    th_l, v_l = 0.15, 1.2
+
+    def leader_at(t):
+        return np.array([2.5, 0.3]) + v_l * t * np.array([math.cos(th_l), math.sin(th_l)]), \
+            th_l, v_l
+
+    p, truth = _leader_track(view, app, cfg, leader_at)
+    assert p.valid and p.reason == ""
+    for name in ("alpha", "r_x", "r_y", "bearing", "bearing_rate", "virtual_loom"):
+        assert getattr(p, name) == pytest.approx(getattr(truth, name), abs=1e-6), name
+    assert p.virtual_loom_valid == truth.virtual_loom_valid
+
+
+def test_leader_heading_needs_min_leader_speed_and_forgets_beyond_the_window() -> None:
+    """A leader creeping at 0.03 m/s (below min_leader_speed 0.05) has no heading; at
+    0.08 m/s it has. One that turned from 0.15 to -0.2 rad at t = 0.3 s is seen with its new
+    heading exactly once the window (0.4 s) holds only frames after the turn."""
+    view, app, cfg = _leader_view()
+    for v_l, valid in ((0.03, False), (0.08, True)):
+        p, truth = _leader_track(view, app, cfg, lambda t, v=v_l: (
+            np.array([2.5, 0.3]) + v * t * np.array([1.0, 0.0]), 0.0, v))
+        assert p.valid is valid and (valid or "not moving" in p.reason)
+    turn_t, v_l = 0.3, 1.0
+    corner = np.array([2.5, 0.3]) + v_l * turn_t * np.array([math.cos(0.15), math.sin(0.15)])
+
+    def turning(t):
+        if t < turn_t:
+            return np.array([2.5, 0.3]) + v_l * t * np.array([math.cos(0.15),
+                                                              math.sin(0.15)]), 0.15, v_l
+        return corner + v_l * (t - turn_t) * np.array([math.cos(-0.2), math.sin(-0.2)]), \
+            -0.2, v_l
+
+    n = 24  # the last frame at 23/30 s: the window from 0.367 s holds only frames after 0.3 s
+    p, truth = _leader_track(view, app, cfg, turning, n=n)
+    assert (n - 1) / 30 - cfg.window_s > turn_t
+    assert p.valid and p.alpha == pytest.approx(truth.alpha, abs=1e-6)
+    assert p.r_x == pytest.approx(truth.r_x, abs=1e-6)
+
+
+# --- landmark association on tracks placed by hand ------------------------------------------
+
+LM_FX, LM_CAM = 277.0, (0.2, 0.0, 0.3)
+
+
+def _lm_view():
+    from vision.view import CameraView
+
+    return CameraView(LM_FX, LM_FX, 159.5, 119.5, 320, 240, "forward", LM_CAM)
+
+
+def _bearing_tracks(bearing_deg, q=0.0, loom=1.0 / 3.0):
+    """Voting tracks at camera bearings ``bearing_deg`` (positive left) and vertical offsets
+    ``q`` (px, positive up), every one with loom ``loom``."""
+    from vision.loom import VALID, TrackLoom
+
+    eta = np.radians(np.asarray(bearing_deg, float))
+    n = len(eta)
+    z = np.zeros(n)
+    u = 159.5 - LM_FX * np.tan(eta)
+    return TrackLoom(np.arange(n), np.column_stack([u, np.full(n, 119.5)]).astype(np.float32),
+                     eta, z, np.broadcast_to(np.asarray(q, float), (n,)).copy(), z, z,
+                     np.full(n, 1.0 / loom), np.full(n, loom), z, np.zeros(n, bool),
+                     np.full(n, VALID, np.int8), z, np.ones(n, bool), z, np.ones(n, bool))
+
+
+def _associate(landmarks, tracks, bearing_std=None, **config):
+    from vision.landmarks import LandmarkAssociator, LandmarkConfig, parse_landmarks
+    from vision.voting import VotingConfig
+
+    assoc = LandmarkAssociator(_lm_view(), parse_landmarks(landmarks),
+                               VotingConfig(min_support=3), LandmarkConfig(**config))
+    return assoc.percepts(tracks, (0.0, 0.0, 0.0), 1.0, bearing_std)
+
+
+def test_a_trunk_collects_the_tracks_on_its_whole_silhouette() -> None:
+    """A trunk of radius 0.3 m 3 m ahead of the camera spans asin(0.1) = 5.74 deg either
+    side: tracks at +-4 and +-5 deg lie on it, though beyond the 1.5 deg window."""
+    p, votes = _associate({"t": (3.2, 0.0, 0.3)}, _bearing_tracks([-5.0, -4.0, 4.0, 5.0]),
+                          window_deg=1.5)
+    assert p["t"].valid and p["t"].support == 4
+    assert votes[0].half_width == pytest.approx(math.asin(0.1), abs=1e-12)
+
+
+def test_a_nearer_trunk_claims_the_tracks_and_hides_the_one_behind() -> None:
+    """Two trunks on one bearing, 3 m and 6 m ahead of the camera: the tracks at +-1, +-2 and
+    +-4 deg lie on the near one's silhouette (5.74 deg), so it takes all six and the far one,
+    hidden behind it, gets none."""
+    p, _ = _associate({"far": (6.2, 0.0, 0.3), "near": (3.2, 0.0, 0.3)},
+                      _bearing_tracks([-4.0, -2.0, -1.0, 1.0, 2.0, 4.0]))
+    assert p["near"].valid and p["near"].support == 6
+    assert not p["far"].valid and p["far"].reason == "no tracks on the landmark"
+
+
+def test_tracks_on_the_ground_in_front_of_a_landmark_are_left_out() -> None:
+    """The camera 0.3 m above the ground sees the ground 3 m ahead at q = -f 0.3 / 3 =
+    -27.7 px (pinhole): tracks there (the foot of a pole 3 m ahead) count; tracks 5 px lower
+    are ground nearer than the pole and do not."""
+    q_foot = -LM_FX * LM_CAM[2] / 3.0
+    foot, _ = _associate({"pole": (3.2, 0.0)}, _bearing_tracks([-0.5, 0.0, 0.5], q=q_foot))
+    assert foot["pole"].valid and foot["pole"].support == 3
+    ground, _ = _associate({"pole": (3.2, 0.0)}, _bearing_tracks([-0.5, 0.0, 0.5],
+                                                                q=q_foot - 5.0))
+    assert not ground["pole"].valid and ground["pole"].reason == "no tracks on the landmark"
+    off, _ = _associate({"pole": (3.2, 0.0)}, _bearing_tracks([-0.5, 0.0, 0.5],
+                                                             q=q_foot - 5.0), ground_cut=False)
+    assert off["pole"].valid
+
+
+def test_an_uncertain_pose_widens_the_search_to_gate_sigma_deviations() -> None:
+    """A pole predicted straight ahead with a bearing uncertainty of 2 deg: the search reaches
+    gate_sigma (3) x 2 = 6 deg, where the image shows three tracks at 5 - 5.4 deg; the
+    landmark is measured there (the middle of their extent, 5.2 deg). Certain, it is not."""
+    tracks = _bearing_tracks([5.0, 5.2, 5.4])
+    p, votes = _associate({"pole": (3.2, 0.0)}, tracks, bearing_std=[math.radians(2.0)],
+                          gate_sigma=3.0, window_deg=1.5)
+    assert p["pole"].valid and p["pole"].support == 3
+    assert votes[0].measured_bearing == pytest.approx(math.radians(5.2), abs=1e-9)
+    certain, _ = _associate({"pole": (3.2, 0.0)}, tracks, gate_sigma=3.0, window_deg=1.5)
+    assert not certain["pole"].valid
+
+
+def test_landmarks_near_the_image_edge_or_too_far_are_not_measured() -> None:
+    """The 320 px camera with f = 277 px sees atan(160 / 277) = 30 deg either side: with an
+    edge margin of 10 deg a landmark 25 deg right is out of view, one 15 deg right in view;
+    beyond max_range_m (15 m) one 20 m ahead is out of range, one 10 m ahead is not."""
+    def at(bearing_deg: float, rho: float = 3.0) -> tuple[float, float]:
+        e = math.radians(bearing_deg)
+        return (LM_CAM[0] + rho * math.cos(e), rho * math.sin(e))
+
+    p, votes = _associate({"edge": at(-25.0), "inside": at(-15.0), "far": at(0.0, 20.0),
+                           "near": at(0.0, 10.0)}, _bearing_tracks([]), edge_margin_deg=10.0,
+                          max_range_m=15.0)
+    assert (p["edge"].reason, votes[0].in_view) == ("out of view", False)
+    assert votes[1].in_view and p["inside"].reason == "no tracks on the landmark"
+    assert p["far"].reason == "out of range" and not p["far"].valid
+    assert p["near"].reason == "no tracks on the landmark"
+
+
+# --- the tracker's bookkeeping: ages, lost tracks, re-detection -----------------------------
+
+def _occlusion_run(occluded, reveal: int, step_px: float = 0.3, lost_frames: int = 3,
+                   extra_px: float = 0.0, **config):
+    """Frames of one texture moving ``step_px`` per frame along +x (plus ``extra_px`` more at
+    frame ``reveal``, the last), a dark pole over columns 100-220 in the frames ``occluded``.
+    Returns the tracks seen just before the first occluded frame, the ids it lost, and the
+    last frame's table."""
+    from vision.tracks import Tracker, TrackerConfig
+
+    base = _texture_image(6)
+    tr = Tracker(TrackerConfig(lost_frames=lost_frames, **config))
+    first = min(occluded)
+    for k in range(reveal + 1):
+        img = _shift(base, step_px * k + (extra_px if k == reveal else 0.0), 0)
+        if k in occluded:
+            img = img.copy()
+            img[:, 100:220] = 0
+        tab = tr.update(img, k / 30)
+        if k == first - 1:
+            before = {int(i): (p.copy(), int(a)) for i, p, a in zip(tab.ids, tab.points,
+                                                                    tab.age, strict=True)}
+        if k == first:
+            lost = set(before) - set(tab.ids.tolist())
+    return before, lost, tab
+
+
+def _revived(lost, tab) -> list[int]:
+    return [i for i in tab.ids[tab.reassociated].tolist() if i in lost]
+
+
+def test_a_lost_track_waits_lost_frames_and_keeps_counting_its_age() -> None:
+    """Tracks last seen in frame 2 and hidden in frames 3 and 4 come back in frame 5, 3
+    frames later: within lost_frames = 3, so they are re-associated, their age the frames in
+    which they were observed (frames 0-2, then 5); hidden one frame longer they are not."""
+    before, lost, tab = _occlusion_run({3, 4}, 5, lost_frames=3)
+    back = _revived(lost, tab)
+    assert len(lost) >= 20 and len(back) >= 0.2 * len(lost)
+    age = dict(zip(tab.ids.tolist(), tab.age.tolist(), strict=True))
+    assert all(age[i] == before[i][1] + 1 for i in back)
+    _, lost, tab = _occlusion_run({3, 4, 5}, 6, lost_frames=3)
+    assert len(lost) >= 20 and not _revived(lost, tab)
+
+
+def test_a_track_lost_right_after_its_detection_is_not_kept_for_reassociation() -> None:
+    """reassoc_min_age = 2: tracks detected in frame 0 and lost in frame 1 (observed once)
+    are not re-associated when they reappear; lost in frame 2 (observed twice) they are."""
+    _, lost, tab = _occlusion_run({1}, 2, reassoc_min_age=2)
+    assert len(lost) >= 20 and not _revived(lost, tab)
+    _, lost, tab = _occlusion_run({2}, 3, reassoc_min_age=2)
+    assert len(lost) >= 20 and _revived(lost, tab)
+
+
+def test_a_lost_track_is_looked_for_where_its_motion_takes_it_meanwhile() -> None:
+    """At 4 px per frame, tracks last seen in frame 2 are 12 px further in frame 5 (not the
+    4 px of one frame's motion, beyond the search radius of 3 px + 1 px per frame lost); and
+    when the scene also jumps 4.5 px more, the radius grown to 6 px still finds them."""
+    for extra in (0.0, 4.5):
+        before, lost, tab = _occlusion_run({3, 4}, 5, step_px=4.0, extra_px=extra)
+        back = _revived(lost, tab)
+        assert len(lost) >= 20 and len(back) >= 0.2 * len(lost), extra
+        pos = dict(zip(tab.ids.tolist(), tab.points.tolist(), strict=True))
+        err = [np.hypot(*(np.asarray(pos[i]) - before[i][0] - (12.0 + extra, 0.0)))
+               for i in back]
+        assert max(err) < 0.3, extra
+
+
+def test_tracks_are_retired_after_max_age_frames() -> None:
+    """max_age = 5: no track is ever older than 5 frames, so the first frame's tracks, which
+    the smooth motion would keep, are all gone by the seventh frame."""
+    from vision.tracks import Tracker, TrackerConfig
+
+    base = _texture_image(3)
+    tr = Tracker(TrackerConfig(max_age=5))
+    first = set(tr.update(_shift(base, 0, 0), 0.0).ids.tolist())
+    for k in range(1, 9):
+        tab = tr.update(_shift(base, 0.3 * k, 0.0), k / 30)
+        assert tab.age.max() <= 5
+    assert not first & set(tab.ids.tolist())
+
+
+def test_detection_tops_up_every_redetect_every_frames() -> None:
+    """With more tracks than min_tracks and room left under max_tracks, new keypoints are
+    looked for every redetect_every (3) frames: in frames 0, 3, 6 and 9."""
+    from vision.tracks import Tracker, TrackerConfig
+
+    base = _texture_image(3)
+    tr = Tracker(TrackerConfig(max_tracks=1000, min_tracks=1, redetect_every=3))
+    frames = []
+    detect = tr._detect
+
+    def recording(*args, **kwargs):
+        frames.append(tr._frame)
+        return detect(*args, **kwargs)
+
+    tr._detect = recording
+    for k in range(11):
+        tr.update(_shift(base, 0.3 * k, 0.0), k / 30)
+    assert frames == [0, 3, 6, 9]
+
+
+def test_no_track_starts_on_the_leader_or_within_its_margin() -> None:
+    """The leader's box (an orange 60 x 50 px rectangle on a texture) grown by
+    leader_margin_px (10) on every side is kept free of new tracks: its edges' strong corners
+    just outside it are left alone too."""
+    import cv2
+
+    from vision.estimator import EstimatorConfig, LoomEstimator
+    from vision.leader import LeaderAppearance
+
+    gray = _shift(_texture_image(3), 0, 0)
+    rgb = cv2.cvtColor(gray, cv2.COLOR_GRAY2RGB)
+    x, y, w, h, m = 120, 80, 60, 50, 10
+    rgb[y:y + h, x:x + w] = (255, 80, 0)
+    est = LoomEstimator(Intr(), "forward", leader=LeaderAppearance(),
+                        config=EstimatorConfig(leader_margin_px=m))
+    est.update(rgb, Odo(0.0, 1.0, 0.0))
+    assert est.last.leader_blob is not None and est.last.leader_blob.bbox == (x, y, w, h)
+    u, v = est.tracker.table.points.T
+    assert len(u) >= 100
+    inside = (u >= x - m) & (u < x + w + m) & (v >= y - m) & (v < y + h + m)
+    assert not inside.any()
+    # (without the margin, corners do start in that band: the check has something to catch)
+    bare = LoomEstimator(Intr(), "forward", leader=LeaderAppearance(),
+                         config=EstimatorConfig(leader_margin_px=0))
+    bare.update(rgb, Odo(0.0, 1.0, 0.0))
+    u, v = bare.tracker.table.points.T
+    assert ((u >= x - m) & (u < x + w + m) & (v >= y - m) & (v < y + h + m)).any()

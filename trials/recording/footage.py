@@ -37,8 +37,9 @@ column                required  meaning
 ====================  ========  =====================================================
 
 Without ``x, y, theta`` the pose is integrated from ``v`` and ``omega`` along exact arcs from
-``(0, 0, 0)``, each row's ``v`` and ``omega`` held until the next row's time. Values at frame times are linearly interpolated (``theta`` unwrapped first);
-frames outside the odometry's time span are skipped with a warning.
+``(0, 0, 0)``, each row's ``v`` and ``omega`` held until the next row's time. Values at frame
+times are linearly interpolated (``theta`` unwrapped first); frames outside the odometry's
+time span are skipped with a warning.
 """
 
 from __future__ import annotations

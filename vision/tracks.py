@@ -73,7 +73,8 @@ class TrackerConfig:
         redetect_every: also top up every this many frames while below ``max_tracks``.
         history: frames of pixel history kept per track. It must span the loom fit window
             (``vision.loom.LoomConfig.fit_window_s``), else the fits are cut to the history
-            and the estimator warns once: 24 frames span the default 0.27 s up to 85 Hz.
+            and the estimator warns once: 24 frames hold every frame of the default 0.27 s
+            below 88.9 Hz (``floor(fit_window_s * rate) + 1`` frames).
         max_age: tracks observed in more frames than this are retired.
         win_px: Lucas-Kanade window (odd, px).
         levels: pyramid levels above the base image.

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 from pathlib import Path
 
@@ -45,22 +46,22 @@ def run(args: argparse.Namespace) -> int:
     target = {"collision_target": args.collision_target}
     total = args.seeds + len(noise_levels(args.noise)) * args.noise_seeds
     bar = BatchProgress("loomlab paper", unit="populations", failures=False)
-    count = [0]
+    finished = itertools.count(1)
 
     def done() -> None:
-        count[0] += 1
-        bar(count[0], 0, total)
+        bar(next(finished), 0, total)
 
     try:
         runs = run_seeds(world, range(args.seeds), done=done, **target)
+        noise = (noise_rows(world, args.noise, range(args.noise_seeds), done=done, **target)
+                 if args.noise else [])
     except NoVehicleAtGoal as exc:  # paper analyses the vehicles at the goal (no --select)
         raise ValueError(f"world {world.name!r}: no vehicle of a population reached the goal "
                          f"({exc.counts}); the paper's path statistics are those of the "
                          "vehicles that do") from None
+    finally:
+        bar.close()  # end the bar's line before any error or the table
     rows = paper_rows(runs)
-    noise = (noise_rows(world, args.noise, range(args.noise_seeds), done=done, **target)
-             if args.noise else [])
-    bar.close()
     md = to_markdown(rows, noise, args.seeds)
     out = Path(args.out)
     atomic_write_text(out / "paper.json", json.dumps({"rows": rows, "noise": noise,

@@ -305,3 +305,39 @@ def test_odometry_update_many_is_n_updates_bit_for_bit() -> None:
         a.update(0.031, 0.029, 1 / 240)
     b.update_many(0.031, 0.029, 1 / 240, 13)
     assert a.reading == b.reading
+
+
+def test_ramp_toward_a_reverse_target_limits_the_larger_decrease() -> None:
+    """Slowing down and reversing is limited as much as speeding up: the peak of the remaining
+    change is its magnitude (hand-computed setpoints, accel 60 rad/s^2 over 0.1 s = 6 rad/s)."""
+    ramp = WheelRamp(DriveLimits(max_wheel_accel_rad_s2=60.0), initial=(10.0, 10.0))
+    ramp.set_target(-10.0, 0.0)
+    got = []
+    for _ in range(4):
+        got.append(ramp.advance(0.1))
+        assert ramp.limited is (len(got) < 4)
+    # left has 20 to go, right 10: left moves 6 per step, right half that
+    np.testing.assert_allclose(got, [(4.0, 7.0), (-2.0, 4.0), (-8.0, 1.0), (-10.0, 0.0)],
+                               atol=1e-12)
+
+
+def test_ramp_that_reaches_its_target_in_exactly_one_step_is_not_limited() -> None:
+    """A change of exactly ``max_wheel_accel_rad_s2 * dt`` is allowed in one step (60 * 0.5 =
+    30 rad/s, exact in binary): the target is reached and the ramp did not hold it back."""
+    ramp = WheelRamp(DriveLimits(max_wheel_accel_rad_s2=60.0))
+    ramp.set_target(30.0, -15.0)
+    assert ramp.advance(0.5) == (30.0, -15.0)
+    assert ramp.limited is False and not ramp.moving
+
+
+def test_wheel_command_in_reverse_reports_the_curvature_of_its_path() -> None:
+    """Wheels (-10, -5) rad/s: backing up at v = r (wl + wr) / 2 = -0.375 m/s while turning
+    left at ω = r (wr - wl) / b = 0.8333 rad/s, i.e. curvature ω / v = -2.2222 1/m (hand values
+    for r = 0.05 m, b = 0.30 m); the forward mapping of that (v, u) gives the wheels back."""
+    rover = KinematicRover(spec=SPEC)
+    assert (SPEC.wheel_radius, SPEC.track_width) == (0.05, 0.30)
+    report = rover.command_wheels(-10.0, -5.0)
+    assert report.v_requested == pytest.approx(-0.375, abs=1e-12)
+    assert report.u_requested == pytest.approx(-0.8333333333333334 / 0.375, abs=1e-9)
+    wl, wr = rover.drive.wheel_speeds(report.v_requested, report.u_requested)
+    assert (float(wl), float(wr)) == pytest.approx((-10.0, -5.0), abs=1e-9)

@@ -396,3 +396,50 @@ def test_leader_colour_is_segmentable_and_absent_from_worlds() -> None:
         assert band[~mask].mean() < 1e-3  # ...and almost nothing else is
     finally:
         pb.disconnect(physicsClientId=c)
+
+
+def test_in_image_is_the_half_open_pixel_area() -> None:
+    """Pixel ``j`` covers ``[j - 1/2, j + 1/2)``: a 320x240 image spans ``[-0.5, 319.5)`` by
+    ``[-0.5, 239.5)``, the left/top edges in, the right/bottom edges out (hand-placed points)."""
+    k = CameraIntrinsics.from_fov(320, 240)
+    pts = [[-0.5, -0.5], [319.499, 239.499], [319.5, 100.0], [100.0, 239.5],
+           [-0.501, 100.0], [100.0, -0.501], [np.nan, 10.0]]
+    assert k.in_image(pts).tolist() == [True, True, False, False, False, False, False]
+    # the same as "rounds to a pixel index in range" (floor(u + 1/2) in 0..W-1)
+    rng = np.random.default_rng(5)
+    q = rng.uniform(-2.0, 322.0, size=(2000, 2)) * [1.0, 240.0 / 320.0]
+    q[:50] = np.round(q[:50]) - 0.5  # exactly on pixel edges
+    idx = np.floor(q + 0.5)
+    want = (idx[:, 0] >= 0) & (idx[:, 0] <= 319) & (idx[:, 1] >= 0) & (idx[:, 1] <= 239)
+    assert np.array_equal(k.in_image(q), want)
+
+
+def test_vertical_fov_uses_fy_and_the_image_height() -> None:
+    """With fx != fy, the vertical field of view is the angle between the rays through the top
+    and bottom image edges: points at that half-angle above and below the axis project onto
+    v = -0.5 and v = height - 0.5."""
+    k = CameraIntrinsics(640, 480, fx=500.0, fy=250.0, cx=319.5, cy=239.5)
+    half = math.radians(k.vfov_deg) / 2.0
+    v = k.project([[0.0, -math.tan(half), 1.0], [0.0, math.tan(half), 1.0]])[:, 1]
+    np.testing.assert_allclose(v, [-0.5, 479.5], atol=1e-9)
+    assert k.vfov_deg == pytest.approx(87.66172, abs=1e-4)  # 2 atan(240 / 250), hand value
+    h = math.radians(k.hfov_deg) / 2.0
+    assert k.project([0.0 + math.tan(h), 0.0, 1.0])[0] == pytest.approx(639.5, abs=1e-9)
+
+
+def test_pose_interpolation_takes_the_short_way_round() -> None:
+    """Between headings 170 and -170 degrees the short way crosses 180 (20 degrees), not 0
+    (340): the midpoint faces -x; a quaternion and its negative (the same rotation) interpolate
+    to that rotation at every fraction."""
+    a = RigidPose.from_planar(0.0, 0.0, math.radians(170.0))
+    b = RigidPose.from_planar(2.0, 0.0, math.radians(-170.0))
+    mid = a.interpolate(b, 0.5)
+    np.testing.assert_allclose(mid.position, [1.0, 0.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(mid.rotation[:, 0], [-1.0, 0.0, 0.0], atol=1e-12)
+    quarter = a.interpolate(b, 0.25)
+    heading = math.degrees(math.atan2(quarter.rotation[1, 0], quarter.rotation[0, 0]))
+    assert heading == pytest.approx(175.0, abs=1e-9)
+    c = RigidPose.from_planar(0.0, 0.0, math.radians(60.0))
+    neg = RigidPose(c.position, -c.quaternion)
+    for s in (0.25, 0.5, 0.75):
+        np.testing.assert_allclose(c.interpolate(neg, s).rotation, c.rotation, atol=1e-12)

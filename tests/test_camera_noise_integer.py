@@ -100,3 +100,35 @@ def test_out_of_range_std_is_refused() -> None:
     img = np.full((4, 4, 3), 100, np.uint8)  # a huge std falls back to float normals
     out = apply_photometric_noise(img, CameraNoise(pixel_std=5000.0), np.random.default_rng(0))
     assert out.dtype == np.uint8 and np.isin(out, (0, 255)).mean() > 0.9
+
+
+def test_brightness_jitter_is_kept_when_pixel_noise_is_on_too() -> None:
+    """A uint8 frame with both brightness jitter and pixel noise gets both: the per-frame gain
+    of a flat 100 image has the configured spread (numpy statistics of 400 frames) and the
+    pixels around each frame's mean keep the pixel noise (std sqrt(1 + 1/12) with rounding)."""
+    img = np.full((8, 8, 3), 100, dtype=np.uint8)
+    noise = CameraNoise(pixel_std=1.0, brightness_jitter=0.2)
+    rng = np.random.default_rng(11)
+    frames = np.stack([apply_photometric_noise(img, noise, rng) for _ in range(400)])
+    means = frames.reshape(400, -1).astype(float).mean(axis=1)
+    assert np.std(means / 100.0) == pytest.approx(0.2, abs=0.025)
+    assert np.mean(means) == pytest.approx(100.0, abs=3.0)
+    within = frames.reshape(400, -1).astype(float) - means[:, None]
+    assert np.std(within) == pytest.approx(np.sqrt(1.0 + 1.0 / 12.0), rel=0.1)
+
+
+def test_a_negative_brightness_gain_is_a_black_frame() -> None:
+    """The gain ``1 + jitter z`` is clipped at zero, not folded: with jitter 2 a frame is black
+    when ``z <= -1/2``, with probability Phi(-1/2) (scipy), and the brightest frames are not
+    mirrored dark ones (2000 frames of a flat 100 image, no pixel noise)."""
+    img = np.full((2, 2, 3), 100, dtype=np.uint8)
+    noise = CameraNoise(brightness_jitter=2.0)
+    rng = np.random.default_rng(12)
+    frames = np.stack([apply_photometric_noise(img, noise, rng) for _ in range(2000)])
+    level = frames.reshape(2000, -1)
+    assert np.all(level == level[:, :1])  # one gain per frame
+    black = np.mean(level[:, 0] == 0)
+    assert black == pytest.approx(stats.norm.cdf(-0.5), abs=0.04)
+    # gain in (0, 1/2) happens for z in (-1/2, -1/4): Phi(-1/4) - Phi(-1/2) (not twice it)
+    dim = np.mean((level[:, 0] > 0) & (level[:, 0] < 50))
+    assert dim == pytest.approx(stats.norm.cdf(-0.25) - stats.norm.cdf(-0.5), abs=0.03)

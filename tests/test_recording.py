@@ -296,3 +296,32 @@ def test_info_cli_reports_channels_and_metadata(png_recording,
     row = next(line.split() for line in text.splitlines()
                if line.startswith("/follower/odometry "))
     assert row[-2:] == [f"{odometry_times[0]:.3f}", f"{odometry_times[-1]:.3f}"]
+
+
+def test_camera_size_limit_of_the_trial_metadata(png_recording) -> None:
+    """A recorded ``/trial/meta`` conforms; a camera of exactly 4096 x 4096 pixels (the limit
+    docs/recording.md states) is allowed,
+    one pixel row or column more (or the same count in a long strip) is refused naming the
+    camera; a schema loomlab does not know is never checked."""
+    from trials.recording.validate import message_problem
+
+    path, _ = png_recording
+    with open(path, "rb") as fh:
+        (raw,) = [m.data for _, c, m in make_reader(fh).iter_messages(topics=["/trial/meta"])]
+    meta = json.loads(raw)
+    assert message_problem("loomlab.TrialMeta", meta) is None
+    (name,) = meta["cameras"]
+    cam = meta["cameras"][name]
+    for (w, h), refused in (((4096, 4096), False), ((4097, 4096), True), ((4096, 4097), True),
+                            ((2 ** 24, 1), False), ((2 ** 24 + 1, 1), True),
+                            ((8192, 8192), True)):
+        cam["width"], cam["height"] = w, h
+        problem = message_problem("loomlab.TrialMeta", meta)
+        if refused:
+            assert problem is not None and problem.startswith(f"field $.cameras.{name}: a "
+                                                              f"{w}x{h} camera is over"), problem
+        else:
+            assert problem is None, (w, h, problem)
+    cam["width"] = 0
+    assert message_problem("loomlab.TrialMeta", meta).startswith("field $.cameras.")
+    assert message_problem("someone.Else", {"width": "any"}) is None

@@ -300,9 +300,9 @@ def test_info_cli_reports_channels_and_metadata(png_recording,
 
 def test_camera_size_limit_of_the_trial_metadata(png_recording) -> None:
     """A recorded ``/trial/meta`` conforms; a camera of exactly 4096 x 4096 pixels (the limit
-    docs/recording.md states) is allowed,
-    one pixel row or column more (or the same count in a long strip) is refused naming the
-    camera; a schema loomlab does not know is never checked."""
+    docs/recording.md states) is allowed, one pixel row or column more (or the same count in a
+    long strip) is refused naming the camera; a schema loomlab does not know is never
+    checked."""
     from trials.recording.validate import message_problem
 
     path, _ = png_recording

@@ -1043,3 +1043,82 @@ def test_loomlab_ros2_camera_info_and_cmd_vel_follow_ros_conventions(tmp_path: P
         np.testing.assert_array_equal(np.asarray(info.r, float).reshape(3, 3), np.eye(3))
         assert info.distortion_model == "plumb_bob" and not np.any(np.asarray(info.d))
         assert (info.width, info.height) == (320, 240)
+
+
+# -- choosing topics, on stand-in readers (only their connections are read) -------------------
+
+def _reader(*connections: tuple[str, str, int]) -> object:
+    from types import SimpleNamespace
+
+    return SimpleNamespace(connections=[SimpleNamespace(topic=t, msgtype=k, msgcount=n)
+                                        for t, k, n in connections])
+
+
+_IMG, _ZIP = "sensor_msgs/msg/Image", "sensor_msgs/msg/CompressedImage"
+_INFO, _ODOM, _TF = ("sensor_msgs/msg/CameraInfo", "nav_msgs/msg/Odometry",
+                     "tf2_msgs/msg/TFMessage")
+
+
+def test_choose_topic_by_type_preference_and_given_name() -> None:
+    """The only candidate of the types; several: the preferred one when it is among them, else
+    an error listing each with its messages summed over its connections; a given topic must
+    exist and have one of the types."""
+    from trials.recording.rosbag_read import IMAGE_TYPES, choose_topic
+
+    reader = _reader(("/left/image_raw", _IMG, 3), ("/left/image_raw", _IMG, 4),
+                     ("/right/image_raw/compressed", _ZIP, 5), ("/odom", _ODOM, 9),
+                     ("/left/camera_info", _INFO, 1), ("/right/camera_info", _INFO, 1))
+    assert choose_topic(reader, "b", (_ODOM,), None, "odometry", "--odom-topic") == "/odom"
+    assert choose_topic(reader, "b", (_TF,), None, "tf", "--odom-topic", prefer="/tf") is None
+    with pytest.raises(BagError) as err:
+        choose_topic(reader, "b", IMAGE_TYPES, None, "image", "--image-topic")
+    assert str(err.value) == (
+        "b: 2 image topics, choose one with --image-topic: /left/image_raw (sensor_msgs/Image, "
+        "7 messages), /right/image_raw/compressed (sensor_msgs/CompressedImage, 5 messages)")
+    for prefer in ("/left/camera_info", "/right/camera_info"):
+        assert choose_topic(reader, "b", (_INFO,), None, "camera info", "--camera-info-topic",
+                            prefer=prefer) == prefer
+    with pytest.raises(BagError, match="2 camera info topics"):  # a preference not among them
+        choose_topic(reader, "b", (_INFO,), None, "camera info", "--camera-info-topic",
+                     prefer="/odom")
+    assert choose_topic(reader, "b", IMAGE_TYPES, "/right/image_raw/compressed", "image",
+                        "--image-topic") == "/right/image_raw/compressed"
+    with pytest.raises(BagError, match=r"^b: --image-topic /odom: is nav_msgs/Odometry, not "
+                                       r"sensor_msgs/Image or sensor_msgs/CompressedImage$"):
+        choose_topic(reader, "b", IMAGE_TYPES, "/odom", "image", "--image-topic")
+    with pytest.raises(BagError, match="--image-topic /mid: no such topic"):
+        choose_topic(reader, "b", IMAGE_TYPES, "/mid", "image", "--image-topic")
+
+
+def test_the_camera_info_beside_an_image_topic() -> None:
+    """``camera_info`` in the image topic's namespace; a transport suffix (compressed, theora,
+    compressedDepth) belongs to the image topic, not the namespace."""
+    from trials.recording.rosbag_read import sibling_info_topic
+
+    for image, info in (("/cam/image_raw", "/cam/camera_info"),
+                        ("/cam/image_raw/", "/cam/camera_info"),
+                        ("/cam/image_raw/compressed", "/cam/camera_info"),
+                        ("/a/b/image_rect/theora", "/a/b/camera_info"),
+                        ("/d/depth/compressedDepth", "/d/camera_info"),
+                        ("/image", "/camera_info")):
+        assert sibling_info_topic(image) == info, image
+
+
+def test_info_reports_the_topics_a_replay_would_choose() -> None:
+    """``loomlab info``'s replay line: the image topic, odometry (else the ``/tf`` of several
+    transform topics) and the calibration beside the image topic among several."""
+    from trials.recording.rosbag_info import _replay_choice
+
+    reader = _reader(("/front/image_raw/compressed", _ZIP, 10), ("/tf", _TF, 10),
+                     ("/tf_static", _TF, 1), ("/back/camera_info", _INFO, 1),
+                     ("/front/camera_info", _INFO, 1))
+    assert _replay_choice(reader, "b") == {"image_topic": "/front/image_raw/compressed",
+                                           "odometry_topic": "/tf",
+                                           "camera_info_topic": "/front/camera_info"}
+    two = _reader(("/l/image_raw", _IMG, 2), ("/r/image_raw", _IMG, 2), ("/odom", _ODOM, 2),
+                  ("/l/camera_info", _INFO, 1), ("/r/camera_info", _INFO, 1))
+    r = _replay_choice(two, "b")
+    assert r["image_topic"].startswith("2 image topics, choose one with --image-topic")
+    assert r["odometry_topic"] == "/odom"
+    assert r["camera_info_topic"].startswith("2 camera info topics, choose one with "
+                                             "--camera-info-topic")

@@ -443,3 +443,54 @@ def test_pose_interpolation_takes_the_short_way_round() -> None:
     neg = RigidPose(c.position, -c.quaternion)
     for s in (0.25, 0.5, 0.75):
         np.testing.assert_allclose(c.interpolate(neg, s).rotation, c.rotation, atol=1e-12)
+
+
+@pytest.mark.parametrize(("rate", "physics"), [(70.0, 240.0), (7.0, 240.0), (30.0, 100.0),
+                                                (24.0, 1000.0), (500.0, 240.0)])
+def test_camera_clock_renders_each_frame_on_the_first_step_at_or_after_its_time(
+        rate: float, physics: float) -> None:
+    """Frame ``k`` (time ``k / rate``) is rendered on the first physics step ``n`` with
+    ``n / physics >= k / rate`` (never early, never a step late), checked in exact fractions;
+    ``due`` is true on exactly those steps and ``frames_up_to`` counts them."""
+    from fractions import Fraction
+
+    clock = CameraClock(rate, physics)
+    rate_f, phys_f = Fraction(rate), Fraction(physics)
+    steps = []
+    for k in range(120):
+        n = clock.step_of_frame(k)
+        assert Fraction(n) / phys_f >= Fraction(k) / rate_f, (k, n)
+        assert n == 0 or Fraction(n - 1) / phys_f < Fraction(k) / rate_f, (k, n)
+        steps.append(n)
+    last = steps[-1]
+    assert [n for n in range(last + 1) if clock.due(n)] == sorted(set(steps))
+    for n in range(last):  # (frames after k = 119 may share the last step)
+        assert clock.frames_up_to(n) == sum(s <= n for s in steps), n
+
+
+class _PoseCoded(Camera):
+    """A camera whose renders are flat images of brightness 100 x the body's x position (no
+    renderer): a blurred frame's brightness is the mean position of its sub-frames."""
+
+    def _render_raw(self, client_id, body_pose, want_depth, want_seg):  # type: ignore[override]
+        k = self.config.intrinsics
+        level = np.uint8(round(100.0 * float(body_pose.position[0])))
+        return np.full((k.height, k.width, 3), level, np.uint8), None, None
+
+
+def test_motion_blur_averages_sub_frames_spread_over_the_whole_exposure() -> None:
+    """Previous capture at t = 0, x = 0; this one at t = 1 s, x = 1 m; exposure 0.5 s in 3
+    samples: sub-frames at t = 1, 0.75 and 0.5 s (x = 1, 0.75, 0.5), so the frame is the mean
+    brightness 75 (hand values); an exposure longer than the gap stops at the previous pose."""
+    k = CameraIntrinsics.from_fov(8, 6)
+    cam = _PoseCoded(CameraConfig(intrinsics=k, noise=CameraNoise(blur_exposure_s=0.5,
+                                                                  blur_samples=3)))
+    first = cam.render(0, RigidPose.from_planar(0.0, 0.0, 0.0), t=0.0)
+    assert np.all(first.rgb == 0)  # no blur on the first capture
+    frame = cam.render(0, RigidPose.from_planar(1.0, 0.0, 0.0), t=1.0)
+    assert np.all(frame.rgb == 75)
+    long = _PoseCoded(CameraConfig(intrinsics=k, noise=CameraNoise(blur_exposure_s=1.0,
+                                                                   blur_samples=5)))
+    long.render(0, RigidPose.from_planar(0.0, 0.0, 0.0), t=0.0)
+    # gap 0.5 s: sub-frames at 0.5, 0.25 s then clamped at 0 (x = 1, 0.5, 0, 0, 0) -> 30
+    assert np.all(long.render(0, RigidPose.from_planar(1.0, 0.0, 0.0), t=0.5).rgb == 30)

@@ -82,3 +82,25 @@ def test_scale_below_minus_one_is_rejected() -> None:
     with pytest.raises(OdometryError, match="v_scale must be > -1"):
         OdometryNoise(v_scale=-1.0)
     assert math.isfinite(OdometryNoise(v_scale=-0.5).v_scale)
+
+
+def test_a_yaw_rate_bias_alone_turns_the_odometry() -> None:
+    """A gyro-free rover with only a yaw-rate bias of 0.1 rad/s, driven straight at 1 m/s for
+    2 s (r = 0.05 m, 20 rad/s on both wheels): its odometry turns by 0.2 rad along an arc of
+    radius 10 m (closed form: x = 10 sin 0.2, y = 10 (1 - cos 0.2)), speed unchanged."""
+    noise = OdometryNoise(omega_bias=0.1)
+    assert noise.enabled
+    odo = WheelOdometry(0.05, 0.3, noise=noise)
+    for _ in range(480):
+        reading = odo.update(20.0 / 240, 20.0 / 240, 1.0 / 240)
+    assert reading.omega == pytest.approx(0.1, abs=1e-12)
+    assert reading.v == pytest.approx(1.0, abs=1e-12)
+    assert reading.theta == pytest.approx(0.2, abs=1e-9)
+    assert (reading.x, reading.y) == pytest.approx((10 * math.sin(0.2), 10 * (1 - math.cos(0.2))),
+                                                   abs=1e-9)
+    # a model of a bias only is noise too, and draws it
+    model = OdometryNoiseModel.parse("omega_bias_min=0.1,omega_bias_max=0.1,omega_bias_sign=-1,"
+                                     "v_scale_max=0,v_std=0,omega_std=0")
+    assert model.enabled
+    drawn = model.draw(np.random.default_rng(0))
+    assert drawn.enabled and drawn.omega_bias == pytest.approx(-0.1, abs=1e-15)

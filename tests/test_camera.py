@@ -494,3 +494,18 @@ def test_motion_blur_averages_sub_frames_spread_over_the_whole_exposure() -> Non
     long.render(0, RigidPose.from_planar(0.0, 0.0, 0.0), t=0.0)
     # gap 0.5 s: sub-frames at 0.5, 0.25 s then clamped at 0 (x = 1, 0.5, 0, 0, 0) -> 30
     assert np.all(long.render(0, RigidPose.from_planar(1.0, 0.0, 0.0), t=0.5).rgb == 30)
+
+
+def test_in_front_excludes_the_camera_plane() -> None:
+    """``Z = 0`` (on the camera plane, including ``-0.0``) is not in front; the tiniest positive
+    ``Z`` is. ``in_front`` marks exactly the points ``project`` gives a pixel."""
+    k = CameraIntrinsics.from_fov()
+    pts = np.array([[1.0, 1.0, 0.0], [0.0, 0.0, -0.0], [0.0, 0.0, 5e-324], [0.2, -0.1, -1e-9],
+                    [0.0, 0.0, 3.0]])
+    assert k.in_front(pts).tolist() == [False, False, True, False, True]
+    rng = np.random.default_rng(4)
+    many = rng.normal(size=(500, 3))
+    many[::7, 2] = 0.0
+    with np.errstate(over="ignore"):
+        pix = k.project(many)
+    assert np.array_equal(k.in_front(many), ~np.isnan(pix[:, 0]))

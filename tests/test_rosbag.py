@@ -1122,3 +1122,32 @@ def test_info_reports_the_topics_a_replay_would_choose() -> None:
     assert r["odometry_topic"] == "/odom"
     assert r["camera_info_topic"].startswith("2 camera info topics, choose one with "
                                              "--camera-info-topic")
+
+
+@pytest.mark.parametrize("kind", ["mcap", "sqlite3", "ros1"])
+def test_info_names_the_storage_and_a_calibration_without_distortion(tmp_path: Path,
+                                                                     kind: str) -> None:
+    """A bag written with rosbags' own writer (no simulation): its storage is named by what is
+    on disk (a ROS 2 bag folder of .mcap or .db3 files, or a ROS 1 file), the start and duration
+    come from the earliest and latest receive times, and a plumb_bob calibration of all-zero
+    coefficients is shown as ``none`` while a non-zero one keeps its model."""
+    from recording_stream import CAMERA
+
+    out = BagOut(kind, tmp_path / ("run.bag" if kind == "ros1" else "run"))
+    out.camera_info("/a/camera_info", 2_000_000_000, CAMERA, frame_id="a")
+    out.camera_info("/b/camera_info", 2_500_000_000, CAMERA, frame_id="b",
+                    distortion=("plumb_bob", (0.1, -0.02, 0.0, 0.0, 0.0)))
+    out.camera_info("/a/camera_info", 3_250_000_000, CAMERA, frame_id="a")
+    out.camera_info("/b/camera_info", 3_500_000_000, CAMERA, frame_id="b",
+                    distortion=("plumb_bob", (0.1, -0.02, 0.0, 0.0, 0.0)))
+    out.close()
+    d = describe_bag(out.path)
+    assert (d["kind"], d["storage"]) == ({"ros1": "ROS 1 bag"}.get(kind, "ROS 2 bag"),
+                                         {"ros1": "rosbag1"}.get(kind, kind))
+    assert d["start_s"] == 2.0 and d["duration_s"] == 1.5 and d["messages"] == 4
+    cams = {c["topic"]: c for c in d["cameras"]}
+    assert cams["/a/camera_info"]["distortion_model"] == "none"
+    assert cams["/b/camera_info"]["distortion_model"] == "plumb_bob"
+    assert (cams["/a/camera_info"]["width"], cams["/a/camera_info"]["fx"]) == (320, 160.0)
+    rates = {t["topic"]: t["rate_hz"] for t in d["topics"]}
+    assert rates == {"/a/camera_info": 0.8, "/b/camera_info": 1.0}  # 1 interval in 1.25, 1 s

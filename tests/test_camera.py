@@ -509,3 +509,13 @@ def test_in_front_excludes_the_camera_plane() -> None:
     with np.errstate(over="ignore"):
         pix = k.project(many)
     assert np.array_equal(k.in_front(many), ~np.isnan(pix[:, 0]))
+
+
+def test_camera_noise_enabled_by_each_source_alone() -> None:
+    """Every source on its own switches the noise on; blur needs an exposure and >= 2 samples."""
+    assert not CameraNoise().enabled
+    for kwargs in ({"pixel_std": 0.5}, {"brightness_jitter": 0.01}, {"latency_frames": 1},
+                   {"blur_exposure_s": 0.01, "blur_samples": 2}):
+        assert CameraNoise(**kwargs).enabled, kwargs
+    assert not CameraNoise(blur_exposure_s=0.01, blur_samples=1).enabled
+    assert not CameraNoise(blur_exposure_s=0.0, blur_samples=8, seed=3).enabled

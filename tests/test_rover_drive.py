@@ -341,3 +341,11 @@ def test_wheel_command_in_reverse_reports_the_curvature_of_its_path() -> None:
     assert report.u_requested == pytest.approx(-0.8333333333333334 / 0.375, abs=1e-9)
     wl, wr = rover.drive.wheel_speeds(report.v_requested, report.u_requested)
     assert (float(wl), float(wr)) == pytest.approx((-10.0, -5.0), abs=1e-9)
+
+
+def test_footprint_radius_is_half_the_chassis_ground_diagonal() -> None:
+    """A 0.30 x 0.40 m chassis (any height) has a 0.50 m diagonal on the ground (3-4-5): the
+    footprint circle has radius 0.25 m, whatever the chassis height."""
+    for height in (0.08, 0.5):
+        spec = RoverSpec(chassis_size=(0.30, 0.40, height), track_width=0.50)
+        assert spec.footprint_radius == pytest.approx(0.25, abs=1e-15)

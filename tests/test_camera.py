@@ -519,3 +519,17 @@ def test_camera_noise_enabled_by_each_source_alone() -> None:
         assert CameraNoise(**kwargs).enabled, kwargs
     assert not CameraNoise(blur_exposure_s=0.01, blur_samples=1).enabled
     assert not CameraNoise(blur_exposure_s=0.0, blur_samples=8, seed=3).enabled
+
+
+def test_rigid_pose_maps_body_points_to_the_world_and_back() -> None:
+    """A rover at (1, 2) facing +y: 1 m ahead is world (1, 3), 1 m to its left world (0, 2)
+    (hand values); the inverse undoes the forward map for a tilted pose too."""
+    pose = RigidPose.from_planar(1.0, 2.0, math.pi / 2)
+    body = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 0.5]])
+    world = np.array([[1.0, 3.0, 0.0], [0.0, 2.0, 0.0], [1.0, 2.0, 0.5]])
+    np.testing.assert_allclose(pose.transform_points(body), world, atol=1e-12)
+    np.testing.assert_allclose(pose.inverse_transform_points(world), body, atol=1e-12)
+    tilted = RigidPose([0.3, -0.2, 0.1], [0.1, -0.2, 0.3, 0.9])
+    pts = np.random.default_rng(2).normal(size=(20, 3))
+    np.testing.assert_allclose(tilted.inverse_transform_points(tilted.transform_points(pts)),
+                               pts, atol=1e-12)

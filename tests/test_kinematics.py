@@ -90,3 +90,14 @@ def test_bad_shapes_and_steps_are_rejected() -> None:
         step_arc(np.zeros(2), np.array([1.0, 0.0]), 1.0, 0.0, -0.1)
     with pytest.raises(ValueError, match="position"):
         Unicycle(np.zeros((2, 3)), 0.0, 1.0)
+
+
+def test_a_zero_step_leaves_the_pose_as_it_is() -> None:
+    """``h = 0`` is allowed (``h >= 0``) and moves nothing, at any speed and curvature; the
+    result is a new array, not the input."""
+    r = np.array([[1.0, -2.0], [0.5, 0.25]])
+    x = heading_from_angle(np.array([0.3, -2.0]))
+    new_r, new_x = step_arc(r, x, np.array([2.0, -1.0]), np.array([0.5, -3.0]), 0.0)
+    np.testing.assert_array_equal(new_r, r)
+    np.testing.assert_array_equal(new_x, x)
+    assert new_r is not r and new_x is not x

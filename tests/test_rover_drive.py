@@ -349,3 +349,17 @@ def test_footprint_radius_is_half_the_chassis_ground_diagonal() -> None:
     for height in (0.08, 0.5):
         spec = RoverSpec(chassis_size=(0.30, 0.40, height), track_width=0.50)
         assert spec.footprint_radius == pytest.approx(0.25, abs=1e-15)
+
+
+def test_odometry_reset_restarts_the_pose_time_and_reading() -> None:
+    """After driving, ``reset`` puts the odometry at the given pose and time with nothing
+    measured yet (v = ω = 0), and integration continues from there."""
+    odo = WheelOdometry(0.05, 0.3)
+    odo.update(0.2, 0.1, 0.1)
+    odo.reset(Pose2D(4.0, -1.0, 0.5), t=5.0)
+    r = odo.reading
+    assert (r.t, r.v, r.omega, r.x, r.y, r.theta) == (5.0, 0.0, 0.0, 4.0, -1.0, 0.5)
+    r = odo.update(1.0, 1.0, 0.5)  # 0.05 m straight ahead along heading 0.5 rad, in 0.5 s
+    assert (r.t, r.v, r.omega) == pytest.approx((5.5, 0.1, 0.0), abs=1e-12)
+    assert (r.x, r.y, r.theta) == pytest.approx(
+        (4.0 + 0.05 * math.cos(0.5), -1.0 + 0.05 * math.sin(0.5), 0.5), abs=1e-12)

@@ -1151,3 +1151,20 @@ def test_info_names_the_storage_and_a_calibration_without_distortion(tmp_path: P
     assert (cams["/a/camera_info"]["width"], cams["/a/camera_info"]["fx"]) == (320, 160.0)
     rates = {t["topic"]: t["rate_hz"] for t in d["topics"]}
     assert rates == {"/a/camera_info": 0.8, "/b/camera_info": 1.0}  # 1 interval in 1.25, 1 s
+
+
+def test_info_trial_metadata_of_odd_meta_texts(caplog: pytest.LogCaptureFixture) -> None:
+    """``/trial/meta`` text that is not a JSON object is left out with a warning; of an object
+    only the shown fields are kept, and a world text that is not a string counts 0 characters."""
+    from trials.recording.rosbag_info import _trial
+
+    assert _trial("b", None, False) is None
+    with caplog.at_level("WARNING", logger="trials.recording.rosbag_info"):
+        assert _trial("b", "{not json", False) is None
+        assert _trial("b", "[1, 2]", False) is None
+    assert len(caplog.records) == 2 and "not a JSON object" in caplog.records[1].getMessage()
+    text = json.dumps({"world_name": "w", "seed": 3, "world_text": 5, "extra": 1})
+    assert _trial("b", text, True) == {"world_name": "w", "seed": 3, "world_text_chars": 0,
+                                       "world_text": ""}
+    text = json.dumps({"perception": "vision", "world_text": "ab\u00e9"})
+    assert _trial("b", text, False) == {"perception": "vision", "world_text_chars": 3}

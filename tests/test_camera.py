@@ -533,3 +533,16 @@ def test_rigid_pose_maps_body_points_to_the_world_and_back() -> None:
     pts = np.random.default_rng(2).normal(size=(20, 3))
     np.testing.assert_allclose(tilted.inverse_transform_points(tilted.transform_points(pts)),
                                pts, atol=1e-12)
+
+
+def test_camera_noise_upper_limits_are_inclusive_and_enforced() -> None:
+    """The published limits (``MAX_BLUR_SAMPLES``, ``MAX_LATENCY_FRAMES``, a one-second
+    exposure) are allowed and one step beyond each is refused naming the field."""
+    from robots.camera_noise import MAX_BLUR_SAMPLES, MAX_LATENCY_FRAMES
+
+    CameraNoise(blur_exposure_s=1.0, blur_samples=MAX_BLUR_SAMPLES,
+                latency_frames=MAX_LATENCY_FRAMES)
+    for kwargs in ({"blur_exposure_s": 1.001}, {"blur_samples": MAX_BLUR_SAMPLES + 1},
+                   {"latency_frames": MAX_LATENCY_FRAMES + 1}, {"blur_samples": 0}):
+        with pytest.raises(CameraNoiseError, match=next(iter(kwargs))):
+            CameraNoise(**kwargs)

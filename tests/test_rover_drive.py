@@ -69,6 +69,8 @@ def test_speed_limit_keeps_curvature_and_reports() -> None:
         {"max_wheel_speed_rad_s": 0.0},
         {"max_wheel_speed_rad_s": float("nan")},
         {"max_wheel_accel_rad_s2": -1.0},
+        {"max_wheel_accel_rad_s2": 0.0},
+        {"max_wheel_accel_rad_s2": float("nan")},
         {"motor_torque_nm": 0.0},
     ],
 )

@@ -89,6 +89,8 @@ def test_good_footage_replays(footage, capsys):
                                           "cols: 6, data: [0.1, 0.0, 0.0, 0.0, 0.0, 0.0]"),
      ("distortion_coefficients", "got 6")),
     ("syntax", hostile.CAMERA_YAML + "camera_matrix: [1, 2\n  - ]: :\n", ("not valid YAML",)),
+    # straight down: the mount refuses it, and then the message named no file
+    ("pitch90", hostile.CAMERA_YAML + "pitch_deg: 90\n", ("pitch_deg", "(-90, 90)", "got 90")),
 ])
 def test_bad_camera_yaml(footage, capsys, name, text, words):
     path = footage["dir"] / f"{name}.yaml"

@@ -259,8 +259,8 @@ def read_camera_yaml(path: str | os.PathLike, rate_hz: float = 30.0) -> CameraFi
         raise FootageError(f"{p}: offset_m must be within 10 m of the body origin, got "
                            f"{list(offset)}")
     pitch = _number(data.get("pitch_deg", 0.0))
-    if pitch is None or not -90.0 <= pitch <= 90.0:
-        raise FootageError(f"{p}: pitch_deg must be a number in [-90, 90], got "
+    if pitch is None or not -90.0 < pitch < 90.0:  # the camera mount's range: +-90 is degenerate
+        raise FootageError(f"{p}: pitch_deg must be a number in (-90, 90), got "
                            f"{_short(data.get('pitch_deg'))}")
     turns = []
     for key in ("yaw_offset_deg", "roll_deg"):

@@ -1,0 +1,39 @@
+"""TrialConfig limits at their boundaries, and the rover-fit rule's edge (trials.sim.fit).
+
+The documented limits are inclusive: motion blur over at most the frame period, a principal
+point error of at most a quarter of the image, a passing distance of at least the rover's
+width. Each is checked exactly at the limit and just past it.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from trials.sim.config import TrialConfig
+from trials.sim.fit import RoverFit
+from trials.sim.vehicle import TrialConfigError
+
+
+def test_blur_over_exactly_the_frame_period_is_accepted() -> None:
+    assert TrialConfig(camera_hz=20.0, blur_exposure_s=0.05).blur_exposure_s == 0.05  # 1/20 s
+    with pytest.raises(TrialConfigError, match="blur_exposure_s"):
+        TrialConfig(camera_hz=20.0, blur_exposure_s=0.0501)
+
+
+@pytest.mark.parametrize(("field", "limit"), [("principal_x_error_px", 80.0),    # 320 / 4
+                                              ("principal_y_error_px", 60.0)])   # 240 / 4
+def test_a_principal_point_error_of_a_quarter_of_the_image_is_accepted(field, limit) -> None:
+    for v in (limit, -limit):
+        assert getattr(TrialConfig(width=320, height=240, **{field: v}), field) == v
+    for v in (limit + 0.5, -limit - 0.5):
+        with pytest.raises(TrialConfigError, match="quarter of the image"):
+            TrialConfig(width=320, height=240, **{field: v})
+
+
+def test_a_rover_fits_a_gap_exactly_its_width() -> None:
+    assert RoverFit(width=0.4, shortest=0.4, where="gap", scale=1.0).fits
+    assert not RoverFit(width=0.4, shortest=0.39, where="gap", scale=1.0).fits
+    # the gap scales with the world: 0.2 m at scale 0.5 is 0.4 m at scale 1
+    assert RoverFit(width=0.4, shortest=0.2, where="gap", scale=0.5).min_scale \
+        == pytest.approx(1.0)
+    assert RoverFit(width=0.4, shortest=0.0, where="gap", scale=1.0).min_scale == float("inf")

@@ -11,7 +11,7 @@ import pytest
 
 from trials.sim.config import TrialConfig
 from trials.sim.fit import RoverFit
-from trials.sim.vehicle import TrialConfigError
+from trials.sim.vehicle import TrialConfigError, VehicleConfig
 
 
 def test_blur_over_exactly_the_frame_period_is_accepted() -> None:
@@ -37,3 +37,15 @@ def test_a_rover_fits_a_gap_exactly_its_width() -> None:
     assert RoverFit(width=0.4, shortest=0.2, where="gap", scale=0.5).min_scale \
         == pytest.approx(1.0)
     assert RoverFit(width=0.4, shortest=0.0, where="gap", scale=1.0).min_scale == float("inf")
+
+
+def test_a_vehicle_cannot_follow_itself() -> None:
+    """``follows`` must name *another* vehicle: one naming itself is refused like an unknown
+    name, also when it is not the subject."""
+    with pytest.raises(TrialConfigError, match="follows 'a', which is not another vehicle"):
+        TrialConfig(vehicles=(VehicleConfig("a", "truth", follows="a"),))
+    with pytest.raises(TrialConfigError, match="follows 'b', which is not another vehicle"):
+        TrialConfig(vehicles=(VehicleConfig("a", "truth"),
+                              VehicleConfig("b", "truth", follows="b")))
+    assert TrialConfig(vehicles=(VehicleConfig("a", "truth", follows="b"),
+                                 VehicleConfig("b", "truth"))).vehicles[0].follows == "b"

@@ -49,3 +49,9 @@ def test_a_vehicle_cannot_follow_itself() -> None:
                               VehicleConfig("b", "truth", follows="b")))
     assert TrialConfig(vehicles=(VehicleConfig("a", "truth", follows="b"),
                                  VehicleConfig("b", "truth"))).vehicles[0].follows == "b"
+
+
+def test_the_camera_may_run_at_the_physics_rate_but_not_above_it() -> None:
+    assert TrialConfig(physics_hz=120.0, camera_hz=120.0).camera_hz == 120.0
+    with pytest.raises(TrialConfigError, match="must not exceed physics_hz"):
+        TrialConfig(physics_hz=120.0, camera_hz=121.0)

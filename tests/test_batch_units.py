@@ -14,7 +14,7 @@ import pytest
 
 from robots.camera import CameraIntrinsics
 from trials.batch import keys
-from trials.batch.keys import SweepKeyError
+from trials.batch.keys import SweepKeyError, _split_values
 from trials.batch.runner import _row_problem, _stored_row
 from trials.batch.summary import summarize
 from trials.batch.task import failed_row
@@ -132,3 +132,9 @@ def test_a_stored_row_is_read_back_without_its_old_labels(tmp_path) -> None:
     f.write_text(json.dumps({"row": {**_row(), "time_s": math.nan}, "labels": {}}),
                  encoding="utf-8")
     assert _stored_row(f) is None  # damaged: the trial runs again
+
+
+def test_values_are_split_at_commas_outside_lists_and_objects() -> None:
+    assert _split_values('{"a": 1, "b": [2, 3]},[4,5],x') == ['{"a": 1, "b": [2, 3]}', "[4,5]",
+                                                               "x"]
+    assert _split_values("1,,2") == ["1", "", "2"]

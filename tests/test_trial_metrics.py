@@ -1,0 +1,44 @@
+"""A short truth trial's metrics recomputed from its logged path: the minimum clearance from
+the world's geometry, the path length from the positions, the real-time factor from the
+simulated and wall-clock times (its definition: simulated s per wall s)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from robots.urdf import RoverSpec
+from trials.sim.config import TrialConfig
+from trials.sim.trial import Trial
+from worlds.geometry import WorldGeometry
+
+
+@pytest.fixture(scope="module")
+def timed_out():
+    """2 simulated seconds in the corridor at scale 0.3 (it ends as a timeout, not done)."""
+    return Trial(TrialConfig(perception="truth", scale=0.3, speed=2.0, seed=7, timeout_s=2.0,
+                             render_frames=False)).run()
+
+
+def test_a_timeout_is_no_success_and_no_collision(timed_out) -> None:
+    m = timed_out.metrics
+    assert timed_out.outcome == m["outcome"] == "timeout"
+    assert (m["success"], m["collisions"]) == (False, 0)
+    assert m["time_s"] == pytest.approx(2.0)
+
+
+def test_min_clearance_and_path_length_follow_from_the_path(timed_out) -> None:
+    path = timed_out.path()
+    assert len(path) > 10
+    clear = (WorldGeometry(timed_out.world).clearance(path)
+             - RoverSpec().footprint_radius)
+    assert clear.max() - clear.min() > 0.05  # the clearance changes along the path
+    assert timed_out.metrics["min_clearance_m"] == pytest.approx(float(clear.min()), abs=1e-9)
+    steps = np.hypot(*np.diff(path, axis=0).T)
+    assert timed_out.metrics["path_length_m"] == pytest.approx(float(steps.sum()))
+
+
+def test_the_real_time_factor_is_simulated_over_wall_seconds(timed_out) -> None:
+    m = timed_out.metrics
+    assert m["wall_s"] > 0
+    assert m["rtf"] == pytest.approx(m["time_s"] / m["wall_s"])

@@ -13,6 +13,7 @@ import math
 import pytest
 
 from robots.camera import CameraIntrinsics
+from robots.odometry import OdometryNoiseModel
 from trials.batch import keys
 from trials.batch.keys import SweepKeyError, _split_values
 from trials.batch.runner import _row_problem, _stored_row
@@ -138,3 +139,10 @@ def test_values_are_split_at_commas_outside_lists_and_objects() -> None:
     assert _split_values('{"a": 1, "b": [2, 3]},[4,5],x') == ['{"a": 1, "b": [2, 3]}', "[4,5]",
                                                                "x"]
     assert _split_values("1,,2") == ["1", "", "2"]
+
+
+def test_the_odometry_key_switches_the_noise_model_whole() -> None:
+    perfect = keys.apply(TrialConfig(), {"odometry": "none"})
+    assert perfect.odometry_noise == OdometryNoiseModel(0.0, 0.0, 1, 0.0, 0.0, 0.0)
+    back = keys.apply(perfect, {"odometry": "default"})
+    assert back.odometry_noise == OdometryNoiseModel()

@@ -4,11 +4,14 @@ simulated and wall-clock times (its definition: simulated s per wall s)."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
 from robots.urdf import RoverSpec
 from trials.sim.config import TrialConfig
+from trials.sim.task import CorridorTask
 from trials.sim.trial import Trial
 from worlds.geometry import WorldGeometry
 
@@ -42,3 +45,19 @@ def test_the_real_time_factor_is_simulated_over_wall_seconds(timed_out) -> None:
     m = timed_out.metrics
     assert m["wall_s"] > 0
     assert m["rtf"] == pytest.approx(m["time_s"] / m["wall_s"])
+
+
+def test_the_metrics_use_the_field_of_view_the_focal_error_gives(monkeypatch) -> None:
+    """With focal lengths 1.5 times the calibration's, the 90 degree camera sees
+    2 atan(tan(45 deg) / 1.5) = 67.38 degrees: the metrics' field of view (in_view)."""
+    seen = []
+    original = CorridorTask.metrics
+
+    def spy(self, outcome, t_end, vehicle, perception, hfov_deg, switches):
+        seen.append(hfov_deg)
+        return original(self, outcome, t_end, vehicle, perception, hfov_deg, switches)
+
+    monkeypatch.setattr(CorridorTask, "metrics", spy)
+    Trial(TrialConfig(perception="blind", scale=0.3, speed=2.0, seed=7, timeout_s=0.5,
+                      hfov_deg=90.0, focal_error_frac=0.5)).run()
+    assert seen == [pytest.approx(math.degrees(2.0 * math.atan(1.0 / 1.5)))]

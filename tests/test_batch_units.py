@@ -16,7 +16,7 @@ from robots.camera import CameraIntrinsics
 from robots.odometry import OdometryNoiseModel
 from trials.batch import keys
 from trials.batch.keys import SweepKeyError, _split_values
-from trials.batch.runner import _row_problem, _stored_row
+from trials.batch.runner import MAX_RESULT_BYTES, _row_problem, _stored_row
 from trials.batch.summary import summarize
 from trials.batch.task import failed_row
 from trials.sim.config import MAX_SEED, TrialConfig
@@ -146,3 +146,19 @@ def test_the_odometry_key_switches_the_noise_model_whole() -> None:
     assert perfect.odometry_noise == OdometryNoiseModel(0.0, 0.0, 1, 0.0, 0.0, 0.0)
     back = keys.apply(perfect, {"odometry": "default"})
     assert back.odometry_noise == OdometryNoiseModel()
+
+
+@pytest.mark.parametrize(("field", "bad"), [("collisions", True), ("collisions", 1.0),
+                                            ("success", 1), ("outcome", None),
+                                            ("min_clearance_m", "0.1")])
+def test_a_stored_row_with_a_field_of_the_wrong_type_is_refused(field, bad) -> None:
+    assert _row_problem({**_row(), field: bad}) == f"field {field} is {bad!r}"
+
+
+def test_an_oversized_result_file_is_not_read_back(tmp_path) -> None:
+    f = tmp_path / "result.json"
+    pad = "x" * (MAX_RESULT_BYTES + 1)
+    f.write_text(json.dumps({"row": _row(), "labels": {}, "pad": pad}), encoding="utf-8")
+    assert _stored_row(f) is None
+    f.write_text(json.dumps({"row": _row(), "labels": {}, "pad": "x"}), encoding="utf-8")
+    assert _stored_row(f) == _row()

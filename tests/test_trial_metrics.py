@@ -61,3 +61,11 @@ def test_the_metrics_use_the_field_of_view_the_focal_error_gives(monkeypatch) ->
     Trial(TrialConfig(perception="blind", scale=0.3, speed=2.0, seed=7, timeout_s=0.5,
                       hfov_deg=90.0, focal_error_frac=0.5)).run()
     assert seen == [pytest.approx(math.degrees(2.0 * math.atan(1.0 / 1.5)))]
+
+
+def test_the_timeout_is_the_nearest_physics_step() -> None:
+    """0.29 s at 100 Hz is 29 steps, though 0.29 * 100 is 28.999999999999996 in floats."""
+    r = Trial(TrialConfig(perception="truth", scale=0.3, speed=2.0, seed=7, timeout_s=0.29,
+                          physics_hz=100.0, camera_hz=20.0)).run()
+    assert r.outcome == "timeout"
+    assert r.t_end == pytest.approx(0.29, abs=1e-12)

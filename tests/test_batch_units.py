@@ -162,3 +162,9 @@ def test_an_oversized_result_file_is_not_read_back(tmp_path) -> None:
     assert _stored_row(f) is None
     f.write_text(json.dumps({"row": _row(), "labels": {}, "pad": "x"}), encoding="utf-8")
     assert _stored_row(f) == _row()
+
+
+@pytest.mark.parametrize("text", ["-1:3", "-1", "-5:-2"])
+def test_negative_seeds_are_refused_by_the_seed_range(text) -> None:
+    with pytest.raises(SweepKeyError, match=">= 0"):
+        keys.parse_seeds(text)

@@ -16,7 +16,7 @@ from robots.camera import CameraIntrinsics
 from robots.odometry import OdometryNoiseModel
 from trials.batch import keys
 from trials.batch.keys import SweepKeyError, _split_values
-from trials.batch.runner import MAX_RESULT_BYTES, _row_problem, _stored_row
+from trials.batch.runner import MAX_RESULT_BYTES, _row_problem, _stored_row, derive_labels
 from trials.batch.summary import summarize
 from trials.batch.task import failed_row
 from trials.sim.config import MAX_SEED, TrialConfig
@@ -168,3 +168,11 @@ def test_an_oversized_result_file_is_not_read_back(tmp_path) -> None:
 def test_negative_seeds_are_refused_by_the_seed_range(text) -> None:
     with pytest.raises(SweepKeyError, match=">= 0"):
         keys.parse_seeds(text)
+
+
+def test_derived_labels_are_the_settings_that_differ() -> None:
+    configs = [TrialConfig(speed=s, seed=n) for s in (0.5, 1.0) for n in (3, 4)]
+    assert derive_labels(configs) == [{"speed": 0.5, "seed": 3}, {"speed": 0.5, "seed": 4},
+                                      {"speed": 1.0, "seed": 3}, {"speed": 1.0, "seed": 4}]
+    assert derive_labels([TrialConfig(seed=1), TrialConfig(seed=2)]) == [{"seed": 1},
+                                                                         {"seed": 2}]

@@ -41,3 +41,16 @@ def _rover():
 def test_the_footprint_touches_the_woods_within_its_radius(distance, inside, touches) -> None:
     task = CorridorTask(load_world("bamberger-corridor"), geometry=_Edge(distance, inside))
     assert task.woods_contact(_rover()) is touches
+
+
+def test_an_obstacle_body_is_named_before_the_woods() -> None:
+    """Two vehicles: the first touches the woods, the second a tree body. The documented
+    order is bodies first (for every vehicle), then the wood edge."""
+    task = CorridorTask(load_world("bamberger-corridor"), geometry=_Edge(0.5 * R))
+    first, second = SimpleNamespace(rover=_rover()), SimpleNamespace(rover=_rover())
+    sim = SimpleNamespace(contact=lambda rover: "tree_3" if rover is second.rover else None)
+    assert task.collision(sim, [first, second]) == "tree_3"
+    clear = SimpleNamespace(contact=lambda rover: None)
+    assert task.collision(clear, [first, second]) == "woods"
+    far = CorridorTask(load_world("bamberger-corridor"), geometry=_Edge(2.0 * R))
+    assert far.collision(clear, [first, second]) is None

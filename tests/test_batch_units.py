@@ -17,7 +17,7 @@ from robots.odometry import OdometryNoiseModel
 from trials.batch import keys
 from trials.batch.keys import SweepKeyError, _split_values
 from trials.batch.runner import MAX_RESULT_BYTES, _row_problem, _stored_row, derive_labels
-from trials.batch.summary import summarize
+from trials.batch.summary import summarize, table
 from trials.batch.task import failed_row
 from trials.sim.config import MAX_SEED, TrialConfig
 
@@ -176,3 +176,17 @@ def test_derived_labels_are_the_settings_that_differ() -> None:
                                       {"speed": 1.0, "seed": 3}, {"speed": 1.0, "seed": 4}]
     assert derive_labels([TrialConfig(seed=1), TrialConfig(seed=2)]) == [{"seed": 1},
                                                                          {"seed": 2}]
+
+
+@pytest.mark.parametrize(("text", "value"), [("true", True), ("Yes", True), ("1", True),
+                                             ("on", True), ("false", False), ("NO", False),
+                                             ("0", False), ("off", False)])
+def test_boolean_values_take_each_documented_word(text, value) -> None:
+    assert keys.parse_value("leader", text) is value
+
+
+def test_a_configuration_whose_trials_all_failed_prints_dashes() -> None:
+    summary = summarize([_failed(k=1, seed=0), _failed(k=1, seed=1)], ["k"])
+    head, line = table(summary, ["k"]).splitlines()
+    assert head.split()[:4] == ["k", "n", "failed", "success"]
+    assert line.split() == ["1", "0", "2", "-", "-", "0", "-", "-", "-", "-"]

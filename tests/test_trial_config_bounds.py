@@ -55,3 +55,11 @@ def test_the_camera_may_run_at_the_physics_rate_but_not_above_it() -> None:
     assert TrialConfig(physics_hz=120.0, camera_hz=120.0).camera_hz == 120.0
     with pytest.raises(TrialConfigError, match="must not exceed physics_hz"):
         TrialConfig(physics_hz=120.0, camera_hz=121.0)
+
+
+def test_the_largest_seed_is_a_signed_64_bit_number() -> None:
+    assert TrialConfig(seed=2**63 - 1).seed == 2**63 - 1
+    with pytest.raises(TrialConfigError, match="seed"):
+        TrialConfig(seed=2**63)
+    with pytest.raises(TrialConfigError, match="seed"):
+        TrialConfig(seed=-1)

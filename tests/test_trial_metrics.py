@@ -1,4 +1,4 @@
-"""A short truth trial's metrics recomputed from its logged path: the minimum clearance from
+"""Short truth trials: the metrics recomputed from its logged path: the minimum clearance from
 the world's geometry, the path length from the positions, the real-time factor from the
 simulated and wall-clock times (its definition: simulated s per wall s)."""
 
@@ -13,6 +13,7 @@ from robots.urdf import RoverSpec
 from trials.sim.config import TrialConfig
 from trials.sim.task import CorridorTask
 from trials.sim.trial import Trial
+from trials.sim.vehicle import VehicleConfig
 from worlds.geometry import WorldGeometry
 
 
@@ -69,3 +70,13 @@ def test_the_timeout_is_the_nearest_physics_step() -> None:
                           physics_hz=100.0, camera_hz=20.0)).run()
     assert r.outcome == "timeout"
     assert r.t_end == pytest.approx(0.29, abs=1e-12)
+
+
+def test_a_vehicle_enters_at_the_tick_its_entry_time_names_despite_float_error() -> None:
+    """enter_s = 0.1 + 0.2 (0.30000000000000004 in floats) enters at the 0.3 s tick (step 72
+    of 240 Hz, a 30 Hz tick), not one tick later."""
+    vehicles = (VehicleConfig("a", "truth"), VehicleConfig("b", "truth", enter_s=0.1 + 0.2))
+    r = Trial(TrialConfig(perception="truth", scale=0.3, speed=2.0, seed=7, timeout_s=0.5,
+                          vehicles=vehicles)).run()
+    assert r.logs["b"].t[0] == pytest.approx(0.3, abs=1e-12)
+    assert r.logs["a"].t[0] == 0.0

@@ -1,6 +1,7 @@
-"""Short truth trials: the metrics recomputed from its logged path: the minimum clearance from
-the world's geometry, the path length from the positions, the real-time factor from the
-simulated and wall-clock times (its definition: simulated s per wall s)."""
+"""Short truth trials: metrics recomputed from the logged path (the minimum clearance from the
+world's geometry, the path length from the positions), the real-time factor from its
+definition (simulated s per wall s), the field of view under a focal error, the timeout step
+and a late vehicle's entry tick."""
 
 from __future__ import annotations
 

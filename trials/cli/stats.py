@@ -38,11 +38,11 @@ def _check_window_holds(window: tuple[float, float], times: list[float], paths: 
                          f"({min(times):g} to {max(times):g} s)")
     rate = len(inside) / (t1 - t0)
     for end, gap in (("start", inside[0] - t0), ("end", t1 - inside[-1])):
-        if math.exp(-rate * gap) < 1e-3:
+        chance = math.exp(-rate * gap)  # P(no emergence in a stretch of this length)
+        if chance < 1e-3:
             log.warning("%s: its %s holds no emergence for %.4g s, which a Poisson process at "
                         "the window's rate %.4g/s leaves with probability %.1e; the tests take "
-                        "the whole window as observed", shown, end, gap, rate,
-                        math.exp(-rate * gap))
+                        "the whole window as observed", shown, end, gap, rate, chance)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -25,7 +25,7 @@ from typing import Any
 
 from controllers.supervisor import SupervisorConfig
 from robots.urdf import RoverSpec
-from trials.sim.vehicle import plan_controller
+from trials.sim.vehicle import builtin_name
 from worlds.geometry import WorldGeometry
 from worlds.types import World
 
@@ -106,8 +106,7 @@ def trial_fit_problem(config: Any, world: World, geometry: WorldGeometry,
     """:func:`rover_fit_problem` for the rovers of a trial ``config``
     (:class:`trials.sim.config.TrialConfig`) in its loaded ``world``: the widest rover's
     footprint, and the strategy's clearances when a vehicle follows ``supervisor``."""
-    supervised = any(vc.controller == "supervisor" or (
-        vc.controller == "plan" and plan_controller(world) == "supervisor")
-        for vc in config.vehicle_configs())
+    supervised = any(builtin_name(vc.controller, world) == "supervisor"
+                     for vc in config.vehicle_configs())
     radius = max(RoverSpec().footprint_radius, RoverSpec.leader().footprint_radius)
     return rover_fit_problem(world, geometry, radius, supervisor if supervised else None)

@@ -76,7 +76,7 @@ from trials.sim.vehicle import (
     build_controller,
     build_perceiver,
     builtin_controller,
-    plan_controller,
+    builtin_name,
     uses_camera,
 )
 from worlds.geometry import WorldGeometry
@@ -157,13 +157,8 @@ class Trial:
         A plug-in controller may read them from its context, so with one they stand."""
         if self.config.supervisor is None:
             return
-        runs = []
-        for vc in self.config.vehicle_configs():
-            if not (isinstance(vc.controller, str) and vc.controller in CONTROLLERS):
-                return
-            runs.append(plan_controller(self.world) if vc.controller == "plan"
-                        else vc.controller)
-        if "supervisor" not in runs:
+        runs = [builtin_name(vc.controller, self.world) for vc in self.config.vehicle_configs()]
+        if None not in runs and "supervisor" not in runs:
             raise TrialConfigError(
                 f"supervisor settings: no vehicle runs the switching supervisor (each drives "
                 f"tau-balancing in world {self.world.name!r}), so they would be ignored")

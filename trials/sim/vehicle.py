@@ -362,6 +362,14 @@ def plan_controller(world: Any) -> str:
     return getattr(world, "controller", "supervisor")
 
 
+def builtin_name(controller: Any, world: Any) -> str | None:
+    """The built-in controller a vehicle's ``controller`` setting drives in ``world``
+    (``"supervisor"`` or ``"tau-balancing"``, ``"plan"`` resolved), or ``None`` for a plug-in."""
+    if not (isinstance(controller, str) and controller in CONTROLLERS):
+        return None
+    return plan_controller(world) if controller == "plan" else controller
+
+
 def builtin_controller(name: str, world: Any, supervisor_config: Any, follows: bool
                        ) -> Controller:
     """A built-in controller: ``"tau-balancing"`` at the world's scale, or ``"supervisor"``

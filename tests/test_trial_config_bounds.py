@@ -63,3 +63,22 @@ def test_the_largest_seed_is_a_signed_64_bit_number() -> None:
         TrialConfig(seed=2**63)
     with pytest.raises(TrialConfigError, match="seed"):
         TrialConfig(seed=-1)
+
+
+
+def test_the_settings_written_for_a_trial_rebuild_its_vehicles() -> None:
+    """A trial's metadata (``trial_settings``) holds every field of its vehicles, so that the
+    list read back builds the same vehicles: an entry time, a start distance and a leader
+    each survive (a vision population's rovers differ only in their entry times)."""
+    import json
+
+    from trials.population.vision import vision_population_config
+    from trials.sim.config import trial_settings
+
+    config = vision_population_config(3, seed=4, rate=0.5)
+    config = TrialConfig(vehicles=(*config.vehicles,
+                                   VehicleConfig("late", "truth", "tau-balancing",
+                                                 follows="r2", behind_m=0.75, enter_s=2.5)))
+    written = json.loads(json.dumps(trial_settings(config, None)))["vehicles"]
+    assert tuple(VehicleConfig(**entry) for entry in written) == config.vehicles
+    assert len({entry["enter_s"] for entry in written}) == 4

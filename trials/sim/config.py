@@ -382,7 +382,7 @@ def trial_settings(config: TrialConfig, supervisor: SupervisorConfig | None) -> 
             out[k] = None if v is None else [
                 {"name": c.name, "perception": spec_name(c.perception),
                  "controller": spec_name(c.controller), "follows": c.follows,
-                 "behind_m": c.behind_m} for c in v]
+                 "behind_m": c.behind_m, "enter_s": c.enter_s} for c in v]
         else:
             out[k] = asdict(v) if hasattr(v, "__dataclass_fields__") else v
     out["supervisor"] = asdict(supervisor) if supervisor is not None else None

@@ -70,14 +70,24 @@ def poisson_probabilities(rate: float, bin_s: float = 1.0) -> dict[str, float]:
 
 def window_counts(times: Sequence[float], window: tuple[float, float],
                   bin_s: float = 1.0) -> dict:
-    """Counts per bin of the window and the empirical probabilities with standard errors."""
+    """Counts per bin of the window and the empirical probabilities with standard errors.
+
+    The window holds ``floor((t1 - t0) / bin_s)`` whole bins ``[t0 + k bin_s, t0 + (k+1)
+    bin_s)`` (a partial bin at its end is dropped); a time equal to ``t1`` counts in the last
+    bin when that bin ends at ``t1``."""
     t0, t1 = _window(window)
     _grid_size(t1 - t0, bin_s, f"window [{t0:g}, {t1:g}] s")
     n_bins = int(math.floor((t1 - t0) / bin_s + 1e-9))
     if n_bins < 1:
         raise ValueError(f"window [{t0:g}, {t1:g}] s is shorter than one {bin_s:g} s bin")
     t = np.asarray(times, float)
-    counts, _ = np.histogram(t, bins=n_bins, range=(t0, t0 + n_bins * bin_s))
+    edges = t0 + bin_s * np.arange(n_bins + 1)
+    # bins are [edge_k, edge_k+1); the last is closed only where it ends the window (a time on
+    # its end is in the window), not where a partial bin past it is dropped
+    k = np.searchsorted(edges, t, side="right") - 1
+    if t1 - edges[-1] <= 1e-9 * bin_s:
+        k[t == edges[-1]] = n_bins - 1
+    counts = np.bincount(k[(k >= 0) & (k < n_bins)], minlength=n_bins)
     probs = {"P0": float(np.mean(counts == 0)), "P1": float(np.mean(counts == 1)),
              "P2+": float(np.mean(counts >= 2))}
     se = {k: math.sqrt(v * (1 - v) / n_bins) for k, v in probs.items()}

@@ -319,13 +319,29 @@ def test_ks_rejects_regular_emergences_and_accepts_poisson():
 def test_window_counts_and_standard_errors_of_a_hand_counted_window():
     """[0, 4.5] s in 1 s bins is 4 whole bins (the last half second is no bin) and only times
     in [0, 4) s count: [0, 1) holds 0.2, 0.5 (2); [1, 2) none; [2, 3) 2.5 (1); [3, 4) 3.1, 3.9,
-    3.95 (3). So P(0) = P(1) = 1/4 and P(>= 2) = 2/4, each with the standard error of a
-    proportion over 4 bins, sqrt(p (1 - p) / 4): sqrt(3/64) and 1/4."""
-    w = window_counts([0.2, 0.5, 2.5, 3.1, 3.9, 3.95, 4.2, -1.0, 7.0], (0.0, 4.5))
+    3.95 (3); 4.0 is in the dropped half second. So P(0) = P(1) = 1/4 and P(>= 2) = 2/4, each
+    with the standard error of a proportion over 4 bins, sqrt(p (1 - p) / 4): sqrt(3/64) and
+    1/4."""
+    w = window_counts([0.2, 0.5, 2.5, 3.1, 3.9, 3.95, 4.0, 4.2, -1.0, 7.0], (0.0, 4.5))
     assert w["bins"] == 4
     assert w["probabilities"] == pytest.approx({"P0": 0.25, "P1": 0.25, "P2+": 0.5})
     assert w["standard_errors"] == pytest.approx({"P0": math.sqrt(3 / 64),
                                                   "P1": math.sqrt(3 / 64), "P2+": 0.25})
+
+
+def test_window_counts_bins_are_half_open_but_the_window_end_counts():
+    """Bins are [k, k + 1): a time on an inner edge counts in the bin it starts. A time on the
+    window's end counts in the last bin when that bin ends the window ([0, 3]: 3.0 is in
+    [2, 3]) and in no bin when a partial bin follows ([0, 3.5]: 3.0 is in the dropped
+    [3, 3.5]). Over [10, 13] the edges are 10, 11, 12, 13."""
+    assert window_counts([1.0, 1.0, 2.0], (0.0, 3.0))["probabilities"] \
+        == pytest.approx({"P0": 1 / 3, "P1": 1 / 3, "P2+": 1 / 3})
+    assert window_counts([0.5, 1.5, 3.0, 3.0], (0.0, 3.0))["probabilities"] \
+        == pytest.approx({"P0": 0.0, "P1": 2 / 3, "P2+": 1 / 3})
+    assert window_counts([0.5, 1.5, 3.0, 3.0], (0.0, 3.5))["probabilities"] \
+        == pytest.approx({"P0": 1 / 3, "P1": 2 / 3, "P2+": 0.0})
+    assert window_counts([10.0, 11.0, 13.0, 9.99], (10.0, 13.0))["probabilities"] \
+        == pytest.approx({"P0": 0.0, "P1": 1.0, "P2+": 0.0})
 
 
 def test_ks_poisson_of_a_window_not_starting_at_zero_against_scipy():

@@ -24,6 +24,19 @@ def _numeric(values: Sequence[Any]) -> bool:
 def robustness_curve(summary: Sequence[dict[str, Any]], key: str, others: Sequence[str],
                      path: Path, threshold: float | None = 0.9) -> Path:
     """One PNG for ``key`` (see the module docstring); written atomically."""
+    fig = robustness_figure(summary, key, others, threshold)
+    try:
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, dpi=110)
+    finally:
+        plt.close(fig)
+    return path
+
+
+def robustness_figure(summary: Sequence[dict[str, Any]], key: str, others: Sequence[str],
+                      threshold: float | None = 0.9) -> plt.Figure:
+    """The figure of :func:`robustness_curve`: success rate with its interval on the upper
+    axes, mean (circles) and max (squares, dashed) deviation on the lower, laid out."""
     lines: dict[tuple, list[dict[str, Any]]] = {}
     for s in summary:
         lines.setdefault(tuple(s[k] for k in others), []).append(s)
@@ -61,10 +74,7 @@ def robustness_curve(summary: Sequence[dict[str, Any]], key: str, others: Sequen
             ax.legend(fontsize=7)
     ax1.set_title(f"Robustness against {key}")
     fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    return path
+    return fig
 
 
 def robustness_curves(summary: Sequence[dict[str, Any]], keys: Sequence[str],

@@ -192,6 +192,20 @@ def test_pair_trajectory_is_the_logged_pair_up_to_the_shorter_log() -> None:
         figures.pair_trajectory(_result({FOLLOWER: f}))
 
 
+def test_pair_trajectory_of_a_late_leader_pairs_the_positions_of_equal_times() -> None:
+    """A leader entering 0.3 s after the follower (``VehicleConfig.enter_s``: its log starts
+    then): each sample pairs the two vehicles at one tick time, from the leader's entry on,
+    not the follower's k-th tick with the leader's k-th."""
+    f = _log(0.0, 0.1, 10, (1.0, 2.0), (0.1, 0.0))
+    lead = _log(0.3, 0.1, 7, (3.0, 2.5), (0.1, 0.02))
+    lead.t = f.t[3:]  # the same tick times as the trial logs them for both
+    pair = figures.pair_trajectory(_result({FOLLOWER: f, LEADER: lead}))
+    np.testing.assert_allclose(pair.t, f.t[3:])
+    np.testing.assert_allclose(pair.follower_position, np.asarray(f.pose)[3:, :2])
+    np.testing.assert_allclose(pair.leader_position, np.asarray(lead.pose)[:, :2])
+    np.testing.assert_allclose(pair.follower_curvature, np.asarray(f.command)[3:, 1])
+
+
 @pytest.mark.parametrize(("t0", "dt"), [(0.2, 0.1), (0.0, 0.05)])
 def test_pair_figure_joins_the_simultaneous_positions_every_half_second(drawn, tmp_path, t0,
                                                                         dt) -> None:

@@ -124,18 +124,21 @@ def plot_arms(results: dict[str, TrialResult], out: str | Path) -> Path:
 
 
 def pair_trajectory(result: TrialResult) -> PairTrajectory:
-    """The leader-follower pair of a trial with a leader, sampled at the control ticks."""
+    """The leader-follower pair of a trial with a leader, sampled at the control ticks both
+    logs hold (a vehicle's log starts at its entry, ``VehicleConfig.enter_s``)."""
     if LEADER not in result.logs:
         raise ValueError("the trial has no leader")
     f, lead = result.logs[FOLLOWER], result.logs[LEADER]
-    n = min(len(f.t), len(lead.t))
-    fp, lp = np.asarray(f.pose, float)[:n], np.asarray(lead.pose, float)[:n]
+    # the vehicles log the same tick times, so the shared ticks are the equal times
+    _, i, j = np.intersect1d(np.asarray(f.t, float), np.asarray(lead.t, float),
+                             assume_unique=True, return_indices=True)
+    fp, lp = np.asarray(f.pose, float)[i], np.asarray(lead.pose, float)[j]
 
     def heading(p: np.ndarray) -> np.ndarray:
         return np.column_stack([np.cos(p[:, 2]), np.sin(p[:, 2])])
 
-    return PairTrajectory(np.asarray(f.t[:n]), lp[:, :2], heading(lp), fp[:, :2], heading(fp),
-                          np.asarray(f.command, float)[:n, 1])
+    return PairTrajectory(np.asarray(f.t, float)[i], lp[:, :2], heading(lp), fp[:, :2],
+                          heading(fp), np.asarray(f.command, float)[i, 1])
 
 
 def plot_pair_on_map(result: TrialResult, out: str | Path, *, every_s: float = 0.5) -> Path:

@@ -85,16 +85,19 @@ def test_a_missing_submodule_of_an_installed_package_is_not_taken_from_the_worki
 def test_a_module_that_fails_to_import_is_one_error_naming_it(
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """A module raising while it is imported, installed or a file, is a PluginError naming the
-    spec, the module and the exception (not the exception itself)."""
+    spec, the module and the exception (not the exception itself); a file's module is then
+    not left in ``sys.modules``."""
     (tmp_path / "loomlab_lp_broken.py").write_text("raise RuntimeError('no gains set')\n")
     monkeypatch.syspath_prepend(str(tmp_path))
     monkeypatch.delitem(sys.modules, "loomlab_lp_broken", raising=False)
     with pytest.raises(PluginError, match=r"loomlab_lp_broken:make: importing "
                                           r"'loomlab_lp_broken' failed \(RuntimeError: no gains"):
         load_factory("loomlab_lp_broken:make")
+    before = set(sys.modules)
     with pytest.raises(PluginError, match=r"importing .*loomlab_lp_broken\.py failed "
                                           r"\(RuntimeError: no gains set\)"):
         load_factory(f"{tmp_path / 'loomlab_lp_broken.py'}:make")
+    assert set(sys.modules) == before  # the failed module is not left registered
 
 
 def test_plugin_file_names_no_file_for_what_has_none() -> None:
@@ -106,3 +109,31 @@ def test_plugin_file_names_no_file_for_what_has_none() -> None:
     assert plugin_file("..relative:make") is None
     assert plugin_file("truth") is None
     assert plugin_file(json.dumps) is None
+
+
+DATACLASS_PLUGIN = '''
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass
+class Gains:
+    k: float = 0.25
+
+
+def make(ctx=None):
+    return Gains()
+'''
+
+
+def test_a_plugin_file_may_define_a_dataclass(tmp_path: Path,
+                                              monkeypatch: pytest.MonkeyPatch) -> None:
+    """A module loaded from its file, by path or from the working directory, is registered
+    as an import registers it: ``dataclasses`` looks a class's module up in ``sys.modules``
+    (with ``from __future__ import annotations``), so a dataclass in a plug-in works."""
+    path = tmp_path / "loomlab_lp_gains.py"
+    path.write_text(DATACLASS_PLUGIN)
+    assert load_factory(f"{path}:make")().k == 0.25
+    monkeypatch.chdir(tmp_path)
+    assert load_factory("loomlab_lp_gains:make")().k == 0.25

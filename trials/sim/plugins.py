@@ -11,6 +11,7 @@ from __future__ import annotations
 import importlib
 import importlib.util
 import logging
+import sys
 from collections.abc import Callable
 from pathlib import Path
 from types import ModuleType
@@ -31,9 +32,11 @@ def _module_from_file(path: Path, spec_text: str) -> ModuleType:
     if spec is None or spec.loader is None:
         raise PluginError(f"{spec_text}: {path} cannot be imported as a Python module")
     module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module  # as an import does: dataclasses and pickle look it up there
     try:
         spec.loader.exec_module(module)
     except Exception as exc:  # the user's module failed while importing
+        sys.modules.pop(name, None)
         raise PluginError(f"{spec_text}: importing {path} failed ({type(exc).__name__}: "
                           f"{exc})") from exc
     return module

@@ -10,22 +10,12 @@ from pathlib import Path
 
 import pytest
 
+from tests.camera_yaml import field_camera_yaml
 from trials.recording.footage import FootageError
 from trials.sim.camera_file import camera_file_settings
 from trials.sim.config import TrialConfig
 
-CAMERA_YAML = """\
-image_width: 96
-image_height: 64
-camera_name: field_cam
-camera_matrix: {rows: 3, cols: 3, data: [80.0, 0, 50.5, 0, 70.0, 30.0, 0, 0, 1]}
-distortion_model: plumb_bob
-distortion_coefficients: {rows: 1, cols: 5, data: [0.1, 0, 0, 0, 0]}
-offset_m: [0.25, 0.01, 0.2]
-pitch_deg: 5.0
-yaw_offset_deg: 3.0
-roll_deg: -2.0
-"""
+CAMERA_YAML = field_camera_yaml((0.25, 0.01, 0.2), 5.0, yaw_offset_deg=3.0, roll_deg=-2.0)
 
 
 @pytest.fixture

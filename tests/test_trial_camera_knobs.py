@@ -10,6 +10,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from tests.camera_yaml import field_camera_yaml
 from trials.cli.main import main
 from trials.sim.camera_file import camera_file_settings
 from trials.sim.trial import Trial, TrialConfig, TrialConfigError
@@ -68,16 +69,7 @@ def test_pixel_noise_and_brightness_jitter_have_their_configured_spread(clean) -
     assert abs(np.mean(gains) - 1.0) < 3 * 0.1 / np.sqrt(len(gains))
 
 
-CAMERA_YAML = """\
-image_width: 96
-image_height: 64
-camera_name: field_cam
-camera_matrix: {rows: 3, cols: 3, data: [80.0, 0, 50.5, 0, 70.0, 30.0, 0, 0, 1]}
-distortion_model: plumb_bob
-distortion_coefficients: {rows: 1, cols: 5, data: [0.1, 0, 0, 0, 0]}
-offset_m: [0.25, 0.0, 0.2]
-pitch_deg: 5.0
-"""
+CAMERA_YAML = field_camera_yaml()
 
 
 def test_a_camera_file_sets_the_simulated_camera(tmp_path) -> None:

@@ -80,6 +80,7 @@ def test_a_missing_submodule_of_an_installed_package_is_not_taken_from_the_worki
         importlib.import_module("json.nope")
     with pytest.raises(PluginError, match="no module named 'json.nope'"):
         load_factory("json.nope:make")
+    assert plugin_file("json.nope:make") is None  # nor does a batch hash it as the trial's
 
 
 def test_a_module_that_fails_to_import_is_one_error_naming_it(

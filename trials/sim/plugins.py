@@ -68,8 +68,18 @@ def plugin_file(spec_text: str) -> Path | None:
         found = None
     if found is not None and found.origin and Path(found.origin).is_file():
         return Path(found.origin)
+    if found is None and _installed(name.split(".")[0]):
+        return None  # a missing submodule of an installed package: no local file stands in
     local = _local_file(name)
     return local if local.is_file() else None
+
+
+def _installed(top: str) -> bool:
+    """Whether importlib finds a top-level module or package ``top``."""
+    try:
+        return importlib.util.find_spec(top) is not None
+    except (ImportError, ValueError):
+        return False
 
 
 def _module(name: str, spec_text: str) -> ModuleType:

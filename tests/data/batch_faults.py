@@ -24,3 +24,15 @@ def sigkill(ctx):
         return 0.0
 
     return control
+
+
+def hangs(ctx):
+    """A controller that stops answering 0.1 s into the trial (a worker that never ends)."""
+    import time
+
+    def control(percept):
+        if percept.t >= 0.1:
+            time.sleep(3600)
+        return 0.0
+
+    return control

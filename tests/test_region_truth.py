@@ -81,3 +81,68 @@ def test_a_raised_solid_is_not_seen_below_its_bottom() -> None:
     got = feature_truth_tau(_Wall(), view, pts[:1], (0.0, 0.0), (1.0, 0.0), 1.0,
                             extents={"wall": (0.0, WALL_TOP)})
     assert got[0] == pytest.approx(WALL_X)
+
+
+class _HalfWall(_Wall):
+    """The wall ``x = WALL_X`` only on one side of ``y = y_edge`` (``side`` +1: y > y_edge)."""
+
+    def __init__(self, y_edge: float, side: float) -> None:
+        self.y_edge, self.side = y_edge, side
+        self.world = SimpleNamespace(obstacles=lambda: [],
+                                     solids=[SimpleNamespace(id="wall", z=0.0, top=WALL_TOP)])
+
+    def cast_rays(self, origin, dirs):
+        d, ids = super().cast_rays(origin, dirs)
+        y = origin[1] + d * np.asarray(dirs, float)[:, 1]
+        d = np.where(self.side * (y - self.y_edge) > 0, d, np.inf)
+        return d, [i if np.isfinite(v) else None for i, v in zip(ids, d, strict=True)]
+
+
+def _band_support(fraction: float, side: float, k: int = 2) -> tuple[bool, int]:
+    """(valid, support) of band ``k`` when the wall covers ``fraction`` of its columns from its
+    right edge (``side`` = -1, image right = -y) or its left edge (``side`` = +1)."""
+    from trials.sim.region_truth import RegionTruth
+    from vision.regions import RegionConfig
+
+    edges = np.asarray(RegionConfig().edges) * INTR.width - 0.5  # pixel coordinates
+    lo, hi = edges[k], edges[k + 1]
+    u_edge = hi - fraction * (hi - lo) if side < 0 else lo + fraction * (hi - lo)
+    dx, dy, _ = MOUNT.offset_m
+    y_edge = dy - (u_edge - INTR.cx) / INTR.fx * (WALL_X - dx)  # the ray through u_edge
+    truth = RegionTruth(_HalfWall(y_edge, side), INTR, MOUNT)
+    band = list(truth.regions((0.0, 0.0), (1.0, 0.0), 1.0).values())[k]
+    return band.valid, band.support
+
+
+def test_a_band_needs_at_least_half_its_rays_on_a_surface() -> None:
+    """A wall over 70 % of the centre band's columns: valid; over 30 %: invalid, however exact
+    the few rays that hit."""
+    assert _band_support(0.7, -1.0)[0]
+    valid, support = _band_support(0.3, -1.0)
+    assert not valid and support > 0
+
+
+def test_the_rays_are_spread_symmetrically_over_each_band() -> None:
+    """A wall covering all but 2 % of a band from either side is met by the same number of
+    rays: the columns sit symmetrically about the band's centre."""
+    for k in range(5):
+        assert _band_support(0.98, -1.0, k)[1] == _band_support(0.98, 1.0, k)[1], k
+
+
+def test_a_bands_truth_is_over_the_members_with_a_surface_only(monkeypatch) -> None:
+    """Four members of band 0, two on the wall and two looking over it: the band's truth is
+    the mean of the two wall points' tau (by hand) and its count 2; the other bands are empty."""
+    import trials.sim.region_truth as rt
+    from vision.regions import RegionConfig
+
+    pts = np.array([[150.0, 110.0], [170.0, 115.0], [150.0, 0.0], [170.0, 5.0]])
+    monkeypatch.setattr(rt, "region_members", lambda tracks, view, config: np.zeros(4, int))
+    view = CameraView.from_camera(INTR, MOUNT)
+    config = RegionConfig(trim_fraction=0.0)
+    means, counts = rt.member_truth_tau(_Wall(), SimpleNamespace(points=pts), view, view,
+                                        config, (0.0, 0.0), (1.0, 0.0), 1.0,
+                                        extents={"wall": (0.0, WALL_TOP)})
+    want = [_hand_tau(u, v, (0.0, 0.0), 0.0, 1.0) for u, v in pts]
+    assert np.isfinite(want[:2]).all() and np.isnan(want[2:]).all()
+    assert counts[0] == 2 and means[0] == pytest.approx(np.mean(want[:2]), rel=1e-9)
+    assert list(counts[1:]) == [0, 0, 0, 0]

@@ -133,3 +133,86 @@ def test_a_live_video_encoder_keeps_to_one_thread(tmp_path):
         w.write(np.full((48, 64, 3), 40 * i, np.uint8))
     w.close()
     assert (tmp_path / "y.mp4").stat().st_size > 0
+
+
+class _Log:
+    """Appends ``(name, method, record)`` to a shared list; raises on the records in
+    ``fail_on`` (once each)."""
+
+    def __init__(self, name: str, log: list, fail_on: tuple = ()) -> None:
+        self.name, self.log, self.fail_on = name, log, list(fail_on)
+
+    def _note(self, method: str, rec: object) -> None:
+        if rec in self.fail_on:
+            self.fail_on.remove(rec)
+            raise RuntimeError(f"{self.name} broke at {rec}")
+        self.log.append((self.name, method, rec))
+
+    def start(self, meta):
+        self._note("start", meta)
+
+    def vehicle(self, s):
+        self._note("vehicle", s)
+
+    def frame(self, s):
+        self._note("frame", s)
+
+    def switch(self, e):
+        self._note("switch", e)
+
+    def close(self, summary):
+        self._note("close", summary)
+
+
+def _drain(bg: BackgroundSink, records: list, raised_at: list | None = None
+           ) -> list[BaseException]:
+    """Feed ``records`` as vehicle samples and close; the errors the loop saw, in order (and
+    in ``raised_at`` the record whose call raised each)."""
+    errors = []
+    for r in [*records, "close"]:
+        try:
+            bg.close(None) if r == "close" else bg.vehicle(r)
+        except RuntimeError as exc:
+            errors.append(exc)
+            if raised_at is not None:
+                raised_at.append(r)
+    return errors
+
+
+def test_a_failed_sink_gets_nothing_more_and_its_error_is_raised_once():
+    """A sink that raised on record 2 (and would work again) is fed nothing after it; the
+    loop sees its error exactly once (at a later call, which hands over nothing: the trial's
+    guard switches the background sink off there); the other sink gets every other record and
+    the close."""
+    log: list = []
+    bg = BackgroundSink([_Log("a", log, fail_on=(2,)), _Log("b", log)], maxsize=1)
+    raised_at: list = []
+    errors = _drain(bg, list(range(6)), raised_at)
+    assert [str(e) for e in errors] == ["a broke at 2"]
+    assert [r for n, _, r in log if n == "a"] == [0, 1]
+    assert [r for n, _, r in log if n == "b"] == [r for r in [*range(6), None]
+                                                  if r not in raised_at]
+
+
+def test_the_first_error_is_the_one_raised():
+    """Both sinks break on the same record: the loop gets the first sink's error."""
+    log: list = []
+    bg = BackgroundSink([_Log("a", log, fail_on=(1,)), _Log("b", log, fail_on=(1,))])
+    errors = _drain(bg, [0, 1, 2])
+    assert [str(e) for e in errors] == ["a broke at 1"]
+
+
+def test_each_record_reaches_the_sinks_in_their_order():
+    log: list = []
+    bg = BackgroundSink([_Log("a", log), _Log("b", log), _Log("c", log)])
+    assert _drain(bg, [0, 1]) == []
+    assert [(n, r) for n, _, r in log] == [(n, r) for r in (0, 1, None) for n in "abc"]
+
+
+def test_a_sink_that_got_no_record_is_still_closed():
+    """Closing before any record (no worker thread started) closes every sink with the
+    summary."""
+    log: list = []
+    summary = TrialSummary(0.0, "timeout", {})
+    BackgroundSink([_Log("a", log), _Log("b", log)]).close(summary)
+    assert log == [("a", "close", summary), ("b", "close", summary)]

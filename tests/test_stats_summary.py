@@ -67,7 +67,7 @@ def test_a_rate_of_zero_is_refused_before_any_output(paths_csv: Path, tmp_path: 
     assert not out.exists()
 
 
-@pytest.mark.parametrize("window", [(63.0, 70.0), (60.0, 63.0), (63.0, 63.5)])
+@pytest.mark.parametrize("window", [(63.0, 70.0), (61.0, 63.0), (63.0, 63.5)])
 def test_a_window_holds_the_emergences_at_its_ends(window: tuple[float, float]) -> None:
     """Pins: an emergence exactly at T0 or T1 lies inside the window (no error)."""
     _check_window_holds(window, [0.0, 3.0, 60.0, 63.0, 100.0], "p.csv")

@@ -83,12 +83,22 @@ def test_a_window_between_the_emergences_is_refused(window: tuple[float, float])
 
 def test_a_window_start_far_before_the_first_emergence_is_warned(caplog) -> None:
     """Pins the warning of an empty start, by hand: 10 emergences at 100..109 s in the window
-    [0, 110] s give the rate 10 / 110 s; its empty start of 100 s has probability
-    exp(-100 / 11) = 1.1e-4 < 1e-3. The empty end (1 s, 0.91) is not warned of."""
-    times = [100.0 + k for k in range(10)]
+    [0, 110] s give the rate 10 / 110 s (the 20 emergences after the window do not count);
+    its empty start of 100 s has probability exp(-100 / 11) = 1.1e-4 < 1e-3. The empty end
+    (1 s, 0.91) is not warned of."""
+    times = [100.0 + k for k in range(10)] + [150.0 + k for k in range(20)]
     with caplog.at_level("WARNING", logger="trials.cli.stats"):
         _check_window_holds((0.0, 110.0), times, "p.csv")
     [msg] = [r.getMessage() for r in caplog.records]
     assert msg.startswith("--window [0, 110] s: its start holds no emergence for 100 s, which "
                           "a Poisson process at the window's rate 0.09091/s leaves with "
                           "probability 1.1e-04")
+
+
+def test_an_empty_start_likelier_than_1e_3_is_not_warned(caplog) -> None:
+    """Pins the docstring's bound, by hand: emergences at 60, 65, ..., 105 s in [0, 110] s
+    (rate 10 / 110 s) leave the empty start of 60 s with probability exp(-60 / 11) = 4.3e-3,
+    not below 1e-3: no warning."""
+    with caplog.at_level("WARNING", logger="trials.cli.stats"):
+        _check_window_holds((0.0, 110.0), [60.0 + 5 * k for k in range(10)], "p.csv")
+    assert not caplog.records

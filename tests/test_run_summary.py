@@ -157,3 +157,16 @@ def test_a_figure_that_fails_part_way_leaves_no_png(tmp_path: Path, capsys,
     fail(capsys, [*QUICK, "--out", str(out)], "disk full")
     assert not (out / "trajectory.png").exists()
     assert [p.name for p in out.iterdir()] == ["results.json"]
+
+
+@pytest.mark.parametrize("argv", [["--mount-error", "nan,0,0"], ["--mount-error", "0,inf,0"],
+                                  ["--principal-error", "1,-inf"]])
+def test_camera_errors_must_be_finite(tmp_path: Path, capsys, argv: list[str]) -> None:
+    """Pins: a non-finite calibration error is a usage error of its option (exit status 2,
+    naming the option and the value as typed), before any output folder is made."""
+    with pytest.raises(SystemExit) as info:
+        main([*QUICK, "--out", str(tmp_path / "o"), *argv])
+    err = capsys.readouterr().err
+    assert info.value.code == 2
+    assert f"argument {argv[0]}: " in err and f"got '{argv[1]}'" in err
+    assert not (tmp_path / "o").exists()

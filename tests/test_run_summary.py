@@ -100,13 +100,15 @@ def test_the_resolution_and_camera_errors_reach_the_trial(tmp_path: Path, capsys
     ``--principal-error`` / ``--focal-error`` land on their own fields."""
     _, _, res = _run(capsys, tmp_path / "o", "--resolution", "64x48", "--mount-error",
                      "1,2,3", "--principal-error", "4,5", "--focal-error", "0.25",
-                     "--pixel-noise", "0", "--latency-frames", "2")
+                     "--pixel-noise", "3.5", "--brightness-jitter", "0.05",
+                     "--latency-frames", "2")
     c = res["config"]
     assert (c["width"], c["height"]) == (64, 48)
     assert (c["mount_yaw_error_deg"], c["mount_pitch_error_deg"],
             c["mount_roll_error_deg"]) == (1.0, 2.0, 3.0)
     assert (c["principal_x_error_px"], c["principal_y_error_px"]) == (4.0, 5.0)
-    assert c["focal_error_frac"] == 0.25 and c["pixel_std"] == 0.0
+    assert c["focal_error_frac"] == 0.25
+    assert (c["pixel_std"], c["brightness_jitter"]) == (3.5, 0.05)
     assert c["latency_frames"] == 2
 
 

@@ -172,3 +172,24 @@ def test_camera_errors_must_be_finite(tmp_path: Path, capsys, argv: list[str]) -
     assert info.value.code == 2
     assert f"argument {argv[0]}: " in err and f"got '{argv[1]}'" in err
     assert not (tmp_path / "o").exists()
+
+
+def test_a_setting_given_twice_or_without_a_group_is_refused() -> None:
+    """Pins: each --set key once, and a key names vision.* or supervisor.* with a field."""
+    from trials.batch.keys import SweepKeyError
+    from trials.cli.run import parse_run_sets
+
+    assert parse_run_sets(["supervisor.safety_radius=0.4"]) == {"supervisor.safety_radius": 0.4}
+    with pytest.raises(SweepKeyError, match=r"^--set supervisor.safety_radius: given twice$"):
+        parse_run_sets(["supervisor.safety_radius=0.4", "supervisor.safety_radius=0.5"])
+    with pytest.raises(SweepKeyError, match=r"^--set vision: loomlab run sets vision\.\* and "):
+        parse_run_sets(["vision=1"])
+
+
+def test_vision_settings_without_vision_perception_are_refused(tmp_path: Path, capsys) -> None:
+    """Pins: --set vision.* with --perception truth (which runs no estimator) is one line that
+    says to give --perception vision, before the trial and its folder."""
+    out = tmp_path / "o"
+    fail(capsys, [*QUICK, "--out", str(out), "--set", "vision.loom.fit_window_s=0.6"],
+         "--set vision.*", "'truth'", "--perception vision")
+    assert not out.exists()

@@ -56,6 +56,12 @@ def test_the_text_header_and_channel_rows_are_the_json_facts(recordings, capsys)
         assert rows[c["topic"]][1:] == [c["schema"], str(c["messages"]), f"{c['rate_hz']:.2f}",
                                         f"{c['first_s']:.3f}", f"{c['last_s']:.3f}"]
     assert rows["/follower/odometry"][2:] == ["30", "30.00", "0.000", "0.967"]
+    assert rows["/trial/summary"][2:] == ["1", "0.00", "1.000", "1.000"]  # written at the end
+    # /tf: 30 transforms at 30 Hz from 0 to 29/30 s and the static camera one at 0 s: 30
+    # intervals in 29/30 s
+    tf = next(c for c in d["channels"] if c["topic"] == "/tf")
+    assert tf["messages"] == 31 and tf["rate_hz"] == pytest.approx(30 / (29 / 30), abs=1e-3)
+    assert rows["/tf"][3] == f"{30 / (29 / 30):.2f}"
     assert sum(c["messages"] for c in d["channels"]) == d["messages"]
 
 

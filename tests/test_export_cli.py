@@ -107,3 +107,18 @@ def test_a_video_onto_the_recording_is_refused(recording: Path, tmp_path: Path,
     link.symlink_to(recording)
     fail(capsys, ["export", str(recording), "--video", str(link)], "--video",
          "is the input recording")
+
+
+def test_a_bag_is_not_replaced_by_an_export_of_its_own_storage_file(recording: Path,
+                                                                    tmp_path: Path,
+                                                                    capsys) -> None:
+    """Pins: ``export BAG/FILE.mcap --ros2 BAG``, the bag's own storage file as the input,
+    is refused as holding the input (docs/cli.md, "Outputs": an output is never one of the
+    command's inputs), and the bag is left as it was."""
+    bag = tmp_path / "bag"
+    assert main(["export", str(recording), "--ros2", str(bag)]) == 0
+    before = {p.name: p.read_bytes() for p in bag.iterdir()}
+    [storage] = [p for p in bag.iterdir() if p.suffix == ".mcap"]
+    fail(capsys, ["export", str(storage), "--ros2", str(bag)], "--ros2",
+         "holds the input recording")
+    assert {p.name: p.read_bytes() for p in bag.iterdir()} == before

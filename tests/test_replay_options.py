@@ -10,6 +10,7 @@ exit status of ``--check`` is pinned on a 1 s synthetic recording.
 from __future__ import annotations
 
 import argparse
+import json
 from pathlib import Path
 
 import pytest
@@ -149,7 +150,9 @@ def test_check_sets_the_exit_status_only_when_given(recording: Path, capsys) -> 
     The synthetic stream's percepts are not the estimator's (recording_stream perturbs them),
     so its replay differs; the report says so, and which settings were changed."""
     assert main(["replay", str(recording), "--json"]) == 0
-    assert '"identical": false' in capsys.readouterr().out
+    report = json.loads(capsys.readouterr().out)
+    assert report["identical"] is False and report["path"] == str(recording)
+    assert [r["identical"] for r in report["reports"].values()] == [False]
     assert main(["replay", str(recording), "--check"]) == 3
     assert "settings unchanged" in capsys.readouterr().out
     change = ["--set", "vision.tracker.detector.threshold=40"]

@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import threading
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 
 import pytest
 import zmq
@@ -46,34 +48,35 @@ class _Server:
         self.context.term()
 
 
-def test_a_command_the_server_refuses_raises() -> None:
-    server = _Server(b"error: no such path")
-    channel = ZmqChannel(server.url, timeout_s=2.0)
+@contextmanager
+def _connected(reply: bytes, *, answers: int | None = None, timeout_s: float = 2.0
+               ) -> Iterator[tuple[_Server, ZmqChannel]]:
+    """A stand-in server and a channel to it, both closed afterwards."""
+    server = _Server(reply, answers)
+    channel = ZmqChannel(server.url, timeout_s=timeout_s)
     try:
+        yield server, channel
+    finally:
+        channel.close()
+        server.close()
+
+
+def test_a_command_the_server_refuses_raises() -> None:
+    with _connected(b"error: no such path") as (server, channel):
         with pytest.raises(ViewerDisconnected, match="refused"):
             channel.send(set_property("/meshcat/x", "visible", False))
         assert len(server.requests) == 1
-    finally:
-        channel.close()
-        server.close()
 
 
 def test_an_accepted_command_returns_and_is_counted() -> None:
-    server = _Server(b"ok")
-    channel = ZmqChannel(server.url, timeout_s=2.0)
-    try:
+    with _connected(b"ok") as (server, channel):
         channel.send(set_property("/meshcat/x", "visible", False))
         assert channel.sent == 1 and channel.bytes_sent == sum(map(len, server.requests[0]))
-    finally:
-        channel.close()
-        server.close()
 
 
 def test_an_unanswered_request_is_overdue_only_after_its_timeout() -> None:
     """Within the timeout poll_reply says "not yet" (None); past it, it raises."""
-    server = _Server(b"ok", answers=1)
-    channel = ZmqChannel(server.url, timeout_s=0.3)
-    try:
+    with _connected(b"ok", answers=1, timeout_s=0.3) as (server, channel):
         assert channel.request([b"url"]) == b"ok"  # connected
         channel.send_async([b"url"])
         assert channel.pending
@@ -81,15 +84,10 @@ def test_an_unanswered_request_is_overdue_only_after_its_timeout() -> None:
         time.sleep(0.4)
         with pytest.raises(ViewerDisconnected, match="did not answer"):
             channel.poll_reply()
-    finally:
-        channel.close()
-        server.close()
 
 
 def test_a_reply_that_comes_is_collected() -> None:
-    server = _Server(b"ok")
-    channel = ZmqChannel(server.url, timeout_s=2.0)
-    try:
+    with _connected(b"ok") as (server, channel):
         assert channel.request([b"url"]) == b"ok"  # connected
         channel.send_async([b"url"])
         deadline = time.monotonic() + 2.0
@@ -98,6 +96,3 @@ def test_a_reply_that_comes_is_collected() -> None:
             reply = channel.poll_reply()
             time.sleep(0.01)
         assert reply == b"ok" and not channel.pending
-    finally:
-        channel.close()
-        server.close()

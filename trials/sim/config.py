@@ -7,7 +7,7 @@ The strategy parameters scale with the world (:func:`default_supervisor_config`)
 from __future__ import annotations
 
 import functools
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -379,10 +379,10 @@ def trial_settings(config: TrialConfig, supervisor: SupervisorConfig | None) -> 
         if k in ("perception", "controller"):
             out[k] = spec_name(v)
         elif k == "vehicles":
-            out[k] = None if v is None else [
-                {"name": c.name, "perception": spec_name(c.perception),
-                 "controller": spec_name(c.controller), "follows": c.follows,
-                 "behind_m": c.behind_m, "enter_s": c.enter_s} for c in v]
+            out[k] = None if v is None else [  # every field, so the list rebuilds them
+                {**{f.name: getattr(c, f.name) for f in fields(c)},
+                 "perception": spec_name(c.perception), "controller": spec_name(c.controller)}
+                for c in v]
         else:
             out[k] = asdict(v) if hasattr(v, "__dataclass_fields__") else v
     out["supervisor"] = asdict(supervisor) if supervisor is not None else None

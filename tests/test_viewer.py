@@ -16,6 +16,7 @@ import pytest
 import umsgpack
 
 from contract.percept import LandmarkPercept, Percept
+from tests.viewer_tree import node
 from trials.sim.stream import FrameSample, TrialMeta, TrialSummary, VehicleSample, dispatch
 from trials.viewer import (
     ANIMATION_FPS,
@@ -53,11 +54,6 @@ class FakeClock:
 def decode(body: bytes) -> dict:
     return umsgpack.unpackb(body)
 
-
-def node(rec: SceneRecorder, path: str):
-    from meshcat.servers.tree import find_node
-
-    return find_node(rec.tree, [p for p in path.split("/") if p])
 
 
 def floats(ext) -> np.ndarray:

@@ -10,11 +10,13 @@ from dataclasses import replace
 import numpy as np
 import umsgpack
 
+from tests.viewer_tree import node as _node
+from tests.viewer_tree import properties
+from tests.viewer_tree import property_list as _props
 from trials.sim.stream import SwitchEvent, TrialSummary, VehicleSample, dispatch
 from trials.viewer import MeshcatViewer, SceneRecorder, ViewOptions, replay, synthetic_stream
 from trials.viewer.commands import set_object, set_property
 from trials.viewer.elements import _unit_ray
-from trials.viewer.recorder import _tree_module
 
 
 class _Clock:
@@ -27,17 +29,8 @@ class _Clock:
         return self.t
 
 
-def _node(rec: SceneRecorder, path: str):
-    return _tree_module().find_node(rec.tree, [p for p in path.split("/") if p])
-
-
-def _props(rec: SceneRecorder, path: str) -> list[dict]:
-    return [umsgpack.unpackb(b) for b in _node(rec, path).properties]
-
-
 def _last(rec: SceneRecorder, path: str, key: str, default=None):
-    values = [p["value"] for p in _props(rec, path) if p["property"] == key]
-    return values[-1] if values else default
+    return properties(rec, path).get(key, default)
 
 
 def _label(rec: SceneRecorder, name: str = "follower") -> str:

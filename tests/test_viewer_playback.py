@@ -13,6 +13,7 @@ import pytest
 import umsgpack
 
 from contract.percept import LandmarkPercept, Percept
+from tests.viewer_tree import node, properties
 from trials.sim.stream import FrameSample, VehicleSample
 from trials.viewer import AnimationBuilder, SceneRecorder, loom_colour, replay, synthetic_stream
 from trials.viewer.recorder import _tree_module
@@ -111,7 +112,7 @@ def test_the_trail_pieces_join_up_and_appear_when_reached() -> None:
     rec = SceneRecorder()
     for c in cmds:
         rec.send(c)
-    trails = _tree_module().find_node(rec.tree, ["meshcat", "trails", "follower"])
+    trails = node(rec, "/meshcat/trails/follower")
     pieces = []
     for j in sorted(trails, key=int):
         obj = umsgpack.unpackb(trails[j].object)["object"]
@@ -211,13 +212,9 @@ def test_the_first_frame_is_drawn_before_play(switching) -> None:
     rec = SceneRecorder()
     for c in cmds:
         rec.send(c)
-    def props(path: str) -> dict:
-        node = _tree_module().find_node(rec.tree, [p for p in path.split("/") if p])
-        return {p["property"]: p["value"] for p in map(umsgpack.unpackb, node.properties)}
-
     s = samples[0]
-    rover = props("/meshcat/rovers/follower")
+    rover = properties(rec, "/meshcat/rovers/follower")
     assert rover["position"] == pytest.approx([s.x, s.y, 0.0], abs=1e-12)
     np.testing.assert_allclose(_rotation(rover["quaternion"]), _rz(s.theta), atol=1e-9)
-    assert props("/meshcat/rovers/follower/labels/0")["visible"] is True
-    assert props("/meshcat/rovers/follower/labels/1")["visible"] is False
+    assert properties(rec, "/meshcat/rovers/follower/labels/0")["visible"] is True
+    assert properties(rec, "/meshcat/rovers/follower/labels/1")["visible"] is False

@@ -13,6 +13,10 @@ import numpy as np
 import pytest
 import umsgpack
 
+from tests.viewer_tree import matrix as _matrix
+from tests.viewer_tree import node as _node
+from tests.viewer_tree import properties as _properties
+from tests.viewer_tree import scene_object as _object
 from trials.sim.stream import CameraInfo, TrialMeta, VehicleSample
 from trials.viewer import (
     MeshcatViewer,
@@ -37,28 +41,9 @@ def _record(cmds: list[Command]) -> SceneRecorder:
     return rec
 
 
-def _node(rec: SceneRecorder, path: str):
-    from meshcat.servers.tree import find_node
-
-    return find_node(rec.tree, [p for p in path.split("/") if p])
-
-
-def _matrix(rec: SceneRecorder, path: str) -> np.ndarray:
-    return np.array(umsgpack.unpackb(_node(rec, path).transform)["matrix"]).reshape(4, 4).T
-
-
-def _object(rec: SceneRecorder, path: str) -> dict:
-    return umsgpack.unpackb(_node(rec, path).object)["object"]
-
-
 def _attribute(obj: dict, name: str) -> np.ndarray:
     ext = obj["geometries"][0]["data"]["attributes"][name]["array"]
     return np.frombuffer(ext.data, np.float32).reshape(-1, 3)
-
-
-def _properties(rec: SceneRecorder, path: str) -> dict:
-    return {p["property"]: p["value"]
-            for p in (umsgpack.unpackb(b) for b in _node(rec, path).properties)}
 
 
 def _urdf_origins(name: str) -> dict[str, np.ndarray]:

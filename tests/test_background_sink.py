@@ -1,5 +1,6 @@
-"""Background sinks: order kept, nothing dropped, waits counted, errors surfaced, overlays
-drawn beside the loop; and `loomlab run` gets the same outputs with them."""
+"""Background sinks: order kept, nothing dropped, waits counted, errors surfaced at the close
+without costing the other sinks a record, overlays drawn beside the loop; and `loomlab run`
+gets the same outputs with them."""
 
 from __future__ import annotations
 
@@ -85,15 +86,69 @@ def test_the_overlay_is_drawn_in_the_worker_from_the_frame_it_belongs_to():
     assert set(seen) == {"loomlab-sinks"}
 
 
-def test_a_sink_error_reaches_the_loop_and_other_sinks_go_on():
+def test_a_sink_error_reaches_the_loop_at_close_and_other_sinks_get_everything(caplog):
     bad, good = Slow(fail_at=3), Slow()
     bg = BackgroundSink([bad, good], maxsize=1)
-    with pytest.raises(RuntimeError, match="encoder broke"):
+    with caplog.at_level("WARNING", logger="trials.sim.background"):
         for i in range(50):
-            bg.frame(_frame(i))
-        bg.close(None)
+            bg.frame(_frame(i))  # never raises: the error waits for the close
+        with pytest.raises(RuntimeError, match="encoder broke"):
+            bg.close(TrialSummary(2.0, "goal", {}))
     assert len(bad.calls) == 3
-    assert len(good.calls) >= 3
+    assert [s.t for _, s in good.calls[:-1]] == [i / 30 for i in range(50)]
+    assert good.calls[-1] == ("close", TrialSummary(2.0, "goal", {}))
+    warned = [r.getMessage() for r in caplog.records]
+    assert len(warned) == 1 and "Slow failed in frame" in warned[0]
+    assert "encoder broke" in warned[0]
+
+
+def test_a_failing_overlay_leaves_that_frame_bare_and_the_others_drawn(caplog):
+    """The overlay of frames 2 and 3 fails to draw: those frames reach the sink without one,
+    the rest with theirs; one warning, and the first error at close."""
+    slow = Slow()
+    bg = BackgroundSink([slow], maxsize=2)
+
+    def draw_of(i):
+        def draw():
+            if i in (2, 3):
+                raise ValueError(f"overlay {i} broke")
+            return np.full((4, 4, 3), 100 + i, np.uint8)
+        return draw
+
+    with caplog.at_level("WARNING", logger="trials.sim.background"):
+        for i in range(6):
+            bg.frame(_frame(i, draw_of(i)))
+        with pytest.raises(ValueError, match="overlay 2 broke"):
+            bg.close(None)
+    got = [(s.t, None if s.overlay is None else int(s.overlay[0, 0, 0]), s.draw)
+           for n, s in slow.calls if n == "frame"]
+    assert got == [(i / 30, None if i in (2, 3) else 100 + i, None) for i in range(6)]
+    assert [n for n, _ in slow.calls][-1] == "close"
+    assert len(caplog.records) == 1 and "overlay" in caplog.records[0].getMessage()
+
+
+def test_a_record_after_close_is_refused():
+    bg = BackgroundSink([Slow()])
+    bg.close(None)
+    with pytest.raises(RuntimeError, match="after close"):
+        bg.frame(_frame(0))
+
+
+def test_a_guarded_background_sink_still_closes_its_good_sinks_in_a_trial():
+    """In a trial the background sink sits behind the trial's guard: a failing sink inside
+    it must not cost the other its records or its close (the summary of the trial)."""
+    from trials.sim.stream import GuardedSink
+
+    bad, good = Slow(fail_at=5), Slow()
+    guarded = GuardedSink(BackgroundSink([bad, good], maxsize=2))
+    result = Trial(TrialConfig(seed=0, perception="truth", timeout_s=0.5),
+                   sinks=[guarded]).run()
+    assert len(bad.calls) == 5
+    names = [n for n, _ in good.calls]
+    assert names[0] == "start" and names[-1] == "close"
+    assert names.count("vehicle") == len(result.logs["follower"].t)
+    assert good.calls[-1][1].outcome == result.outcome
+    assert isinstance(guarded.failed, RuntimeError)  # the guard saw it, at the close
 
 
 def test_a_trial_gives_background_sinks_the_same_frames_and_overlays():
@@ -181,17 +236,15 @@ def _drain(bg: BackgroundSink, records: list, raised_at: list | None = None
 
 def test_a_failed_sink_gets_nothing_more_and_its_error_is_raised_once():
     """A sink that raised on record 2 (and would work again) is fed nothing after it; the
-    loop sees its error exactly once (at a later call, which hands over nothing: the trial's
-    guard switches the background sink off there); the other sink gets every other record and
-    the close."""
+    loop sees its error exactly once, at the close; the other sink gets every record and the
+    close."""
     log: list = []
     bg = BackgroundSink([_Log("a", log, fail_on=(2,)), _Log("b", log)], maxsize=1)
     raised_at: list = []
     errors = _drain(bg, list(range(6)), raised_at)
-    assert [str(e) for e in errors] == ["a broke at 2"]
+    assert [str(e) for e in errors] == ["a broke at 2"] and raised_at == ["close"]
     assert [r for n, _, r in log if n == "a"] == [0, 1]
-    assert [r for n, _, r in log if n == "b"] == [r for r in [*range(6), None]
-                                                  if r not in raised_at]
+    assert [r for n, _, r in log if n == "b"] == [*range(6), None]
 
 
 def test_the_first_error_is_the_one_raised():

@@ -395,6 +395,88 @@ def test_run_video_that_fails_mid_trial_exits_1_and_leaves_no_mp4(tmp_path, caps
     assert (out / "camera.mp4").read_bytes() == b"an older run's video"  # left as it was
 
 
+def test_a_video_that_fails_mid_trial_leaves_the_recording_whole(tmp_path, capsys,
+                                                                 monkeypatch):
+    """The encoder and the recorder share the background sinks: the video's failure on frame
+    10 must not cost the recording its later frames or its end."""
+    from trials.recording.video import Mp4Writer
+
+    write, calls = Mp4Writer.write, []
+
+    def disk_full_at_frame_10(self, rgb):
+        calls.append(1)
+        if len(calls) == 10:
+            raise OSError(28, "No space left on device")
+        write(self, rgb)
+
+    monkeypatch.setattr(Mp4Writer, "write", disk_full_at_frame_10)
+    out, record = tmp_path / "out", tmp_path / "r.mcap"
+    line = fail(capsys, ["run", "--perception", "truth", "--duration", "1", "--out", str(out),
+                         "--record", str(record)],
+                "camera.mp4", "not written", "No space left on device")
+    assert "--record" not in line  # the recording is not among the problems
+    assert not (out / "camera.mp4").exists()
+    rec = open_recording(record)
+    assert rec.complete and not rec.truncated
+    assert rec.summary is not None and rec.summary["outcome"] == "timeout"
+    frames = [m.t for m in rec.messages(["/follower/camera/image"])]
+    assert len(calls) == 10 and len(frames) > 20  # the encoder stopped; the recorder went on
+    assert frames[-1] > 0.9  # to the trial's end (1 s)
+
+
+def _overlay_breaks_at_4(monkeypatch, same_size: bool) -> list[int]:
+    """Make the vision overlay fail on the 4th frame; with ``same_size`` every other overlay
+    is the frame itself (an overlay of the camera's size, as a plug-in's may be)."""
+    import vision.overlay
+
+    draw, calls = vision.overlay.draw_overlay, []
+
+    def breaks_at_4(rgb, *args, **kwargs):
+        calls.append(1)
+        if len(calls) == 4:
+            raise ValueError("the overlay broke on frame 4")
+        return rgb.copy() if same_size else draw(rgb, *args, **kwargs)
+
+    monkeypatch.setattr(vision.overlay, "draw_overlay", breaks_at_4)
+    return calls
+
+
+def test_a_vision_overlay_that_fails_to_draw_costs_the_video_not_the_recording(
+        tmp_path, capsys, monkeypatch):
+    """The 4th frame's overlay fails: the video (which cannot mix the bare frame with the
+    larger overlays) is not written, the command exits 1 naming the overlay's error, and the
+    recording holds every frame to the end."""
+    calls = _overlay_breaks_at_4(monkeypatch, same_size=False)
+    out, record = tmp_path / "out", tmp_path / "r.mcap"
+    line = fail(capsys, ["run", "--duration", "0.5", "--out", str(out), "--record",
+                         str(record)],
+                "camera.mp4", "not written", "the overlay broke on frame 4")
+    assert "--record" not in line and not (out / "camera.mp4").exists()
+    rec = open_recording(record)
+    assert rec.complete and rec.summary is not None
+    frames = [m.t for m in rec.messages(["/follower/camera/image"])]
+    assert len(frames) == len(calls) > 4
+
+
+def test_a_vision_overlay_that_fails_to_draw_leaves_a_whole_video_and_exits_1(
+        tmp_path, capsys, monkeypatch):
+    """With overlays of the camera's size the bare 4th frame takes its place: camera.mp4
+    holds every frame, and the command exits 1 saying some lack the overlay."""
+    import cv2
+
+    calls = _overlay_breaks_at_4(monkeypatch, same_size=True)
+    out = tmp_path / "out"
+    line = fail(capsys, ["run", "--duration", "0.5", "--out", str(out)],
+                "camera.mp4", "written, but", "lack the vision overlay",
+                "the overlay broke on frame 4")
+    cap = cv2.VideoCapture(str(out / "camera.mp4"))
+    n = 0
+    while cap.read()[0]:
+        n += 1
+    cap.release()
+    assert n == len(calls) > 4, line
+
+
 FAILING_CONTROLLER = """
 def make(ctx):
     ticks = []

@@ -349,10 +349,13 @@ def run(args: argparse.Namespace, extra_sinks: list[TrialSink] | None = None) ->
         print("\n" + profile_table(result))  # noqa: T201
     print("\noutputs:\n" + "\n".join(f"  {p}" for p in files))  # noqa: T201
     problems = []
+    failed = background.failed if background is not None else None
+    why = "" if failed is None else f" ({type(failed).__name__}: {failed})"
     if not video_ok:
-        failed = background.failed if background is not None else None
-        why = "" if failed is None else f" ({type(failed).__name__}: {failed})"
         problems.append(f"{video}: not written, the camera sinks failed{why}")
+    elif failed is not None and video_sink is not None:  # the video's own errors: not video_ok
+        problems.append(f"{video}: written, but some frames lack the vision overlay, which "
+                        f"failed to draw{why}")
     if not record_ok:
         why = "" if recorder.failed is None else (
             f": the recorder failed ({type(recorder.failed).__name__}: {recorder.failed})")

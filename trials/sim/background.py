@@ -11,9 +11,11 @@ end.
 The overlay of a frame is drawn in the worker when the loop hands over a frame with a deferred
 overlay (:attr:`trials.sim.stream.FrameSample.draw`, bound to that frame's vision result).
 
-Errors: a sink that raises in the worker gets nothing more; the error is raised again in the
-loop's thread at its next call (or at :meth:`BackgroundSink.close`), so the trial treats it as
-if the sink had raised there.
+Errors: a sink that raises in the worker gets nothing more, and a warning names it at once; the
+other sinks go on, get every record and are closed. A frame whose deferred overlay fails to draw
+is handed over without it (a warning says so, once). The first error is raised again in the
+loop's thread by :meth:`BackgroundSink.close`, after every other sink is closed, so the trial
+(or its guard) sees that the background sinks failed without losing what the others wrote.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ import queue
 import threading
 import time
 from collections.abc import Sequence
+from dataclasses import replace
 from typing import Any
 
 from trials.sim.stream import FrameSample, TrialMeta, TrialSink, TrialSummary
@@ -52,13 +55,15 @@ class BackgroundSink:
         self._queue: queue.Queue[Any] = queue.Queue(maxsize)
         self._error: BaseException | None = None
         self._failed: set[int] = set()
+        self._overlay_failed = False
         self._thread: threading.Thread | None = None
         self._closed = False
 
     # --- the loop's side -------------------------------------------------------------------
 
     def _put(self, method: str, record: Any) -> None:
-        self._raise()
+        if self._closed:
+            raise RuntimeError(f"BackgroundSink.{method} after close")
         if self._thread is None:
             self._thread = threading.Thread(target=self._work, name="loomlab-sinks", daemon=True)
             self._thread.start()
@@ -69,11 +74,6 @@ class BackgroundSink:
             self._queue.put((method, record))
             self.waits += 1
             self.wait_s += time.perf_counter() - t0
-
-    def _raise(self) -> None:
-        if self._error is not None:
-            err, self._error = self._error, None
-            raise err
 
     def start(self, meta: TrialMeta) -> None:
         self._put("start", meta)
@@ -101,7 +101,9 @@ class BackgroundSink:
         if self.waits:
             log.info("background sinks: the loop waited %d times (%.2f s in all) for a full "
                      "queue of %d; no record was dropped", self.waits, self.wait_s, self.maxsize)
-        self._raise()
+        if self._error is not None:
+            err, self._error = self._error, None
+            raise err
 
     # --- the worker ------------------------------------------------------------------------
 
@@ -116,15 +118,23 @@ class BackgroundSink:
         if method == "frame" and isinstance(record, FrameSample):
             try:
                 record = record.with_overlay()
-            except Exception as exc:  # noqa: BLE001 - handed to the loop's thread
+            except Exception as exc:  # noqa: BLE001 - raised in the loop's thread at close
+                if not self._overlay_failed:
+                    log.warning("background sinks: drawing a frame's overlay failed (%s: %s); "
+                                "frames go on without the overlays that fail",
+                                type(exc).__name__, exc)
+                self._overlay_failed = True
                 self._error = self._error or exc
-                return
+                record = replace(record, draw=None)
         for i, sink in enumerate(self.sinks):
             if i in self._failed:
                 continue
             try:
                 getattr(sink, method)(record)
-            except Exception as exc:  # noqa: BLE001 - handed to the loop's thread
+            except Exception as exc:  # noqa: BLE001 - raised in the loop's thread at close
                 self._failed.add(i)
+                log.warning("background sinks: %s failed in %s (%s: %s); it gets nothing more, "
+                            "the other sinks go on", getattr(sink, "name", type(sink).__name__),
+                            method, type(exc).__name__, exc)
                 if self._error is None:
                     self._error = exc

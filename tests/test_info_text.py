@@ -53,10 +53,13 @@ def test_the_text_header_and_channel_rows_are_the_json_facts(recordings, capsys)
     rows = {ln.split()[0]: ln.split() for ln in lines if ln.startswith("/")}
     assert sorted(rows) == sorted(c["topic"] for c in d["channels"])
     for c in d["channels"]:
-        assert rows[c["topic"]][1:] == [c["schema"], str(c["messages"]), f"{c['rate_hz']:.2f}",
+        rate = f"{c['rate_hz']:.2f}" if c["messages"] > 1 else "-"
+        assert rows[c["topic"]][1:] == [c["schema"], str(c["messages"]), rate,
                                         f"{c['first_s']:.3f}", f"{c['last_s']:.3f}"]
     assert rows["/follower/odometry"][2:] == ["30", "30.00", "0.000", "0.967"]
-    assert rows["/trial/summary"][2:] == ["1", "0.00", "1.000", "1.000"]  # written at the end
+    # written once, at the end: no rate (the JSON's rate_hz is 0)
+    assert rows["/trial/summary"][2:] == ["1", "-", "1.000", "1.000"]
+    assert next(c for c in d["channels"] if c["topic"] == "/trial/summary")["rate_hz"] == 0
     # /tf: 30 transforms at 30 Hz from 0 to 29/30 s and the static camera one at 0 s: 30
     # intervals in 29/30 s
     tf = next(c for c in d["channels"] if c["topic"] == "/tf")
@@ -103,3 +106,20 @@ def test_a_truncated_recording_says_so_and_has_no_summary(recordings, capsys) ->
     assert d["duration_s"] == pytest.approx(last) and 0 < last < 1.0
     assert lines[-1] == "summary:     none (the trial did not end normally)"
 
+
+
+def test_a_bags_topic_of_one_message_shows_no_rate() -> None:
+    """Pins: in a bag's topic table, a topic with one message (a /tf_static) has no rate, shown
+    as '-', not as 0.00 Hz; a topic of 81 messages over 2 s shows 40.00 Hz."""
+    from trials.recording.rosbag_info import describe_text
+
+    d = {"path": "x.bag", "kind": "ROS 1 bag", "storage": "rosbag1", "start_s": 0.0,
+         "duration_s": 2.0, "messages": 82,
+         "topics": [{"topic": "/odom", "type": "nav_msgs/Odometry", "messages": 81,
+                     "rate_hz": 80 / 2.0},
+                    {"topic": "/tf_static", "type": "tf2_msgs/TFMessage", "messages": 1,
+                     "rate_hz": 0.0}]}
+    rows = {ln.split()[0]: ln.split()[1:] for ln in describe_text(d).splitlines()
+            if ln.startswith("/")}
+    assert rows == {"/odom": ["nav_msgs/Odometry", "81", "40.00"],
+                    "/tf_static": ["tf2_msgs/TFMessage", "1", "-"]}

@@ -11,7 +11,7 @@ import json
 import sys
 from typing import Any
 
-from trials.recording.reader import Recording, open_recording
+from trials.recording.reader import Recording, open_recording, rate_text
 from trials.recording.rosbag_info import META_FIELDS
 
 
@@ -82,7 +82,7 @@ def run(args: argparse.Namespace) -> int:
         span = ("" if c["first_s"] is None
                 else f" {c['first_s']:8.3f} {c['last_s']:8.3f}")
         lines.append(f"{c['topic']:32s} {c['schema']:28s} {c['messages']:8d} "
-                     f"{c['rate_hz']:8.2f}{span}")
+                     f"{rate_text(c['messages'], c['rate_hz'])}{span}")
     meta = rec.meta
     if meta:
         lines += ["", "trial:"]

@@ -114,6 +114,12 @@ class ChannelInfo:
         return (self.count - 1) / span if span > 0 else 0.0
 
 
+def rate_text(count: int, rate_hz: float, width: int = 8) -> str:
+    """A channel's rate as ``loomlab info`` prints it: ``-`` for a channel with fewer than 2
+    messages, which has no rate (its ``rate_hz`` is 0), else Hz with 2 decimals."""
+    return f"{'-' if count < 2 else f'{rate_hz:.2f}':>{width}s}"
+
+
 @dataclass
 class Recording:
     """What :func:`open_recording` found in a file (see the module docstring).

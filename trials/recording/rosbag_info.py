@@ -14,6 +14,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from trials.recording.reader import rate_text
 from trials.recording.rosbag_mount import STATIC_TOPIC, StaticTransforms, describe_default
 from trials.recording.rosbag_read import (
     CAMERA_INFO_TYPE,
@@ -189,7 +190,8 @@ def describe_text(d: Mapping[str, Any]) -> str:
              f"messages:    {d['messages']}", "",
              f"{'topic':40s} {'type':32s} {'messages':>8s} {'rate Hz':>8s}"]
     for t in d["topics"]:
-        lines.append(f"{t['topic']:40s} {t['type']:32s} {t['messages']:8d} {t['rate_hz']:8.2f}")
+        lines.append(f"{t['topic']:40s} {t['type']:32s} {t['messages']:8d} "
+                     f"{rate_text(t['messages'], t['rate_hz'])}")
     r = d.get("replay")
     if r:
         lines += ["", f"replay --bag would read: images {r['image_topic']}; odometry "

@@ -546,3 +546,27 @@ def test_a_batch_of_huge_durations_is_refused_before_any_trial(tmp_path, capsys)
     fail(capsys, ["batch", "--seeds", "0:2", "--set", "timeout_s=1e308", "--out",
                   str(tmp_path / "b")], "--set timeout_s=1e+308", "<= 3600")
     assert not (tmp_path / "b").exists()
+
+
+def test_run_names_an_earlier_runs_files_it_did_not_replace(tmp_path, capsys, caplog):
+    """An --out folder of an earlier run with a video and a leader: a run without either
+    keeps that camera.mp4 and follower.png as they were, warns that they are not its own, and
+    does not list them; a run that writes every file of its own says nothing."""
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "camera.mp4").write_bytes(b"an older run's video")
+    (out / "follower.png").write_bytes(b"an older run's figure")
+    quick = ["run", "--perception", "truth", "--duration", "0.2", "--out", str(out)]
+    with caplog.at_level("WARNING", logger="trials.cli.run"):
+        assert main([*quick, "--no-video"]) == 0
+    listed = capsys.readouterr().out.split("outputs:\n", 1)[1].split()
+    assert sorted(Path(p).name for p in listed) == ["results.json", "trajectory.png"]
+    (warned,) = [r.getMessage() for r in caplog.records]
+    assert warned.startswith("follower.png, camera.mp4 in ") and "earlier run" in warned
+    assert (out / "camera.mp4").read_bytes() == b"an older run's video"
+    caplog.clear()
+    (out / "follower.png").unlink()
+    with caplog.at_level("WARNING", logger="trials.cli.run"):
+        assert main(quick) == 0  # writes camera.mp4 over the old one
+    assert not caplog.records
+    assert (out / "camera.mp4").read_bytes() != b"an older run's video"

@@ -341,6 +341,10 @@ def run(args: argparse.Namespace, extra_sinks: list[TrialSink] | None = None) ->
     if video_sink is not None and not video_ok:
         video_sink.abort()
     files = write_outputs(result, out, video if video_sink is not None and video_ok else None)
+    stale = [p.name for p in (out / name for name in RUN_FILES) if p.exists() and p not in files]
+    if stale:  # kept as they were (never deleted), but they are not this run's
+        log.warning("%s in %s: from an earlier run, not written by this one", ", ".join(stale),
+                    out)
     record_ok = recorder is None or (recorder.failed is None and Path(args.record).exists())
     if recorder is not None and record_ok:
         files.append(Path(args.record))
@@ -387,6 +391,10 @@ class _Watched:
                 raise
 
         return call
+
+
+#: the files ``loomlab run`` may write into ``--out``
+RUN_FILES = ("results.json", "trajectory.png", "follower.png", "camera.mp4")
 
 
 def write_outputs(result: TrialResult, out: Path, video: Path | None) -> list[Path]:

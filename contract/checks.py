@@ -16,6 +16,10 @@ import math
 import numbers
 from typing import Any
 
+#: the largest seed (numpy's generators take any; a seed is a signed 64-bit number beyond);
+#: here, with the checks, so that a command checks its seed before it imports the simulator
+MAX_SEED = 2**63 - 1
+
 
 def _bound(v: float) -> str:
     return str(v) if isinstance(v, int) else f"{v:g}"  # an integer bound in full

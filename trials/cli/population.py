@@ -54,9 +54,8 @@ def add_collision_target(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the population, write its files and print a summary."""
-    from contract.checks import check_int, check_number
+    from contract.checks import MAX_SEED, check_int, check_number
     from trials.population.emergence import check_expected_count, check_window
-    from trials.sim.config import MAX_SEED
 
     # settings checked before the simulator is imported (its import prints a banner)
     _check_combination(args)

@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from contract.checks import check_int, check_number
+from contract.checks import MAX_SEED, check_int, check_number
 from contract.percept import Percept
 from controllers.supervisor import SupervisorConfig
 from robots.camera import CameraConfigError, CameraIntrinsics, CameraMount
@@ -36,8 +36,6 @@ FOLLOWER, LEADER = "follower", "leader"
 CAMERA_MOUNT = CameraMount.forward()  # every vehicle's camera (rendering and the metrics)
 #: the longest trial (simulated s): an hour, 90 times the paper's 40 s runs
 MAX_TIMEOUT_S = 3600.0
-#: the largest seed (numpy's generators take any; a seed is a signed 64-bit number beyond)
-MAX_SEED = 2**63 - 1
 #: the highest physics rate (Hz)
 MAX_PHYSICS_HZ = 10000.0
 #: TrialConfig's calibration errors of the cameras' mount, deg

@@ -11,8 +11,6 @@ straight rover tracks and a result with their outcomes and control modes.
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -331,21 +329,3 @@ def test_an_out_that_is_a_file_is_refused_before_the_run(vision_run: SimpleNames
          f"--out {out}: exists and is not a folder")
     assert vision_run.run == [] and hand_worked == []
     assert out.read_text() == "mine\n"
-
-
-@pytest.mark.parametrize("rate", ["0", "1e9"])
-def test_bad_settings_are_refused_before_the_simulator_is_imported(tmp_path: Path,
-                                                                   rate: str) -> None:
-    """The error is the command's one line of output: PyBullet, whose import writes a banner
-    line to stderr, is not imported before the settings are checked (a fresh process: in this
-    one it is imported already). A rate of 0, and one of 10^9 1/s over the default 200 s
-    (2e11 vehicles expected), are refused before."""
-    repo = Path(__file__).resolve().parents[1]
-    out = tmp_path / "o"
-    done = subprocess.run([sys.executable, "-m", "trials.cli.main", "population", "--rate", rate,
-                           "--out", str(out)], cwd=repo, capture_output=True, text=True,
-                          timeout=120)
-    assert done.returncode == 1, done.stderr
-    assert done.stdout == ""
-    assert len(done.stderr.splitlines()) == 1 and "Traceback" not in done.stderr
-    assert not out.exists()

@@ -28,10 +28,10 @@ from trials.sim.config import TrialConfig
 @functools.cache
 def _context() -> Any:
     """The forkserver context, its server told once to preload the trial code and to ignore
-    SIGINT (``trials.batch.forkserver_preload``; ``multiprocessing`` keeps one forkserver per
+    SIGINT (``trials.forkserver_preload``; ``multiprocessing`` keeps one forkserver per
     process whatever is cached here)."""
     context = mp.get_context("forkserver")
-    context.set_forkserver_preload(["trials.batch.forkserver_preload"])
+    context.set_forkserver_preload(["trials.forkserver_preload"])
     return context
 
 

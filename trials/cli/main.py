@@ -16,6 +16,7 @@ import sys
 from collections.abc import Sequence
 
 from trials.cli.errors import report
+from trials.pybullet_banner import import_pybullet_quietly
 
 # name -> (module, one-line help). Add a subcommand by adding a line here.
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
@@ -92,6 +93,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     # The first token that is not an option names the subcommand; only its module is imported.
     name = next((a for a in argv if not a.startswith("-")), None)
     if name in commands:
+        import_pybullet_quietly()
         module = importlib.import_module(SUBCOMMANDS[name][0])
         module.register(commands[name])
     else:

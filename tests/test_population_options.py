@@ -305,17 +305,35 @@ def test_one_strategy_option_alone_reaches_the_run(vision_run: SimpleNamespace, 
                                                                                    target)
 
 
-def test_a_rover_that_never_ticked_follows_0_percent(vision_run: SimpleNamespace,
-                                                     tmp_path: Path, capsys) -> None:
+def test_a_rover_that_never_ticked_is_counted_and_named_as_left_out(
+        vision_run: SimpleNamespace, tmp_path: Path, capsys) -> None:
     """The trial can end before the last rover enters: its log is empty and it has no track
-    (``run_vision_population`` leaves it out); the summary still names it."""
+    (``run_vision_population`` leaves it out). The summary counts the 3 rovers, says 2 are in
+    the tracks, and names r2 as left out rather than as following 0 % of its ticks."""
     vision_run.returns = (_vision_result({"r0": "goal", "r1": "collision", "r2": "collision"},
                                          {"r0": ["u_c[pole]"] * 4,
                                           "r1": ["u_f[leader]"] * 4, "r2": []}), ROVERS)
     lines = _population(capsys, "--perception", "vision", "--vehicles", "3", "--no-figures",
                         "--out", str(tmp_path / "o"))
-    assert lines[0].endswith(": r0 goal (following 0% of ticks), r1 collision (following "
-                             "100% of ticks), r2 collision (following 0% of ticks)")
+    assert lines[0] == ("3 vision rovers in bamberger-corridor (2 in the tracks): r0 goal "
+                        "(following 0% of ticks), r1 collision (following 100% of ticks), r2 "
+                        "collision (entered too late to move: not in the tracks)")
+
+
+def test_the_rovers_are_listed_in_their_entry_order(vision_run: SimpleNamespace,
+                                                    tmp_path: Path, capsys) -> None:
+    """Twelve rovers r0..r11: listed r0, r1, ..., r10, r11 as they entered, not in text
+    order (r0, r1, r10, r11, r2, ...)."""
+    names = [f"r{i}" for i in range(12)]
+    tracks = [line(n, float(i), (-1.0, 0.5 + 0.01 * i), speed=1.0, duration=14.0)
+              for i, n in enumerate(names)]
+    vision_run.returns = (_vision_result({n: "goal" for n in names},
+                                         {n: ["u_c[pole]"] * 2 for n in names}), tracks)
+    lines = _population(capsys, "--perception", "vision", "--vehicles", "12", "--no-figures",
+                        "--out", str(tmp_path / "o"))
+    head, listed = lines[0].split(": ", 1)
+    assert head == "12 vision rovers in bamberger-corridor"
+    assert [part.split()[0] for part in listed.split(", ")] == names
 
 
 @pytest.mark.parametrize("mode", ["truth", "vision"])

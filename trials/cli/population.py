@@ -192,12 +192,16 @@ def _vision(args: argparse.Namespace) -> int:
     if not args.no_figures:
         plot_trajectory(result, out / "trajectory.png")
     s = write_stats(out, tracks, world=world, figures=not args.no_figures)  # stats.json last
-    outcomes = {n: m["outcome"] for n, m in result.vehicle_metrics.items()}
+    outcomes = {n: m["outcome"] for n, m in result.vehicle_metrics.items()}  # in entry order
     follow = {n: sum(m == "u_f[leader]" for m in log.mode) / max(len(log.mode), 1)
               for n, log in result.logs.items()}
-    lines = [f"{len(tracks)} vision rovers in {world.name}: "
-             + ", ".join(f"{n} {outcomes[n]} (following {follow[n]:.0%} of ticks)"
-                         for n in sorted(outcomes)),
+    tracked = {tr.id for tr in tracks}
+    rovers = ", ".join(f"{n} {o} (following {follow[n]:.0%} of ticks)" if n in tracked
+                       else f"{n} {o} (entered too late to move: not in the tracks)"
+                       for n, o in outcomes.items())
+    lines = [f"{len(outcomes)} vision rovers in {world.name}"
+             + ("" if len(tracks) == len(outcomes) else f" ({len(tracks)} in the tracks)")
+             + f": {rovers}",
              f"pairs {s['pairs']}, classes " + ", ".join(f"{k} {v}"
                                                        for k, v in s["classes"].items()),
              left_out_text(s["left_out"], s["settings"]["x_range_m"][0]),

@@ -371,8 +371,9 @@ def test_run_record_that_fails_mid_trial_exits_1(tmp_path, capsys, monkeypatch):
     assert str(record) in line
 
 
-def test_run_video_that_fails_mid_trial_exits_1_and_leaves_no_mp4(tmp_path, capsys,
-                                                                   monkeypatch):
+def _disk_full_at_frame_10(monkeypatch) -> list[int]:
+    """Make the mp4 encoder fail with a full disk on its 10th frame; returns the list its
+    calls are counted in."""
     from trials.recording.video import Mp4Writer
 
     write, calls = Mp4Writer.write, []
@@ -384,6 +385,12 @@ def test_run_video_that_fails_mid_trial_exits_1_and_leaves_no_mp4(tmp_path, caps
         write(self, rgb)
 
     monkeypatch.setattr(Mp4Writer, "write", disk_full_at_frame_10)
+    return calls
+
+
+def test_run_video_that_fails_mid_trial_exits_1_and_leaves_no_mp4(tmp_path, capsys,
+                                                                   monkeypatch):
+    calls = _disk_full_at_frame_10(monkeypatch)
     out = tmp_path / "out"
     (out).mkdir()
     (out / "camera.mp4").write_bytes(b"an older run's video")
@@ -399,17 +406,7 @@ def test_a_video_that_fails_mid_trial_leaves_the_recording_whole(tmp_path, capsy
                                                                  monkeypatch):
     """The encoder and the recorder share the background sinks: the video's failure on frame
     10 must not cost the recording its later frames or its end."""
-    from trials.recording.video import Mp4Writer
-
-    write, calls = Mp4Writer.write, []
-
-    def disk_full_at_frame_10(self, rgb):
-        calls.append(1)
-        if len(calls) == 10:
-            raise OSError(28, "No space left on device")
-        write(self, rgb)
-
-    monkeypatch.setattr(Mp4Writer, "write", disk_full_at_frame_10)
+    calls = _disk_full_at_frame_10(monkeypatch)
     out, record = tmp_path / "out", tmp_path / "r.mcap"
     line = fail(capsys, ["run", "--perception", "truth", "--duration", "1", "--out", str(out),
                          "--record", str(record)],

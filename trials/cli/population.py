@@ -57,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
     from contract.checks import MAX_SEED, check_int, check_number
     from trials.population.emergence import check_expected_count, check_window
 
-    # settings checked before the simulator is imported (its import prints a banner)
+    # settings checked before the simulator is imported (a bad one is refused at once)
     _check_combination(args)
     check_int("--seed", args.seed, ge=0, le=MAX_SEED)
     if args.rate is not None:

@@ -17,7 +17,8 @@ def fail(capsys: pytest.CaptureFixture, argv: list[str], *words: str) -> str:
     err = capsys.readouterr().err
     assert info.value.code == 1, err
     lines = [ln for ln in err.splitlines()  # warnings and progress lines are not the error
-             if not ln.startswith("WARNING") and not re.match(r"loomlab \w+: \d+% ", ln)]
+             if not ln.startswith("WARNING") and not re.match(r"loomlab \w+: \d+% ", ln)
+             and not re.match(r"loomlab \w+ \[[#-]+\] \d+/\d+ ", ln)]
     assert len(lines) == 1, err
     assert "Traceback" not in err and "internal error" not in err, err
     for w in words:

@@ -277,6 +277,35 @@ def test_a_directional_claim_needs_80_percent_of_the_seeds(monkeypatch):
                 "the follower group G2")["sign"] == "**no**"
 
 
+@pytest.mark.parametrize(("field", "start"), [
+    ("g2_y", "the follower group G2"), ("g2_route", "the follower takes the longer route: G2"),
+    ("pair_route", "the follower takes the longer route: pairs")])
+def test_a_directional_claim_needs_its_sign_in_the_mean_too(monkeypatch, field, start):
+    """4 of 5 seeds (80 %) at +0.1 m, one at -1 m: the mean, -0.12 m, has the other sign, so
+    the claim does not agree."""
+    vals = [0.1, 0.1, 0.1, 0.1, -1.0]
+    row = _row(_rows([_summary(**{field: v}) for v in vals], monkeypatch), start)
+    assert row["simulation"].startswith("-0.120 ± ") and "(4 of 5 seeds > 0)" in row["simulation"]
+    assert row["sign"] == "**no**"
+
+
+def test_a_correlation_agrees_in_sign_only_when_its_mean_has_the_papers(monkeypatch):
+    """R route: 4 of 5 seeds at -0.1 (the paper's sign, 80 %), one at +0.9: the mean, +0.1,
+    has the other sign."""
+    runs = [_summary(r={**_PAPER_R, "route": v}) for v in (-0.1, -0.1, -0.1, -0.1, 0.9)]
+    row = _row(_rows(runs, monkeypatch), "R: follower − leader route")
+    assert row["simulation"].startswith("+0.100 ± ")
+    assert "(4 of 5 seeds same sign)" in row["simulation"] and row["sign"] == "**no**"
+
+
+def test_theorem_2_disagrees_when_the_relative_heading_stays_away_from_0(monkeypatch):
+    """A follower still 30 deg off its leader's heading after 10 s has not aligned."""
+    monkeypatch.setattr(paper, "theorem2", lambda: 30.0)
+    row = _row(paper_rows([_summary()] * 2), "Theorem 2")
+    assert row["simulation"] == "|α| = 3.00e+01 deg after 10 s from 60°"
+    assert row["magnitude"] == "**no**"
+
+
 def test_a_correlation_agrees_in_magnitude_within_two_sd_of_at_least_0_05(monkeypatch):
     """Every seed with the same R (standard deviation 0, taken as 0.05): 0.08 from the paper's
     agrees, 0.12 does not."""

@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
 import re
+import resource
+import signal
+from collections.abc import Iterator
 
 import pytest
 
@@ -40,3 +44,18 @@ def damage_images_at(monkeypatch: pytest.MonkeyPatch, module: object, frame: int
 
     monkeypatch.setattr(module, "decode_image", damaged)
     return calls
+
+
+@contextlib.contextmanager
+def file_size_limit(nbytes: int) -> Iterator[None]:
+    """No file this process writes may grow beyond ``nbytes`` (``RLIMIT_FSIZE``): a write past
+    it fails with ``EFBIG``, "File too large", as on a disk that fills up half-way through a
+    file. ``SIGXFSZ``, which would end the process, is ignored meanwhile."""
+    soft, hard = resource.getrlimit(resource.RLIMIT_FSIZE)
+    handler = signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+    resource.setrlimit(resource.RLIMIT_FSIZE, (nbytes, hard))
+    try:
+        yield
+    finally:
+        resource.setrlimit(resource.RLIMIT_FSIZE, (soft, hard))
+        signal.signal(signal.SIGXFSZ, handler)

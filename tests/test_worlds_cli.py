@@ -8,6 +8,7 @@ import cv2
 import numpy as np
 import pytest
 
+from tests.cli_helpers import fail, file_size_limit
 from trials.cli.main import main
 
 
@@ -105,3 +106,18 @@ def test_world_show_errors_exit_1_with_a_message(argv, words, capsys):
         main(argv)
     assert info.value.code == 1
     assert words in capsys.readouterr().err
+
+
+def test_a_start_view_that_fails_half_way_keeps_the_earlier_png(tmp_path, monkeypatch, capsys):
+    """Pins: the view is written under a temporary name and renamed: a write that fails part
+    of the way (the file system refuses to grow the file) leaves the earlier view as it was
+    and no temporary file, and the one error line names the --view path."""
+    monkeypatch.setenv("LOOMLAB_CACHE_DIR", str(tmp_path / "cache"))
+    out = tmp_path / "views" / "start.png"
+    argv = ["world", "show", "open-field-pole", "--view", str(out)]
+    assert main(argv) == 0
+    earlier = out.read_bytes()
+    with file_size_limit(len(earlier) // 2):
+        fail(capsys, argv, f"could not write the view to {out}")
+    assert out.read_bytes() == earlier
+    assert [p.name for p in out.parent.iterdir()] == ["start.png"]

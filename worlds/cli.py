@@ -149,10 +149,12 @@ def run(args: argparse.Namespace) -> int:
 
 
 def write_start_view(world: World, out: str | Path, width: int = 320, height: int = 240) -> Path:
-    """Render ``world`` from its start pose in a fresh DIRECT client and write a PNG."""
+    """Render ``world`` from its start pose in a fresh DIRECT client and write a PNG,
+    atomically (a write that fails leaves no half-written file and names ``out``)."""
     import cv2
     import pybullet as p
 
+    from contract.files import atomic_path
     from worlds.scene import build_scene, render_view, view_clip
 
     client = p.connect(p.DIRECT)
@@ -166,9 +168,9 @@ def write_start_view(world: World, out: str | Path, width: int = 320, height: in
     finally:
         p.disconnect(physicsClientId=client)
     out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    if not cv2.imwrite(str(out), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)):
-        raise ValueError(f"could not write the view to {out}")
+    with atomic_path(out) as tmp:  # its folders created; the error names out, not tmp
+        if not cv2.imwrite(str(tmp), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)):
+            raise ValueError(f"could not write the view to {out}")
     return out
 
 

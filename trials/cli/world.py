@@ -42,8 +42,7 @@ def run(args: argparse.Namespace) -> int:
         with atomic_path(args.out) as tmp:
             draw_map(world, tmp)
         sys.stdout.write(f"map written to {args.out}\n")
-    if args.view:
-        with atomic_path(args.view) as tmp:
-            world_cli.write_start_view(world, tmp)
+    if args.view:  # atomic itself, and its error names args.view (not a temporary name)
+        world_cli.write_start_view(world, args.view)
         sys.stdout.write(f"start view written to {args.view}\n")
     return 0

@@ -35,9 +35,28 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
         yield tmp
         os.chmod(tmp, 0o666 & ~_umask())  # mkstemp's 0600 -> the mode a plain write gives
         os.replace(tmp, p)
+    except OSError as exc:
+        raise _naming(exc, tmp, p) from None
     finally:
         with contextlib.suppress(FileNotFoundError):
             tmp.unlink()
+
+
+def _naming(exc: OSError, tmp: Path, path: Path) -> OSError:
+    """``exc`` naming ``path`` where it names the temporary file ``tmp`` or no file at all
+    (a write that failed part-way), so that the error a user sees names the output they
+    asked for, not a hidden ``.name.xxxx.tmp`` file; an error about another file as it is."""
+    named = exc.filename
+    try:
+        ours = named is None or os.path.abspath(os.fsdecode(named)) == os.path.abspath(tmp)
+    except TypeError:  # a file descriptor, or something else that is not a path
+        ours = False
+    if not ours or exc.errno is None:
+        return exc
+    try:
+        return type(exc)(exc.errno, exc.strerror or os.strerror(exc.errno), str(path))
+    except TypeError:  # a subclass with another signature: keep it as it was
+        return exc
 
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:

@@ -321,6 +321,30 @@ def test_atomic_write_keeps_the_old_file_when_the_writer_fails(tmp_path):
     assert (target.stat().st_mode & 0o777) == (0o666 & ~_umask())
 
 
+
+def test_a_write_that_fails_part_way_names_the_output_not_its_temporary(tmp_path):
+    """The disk fills 100 bytes into results.json: the error names results.json (not the
+    hidden .results.xxxx.tmp.json), the older file is kept and no temporary is left; an
+    error about another file (an input the writer reads) is raised as it was."""
+    import errno
+
+    from cli_helpers import file_size_limit
+
+    from trials.cli.outputs import atomic_path, atomic_write_text
+
+    target = atomic_write_text(tmp_path / "results.json", '{"complete": true}')
+    with file_size_limit(100), pytest.raises(OSError) as info:
+        atomic_write_text(target, "x" * 10_000)
+    assert info.value.errno == errno.EFBIG and info.value.filename == str(target)
+    assert json.loads(target.read_text()) == {"complete": True}
+    assert [p.name for p in tmp_path.iterdir()] == ["results.json"]
+    other = tmp_path / "input.csv"
+    with pytest.raises(FileNotFoundError) as info, atomic_path(target) as tmp:
+        tmp.write_text("half")
+        open(other)  # noqa: SIM115 - the writer's input is missing
+    assert info.value.filename == str(other)
+    assert [p.name for p in tmp_path.iterdir()] == ["results.json"]
+
 def _umask() -> int:
     mask = os.umask(0)
     os.umask(mask)

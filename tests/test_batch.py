@@ -297,6 +297,70 @@ def test_a_worker_whose_driver_has_gone_ends_without_a_traceback(monkeypatch) ->
     assert send.closed
 
 
+
+def test_a_worker_forked_as_the_driver_stops_ends_without_a_traceback(capsys) -> None:
+    """The forkserver's hook (inherited by each worker it forks): the EOFError of a trial's
+    pipe closed by a driver that stopped, or a BrokenPipeError, prints nothing; any other
+    error prints its traceback as Python does. The preload installs it (a fresh process: the
+    preload also ignores SIGINT, which this one must not)."""
+    from trials.batch.local import driver_gone_hook
+
+    for exc in (EOFError("Ran out of input"), BrokenPipeError(32, "Broken pipe")):
+        driver_gone_hook(type(exc), exc, None)
+    assert capsys.readouterr().err == ""
+    try:
+        raise ValueError("a real failure")
+    except ValueError as exc:
+        driver_gone_hook(ValueError, exc, exc.__traceback__)
+    err = capsys.readouterr().err
+    assert err.startswith("Traceback") and "ValueError: a real failure" in err
+    done = subprocess.run([sys.executable, "-c", "import sys, trials.forkserver_preload; "
+                           "from trials.batch.local import driver_gone_hook; "
+                           "assert sys.excepthook is driver_gone_hook"],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0 and done.stderr == "", done.stderr
+
+
+#: a driver that stops right after the forkserver forked its worker: it sends the worker
+#: nothing (CPython's forkserver protocol, as ``multiprocessing.forkserver`` speaks it)
+GONE_DRIVER = """
+import multiprocessing as mp, multiprocessing.forkserver as fs, os, sys, time
+
+def main():
+    ctx = mp.get_context("forkserver")
+    ctx.set_forkserver_preload([sys.argv[1]])
+    p = ctx.Process(target=time.sleep, args=(0,))
+    p.start()
+    p.join()  # the forkserver runs
+    parent_r, child_w = os.pipe()
+    child_r, parent_w = os.pipe()
+    r, w = fs._forkserver.connect_to_new_process([child_r, child_w])  # it forks a worker
+    os.close(child_r)
+    os.close(child_w)
+    fs.read_signed(r)  # the worker's pid
+    os.close(w)
+    os.close(parent_w)  # and the driver is gone before it sends the trial
+    time.sleep(1.0)  # the worker's stderr is this process's
+
+if __name__ == "__main__":
+    main()
+"""
+
+
+@pytest.mark.parametrize("preload, traceback", [("json", True),
+                                                ("trials.forkserver_preload", False)])
+def test_the_race_of_a_worker_forked_as_the_driver_stops(tmp_path, preload, traceback) -> None:
+    """The race behind a rare traceback under Ctrl-C (``EOFError: Ran out of input`` from a
+    worker that the forkserver forked just as the driver stopped), made deterministic: with
+    a plain preload the worker prints it; with loomlab's, nothing."""
+    script = tmp_path / "gone_driver.py"
+    script.write_text(GONE_DRIVER)
+    done = subprocess.run([sys.executable, str(script), preload], capture_output=True,
+                          text=True, timeout=120, cwd=Path(__file__).resolve().parents[1])
+    assert done.returncode == 0
+    assert ("EOFError" in done.stderr) is traceback, done.stderr
+    assert ("Traceback" in done.stderr) is traceback, done.stderr
+
 def _default_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 

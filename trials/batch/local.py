@@ -17,6 +17,7 @@ import functools
 import multiprocessing as mp
 import os
 import signal
+import sys
 from collections.abc import Iterator, Sequence
 from multiprocessing.connection import Connection, wait
 from typing import Any
@@ -43,6 +44,17 @@ def _worker(conn: Connection, config: TrialConfig) -> None:
     except BrokenPipeError:  # the driver is gone (Ctrl-C): nobody is left to tell
         pass
     conn.close()
+
+
+def driver_gone_hook(exc_type: type[BaseException], exc: BaseException, tb: Any) -> None:
+    """``sys.excepthook`` of the forkserver and the workers it forks: a worker forked just as
+    the driver stopped (Ctrl-C) finds the pipe its trial comes through closed, and
+    ``multiprocessing`` prints that ``EOFError`` (or ``BrokenPipeError``) as a traceback under
+    the driver's one-line message; the worker now ends quietly. Any other error is printed as
+    Python prints it."""
+    if issubclass(exc_type, EOFError | BrokenPipeError):
+        return
+    sys.__excepthook__(exc_type, exc, tb)
 
 
 def death_reason(exitcode: int | None) -> str:

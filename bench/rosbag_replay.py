@@ -16,7 +16,10 @@ pixel and channel) added, about what JPEG at quality 90 changes. The sensor form
 camera publishes, in MCAP bags: a Bayer mosaic (``bayer_rggb8``, ``bayer_gbrg8``) and packed
 YUV 4:2:2 (``yuv422``); and PNG frames through a lens (``png_plumb_bob``, ``png_equidistant``:
 ``rosbag_helpers.distort``), with the lens in the ``CameraInfo`` and, as the ablation, without
-it (``*_uncalibrated``). Larger cameras (30 Hz): a VGA trial (640x480) whose PNG bag is
+it (``*_uncalibrated``). A camera that streams JPEG (quality 90, a trial of its own, whose
+perception saw the decoded frames): its own bytes in each kind of bag (``camera_jpeg``), and,
+as the ablation, its decoded frames compressed once more by the bag writer
+(``camera_jpeg_reencoded``). Larger cameras (30 Hz): a VGA trial (640x480) whose PNG bag is
 replayed as it is and with ``downscale=2`` (``vga_png``, ``vga_png_downscale2``), and an HD
 trial (1280x720, raw ``rgb8`` frames) replayed as it is and downscaled by 2 and 4
 (``hd_rgb8``, ``hd_rgb8_downscale2``, ``hd_rgb8_downscale4``): the median relative τ error
@@ -50,6 +53,8 @@ from trials.sim.trial import Trial, TrialConfig  # noqa: E402
 
 #: the lenses of tests/test_rosbag.py: a webcam's barrel (plumb_bob k1, k2, p1, p2, k3) and a
 #: fisheye (equidistant k1..k4)
+#: the quality of the trial's camera that streams JPEG (``camera_jpeg``)
+CAMERA_JPEG_QUALITY = 90
 LENSES = {"plumb_bob": (-0.25, 0.08, 0.001, -0.001, 0.0), "equidistant": (0.02, 0.005, 0.0, 0.0)}
 
 
@@ -65,64 +70,80 @@ def main() -> None:
     out: dict[str, dict[str, float | int]] = {}
     with tempfile.TemporaryDirectory() as tmp:
         for hz in (40.0, 30.0):
-            collector = Collector()
-            result = Trial(TrialConfig(timeout_s=args.seconds, render_frames=True, camera_hz=hz),
-                           sinks=[collector]).run()
-            trial = collector.run
-            exact = [{k: lm.time_to_transit for k, lm in q.landmarks.items()
-                      if TAU_WINDOW_S[0] < lm.time_to_transit < TAU_WINDOW_S[1]}
-                     for q in result.truth_percepts]
-            assert len(exact) == len(trial.frames)
+            trial, exact = simulated(args.seconds, hz)
             rng = np.random.default_rng(1)
             noisy = dataclasses.replace(trial, frames=[dataclasses.replace(
                 f, rgb=np.clip(f.rgb.astype(int) + rng.integers(-1, 2, f.rgb.shape), 0, 255
                                ).astype(np.uint8)) for f in trial.frames])
-            cases: list[tuple[str, str, str, object, dict]] = [
-                (kind, images, images, trial, {}) for kind in KINDS
+            cases: list[tuple[str, str, str, object, list, dict]] = [
+                (kind, images, images, trial, exact, {}) for kind in KINDS
                 for images in ("rgb8", "png", "jpeg")]
-            cases.append(("mcap", "rgb8", "rgb8_noise1", noisy, {}))
+            cases.append(("mcap", "rgb8", "rgb8_noise1", noisy, exact, {}))
             # a colour sensor's mosaic, packed YUV, and frames through a lens
-            cases += [("mcap", enc, enc, trial, {})
+            cases += [("mcap", enc, enc, trial, exact, {})
                       for enc in ("bayer_rggb8", "bayer_gbrg8", "yuv422")]
             cam = trial.meta.cameras["follower"]  # type: ignore[attr-defined]
             for model, lens in LENSES.items():
                 through = functools.partial(distort, cam=cam, model=model, d=lens)
-                cases += [("mcap", "png", f"png_{model}", trial,
+                cases += [("mcap", "png", f"png_{model}", trial, exact,
                            {"distortion": (model, lens), "frames_through": through}),
-                          ("mcap", "png", f"png_{model}_uncalibrated", trial,
+                          ("mcap", "png", f"png_{model}_uncalibrated", trial, exact,
                            {"distortion": ("plumb_bob", (0.0,) * 5),
                             "frames_through": through})]
-            for kind, images, name, run, extra in cases:
+            # a camera that streams JPEG: its own bytes, and (the ablation) its frames
+            # compressed once more by the bag writer
+            jtrial, jexact = simulated(args.seconds, hz, jpeg_quality=CAMERA_JPEG_QUALITY)
+            cases += [(kind, "camera_jpeg", "camera_jpeg", jtrial, jexact, {})
+                      for kind in KINDS]
+            cases.append(("mcap", "jpeg", "camera_jpeg_reencoded", jtrial, jexact, {}))
+            for kind, images, name, run, truth, extra in cases:
                 d = Path(tmp) / f"{hz:g}_{kind}_{name}"
                 d.mkdir()
                 bag = write_run(kind, bag_path(kind, d, "run"), run, images, **extra)
                 res = replay_bag(bag, d / "p.csv", world="bamberger-corridor")
-                rel, absd, n_trial, n_replay = [], [], 0, 0
-                rel_w: list[float] = []
-                err_w: tuple[list[float], list[float]] = ([], [])
-                for f, p, q in zip(trial.frames, res.percepts, exact, strict=True):
-                    a, b = measured(f.percept), measured(p)
-                    n_trial += len(a)
-                    n_replay += len(b)
-                    for k in a.keys() & b.keys():
-                        absd.append(abs(a[k] - b[k]))
-                        rel.append(absd[-1] / abs(a[k]))
-                        if k in q:
-                            rel_w.append(rel[-1])
-                            err_w[0].append(abs(a[k] - q[k]) / q[k])
-                            err_w[1].append(abs(b[k] - q[k]) / q[k])
-                out[f"{hz:g}hz_{kind}_{name}"] = {
-                    "median_rel_tau_diff": float(f"{np.median(rel):.3g}"),
-                    "max_abs_tau_diff_s": float(f"{max(absd):.3g}"),
-                    "measured_trial": n_trial, "measured_replay": n_replay,
-                    "measured_both": len(rel),
-                    "median_rel_tau_diff_in_window": float(f"{np.median(rel_w):.3g}"),
-                    "tau_err_trial": float(f"{np.median(err_w[0]):.3g}"),
-                    "tau_err_replay": float(f"{np.median(err_w[1]):.3g}"),
-                    "measured_both_in_window": len(rel_w)}
+                out[f"{hz:g}hz_{kind}_{name}"] = compared(run, res.percepts, truth)
         out.update(larger(Path(tmp), args.seconds, (640, 480), "png", "vga", (1, 2)))
         out.update(larger(Path(tmp), args.seconds, (1280, 720), "rgb8", "hd", (1, 2, 4)))
     print(json.dumps(out))
+
+
+def simulated(seconds: float, hz: float, jpeg_quality: int = 0) -> tuple[object, list]:
+    """A vision trial's stream (``rosbag_helpers.Run``) and, per frame, the exact τ of the
+    landmarks in the controller's window."""
+    collector = Collector()
+    result = Trial(TrialConfig(timeout_s=seconds, render_frames=True, camera_hz=hz,
+                               jpeg_quality=jpeg_quality), sinks=[collector]).run()
+    exact = [{k: lm.time_to_transit for k, lm in q.landmarks.items()
+              if TAU_WINDOW_S[0] < lm.time_to_transit < TAU_WINDOW_S[1]}
+             for q in result.truth_percepts]
+    assert len(exact) == len(collector.run.frames)
+    return collector.run, exact
+
+
+def compared(run: object, percepts: list, exact: list[dict[str, float]]
+             ) -> dict[str, float | int]:
+    """A replay's percepts against the trial's (``run``) and the exact τ (module docstring)."""
+    rel, absd, n_trial, n_replay = [], [], 0, 0
+    rel_w: list[float] = []
+    err_w: tuple[list[float], list[float]] = ([], [])
+    for f, p, q in zip(run.frames, percepts, exact, strict=True):  # type: ignore[attr-defined]
+        a, b = measured(f.percept), measured(p)
+        n_trial += len(a)
+        n_replay += len(b)
+        for k in a.keys() & b.keys():
+            absd.append(abs(a[k] - b[k]))
+            rel.append(absd[-1] / abs(a[k]))
+            if k in q:
+                rel_w.append(rel[-1])
+                err_w[0].append(abs(a[k] - q[k]) / q[k])
+                err_w[1].append(abs(b[k] - q[k]) / q[k])
+    return {"median_rel_tau_diff": float(f"{np.median(rel):.3g}"),
+            "max_abs_tau_diff_s": float(f"{max(absd):.3g}"),
+            "measured_trial": n_trial, "measured_replay": n_replay, "measured_both": len(rel),
+            "median_rel_tau_diff_in_window": float(f"{np.median(rel_w):.3g}"),
+            "tau_err_trial": float(f"{np.median(err_w[0]):.3g}"),
+            "tau_err_replay": float(f"{np.median(err_w[1]):.3g}"),
+            "measured_both_in_window": len(rel_w)}
 
 
 def tau_error(percepts: list, exact: list[dict[str, float]]) -> tuple[float, int]:

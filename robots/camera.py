@@ -62,7 +62,7 @@ from robots.camera_model import (  # noqa: F401 - the camera model, re-exported
     quat_to_matrix,
     view_matrix,
 )
-from robots.camera_noise import CameraNoise, LatencyBuffer, apply_photometric_noise
+from robots.camera_noise import CameraNoise, LatencyBuffer, apply_photometric_noise, jpeg_stage
 from robots.culling import FrustumCuller
 from robots.ground_render import GroundRenderer
 
@@ -157,6 +157,8 @@ class Frame:
         index: running number of the capture (0, 1, ...).
         depth: (height, width) float32 metric depth along the optical axis (m), or None.
         seg: (height, width) int32 PyBullet body id per pixel (-1 for background), or None.
+        jpeg: the camera's own JPEG bytes, which ``rgb`` is decoded from, when it streams JPEG
+            (:attr:`robots.camera_noise.CameraNoise.jpeg_quality`); else None.
     """
 
     rgb: NDArray[np.uint8]
@@ -164,6 +166,7 @@ class Frame:
     index: int
     depth: NDArray[np.float32] | None = None
     seg: NDArray[np.int32] | None = None
+    jpeg: bytes | None = None
 
 
 def egl_plugin_path() -> str | None:
@@ -355,8 +358,10 @@ class Camera:
         With motion blur, the image is the mean of ``blur_samples`` renders at poses interpolated
         between the previous capture's pose and this one over the last ``blur_exposure_s``
         seconds (no blur on the first capture). Depth and segmentation are the sharp,
-        noise-free ground truth at ``body_pose``. With a latency of N frames the frame returned
-        is the one captured N calls ago (the oldest one while fewer than N exist).
+        noise-free ground truth at ``body_pose``. A camera that streams JPEG encodes the noisy
+        image and returns what decodes from its bytes (:attr:`Frame.jpeg`). With a latency of
+        N frames the frame returned is the one captured N calls ago (the oldest one while fewer
+        than N exist).
         """
         if not isinstance(body_pose, RigidPose):
             raise CameraConfigError(
@@ -383,6 +388,9 @@ class Camera:
             rgb = img  # noise off: the rendered bytes as they are (no float round trip)
         else:
             rgb = apply_photometric_noise(img if blurred is None else blurred, noise, self.rng)
-        frame = Frame(rgb=rgb, t=t, index=self._index, depth=depth, seg=seg)
+        jpeg = None
+        if noise.jpeg_quality > 0:
+            rgb, jpeg = jpeg_stage(rgb, noise.jpeg_quality)
+        frame = Frame(rgb=rgb, t=t, index=self._index, depth=depth, seg=seg, jpeg=jpeg)
         self._index += 1
         return self._latency.push(frame)

@@ -1,10 +1,12 @@
-"""Camera noise for sim-to-real: pixel noise, motion blur, brightness jitter, latency.
+"""Camera noise for sim-to-real: pixel noise, motion blur, brightness jitter, JPEG, latency.
 
 Everything is off by default and every random draw comes from the generator the caller passes
 (a :class:`robots.camera.Camera` seeds its own from :attr:`CameraNoise.seed`). The order applied
 to each capture is: motion blur (a mean over sub-frame renders across the exposure, done by the
 camera because it needs the renderer), then brightness gain, then Gaussian pixel noise, then
-clipping and rounding to uint8, then the latency buffer.
+clipping and rounding to uint8, then the camera's own JPEG compression (a USB camera streaming
+MJPEG: the frame is what the host decodes from the camera's bytes, :func:`jpeg_stage`), then
+the latency buffer.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from collections import deque
 from dataclasses import dataclass
 from typing import Generic, TypeVar
 
+import cv2
 import numpy as np
 from numpy.typing import NDArray
 from scipy.special import ndtr
@@ -45,6 +48,10 @@ class CameraNoise:
         blur_samples: number of sub-frame renders averaged across the exposure (>= 2 for blur).
         brightness_jitter: standard deviation of a per-frame multiplicative gain around 1.
         latency_frames: frames of delay N: each capture returns the frame captured N captures ago.
+        jpeg_quality: 0 (the default) for a camera that delivers its pixels as they are; 1..100
+            for one that streams JPEG at that quality (MJPEG, as most USB cameras do): each
+            frame is the image decoded from the camera's bytes, which the frame keeps
+            (:attr:`robots.camera.Frame.jpeg`). No random draw.
         seed: seed of the camera's noise generator.
     """
 
@@ -53,6 +60,7 @@ class CameraNoise:
     blur_samples: int = 5
     brightness_jitter: float = 0.0
     latency_frames: int = 0
+    jpeg_quality: int = 0
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -64,7 +72,8 @@ class CameraNoise:
                                  le=high)
             object.__setattr__(self, name, value)
         for name, low, high in (("blur_samples", 1, MAX_BLUR_SAMPLES),
-                                ("latency_frames", 0, MAX_LATENCY_FRAMES), ("seed", 0, None)):
+                                ("latency_frames", 0, MAX_LATENCY_FRAMES),
+                                ("jpeg_quality", 0, 100), ("seed", 0, None)):
             value = getattr(self, name)
             if (isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low
                     or (high is not None and value > high)):
@@ -80,6 +89,7 @@ class CameraNoise:
             or (self.blur_exposure_s > 0.0 and self.blur_samples > 1)
             or self.brightness_jitter > 0.0
             or self.latency_frames > 0
+            or self.jpeg_quality > 0
         )
 
 
@@ -118,6 +128,20 @@ def apply_photometric_noise(
     np.rint(img, out=img)
     np.clip(img, 0, 255, out=img)
     return img.astype(np.uint8)
+
+
+def jpeg_stage(rgb: NDArray[np.uint8], quality: int) -> tuple[NDArray[np.uint8], bytes]:
+    """A camera's own JPEG compression of an ``(H, W, 3)`` uint8 RGB image: its bytes (OpenCV's
+    encoder at ``quality`` 1..100, colour as ``sensor_msgs/CompressedImage``'s ``bgr8``) and
+    the RGB image decoded from them as a reader decodes them (OpenCV, BGR to RGB), so a
+    recording or a bag that keeps the bytes gives a replay the very pixels the camera gave."""
+    ok, buf = cv2.imencode(".jpg", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR),
+                           [cv2.IMWRITE_JPEG_QUALITY, int(quality)])
+    if not ok:  # pragma: no cover - OpenCV encodes every uint8 RGB image
+        raise CameraNoiseError(f"OpenCV could not JPEG-encode a {rgb.shape} frame")
+    data = buf.tobytes()
+    decoded = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
+    return cv2.cvtColor(decoded, cv2.COLOR_BGR2RGB), data
 
 
 #: Beyond this pixel_std the rounded normals are drawn in float (their table would be large).

@@ -36,3 +36,13 @@ def sim(tmp_path_factory: pytest.TempPathFactory):
     from rosbag_helpers import simulate
 
     return simulate(tmp_path_factory.mktemp("sim") / "trial_bag")
+
+
+@pytest.fixture(scope="session")
+def jpeg_sim(tmp_path_factory: pytest.TempPathFactory):
+    """The trial of :func:`sim` with a camera that streams JPEG at quality 90, its stream
+    (each frame sample with the camera's bytes), and the ROS 2 bag loomlab's recorder wrote of
+    it with JPEG frames."""
+    from rosbag_helpers import simulate
+
+    return simulate(tmp_path_factory.mktemp("jpeg_sim") / "trial_bag", jpeg_quality=90)

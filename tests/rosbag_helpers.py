@@ -39,8 +39,9 @@ CAMERA_HZ = 40.0
 #: noise: 0.028), and most of the pairs compared are landmarks beyond 5 s, whose loom (below
 #: 0.2 1/s) is a few hundredths of 1/s. The figure has moved with the camera noise's
 #: realisation and the estimator (0.048 to 0.090 in earlier versions; docs/recording.md). The
-#: issue's target, 1 %, holds for PNG CompressedImage frames (exact), not for JPEG; this bound
-#: keeps the figure from growing past the 6 s run's.
+#: issue's target, 1 %, holds for PNG CompressedImage frames and for the bytes of a camera that
+#: streams JPEG (both exact), not for frames JPEG-compressed after the trial; this bound keeps
+#: that figure from growing past the 6 s run's.
 JPEG_MEDIAN_TAU = 0.07
 #: Where the controller acts (exact tau in trials.sim.task.TAU_WINDOW_S) the JPEG replay is as
 #: accurate as the trial itself: median relative error against the exact tau 0.058 for the
@@ -89,14 +90,16 @@ def ns_of(t: float) -> int:
     return int(round(t * 1e9))
 
 
-def simulate(bag: Path, camera_mount: Any = None) -> tuple[Run, Path]:
+def simulate(bag: Path, camera_mount: Any = None, jpeg_quality: int = 0) -> tuple[Run, Path]:
     """A short vision trial (SECONDS at CAMERA_HZ; the camera at ``camera_mount``, a
-    ``robots.camera.CameraMount``, default the trial's), its stream, and the ROS 2 bag
-    loomlab's recorder wrote of it at ``bag`` (the ``sim`` fixture of tests/conftest.py)."""
+    ``robots.camera.CameraMount``, default the trial's; a camera streaming JPEG at
+    ``jpeg_quality``, 0: raw pixels), its stream, and the ROS 2 bag loomlab's recorder wrote of
+    it at ``bag`` (the ``sim`` fixture of tests/conftest.py; JPEG frames for a JPEG camera)."""
     collector = Collector()
+    recorder = Ros2BagRecorder(bag, frame_format="jpeg") if jpeg_quality else Ros2BagRecorder(bag)
     result = Trial(TrialConfig(timeout_s=SECONDS, render_frames=True, camera_hz=CAMERA_HZ,
-                               camera_mount=camera_mount),
-                   sinks=[collector, Ros2BagRecorder(bag)]).run()
+                               camera_mount=camera_mount, jpeg_quality=jpeg_quality),
+                   sinks=[collector, recorder]).run()
     run = collector.run
     assert len(run.frames) == len(run.samples) == int(SECONDS * CAMERA_HZ) + 1
     run.truth = list(result.truth_percepts)
@@ -167,8 +170,8 @@ def assert_jpeg_close(run: Run, percepts: list[Percept]) -> None:
 def assert_replayed(run: Run, res: Any, images: str) -> None:
     """A replay (:class:`~trials.recording.rosbag_replay.BagReplayResult`) of a bag of ``run``
     with ``/odom`` and ``/camera/camera_info``: every frame at the trial's rate, raw and PNG
-    frames (``images``) to the trial's percepts (:func:`assert_exact`), JPEG within
-    :func:`assert_jpeg_close`'s bounds."""
+    frames (``images``) and a JPEG camera's own bytes (``camera_jpeg``) to the trial's
+    percepts (:func:`assert_exact`), JPEG within :func:`assert_jpeg_close`'s bounds."""
     assert res.frames == len(run.frames) and res.skipped == 0
     assert res.odometry_topic == "/odom" and res.camera_source == "/camera/camera_info"
     assert abs(res.fps - CAMERA_HZ) < 1e-6
@@ -342,11 +345,13 @@ class BagOut:
             header=self.header(ns, frame_id), height=h, width=w, encoding=encoding,
             is_bigendian=0, step=step, data=buf.ravel()))
 
-    def compressed(self, topic: str, ns: int, rgb: np.ndarray, fmt: str = "jpeg",
+    def compressed(self, topic: str, ns: int, rgb: np.ndarray | bytes, fmt: str = "jpeg",
                    quality: int = 90, format_field: str | None = None,
                    frame_id: str = "camera") -> None:
-        """A ``sensor_msgs/CompressedImage`` (``jpeg`` at ``quality``, or ``png``)."""
-        enc = encode(rgb, fmt, quality)
+        """A ``sensor_msgs/CompressedImage`` (``jpeg`` at ``quality``, or ``png``); ``rgb``
+        may instead be the bytes to write as they are (a JPEG camera's own)."""
+        enc = (np.frombuffer(rgb, np.uint8) if isinstance(rgb, bytes)
+               else encode(rgb, fmt, quality))
         self.put(topic, "sensor_msgs/msg/CompressedImage", ns,
                  self.T["sensor_msgs/msg/CompressedImage"](
                      header=self.header(ns, frame_id),
@@ -416,8 +421,9 @@ def write_run(kind: str, path: Path, run: Run, images: str = "rgb8", *,
               frames_through: Any = None, raw_camera: CameraInfo | None = None,
               image_delay_ns: int = 0, epoch_ns: int = 0) -> Path:
     """The run as a bag: frames on ``image_topics`` (``images``: a raw encoding, ``jpeg`` or
-    ``png``) and ``/camera/camera_info`` with each frame, both in ``frame_id``, ``/odom``
-    every tick, and the ``static`` transforms (:meth:`BagOut.static`) on ``/tf_static``.
+    ``png``, or ``camera_jpeg``, the JPEG bytes of a camera that streams JPEG, unchanged) and
+    ``/camera/camera_info`` with each frame, both in ``frame_id``, ``/odom`` every tick, and
+    the ``static`` transforms (:meth:`BagOut.static`) on ``/tf_static``.
     ``frames_through`` (a function of the RGB frame) changes each frame before it is written,
     e.g. :func:`distort`; ``distortion`` (model, coefficients) goes into the CameraInfo, and
     ``raw_camera`` into its ``K`` (``P`` is the trial's camera). Frames and calibration are
@@ -440,7 +446,10 @@ def write_run(kind: str, path: Path, run: Run, images: str = "rgb8", *,
         rgb = f.rgb if frames_through is None else frames_through(f.rgb)
         ns += image_delay_ns
         for topic in image_topics:
-            if images in ("jpeg", "png"):
+            if images == "camera_jpeg":
+                assert f.jpeg is not None, "the run's camera does not stream JPEG"
+                out.compressed(topic + "/compressed", ns, f.jpeg, "jpeg", frame_id=frame_id)
+            elif images in ("jpeg", "png"):
                 out.compressed(topic + "/compressed", ns, rgb, images, quality,
                                frame_id=frame_id)
             else:

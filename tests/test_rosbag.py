@@ -796,6 +796,33 @@ def test_loomlab_ros2_bag_replays_exactly(sim, tmp_path: Path) -> None:
     assert_exact(run, res.percepts)
 
 
+@pytest.mark.parametrize("kind", KINDS)
+def test_a_jpeg_cameras_bag_replays_exactly(jpeg_sim, tmp_path: Path, kind: str) -> None:
+    """A camera that streams JPEG: its bytes in a CompressedImage bag (ROS 1, ROS 2 sqlite3
+    and MCAP, written with rosbags) replay to the trial's percepts; the same frames
+    compressed again, as a bag writer that re-encodes them would, do not (the ablation)."""
+    run, _ = jpeg_sim
+    assert all(f.jpeg is not None for f in run.frames)
+    bag = write_run(kind, bag_path(kind, tmp_path, "camera"), run, "camera_jpeg")
+    assert_replayed(run, replay_bag(bag, tmp_path / "p.csv", world=WORLD), "camera_jpeg")
+    again = write_run(kind, bag_path(kind, tmp_path, "again"), run, "jpeg")
+    rel, _, _ = tau_differences(run, replay_bag(again, tmp_path / "q.csv",
+                                                world=WORLD).percepts)
+    assert float(np.median(rel)) > 0.005
+
+
+def test_loomlab_ros2_bag_of_a_jpeg_camera_holds_its_bytes(jpeg_sim, tmp_path: Path) -> None:
+    run, bag = jpeg_sim
+    with AnyReader([bag]) as reader:
+        cons = [c for c in reader.connections if c.topic.endswith("/compressed")]
+        data = [bytes(reader.deserialize(raw, c.msgtype).data)
+                for c, _, raw in reader.messages(connections=cons)]
+    assert data == [f.jpeg for f in run.frames]
+    res = replay_bag(bag, tmp_path / "p.csv", world=WORLD)
+    assert res.image_topic == "/follower/camera/image_raw/compressed"
+    assert_exact(run, res.percepts)
+
+
 def test_export_ros2_of_a_recording(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     from recording_stream import record
 

@@ -6,7 +6,8 @@ Keys (values are parsed by the type of the setting they change):
   ``controller``, ``width``, ``timeout_s``, ``pixel_std``, ``latency_frames``, ...), but not
   ``seed`` (the batch's ``--seeds``);
 - ``camera.pixel_std``, ``camera.blur_exposure_s``, ``camera.blur_samples``,
-  ``camera.brightness_jitter``, ``camera.latency_frames`` (the camera noise model),
+  ``camera.brightness_jitter``, ``camera.latency_frames``, ``camera.jpeg_quality`` (the
+  camera noise model),
   ``camera.width``, ``camera.height``, ``camera.hfov_deg``, ``camera.rate_hz``, the mount's
   calibration error ``camera.yaw_error_deg``, ``camera.pitch_error_deg``,
   ``camera.roll_error_deg`` (``TrialConfig.mount_*_error_deg``), the intrinsics' calibration
@@ -52,7 +53,8 @@ _NOT_SWEPT = {"seed", "supervisor", "vision", "odometry_noise", "vehicles", "cam
               "camera_mount", "render_frames", "overlay"}
 _CAMERA = {"pixel_std": "pixel_std", "blur_exposure_s": "blur_exposure_s",
            "blur_samples": "blur_samples", "brightness_jitter": "brightness_jitter",
-           "latency_frames": "latency_frames", "width": "width", "height": "height",
+           "latency_frames": "latency_frames", "jpeg_quality": "jpeg_quality",
+           "width": "width", "height": "height",
            "hfov_deg": "hfov_deg", "rate_hz": "camera_hz",
            "yaw_error_deg": "mount_yaw_error_deg", "pitch_error_deg": "mount_pitch_error_deg",
            "roll_error_deg": "mount_roll_error_deg", "focal_error_frac": "focal_error_frac",

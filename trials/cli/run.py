@@ -99,6 +99,10 @@ def add_noise_arguments(parser: argparse.ArgumentParser) -> None:
                         metavar="STD", help="std of a per-frame brightness gain around 1 (0: off)")
     parser.add_argument("--latency-frames", type=int, default=d.latency_frames, metavar="N",
                         help="camera latency: each frame is the one captured N frames ago (0)")
+    parser.add_argument("--camera-jpeg", type=int, default=d.jpeg_quality, metavar="Q",
+                        help="the camera streams JPEG at quality Q (1-100), as a USB camera "
+                             "streaming MJPEG does: perception sees the decoded frames, and "
+                             "JPEG recordings keep the camera's bytes (0: raw pixels)")
     parser.add_argument("--camera-file", type=Path, default=None, metavar="CAMERA.yaml",
                         help="the simulated camera from a ROS camera_info YAML (size, focal "
                              "lengths, principal point, forward mount with its pitch, yaw "
@@ -127,6 +131,7 @@ def noise_settings(args: argparse.Namespace) -> dict[str, Any]:
         "odometry_noise": args.odometry_noise, "pixel_std": args.pixel_noise,
         "blur_exposure_s": args.blur_exposure, "blur_samples": args.blur_samples,
         "brightness_jitter": args.brightness_jitter, "latency_frames": args.latency_frames,
+        "jpeg_quality": args.camera_jpeg,
         **dict(zip(MOUNT_ERRORS, args.mount_error, strict=True)),
         **dict(zip(INTRINSICS_ERRORS, (args.focal_error, *args.principal_error), strict=True))}
     if getattr(args, "camera_file", None) is not None:

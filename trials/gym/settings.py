@@ -100,7 +100,7 @@ def _camera_noise_fields(noise: CameraNoise | None, pixel_std: float) -> dict[st
         return {"pixel_std": pixel_std}
     return {"pixel_std": noise.pixel_std, "blur_exposure_s": noise.blur_exposure_s,
             "blur_samples": noise.blur_samples, "brightness_jitter": noise.brightness_jitter,
-            "latency_frames": noise.latency_frames}
+            "latency_frames": noise.latency_frames, "jpeg_quality": noise.jpeg_quality}
 
 
 def _camera_noise(value: Any) -> CameraNoise | None:

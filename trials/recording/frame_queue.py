@@ -66,6 +66,14 @@ class FrameQueue:
             self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="loomlab-encode")
         return self._pool.submit(fn, *args)
 
+    @staticmethod
+    def ready(data: bytes) -> Future[bytes]:
+        """A future already holding ``data``: a frame that needs no encoding (a camera's own
+        JPEG bytes), written in call order like the others."""
+        done: Future[bytes] = Future()
+        done.set_result(data)
+        return done
+
     def write(self, write: Write, *args: Any, encoded: Future[bytes] | None = None) -> None:
         """Call ``write(*args)`` (``write(encoded.result(), *args)`` when ``encoded`` is
         given) once every write queued before it is done: now, when nothing waits."""

@@ -60,6 +60,7 @@ from trials.recording.messages import (
     check_frame,
     encode_checked_frame,
     foxglove_time,
+    sample_frame_bytes,
     schema_text,
     time_ns,
     to_jsonable,
@@ -248,10 +249,10 @@ class McapRecorder:
         ns = time_ns(sample.t)
         ts = foxglove_time(ns)
         name = str(sample.vehicle)
-        image = check_frame(sample.rgb).copy()  # encoded beside the caller
         self._write_image(f"/{name}/camera/image", ns, ts, name, self.frame_format,
-                          self._frames.encode(encode_checked_frame, image, self.frame_format,
-                                              self.jpeg_quality, self.png_level))
+                          sample_frame_bytes(self._frames, sample.rgb, sample.jpeg,
+                                             self.frame_format, self.jpeg_quality,
+                                             self.png_level))
         if self.record_overlay and sample.overlay is not None:
             over = check_frame(sample.overlay).copy()
             self._write_image(f"/{name}/camera/overlay", ns, ts, name, "jpeg",

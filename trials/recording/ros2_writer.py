@@ -73,8 +73,7 @@ from trials.recording.messages import (
     SampleSchedule,
     camera_info_dict,
     camera_quaternion,
-    check_frame,
-    encode_checked_frame,
+    sample_frame_bytes,
     time_ns,
     to_jsonable,
     wheel_command_dict,
@@ -288,10 +287,9 @@ class Ros2BagRecorder:
     def frame(self, sample: FrameSample) -> None:
         """Write the camera image, its calibration and the percept computed from it."""
         t0 = time.perf_counter()
-        image = check_frame(sample.rgb).copy()  # encoded beside the caller
-        self._frame(sample.t, str(sample.vehicle), self._frames.encode(
-            encode_checked_frame, image, self.frame_format, self.jpeg_quality, self.png_level),
-            self.frame_format, sample.percept)
+        self._frame(sample.t, str(sample.vehicle), sample_frame_bytes(
+            self._frames, sample.rgb, sample.jpeg, self.frame_format, self.jpeg_quality,
+            self.png_level), self.frame_format, sample.percept)
         self.busy_s += time.perf_counter() - t0
 
     def encoded_frame(self, t: float, vehicle: str, data: bytes, frame_format: str,

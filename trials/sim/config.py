@@ -103,6 +103,11 @@ class TrialConfig:
             camera noise model (:class:`robots.camera_noise.CameraNoise`, all off by default):
             motion blur over an exposure (s) from that many sub-frame renders, a per-frame
             brightness gain's standard deviation, and frames of latency.
+        jpeg_quality: 0 (the default) for cameras that deliver raw pixels; 1..100 for cameras
+            that stream JPEG at that quality, as USB cameras streaming MJPEG do: perception
+            sees each frame as decoded from the camera's bytes, and recordings and ROS 2 bags
+            with JPEG frames keep those bytes, so their replay is exact
+            (docs/recording.md, "A camera that streams JPEG").
         camera_intrinsics: the cameras' pinhole intrinsics instead of ``width``, ``height``,
             ``hfov_deg`` (e.g. from a ROS ``camera_info`` YAML, :func:`trials.sim.camera_file.
             camera_file_settings`); its size must equal ``width`` x ``height``.
@@ -146,6 +151,7 @@ class TrialConfig:
     blur_samples: int = 5
     brightness_jitter: float = 0.0
     latency_frames: int = 0
+    jpeg_quality: int = 0
     camera_intrinsics: CameraIntrinsics | None = None
     camera_mount: CameraMount | None = None
     mount_yaw_error_deg: float = 0.0
@@ -265,7 +271,8 @@ class TrialConfig:
         return CameraNoise(pixel_std=self.pixel_std, blur_exposure_s=self.blur_exposure_s,
                            blur_samples=self.blur_samples,
                            brightness_jitter=self.brightness_jitter,
-                           latency_frames=self.latency_frames)
+                           latency_frames=self.latency_frames,
+                           jpeg_quality=self.jpeg_quality)
 
     def intrinsics(self) -> CameraIntrinsics:
         """The cameras' intrinsics: :attr:`camera_intrinsics` or those of ``width``,

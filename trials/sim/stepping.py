@@ -266,7 +266,7 @@ class TrialRun:
                     draw = later(frame.rgb)
                 elif callable(getattr(v.perceiver, "overlay", None)):
                     overlay = v.perceiver.overlay(frame.rgb)  # reads the perceiver's state now
-            fs = FrameSample(t, v.name, frame.rgb, percept, overlay, draw)
+            fs = FrameSample(t, v.name, frame.rgb, percept, overlay, draw, frame.jpeg)
             drawn: FrameSample | None = None
             for s in sinks:
                 if getattr(s, "defers_overlay", False):  # draws it beside the loop

@@ -98,6 +98,9 @@ class FrameSample:
     ``draw``, when given, draws the overlay later (bound to this frame's vision result), so a
     sink running beside the loop (:class:`trials.sim.background.BackgroundSink`) can draw it
     off the critical path; :meth:`with_overlay` resolves it.
+
+    ``jpeg`` holds the camera's own bytes when it streams JPEG (``rgb`` is decoded from them,
+    :attr:`robots.camera.Frame.jpeg`): a recorder writing JPEG frames keeps them unchanged.
     """
 
     t: float
@@ -106,6 +109,7 @@ class FrameSample:
     percept: Percept
     overlay: np.ndarray | None = None
     draw: Callable[[], np.ndarray] | None = field(default=None, compare=False, repr=False)
+    jpeg: bytes | None = field(default=None, repr=False)
 
     def with_overlay(self) -> FrameSample:
         """This sample with its deferred overlay drawn (itself when there is none to draw)."""

@@ -187,3 +187,21 @@ def test_a_raw_camera_is_encoded_at_the_recorders_quality(tmp_path: Path) -> Non
         ok, ours = cv2.imencode(".jpg", cv2.cvtColor(s.rgb, cv2.COLOR_RGB2BGR),
                                 [cv2.IMWRITE_JPEG_QUALITY, 20])
         assert ok and data == ours.tobytes()
+
+
+def test_a_jpeg_cameras_jpeg_recording_replays_identically(tmp_path: Path) -> None:
+    """A vision trial with a JPEG camera recorded with JPEG frames: the replay decodes the
+    camera's bytes and reproduces the percepts and commands; the same trial with a raw camera
+    and JPEG frames (compressed by the recorder) does not (the ablation)."""
+    from trials.recording.replay import replay_recording
+
+    config = TrialConfig(timeout_s=1.5, jpeg_quality=90)
+    reports = {}
+    for name, c in (("camera", config), ("recorder", replace(config, jpeg_quality=0))):
+        path = tmp_path / f"{name}.mcap"
+        result = Trial(c, sinks=[McapRecorder(path, frame_format="jpeg")]).run()
+        reports[name] = replay_recording(path).reports["follower"]
+        assert reports[name].frames == len(result.percepts) > 40
+    assert reports["camera"].identical, reports["camera"].table()
+    assert reports["camera"].max_abs_percept <= 1e-9
+    assert not reports["recorder"].identical

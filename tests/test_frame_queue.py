@@ -159,12 +159,11 @@ def test_an_encoded_frame_waits_behind_a_frame_still_encoding(tmp_path: Path,
                                                                 ) -> None:
     """``encoded_frame`` (export's path, bytes already encoded) right after a ``frame`` whose
     encoding takes 0.2 s: the bag holds the two images in the order of the calls."""
-    import trials.recording.ros2_writer as ros2_writer
+    import trials.recording.messages as messages
     from trials.sim.stream import FrameSample
 
-    real = ros2_writer.encode_checked_frame
-    monkeypatch.setattr(ros2_writer, "encode_checked_frame",
-                        lambda *a: _slow(0.2, real(*a)))
+    real = messages.encode_checked_frame
+    monkeypatch.setattr(messages, "encode_checked_frame", lambda *a: _slow(0.2, real(*a)))
     rec = Ros2BagRecorder(tmp_path / "bag")
     rec.start(meta())
     first = next(s for s in stream(0.1) if isinstance(s, FrameSample))

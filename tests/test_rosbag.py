@@ -9,6 +9,7 @@ time-to-transit in the 7th digit; see docs/recording.md).
 
 from __future__ import annotations
 
+import base64
 import csv
 import dataclasses
 import json
@@ -821,6 +822,28 @@ def test_loomlab_ros2_bag_of_a_jpeg_camera_holds_its_bytes(jpeg_sim, tmp_path: P
     res = replay_bag(bag, tmp_path / "p.csv", world=WORLD)
     assert res.image_topic == "/follower/camera/image_raw/compressed"
     assert_exact(run, res.percepts)
+
+
+def test_a_jpeg_bag_replayed_to_mcap_keeps_its_bytes(jpeg_sim, sim, tmp_path: Path) -> None:
+    """``replay --bag`` of JPEG frames into an ``.mcap`` (JPEG frames, the default) keeps the
+    bag's bytes, so the recording replays to the bag replay's percepts; a raw bag's frames are
+    JPEG-encoded by the recorder and its recording does not (the ablation)."""
+    from trials.recording.reader import open_recording
+    from trials.recording.replay import replay_recording
+
+    reports = {}
+    for name, (run, _), images in (("camera", jpeg_sim, "camera_jpeg"), ("raw", sim, "rgb8")):
+        bag = write_run("mcap", bag_path("mcap", tmp_path, name), run, images)
+        out = tmp_path / f"{name}.mcap"
+        replay_bag(bag, out, world=WORLD)
+        stored = [base64.b64decode(m.data["data"])
+                  for m in open_recording(out).messages(["/rover/camera/image"])]
+        assert len(stored) == len(run.frames)
+        if name == "camera":
+            assert stored == [f.jpeg for f in run.frames]
+        reports[name] = replay_recording(out).reports["rover"]
+    assert reports["camera"].identical, reports["camera"].table()
+    assert not reports["raw"].identical
 
 
 def test_export_ros2_of_a_recording(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:

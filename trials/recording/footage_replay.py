@@ -18,8 +18,6 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from contract.checks import check_number
 from contract.percept import REGION_NAMES, Percept
 from robots.odometry import Odometry
@@ -169,7 +167,7 @@ def check_out(out: Path) -> None:
 
 
 def replay_frames(
-    frames: Iterable[tuple[int, float, np.ndarray]], cam: CameraFile, table: OdometryTable,
+    frames: Iterable[tuple[Any, ...]], cam: CameraFile, table: OdometryTable,
     out: str | os.PathLike, *, source: str,
     world: str | os.PathLike | None = None,
     landmarks: str | os.PathLike | None = None,
@@ -185,7 +183,11 @@ def replay_frames(
     """The one path of real footage (a video file, a ROS bag) through the vision perception.
 
     ``frames`` yields ``(index, t, image)`` in time order (``image`` RGB ``(H, W, 3)`` or grey
-    ``(H, W)`` uint8, ``t`` in the odometry's clock); each frame gets the odometry of
+    ``(H, W)`` uint8, ``t`` in the odometry's clock), or ``(index, t, image, jpeg)`` with the
+    JPEG bytes ``image`` was decoded from (a bag's ``CompressedImage``; None for other
+    frames): an ``.mcap`` output with JPEG frames keeps those bytes unchanged when the image
+    is perceived as decoded (no undistortion, no downscaling), so a replay of that recording
+    decodes what this replay perceived. Each frame gets the odometry of
     ``table`` interpolated at ``t`` (frames outside its span are skipped) and goes to
     ``percept_fn`` (default: :class:`~trials.sim.perception.VisionPerceiver` of the camera
     ``cam`` and the landmarks of ``world``, or of the ``landmarks`` CSV file,
@@ -256,7 +258,8 @@ def replay_frames(
     t_last = 0.0
     done = False
     try:
-        for i, t, rgb in frames:
+        for i, t, rgb, *source in frames:
+            decoded = rgb
             if max_frames is not None and len(percepts) >= max_frames:
                 break
             if rgb.shape[:2] != (info.height, info.width):
@@ -286,7 +289,8 @@ def replay_frames(
                 recorder.odometry(t, vehicle, odo["x"], odo["y"], odo["theta"], odo["v"],
                                   odo["omega"])
                 if record_frames:
-                    recorder.frame(FrameSample(t, vehicle, rgb, percept))
+                    jpeg = source[0] if source and rgb is decoded and rgb.ndim == 3 else None
+                    recorder.frame(FrameSample(t, vehicle, rgb, percept, jpeg=jpeg))
                 else:
                     recorder.percept(t, vehicle, percept)
             else:

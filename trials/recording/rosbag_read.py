@@ -282,6 +282,16 @@ def decode_image(msg: Any, where: str) -> np.ndarray:
     return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
 
 
+def jpeg_bytes(msg: Any) -> bytes | None:
+    """The bytes of a ``sensor_msgs/CompressedImage`` that holds a JPEG stream (they begin
+    with the JPEG start-of-image marker, whatever its ``format`` says); None for a raw image
+    or a PNG."""
+    if hasattr(msg, "encoding"):
+        return None
+    data = bytes(np.asarray(msg.data, dtype=np.uint8))
+    return data if data[:2] == b"\xff\xd8" else None
+
+
 def yaw_of(q: Any) -> float:
     """The yaw (rotation about z) of a quaternion message."""
     x, y, z, w = float(q.x), float(q.y), float(q.z), float(q.w)

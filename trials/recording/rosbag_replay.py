@@ -35,6 +35,7 @@ from trials.recording.rosbag_read import (
     choose_topic,
     decode_image,
     is_rectified_topic,
+    jpeg_bytes,
     messages,
     open_bag,
     short_type,
@@ -164,7 +165,7 @@ def replay_bag(
             cam, cam_src, mount_src = _bag_camera(bag, info, info_topic, img_topic,
                                                   image_frame, static, odo_frame, rate)
 
-        def frames() -> Iterator[tuple[int, float, np.ndarray]]:
+        def frames() -> Iterator[tuple[int, float, np.ndarray, bytes | None]]:
             last = -math.inf
             for i, (_, ns, m) in enumerate(messages(reader, img_con, bag)):
                 t = stamp_s(m, ns)
@@ -176,7 +177,8 @@ def replay_bag(
                     continue
                 if t > hi + slack:
                     return
-                yield i, t - image_latency_s, decode_image(m, f"{bag}: {img_topic}: message {i}")
+                rgb = decode_image(m, f"{bag}: {img_topic}: message {i}")
+                yield i, t - image_latency_s, rgb, jpeg_bytes(m)
 
         res = replay_frames(
             frames(), cam, table, out, source=f"{bag}: {img_topic}", world=world,

@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 from cli_helpers import fail
 from PIL import Image
+from rosbag_helpers import Collector
 from rosbags.highlevel import AnyReader
 
 from robots.camera import Camera, CameraConfig
@@ -124,36 +125,14 @@ BASE = TrialConfig(perception="truth", timeout_s=0.3, render_frames=True, width=
                    entry_noise=False, jpeg_quality=85)
 
 
-class Frames:
-    """A sink that keeps each frame sample."""
-
-    def __init__(self) -> None:
-        self.samples: list = []
-
-    def start(self, meta) -> None:
-        pass
-
-    def vehicle(self, sample) -> None:
-        pass
-
-    def frame(self, sample) -> None:
-        self.samples.append(sample)
-
-    def switch(self, event) -> None:
-        pass
-
-    def close(self, summary) -> None:
-        pass
-
-
 def test_recorders_keep_the_cameras_jpeg_bytes(tmp_path: Path) -> None:
-    sink = Frames()
+    sink = Collector()
     mcap_jpeg, mcap_png = tmp_path / "j.mcap", tmp_path / "p.mcap"
     Trial(BASE, sinks=[sink, McapRecorder(mcap_jpeg, frame_format="jpeg", jpeg_quality=20),
                        McapRecorder(mcap_png, frame_format="png"),
                        Ros2BagRecorder(tmp_path / "bag", frame_format="jpeg",
                                        jpeg_quality=20)]).run()
-    samples = sink.samples
+    samples = sink.run.frames
     assert len(samples) > 5 and all(s.jpeg is not None for s in samples)
     for s in samples:  # the frame is the camera's bytes decoded
         assert np.array_equal(s.rgb, cv2.cvtColor(cv2.imdecode(
@@ -177,13 +156,13 @@ def frames_of(path: Path) -> list[bytes]:
 
 
 def test_a_raw_camera_is_encoded_at_the_recorders_quality(tmp_path: Path) -> None:
-    sink = Frames()
+    sink = Collector()
     path = tmp_path / "j.mcap"
     Trial(replace(BASE, jpeg_quality=0),
           sinks=[sink, McapRecorder(path, frame_format="jpeg", jpeg_quality=20)]).run()
     stored = frames_of(path)
-    assert all(s.jpeg is None for s in sink.samples)
-    for s, data in zip(sink.samples, stored, strict=True):
+    assert all(s.jpeg is None for s in sink.run.frames)
+    for s, data in zip(sink.run.frames, stored, strict=True):
         ok, ours = cv2.imencode(".jpg", cv2.cvtColor(s.rgb, cv2.COLOR_RGB2BGR),
                                 [cv2.IMWRITE_JPEG_QUALITY, 20])
         assert ok and data == ours.tobytes()

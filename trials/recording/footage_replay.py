@@ -258,7 +258,7 @@ def replay_frames(
     t_last = 0.0
     done = False
     try:
-        for i, t, rgb, *source in frames:
+        for i, t, rgb, *encoded in frames:
             decoded = rgb
             if max_frames is not None and len(percepts) >= max_frames:
                 break
@@ -289,7 +289,7 @@ def replay_frames(
                 recorder.odometry(t, vehicle, odo["x"], odo["y"], odo["theta"], odo["v"],
                                   odo["omega"])
                 if record_frames:
-                    jpeg = source[0] if source and rgb is decoded and rgb.ndim == 3 else None
+                    jpeg = encoded[0] if encoded and rgb is decoded and rgb.ndim == 3 else None
                     recorder.frame(FrameSample(t, vehicle, rgb, percept, jpeg=jpeg))
                 else:
                     recorder.percept(t, vehicle, percept)

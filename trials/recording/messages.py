@@ -21,7 +21,7 @@ import cv2
 import numpy as np
 
 from trials.recording.frame_queue import FrameQueue
-from trials.sim.stream import CameraInfo, VehicleSample
+from trials.sim.stream import CameraInfo, FrameSample, VehicleSample
 
 log = logging.getLogger(__name__)
 
@@ -190,16 +190,16 @@ def encode_checked_frame(image: np.ndarray, frame_format: str, jpeg_quality: int
     return buf.tobytes()
 
 
-def sample_frame_bytes(frames: FrameQueue, rgb: np.ndarray, camera_jpeg: bytes | None,
-                       frame_format: str, jpeg_quality: int, png_level: int) -> Future[bytes]:
-    """The bytes a recorder writes for a frame sample (its ``rgb`` and ``jpeg``), as a future
-    of ``frames``: the camera's own JPEG bytes unchanged when it streams JPEG and the recorder
+def sample_frame_bytes(frames: FrameQueue, sample: FrameSample, frame_format: str,
+                       jpeg_quality: int, png_level: int) -> Future[bytes]:
+    """The bytes a recorder writes for a frame sample, as a future of ``frames``: the
+    camera's own JPEG bytes (``sample.jpeg``) unchanged when it streams JPEG and the recorder
     writes JPEG frames (a replay then decodes the very pixels the trial's perception saw),
-    else ``rgb`` encoded beside the caller (:func:`encode_checked_frame`). A
+    else ``sample.rgb`` encoded beside the caller (:func:`encode_checked_frame`). A
     :class:`RecorderError` for a frame :func:`check_frame` refuses."""
-    image = check_frame(rgb)
-    if frame_format == "jpeg" and camera_jpeg is not None:
-        return frames.ready(bytes(camera_jpeg))
+    image = check_frame(sample.rgb)
+    if frame_format == "jpeg" and sample.jpeg is not None:
+        return frames.ready(sample.jpeg)
     return frames.encode(encode_checked_frame, image.copy(), frame_format, jpeg_quality,
                          png_level)
 

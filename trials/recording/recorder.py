@@ -250,9 +250,8 @@ class McapRecorder:
         ts = foxglove_time(ns)
         name = str(sample.vehicle)
         self._write_image(f"/{name}/camera/image", ns, ts, name, self.frame_format,
-                          sample_frame_bytes(self._frames, sample.rgb, sample.jpeg,
-                                             self.frame_format, self.jpeg_quality,
-                                             self.png_level))
+                          sample_frame_bytes(self._frames, sample, self.frame_format,
+                                             self.jpeg_quality, self.png_level))
         if self.record_overlay and sample.overlay is not None:
             over = check_frame(sample.overlay).copy()
             self._write_image(f"/{name}/camera/overlay", ns, ts, name, "jpeg",

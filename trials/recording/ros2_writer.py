@@ -288,8 +288,8 @@ class Ros2BagRecorder:
         """Write the camera image, its calibration and the percept computed from it."""
         t0 = time.perf_counter()
         self._frame(sample.t, str(sample.vehicle), sample_frame_bytes(
-            self._frames, sample.rgb, sample.jpeg, self.frame_format, self.jpeg_quality,
-            self.png_level), self.frame_format, sample.percept)
+            self._frames, sample, self.frame_format, self.jpeg_quality, self.png_level),
+            self.frame_format, sample.percept)
         self.busy_s += time.perf_counter() - t0
 
     def encoded_frame(self, t: float, vehicle: str, data: bytes, frame_format: str,
